@@ -24,6 +24,7 @@ from acnfc.learning import LearningRateMode
 from acnfc.tables import LEARNING_RATES, NETWORK_INPUTS, Axis
 from acnfc.tsk import TSKNetwork
 from models.params import QuadrotorParams
+from models.validation import check_enum_fields
 from models.state import State
 
 __all__ = [
@@ -91,10 +92,14 @@ class LoopGains:
     than the position loops they serve, the usual separation for a cascade.
     """
 
-    position: tuple[float, float] = (2.0, 0.7)  # x and y
-    altitude: tuple[float, float] = (9.0, 1.0)  # z
-    attitude: tuple[float, float] = (25.0, 0.9)  # phi and theta
-    yaw: tuple[float, float] = (8.0, 1.0)  # psi
+    position: tuple[float, float] = field(default=(2.0, 0.7), metadata={
+        "unit": "rad/s, 1", "help": "natural frequency and damping of the x and y loops"})
+    altitude: tuple[float, float] = field(default=(9.0, 1.0), metadata={
+        "unit": "rad/s, 1", "help": "natural frequency and damping of the z loop"})
+    attitude: tuple[float, float] = field(default=(25.0, 0.9), metadata={
+        "unit": "rad/s, 1", "help": "natural frequency and damping of the phi and theta loops"})
+    yaw: tuple[float, float] = field(default=(8.0, 1.0), metadata={
+        "unit": "rad/s, 1", "help": "natural frequency and damping of the psi loop"})
 
     def __post_init__(self) -> None:
         for name in ("position", "altitude", "attitude", "yaw"):
@@ -118,22 +123,39 @@ class CascadeOptions:
     The defaults are the measured best reproduction of Tables 8-10 (docs/reproduction.md).
     """
 
-    seed: Seed = Seed.POLE_PLACEMENT
-    position_output: PositionOutput = PositionOutput.ANGLE
-    thrust_output: ThrustOutput = ThrustOutput.ACCELERATION
-    attitude_output: AttitudeOutput = AttitudeOutput.TORQUE
-    tilt_limit: float | None = 1.0  # rad, clip on theta_d and phi_d; None: no limit
-    thrust_tilt_floor: float = 0.2  # lower bound of cos(phi) cos(theta) in the U1 tilt compensation
-    yaw_rotation: bool = False  # rotate the x/y commands into the yaw frame
-    reference_feedforward: bool = False  # add the reference acceleration to the x, y, z commands
-    position_learning: LearningRateMode = LearningRateMode.PER_SAMPLE  # eta for x, y, z (Table 7)
-    attitude_learning: LearningRateMode = LearningRateMode.PER_SECOND  # eta for phi, theta, psi
-    error_rate: ErrorRate = ErrorRate.ANALYTIC
-    y_jacobian: YJacobian = YJacobian.CONSISTENT
-    gains: LoopGains = field(default_factory=LoopGains)
-    mamdani: MamdaniOptions = field(default_factory=MamdaniOptions)
+    seed: Seed = field(default=Seed.POLE_PLACEMENT, metadata={
+        "help": "initial TSK consequents: zero, or each network starting as a pole-placed PD law"})
+    position_output: PositionOutput = field(default=PositionOutput.ANGLE, metadata={
+        "help": "what the x and y networks output: tilt angles (Fig. 2) or accelerations"})
+    thrust_output: ThrustOutput = field(default=ThrustOutput.ACCELERATION, metadata={
+        "help": "what the z network outputs: U1 in N, or an acceleration with gravity and tilt compensation"})
+    attitude_output: AttitudeOutput = field(default=AttitudeOutput.TORQUE, metadata={
+        "help": "what the phi, theta, psi networks output: torques, or angular accelerations scaled by I"})
+    tilt_limit: float | None = field(default=1.0, metadata={
+        "unit": "rad", "help": "clip on theta_d and phi_d; none: no limit"})
+    thrust_tilt_floor: float = field(default=0.2, metadata={
+        "unit": "", "help": "lower bound of cos(phi) cos(theta) in the U1 tilt compensation"})
+    yaw_rotation: bool = field(default=False, metadata={"help": "rotate the x/y commands into the yaw frame"})
+    reference_feedforward: bool = field(default=False, metadata={
+        "help": "add the reference acceleration to the x, y, z commands"})
+    position_learning: LearningRateMode = field(default=LearningRateMode.PER_SAMPLE, metadata={
+        "help": "how Table 7's eta scales an update of the x, y, z networks"})
+    attitude_learning: LearningRateMode = field(default=LearningRateMode.PER_SECOND, metadata={
+        "help": "how Table 7's eta scales an update of the phi, theta, psi networks"})
+    error_rate: ErrorRate = field(default=ErrorRate.ANALYTIC, metadata={
+        "help": "how each loop obtains e_dot: from the reference and measured rates, or by finite difference"})
+    y_jacobian: YJacobian = field(default=YJacobian.CONSISTENT, metadata={
+        "help": "sign of the y network's Eq. 17 Jacobian: the paper's -1, or consistent with the output"})
+    gains: LoopGains = field(default_factory=LoopGains, metadata={"help": "pole-placement seed of each loop"})
+    mamdani: MamdaniOptions = field(default_factory=MamdaniOptions, metadata={
+        "help": "the fuzzy critics' Mamdani inference"})
 
     def __post_init__(self) -> None:
+        check_enum_fields(self)  # a string such as "acceleration" would take different branches in different places
+        if not isinstance(self.gains, LoopGains):
+            raise ValueError(f"CascadeOptions.gains must be a LoopGains, got {self.gains!r}")
+        if not isinstance(self.mamdani, MamdaniOptions):
+            raise ValueError(f"CascadeOptions.mamdani must be a MamdaniOptions, got {self.mamdani!r}")
         if self.tilt_limit is not None and not (0.0 < self.tilt_limit < math.pi / 2):
             raise ValueError(f"tilt_limit must be in (0, pi/2) rad or None, got {self.tilt_limit!r}")
         if not (0.0 < self.thrust_tilt_floor <= 1.0):

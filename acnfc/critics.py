@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from acnfc import _fastpath
 from acnfc.membership import FuzzyPartition, InputPartitions, MFKind
+from models.validation import check_enum_fields
 
 FloatArray = NDArray[np.float64]
 
@@ -115,8 +116,8 @@ class OutputUniverse:
         samples: number of samples, odd, >= 3.
     """
 
-    half_width: float
-    samples: int = 401
+    half_width: float = field(default=0.75, metadata={"unit": "unit of r", "help": "the universe is [-H, H]"})
+    samples: int = field(default=401, metadata={"help": "number of samples, odd, >= 3"})
 
     def __post_init__(self) -> None:
         width = _finite(self.half_width, "output universe half_width")
@@ -173,23 +174,18 @@ class MamdaniOptions:
             `OutputUniverse.covering(output)` with 401 samples.
     """
 
-    and_operator: FuzzyAnd = FuzzyAnd.MIN
-    implication: Implication = Implication.MIN
-    aggregation: Aggregation = Aggregation.MAX
-    defuzzification: Defuzzification = Defuzzification.CENTROID
-    universe: OutputUniverse | None = None
+    and_operator: FuzzyAnd = field(default=FuzzyAnd.MIN, metadata={"help": "t-norm of a rule's two antecedents"})
+    implication: Implication = field(default=Implication.MIN, metadata={
+        "help": "how a rule's strength shapes its output set: clip (min) or scale (product)"})
+    aggregation: Aggregation = field(default=Aggregation.MAX, metadata={
+        "help": "how the implied output sets combine"})
+    defuzzification: Defuzzification = field(default=Defuzzification.CENTROID, metadata={
+        "help": "centroid with trapezoid weights, or the plain sample sum"})
+    universe: OutputUniverse | None = field(default=None, metadata={
+        "help": "sampled output universe of the centroid; none: wide enough for every output set, 401 samples"})
 
     def __post_init__(self) -> None:
-        for name, enum in (
-            ("and_operator", FuzzyAnd),
-            ("implication", Implication),
-            ("aggregation", Aggregation),
-            ("defuzzification", Defuzzification),
-        ):
-            value = getattr(self, name)
-            if not isinstance(value, enum):
-                choices = ", ".join(f"{enum.__name__}.{m.name}" for m in enum)
-                raise ValueError(f"MamdaniOptions.{name} must be one of {choices}, got {value!r}")
+        check_enum_fields(self)
         if self.universe is not None and not isinstance(self.universe, OutputUniverse):
             raise ValueError("MamdaniOptions.universe must be an OutputUniverse or None")
 

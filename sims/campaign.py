@@ -120,7 +120,7 @@ def _campaign(args: argparse.Namespace) -> Campaign:
     if args.scenarios is not None:
         scenarios += load_scenarios(args.scenarios)
     if args.duration is not None:
-        scenarios = [replace(s, duration_s=args.duration) for s in scenarios]
+        scenarios = [s.changed({"duration": args.duration}) for s in scenarios]
     campaign = Campaign(tuple(scenarios), args.controllers, runs=args.runs, seed=args.campaign_seed)
     for scenario in campaign.scenarios:  # settings a plant refuses (a lag shorter than the timestep, ...)
         QuadrotorPlant(options=scenario.config(FUZZY, 0).plant)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -32,8 +32,10 @@ class WhiteNoiseRollMoment:
     be small against the control authority; docs/reproduction/report.md measures stronger noise too.
     """
 
-    std: float = 1.1e-3  # N m, standard deviation of each held sample
-    sample_time: float = 0.01  # s
+    std: float = field(default=1.1e-3, metadata={
+        "unit": "N m", "help": "standard deviation of the white-noise roll moment m_x, held over each sample",
+        "flags": ("--disturbance-std",)})
+    sample_time: float = field(default=0.01, metadata={"unit": "s", "help": "how long each noise sample is held"})
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.std) and self.std >= 0.0):

@@ -14,8 +14,8 @@ import math
 import operator
 import time
 from collections import deque
-from dataclasses import dataclass
-from typing import Callable
+from dataclasses import dataclass, field, fields, replace
+from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
@@ -26,7 +26,7 @@ from sims.plant import PlantDivergedError, QuadrotorPlant
 from sims.result import FlightResult, Outcome
 from sims.trajectory import Reference
 
-__all__ = ["DivergenceLimits", "fly"]
+__all__ = ["DivergenceLimits", "FlightInputs", "Monitor", "fly"]
 
 
 @dataclass(frozen=True)
@@ -34,17 +34,76 @@ class DivergenceLimits:
     """When a flight counts as diverged (and stops): any bound crossed, or a non-finite state.
 
     A roll or pitch beyond 80 degrees means the attitude loop has lost the vehicle (the Eq. 6 kinematics
-    are singular at 90); a position error beyond 10 m is the spiral's whole radius.
+    are singular at 90); a position error beyond 10 m is the spiral's whole radius. ``check`` is the one
+    divergence test: the flight loop and the dm_env and Gymnasium environments all call it.
     """
 
-    max_tilt: float = math.radians(80.0)  # rad, |phi| or |theta|
-    max_position_error: float = 10.0  # m, Euclidean distance from the reference
+    max_tilt: float = field(default=math.radians(80.0), metadata={
+        "unit": "rad", "help": "largest |phi| or |theta| before the flight counts as diverged"})
+    max_position_error: float = field(default=10.0, metadata={
+        "unit": "m", "help": "largest distance from the reference before the flight counts as diverged"})
 
     def __post_init__(self) -> None:
-        if not (0.0 < self.max_tilt <= math.pi / 2):
+        if not (isinstance(self.max_tilt, (int, float)) and 0.0 < self.max_tilt <= math.pi / 2):
             raise ValueError(f"max_tilt must be in (0, pi/2] rad, got {self.max_tilt!r}")
-        if not (self.max_position_error > 0.0):
-            raise ValueError(f"max_position_error must be > 0 m, got {self.max_position_error!r}")
+        if not (isinstance(self.max_position_error, (int, float)) and math.isfinite(self.max_position_error)
+                and self.max_position_error > 0.0):
+            raise ValueError(f"max_position_error must be a positive finite number of m, got "
+                             f"{self.max_position_error!r}")
+
+    def check(self, state: State, target: Sequence[float]) -> str | None:
+        """None while ``state`` is within the limits around the reference position ``target`` (m), else why not."""
+        values = (state.x, state.y, state.z, state.vx, state.vy, state.vz, state.phi, state.theta, state.psi,
+                  state.p, state.q, state.r)
+        if not all(math.isfinite(v) for v in values):
+            return "non-finite state"
+        limit = self.max_tilt
+        if abs(state.phi) > limit or abs(state.theta) > limit:
+            return (f"tilt beyond {math.degrees(limit):.0f} deg (phi {state.phi:.2f}, theta {state.theta:.2f} rad)")
+        error = math.dist((state.x, state.y, state.z), target)
+        if error > self.max_position_error:
+            return f"position error {error:.1f} m beyond {self.max_position_error:g} m"
+        return None
+
+
+@dataclass(frozen=True)
+class FlightInputs:
+    """What acts on a flight besides the controller, one row per control period (see ``fly``).
+
+    Attributes (n = number of periods):
+      disturbance_torque: (n, 3) body torques m_b in N m (the paper's m_x is column 0); None: none.
+      measurement_noise: (n, 12) noise added to the true state (``models.STATE_NAMES`` order) before the
+        controller sees it; None: perfect measurements. The result records the true state.
+      control_delay: periods between a measurement and the rotors flying the command computed from it;
+        until the first command arrives the rotors hold the hover command (U1 = m g, U2..U4 = 0).
+      wind_velocity: (n, 3) inertial wind in m/s (``QuadrotorPlant.step``); None: still air.
+    """
+
+    disturbance_torque: np.ndarray | None = None
+    measurement_noise: np.ndarray | None = None
+    control_delay: int = 0
+    wind_velocity: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        delay = self.control_delay
+        if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
+            raise ValueError(f"control_delay must be a whole number of periods >= 0, got {delay!r}")
+
+    def check(self, n: int) -> None:
+        """Raises ``ValueError`` unless every array has ``n`` rows of the right width."""
+        for name, width in (("disturbance_torque", 3), ("measurement_noise", 12), ("wind_velocity", 3)):
+            value = getattr(self, name)
+            if value is not None and np.shape(value) != (n, width):
+                raise ValueError(f"{name} must have shape ({n}, {width}), got {np.shape(value)}")
+
+
+class Monitor(Protocol):
+    """Watches a flight as it flies (a live recording): ``log`` gets the periods flown since the last call."""
+
+    every: int  # periods between calls
+
+    def log(self, chunk: FlightResult) -> None:
+        """``chunk``: a ``FlightResult`` of the periods since the previous call (``time`` absolute)."""
 
 
 def fly(
@@ -53,14 +112,13 @@ def fly(
     reference: Callable[[float], Reference],
     *,
     duration: float,
+    inputs: FlightInputs = FlightInputs(),
     initial_state: State | None = None,
-    disturbance_torque: np.ndarray | None = None,
-    measurement_noise: np.ndarray | None = None,
-    control_delay: int = 0,
-    wind_velocity: np.ndarray | None = None,
     limits: DivergenceLimits = DivergenceLimits(),
     progress: Callable[[int, int], None] | None = None,
+    monitor: Monitor | None = None,
     info: dict | None = None,
+    **legacy_inputs: Any,
 ) -> FlightResult:
     """Flies ``duration`` seconds and returns every control period's data.
 
@@ -68,30 +126,29 @@ def fly(
       plant: the MuJoCo plant; it is reset to ``initial_state`` (default: hovering at the reference's
         start position, at rest).
       controller: anything implementing ``acnfc.interface.Controller``; it is reset first.
-      reference: ``reference(t)`` for t in s.
+      reference: ``reference(t)`` for t in s (a ``sims.trajectory.Trajectory`` or any such callable).
       duration: flight time in s; rounded to whole control periods.
-      disturbance_torque: optional (n, 3) body torques, one row per control period (the paper's m_x).
-      measurement_noise: optional (n, 12) noise added to the true state (``models.STATE_NAMES`` order)
-        before the controller sees it, one row per period; the result records the true state.
-      control_delay: periods between a measurement and the rotors flying the command computed from it;
-        until the first command arrives the rotors hold the hover command (U1 = m g, U2..U4 = 0).
-      wind_velocity: optional (n, 3) inertial wind in m/s, one row per period (``QuadrotorPlant.step``).
-      limits: what counts as divergence.
+      inputs: disturbance, sensor noise, control delay and wind (``FlightInputs``; default: none).
+      limits: what counts as divergence (``DivergenceLimits.check``): only the plant's state crossing them,
+        a non-finite command or MuJoCo's own bad-state error end a flight as DIVERGED. An exception raised
+        by the controller is a bug and propagates with its traceback.
       progress: called as ``progress(done, total)`` every 100 periods and at the end.
-      info: copied into the result (what was flown: controller, critic, seed, ...).
+      monitor: gets the flight in chunks as it flies (``Monitor``), and the last chunk at the end.
+      info: copied into the result (what was flown: the configuration's flat form).
+      legacy_inputs: the ``FlightInputs`` fields as keywords (``disturbance_torque=``, ``control_delay=``, ...),
+        as earlier releases took them; they replace the same fields of ``inputs``.
     """
+    if legacy_inputs:
+        unknown = set(legacy_inputs) - {f.name for f in fields(FlightInputs)}
+        if unknown:
+            raise TypeError(f"fly() got unexpected keyword argument(s) {', '.join(sorted(unknown))}")
+        inputs = replace(inputs, **legacy_inputs)
     period = plant.control_period
     n = int(round(duration / period))
-    if disturbance_torque is None:
-        disturbance_torque = np.zeros((n, 3))
-    elif disturbance_torque.shape != (n, 3):
-        raise ValueError(f"disturbance_torque must have shape ({n}, 3), got {disturbance_torque.shape}")
-    if measurement_noise is not None and measurement_noise.shape != (n, 12):
-        raise ValueError(f"measurement_noise must have shape ({n}, 12), got {measurement_noise.shape}")
-    if wind_velocity is not None and wind_velocity.shape != (n, 3):
-        raise ValueError(f"wind_velocity must have shape ({n}, 3), got {wind_velocity.shape}")
-    if isinstance(control_delay, bool) or not isinstance(control_delay, int) or control_delay < 0:
-        raise ValueError(f"control_delay must be a whole number of periods >= 0, got {control_delay!r}")
+    inputs.check(n)
+    control_delay = inputs.control_delay
+    disturbance_torque = inputs.disturbance_torque if inputs.disturbance_torque is not None else np.zeros((n, 3))
+    measurement_noise, wind_velocity = inputs.measurement_noise, inputs.wind_velocity
 
     if initial_state is None:
         initial_state = State.hover(*reference(0.0).position)
@@ -101,12 +158,18 @@ def fly(
 
     times, states, ref_pos, ref_vel, att_ref, controls, speeds, clipped = [], [], [], [], [], [], [], []
     critic, rate, norm = [], [], []
+    lists = (times, states, ref_pos, ref_vel, att_ref, controls, speeds, clipped, critic, rate, norm)
     outcome, message, diverged_at = Outcome.COMPLETED, f"flew {n * period:g} s", None
-    max_tilt, max_error = limits.max_tilt, limits.max_position_error
+    check = limits.check
     torques = disturbance_torque.tolist()
     noise = measurement_noise.tolist() if measurement_noise is not None else None
     winds = wind_velocity.tolist() if wind_velocity is not None else None
     in_transit = deque([(plant.params.hover_thrust, 0.0, 0.0, 0.0)] * control_delay)
+    every = monitor.every if monitor is not None else 0
+    if monitor is not None and (isinstance(every, bool) or not isinstance(every, int) or every < 1):
+        raise ValueError(f"monitor.every must be a whole number of periods >= 1, got {every!r}")
+    logged = 0
+    isfinite = math.isfinite
 
     ref = reference(0.0)
     clock = time.perf_counter
@@ -130,6 +193,12 @@ def fly(
             rate.append(learning.learning_rate)
             norm.append(learning.consequent_norm)
         applied = command.controls
+        u1, u2, u3, u4 = applied
+        if not (isfinite(u1) and isfinite(u2) and isfinite(u3) and isfinite(u4)):
+            # The controller has lost the vehicle numerically: its divergence, not a user error.
+            outcome, message, diverged_at = Outcome.DIVERGED, f"non-finite command at t = {t:.2f} s", t
+            _drop_last(times, states, ref_pos, ref_vel, att_ref, controls, critic, rate, norm)
+            break
         if control_delay:
             in_transit.append(applied)
             applied = in_transit.popleft()
@@ -138,63 +207,68 @@ def fly(
                 clipped.append(plant.step_controls(applied, disturbance_torque=torques[k]))
             else:
                 clipped.append(plant.step_controls(applied, disturbance_torque=torques[k], wind_velocity=winds[k]))
-        except (PlantDivergedError, ValueError) as error:
-            # A non-finite command is the controller's divergence, not a user error.
+        except PlantDivergedError as error:
             outcome, message, diverged_at = Outcome.DIVERGED, str(error), t
             _drop_last(times, states, ref_pos, ref_vel, att_ref, controls, critic, rate, norm)
             break
         speeds.append(plant.rotor_speeds)
         state = plant.state
         ref = reference(t + period)  # next period's reference, also the divergence check's target
-        reason = _divergence(state, ref.position, max_tilt, max_error)
+        reason = check(state, ref.position)
         if reason is not None:
             outcome, message, diverged_at = Outcome.DIVERGED, f"{reason} at t = {t + period:.2f} s", t + period
             break
         if progress is not None and (k + 1) % 100 == 0:
             progress(k + 1, n)
+        if every and (k + 1) % every == 0:
+            monitor.log(_assemble(lists, logged, k + 1, disturbance_torque, measurement_noise, wind_velocity,
+                                  period, outcome, message, diverged_at, {}))
+            logged = k + 1
     if progress is not None:
         progress(len(times), n)
 
     count = len(times)
-    info = dict(info or {})
+    if monitor is not None and count > logged:
+        monitor.log(_assemble(lists, logged, count, disturbance_torque, measurement_noise, wind_velocity, period,
+                              outcome, message, diverged_at, {}))
+    result = _assemble(lists, 0, count, disturbance_torque, measurement_noise, wind_velocity, period, outcome,
+                       message, diverged_at, dict(info or {}))
     # Wall-clock time inside controller.step per period after the first: what the controller costs,
-    # without the plant.
-    info["controller_us_per_step"] = controller_seconds / max(count - 1, 1) * 1e6
-    true_state = np.array([_state_values(s) for s in states], dtype=float).reshape(count, 12)
+    # without the plant. Kept apart from ``info`` so that two flights of one configuration compare equal.
+    result.timing["controller_us_per_step"] = controller_seconds / max(count - 1, 1) * 1e6
+    return result
+
+
+def _assemble(lists: tuple[list, ...], start: int, stop: int, disturbance_torque: np.ndarray,
+              measurement_noise: np.ndarray | None, wind_velocity: np.ndarray | None, period: float,
+              outcome: Outcome, message: str, diverged_at: float | None, info: dict) -> FlightResult:
+    """The periods ``start:stop`` of the loop's lists as a ``FlightResult``."""
+    times, states, ref_pos, ref_vel, att_ref, controls, speeds, clipped, critic, rate, norm = lists
+    count = stop - start
+    true_state = np.array([_state_values(s) for s in states[start:stop]], dtype=float).reshape(count, 12)
+    learning = bool(critic)
     return FlightResult(
-        time=np.array(times, dtype=float),
+        time=np.array(times[start:stop], dtype=float),
         state=true_state,
-        reference_position=np.array(ref_pos, dtype=float).reshape(count, 3),
-        reference_velocity=np.array(ref_vel, dtype=float).reshape(count, 3),
-        attitude_reference=np.array(att_ref, dtype=float).reshape(count, 3),
-        controls=np.array(controls, dtype=float).reshape(count, 4),
-        rotor_speeds=np.array(speeds, dtype=float).reshape(count, 4),
-        rotors_saturated=np.array(clipped, dtype=int).reshape(count),
-        disturbance_torque=np.array(disturbance_torque[:count], dtype=float).reshape(count, 3),
-        critic_signal=np.array(critic, dtype=float).reshape(count, 6) if critic else None,
-        learning_rate=np.array(rate, dtype=float).reshape(count, 6) if rate else None,
-        consequent_norm=np.array(norm, dtype=float).reshape(count, 6) if norm else None,
+        reference_position=np.array(ref_pos[start:stop], dtype=float).reshape(count, 3),
+        reference_velocity=np.array(ref_vel[start:stop], dtype=float).reshape(count, 3),
+        attitude_reference=np.array(att_ref[start:stop], dtype=float).reshape(count, 3),
+        controls=np.array(controls[start:stop], dtype=float).reshape(count, 4),
+        rotor_speeds=np.array(speeds[start:stop], dtype=float).reshape(count, 4),
+        rotors_saturated=np.array(clipped[start:stop], dtype=int).reshape(count),
+        disturbance_torque=np.array(disturbance_torque[start:stop], dtype=float).reshape(count, 3),
+        critic_signal=np.array(critic[start:stop], dtype=float).reshape(count, 6) if learning else None,
+        learning_rate=np.array(rate[start:stop], dtype=float).reshape(count, 6) if learning else None,
+        consequent_norm=np.array(norm[start:stop], dtype=float).reshape(count, 6) if learning else None,
         outcome=outcome,
         message=message,
         diverged_at=diverged_at,
         control_period=period,
         info=info,
         # What the controller saw (the same noise rows it was given) and the wind, when present.
-        measured_state=true_state + measurement_noise[:count] if measurement_noise is not None else None,
-        wind_velocity=np.array(wind_velocity[:count], dtype=float) if wind_velocity is not None else None,
+        measured_state=true_state + measurement_noise[start:stop] if measurement_noise is not None else None,
+        wind_velocity=np.array(wind_velocity[start:stop], dtype=float) if wind_velocity is not None else None,
     )
-
-
-def _divergence(state: State, target: tuple[float, float, float], max_tilt: float, max_error: float) -> str | None:
-    values = (state.x, state.y, state.z, state.phi, state.theta, state.psi, state.p, state.q, state.r)
-    if not all(math.isfinite(v) for v in values):
-        return "non-finite state"
-    if abs(state.phi) > max_tilt or abs(state.theta) > max_tilt:
-        return f"tilt beyond {math.degrees(max_tilt):.0f} deg (phi {state.phi:.2f}, theta {state.theta:.2f} rad)"
-    error = math.dist((state.x, state.y, state.z), target)
-    if error > max_error:
-        return f"position error {error:.1f} m beyond {max_error:g} m"
-    return None
 
 
 _state_values = operator.attrgetter(*STATE_NAMES)

@@ -28,7 +28,7 @@ def rmse(result: FlightResult) -> np.ndarray:
 
 
 def summary(result: FlightResult) -> dict:
-    """The JSON-ready metrics of a flight (what ``--metrics`` writes)."""
+    """The JSON-ready metrics of a flight (``--metrics`` adds the configuration flown, ``result.info``)."""
     x, y, z = (float(v) for v in rmse(result))
     error = np.abs(result.position_error)
     max_x, max_y, max_z = (float(v) for v in error.max(axis=0)) if result.n_periods else (0.0, 0.0, 0.0)
@@ -42,6 +42,6 @@ def summary(result: FlightResult) -> dict:
         "rotor_saturation_periods": int(np.count_nonzero(result.rotors_saturated)),
         "rotor_saturation_time_s": float(np.count_nonzero(result.rotors_saturated) * result.control_period),
         "rotor_saturation_events": int(np.sum(result.rotors_saturated)),
+        "rmse_3d_m": float(np.sqrt(x * x + y * y + z * z)),
     }
-    data.update(result.info)
     return data

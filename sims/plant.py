@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from collections.abc import Sequence
 from typing import Any
@@ -56,14 +56,18 @@ class PlantDivergedError(RuntimeError):
 class PlantOptions:
     """Which of the paper's effects the plant includes (all on: Eqs. 3-5 as written)."""
 
-    drag: bool = True  # Eq. 4 air drag in f
-    gyroscopic: bool = True  # Jp Omega q, Jp Omega p and Jp Omega_dot of Eq. 5
-    control_period: float = 0.01  # s, zero-order-hold period of the rotor commands (the paper's step)
-    timestep: float | None = None  # s, MuJoCo step; None keeps the MJCF's (0.01 s, the paper's step)
+    drag: bool = field(default=True, metadata={"help": "Eq. 4 air drag in f"})
+    gyroscopic: bool = field(default=True, metadata={"help": "Jp Omega q, Jp Omega p and Jp Omega_dot of Eq. 5"})
+    control_period: float = field(default=0.01, metadata={
+        "unit": "s", "help": "zero-order-hold period of the rotor commands (the paper's step)"})
+    timestep: float | None = field(default=None, metadata={
+        "unit": "s", "help": "MuJoCo step; none keeps the MJCF's (0.01 s, the paper's step)"})
     # s, first-order rotor lag tau (Omega_dot = (Omega_cmd - Omega) / tau); None: rotors follow at once
     # (the paper). Must be >= the MuJoCo timestep: RK4's four samples per step cannot resolve a faster
     # exponential (at tau = timestep the thrust impulse of a step is off by 4e-4 relative; at a tenth, 70 %).
-    rotor_time_constant: float | None = None
+    rotor_time_constant: float | None = field(default=None, metadata={
+        "unit": "s", "help": "first-order rotor lag tau (0 or none: none; else at least the MuJoCo timestep)",
+        "flags": ("--rotor-time-constant",), "zero_is_none": True})
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.control_period) and self.control_period > 0.0):

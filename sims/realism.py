@@ -27,17 +27,24 @@ import numpy as np
 from models.params import QuadrotorParams
 from sims.wind import Wind
 
-__all__ = ["ModelMismatch", "Realism", "SensorNoise"]
+__all__ = ["MAX_CONTROL_DELAY", "ModelMismatch", "Realism", "SensorNoise"]
+
+#: The longest control delay accepted, in periods.
+MAX_CONTROL_DELAY = 1000
 
 
 @dataclass(frozen=True)
 class SensorNoise:
     """Independent zero-mean Gaussian noise on each measured state variable, a new sample every period."""
 
-    position_std: float = 0.0  # m, on x, y, z
-    velocity_std: float = 0.0  # m/s, on vx, vy, vz
-    attitude_std: float = 0.0  # rad, on phi, theta, psi
-    rate_std: float = 0.0  # rad/s, on p, q, r
+    position_std: float = field(default=0.0, metadata={
+        "unit": "m", "help": "sensor noise std on x, y, z", "flags": ("--position-noise",)})
+    velocity_std: float = field(default=0.0, metadata={
+        "unit": "m/s", "help": "sensor noise std on the velocity", "flags": ("--velocity-noise",)})
+    attitude_std: float = field(default=0.0, metadata={
+        "unit": "rad", "help": "sensor noise std on phi, theta, psi", "flags": ("--attitude-noise",)})
+    rate_std: float = field(default=0.0, metadata={
+        "unit": "rad/s", "help": "sensor noise std on p, q, r", "flags": ("--rate-noise",)})
 
     def __post_init__(self) -> None:
         for name in ("position_std", "velocity_std", "attitude_std", "rate_std"):
@@ -69,10 +76,16 @@ class ModelMismatch:
     thinks the vehicle heavier than it is.
     """
 
-    mass_error: float = 0.0  # fraction, e.g. 0.1 = the controller assumes 10 % more mass
-    inertia_error: float = 0.0  # fraction
-    mass_spread: float = 0.0  # fraction, half-width of the uniform per-run draw added to mass_error
-    inertia_spread: float = 0.0  # fraction
+    mass_error: float = field(default=0.0, metadata={
+        "unit": "", "help": "the controller assumes m (1 + F); e.g. 0.1: 10 % heavier than the plant",
+        "flags": ("--mass-error",)})
+    inertia_error: float = field(default=0.0, metadata={
+        "unit": "", "help": "the controller assumes I (1 + F)", "flags": ("--inertia-error",)})
+    mass_spread: float = field(default=0.0, metadata={
+        "unit": "", "help": "half-width of a uniform per-run draw added to the mass error", "flags": ("--mass-spread",)})
+    inertia_spread: float = field(default=0.0, metadata={
+        "unit": "", "help": "half-width of a uniform per-run draw added to the inertia error",
+        "flags": ("--inertia-spread",)})
 
     def __post_init__(self) -> None:
         for name in ("mass_error", "inertia_error", "mass_spread", "inertia_spread"):
@@ -81,10 +94,11 @@ class ModelMismatch:
         for name in ("mass_spread", "inertia_spread"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"ModelMismatch.{name} must be >= 0, got {getattr(self, name)!r}")
-        for error, spread in (("mass_error", "mass_spread"), ("inertia_error", "inertia_spread")):
-            if getattr(self, error) - getattr(self, spread) <= -1.0:
-                raise ValueError(f"ModelMismatch.{error} - {spread} must be > -1 (a positive assumed value), got "
-                                 f"{getattr(self, error)} and {getattr(self, spread)}")
+        for what, error, spread in (("mass", self.mass_error, self.mass_spread),
+                                    ("inertia", self.inertia_error, self.inertia_spread)):
+            if error - spread <= -1.0:
+                raise ValueError(f"{what}_error {error:g} (less {what}_spread {spread:g}) would make the controller "
+                                 f"assume a {what} of zero or less: it must stay above -1 (-100 %)")
 
     @property
     def active(self) -> bool:
@@ -108,14 +122,24 @@ class ModelMismatch:
 class Realism:
     """The effects between the plant and the controller (and the wind); the default adds nothing."""
 
-    sensor_noise: SensorNoise = field(default_factory=SensorNoise)
-    control_delay: int = 0  # control periods between a measurement and the rotors' response to it
-    mismatch: ModelMismatch = field(default_factory=ModelMismatch)
-    wind: Wind = field(default_factory=Wind)
+    sensor_noise: SensorNoise = field(default_factory=SensorNoise, metadata={
+        "help": "white Gaussian noise on what the controller measures"})
+    control_delay: int = field(default=0, metadata={
+        "unit": "periods", "help": "control periods between a measurement and the rotors flying its command",
+        "flags": ("--control-delay",)})
+    mismatch: ModelMismatch = field(default_factory=ModelMismatch, metadata={
+        "help": "how the mass and inertia the controller assumes differ from the plant's"})
+    wind: Wind = field(default_factory=Wind, metadata={"help": "steady wind and Dryden gusts"})
 
     def __post_init__(self) -> None:
         if isinstance(self.control_delay, bool) or not isinstance(self.control_delay, int) or self.control_delay < 0:
             raise ValueError(f"control_delay must be a whole number of control periods >= 0, got {self.control_delay!r}")
+        if self.control_delay > MAX_CONTROL_DELAY:
+            raise ValueError(f"control_delay {self.control_delay} periods is more than {MAX_CONTROL_DELAY} "
+                             f"(10 s at the paper's 0.01 s period): no controller can fly that")
+        for name, kind in (("sensor_noise", SensorNoise), ("mismatch", ModelMismatch), ("wind", Wind)):
+            if not isinstance(getattr(self, name), kind):
+                raise ValueError(f"Realism.{name} must be a {kind.__name__}, got {getattr(self, name)!r}")
 
     @property
     def active(self) -> bool:

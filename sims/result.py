@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -17,7 +17,7 @@ class Outcome(enum.Enum):
     DIVERGED = "diverged"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FlightResult:
     """A flight sampled once per control period; row k is the period starting at ``time[k]``.
 
@@ -33,9 +33,14 @@ class FlightResult:
       critic_signal, learning_rate, consequent_norm: (n, 6) per-axis learning diagnostics in
         ``acnfc.interface.AXIS_ORDER``; None for controllers that do not learn.
       outcome: COMPLETED, or DIVERGED with ``message`` and ``diverged_at`` (s) saying when and why.
-      info: what was flown (controller, critic, disturbance, seed, options), for metrics and recordings.
+      info: what was flown (the configuration's flat form, ``sims.options.flatten``), for metrics and
+        recordings; nothing in it depends on how fast the machine is.
       measured_state: (n, 12) the state the controller was given, with sensor noise; None without noise.
       wind_velocity: (n, 3) inertial wind over each period, m/s; None in still air.
+      timing: wall-clock figures (controller cost per step, wall time, warm-up); not compared by ``==``.
+
+    Two results compare equal when every array is identical (NaN equal to NaN) and the outcome, message
+    and info agree: the same configuration and seed fly to equal results.
     """
 
     time: np.ndarray
@@ -57,6 +62,25 @@ class FlightResult:
     info: dict = field(default_factory=dict)
     measured_state: np.ndarray | None = None
     wind_velocity: np.ndarray | None = None
+    timing: dict = field(default_factory=dict, compare=False)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, FlightResult):
+            return NotImplemented
+        for f in fields(self):
+            if not f.compare:
+                continue
+            a, b = getattr(self, f.name), getattr(other, f.name)
+            if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+                if a is None or b is None or a.shape != b.shape or a.dtype != b.dtype:
+                    return False
+                if not np.array_equal(a, b, equal_nan=a.dtype.kind == "f"):
+                    return False
+            elif a != b:
+                return False
+        return True
+
+    __hash__ = None  # type: ignore[assignment]  # mutable arrays inside
 
     @property
     def n_periods(self) -> int:

@@ -23,12 +23,14 @@ stationary distribution: the gusts are statistically the same at t = 0 as at t =
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+
+from sims.options import Choice
 import scipy.linalg
 
-__all__ = ["DrydenGust", "Wind"]
+__all__ = ["DrydenGust", "LowAltitudeGust", "Wind"]
 
 _FEET = 0.3048  # m per ft
 
@@ -37,9 +39,12 @@ _FEET = 0.3048  # m per ft
 class DrydenGust:
     """Dryden turbulence: intensities and length scales of the longitudinal (x), lateral (y), vertical (z) gusts."""
 
-    intensity: tuple[float, float, float] = (1.0, 1.0, 0.5)  # m/s, sigma_u, sigma_v, sigma_w
-    length_scale: tuple[float, float, float] = (60.0, 60.0, 10.0)  # m, L_u, L_v, L_w
-    airspeed: float = 5.0  # m/s, V: how fast the vehicle moves through the frozen field
+    intensity: tuple[float, float, float] = field(default=(1.0, 1.0, 0.5), metadata={
+        "unit": "m/s", "help": "gust standard deviations sigma_u, sigma_v, sigma_w (world x, y, z)"})
+    length_scale: tuple[float, float, float] = field(default=(60.0, 60.0, 10.0), metadata={
+        "unit": "m", "help": "gust length scales L_u, L_v, L_w"})
+    airspeed: float = field(default=5.0, metadata={
+        "unit": "m/s", "help": "V: how fast the vehicle moves through the frozen gust field"})
 
     def __post_init__(self) -> None:
         if len(self.intensity) != 3 or not all(math.isfinite(s) and s >= 0.0 for s in self.intensity):
@@ -151,15 +156,58 @@ def _draw(covariance: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class LowAltitudeGust:
+    """MIL-F-8785C low-altitude Dryden turbulence given by the mean wind speed at 20 ft (``DrydenGust.low_altitude``).
+
+    The parameters a user knows (W20, altitude, airspeed); ``dryden`` gives the intensities and length scales.
+    """
+
+    w20: float = field(default=7.7, metadata={
+        "unit": "m/s", "help": "mean wind speed at 20 ft (light turbulence 7.7, moderate 15.4); 0: no gusts",
+        "flags": ("--gust-w20",)})
+    altitude: float = field(default=10.0, metadata={
+        "unit": "m", "help": "altitude for the Dryden length scales (3.048 to 304.8)", "flags": ("--gust-altitude",)})
+    airspeed: float = field(default=5.0, metadata={
+        "unit": "m/s", "help": "V: how fast the vehicle moves through the frozen gust field"})
+
+    def __post_init__(self) -> None:
+        self.dryden  # the specification's own checks, with their messages
+
+    @property
+    def dryden(self) -> DrydenGust:
+        """The Dryden intensities and length scales of this W20 and altitude."""
+        return DrydenGust.low_altitude(self.w20, self.altitude, self.airspeed)
+
+    @property
+    def intensity(self) -> tuple[float, float, float]:
+        """sigma_u, sigma_v, sigma_w in m/s."""
+        return self.dryden.intensity
+
+    def samples(self, n: int, period: float, rng: np.random.Generator) -> np.ndarray:
+        """(n, 3) gust velocities in m/s (``DrydenGust.samples``)."""
+        return self.dryden.samples(n, period, rng)
+
+
+@dataclass(frozen=True)
 class Wind:
     """World-frame wind: a steady velocity plus optional Dryden gusts."""
 
-    steady: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m/s, inertial (x, y, z)
-    gust: DrydenGust | None = None
+    steady: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0), metadata={
+        "unit": "m/s", "help": "steady wind velocity, inertial frame (acts through Eq. 4's drag)",
+        "flags": ("--wind",)})
+    gust: LowAltitudeGust | DrydenGust | None = field(default=None, metadata={
+        "help": "Dryden turbulence: none, low-altitude (from W20) or dryden (intensities and length scales)",
+        "choice": Choice({"none": None, "low-altitude": LowAltitudeGust, "dryden": DrydenGust},
+                         tag_of=lambda g: "none" if g is None else ("low-altitude" if isinstance(g, LowAltitudeGust)
+                                                                    else "dryden"),
+                         implicit=True),
+        "flags": ("--gust",)})
 
     def __post_init__(self) -> None:
         if len(self.steady) != 3 or not all(math.isfinite(v) for v in self.steady):
             raise ValueError(f"steady wind needs 3 finite m/s values, got {self.steady!r}")
+        if self.gust is not None and not isinstance(self.gust, (LowAltitudeGust, DrydenGust)):
+            raise ValueError(f"gust must be a LowAltitudeGust, a DrydenGust or None, got {self.gust!r}")
 
     @property
     def calm(self) -> bool:

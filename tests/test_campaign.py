@@ -22,7 +22,7 @@ from sims.montecarlo.scenarios import PRESETS, load_scenarios
 from sims.montecarlo.statistics import summarise, summary_text
 from sims.montecarlo.store import CampaignStore
 
-SHORT = replace(PRESETS["paper-disturbed"], duration_s=1.0)
+SHORT = PRESETS["paper-disturbed"].changed({"duration": 1.0})
 
 
 def small(runs=2, scenarios=(SHORT,), **kwargs):
@@ -77,7 +77,7 @@ def test_the_ray_backend_gives_the_same_results_on_a_local_instance(tmp_path):
 
 # ------------------------------------------------------------------------------------------ the table
 def test_the_table_holds_every_run_with_metrics_and_scenario_settings(tmp_path):
-    lag = replace(SHORT, name="lag", rotor_time_constant_s=0.02, mass_spread=0.1)
+    lag = SHORT.changed({"plant.rotor_time_constant": 0.02, "realism.mismatch.mass_spread": 0.1}, name="lag")
     out = run_campaign(small(runs=2, scenarios=(SHORT, lag)), tmp_path / "c", jobs=1)
     table = pq.read_table(tmp_path / "c" / "runs.parquet")
     assert table.num_rows == 8
@@ -85,7 +85,7 @@ def test_the_table_holds_every_run_with_metrics_and_scenario_settings(tmp_path):
     rows = table.to_pylist()
     assert [r["scenario"] for r in rows] == ["paper-disturbed"] * 4 + ["lag"] * 4
     assert all(r["status"] == "completed" and r["rmse_x_m"] > 0 for r in rows)
-    assert {r["rotor_time_constant_s"] for r in rows} == {0.0, 0.02}
+    assert {r["plant.rotor_time_constant"] for r in rows} == {None, 0.02}  # none: no rotor lag
     drawn = [r["mass_error_drawn"] for r in rows if r["scenario"] == "lag"]
     assert all(abs(d) <= 0.1 for d in drawn) and drawn[0] == drawn[2]  # same seed index, same draw for both critics
     summary = (tmp_path / "c" / "summary.md").read_text()
@@ -97,7 +97,7 @@ def test_the_table_holds_every_run_with_metrics_and_scenario_settings(tmp_path):
 
 # ------------------------------------------------------------------------------- failures do not stop it
 def test_a_diverging_run_is_recorded_and_the_campaign_goes_on(tmp_path):
-    literal = replace(SHORT, name="literal", variant="literal")  # the literal reading diverges within a second
+    literal = SHORT.changed({"controller.cascade": "literal"}, name="literal")  # the literal reading diverges within a second
     out = run_campaign(small(runs=2, scenarios=(literal, SHORT)), tmp_path / "c", jobs=2, figures=False)
     by_scenario = {}
     for row in out.rows:
@@ -110,14 +110,14 @@ def test_a_diverging_run_is_recorded_and_the_campaign_goes_on(tmp_path):
 
 
 def test_a_run_that_raises_is_recorded_with_its_error(tmp_path, monkeypatch):
-    real = runs.run_spiral
+    real = runs.run_flight
 
     def flaky(config):
         if config.seed == run_seed(0, 1, "paper-disturbed"):
             raise RuntimeError("boom in the plant")
         return real(config)
 
-    monkeypatch.setattr(runs, "run_spiral", flaky)
+    monkeypatch.setattr(runs, "run_flight", flaky)
     out = run_campaign(small(runs=3), tmp_path / "c", jobs=1, figures=False)
     errors = [r for r in out.rows if r["status"] == "error"]
     assert [r["index"] for r in errors] == [1, 1]
@@ -188,7 +188,7 @@ def test_resume_after_ctrl_c_and_after_sigkill_flies_only_what_is_missing(tmp_pa
     assert len(ids) == len(set(ids)) == 24  # nothing flown twice, the cut line dropped
     assert ids[:len(after_interrupt)] == after_interrupt  # finished runs kept as they were
 
-    reference = run_campaign(small(runs=12, scenarios=(replace(PRESETS["paper-disturbed"], duration_s=8.0),)),
+    reference = run_campaign(small(runs=12, scenarios=(PRESETS["paper-disturbed"].changed({"duration": 8.0}),)),
                                 tmp_path / "reference", jobs=1, figures=False)
     table = pq.read_table(folder / "runs.parquet").to_pylist()
     assert results(table) == results(reference.rows)
@@ -214,11 +214,11 @@ def test_the_journal_tolerates_a_cut_last_line_and_resume_checks_the_campaign(tm
 
 
 def test_retry_errors_flies_recorded_errors_again(tmp_path, monkeypatch):
-    real = runs.run_spiral
-    monkeypatch.setattr(runs, "run_spiral", lambda config: (_ for _ in ()).throw(RuntimeError("transient")))
+    real = runs.run_flight
+    monkeypatch.setattr(runs, "run_flight", lambda config: (_ for _ in ()).throw(RuntimeError("transient")))
     first = run_campaign(small(runs=1), tmp_path / "c", jobs=1, figures=False)
     assert {r["status"] for r in first.rows} == {"error"}
-    monkeypatch.setattr(runs, "run_spiral", real)
+    monkeypatch.setattr(runs, "run_flight", real)
     again = run_campaign(small(runs=1), tmp_path / "c", jobs=1, figures=False, resume=True)
     assert again.flown == 0
     fixed = run_campaign(small(runs=1), tmp_path / "c", jobs=1, figures=False, resume=True, retry_errors=True)
@@ -273,8 +273,8 @@ def test_scenario_files_define_scenarios_and_grids(tmp_path):
         "slow-rotors", "noise/control_delay_periods=0,position_noise_m=0.0",
         "noise/control_delay_periods=0,position_noise_m=0.002", "noise/control_delay_periods=1,position_noise_m=0.0",
         "noise/control_delay_periods=1,position_noise_m=0.002"]
-    assert scenarios[0].rotor_time_constant_s == 0.03 and scenarios[0].disturbance_std_nm > 0
-    assert scenarios[4].disturbance_std_nm == 0.0 and scenarios[4].duration_s == 5.0
+    assert scenarios[0].flight.plant.rotor_time_constant == 0.03 and scenarios[0].flight.disturbance is not None
+    assert scenarios[4].flight.disturbance is None and scenarios[4].flight.duration == 5.0
     assert scenarios[4].config("acnfc-pd", 1).realism.control_delay == 1
     for text, match in (('[[scenario]]\nname = "a"\nwindy = 3\n', "unknown setting.*windy"),
                         ('[[scenario]]\nrotor_time_constant_s = 0.1\n', "has no name"),

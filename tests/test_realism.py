@@ -28,7 +28,7 @@ HOVER = PARAMS.hover_rotor_speed
 def test_every_option_is_off_by_default():
     assert PlantOptions().rotor_time_constant is None
     assert not Realism().active and Wind().calm and not SensorNoise().active and not ModelMismatch().active
-    assert "realism" not in SpiralConfig().describe()
+    assert not SpiralConfig().flight_config().realism.active
 
 
 def test_zero_wind_zero_noise_and_no_delay_are_bit_identical_to_the_paper_loop():
@@ -274,7 +274,7 @@ def test_a_mismatched_controller_flies_differently_and_the_draw_is_recorded():
     heavy = run_spiral(SpiralConfig(duration=2.0, realism=Realism(mismatch=ModelMismatch(mass_error=0.2))))
     assert not np.array_equal(paper.state, heavy.state)
     assert heavy.controls[0, 0] > paper.controls[0, 0]  # U1 = m (g + a_z) with the assumed m
-    assert heavy.info["realism"]["mismatch"]["mass_error_drawn"] == 0.2
+    assert heavy.info["drawn.mass_error"] == 0.2
 
 
 # ---------------------------------------------------------------------------------------------- seeding
@@ -292,18 +292,18 @@ def test_same_seed_same_flight_with_every_option_on():
     first, second = run_spiral(_config(11)), run_spiral(_config(11))
     for name in ("state", "controls", "rotor_speeds", "disturbance_torque", "critic_signal"):
         assert np.array_equal(getattr(first, name), getattr(second, name)), name
-    assert first.info["realism"] == second.info["realism"]
+    assert first.info == second.info and first == second
 
 
 def test_different_seeds_draw_different_noise_and_each_effect_has_its_own_stream():
     a, b = run_spiral(_config(11)), run_spiral(_config(12))
     assert not np.array_equal(a.disturbance_torque, b.disturbance_torque)
     assert not np.array_equal(a.state, b.state)
-    assert a.info["realism"]["mismatch"]["mass_error_drawn"] != b.info["realism"]["mismatch"]["mass_error_drawn"]
+    assert a.info["drawn.mass_error"] != b.info["drawn.mass_error"]
     # Switching sensor noise off changes neither the disturbance nor the drawn model error.
     quiet = run_spiral(_config(11, realism=Realism(mismatch=ALL.mismatch, wind=ALL.wind, control_delay=1)))
     assert np.array_equal(quiet.disturbance_torque, a.disturbance_torque)
-    assert quiet.info["realism"]["mismatch"]["mass_error_drawn"] == a.info["realism"]["mismatch"]["mass_error_drawn"]
+    assert quiet.info["drawn.mass_error"] == a.info["drawn.mass_error"]
 
 
 def test_invalid_realism_settings_are_refused_with_the_field_named():

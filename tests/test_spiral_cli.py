@@ -29,8 +29,12 @@ def test_short_flight_writes_recording_and_metrics(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "paper Table 8" in out and "completed" in out and str(recording) in out
     data = json.loads(metrics.read_text())
-    assert data["status"] == "completed" and data["critic"] == "fuzzy" and data["disturbance"] == "none"
-    assert data["duration_s"] == 2.0 and data["seed"] == 0
+    config = data["config"]  # the flight configuration's tree, nested (docs/configuration.md)
+    assert data["status"] == "completed" and config["controller"] == {"kind": "acnfc", "critic": "fuzzy",
+                                                                      "cascade": config["controller"]["cascade"]}
+    assert config["disturbance"] == "none" and config["duration"] == 2.0 and config["seed"] == 0
+    assert config["trajectory"] == {"kind": "spiral", "radius": 10.0, "angular_rate": 0.5, "climb_rate": 1.0,
+                                    "yaw": 0.0}
     assert set(data["rmse_m"]) == {"x", "y", "z"} and all(v > 0 for v in data["rmse_m"].values())
 
     rows = rows_by_entity(recording)
@@ -77,12 +81,13 @@ def test_divergence_exits_1_and_still_writes(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--duration", "-1"], "--duration: must be > 0"),
+    (["--duration", "-1"], "duration (--duration) must be a positive number of seconds, got -1.0"),
     (["--duration", "nan"], "must be finite"),
-    (["--critic", "fuzzy-ish"], "invalid choice"),
-    (["--controller", "pid", "--critic", "pd"], "--critic applies to --controller acnfc only"),
+    (["--critic", "fuzzy-ish"], "controller.critic (--critic) must be one of pd, fuzzy, got 'fuzzy-ish'"),
+    (["--controller", "pid", "--critic", "pd"],
+     "controller.critic (--critic) does not apply to controller = 'pid' (it applies to acnfc)"),
     (["--recording", "/nonexistent-folder/x.rrd"], "does not exist"),
-    (["--seed", "-3"], "must be >= 0"),
+    (["--seed", "-3"], "seed (--seed) must be a whole number from 0 to 2^63 - 1, got -3"),
     (["--duration", "0.001"], "shorter than one control period"),
     (["--duration", "1e9"], "longer than 3600 s"),
 ])
@@ -129,15 +134,15 @@ def test_realism_flags_reach_the_flight(tmp_path):
     assert spiral.main(SHORT + ["--no-recording", "--quiet", "--metrics", str(windy), "--wind", "3,0,0",
                                 "--control-delay", "1", "--rotor-time-constant", "0.02"]) in (0, 1)
     a, b = json.loads(plain.read_text()), json.loads(windy.read_text())
-    assert "realism" not in a
-    assert b["realism"]["wind"]["steady_m_s"] == [3.0, 0.0, 0.0]
-    assert b["realism"]["control_delay_periods"] == 1 and b["realism"]["rotor_time_constant_s"] == 0.02
+    assert a["config"]["realism"]["wind"]["steady"] == [0.0, 0.0, 0.0] and a["config"]["realism"]["control_delay"] == 0
+    assert b["config"]["realism"]["wind"]["steady"] == [3.0, 0.0, 0.0]
+    assert b["config"]["realism"]["control_delay"] == 1 and b["config"]["plant"]["rotor_time_constant"] == 0.02
     assert a["rmse_m"] != b["rmse_m"]
 
 
 @pytest.mark.parametrize("argv, message", [
     (["--rotor-time-constant", "0.001"], "shorter than the MuJoCo timestep"),
-    (["--wind", "1,2"], "three comma-separated numbers"),
+    (["--wind", "1,2"], "realism.wind.steady (--wind) needs 3 comma-separated numbers, got '1,2'"),
     (["--mass-error", "-1.5"], "mass_error"),
 ])
 def test_bad_realism_flags_exit_2(argv, message, capsys):

@@ -5,24 +5,36 @@ Every baseline implements ``acnfc.interface.Controller``; ``make_baseline(name)`
 
 from __future__ import annotations
 
+import enum
 import math
 
 from acnfc.interface import Controller
 from models.params import QuadrotorParams
 
-__all__ = ["BASELINES", "make_baseline"]
+__all__ = ["BASELINES", "Baseline", "make_baseline"]
+
+
+class Baseline(enum.Enum):
+    """The baseline controllers, by the name ``--controller`` takes."""
+
+    PID = "pid"  # cascaded PID, discrete pole placement on the hover model
+    GEOMETRIC = "geometric"  # Lee, Leok and McClamroch (2010), SE(3)
+    MPC = "mpc"  # linear MPC about hover, rotor limits exact (DAQP)
+
 
 #: Names accepted by ``make_baseline`` (and by ``python -m sims.spiral --controller``).
-BASELINES: tuple[str, ...] = ("pid", "geometric", "mpc")
+BASELINES: tuple[str, ...] = tuple(b.value for b in Baseline)
 
 
-def make_baseline(name: str, *, params: QuadrotorParams | None = None, control_period: float = 0.01) -> Controller:
+def make_baseline(name: str | Baseline, *, params: QuadrotorParams | None = None, control_period: float = 0.01) -> Controller:
     """The baseline controller called ``name`` for the vehicle ``params``, stepped every ``control_period`` s.
 
     Raises:
       ValueError: for a name not in ``BASELINES`` or a non-positive control period.
       ModuleNotFoundError: for ``"mpc"`` when its QP solver (the ``daqp`` package) is not installed.
     """
+    if isinstance(name, Baseline):
+        name = name.value
     if name not in BASELINES:
         raise ValueError(f"unknown baseline controller {name!r}; choose one of {', '.join(BASELINES)}")
     if not (isinstance(control_period, (int, float)) and math.isfinite(control_period) and control_period > 0.0):

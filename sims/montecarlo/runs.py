@@ -7,13 +7,13 @@ import os
 import socket
 import time
 import traceback
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
 from sims.metrics import rmse, summary as flight_summary
 from sims.montecarlo.scenarios import FUZZY, PD, PRESETS, ScenarioSpec, parse_flyer
-from sims.scenario import run_spiral
+from sims.run import run_flight
 
 AXES = ("x", "y", "z")
 
@@ -73,7 +73,7 @@ class Campaign:
     def definition(self) -> dict:
         """What must match for ``--resume`` (everything but the number of runs, which may grow)."""
         return {"campaign_seed": self.seed, "flyers": list(self.flyers),
-                "scenarios": [asdict(scenario) for scenario in self.scenarios]}
+                "scenarios": [{"name": scenario.name, **scenario.columns()} for scenario in self.scenarios]}
 
 
 def fly_run(spec: RunSpec) -> dict:
@@ -81,7 +81,7 @@ def fly_run(spec: RunSpec) -> dict:
     began = time.perf_counter()
     row = _row_head(spec)
     try:
-        result = run_spiral(spec.scenario.config(spec.flyer, spec.seed))
+        result = run_flight(spec.scenario.config(spec.flyer, spec.seed))
     except Exception as error:  # noqa: BLE001 - a campaign records the error and goes on
         row.update(status="error", message=f"{type(error).__name__}: {error}", error=traceback.format_exc())
     else:
@@ -93,10 +93,10 @@ def fly_run(spec: RunSpec) -> dict:
             row[f"rmse_{axis}_m"] = float(errors[i])
             row[f"max_abs_error_{axis}_m"] = data["max_abs_error_m"][axis]
         row["rotor_saturation_s"] = data["rotor_saturation_time_s"]
-        row["controller_us_per_step"] = data["controller_us_per_step"]
-        drawn = data.get("realism", {}).get("mismatch", {})
-        row["mass_error_drawn"] = drawn.get("mass_error_drawn")
-        row["inertia_error_drawn"] = drawn.get("inertia_error_drawn")
+        row["rmse_3d_m"] = data["rmse_3d_m"]
+        row["controller_us_per_step"] = result.timing["controller_us_per_step"]
+        row["mass_error_drawn"] = result.info.get("drawn.mass_error")
+        row["inertia_error_drawn"] = result.info.get("drawn.inertia_error")
     row["wall_s"] = time.perf_counter() - began
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     return row
@@ -120,7 +120,7 @@ def error_row(spec: RunSpec, message: str) -> dict:
 
 _HEAD_COLUMNS = ("run_id", "scenario", "flyer", "controller", "critic", "index", "seed", "status", "message",
                  "error")
-_METRIC_COLUMNS = ("diverged_at_s", "flown_s", *(f"rmse_{a}_m" for a in AXES),
+_METRIC_COLUMNS = ("diverged_at_s", "flown_s", *(f"rmse_{a}_m" for a in AXES), "rmse_3d_m",
                    *(f"max_abs_error_{a}_m" for a in AXES), "rotor_saturation_s", "controller_us_per_step",
                    "mass_error_drawn", "inertia_error_drawn")
 #: Columns that do not depend on where or how fast a run was flown (the backends must agree on these).

@@ -1,23 +1,33 @@
-"""Campaign scenarios: the flyers, ``ScenarioSpec`` and its presets, and scenario TOML files."""
+"""Campaign scenarios: the flyers, ``ScenarioSpec`` (a name and a ``FlightConfig``), presets, scenario TOML files.
+
+A scenario is everything of a flight but who flies it and the seed: its ``flight`` is a
+``sims.config.FlightConfig`` whose controller is replaced by each flyer's (an ACNFC flyer keeps the
+scenario's cascade options). Scenario files use the configuration's keys (docs/configuration.md): nested
+tables with ``kind`` for a choice (``trajectory = { kind = "circle", radius = 2.0 }``) or quoted dotted keys
+(``"realism.control_delay" = 1``); the flat keys of earlier releases (``duration_s``, ``control_delay_periods``,
+``disturbance_std_nm``, ...) are still read (``LEGACY_KEYS``).
+"""
 
 from __future__ import annotations
 
 import itertools
-import math
+import json
 import tomllib
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
+from acnfc.baselines import BASELINES, Baseline
 from acnfc.critics import Critic
-from sims.disturbance import DisturbanceKind, WhiteNoiseRollMoment
-from sims.plant import PlantOptions
-from sims.realism import ModelMismatch, Realism, SensorNoise
-from sims.scenario import CONTROLLERS, SpiralConfig, Start
-from sims.wind import DrydenGust, Wind
+from sims.config import ACNFCController, BaselineController, FlightConfig
+from sims.disturbance import WhiteNoiseRollMoment
+from sims.options import ConfigError, flatten, schema, unflatten
 
-#: What can fly in a campaign: the ACNFC with either critic, and the baseline controllers present.
-FLYERS: tuple[str, ...] = ("acnfc-fuzzy", "acnfc-pd") + tuple(name for name in CONTROLLERS if name != "acnfc")
+__all__ = ["FLYERS", "FUZZY", "LEGACY_KEYS", "PD", "PRESETS", "ScenarioSpec", "controller_of", "load_scenarios",
+           "parse_flyer"]
+
+#: What can fly in a campaign: the ACNFC with either critic, and the baseline controllers.
+FLYERS: tuple[str, ...] = ("acnfc-fuzzy", "acnfc-pd") + BASELINES
 FUZZY, PD = "acnfc-fuzzy", "acnfc-pd"
 
 
@@ -27,164 +37,207 @@ def parse_flyer(flyer: str) -> tuple[str, Critic | None]:
         critic = flyer.removeprefix("acnfc-")
         if critic in {c.value for c in Critic}:
             return "acnfc", Critic(critic)
-    elif flyer in CONTROLLERS and flyer != "acnfc":
+    elif flyer in BASELINES:
         return flyer, None
     raise ValueError(f"unknown controller {flyer!r}; choose from {', '.join(FLYERS)}")
 
 
+def controller_of(flyer: str, scenario_controller: Any) -> Any:
+    """The controller config of ``flyer`` in a scenario whose own controller is ``scenario_controller``."""
+    name, critic = parse_flyer(flyer)
+    if name == "acnfc":
+        if isinstance(scenario_controller, ACNFCController):
+            return replace(scenario_controller, critic=critic)
+        return ACNFCController(critic)
+    return BaselineController(Baseline(name))
+
+
+#: The paper's disturbed spiral (Table 9): the base of every scenario unless it says otherwise.
+PAPER_DISTURBED = FlightConfig(disturbance=WhiteNoiseRollMoment())
+
+
 @dataclass(frozen=True)
 class ScenarioSpec:
-    """One scenario of a campaign: the spiral plus realism options, as flat unit-named fields (0 = off).
-
-    The defaults are the paper's disturbed spiral (Table 9): a 40 s flight of Eq. 20 with the white-noise
-    roll moment and nothing else. Each field becomes a column of ``runs.parquet`` and a key of the
-    ``--scenarios`` TOML file.
-    """
+    """One scenario of a campaign: a name and the flight every flyer flies in it (its controller replaced)."""
 
     name: str = "paper-disturbed"
-    duration_s: float = 40.0
-    disturbance_std_nm: float = WhiteNoiseRollMoment().std  # white-noise m_x; 0: none (Table 8)
-    start: str = Start.REST.value
-    variant: str = "reproduction"  # ACNFC option set (sims.scenario.VARIANTS)
-    rotor_time_constant_s: float = 0.0  # first-order rotor lag; 0: none, else >= the 0.01 s timestep
-    position_noise_m: float = 0.0  # sensor noise standard deviations
-    velocity_noise_m_s: float = 0.0
-    attitude_noise_rad: float = 0.0
-    rate_noise_rad_s: float = 0.0
-    control_delay_periods: int = 0  # of 0.01 s
-    wind_x_m_s: float = 0.0  # steady wind, inertial frame
-    wind_y_m_s: float = 0.0
-    wind_z_m_s: float = 0.0
-    gust_w20_m_s: float = 0.0  # Dryden low-altitude turbulence from the wind speed at 20 ft; 0: none
-    gust_altitude_m: float = 10.0
-    gust_airspeed_m_s: float = 5.0
-    mass_error: float = 0.0  # the controllers assume m (1 + e); e = error + U(-spread, spread) per run
-    mass_spread: float = 0.0
-    inertia_error: float = 0.0
-    inertia_spread: float = 0.0
+    flight: FlightConfig = field(default_factory=lambda: PAPER_DISTURBED)
 
     def __post_init__(self) -> None:
-        if not self.name or any(c in self.name for c in "\n\t"):
-            raise ValueError(f"scenario name must be a non-empty single line, got {self.name!r}")
-        self.config(FUZZY, 0)  # every field checked where it is used
+        if not isinstance(self.name, str) or not self.name or any(c in self.name for c in "\n\t|"):
+            raise ValueError(f"scenario name must be a non-empty single line without '|', got {self.name!r}")
+        if not isinstance(self.flight, FlightConfig):
+            raise ValueError(f"scenario flight must be a FlightConfig, got {self.flight!r}")
 
-    def config(self, flyer: str, seed: int) -> SpiralConfig:
-        """The ``SpiralConfig`` that ``flyer`` flies in this scenario with ``seed``."""
-        controller, critic = parse_flyer(flyer)
-        if self.rotor_time_constant_s < 0.0:
-            raise ValueError(f"rotor_time_constant_s must be >= 0 (0: off), got {self.rotor_time_constant_s}")
-        tau = self.rotor_time_constant_s or None
-        gust = (DrydenGust.low_altitude(self.gust_w20_m_s, self.gust_altitude_m, self.gust_airspeed_m_s)
-                if self.gust_w20_m_s else None)
-        realism = Realism(
-            sensor_noise=SensorNoise(self.position_noise_m, self.velocity_noise_m_s, self.attitude_noise_rad,
-                                     self.rate_noise_rad_s),
-            control_delay=self.control_delay_periods,
-            mismatch=ModelMismatch(self.mass_error, self.inertia_error, self.mass_spread, self.inertia_spread),
-            wind=Wind((self.wind_x_m_s, self.wind_y_m_s, self.wind_z_m_s), gust),
-        )
-        if self.disturbance_std_nm < 0.0:
-            raise ValueError(f"disturbance_std_nm must be >= 0, got {self.disturbance_std_nm}")
-        return SpiralConfig(
-            controller=controller, critic=critic or Critic.FUZZY, variant=self.variant, duration=self.duration_s,
-            disturbance=DisturbanceKind.WHITE_NOISE if self.disturbance_std_nm > 0.0 else DisturbanceKind.NONE,
-            noise=WhiteNoiseRollMoment(std=self.disturbance_std_nm or WhiteNoiseRollMoment().std),
-            seed=seed, start=Start(self.start), plant=PlantOptions(rotor_time_constant=tau), realism=realism)
+    def config(self, flyer: str, seed: int) -> FlightConfig:
+        """The ``FlightConfig`` that ``flyer`` flies in this scenario with ``seed``."""
+        return replace(self.flight, controller=controller_of(flyer, self.flight.controller), seed=seed)
+
+    def changed(self, settings: dict[str, Any], name: str | None = None) -> ScenarioSpec:
+        """A copy with some flat settings changed (``{"duration": 8.0}``)."""
+        return ScenarioSpec(name or self.name, unflatten(settings, FlightConfig, base=self.flight))
 
     def settings(self) -> dict:
-        """The fields that differ from the paper's disturbed spiral, for tables."""
-        base = ScenarioSpec()
-        return {f.name: getattr(self, f.name) for f in fields(self)
-                if f.name != "name" and getattr(self, f.name) != getattr(base, f.name)}
+        """The flat settings that differ from the paper's disturbed spiral (controller and seed aside)."""
+        base, ours = _scenario_keys(PAPER_DISTURBED), _scenario_keys(self.flight)
+        return {key: value for key, value in ours.items() if base.get(key) != value}
 
+    def columns(self) -> dict[str, Any]:
+        """Every flat setting of the scenario (controller and seed aside), for the campaign table."""
+        return _scenario_keys(self.flight)
+
+
+def _scenario_keys(config: FlightConfig) -> dict[str, Any]:
+    return {k: v for k, v in flatten(config).items() if not k.startswith("controller") and k != "seed"}
+
+
+def _preset(name: str, **settings: Any) -> ScenarioSpec:
+    return ScenarioSpec(name).changed(settings) if settings else ScenarioSpec(name)
+
+
+_NOISE = {"realism.sensor_noise.position_std": 0.002, "realism.sensor_noise.velocity_std": 0.005,
+          "realism.sensor_noise.attitude_std": 0.002, "realism.sensor_noise.rate_std": 0.01}
+_WIND = {"realism.wind.steady": (2.0, 0.0, 0.0), "realism.wind.gust": "low-altitude", "realism.wind.gust.w20": 7.7}
+_MISMATCH = {"realism.mismatch.mass_spread": 0.1, "realism.mismatch.inertia_spread": 0.2}
 
 #: Built-in scenarios: the paper's two cases, then one realism effect at a time on the disturbed spiral,
 #: each at a level the ACNFC mostly survives (docs/campaign.md), and all of them together.
 PRESETS: dict[str, ScenarioSpec] = {spec.name: spec for spec in (
-    ScenarioSpec("paper-nominal", disturbance_std_nm=0.0),
-    ScenarioSpec("paper-disturbed"),
-    ScenarioSpec("sensor-noise", position_noise_m=0.002, velocity_noise_m_s=0.005, attitude_noise_rad=0.002,
-                 rate_noise_rad_s=0.01),
-    ScenarioSpec("delay", control_delay_periods=1),
-    ScenarioSpec("rotor-lag", rotor_time_constant_s=0.015),
-    ScenarioSpec("wind", wind_x_m_s=2.0, gust_w20_m_s=7.7),
-    ScenarioSpec("mismatch", mass_spread=0.1, inertia_spread=0.2),
-    ScenarioSpec("all", position_noise_m=0.002, velocity_noise_m_s=0.005, attitude_noise_rad=0.002,
-                 rate_noise_rad_s=0.01, control_delay_periods=1, rotor_time_constant_s=0.015, wind_x_m_s=2.0,
-                 gust_w20_m_s=7.7, mass_spread=0.1, inertia_spread=0.2),
+    _preset("paper-nominal", disturbance="none"),
+    _preset("paper-disturbed"),
+    _preset("sensor-noise", **_NOISE),
+    _preset("delay", **{"realism.control_delay": 1}),
+    _preset("rotor-lag", **{"plant.rotor_time_constant": 0.015}),
+    _preset("wind", **_WIND),
+    _preset("mismatch", **_MISMATCH),
+    _preset("all", **_NOISE, **{"realism.control_delay": 1, "plant.rotor_time_constant": 0.015}, **_WIND,
+            **_MISMATCH),
 )}
 
 
+# -------------------------------------------------------------------------------------- legacy keys
+def _zero_off(key: str, on: dict[str, Any] | None = None) -> Callable[[Any], dict[str, Any]]:
+    def convert(value: Any) -> dict[str, Any]:
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and value == 0:
+            return {}
+        return (on or {}) | {key: value}
+    return convert
+
+
+#: Flat keys of earlier releases' scenario files -> the configuration keys they set (0 meant "off").
+LEGACY_KEYS: dict[str, Callable[[Any], dict[str, Any]]] = {
+    "duration_s": lambda v: {"duration": v},
+    "disturbance_std_nm": lambda v: ({"disturbance": "none"} if v == 0 else
+                                     {"disturbance": "white-noise", "disturbance.std": v}),
+    "variant": lambda v: {"controller.cascade": v},
+    "rotor_time_constant_s": lambda v: {"plant.rotor_time_constant": v},
+    "position_noise_m": lambda v: {"realism.sensor_noise.position_std": v},
+    "velocity_noise_m_s": lambda v: {"realism.sensor_noise.velocity_std": v},
+    "attitude_noise_rad": lambda v: {"realism.sensor_noise.attitude_std": v},
+    "rate_noise_rad_s": lambda v: {"realism.sensor_noise.rate_std": v},
+    "control_delay_periods": lambda v: {"realism.control_delay": v},
+    "gust_w20_m_s": _zero_off("realism.wind.gust.w20", {"realism.wind.gust": "low-altitude"}),
+    "mass_error": lambda v: {"realism.mismatch.mass_error": v},
+    "mass_spread": lambda v: {"realism.mismatch.mass_spread": v},
+    "inertia_error": lambda v: {"realism.mismatch.inertia_error": v},
+    "inertia_spread": lambda v: {"realism.mismatch.inertia_spread": v},
+}
+_LEGACY_WIND = ("wind_x_m_s", "wind_y_m_s", "wind_z_m_s")
+_LEGACY_GUST = {"gust_altitude_m": "realism.wind.gust.altitude", "gust_airspeed_m_s": "realism.wind.gust.airspeed"}
+
+
+def translate_legacy(table: dict[str, Any], base: FlightConfig) -> dict[str, Any]:
+    """``table`` with the flat keys of earlier releases replaced by the configuration keys they mean."""
+    out = {k: v for k, v in table.items()
+           if k not in LEGACY_KEYS and k not in _LEGACY_WIND and k not in _LEGACY_GUST}
+    for key, convert in LEGACY_KEYS.items():
+        if key in table:
+            out |= convert(table[key])
+    if any(key in table for key in _LEGACY_WIND):
+        steady = list(base.realism.wind.steady)
+        for i, key in enumerate(_LEGACY_WIND):
+            if key in table:
+                steady[i] = table[key]
+        out["realism.wind.steady"] = steady
+    gust_on = "realism.wind.gust" in out or base.realism.wind.gust is not None
+    for key, new in _LEGACY_GUST.items():
+        if key in table and gust_on:  # the altitude and airspeed of no gust meant nothing
+            out[new] = table[key]
+    return out
+
+
+# ---------------------------------------------------------------------------------------- scenario files
 def load_scenarios(path: Path) -> list[ScenarioSpec]:
     """Scenarios from a TOML file: ``[[scenario]]`` tables and ``[[grid]]`` Cartesian products.
 
     ``[[scenario]]``: ``name``, optional ``base`` (a preset name, default paper-disturbed), and any
-    ``ScenarioSpec`` field. ``[[grid]]``: ``name``, optional ``base``, and fields whose values are lists;
-    it expands to one scenario per combination, named ``name/field=value,field=value``.
+    configuration key (docs/configuration.md), nested or dotted. ``[[grid]]``: ``name``, optional ``base``, and
+    keys whose values are lists of values (for a vector key, a list of vectors); it expands to one scenario per
+    combination, named ``name/key=value,key=value``.
 
     Raises:
-      ValueError: naming the file and what is wrong in it.
+      ValueError: naming the file, the scenario and what is wrong in it.
     """
+    from sims.flight_cli import expand_waypoint_file, flatten_table
+
     try:
         data = tomllib.loads(path.read_text())
     except OSError as error:
         raise ValueError(f"cannot read scenario file {path}: {error.strerror}") from None
-    except tomllib.TOMLDecodeError as error:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
         raise ValueError(f"scenario file {path} is not valid TOML: {error}") from None
     unknown = set(data) - {"scenario", "grid"}
     if unknown:
         raise ValueError(f"scenario file {path}: unknown table(s) {', '.join(sorted(unknown))}; use [[scenario]] "
                          f"or [[grid]]")
-    names = {f.name for f in fields(ScenarioSpec)}
     out: list[ScenarioSpec] = []
+    vectors = {info.key for info in schema(FlightConfig) if _is_vector(info.type)}
 
     def build(table: dict, where: str) -> ScenarioSpec:
         table = dict(table)
+        name = table.pop("name")
         base_name = table.pop("base", "paper-disturbed")
         if base_name not in PRESETS:
             raise ValueError(f"{where}: unknown base {base_name!r}; choose from {', '.join(PRESETS)}")
-        bad = set(table) - names
-        if bad:
-            raise ValueError(f"{where}: unknown setting(s) {', '.join(sorted(bad))}; valid: "
-                             f"{', '.join(sorted(names - {'name'}))}")
+        base = PRESETS[base_name]
         try:
-            changes: dict[str, Any] = {key: _coerce(key, value, where) for key, value in table.items()}
-            return replace(PRESETS[base_name], **changes)
-        except ValueError as error:
+            settings = expand_waypoint_file(translate_legacy(table, base.flight), path.parent)
+            return base.changed(settings, name=name)
+        except (ConfigError, ValueError) as error:
             raise ValueError(f"{where}: {error}") from None
 
     for i, table in enumerate(data.get("scenario", [])):
         if "name" not in table:
             raise ValueError(f"scenario file {path}: [[scenario]] number {i + 1} has no name")
-        out.append(build(table, f"scenario file {path}, scenario {table['name']!r}"))
+        out.append(build(flatten_table(table), f"scenario file {path}, scenario {table['name']!r}"))
     for i, table in enumerate(data.get("grid", [])):
-        table = dict(table)
         if "name" not in table:
             raise ValueError(f"scenario file {path}: [[grid]] number {i + 1} has no name")
-        name = table.pop("name")
-        axes = {key: value for key, value in table.items() if isinstance(value, list)}
-        fixed = {key: value for key, value in table.items() if not isinstance(value, list)}
+        flat = flatten_table(table)
+        name = flat.pop("name")
+        axes = {key: value for key, value in flat.items() if _is_axis(key, value, vectors)}
+        fixed = {key: value for key, value in flat.items() if key not in axes}
         if not axes:
             raise ValueError(f"scenario file {path}, grid {name!r}: no list-valued setting to vary")
         for combination in itertools.product(*axes.values()):
             cell = dict(zip(axes, combination))
-            label = ",".join(f"{key}={value}" for key, value in cell.items())
+            label = ",".join(f"{key}={json.dumps(value) if isinstance(value, list) else value}"
+                             for key, value in cell.items())
             out.append(build(fixed | cell | {"name": f"{name}/{label}"}, f"scenario file {path}, grid {name!r}"))
     if not out:
         raise ValueError(f"scenario file {path} defines no [[scenario]] or [[grid]]")
     return out
 
 
-def _coerce(key: str, value: object, where: str) -> object:
-    kind = {f.name: f.type for f in fields(ScenarioSpec)}[key]
-    if kind == "str":
-        if not isinstance(value, str):
-            raise ValueError(f"{key} must be a string, got {value!r}")
-        return value
-    if kind == "int":
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ValueError(f"{key} must be a whole number, got {value!r}")
-        return value
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"{key} must be a finite number, got {value!r}")
-    return float(value)
+def _is_vector(hint: Any) -> bool:
+    import typing
+
+    return typing.get_origin(hint) is tuple or any(typing.get_origin(a) is tuple for a in typing.get_args(hint))
+
+
+def _is_axis(key: str, value: Any, vectors: set[str]) -> bool:
+    if not isinstance(value, list):
+        return False
+    if key in vectors:  # a vector's value is a list: a grid over vectors is a list of lists
+        return bool(value) and all(isinstance(v, list) for v in value)
+    return True

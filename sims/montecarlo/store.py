@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Iterable
 
 from sims.montecarlo.runs import _HEAD_COLUMNS, _METRIC_COLUMNS, Campaign, RunSpec
-from sims.montecarlo.scenarios import ScenarioSpec
 
 class CampaignStore:
     """A campaign folder: the append-only journal and the files rebuilt from it.
@@ -107,12 +105,18 @@ class CampaignStore:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        settings = {spec.name: asdict(spec) for spec in self.campaign.scenarios}
-        columns = [f.name for f in fields(ScenarioSpec) if f.name != "name"]
-        full = [row | {key: settings[row["scenario"]][key] for key in columns} for row in rows]
+        # Scenario settings as columns named by their configuration keys; a key that only some scenarios have
+        # (a trajectory's parameter) is null elsewhere. Numbers stay numbers; everything else is text
+        # (vectors as JSON lists), so that a column has one type whatever the scenarios hold.
+        settings = {spec.name: spec.columns() for spec in self.campaign.scenarios}
+        columns = list(dict.fromkeys(key for values in settings.values() for key in values))
+        numeric = {key for key in columns if all(_numeric(values.get(key)) for values in settings.values())}
+        full = [row | {key: _cell(settings[row["scenario"]].get(key), key in numeric) for key in columns}
+                for row in rows]
         names = [*_HEAD_COLUMNS, *_METRIC_COLUMNS, "wall_s", "worker", *columns]
-        types = {"index": pa.int64(), "seed": pa.int64(), "control_delay_periods": pa.int64()}
-        types |= {name: pa.string() for name in (*_HEAD_COLUMNS, "worker", "start", "variant") if name not in types}
+        types = {"index": pa.int64(), "seed": pa.int64()}
+        types |= {name: pa.string() for name in (*_HEAD_COLUMNS, "worker") if name not in types}
+        types |= {name: pa.string() for name in columns if name not in numeric}
         table = pa.Table.from_pylist(full, schema=pa.schema([(name, types.get(name, pa.float64())) for name in names]))
         path = self.folder / self.TABLE
         partial = path.with_suffix(".parquet.partial")
@@ -131,3 +135,15 @@ def journal_rows(folder: Path) -> int:
         except (ValueError, KeyError, TypeError):
             break
     return len(ids)
+
+
+def _numeric(value: object) -> bool:
+    return value is None or value == "none" or (isinstance(value, (int, float)) and not isinstance(value, bool))
+
+
+def _cell(value: object, numeric: bool) -> object:
+    if value is None or (numeric and value == "none"):
+        return None
+    if numeric:
+        return value
+    return json.dumps(value) if isinstance(value, list) else str(value)

@@ -1,0 +1,335 @@
+"""The command line of a single flight, shared by ``python -m sims.fly`` and ``python -m sims.spiral``.
+
+Every configuration flag is derived from ``sims.config.FlightConfig`` (``sims.options``): the dotted
+``--key`` of every field plus the short spellings users already type (``--critic``, ``--radius``,
+``--control-delay``, ...). ``--config FILE.toml`` reads the same keys as campaign scenarios; flags given on
+the command line override the file. Outputs: a Rerun recording (default ``recordings/<name>.rrd``, numbered
+rather than replacing an earlier one), a metrics JSON (``--metrics FILE`` or ``-`` for standard output).
+
+Exit status: 0 the flight completed, 1 it diverged (outputs written up to that moment), 2 bad arguments
+(one line on stderr, nothing written), 130 interrupted (nothing written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from sims.cli import ArgumentParser, OutputPathError, Progress, check_output_path, free_path
+from sims.config import FlightConfig, UserTrajectory
+from sims.options import ConfigError, OptionInfo, add_arguments, nest, overrides_from_args, schema, unflatten
+from sims.result import FlightResult, Outcome
+
+__all__ = ["FlightCommand", "config_options", "read_settings"]
+
+RECORDINGS = Path("recordings")
+
+GROUP_TITLES = {
+    "trajectory": "trajectory (docs/trajectories.md)",
+    "smooth_start": "trajectory (docs/trajectories.md)",
+    "controller": "controller (docs/acnfc.md, docs/baselines.md)",
+    "disturbance": "disturbance",
+    "plant": "plant (docs/plant.md)",
+    "realism": "realism (all off by default: the paper's case; docs/campaign.md)",
+    "start": "flight", "start_offset": "flight", "duration": "flight", "seed": "flight",
+    "limits": "divergence limits",
+}
+
+
+def config_options(*, trajectory: str | None = None) -> list[OptionInfo]:
+    """The configuration's options as flags: every key, each trajectory parameter also as ``--<parameter>``.
+
+    With ``trajectory`` given (``sims.spiral``), only that trajectory's parameters and no ``--trajectory``.
+    """
+    out = []
+    for info in schema(FlightConfig):
+        if info.key.startswith("trajectory."):
+            kinds = info.applies_to
+            if trajectory is not None and trajectory not in kinds:
+                continue
+            if trajectory is not None:
+                info = _only(info, trajectory)
+            name = info.key.split(".", 1)[1]
+            short = "--" + name.replace("_", "-")
+            legacy = ("--omega",) if name == "angular_rate" else ()  # sims.spiral's flag since the first release
+            info = _with_flags(info, (short, *legacy))
+        elif info.key == "trajectory" and trajectory is not None:
+            continue
+        out.append(info)
+    return out
+
+
+def _only(info: OptionInfo, kind: str) -> OptionInfo:
+    from dataclasses import replace
+
+    return replace(info, defaults=tuple((k, v) for k, v in info.defaults if k == kind))
+
+
+def _with_flags(info: OptionInfo, flags: tuple[str, ...]) -> OptionInfo:
+    from dataclasses import replace
+
+    return replace(info, flags=tuple(dict.fromkeys(info.flags + flags)))
+
+
+def read_settings(path: Path) -> dict[str, Any]:
+    """The flat settings of a TOML file: nested tables with ``kind`` for a choice, or quoted dotted keys.
+
+    Raises:
+      ConfigError: naming the file, if it cannot be read or is not TOML.
+    """
+    import tomllib
+
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as error:
+        raise ConfigError(f"cannot read config file {path}: {error.strerror}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        raise ConfigError(f"config file {path} is not valid TOML: {error}") from None
+    return flatten_table(data)
+
+
+def flatten_table(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested tables (``[trajectory] kind = "circle" radius = 2``) as flat dotted keys."""
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if key in ("kind", "preset") and prefix:
+            out[prefix[:-1]] = value
+        elif isinstance(value, dict):
+            out.update(flatten_table(value, prefix + key + "."))
+        else:
+            out[prefix + key] = value
+    return out
+
+
+def expand_waypoint_file(flat: dict[str, Any], base: Path | None = None) -> dict[str, Any]:
+    """Replaces ``trajectory.file`` (a waypoint CSV or TOML file, relative to ``base``) by the points it holds."""
+    if "trajectory.file" not in flat:
+        return flat
+    from sims.options import flatten
+    from sims.trajectory import Waypoints
+
+    flat = dict(flat)
+    path = Path(flat.pop("trajectory.file"))
+    if base is not None and not path.is_absolute():
+        path = base / path
+    if flat.setdefault("trajectory", "waypoints") != "waypoints":
+        raise ConfigError(f"trajectory.file (--waypoints) is a waypoint file: it needs trajectory = waypoints, not "
+                          f"{flat['trajectory']!r}")
+    try:
+        waypoints = Waypoints.from_file(path)
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
+    loaded = {k: v for k, v in flatten(waypoints, "trajectory.").items()}
+    return loaded | flat  # keys given beside the file (speed, ...) win
+
+
+@dataclass
+class Outputs:
+    """Where a flight's outputs go, checked before anything is flown."""
+
+    recording: Path | None
+    make_recordings_folder: bool
+    metrics: Path | None  # None: no metrics; Path("-"): standard output
+
+
+class FlightCommand:
+    """A flight command: its parser, config, outputs and report (``sims.fly`` and ``sims.spiral`` configure it).
+
+    Args:
+      prog: the command's name in messages.
+      description, epilog: ``--help`` text.
+      trajectory: a fixed trajectory kind (``spiral``) or None for ``--trajectory``.
+      default_name: the default recording's stem from the config (``spiral-fuzzy``).
+      report: the printed summary of a flight.
+    """
+
+    def __init__(self, prog: str, description: str, epilog: str, *, trajectory: str | None,
+                 default_name: Callable[[FlightConfig], str],
+                 report: Callable[[FlightResult, FlightConfig, Outputs], str]) -> None:
+        self.trajectory = trajectory
+        self.default_name = default_name
+        self.report = report
+        self.options = config_options(trajectory=trajectory)
+        self.parser = ArgumentParser(prog=prog, description=description, epilog=epilog)
+        self.parser.add_argument("--config", type=Path, metavar="FILE.toml",
+                                 help="read the flight's settings from a TOML file (the keys of campaign scenarios, "
+                                      "docs/configuration.md); flags on the command line override it")
+        if trajectory is None:
+            self.parser.add_argument("--waypoints", type=Path, metavar="FILE",
+                                     help="fly a minimum-snap path through the waypoints of a CSV (t,x,y,z[,yaw] or "
+                                          "x,y,z[,yaw]) or TOML file (implies --trajectory waypoints)")
+        self.dests = add_arguments(self.parser, self.options, group_titles=GROUP_TITLES)
+        output = self.parser.add_argument_group("output")
+        output.add_argument("--recording", type=Path, metavar="PATH",
+                            help="Rerun file to write (default recordings/<trajectory>-<controller>.rrd, numbered "
+                                 "-2, -3, ... rather than replacing an earlier one)")
+        output.add_argument("--no-recording", action="store_true", help="do not write a recording")
+        output.add_argument("--metrics", type=Path, metavar="PATH",
+                            help="also write the metrics as JSON here ('-': standard output)")
+        output.add_argument("--overwrite", action="store_true",
+                            help="allow --recording / --metrics to replace existing files")
+        output.add_argument("--quiet", action="store_true", help="print nothing but errors (and --metrics -)")
+
+    # ---------------------------------------------------------------------------------------- parsing
+    def config(self, args: argparse.Namespace) -> FlightConfig:
+        """The flight configuration the arguments describe (``ConfigError`` naming the flag if not)."""
+        flat: dict[str, Any] = {}
+        if args.config is not None:
+            flat = expand_waypoint_file(read_settings(args.config), args.config.parent)
+            if self.trajectory is not None and flat.get("trajectory", self.trajectory) != self.trajectory:
+                raise ConfigError(f"{args.config}: this command flies the {self.trajectory}; use sims.fly for "
+                                  f"trajectory {flat['trajectory']!r}")
+        overrides = overrides_from_args(args, self.dests)
+        if getattr(args, "waypoints", None) is not None:
+            overrides = expand_waypoint_file(overrides | {"trajectory.file": str(args.waypoints)})
+        if "trajectory" in overrides and "trajectory" in flat and overrides["trajectory"] != flat["trajectory"]:
+            # another trajectory than the file's: the file's trajectory parameters do not apply to it
+            flat = {k: v for k, v in flat.items() if not k.startswith("trajectory.")}
+        if "controller" in overrides and "controller" in flat and overrides["controller"] != flat["controller"]:
+            flat = {k: v for k, v in flat.items() if not k.startswith("controller.")}
+        flat |= overrides
+        if self.trajectory is not None:
+            flat.setdefault("trajectory", self.trajectory)
+        try:
+            config = unflatten(flat, FlightConfig)
+        except ConfigError as error:
+            raise ConfigError(self._with_flags(str(error))) from None
+        if isinstance(config.trajectory, UserTrajectory):
+            config.trajectory.load()  # a user's trajectory that cannot be loaded is a usage error
+        return config
+
+    def _with_flags(self, message: str) -> str:
+        """Names the short flag beside a key in a message (``controller.critic (--critic)``)."""
+        for info in sorted(self.options, key=lambda i: -len(i.key)):
+            # a dotted key anywhere, a top-level key only where it is named as a setting ("controller = ...")
+            key = re.escape(info.key)
+            pattern = (rf"(?<![\w.]){key}(?![\w.])" if "." in info.key
+                       else rf"(?:^{key}(?= )|(?<![\w.]){key}(?= =))")
+            if info.flags and re.search(pattern, message):
+                return re.sub(pattern, f"{info.key} ({info.flags[0]})", message, count=1)
+        return message
+
+    def outputs(self, args: argparse.Namespace, config: FlightConfig) -> Outputs:
+        """Checks every output path before anything is flown (``OutputPathError`` if one cannot be written)."""
+        if args.no_recording and args.recording is not None:
+            raise OutputPathError("--no-recording and --recording contradict each other; give one")
+        recording, make_folder = None, False
+        if not args.no_recording:
+            if args.recording is not None:
+                recording = check_output_path(args.recording, overwrite=args.overwrite, what="recording")
+            else:
+                make_folder = not RECORDINGS.is_dir()
+                if make_folder:
+                    if not os.access(RECORDINGS.resolve().parent, os.W_OK):
+                        raise OutputPathError(f"cannot create the recordings folder {RECORDINGS.resolve()}")
+                    recording = RECORDINGS / f"{self.default_name(config)}.rrd"
+                else:
+                    recording = check_output_path(free_path(RECORDINGS / f"{self.default_name(config)}.rrd"),
+                                                  overwrite=False, what="recording")
+        metrics = None
+        if args.metrics is not None:
+            if str(args.metrics) == "-":
+                metrics = Path("-")
+            else:
+                metrics = check_output_path(args.metrics, overwrite=args.overwrite, what="metrics")
+                if recording is not None and metrics.resolve() == recording.resolve():
+                    raise OutputPathError(f"--metrics and the recording are the same file {metrics}; choose two paths")
+        return Outputs(recording, make_folder, metrics)
+
+    # ------------------------------------------------------------------------------------------- main
+    def main(self, argv: list[str] | None = None) -> int:
+        """Runs the command; returns the exit status."""
+        from sims.plant import QuadrotorPlant
+
+        args = self.parser.parse_args(argv)
+        try:
+            config = self.config(args)
+            QuadrotorPlant(options=config.plant)  # refuses impossible plant options before anything is written
+            outputs = self.outputs(args, config)
+        except (OutputPathError, ValueError) as error:
+            self.parser.error(str(error))
+
+        from sims.run import reference_of, run_flight
+
+        progress = Progress(self.parser.prog.split()[-1], quiet=args.quiet)
+        try:
+            result = run_flight(config, progress=progress.callback())
+        except KeyboardInterrupt:
+            print(f"{self.parser.prog}: interrupted; nothing was written", file=sys.stderr)
+            return 130
+        finally:
+            progress.close()
+        if outputs.recording is not None:
+            from sims.recording import write_recording
+            from sims.trajectory import positions_of
+
+            if outputs.make_recordings_folder:
+                RECORDINGS.mkdir(exist_ok=True)
+                outputs.recording = free_path(outputs.recording)
+            path_times = np.linspace(0.0, config.duration, max(2, int(config.duration * 20) + 1))
+            write_recording(result, outputs.recording,
+                            reference_path=positions_of(reference_of(config), path_times))
+        if outputs.metrics is not None:
+            text = json.dumps(metrics_document(result), indent=2) + "\n"
+            if str(outputs.metrics) == "-":
+                sys.stdout.write(text)
+            else:
+                outputs.metrics.write_text(text)
+        if not args.quiet:
+            print(self.report(result, config, outputs))
+        return 0 if result.outcome is Outcome.COMPLETED else 1
+
+
+def metrics_document(result: FlightResult) -> dict:
+    """What ``--metrics`` writes: the summary of ``sims.metrics`` and the configuration flown, nested."""
+    from sims.metrics import summary
+
+    data = summary(result)
+    data["config"] = nest({k: v for k, v in result.info.items() if not k.startswith("drawn.")})
+    drawn = {k.split(".", 1)[1]: v for k, v in result.info.items() if k.startswith("drawn.")}
+    if drawn:
+        data["drawn"] = drawn
+    data["timing"] = dict(result.timing)
+    return data
+
+
+def settings_line(config: FlightConfig, keys_from: str) -> str:
+    """The non-default settings under ``keys_from`` (``realism``, ``plant``), as ``key = value`` pairs."""
+    from sims.options import flatten
+
+    default = flatten(FlightConfig())
+    ours = flatten(config)
+    changed = [f"{k.split('.', 1)[1]} = {_value(v)}" for k, v in ours.items()
+               if k.startswith(keys_from + ".") and default.get(k) != v]
+    return ", ".join(changed)
+
+
+def _value(value: Any) -> str:
+    if isinstance(value, list):
+        return "(" + ", ".join(_value(v) for v in value) + ")"
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
+
+
+def error_table(result: FlightResult) -> list[str]:
+    """RMSE, largest error and the 3-D RMSE of a flight, one row per axis."""
+    from sims.metrics import rmse
+
+    ours = rmse(result)
+    error = np.abs(result.position_error)
+    largest = error.max(axis=0) if result.n_periods else np.zeros(3)
+    lines = ["  axis   RMSE (m)   max |e| (m)"]
+    for i, axis in enumerate("xyz"):
+        lines.append(f"  {axis:4s} {ours[i]:10.4f}   {largest[i]:11.4f}")
+    lines.append(f"  3-D  {math.sqrt(float(np.sum(ours**2))):10.4f}")
+    return lines
