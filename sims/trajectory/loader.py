@@ -48,7 +48,7 @@ def load_trajectory_object(spec: str) -> Any:
             raise ValueError(f"trajectory spec {spec!r}: {module_name!r} has no attribute {attribute!r}")
         target = getattr(target, part)
     if not callable(target):
-        raise ValueError(f"trajectory spec {spec!r}: {attribute!r} is a {type(target).__name__}, not callable")
+        raise ValueError(f"trajectory spec {spec!r}: {attribute!r} is not callable (type {type(target).__name__})")
 
     if inspect.isclass(target) or _takes_no_arguments(target):
         try:
@@ -56,8 +56,8 @@ def load_trajectory_object(spec: str) -> Any:
         except Exception as error:
             raise ValueError(f"trajectory spec {spec!r}: calling {attribute}() failed ({_one_line(error)})") from None
         if not callable(trajectory):
-            raise ValueError(f"trajectory spec {spec!r}: {attribute}() returned a {type(trajectory).__name__}, "
-                             "not a callable t -> Reference")
+            raise ValueError(f"trajectory spec {spec!r}: {attribute}() returned a {type(trajectory).__name__} "
+                             "value, not a callable t -> Reference")
     else:
         trajectory = target
 
@@ -69,7 +69,7 @@ def load_trajectory_object(spec: str) -> Any:
         value = getattr(reference, name, None)
         if value is None:
             raise ValueError(f"trajectory spec {spec!r}: at t = 0 it returned a {type(reference).__name__} "
-                             f"without {name} (expected a sims.trajectory.Reference)")
+                             f"value without {name} (expected a sims.trajectory.Reference)")
         try:
             ok = len(value) == 3 and all(math.isfinite(float(x)) for x in value)
         except (TypeError, ValueError):
