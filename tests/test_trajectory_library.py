@@ -253,3 +253,18 @@ def test_waypoint_lists_are_normalised_to_tuples_of_floats():
     assert hash(from_lists) == hash(Waypoints(points=((0.0, 0.0, 1.0), (1.0, 2.0, 3.0)), times=(0.0, 2.0),
                                               yaws=(0.0, 1.0)))
     assert Hover(position=np.array([1, 2, 3])).position == (1.0, 2.0, 3.0)
+
+
+def test_the_trajectories_page_lists_every_field_with_its_unit():
+    import pathlib
+
+    text = (pathlib.Path(__file__).parents[1] / "docs" / "trajectories.md").read_text()
+    table = text.split("### Parameters and defaults")[1].split("\n\n")[1]
+    documented, kind = set(), None
+    for line in table.splitlines()[2:]:  # after the header and the |---| row
+        cells = [cell.strip() for cell in line.strip("|").split("|")]
+        kind = cells[0].strip("`") or kind
+        documented.add((kind, cells[1].strip("`"), cells[2]))
+    declared = {(kind, field.name, field.metadata["unit"])
+                for kind, cls in TRAJECTORIES.items() for field in dataclasses.fields(cls)}
+    assert documented == declared

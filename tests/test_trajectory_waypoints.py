@@ -225,3 +225,19 @@ def test_malformed_files_are_refused_naming_the_file_and_the_line_or_field(tmp_p
 def test_missing_file(tmp_path):
     with pytest.raises(ValueError, match=r"^waypoint file '.*nowhere\.csv' not found$"):
         Waypoints.from_file(tmp_path / "nowhere.csv")
+
+
+def test_the_documented_file_examples_load(tmp_path):
+    """docs/trajectories.md's CSV and TOML examples are real files that load to what they say."""
+    import pathlib
+    import re
+
+    text = (pathlib.Path(__file__).parents[1] / "docs" / "trajectories.md").read_text()
+    csv_block = re.search(r"```csv\n(.*?)```", text, re.S).group(1)
+    toml_block = re.search(r"```toml\n(.*?)```", text, re.S).group(1)
+    (tmp_path / "square.csv").write_text(csv_block)
+    (tmp_path / "route.toml").write_text(toml_block)
+    square = Waypoints.from_file(tmp_path / "square.csv")
+    assert square.arrival_times == (0.0, 2.0, 4.0, 6.0, 8.0) and square(4.0).yaw == 3.1416
+    assert Waypoints.from_file(tmp_path / "route.toml") == Waypoints(
+        points=((0, 0, 1), (2, 0, 1), (2, 2, 1.5)), yaws=(0.0, 0.5, 1.0), speed=0.5)
