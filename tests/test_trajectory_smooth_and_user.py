@@ -74,8 +74,11 @@ USER_MODULE = textwrap.dedent('''
     def line(t):
         return Reference((t, 0.0, 1.0), (1.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
-    def make_circle():
-        return Circle(radius=3.0)
+    def make_circle(radius=3.0):
+        return Circle(radius=radius)
+
+    def with_default_time(t=0.0):
+        return Reference((t, 1.0, 1.0), (1.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
     CIRCLE = Circle(radius=1.5)
     NUMBER = 3
@@ -114,6 +117,8 @@ def test_loads_a_class_a_function_a_factory_and_an_instance(user_module):
     function = load_trajectory_object(f"{user_module}:line")
     assert function.__name__ == "line" and function(2.0).position == (2.0, 0.0, 1.0)
     assert load_trajectory_object(f"{user_module}:make_circle") == Circle(radius=3.0)
+    with_default = load_trajectory_object(f"{user_module}:with_default_time")
+    assert with_default.__name__ == "with_default_time" and with_default(2.0).position == (2.0, 1.0, 1.0)
     assert load_trajectory_object(f"{user_module}:CIRCLE") == Circle(radius=1.5)
     assert load_trajectory_object(f"{user_module}:Nested.CIRCLE") == Circle(radius=0.5)
     assert load_trajectory_object("sims.trajectory:FigureEight") == FigureEight()

@@ -7,6 +7,8 @@ from typing import Any
 
 __all__ = ["load_trajectory_object"]
 
+_REFERENCE_FIELDS = ("position", "velocity", "acceleration")
+
 
 def _one_line(error: BaseException) -> str:
     text = " ".join(str(error).split())
@@ -28,10 +30,11 @@ def _takes_no_arguments(candidate: Any) -> bool:
 def load_trajectory_object(spec: str) -> Any:
     """The trajectory named by ``spec`` = ``"package.module:attribute"`` (attribute may be dotted).
 
-    The attribute is used as the trajectory if it is callable with a time; a class, or a factory that takes no
-    arguments, is called first and its result used. The trajectory is checked by calling it at t = 0: the result
-    must have ``position``, ``velocity`` and ``acceleration``, each 3 finite numbers. Any failure is a one-line
-    ValueError naming the spec and what is wrong.
+    The attribute is used as the trajectory if it is callable with a time; a class, or a factory that can be
+    called with no arguments, is called first and its result used (a function whose time has a default, whose
+    no-argument call returns a reference, is the trajectory itself). The trajectory is checked by calling it at
+    t = 0: the result must have ``position``, ``velocity`` and ``acceleration``, each 3 finite numbers. Any
+    failure is a one-line ValueError naming the spec and what is wrong.
     """
     if not isinstance(spec, str) or spec.count(":") != 1 or not all(spec.split(":")):
         raise ValueError(f"trajectory spec {spec!r} must look like 'package.module:attribute'")
@@ -52,11 +55,15 @@ def load_trajectory_object(spec: str) -> Any:
 
     if inspect.isclass(target) or _takes_no_arguments(target):
         try:
-            trajectory = target()
+            made = target()
         except Exception as error:
             raise ValueError(f"trajectory spec {spec!r}: calling {attribute}() failed ({_one_line(error)})") from None
-        if not callable(trajectory):
-            raise ValueError(f"trajectory spec {spec!r}: {attribute}() returned a {type(trajectory).__name__} "
+        if not inspect.isclass(target) and all(hasattr(made, name) for name in _REFERENCE_FIELDS):
+            trajectory = target  # a trajectory whose time has a default (def f(t=0.0)), not a factory
+        elif callable(made):
+            trajectory = made
+        else:
+            raise ValueError(f"trajectory spec {spec!r}: {attribute}() returned a {type(made).__name__} "
                              "value, not a callable t -> Reference")
     else:
         trajectory = target
@@ -65,7 +72,7 @@ def load_trajectory_object(spec: str) -> Any:
         reference = trajectory(0.0)
     except Exception as error:
         raise ValueError(f"trajectory spec {spec!r}: calling it at t = 0 failed ({_one_line(error)})") from None
-    for name in ("position", "velocity", "acceleration"):
+    for name in _REFERENCE_FIELDS:
         value = getattr(reference, name, None)
         if value is None:
             raise ValueError(f"trajectory spec {spec!r}: at t = 0 it returned a {type(reference).__name__} "
