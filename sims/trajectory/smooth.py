@@ -79,7 +79,11 @@ class SmoothStart:
     def positions(self, times: np.ndarray) -> np.ndarray:
         """(n, 3) reference positions at the (n,) times: the base trajectory's at the warped times."""
         t = np.asarray(times, dtype=float).reshape(-1)
-        return positions_of(self.trajectory, np.array([self.warp(float(ti))[0] for ti in t]))
+        d = self.duration
+        tau = np.clip(t / d, 0.0, 1.0)
+        tau2 = tau * tau
+        warped = np.where(t >= d, t - 0.5 * d, d * tau2 * tau2 * (tau * (tau - 3.0) + 2.5))  # as in ``warp``
+        return positions_of(self.trajectory, np.where(t <= 0.0, 0.0, warped))
 
 
 def smooth_start(trajectory: Any, duration: float) -> Any:
