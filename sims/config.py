@@ -61,8 +61,8 @@ class Start(enum.Enum):
 
 #: The smooth start of a trajectory when ``FlightConfig.smooth_start`` is None, s: none for the paper's spiral
 #: (its case starts with the vehicle at rest 5.1 m/s behind the reference) and for a hover (which does not
-#: move); 2 s for every other trajectory, so that a vehicle at rest is not handed a velocity step.
-DEFAULT_SMOOTH_START_S: dict[str, float] = {"spiral": 0.0, "hover": 0.0}
+#: move) and for waypoints (already rest to rest); 2 s for every other trajectory, so that a vehicle at rest is not handed a velocity step.
+DEFAULT_SMOOTH_START_S: dict[str, float] = {"spiral": 0.0, "hover": 0.0, "waypoints": 0.0}
 
 #: The ACNFC cascade's named option sets (presets of ``CascadeOptions``): ``--variant NAME``.
 VARIANTS: dict[str, Callable[[], CascadeOptions]] = {
@@ -257,7 +257,7 @@ class FlightConfig:
     smooth_start: float | None = option(None, unit="s", flags=("--smooth-start",),
                                         help="time warp that brings the reference's velocity and acceleration to "
                                              "zero at t = 0; none: the trajectory's default (0 for the spiral and "
-                                             "hover, the paper's case; 2 s for the others)")
+                                             "hover, the paper's case, and for waypoints, rest to rest already; 2 s for the others)")
     controller: Any = option(default_factory=ACNFCController, choice=CONTROLLER_CHOICE, flags=("--controller",),
                              help="who flies: the paper's acnfc, a baseline, or a user's package.module:attribute")
     disturbance: WhiteNoiseRollMoment | None = option(None, choice=DISTURBANCE_CHOICE, flags=("--disturbance",),
