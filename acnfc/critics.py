@@ -117,7 +117,7 @@ class OutputUniverse:
     """
 
     half_width: float = field(default=0.75, metadata={"unit": "unit of r", "help": "the universe is [-H, H]"})
-    samples: int = field(default=401, metadata={"help": "number of samples, odd, >= 3"})
+    samples: int = field(default=401, metadata={"unit": "", "help": "number of samples, odd, >= 3"})
 
     def __post_init__(self) -> None:
         width = _finite(self.half_width, "output universe half_width")

@@ -151,13 +151,8 @@ class SpiralTrackingTask(control.Task):
         return -math.dist(self._reference_now(physics).position, (x[0], x[1], x[2]))
 
     def get_termination(self, physics) -> float | None:
-        """0.0 (terminal) when the flight has diverged by ``limits``, else None."""
-        x = self.plant.state_vector()
-        if not np.all(np.isfinite(x)):
-            return 0.0
-        if abs(x[6]) > self.limits.max_tilt or abs(x[7]) > self.limits.max_tilt:
-            return 0.0
-        if math.dist(self._reference_now(physics).position, (x[0], x[1], x[2])) > self.limits.max_position_error:
+        """0.0 (terminal) when the flight has diverged by ``limits`` (``DivergenceLimits.check``), else None."""
+        if self.limits.check(self.plant.state, self._reference_now(physics).position) is not None:
             return 0.0
         return None
 

@@ -25,7 +25,7 @@ from typing import Any, Callable
 import numpy as np
 
 from sims.cli import ArgumentParser, OutputPathError, Progress, check_output_path, free_path
-from sims.config import FlightConfig, UserTrajectory
+from sims.config import FlightConfig, UserController, UserTrajectory
 from sims.options import ConfigError, OptionInfo, add_arguments, nest, overrides_from_args, schema, unflatten
 from sims.result import FlightResult, Outcome
 
@@ -203,8 +203,13 @@ class FlightCommand:
             config = unflatten(flat, FlightConfig)
         except ConfigError as error:
             raise ConfigError(self._with_flags(str(error))) from None
+        # A user's trajectory or controller that cannot be loaded is a usage error: find out before flying.
         if isinstance(config.trajectory, UserTrajectory):
-            config.trajectory.load()  # a user's trajectory that cannot be loaded is a usage error
+            config.trajectory.load()
+        if isinstance(config.controller, UserController):
+            from models.params import QuadrotorParams
+
+            config.controller.build(QuadrotorParams(), config.plant.control_period)
         return config
 
     def _with_flags(self, message: str) -> str:
@@ -213,7 +218,7 @@ class FlightCommand:
             # a dotted key anywhere, a top-level key only where it is named as a setting ("controller = ...")
             key = re.escape(info.key)
             pattern = (rf"(?<![\w.]){key}(?![\w.])" if "." in info.key
-                       else rf"(?:^{key}(?= )|(?<![\w.]){key}(?= =))")
+                       else rf"(?:^{key}(?=[ :])|(?<![\w.]){key}(?= =))")
             if info.flags and re.search(pattern, message):
                 return re.sub(pattern, f"{info.key} ({info.flags[0]})", message, count=1)
         return message

@@ -528,7 +528,7 @@ def add_arguments(parser: argparse.ArgumentParser, options: Iterable[OptionInfo]
             group = groups[title] = parser.add_argument_group(title)
         dest = "cfg__" + info.key.replace(".", "__")
         dests[dest] = info.key
-        names = [*info.flags, info.flag]
+        names = list(dict.fromkeys([*info.flags, info.flag]))
         text = _help_text(info)
         if info.type is bool:
             group.add_argument(*names, dest=dest, action=argparse.BooleanOptionalAction, default=argparse.SUPPRESS,

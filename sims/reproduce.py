@@ -164,18 +164,14 @@ def _shown(value: object) -> str:
 
 
 def _assumptions(options: CascadeOptions, config: SpiralConfig) -> str:
-    lines = ["| choice the paper leaves open | value here | switch |", "|---|---|---|"]
-    for item in fields(options):
-        shown = _shown(getattr(options, item.name))
-        lines.append(f"| {item.name.replace('_', ' ')} | `{shown}` | `CascadeOptions.{item.name}` |")
-    lines.append(f"| initial state | `{config.start.value}` | `SpiralConfig.start`, `--start` |")
-    lines.append(f"| run length | {config.duration:g} s | `--duration` |")
-    lines.append(f"| yaw reference | {config.spiral.yaw:g} rad | `Spiral.yaw` |")
-    lines.append(f"| disturbance m_x | Gaussian, std {config.noise.std:g} N m held per {config.noise.sample_time:g} s "
-                 f"(Simulink noise power {config.noise.power:.3g}), seed {config.seed} | `--disturbance-std`, "
-                 f"`--seed` |")
-    lines.append(f"| control period and physics step | {config.plant.control_period:g} s, RK4 | `PlantOptions` |")
-    return "\n".join(lines)
+    """Every setting of the flight, generated from the configuration tree (docs/configuration.md)."""
+    from sims.config_docs import assumptions_table
+
+    flight = config.flight_config()
+    table = assumptions_table(flight)
+    noise = config.noise
+    return (table + f"\n\nThe disturbance m_x is Gaussian, std {noise.std:g} N m held per {noise.sample_time:g} s "
+            f"(Simulink noise power {noise.power:.3g}), seed {config.seed}; the physics step is RK4.")
 
 
 def _figures(results: dict[tuple[Critic, bool], FlightResult], out: Path, config: SpiralConfig) -> list[str]:

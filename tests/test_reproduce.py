@@ -10,7 +10,7 @@ def test_report_with_table_10_and_figures(tmp_path, capsys):
     assert reproduce.main(["--out", str(out), "--no-sensitivity", "--no-controllers", "--jobs", "1"]) == 0
     report = (out / "report.md").read_text()
     assert "Table 10, side by side" in report and "| fuzzy | paper | 0.0287" in report
-    assert "Every assumption" in report and "tilt limit" in report
+    assert "Every assumption" in report and "| `controller.cascade.tilt_limit` | `1` | rad |" in report
     figures = sorted(p.name for p in out.glob("*.png"))
     assert len(figures) == 8 and all(f"]({name})" in report for name in figures)
     assert "Table 10, reproduced" in capsys.readouterr().out
@@ -31,3 +31,24 @@ def test_sensitivity_rows_change_one_thing_each():
     assert rows[0].name == "default" and all(len(row.configs) == 4 for row in rows)
     names = {row.name for row in rows}
     assert {"seed", "tilt_limit", "attitude_learning", "error_rate", "start", "mamdani", "variant"} <= names
+
+
+def test_the_committed_report_numbers_are_reproduced():
+    """Table 10's "ours" rows in docs/reproduction/report.md are what the code flies now (to the printed digits)."""
+    import re
+    from pathlib import Path
+
+    from acnfc.critics import Critic
+    from sims.disturbance import DisturbanceKind
+    from sims.metrics import rmse
+    from sims.scenario import SpiralConfig, run_spiral
+
+    report = (Path(__file__).resolve().parent.parent / "docs" / "reproduction" / "report.md").read_text()
+    for critic in (Critic.PD, Critic.FUZZY):
+        row = re.search(rf"^\| {critic.value} \| ours \|(.*)\|$", report, re.MULTILINE)
+        assert row is not None, critic
+        printed = [float(v) for v in row.group(1).split("|")]
+        flown = []
+        for kind in (DisturbanceKind.NONE, DisturbanceKind.WHITE_NOISE):
+            flown += [round(float(v), 4) for v in rmse(run_spiral(SpiralConfig(critic=critic, disturbance=kind)))]
+        assert flown == printed, (critic, flown, printed)

@@ -1,0 +1,245 @@
+"""Flying anything: every controller on every trajectory, ``python -m sims.fly``, the loop's divergence rules."""
+
+import json
+import math
+import sys
+
+import numpy as np
+import pytest
+
+from acnfc.baselines import Baseline
+from acnfc.critics import Critic
+from acnfc.interface import Command
+from models.state import State
+from sims import fly as fly_cli
+from sims.config import ACNFCController, BaselineController, FlightConfig
+from sims.flight import DivergenceLimits, FlightInputs, fly
+from sims.metrics import rmse
+from sims.plant import PlantDivergedError, QuadrotorPlant
+from sims.result import Outcome
+from sims.run import run_flight
+from sims.trajectory import TRAJECTORIES, Hover, Spiral
+
+CONTROLLERS = [ACNFCController(Critic.FUZZY), ACNFCController(Critic.PD)] + [BaselineController(b) for b in Baseline]
+
+
+@pytest.mark.parametrize("kind", list(TRAJECTORIES))
+@pytest.mark.parametrize("controller", CONTROLLERS, ids=lambda c: c.name)
+def test_every_controller_flies_every_trajectory_from_rest(controller, kind):
+    """Done-criterion of "Fly anything": 20 s from rest with a 2 s smooth start, no divergence, tracking."""
+    config = FlightConfig(trajectory=TRAJECTORIES[kind](), controller=controller, smooth_start=2.0, duration=20.0)
+    result = run_flight(config)
+    assert result.outcome is Outcome.COMPLETED, result.message
+    # Tracking, not merely staying up: the 3-D RMSE stays well inside the paths' metre scale (the worst here,
+    # the ACNFC on the 2 m circle, is about 0.25 m; a controller that stayed put would be off by metres).
+    assert math.sqrt(float(np.sum(rmse(result) ** 2))) < 0.5
+
+
+def test_the_same_config_flies_to_an_equal_result_and_timings_stay_apart():
+    config = FlightConfig(trajectory=TRAJECTORIES["figure-eight"](), duration=3.0, seed=4)
+    a, b = run_flight(config), run_flight(config)
+    assert a == b and a.timing and "wall_time_s" not in a.info
+    assert a != run_flight(config.replace(seed=5, disturbance=__import__("sims.disturbance").disturbance
+                                          .WhiteNoiseRollMoment()))
+
+
+# -------------------------------------------------------------------------------------- divergence
+@pytest.mark.parametrize("state, reason", [
+    (State.hover(), None),
+    (State(0, 0, 0, 0, 0, 0, 1.5, 0, 0, 0, 0, 0), "tilt beyond 80 deg"),
+    (State(0, 0, 0, 0, 0, 0, -1.5, 0, 0, 0, 0, 0), "tilt beyond 80 deg"),
+    (State(0, 0, 0, 0, 0, 0, 0, 1.5, 0, 0, 0, 0), "tilt beyond 80 deg"),
+    (State(0, 0, 0, 0, 0, 0, 0, -1.5, 0, 0, 0, 0), "tilt beyond 80 deg"),
+    (State(0, 0, 0, 0, 0, 0, 0, 0, 3.0, 0, 0, 0), None),  # any yaw is fine
+    (State(0, 0, 0, 0, 0, 0, math.radians(79.9), math.radians(-79.9), 0, 0, 0, 0), None),
+    (State(10.01, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), "position error 10.0 m beyond 10 m"),
+    (State(6, 6, 6, 0, 0, 0, 0, 0, 0, 0, 0, 0), "position error 10.4 m"),
+    (State(9.99, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), None),
+    (State(0, 0, 0, math.nan, 0, 0, 0, 0, 0, 0, 0, 0), "non-finite state"),
+    (State(0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, math.inf), "non-finite state"),
+])
+def test_divergence_limits_check_each_bound(state, reason):
+    found = DivergenceLimits().check(state, (0.0, 0.0, 0.0))
+    assert (found is None) if reason is None else (found is not None and found.startswith(reason)), found
+
+
+def test_tighter_limits_are_honoured():
+    limits = DivergenceLimits(max_tilt=0.1, max_position_error=1.0)
+    assert limits.check(State(0, 0, 0, 0, 0, 0, 0.11, 0, 0, 0, 0, 0), (0, 0, 0)).startswith("tilt beyond 6 deg")
+    assert limits.check(State(1.5, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), (0, 0, 0)).startswith("position error 1.5 m")
+    assert limits.check(State(1.5, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), (1.0, 0, 0)) is None  # from the reference
+
+
+class _Constant:
+    """Commands a fixed U1..U4 (hover thrust plus a roll torque): a controller with no feedback at all."""
+
+    name = "constant"
+
+    def __init__(self, torque=0.0, fail_at=None, value=None):
+        self.torque, self.fail_at, self.value = torque, fail_at, value
+
+    def reset(self):
+        pass
+
+    def step(self, t, state, reference):
+        if self.fail_at is not None and t >= self.fail_at:
+            raise RuntimeError("a bug in the controller")
+        u1 = 0.040 * 9.81
+        return Command(self.value or (u1, self.torque, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+
+def test_an_open_loop_roll_torque_diverges_by_tilt_and_stops_there():
+    result = fly(QuadrotorPlant(), _Constant(torque=2e-3), Hover(position=(0.0, 0.0, 0.0)), duration=5.0)
+    assert result.outcome is Outcome.DIVERGED and result.message.startswith("tilt beyond 80 deg")
+    assert 0.0 < result.diverged_at < 5.0 and result.n_periods == round(result.diverged_at / 0.01)
+
+
+def test_a_controller_exception_propagates_with_its_traceback():
+    with pytest.raises(RuntimeError, match="a bug in the controller"):
+        fly(QuadrotorPlant(), _Constant(fail_at=0.5), Spiral(), duration=1.0)
+
+
+def test_a_non_finite_command_is_the_controllers_divergence():
+    result = fly(QuadrotorPlant(), _Constant(value=(math.nan, 0.0, 0.0, 0.0)), Spiral(), duration=1.0)
+    assert result.outcome is Outcome.DIVERGED and "non-finite command at t = 0.00 s" in result.message
+    assert result.n_periods == 0
+
+
+def test_the_plants_bad_state_error_ends_the_flight_as_diverged(monkeypatch):
+    plant = QuadrotorPlant()
+    real = plant.step_controls
+    calls = []
+
+    def failing(controls, **kwargs):
+        calls.append(1)
+        if len(calls) == 30:
+            raise PlantDivergedError("MuJoCo reported invalid accelerations at t = 0.300 s")
+        return real(controls, **kwargs)
+
+    monkeypatch.setattr(plant, "step_controls", failing)
+    result = fly(plant, _Constant(), Hover(position=(0.0, 0.0, 0.0)), duration=1.0)
+    assert result.outcome is Outcome.DIVERGED and "invalid accelerations" in result.message
+    assert result.n_periods == 29
+
+
+def test_fly_inputs_are_checked_and_legacy_keywords_still_work():
+    plant, controller = QuadrotorPlant(), _Constant()
+    with pytest.raises(ValueError, match=r"disturbance_torque must have shape \(10, 3\)"):
+        fly(plant, controller, Spiral(), duration=0.1, inputs=FlightInputs(disturbance_torque=np.zeros((9, 3))))
+    torques = np.zeros((10, 3))
+    torques[:, 0] = 1e-4
+    a = fly(plant, controller, Spiral(), duration=0.1, inputs=FlightInputs(disturbance_torque=torques))
+    b = fly(plant, controller, Spiral(), duration=0.1, disturbance_torque=torques)
+    assert a == b and np.array_equal(a.disturbance_torque, torques)
+    with pytest.raises(TypeError, match="unexpected keyword"):
+        fly(plant, controller, Spiral(), duration=0.1, torque=torques)
+
+
+class _Chunks:
+    every = 7
+
+    def __init__(self):
+        self.chunks = []
+
+    def log(self, chunk):
+        self.chunks.append(chunk)
+
+
+def test_a_monitor_sees_the_whole_flight_in_order_in_chunks():
+    monitor = _Chunks()
+    config = FlightConfig(duration=1.0)
+    from sims.run import run_flight as run
+
+    result = run(config, monitor=monitor)
+    assert [c.n_periods for c in monitor.chunks] == [7] * 14 + [2]
+    for name in ("time", "state", "controls", "rotor_speeds", "critic_signal"):
+        assert np.array_equal(np.concatenate([getattr(c, name) for c in monitor.chunks]), getattr(result, name))
+
+
+# -------------------------------------------------------------------------------------------- the CLI
+def test_fly_cli_figure_eight_writes_recording_and_metrics(tmp_path, capsys):
+    recording, metrics = tmp_path / "f8.rrd", tmp_path / "f8.json"
+    status = fly_cli.main(["--trajectory", "figure-eight", "--duration", "3", "--recording", str(recording),
+                           "--metrics", str(metrics)])
+    assert status == 0
+    out = capsys.readouterr().out
+    assert out.startswith("figure-eight, ACNFC, fuzzy critics, no disturbance, 3 s, smooth start 2 s")
+    assert "paper" not in out and "3-D" in out and "rotor saturation:" in out
+    data = json.loads(metrics.read_text())
+    assert data["config"]["trajectory"]["kind"] == "figure-eight" and data["status"] == "completed"
+    assert recording.stat().st_size > 10_000
+
+
+def test_fly_cli_config_file_with_overrides_and_waypoint_file(tmp_path, capsys):
+    (tmp_path / "path.csv").write_text("t,x,y,z\n0,0,0,1\n2,1,0,1\n4,1,1,1.5\n")
+    config = tmp_path / "flight.toml"
+    config.write_text('duration = 2.0\nseed = 3\n[trajectory]\nkind = "waypoints"\nfile = "path.csv"\n'
+                      '[controller]\nkind = "acnfc"\ncritic = "pd"\n[realism]\ncontrol_delay = 1\n')
+    metrics = tmp_path / "m.json"
+    status = fly_cli.main(["--config", str(config), "--seed", "5", "--no-recording", "--metrics", str(metrics),
+                           "--quiet"])
+    assert status in (0, 1)
+    data = json.loads(metrics.read_text())["config"]
+    assert data["seed"] == 5 and data["duration"] == 2.0 and data["controller"]["critic"] == "pd"
+    assert data["trajectory"]["points"] == [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [1.0, 1.0, 1.5]]
+    assert data["trajectory"]["times"] == [0.0, 2.0, 4.0] and data["realism"]["control_delay"] == 1
+    assert capsys.readouterr().out == ""
+
+
+def test_fly_cli_metrics_to_standard_output(capsys):
+    assert fly_cli.main(["--trajectory", "hover", "--duration", "0.5", "--no-recording", "--quiet",
+                         "--metrics", "-"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["status"] == "completed" and data["config"]["trajectory"]["kind"] == "hover"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--trajectory", "square"], "trajectory (--trajectory): unknown choice 'square'"),
+    (["--trajectory", "circle", "--amplitude-x", "2"], "does not apply to trajectory = 'circle'"),
+    (["--radius", "-2", "--trajectory", "circle"], "circle radius (m) must be >= 0, got -2.0"),
+    (["--waypoints", "/nonexistent/path.csv"], "waypoint file"),
+    (["--trajectory", "nosuchmodule:thing"], "nosuchmodule"),
+    (["--controller", "nosuchmodule:Thing", "--duration", "1"], "nosuchmodule"),
+    (["--config", "/nonexistent/flight.toml"], "cannot read config file"),
+    (["--no-recording", "--recording", "x.rrd"], "--no-recording and --recording contradict"),
+    (["--disturbance-std", "1e-3"], "disturbance.std (--disturbance-std) does not apply to disturbance = 'none'"),
+])
+def test_fly_cli_bad_input_is_one_line_and_exit_2(argv, message, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_info:
+        fly_cli.main(argv)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1, err
+    assert list(tmp_path.iterdir()) == []  # nothing written, not even an empty recordings/ folder
+
+
+def test_fly_cli_same_path_for_recording_and_metrics_is_refused(tmp_path, capsys):
+    target = tmp_path / "same.out"
+    with pytest.raises(SystemExit) as exit_info:
+        fly_cli.main(["--duration", "1", "--recording", str(target), "--metrics", str(target)])
+    assert exit_info.value.code == 2 and "same file" in capsys.readouterr().err and not target.exists()
+
+
+def test_a_users_controller_and_trajectory_fly_from_the_cli(tmp_path, monkeypatch, capsys):
+    (tmp_path / "my_flight.py").write_text(
+        "from acnfc.baselines import make_baseline\n"
+        "from sims.trajectory import Circle\n"
+        "class Mine:\n"
+        "    def __init__(self, params, control_period):\n"
+        "        self._inner = make_baseline('geometric', params=params, control_period=control_period)\n"
+        "        self.name = 'mine'\n"
+        "    def reset(self):\n"
+        "        self._inner.reset()\n"
+        "    def step(self, t, state, reference):\n"
+        "        return self._inner.step(t, state, reference)\n"
+        "path = Circle(radius=1.5)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    metrics = tmp_path / "m.json"
+    status = fly_cli.main(["--controller", "my_flight:Mine", "--trajectory", "my_flight:path", "--duration", "4",
+                           "--no-recording", "--metrics", str(metrics)])
+    assert status == 0
+    data = json.loads(metrics.read_text())
+    assert data["config"]["controller"] == "my_flight:Mine" and data["config"]["trajectory"] == "my_flight:path"
+    assert data["rmse_3d_m"] < 0.05  # the geometric controller inside tracks a 1.5 m circle to centimetres
+    sys.modules.pop("my_flight", None)
