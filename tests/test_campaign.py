@@ -364,3 +364,27 @@ def test_sims_campaign_re_exports_the_library_it_fronts():
     assert all(hasattr(cm, name) for name in cm.__all__)
     assert (cm.PRESETS, cm.Campaign, cm.run_campaign, cm.CampaignStore, cm.summarise) == (
         scenarios.PRESETS, runs.Campaign, driver.run_campaign, store.CampaignStore, statistics.summarise)
+
+
+def test_scenario_files_take_trajectories_and_grids_over_them(tmp_path):
+    (tmp_path / "route.csv").write_text("x,y,z\n0,0,1\n2,0,1\n2,2,1\n")
+    path = tmp_path / "paths.toml"
+    path.write_text('[[scenario]]\nname = "wide-circle"\nduration = 10.0\n'
+                    '[scenario.trajectory]\nkind = "circle"\nradius = 3.0\n\n'
+                    '[[scenario]]\nname = "route"\n"trajectory.file" = "route.csv"\n"trajectory.speed" = 0.5\n\n'
+                    '[[grid]]\nname = "shapes"\nbase = "paper-nominal"\ntrajectory = ["circle", "figure-eight"]\n'
+                    '"realism.control_delay" = [0, 2]\n\n'
+                    '[[grid]]\nname = "winds"\n"realism.wind.steady" = [[1.0, 0.0, 0.0], [0.0, 2.0, 0.0]]\n')
+    scenarios = load_scenarios(path)
+    names = [s.name for s in scenarios]
+    assert names[:2] == ["wide-circle", "route"] and len(names) == 8
+    circle = scenarios[0].config("acnfc-pd", 3)
+    assert circle.trajectory_name == "circle" and circle.trajectory.radius == 3.0 and circle.duration == 10.0
+    assert circle.seed == 3 and circle.controller.name == "acnfc-pd" and circle.disturbance is not None
+    route = scenarios[1].flight.trajectory
+    assert route.points == ((0.0, 0.0, 1.0), (2.0, 0.0, 1.0), (2.0, 2.0, 1.0)) and route.speed == 0.5
+    grid = {s.name: s.flight for s in scenarios[2:6]}
+    assert grid["shapes/trajectory=figure-eight,realism.control_delay=2"].realism.control_delay == 2
+    assert grid["shapes/trajectory=figure-eight,realism.control_delay=2"].trajectory_name == "figure-eight"
+    assert [s.flight.realism.wind.steady for s in scenarios[6:]] == [(1.0, 0.0, 0.0), (0.0, 2.0, 0.0)]
+    assert scenarios[6].name == "winds/realism.wind.steady=[1.0, 0.0, 0.0]"
