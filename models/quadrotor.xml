@@ -29,6 +29,24 @@
     <flag contact="disable"/>
   </option>
 
+  <!-- Visual only, for rendered frames and videos (sims/render.py): a skybox, a floor grid, a light and a
+       tracking camera. None of it has mass or collides (contype/conaffinity 0, inertiafromgeom="false") and the
+       compiled dynamics are bit-identical without it (tests/test_render.py builds both and steps them). -->
+  <visual>
+    <!-- Offscreen buffer large enough for 1280 x 720 frames (the default is 640 x 480). -->
+    <global offwidth="1280" offheight="720"/>
+    <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
+    <quality shadowsize="2048"/>
+  </visual>
+
+  <asset>
+    <texture name="skybox" type="skybox" builtin="gradient" rgb1="0.55 0.7 0.9" rgb2="0.1 0.15 0.25" width="512" height="3072"/>
+    <!-- One checker square per half metre (texuniform: texrepeat counts per metre), so that motion over
+         the metres the trajectories cover shows against the floor while the camera follows the vehicle. -->
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.32 0.36 0.4" rgb2="0.22 0.26 0.3" width="512" height="512" mark="edge" markrgb="0.75 0.75 0.75"/>
+    <material name="grid" texture="grid" texrepeat="1 1" texuniform="true" reflectance="0.1"/>
+  </asset>
+
   <default>
     <!-- Visual geoms: no mass (inertiafromgeom="false") and no collisions, so the inertia is Table 1's. -->
     <geom contype="0" conaffinity="0" group="1"/>
@@ -36,6 +54,13 @@
   </default>
 
   <worldbody>
+    <light name="sun" pos="0 0 20" dir="0 0 -1" directional="true" diffuse="0.6 0.6 0.6" castshadow="true"/>
+    <!-- The floor sits 5 cm below the start (z = 0) so that a vehicle starting at rest is seen above it. -->
+    <geom name="floor" type="plane" pos="0 0 -0.05" size="0 0 0.05" material="grid"/>
+    <!-- "track" keeps a fixed offset from the vehicle's centre of mass (the world's subtree, which holds only
+         the vehicle) and a fixed orientation: the 10 cm airframe fills a third of the frame and the floor
+         grid shows the motion. Metres of path and the 10 m spiral are the Rerun 3-D view's job. -->
+    <camera name="track" mode="trackcom" pos="0 -0.32 0.16" xyaxes="1 0 0 0 0.45 0.9" fovy="45"/>
     <body name="quadrotor" pos="0 0 0">
       <freejoint name="root"/>
       <!-- Table 1: m = 40 g, Ix = Iy = 2.093e-5, Iz = 4.122e-5 kg m^2; centre of mass at the body origin. -->
