@@ -37,6 +37,9 @@
     <global offwidth="1280" offheight="720"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
     <quality shadowsize="2048"/>
+    <!-- Clip distances are multiples of the model's extent (0.12 m, the airframe): zfar 500 x = 60 m keeps
+         the floor in view out to the horizon (the default 50 x cut it off 6 m away); znear 0.05 x = 6 mm. -->
+    <map znear="0.05" zfar="500"/>
   </visual>
 
   <asset>
@@ -60,7 +63,7 @@
     <!-- "track" keeps a fixed offset from the vehicle's centre of mass (the world's subtree, which holds only
          the vehicle) and a fixed orientation: the 10 cm airframe fills a third of the frame and the floor
          grid shows the motion. Metres of path and the 10 m spiral are the Rerun 3-D view's job. -->
-    <camera name="track" mode="trackcom" pos="0 -0.32 0.16" xyaxes="1 0 0 0 0.45 0.9" fovy="45"/>
+    <camera name="track" mode="trackcom" pos="0 -0.338 0.123" xyaxes="1 0 0 0 0.342 0.940" fovy="45"/>
     <body name="quadrotor" pos="0 0 0">
       <freejoint name="root"/>
       <!-- Table 1: m = 40 g, Ix = Iy = 2.093e-5, Iz = 4.122e-5 kg m^2; centre of mass at the body origin. -->

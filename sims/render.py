@@ -33,8 +33,11 @@ __all__ = ["DEFAULT_CAMERA", "FlightRenderer", "RenderUnavailable", "gl_backend"
 
 #: The tracking camera of models/quadrotor.xml.
 DEFAULT_CAMERA = "track"
-_INSTALL_HINT = ("on Debian/Ubuntu install EGL with `apt-get install libegl1 libopengl0 libgl1-mesa-dri` "
-                 "(or OSMesa: libosmesa6 and MUJOCO_GL=osmesa)")
+_INSTALL_HINTS = {
+    "egl": "headless EGL on Debian/Ubuntu needs `apt-get install libegl1 libopengl0 libgl1-mesa-dri`",
+    "osmesa": "OSMesa on Debian/Ubuntu needs `apt-get install libosmesa6`",
+    "glfw": "GLFW needs a display; on a headless machine use MUJOCO_GL=egl",
+}
 
 
 class RenderUnavailable(RuntimeError):
@@ -67,7 +70,7 @@ def _gl_context(width: int, height: int) -> Any:
     except Exception as error:  # noqa: BLE001
         reason = " ".join(str(error).split()) or type(error).__name__
         raise RenderUnavailable(f"cannot create an OpenGL context with MUJOCO_GL={backend} ({reason}); "
-                                f"{_INSTALL_HINT}") from None
+                                f"{_INSTALL_HINTS[backend]}") from None
     return context
 
 
@@ -198,8 +201,11 @@ def write_video(path: str | Path, frames: np.ndarray, fps: float) -> Path:
     Uses the ffmpeg that ships inside the imageio-ffmpeg wheel, so nothing needs installing system-wide.
     Returns the path.
     """
-    import imageio_ffmpeg
-
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        raise ImportError("write_video needs imageio-ffmpeg: pip install 'acnfc-quadrotor[video]' "
+                          "(or pip install imageio-ffmpeg)") from None
     path = Path(path)
     frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[3] != 3 or frames.dtype != np.uint8:

@@ -96,14 +96,17 @@ def test_frames_are_not_black_and_the_vehicle_stands_out_at_the_centre(flight, r
     # The vehicle is what differs between the scene with it and without it.
     mask = np.abs(frame.astype(int) - background).sum(axis=2) > 30
     share = mask.mean()
-    # The 10 cm airframe fills part of the frame, not none, not all: 2.8 % level (the translucent rotor
-    # discs differ little from the floor behind them), 1.4 % rolled and pitched, seen nearly edge-on.
+    # The 10 cm airframe fills part of the frame, not none, not all: 4.3 % level (the translucent rotor
+    # discs differ little from the floor behind them), 1.9 % rolled and pitched, seen nearly edge-on.
     assert 0.01 < share < 0.4, share
     rows, cols = np.nonzero(mask)
-    # "track" keeps a fixed offset from the centre of mass with its axis through it: the vehicle is centred.
+    # "track" keeps a fixed offset from the centre of mass with its axis through it: the vehicle is centred
+    # (the region sits up to 9 px low at the start, where its shadow on the floor 5 cm below is in it).
     assert abs(rows.mean() - HEIGHT / 2) < 0.1 * HEIGHT and abs(cols.mean() - WIDTH / 2) < 0.1 * WIDTH
-    inside = np.abs(frame[mask].astype(float).mean(axis=0) - background[mask].astype(float).mean(axis=0))
-    assert inside.max() > 30, inside
+    difference = np.abs(frame.astype(int) - background).sum(axis=2)
+    # Inside the vehicle region the pixels differ strongly; outside it the frame is the background.
+    assert difference[mask].mean() > 90, difference[mask].mean()
+    assert difference[~mask].mean() < 1.0, difference[~mask].mean()
 
 
 def test_frame_changes_when_the_vehicle_moves_and_only_then(flight, renderer):
@@ -174,3 +177,22 @@ def test_no_gl_is_a_one_line_render_unavailable():
     lines = done.stdout.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("RenderUnavailable: cannot create an OpenGL context"), done
     assert "apt-get install libegl1 libopengl0 libgl1-mesa-dri" in lines[0]
+
+
+def test_recording_with_rendered_frames_holds_frames_that_are_not_black(flight, renderer, tmp_path):
+    import io
+
+    from PIL import Image
+    from rerun.chunk import RrdReader
+
+    from sims.recording import CAMERA_ENTITY, write_recording
+
+    times, frames = renderer.render(flight, fps=5)
+    path = write_recording(flight, tmp_path / "rendered.rrd", title="spiral, rendered", frames=(times, frames))
+    blobs = [blob for chunk in RrdReader(str(path)).stream().to_chunks()
+             if chunk.entity_path == f"/{CAMERA_ENTITY}" and not chunk.is_static
+             for blob in chunk.to_record_batch().column("EncodedImage:blob").to_pylist()]
+    decoded = np.stack([np.asarray(Image.open(io.BytesIO(bytes(b[0]))).convert("RGB")) for b in blobs])
+    assert decoded.shape == frames.shape
+    assert decoded.mean() > 60 and decoded.std() > 15
+    assert np.abs(decoded.astype(int) - frames).mean() < 4.0  # JPEG at quality 85
