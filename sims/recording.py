@@ -62,11 +62,12 @@ _XYZ_COLOURS = [(220, 50, 47), (40, 160, 40), (38, 110, 230)]
 
 
 class ViewerUnavailable(RuntimeError):
-    """A Rerun viewer cannot be started or reached (no display for ``spawn``, a malformed URL)."""
+    """A Rerun viewer cannot be spawned: no display, or the viewer exited as it started."""
 
 
 _HEADLESS_HINT = ("on a machine without a display run `rerun --serve-web --bind 127.0.0.1` and stream to it with "
-                  "connect='rerun+http://127.0.0.1:9876/proxy' (--connect), then open http://127.0.0.1:9090")
+                  "connect='rerun+http://127.0.0.1:9876/proxy' (--connect), then open the "
+                  "http://127.0.0.1:9090 link it prints")
 
 
 def _blueprint(learning: bool, realism: bool = False, *, title: str | None = None,
