@@ -1,6 +1,7 @@
 """Recordings streamed chunk by chunk (to a file and to a live gRPC server) hold what a whole write holds."""
 
 import io
+import os
 import signal
 import socket
 import subprocess
@@ -142,7 +143,7 @@ def test_live_stream_to_a_grpc_server_holds_the_flight(flight, frames, tmp_path)
     port, received, local = _free_port(), tmp_path / "received.rrd", tmp_path / "local.rrd"
     server = subprocess.Popen([str(viewer), "--serve-grpc", "--bind", "127.0.0.1", "--port", str(port),
                                "--save", str(received)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                              text=True)
+                              text=True, start_new_session=True)
     try:
         _wait_for_port(port, server)
         stream_in_chunks(flight, frames, path=local, connect=f"rerun+http://127.0.0.1:{port}/proxy")
@@ -151,11 +152,13 @@ def test_live_stream_to_a_grpc_server_holds_the_flight(flight, frames, tmp_path)
         while time.monotonic() < deadline and contents_or_none(received) != contents_or_none(local):
             time.sleep(0.2)
     finally:
-        server.send_signal(signal.SIGINT)
+        # `rerun` in a venv is a Python launcher running the real binary as its child: signal the whole
+        # session the server was started in, so that neither outlives the test.
+        os.killpg(server.pid, signal.SIGINT)
         try:
             server.wait(timeout=10)
         except subprocess.TimeoutExpired:
-            server.kill()
+            os.killpg(server.pid, signal.SIGKILL)
             server.wait()
     static_live, temporal_live = contents(received)
     static_local, temporal_local = contents(local)
