@@ -223,5 +223,11 @@ def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
-if __name__ == "__main__":
+
+def run() -> None:
+    """Console-script entry point (``acnfc-campaign``): runs ``main`` and exits with its status."""
     run_main(main)
+
+
+if __name__ == "__main__":
+    run()

@@ -160,6 +160,10 @@ def assumptions_table(config: FlightConfig, *, prefixes: tuple[str, ...] = ()) -
 def main(argv: list[str] | None = None) -> int:
     """Prints the page, or writes docs/configuration.md with ``--write``."""
     argv = sys.argv[1:] if argv is None else argv
+    if argv in (["--help"], ["-h"]):
+        print("usage: python -m sims.config_docs [--write]\n\nPrints docs/configuration.md, generated from the "
+              "configuration tree; --write regenerates the file.")
+        return 0
     text = reference_markdown()
     if argv == ["--write"]:
         DOC_PATH.write_text(text)
@@ -172,5 +176,10 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
+def run() -> None:
+    """Console-script entry point (``acnfc-config-docs``)."""
     sys.exit(main())
+
+
+if __name__ == "__main__":
+    run()

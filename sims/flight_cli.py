@@ -139,6 +139,59 @@ class Outputs:
     recording: Path | None
     make_recordings_folder: bool
     metrics: Path | None  # None: no metrics; Path("-"): standard output
+    video: Path | None = None
+    render: bool = False  # camera frames into the recording
+    spawn: bool = False  # stream live to a spawned Rerun viewer
+    connect: str | None = None  # stream live to this gRPC URL
+    viewer: bool = False  # replay in MuJoCo's passive viewer afterwards
+    fps: float = 10.0
+    size: tuple[int, int] = (320, 240)
+
+    @property
+    def live(self) -> bool:
+        """Whether the flight streams while it flies."""
+        return self.spawn or self.connect is not None
+
+    @property
+    def frames(self) -> bool:
+        """Whether camera frames are rendered."""
+        return self.render or self.video is not None
+
+
+class _LiveMonitor:
+    """Streams a flight to a ``sims.recording.Recorder`` as it flies (``sims.flight.Monitor``), frames too."""
+
+    def __init__(self, recorder: Any, renderer: Any, fps: float, every: int) -> None:
+        self.recorder, self.renderer, self.fps, self.every = recorder, renderer, fps, every
+        self.frames: list[np.ndarray] = []
+
+    def log(self, chunk: FlightResult) -> None:
+        self.recorder.log(chunk)
+        if self.renderer is not None and chunk.n_periods:
+            times, images = self.renderer.render(chunk, fps=self.fps)
+            if len(times):
+                self.recorder.log_frames(times, images)
+                self.frames.append(images)
+
+
+def _size(text: str) -> tuple[int, int]:
+    parts = text.lower().split("x")
+    try:
+        width, height = (int(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"needs WIDTHxHEIGHT in pixels, e.g. 320x240, got {text!r}") from None
+    if not (16 <= width <= 1280 and 16 <= height <= 720):
+        raise argparse.ArgumentTypeError(f"frame size must be within 16x16 and 1280x720 pixels, got {text!r}")
+    return width, height
+
+
+def _fps(text: str) -> float:
+    from sims.cli import positive_float
+
+    value = positive_float(text)
+    if value > 100.0:
+        raise argparse.ArgumentTypeError(f"must be at most 100 (the control rate), got {text}")
+    return value
 
 
 class FlightCommand:
@@ -178,6 +231,23 @@ class FlightCommand:
         output.add_argument("--overwrite", action="store_true",
                             help="allow --recording / --metrics to replace existing files")
         output.add_argument("--quiet", action="store_true", help="print nothing but errors (and --metrics -)")
+        watch = self.parser.add_argument_group("watching (docs/watching.md)")
+        watch.add_argument("--render", action="store_true",
+                           help="add camera frames of the vehicle (MuJoCo's offscreen renderer, headless EGL) to the "
+                                "recording")
+        watch.add_argument("--render-fps", type=_fps, default=10.0, metavar="FPS",
+                           help="frames per second of --render and --video (default 10)")
+        watch.add_argument("--render-size", type=_size, default=(320, 240), metavar="WxH",
+                           help="frame size in pixels (default 320x240)")
+        watch.add_argument("--video", type=Path, metavar="FILE.mp4", help="also write the frames as an H.264 video")
+        watch.add_argument("--spawn", action="store_true",
+                           help="start a Rerun viewer and stream the flight to it while it flies (needs a display)")
+        watch.add_argument("--connect", metavar="URL",
+                           help="stream the flight while it flies to a running Rerun viewer or web viewer, e.g. "
+                                "rerun+http://127.0.0.1:9876/proxy (start one with: rerun --serve-web --bind "
+                                "127.0.0.1)")
+        watch.add_argument("--viewer", action="store_true",
+                           help="replay the flight in MuJoCo's interactive viewer afterwards (needs a display)")
 
     # ---------------------------------------------------------------------------------------- parsing
     def config(self, args: argparse.Namespace) -> FlightConfig:
@@ -248,7 +318,35 @@ class FlightCommand:
                 metrics = check_output_path(args.metrics, overwrite=args.overwrite, what="metrics")
                 if recording is not None and metrics.resolve() == recording.resolve():
                     raise OutputPathError(f"--metrics and the recording are the same file {metrics}; choose two paths")
-        return Outputs(recording, make_folder, metrics)
+        video = None
+        if args.video is not None:
+            if args.video.suffix.lower() != ".mp4":
+                raise OutputPathError(f"--video {args.video} must be an .mp4 file")
+            video = check_output_path(args.video, overwrite=args.overwrite, what="video")
+            for other in (recording, metrics):
+                if other is not None and str(other) != "-" and other.resolve() == video.resolve():
+                    raise OutputPathError(f"--video and another output are the same file {video}; choose two paths")
+        if args.render and recording is None and not (args.spawn or args.connect):
+            raise OutputPathError("--render adds frames to the recording: it needs a recording, --spawn or --connect")
+        if args.connect is not None and not args.connect.startswith(("rerun://", "rerun+http://", "rerun+https://")):
+            raise OutputPathError(f"--connect needs a Rerun URL like rerun+http://127.0.0.1:9876/proxy, "
+                                  f"got {args.connect!r}")
+        if (args.spawn or args.viewer) and sys.platform.startswith("linux") and not (
+                os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            flag = "--spawn" if args.spawn else "--viewer"
+            hint = ("; stream to a web viewer instead: rerun --serve-web --bind 127.0.0.1, then --connect "
+                    "rerun+http://127.0.0.1:9876/proxy") if args.spawn else "; use --render or --video instead"
+            raise OutputPathError(f"{flag} needs a display and none is set (DISPLAY){hint}")
+        outputs = Outputs(recording, make_folder, metrics, video, args.render, args.spawn, args.connect,
+                          args.viewer, args.render_fps, args.render_size)
+        if outputs.frames:
+            from sims.render import FlightRenderer, RenderUnavailable
+
+            try:  # a machine that cannot render is told so before anything is flown or written
+                FlightRenderer(width=outputs.size[0], height=outputs.size[1]).close()
+            except RenderUnavailable as error:
+                raise OutputPathError(str(error)) from None
+        return outputs
 
     # ------------------------------------------------------------------------------------------- main
     def main(self, argv: list[str] | None = None) -> int:
@@ -264,25 +362,57 @@ class FlightCommand:
             self.parser.error(str(error))
 
         from sims.run import reference_of, run_flight
+        from sims.trajectory import positions_of
 
+        title = f"{config.trajectory_name}, {config.controller.label}"
+        path_times = np.linspace(0.0, config.duration, max(2, int(config.duration * 20) + 1))
+        reference_path = positions_of(reference_of(config), path_times)
+        if outputs.recording is not None and outputs.make_recordings_folder:
+            RECORDINGS.mkdir(exist_ok=True)
+            outputs.recording = free_path(outputs.recording)
+        monitor, renderer = None, None
+        if outputs.live:
+            from sims.recording import Recorder
+
+            if outputs.frames:
+                from sims.render import FlightRenderer
+
+                renderer = FlightRenderer(width=outputs.size[0], height=outputs.size[1])
+            realism = config.realism.sensor_noise.active or not config.realism.wind.calm
+            learning = config.controller.name.startswith("acnfc-")
+            recorder = Recorder(title=title, learning=learning, realism=realism, reference_path=reference_path,
+                                path=outputs.recording, spawn=outputs.spawn, connect=outputs.connect,
+                                camera=outputs.render)
+            monitor = _LiveMonitor(recorder, renderer, outputs.fps, every=10)  # 0.1 s of flight per message
         progress = Progress(self.parser.prog.split()[-1], quiet=args.quiet)
         try:
-            result = run_flight(config, progress=progress.callback())
+            result = run_flight(config, progress=progress.callback(), monitor=monitor)
         except KeyboardInterrupt:
-            print(f"{self.parser.prog}: interrupted; nothing was written", file=sys.stderr)
+            print(f"{self.parser.prog}: interrupted; nothing more was written", file=sys.stderr)
             return 130
         finally:
             progress.close()
-        if outputs.recording is not None:
-            from sims.recording import write_recording
-            from sims.trajectory import positions_of
+            if monitor is not None:
+                monitor.recorder.close()
+            if renderer is not None:
+                renderer.close()
+        frames = None
+        if monitor is not None and monitor.frames:
+            frames = np.concatenate(monitor.frames)
+        elif outputs.frames and not outputs.live:
+            from sims.render import render_frames
 
-            if outputs.make_recordings_folder:
-                RECORDINGS.mkdir(exist_ok=True)
-                outputs.recording = free_path(outputs.recording)
-            path_times = np.linspace(0.0, config.duration, max(2, int(config.duration * 20) + 1))
-            write_recording(result, outputs.recording,
-                            reference_path=positions_of(reference_of(config), path_times))
+            frames_times, frames = render_frames(result, fps=outputs.fps, width=outputs.size[0],
+                                                 height=outputs.size[1])
+        if outputs.recording is not None and not outputs.live:
+            from sims.recording import write_recording
+
+            write_recording(result, outputs.recording, reference_path=reference_path, title=title,
+                            frames=(frames_times, frames) if outputs.render else None)
+        if outputs.video is not None and frames is not None and len(frames):
+            from sims.render import write_video
+
+            write_video(outputs.video, frames, outputs.fps)
         if outputs.metrics is not None:
             text = json.dumps(metrics_document(result), indent=2) + "\n"
             if str(outputs.metrics) == "-":
@@ -291,6 +421,10 @@ class FlightCommand:
                 outputs.metrics.write_text(text)
         if not args.quiet:
             print(self.report(result, config, outputs))
+            if outputs.video is not None:
+                print(f"video: {outputs.video}")
+        if outputs.viewer:
+            replay_in_viewer(result)
         return 0 if result.outcome is Outcome.COMPLETED else 1
 
 
@@ -338,3 +472,30 @@ def error_table(result: FlightResult) -> list[str]:
         lines.append(f"  {axis:4s} {ours[i]:10.4f}   {largest[i]:11.4f}")
     lines.append(f"  3-D  {math.sqrt(float(np.sum(ours**2))):10.4f}")
     return lines
+
+
+def replay_in_viewer(result: FlightResult) -> None:
+    """Replays a flight's states at real time in MuJoCo's passive viewer (needs a display)."""
+    import time
+
+    import mujoco
+    import mujoco.viewer
+
+    from models.loader import load_model
+    from models.state import quat_wxyz_from_euler
+
+    model = load_model()
+    data = mujoco.MjData(model)
+    address = model.jnt_qposadr[model.joint("root").id]
+    with mujoco.viewer.launch_passive(model, data) as viewer:
+        began = time.perf_counter()
+        for t, state in zip(result.time, result.state):
+            if not viewer.is_running():
+                break
+            data.qpos[address:address + 3] = state[0:3]
+            data.qpos[address + 3:address + 7] = quat_wxyz_from_euler(*state[6:9])
+            mujoco.mj_forward(model, data)
+            viewer.sync()
+            delay = t - (time.perf_counter() - began)
+            if delay > 0:
+                time.sleep(delay)

@@ -412,5 +412,11 @@ def _report(main_results, rows, row_results, controller_results, figures, config
     return "\n".join(out) + "\n"
 
 
-if __name__ == "__main__":
+
+def run() -> None:
+    """Console-script entry point (``acnfc-reproduce``): runs ``main`` and exits with its status."""
     run_main(main)
+
+
+if __name__ == "__main__":
+    run()

@@ -95,5 +95,11 @@ def main(argv: list[str] | None = None) -> int:
     return COMMAND.main(argv)
 
 
-if __name__ == "__main__":
+
+def run() -> None:
+    """Console-script entry point (``acnfc-spiral``): runs ``main`` and exits with its status."""
     run_main(main)
+
+
+if __name__ == "__main__":
+    run()

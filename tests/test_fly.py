@@ -243,3 +243,33 @@ def test_a_users_controller_and_trajectory_fly_from_the_cli(tmp_path, monkeypatc
     assert data["config"]["controller"] == "my_flight:Mine" and data["config"]["trajectory"] == "my_flight:path"
     assert data["rmse_3d_m"] < 0.05  # the geometric controller inside tracks a 1.5 m circle to centimetres
     sys.modules.pop("my_flight", None)
+
+
+def test_the_documented_example_controller_flies_from_the_cli(monkeypatch, tmp_path, capsys):
+    """docs/examples/my_controller.py, the 30-line example of docs/extending.md, flown by name."""
+    from pathlib import Path
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parent.parent / "docs" / "examples"))
+    metrics = tmp_path / "mine.json"
+    status = fly_cli.main(["--controller", "my_controller:CascadedPD", "--trajectory", "figure-eight",
+                           "--duration", "12", "--no-recording", "--metrics", str(metrics), "--quiet"])
+    assert status == 0
+    data = json.loads(metrics.read_text())
+    assert data["status"] == "completed" and data["rmse_3d_m"] < 0.1  # measured 0.043 m over 20 s
+    sys.modules.pop("my_controller", None)
+
+
+def test_console_scripts_are_installed_and_answer_help():
+    """Every [project.scripts] entry of pyproject.toml is installed beside this Python and runs (--help)."""
+    import subprocess
+    import tomllib
+    from pathlib import Path
+
+    scripts = tomllib.loads((Path(__file__).resolve().parent.parent / "pyproject.toml").read_text())["project"][
+        "scripts"]
+    assert {"acnfc-fly", "acnfc-spiral", "acnfc-campaign", "acnfc-reproduce"} <= set(scripts)
+    for name in scripts:
+        path = Path(sys.executable).with_name(name)
+        assert path.is_file(), f"{name} is not installed beside {sys.executable}: pip install -e ."
+        done = subprocess.run([str(path), "--help"], capture_output=True, text=True, timeout=60)
+        assert done.returncode == 0 and "usage" in (done.stdout + done.stderr).lower(), (name, done.stderr[-300:])

@@ -202,3 +202,42 @@ def test_chunks_out_of_order_are_refused(flight, tmp_path):
             recorder.log(result_rows(flight, 15, 25))
     with pytest.raises(RuntimeError, match="closed"):
         recorder.log(result_rows(flight, 20, 30))
+
+
+@pytest.mark.filterwarnings("ignore:RRD file has no footer")
+def test_sims_fly_streams_live_to_a_viewer_while_it_flies(tmp_path):
+    """`python -m sims.fly --connect URL --recording FILE --render`: one flight, both sinks, frames included."""
+    from sims import fly as fly_cli
+
+    viewer = Path(sys.executable).with_name("rerun")
+    if not viewer.is_file():
+        pytest.skip(f"no rerun executable beside {sys.executable}")
+    try:
+        from sims.render import FlightRenderer
+        FlightRenderer().close()
+    except Exception as error:  # noqa: BLE001 - no GL here: the streaming part is tested above
+        pytest.skip(f"no OpenGL for --render: {error}")
+    port, received, local = _free_port(), tmp_path / "received.rrd", tmp_path / "local.rrd"
+    server = subprocess.Popen([str(viewer), "--serve-grpc", "--bind", "127.0.0.1", "--port", str(port),
+                               "--save", str(received)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              text=True, start_new_session=True)
+    try:
+        _wait_for_port(port, server)
+        status = fly_cli.main(["--trajectory", "circle", "--duration", "1.5", "--quiet", "--recording", str(local),
+                               "--render", "--render-fps", "10", "--connect", f"rerun+http://127.0.0.1:{port}/proxy"])
+        assert status == 0
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and contents_or_none(received) != contents_or_none(local):
+            time.sleep(0.2)
+    finally:
+        os.killpg(server.pid, signal.SIGINT)
+        try:
+            server.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(server.pid, signal.SIGKILL)
+            server.wait()
+    static_live, temporal_live = contents(received)
+    assert (static_live, temporal_live) == contents(local)
+    assert len(temporal_live[("/world/quadrotor", "Transform3D:translation")]) == 150
+    camera = [key for key in temporal_live if key[0] == "/" + CAMERA_ENTITY]
+    assert camera and len(temporal_live[camera[0]]) == 15  # 1.5 s at 10 frames per second
