@@ -6,7 +6,10 @@ models/quadrotor.xml). What the MJCF cannot express is added here:
 * Eq. 4 air drag (a force quadratic in the inertial velocity) and the rotor gyroscopic torques
   -Jp Omega q, +Jp Omega p of Eq. 5 depend on the state, so they are added inside every RK4 stage through
   MuJoCo's passive-force callback; written once before ``mj_step`` they would be held over the four stages
-  and RK4 would drop to first order (../shared/TOOLING-NOTES.md).
+  and RK4 would drop to first order (../shared/TOOLING-NOTES.md). The callback is native code
+  (``sims.plant.native``): no Python runs inside ``mj_step``, and other MuJoCo models compile and step in
+  the same process. It reads this plant's parameters from a block at the end of ``data.userdata``, which
+  the plant writes between steps.
 * The yaw reaction -Jp Omega_dot and an external body torque m_b (the paper's disturbance m_x) do not depend
   on the state within a control period, so they go into ``qfrc_applied``. For a free joint the rotational
   generalised forces are body-frame torques and the translational ones inertial forces, which is exactly
@@ -31,7 +34,6 @@ Two realism options, both off by default (the paper's plant):
 from __future__ import annotations
 
 import math
-import weakref
 from dataclasses import dataclass
 from pathlib import Path
 from collections.abc import Sequence
@@ -39,11 +41,13 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from models.loader import MODEL_PATH
 from models.mixing import ROTOR_SPIN_SIGNS, Mixer
 from models.params import QuadrotorParams
 from models.state import State, euler_from_quat_wxyz, quat_wxyz_from_euler
-from sims.physics import ROTOR_NAMES, QuadrotorPhysics
+from sims.plant import native
+from sims.plant.loader import MODEL_PATH
+from sims.plant.native import LAG_COMMAND, LAG_START, LAG_START_TIME, ROTOR_SUM, WIND
+from sims.plant.physics import ROTOR_NAMES, QuadrotorPhysics
 
 __all__ = ["PlantDivergedError", "PlantOptions", "QuadrotorPlant"]
 
@@ -73,28 +77,6 @@ class PlantOptions:
         tau = self.rotor_time_constant
         if tau is not None and not (math.isfinite(tau) and tau > 0.0):
             raise ValueError(f"rotor_time_constant must be a positive number of seconds or None, got {tau!r}")
-
-
-# One global passive callback serves every plant: MuJoCo's callbacks are process-wide, so it looks up the
-# plant that owns the MjData it is called with. The callback receives the very MjData object we step.
-# Weak references, so that a plant nobody holds is freed (its finaliser then drops its entry).
-_PASSIVE_HANDLERS: dict[int, weakref.WeakMethod] = {}
-
-
-def _passive_dispatch(model: mujoco.MjModel, data: mujoco.MjData) -> None:
-    reference = _PASSIVE_HANDLERS.get(id(data))
-    if reference is not None:
-        handler = reference()
-        if handler is not None:
-            handler(model, data)
-
-
-def _install_passive_dispatch() -> None:
-    current = mujoco.get_mjcb_passive()
-    if current is None:
-        mujoco.set_mjcb_passive(_passive_dispatch)
-    elif current is not _passive_dispatch:
-        raise RuntimeError("another mjcb_passive callback is installed; the quadrotor plant needs its own")
 
 
 class QuadrotorPlant:
@@ -150,7 +132,6 @@ class QuadrotorPlant:
         self._qvel: Any = memoryview(self.data.qvel)
         self._ctrl: Any = memoryview(self.data.ctrl)
         self._qfrc_applied: Any = memoryview(self.data.qfrc_applied)
-        self._qfrc_passive: Any = memoryview(self.data.qfrc_passive)
         self._badqacc = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
 
         self._kx, self._ky, self._kz = self.params.drag_gains
@@ -169,9 +150,9 @@ class QuadrotorPlant:
         self._wind = (0.0, 0.0, 0.0)  # m/s, inertial wind velocity over the current period
         self.saturation_count = 0  # rotor commands clipped to [0, Omega_max] since reset
 
-        _install_passive_dispatch()
-        _PASSIVE_HANDLERS[id(self.data)] = weakref.WeakMethod(self._passive)
-        weakref.finalize(self, _PASSIVE_HANDLERS.pop, id(self.data), None)
+        # The native passive callback's inputs for this data (per data: plants never share them).
+        self._block: Any = native.parameter_block(self.model, self.data)
+        native.install()
         self.reset()
 
     # ----------------------------------------------------------------------------------------- state
@@ -202,6 +183,7 @@ class QuadrotorPlant:
         self._wind = (0.0, 0.0, 0.0)
         self.saturation_count = 0
         self._badqacc_seen = self._badqacc.number
+        self._write_block()  # after mj_resetData, which zeroes userdata
         mujoco.mj_forward(self.model, self.data)
         return self.state
 
@@ -289,9 +271,12 @@ class QuadrotorPlant:
             wind = _finite3(wind_velocity, "wind velocity")
             if not self._drag and wind != (0.0, 0.0, 0.0):
                 raise ValueError("wind acts through Eq. 4 drag, which PlantOptions(drag=False) switched off")
-            self._wind = wind
+            if wind != self._wind:
+                self._wind = wind
+                self._block[WIND], self._block[WIND + 1], self._block[WIND + 2] = wind
         elif self._wind != (0.0, 0.0, 0.0):
             self._wind = (0.0, 0.0, 0.0)
+            self._block[WIND] = self._block[WIND + 1] = self._block[WIND + 2] = 0.0
         self.saturation_count += clipped
 
         if self._lagging:
@@ -302,6 +287,7 @@ class QuadrotorPlant:
         if self._gyroscopic:
             tz -= self._jp * (rotor_sum - self._rotor_sum) / self.control_period
         self._rotor_sum = rotor_sum
+        self._block[ROTOR_SUM] = rotor_sum
         self._rotor_speeds = speeds
         b, ctrl = self._b, self._ctrl
         k1, k2, k3, k4 = self._actuator_ids
@@ -340,6 +326,7 @@ class QuadrotorPlant:
         now = float(self.data.time)
         start = self._lagged_speeds(now)  # where the rotors are: the running period's exact solution at now
         self._lag_start, self._lag_command, self._lag_t0 = start, speeds, now
+        self._write_lag_state()
         self._rotor_speeds = speeds
         b, ctrl = self._b, self._ctrl
         for k, w in zip(self._actuator_ids, start):
@@ -374,37 +361,32 @@ class QuadrotorPlant:
             speeds = (w1, w2, w3, w4)
         return speeds, clipped
 
-    def _passive(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
-        """Adds Eq. 4 drag and the Jp Omega q / Jp Omega p gyroscopic torques in every RK4 stage."""
-        v, qvel, qfrc = self._dof_adr, self._qvel, self._qfrc_passive
-        if self._drag:
-            wx, wy, wz = self._wind
-            vx, vy, vz = qvel[v] - wx, qvel[v + 1] - wy, qvel[v + 2] - wz  # airspeed (x - 0.0 is x, bit for bit)
-            qfrc[v] -= self._kx * vx * abs(vx)
-            qfrc[v + 1] -= self._ky * vy * abs(vy)
-            qfrc[v + 2] -= self._kz * vz * abs(vz)
-        if self._lagging:
-            self._lagged_rotors(data.time, qvel, qfrc)
-        elif self._gyroscopic:
-            h = self._jp * self._rotor_sum  # rotor angular momentum along body z, kg m^2/s
-            qfrc[v + 3] -= h * qvel[v + 4]
-            qfrc[v + 4] += h * qvel[v + 3]
+    def _write_block(self) -> None:
+        """Writes every parameter the native passive callback reads (``sims.plant.native``'s slots)."""
+        block = self._block
+        block[native.DRAG] = 1.0 if self._drag else 0.0
+        block[native.GYROSCOPIC] = 1.0 if self._gyroscopic else 0.0
+        block[native.LAGGING] = 1.0 if self._lagging else 0.0
+        block[native.DOF] = float(self._dof_adr)
+        for i, k in enumerate(self._actuator_ids):
+            block[native.ACTUATORS + i] = float(k)
+        for i, gain in enumerate((self._kx, self._ky, self._kz)):
+            block[native.DRAG_GAINS + i] = gain
+        for i, sign in enumerate(self._signs):
+            block[native.SPIN_SIGNS + i] = float(sign)
+        block[WIND], block[WIND + 1], block[WIND + 2] = self._wind
+        block[native.ROTOR_INERTIA] = self._jp
+        block[ROTOR_SUM] = self._rotor_sum
+        block[native.THRUST_COEFFICIENT] = self._b
+        block[native.LAG_TIME_CONSTANT] = self._lag
+        self._write_lag_state()
+        block[native.MAGIC_SLOT] = native.MAGIC  # last: the callback acts only on a complete block
 
-    def _lagged_rotors(self, t: float, qvel: Any, qfrc: Any) -> None:
-        """The stage's rotor thrusts and gyroscopic terms from the lagged speeds at the stage's time ``t``."""
-        w1, w2, w3, w4 = self._lagged_speeds(t)
-        b, ctrl = self._b, self._ctrl
-        k1, k2, k3, k4 = self._actuator_ids
-        ctrl[k1], ctrl[k2], ctrl[k3], ctrl[k4] = b * w1 * w1, b * w2 * w2, b * w3 * w3, b * w4 * w4
-        if self._gyroscopic:
-            s1, s2, s3, s4 = self._signs
-            c1, c2, c3, c4 = self._lag_command
-            v = self._dof_adr
-            h = self._jp * (s1 * w1 + s2 * w2 + s3 * w3 + s4 * w4)
-            rate = (s1 * (c1 - w1) + s2 * (c2 - w2) + s3 * (c3 - w3) + s4 * (c4 - w4)) / self._lag  # Omega_dot
-            qfrc[v + 3] -= h * qvel[v + 4]
-            qfrc[v + 4] += h * qvel[v + 3]
-            qfrc[v + 5] -= self._jp * rate
+    def _write_lag_state(self) -> None:
+        block = self._block
+        block[LAG_START_TIME] = self._lag_t0
+        block[LAG_COMMAND], block[LAG_COMMAND + 1], block[LAG_COMMAND + 2], block[LAG_COMMAND + 3] = self._lag_command
+        block[LAG_START], block[LAG_START + 1], block[LAG_START + 2], block[LAG_START + 3] = self._lag_start
 
 
 def _finite3(values: tuple[float, float, float] | np.ndarray, what: str) -> tuple[float, float, float]:
