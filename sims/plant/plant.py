@@ -100,6 +100,7 @@ class QuadrotorPlant:
     ) -> None:
         self.params = params if params is not None else QuadrotorParams()
         self.options = options if options is not None else PlantOptions()
+        native.install()  # first: a foreign Python callback would fail the model's compile with a vaguer error
         self.physics = QuadrotorPhysics.load(model_path)
         self.model: mujoco.MjModel = self.physics.model.ptr
         self.data: mujoco.MjData = self.physics.data.ptr
@@ -152,7 +153,6 @@ class QuadrotorPlant:
 
         # The native passive callback's inputs for this data (per data: plants never share them).
         self._block: Any = native.parameter_block(self.model, self.data)
-        native.install()
         self.reset()
 
     # ----------------------------------------------------------------------------------------- state
