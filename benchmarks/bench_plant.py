@@ -1,25 +1,125 @@
-"""Plant speed: simulated seconds per wall second for a bare hover (issue 2's benchmark).
+"""Plant speed: the cost of a 0.01 s control period against a bare ``mj_step`` of the same model, in one process.
 
 Run:  python benchmarks/bench_plant.py [--seconds 40] [--repeat 5]
 
 Prints, for the model's timestep and the 0.01 s control period, the median over ``--repeat`` runs of a
 ``--seconds`` hover flown by
-  * bare ``mujoco.mj_step`` (no Python callback: the floor the plant cannot beat),
+  * bare ``mujoco.mj_step`` (no passive callback at all: the floor the plant cannot beat),
   * ``dm_control``'s ``Physics.step`` (the same step wrapped in dm_control's invalid-state check),
-  * ``QuadrotorPlant.step`` with drag and gyroscopic terms off, and on (the in-stage passive callback).
+  * ``QuadrotorPlant.step`` with its native passive callback (``sims.plant.native``): drag and gyroscopic
+    terms off; on; on with rotor lag,
+  * the same plant with the former process-wide PYTHON passive callback (kept only here, for the
+    comparison): drag and gyroscopic terms off; on; on with rotor lag,
+each as microseconds per control period and as a ratio to the bare step. It also checks that the two
+callbacks give bit-identical flights.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import weakref
+from typing import Any
 
 import mujoco
 import numpy as np
 
 from models import QuadrotorParams
 from sims.plant import PlantOptions, QuadrotorPlant
+from sims.plant import native
 
 from timing import median_seconds  # benchmarks/timing.py, beside this script
+
+
+# ------------------------------------------------------- the former Python callback (for comparison only)
+# The plant's in-stage forces as they were computed before sims.plant.native: a process-wide Python
+# dispatcher that finds the plant owning the MjData, entered 4 times per RK4 step. It reads the plant's
+# Python-side mirror of the state the native callback reads from data.userdata.
+_HANDLERS: dict[int, weakref.ref] = {}
+
+
+def _python_dispatch(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    reference = _HANDLERS.get(id(data))
+    plant = reference() if reference is not None else None
+    if plant is not None:
+        _python_passive(plant, data)
+
+
+def _python_passive(plant: QuadrotorPlant, data: mujoco.MjData) -> None:
+    v, qvel, qfrc = plant._dof_adr, plant._qvel, plant._py_qfrc_passive
+    if plant._drag:
+        wx, wy, wz = plant._wind
+        vx, vy, vz = qvel[v] - wx, qvel[v + 1] - wy, qvel[v + 2] - wz
+        qfrc[v] -= plant._kx * vx * abs(vx)
+        qfrc[v + 1] -= plant._ky * vy * abs(vy)
+        qfrc[v + 2] -= plant._kz * vz * abs(vz)
+    if plant._lagging:
+        _python_lagged_rotors(plant, data.time, qvel, qfrc)
+    elif plant._gyroscopic:
+        h = plant._jp * plant._rotor_sum
+        qfrc[v + 3] -= h * qvel[v + 4]
+        qfrc[v + 4] += h * qvel[v + 3]
+
+
+def _python_lagged_rotors(plant: QuadrotorPlant, t: float, qvel: Any, qfrc: Any) -> None:
+    w1, w2, w3, w4 = plant._lagged_speeds(t)
+    b, ctrl = plant._b, plant._ctrl
+    k1, k2, k3, k4 = plant._actuator_ids
+    ctrl[k1], ctrl[k2], ctrl[k3], ctrl[k4] = b * w1 * w1, b * w2 * w2, b * w3 * w3, b * w4 * w4
+    if plant._gyroscopic:
+        s1, s2, s3, s4 = plant._signs
+        c1, c2, c3, c4 = plant._lag_command
+        v = plant._dof_adr
+        h = plant._jp * (s1 * w1 + s2 * w2 + s3 * w3 + s4 * w4)
+        rate = (s1 * (c1 - w1) + s2 * (c2 - w2) + s3 * (c3 - w3) + s4 * (c4 - w4)) / plant._lag
+        qfrc[v + 3] -= h * qvel[v + 4]
+        qfrc[v + 4] += h * qvel[v + 3]
+        qfrc[v + 5] -= plant._jp * rate
+
+
+class PythonCallback:
+    """While entered, the Python dispatcher replaces the native callback for ``plant`` (the old path)."""
+
+    def __init__(self, plant: QuadrotorPlant) -> None:
+        plant._py_qfrc_passive = memoryview(plant.data.qfrc_passive)
+        _HANDLERS[id(plant.data)] = weakref.ref(plant)
+
+    def __enter__(self) -> None:
+        mujoco.set_mjcb_passive(_python_dispatch)
+
+    def __exit__(self, *exc) -> None:
+        mujoco.set_mjcb_passive(None)
+        native.install()
+
+
+class NoCallback:
+    """While entered, no passive callback at all (the bare step)."""
+
+    def __enter__(self) -> None:
+        mujoco.set_mjcb_passive(None)
+
+    def __exit__(self, *exc) -> None:
+        native.install()
+
+
+# ---------------------------------------------------------------------------------------- benchmark
+def _identical_flights(options: PlantOptions) -> bool:
+    """The same random flight under the native and under the Python callback: bit-identical states?"""
+    def flight(plant: QuadrotorPlant) -> np.ndarray:
+        rng = np.random.default_rng(0)
+        plant.reset()
+        rows = []
+        for _ in range(300):
+            plant.step(plant.params.hover_rotor_speed + rng.normal(0.0, 150.0, 4),
+                       wind_velocity=rng.normal(0.0, 2.0, 3) if options.drag else None)
+            rows.append(np.concatenate([plant.state_vector(), plant.rotor_speeds]))
+        return np.array(rows)
+
+    native_flight = flight(QuadrotorPlant(options=options))
+    old = QuadrotorPlant(options=options)
+    with PythonCallback(old):
+        python_flight = flight(old)
+    return bool(np.array_equal(native_flight, python_flight))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -39,44 +139,50 @@ def main(argv: list[str] | None = None) -> None:
           f"{args.seconds:g} s hover, median of {args.repeat}")
 
     def bare() -> None:
-        passive = mujoco.get_mjcb_passive()
-        mujoco.set_mjcb_passive(None)
         model, data = plant.model, mujoco.MjData(plant.model)
         data.ctrl[:] = thrust
-        for _ in range(n_steps):
-            mujoco.mj_step(model, data)
-        mujoco.set_mjcb_passive(passive)
+        with NoCallback():
+            for _ in range(n_steps):
+                mujoco.mj_step(model, data)
 
     def dm_control_step() -> None:
-        passive = mujoco.get_mjcb_passive()
-        mujoco.set_mjcb_passive(None)
         physics = plant.physics.copy(share_model=True)
         physics.data.ctrl[:] = thrust
-        for _ in range(n_periods):
-            physics.step(plant.substeps)
-        mujoco.set_mjcb_passive(passive)
+        with NoCallback():
+            for _ in range(n_periods):
+                physics.step(plant.substeps)
 
-    def plant_run(options: PlantOptions):
+    def plant_run(options: PlantOptions, *, python: bool):
         flown = QuadrotorPlant(options=options)
+        context = PythonCallback(flown) if python else None
 
-        def run() -> None:
+        def fly() -> None:
             flown.reset()
             for _ in range(n_periods):
                 flown.step(hover)
+
+        def run() -> None:
+            if context is None:
+                fly()
+            else:
+                with context:
+                    fly()
         return run
 
-    rows = [
-        ("bare mujoco.mj_step", bare),
-        ("dm_control Physics.step", dm_control_step),
-        ("plant, no drag, no gyroscopic", plant_run(PlantOptions(drag=False, gyroscopic=False))),
-        ("plant, drag + gyroscopic", plant_run(PlantOptions())),
-    ]
-    base = None
+    variants = [("no drag, no gyroscopic", PlantOptions(drag=False, gyroscopic=False)),
+                ("drag + gyroscopic", PlantOptions()),
+                ("drag + gyroscopic + rotor lag", PlantOptions(rotor_time_constant=0.02))]
+    rows = [("bare mujoco.mj_step", bare), ("dm_control Physics.step", dm_control_step)]
+    rows += [(f"plant (native), {name}", plant_run(options, python=False)) for name, options in variants]
+    rows += [(f"plant (Python cb), {name}", plant_run(options, python=True)) for name, options in variants]
+    base = math.nan
     for name, run in rows:
         seconds = median_seconds(run, args.repeat)
-        base = base or seconds
-        print(f"  {name:32s} {args.seconds / seconds:9.0f} x real time   "
-              f"{seconds / n_periods * 1e6:7.1f} us per control period   {seconds / base:5.2f} x bare")
+        base = seconds if math.isnan(base) else base
+        print(f"  {name:48s} {args.seconds / seconds:7.0f} x real time  "
+              f"{seconds / n_periods * 1e6:6.1f} us per period  {seconds / base:5.2f} x bare")
+    same = all(_identical_flights(options) for _, options in variants)
+    print(f"native and Python callbacks give bit-identical flights (wind, random rotor commands): {same}")
 
 
 if __name__ == "__main__":
