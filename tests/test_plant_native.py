@@ -110,13 +110,17 @@ def test_layout_found_at_import_points_at_the_buffers_of_any_model():
     data = mujoco.MjData(model)
     data.time = 3.25
     word = lambda address, offset: ctypes.c_uint64.from_address(address + offset).value  # noqa: E731
-    layout = native.layout
+    layout = native.struct_layout()
     assert word(data._address, layout.data_qvel) == data.qvel.ctypes.data
     assert word(data._address, layout.data_ctrl) == data.ctrl.ctypes.data
     assert word(data._address, layout.data_qfrc_passive) == data.qfrc_passive.ctypes.data
     assert word(data._address, layout.data_userdata) == data.userdata.ctypes.data
     assert ctypes.c_double.from_address(data._address + layout.data_time).value == 3.25
     assert ctypes.c_int64.from_address(model._address + layout.model_nuserdata).value == 7
+    # The compiled (possibly disk-cached) callback reports the same offsets, in words.
+    offsets = (layout.data_time, layout.data_qvel, layout.data_ctrl, layout.data_qfrc_passive, layout.data_userdata,
+               layout.model_nuserdata)
+    assert native._compiled_layout(native.passive_callback()) == tuple(k // 8 for k in offsets)
 
 
 def free_box_fall(seconds: float) -> tuple[np.ndarray, np.ndarray]:
@@ -157,7 +161,7 @@ def without_callback(run, *args):
 def test_other_models_compile_and_step_beside_the_plant_and_the_plant_is_unchanged():
     plant = QuadrotorPlant(options=REALISTIC)
     first = fly(plant, 300, seed=4)
-    assert mujoco.get_mjcb_passive() is native.passive_callback.ctypes
+    assert mujoco.get_mjcb_passive() is native.passive_callback().ctypes
 
     # A free box compiled and flown now falls as -g t^2/2 (RK4 is exact for a constant acceleration up to
     # rounding: 1e-12 m bounds it over 1 s from 10 m) and exactly as with no callback at all.

@@ -26,10 +26,11 @@ the same plant; ``mj_resetData`` zeroes it, so ``QuadrotorPlant.reset`` writes i
 
 Where MjData's fields live. A ``@cfunc`` gets raw pointers, so it needs the byte offsets of
 ``time``, ``qvel``, ``ctrl``, ``qfrc_passive`` and ``userdata`` in ``mjData`` and of ``nuserdata`` in
-``mjModel``. They are found at import, not written down: two probe models of different sizes are compiled,
+``mjModel``. They are found at run time, not written down: two probe models of different sizes are compiled,
 and their structs' memory (from the bindings' ``_address``) is searched for the known buffer addresses
 (``data.qvel.ctypes.data``...), the time and nuserdata values. An offset must agree between the probes, or
-the import fails naming the field. The offsets are compiled into the callback as constants; since numba's
+the first plant's construction fails naming the field. (All of this happens on the first ``install()``,
+not at import.) The offsets are compiled into the callback as constants; since numba's
 disk cache does not notice a changed constant (a MuJoCo upgrade under an unchanged source), the callback
 reports the constants it was compiled with (called with a NULL model) and is recompiled if they differ.
 """
@@ -37,6 +38,7 @@ reports the constants it was compiled with (called with a NULL model) and is rec
 from __future__ import annotations
 
 import ctypes
+import functools
 import math
 import struct
 import warnings
@@ -52,9 +54,9 @@ __all__ = [
     "MAGIC",
     "StructLayout",
     "install",
-    "layout",
     "parameter_block",
     "passive_callback",
+    "struct_layout",
 ]
 
 # ------------------------------------------------------------------------------ the parameter block
@@ -85,7 +87,7 @@ BLOCK_SIZE = 32
 # ------------------------------------------------------------------------------- struct layout
 @dataclass(frozen=True)
 class StructLayout:
-    """Byte offsets of the fields the callback reads in MuJoCo's C structs (found at import)."""
+    """Byte offsets of the fields the callback reads in MuJoCo's C structs (found at run time)."""
 
     data_time: int  # bytes, mjData.time (mjtNum)
     data_qvel: int  # bytes, mjData.qvel (mjtNum*)
@@ -179,16 +181,8 @@ def _discover_layout() -> StructLayout:
                         model_nuserdata=nuserdata[0])
 
 
-#: The offsets found for the MuJoCo in this process.
-layout: StructLayout = _discover_layout()
-
-# Word indices (offset / 8) compiled into the callback as constants.
-_D_TIME = layout.data_time // _WORD
-_D_QVEL = layout.data_qvel // _WORD
-_D_CTRL = layout.data_ctrl // _WORD
-_D_QFRC_PASSIVE = layout.data_qfrc_passive // _WORD
-_D_USERDATA = layout.data_userdata // _WORD
-_M_NUSERDATA = layout.model_nuserdata // _WORD
+# Word indices (offset / 8) compiled into the callback as constants; set by _build() before it compiles.
+_D_TIME = _D_QVEL = _D_CTRL = _D_QFRC_PASSIVE = _D_USERDATA = _M_NUSERDATA = -1
 _N_LAYOUT = 6
 
 
@@ -290,9 +284,29 @@ def _compiled_layout(callback) -> tuple[int, ...]:
     return tuple(int(x) for x in report)
 
 
-def _compile() -> object:
-    callback = cfunc(_SIGNATURE, cache=True)(_passive)
+@functools.cache
+def struct_layout() -> StructLayout:
+    """The offsets of the fields the callback reads, found for the MuJoCo in this process (once)."""
+    return _discover_layout()
+
+
+@functools.cache
+def passive_callback():
+    """The numba ``CFunc`` (found, compiled or loaded from numba's disk cache on first call, ~10 ms warm).
+
+    ``passive_callback().ctypes`` is what ``mujoco.set_mjcb_passive`` is given. Deferred to the first
+    plant, so that importing the package (a command's ``--help``) does not start numba's compiler.
+    """
+    global _D_TIME, _D_QVEL, _D_CTRL, _D_QFRC_PASSIVE, _D_USERDATA, _M_NUSERDATA
+    layout = struct_layout()
+    _D_TIME = layout.data_time // _WORD
+    _D_QVEL = layout.data_qvel // _WORD
+    _D_CTRL = layout.data_ctrl // _WORD
+    _D_QFRC_PASSIVE = layout.data_qfrc_passive // _WORD
+    _D_USERDATA = layout.data_userdata // _WORD
+    _M_NUSERDATA = layout.model_nuserdata // _WORD
     expected = (_D_TIME, _D_QVEL, _D_CTRL, _D_QFRC_PASSIVE, _D_USERDATA, _M_NUSERDATA)
+    callback = cfunc(_SIGNATURE, cache=True)(_passive)
     if _compiled_layout(callback) != expected:
         # numba's cache holds code compiled for another MuJoCo's struct layout: its constants are stale.
         warnings.warn("sims/plant/native.py: numba's cached passive callback was compiled for another MuJoCo "
@@ -305,20 +319,17 @@ def _compile() -> object:
     return callback
 
 
-#: The numba ``CFunc``; ``passive_callback.ctypes`` is what ``mujoco.set_mjcb_passive`` is given.
-passive_callback = _compile()
-
-
 def install() -> None:
     """Installs the native callback as MuJoCo's process-wide ``mjcb_passive`` (once; idempotent).
 
     Raises:
       RuntimeError: if another passive callback is installed (the quadrotor plant cannot share the slot).
     """
+    callback = passive_callback().ctypes
     current = mujoco.get_mjcb_passive()
     if current is None:
-        mujoco.set_mjcb_passive(passive_callback.ctypes)
-    elif current is not passive_callback.ctypes:
+        mujoco.set_mjcb_passive(callback)
+    elif current is not callback:
         raise RuntimeError("another mjcb_passive callback is installed; the quadrotor plant needs its own "
                            "(mujoco.set_mjcb_passive(None) removes it)")
 
