@@ -106,7 +106,7 @@ _PROBE_XML = """
 """
 _WORD = 8  # bytes: every field searched for is 8 bytes and 8-aligned (pointers, mjtNum, mjtSize)
 _CHUNK_WORDS = 64
-_MAX_WORDS = 1 << 17  # 1 MiB: far beyond sizeof(mjData) (~200 kB in MuJoCo 4.0); stops a runaway search
+_MAX_WORDS = 1 << 17  # 1 MiB: far beyond sizeof(mjData) (~160 kB in MuJoCo 4.0): a search that gets here has failed
 
 
 def _probe(n_bodies: int, nuserdata: int, time: float, *, integrator_actuator: bool) -> tuple[mujoco.MjModel, mujoco.MjData]:
@@ -125,8 +125,10 @@ def _words_until(address: int, wanted: dict[str, int], *, what: str) -> dict[str
     """Reads the struct at ``address`` word by word until every value in ``wanted`` has been seen.
 
     Returns, for each name, the offsets (bytes) at which its value occurs, reading one chunk past the
-    last first sighting (zero-size arrays allocated just before a field share its address, so the
-    field itself is the last of a run of equal words).
+    last first sighting. A field's own offset is the LAST of these: MuJoCo allocates the arrays in the
+    buffer in the order of the struct's pointers, so a zero-size array declared just before a field (act_dot
+    before userdata when na = 0, the buffer pointer itself before qpos) holds the same address, and no
+    later pointer can (the field's array, not empty, comes first).
     """
     seen: dict[str, list[int]] = {name: [] for name in wanted}
     words = 0
@@ -155,21 +157,16 @@ def _discover_layout() -> StructLayout:
     probes = [_probe(1, 3, 1234.5678, integrator_actuator=False),
               _probe(3, 17, 0.0078125, integrator_actuator=True)]
     found: list[dict[str, int]] = []
+    nuserdata_candidates: list[set[int]] = []
     for model, data in probes:
         pointers = {name: getattr(data, name).ctypes.data for name in ("qvel", "ctrl", "qfrc_passive", "userdata")}
         data_seen = _words_until(data._address, {"time": _as_word(data.time), **pointers}, what="mjData")
+        found.append({name: seen[-1] for name, seen in data_seen.items()})
         # nuserdata sits among mjModel's sizes, before the array pointers: read up to body_mass's pointer.
         model_seen = _words_until(model._address, {"nuserdata": model.nuserdata, "body_mass": model.body_mass.ctypes.data},
                                   what="mjModel")
-        body_mass = model_seen["body_mass"][0]
-        offsets = {name: seen[-1] for name, seen in data_seen.items()}
-        candidates = [k for k in model_seen["nuserdata"] if k < body_mass]
-        offsets["nuserdata"] = candidates  # type: ignore[assignment]  (resolved across probes below)
-        found.append(offsets)
-    nuserdata = sorted(set(found[0]["nuserdata"]).intersection(found[1]["nuserdata"]))  # type: ignore[arg-type]
-    if len(nuserdata) != 1:
-        raise RuntimeError(f"cannot locate mjModel.nuserdata in MuJoCo {mujoco.__version__} (candidates {nuserdata}): "
-                           f"the native passive callback of sims/plant/native.py does not support this version")
+        nuserdata_candidates.append({k for k in model_seen["nuserdata"] if k < model_seen["body_mass"][0]})
+    nuserdata = sorted(nuserdata_candidates[0] & nuserdata_candidates[1])  # other sizes equal 3 and 17 by chance
     for name in ("time", "qvel", "ctrl", "qfrc_passive", "userdata"):
         if found[0][name] != found[1][name]:
             raise RuntimeError(f"mjData.{name} appears at different offsets in two probe models "
@@ -181,7 +178,7 @@ def _discover_layout() -> StructLayout:
                         model_nuserdata=nuserdata[0])
 
 
-# Word indices (offset / 8) compiled into the callback as constants; set by _build() before it compiles.
+# Word indices (offset / 8) compiled into the callback as constants; set by passive_callback() before it compiles.
 _D_TIME = _D_QVEL = _D_CTRL = _D_QFRC_PASSIVE = _D_USERDATA = _M_NUSERDATA = -1
 _N_LAYOUT = 6
 
