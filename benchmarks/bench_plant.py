@@ -2,22 +2,23 @@
 
 Run:  python benchmarks/bench_plant.py [--seconds 40] [--repeat 5]
 
-Prints, for the model's timestep and the 0.01 s control period, the median over ``--repeat`` runs of a
-``--seconds`` hover flown by
+Prints, for the model's timestep and the 0.01 s control period, the median over ``--repeat`` rounds (each
+round runs every variant once, in turn) of a ``--seconds`` hover flown by
   * bare ``mujoco.mj_step`` (no passive callback at all: the floor the plant cannot beat),
   * ``dm_control``'s ``Physics.step`` (the same step wrapped in dm_control's invalid-state check),
   * ``QuadrotorPlant.step`` with its native passive callback (``sims.plant.native``): drag and gyroscopic
     terms off; on; on with rotor lag,
   * the same plant with the former process-wide PYTHON passive callback (kept only here, for the
     comparison): drag and gyroscopic terms off; on; on with rotor lag,
-each as microseconds per control period and as a ratio to the bare step. It also checks that the two
+each as microseconds per control period and as a ratio to the bare step: the median over the rounds of
+the ratio within a round, and the ratio of the best (least disturbed) runs. It also checks that the two
 callbacks give bit-identical flights.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
+import time
 import weakref
 from typing import Any
 
@@ -27,8 +28,6 @@ import numpy as np
 from models import QuadrotorParams
 from sims.plant import PlantOptions, QuadrotorPlant
 from sims.plant import native
-
-from timing import median_seconds  # benchmarks/timing.py, beside this script
 
 
 # ------------------------------------------------------- the former Python callback (for comparison only)
@@ -125,7 +124,10 @@ def _identical_flights(options: PlantOptions) -> bool:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=40.0, help="simulated hover per run (default 40)")
-    parser.add_argument("--repeat", type=int, default=5, help="runs per variant; the median is shown")
+    parser.add_argument("--repeat", type=int, default=9, help="rounds (one run of each variant); medians are shown")
+    parser.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                        help="cpu: this process's CPU time (default; robust to other jobs on a shared machine), "
+                             "wall: perf_counter")
     args = parser.parse_args(argv)
 
     params = QuadrotorParams()
@@ -136,7 +138,7 @@ def main(argv: list[str] | None = None) -> None:
     n_periods = round(args.seconds / plant.control_period)
     n_steps = n_periods * plant.substeps
     print(f"MuJoCo {mujoco.__version__}, timestep {plant.timestep} s, control period {plant.control_period} s, "
-          f"{args.seconds:g} s hover, median of {args.repeat}")
+          f"{args.seconds:g} s hover, median of {args.repeat} rounds, {args.clock} time")
 
     def bare() -> None:
         model, data = plant.model, mujoco.MjData(plant.model)
@@ -175,12 +177,21 @@ def main(argv: list[str] | None = None) -> None:
     rows = [("bare mujoco.mj_step", bare), ("dm_control Physics.step", dm_control_step)]
     rows += [(f"plant (native), {name}", plant_run(options, python=False)) for name, options in variants]
     rows += [(f"plant (Python cb), {name}", plant_run(options, python=True)) for name, options in variants]
-    base = math.nan
-    for name, run in rows:
-        seconds = median_seconds(run, args.repeat)
-        base = seconds if math.isnan(base) else base
-        print(f"  {name:48s} {args.seconds / seconds:7.0f} x real time  "
-              f"{seconds / n_periods * 1e6:6.1f} us per period  {seconds / base:5.2f} x bare")
+    # Round-robin: every round runs each variant once, and a ratio is taken within the round, so a load
+    # change on this shared machine between variants moves the absolute times more than the ratios.
+    clock = time.process_time if args.clock == "cpu" else time.perf_counter
+    seconds: dict[str, list[float]] = {name: [] for name, _ in rows}
+    for _ in range(args.repeat):
+        for name, run in rows:
+            began = clock()
+            run()
+            seconds[name].append(clock() - began)
+    bare_times = np.array(seconds[rows[0][0]])
+    print(f"  {'':48s} {'median':>7s}{'':16s}{'x bare':>7s}   {'best':>6s} {'x bare':>7s}")
+    for name, _ in rows:
+        times = np.array(seconds[name])
+        print(f"  {name:48s} {np.median(times) / n_periods * 1e6:7.1f} us per period  {np.median(times / bare_times):7.2f}   "
+              f"{times.min() / n_periods * 1e6:6.1f} {times.min() / bare_times.min():7.2f}")
     same = all(_identical_flights(options) for _, options in variants)
     print(f"native and Python callbacks give bit-identical flights (wind, random rotor commands): {same}")
 
