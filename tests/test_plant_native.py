@@ -218,3 +218,19 @@ def test_a_model_without_the_reserved_block_is_refused():
     model = mujoco.MjModel.from_xml_string(FREE_BOX_XML.replace('nuserdata="40"', 'nuserdata="3"'))
     with pytest.raises(ValueError, match=f"nuserdata = 3.*needs {native.BLOCK_SIZE}"):
         native.parameter_block(model, mujoco.MjData(model))
+
+
+def test_the_callback_reports_the_offsets_it_was_compiled_with(monkeypatch):
+    """What makes a stale disk cache detectable: the report is the compiled code's constants, not Python's.
+
+    Code compiled while an offset was different (as for another MuJoCo's layout) keeps reporting that
+    offset after the module's value is back, and so differs from the layout the plant would install.
+    """
+    from numba import cfunc
+
+    installed = native._compiled_layout(native.passive_callback())
+    monkeypatch.setattr(native, "_D_TIME", native._D_TIME + 1)
+    other = cfunc(native._SIGNATURE)(native._passive)  # uncached: compiled with the shifted constant
+    monkeypatch.undo()
+    assert native._compiled_layout(other) == (installed[0] + 1, *installed[1:])
+    assert native._compiled_layout(native.passive_callback()) == installed
