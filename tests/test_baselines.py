@@ -44,14 +44,14 @@ def plant() -> QuadrotorPlant:
 
 # ------------------------------------------------------------------------------------------ registry
 def test_registry_names_and_types():
-    assert BASELINES == ("pid", "geometric", "mpc")
+    assert BASELINES == ("pid", "geometric", "mpc", "l1", "indi")
     for name in BASELINES:
         controller = make_baseline(name)
         assert isinstance(controller, Controller) and controller.name == name
 
 
 def test_registry_refuses_unknown_name_with_one_line():
-    message = r"unknown baseline controller 'lqr'; choose one of pid, geometric, mpc"
+    message = r"unknown baseline controller 'lqr'; choose one of pid, geometric, mpc, l1, indi"
     with pytest.raises(ValueError, match=message) as info:
         make_baseline("lqr")
     assert "\n" not in str(info.value)
