@@ -6,6 +6,7 @@ the measured value.
 """
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -304,3 +305,33 @@ def test_flies_the_whole_spiral(name, plant):
         assert result.outcome is Outcome.COMPLETED
         late = result.position_error[result.time >= 10.0]
         assert np.sqrt(np.mean(late**2, axis=0)).max() < 0.012  # m; geometric 0.011, l1 0.011, indi 0.002
+
+
+@dataclass(frozen=True)
+class _CircleReference:
+    position: tuple
+    velocity: tuple
+    acceleration: tuple
+    jerk: tuple
+    yaw: float = 0.0
+    yaw_rate: float = 0.0
+
+
+def _circle(t: float, with_jerk: bool) -> _CircleReference:
+    """r = 2 m at 0.2 Hz, z = 1 m; the jerk zero unless asked for."""
+    r, w = 2.0, 2.0 * math.pi * 0.2
+    c, s = math.cos(w * t), math.sin(w * t)
+    jerk = (r * w**3 * s, -r * w**3 * c, 0.0) if with_jerk else (0.0, 0.0, 0.0)
+    return _CircleReference((r * c, r * s, 1.0), (-r * w * s, r * w * c, 0.0), (-r * w * w * c, -r * w * w * s, 0.0), jerk)
+
+
+def test_indi_feeds_the_reference_jerk_forward(plant):
+    """Tal & Karaman's flatness feed-forward: given the jerk, the attitude loop no longer lags the turning
+    thrust direction on a circle (without it: ~6 mm of steady error, the geometric law's too)."""
+    errors = []
+    for with_jerk in (False, True):
+        result = fly(plant, INDIController(), lambda t: _circle(t, with_jerk), duration=10.0)
+        late = result.position_error[result.time >= 5.0]
+        errors.append(np.sqrt(np.mean(np.sum(late**2, axis=1))))
+    assert errors[0] > 4e-3  # m; measured 6.2e-3
+    assert errors[1] < 0.15 * errors[0]  # measured 0.06

@@ -46,8 +46,10 @@ with (k_x, k_v, k_R, k_W) = the geometric controller's pole-placed gains divided
 25.0 s^-2, 7.07 s^-1, 1296 s^-2, 50.9 s^-1, so that roll and pitch, linearised at hover, have the same
 quartic and the same poles (6 and 30 rad/s, zeta = 1/sqrt(2)) as the geometric baseline; yaw (no position
 coupling) is s^2 + 50.9 s + 1296: 36 rad/s, zeta = 0.71. Tal & Karaman also feed the reference's jerk and snap
-forward through differential flatness (W_d, W_d'); the reference here carries neither (jerk, if present,
-is not used), so W_d is the yaw rate only. Limits as the geometric controller: F_c within 45 degrees of
+forward through differential flatness (W_d, W_d'): when the reference has a ``jerk`` (m/s^3), W_d includes
+the rotation of the thrust direction it implies, m (j - (b3_d . j) b3_d) / |F_c| (Mellinger & Kumar's
+h_w); without one (``sims.trajectory.Reference`` has none today) W_d is the yaw rate only. W_d' (snap) is
+not fed forward. Limits as the geometric controller: F_c within 45 degrees of
 the vertical, F_c,z >= 0.05 m g; the plant's mixer clips the rotors.
 
 Mass enters only to scale the increment (m (a_ref - a_f)); a wrong mass is a wrong control effectiveness,
@@ -329,8 +331,21 @@ class INDIController:
         e21, e23 = _dot(b2, col1), _dot(b2, col3)
         e31, e32 = _dot(b3, col1), _dot(b3, col2)
         er = (0.5 * (e32 - e23), 0.5 * (e13 - e31), 0.5 * (e21 - e12))
+        # W_d (world frame): the yaw rate about b3_d and, when the reference carries a jerk, Tal & Karaman's
+        # flatness feed-forward of the thrust direction's rotation, h = m (j - (b3_d . j) b3_d) / |F_c|,
+        # W_d = (-h . b2_d) b1_d + (h . b1_d) b2_d. Then seen in the body frame (R^T R_d W_d).
         yaw_rate = reference.yaw_rate
-        wd = (yaw_rate * e31, yaw_rate * e32, yaw_rate * _dot(b3, col3))
+        jerk = getattr(reference, "jerk", None)
+        if jerk is None:
+            w_world = (yaw_rate * b3[0], yaw_rate * b3[1], yaw_rate * b3[2])
+        else:
+            along = _dot(b3, jerk)
+            scale = m / norm
+            h = (scale * (jerk[0] - along * b3[0]), scale * (jerk[1] - along * b3[1]), scale * (jerk[2] - along * b3[2]))
+            w1, w2 = -_dot(h, b2), _dot(h, b1)
+            w_world = (w1 * b1[0] + w2 * b2[0] + yaw_rate * b3[0], w1 * b1[1] + w2 * b2[1] + yaw_rate * b3[1],
+                       w1 * b1[2] + w2 * b2[2] + yaw_rate * b3[2])
+        wd = (_dot(col1, w_world), _dot(col2, w_world), _dot(col3, w_world))
         nu = (-g.attitude * er[0] - g.rate * (state.p - wd[0]),
               -g.attitude * er[1] - g.rate * (state.q - wd[1]),
               -g.attitude * er[2] - g.rate * (state.r - wd[2]))

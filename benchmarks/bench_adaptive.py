@@ -1,0 +1,204 @@
+"""The adaptive baselines against the plain geometric controller: RMSE paired over seeds, three cases.
+
+Run:  nice -n 10 python benchmarks/bench_adaptive.py [--seeds 10] [--controllers geometric l1 l1-full indi]
+                                                      [--json rows.json]
+
+Trajectories:
+* ``spiral``: Eq. 20 (``sims.trajectory.Spiral``), 40 s, from rest hovering at the origin;
+* ``circle``: horizontal, r = 2 m, 0.2 Hz, z = 1 m, centred on (0, 0), 20 s (4 laps), from rest hovering at its
+  start point (2, 0, 1) m (2.5 m/s behind the reference at t = 0). Defined here.
+
+Cases:
+* ``nominal``: the plant as the controllers assume it;
+* ``mass+30%``: the vehicle 30 % heavier than the controller's model. The plant takes its mass from the
+  MJCF only (``QuadrotorPlant(params=...)`` changes drag, gyroscopic terms and mixing, not the mass:
+  checked, a plant built with 1.3 m still hovers at U1 = m g), so the controller is built with
+  ``ModelMismatch.assumed(params, 1/1.3 - 1, 0)``: it believes the vehicle 1/1.3 as heavy as it is;
+* ``push``: a constant inertial external force (0.02, -0.02, -0.04) N (5 %, 5 % and 10 % of the weight
+  m g = 0.392 N) on every period, through ``QuadrotorPlant.step_controls(..., external_force=...)``.
+
+Every flight also has the paper's white-noise roll moment (``WhiteNoiseRollMoment()``, std 1.1e-3 N m),
+drawn from ``numpy.random.default_rng(seed)`` for seeds 0..N-1; every controller flies the same draws.
+
+Controllers: ``geometric`` (Lee et al., the plain baseline), ``l1`` (L1Quad: matched compensation),
+``l1-full`` (L1 with the whole force estimate compensated, ``ForceCompensation.FULL``), ``indi``, and
+``indi-jerk``: INDI flying the same trajectory with the reference's jerk given (Tal & Karaman's flatness
+feed-forward of the thrust direction's rotation; ``sims.trajectory`` references carry no jerk, so every
+other row flies without it).
+
+Printed: per (trajectory, case, controller) the 3-D position RMSE sqrt(mean |e|^2) over the whole flight
+and over the steady part (spiral t >= 10 s, circle t >= 5 s), mean and std over the seeds, and the paired
+difference against the geometric controller on the same seed (mean, std, and on how many seeds it is
+lower). The rows are kept as data (``--json``) and the tables are computed from them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from acnfc.baselines.geometric import GeometricController
+from acnfc.baselines.indi import INDIController
+from acnfc.baselines.l1 import ForceCompensation, L1AdaptiveGeometric, L1Parameters
+from models import QuadrotorParams
+from sims.disturbance import WhiteNoiseRollMoment
+from sims.flight import fly
+from sims.plant import QuadrotorPlant
+from sims.realism import ModelMismatch
+from sims.trajectory import Reference, Spiral
+
+PARAMS = QuadrotorParams()
+PUSH_N = (0.02, -0.02, -0.04)  # N, inertial
+MASS_FACTOR = 1.3  # true mass / the controller's
+
+
+@dataclass(frozen=True)
+class ReferenceWithJerk:
+    """A reference that also carries the jerk (m/s^3), for controllers that feed it forward (INDI)."""
+
+    position: tuple[float, float, float]  # m
+    velocity: tuple[float, float, float]  # m/s
+    acceleration: tuple[float, float, float]  # m/s^2
+    jerk: tuple[float, float, float]  # m/s^3
+    yaw: float = 0.0  # rad
+    yaw_rate: float = 0.0  # rad/s
+
+
+@dataclass(frozen=True)
+class Circle:
+    """Horizontal circle: p = (r cos w t, r sin w t, z), w = 2 pi f; starts at (r, 0, z) moving along +y.
+
+    ``with_jerk``: the references also carry the jerk (only INDI reads it).
+    """
+
+    radius: float = 2.0  # m
+    frequency: float = 0.2  # Hz
+    height: float = 1.0  # m
+    with_jerk: bool = False
+
+    def __call__(self, t: float) -> Reference | ReferenceWithJerk:
+        w = 2.0 * math.pi * self.frequency
+        c, s = math.cos(w * t), math.sin(w * t)
+        r = self.radius
+        position, velocity = (r * c, r * s, self.height), (-r * w * s, r * w * c, 0.0)
+        acceleration = (-r * w * w * c, -r * w * w * s, 0.0)
+        if self.with_jerk:
+            return ReferenceWithJerk(position, velocity, acceleration, (r * w**3 * s, -r * w**3 * c, 0.0))
+        return Reference(position=position, velocity=velocity, acceleration=acceleration)
+
+
+@dataclass(frozen=True)
+class SpiralWithJerk:
+    """Eq. 20's spiral with its jerk (R w^3 sin w t, -R w^3 cos w t, 0) added to each reference."""
+
+    spiral: Spiral = Spiral()
+
+    def __call__(self, t: float) -> ReferenceWithJerk:
+        ref = self.spiral(t)
+        r, w = self.spiral.radius, self.spiral.angular_rate
+        jerk = (r * w**3 * math.sin(w * t), -r * w**3 * math.cos(w * t), 0.0)
+        return ReferenceWithJerk(ref.position, ref.velocity, ref.acceleration, jerk, ref.yaw, ref.yaw_rate)
+
+
+class PushedPlant(QuadrotorPlant):
+    """The plant with a constant inertial external force on every period."""
+
+    def __init__(self, force: tuple[float, float, float]) -> None:
+        super().__init__()
+        self.push = force
+
+    def step_controls(self, controls, **kwargs) -> int:
+        return super().step_controls(controls, external_force=self.push, **kwargs)
+
+
+TRAJECTORIES = {"spiral": (Spiral(), 40.0, 10.0), "circle": (Circle(), 20.0, 5.0)}  # reference, duration, steady from
+CASES = ("nominal", "mass+30%", "push")
+
+
+def make_controller(name: str, params: QuadrotorParams):
+    if name == "geometric":
+        return GeometricController(params)
+    if name == "l1":
+        return L1AdaptiveGeometric(params)
+    if name == "l1-full":
+        return L1AdaptiveGeometric(params, adaptation=L1Parameters(force_compensation=ForceCompensation.FULL))
+    if name in ("indi", "indi-jerk"):
+        return INDIController(params)
+    raise ValueError(f"unknown controller {name!r}; choose from geometric, l1, l1-full, indi, indi-jerk")
+
+
+def flight_row(trajectory: str, case: str, controller: str, seed: int) -> dict:
+    """One cell: fly it and return its RMSEs (m) and outcome as plain data."""
+    reference, duration, steady_from = TRAJECTORIES[trajectory]
+    if controller == "indi-jerk":  # the same trajectory, its references carrying the jerk
+        reference = SpiralWithJerk(reference) if trajectory == "spiral" else Circle(with_jerk=True)
+    params = ModelMismatch.assumed(PARAMS, 1.0 / MASS_FACTOR - 1.0, 0.0) if case == "mass+30%" else PARAMS
+    plant = PushedPlant(PUSH_N) if case == "push" else QuadrotorPlant()
+    n = int(round(duration / plant.control_period))
+    torques = WhiteNoiseRollMoment().samples(n, np.random.default_rng(seed))
+    result = fly(plant, make_controller(controller, params), reference, duration=duration, disturbance_torque=torques)
+    error = result.position_error
+    steady = error[result.time >= steady_from]
+    return {"trajectory": trajectory, "case": case, "controller": controller, "seed": seed,
+            "outcome": result.outcome.value,
+            "rmse": float(np.sqrt(np.mean(np.sum(error**2, axis=1)))),
+            "rmse_steady": float(np.sqrt(np.mean(np.sum(steady**2, axis=1)))) if len(steady) else math.nan,
+            "rmse_xyz": [float(v) for v in np.sqrt(np.mean(error**2, axis=0))]}
+
+
+def tables(rows: list[dict], controllers: list[str]) -> str:
+    """Markdown tables computed from the stored rows only."""
+    out = []
+    for trajectory in TRAJECTORIES:
+        out.append(f"\n### {trajectory}\n")
+        out.append("| case | controller | completed | RMSE (m) mean +- std | steady RMSE (m) | "
+                   "paired vs geometric: RMSE diff (m) | steady diff (m) | seeds better (steady) |")
+        out.append("|---|---|---|---|---|---|---|---|")
+        for case in CASES:
+            cell = {c: sorted((r for r in rows if r["trajectory"] == trajectory and r["case"] == case
+                               and r["controller"] == c), key=lambda r: r["seed"]) for c in controllers}
+            base = cell.get("geometric", [])
+            for c in controllers:
+                rs = cell[c]
+                if not rs:
+                    continue
+                whole = np.array([r["rmse"] for r in rs])
+                steady = np.array([r["rmse_steady"] for r in rs])
+                done = sum(r["outcome"] == "completed" for r in rs)
+                text = f"| {case} | {c} | {done}/{len(rs)} | {whole.mean():.4f} +- {whole.std():.4f} | " \
+                       f"{steady.mean():.2e} +- {steady.std():.1e} |"
+                if c != "geometric" and len(base) == len(rs):
+                    d = whole - np.array([r["rmse"] for r in base])
+                    ds = steady - np.array([r["rmse_steady"] for r in base])
+                    text += f" {d.mean():+.4f} +- {d.std():.4f} | {ds.mean():+.2e} +- {ds.std():.1e} | " \
+                            f"{int(np.sum(ds < 0))}/{len(ds)} |"
+                else:
+                    text += " - | - | - |"
+                out.append(text)
+    return "\n".join(out)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 of the white-noise roll moment")
+    parser.add_argument("--controllers", nargs="+", default=["geometric", "l1", "l1-full", "indi", "indi-jerk"])
+    parser.add_argument("--json", help="also write the rows to this file")
+    args = parser.parse_args(argv)
+    began = time.perf_counter()
+    rows = [flight_row(trajectory, case, controller, seed)
+            for trajectory in TRAJECTORIES for case in CASES for controller in args.controllers
+            for seed in range(args.seeds)]
+    if args.json:
+        with open(args.json, "w") as handle:
+            json.dump(rows, handle, indent=1)
+    print(tables(rows, args.controllers))
+    print(f"\n{len(rows)} flights in {time.perf_counter() - began:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
