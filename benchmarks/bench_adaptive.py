@@ -132,7 +132,7 @@ def make_controller(name: str, params: QuadrotorParams):
     raise ValueError(f"unknown controller {name!r}; choose from geometric, l1, l1-full, indi, indi-jerk")
 
 
-def flight_row(trajectory: str, case: str, controller: str, seed: int) -> dict:
+def flight_row(trajectory: str, case: str, controller: str, seed: int, noise_std: float = 1.1e-3) -> dict:
     """One cell: fly it and return its RMSEs (m) and outcome as plain data."""
     reference, duration, steady_from = TRAJECTORIES[trajectory]
     if controller == "indi-jerk":  # the same trajectory, its references carrying the jerk
@@ -140,11 +140,11 @@ def flight_row(trajectory: str, case: str, controller: str, seed: int) -> dict:
     params = ModelMismatch.assumed(PARAMS, 1.0 / MASS_FACTOR - 1.0, 0.0) if case == "mass+30%" else PARAMS
     plant = PushedPlant(PUSH_N) if case == "push" else QuadrotorPlant()
     n = int(round(duration / plant.control_period))
-    torques = WhiteNoiseRollMoment().samples(n, np.random.default_rng(seed))
+    torques = WhiteNoiseRollMoment(std=noise_std).samples(n, np.random.default_rng(seed))
     result = fly(plant, make_controller(controller, params), reference, duration=duration, disturbance_torque=torques)
     error = result.position_error
     steady = error[result.time >= steady_from]
-    return {"trajectory": trajectory, "case": case, "controller": controller, "seed": seed,
+    return {"trajectory": trajectory, "case": case, "controller": controller, "seed": seed, "noise_std": noise_std,
             "outcome": result.outcome.value,
             "rmse": float(np.sqrt(np.mean(np.sum(error**2, axis=1)))),
             "rmse_steady": float(np.sqrt(np.mean(np.sum(steady**2, axis=1)))) if len(steady) else math.nan,
@@ -187,10 +187,11 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 of the white-noise roll moment")
     parser.add_argument("--controllers", nargs="+", default=["geometric", "l1", "l1-full", "indi", "indi-jerk"])
+    parser.add_argument("--noise-std", type=float, default=1.1e-3, help="white-noise roll moment std, N m (0: none)")
     parser.add_argument("--json", help="also write the rows to this file")
     args = parser.parse_args(argv)
     began = time.perf_counter()
-    rows = [flight_row(trajectory, case, controller, seed)
+    rows = [flight_row(trajectory, case, controller, seed, args.noise_std)
             for trajectory in TRAJECTORIES for case in CASES for controller in args.controllers
             for seed in range(args.seeds)]
     if args.json:

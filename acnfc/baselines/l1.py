@@ -16,7 +16,7 @@ sigma_m = (sigma_m,f, sigma_m,M) (N, N m) is the matched uncertainty (in the spa
 sigma_um (N) the unmatched one (horizontal body forces). Everything the model leaves out goes there: an
 external force or torque, a mass or inertia error, drag, rotor-inertia effects. Per control period T:
 
-1. State predictor (forward Euler over the period, as L1Quad's implementation):
+1. State predictor (forward Euler over the period, as L1Quad's implementations):
        v^[k] = v^[k-1] + T (-g e3 + R[k-1] e3 f[k-1] / m + sigma^_v[k-1] + A_v (v^[k-1] - v[k-1]))
        W^[k] = W^[k-1] + T (J^-1 (M[k-1] - W[k-1] x J W[k-1]) + sigma^_W[k-1] + A_W (W^[k-1] - W[k-1]))
    with f, M the inputs the rotors realised over period k-1 (``indi.RealisedControls``: the command
@@ -34,8 +34,10 @@ external force or torque, a mass or inertia error, drag, rotor-inertia effects. 
    The command is (f_b + u_ad,f, M_b + u_ad,M); the unmatched estimate is reported, not compensated (as in
    L1Quad: the baseline's position loop rejects it).
 
-Parameters (``L1Parameters``): A_s = -1 s^-1 on v and W (L1Quad's reference implementation's value; any
-Hurwitz A_s gives the near-deadbeat law, a faster one only lowers the steady gain e^{A_s T}); cutoffs
+Parameters (``L1Parameters``). Published implementations differ (a RotorPy port of L1Quad: A_s = -1 s^-1,
+cutoffs 500 rad/s; the Crazyflie firmware's L1 controller: A_s = -5 and -10 s^-1, cutoffs 1 to 10 rad/s) and
+are tuned to their vehicles, so the values here follow stated rules: A_s = -1 s^-1 on v and W (any Hurwitz
+A_s gives the near-deadbeat law; a faster one only lowers the steady gain e^{A_s T}); cutoffs
 w_c = 30 rad/s for the thrust and the moments (w_c T = 0.3, the rule of every inner loop of these
 baselines: five times the position loop's 6 rad/s; equal to the attitude loop's 30 rad/s, so the
 one-period delay of the estimate costs little phase, and a white-noise torque, which no estimator can
