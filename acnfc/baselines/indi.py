@@ -8,8 +8,8 @@ outer loop). Instead of inverting a model of the whole dynamics, INDI inverts on
 and takes everything else (gravity, drag, gyroscopic torques, mass and inertia errors, disturbances) from
 the measured acceleration:
 
-    angular:  M_c = M_f + J (nu - Wdot_f)              (Smeur Eq. 11 with G = J^-1 in moments)
-    linear:   F_c = F_f + m (a_ref - a_f)              (Tal & Karaman Eq. 26, thrust vector in N)
+    angular:  M_c = M_f + J (nu - Wdot_f)              (Smeur et al., control effectiveness G = J^-1 in moments)
+    linear:   F_c = F_f + m (a_ref - a_f)              (Tal & Karaman, written for the thrust vector in N)
 
 where nu is the wanted angular acceleration, a_ref the wanted linear acceleration, Wdot_f and a_f the
 measured accelerations and M_f, F_f the moments and thrust vector that produced them, all four through the
@@ -26,15 +26,16 @@ both accelerations by differencing what it measures once per control period T, W
 the period k-1, during which the input of period k-1 acted, so the input samples are aligned one period
 back: M[k-1] and F[k-1] = U1[k-1] (b3[k-1] + b3[k]) / 2 (the mean thrust direction over the period, to
 second order). The inputs are the controls the rotors can realise: the command passed through Eq. 7, its
-clipping to [0, Omega_max] and back (``RealisedControls``: Smeur feeds back measured rotor speeds for the
-same reason: a clipped rotor must not let the increment wind up), the yaw moment with the rotor-inertia
+clipping to [0, Omega_max] and back (``RealisedControls``; INDI implementations feed back the actuators'
+actual state, from an actuator model or measured rotor speeds, for the same reason: a clipped rotor must
+not let the increment wind up), the yaw moment with the rotor-inertia
 reaction of this plant (``linear_hover.yaw_reaction_ratio``), which plays the role of Smeur's G2 term.
 
 Filter: ``ButterworthLowPass``, a second-order Butterworth low-pass discretised by the bilinear transform
 with the cutoff prewarped (gain exactly 1/sqrt(2) at the cutoff, 1 at DC, 0 at Nyquist), cutoff
-w_f = 30 rad/s (4.8 Hz; w_f T = 0.3, the rule every inner loop of these baselines uses). Both papers use a
-second-order low-pass of this kind on the gyroscope and accelerometer; its cutoff sets how fast
-disturbances are rejected and how much measurement noise enters, not the nominal response (above).
+w_f = 30 rad/s (4.8 Hz; w_f T = 0.3, the rule every inner loop of these baselines uses). Both papers
+low-pass the differentiated measurements and pass the inputs through the same filter; the cutoff sets how
+fast disturbances are rejected and how much measurement noise enters, not the nominal response (above).
 
 Gains: the law around the increments is the geometric controller's (Lee et al., acnfc/baselines/geometric.py)
 written per unit of mass and inertia, because INDI makes each axis a double integrator:
