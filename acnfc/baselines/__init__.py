@@ -1,4 +1,4 @@
-"""Baseline controllers flown on the same plant as the ACNFC: cascaded PID, geometric SE(3), linear MPC.
+"""Baseline controllers flown on the same plant as the ACNFC: PID, geometric SE(3), linear MPC, L1, INDI.
 
 Every baseline implements ``acnfc.interface.Controller``; ``make_baseline(name)`` builds one by name.
 """
@@ -20,6 +20,8 @@ class Baseline(enum.Enum):
     PID = "pid"  # cascaded PID, discrete pole placement on the hover model
     GEOMETRIC = "geometric"  # Lee, Leok and McClamroch (2010), SE(3)
     MPC = "mpc"  # linear MPC about hover, rotor limits exact (DAQP)
+    L1 = "l1"  # L1-adaptive augmentation of the geometric controller (L1Quad)
+    INDI = "indi"  # incremental nonlinear dynamic inversion (Smeur et al.; Tal and Karaman)
 
 
 #: Names accepted by ``make_baseline`` (and by ``python -m sims.spiral --controller``).
@@ -47,6 +49,12 @@ def make_baseline(name: str | Baseline, *, params: QuadrotorParams | None = None
     if name == "geometric":
         from acnfc.baselines.geometric import GeometricController
         return GeometricController(params, control_period=control_period)
+    if name == "l1":
+        from acnfc.baselines.l1 import L1AdaptiveGeometric
+        return L1AdaptiveGeometric(params, control_period=control_period)
+    if name == "indi":
+        from acnfc.baselines.indi import INDIController
+        return INDIController(params, control_period=control_period)
     try:
         from acnfc.baselines.mpc import LinearMPC
     except ModuleNotFoundError as error:
