@@ -251,3 +251,13 @@ def test_every_builtin_trajectory_is_a_choice():
     assert set(TRAJECTORIES) <= set(tags) and "package.module:attribute" in tags
     assert math.isclose(FlightConfig(trajectory=Circle()).smooth_start_s, 2.0)
     assert FlightConfig().smooth_start_s == 0.0  # the paper's spiral starts without one
+
+
+def test_spiral_config_refuses_options_that_do_not_apply_to_its_controller():
+    from sims.scenario import SpiralConfig
+
+    with pytest.raises(ValueError, match="apply to the acnfc controller only, not pid"):
+        SpiralConfig(controller="pid", critic=Critic.PD)
+    with pytest.raises(ValueError, match="apply to the acnfc controller only"):
+        SpiralConfig(controller="geometric", variant="literal")
+    assert SpiralConfig(controller="pid").flight_config().controller == BaselineController(Baseline.PID)
