@@ -8,7 +8,6 @@ from models.analytic import (
     signed_rotor_speed_sum,
     state_derivative,
 )
-from models.loader import MODEL_PATH, ModelLoadError, load_model
 from models.mixing import ROTOR_SPIN_SIGNS, Mixer, MixResult, mixing_matrix
 from models.params import QuadrotorParams, rpm_to_rad_s
 from models.state import State, euler_from_quat_wxyz, quat_wxyz_from_euler
@@ -33,3 +32,13 @@ __all__ = [
     "signed_rotor_speed_sum",
     "state_derivative",
 ]
+
+
+def __getattr__(name: str):
+    # The loader's home is the plant package (sims.plant.loader, with the plant that needs it); import it only
+    # when asked, so that the controllers, which use models' parameters and state, never pull in MuJoCo.
+    if name in ("MODEL_PATH", "ModelLoadError", "load_model"):
+        from models import loader
+
+        return getattr(loader, name)
+    raise AttributeError(f"module 'models' has no attribute {name!r}")
