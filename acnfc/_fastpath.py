@@ -338,3 +338,25 @@ def _pair_general(
         if agg_neg > 1.0:
             agg_neg = 1.0
     return agg_pos, agg_neg
+
+
+@_jit
+def leak_and_project(w: Any, seed: Any, n: int, leakage: float, radius: float) -> None:
+    """In place: w <- w - leakage (w - seed), then w projected onto |w - seed| <= radius if radius > 0.
+
+    The per-step form of ``acnfc.learning.leak_and_project`` (plain reference), same operations in the
+    same order. Only called when one of the two is on, so the paper's path never runs it.
+    """
+    if leakage > 0.0:
+        for i in range(n):
+            w[i] -= leakage * (w[i] - seed[i])
+    if radius > 0.0:
+        total = 0.0
+        for i in range(n):
+            d = w[i] - seed[i]
+            total += d * d
+        distance = math.sqrt(total)
+        if distance > radius:
+            factor = radius / distance
+            for i in range(n):
+                w[i] = seed[i] + (w[i] - seed[i]) * factor

@@ -8,14 +8,25 @@ choice is a field of ``CascadeOptions``; ``CascadeOptions()`` is the default thi
 reproduce Tables 8-10 best, ``CascadeOptions.literal()`` the most literal reading of the text, and
 ``CascadeOptions.robust()`` a variant that tolerates far stronger disturbances. docs/reproduction.md
 gives the measurements behind every choice.
+
+``CascadeOptions.flight()`` is the preset a practitioner would fly (issue 10, docs/robust.md): the paper's
+networks, critics and Eq. 18, plus what robust adaptive control adds, each a separate field that is off
+in ``CascadeOptions()``: reference feed-forward (acceleration and jerk), leakage toward the seed, a
+dead-zone on the critic signal sized to the sensor noise, projection of the consequents onto a ball
+around the seed, a normalised learning rate, adaptation frozen while the commanded U1..U4 would saturate
+a rotor (Eq. 7), a filtered attitude-reference rate in e_dot, and loop gains designed for 45 deg of phase
+margin with two periods (20 ms) of delay.
 """
 
 from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, field, replace
+import functools
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
+
+import numpy as np
 
 from acnfc.controller import ACNFC, PDSeed, make_critic
 from acnfc.critics import Critic, MamdaniOptions
@@ -23,6 +34,7 @@ from acnfc.interface import Command, LearningDiagnostics, ReferenceLike
 from acnfc.learning import LearningRateMode
 from acnfc.tables import LEARNING_RATES, NETWORK_INPUTS, Axis
 from acnfc.tsk import TSKNetwork
+from models.mixing import mixing_matrix
 from models.params import QuadrotorParams
 from models.state import State
 
@@ -32,10 +44,12 @@ __all__ = [
     "CascadeOptions",
     "ErrorRate",
     "LoopGains",
+    "NoiseFloor",
     "PositionOutput",
     "Seed",
     "ThrustOutput",
     "YJacobian",
+    "critic_noise_std",
 ]
 
 
@@ -102,6 +116,55 @@ class LoopGains:
             if not (math.isfinite(omega) and omega > 0.0 and math.isfinite(zeta) and zeta >= 0.0):
                 raise ValueError(f"LoopGains.{name} needs omega > 0 and zeta >= 0, got {(omega, zeta)}")
 
+    @classmethod
+    @functools.lru_cache(maxsize=16)  # bisections over loop margins (~0.2 s); every flight builds a cascade
+    def for_delay(
+        cls,
+        *,
+        control_period: float = 0.01,
+        delay: int = 2,
+        phase_margin_deg: float = 45.0,
+        attitude_reference_filter: float | None = 0.05,
+        dampings: tuple[float, float, float, float] = (1.0, 1.0, 0.9, 1.0),
+        separation: float = 5.0,
+        gravity: float = 9.81,
+    ) -> LoopGains:
+        """The fastest seed gains that keep ``phase_margin_deg`` on every loop with ``delay`` periods between
+        measurement and rotors (default: 45 deg at 2 periods, 20 ms).
+
+        Each loop keeps its damping (``dampings``: position, altitude, attitude, yaw); its natural
+        frequency is the largest for which the sampled loops (acnfc.baselines.linear_hover), delayed, keep
+        the margin: x/y as the cascade broken at the acceleration command and at the attitude command
+        (position at w_att / ``separation``, the other loop closed, with the ACNFC's attitude e_dot: the
+        reference's rate through the first-order filter of time constant ``attitude_reference_filter``,
+        minus the measured rate); z and yaw as delayed double integrators.
+        """
+        from acnfc.baselines.linear_hover import CascadeAxisGains, cascade_axis_loop, double_integrator_loop, \
+            fastest_for_margin
+
+        t, d, pm = control_period, delay, phase_margin_deg
+        z_pos, z_alt, z_att, z_yaw = dampings
+
+        def single(zeta: float):
+            return lambda w: [(double_integrator_loop(w * w, 2.0 * zeta * w, period=t, delay=d), pm)]
+
+        w_alt = fastest_for_margin(single(z_alt), t, low=0.5, high=0.6 / t)
+        w_yaw = fastest_for_margin(single(z_yaw), t, low=0.5, high=0.6 / t)
+        tau = attitude_reference_filter
+        alpha = 0.0 if tau is None else tau / (tau + t)
+
+        def cascade(w_att: float):
+            w = w_att / separation
+            gains = CascadeAxisGains(outer_kp=w * w, outer_kd=2.0 * z_pos * w, inner_kp=w_att * w_att,
+                                     inner_kd=2.0 * z_att * w_att, reference_rate_weight=1.0,
+                                     reference_rate_filter=alpha)
+            return [(cascade_axis_loop(gains, period=t, delay=d, gravity=gravity, broken_at=where), pm)
+                    for where in ("outer", "inner")]
+
+        w_att = fastest_for_margin(cascade, t, low=0.5, high=0.6 / t)
+        w_pos = w_att / separation
+        return cls(position=(w_pos, z_pos), altitude=(w_alt, z_alt), attitude=(w_att, z_att), yaw=(w_yaw, z_yaw))
+
     def pd(self, axis: Axis) -> tuple[float, float]:
         """(kp, kd) in acceleration units (1/s^2, 1/s) for one axis."""
         omega, zeta = {
@@ -109,6 +172,28 @@ class LoopGains:
             Axis.PHI: self.attitude, Axis.THETA: self.attitude, Axis.PSI: self.yaw,
         }[axis]
         return omega * omega, 2.0 * zeta * omega
+
+
+@dataclass(frozen=True)
+class NoiseFloor:
+    """The sensor noise the critic dead-zone is sized to (standard deviations of the measured state)."""
+
+    position: float = 0.01  # m
+    velocity: float = 0.02  # m/s
+    attitude: float = 0.005  # rad
+    rate: float = 0.05  # rad/s
+
+    def __post_init__(self) -> None:
+        for name in ("position", "velocity", "attitude", "rate"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"NoiseFloor.{name} must be a non-negative standard deviation, got {value!r}")
+
+    def of(self, axis: Axis) -> tuple[float, float]:
+        """(std of e, std of e_dot) of one loop's inputs."""
+        if axis in (Axis.X, Axis.Y, Axis.Z):
+            return self.position, self.velocity
+        return self.attitude, self.rate
 
 
 @dataclass(frozen=True)
@@ -132,12 +217,35 @@ class CascadeOptions:
     y_jacobian: YJacobian = YJacobian.CONSISTENT
     gains: LoopGains = field(default_factory=LoopGains)
     mamdani: MamdaniOptions = field(default_factory=MamdaniOptions)
+    # --- robust adaptive control (issue 10); every one off here, each on in ``flight()`` -----------------
+    jerk_feedforward: bool = False  # add the reference jerk's tilt rate (j / g) to the attitude e_dot
+    attitude_reference_filter: float | None = None  # s, low-pass time constant on the attitude reference's
+    #   differenced rate in e_dot (with jerk_feedforward, on its feedback part only); None: plain difference
+    leakage: float = 0.0  # 1/s, sigma: consequents relax toward the seed at this rate (sigma-modification)
+    critic_dead_zone: float = 0.0  # dead-zone half-width on r, in standard deviations of r under noise_floor
+    noise_floor: NoiseFloor = field(default_factory=NoiseFloor)  # what critic_dead_zone is sized to
+    consequent_bound: float = 0.0  # projection radius around the seed, as a fraction of the seed's norm
+    normalised_learning: bool = False  # Eq. 18's gain / (1 + (e/e_0)^2 + (e_dot/e_dot_0)^2), normalisation_scales
+    normalisation_scales: tuple[float, float, float, float] = (0.1, 0.5, 0.1, 1.0)  # e_0 in m, e_dot_0 in
+    #   m/s for x, y, z; e_0 in rad, e_dot_0 in rad/s for phi, theta, psi
+    saturation_freeze: bool = False  # no Eq. 18 update while the last U1..U4 needed a rotor outside its limits
 
     def __post_init__(self) -> None:
         if self.tilt_limit is not None and not (0.0 < self.tilt_limit < math.pi / 2):
             raise ValueError(f"tilt_limit must be in (0, pi/2) rad or None, got {self.tilt_limit!r}")
         if not (0.0 < self.thrust_tilt_floor <= 1.0):
             raise ValueError(f"thrust_tilt_floor must be in (0, 1], got {self.thrust_tilt_floor!r}")
+        tau = self.attitude_reference_filter
+        if tau is not None and not (math.isfinite(tau) and tau > 0.0):
+            raise ValueError(f"attitude_reference_filter must be a positive time constant in s or None, got {tau!r}")
+        for name in ("leakage", "critic_dead_zone", "consequent_bound"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be finite and >= 0 (0 turns it off), got {value!r}")
+        if len(self.normalisation_scales) != 4 or not all(
+                math.isfinite(v) and v > 0.0 for v in self.normalisation_scales):
+            raise ValueError(f"normalisation_scales needs four positive scales (e_0, e_dot_0 for position, then "
+                             f"for attitude), got {self.normalisation_scales!r}")
 
     @classmethod
     def literal(cls) -> CascadeOptions:
@@ -157,6 +265,30 @@ class CascadeOptions:
         learning is then scaled by 1/I and negligible, and the cascade survives far stronger roll noise."""
         return cls(attitude_output=AttitudeOutput.ANGULAR_ACCELERATION,
                    attitude_learning=LearningRateMode.PER_SAMPLE)
+
+    @classmethod
+    def flight(cls) -> CascadeOptions:
+        """The preset to fly (docs/robust.md): the reproduction default plus every robust switch on.
+
+        Angle outputs for x/y and torque for the attitude loops as in the default; acceleration feed-forward
+        and the jerk's tilt rate; e_dot of the attitude loops from the gyros and the attitude reference's
+        rate filtered with 50 ms; seed gains for 45 deg of phase margin at 2 periods of delay
+        (``LoopGains.for_delay``); leakage 0.2 /s toward the seed; a dead-zone of 2 noise-floor standard
+        deviations on r; the consequents kept within 50 % of the seed's norm of it; normalised learning;
+        adaptation frozen while the commanded U1..U4 would saturate a rotor.
+        """
+        return cls(
+            reference_feedforward=True, jerk_feedforward=True, attitude_reference_filter=0.05,
+            gains=LoopGains.for_delay(attitude_reference_filter=0.05), leakage=0.2, critic_dead_zone=2.0,
+            consequent_bound=0.5, normalised_learning=True, saturation_freeze=True,
+        )
+
+    def without(self, name: str) -> CascadeOptions:
+        """A copy with the field ``name`` back at its ``CascadeOptions()`` value (the ablation of one switch)."""
+        defaults = {f.name: f for f in fields(self)}
+        if name not in defaults:
+            raise ValueError(f"CascadeOptions has no field {name!r}; fields: {', '.join(defaults)}")
+        return replace(self, **{name: getattr(CascadeOptions(), name)})
 
     def replace(self, **changes: Any) -> CascadeOptions:
         """A copy with some fields changed (for sensitivity studies)."""
@@ -214,18 +346,44 @@ class ACNFCCascade:
             scale = self._scale[axis]
             seed = PDSeed(kp * scale, kd * scale) if o.seed is Seed.POLE_PLACEMENT else None
             attitude = axis in (Axis.PHI, Axis.THETA, Axis.PSI)
+            chosen_critic = make_critic(axis, critic, mamdani=o.mamdani)
             self.loops[axis] = ACNFC(
                 TSKNetwork(NETWORK_INPUTS[axis]),
-                make_critic(axis, critic, mamdani=o.mamdani),
+                chosen_critic,
                 LEARNING_RATES[axis],
                 jacobian_sign=y_sign if axis is Axis.Y else 1,
                 initial_consequents=seed,
                 learning_rate_mode=o.attitude_learning if attitude else o.position_learning,
                 dt=self.control_period,
                 axis=axis,
+                **self._robust_learning(axis, chosen_critic, seed),
             )
         self._ordered = tuple(self.loops[axis] for axis in _AXES)
+        # Inverted Eq. 7 as plain-float rows, for the saturation freeze (the controller cannot see the
+        # plant's clipping: it checks its own command against the rotor limits of the vehicle it assumes).
+        inverse = np.linalg.inv(mixing_matrix(self.params))
+        self._inv_rows = tuple(tuple(float(v) for v in row) for row in inverse)
+        self._square_max = self.params.rotor_speed_max ** 2
+        tau = o.attitude_reference_filter
+        self._reference_filter = None if tau is None else self.control_period / (tau + self.control_period)
         self.reset()
+
+    def _robust_learning(self, axis: Axis, critic: Any, seed: PDSeed | None) -> dict[str, Any]:
+        """The ACNFC keyword arguments of the robust switches for one loop (all off: none)."""
+        o = self.options
+        out: dict[str, Any] = {}
+        if o.leakage > 0.0:
+            out["leakage"] = o.leakage * self.control_period  # sigma dt per step
+        if o.critic_dead_zone > 0.0:
+            out["dead_zone"] = o.critic_dead_zone * critic_noise_std(critic, *o.noise_floor.of(axis))
+        if o.consequent_bound > 0.0:
+            if seed is None:
+                raise ValueError("consequent_bound is relative to the seed's norm: it needs Seed.POLE_PLACEMENT")
+            out["projection_radius"] = o.consequent_bound * float(np.linalg.norm(seed(TSKNetwork(NETWORK_INPUTS[axis]).n_rules)))
+        if o.normalised_learning:
+            attitude = axis in (Axis.PHI, Axis.THETA, Axis.PSI)
+            out["normalisation"] = o.normalisation_scales[2:] if attitude else o.normalisation_scales[:2]
+        return out
 
     def reset(self) -> None:
         """Back to the initial consequents and no memory of earlier errors."""
@@ -233,6 +391,9 @@ class ACNFCCascade:
             loop.reset()
         self._previous_error: list[float] | None = None  # x, y, z, phi, theta, psi at the last step
         self._previous_attitude_reference: tuple[float, float, float] | None = None
+        self._filtered_reference_rate = (0.0, 0.0)  # phi_d', theta_d' through attitude_reference_filter
+        self._previous_feedback_reference: tuple[float, float] | None = None
+        self._saturated = False  # whether the last command needed a rotor outside [0, Omega_max]
 
     def step(self, t: float, state: State, reference: ReferenceLike) -> Command:
         """One control period of Fig. 2: position loops, then attitude loops; returns U1..U4."""
@@ -250,9 +411,15 @@ class ACNFCCascade:
             ex_dot, ey_dot, ez_dot = vxd - state.vx, vyd - state.vy, vzd - state.vz
 
         loop_x, loop_y, loop_z, loop_phi, loop_theta, loop_psi = self._ordered
-        fx = loop_x.step(t, ex, ex_dot)
-        fy = loop_y.step(t, ey, ey_dot)
-        fz = loop_z.step(t, ez, ez_dot)
+        if o.saturation_freeze:
+            adapt = not self._saturated
+            fx = loop_x.step(t, ex, ex_dot, adapt)
+            fy = loop_y.step(t, ey, ey_dot, adapt)
+            fz = loop_z.step(t, ez, ez_dot, adapt)
+        else:
+            fx = loop_x.step(t, ex, ex_dot)
+            fy = loop_y.step(t, ey, ey_dot)
+            fz = loop_z.step(t, ez, ez_dot)
 
         # x and y outputs -> attitude references (theta_d from x, phi_d from y, as Fig. 2 draws).
         feedforward = o.reference_feedforward
@@ -296,7 +463,9 @@ class ACNFCCascade:
             ttheta = math.tan(theta)
             previous = self._previous_attitude_reference
             yaw_rate = reference.yaw_rate
-            if previous is None:
+            if self._reference_filter is not None or o.jerk_feedforward:
+                phi_d_rate, theta_d_rate = self._attitude_reference_rate(phi_d, theta_d, reference)
+            elif previous is None:
                 phi_d_rate = theta_d_rate = 0.0
             else:
                 phi_d_rate, theta_d_rate = (phi_d - previous[0]) / dt, (theta_d - previous[1]) / dt
@@ -305,13 +474,56 @@ class ACNFCCascade:
             e_psi_dot = yaw_rate - (sphi * q + cphi * r) / ctheta
         self._previous_attitude_reference = (phi_d, theta_d, psi_d)
 
-        u2 = loop_phi.step(t, e_phi, e_phi_dot)
-        u3 = loop_theta.step(t, e_theta, e_theta_dot)
-        u4 = loop_psi.step(t, e_psi, e_psi_dot)
+        if o.saturation_freeze:
+            u2 = loop_phi.step(t, e_phi, e_phi_dot, adapt)
+            u3 = loop_theta.step(t, e_theta, e_theta_dot, adapt)
+            u4 = loop_psi.step(t, e_psi, e_psi_dot, adapt)
+        else:
+            u2 = loop_phi.step(t, e_phi, e_phi_dot)
+            u3 = loop_theta.step(t, e_theta, e_theta_dot)
+            u4 = loop_psi.step(t, e_psi, e_psi_dot)
         if o.attitude_output is AttitudeOutput.ANGULAR_ACCELERATION:
             u2, u3, u4 = p.inertia_x * u2, p.inertia_y * u3, p.inertia_z * u4
+        if o.saturation_freeze:
+            self._saturated = self.saturates(u1, u2, u3, u4)
 
         return Command((u1, u2, u3, u4), (phi_d, theta_d, psi_d), self._learning())
+
+    def saturates(self, u1: float, u2: float, u3: float, u4: float) -> bool:
+        """Whether inverted Eq. 7 (for the assumed vehicle) needs a squared rotor speed outside [0, Omega_max^2]."""
+        top = self._square_max
+        for c1, c2, c3, c4 in self._inv_rows:
+            square = c1 * u1 + c2 * u2 + c3 * u3 + c4 * u4
+            if square < 0.0 or square > top:
+                return True
+        return False
+
+    def _attitude_reference_rate(self, phi_d: float, theta_d: float, reference: ReferenceLike) -> tuple[float, float]:
+        """(phi_d', theta_d') for the attitude e_dot: the differenced reference through the first-order
+        low-pass of ``attitude_reference_filter`` and, with ``jerk_feedforward``, the reference jerk's exact
+        tilt rate (theta_d' = j_x / g, phi_d' = -j_y / g) in place of differencing the feed-forward part."""
+        o, g, dt = self.options, self.params.gravity, self.control_period
+        feedforward_phi = feedforward_theta = 0.0
+        jerk_phi = jerk_theta = 0.0
+        if o.jerk_feedforward and o.reference_feedforward and o.position_output is PositionOutput.ANGLE:
+            ax, ay, _ = reference.acceleration
+            feedforward_phi, feedforward_theta = -ay / g, ax / g
+            jx, jy, _ = getattr(reference, "jerk", (0.0, 0.0, 0.0))
+            jerk_phi, jerk_theta = -jy / g, jx / g
+        feedback_phi, feedback_theta = phi_d - feedforward_phi, theta_d - feedforward_theta
+        previous = self._previous_feedback_reference
+        self._previous_feedback_reference = (feedback_phi, feedback_theta)
+        if previous is None:
+            return jerk_phi, jerk_theta
+        raw_phi, raw_theta = (feedback_phi - previous[0]) / dt, (feedback_theta - previous[1]) / dt
+        a = self._reference_filter
+        if a is None:
+            rate_phi, rate_theta = raw_phi, raw_theta
+        else:
+            rate_phi, rate_theta = self._filtered_reference_rate
+            rate_phi, rate_theta = rate_phi + a * (raw_phi - rate_phi), rate_theta + a * (raw_theta - rate_theta)
+            self._filtered_reference_rate = (rate_phi, rate_theta)
+        return rate_phi + jerk_phi, rate_theta + jerk_theta
 
     def _differences(self, errors: tuple[float, float, float], offset: int) -> list[float]:
         previous = self._previous_error
@@ -328,3 +540,12 @@ class ACNFCCascade:
         # zip(*) turns six (r, eta, norm) triples into the three per-axis tuples.
         critic_signal, learning_rate, consequent_norm = zip(*[loop.learning_signals() for loop in self._ordered])
         return LearningDiagnostics(critic_signal, learning_rate, consequent_norm)
+
+
+def critic_noise_std(critic: Any, error_std: float, rate_std: float) -> float:
+    """Standard deviation of the critic signal r when e and e_dot carry independent noise of these stds,
+    from r's slopes at the origin (exact for the PD critic, central differences for the fuzzy one)."""
+    h = 1e-6
+    k1 = (critic(h, 0.0) - critic(-h, 0.0)) / (2.0 * h)
+    k2 = (critic(0.0, h) - critic(0.0, -h)) / (2.0 * h)
+    return math.hypot(k1 * error_std, k2 * rate_std)

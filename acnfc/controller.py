@@ -17,7 +17,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from acnfc import _fastpath
 from acnfc.critics import Critic, FuzzyCritic, MamdaniOptions, PDCritic
-from acnfc.learning import LearningRateMode, LearningRateSchedule, UpdateOrder, rate_factor
+from acnfc.learning import (
+    LearningRateMode,
+    LearningRateSchedule,
+    UpdateOrder,
+    dead_zone,
+    normalised_gain,
+    rate_factor,
+)
 from acnfc.tables import (
     FUZZY_CRITIC_TABLES,
     JACOBIAN_SIGNS,
@@ -121,6 +128,9 @@ class ACNFC:
       4. a_i += g e u_i, b_i += g e_dot u_i, c_i += g u_i with g = sign(J) eta kappa r (Eq. 18),
          kappa = 1 (per sample) or dt (per second); steps 3 and 4 in the order `update_order`;
       5. returns effort = output_scale * f.
+    The robust modifications (all off by default, the paper's rule; see ``acnfc.learning``): a dead-zone
+    on r, a normalised gain, no update at all while ``step(..., adapt=False)``, and after the update a
+    leakage toward the initial consequents and a projection onto a ball around them.
     The learned state is the consequents alone; the same configuration and consequents give the
     same outputs, bit for bit.
     """
@@ -151,6 +161,13 @@ class ACNFC:
         "_update_first",
         "_last",
         "_diagnostics",
+        "_leakage",
+        "_dead_zone",
+        "_projection_radius",
+        "_normalisation",
+        "_shaped",
+        "_regularised",
+        "_seed",
     )
 
     def __init__(
@@ -166,6 +183,10 @@ class ACNFC:
         output_scale: float = 1.0,
         update_order: UpdateOrder = UpdateOrder.ACT_THEN_UPDATE,
         axis: Axis | None = None,
+        leakage: float = 0.0,
+        dead_zone: float = 0.0,
+        projection_radius: float = 0.0,
+        normalisation: tuple[float, float] | None = None,
     ) -> None:
         """Build a controller.
 
@@ -184,6 +205,13 @@ class ACNFC:
             update_order: whether the returned effort uses the consequents before (default) or
                 after this step's update.
             axis: label of the degree of freedom, for reports only.
+            leakage: fraction per step in [0, 1) by which the consequents relax toward the initial ones
+                after each update (sigma-modification, sigma dt); 0: off.
+            dead_zone: half-width of the dead-zone on the critic signal, in the critic's units; 0: off.
+            projection_radius: Frobenius radius of the ball around the initial consequents the
+                consequents are projected onto after each update; 0: off.
+            normalisation: (e_0, e_dot_0) of the normalised gain g / (1 + (e/e_0)^2 + (e_dot/e_dot_0)^2);
+                None: off.
 
         Raises:
             ValueError: for any argument outside the ranges above.
@@ -214,6 +242,15 @@ class ACNFC:
             )
         if axis is not None and not isinstance(axis, Axis):
             raise ValueError(f"axis must be an Axis or None, got {axis!r}")
+        if not (math.isfinite(leakage) and 0.0 <= leakage < 1.0):
+            raise ValueError(f"leakage must be a fraction per step in [0, 1), got {leakage!r}")
+        for name, value in (("dead_zone", dead_zone), ("projection_radius", projection_radius)):
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be finite and >= 0 (0 turns it off), got {value!r}")
+        if normalisation is not None and not (
+            len(normalisation) == 2 and all(math.isfinite(v) and v > 0.0 for v in normalisation)
+        ):
+            raise ValueError(f"normalisation must be None or two positive scales (e_0, e_dot_0), got {normalisation!r}")
         initial = _resolve_consequents(initial_consequents, network.n_rules)
 
         self._network = network
@@ -249,16 +286,26 @@ class ACNFC:
         self._update_first = update_order is UpdateOrder.UPDATE_THEN_ACT
         self._last: tuple[float, float, float, float, float, float] | None = None
         self._diagnostics: StepDiagnostics | None = None
+        self._leakage = float(leakage)
+        self._dead_zone = float(dead_zone)
+        self._projection_radius = float(projection_radius)
+        self._normalisation = None if normalisation is None else (float(normalisation[0]), float(normalisation[1]))
+        # The paper's path tests two flags and nothing else, so it stays bit for bit what it was.
+        self._shaped = self._dead_zone > 0.0 or self._normalisation is not None
+        self._regularised = self._leakage > 0.0 or self._projection_radius > 0.0
+        self._seed = _fastpath.buffer(self._initial)  # read-only: the leakage target and projection centre
 
     # --- the hot path -----------------------------------------------------------------------
 
-    def step(self, t: float, e: float, e_dot: float) -> float:
+    def step(self, t: float, e: float, e_dot: float, adapt: bool = True) -> float:
         """Run one control step and learn from it; returns the control effort.
 
         Args:
             t: time, s (selects eta in the Table 7 schedule).
             e: error, reference minus output.
             e_dot: derivative of the error.
+            adapt: False to act without learning this step (Eq. 18's update skipped; the leakage and
+                projection still apply): the cascade freezes adaptation while the rotors saturate.
 
         Returns:
             output_scale * f (Eq. 10), computed before or after this step's update
@@ -283,7 +330,15 @@ class ACNFC:
             if r != r:
                 self._last = self._diagnostics = None
                 raise self._critic.no_rule_fires(e, e_dot)  # type: ignore[union-attr]
-        gain = self._sign * eta * self._kappa * r
+        if self._shaped:
+            shaped = dead_zone(r, self._dead_zone)
+            gain = self._sign * eta * self._kappa * shaped
+            if self._normalisation is not None:
+                gain = normalised_gain(gain, e, e_dot, self._normalisation)
+        else:
+            gain = self._sign * eta * self._kappa * r
+        if not adapt:
+            gain = 0.0
         f = _fastpath.tsk_step(
             e,
             e_dot,
@@ -303,6 +358,8 @@ class ACNFC:
                 f"{self._network.inputs.error.source} or {self._network.inputs.error_rate.source} "
                 f"is 0 there"
             )
+        if self._regularised:
+            _fastpath.leak_and_project(self._w, self._seed, len(self._w), self._leakage, self._projection_radius)
         effort = self._output_scale * f
         self._last = (float(t), e, e_dot, r, eta, effort)
         self._diagnostics = None  # built on demand: the simulation need not pay for it
@@ -377,6 +434,10 @@ class ACNFC:
             self._update_order,
             self._axis,
             self._initial,
+            self._leakage,
+            self._dead_zone,
+            self._projection_radius,
+            self._normalisation,
         )
 
     def __eq__(self, other: object) -> bool:

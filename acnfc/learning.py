@@ -116,3 +116,62 @@ def consequent_update(
     u = np.asarray(firing_strengths, dtype=np.float64)
     gain = jacobian_sign * learning_rate * rate_scale * critic_signal
     return np.column_stack([(gain * e) * u, (gain * e_dot) * u, gain * u])
+
+
+# --- robust adaptive-control modifications of Eq. 18 (all off in the paper's rule) -----------------------
+# Plain references of what ``ACNFC`` does when the flight preset turns them on (acnfc/cascade.py,
+# CascadeOptions.flight); the per-step code in controller.py and _fastpath.py is checked against these.
+
+
+def dead_zone(critic_signal: float, width: float) -> float:
+    """The critic signal with a continuous dead-zone of half-width ``width``: 0 inside, r -/+ width outside.
+
+    Below the noise floor the critic only reports sensor noise; learning from it makes the consequents
+    drift (the classic parameter-drift failure of adaptive laws, Ioannou & Sun, Robust Adaptive Control,
+    section 8.5.4). Continuous, so the update does not jump at the edge.
+    """
+    if width <= 0.0:
+        return critic_signal
+    if critic_signal > width:
+        return critic_signal - width
+    if critic_signal < -width:
+        return critic_signal + width
+    return 0.0
+
+
+def normalised_gain(gain: float, e: float, e_dot: float, scale: tuple[float, float] = (1.0, 1.0)) -> float:
+    """Eq. 18's gain divided by 1 + (e / e_0)^2 + (e_dot / e_dot_0)^2: the normalised gradient law.
+
+    The regressor of Eq. 18 is u_i (e, e_dot, 1), so a large error makes a large step; normalising by the
+    regressor's squared size bounds one step's change whatever the error (Ioannou & Sun, section 4.3.5).
+    ``scale`` = (e_0, e_dot_0) gives the error the size at which normalisation starts to bite.
+    """
+    a, b = e / scale[0], e_dot / scale[1]
+    return gain / (1.0 + a * a + b * b)
+
+
+def leak_and_project(consequents: ArrayLike, seed: ArrayLike, leakage: float, radius: float) -> FloatArray:
+    """sigma-modification toward the seed, then projection onto the ball |w - seed| <= radius.
+
+    w <- w - leakage (w - seed): the consequents relax toward the seed at ``leakage`` per step (sigma dt),
+    so that with a zero critic signal they return to the seed instead of keeping what noise taught them.
+    Then, if radius > 0 and |w - seed|_F > radius, w <- seed + (w - seed) radius / |w - seed|_F: the
+    consequents can never leave a bounded set around the designed law (Ioannou & Sun, section 8.5.2).
+
+    Args:
+        consequents: (n_rules, 3) after this step's Eq. 18 update.
+        seed: (n_rules, 3) the initial consequents.
+        leakage: fraction per step in [0, 1).
+        radius: Frobenius radius in consequent units; 0 for no projection.
+
+    Returns:
+        (n_rules, 3) regularised consequents.
+    """
+    w = np.asarray(consequents, dtype=np.float64)
+    w0 = np.asarray(seed, dtype=np.float64)
+    w = w - leakage * (w - w0)
+    if radius > 0.0:
+        distance = math.sqrt(float(np.sum((w - w0) ** 2)))
+        if distance > radius:
+            w = w0 + (w - w0) * (radius / distance)
+    return w

@@ -45,10 +45,19 @@ moment M_z the law asks for (a property of this plant, not of the control law).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
-from acnfc.baselines.linear_hover import YawReactionCompensator
+from acnfc.baselines.linear_hover import (
+    DESIGN_DELAY,
+    DESIGN_PHASE_MARGIN_DEG,
+    CascadeAxisGains,
+    YawReactionCompensator,
+    cascade_axis_loop,
+    double_integrator_loop,
+    fastest_for_margin,
+)
 from acnfc.interface import Command, ReferenceLike
 from models.params import QuadrotorParams
 from models.state import State
@@ -114,6 +123,42 @@ class GeometricGains:
         return cls(position=m * a0 / attitude_per_j, velocity=m * a1 / attitude_per_j,
                    attitude=j * attitude_per_j, rate=j * rate_per_j)
 
+    @classmethod
+    @functools.lru_cache(maxsize=32)  # a bisection over loop margins (~0.1 s); every flight builds a controller
+    def for_delay(
+        cls,
+        params: QuadrotorParams,
+        control_period: float,
+        *,
+        delay: int = DESIGN_DELAY,
+        phase_margin_deg: float = DESIGN_PHASE_MARGIN_DEG,
+        separation: float = 5.0,
+        damping: float = math.sqrt(0.5),
+    ) -> GeometricGains:
+        """``pole_placement`` at the fastest w_att that keeps ``phase_margin_deg`` on every loop with ``delay``
+        periods of latency (default 45 deg at 2 periods, 20 ms).
+
+        Linearised at hover the law is a PD cascade: a = -(k_x/m) e_x - (k_v/m) e_v, theta_d = a / g, and
+        alpha = -(k_R/J)(theta - theta_d) - (k_W/J) omega; z is the PD (k_x/m, k_v/m) alone. The margins are
+        checked on those sampled loops (``linear_hover.cascade_axis_loop``), broken at the attitude and at the
+        acceleration command. Result at T = 10 ms: w_att T = 0.077, i.e. w_att = 7.7 rad/s, w_pos = 1.5 rad/s.
+        """
+        j, m = params.inertia_x, params.mass
+
+        def loops(w_att: float) -> list:
+            g = cls.pole_placement(params, control_period, attitude_pole_times_period=w_att * control_period,
+                                   separation=separation, damping=damping)
+            gains = CascadeAxisGains(outer_kp=g.position / m, outer_kd=g.velocity / m, inner_kp=g.attitude / j,
+                                     inner_kd=g.rate / j)
+            return [(cascade_axis_loop(gains, period=control_period, delay=delay, gravity=params.gravity,
+                                       broken_at=where), phase_margin_deg) for where in ("inner", "outer")] + [
+                (double_integrator_loop(g.position / m, g.velocity / m, period=control_period, delay=delay),
+                 phase_margin_deg)]
+
+        w_att = fastest_for_margin(loops, control_period, low=0.5, high=0.6 / control_period)
+        return cls.pole_placement(params, control_period, attitude_pole_times_period=w_att * control_period,
+                                  separation=separation, damping=damping)
+
     def roll_characteristic_polynomial(self, params: QuadrotorParams) -> tuple[float, float, float, float, float]:
         """Coefficients (1, a3, a2, a1, a0) of the roll axis's closed loop linearised at hover (module doc)."""
         a = self.attitude / params.inertia_x
@@ -142,7 +187,8 @@ class GeometricController:
     Args:
       params: mass and inertia used in the law (Table 1 by default).
       control_period: T in s, for the default gains and the yaw-reaction compensation.
-      gains: default ``GeometricGains.pole_placement(params, control_period)``.
+      gains: default ``GeometricGains.for_delay(params, control_period)`` (45 deg of phase margin at 2 periods
+        of delay); ``GeometricGains.pole_placement(params, control_period)`` is the faster instant-loop design.
       max_tilt: largest angle in rad between the desired thrust vector F and the vertical (default 45 deg).
     """
 
@@ -154,7 +200,7 @@ class GeometricController:
             raise ValueError(f"control_period must be a positive number of seconds, got {control_period!r}")
         self.params = params if params is not None else QuadrotorParams()
         self.control_period = float(control_period)
-        self.gains = gains if gains is not None else GeometricGains.pole_placement(self.params, self.control_period)
+        self.gains = gains if gains is not None else GeometricGains.for_delay(self.params, self.control_period)
         if not (0.0 < max_tilt < math.pi / 2):
             raise ValueError(f"max_tilt must be in (0, pi/2) rad, got {max_tilt!r}")
         self.max_tilt = float(max_tilt)

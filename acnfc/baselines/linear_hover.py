@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from scipy.linalg import expm
@@ -27,7 +28,16 @@ from models.params import QuadrotorParams
 __all__ = [
     "LinearHoverModel",
     "YawReactionCompensator",
+    "CascadeAxisGains",
+    "DESIGN_DELAY",
+    "DESIGN_PHASE_MARGIN_DEG",
+    "Loop",
+    "fastest_for_margin",
+    "LoopMargins",
+    "cascade_axis_loop",
     "discrete_hover_model",
+    "double_integrator_loop",
+    "loop_margins",
     "discrete_pid_pole_placement",
     "hover_model",
     "signed_rotor_speed_sum",
@@ -191,3 +201,198 @@ class YawReactionCompensator:
         u4 = (yaw_moment + c * self._previous_u4) / (1.0 + c)
         self._previous_u4 = u4
         return u4
+
+
+# ------------------------------------------------------------------------------------- loop margins with delay
+@dataclass(frozen=True)
+class CascadeAxisGains:
+    """One horizontal axis of a cascade linearised at hover, every gain in acceleration units.
+
+    Outer: a_cmd = kp e + kd e_dot + ki integral(e) (m/s^2 per m, per m/s, per m s), turned into the tilt
+    reference theta_d = a_cmd / g. Inner: alpha_cmd = kp e + kd (c_r rho - omega) + ki integral(e) with
+    e = theta_d - theta (rad/s^2 per rad, per rad/s, per rad s) and rho the reference's rate, a first-order
+    filter of the differenced theta_d: rho[k] = alpha rho[k-1] + (1 - alpha) (theta_d[k] - theta_d[k-1]) / T.
+    c_r = 0 (the baselines: the derivative acts on the measured rate alone) or 1 (the ACNFC's e_dot).
+    """
+
+    outer_kp: float
+    outer_kd: float
+    inner_kp: float
+    inner_kd: float
+    outer_ki: float = 0.0
+    inner_ki: float = 0.0
+    reference_rate_weight: float = 0.0  # c_r
+    reference_rate_filter: float = 0.0  # alpha in [0, 1): 0 is the plain difference
+
+
+@dataclass(frozen=True)
+class LoopMargins:
+    """Stability margins of a sampled loop broken at one signal, all other loops closed.
+
+    Attributes:
+      phase_margin_deg: the smallest 180 deg + arg L over the gain crossovers (|L| = 1); inf without one.
+      crossover_rad_s: the gain-crossover frequency that sets the phase margin (nan without one).
+      gain_margin: the smallest 1 / |L| over the phase crossovers (arg L = -180 deg); inf without one.
+      spectral_radius: largest |eigenvalue| of the closed loop (< 1: stable).
+    """
+
+    phase_margin_deg: float
+    crossover_rad_s: float
+    gain_margin: float
+    spectral_radius: float
+
+
+def _linear_map(step, n_state: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C) of a linear step function s, u -> (s_next, y) from its response to unit vectors."""
+    a = np.zeros((n_state, n_state))
+    c = np.zeros((1, n_state))
+    for i in range(n_state):
+        unit = np.zeros(n_state)
+        unit[i] = 1.0
+        a[:, i], c[0, i] = step(unit, 0.0)
+    b_col, d = step(np.zeros(n_state), 1.0)
+    if abs(d) > 1e-12:
+        raise ValueError("the broken signal must not feed through within the step")
+    # States nothing reads and nothing drives (an integrator with ki = 0, a filter with c_r = 0) would put
+    # a fixed eigenvalue at 1 in the closed loop: drop them so the spectral radius speaks of the loop.
+    used = [i for i in range(n_state)
+            if np.any(a[np.arange(n_state) != i, i]) or c[0, i] != 0.0]
+    driven = [i for i in used if np.any(a[i, np.arange(n_state) != i]) or b_col[i] != 0.0]
+    keep = np.array(driven)
+    return a[np.ix_(keep, keep)], b_col[keep].reshape(len(keep), 1), c[:, keep]
+
+
+def cascade_axis_loop(gains: CascadeAxisGains, *, period: float, delay: int, gravity: float = 9.81,
+                      broken_at: str = "inner") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The discrete x-axis cascade (x'' = g theta, theta'' = alpha) with ``delay`` periods between the
+    inner command and the plant, as (A, B, C): the loop broken at the inner command ("inner") or the outer
+    acceleration command ("outer"); L(z) = -C (zI - A)^-1 B, the closed loop A + B C.
+
+    Per period: measure, compute a_cmd, theta_d, rho and alpha_cmd; the plant flies the command of ``delay``
+    periods ago, held over the period (exact ZOH of the chain of integrators).
+    """
+    if broken_at not in ("inner", "outer"):
+        raise ValueError(f"broken_at must be 'inner' or 'outer', got {broken_at!r}")
+    if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
+        raise ValueError(f"delay must be a whole number of periods >= 0, got {delay!r}")
+    t, g, k = period, gravity, gains
+    n = 4 + delay + 4  # p, v, theta, omega, delay buffer, outer and inner integrals, theta_d[k-1], rho
+
+    def step(s: np.ndarray, injected: float) -> tuple[np.ndarray, float]:
+        p, v, theta, omega = s[0:4]
+        buffer = s[4:4 + delay]
+        xi_p, xi_a, theta_d_previous, rho = s[4 + delay:]
+        a_cmd = -k.outer_kp * p - k.outer_kd * v + k.outer_ki * xi_p
+        theta_d = (injected if broken_at == "outer" else a_cmd) / g
+        f = k.reference_rate_filter
+        rate = f * rho + (1.0 - f) * (theta_d - theta_d_previous) / t
+        alpha_cmd = (k.inner_kp * (theta_d - theta) + k.inner_kd * (k.reference_rate_weight * rate - omega)
+                     + k.inner_ki * xi_a)
+        command = injected if broken_at == "inner" else alpha_cmd
+        applied = buffer[0] if delay else command
+        out = np.empty(n)
+        # Exact ZOH of p' = v, v' = g theta, theta' = omega, omega' = alpha over one period.
+        out[0] = p + t * v + g * (t * t / 2.0 * theta + t ** 3 / 6.0 * omega + t ** 4 / 24.0 * applied)
+        out[1] = v + g * (t * theta + t * t / 2.0 * omega + t ** 3 / 6.0 * applied)
+        out[2] = theta + t * omega + 0.5 * t * t * applied
+        out[3] = omega + t * applied
+        if delay:
+            out[4:4 + delay - 1] = buffer[1:]
+            out[4 + delay - 1] = command
+        out[4 + delay:] = (xi_p - t * p, xi_a + t * (theta_d - theta), theta_d, rate)
+        return out, (a_cmd if broken_at == "outer" else alpha_cmd)
+
+    return _linear_map(step, n)
+
+
+def double_integrator_loop(kp: float, kd: float, ki: float = 0.0, *, period: float,
+                           delay: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One axis y'' = u with u = kp e + kd e_dot + ki integral(e), e = -y, e_dot = -y' (z, yaw, or an
+    attitude loop alone), ``delay`` periods late and held; (A, B, C) as ``cascade_axis_loop``."""
+    if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
+        raise ValueError(f"delay must be a whole number of periods >= 0, got {delay!r}")
+    t, n = period, 3 + delay
+
+    def step(s: np.ndarray, injected: float) -> tuple[np.ndarray, float]:
+        y, v = s[0:2]
+        buffer = s[2:2 + delay]
+        xi = s[2 + delay]
+        command = -kp * y - kd * v + ki * xi
+        applied = buffer[0] if delay else injected
+        out = np.empty(n)
+        out[0] = y + t * v + 0.5 * t * t * applied
+        out[1] = v + t * applied
+        if delay:
+            out[2:2 + delay - 1] = buffer[1:]
+            out[2 + delay - 1] = injected
+        out[2 + delay] = xi - t * y
+        return out, command
+
+    return _linear_map(step, n)
+
+
+def loop_margins(a: np.ndarray, b: np.ndarray, c: np.ndarray, period: float, *,
+                 n_frequencies: int = 20000) -> LoopMargins:
+    """Phase and gain margins of L(z) = -C (zI - A)^-1 B on z = exp(j w T), 0 < w < pi / T (a dense grid,
+    each crossover refined by linear interpolation), and the closed loop's spectral radius (A + B C)."""
+    omegas = np.geomspace(1e-2, math.pi / period * (1.0 - 1e-9), n_frequencies)
+    eye = np.eye(a.shape[0])
+    z = np.exp(1j * omegas * period)[:, None, None]
+    response = -(c @ np.linalg.solve(z * eye - a, np.broadcast_to(b, (len(omegas),) + b.shape)))[:, 0, 0]
+    magnitude = np.abs(response)
+    phase_margins, crossovers, gain_margins = [], [], []
+    log_magnitude = np.log(magnitude)
+    for i in np.flatnonzero(np.sign(log_magnitude[:-1]) != np.sign(log_magnitude[1:])):
+        s = log_magnitude[i] / (log_magnitude[i] - log_magnitude[i + 1])
+        value = response[i] + s * (response[i + 1] - response[i])
+        phase_margins.append(math.degrees(np.angle(-value)))
+        crossovers.append(omegas[i] + s * (omegas[i + 1] - omegas[i]))
+    if phase_margins:
+        index = int(np.argmin(phase_margins))
+        pm, wc = phase_margins[index], crossovers[index]
+    else:
+        pm, wc = math.inf, math.nan
+    # The gain margin that matters is the upper one: phase crossovers above the gain crossover (with an
+    # integrator there is also one below it, where lowering the gain destabilises: a lower margin).
+    imag = response.imag
+    lowest = crossovers[0] if crossovers else 0.0
+    for i in np.flatnonzero(np.sign(imag[:-1]) != np.sign(imag[1:])):
+        s = imag[i] / (imag[i] - imag[i + 1])
+        value = response[i] + s * (response[i + 1] - response[i])
+        if value.real < 0.0 and omegas[i] > lowest:
+            gain_margins.append(1.0 / abs(value.real))
+    radius = float(np.max(np.abs(np.linalg.eigvals(a + b @ c))))
+    return LoopMargins(float(pm), float(wc), float(min(gain_margins)) if gain_margins else math.inf, radius)
+
+
+#: The design rule every controller's default gains follow here: at least this phase margin on each loop
+#: with DESIGN_DELAY periods between measurement and rotors (and the loops it serves closed).
+DESIGN_PHASE_MARGIN_DEG = 45.0
+DESIGN_DELAY = 2  # control periods (20 ms at the paper's 10 ms)
+
+
+Loop = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def fastest_for_margin(loops: Callable[[float], list[tuple[Loop, float]]], period: float, *, low: float = 0.1,
+                       high: float | None = None, iterations: int = 30) -> float:
+    """The largest bandwidth w in [low, high] rad/s at which every loop of ``loops(w)`` (pairs of an (A, B, C)
+    and the phase margin in deg it must keep) keeps its margin with a stable closed loop, by bisection (the
+    margins fall as w rises for every loop used here)."""
+    high = high if high is not None else 0.5 * math.pi / period
+
+    def ok(w: float) -> bool:
+        for loop, phase_margin_deg in loops(w):
+            margins = loop_margins(*loop, period, n_frequencies=4000)
+            if not (margins.spectral_radius < 1.0 and margins.phase_margin_deg >= phase_margin_deg):
+                return False
+        return True
+
+    if not ok(low):
+        raise ValueError(f"no bandwidth in [{low}, {high}] rad/s keeps the asked phase margins")
+    if ok(high):
+        return high
+    for _ in range(iterations):  # log(high / low) halved 30 times: w to ~1e-8 relative
+        middle = math.sqrt(low * high)
+        low, high = (middle, high) if ok(middle) else (low, middle)
+    return low

@@ -36,12 +36,22 @@ attitude integrators hold while the mixer would clip a rotor.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from acnfc.baselines.linear_hover import YawReactionCompensator, discrete_pid_pole_placement
+from acnfc.baselines.linear_hover import (
+    DESIGN_DELAY,
+    DESIGN_PHASE_MARGIN_DEG,
+    CascadeAxisGains,
+    YawReactionCompensator,
+    cascade_axis_loop,
+    discrete_pid_pole_placement,
+    double_integrator_loop,
+    fastest_for_margin,
+)
 from acnfc.interface import Command, ReferenceLike
 from models.mixing import mixing_matrix
 from models.params import QuadrotorParams
@@ -112,6 +122,47 @@ class PIDGains:
         return cls(x=position, y=position, z=position, phi=loop(1.0 / ix, w_att), theta=loop(1.0 / iy, w_att),
                    psi=loop(1.0 / iz, w_att), attitude_pole=w_att, position_pole=w_pos)
 
+    @classmethod
+    @functools.lru_cache(maxsize=32)  # a bisection over loop margins (~0.1 s); every flight builds a controller
+    def for_delay(
+        cls,
+        params: QuadrotorParams,
+        control_period: float,
+        *,
+        delay: int = DESIGN_DELAY,
+        phase_margin_deg: float = DESIGN_PHASE_MARGIN_DEG,
+        outer_phase_margin_deg: float = 25.0,
+        separation: float = 5.0,
+    ) -> PIDGains:
+        """``derive``'s pole placement at the fastest w_att that keeps the margins with ``delay`` periods of
+        latency: ``phase_margin_deg`` (45) on the attitude loop and on z, ``outer_phase_margin_deg`` on the x/y
+        position loop.
+
+        The outer target is lower because the triple-pole PID has only 28-29 deg there at any bandwidth, with
+        no delay at all (its integral costs the phase; the delay hardly matters at the outer crossover). The
+        margins are those of ``linear_hover``'s sampled loops: the x/y cascade broken at the attitude command
+        (position loop closed) and at the acceleration command (attitude loop closed), and z alone; yaw has
+        the attitude pole and the same normalised loop as roll. Result at T = 10 ms: w_att = 5.8 rad/s
+        (w_att T = 0.058), w_pos = 1.2 rad/s; tests/test_robust_design.py checks the margins.
+        """
+        def loops(w_att: float) -> list:
+            inner = discrete_pid_pole_placement(1.0, w_att, control_period)
+            outer = discrete_pid_pole_placement(1.0, w_att / separation, control_period)
+            gains = CascadeAxisGains(outer_kp=outer[0], outer_kd=outer[2], outer_ki=outer[1], inner_kp=inner[0],
+                                     inner_kd=inner[2], inner_ki=inner[1])
+
+            def cascade(where: str):
+                return cascade_axis_loop(gains, period=control_period, delay=delay, gravity=params.gravity,
+                                         broken_at=where)
+
+            z = double_integrator_loop(outer[0], outer[2], outer[1], period=control_period, delay=delay)
+            return [(cascade("inner"), phase_margin_deg), (cascade("outer"), outer_phase_margin_deg),
+                    (z, phase_margin_deg)]
+
+        w_att = fastest_for_margin(loops, control_period, low=0.5, high=0.6 / control_period)
+        return cls.derive(params, control_period, attitude_pole_times_period=w_att * control_period,
+                          separation=separation)
+
 
 class CascadedPID:
     """Position PID -> (U1, phi_d, theta_d) -> attitude PID -> (U2, U3, U4); see the module docstring.
@@ -119,7 +170,8 @@ class CascadedPID:
     Args:
       params: the vehicle (mass, inertia, rotor limits) the gains are derived for.
       control_period: the period T in s at which ``step`` is called (the integrators use it).
-      gains: default ``PIDGains.derive(params, control_period)``.
+      gains: default ``PIDGains.for_delay(params, control_period)`` (45 deg of phase margin at 2 periods of
+        delay); ``PIDGains.derive(params, control_period)`` is the faster design for an instant loop.
     """
 
     name = "pid"
@@ -130,7 +182,7 @@ class CascadedPID:
             raise ValueError(f"control_period must be a positive number of seconds, got {control_period!r}")
         self.params = params if params is not None else QuadrotorParams()
         self.control_period = float(control_period)
-        self.gains = gains if gains is not None else PIDGains.derive(self.params, self.control_period)
+        self.gains = gains if gains is not None else PIDGains.for_delay(self.params, self.control_period)
         self._thrust_total_max = 4.0 * self.params.thrust_max
         # Inverted Eq. 7 as plain-float rows: the saturation test runs every step.
         inverse = np.linalg.inv(mixing_matrix(self.params))

@@ -1,0 +1,373 @@
+"""Robustness goals of issue 10, section 2: every controller on four trajectories through twelve effect cells.
+
+Run:  python benchmarks/bench_robust.py [--seeds 5] [--jobs 1] [--controllers flight-fuzzy,geometric,...]
+                                       [--cells nominal,delay2,...] [--trajectories circle,...] [--ablation]
+
+Flies each (controller, trajectory, cell, seed) from rest at the trajectory's start and prints
+
+  * divergences per controller and cell (summed over trajectories and seeds) and where they happened;
+  * the median 3-D RMSE per controller and trajectory in the nominal cell, and its ratio to the geometric
+    controller's (the issue's goal: the fuzzy flight preset within 1.5x on every trajectory);
+  * with ``--ablation``: the flight preset with one switch off at a time, on a few cells (docs/robust.md);
+  * the fuzzy-minus-PD paired difference of the flight preset's 3-D RMSE over the seeds, per cell.
+
+The trajectories are local stand-ins, TO BE REPLACED by the trajectory library's (issue "Fly anything") when
+it lands: Eq. 20's spiral as the paper flies it, a horizontal circle (r 2 m, 0.2 Hz), a 1:2 Lissajous
+figure-eight and a rest-to-rest minimum-snap path through waypoints. The circle and the figure-eight start
+with a smooth phase ramp (``_RampedPhase``: the phase rate rises from 0 over 2 s with a quintic smoothstep),
+so that the vehicle at rest is not handed a velocity step; the spiral keeps the paper's 5.1 m/s step.
+
+The realism draws follow ``sims.scenario.run_spiral``'s seeding scheme exactly: one stream per effect,
+``SeedSequence(seed, spawn_key=(effect,))`` with sensor noise 1, wind 2, mismatch 3.
+
+This is a measurement script, not a test: a full run (5 controllers x 4 trajectories x 12 cells x 10 seeds)
+is ~2400 flights, tens of minutes on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import multiprocessing
+import os
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from acnfc.cascade import ACNFCCascade, CascadeOptions  # noqa: E402
+from acnfc.critics import Critic  # noqa: E402
+from models.params import QuadrotorParams  # noqa: E402
+from models.state import State  # noqa: E402
+from sims.flight import fly  # noqa: E402
+from sims.plant import PlantOptions, QuadrotorPlant  # noqa: E402
+from sims.realism import ModelMismatch, SensorNoise  # noqa: E402
+from sims.result import Outcome  # noqa: E402
+from sims.trajectory import Spiral  # noqa: E402
+from sims.wind import DrydenGust, Wind  # noqa: E402
+
+
+# ---------------------------------------------------------------------------------------------- trajectories
+@dataclass(frozen=True)
+class ReferenceWithJerk:
+    """The reference at one instant, with the jerk (the flight preset's feed-forward reads it if present)."""
+
+    position: tuple[float, float, float]  # m
+    velocity: tuple[float, float, float]  # m/s
+    acceleration: tuple[float, float, float]  # m/s^2
+    jerk: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m/s^3
+    yaw: float = 0.0  # rad
+    yaw_rate: float = 0.0  # rad/s
+
+
+@dataclass(frozen=True)
+class _RampedPhase:
+    """phi(t) whose rate rises from 0 to ``rate`` over ``ramp`` s (quintic smoothstep), then stays constant.
+
+    phi' = w s(u), s(u) = 10u^3 - 15u^4 + 6u^5, u = t / T: phi'' and phi''' are continuous, so the path's
+    velocity, acceleration and jerk all start at zero. phi = w T (2.5u^4 - 3u^5 + u^6) and, after the ramp,
+    w (t - T / 2).
+    """
+
+    rate: float  # w, rad/s
+    ramp: float = 2.0  # T, s
+
+    def __call__(self, t: float) -> tuple[float, float, float, float]:
+        """(phi, phi', phi'', phi''') at t."""
+        w, T = self.rate, self.ramp
+        if t >= T:
+            return w * (t - 0.5 * T), w, 0.0, 0.0
+        u = max(t, 0.0) / T
+        phase = w * T * (2.5 * u**4 - 3.0 * u**5 + u**6)
+        return phase, w * (10 * u**3 - 15 * u**4 + 6 * u**5), w * (30 * u**2 - 60 * u**3 + 30 * u**4) / T, \
+            w * (60 * u - 180 * u**2 + 120 * u**3) / (T * T)
+
+
+def _chain(c: tuple, c1: tuple, c2: tuple, c3: tuple, phase: tuple[float, float, float, float]) -> ReferenceWithJerk:
+    """Position and derivatives of the curve c(phi(t)) from c and its phi-derivatives c1, c2, c3 (chain rule)."""
+    _, d1, d2, d3 = phase
+    v = tuple(a * d1 for a in c1)
+    acc = tuple(b * d1 * d1 + a * d2 for a, b in zip(c1, c2))
+    jerk = tuple(cc * d1**3 + 3.0 * b * d1 * d2 + a * d3 for a, b, cc in zip(c1, c2, c3))
+    return ReferenceWithJerk(tuple(c), v, acc, jerk)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class Circle:
+    """Horizontal circle through the origin: (r (cos phi - 1), r sin phi, 0), 0.2 Hz after a 2 s ramp."""
+
+    radius: float = 2.0  # m
+    frequency: float = 0.2  # Hz
+
+    def __call__(self, t: float) -> ReferenceWithJerk:
+        phase = _RampedPhase(2.0 * math.pi * self.frequency)(t)
+        r, (c, s) = self.radius, (math.cos(phase[0]), math.sin(phase[0]))
+        return _chain((r * (c - 1.0), r * s, 0.0), (-r * s, r * c, 0.0), (-r * c, -r * s, 0.0), (r * s, -r * c, 0.0),
+                      phase)
+
+
+@dataclass(frozen=True)
+class FigureEight:
+    """1:2 Lissajous figure-eight (a sin phi, b sin 2 phi, 0), 0.2 Hz along x after a 2 s ramp."""
+
+    a: float = 2.0  # m
+    b: float = 1.0  # m
+    frequency: float = 0.2  # Hz
+
+    def __call__(self, t: float) -> ReferenceWithJerk:
+        phase = _RampedPhase(2.0 * math.pi * self.frequency)(t)
+        p, a, b = phase[0], self.a, self.b
+        s1, c1, s2, c2 = math.sin(p), math.cos(p), math.sin(2 * p), math.cos(2 * p)
+        return _chain((a * s1, b * s2, 0.0), (a * c1, 2 * b * c2, 0.0), (-a * s1, -4 * b * s2, 0.0),
+                      (-a * c1, -8 * b * c2, 0.0), phase)
+
+
+@dataclass(frozen=True)
+class MinimumSnapPath:
+    """Rest-to-rest segments through waypoints, each p0 + (p1 - p0) s7(u) (the minimum-snap rest-to-rest
+    polynomial: zero velocity, acceleration and jerk at both ends), ``segment`` s each; holds the last."""
+
+    waypoints: tuple[tuple[float, float, float], ...] = ((0, 0, 0), (2, 1, 0.5), (0, 2, 1.0), (-2, 1, 0.5), (0, 0, 0))
+    segment: float = 2.5  # s
+
+    def __call__(self, t: float) -> ReferenceWithJerk:
+        n = len(self.waypoints) - 1
+        k = min(int(max(t, 0.0) // self.segment), n - 1)
+        u = min(max(t - k * self.segment, 0.0) / self.segment, 1.0)
+        T = self.segment
+        s = 35 * u**4 - 84 * u**5 + 70 * u**6 - 20 * u**7
+        s1 = (140 * u**3 - 420 * u**4 + 420 * u**5 - 140 * u**6) / T
+        s2 = (420 * u**2 - 1680 * u**3 + 2100 * u**4 - 840 * u**5) / T**2
+        s3 = (840 * u - 5040 * u**2 + 8400 * u**3 - 4200 * u**4) / T**3
+        p0, p1 = self.waypoints[k], self.waypoints[k + 1]
+        d = tuple(b - a for a, b in zip(p0, p1))
+        return ReferenceWithJerk(tuple(a + e * s for a, e in zip(p0, d)), tuple(e * s1 for e in d),  # type: ignore[arg-type]
+                                 tuple(e * s2 for e in d), tuple(e * s3 for e in d))
+
+
+@dataclass(frozen=True)
+class SpiralWithJerk:
+    """Eq. 20's spiral (sims.trajectory.Spiral) with its jerk."""
+
+    spiral: Spiral = Spiral()
+
+    def __call__(self, t: float) -> ReferenceWithJerk:
+        ref = self.spiral(t)
+        r, w = self.spiral.radius, self.spiral.angular_rate
+        jerk = (r * w**3 * math.sin(w * t), -r * w**3 * math.cos(w * t), 0.0)
+        return ReferenceWithJerk(ref.position, ref.velocity, ref.acceleration, jerk, ref.yaw, ref.yaw_rate)
+
+
+#: name -> (reference, duration in s).
+TRAJECTORIES: dict[str, tuple[Callable[[float], ReferenceWithJerk], float]] = {
+    "spiral": (SpiralWithJerk(), 20.0),
+    "circle": (Circle(), 12.0),
+    "figure8": (FigureEight(), 12.0),
+    "minsnap": (MinimumSnapPath(), 11.0),
+}
+
+
+# ----------------------------------------------------------------------------------------------------- cells
+@dataclass(frozen=True)
+class Cell:
+    """One effect cell: what is between the controller and the plant."""
+
+    delay: int = 0  # control periods
+    noise_scale: float = 0.0  # fraction of the full sensor noise
+    rotor_lag: float | None = None  # s
+    gust_w20: float = 0.0  # m/s, MIL-F-8785C W20; 0 calm
+    mismatch: float = 0.0  # half-width of the uniform mass and inertia error drawn per run
+
+
+FULL_NOISE = SensorNoise(position_std=0.01, velocity_std=0.02, attitude_std=0.005, rate_std=0.05)
+
+CELLS: dict[str, Cell] = {
+    "nominal": Cell(),
+    "delay1": Cell(delay=1),
+    "delay2": Cell(delay=2),
+    "noise": Cell(noise_scale=1.0),
+    "noise-half": Cell(noise_scale=0.5),
+    "lag15": Cell(rotor_lag=0.015),
+    "lag30": Cell(rotor_lag=0.030),
+    "gust7.7": Cell(gust_w20=7.7),
+    "gust15": Cell(gust_w20=15.0),
+    "mismatch": Cell(mismatch=0.3),
+    "combined": Cell(delay=2, noise_scale=1.0, rotor_lag=0.030, gust_w20=15.0, mismatch=0.3),
+}
+
+# Stream numbers of the realism effects under a run's seed: sims.scenario's (_SENSOR_NOISE, _WIND, _MISMATCH).
+_SENSOR_NOISE, _WIND, _MISMATCH = 1, 2, 3
+
+
+def _stream(seed: int, effect: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(effect,)))
+
+
+# ----------------------------------------------------------------------------------------------- controllers
+#: The flight preset's switches, in the order the ablation turns them off (one at a time).
+ABLATION_SWITCHES: tuple[str, ...] = (
+    "reference_feedforward", "jerk_feedforward", "attitude_reference_filter", "gains", "leakage",
+    "critic_dead_zone", "consequent_bound", "normalised_learning", "saturation_freeze",
+)
+
+
+def _flight_without(switch: str) -> CascadeOptions:
+    return CascadeOptions.flight().without(switch)
+
+
+def make_controller(name: str, params: QuadrotorParams, period: float):
+    """A controller by benchmark name: ``flight-fuzzy``, ``flight-pd``, ``repro-fuzzy``, ``repro-pd``, a baseline,
+    or ``flight-fuzzy-no-<switch>`` (the ablation)."""
+    if name.startswith(("flight-", "repro-")):
+        kind, critic_name, *rest = name.split("-", 2)
+        critic = Critic.FUZZY if critic_name == "fuzzy" else Critic.PD
+        if kind == "repro":
+            options = CascadeOptions()
+        elif rest:
+            options = _flight_without(rest[0].removeprefix("no-").replace("-", "_"))
+        else:
+            options = CascadeOptions.flight()
+        return ACNFCCascade(critic, options, params=params, control_period=period)
+    from acnfc.baselines import make_baseline
+
+    return make_baseline(name, params=params, control_period=period)
+
+
+# ------------------------------------------------------------------------------------------------ one flight
+def run_one(job: tuple[str, str, str, int]) -> dict:
+    """Flies one (controller, trajectory, cell, seed) and returns its row."""
+    controller_name, trajectory_name, cell_name, seed = job
+    reference, duration = TRAJECTORIES[trajectory_name]
+    cell = CELLS[cell_name]
+    params = QuadrotorParams()
+    plant = QuadrotorPlant(params=params, options=PlantOptions(rotor_time_constant=cell.rotor_lag))
+    n = int(round(duration / plant.control_period))
+    controller_params = params
+    if cell.mismatch:
+        mismatch = ModelMismatch(mass_spread=cell.mismatch, inertia_spread=cell.mismatch)
+        mass_error, inertia_error = mismatch.draw(_stream(seed, _MISMATCH))
+        controller_params = ModelMismatch.assumed(params, mass_error, inertia_error)
+    noise = None
+    if cell.noise_scale:
+        s = cell.noise_scale
+        sensor = SensorNoise(FULL_NOISE.position_std * s, FULL_NOISE.velocity_std * s, FULL_NOISE.attitude_std * s,
+                             FULL_NOISE.rate_std * s)
+        noise = sensor.samples(n, _stream(seed, _SENSOR_NOISE))
+    wind = None
+    if cell.gust_w20:
+        wind = Wind(gust=DrydenGust.low_altitude(cell.gust_w20)).samples(n, plant.control_period, _stream(seed, _WIND))
+    controller = make_controller(controller_name, controller_params, plant.control_period)
+    began = time.perf_counter()
+    result = fly(plant, controller, reference, duration=n * plant.control_period,
+                 initial_state=State.hover(*reference(0.0).position), measurement_noise=noise,
+                 control_delay=cell.delay, wind_velocity=wind)
+    error = result.position_error
+    diverged = result.outcome is Outcome.DIVERGED
+    return {"controller": controller_name, "trajectory": trajectory_name, "cell": cell_name, "seed": seed,
+            "diverged": diverged, "message": result.message if diverged else "",
+            "rmse_3d": math.nan if diverged else float(np.sqrt(np.mean(np.sum(error * error, axis=1)))),
+            "saturated_periods": int(np.count_nonzero(result.rotors_saturated)),
+            "wall_s": time.perf_counter() - began}
+
+
+# ----------------------------------------------------------------------------------------------------- report
+def _table(rows: list[dict], controllers: list[str], cells: list[str], trajectories: list[str], seeds: int) -> str:
+    lines = [f"Divergences (of {seeds * len(trajectories)} flights per cell: {len(trajectories)} trajectories x "
+             f"{seeds} seeds)", "", "| controller | " + " | ".join(cells) + " |",
+             "|---|" + "---|" * len(cells)]
+    for c in controllers:
+        counts = [sum(r["diverged"] for r in rows if r["controller"] == c and r["cell"] == cell) for cell in cells]
+        lines.append(f"| {c} | " + " | ".join(str(v) for v in counts) + " |")
+    return "\n".join(lines)
+
+
+def _rmse_table(rows: list[dict], controllers: list[str], trajectories: list[str], cell: str) -> str:
+    def median(c: str, traj: str) -> float:
+        values = [r["rmse_3d"] for r in rows if r["controller"] == c and r["trajectory"] == traj and r["cell"] == cell]
+        values = [v for v in values if v == v]
+        return float(np.median(values)) if values else math.nan
+
+    reference = {traj: median("geometric", traj) for traj in trajectories}
+    lines = [f"Median 3-D RMSE in m, cell {cell} (ratio to the geometric controller's)", "",
+             "| controller | " + " | ".join(trajectories) + " |", "|---|" + "---|" * len(trajectories)]
+    for c in controllers:
+        cells = []
+        for traj in trajectories:
+            value = median(c, traj)
+            ratio = value / reference[traj] if reference[traj] == reference[traj] else math.nan
+            cells.append(f"{value:.4f} ({ratio:.2f}x)")
+        lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _paired(rows: list[dict], cells: list[str], trajectories: list[str], a: str, b: str) -> str:
+    from scipy import stats
+
+    lines = [f"Paired difference {a} - {b} of the 3-D RMSE (mm), mean and 95 % t interval over seeds",
+             "", "| cell | " + " | ".join(trajectories) + " |", "|---|" + "---|" * len(trajectories)]
+    for cell in cells:
+        out = []
+        for traj in trajectories:
+            index = {(r["controller"], r["seed"]): r["rmse_3d"] for r in rows
+                     if r["cell"] == cell and r["trajectory"] == traj}
+            diffs = [index[(a, s)] - index[(b, s)] for (c, s) in index if c == a and (b, s) in index]
+            diffs = [1e3 * d for d in diffs if d == d]
+            if len(diffs) < 2:
+                out.append("-")
+                continue
+            mean = float(np.mean(diffs))
+            half = float(stats.t.ppf(0.975, len(diffs) - 1) * np.std(diffs, ddof=1) / math.sqrt(len(diffs)))
+            out.append(f"{mean:+.2f} [{mean - half:+.2f}, {mean + half:+.2f}]")
+        lines.append(f"| {cell} | " + " | ".join(out) + " |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--jobs", type=int, default=1)
+    parser.add_argument("--controllers", default="flight-fuzzy,flight-pd,pid,geometric,mpc")
+    parser.add_argument("--cells", default=",".join(CELLS))
+    parser.add_argument("--trajectories", default=",".join(TRAJECTORIES))
+    parser.add_argument("--ablation", action="store_true",
+                        help="the flight preset (fuzzy) with each switch off in turn, instead of --controllers")
+    parser.add_argument("--verbose", action="store_true", help="print each diverged flight's message")
+    args = parser.parse_args(argv)
+    controllers = args.controllers.split(",")
+    if args.ablation:
+        controllers = ["flight-fuzzy"] + [f"flight-fuzzy-no-{s.replace('_', '-')}" for s in ABLATION_SWITCHES] \
+            + ["geometric"]
+    cells, trajectories = args.cells.split(","), args.trajectories.split(",")
+    jobs = [(c, traj, cell, seed) for c in controllers for traj in trajectories for cell in cells
+            for seed in range(args.seeds)]
+    began = time.perf_counter()
+    if args.jobs > 1:
+        with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
+            rows = pool.map(run_one, jobs, chunksize=4)
+    else:
+        rows = [run_one(job) for job in jobs]
+    wall = time.perf_counter() - began
+    print(f"{len(rows)} flights in {wall:.0f} s ({args.jobs} jobs)\n")
+    print(_table(rows, controllers, cells, trajectories, args.seeds), "\n")
+    if "nominal" in cells:
+        print(_rmse_table(rows, controllers, trajectories, "nominal"), "\n")
+    for cell in cells:
+        if cell != "nominal" and args.verbose:
+            print(_rmse_table(rows, controllers, trajectories, cell), "\n")
+    if "flight-fuzzy" in controllers and "flight-pd" in controllers:
+        print(_paired(rows, cells, trajectories, "flight-fuzzy", "flight-pd"), "\n")
+    if args.verbose:
+        for r in rows:
+            if r["diverged"]:
+                print(f"{r['controller']} {r['trajectory']} {r['cell']} seed {r['seed']}: {r['message']}")
+    print("command:", "python benchmarks/bench_robust.py", " ".join(argv if argv is not None else sys.argv[1:]))
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("MUJOCO_GL", "disable")
+    main()
