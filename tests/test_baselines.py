@@ -20,7 +20,7 @@ from acnfc.baselines.linear_hover import (
     yaw_reaction_ratio,
 )
 from acnfc.baselines.mpc import LinearMPC, MPCOptions, MPCWeights
-from acnfc.baselines.pid import PIDGains
+from acnfc.baselines.pid import CascadedPID, PIDGains
 from acnfc.interface import Controller
 from models import QuadrotorParams, State, state_derivative
 from sims.disturbance import WhiteNoiseRollMoment
@@ -190,7 +190,8 @@ def test_published_geometric_gains_scaled_do_not_settle_a_roll_offset(plant):
 
 def test_unconstrained_mpc_is_the_lqr():
     """With no constraint active, the MPC with the DARE terminal cost applies exactly the LQR gain."""
-    mpc = LinearMPC(PARAMS, control_period=T)
+    # The delay-free model (the default predicts through 2 periods of commands in transit first).
+    mpc = LinearMPC(PARAMS, control_period=T, options=MPCOptions(delay=0))
     ad, bd = discrete_hover_model(PARAMS, T)
     q, r = MPCWeights().matrices(PARAMS)
     p = solve_discrete_are(ad, bd, q, r)
@@ -216,11 +217,22 @@ def test_holds_hover_exactly(name, plant):
     np.testing.assert_allclose(result.controls[:, 0], PARAMS.hover_thrust, rtol=1e-12)
 
 
+def instant_loop_design(name: str) -> Controller:
+    """The baseline designed for a loop without delay (the defaults before issue 10's delay-margin designs):
+    the speed bounds below were stated for these; the delay designs trade that speed for 45 deg of phase
+    margin at 2 periods (tests/test_robust_design.py)."""
+    if name == "pid":
+        return CascadedPID(PARAMS, control_period=T, gains=PIDGains.derive(PARAMS, T))
+    if name == "geometric":
+        return GeometricController(PARAMS, control_period=T, gains=GeometricGains.pole_placement(PARAMS, T))
+    return LinearMPC(PARAMS, control_period=T, weights=MPCWeights(thrust=None), options=MPCOptions(delay=0))
+
+
 @pytest.mark.parametrize("name", BASELINES)
 def test_recovers_from_a_roll_offset(name, plant):
     """0.3 rad of roll at rest: level again within 1 s, back on the spot within 1.5 s."""
     start = State(0, 0, 0, 0, 0, 0, 0.3, 0, 0, 0, 0, 0)
-    result = fly(plant, make_baseline(name), hold_origin, duration=2.0, initial_state=start)
+    result = fly(plant, instant_loop_design(name), hold_origin, duration=2.0, initial_state=start)
     assert result.outcome is Outcome.COMPLETED
     roll = np.abs(result.state[:, 6])
     assert roll.max() <= 0.3 + 1e-9  # no overshoot beyond the offset
@@ -233,7 +245,7 @@ def test_recovers_from_a_roll_offset(name, plant):
 @pytest.mark.parametrize("name", BASELINES)
 def test_flies_a_short_spiral_with_bounded_error(name, plant):
     """5 s of Eq. 20 from rest at the origin: the 5.1 m/s initial deficit is made up, then tracked closely."""
-    result = fly(plant, make_baseline(name), Spiral(), duration=5.0)
+    result = fly(plant, instant_loop_design(name), Spiral(), duration=5.0)
     assert result.outcome is Outcome.COMPLETED
     error = np.linalg.norm(result.position_error, axis=1)
     assert error.max() < 1.5  # m, the catch-up; measured 1.03-1.17

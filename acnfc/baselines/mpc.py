@@ -23,8 +23,11 @@ set-up; each period only the linear term and the bounds change.
 * Weights, by Bryson's rule (Q_ii = 1 / (largest acceptable x_i)^2, R_ii = 1 / (largest u_i)^2), stated in
   ``MPCWeights``: 0.1 m of position (the vehicle's span), 1 m/s of velocity (the spiral's climb rate),
   0.5 rad of roll/pitch/yaw (where sin departs 4 % from the small-angle model), 5 rad/s of body rate, and
-  T_max - T_hover = 0.21 N per rotor. They give closed-loop poles from 7 rad/s (position) to 107 rad/s
-  (attitude rates); none was tuned on the spiral.
+  0.02 N per rotor of thrust. The thrust maximum was T_max - T_hover = 0.21 N (poles up to 107 rad/s)
+  until the delay-augmented model: with it the MPC is exact at the delay it assumes, but 20 ms off (the
+  assumed 2 periods flown with none) that bandwidth limit-cycles at metres of error or diverges. A tenth of
+  it, 0.02 N, was the largest of 0.05, 0.02, 0.01 N that flew the spiral and the circle at 0, 1 and 2
+  periods of delay and with a 30 ms rotor lag (benchmarks/bench_robust.py; docs/robust.md).
 * Terminal cost P: the discrete algebraic Riccati solution for (Ad, Bd, Q, R), so the unconstrained MPC is
   the infinite-horizon LQR and the horizon only matters while constraints are active.
 * Horizon N = 20 periods (0.2 s): six time constants of the attitude loop and about the time the rotors
@@ -38,6 +41,11 @@ set-up; each period only the linear term and the bounds change.
   (capped at 45 degrees of tilt), so that the linear model's z'' = dU1 / m holds when the vehicle is
   tilted; everything else is the hover model. Yaw is handled by working in the heading frame (errors
   rotated by -psi), where the hover model holds at any psi.
+* Delay: the prediction model is augmented with the commands in transit (``MPCOptions.delay`` periods,
+  default 2 = 20 ms, the delay every baseline is designed for). The controller remembers the thrusts it
+  sent in the last d periods; they are the states of the delay line and not decision variables, so the
+  augmented QP is the delay-free one started from the state d periods ahead, x_{k+d} = Ad^d x_k + sum
+  Ad^(d-1-j) Bd u_transit_j, with the reference shifted by d T. With delay = 0 this is the MPC as it was.
 * Not modelled: Eq. 4 drag and the gyroscopic p, q coupling (both vanish at hover). With no integral
   action or disturbance estimate, steady drag shows up as a steady position error.
 
@@ -83,7 +91,7 @@ class MPCWeights:
     velocity: float = 1.0  # m/s
     angle: float = 0.5  # rad, roll, pitch and yaw
     rate: float = 5.0  # rad/s, body rates
-    thrust: float | None = None  # N per rotor; None: T_max - T_hover
+    thrust: float | None = 0.02  # N per rotor; None: T_max - T_hover (0.21 N, the delay-free design)
 
     def __post_init__(self) -> None:
         for name in ("position", "velocity", "angle", "rate", "thrust"):
@@ -110,6 +118,7 @@ class MPCOptions:
     tilt_slack_linear: float = 1e4  # w1, objective per rad of tilt-bound violation (exact-penalty weight)
     tilt_slack_quadratic: float = 1e6  # w2, objective per rad^2 of violation (keeps the Hessian definite)
     iter_limit: int = 1000  # DAQP active-set iterations per solve
+    delay: int = 2  # periods of command latency in the prediction model (the commands in transit as states)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.horizon, int) and self.horizon >= 1):
@@ -124,6 +133,8 @@ class MPCOptions:
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
         if not (isinstance(self.iter_limit, int) and self.iter_limit >= 1):
             raise ValueError(f"iter_limit must be a whole number >= 1, got {self.iter_limit!r}")
+        if isinstance(self.delay, bool) or not (isinstance(self.delay, int) and self.delay >= 0):
+            raise ValueError(f"MPC delay must be a whole number of periods >= 0, got {self.delay!r}")
 
 
 class LinearMPC:
@@ -196,7 +207,8 @@ class LinearMPC:
         # Just inside [0, T_max], so that the mixer's rounding never counts an MPC command as clipped.
         self._lower = model.thrust_max * 1e-9
         self._upper = model.thrust_max * (1.0 - 1e-9)
-        self._tau = t * np.arange(1, n + 1)  # prediction times of x_1..x_N, s
+        # Prediction times of x_{d+1}..x_{d+N} after the d periods the commands in transit cover, s.
+        self._tau = t * np.arange(1 + self.options.delay, n + 1 + self.options.delay)
         self._min_trim_cos = math.cos(self.options.max_trim_tilt)
         self.reset()
 
@@ -208,6 +220,8 @@ class LinearMPC:
         self._solver.setup(self._objective, np.zeros(self._n_var), self._constraint_matrix, upper, lower)
         self._solver.settings = {"iter_limit": self.options.iter_limit}
         self._previous_thrusts = (self._hover_thrust,) * 4
+        # The thrusts sent in the last d periods, oldest first: the rotors fly them in the coming d periods.
+        self._in_transit = [(self._hover_thrust,) * 4 for _ in range(self.options.delay)]
         self.last_exitflag = 0
         self.last_iterations = 0
         self.last_tilt_slack = 0.0
@@ -225,6 +239,11 @@ class LinearMPC:
                        cpsi * state.vx + spsi * state.vy, -spsi * state.vx + cpsi * state.vy, state.vz,
                        state.phi, state.theta, math.remainder(state.psi - reference.yaw, 2.0 * math.pi),
                        state.p, state.q, state.r, signed_rotor_speed_sum(self._previous_thrusts, self.params)])
+        tilt = max(math.cos(state.phi) * math.cos(state.theta), self._min_trim_cos)
+        trim = min(0.25 * m * g / tilt, self._upper)
+        # The delay line: fly the commands in transit through the model to the state d periods ahead.
+        for thrusts_in_transit in self._in_transit:
+            x0 = self._ad @ x0 + self._bd @ (np.asarray(thrusts_in_transit) - trim)
 
         # Reference over the horizon, extrapolated from reference(t)'s derivatives (module docstring).
         tau = self._tau
@@ -243,8 +262,6 @@ class LinearMPC:
         x_ref[:, 11] = reference.yaw_rate
         u_ref = np.full(n * nu, 0.25 * m * raz)
 
-        tilt = max(math.cos(state.phi) * math.cos(state.theta), self._min_trim_cos)
-        trim = min(0.25 * m * g / tilt, self._upper)
         linear = np.empty(self._n_var)
         linear[:-1] = self._gain_state @ x0 - self._gain_reference @ x_ref.ravel() - self._gain_input_reference @ u_ref
         linear[-1] = self.options.tilt_slack_linear
@@ -260,7 +277,13 @@ class LinearMPC:
         self.last_tilt_slack = float(solution[-1])
 
         thrusts = np.clip(solution[:nu] + trim, self._lower, self._upper)
-        self._previous_thrusts = (float(thrusts[0]), float(thrusts[1]), float(thrusts[2]), float(thrusts[3]))
+        sent = (float(thrusts[0]), float(thrusts[1]), float(thrusts[2]), float(thrusts[3]))
+        if self._in_transit:
+            # The command the rotors fly in the coming period (sent d periods ago) is next period's "previous".
+            self._previous_thrusts = self._in_transit.pop(0)
+            self._in_transit.append(sent)
+        else:
+            self._previous_thrusts = sent
         u1, u2, u3, u4 = (float(v) for v in self._thrust_to_controls @ thrusts)
         # The attitude the plan reaches one period ahead (phi, theta of the body; psi inertial).
         x1 = self._ad @ x0 + self._bd @ (thrusts - trim)

@@ -1,0 +1,149 @@
+"""Issue 10's delay design: the loop-margin tools against a closed form, and every controller's stated margin."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from acnfc.baselines.geometric import GeometricController, GeometricGains
+from acnfc.baselines.linear_hover import (
+    CascadeAxisGains,
+    cascade_axis_loop,
+    discrete_pid_pole_placement,
+    double_integrator_loop,
+    loop_margins,
+)
+from acnfc.baselines.mpc import LinearMPC
+from acnfc.baselines.pid import CascadedPID, PIDGains
+from acnfc.cascade import ACNFCCascade, CascadeOptions, LoopGains
+from acnfc.critics import Critic
+from models import QuadrotorParams
+from sims.flight import fly
+from sims.plant import QuadrotorPlant
+from sims.result import Outcome
+from sims.trajectory import Spiral
+
+PARAMS = QuadrotorParams()
+T = 0.01
+DELAY = 2
+
+
+@pytest.mark.parametrize("delay", [0, 1, 2])
+def test_margins_of_a_delayed_integrator_match_the_closed_form(delay):
+    """L(z) = k T z^-d / (z - 1): |L| = 1 at w_c = (2/T) asin(kT/2), PM = pi/2 - w_c T/2 - d w_c T."""
+    k = 20.0
+    n = 1 + delay
+    a = np.zeros((n, n))
+    b = np.zeros((n, 1))
+    a[0, 0] = 1.0
+    if delay:
+        a[0, 1] = T  # y += T * (the command sent d periods ago)
+        for i in range(1, delay):
+            a[i, i + 1] = 1.0
+        b[delay, 0] = 1.0
+    else:
+        b[0, 0] = T
+    c = np.zeros((1, n))
+    c[0, 0] = -k
+    margins = loop_margins(a, b, c, T)
+    w_c = 2.0 / T * math.asin(k * T / 2.0)
+    assert margins.crossover_rad_s == pytest.approx(w_c, rel=1e-4)  # grid interpolation: 20000 log points
+    expected = math.degrees(math.pi / 2 - w_c * T / 2 - delay * w_c * T)
+    assert margins.phase_margin_deg == pytest.approx(expected, abs=0.02)
+    assert margins.spectral_radius < 1.0
+
+
+def test_the_linear_cascade_is_the_exact_sampled_chain_of_integrators():
+    """With no control (all gains 0) one period of the model is exp(A T) of p' = v, v' = g theta, theta' = w."""
+    from scipy.linalg import expm
+
+    a, b, c = cascade_axis_loop(CascadeAxisGains(1e-300, 0.0, 1e-300, 0.0), period=T, delay=0, broken_at="inner")
+    continuous = np.zeros((5, 5))
+    continuous[0, 1], continuous[1, 2], continuous[2, 3], continuous[3, 4] = 1.0, 9.81, 1.0, 1.0
+    exact = expm(continuous * T)
+    np.testing.assert_allclose(a[:4, :4], exact[:4, :4], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(b[:4, 0], exact[:4, 4], rtol=1e-12, atol=1e-18)
+
+
+def _cascade_margins(gains: CascadeAxisGains, delay: int) -> list[float]:
+    return [loop_margins(*cascade_axis_loop(gains, period=T, delay=delay, broken_at=where), T)
+            for where in ("inner", "outer")]
+
+
+def test_flight_preset_gains_keep_45_degrees_at_two_periods():
+    gains = CascadeOptions.flight().gains
+    assert gains == LoopGains.for_delay(attitude_reference_filter=0.05)
+    (w_pos, z_pos), (w_att, z_att) = gains.position, gains.attitude
+    alpha = 0.05 / (0.05 + T)
+    cascade = CascadeAxisGains(w_pos**2, 2 * z_pos * w_pos, w_att**2, 2 * z_att * w_att,
+                               reference_rate_weight=1.0, reference_rate_filter=alpha)
+    for delay in (0, 1, 2):
+        for margins in _cascade_margins(cascade, delay):
+            assert margins.spectral_radius < 1.0
+            assert margins.phase_margin_deg >= 45.0 - 1e-6
+    for w, zeta in (gains.altitude, gains.yaw):
+        margins = loop_margins(*double_integrator_loop(w * w, 2 * zeta * w, period=T, delay=DELAY), T)
+        assert margins.phase_margin_deg >= 45.0 - 1e-6 and margins.gain_margin > 2.0
+    # And the reproduction's gains do not: their attitude loop has 6 deg left at 2 periods.
+    w, zeta = LoopGains().attitude
+    old = loop_margins(*double_integrator_loop(w * w, 2 * zeta * w, period=T, delay=DELAY), T)
+    assert old.phase_margin_deg < 10.0
+
+
+def test_pid_and_geometric_defaults_keep_their_stated_margins_at_two_periods():
+    pid = CascadedPID().gains
+    assert pid == PIDGains.for_delay(PARAMS, T)
+    inner = (pid.phi.kp / PARAMS.inertia_x, pid.phi.ki / PARAMS.inertia_x, pid.phi.kd / PARAMS.inertia_x)  # torque -> accel
+    cascade = CascadeAxisGains(pid.x.kp, pid.x.kd, inner[0], inner[2], outer_ki=pid.x.ki, inner_ki=inner[1])
+    attitude, position = _cascade_margins(cascade, DELAY)
+    assert attitude.phase_margin_deg >= 45.0 - 1e-6 and position.phase_margin_deg >= 25.0 - 1e-6
+    z = loop_margins(*double_integrator_loop(pid.z.kp, pid.z.kd, pid.z.ki, period=T, delay=DELAY), T)
+    assert z.phase_margin_deg >= 45.0 - 1e-6
+    # The instant-loop design (w_att T = 0.3) is unstable with those 20 ms.
+    fast = PIDGains.derive(PARAMS, T)
+    kp, ki, kd = discrete_pid_pole_placement(1.0, fast.attitude_pole, T)
+    assert loop_margins(*double_integrator_loop(kp, kd, ki, period=T, delay=DELAY), T).spectral_radius > 1.0
+
+    geo = GeometricController().gains
+    assert geo == GeometricGains.for_delay(PARAMS, T)
+    j, m = PARAMS.inertia_x, PARAMS.mass
+    cascade = CascadeAxisGains(geo.position / m, geo.velocity / m, geo.attitude / j, geo.rate / j)
+    for margins in _cascade_margins(cascade, DELAY):
+        assert margins.phase_margin_deg >= 45.0 - 1e-6 and margins.spectral_radius < 1.0
+    fast = GeometricGains.pole_placement(PARAMS, T)
+    cascade = CascadeAxisGains(fast.position / m, fast.velocity / m, fast.attitude / j, fast.rate / j)
+    assert min(mg.phase_margin_deg for mg in _cascade_margins(cascade, DELAY)) < 0.0
+
+
+@pytest.fixture(scope="module")
+def plant() -> QuadrotorPlant:
+    return QuadrotorPlant()
+
+
+def _controllers():
+    yield "flight-fuzzy", lambda: ACNFCCascade(Critic.FUZZY, CascadeOptions.flight())
+    yield "flight-pd", lambda: ACNFCCascade(Critic.PD, CascadeOptions.flight())
+    yield "pid", CascadedPID
+    yield "geometric", GeometricController
+    yield "mpc", LinearMPC
+
+
+@pytest.mark.parametrize("name, build", list(_controllers()), ids=[n for n, _ in _controllers()])
+def test_two_periods_of_delay_do_not_topple_any_controller(name, build, plant):
+    """3 s of Eq. 20's spiral from rest (5.1 m/s behind at t = 0) with every command 20 ms late."""
+    result = fly(plant, build(), Spiral(), duration=3.0, control_delay=2)
+    assert result.outcome is Outcome.COMPLETED, result.message
+    assert np.abs(result.state[:, 6:8]).max() < math.radians(60.0)  # measured 0.2-0.8 rad
+    error = np.linalg.norm(result.position_error, axis=1)
+    assert error[-50:].max() < 1.5  # m, catching up on the spiral; measured 0.3-1.1
+
+
+@pytest.mark.parametrize("build", [lambda: CascadedPID(gains=PIDGains.derive(PARAMS, T)),
+                                   lambda: GeometricController(gains=GeometricGains.pole_placement(PARAMS, T))],
+                         ids=["pid", "geometric"])
+def test_the_instant_loop_designs_topple_at_two_periods(build, plant):
+    """What the delay design is for: the previous defaults diverge within 0.2 s on the same flight."""
+    result = fly(plant, build(), Spiral(), duration=3.0, control_delay=2)
+    assert result.outcome is Outcome.DIVERGED
