@@ -124,7 +124,7 @@ class LoopGains:
         control_period: float = 0.01,
         delay: int = 2,
         phase_margin_deg: float = 45.0,
-        attitude_reference_filter: float | None = 0.05,
+        attitude_reference_filter: float | None = 0.2,
         dampings: tuple[float, float, float, float] = (1.0, 1.0, 0.9, 1.0),
         separation: float = 5.0,
         gravity: float = 9.81,
@@ -272,14 +272,14 @@ class CascadeOptions:
 
         Angle outputs for x/y and torque for the attitude loops as in the default; acceleration feed-forward
         and the jerk's tilt rate; e_dot of the attitude loops from the gyros and the attitude reference's
-        rate filtered with 50 ms; seed gains for 45 deg of phase margin at 2 periods of delay
+        rate (its feedback part) filtered with 0.2 s; seed gains for 45 deg of phase margin at 2 periods of delay
         (``LoopGains.for_delay``); leakage 0.2 /s toward the seed; a dead-zone of 2 noise-floor standard
         deviations on r; the consequents kept within 50 % of the seed's norm of it; normalised learning;
         adaptation frozen while the commanded U1..U4 would saturate a rotor.
         """
         return cls(
-            reference_feedforward=True, jerk_feedforward=True, attitude_reference_filter=0.05,
-            gains=LoopGains.for_delay(attitude_reference_filter=0.05), leakage=0.2, critic_dead_zone=2.0,
+            reference_feedforward=True, jerk_feedforward=True, attitude_reference_filter=0.2,
+            gains=LoopGains.for_delay(attitude_reference_filter=0.2), leakage=0.2, critic_dead_zone=2.0,
             consequent_bound=0.5, normalised_learning=True, saturation_freeze=True,
         )
 

@@ -14,7 +14,11 @@ Written here for z up (the paper's e3 points down, so its thrust -f R e3 becomes
 
 with b1_c = (cos psi_d, sin psi_d, 0). The reference gives position, velocity, acceleration and yaw, not jerk
 or snap, so W_d and W_d' cannot be formed from the derivatives of R_d; as in RotorPy's SE3Control they
-are W_d = (0, 0, psi_d') and W_d' = 0. On Eq. 20's spiral R_d turns at about 0.12 rad/s, so what is
+are W_d = (0, 0, psi_d') and W_d' = 0. A reference that carries a ``jerk`` (m/s^3) adds the rate at which
+the feed-forward turns b3_d, b3_d' = (I - b3_d b3_d^T) m x_d^(3) / |F|, as W_d's x and y components
+(-b2_d . b3_d', b1_d . b3_d'), except while the tilt limit is active; W_d' stays 0. With the delay design's
+slower attitude loop (``GeometricGains.for_delay``) that term keeps the attitude from lagging a turning
+thrust vector. On Eq. 20's spiral R_d turns at about 0.12 rad/s, so what is
 dropped is small against the attitude loop's 30 rad/s.
 
 Gains: the paper's numerical example (Section V) flies m = 4.34 kg, J = diag(0.0820, 0.0845, 0.1377) kg m^2
@@ -224,10 +228,12 @@ class GeometricController:
         fy = -kx * (state.y - yd) - kv * (state.vy - vyd) + m * ayd
         fz = -kx * (state.z - zd) - kv * (state.vz - vzd) + m * (g + azd)
         # Tilt limit on the desired thrust vector (see the module docstring), keeping its vertical part.
+        limited = fz < self._min_vertical_force
         fz = max(fz, self._min_vertical_force)
         horizontal = math.hypot(fx, fy)
         horizontal_max = fz * self._tan_max_tilt
         if horizontal > horizontal_max:
+            limited = True
             fx, fy = fx * horizontal_max / horizontal, fy * horizontal_max / horizontal
 
         # R (Eq. 1), columns r_1, r_2, r_3.
@@ -259,9 +265,20 @@ class GeometricController:
         e31, e32 = _dot(b3, col1), _dot(b3, col2)
         er = (0.5 * (e32 - e23), 0.5 * (e13 - e31), 0.5 * (e21 - e12))
 
-        # W_d = (0, 0, psi_d') in the desired frame, seen in the body frame: R^T R_d W_d = psi_d' R^T b3_d.
+        # W_d = (0, 0, psi_d') in the desired frame, seen in the body frame: R^T R_d W_d = psi_d' R^T b3_d;
+        # with the reference's jerk also the tilt rate of b3_d (module docstring).
         yaw_rate = reference.yaw_rate
         wd = (yaw_rate * e31, yaw_rate * e32, yaw_rate * _dot(b3, col3))
+        jerk = getattr(reference, "jerk", None)
+        if jerk is not None and norm >= 1e-12 and not limited:
+            # b3_d' = (F' - (b3_d . F') b3_d) / |F| with F' = m x_d^(3) (the feed-forward part of F); its
+            # rotation rate in the desired frame is W_d,x = -b2_d . b3_d', W_d,y = b1_d . b3_d'.
+            dfx, dfy, dfz = m * jerk[0], m * jerk[1], m * jerk[2]
+            along = b3[0] * dfx + b3[1] * dfy + b3[2] * dfz
+            db3 = ((dfx - along * b3[0]) / norm, (dfy - along * b3[1]) / norm, (dfz - along * b3[2]) / norm)
+            w1, w2 = -_dot(b2, db3), _dot(b1, db3)
+            e11, e22 = _dot(b1, col1), _dot(b2, col2)
+            wd = (wd[0] + w1 * e11 + w2 * e21, wd[1] + w1 * e12 + w2 * e22, wd[2] + w1 * e13 + w2 * e23)
         p, q, r = state.p, state.q, state.r
         ew = (p - wd[0], q - wd[1], r - wd[2])
         # W x J W and J (W x (R^T R_d W_d)) of Eq. 16, with W_d' = 0.

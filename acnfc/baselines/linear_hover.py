@@ -263,25 +263,32 @@ def _linear_map(step, n_state: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def cascade_axis_loop(gains: CascadeAxisGains, *, period: float, delay: int, gravity: float = 9.81,
-                      broken_at: str = "inner") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                      broken_at: str = "inner", rotor_lag: float = 0.0,
+                      plant_gain: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The discrete x-axis cascade (x'' = g theta, theta'' = alpha) with ``delay`` periods between the
     inner command and the plant, as (A, B, C): the loop broken at the inner command ("inner") or the outer
     acceleration command ("outer"); L(z) = -C (zI - A)^-1 B, the closed loop A + B C.
 
     Per period: measure, compute a_cmd, theta_d, rho and alpha_cmd; the plant flies the command of ``delay``
-    periods ago, held over the period (exact ZOH of the chain of integrators).
+    periods ago, held over the period (exact ZOH of the chain of integrators). Two robustness checks:
+    ``plant_gain`` scales the angular acceleration a command gives (an inertia the controller has wrong:
+    1 / (1 + e_I)), and ``rotor_lag`` (s, 0: none) puts a first-order lag on the command, sampled as
+    c[k+1] = beta c[k] + (1 - beta) u[k] with beta = exp(-T / tau) (the lagged command then held: an
+    approximation of the exponential within the period, good to first order in T / tau).
     """
     if broken_at not in ("inner", "outer"):
         raise ValueError(f"broken_at must be 'inner' or 'outer', got {broken_at!r}")
     if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
         raise ValueError(f"delay must be a whole number of periods >= 0, got {delay!r}")
     t, g, k = period, gravity, gains
-    n = 4 + delay + 4  # p, v, theta, omega, delay buffer, outer and inner integrals, theta_d[k-1], rho
+    beta = math.exp(-t / rotor_lag) if rotor_lag > 0.0 else 0.0
+    # p, v, theta, omega, delay buffer, outer and inner integrals, theta_d[k-1], rho, lagged command
+    n = 4 + delay + 5
 
     def step(s: np.ndarray, injected: float) -> tuple[np.ndarray, float]:
         p, v, theta, omega = s[0:4]
         buffer = s[4:4 + delay]
-        xi_p, xi_a, theta_d_previous, rho = s[4 + delay:]
+        xi_p, xi_a, theta_d_previous, rho, lagged = s[4 + delay:]
         a_cmd = -k.outer_kp * p - k.outer_kd * v + k.outer_ki * xi_p
         theta_d = (injected if broken_at == "outer" else a_cmd) / g
         f = k.reference_rate_filter
@@ -289,7 +296,9 @@ def cascade_axis_loop(gains: CascadeAxisGains, *, period: float, delay: int, gra
         alpha_cmd = (k.inner_kp * (theta_d - theta) + k.inner_kd * (k.reference_rate_weight * rate - omega)
                      + k.inner_ki * xi_a)
         command = injected if broken_at == "inner" else alpha_cmd
-        applied = buffer[0] if delay else command
+        sent = buffer[0] if delay else command
+        new_lagged = beta * lagged + (1.0 - beta) * sent
+        applied = plant_gain * (new_lagged if rotor_lag > 0.0 else sent)
         out = np.empty(n)
         # Exact ZOH of p' = v, v' = g theta, theta' = omega, omega' = alpha over one period.
         out[0] = p + t * v + g * (t * t / 2.0 * theta + t ** 3 / 6.0 * omega + t ** 4 / 24.0 * applied)
@@ -299,7 +308,7 @@ def cascade_axis_loop(gains: CascadeAxisGains, *, period: float, delay: int, gra
         if delay:
             out[4:4 + delay - 1] = buffer[1:]
             out[4 + delay - 1] = command
-        out[4 + delay:] = (xi_p - t * p, xi_a + t * (theta_d - theta), theta_d, rate)
+        out[4 + delay:] = (xi_p - t * p, xi_a + t * (theta_d - theta), theta_d, rate, new_lagged)
         return out, (a_cmd if broken_at == "outer" else alpha_cmd)
 
     return _linear_map(step, n)
