@@ -190,8 +190,9 @@ def test_published_geometric_gains_scaled_do_not_settle_a_roll_offset(plant):
 
 def test_unconstrained_mpc_is_the_lqr():
     """With no constraint active, the MPC with the DARE terminal cost applies exactly the LQR gain."""
-    # The delay-free model (the default predicts through 2 periods of commands in transit first).
-    mpc = LinearMPC(PARAMS, control_period=T, options=MPCOptions(delay=0))
+    # The delay-free, lag-free model (the default predicts through 2 periods of commands in transit and a
+    # 30 ms rotor lag).
+    mpc = LinearMPC(PARAMS, control_period=T, options=MPCOptions(delay=0, rotor_lag=0.0))
     ad, bd = discrete_hover_model(PARAMS, T)
     q, r = MPCWeights().matrices(PARAMS)
     p = solve_discrete_are(ad, bd, q, r)
@@ -225,7 +226,8 @@ def instant_loop_design(name: str) -> Controller:
         return CascadedPID(PARAMS, control_period=T, gains=PIDGains.derive(PARAMS, T))
     if name == "geometric":
         return GeometricController(PARAMS, control_period=T, gains=GeometricGains.pole_placement(PARAMS, T))
-    return LinearMPC(PARAMS, control_period=T, weights=MPCWeights(thrust=None), options=MPCOptions(delay=0))
+    return LinearMPC(PARAMS, control_period=T, weights=MPCWeights(thrust=None),
+                     options=MPCOptions(delay=0, rotor_lag=0.0))
 
 
 @pytest.mark.parametrize("name", BASELINES)

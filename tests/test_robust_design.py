@@ -107,6 +107,9 @@ def test_pid_and_geometric_defaults_keep_their_stated_margins_at_two_periods():
     assert attitude.phase_margin_deg >= 45.0 - 1e-3 and position.phase_margin_deg >= 25.0 - 1e-3
     z = loop_margins(*double_integrator_loop(pid.z.kp, pid.z.kd, pid.z.ki, period=T, delay=DELAY), T)
     assert z.phase_margin_deg >= 45.0 - 1e-3
+    yaw = [v / PARAMS.inertia_z for v in (pid.psi.kp, pid.psi.kd, pid.psi.ki)]
+    lagged = loop_margins(*double_integrator_loop(*yaw, period=T, delay=DELAY, rotor_lag=0.03), T)
+    assert lagged.phase_margin_deg >= 45.0 - 1e-3
     # The instant-loop design (w_att T = 0.3) is unstable with those 20 ms.
     fast = PIDGains.derive(PARAMS, T)
     kp, ki, kd = discrete_pid_pole_placement(1.0, fast.attitude_pole, T)
@@ -153,3 +156,25 @@ def test_the_instant_loop_designs_topple_at_two_periods(build, plant):
     """What the delay design is for: the previous defaults diverge within 0.2 s on the same flight."""
     result = fly(plant, build(), Spiral(), duration=3.0, control_delay=2)
     assert result.outcome is Outcome.DIVERGED
+
+
+def test_delay_augmented_mpc_plans_from_the_state_its_commands_in_transit_reach():
+    """The delay line is the delay-free MPC started d periods ahead: with the hover commands in transit and a
+    level start, MPC(delay=2) at x equals MPC(delay=0) at Ad^2 x, to rounding."""
+    from acnfc.baselines.linear_hover import discrete_hover_model
+    from acnfc.baselines.mpc import MPCOptions
+    from models.state import State
+    from sims.trajectory import Reference
+
+    def hold(t: float) -> Reference:
+        return Reference((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+    delayed = LinearMPC(PARAMS, control_period=T, options=MPCOptions(delay=2, rotor_lag=0.0))
+    instant = LinearMPC(PARAMS, control_period=T, options=MPCOptions(delay=0, rotor_lag=0.0))
+    start = State(0.02, -0.01, 0.005, 0.3, -0.2, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ad, _ = discrete_hover_model(PARAMS, T)
+    ahead = np.linalg.matrix_power(ad, 2) @ np.append(start.as_array(), 0.0)
+    assert abs(ahead[6]) + abs(ahead[7]) < 1e-12  # still level: the trim is the same
+    np.testing.assert_allclose(delayed.step(0.0, start, hold(0.0)).controls,
+                               instant.step(0.0, State.from_array(ahead[:12]), hold(0.0)).controls,
+                               rtol=1e-9, atol=1e-12)

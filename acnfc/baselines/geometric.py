@@ -145,7 +145,7 @@ class GeometricGains:
         Linearised at hover the law is a PD cascade: a = -(k_x/m) e_x - (k_v/m) e_v, theta_d = a / g, and
         alpha = -(k_R/J)(theta - theta_d) - (k_W/J) omega; z is the PD (k_x/m, k_v/m) alone. The margins are
         checked on those sampled loops (``linear_hover.cascade_axis_loop``), broken at the attitude and at the
-        acceleration command. Result at T = 10 ms: w_att T = 0.077, i.e. w_att = 7.7 rad/s, w_pos = 1.5 rad/s.
+        acceleration command.
         """
         j, m = params.inertia_x, params.mass
 

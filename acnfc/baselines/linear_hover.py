@@ -314,27 +314,31 @@ def cascade_axis_loop(gains: CascadeAxisGains, *, period: float, delay: int, gra
     return _linear_map(step, n)
 
 
-def double_integrator_loop(kp: float, kd: float, ki: float = 0.0, *, period: float,
-                           delay: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def double_integrator_loop(kp: float, kd: float, ki: float = 0.0, *, period: float, delay: int,
+                           rotor_lag: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One axis y'' = u with u = kp e + kd e_dot + ki integral(e), e = -y, e_dot = -y' (z, yaw, or an
-    attitude loop alone), ``delay`` periods late and held; (A, B, C) as ``cascade_axis_loop``."""
+    attitude loop alone), ``delay`` periods late and held, optionally through ``cascade_axis_loop``'s
+    sampled first-order ``rotor_lag`` (s); (A, B, C) as ``cascade_axis_loop``."""
     if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
         raise ValueError(f"delay must be a whole number of periods >= 0, got {delay!r}")
-    t, n = period, 3 + delay
+    t, n = period, 4 + delay
+    beta = math.exp(-t / rotor_lag) if rotor_lag > 0.0 else 0.0
 
     def step(s: np.ndarray, injected: float) -> tuple[np.ndarray, float]:
         y, v = s[0:2]
         buffer = s[2:2 + delay]
-        xi = s[2 + delay]
+        xi, lagged = s[2 + delay:]
         command = -kp * y - kd * v + ki * xi
-        applied = buffer[0] if delay else injected
+        sent = buffer[0] if delay else injected
+        new_lagged = beta * lagged + (1.0 - beta) * sent
+        applied = new_lagged if rotor_lag > 0.0 else sent
         out = np.empty(n)
         out[0] = y + t * v + 0.5 * t * t * applied
         out[1] = v + t * applied
         if delay:
             out[2:2 + delay - 1] = buffer[1:]
             out[2 + delay - 1] = injected
-        out[2 + delay] = xi - t * y
+        out[2 + delay:] = (xi - t * y, new_lagged)
         return out, command
 
     return _linear_map(step, n)

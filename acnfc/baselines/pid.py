@@ -104,8 +104,10 @@ class PIDGains:
         *,
         attitude_pole_times_period: float = 0.3,
         separation: float = 5.0,
+        yaw_pole_ratio: float = 1.0,
     ) -> PIDGains:
-        """Pole placement on the sampled hover model (module docstring): w_att = 0.3 / T, w_pos = w_att / 5."""
+        """Pole placement on the sampled hover model (module docstring): w_att = 0.3 / T, w_pos = w_att / 5,
+        the yaw pole ``yaw_pole_ratio`` w_att."""
         if not (math.isfinite(attitude_pole_times_period) and 0.0 < attitude_pole_times_period < 2.0):
             raise ValueError(f"attitude_pole_times_period (w T) must be in (0, 2), got {attitude_pole_times_period!r}")
         if not (math.isfinite(separation) and separation >= 1.0):
@@ -120,7 +122,7 @@ class PIDGains:
         position = loop(1.0, w_pos)
         ix, iy, iz = params.inertia
         return cls(x=position, y=position, z=position, phi=loop(1.0 / ix, w_att), theta=loop(1.0 / iy, w_att),
-                   psi=loop(1.0 / iz, w_att), attitude_pole=w_att, position_pole=w_pos)
+                   psi=loop(1.0 / iz, yaw_pole_ratio * w_att), attitude_pole=w_att, position_pole=w_pos)
 
     @classmethod
     @functools.lru_cache(maxsize=32)  # a bisection over loop margins (~0.1 s); every flight builds a controller
@@ -142,8 +144,11 @@ class PIDGains:
         no delay at all (its integral costs the phase; the delay hardly matters at the outer crossover). The
         margins are those of ``linear_hover``'s sampled loops: the x/y cascade broken at the attitude command
         (position loop closed) and at the acceleration command (attitude loop closed), and z alone; yaw has
-        the attitude pole and the same normalised loop as roll. Result at T = 10 ms: w_att = 5.8 rad/s
-        (w_att T = 0.058), w_pos = 1.2 rad/s; tests/test_robust_design.py checks the margins.
+        half the attitude pole: the yaw moment is the rotors' drag torque, which a rotor lag delays further
+        and whose authority is small, and at w_att/2 the yaw loop keeps 45 deg with 2 periods and a 30 ms
+        rotor lag (at w_att, 25 deg; flown with the benchmark's combined effects it diverged on 3 of 8
+        flights). Result at T = 10 ms: w_att = 6.1 rad/s (w_att T = 0.061), w_pos = 1.2 rad/s, yaw 3.0
+        rad/s; tests/test_robust_design.py checks the margins.
         """
         def loops(w_att: float) -> list:
             inner = discrete_pid_pole_placement(1.0, w_att, control_period)
@@ -161,7 +166,7 @@ class PIDGains:
 
         w_att = fastest_for_margin(loops, control_period, low=0.5, high=0.6 / control_period)
         return cls.derive(params, control_period, attitude_pole_times_period=w_att * control_period,
-                          separation=separation)
+                          separation=separation, yaw_pole_ratio=0.5)
 
 
 class CascadedPID:
