@@ -177,3 +177,55 @@ def test_flight_preset_is_bit_identical_run_to_run():
     b = fly(plant, ACNFCCascade(Critic.FUZZY, CascadeOptions.flight()), Spiral(), duration=1.0, measurement_noise=noise)
     np.testing.assert_array_equal(a.state, b.state)
     np.testing.assert_array_equal(a.controls, b.controls)
+
+
+_CASCADE_SCRIPT = """
+import json, sys
+import numpy as np
+import acnfc
+from acnfc.cascade import ACNFCCascade, CascadeOptions
+from acnfc.critics import Critic
+from models.state import State
+from sims.trajectory import Spiral
+assert not acnfc.KERNELS_COMPILED
+rng = np.random.default_rng(7)
+out = {}
+for critic in Critic:
+    cascade = ACNFCCascade(critic, CascadeOptions.flight())
+    controls = []
+    for k, noise in enumerate(rng.normal(size=(40, 12)) * 0.05):
+        state = State(*(np.array([0, 0, 0, 0, 0.5, 0.1, 0, 0, 0, 0, 0, 0]) + noise))
+        controls.append(list(cascade.step(0.01 * k, state, Spiral()(0.01 * k)).controls))
+    out[critic.name] = [controls, [loop.consequents.ravel().tolist() for loop in cascade.loops.values()]]
+json.dump(out, sys.stdout)
+"""
+
+
+def test_flight_preset_runs_the_same_compiled_and_interpreted():
+    """The robust switches run partly outside the kernels (gain shaping in Python, leak_and_project its own
+    kernel): compiled and interpreted (NUMBA_DISABLE_JIT=1) give the same flight to the existing 1e-13."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from models.state import State
+    from sims.trajectory import Spiral
+
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    done = subprocess.run([sys.executable, "-c", _CASCADE_SCRIPT], env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    interpreted = json.loads(done.stdout)
+    rng = np.random.default_rng(7)
+    for critic in Critic:
+        cascade = ACNFCCascade(critic, CascadeOptions.flight())
+        controls = []
+        for k, noise in enumerate(rng.normal(size=(40, 12)) * 0.05):
+            state = State(*(np.array([0, 0, 0, 0, 0.5, 0.1, 0, 0, 0, 0, 0, 0]) + noise))
+            controls.append(list(cascade.step(0.01 * k, state, Spiral()(0.01 * k)).controls))
+        ref_controls, ref_consequents = interpreted[critic.name]
+        # Only exp may differ (numba's intrinsic against libm), as in tests/test_acnfc_fastpath.py.
+        np.testing.assert_allclose(controls, ref_controls, rtol=1e-13, atol=1e-15)
+        for loop, ref in zip(cascade.loops.values(), ref_consequents):
+            np.testing.assert_allclose(loop.consequents.ravel(), ref, rtol=1e-13, atol=1e-15)
