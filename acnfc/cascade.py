@@ -270,7 +270,9 @@ class CascadeOptions:
     def flight(cls) -> CascadeOptions:
         """The preset to fly (docs/robust.md): the reproduction default plus every robust switch on.
 
-        Angle outputs for x/y and torque for the attitude loops as in the default; acceleration feed-forward
+        Angle outputs for x/y and torque for the attitude loops as in the default; the x/y commands rotated
+        into the yaw frame (a gust or a saturated start can turn the vehicle: measured, without it 1 of 20
+        combined-effect spiral flights diverged after the yaw reached -2.7 rad); acceleration feed-forward
         and the jerk's tilt rate; e_dot of the attitude loops from the gyros and the attitude reference's
         rate (its feedback part) filtered with 0.2 s; seed gains for 45 deg of phase margin at 2 periods of delay
         (``LoopGains.for_delay``); leakage 0.2 /s toward the seed; a dead-zone of 2 noise-floor standard
@@ -278,7 +280,7 @@ class CascadeOptions:
         adaptation frozen while the commanded U1..U4 would saturate a rotor.
         """
         return cls(
-            reference_feedforward=True, jerk_feedforward=True, attitude_reference_filter=0.2,
+            yaw_rotation=True, reference_feedforward=True, jerk_feedforward=True, attitude_reference_filter=0.2,
             gains=LoopGains.for_delay(attitude_reference_filter=0.2), leakage=0.2, critic_dead_zone=2.0,
             consequent_bound=0.5, normalised_learning=True, saturation_freeze=True,
         )

@@ -211,7 +211,7 @@ def _stream(seed: int, effect: int) -> np.random.Generator:
 # ----------------------------------------------------------------------------------------------- controllers
 #: The flight preset's switches, in the order the ablation turns them off (one at a time).
 ABLATION_SWITCHES: tuple[str, ...] = (
-    "reference_feedforward", "jerk_feedforward", "attitude_reference_filter", "gains", "leakage",
+    "yaw_rotation", "reference_feedforward", "jerk_feedforward", "attitude_reference_filter", "gains", "leakage",
     "critic_dead_zone", "consequent_bound", "normalised_learning", "saturation_freeze",
 )
 
@@ -327,6 +327,43 @@ def _paired(rows: list[dict], cells: list[str], trajectories: list[str], a: str,
     return "\n".join(lines)
 
 
+def margins_table() -> str:
+    """Phase margins (deg) of every controller's linearised loops at 0, 1 and 2 periods of delay."""
+    from acnfc.baselines.geometric import GeometricController
+    from acnfc.baselines.linear_hover import CascadeAxisGains, cascade_axis_loop, double_integrator_loop, loop_margins
+    from acnfc.baselines.pid import CascadedPID
+
+    params, period = QuadrotorParams(), 0.01
+    ix, iz, m = params.inertia_x, params.inertia_z, params.mass
+    rows = []
+    for name, options in (("flight preset", CascadeOptions.flight()), ("reproduction", CascadeOptions())):
+        (wp, zp), (wa, za) = options.gains.position, options.gains.attitude
+        tau = options.attitude_reference_filter
+        alpha = 0.0 if tau is None else tau / (tau + period)
+        cascade = CascadeAxisGains(wp * wp, 2 * zp * wp, wa * wa, 2 * za * wa, reference_rate_weight=1.0,
+                                   reference_rate_filter=alpha)
+        (wz, zz), (wy, zy) = options.gains.altitude, options.gains.yaw
+        rows.append((f"ACNFC {name} seed", cascade, (wz * wz, 2 * zz * wz, 0.0), (wy * wy, 2 * zy * wy, 0.0)))
+    pid = CascadedPID().gains
+    rows.append(("PID (for_delay)", CascadeAxisGains(pid.x.kp, pid.x.kd, pid.phi.kp / ix, pid.phi.kd / ix,
+                                                     outer_ki=pid.x.ki, inner_ki=pid.phi.ki / ix),
+                 (pid.z.kp, pid.z.kd, pid.z.ki), (pid.psi.kp / iz, pid.psi.kd / iz, pid.psi.ki / iz)))
+    geo = GeometricController().gains
+    rows.append(("geometric (for_delay)", CascadeAxisGains(geo.position / m, geo.velocity / m, geo.attitude / ix,
+                                                           geo.rate / ix),
+                 (geo.position / m, geo.velocity / m, 0.0), (geo.attitude / iz, geo.rate / iz, 0.0)))
+    lines = ["| loops of | attitude (x/y cascade) d = 0 / 1 / 2 | position d = 0 / 1 / 2 | z d = 0 / 1 / 2 | "
+             "yaw d = 0 / 1 / 2 |", "|---|---|---|---|---|"]
+    for name, cascade, z, yaw in rows:
+        cells = []
+        for where in ("inner", "outer"):
+            cells.append(" / ".join(f"{loop_margins(*cascade_axis_loop(cascade, period=period, delay=d, broken_at=where), period).phase_margin_deg:.1f}" for d in (0, 1, 2)))
+        for kp, kd, ki in (z, yaw):
+            cells.append(" / ".join(f"{loop_margins(*double_integrator_loop(kp, kd, ki, period=period, delay=d), period).phase_margin_deg:.1f}" for d in (0, 1, 2)))
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5)
@@ -337,7 +374,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--ablation", action="store_true",
                         help="the flight preset (fuzzy) with each switch off in turn, instead of --controllers")
     parser.add_argument("--verbose", action="store_true", help="print each diverged flight's message")
+    parser.add_argument("--margins", action="store_true", help="print the loops' phase margins and exit")
     args = parser.parse_args(argv)
+    if args.margins:
+        print(margins_table())
+        return
     controllers = args.controllers.split(",")
     if args.ablation:
         controllers = ["flight-fuzzy"] + [f"flight-fuzzy-no-{s.replace('_', '-')}" for s in ABLATION_SWITCHES] \

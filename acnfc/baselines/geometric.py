@@ -145,7 +145,8 @@ class GeometricGains:
         Linearised at hover the law is a PD cascade: a = -(k_x/m) e_x - (k_v/m) e_v, theta_d = a / g, and
         alpha = -(k_R/J)(theta - theta_d) - (k_W/J) omega; z is the PD (k_x/m, k_v/m) alone. The margins are
         checked on those sampled loops (``linear_hover.cascade_axis_loop``), broken at the attitude and at the
-        acceleration command.
+        acceleration command. Yaw shares k_R and k_W (over Iz, the law's structure) and is not part of the
+        search: it keeps 41 deg at 2 periods (``python benchmarks/bench_robust.py --margins``).
         """
         j, m = params.inertia_x, params.mass
 
