@@ -2,6 +2,8 @@
 
 Run:  python benchmarks/bench_robust.py [--seeds 5] [--jobs 1] [--controllers flight-fuzzy,geometric,...]
                                        [--cells nominal,delay2,...] [--trajectories circle,...] [--ablation]
+      python benchmarks/bench_robust.py --margins   (every controller's loop phase margins at 0, 1, 2 periods)
+      python benchmarks/bench_robust.py --drift     (60 s noisy hover: parameter drift per learning switch)
 
 Flies each (controller, trajectory, cell, seed) from rest at the trajectory's start and prints
 
@@ -364,6 +366,34 @@ def margins_table() -> str:
     return "\n".join(lines)
 
 
+def drift_table(duration: float = 60.0, seed: int = 0) -> str:
+    """Hover at the origin under the full sensor noise for ``duration`` s: how far each loop's consequents
+    drift from the seed (|w - w_seed| / |w_seed|) and whether the flight survives, for the flight preset and
+    with one learning switch off. The benchmark's flights (11-20 s) are too short to show parameter drift."""
+    from sims.trajectory import Reference
+
+    def hold(t: float) -> Reference:
+        return Reference((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+    plant = QuadrotorPlant()
+    n = int(round(duration / plant.control_period))
+    noise = FULL_NOISE.samples(n, _stream(seed, _SENSOR_NOISE))
+    lines = [f"| fuzzy flight preset, {duration:g} s hover, full noise | outcome | drift x, y, z, phi, theta, psi "
+             "| RMS error, last third (m) |", "|---|---|---|---|"]
+    for switch in (None, "critic_dead_zone", "leakage", "consequent_bound", "normalised_learning"):
+        options = CascadeOptions.flight() if switch is None else CascadeOptions.flight().without(switch)
+        controller = ACNFCCascade(Critic.FUZZY, options)
+        result = fly(plant, controller, hold, duration=duration, measurement_noise=noise)
+        drift = [float(np.linalg.norm(loop.consequents - loop.initial_consequents)
+                       / np.linalg.norm(loop.initial_consequents)) for loop in controller.loops.values()]
+        error = np.linalg.norm(result.position_error, axis=1)
+        tail = error[-max(1, len(error) // 3):]
+        outcome = result.outcome.value if result.outcome is Outcome.COMPLETED else result.message
+        lines.append(f"| {'all on' if switch is None else 'without ' + switch} | {outcome} | "
+                     + ", ".join(f"{d:.4f}" for d in drift) + f" | {float(np.sqrt(np.mean(tail ** 2))):.4f} |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5)
@@ -375,9 +405,14 @@ def main(argv: list[str] | None = None) -> None:
                         help="the flight preset (fuzzy) with each switch off in turn, instead of --controllers")
     parser.add_argument("--verbose", action="store_true", help="print each diverged flight's message")
     parser.add_argument("--margins", action="store_true", help="print the loops' phase margins and exit")
+    parser.add_argument("--drift", action="store_true",
+                        help="print the 60 s noisy-hover parameter-drift table of the learning switches and exit")
     args = parser.parse_args(argv)
     if args.margins:
         print(margins_table())
+        return
+    if args.drift:
+        print(drift_table())
         return
     controllers = args.controllers.split(",")
     if args.ablation:
