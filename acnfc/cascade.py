@@ -466,7 +466,7 @@ class ACNFCCascade:
             previous = self._previous_attitude_reference
             yaw_rate = reference.yaw_rate
             if self._reference_filter is not None or o.jerk_feedforward:
-                phi_d_rate, theta_d_rate = self._attitude_reference_rate(phi_d, theta_d, reference)
+                phi_d_rate, theta_d_rate = self._attitude_reference_rate(phi_d, theta_d, reference, state.psi)
             elif previous is None:
                 phi_d_rate = theta_d_rate = 0.0
             else:
@@ -500,7 +500,8 @@ class ACNFCCascade:
                 return True
         return False
 
-    def _attitude_reference_rate(self, phi_d: float, theta_d: float, reference: ReferenceLike) -> tuple[float, float]:
+    def _attitude_reference_rate(self, phi_d: float, theta_d: float, reference: ReferenceLike,
+                                 psi: float) -> tuple[float, float]:
         """(phi_d', theta_d') for the attitude e_dot: the differenced reference through the first-order
         low-pass of ``attitude_reference_filter`` and, with ``jerk_feedforward``, the reference jerk's exact
         tilt rate (theta_d' = j_x / g, phi_d' = -j_y / g) in place of differencing the feed-forward part."""
@@ -512,6 +513,11 @@ class ACNFCCascade:
             feedforward_phi, feedforward_theta = -ay / g, ax / g
             jx, jy, _ = getattr(reference, "jerk", (0.0, 0.0, 0.0))
             jerk_phi, jerk_theta = -jy / g, jx / g
+            if o.yaw_rotation:  # the same rotation step() gave theta_d and phi_d
+                c, s = math.cos(psi), math.sin(psi)
+                feedforward_theta, feedforward_phi = (feedforward_theta * c - feedforward_phi * s,
+                                                      feedforward_theta * s + feedforward_phi * c)
+                jerk_theta, jerk_phi = jerk_theta * c - jerk_phi * s, jerk_theta * s + jerk_phi * c
         feedback_phi, feedback_theta = phi_d - feedforward_phi, theta_d - feedforward_theta
         previous = self._previous_feedback_reference
         self._previous_feedback_reference = (feedback_phi, feedback_theta)
