@@ -21,8 +21,8 @@ margin with two periods (20 ms) of delay.
 from __future__ import annotations
 
 import enum
-import math
 import functools
+import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
@@ -117,7 +117,7 @@ class LoopGains:
                 raise ValueError(f"LoopGains.{name} needs omega > 0 and zeta >= 0, got {(omega, zeta)}")
 
     @classmethod
-    @functools.lru_cache(maxsize=16)  # bisections over loop margins (~0.2 s); every flight builds a cascade
+    @functools.lru_cache(maxsize=16)  # ~3 s of bisections over loop margins; every flight builds a cascade
     def for_delay(
         cls,
         *,

@@ -128,7 +128,7 @@ class GeometricGains:
                    attitude=j * attitude_per_j, rate=j * rate_per_j)
 
     @classmethod
-    @functools.lru_cache(maxsize=32)  # a bisection over loop margins (~0.1 s); every flight builds a controller
+    @functools.lru_cache(maxsize=32)  # ~1 s of bisection over loop margins; every flight builds a controller
     def for_delay(
         cls,
         params: QuadrotorParams,

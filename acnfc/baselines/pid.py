@@ -125,7 +125,7 @@ class PIDGains:
                    psi=loop(1.0 / iz, yaw_pole_ratio * w_att), attitude_pole=w_att, position_pole=w_pos)
 
     @classmethod
-    @functools.lru_cache(maxsize=32)  # a bisection over loop margins (~0.1 s); every flight builds a controller
+    @functools.lru_cache(maxsize=32)  # ~1 s of bisection over loop margins; every flight builds a controller
     def for_delay(
         cls,
         params: QuadrotorParams,
