@@ -14,7 +14,11 @@ Written here for z up (the paper's e3 points down, so its thrust -f R e3 becomes
 
 with b1_c = (cos psi_d, sin psi_d, 0). The reference gives position, velocity, acceleration and yaw, not jerk
 or snap, so W_d and W_d' cannot be formed from the derivatives of R_d; as in RotorPy's SE3Control they
-are W_d = (0, 0, psi_d') and W_d' = 0. On Eq. 20's spiral R_d turns at about 0.12 rad/s, so what is
+are W_d = (0, 0, psi_d') and W_d' = 0. A reference that carries a ``jerk`` (m/s^3) adds the rate at which
+the feed-forward turns b3_d, b3_d' = (I - b3_d b3_d^T) m x_d^(3) / |F|, as W_d's x and y components
+(-b2_d . b3_d', b1_d . b3_d'), except while the tilt limit is active; W_d' stays 0. With the delay design's
+slower attitude loop (``GeometricGains.for_delay``) that term keeps the attitude from lagging a turning
+thrust vector. On Eq. 20's spiral R_d turns at about 0.12 rad/s, so what is
 dropped is small against the attitude loop's 30 rad/s.
 
 Gains: the paper's numerical example (Section V) flies m = 4.34 kg, J = diag(0.0820, 0.0845, 0.1377) kg m^2
@@ -45,10 +49,19 @@ moment M_z the law asks for (a property of this plant, not of the control law).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
-from acnfc.baselines.linear_hover import YawReactionCompensator
+from acnfc.baselines.linear_hover import (
+    DESIGN_DELAY,
+    DESIGN_PHASE_MARGIN_DEG,
+    CascadeAxisGains,
+    YawReactionCompensator,
+    cascade_axis_loop,
+    double_integrator_loop,
+    fastest_for_margin,
+)
 from acnfc.interface import Command, ReferenceLike
 from models.params import QuadrotorParams
 from models.state import State
@@ -114,6 +127,43 @@ class GeometricGains:
         return cls(position=m * a0 / attitude_per_j, velocity=m * a1 / attitude_per_j,
                    attitude=j * attitude_per_j, rate=j * rate_per_j)
 
+    @classmethod
+    @functools.lru_cache(maxsize=32)  # ~1 s of bisection over loop margins; every flight builds a controller
+    def for_delay(
+        cls,
+        params: QuadrotorParams,
+        control_period: float,
+        *,
+        delay: int = DESIGN_DELAY,
+        phase_margin_deg: float = DESIGN_PHASE_MARGIN_DEG,
+        separation: float = 5.0,
+        damping: float = math.sqrt(0.5),
+    ) -> GeometricGains:
+        """``pole_placement`` at the fastest w_att that keeps ``phase_margin_deg`` on every loop with ``delay``
+        periods of latency (default 45 deg at 2 periods, 20 ms).
+
+        Linearised at hover the law is a PD cascade: a = -(k_x/m) e_x - (k_v/m) e_v, theta_d = a / g, and
+        alpha = -(k_R/J)(theta - theta_d) - (k_W/J) omega; z is the PD (k_x/m, k_v/m) alone. The margins are
+        checked on those sampled loops (``linear_hover.cascade_axis_loop``), broken at the attitude and at the
+        acceleration command. Yaw shares k_R and k_W (over Iz, the law's structure) and is not part of the
+        search: it keeps 41 deg at 2 periods (``python benchmarks/bench_robust.py --margins``).
+        """
+        j, m = params.inertia_x, params.mass
+
+        def loops(w_att: float) -> list:
+            g = cls.pole_placement(params, control_period, attitude_pole_times_period=w_att * control_period,
+                                   separation=separation, damping=damping)
+            gains = CascadeAxisGains(outer_kp=g.position / m, outer_kd=g.velocity / m, inner_kp=g.attitude / j,
+                                     inner_kd=g.rate / j)
+            return [(cascade_axis_loop(gains, period=control_period, delay=delay, gravity=params.gravity,
+                                       broken_at=where), phase_margin_deg) for where in ("inner", "outer")] + [
+                (double_integrator_loop(g.position / m, g.velocity / m, period=control_period, delay=delay),
+                 phase_margin_deg)]
+
+        w_att = fastest_for_margin(loops, control_period, low=0.5, high=0.6 / control_period)
+        return cls.pole_placement(params, control_period, attitude_pole_times_period=w_att * control_period,
+                                  separation=separation, damping=damping)
+
     def roll_characteristic_polynomial(self, params: QuadrotorParams) -> tuple[float, float, float, float, float]:
         """Coefficients (1, a3, a2, a1, a0) of the roll axis's closed loop linearised at hover (module doc)."""
         a = self.attitude / params.inertia_x
@@ -142,7 +192,8 @@ class GeometricController:
     Args:
       params: mass and inertia used in the law (Table 1 by default).
       control_period: T in s, for the default gains and the yaw-reaction compensation.
-      gains: default ``GeometricGains.pole_placement(params, control_period)``.
+      gains: default ``GeometricGains.for_delay(params, control_period)`` (45 deg of phase margin at 2 periods
+        of delay); ``GeometricGains.pole_placement(params, control_period)`` is the faster instant-loop design.
       max_tilt: largest angle in rad between the desired thrust vector F and the vertical (default 45 deg).
     """
 
@@ -154,7 +205,7 @@ class GeometricController:
             raise ValueError(f"control_period must be a positive number of seconds, got {control_period!r}")
         self.params = params if params is not None else QuadrotorParams()
         self.control_period = float(control_period)
-        self.gains = gains if gains is not None else GeometricGains.pole_placement(self.params, self.control_period)
+        self.gains = gains if gains is not None else GeometricGains.for_delay(self.params, self.control_period)
         if not (0.0 < max_tilt < math.pi / 2):
             raise ValueError(f"max_tilt must be in (0, pi/2) rad, got {max_tilt!r}")
         self.max_tilt = float(max_tilt)
@@ -178,10 +229,12 @@ class GeometricController:
         fy = -kx * (state.y - yd) - kv * (state.vy - vyd) + m * ayd
         fz = -kx * (state.z - zd) - kv * (state.vz - vzd) + m * (g + azd)
         # Tilt limit on the desired thrust vector (see the module docstring), keeping its vertical part.
+        limited = fz < self._min_vertical_force
         fz = max(fz, self._min_vertical_force)
         horizontal = math.hypot(fx, fy)
         horizontal_max = fz * self._tan_max_tilt
         if horizontal > horizontal_max:
+            limited = True
             fx, fy = fx * horizontal_max / horizontal, fy * horizontal_max / horizontal
 
         # R (Eq. 1), columns r_1, r_2, r_3.
@@ -213,9 +266,20 @@ class GeometricController:
         e31, e32 = _dot(b3, col1), _dot(b3, col2)
         er = (0.5 * (e32 - e23), 0.5 * (e13 - e31), 0.5 * (e21 - e12))
 
-        # W_d = (0, 0, psi_d') in the desired frame, seen in the body frame: R^T R_d W_d = psi_d' R^T b3_d.
+        # W_d = (0, 0, psi_d') in the desired frame, seen in the body frame: R^T R_d W_d = psi_d' R^T b3_d;
+        # with the reference's jerk also the tilt rate of b3_d (module docstring).
         yaw_rate = reference.yaw_rate
         wd = (yaw_rate * e31, yaw_rate * e32, yaw_rate * _dot(b3, col3))
+        jerk = getattr(reference, "jerk", None)
+        if jerk is not None and norm >= 1e-12 and not limited:
+            # b3_d' = (F' - (b3_d . F') b3_d) / |F| with F' = m x_d^(3) (the feed-forward part of F); its
+            # rotation rate in the desired frame is W_d,x = -b2_d . b3_d', W_d,y = b1_d . b3_d'.
+            dfx, dfy, dfz = m * jerk[0], m * jerk[1], m * jerk[2]
+            along = b3[0] * dfx + b3[1] * dfy + b3[2] * dfz
+            db3 = ((dfx - along * b3[0]) / norm, (dfy - along * b3[1]) / norm, (dfz - along * b3[2]) / norm)
+            w1, w2 = -_dot(b2, db3), _dot(b1, db3)
+            e11, e22 = _dot(b1, col1), _dot(b2, col2)
+            wd = (wd[0] + w1 * e11 + w2 * e21, wd[1] + w1 * e12 + w2 * e22, wd[2] + w1 * e13 + w2 * e23)
         p, q, r = state.p, state.q, state.r
         ew = (p - wd[0], q - wd[1], r - wd[2])
         # W x J W and J (W x (R^T R_d W_d)) of Eq. 16, with W_d' = 0.
