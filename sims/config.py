@@ -30,6 +30,7 @@ from acnfc.interface import Controller
 from models.params import QuadrotorParams
 from models.validation import check_enum_fields
 from sims.disturbance import WhiteNoiseRollMoment
+from sims.faults import Faults
 from sims.flight import DivergenceLimits
 from sims.options import NONE, Choice, ConfigError, option, register_choice
 from sims.plant import PlantOptions
@@ -264,6 +265,8 @@ class FlightConfig:
                                                       help="none (Table 8) or the white-noise roll moment m_x "
                                                            "(Table 9)")
     plant: PlantOptions = option(default_factory=PlantOptions, help="the plant's effects and steps")
+    faults: Faults = option(default_factory=Faults, help="payload, rotor faults and an external wrench (all off; "
+                                                         "the plant knows, the controller is not told)")
     realism: Realism = option(default_factory=Realism, help="sensor noise, delay, model error and wind (all off)")
     start: Start = option(Start.REST, flags=("--start",),
                           help="rest: hovering at the reference's start; on-reference: with its velocity")
@@ -278,7 +281,8 @@ class FlightConfig:
         _controller_tag(self.controller)
         if not callable(self.trajectory):
             raise ValueError(f"trajectory must be callable as trajectory(t), got {self.trajectory!r}")
-        for name, kind in (("plant", PlantOptions), ("realism", Realism), ("limits", DivergenceLimits)):
+        for name, kind in (("plant", PlantOptions), ("faults", Faults), ("realism", Realism),
+                           ("limits", DivergenceLimits)):
             if not isinstance(getattr(self, name), kind):
                 raise ValueError(f"{name} must be a {kind.__name__}, got {getattr(self, name)!r}")
         if self.disturbance is not None and not isinstance(self.disturbance, WhiteNoiseRollMoment):

@@ -74,7 +74,7 @@ def run_flight(
     wall time of the flight and of the controller's one-off warm-up (numba kernels).
     """
     params = params if params is not None else QuadrotorParams()
-    plant = QuadrotorPlant(params=params, options=config.plant)
+    plant = QuadrotorPlant(params=params, options=config.plant, faults=config.faults)  # faults: the plant's alone
     n = int(round(config.duration / plant.control_period))
     rng = np.random.default_rng(config.seed)
     torques = config.disturbance.samples(n, rng) if config.disturbance is not None else None

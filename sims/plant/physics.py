@@ -28,12 +28,16 @@ class QuadrotorPhysics(dm_mujoco.Physics):
     """Physics with getters in the paper's terms (dm_control suite style)."""
 
     @classmethod
-    def load(cls, path: str | Path = MODEL_PATH) -> QuadrotorPhysics:
+    def load(cls, path: str | Path = MODEL_PATH, *, payload_mass: float = 0.0,
+             payload_position: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> QuadrotorPhysics:
         """Compiles the MJCF at ``path`` (clear ``ModelLoadError`` naming the path if it fails).
 
         The model reserves the plant's parameter block at the end of its userdata (``sims.plant.native``).
+        A positive ``payload_mass`` (kg) adds a point mass at ``payload_position`` (m, body frame) with
+        ``mujoco.MjSpec`` (``sims.plant.loader.load_model``).
         """
-        model = load_model(path, reserve_userdata=BLOCK_SIZE)
+        model = load_model(path, reserve_userdata=BLOCK_SIZE, payload_mass=payload_mass,
+                           payload_position=payload_position)
         missing = [name for name in ROTOR_NAMES if _id_or_none(model, "actuator", name) is None]
         if _id_or_none(model, "body", "quadrotor") is None or missing:
             what = "body 'quadrotor'" if not missing else f"actuators {missing}"

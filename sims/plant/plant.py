@@ -29,6 +29,23 @@ Two realism options, both off by default (the paper's plant):
   every stage), and the gyroscopic terms, yaw reaction -Jp Omega_dot included, use the same Omega(t).
 * wind: ``step(..., wind_velocity=w)`` makes Eq. 4's drag act on the airspeed v - w instead of v (in every
   stage, as the drag itself); the wind velocity is held over the period (sims.wind draws it).
+
+Faults and loads (``sims.faults.Faults``, all off by default; with them off nothing below runs and the
+plant is bit-identical to one built without them). The controllers are not told of any of them:
+
+* a payload is a point-mass body built into this plant's own model with ``MjSpec`` (``load_model``). A
+  pick-up switches ``model.body_mass`` of that body from 0 to m_p between two periods. MuJoCo reads
+  body_mass, body_ipos and body_inertia afresh in every ``mj_forward`` (composite inertia, gravity), but
+  ``body_subtreemass`` (by which ``mj_comPos`` divides to find the subtree centre of mass) and the other
+  qpos0 constants are computed at compile time: ``mj_setConst`` recomputes them. It overwrites the state
+  of the MjData it is given with qpos0, so it is given a scratch MjData, never the plant's;
+* a rotor fault sets the rotor actuator's gain (``actuator_gainprm[i, 0]``, 1 for a motor) to the
+  efficiency k_i: MuJoCo's actuator force is gain x ctrl, and the site's gear turns it into the thrust
+  along z and the drag torque about z, so both scale by k_i exactly, with or without rotor lag (whose
+  in-stage thrusts go through the same gain). ``ctrl`` stays the commanded thrust; the gyroscopic terms
+  keep the commanded rotor speeds (a damaged propeller on a spinning motor);
+* an external wrench is added to ``qfrc_applied`` with the disturbance torque and external force, at its
+  value at the period's midpoint (held over the period, like the disturbance).
 """
 
 from __future__ import annotations
@@ -44,8 +61,9 @@ import numpy as np
 from models.mixing import ROTOR_SPIN_SIGNS, Mixer
 from models.params import QuadrotorParams
 from models.state import State, euler_from_quat_wxyz, quat_wxyz_from_euler
+from sims.faults import Faults
 from sims.plant import native
-from sims.plant.loader import MODEL_PATH
+from sims.plant.loader import MODEL_PATH, PAYLOAD_BODY
 from sims.plant.native import LAG_COMMAND, LAG_START, LAG_START_TIME, ROTOR_SUM, WIND
 from sims.plant.physics import ROTOR_NAMES, QuadrotorPhysics
 
@@ -91,6 +109,7 @@ class QuadrotorPlant:
       params: the parameters the plant uses for Eq. 4 drag, the gyroscopic terms and the Eq. 7 mixing;
         mass, inertia and geometry come from the MJCF (tests assert that it matches Table 1).
       options: which effects to include and the control period.
+      faults: payload, rotor faults and external wrench (``sims.faults``; default: none).
 
     One ``step`` advances one control period: ``control_period / timestep`` MuJoCo steps (an integer).
     """
@@ -101,11 +120,20 @@ class QuadrotorPlant:
         *,
         params: QuadrotorParams | None = None,
         options: PlantOptions | None = None,
+        faults: Faults | None = None,
     ) -> None:
         self.params = params if params is not None else QuadrotorParams()
         self.options = options if options is not None else PlantOptions()
+        self.faults = faults if faults is not None else Faults()
+        if not isinstance(self.faults, Faults):
+            raise ValueError(f"faults must be a sims.faults.Faults, got {self.faults!r}")
         native.install()  # first: a foreign Python callback would fail the model's compile with a vaguer error
-        self.physics = QuadrotorPhysics.load(model_path)
+        payload = self.faults.payload
+        if payload.active:
+            self.physics = QuadrotorPhysics.load(model_path, payload_mass=payload.mass,
+                                                 payload_position=payload.position)
+        else:
+            self.physics = QuadrotorPhysics.load(model_path)
         self.model: mujoco.MjModel = self.physics.model.ptr
         self.data: mujoco.MjData = self.physics.data.ptr
         self.mixer = Mixer(self.params)
@@ -157,6 +185,9 @@ class QuadrotorPlant:
 
         # The native passive callback's inputs for this data (per data: plants never share them).
         self._block: Any = native.parameter_block(self.model, self.data)
+        self._faulty = self.faults.active
+        if self._faulty:
+            self._init_faults()
         self.reset()
 
     # ----------------------------------------------------------------------------------------- state
@@ -187,6 +218,8 @@ class QuadrotorPlant:
         self._wind = (0.0, 0.0, 0.0)
         self.saturation_count = 0
         self._badqacc_seen = self._badqacc.number
+        if self._faulty:
+            self._reset_faults()
         self._write_block()  # after mj_resetData, which zeroes userdata
         mujoco.mj_forward(self.model, self.data)
         return self.state
@@ -271,6 +304,8 @@ class QuadrotorPlant:
         speeds, clipped = self._checked_speeds(rotor_speeds)
         tx, ty, tz = _finite3(disturbance_torque, "disturbance torque")
         fx, fy, fz = _finite3(external_force, "external force")
+        if self._faulty:
+            (fx, fy, fz), (tx, ty, tz) = self._apply_faults((fx, fy, fz), (tx, ty, tz))
         if wind_velocity is not None:
             wind = _finite3(wind_velocity, "wind velocity")
             if not self._drag and wind != (0.0, 0.0, 0.0):
@@ -325,6 +360,64 @@ class QuadrotorPlant:
         return self.step(speeds, **kwargs) + clipped
 
     # -------------------------------------------------------------------------------------- internals
+    def _init_faults(self) -> None:
+        """What the faults need besides the model the payload was built into (``reset`` arms them)."""
+        faults = self.faults
+        payload = faults.payload
+        self._payload_id = self.model.body(PAYLOAD_BODY).id if payload.active else -1
+        self._payload_mass = float(payload.mass)
+        self._pick_time = payload.pick_time if payload.active and payload.pick_time else None
+        self._pick_pending = False
+        # mj_setConst overwrites the MjData it is given with the qpos0 state: never the plant's own.
+        self._scratch = mujoco.MjData(self.model) if self._pick_time is not None else None
+        self._efficiency = faults.rotor.efficiency if faults.rotor.active else None
+        self._fault_time = float(faults.rotor.time)
+        self._fault_pending = False
+        self._wrench = faults.wrench if faults.wrench.active else None
+
+    def _reset_faults(self) -> None:
+        """Back to the start of a flight: no payload yet if it is picked up later, healthy rotors until the fault."""
+        if self._pick_time is not None:
+            self._set_payload_mass(0.0)
+            self._pick_pending = True
+        if self._efficiency is not None:
+            self._set_rotor_gains((1.0, 1.0, 1.0, 1.0))
+            self._fault_pending = True
+            self._switch_events(0.0)  # a fault at t = 0 acts from the first period
+
+    def _switch_events(self, now: float) -> None:
+        """Switches on the events due at ``now`` (s, the start of the coming period)."""
+        # data.time is a sum of timesteps: 2 s may read 1.9999999999999996, which is still "at 2 s".
+        if self._pick_pending and now >= self._pick_time - 1e-9 * max(1.0, self._pick_time):
+            self._set_payload_mass(self._payload_mass)
+            self._pick_pending = False
+        if self._fault_pending and now >= self._fault_time - 1e-9 * max(1.0, self._fault_time):
+            self._set_rotor_gains(self._efficiency)
+            self._fault_pending = False
+
+    def _apply_faults(self, force: tuple[float, float, float], torque: tuple[float, float, float]
+                      ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """Switches the events due now and adds the external wrench of this period to ``force``, ``torque``."""
+        now = float(self.data.time)
+        self._switch_events(now)
+        wrench = self._wrench
+        if wrench is None:
+            return force, torque
+        s = wrench.scale(now + 0.5 * self.control_period)  # the period's midpoint: its mean to O(period^2)
+        (fx, fy, fz), (tx, ty, tz) = wrench.force, wrench.torque
+        return ((force[0] + s * fx, force[1] + s * fy, force[2] + s * fz),
+                (torque[0] + s * tx, torque[1] + s * ty, torque[2] + s * tz))
+
+    def _set_payload_mass(self, mass: float) -> None:
+        if float(self.model.body_mass[self._payload_id]) == mass:
+            return
+        self.model.body_mass[self._payload_id] = mass
+        mujoco.mj_setConst(self.model, self._scratch)  # body_subtreemass and the other qpos0 constants
+
+    def _set_rotor_gains(self, gains: tuple[float, float, float, float]) -> None:
+        for k, gain in zip(self._actuator_ids, gains):
+            self.model.actuator_gainprm[k, 0] = gain
+
     def _set_lagged_inputs(self, speeds: tuple[float, float, float, float], clipped: int,
                            force: tuple[float, float, float], torque: tuple[float, float, float]) -> int:
         now = float(self.data.time)
