@@ -1,0 +1,89 @@
+"""L1 and INDI against the plain geometric controller under a payload and a rotor efficiency loss, paired over seeds.
+
+Run:  nice -n 10 python benchmarks/bench_faults.py [--seeds 10] [--duration 20] [--jobs 2] [--out DIR]
+
+Cases (``sims.faults``; the controllers fly the nominal Table 1 model and are not told):
+* ``payload``: a 20 g point mass (half the vehicle's 40 g) at the centre of mass, carried from the start;
+* ``payload-pick``: the same mass picked up at t = 5 s;
+* ``rotor-loss``: rotor 1 loses 30 % of its thrust and drag torque at t = 5 s.
+Every flight also has the paper's white-noise roll moment (Table 9), drawn per seed: a campaign on the
+engine of ``sims.campaign``, whose run i of a scenario flies the same seed for every controller.
+
+Printed (Markdown, computed from the campaign's rows): per (trajectory, case, controller) the flights
+completed, the 3-D RMSE mean over completed seeds and, against geometric on the same seeds (both
+completed), the mean paired difference with its t 95 % interval and on how many seeds it is lower.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sims.montecarlo.driver import run_campaign
+from sims.montecarlo.runs import Campaign
+from sims.montecarlo.scenarios import PAPER_DISTURBED, ScenarioSpec
+
+CASES = {
+    "payload": {"faults.payload.mass": 0.020},
+    "payload-pick": {"faults.payload.mass": 0.020, "faults.payload.pick_time": 5.0},
+    "rotor-loss": {"faults.rotor.loss": (0.3, 0.0, 0.0, 0.0), "faults.rotor.time": 5.0},
+}
+TRAJECTORIES = ("circle", "figure-eight")
+FLYERS = ("geometric", "l1", "indi")
+
+
+def scenarios(duration: float) -> tuple[ScenarioSpec, ...]:
+    return tuple(ScenarioSpec(f"{trajectory}/{case}", PAPER_DISTURBED).changed(
+        {"trajectory": trajectory, "duration": duration} | settings)
+        for trajectory in TRAJECTORIES for case, settings in CASES.items())
+
+
+def table(rows: list[dict]) -> str:
+    from scipy import stats
+
+    by = {(r["scenario"], r["flyer"], r["index"]): r for r in rows}
+    names = list(dict.fromkeys(r["scenario"] for r in rows))
+    seeds = sorted({r["index"] for r in rows})
+    lines = ["| trajectory / case | controller | completed | 3-D RMSE (m) | minus geometric, paired (m) | lower on |",
+             "|---|---|---|---|---|---|"]
+    for name in names:
+        for flyer in FLYERS:
+            mine = [by[(name, flyer, i)] for i in seeds if (name, flyer, i) in by]
+            done = [r for r in mine if r["status"] == "completed"]
+            rmse = np.mean([r["rmse_3d_m"] for r in done]) if done else math.nan
+            paired = ""
+            lower = ""
+            if flyer != "geometric":
+                pairs = [(by[(name, flyer, i)]["rmse_3d_m"], by[(name, "geometric", i)]["rmse_3d_m"]) for i in seeds
+                         if by[(name, flyer, i)]["status"] == "completed"
+                         and by[(name, "geometric", i)]["status"] == "completed"]
+                if len(pairs) >= 2:
+                    d = np.array([a - b for a, b in pairs])
+                    half = float(stats.t.ppf(0.975, len(d) - 1)) * d.std(ddof=1) / math.sqrt(len(d))
+                    paired = f"{d.mean():+.4f} [{d.mean() - half:+.4f}, {d.mean() + half:+.4f}]"
+                    lower = f"{int((d < 0).sum())}/{len(d)}"
+            lines.append(f"| {name} | {flyer} | {len(done)}/{len(mine)} | {rmse:.4f} | {paired} | {lower} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--duration", type=float, default=20.0)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=Path("/tmp/bench_faults"))
+    args = parser.parse_args()
+    campaign = Campaign(scenarios=scenarios(args.duration), flyers=FLYERS, runs=args.seeds)
+    began = time.perf_counter()
+    result = run_campaign(campaign, args.out, jobs=args.jobs, resume=True, figures=False)
+    print(table(result.rows))
+    print(f"\n{len(result.rows)} flights ({result.flown} flown now) in {time.perf_counter() - began:.0f} s; "
+          f"rows in {args.out}/runs.parquet")
+
+
+if __name__ == "__main__":
+    main()
