@@ -70,7 +70,7 @@ class Effect:
 EFFECTS: dict[str, Effect] = {e.name: e for e in (
     Effect("delay", "periods", "control delay (10 ms periods)", 0, 32, 1,
            lambda m: {"realism.control_delay": int(round(m))}, integer=True),
-    Effect("wind", "m/s", "steady wind along +x", 0.0, 16.0, 0.25,
+    Effect("wind", "m/s", "steady wind along +x", 0.0, 64.0, 0.5,
            lambda m: {"realism.wind.steady": (m, 0.0, 0.0)}),
     Effect("payload", "kg", "point mass at the centre of mass, carried from the start", 0.0, 0.16, 0.0025,
            lambda m: {"faults.payload.mass": m}),

@@ -1,0 +1,71 @@
+"""Every effect's breaking points, side by side: the table and figures of docs/stress.md.
+
+Run:  nice -n 10 python benchmarks/stress_all.py --out stress [--resume] [--jobs 2] [--images docs/images]
+
+Runs ``python -m sims.stress --effect E --out OUT/E`` (the library call behind it, defaults: every
+controller, the circle, 10 seeds, 10 s flights, each effect's default resolution) for the seven effects in
+turn, then prints one Markdown table (controllers x effects) built from the seven ``breaking_points.json``
+files and copies each ``success_rate.png`` to ``IMAGES/stress-E.png``. With ``--resume`` a finished effect
+replays its journals (no flight is flown again) and an interrupted one continues.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from sims.montecarlo.stress import EFFECTS, StressSpec, load_points, run_stress
+
+
+def combined_table(out: Path, effects: list[str]) -> str:
+    points = {effect: load_points(out / effect) for effect in effects}
+    flyers = list(dict.fromkeys(flyer for effect in effects for flyer, _ in points[effect]))
+    trajectories = list(dict.fromkeys(t for effect in effects for _, t in points[effect]))
+    head = []
+    for effect in effects:
+        e = EFFECTS[effect]
+        unit = f" ({e.unit})" if e.unit and e.unit != "x" else (" (x)" if e.unit == "x" else "")
+        head.append(f"{effect}{unit}")
+    lines = []
+    for trajectory in trajectories:
+        lines += [f"| {trajectory}: controller | " + " | ".join(head) + " |", "|---|" + "---|" * len(effects)]
+        for flyer in flyers:
+            cells = []
+            for effect in effects:
+                passed, failed = points[effect].get((flyer, trajectory), (None, None))
+                if passed is None:
+                    cells.append(f"fails at {failed:.6g}" if failed is not None else "-")
+                elif failed is None:
+                    cells.append(f">= {passed:.6g}")
+                else:
+                    cells.append(f"{passed:.6g}")
+            lines.append(f"| {flyer} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("stress"))
+    parser.add_argument("--resume", action="store_true")
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--images", type=Path, default=None, help="copy the figures here as stress-EFFECT.png")
+    parser.add_argument("--effects", default=",".join(EFFECTS))
+    args = parser.parse_args()
+    effects = [e.strip() for e in args.effects.split(",") if e.strip()]
+    for effect in effects:
+        began = time.perf_counter()
+        result = run_stress(StressSpec(effect), args.out / effect, jobs=args.jobs, resume=args.resume,
+                            progress=lambda text: print(f"{effect}: {text}", file=sys.stderr, flush=True))
+        print(f"{effect}: {result.rounds} rounds, {len(result.rows)} flights ({result.flown} flown now), "
+              f"{time.perf_counter() - began:.0f} s", file=sys.stderr)
+        if args.images is not None:
+            shutil.copyfile(args.out / effect / "success_rate.png", args.images / f"stress-{effect}.png")
+    print(combined_table(args.out, effects))
+
+
+if __name__ == "__main__":
+    main()
