@@ -192,3 +192,42 @@ def test_faults_are_configuration_keys_with_checked_values():
                 {"faults.wrench.start": 2.0, "faults.wrench.stop": 1.0}):
         with pytest.raises(ConfigError):
             unflatten(bad, FlightConfig)
+
+
+# ------------------------------------------------------------------------------- the controller is not told
+class Recorder:
+    """A geometric controller that notes the parameters it was built with (a user controller)."""
+
+    built_with: list = []
+
+    def __init__(self, params, control_period):
+        from acnfc.baselines import make_baseline
+
+        Recorder.built_with.append(params)
+        self._inner = make_baseline("geometric", params=params, control_period=control_period)
+        self.name = "recorder"
+
+    def reset(self):
+        self._inner.reset()
+
+    def step(self, t, state, reference):
+        return self._inner.step(t, state, reference)
+
+
+def test_controllers_fly_the_nominal_model_whatever_the_faults():
+    import importlib
+
+    from sims.run import run_flight
+
+    # The class the flight loads by name (pytest may have imported this file under another module name).
+    recorder = importlib.import_module("tests.test_plant_faults").Recorder
+    recorder.built_with.clear()
+    settings = {"controller": "tests.test_plant_faults:Recorder", "trajectory": "hover", "duration": 1.0,
+                "disturbance": "none"}
+    nominal = run_flight(unflatten(settings, FlightConfig))
+    loaded = run_flight(unflatten(settings | {"faults.payload.mass": 0.01, "faults.rotor.loss": "0.2,0,0,0"},
+                                  FlightConfig))
+    assert recorder.built_with == [QuadrotorParams(), QuadrotorParams()]
+    assert nominal.state[-1, 2] == pytest.approx(nominal.state[0, 2], abs=1e-9)  # hovers still
+    assert loaded.state[-1, 2] < loaded.state[0, 2] - 1e-3  # the plant is heavier: it sinks at first
+    assert loaded.info["faults.payload.mass"] == 0.01
