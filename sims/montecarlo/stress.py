@@ -508,13 +508,18 @@ def write_figure(result: StressResult, path: Path) -> Path:
     bars = panels[0][n]
     width = 0.8 / n
     for t, trajectory in enumerate(spec.trajectories):
-        values = []
+        values, labels = [], []
         for flyer in spec.flyers:
             point = result.points[(flyer, trajectory)]
             values.append(point.passed if point.passed is not None else 0.0)
-        bars.barh([i + t * width for i in range(len(spec.flyers))], values, height=width, label=trajectory)
+            labels.append(point.text())
+        rows = [i + t * width for i in range(len(spec.flyers))]
+        bars.barh(rows, values, height=width, label=trajectory)
+        for row, value, label in zip(rows, values, labels):
+            bars.text(value, row, f" {label}", va="center", fontsize=7)
     bars.set_yticks([i + (n - 1) * width / 2 for i in range(len(spec.flyers))], spec.flyers, fontsize=8)
     bars.invert_yaxis()
+    bars.margins(x=0.25)  # room for the labels
     bars.set_xlabel(f"breaking point{unit}")
     bars.set_title(f"largest {spec.effect} passed (resolution {spec.step:g})")
     if n > 1:
