@@ -30,9 +30,11 @@ def test_every_controller_flies_every_trajectory_from_rest(controller, kind):
     config = FlightConfig(trajectory=TRAJECTORIES[kind](), controller=controller, smooth_start=2.0, duration=20.0)
     result = run_flight(config)
     assert result.outcome is Outcome.COMPLETED, result.message
-    # Tracking, not merely staying up: the 3-D RMSE stays well inside the paths' metre scale (the worst here,
-    # the ACNFC on the 2 m circle, is about 0.25 m; a controller that stayed put would be off by metres).
-    assert math.sqrt(float(np.sum(rmse(result) ** 2))) < 0.5
+    # Tracking, not merely staying up: a controller that stayed at the start would be off by about the paths'
+    # size (the 2 m circle: 2.8 m RMSE, the spiral tens of metres). The worst measured here is the cascaded PID,
+    # designed for 45 deg of phase margin at two periods of delay (docs/robust.md), at 0.62 m on the circle;
+    # the others stay below 0.25 m.
+    assert math.sqrt(float(np.sum(rmse(result) ** 2))) < 1.0
 
 
 def test_the_same_config_flies_to_an_equal_result_and_timings_stay_apart():
