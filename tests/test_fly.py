@@ -33,7 +33,7 @@ def test_every_controller_flies_every_trajectory_from_rest(controller, kind):
     # Tracking, not merely staying up: a controller that stayed at the start would be off by about the paths'
     # size (the 2 m circle: 2.8 m RMSE, the spiral tens of metres). The worst measured here is the cascaded PID,
     # designed for 45 deg of phase margin at two periods of delay (docs/robust.md), at 0.62 m on the circle;
-    # the others stay below 0.25 m.
+    # every other controller stays below 0.5 m.
     assert math.sqrt(float(np.sum(rmse(result) ** 2))) < 1.0
 
 
