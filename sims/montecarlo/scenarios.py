@@ -19,33 +19,65 @@ from typing import Any, Callable
 
 from acnfc.baselines import BASELINES, Baseline
 from acnfc.critics import Critic
-from sims.config import ACNFCController, BaselineController, FlightConfig
+from sims.config import VARIANTS, ACNFCController, BaselineController, FlightConfig
 from sims.disturbance import WhiteNoiseRollMoment
 from sims.options import ConfigError, flatten, schema, unflatten
 
-__all__ = ["FLYERS", "FUZZY", "LEGACY_KEYS", "PD", "PRESETS", "ScenarioSpec", "controller_of", "load_scenarios",
-           "parse_flyer"]
+__all__ = ["FLYERS", "FUZZY", "LEGACY_KEYS", "PD", "PRESETS", "ScenarioSpec", "controller_of",
+           "load_scenarios", "parse_flyer", "parse_flyer_variant"]
 
-#: What can fly in a campaign: the ACNFC with either critic, and the baseline controllers.
-FLYERS: tuple[str, ...] = ("acnfc-fuzzy", "acnfc-pd") + BASELINES
+#: Variants listed among the default flyers besides the reproduction: the practitioner's preset once it exists.
+_LISTED_VARIANTS = tuple(v for v in ("flight",) if v in VARIANTS)
+
+#: What can fly in a campaign: the ACNFC with either critic (the reproduction cascade, then each listed
+#: variant as ``acnfc-<critic>-<variant>``), and the baseline controllers. ``parse_flyer`` also accepts
+#: ``acnfc-<critic>-<variant>`` for every other variant in ``sims.config.VARIANTS`` (``acnfc-pd-robust``).
+FLYERS: tuple[str, ...] = (("acnfc-fuzzy", "acnfc-pd")
+                           + tuple(f"acnfc-{c}-{v}" for v in _LISTED_VARIANTS for c in ("fuzzy", "pd"))
+                           + BASELINES)
 FUZZY, PD = "acnfc-fuzzy", "acnfc-pd"
 
 
 def parse_flyer(flyer: str) -> tuple[str, Critic | None]:
-    """(controller, critic) of a flyer name: ``acnfc-fuzzy``, ``acnfc-pd`` or a baseline's name."""
+    """(controller, critic) of a flyer name: ``acnfc-<critic>[-<variant>]`` or a baseline's name."""
+    controller, critic, _ = parse_flyer_variant(flyer)
+    return controller, critic
+
+
+def parse_flyer_variant(flyer: str) -> tuple[str, Critic | None, str | None]:
+    """(controller, critic, variant) of a flyer name; the variant is None for ``acnfc-fuzzy``, ``acnfc-pd``
+    (the scenario's own cascade) and for the baselines.
+
+    Raises:
+      ValueError: naming the flyer and the choices.
+    """
+    if not isinstance(flyer, str):
+        raise ValueError(f"a controller name is a string, got {flyer!r}")
     if flyer.startswith("acnfc-"):
-        critic = flyer.removeprefix("acnfc-")
+        critic, _, variant = flyer.removeprefix("acnfc-").partition("-")
         if critic in {c.value for c in Critic}:
-            return "acnfc", Critic(critic)
+            if not variant:
+                return "acnfc", Critic(critic), None
+            if variant in VARIANTS:
+                return "acnfc", Critic(critic), variant
+            raise ValueError(f"unknown ACNFC variant {variant!r} in controller {flyer!r}; choose from "
+                             f"{', '.join(VARIANTS)} (acnfc-<critic>-<variant>)")
     elif flyer in BASELINES:
-        return flyer, None
-    raise ValueError(f"unknown controller {flyer!r}; choose from {', '.join(FLYERS)}")
+        return flyer, None, None
+    raise ValueError(f"unknown controller {flyer!r}; choose from {', '.join(FLYERS)} or acnfc-<critic>-<variant> "
+                     f"with a variant from {', '.join(VARIANTS)}")
 
 
 def controller_of(flyer: str, scenario_controller: Any) -> Any:
-    """The controller config of ``flyer`` in a scenario whose own controller is ``scenario_controller``."""
-    name, critic = parse_flyer(flyer)
+    """The controller config of ``flyer`` in a scenario whose own controller is ``scenario_controller``.
+
+    ``acnfc-fuzzy`` and ``acnfc-pd`` keep an ACNFC scenario's cascade options; ``acnfc-<critic>-<variant>``
+    flies that variant's preset whatever the scenario says.
+    """
+    name, critic, variant = parse_flyer_variant(flyer)
     if name == "acnfc":
+        if variant is not None:
+            return ACNFCController(critic, VARIANTS[variant]())
         if isinstance(scenario_controller, ACNFCController):
             return replace(scenario_controller, critic=critic)
         return ACNFCController(critic)
