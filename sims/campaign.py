@@ -130,9 +130,10 @@ def _campaign(args: argparse.Namespace) -> Campaign:
 class _Bar:
     """A progress bar over runs on a terminal (tqdm), silent otherwise."""
 
-    def __init__(self, quiet: bool) -> None:
+    def __init__(self, quiet: bool, description: str = "campaign") -> None:
         self._bar: Any = None
         self._quiet = quiet
+        self._description = description
         self._counts = {"diverged": 0, "error": 0}
 
     def __call__(self, row: dict, done: int, total: int) -> None:
@@ -143,7 +144,7 @@ class _Bar:
         if self._bar is None:  # created after the first result: the pool forks before tqdm starts a thread
             from tqdm import tqdm
 
-            self._bar = tqdm(total=total, initial=done - 1, desc="campaign", unit="run", file=sys.stderr,
+            self._bar = tqdm(total=total, initial=done - 1, desc=self._description, unit="run", file=sys.stderr,
                              leave=False)
         self._bar.set_postfix(self._counts, refresh=False)
         self._bar.update(1)

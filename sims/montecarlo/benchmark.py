@@ -34,7 +34,7 @@ __all__ = [
     "BENCH_TRAJECTORIES", "Benchmark", "BenchmarkResult", "CELLS", "CONTROLLER_NOTES", "Cell", "ControllerStats",
     "DEFAULT_CELLS", "DEFAULT_TRAJECTORIES", "GroupStats", "first_of_each_kind", "Leaderboard", "QUICK_CELLS", "QUICK_TRAJECTORIES",
     "BenchTrajectory", "controller_notes", "leaderboard", "leaderboard_markdown", "load_cells", "percentile",
-    "read_rows", "run_benchmark", "wilson_interval", "write_heatmap",
+    "read_rows", "run_benchmark", "wilson_interval", "write_heatmap", "write_outputs",
 ]
 
 #: The reference controller of the RMSE ratios (the issue's yardstick: Lee et al.'s geometric controller).
@@ -574,19 +574,20 @@ def write_heatmap(board: Leaderboard, benchmark: Benchmark, path: Path) -> Path:
     finite = ratio[np.isfinite(ratio)]
     low, high = (max(1e-2, finite.min()), max(finite.max(), 1.01 * max(1e-2, finite.min()))) if finite.size else (1, 2)
     fig, ax = plt.subplots(figsize=(1.0 + 0.95 * len(cells), 1.2 + 0.5 * len(controllers)))
-    image = ax.imshow(np.ma.masked_invalid(ratio), cmap="viridis", norm=LogNorm(low, high), aspect="auto")
+    colours = matplotlib.colormaps["viridis"].with_extremes(bad="0.85")
+    image = ax.imshow(np.ma.masked_invalid(ratio), cmap=colours, norm=LogNorm(low, high), aspect="auto")
     for i in range(len(controllers)):
         for j in range(len(cells)):
             share = diverged[i, j] / flown[i, j] if flown[i, j] else math.nan
             text = f"{_ratio(ratio[i, j])}\n{_pct(share).replace(' ', '')} div"
-            light = not np.isfinite(ratio[i, j]) or ratio[i, j] < math.sqrt(low * high)
+            light = np.isfinite(ratio[i, j]) and ratio[i, j] < math.sqrt(low * high)
             ax.text(j, i, text, ha="center", va="center", fontsize=7, color="white" if light else "black")
     ax.set_xticks(range(len(cells)), cells, rotation=45, ha="right", fontsize=8)
     ax.set_yticks(range(len(controllers)), controllers, fontsize=8)
     reference = REFERENCE_CONTROLLER if REFERENCE_CONTROLLER in benchmark.controllers else "the best"
     fig.colorbar(image, ax=ax, label=f"median 3-D RMSE / {reference}'s")
     ax.set_title(f"median 3-D RMSE ratio to {reference} (geometric mean over {len(trajectories)} trajectories) "
-                 f"and divergence rate", fontsize=9)
+                 f"and divergence rate\ngrey: a trajectory where it or {reference} completed no flight", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
