@@ -282,3 +282,24 @@ def test_cli_help_and_list(capsys):
     listed = capsys.readouterr().out
     assert all(name in listed for name in [*bm.CELLS, *bm.BENCH_TRAJECTORIES])
     assert isinstance(cli.build_parser(), argparse.ArgumentParser)
+
+
+def test_fuzzy_against_pd_pairs_on_seeds_as_scipy_does():
+    bench = bm.Benchmark(controllers=("acnfc-fuzzy", "acnfc-pd", "acnfc-fuzzy-robust", "pid"),
+                         trajectories=(bm.BENCH_TRAJECTORIES["circle"],), cells=(bm.CELLS["nominal"],), seeds=8)
+    assert bm.critic_pairs(bench.controllers) == [("acnfc-fuzzy", "acnfc-pd")]  # robust has no PD partner
+    rng = np.random.default_rng(9)
+    fuzzy, pd = rng.uniform(0.1, 0.2, 8), rng.uniform(0.1, 0.3, 8)
+    status_f = ["completed"] * 6 + ["diverged", "completed"]
+    status_p = ["completed"] * 5 + ["diverged", "completed", "diverged"]
+    rows = ([_row("acnfc-fuzzy", "circle/nominal", i, status_f[i], float(fuzzy[i])) for i in range(8)]
+            + [_row("acnfc-pd", "circle/nominal", i, status_p[i], float(pd[i])) for i in range(8)])
+    (c,) = bm.leaderboard(rows, bench).comparisons
+    both = [0, 1, 2, 3, 4]  # index 5: PD diverged, 6: fuzzy diverged, 7: PD diverged
+    test = stats.ttest_rel(fuzzy[both], pd[both])
+    interval = test.confidence_interval(0.95)
+    assert c.pairs == 5 and (c.fuzzy_only_diverged, c.pd_only_diverged) == (1, 2)
+    assert c.mean_difference_m == pytest.approx(np.mean(fuzzy[both] - pd[both]), rel=1e-14)
+    assert (c.low_m, c.high_m) == (pytest.approx(interval.low, rel=1e-12), pytest.approx(interval.high, rel=1e-12))
+    assert c.fuzzy_better == int(np.sum(fuzzy[both] < pd[both]))
+    assert c.change == pytest.approx(np.mean(fuzzy[both] - pd[both]) / np.mean(pd[both]), rel=1e-14)

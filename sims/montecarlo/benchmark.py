@@ -31,7 +31,7 @@ from sims.options import ConfigError, unflatten
 from sims.result import Outcome
 
 __all__ = [
-    "BENCH_TRAJECTORIES", "Benchmark", "BenchmarkResult", "CELLS", "CONTROLLER_NOTES", "Cell", "ControllerStats",
+    "BENCH_TRAJECTORIES", "Benchmark", "BenchmarkResult", "CELLS", "CONTROLLER_NOTES", "Cell", "ControllerStats", "CriticComparison", "critic_pairs",
     "DEFAULT_CELLS", "DEFAULT_TRAJECTORIES", "GroupStats", "first_of_each_kind", "Leaderboard", "QUICK_CELLS", "QUICK_TRAJECTORIES",
     "BenchTrajectory", "controller_notes", "leaderboard", "leaderboard_markdown", "load_cells", "percentile",
     "read_rows", "run_benchmark", "wilson_interval", "write_heatmap", "write_outputs",
@@ -370,12 +370,31 @@ class ControllerStats:
 
 
 @dataclass(frozen=True)
+class CriticComparison:
+    """Fuzzy against PD critics of one ACNFC variant in one (trajectory, cell), paired on the seeds."""
+
+    fuzzy: str  # flyer names, e.g. acnfc-fuzzy-flight and acnfc-pd-flight
+    pd: str
+    trajectory: str
+    cell: str
+    pairs: int  # seeds where both completed
+    mean_difference_m: float  # mean over pairs of fuzzy - PD 3-D RMSE (negative: fuzzy better)
+    low_m: float  # its 95 % t interval (paired)
+    high_m: float
+    change: float  # mean difference / mean PD RMSE
+    fuzzy_better: int  # pairs where the fuzzy RMSE is lower
+    fuzzy_only_diverged: int  # seeds where one critic diverged and the other completed
+    pd_only_diverged: int
+
+
+@dataclass(frozen=True)
 class Leaderboard:
     """The benchmark's statistics, from its stored rows."""
 
     controllers: list[ControllerStats]  # in rank order
     groups: dict[tuple[str, str, str], GroupStats]  # (controller, trajectory, cell) -> stats
     nominal_ratios: dict[tuple[str, str], float]  # (controller, trajectory) -> median RMSE / geometric's, nominal
+    comparisons: list[CriticComparison]  # for every ACNFC variant flown with both critics
     recorded: int
     expected: int
 
@@ -443,7 +462,45 @@ def leaderboard(rows: Sequence[Mapping[str, Any]], benchmark: Benchmark) -> Lead
                 ref = groups[(REFERENCE_CONTROLLER, t.name, NOMINAL)].median_m
                 nominal[(controller, t.name)] = groups[(controller, t.name, NOMINAL)].median_m / ref if ref > 0 \
                     else math.nan
-    return Leaderboard(ranked, groups, nominal, recorded=len(rows), expected=len(benchmark.campaign().specs()))
+    comparisons = [_compare(by_group, fuzzy, pd, t.name, c.name, names[(t.name, c.name)])
+                   for fuzzy, pd in critic_pairs(benchmark.controllers)
+                   for t in benchmark.trajectories for c in benchmark.cells]
+    return Leaderboard(ranked, groups, nominal, comparisons, recorded=len(rows),
+                       expected=len(benchmark.campaign().specs()))
+
+
+def critic_pairs(controllers: Sequence[str]) -> list[tuple[str, str]]:
+    """(fuzzy, PD) flyer names of every ACNFC variant flown with both critics, in the controllers' order."""
+    out = []
+    for flyer in controllers:
+        name, critic, variant = parse_flyer_variant(flyer)
+        if name == "acnfc" and critic is not None and critic.value == "fuzzy":
+            partner = "acnfc-pd" + (f"-{variant}" if variant else "")
+            if partner in controllers:
+                out.append((flyer, partner))
+    return out
+
+
+def _compare(by_group: Mapping[tuple[str, str], list[Mapping[str, Any]]], fuzzy: str, pd: str, trajectory: str,
+             cell: str, scenario: str) -> CriticComparison:
+    from scipy import stats
+
+    f = {r["index"]: r for r in by_group.get((fuzzy, scenario), [])}
+    p = {r["index"]: r for r in by_group.get((pd, scenario), [])}
+    both = sorted(set(f) & set(p))
+    done = [i for i in both if f[i]["status"] == p[i]["status"] == Outcome.COMPLETED.value]
+    f_only = sum(f[i]["status"] == Outcome.DIVERGED.value and p[i]["status"] == Outcome.COMPLETED.value for i in both)
+    p_only = sum(p[i]["status"] == Outcome.DIVERGED.value and f[i]["status"] == Outcome.COMPLETED.value for i in both)
+    difference = np.array([f[i]["rmse_3d_m"] - p[i]["rmse_3d_m"] for i in done])
+    mean = float(difference.mean()) if done else math.nan
+    low = high = math.nan
+    if len(done) >= 2:
+        half = float(stats.t.ppf(0.975, len(done) - 1)) * float(difference.std(ddof=1)) / math.sqrt(len(done))
+        low, high = mean - half, mean + half
+    pd_mean = float(np.mean([p[i]["rmse_3d_m"] for i in done])) if done else math.nan
+    return CriticComparison(fuzzy, pd, trajectory, cell, len(done), mean, low, high,
+                            mean / pd_mean if done and pd_mean > 0 else math.nan, int(np.sum(difference < 0)),
+                            f_only, p_only)
 
 
 def _nan_last(value: float) -> float:
@@ -495,6 +552,10 @@ def _ratio(value: float) -> str:
     return "-" if math.isnan(value) else ("inf" if math.isinf(value) else f"{value:.2f}")
 
 
+def _change(value: float) -> str:
+    return "-" if math.isnan(value) else f"{100 * value:+.1f} %"
+
+
 def _pct(value: float) -> str:
     return "-" if math.isnan(value) else f"{100 * value:.1f} %"
 
@@ -539,6 +600,20 @@ def leaderboard_markdown(board: Leaderboard, benchmark: Benchmark, *, command: s
         lines.append(f"| {c.name} | {settings} | {c.description} |")
     lines += ["", "Every cell adds its settings to the paper's disturbed case (Table 9: white-noise roll moment, "
                   "std 1.1e-3 N m), started at rest."]
+    for fuzzy, pd in critic_pairs(benchmark.controllers):
+        lines += ["", f"## Fuzzy against PD critics: {fuzzy} - {pd}, paired on seeds", "",
+                  "3-D RMSE difference over the seeds where both completed: mean with its paired 95 % t interval "
+                  "(negative: the fuzzy critic tracks closer), relative to the PD mean; seeds where only one "
+                  "diverged.", "",
+                  "| trajectory | cell | pairs | fuzzy - PD (m) [95 % CI] | change | fuzzy lower on | only fuzzy "
+                  "diverged | only PD diverged |", "|---|---|---|---|---|---|---|---|"]
+        for c in board.comparisons:
+            if (c.fuzzy, c.pd) == (fuzzy, pd):
+                interval = "-" if math.isnan(c.mean_difference_m) else (
+                    f"{c.mean_difference_m:+.5f} [{c.low_m:+.5f}, {c.high_m:+.5f}]" if c.pairs >= 2
+                    else f"{c.mean_difference_m:+.5f}")
+                lines.append(f"| {c.trajectory} | {c.cell} | {c.pairs} | {interval} | {_change(c.change)} | "
+                             f"{c.fuzzy_better} of {c.pairs} | {c.fuzzy_only_diverged} | {c.pd_only_diverged} |")
     if heatmap:
         lines += ["", "## Heat map", "", f"![controller x cell]({heatmap})"]
     lines += ["", "## Median and 90th-percentile 3-D RMSE (m) per trajectory and cell", "",
