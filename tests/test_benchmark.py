@@ -303,3 +303,18 @@ def test_fuzzy_against_pd_pairs_on_seeds_as_scipy_does():
     assert (c.low_m, c.high_m) == (pytest.approx(interval.low, rel=1e-12), pytest.approx(interval.high, rel=1e-12))
     assert c.fuzzy_better == int(np.sum(fuzzy[both] < pd[both]))
     assert c.change == pytest.approx(np.mean(fuzzy[both] - pd[both]) / np.mean(pd[both]), rel=1e-14)
+
+
+def test_a_user_controller_flies_as_a_flyer_and_matches_the_built_in_it_names():
+    from sims.config import UserController
+
+    spec = "acnfc.baselines.pid:CascadedPID"
+    assert parse_flyer_variant(spec) == (spec, None, None)
+    assert controller_of(spec, None) == UserController(spec)
+    bench = bm.Benchmark(controllers=("pid", spec), trajectories=(bm.BENCH_TRAJECTORIES["circle"],),
+                         cells=(bm.CELLS["noise"],), seeds=1, duration=0.5)
+    user, builtin = (fly_run(s) for s in sorted(bench.campaign().specs(), key=lambda s: s.flyer != spec))
+    assert user["seed"] == builtin["seed"] and user["rmse_3d_m"] == builtin["rmse_3d_m"]  # same law, same noise
+    assert user["status"] == "completed"
+    with pytest.raises(ValueError, match="package.module:attribute"):
+        parse_flyer(":nothing")

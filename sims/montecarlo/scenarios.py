@@ -19,7 +19,7 @@ from typing import Any, Callable
 
 from acnfc.baselines import BASELINES, Baseline
 from acnfc.critics import Critic
-from sims.config import VARIANTS, ACNFCController, BaselineController, FlightConfig
+from sims.config import VARIANTS, ACNFCController, BaselineController, FlightConfig, UserController
 from sims.disturbance import WhiteNoiseRollMoment
 from sims.options import ConfigError, flatten, schema, unflatten
 
@@ -31,7 +31,8 @@ _LISTED_VARIANTS = tuple(v for v in ("flight",) if v in VARIANTS)
 
 #: What can fly in a campaign: the ACNFC with either critic (the reproduction cascade, then each listed
 #: variant as ``acnfc-<critic>-<variant>``), and the baseline controllers. ``parse_flyer`` also accepts
-#: ``acnfc-<critic>-<variant>`` for every other variant in ``sims.config.VARIANTS`` (``acnfc-pd-robust``).
+#: ``acnfc-<critic>-<variant>`` for every other variant in ``sims.config.VARIANTS`` (``acnfc-pd-robust``), and
+#: a user's controller as ``package.module:attribute``.
 FLYERS: tuple[str, ...] = (("acnfc-fuzzy", "acnfc-pd")
                            + tuple(f"acnfc-{c}-{v}" for v in _LISTED_VARIANTS for c in ("fuzzy", "pd"))
                            + BASELINES)
@@ -46,13 +47,18 @@ def parse_flyer(flyer: str) -> tuple[str, Critic | None]:
 
 def parse_flyer_variant(flyer: str) -> tuple[str, Critic | None, str | None]:
     """(controller, critic, variant) of a flyer name; the variant is None for ``acnfc-fuzzy``, ``acnfc-pd``
-    (the scenario's own cascade) and for the baselines.
+    (the scenario's own cascade), for the baselines and for a user's ``package.module:attribute`` (which
+    is loaded only when flown, ``sims.config.UserController``).
 
     Raises:
       ValueError: naming the flyer and the choices.
     """
     if not isinstance(flyer, str):
         raise ValueError(f"a controller name is a string, got {flyer!r}")
+    if ":" in flyer:  # a user's controller, package.module:attribute (sims.config.UserController)
+        if not all(part.strip() for part in flyer.split(":", 1)) or any(c in flyer for c in "|, \t\n"):
+            raise ValueError(f"a user controller is named package.module:attribute, got {flyer!r}")
+        return flyer, None, None
     if flyer.startswith("acnfc-"):
         critic, _, variant = flyer.removeprefix("acnfc-").partition("-")
         if critic in {c.value for c in Critic}:
@@ -65,7 +71,7 @@ def parse_flyer_variant(flyer: str) -> tuple[str, Critic | None, str | None]:
     elif flyer in BASELINES:
         return flyer, None, None
     raise ValueError(f"unknown controller {flyer!r}; choose from {', '.join(FLYERS)} or acnfc-<critic>-<variant> "
-                     f"with a variant from {', '.join(VARIANTS)}")
+                     f"with a variant from {', '.join(VARIANTS)}, or a user's package.module:attribute")
 
 
 def controller_of(flyer: str, scenario_controller: Any) -> Any:
@@ -81,6 +87,8 @@ def controller_of(flyer: str, scenario_controller: Any) -> Any:
         if isinstance(scenario_controller, ACNFCController):
             return replace(scenario_controller, critic=critic)
         return ACNFCController(critic)
+    if ":" in name:
+        return UserController(name)
     return BaselineController(Baseline(name))
 
 
