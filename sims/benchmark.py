@@ -180,6 +180,15 @@ def main(argv: list[str] | None = None) -> int:
             import ray  # noqa: F401
         except ImportError:
             parser.error("--backend ray needs Ray: pip install 'ray>=2.40'")
+    if not args.no_figure:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            parser.error("the heat map needs matplotlib: pip install -e '.[plots]', or pass --no-figure")
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        parser.error("the results table needs pyarrow: pip install pyarrow")
     out = args.out if args.out is not None else (QUICK_OUT if args.quick else DEFAULT_OUT)
     try:
         benchmark = _benchmark(args)
