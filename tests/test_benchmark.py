@@ -88,7 +88,7 @@ def test_quick_keeps_every_controller_and_one_cell_of_each_kind():
 
 @pytest.mark.parametrize("bench", [
     bm.Benchmark(), bm.Benchmark.quick(), TINY, bm.Benchmark.quick(seeds=4, controllers=("pid",)),
-    bm.Benchmark(seed=3, cells=(bm.CELLS["all"],), trajectories=(bm.BENCH_TRAJECTORIES["helix"],))])
+    bm.Benchmark(seed=3, cells=(bm.CELLS["all"],), trajectories=(bm.BENCH_TRAJECTORIES["helix"],), duration=1 / 3)])
 def test_the_regeneration_command_gives_back_the_same_benchmark(bench):
     argv = shlex.split(bench.command("out"))[3:]
     assert cli._benchmark(cli.build_parser().parse_args(argv)) == bench

@@ -308,7 +308,7 @@ class Benchmark:
         if self.seed != 0:
             words += ["--campaign-seed", str(self.seed)]
         if self.duration != reference.duration:
-            words += ["--duration", f"{self.duration:g}"]
+            words += ["--duration", repr(float(self.duration))]  # repr: parses back to the same float
         words += ["--out", str(out)]
         return shlex.join(words)
 
