@@ -65,7 +65,8 @@ def estimate(jobs: int) -> None:
           f"seed of each, {flights} flights, outcomes {statuses}")
     per_cell = len(full.trajectories) * len(full.cells)
     for flyer, cpu in by_controller.items():
-        print(f"  {flyer:22s} {cpu / per_cell:6.3f} CPU s per flight  -> {cpu * full.seeds:7.0f} core-s in the full run")
+        print(f"  {flyer:22s} {cpu / per_cell:6.3f} CPU s per flight  -> {cpu * full.seeds:7.0f} core-s in the full "
+              f"run")
     for trajectory, cpu in by_trajectory.items():
         seconds = full.duration_of(next(t for t in full.trajectories if t.name == trajectory))
         per = cpu / (len(full.controllers) * len(full.cells))

@@ -82,7 +82,7 @@ def test_quick_keeps_every_controller_and_one_cell_of_each_kind():
     assert quick.controllers == FLYERS and quick.seeds <= 5 and quick.duration <= 5.0
     assert {c.kind for c in quick.cells} == {c.kind for c in bm.CELLS.values()}
     assert len(quick.cells) == len({c.kind for c in quick.cells})
-    assert quick.command("campaigns/benchmark-quick") == "python -m sims.benchmark --quick --out campaigns/benchmark-quick"
+    assert quick.command("campaigns/q") == "python -m sims.benchmark --quick --out campaigns/q"
     assert bm.Benchmark().command("docs/benchmark") == "python -m sims.benchmark --out docs/benchmark"
 
 
@@ -173,7 +173,8 @@ def test_leaderboard_statistics_and_rank_on_hand_made_rows():
     assert [s.controller for s in board.controllers] == ["geometric", "mpc", "pid"]
     assert [s.rank for s in board.controllers] == [1, 2, 3]
     # score: median over cells of the median RMSE over the best median in the cell
-    medians = {(f, c): board.groups[(f, "circle", c)].median_m for f in bench.controllers for c in ("nominal", "delay-2")}
+    medians = {(f, c): board.groups[(f, "circle", c)].median_m
+               for f in bench.controllers for c in ("nominal", "delay-2")}
     for s in board.controllers:
         ratios = [medians[(s.controller, c)] / min(medians[(f, c)] for f in bench.controllers)
                   for c in ("nominal", "delay-2")]

@@ -31,10 +31,11 @@ from sims.options import ConfigError, unflatten
 from sims.result import Outcome
 
 __all__ = [
-    "BENCH_TRAJECTORIES", "Benchmark", "BenchmarkResult", "CELLS", "CONTROLLER_NOTES", "Cell", "ControllerStats", "CriticComparison", "critic_pairs",
-    "DEFAULT_CELLS", "DEFAULT_TRAJECTORIES", "GroupStats", "first_of_each_kind", "Leaderboard", "QUICK_CELLS", "QUICK_TRAJECTORIES",
-    "BenchTrajectory", "controller_notes", "leaderboard", "leaderboard_markdown", "load_cells", "percentile",
-    "read_rows", "run_benchmark", "wilson_interval", "write_heatmap", "write_outputs",
+    "BENCH_TRAJECTORIES", "BenchTrajectory", "Benchmark", "BenchmarkResult", "CELLS", "CONTROLLER_NOTES", "Cell",
+    "ControllerStats", "CriticComparison", "DEFAULT_CELLS", "DEFAULT_TRAJECTORIES", "GroupStats", "Leaderboard",
+    "QUICK_CELLS", "QUICK_TRAJECTORIES", "controller_notes", "critic_pairs", "first_of_each_kind", "leaderboard",
+    "leaderboard_markdown", "load_cells", "percentile", "read_rows", "run_benchmark", "wilson_interval",
+    "write_heatmap", "write_outputs",
 ]
 
 #: The reference controller of the RMSE ratios (the issue's yardstick: Lee et al.'s geometric controller).
