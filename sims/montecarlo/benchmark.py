@@ -399,15 +399,17 @@ class Leaderboard:
     recorded: int
     expected: int
 
-    def ratio_to_reference(self, controller: str, cell: str, trajectories: Sequence[str]) -> float:
-        """Geometric mean over ``trajectories`` of the controller's median RMSE over the reference's in ``cell``
-        (the reference: geometric when flown, else the best in each group); nan when one is missing."""
+    def ratio_to_reference(self, controller: str, cell: str, trajectories: Sequence[str]) -> tuple[float, int]:
+        """Geometric mean, over the ``trajectories`` where both completed flights, of the controller's median
+        3-D RMSE over the reference's in ``cell`` (the reference: geometric when flown, else the best in each
+        group), and over how many trajectories it was taken (nan, 0 when none)."""
         ratios = []
         for trajectory in trajectories:
             mine = self.groups[(controller, trajectory, cell)].median_m
             ref = self._reference_median(trajectory, cell)
-            ratios.append(mine / ref if ref > 0 and math.isfinite(ref) else math.nan)
-        return float(np.exp(np.mean(np.log(ratios)))) if ratios and all(r > 0 for r in ratios) else math.nan
+            if math.isfinite(mine) and math.isfinite(ref) and ref > 0 and mine > 0:
+                ratios.append(mine / ref)
+        return (float(np.exp(np.mean(np.log(ratios)))) if ratios else math.nan), len(ratios)
 
     def _reference_median(self, trajectory: str, cell: str) -> float:
         key = (REFERENCE_CONTROLLER, trajectory, cell)
@@ -642,7 +644,9 @@ def write_heatmap(board: Leaderboard, benchmark: Benchmark, path: Path) -> Path:
 
     controllers = [s.controller for s in board.controllers]
     cells, trajectories = [c.name for c in benchmark.cells], [t.name for t in benchmark.trajectories]
-    ratio = np.array([[board.ratio_to_reference(k, c, trajectories) for c in cells] for k in controllers])
+    pairs = [[board.ratio_to_reference(k, c, trajectories) for c in cells] for k in controllers]
+    ratio = np.array([[value for value, _ in row] for row in pairs])
+    partial = np.array([[0 < count < len(trajectories) for _, count in row] for row in pairs])
     diverged = np.array([[sum(board.groups[(k, t, c)].diverged for t in trajectories) for c in cells]
                          for k in controllers])
     flown = np.array([[sum(board.groups[(k, t, c)].runs - board.groups[(k, t, c)].errors for t in trajectories)
@@ -655,7 +659,7 @@ def write_heatmap(board: Leaderboard, benchmark: Benchmark, path: Path) -> Path:
     for i in range(len(controllers)):
         for j in range(len(cells)):
             share = diverged[i, j] / flown[i, j] if flown[i, j] else math.nan
-            text = f"{_ratio(ratio[i, j])}\n{_pct(share).replace(' ', '')} div"
+            text = f"{_ratio(ratio[i, j])}{'*' if partial[i, j] else ''}\n{_pct(share).replace(' ', '')} div"
             light = np.isfinite(ratio[i, j]) and ratio[i, j] < math.sqrt(low * high)
             ax.text(j, i, text, ha="center", va="center", fontsize=7, color="white" if light else "black")
     ax.set_xticks(range(len(cells)), cells, rotation=45, ha="right", fontsize=8)
@@ -663,7 +667,8 @@ def write_heatmap(board: Leaderboard, benchmark: Benchmark, path: Path) -> Path:
     reference = REFERENCE_CONTROLLER if REFERENCE_CONTROLLER in benchmark.controllers else "the best"
     fig.colorbar(image, ax=ax, label=f"median 3-D RMSE / {reference}'s")
     ax.set_title(f"median 3-D RMSE ratio to {reference} (geometric mean over {len(trajectories)} trajectories) "
-                 f"and divergence rate\ngrey: a trajectory where it or {reference} completed no flight", fontsize=9)
+                 f"and divergence rate\n*: over the trajectories where both completed flights; grey: none",
+                 fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
