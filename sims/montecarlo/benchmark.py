@@ -177,7 +177,7 @@ class BenchTrajectory:
     """One trajectory of the benchmark: a name, the flat settings of its reference and the flight time."""
 
     name: str
-    settings: Mapping[str, Any]  # flat keys: {"trajectory": "circle"}, {"trajectory.radius": 2.0}, ...
+    settings: Mapping[str, Any]  # flat keys: {"trajectory": "circle"}, {"trajectory.radius": 2.0}, limits.*, ...
     duration: float  # s
     description: str = ""
 
@@ -186,8 +186,8 @@ class BenchTrajectory:
         if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration) and self.duration > 0):
             raise ValueError(f"trajectory {self.name!r}: duration must be a positive number of seconds, got "
                              f"{self.duration!r}")
-        if any(key.split(".")[0] not in ("trajectory", "smooth_start") for key in self.settings):
-            raise ValueError(f"trajectory {self.name!r}: only trajectory.* and smooth_start keys, got "
+        if any(key.split(".")[0] not in ("trajectory", "smooth_start", "limits") for key in self.settings):
+            raise ValueError(f"trajectory {self.name!r}: only trajectory.*, smooth_start and limits.* keys, got "
                              f"{sorted(self.settings)}")
         _check_settings({**self.settings, "duration": self.duration}, f"trajectory {self.name!r}")
 
