@@ -46,6 +46,10 @@ class DivergenceLimits:
         if not (self.max_position_error > 0.0):
             raise ValueError(f"max_position_error must be > 0 m, got {self.max_position_error!r}")
 
+    def check(self, state: State, target_position: tuple[float, float, float]) -> str | None:
+        """None while ``state`` is within the limits around ``target_position`` (m), else the reason."""
+        return _divergence(state, target_position, self.max_tilt, self.max_position_error)
+
 
 def fly(
     plant: QuadrotorPlant,

@@ -1,0 +1,306 @@
+"""Train the RL tracking policy (PPO, Stable-Baselines3) on ``sims.gym`` and export it for numpy inference.
+
+    python -m sims.train_rl --steps 3000000 --seed 0 --out runs/rl
+    python -m sims.train_rl --out runs/rl --resume          # continue from the last checkpoint
+    python -m sims.train_rl --out runs/rl --steps 4000000 --resume --export acnfc/baselines/rl_policy.npz
+
+Writes into ``--out``: ``checkpoints/`` (the PPO model and the observation statistics every
+``--checkpoint-every`` steps, and ``latest``), ``evaluations.jsonl`` (every ``--eval-every`` steps: each
+built-in trajectory of ``sims.gym.EVALUATION_TASKS`` flown from rest by ``sims.flight.fly`` with the numpy
+policy, the real criterion), ``episodes.jsonl`` (training episode returns), ``policy.npz`` (the final
+numpy policy), ``best_policy.npz`` (the one with the lowest evaluation score so far) and
+``training-curve.png``. ``--export`` copies the final policy elsewhere (the shipped one lives at
+``acnfc/baselines/rl_policy.npz``).
+
+Exit status: 0 done, 2 bad arguments. Needs the ``rl`` extra (``pip install -e .[rl]``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from acnfc.baselines.rl import ActionScale, MlpPolicy, RLController
+from sims.cli import ArgumentParser, positive_int, run_main
+
+__all__ = ["PPOSettings", "build_parser", "evaluate_policy", "export_policy", "main", "train"]
+
+
+@dataclass(frozen=True)
+class PPOSettings:
+    """PPO's hyper-parameters (Schulman et al. 2017; names as in Stable-Baselines3)."""
+
+    n_envs: int = 8  # environments stepped in one process (SB3's DummyVecEnv)
+    n_steps: int = 512  # steps per environment per rollout
+    batch_size: int = 1024  # minibatch size
+    n_epochs: int = 5
+    learning_rate: float = 3e-4
+    gamma: float = 0.99  # 1 s horizon at 100 Hz
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    log_std_init: float = -1.0  # initial action noise std 0.37: zero action is hover, full noise crashes
+    policy_layers: tuple[int, ...] = (64, 64)  # what is exported and flown
+    value_layers: tuple[int, ...] = (128, 128)
+    episode_duration: float = 10.0  # s
+
+
+def _code_version() -> str:
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                                check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return commit + ("+dirty" if dirty else "")
+
+
+def export_policy(model, vec_normalize, *, scale: ActionScale, provenance: dict) -> MlpPolicy:
+    """The numpy ``MlpPolicy`` of an SB3 PPO ``model`` and its ``VecNormalize`` observation statistics."""
+    import torch
+
+    layers = [m for m in model.policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
+    layers.append(model.policy.action_net)
+    weights = tuple(layer.weight.detach().cpu().numpy().astype(np.float64) for layer in layers)
+    biases = tuple(layer.bias.detach().cpu().numpy().astype(np.float64) for layer in layers)
+    rms = vec_normalize.obs_rms
+    return MlpPolicy(obs_mean=np.asarray(rms.mean, dtype=np.float64), obs_var=np.asarray(rms.var, dtype=np.float64),
+                     clip_obs=float(vec_normalize.clip_obs), epsilon=float(vec_normalize.epsilon),
+                     weights=weights, biases=biases, scale=scale, provenance=provenance)
+
+
+def evaluate_policy(policy: MlpPolicy) -> dict:
+    """Flies every ``EVALUATION_TASKS`` trajectory from rest with ``policy``; 3-D RMSE and outcome of each.
+
+    The score is the mean over tasks of the RMSE in m, a diverged flight counting 10 m.
+    """
+    from sims.flight import fly
+    from sims.gym import EVALUATION_TASKS
+    from sims.plant import QuadrotorPlant
+    from sims.result import Outcome
+
+    plant = QuadrotorPlant()
+    controller = RLController(policy=policy, control_period=plant.control_period)
+    rows, score = {}, 0.0
+    for name, trajectory, duration in EVALUATION_TASKS:
+        result = fly(plant, controller, trajectory, duration=duration)
+        error = result.position_error
+        value = float(np.sqrt(np.mean(np.sum(error * error, axis=1)))) if result.n_periods else math.inf
+        completed = result.outcome is Outcome.COMPLETED
+        rows[name] = {"rmse_m": value, "completed": completed}
+        score += value if completed else 10.0
+    return {"tasks": rows, "score": score / len(EVALUATION_TASKS)}
+
+
+def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettings(), resume: bool = False,
+          eval_every: int = 200_000, checkpoint_every: int = 200_000, progress: bool = True,
+          command: str = "", figure: bool = True) -> MlpPolicy:
+    """Trains (or resumes) PPO until ``steps`` environment steps in all; returns the exported numpy policy."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    import sims.gym as quad_gym
+
+    torch.set_num_threads(1)  # one core per training process: the machine is shared
+    out.mkdir(parents=True, exist_ok=True)
+    checkpoints = out / "checkpoints"
+    checkpoints.mkdir(exist_ok=True)
+    scale = ActionScale()
+    env_kwargs = {"duration": settings.episode_duration, "scale": scale, "render_mode": None}
+    venv = make_vec_env(quad_gym.ENV_ID, n_envs=settings.n_envs, seed=seed, env_kwargs=env_kwargs)
+    latest = checkpoints / "latest.zip"
+    if resume and latest.exists():
+        venv = VecNormalize.load(str(checkpoints / "latest-vecnormalize.pkl"), venv)
+        model = PPO.load(str(latest), env=venv, device="cpu")
+        done = model.num_timesteps
+    else:
+        if resume:
+            print(f"no checkpoint in {checkpoints}; starting afresh", file=sys.stderr)
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=settings.gamma)
+        policy_kwargs = {"net_arch": {"pi": list(settings.policy_layers), "vf": list(settings.value_layers)},
+                         "activation_fn": torch.nn.Tanh, "log_std_init": settings.log_std_init}
+        model = PPO("MlpPolicy", venv, n_steps=settings.n_steps, batch_size=settings.batch_size,
+                    n_epochs=settings.n_epochs, learning_rate=settings.learning_rate, gamma=settings.gamma,
+                    gae_lambda=settings.gae_lambda, clip_range=settings.clip_range, ent_coef=settings.ent_coef,
+                    policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0)
+        done = 0
+    started = time.perf_counter()
+
+    def provenance() -> dict:
+        import stable_baselines3
+
+        return {"command": command, "seed": seed, "steps": int(model.num_timesteps), "code_version": _code_version(),
+                "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                "library": f"stable-baselines3 {stable_baselines3.__version__}, torch {torch.__version__}",
+                "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.__dict__.items()}}
+
+    class Hooks(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.bar = None
+            self.next_eval = (done // eval_every + 1) * eval_every
+            self.next_checkpoint = (done // checkpoint_every + 1) * checkpoint_every
+            self.best = math.inf
+            best_file = out / "best.json"
+            if resume and best_file.exists():
+                self.best = json.loads(best_file.read_text())["score"]
+            self.episodes = open(out / "episodes.jsonl", "a")
+
+        def _on_training_start(self) -> None:
+            if progress:
+                from tqdm import tqdm
+
+                self.bar = tqdm(total=steps, initial=done, unit="step", desc="PPO", file=sys.stderr,
+                                dynamic_ncols=True)
+
+        def _on_step(self) -> bool:
+            n = self.model.num_timesteps
+            if self.bar is not None:
+                self.bar.n = n
+                self.bar.refresh() if n % 4096 < settings.n_envs else None
+            for info in self.locals.get("infos", ()):
+                episode = info.get("episode")
+                if episode is not None:
+                    self.episodes.write(json.dumps({"steps": n, "return": float(episode["r"]),
+                                                    "length": int(episode["l"]), "task": info.get("task", "")})
+                                        + "\n")
+            if n >= self.next_checkpoint:
+                self.next_checkpoint += checkpoint_every
+                save_checkpoint(n)
+            if n >= self.next_eval:
+                self.next_eval += eval_every
+                self.evaluate(n)
+            return True
+
+        def evaluate(self, n: int) -> None:
+            policy = export_policy(self.model, venv, scale=scale, provenance=provenance())
+            result = evaluate_policy(policy)
+            result |= {"steps": n, "wall_s": time.perf_counter() - started}
+            with open(out / "evaluations.jsonl", "a") as f:
+                f.write(json.dumps(result) + "\n")
+            if result["score"] < self.best:
+                self.best = result["score"]
+                policy.save(out / "best_policy.npz")
+                (out / "best.json").write_text(json.dumps(result))
+            if self.bar is not None:
+                self.bar.write(f"{n} steps: score {result['score']:.3f} m, spiral "
+                               f"{result['tasks']['spiral Eq. 20']['rmse_m']:.3f} m")
+
+        def _on_training_end(self) -> None:
+            if self.bar is not None:
+                self.bar.close()
+            self.episodes.close()
+
+    def save_checkpoint(n: int) -> None:
+        model.save(str(checkpoints / f"ppo-{n}.zip"))
+        venv.save(str(checkpoints / f"ppo-{n}-vecnormalize.pkl"))
+        shutil.copyfile(checkpoints / f"ppo-{n}.zip", latest)
+        shutil.copyfile(checkpoints / f"ppo-{n}-vecnormalize.pkl", checkpoints / "latest-vecnormalize.pkl")
+
+    hooks = Hooks()
+    remaining = max(steps - done, 0)
+    if remaining:
+        model.learn(total_timesteps=remaining, callback=hooks, reset_num_timesteps=False)
+    save_checkpoint(int(model.num_timesteps))
+    policy = export_policy(model, venv, scale=scale, provenance=provenance())
+    policy.save(out / "policy.npz")
+    if figure:
+        write_training_curve(out)
+    return policy
+
+
+def write_training_curve(out: Path) -> Path:
+    """``training-curve.png``: episode returns (mean per 20 000 steps) and the evaluation RMSEs over steps."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    episodes = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines() if line]
+    if episodes:
+        steps = np.array([e["steps"] for e in episodes])
+        returns = np.array([e["return"] for e in episodes])
+        bins = (steps // 20_000) * 20_000
+        centres = np.unique(bins)
+        top.plot(centres, [returns[bins == c].mean() for c in centres])
+    top.set_ylabel("episode return (mean per 20k steps)")
+    top.grid(True, alpha=0.3)
+    path = out / "evaluations.jsonl"
+    evaluations = [json.loads(line) for line in path.read_text().splitlines() if line] if path.exists() else []
+    if evaluations:
+        steps = [e["steps"] for e in evaluations]
+        for name in evaluations[0]["tasks"]:
+            values = [e["tasks"][name]["rmse_m"] if e["tasks"][name]["completed"] else np.nan for e in evaluations]
+            bottom.semilogy(steps, values, marker=".", label=name)
+        bottom.legend(fontsize=8)
+    bottom.set_ylabel("3-D RMSE from rest, m (gaps: diverged)")
+    bottom.set_xlabel("environment steps")
+    bottom.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    figure = out / "training-curve.png"
+    fig.savefig(figure, dpi=120)
+    plt.close(fig)
+    return figure
+
+
+def build_parser() -> ArgumentParser:
+    """The ``sims.train_rl`` argument parser."""
+    parser = ArgumentParser(prog="python -m sims.train_rl",
+                            description="Train the PPO tracking policy on sims.gym and export it for numpy "
+                                        "inference (acnfc.baselines.rl).")
+    parser.add_argument("--out", type=Path, default=Path("runs/rl"), help="run folder (default runs/rl)")
+    parser.add_argument("--steps", type=positive_int, default=3_000_000,
+                        help="environment steps in all, a resumed run included (default 3 000 000)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the environments and of PPO (default 0)")
+    parser.add_argument("--resume", action="store_true", help="continue from --out's latest checkpoint")
+    parser.add_argument("--n-envs", type=positive_int, default=PPOSettings.n_envs,
+                        help=f"environments in the one process (default {PPOSettings.n_envs})")
+    parser.add_argument("--eval-every", type=positive_int, default=200_000, help="steps between evaluations")
+    parser.add_argument("--checkpoint-every", type=positive_int, default=200_000, help="steps between checkpoints")
+    parser.add_argument("--export", type=Path, default=None, help="also write the final numpy policy here")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parses the arguments and trains; prints the final evaluation."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        import stable_baselines3  # noqa: F401
+    except ModuleNotFoundError:
+        parser.error("training needs Stable-Baselines3: pip install -e .[rl]")
+    settings = PPOSettings(n_envs=args.n_envs)
+    command = "python -m sims.train_rl " + " ".join(sys.argv[1:] if argv is None else argv)
+    policy = train(args.out, steps=args.steps, seed=args.seed, settings=settings, resume=args.resume,
+                   eval_every=args.eval_every, checkpoint_every=args.checkpoint_every,
+                   progress=not args.no_progress and sys.stderr.isatty(), command=command)
+    result = evaluate_policy(policy)
+    for name, row in result["tasks"].items():
+        print(f"{name:24s} {'completed' if row['completed'] else 'DIVERGED ':9s} RMSE {row['rmse_m']:.4f} m")
+    print(f"score {result['score']:.4f} m; policy in {args.out / 'policy.npz'}")
+    if args.export is not None:
+        shutil.copyfile(args.out / "policy.npz", args.export)
+        print(f"exported to {args.export}")
+    return 0
+
+
+if __name__ == "__main__":
+    run_main(lambda: main())
