@@ -145,7 +145,7 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
     def provenance() -> dict:
         import stable_baselines3
 
-        return {"command": command, "seed": seed, "steps": int(model.num_timesteps), "code_version": _code_version(),
+        return {"command": command, "seed": seed, "control_period": venv.get_attr("period", [0])[0], "steps": int(model.num_timesteps), "code_version": _code_version(),
                 "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "library": f"stable-baselines3 {stable_baselines3.__version__}, torch {torch.__version__}",
                 "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.__dict__.items()}}

@@ -43,15 +43,20 @@ def plant() -> QuadrotorPlant:
 
 
 # ------------------------------------------------------------------------------------------ registry
+#: The analytic baselines, held to exact hover and tight tracking bounds below; the learned "rl" baseline has
+#: its own, looser contract tests in tests/test_rl.py.
+ANALYTIC = ("pid", "geometric", "mpc")
+
+
 def test_registry_names_and_types():
-    assert BASELINES == ("pid", "geometric", "mpc")
+    assert BASELINES == ANALYTIC + ("rl",)
     for name in BASELINES:
         controller = make_baseline(name)
         assert isinstance(controller, Controller) and controller.name == name
 
 
 def test_registry_refuses_unknown_name_with_one_line():
-    message = r"unknown baseline controller 'lqr'; choose one of pid, geometric, mpc"
+    message = r"unknown baseline controller 'lqr'; choose one of pid, geometric, mpc, rl"
     with pytest.raises(ValueError, match=message) as info:
         make_baseline("lqr")
     assert "\n" not in str(info.value)
@@ -207,7 +212,7 @@ def test_unconstrained_mpc_is_the_lqr():
 
 
 # -------------------------------------------------------------------------------- flights (contract)
-@pytest.mark.parametrize("name", BASELINES)
+@pytest.mark.parametrize("name", ANALYTIC)
 def test_holds_hover_exactly(name, plant):
     """At hover with the reference at hover every controller commands exactly m g and nothing moves."""
     result = fly(plant, make_baseline(name), hold_origin, duration=2.0)
@@ -216,7 +221,7 @@ def test_holds_hover_exactly(name, plant):
     np.testing.assert_allclose(result.controls[:, 0], PARAMS.hover_thrust, rtol=1e-12)
 
 
-@pytest.mark.parametrize("name", BASELINES)
+@pytest.mark.parametrize("name", ANALYTIC)
 def test_recovers_from_a_roll_offset(name, plant):
     """0.3 rad of roll at rest: level again within 1 s, back on the spot within 1.5 s."""
     start = State(0, 0, 0, 0, 0, 0, 0.3, 0, 0, 0, 0, 0)
@@ -230,7 +235,7 @@ def test_recovers_from_a_roll_offset(name, plant):
     assert error[150:].max() < 1e-3  # m after 1.5 s; measured 3e-5
 
 
-@pytest.mark.parametrize("name", BASELINES)
+@pytest.mark.parametrize("name", ANALYTIC)
 def test_flies_a_short_spiral_with_bounded_error(name, plant):
     """5 s of Eq. 20 from rest at the origin: the 5.1 m/s initial deficit is made up, then tracked closely."""
     result = fly(plant, make_baseline(name), Spiral(), duration=5.0)
@@ -240,7 +245,7 @@ def test_flies_a_short_spiral_with_bounded_error(name, plant):
     assert error[400:].max() < 0.05  # m over the last second; measured 0.007-0.016
 
 
-@pytest.mark.parametrize("name", BASELINES)
+@pytest.mark.parametrize("name", ANALYTIC)
 def test_reset_and_same_seed_give_bit_identical_flights(name, plant):
     controller = make_baseline(name)
     torques = WhiteNoiseRollMoment().samples(150, np.random.default_rng(0))

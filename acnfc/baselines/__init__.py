@@ -1,4 +1,4 @@
-"""Baseline controllers flown on the same plant as the ACNFC: cascaded PID, geometric SE(3), linear MPC.
+"""Baseline controllers flown on the same plant as the ACNFC: cascaded PID, geometric SE(3), linear MPC, RL (PPO).
 
 Every baseline implements ``acnfc.interface.Controller``; ``make_baseline(name)`` builds one by name.
 """
@@ -13,7 +13,7 @@ from models.params import QuadrotorParams
 __all__ = ["BASELINES", "make_baseline"]
 
 #: Names accepted by ``make_baseline`` (and by ``python -m sims.spiral --controller``).
-BASELINES: tuple[str, ...] = ("pid", "geometric", "mpc")
+BASELINES: tuple[str, ...] = ("pid", "geometric", "mpc", "rl")
 
 
 def make_baseline(name: str, *, params: QuadrotorParams | None = None, control_period: float = 0.01) -> Controller:
@@ -35,6 +35,9 @@ def make_baseline(name: str, *, params: QuadrotorParams | None = None, control_p
     if name == "geometric":
         from acnfc.baselines.geometric import GeometricController
         return GeometricController(params, control_period=control_period)
+    if name == "rl":
+        from acnfc.baselines.rl import RLController
+        return RLController(params, control_period=control_period)
     try:
         from acnfc.baselines.mpc import LinearMPC
     except ModuleNotFoundError as error:

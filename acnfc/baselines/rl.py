@@ -243,6 +243,10 @@ class RLController:
     def __init__(self, params: QuadrotorParams | None = None, *, control_period: float = 0.01,
                  policy: MlpPolicy | None = None) -> None:
         self.policy = policy if policy is not None else MlpPolicy.load()
+        trained = self.policy.provenance.get("control_period", control_period)
+        if not math.isclose(control_period, trained, rel_tol=1e-9):
+            raise ValueError(f"the RL policy was trained at a {trained} s control period; it cannot fly at "
+                             f"{control_period} s (train one at that period with python -m sims.train_rl)")
         self.rate_loop = RateLoop(params, control_period=control_period, scale=self.policy.scale)
         self._previous_action = np.zeros(ACTION_SIZE)
 

@@ -1,0 +1,88 @@
+"""The RL policy beside every other controller: each built-in trajectory from rest, then robustness cells.
+
+Run:  python benchmarks/bench_rl.py [--controllers acnfc pid geometric mpc rl] [--seed 0] [--skip-robustness]
+
+Part 1 flies every trajectory of ``sims.gym.EVALUATION_TASKS`` (hover, circle r 2 m at 0.2 Hz, helix,
+figure-eight, Eq. 20's spiral, a minimum-jerk path) from rest at the reference's start on the nominal plant
+with ``sims.flight.fly`` and prints the 3-D RMSE in m (``DIV@t`` when it diverged at t s).
+
+Part 2 flies Eq. 20's 40 s spiral through ``sims.scenario.run_spiral`` (what ``python -m sims.spiral`` flies)
+in robustness cells: the paper's white-noise roll moment, sensor noise, a two-period control delay, a
+Dryden gust, a 20 ms rotor lag, and 10 % model mismatch (the controller assumes 10 % more mass and inertia).
+The ACNFC is the paper's fuzzy-critic cascade (``--controller acnfc``, reproduction variant).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from models import QuadrotorParams
+from sims.disturbance import DisturbanceKind
+from sims.flight import fly
+from sims.gym import EVALUATION_TASKS
+from sims.plant import PlantOptions, QuadrotorPlant
+from sims.realism import ModelMismatch, Realism, SensorNoise
+from sims.result import Outcome
+from sims.scenario import CONTROLLERS, SpiralConfig, make_controller, run_spiral
+from sims.wind import DrydenGust, Wind
+
+CELLS: tuple[tuple[str, dict], ...] = (
+    ("nominal", {}),
+    ("white-noise m_x", {"disturbance": DisturbanceKind.WHITE_NOISE}),
+    ("sensor noise", {"realism": Realism(sensor_noise=SensorNoise(position_std=0.01, velocity_std=0.02,
+                                                                  attitude_std=0.005, rate_std=0.02))}),
+    ("delay 2 periods", {"realism": Realism(control_delay=2)}),
+    ("Dryden gust", {"realism": Realism(wind=Wind(gust=DrydenGust()))}),
+    ("rotor lag 20 ms", {"plant": PlantOptions(rotor_time_constant=0.02)}),
+    ("mismatch +10 %", {"realism": Realism(mismatch=ModelMismatch(mass_error=0.1, inertia_error=0.1))}),
+)
+
+
+def _rmse3(result) -> float:
+    error = result.position_error
+    return float(np.sqrt(np.mean(np.sum(error * error, axis=1))))
+
+
+def _cell(result) -> str:
+    if result.outcome is Outcome.COMPLETED:
+        return f"{_rmse3(result):.4f}"
+    return f"DIV@{result.diverged_at:.1f}"
+
+
+def trajectories(controllers: list[str]) -> None:
+    print("| controller | " + " | ".join(name for name, _, _ in EVALUATION_TASKS) + " |")
+    print("|---" * (len(EVALUATION_TASKS) + 1) + "|")
+    params = QuadrotorParams()
+    for name in controllers:
+        plant = QuadrotorPlant(params=params)
+        controller = make_controller(SpiralConfig(controller=name), params, plant.control_period)
+        cells = [_cell(fly(plant, controller, trajectory, duration=duration))
+                 for _, trajectory, duration in EVALUATION_TASKS]
+        print(f"| {name} | " + " | ".join(cells) + " |")
+
+
+def robustness(controllers: list[str], seed: int) -> None:
+    print("| controller | " + " | ".join(name for name, _ in CELLS) + " |")
+    print("|---" * (len(CELLS) + 1) + "|")
+    for name in controllers:
+        cells = [_cell(run_spiral(SpiralConfig(controller=name, seed=seed, **kwargs))) for _, kwargs in CELLS]
+        print(f"| {name} | " + " | ".join(cells) + " |")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS))
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--skip-robustness", action="store_true")
+    args = parser.parse_args(argv)
+    print("3-D RMSE in m from rest, nominal plant (DIV@t: diverged at t s)\n")
+    trajectories(args.controllers)
+    if not args.skip_robustness:
+        print(f"\nEq. 20 spiral, 40 s, 3-D RMSE in m, seed {args.seed}\n")
+        robustness(args.controllers, args.seed)
+
+
+if __name__ == "__main__":
+    main()
