@@ -7,11 +7,11 @@ white-noise roll moment, applied the way ``sims.flight.fly`` applies them.
 
 * action: (4,) float32 in [-1, 1]: collective thrust and body rates, turned into U1..U4 by
   ``acnfc.baselines.rl.RateLoop`` (why this and not rotor thrusts: that module's docstring);
-* observation: (21,) float32, ``acnfc.baselines.rl.observe`` of the state the controller would see (noisy
+* observation: (24,) float32, ``acnfc.baselines.rl.observe`` of the state the controller would see (noisy
   when sensor noise is on): body-frame tracking errors, feed-forward acceleration, attitude, rates, the
-  previous action;
+  previous action, the body-frame velocity;
 * reward (``RewardWeights``, after each step, true state): exp(-|e_p| / position_scale)
-  + velocity exp(-|e_v| / velocity_scale) - rate |w| - smoothness |a - a_prev|^2, and ``crash`` once at a
+  + fine exp(-|e_p| / fine_scale) + velocity exp(-|e_v| / velocity_scale) - rate |w| - smoothness |a - a_prev|^2, and ``crash`` once at a
   divergence. It is positive while flying, so ending an episode early never pays;
 * termination: ``sims.flight.DivergenceLimits.check`` (the flight loop's test: tilt beyond 80 degrees,
   position error beyond 10 m, non-finite state) or a plant/command error; truncation at the episode's
@@ -75,6 +75,8 @@ class RewardWeights:
     """The per-step reward (module docstring); scales in m and m/s, weights per unit."""
 
     position_scale: float = 0.5  # m: exp(-|e_p| / scale), slope 2 per m at zero error
+    position_fine: float = 0.5  # weight of a second, sharp term exp(-|e_p| / position_fine_scale)
+    position_fine_scale: float = 0.1  # m: slope 5 per m at zero error, for centimetre tracking
     velocity: float = 0.25  # weight of exp(-|e_v| / velocity_scale)
     velocity_scale: float = 1.0  # m/s
     rate: float = 0.005  # per rad/s of |w|: discourages spinning
@@ -82,10 +84,10 @@ class RewardWeights:
     crash: float = -10.0  # once, at a divergence
 
     def __post_init__(self) -> None:
-        for name in ("position_scale", "velocity_scale"):
+        for name in ("position_scale", "position_fine_scale", "velocity_scale"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
                 raise ValueError(f"RewardWeights.{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("velocity", "rate", "smoothness"):
+        for name in ("position_fine", "velocity", "rate", "smoothness"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0.0):
                 raise ValueError(f"RewardWeights.{name} must be >= 0, got {getattr(self, name)!r}")
         if not (math.isfinite(self.crash) and self.crash <= 0.0):
@@ -388,7 +390,9 @@ class QuadrotorTrackingEnv(gymnasium.Env):
         velocity_error = math.dist((state.vx, state.vy, state.vz), ref.velocity)
         rate = math.sqrt(state.p * state.p + state.q * state.q + state.r * state.r)
         change = action - self._previous_action
-        return (math.exp(-position_error / w.position_scale) + w.velocity * math.exp(-velocity_error / w.velocity_scale)
+        return (math.exp(-position_error / w.position_scale)
+                + w.position_fine * math.exp(-position_error / w.position_fine_scale)
+                + w.velocity * math.exp(-velocity_error / w.velocity_scale)
                 - w.rate * rate - w.smoothness * float(change @ change))
 
 

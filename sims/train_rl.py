@@ -45,7 +45,8 @@ class PPOSettings:
     n_steps: int = 512  # steps per environment per rollout
     batch_size: int = 1024  # minibatch size
     n_epochs: int = 5
-    learning_rate: float = 3e-4
+    learning_rate: float = 3e-4  # at the start; decays linearly to final_learning_rate over the run
+    final_learning_rate: float = 3e-5
     gamma: float = 0.99  # 1 s horizon at 100 Hz
     gae_lambda: float = 0.95
     clip_range: float = 0.2
@@ -66,6 +67,13 @@ def _code_version() -> str:
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
     return commit + ("+dirty" if dirty else "")
+
+
+def _linear(start: float, end: float):
+    """SB3 learning-rate schedule: ``start`` at the beginning of ``learn`` to ``end`` at its end."""
+    def schedule(progress_remaining: float) -> float:
+        return end + (start - end) * progress_remaining
+    return schedule
 
 
 def export_policy(model, vec_normalize, *, scale: ActionScale, provenance: dict) -> MlpPolicy:
@@ -136,16 +144,29 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
         policy_kwargs = {"net_arch": {"pi": list(settings.policy_layers), "vf": list(settings.value_layers)},
                          "activation_fn": torch.nn.Tanh, "log_std_init": settings.log_std_init}
         model = PPO("MlpPolicy", venv, n_steps=settings.n_steps, batch_size=settings.batch_size,
-                    n_epochs=settings.n_epochs, learning_rate=settings.learning_rate, gamma=settings.gamma,
+                    n_epochs=settings.n_epochs, learning_rate=_linear(settings.learning_rate,
+                                                                      settings.final_learning_rate),
+                    gamma=settings.gamma,
                     gae_lambda=settings.gae_lambda, clip_range=settings.clip_range, ent_coef=settings.ent_coef,
                     policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0)
         done = 0
     started = time.perf_counter()
+    cpu_before = 0.0
+    cpu_file = out / "cpu_seconds.json"
+    if resume and cpu_file.exists():
+        cpu_before = json.loads(cpu_file.read_text())["cpu_s"]
+    cpu_started = time.process_time()
+
+    def cpu_seconds() -> float:
+        """CPU time of the run so far, resumed parts included: on a shared machine wall time says little."""
+        return cpu_before + time.process_time() - cpu_started
 
     def provenance() -> dict:
         import stable_baselines3
 
-        return {"command": command, "seed": seed, "control_period": venv.get_attr("period", [0])[0], "steps": int(model.num_timesteps), "code_version": _code_version(),
+        return {"command": command, "seed": seed, "control_period": venv.get_attr("period", [0])[0],
+                "steps": int(model.num_timesteps),
+                "cpu_s": round(cpu_seconds(), 1), "code_version": _code_version(),
                 "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "library": f"stable-baselines3 {stable_baselines3.__version__}, torch {torch.__version__}",
                 "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.__dict__.items()}}
@@ -191,7 +212,7 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
         def evaluate(self, n: int) -> None:
             policy = export_policy(self.model, venv, scale=scale, provenance=provenance())
             result = evaluate_policy(policy)
-            result |= {"steps": n, "wall_s": time.perf_counter() - started}
+            result |= {"steps": n, "wall_s": time.perf_counter() - started, "cpu_s": cpu_seconds()}
             with open(out / "evaluations.jsonl", "a") as f:
                 f.write(json.dumps(result) + "\n")
             if result["score"] < self.best:
@@ -212,6 +233,7 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
         venv.save(str(checkpoints / f"ppo-{n}-vecnormalize.pkl"))
         shutil.copyfile(checkpoints / f"ppo-{n}.zip", latest)
         shutil.copyfile(checkpoints / f"ppo-{n}-vecnormalize.pkl", checkpoints / "latest-vecnormalize.pkl")
+        cpu_file.write_text(json.dumps({"cpu_s": cpu_seconds(), "steps": n}))
 
     hooks = Hooks()
     remaining = max(steps - done, 0)
