@@ -7,12 +7,12 @@ white-noise roll moment, applied the way ``sims.flight.fly`` applies them.
 
 * action: (4,) float32 in [-1, 1]: collective thrust and body rates, turned into U1..U4 by
   ``acnfc.baselines.rl.RateLoop`` (why this and not rotor thrusts: that module's docstring);
-* observation: (24,) float32, ``acnfc.baselines.rl.observe`` of the state the controller would see (noisy
+* observation: (21,) float32, ``acnfc.baselines.rl.observe`` of the state the controller would see (noisy
   when sensor noise is on): body-frame tracking errors, feed-forward acceleration, attitude, rates, the
-  previous action, the body-frame velocity;
+  previous action;
 * reward (``RewardWeights``, after each step, true state): exp(-|e_p| / position_scale)
-  + fine exp(-|e_p| / fine_scale) + velocity exp(-|e_v| / velocity_scale) - rate |w| - smoothness |a - a_prev|^2, and ``crash`` once at a
-  divergence. It is positive while flying, so ending an episode early never pays;
+  [+ fine exp(-|e_p| / fine_scale), off by default] + velocity exp(-|e_v| / velocity_scale) - rate |w|
+  - smoothness |a - a_prev|^2, and ``crash`` once at a divergence. It is positive while flying, so ending an episode early never pays;
 * termination: ``sims.flight.DivergenceLimits.check`` (the flight loop's test: tilt beyond 80 degrees,
   position error beyond 10 m, non-finite state) or a plant/command error; truncation at the episode's
   duration;
@@ -75,8 +75,9 @@ class RewardWeights:
     """The per-step reward (module docstring); scales in m and m/s, weights per unit."""
 
     position_scale: float = 0.5  # m: exp(-|e_p| / scale), slope 2 per m at zero error
-    position_fine: float = 0.5  # weight of a second, sharp term exp(-|e_p| / position_fine_scale)
-    position_fine_scale: float = 0.1  # m: slope 5 per m at zero error, for centimetre tracking
+    # Weight of an optional sharp term exp(-|e_p| / position_fine_scale); off in the shipped policy's training.
+    position_fine: float = 0.0
+    position_fine_scale: float = 0.1  # m
     velocity: float = 0.25  # weight of exp(-|e_v| / velocity_scale)
     velocity_scale: float = 1.0  # m/s
     rate: float = 0.005  # per rad/s of |w|: discourages spinning

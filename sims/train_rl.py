@@ -45,8 +45,8 @@ class PPOSettings:
     n_steps: int = 512  # steps per environment per rollout
     batch_size: int = 1024  # minibatch size
     n_epochs: int = 5
-    learning_rate: float = 3e-4  # at the start; decays linearly to final_learning_rate over the run
-    final_learning_rate: float = 3e-5
+    learning_rate: float = 3e-4  # at the start; changes linearly to final_learning_rate over the run
+    final_learning_rate: float = 3e-4  # constant by default (the shipped policy's training)
     gamma: float = 0.99  # 1 s horizon at 100 Hz
     gae_lambda: float = 0.95
     clip_range: float = 0.2
@@ -151,6 +151,7 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
                     policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0)
         done = 0
     started = time.perf_counter()
+    code_version = _code_version()  # now, at the start: the working tree may change while the run goes on
     cpu_before = 0.0
     cpu_file = out / "cpu_seconds.json"
     if resume and cpu_file.exists():
@@ -166,7 +167,7 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
 
         return {"command": command, "seed": seed, "control_period": venv.get_attr("period", [0])[0],
                 "steps": int(model.num_timesteps),
-                "cpu_s": round(cpu_seconds(), 1), "code_version": _code_version(),
+                "cpu_s": round(cpu_seconds(), 1), "code_version": code_version,
                 "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "library": f"stable-baselines3 {stable_baselines3.__version__}, torch {torch.__version__}",
                 "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.__dict__.items()}}

@@ -46,7 +46,7 @@ def test_check_env_passes_and_the_id_is_registered():
         # purpose, which check_env only warns about.
         warnings.filterwarnings("ignore", message=".*Box observation space (minimum|maximum) value.*")
         check_env(env.unwrapped, skip_render_check=True)
-    assert env.observation_space.shape == (24,) and env.action_space.shape == (4,)
+    assert env.observation_space.shape == (21,) and env.action_space.shape == (4,)
     obs, info = env.reset(seed=3)
     assert env.observation_space.contains(obs) and "task" in info
 
@@ -95,7 +95,6 @@ def test_observation_is_the_body_frame_error_table():
     np.testing.assert_allclose(obs[12:14], [math.sin(0.5 - 1.1), math.cos(0.5 - 1.1)], atol=1e-15)
     np.testing.assert_array_equal(obs[14:17], [0.4, -0.5, 0.6])
     np.testing.assert_array_equal(obs[17:21], previous)
-    np.testing.assert_allclose(obs[21:24], rotation.T @ state.velocity, atol=1e-12)
     far = Reference(position=(100.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0), acceleration=(0.0, 0.0, 0.0))
     clipped = observe(State.hover(), far, np.zeros(4), ActionScale(max_position_error=2.0))
     np.testing.assert_allclose(clipped[0:3], [2.0, 0.0, 0.0], atol=1e-12)
@@ -159,7 +158,7 @@ def test_vector_env_matches_single_envs():
         np.testing.assert_array_equal(obs[i], single)
     actions = np.zeros((3, 4), dtype=np.float32)
     obs, rewards, terminated, truncated, _ = vector.step(actions)
-    assert obs.shape == (3, 24) and rewards.shape == (3,)
+    assert obs.shape == (3, 21) and rewards.shape == (3,)
 
 
 def test_constructor_refuses_bad_arguments():

@@ -5,7 +5,7 @@ of the tracking task to a collective thrust and three body rates; a fixed propor
 the rates into the moments U2..U4 (Eq. 7's inputs). This module holds everything the controller and the
 training environment (``sims.gym``) must agree on, so that they cannot drift apart:
 
-* ``observe``: the (24,) observation, in the body frame (so the policy is independent of the heading):
+* ``observe``: the (21,) observation, in the body frame (so the policy is independent of the heading):
 
   ====  =========================================================================================
   0:3   R^T (p_ref - p), m, with its norm clipped to ``ActionScale.max_position_error``
@@ -15,7 +15,6 @@ training environment (``sims.gym``) must agree on, so that they cannot drift apa
   12:14 sin and cos of the yaw error psi_ref - psi
   14:17 body rates (p, q, r), rad/s
   17:21 the previous action (the policy sees what it asked for last period)
-  21:24 R^T v, m/s: the vehicle's own velocity (Eq. 4's drag grows with it; the errors alone hide it)
   ====  =========================================================================================
 
   R is Eq. 1's rotation Rz(psi) Ry(theta) Rx(phi) from the body to the inertial frame, z up.
@@ -54,7 +53,7 @@ from models.state import State
 __all__ = ["ACTION_SIZE", "DEFAULT_POLICY_PATH", "OBSERVATION_SIZE", "ActionScale", "MlpPolicy", "RLController",
            "RateLoop", "observe"]
 
-OBSERVATION_SIZE = 24
+OBSERVATION_SIZE = 21
 ACTION_SIZE = 4
 
 #: The shipped policy (trained by ``python -m sims.train_rl``; its provenance is inside the file).
@@ -100,7 +99,7 @@ def _clip_norm(x: float, y: float, z: float, limit: float) -> tuple[float, float
 
 def observe(state: State, reference: ReferenceLike, previous_action: np.ndarray | tuple[float, ...],
             scale: ActionScale = ActionScale()) -> np.ndarray:
-    """The (24,) float64 observation of the tracking task (table in the module docstring)."""
+    """The (21,) float64 observation of the tracking task (table in the module docstring)."""
     r11, r12, r13, r21, r22, r23, r31, r32, r33 = _rotation(state.phi, state.theta, state.psi)
     (xd, yd, zd), (vxd, vyd, vzd), (axd, ayd, azd) = reference.position, reference.velocity, reference.acceleration
     ex, ey, ez = _clip_norm(xd - state.x, yd - state.y, zd - state.z, scale.max_position_error)
@@ -115,8 +114,6 @@ def observe(state: State, reference: ReferenceLike, previous_action: np.ndarray 
         math.sin(yaw_error), math.cos(yaw_error),
         state.p, state.q, state.r,
         *(float(a) for a in previous_action),
-        r11 * state.vx + r21 * state.vy + r31 * state.vz, r12 * state.vx + r22 * state.vy + r32 * state.vz,
-        r13 * state.vx + r23 * state.vy + r33 * state.vz,
     ])
 
 
@@ -165,8 +162,8 @@ class MlpPolicy:
     after every layer but the last.
     """
 
-    obs_mean: np.ndarray  # (24,)
-    obs_var: np.ndarray  # (24,)
+    obs_mean: np.ndarray  # (21,)
+    obs_var: np.ndarray  # (21,)
     clip_obs: float  # the normalised observation is clipped to [-clip_obs, clip_obs]
     epsilon: float  # added to the variance before the square root
     weights: tuple[np.ndarray, ...]
@@ -194,12 +191,12 @@ class MlpPolicy:
                                                   for w, b in zip(self.weights, self.biases)))
 
     def normalise(self, observation: np.ndarray) -> np.ndarray:
-        """(..., 24) observations as the network sees them."""
+        """(..., 21) observations as the network sees them."""
         z = (observation - self.obs_mean) * self._inv_std
         return np.minimum(np.maximum(z, -self.clip_obs), self.clip_obs)
 
     def mean_action(self, observation: np.ndarray) -> np.ndarray:
-        """(..., 4) the network's output for (..., 24) raw observations, before clipping to [-1, 1]."""
+        """(..., 4) the network's output for (..., 21) raw observations, before clipping to [-1, 1]."""
         h = self.normalise(observation)
         *hidden, (w_out, b_out) = self._layers
         for w, b in hidden:
@@ -207,7 +204,7 @@ class MlpPolicy:
         return h @ w_out + b_out
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
-        """(..., 4) the action in [-1, 1] for (..., 24) raw observations."""
+        """(..., 4) the action in [-1, 1] for (..., 21) raw observations."""
         return np.minimum(np.maximum(self.mean_action(observation), -1.0), 1.0)
 
     def save(self, path: str | Path) -> None:
