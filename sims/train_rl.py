@@ -244,7 +244,12 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
     policy = export_policy(model, venv, scale=scale, provenance=provenance())
     policy.save(out / "policy.npz")
     if figure:
-        write_training_curve(out)
+        try:
+            write_training_curve(out)
+        except ModuleNotFoundError as error:
+            if error.name != "matplotlib":
+                raise
+            print("no training-curve.png: it needs matplotlib (pip install -e .[rl,plots])", file=sys.stderr)
     return policy
 
 
