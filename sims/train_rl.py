@@ -157,6 +157,11 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
     if resume and cpu_file.exists():
         cpu_before = json.loads(cpu_file.read_text())["cpu_s"]
     cpu_started = time.process_time()
+    # Every command that trained this run (a resumed run has several), for the provenance.
+    runs_file = out / "runs.json"
+    runs = json.loads(runs_file.read_text()) if resume and runs_file.exists() else []
+    runs.append({"command": command, "code_version": code_version, "from_steps": int(done)})
+    runs_file.write_text(json.dumps(runs, indent=1))
 
     def cpu_seconds() -> float:
         """CPU time of the run so far, resumed parts included: on a shared machine wall time says little."""
@@ -167,7 +172,7 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
 
         return {"command": command, "seed": seed, "control_period": venv.get_attr("period", [0])[0],
                 "steps": int(model.num_timesteps),
-                "cpu_s": round(cpu_seconds(), 1), "code_version": code_version,
+                "cpu_s": round(cpu_seconds(), 1), "code_version": code_version, "runs": runs,
                 "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "library": f"stable-baselines3 {stable_baselines3.__version__}, torch {torch.__version__}",
                 "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.__dict__.items()}}

@@ -85,6 +85,7 @@ def test_same_seed_trains_the_same_policy_and_resume_continues(short_run, tmp_pa
     resumed = train(tmp_path, steps=2 * SHORT_STEPS, seed=3, settings=SHORT, resume=True, eval_every=10**9,
                     checkpoint_every=10**9, progress=False, command="test", figure=False)
     assert resumed.provenance["steps"] == 2 * SHORT_STEPS
+    assert [run["from_steps"] for run in resumed.provenance["runs"]] == [0, SHORT_STEPS]
     assert not np.array_equal(resumed.weights[0], policy.weights[0])
 
 
