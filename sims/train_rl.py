@@ -272,6 +272,8 @@ def write_training_curve(out: Path) -> Path:
         returns = np.array([e["return"] for e in episodes])
         bins = (steps // 20_000) * 20_000
         centres = np.unique(bins)
+        if len(centres) > 1:
+            centres = centres[:-1]  # the last bin is still filling: its few episodes are not a mean
         top.plot(centres, [returns[bins == c].mean() for c in centres])
     top.set_ylabel("episode return (mean per 20k steps)")
     top.grid(True, alpha=0.3)
