@@ -80,6 +80,22 @@ def test_steps_are_exactly_the_plant_driven_by_the_rate_loop():
         np.testing.assert_array_equal(env.plant.state_vector(), plant.state_vector())
 
 
+def test_control_delay_holds_hover_then_flies_the_commands_late_as_the_flight_loop_does():
+    delay = 2
+    env = QuadrotorTrackingEnv(trajectory=Hover(), realism=Realism(control_delay=delay), duration=1.0)
+    env.reset(seed=0)
+    plant = QuadrotorPlant()
+    plant.reset(State.hover())
+    loop = RateLoop(PARAMS, control_period=plant.control_period)
+    actions = np.random.default_rng(2).uniform(-0.5, 0.5, (20, 4)).astype(np.float32)
+    sent = []
+    for k, action in enumerate(actions):
+        sent.append(loop.controls(action.astype(float), plant.state))
+        env.step(action)
+        plant.step_controls((PARAMS.hover_thrust, 0.0, 0.0, 0.0) if k < delay else sent[k - delay])
+        np.testing.assert_array_equal(env.plant.state_vector(), plant.state_vector())
+
+
 def test_observation_is_the_body_frame_error_table():
     """observe() against scipy's rotation: R = Rz(psi) Ry(theta) Rx(phi) (Eq. 1), errors as R^T e."""
     state = State(1.0, -2.0, 0.5, 0.3, -0.1, 0.2, 0.2, -0.3, 1.1, 0.4, -0.5, 0.6)
