@@ -215,6 +215,7 @@ class TrainingTasks:
     figure_eight: float = 0.15
     path: float = 0.2
     max_speed: float = 6.0  # m/s, largest reference speed drawn (Eq. 20's spiral: 5.1 m/s)
+    max_radius: float = 10.0  # m, largest circle or spiral radius drawn (Eq. 20's: 10 m)
     start_spread: float = 1.0  # scale of the hover recoveries' initial offsets (0: start on the point)
 
     def __call__(self, rng: np.random.Generator) -> Task:
@@ -233,7 +234,7 @@ class TrainingTasks:
                           yaw + float(rng.uniform(-0.5, 0.5)) * s, *rates)
             return Task(Hover(point, yaw), start, "hover")
         if kind == 1:
-            radius = float(rng.uniform(0.5, 10.0))
+            radius = float(rng.uniform(0.5, self.max_radius))
             rate = float(rng.uniform(0.2, min(1.6, self.max_speed / radius)))
             rate *= 1.0 if rng.random() < 0.5 else -1.0
             climb = float(rng.uniform(-1.0, 1.2)) if rng.random() < 0.7 else 0.0

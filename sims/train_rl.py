@@ -18,6 +18,7 @@ Exit status: 0 done, 2 bad arguments. Needs the ``rl`` extra (``pip install -e .
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import json
 import math
@@ -32,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from acnfc.baselines.rl import ActionScale, MlpPolicy, RLController
-from sims.cli import ArgumentParser, positive_int, run_main
+from sims.cli import ArgumentParser, positive_float, positive_int, run_main
 
 __all__ = ["PPOSettings", "build_parser", "evaluate_policy", "export_policy", "main", "train"]
 
@@ -115,8 +116,12 @@ def evaluate_policy(policy: MlpPolicy) -> dict:
 
 def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettings(), resume: bool = False,
           eval_every: int = 200_000, checkpoint_every: int = 200_000, progress: bool = True,
-          command: str = "", figure: bool = True) -> MlpPolicy:
-    """Trains (or resumes) PPO until ``steps`` environment steps in all; returns the exported numpy policy."""
+          command: str = "", figure: bool = True, tasks=None) -> MlpPolicy:
+    """Trains (or resumes) PPO until ``steps`` environment steps in all; returns the exported numpy policy.
+
+    ``tasks``: the training distribution (default ``sims.gym.TrainingTasks()``); a resumed run may widen it
+    (a curriculum).
+    """
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
@@ -130,7 +135,8 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
     checkpoints = out / "checkpoints"
     checkpoints.mkdir(exist_ok=True)
     scale = ActionScale()
-    env_kwargs = {"duration": settings.episode_duration, "scale": scale, "render_mode": None}
+    tasks = tasks if tasks is not None else quad_gym.TrainingTasks()
+    env_kwargs = {"task": tasks, "duration": settings.episode_duration, "scale": scale, "render_mode": None}
     venv = make_vec_env(quad_gym.ENV_ID, n_envs=settings.n_envs, seed=seed, env_kwargs=env_kwargs)
     latest = checkpoints / "latest.zip"
     if resume and latest.exists():
@@ -175,7 +181,8 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
                 "cpu_s": round(cpu_seconds(), 1), "code_version": code_version, "runs": runs,
                 "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "library": f"stable-baselines3 {stable_baselines3.__version__}, torch {torch.__version__}",
-                "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.__dict__.items()}}
+                "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.__dict__.items()},
+                "tasks": dataclasses.asdict(tasks)}
 
     class Hooks(BaseCallback):
         def __init__(self) -> None:
@@ -309,6 +316,10 @@ def build_parser() -> ArgumentParser:
                         help=f"environments in the one process (default {PPOSettings.n_envs})")
     parser.add_argument("--eval-every", type=positive_int, default=200_000, help="steps between evaluations")
     parser.add_argument("--checkpoint-every", type=positive_int, default=200_000, help="steps between checkpoints")
+    parser.add_argument("--max-speed", type=positive_float, default=None,
+                        help="largest reference speed of the training tasks, m/s (default TrainingTasks': 6)")
+    parser.add_argument("--max-radius", type=positive_float, default=None,
+                        help="largest circle/spiral radius of the training tasks, m (default TrainingTasks': 10)")
     parser.add_argument("--export", type=Path, default=None, help="also write the final numpy policy here")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
@@ -323,10 +334,15 @@ def main(argv: list[str] | None = None) -> int:
     except ModuleNotFoundError:
         parser.error("training needs Stable-Baselines3: pip install -e .[rl]")
     settings = PPOSettings(n_envs=args.n_envs)
+    from sims.gym import TrainingTasks
+
+    defaults = TrainingTasks()
+    tasks = TrainingTasks(max_speed=args.max_speed if args.max_speed is not None else defaults.max_speed,
+                          max_radius=args.max_radius if args.max_radius is not None else defaults.max_radius)
     command = "python -m sims.train_rl " + " ".join(sys.argv[1:] if argv is None else argv)
     policy = train(args.out, steps=args.steps, seed=args.seed, settings=settings, resume=args.resume,
                    eval_every=args.eval_every, checkpoint_every=args.checkpoint_every,
-                   progress=not args.no_progress and sys.stderr.isatty(), command=command)
+                   progress=not args.no_progress and sys.stderr.isatty(), command=command, tasks=tasks)
     result = evaluate_policy(policy)
     for name, row in result["tasks"].items():
         print(f"{name:24s} {'completed' if row['completed'] else 'DIVERGED ':9s} RMSE {row['rmse_m']:.4f} m")
