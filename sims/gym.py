@@ -12,7 +12,8 @@ white-noise roll moment, applied the way ``sims.flight.fly`` applies them.
   previous action;
 * reward (``RewardWeights``, after each step, true state): exp(-|e_p| / position_scale)
   [+ fine exp(-|e_p| / fine_scale), off by default] + velocity exp(-|e_v| / velocity_scale) - rate |w|
-  - smoothness |a - a_prev|^2, and ``crash`` once at a divergence. It is positive while flying, so ending an episode early never pays;
+  - smoothness |a - a_prev|^2 [- tilt max(0, max(|phi|, |theta|) - tilt_free), off by default], and
+  ``crash`` once at a divergence. It is positive while flying, so ending an episode early never pays;
 * termination: ``sims.flight.DivergenceLimits.check`` (the flight loop's test: tilt beyond 80 degrees,
   position error beyond 10 m, non-finite state) or a plant/command error; truncation at the episode's
   duration;
@@ -83,12 +84,16 @@ class RewardWeights:
     rate: float = 0.005  # per rad/s of |w|: discourages spinning
     smoothness: float = 0.05  # per unit^2 of |a - a_prev|^2: discourages bang-bang commands
     crash: float = -10.0  # once, at a divergence
+    # Per rad of roll or pitch beyond tilt_free (the larger of the two): keeps the catch-up away from the
+    # 80 degree divergence limit. 0 (off) in the first stages of the shipped policy's training.
+    tilt: float = 0.0
+    tilt_free: float = math.radians(50.0)  # rad
 
     def __post_init__(self) -> None:
         for name in ("position_scale", "position_fine_scale", "velocity_scale"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
                 raise ValueError(f"RewardWeights.{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("position_fine", "velocity", "rate", "smoothness"):
+        for name in ("position_fine", "velocity", "rate", "smoothness", "tilt", "tilt_free"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0.0):
                 raise ValueError(f"RewardWeights.{name} must be >= 0, got {getattr(self, name)!r}")
         if not (math.isfinite(self.crash) and self.crash <= 0.0):
@@ -395,7 +400,8 @@ class QuadrotorTrackingEnv(gymnasium.Env):
         return (math.exp(-position_error / w.position_scale)
                 + w.position_fine * math.exp(-position_error / w.position_fine_scale)
                 + w.velocity * math.exp(-velocity_error / w.velocity_scale)
-                - w.rate * rate - w.smoothness * float(change @ change))
+                - w.rate * rate - w.smoothness * float(change @ change)
+                - w.tilt * max(0.0, max(abs(state.phi), abs(state.theta)) - w.tilt_free))
 
 
 def make_vector_env(num_envs: int, **kwargs: Any) -> gymnasium.vector.SyncVectorEnv:

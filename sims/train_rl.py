@@ -116,11 +116,11 @@ def evaluate_policy(policy: MlpPolicy) -> dict:
 
 def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettings(), resume: bool = False,
           eval_every: int = 200_000, checkpoint_every: int = 200_000, progress: bool = True,
-          command: str = "", figure: bool = True, tasks=None) -> MlpPolicy:
+          command: str = "", figure: bool = True, tasks=None, reward=None) -> MlpPolicy:
     """Trains (or resumes) PPO until ``steps`` environment steps in all; returns the exported numpy policy.
 
-    ``tasks``: the training distribution (default ``sims.gym.TrainingTasks()``); a resumed run may widen it
-    (a curriculum).
+    ``tasks``: the training distribution (default ``sims.gym.TrainingTasks()``) and ``reward`` the reward's
+    weights (default ``sims.gym.RewardWeights()``); a resumed run may change both (a curriculum).
     """
     import torch
     from stable_baselines3 import PPO
@@ -136,7 +136,9 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
     checkpoints.mkdir(exist_ok=True)
     scale = ActionScale()
     tasks = tasks if tasks is not None else quad_gym.TrainingTasks()
-    env_kwargs = {"task": tasks, "duration": settings.episode_duration, "scale": scale, "render_mode": None}
+    reward = reward if reward is not None else quad_gym.RewardWeights()
+    env_kwargs = {"task": tasks, "reward": reward, "duration": settings.episode_duration, "scale": scale,
+                  "render_mode": None}
     venv = make_vec_env(quad_gym.ENV_ID, n_envs=settings.n_envs, seed=seed, env_kwargs=env_kwargs)
     latest = checkpoints / "latest.zip"
     if resume and latest.exists():
@@ -182,7 +184,7 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
                 "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "library": f"stable-baselines3 {stable_baselines3.__version__}, torch {torch.__version__}",
                 "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.__dict__.items()},
-                "tasks": dataclasses.asdict(tasks)}
+                "tasks": dataclasses.asdict(tasks), "reward": dataclasses.asdict(reward)}
 
     class Hooks(BaseCallback):
         def __init__(self) -> None:
@@ -320,6 +322,8 @@ def build_parser() -> ArgumentParser:
                         help="largest reference speed of the training tasks, m/s (default TrainingTasks': 6)")
     parser.add_argument("--max-radius", type=positive_float, default=None,
                         help="largest circle/spiral radius of the training tasks, m (default TrainingTasks': 10)")
+    parser.add_argument("--tilt-penalty", type=positive_float, default=None,
+                        help="reward penalty per rad of tilt beyond 50 degrees (default RewardWeights': 0, off)")
     parser.add_argument("--export", type=Path, default=None, help="also write the final numpy policy here")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
@@ -334,7 +338,7 @@ def main(argv: list[str] | None = None) -> int:
     except ModuleNotFoundError:
         parser.error("training needs Stable-Baselines3: pip install -e .[rl]")
     settings = PPOSettings(n_envs=args.n_envs)
-    from sims.gym import TrainingTasks
+    from sims.gym import RewardWeights, TrainingTasks
 
     defaults = TrainingTasks()
     tasks = TrainingTasks(max_speed=args.max_speed if args.max_speed is not None else defaults.max_speed,
@@ -342,7 +346,8 @@ def main(argv: list[str] | None = None) -> int:
     command = "python -m sims.train_rl " + " ".join(sys.argv[1:] if argv is None else argv)
     policy = train(args.out, steps=args.steps, seed=args.seed, settings=settings, resume=args.resume,
                    eval_every=args.eval_every, checkpoint_every=args.checkpoint_every,
-                   progress=not args.no_progress and sys.stderr.isatty(), command=command, tasks=tasks)
+                   progress=not args.no_progress and sys.stderr.isatty(), command=command, tasks=tasks,
+                   reward=RewardWeights(tilt=args.tilt_penalty) if args.tilt_penalty is not None else None)
     result = evaluate_policy(policy)
     for name, row in result["tasks"].items():
         print(f"{name:24s} {'completed' if row['completed'] else 'DIVERGED ':9s} RMSE {row['rmse_m']:.4f} m")
