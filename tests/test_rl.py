@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 
@@ -18,9 +19,11 @@ from sims.plant import QuadrotorPlant
 from sims.result import Outcome
 from sims.trajectory import Spiral
 
-sb3 = pytest.importorskip("stable_baselines3", reason="the rl extra (pip install -e .[rl]) is not installed")
+from sims.train_rl import PPOSettings, evaluate_policy, main, train
 
-from sims.train_rl import PPOSettings, evaluate_policy, export_policy, main, train  # noqa: E402
+#: Training needs the rl extra; flying the shipped policy (the tests at the end) needs only numpy.
+needs_sb3 = pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
+                               reason="the rl extra (pip install -e .[rl]) is not installed")
 
 #: A PPO run of a few thousand steps: 2 environments x 1024 steps per rollout, two rollouts.
 SHORT = PPOSettings(n_envs=2, n_steps=1024, batch_size=512, n_epochs=2, episode_duration=2.0)
@@ -52,6 +55,7 @@ def _torch_mean_action(out, observations: np.ndarray) -> np.ndarray:
         return distribution.distribution.mean.numpy().astype(np.float64)
 
 
+@needs_sb3
 def test_numpy_forward_pass_equals_stable_baselines3(short_run):
     out, policy = short_run
     observations = np.random.default_rng(0).normal(0.0, 2.0, (256, OBSERVATION_SIZE)).astype(np.float32)
@@ -60,6 +64,7 @@ def test_numpy_forward_pass_equals_stable_baselines3(short_run):
     np.testing.assert_allclose(policy.mean_action(observations.astype(np.float64)), expected, rtol=0, atol=1e-6)
 
 
+@needs_sb3
 def test_short_training_run_writes_everything_with_provenance(short_run):
     out, policy = short_run
     for name in ("policy.npz", "training-curve.png", "episodes.jsonl", "checkpoints/latest.zip",
@@ -76,6 +81,7 @@ def test_short_training_run_writes_everything_with_provenance(short_run):
     assert np.all(policy.obs_var != 1.0) and np.any(policy.obs_mean != 0.0)
 
 
+@needs_sb3
 def test_same_seed_trains_the_same_policy_and_resume_continues(short_run, tmp_path):
     out, policy = short_run
     again = train(tmp_path, steps=SHORT_STEPS, seed=3, settings=SHORT, eval_every=10**9, checkpoint_every=10**9,
@@ -89,6 +95,7 @@ def test_same_seed_trains_the_same_policy_and_resume_continues(short_run, tmp_pa
     assert not np.array_equal(resumed.weights[0], policy.weights[0])
 
 
+@needs_sb3
 def test_cli_refuses_bad_arguments(capsys):
     with pytest.raises(SystemExit) as info:
         main(["--steps", "0"])
