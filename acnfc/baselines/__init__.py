@@ -1,4 +1,4 @@
-"""Baseline controllers flown on the same plant as the ACNFC: PID, geometric SE(3), linear MPC, L1, INDI.
+"""Baseline controllers flown on the same plant as the ACNFC: PID, geometric SE(3), linear MPC, L1, INDI, RL (PPO).
 
 Every baseline implements ``acnfc.interface.Controller``; ``make_baseline(name)`` builds one by name.
 """
@@ -22,6 +22,7 @@ class Baseline(enum.Enum):
     MPC = "mpc"  # linear MPC about hover, rotor limits exact (DAQP)
     L1 = "l1"  # L1-adaptive augmentation of the geometric controller (L1Quad)
     INDI = "indi"  # incremental nonlinear dynamic inversion (Smeur et al.; Tal and Karaman)
+    RL = "rl"  # a PPO policy (Stable-Baselines3) flown in plain numpy (docs/rl.md)
 
 
 #: Names accepted by ``make_baseline`` (and by ``python -m sims.spiral --controller``).
@@ -55,6 +56,9 @@ def make_baseline(name: str | Baseline, *, params: QuadrotorParams | None = None
     if name == "indi":
         from acnfc.baselines.indi import INDIController
         return INDIController(params, control_period=control_period)
+    if name == "rl":
+        from acnfc.baselines.rl import RLController
+        return RLController(params, control_period=control_period)
     try:
         from acnfc.baselines.mpc import LinearMPC
     except ModuleNotFoundError as error:
