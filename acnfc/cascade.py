@@ -270,7 +270,9 @@ class CascadeOptions:
     def flight(cls) -> CascadeOptions:
         """The preset to fly (docs/robust.md): the reproduction default plus every robust switch on.
 
-        Angle outputs for x/y and torque for the attitude loops as in the default; the x/y commands rotated
+        Angle outputs for x/y and torque for the attitude loops as in the default; tilt references limited
+        to 45 deg, the baselines' limit (PX4's MPC_TILTMAX_AIR; at the default 1 rad, 2 of 10 spiral flights
+        with every effect combined diverged in the first 1.4 s, at 0.9 rad none); the x/y commands rotated
         into the yaw frame (a gust or a saturated start can turn the vehicle: measured, without it 1 of 20
         combined-effect spiral flights diverged after the yaw reached -2.7 rad); acceleration feed-forward
         and the jerk's tilt rate; e_dot of the attitude loops from the gyros and the attitude reference's
@@ -280,7 +282,7 @@ class CascadeOptions:
         adaptation frozen while the commanded U1..U4 would saturate a rotor.
         """
         return cls(
-            yaw_rotation=True, reference_feedforward=True, jerk_feedforward=True, attitude_reference_filter=0.2,
+            tilt_limit=math.radians(45.0), yaw_rotation=True, reference_feedforward=True, jerk_feedforward=True, attitude_reference_filter=0.2,
             gains=LoopGains.for_delay(attitude_reference_filter=0.2), leakage=0.2, critic_dead_zone=2.0,
             consequent_bound=0.5, normalised_learning=True, saturation_freeze=True,
         )

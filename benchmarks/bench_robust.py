@@ -213,7 +213,7 @@ def _stream(seed: int, effect: int) -> np.random.Generator:
 # ----------------------------------------------------------------------------------------------- controllers
 #: The flight preset's switches, in the order the ablation turns them off (one at a time).
 ABLATION_SWITCHES: tuple[str, ...] = (
-    "yaw_rotation", "reference_feedforward", "jerk_feedforward", "attitude_reference_filter", "gains", "leakage",
+    "tilt_limit", "yaw_rotation", "reference_feedforward", "jerk_feedforward", "attitude_reference_filter", "gains", "leakage",
     "critic_dead_zone", "consequent_bound", "normalised_learning", "saturation_freeze",
 )
 

@@ -17,7 +17,7 @@ from acnfc.tables import LEARNING_RATES, Axis
 from models.state import State
 from sims.trajectory import Reference
 
-ROBUST_FIELDS = ("yaw_rotation", "reference_feedforward", "jerk_feedforward", "attitude_reference_filter", "gains", "leakage",
+ROBUST_FIELDS = ("tilt_limit", "yaw_rotation", "reference_feedforward", "jerk_feedforward", "attitude_reference_filter", "gains", "leakage",
                  "critic_dead_zone", "consequent_bound", "normalised_learning", "saturation_freeze")
 
 

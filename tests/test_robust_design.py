@@ -144,9 +144,9 @@ def test_two_periods_of_delay_do_not_topple_any_controller(name, build, plant):
     """3 s of Eq. 20's spiral from rest (5.1 m/s behind at t = 0) with every command 20 ms late."""
     result = fly(plant, build(), Spiral(), duration=3.0, control_delay=2)
     assert result.outcome is Outcome.COMPLETED, result.message
-    assert np.abs(result.state[:, 6:8]).max() < math.radians(60.0)  # measured 0.2-0.8 rad
+    assert np.abs(result.state[:, 6:8]).max() < math.radians(60.0)  # measured 0.69-0.99 rad (ACNFC limit: 1 rad)
     error = np.linalg.norm(result.position_error, axis=1)
-    assert error[-50:].max() < 1.5  # m, catching up on the spiral; measured 0.3-1.1
+    assert error[-50:].max() < 1.5  # m, still catching up on the spiral at 3 s; measured 0.03-0.72
 
 
 @pytest.mark.parametrize("build", [lambda: CascadedPID(gains=PIDGains.derive(PARAMS, T)),
