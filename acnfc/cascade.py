@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from acnfc import _fused
 from acnfc.controller import ACNFC, PDSeed, make_critic
 from acnfc.critics import Critic, MamdaniOptions
 from acnfc.interface import Command, LearningDiagnostics, ReferenceLike
@@ -247,6 +248,9 @@ class ACNFCCascade:
                 axis=axis,
             )
         self._ordered = tuple(self.loops[axis] for axis in _AXES)
+        # The whole period as one compiled call (acnfc/_fused.py) when the kernel implements every option;
+        # None: the interpreted path below, which stays the reference the fused kernel is tested against.
+        self._fused: _fused.FusedCascade | None = _fused.build(self)
         self.reset()
 
     def reset(self) -> None:
@@ -255,9 +259,13 @@ class ACNFCCascade:
             loop.reset()
         self._previous_error: list[float] | None = None  # x, y, z, phi, theta, psi at the last step
         self._previous_attitude_reference: tuple[float, float, float] | None = None
+        if self._fused is not None:
+            self._fused.reset()
 
     def step(self, t: float, state: State, reference: ReferenceLike) -> Command:
         """One control period of Fig. 2: position loops, then attitude loops; returns U1..U4."""
+        if self._fused is not None:  # the same operations compiled into one call (acnfc/_fused.py)
+            return self._fused.step(t, state, reference)
         # This runs every 10 ms of flight: the options are read once into locals, and the arithmetic is
         # plain floats (benchmarks/bench_spiral.py measures the whole loop).
         o, p = self.options, self.params

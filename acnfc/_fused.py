@@ -1,0 +1,356 @@
+"""One compiled call for a whole control period of ``ACNFCCascade``: the six ACNFCs and the glue of Fig. 2.
+
+``ACNFCCascade.step`` interpreted costs six kernel calls plus some 60 lines of float arithmetic in Python
+every 10 ms of flight; this module does the same operations, in the same order, inside one numba function
+(``cascade_step``), so a period costs one dispatch. The interpreted path in ``cascade.py`` stays the
+reference: ``tests/test_acnfc_fused.py`` checks that both give the same commands, diagnostics and learned
+consequents bit for bit for every option set the kernel supports.
+
+What the kernel supports (``supports``): every field of today's ``CascadeOptions`` with every value of its
+Enums (so the reproduction default, ``literal()`` and ``robust()``), PD and fuzzy critics with any
+``MamdaniOptions``. A field the kernel does not know (added to ``CascadeOptions`` later) is supported only at
+its default value, an Enum member it does not know not at all; without numba (or with NUMBA_DISABLE_JIT=1)
+nothing is. In all those cases ``build`` returns None and the cascade runs its interpreted path.
+
+State: the learned consequents and the firing strengths stay in each loop's own buffers (``ACNFC._w``,
+``ACNFC._firing``), which the kernel updates in place, and each loop's ``_last`` is set as ``ACNFC.step``
+sets it, so ``loop.consequents``, ``loop.diagnostics`` and ``loop.learning_signals()`` read the same values
+on both paths. The cascade's memory (previous errors, previous attitude reference) lives in ``memory``.
+When a loop would raise (non-finite input, no rule fires), the kernel stops before touching that loop and
+the Python side calls the loop's own ``step`` with the same inputs, which raises the interpreted path's error.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+from dataclasses import MISSING, fields
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from acnfc import _fastpath
+from acnfc.interface import Command, LearningDiagnostics
+from models.analytic import STATE_NAMES
+
+if TYPE_CHECKING:
+    from acnfc.cascade import ACNFCCascade, CascadeOptions
+    from models.state import State
+
+__all__ = ["FusedCascade", "build", "cascade_step", "supports"]
+
+_jit = _fastpath._jit
+
+# Columns of the per-loop integer table.
+_N_ERROR, _N_RATE, _MF_START, _FUZZY, _PARAMS_START, _PARAMS_STOP, _LAYOUT_START, _LAYOUT_STOP = range(8)
+_SCRATCH_START, _SCRATCH_STOP, _RATES_START, _BREAKS_START, _N_BREAKS, _UPDATE_FIRST, _MU_START = range(8, 15)
+_N_INT = 15
+# Columns of the per-loop float table.
+_K1, _K2, _KAPPA, _SIGN, _OUTPUT_SCALE = range(5)
+_N_FLOAT = 5
+# The cascade's constants (floats) and switches (ints).
+_DT, _GRAVITY, _MASS, _INERTIA_X, _INERTIA_Y, _INERTIA_Z, _TILT_LIMIT, _TILT_FLOOR = range(8)
+(_POSITION_ACCELERATION, _THRUST_ACCELERATION, _ATTITUDE_ACCELERATION, _YAW_ROTATION, _FEEDFORWARD,
+ _FINITE_DIFFERENCE, _HAS_TILT_LIMIT) = range(7)
+# memory: previous e of x, y, z, phi, theta, psi (NaN: none yet), previous phi_d, theta_d, psi_d, and 1.0
+# once there is a previous attitude reference.
+_MEMORY = 10
+# out: U1..U4, phi_d, theta_d, psi_d, then per loop (e, e_dot, r, eta, effort, consequent norm).
+_LOOP_OUT = 7
+_OUT = _LOOP_OUT + 6 * 6
+
+
+@_jit
+def _loop(i: int, t: float, e: float, e_dot: float, ints: Any, floats: Any, mf: Any, params: Any, layout: Any,
+          rates: Any, breaks: Any, scratch: Any, w: Any, firing: Any, out: Any) -> bool:
+    """``ACNFC.step`` of loop ``i`` (critic, Eq. 18 gain, ``tsk_step``); False, with nothing changed, where
+    ``ACNFC.step`` would raise. Writes e, e_dot, r, eta and the effort to ``out``."""
+    base = _LOOP_OUT + 6 * i
+    out[base] = e
+    out[base + 1] = e_dot
+    if not (math.isfinite(t) and math.isfinite(e) and math.isfinite(e_dot)):
+        return False
+    # bisect.bisect_right(breakpoints_s, t) over strictly increasing breakpoints.
+    n_breaks = ints[i, _N_BREAKS]
+    start = ints[i, _BREAKS_START]
+    interval = 0
+    while interval < n_breaks and breaks[start + interval] <= t:
+        interval += 1
+    eta = rates[ints[i, _RATES_START] + interval]
+    if ints[i, _FUZZY] != 0:
+        r = _fastpath.fuzzy_critic_signal(
+            e, e_dot, params[ints[i, _PARAMS_START]:ints[i, _PARAMS_STOP]],
+            layout[ints[i, _LAYOUT_START]:ints[i, _LAYOUT_STOP]],
+            scratch[ints[i, _SCRATCH_START]:ints[i, _SCRATCH_STOP]])
+        if r != r:
+            return False
+    else:
+        r = floats[i, _K1] * e + floats[i, _K2] * e_dot
+    gain = floats[i, _SIGN] * eta * floats[i, _KAPPA] * r
+    n_error = ints[i, _N_ERROR]
+    n_rate = ints[i, _N_RATE]
+    mf_start = ints[i, _MF_START]
+    mu_start = ints[i, _MU_START]
+    f = _fastpath.tsk_step(e, e_dot, gain, ints[i, _UPDATE_FIRST] != 0,
+                           mf[mf_start:mf_start + 3 * (n_error + n_rate)], n_error, n_rate, w, firing,
+                           scratch[mu_start:mu_start + n_error + n_rate])
+    if f != f:
+        return False
+    out[base + 2] = r
+    out[base + 3] = eta
+    out[base + 4] = floats[i, _OUTPUT_SCALE] * f
+    return True
+
+
+@_jit
+def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints: Any, floats: Any, mf: Any,
+                 params: Any, layout: Any, rates: Any, breaks: Any, scratch: Any, ws: Any, firings: Any,
+                 memory: Any, out: Any) -> int:
+    """One control period of ``ACNFCCascade.step`` (Fig. 2), the same operations in the same order.
+
+    Args:
+      t: s. s: (12,) state in ``STATE_NAMES`` order. ref: (11,) position, velocity, acceleration, yaw, yaw
+        rate of the reference. constants, switches: the cascade's options and vehicle (see the module's
+        column names). ints, floats: (6, ...) per-loop tables. mf, params, layout, rates, breaks: the loops'
+        MF encodings, critic parameters and layouts, learning-rate schedules, concatenated. scratch: work
+        space. ws, firings: the six loops' consequent and firing-strength buffers (updated in place).
+      memory: (10,) the cascade's memory (updated). out: (43,) results (see ``_OUT``).
+
+    Returns:
+      -1, or the index of the loop whose ``ACNFC.step`` would raise (the loops before it have stepped).
+    """
+    dt = constants[_DT]
+    g = constants[_GRAVITY]
+    xd, yd, zd, vxd, vyd, vzd, axd, ayd, azd = ref[0], ref[1], ref[2], ref[3], ref[4], ref[5], ref[6], ref[7], ref[8]
+    ex, ey, ez = xd - s[0], yd - s[1], zd - s[2]
+    finite_difference = switches[_FINITE_DIFFERENCE] != 0
+    if finite_difference:
+        ex_dot = _difference(ex, 0, dt, memory)
+        ey_dot = _difference(ey, 1, dt, memory)
+        ez_dot = _difference(ez, 2, dt, memory)
+    else:
+        ex_dot, ey_dot, ez_dot = vxd - s[3], vyd - s[4], vzd - s[5]
+
+    if not _loop(0, t, ex, ex_dot, ints, floats, mf, params, layout, rates, breaks, scratch, ws[0], firings[0], out):
+        return 0
+    fx = out[_LOOP_OUT + 4]
+    if not _loop(1, t, ey, ey_dot, ints, floats, mf, params, layout, rates, breaks, scratch, ws[1], firings[1], out):
+        return 1
+    fy = out[_LOOP_OUT + 6 + 4]
+    if not _loop(2, t, ez, ez_dot, ints, floats, mf, params, layout, rates, breaks, scratch, ws[2], firings[2], out):
+        return 2
+    fz = out[_LOOP_OUT + 12 + 4]
+
+    feedforward = switches[_FEEDFORWARD] != 0
+    if switches[_POSITION_ACCELERATION] != 0:
+        if feedforward:
+            fx, fy = fx + axd, fy + ayd
+        theta_d, phi_d = fx / g, -fy / g
+    else:
+        theta_d, phi_d = fx, fy
+        if feedforward:
+            theta_d, phi_d = theta_d + axd / g, phi_d - ayd / g
+    if switches[_YAW_ROTATION] != 0:
+        c, sn = math.cos(s[8]), math.sin(s[8])
+        theta_d, phi_d = theta_d * c - phi_d * sn, theta_d * sn + phi_d * c
+    if switches[_HAS_TILT_LIMIT] != 0:
+        limit = constants[_TILT_LIMIT]
+        theta_d = -limit if theta_d < -limit else (limit if theta_d > limit else theta_d)
+        phi_d = -limit if phi_d < -limit else (limit if phi_d > limit else phi_d)
+    psi_d = ref[9]
+
+    phi, theta = s[6], s[7]
+    cphi, sphi, ctheta = math.cos(phi), math.sin(phi), math.cos(theta)
+    mass = constants[_MASS]
+    if switches[_THRUST_ACCELERATION] != 0:
+        if feedforward:
+            fz += azd
+        tilt = cphi * ctheta
+        floor = constants[_TILT_FLOOR]
+        u1 = mass * (g + fz) / (tilt if tilt > floor else floor)
+    else:
+        u1 = fz + (mass * azd if feedforward else 0.0)
+
+    e_phi, e_theta, e_psi = phi_d - phi, theta_d - theta, psi_d - s[8]
+    if finite_difference:
+        e_phi_dot = _difference(e_phi, 3, dt, memory)
+        e_theta_dot = _difference(e_theta, 4, dt, memory)
+        e_psi_dot = _difference(e_psi, 5, dt, memory)
+    else:
+        q, r = s[10], s[11]
+        ttheta = math.tan(theta)
+        yaw_rate = ref[10]
+        if memory[9] == 0.0:
+            phi_d_rate = theta_d_rate = 0.0
+        else:
+            phi_d_rate, theta_d_rate = (phi_d - memory[6]) / dt, (theta_d - memory[7]) / dt
+        e_phi_dot = phi_d_rate - (s[9] + sphi * ttheta * q + cphi * ttheta * r)
+        e_theta_dot = theta_d_rate - (cphi * q - sphi * r)
+        e_psi_dot = yaw_rate - (sphi * q + cphi * r) / ctheta
+    memory[6], memory[7], memory[8], memory[9] = phi_d, theta_d, psi_d, 1.0
+    out[4], out[5], out[6] = phi_d, theta_d, psi_d
+    out[0] = u1
+
+    if not _loop(3, t, e_phi, e_phi_dot, ints, floats, mf, params, layout, rates, breaks, scratch, ws[3],
+                 firings[3], out):
+        return 3
+    if not _loop(4, t, e_theta, e_theta_dot, ints, floats, mf, params, layout, rates, breaks, scratch, ws[4],
+                 firings[4], out):
+        return 4
+    if not _loop(5, t, e_psi, e_psi_dot, ints, floats, mf, params, layout, rates, breaks, scratch, ws[5],
+                 firings[5], out):
+        return 5
+    u2, u3, u4 = out[_LOOP_OUT + 18 + 4], out[_LOOP_OUT + 24 + 4], out[_LOOP_OUT + 30 + 4]
+    if switches[_ATTITUDE_ACCELERATION] != 0:
+        u2, u3, u4 = constants[_INERTIA_X] * u2, constants[_INERTIA_Y] * u3, constants[_INERTIA_Z] * u4
+    out[1], out[2], out[3] = u2, u3, u4
+    for i in range(6):
+        w = ws[i]
+        out[_LOOP_OUT + 6 * i + 5] = math.sqrt(_fastpath.squared_norm(w, len(w)))
+    return -1
+
+
+@_jit
+def _difference(e: float, index: int, dt: float, memory: Any) -> float:
+    """``ACNFCCascade._differences`` for one error: (e - e_before) / dt, 0 without an earlier e."""
+    before = memory[index]
+    memory[index] = e
+    return 0.0 if before != before else (e - before) / dt
+
+
+def supports(options: CascadeOptions) -> bool:
+    """Whether ``cascade_step`` implements every field of ``options`` (see the module docstring)."""
+    from acnfc.cascade import AttitudeOutput, ErrorRate, PositionOutput, Seed, ThrustOutput, YJacobian
+    from acnfc.critics import Aggregation, Defuzzification, FuzzyAnd, Implication
+    from acnfc.learning import LearningRateMode
+
+    known: dict[str, tuple[Any, ...] | None] = {  # None: any value (numbers, the gains, handled in __init__)
+        "seed": tuple(Seed), "position_output": tuple(PositionOutput), "thrust_output": tuple(ThrustOutput),
+        "attitude_output": tuple(AttitudeOutput), "tilt_limit": None, "thrust_tilt_floor": None,
+        "yaw_rotation": None, "reference_feedforward": None, "position_learning": tuple(LearningRateMode),
+        "attitude_learning": tuple(LearningRateMode), "error_rate": tuple(ErrorRate),
+        "y_jacobian": tuple(YJacobian), "gains": None, "mamdani": None,
+    }
+    # Enum members are listed as they are today: a member added later is not one the kernel implements.
+    if {len(Seed), len(PositionOutput), len(ThrustOutput), len(AttitudeOutput), len(ErrorRate), len(YJacobian),
+            len(LearningRateMode)} != {2}:
+        return False
+    mamdani = options.mamdani
+    if (len(FuzzyAnd), len(Implication), len(Aggregation), len(Defuzzification)) != (2, 2, 3, 2) \
+            or {f.name for f in fields(mamdani)} != {"and_operator", "implication", "aggregation",
+                                                      "defuzzification", "universe"}:
+        return False
+    for f in fields(options):
+        value = getattr(options, f.name)
+        if f.name in known:
+            allowed = known[f.name]
+            if allowed is not None and value not in allowed:
+                return False
+        else:  # a switch added after this kernel: only its default is the behaviour implemented here
+            default = f.default if f.default is not MISSING else (
+                f.default_factory() if f.default_factory is not MISSING else MISSING)
+            if default is MISSING or value != default:
+                return False
+    return True
+
+
+_state_values = operator.attrgetter(*STATE_NAMES)
+
+
+class FusedCascade:
+    """The compiled form of one ``ACNFCCascade``: built by ``build``, stepped by ``ACNFCCascade.step``."""
+
+    def __init__(self, cascade: ACNFCCascade) -> None:
+        from acnfc.cascade import AttitudeOutput, ErrorRate, PositionOutput, ThrustOutput
+
+        o, p = cascade.options, cascade.params
+        self._cascade = cascade
+        self._loops = cascade._ordered
+        self._constants = np.array([cascade.control_period, p.gravity, p.mass, p.inertia_x, p.inertia_y,
+                                    p.inertia_z, o.tilt_limit if o.tilt_limit is not None else math.nan,
+                                    o.thrust_tilt_floor], dtype=np.float64)
+        self._switches = np.array([
+            o.position_output is PositionOutput.ACCELERATION, o.thrust_output is ThrustOutput.ACCELERATION,
+            o.attitude_output is AttitudeOutput.ANGULAR_ACCELERATION, o.yaw_rotation, o.reference_feedforward,
+            o.error_rate is ErrorRate.FINITE_DIFFERENCE, o.tilt_limit is not None], dtype=np.int64)
+        ints = np.zeros((6, _N_INT), dtype=np.int64)
+        floats = np.zeros((6, _N_FLOAT), dtype=np.float64)
+        mf: list[float] = []
+        params: list[float] = []
+        layout: list[int] = []
+        rates: list[float] = []
+        breaks: list[float] = []
+        scratch = 0
+        for i, loop in enumerate(self._loops):
+            row = ints[i]
+            row[_N_ERROR], row[_N_RATE], row[_MF_START] = loop._n_error, loop._n_rate, len(mf)
+            mf += list(loop._mf)
+            row[_MU_START] = scratch
+            scratch += loop._n_error + loop._n_rate
+            if loop._critic_args is not None:
+                critic_params, critic_layout, critic_scratch = loop._critic_args
+                row[_FUZZY] = 1
+                row[_PARAMS_START], row[_PARAMS_STOP] = len(params), len(params) + len(critic_params)
+                params += list(critic_params)
+                row[_LAYOUT_START], row[_LAYOUT_STOP] = len(layout), len(layout) + len(critic_layout)
+                layout += [int(v) for v in critic_layout]
+                row[_SCRATCH_START], row[_SCRATCH_STOP] = scratch, scratch + len(critic_scratch)
+                scratch += len(critic_scratch)
+            row[_RATES_START], row[_BREAKS_START], row[_N_BREAKS] = len(rates), len(breaks), len(loop._breaks)
+            rates += list(loop._rates)
+            breaks += list(loop._breaks)
+            row[_UPDATE_FIRST] = loop._update_first
+            floats[i] = (loop._k1, loop._k2, loop._kappa, loop._sign, loop._output_scale)
+        self._ints, self._floats = ints, floats
+        # numba needs arrays of one dtype even when empty (no breakpoints, no fuzzy critic).
+        self._mf = np.array(mf, dtype=np.float64)
+        self._params = np.array(params or [0.0], dtype=np.float64)
+        self._layout = np.array(layout or [0], dtype=np.int64)
+        self._rates = np.array(rates, dtype=np.float64)
+        self._breaks = np.array(breaks or [0.0], dtype=np.float64)
+        self._scratch = np.zeros(scratch, dtype=np.float64)
+        # The loops' own buffers: the kernel updates them in place, so every reader of a loop sees the state.
+        self._ws = tuple(loop._w for loop in self._loops)
+        self._firings = tuple(loop._firing for loop in self._loops)
+        self._state = np.zeros(12, dtype=np.float64)
+        self._reference = np.zeros(11, dtype=np.float64)
+        self._memory = np.zeros(_MEMORY, dtype=np.float64)
+        self._out = np.zeros(_OUT, dtype=np.float64)
+        self.reset()
+
+    def reset(self) -> None:
+        """No memory of earlier errors or attitude references (the loops reset themselves)."""
+        self._memory[:] = math.nan
+        self._memory[9] = 0.0
+
+    def step(self, t: float, state: State, reference: Any) -> Command:
+        """``ACNFCCascade.step`` through ``cascade_step``."""
+        t = float(t)  # an int would make numba compile another specialisation
+        self._state[:] = _state_values(state)
+        (xd, yd, zd), (vxd, vyd, vzd), (axd, ayd, azd) = reference.position, reference.velocity, \
+            reference.acceleration
+        self._reference[:] = (xd, yd, zd, vxd, vyd, vzd, axd, ayd, azd, reference.yaw, reference.yaw_rate)
+        failed = cascade_step(t, self._state, self._reference, self._constants, self._switches, self._ints,
+                              self._floats, self._mf, self._params, self._layout, self._rates, self._breaks,
+                              self._scratch, self._ws, self._firings, self._memory, self._out)
+        out = self._out.tolist()
+        loops = self._loops
+        stepped = 6 if failed < 0 else failed
+        for i in range(stepped):
+            loop = loops[i]
+            b = _LOOP_OUT + 6 * i
+            loop._last = (t, out[b], out[b + 1], out[b + 2], out[b + 3], out[b + 4])
+            loop._diagnostics = None
+        if failed >= 0:
+            b = _LOOP_OUT + 6 * failed
+            loops[failed].step(t, out[b], out[b + 1])  # raises the interpreted path's error
+            raise RuntimeError(f"the fused cascade kernel stopped at loop {failed} but its step did not raise")
+        return Command((out[0], out[1], out[2], out[3]), (out[4], out[5], out[6]),
+                       LearningDiagnostics(tuple(out[9::6]), tuple(out[10::6]), tuple(out[12::6])))
+
+
+def build(cascade: ACNFCCascade) -> FusedCascade | None:
+    """The compiled cascade, or None where the interpreted path must run (see the module docstring)."""
+    if not _fastpath.COMPILED or not supports(cascade.options):
+        return None
+    return FusedCascade(cascade)
