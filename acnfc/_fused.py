@@ -44,7 +44,8 @@ _jit = _fastpath._jit
 # Columns of the per-loop integer table.
 _N_ERROR, _N_RATE, _MF_START, _FUZZY, _PARAMS_START, _PARAMS_STOP, _LAYOUT_START, _LAYOUT_STOP = range(8)
 _SCRATCH_START, _SCRATCH_STOP, _RATES_START, _BREAKS_START, _N_BREAKS, _UPDATE_FIRST, _MU_START = range(8, 15)
-_N_INT = 15
+_MAX_MIN, _TRANSPOSED_START = range(15, 17)
+_N_INT = 17
 # Columns of the per-loop float table.
 _K1, _K2, _KAPPA, _SIGN, _OUTPUT_SCALE = range(5)
 _N_FLOAT = 5
@@ -61,8 +62,85 @@ _OUT = _LOOP_OUT + 6 * 6
 
 
 @_jit
+def _critic_max_min(e: float, e_dot: float, params: Any, layout: Any, transposed: Any, first_row: int,
+                    critic_scratch: Any, aggregate: Any) -> float:
+    """``_fastpath.fuzzy_critic_signal`` for max aggregation of min-implied sets (the default), faster.
+
+    The same numbers in the same order: the rule levels alpha_o as there, then the aggregate
+    A(+-y_k) = max_o min(alpha_o, mu_o(+-y_k)) of every sample at once, output set by output set, over the
+    output memberships laid out set-major (rows ``first_row`` .. ``first_row + n_out - 1`` of ``transposed``,
+    each mu_o at +y_1..+y_n_half then -y_1..-y_n_half) so that the compiler can vectorise it (max and min
+    are exact: the order of the terms cannot change a bit); then the centroid's sums over k in the kernel's
+    order. ``aggregate``: (>= 2 n_half,) work space.
+    """
+    n_error = layout[_fastpath.LAYOUT_N_ERROR]
+    n_rate = layout[_fastpath.LAYOUT_N_RATE]
+    n_out = layout[_fastpath.LAYOUT_N_OUT]
+    n_half = layout[_fastpath.LAYOUT_N_HALF]
+    product_and = layout[_fastpath.LAYOUT_AND] == _fastpath.AND_PRODUCT
+    trapezoid = layout[_fastpath.LAYOUT_CENTROID] == _fastpath.CENTROID_TRAPEZOID
+    n_mu = n_error + n_rate
+    for j in range(n_mu):
+        x = e if j < n_error else e_dot
+        critic_scratch[j] = _fastpath.membership(params[3 * j], params[3 * j + 1], params[3 * j + 2], x)
+    alpha_start = n_mu  # the per-set levels, after the memberships
+    for o in range(n_out):
+        critic_scratch[alpha_start + o] = 0.0
+    i = 0
+    for j in range(n_error):
+        for k in range(n_rate):
+            a = critic_scratch[j]
+            b = critic_scratch[n_error + k]
+            if product_and:
+                strength = a * b
+            else:
+                strength = a if a < b else b
+            o = layout[_fastpath.LAYOUT_RULES + i]
+            if strength > critic_scratch[alpha_start + o]:
+                critic_scratch[alpha_start + o] = strength
+            i += 1
+
+    zero_start = 3 * n_mu + n_half
+    agg_zero = 0.0
+    for o in range(n_out):
+        level = critic_scratch[alpha_start + o]
+        mu = params[zero_start + o]
+        v = level if level < mu else mu
+        if v > agg_zero:
+            agg_zero = v
+    n_all = 2 * n_half  # +y_k then -y_k
+    # Contiguous rows and a loop over a range: what lets the compiler vectorise the min and max.
+    for k in range(n_all):
+        aggregate[k] = 0.0
+    for o in range(n_out):
+        level = critic_scratch[alpha_start + o]
+        row = transposed[first_row + o]
+        for k in range(n_all):
+            mu = row[k]
+            v = level if level < mu else mu
+            current = aggregate[k]
+            aggregate[k] = v if v > current else current
+
+    y_start = 3 * n_mu
+    num = 0.0
+    den = agg_zero
+    for k in range(n_half):
+        agg_pos = aggregate[k]
+        agg_neg = aggregate[n_half + k]
+        if trapezoid and k == n_half - 1:
+            agg_pos *= 0.5
+            agg_neg *= 0.5
+        num += params[y_start + k] * (agg_pos - agg_neg)
+        den += agg_pos + agg_neg
+    if not den > 0.0:
+        return math.nan
+    return num / den
+
+
+@_jit
 def _loop(i: int, t: float, e: float, e_dot: float, ints: Any, floats: Any, mf: Any, params: Any, layout: Any,
-          rates: Any, breaks: Any, scratch: Any, w: Any, firing: Any, out: Any) -> bool:
+          transposed: Any, aggregate: Any, rates: Any, breaks: Any, scratch: Any, w: Any, firing: Any,
+          out: Any) -> bool:
     """``ACNFC.step`` of loop ``i`` (critic, Eq. 18 gain, ``tsk_step``); False, with nothing changed, where
     ``ACNFC.step`` would raise. Writes e, e_dot, r, eta and the effort to ``out``."""
     base = _LOOP_OUT + 6 * i
@@ -77,7 +155,14 @@ def _loop(i: int, t: float, e: float, e_dot: float, ints: Any, floats: Any, mf: 
     while interval < n_breaks and breaks[start + interval] <= t:
         interval += 1
     eta = rates[ints[i, _RATES_START] + interval]
-    if ints[i, _FUZZY] != 0:
+    if ints[i, _MAX_MIN] != 0:
+        r = _critic_max_min(
+            e, e_dot, params[ints[i, _PARAMS_START]:ints[i, _PARAMS_STOP]],
+            layout[ints[i, _LAYOUT_START]:ints[i, _LAYOUT_STOP]], transposed, ints[i, _TRANSPOSED_START],
+            scratch[ints[i, _SCRATCH_START]:ints[i, _SCRATCH_STOP]], aggregate[i])
+        if r != r:
+            return False
+    elif ints[i, _FUZZY] != 0:
         r = _fastpath.fuzzy_critic_signal(
             e, e_dot, params[ints[i, _PARAMS_START]:ints[i, _PARAMS_STOP]],
             layout[ints[i, _LAYOUT_START]:ints[i, _LAYOUT_STOP]],
@@ -104,7 +189,8 @@ def _loop(i: int, t: float, e: float, e_dot: float, ints: Any, floats: Any, mf: 
 
 @_jit
 def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints: Any, floats: Any, mf: Any,
-                 params: Any, layout: Any, rates: Any, breaks: Any, scratch: Any, ws: Any, firings: Any,
+                 params: Any, layout: Any, transposed: Any, aggregate: Any, rates: Any, breaks: Any, scratch: Any,
+                 ws: Any, firings: Any,
                  memory: Any, out: Any) -> int:
     """One control period of ``ACNFCCascade.step`` (Fig. 2), the same operations in the same order.
 
@@ -112,7 +198,9 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
       t: s. s: (12,) state in ``STATE_NAMES`` order. ref: (11,) position, velocity, acceleration, yaw, yaw
         rate of the reference. constants, switches: the cascade's options and vehicle (see the module's
         column names). ints, floats: (6, ...) per-loop tables. mf, params, layout, rates, breaks: the loops'
-        MF encodings, critic parameters and layouts, learning-rate schedules, concatenated. scratch: work
+        MF encodings, critic parameters and layouts, learning-rate schedules, concatenated. transposed: the
+        max-min critics' output memberships set-major and their work space
+        (``_critic_max_min``). scratch: work
         space. ws, firings: the six loops' consequent and firing-strength buffers (updated in place).
       memory: (10,) the cascade's memory (updated). out: (43,) results (see ``_OUT``).
 
@@ -131,13 +219,16 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
     else:
         ex_dot, ey_dot, ez_dot = vxd - s[3], vyd - s[4], vzd - s[5]
 
-    if not _loop(0, t, ex, ex_dot, ints, floats, mf, params, layout, rates, breaks, scratch, ws[0], firings[0], out):
+    if not _loop(0, t, ex, ex_dot, ints, floats, mf, params, layout, transposed, aggregate, rates,
+                 breaks, scratch, ws[0], firings[0], out):
         return 0
     fx = out[_LOOP_OUT + 4]
-    if not _loop(1, t, ey, ey_dot, ints, floats, mf, params, layout, rates, breaks, scratch, ws[1], firings[1], out):
+    if not _loop(1, t, ey, ey_dot, ints, floats, mf, params, layout, transposed, aggregate, rates,
+                 breaks, scratch, ws[1], firings[1], out):
         return 1
     fy = out[_LOOP_OUT + 6 + 4]
-    if not _loop(2, t, ez, ez_dot, ints, floats, mf, params, layout, rates, breaks, scratch, ws[2], firings[2], out):
+    if not _loop(2, t, ez, ez_dot, ints, floats, mf, params, layout, transposed, aggregate, rates,
+                 breaks, scratch, ws[2], firings[2], out):
         return 2
     fz = out[_LOOP_OUT + 12 + 4]
 
@@ -191,14 +282,14 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
     out[4], out[5], out[6] = phi_d, theta_d, psi_d
     out[0] = u1
 
-    if not _loop(3, t, e_phi, e_phi_dot, ints, floats, mf, params, layout, rates, breaks, scratch, ws[3],
-                 firings[3], out):
+    if not _loop(3, t, e_phi, e_phi_dot, ints, floats, mf, params, layout, transposed, aggregate, rates,
+                 breaks, scratch, ws[3], firings[3], out):
         return 3
-    if not _loop(4, t, e_theta, e_theta_dot, ints, floats, mf, params, layout, rates, breaks, scratch, ws[4],
-                 firings[4], out):
+    if not _loop(4, t, e_theta, e_theta_dot, ints, floats, mf, params, layout, transposed, aggregate, rates,
+                 breaks, scratch, ws[4], firings[4], out):
         return 4
-    if not _loop(5, t, e_psi, e_psi_dot, ints, floats, mf, params, layout, rates, breaks, scratch, ws[5],
-                 firings[5], out):
+    if not _loop(5, t, e_psi, e_psi_dot, ints, floats, mf, params, layout, transposed, aggregate, rates,
+                 breaks, scratch, ws[5], firings[5], out):
         return 5
     u2, u3, u4 = out[_LOOP_OUT + 18 + 4], out[_LOOP_OUT + 24 + 4], out[_LOOP_OUT + 30 + 4]
     if switches[_ATTITUDE_ACCELERATION] != 0:
@@ -280,6 +371,7 @@ class FusedCascade:
         layout: list[int] = []
         rates: list[float] = []
         breaks: list[float] = []
+        transposed: list[np.ndarray] = []  # one row per output set of each max-min critic
         scratch = 0
         for i, loop in enumerate(self._loops):
             row = ints[i]
@@ -296,6 +388,15 @@ class FusedCascade:
                 layout += [int(v) for v in critic_layout]
                 row[_SCRATCH_START], row[_SCRATCH_STOP] = scratch, scratch + len(critic_scratch)
                 scratch += len(critic_scratch)
+                n_mu = int(critic_layout[_fastpath.LAYOUT_N_ERROR]) + int(critic_layout[_fastpath.LAYOUT_N_RATE])
+                n_out, n_half = int(critic_layout[_fastpath.LAYOUT_N_OUT]), int(critic_layout[_fastpath.LAYOUT_N_HALF])
+                if (int(critic_layout[_fastpath.LAYOUT_AGGREGATION]) == _fastpath.AGGREGATION_MAX
+                        and int(critic_layout[_fastpath.LAYOUT_IMPLICATION]) == _fastpath.IMPLICATION_MIN):
+                    row[_MAX_MIN], row[_TRANSPOSED_START] = 1, len(transposed)
+                    pos_start = 3 * n_mu + n_half + n_out
+                    samples = np.asarray(critic_params, dtype=np.float64)[pos_start:pos_start + 2 * n_half * n_out]
+                    # (2, n_half, n_out) sample-major in the kernel's layout -> (n_out, 2 n_half) set-major.
+                    transposed += list(samples.reshape(2, n_half, n_out).transpose(2, 0, 1).reshape(n_out, -1))
             row[_RATES_START], row[_BREAKS_START], row[_N_BREAKS] = len(rates), len(breaks), len(loop._breaks)
             rates += list(loop._rates)
             breaks += list(loop._breaks)
@@ -306,6 +407,11 @@ class FusedCascade:
         self._mf = np.array(mf, dtype=np.float64)
         self._params = np.array(params or [0.0], dtype=np.float64)
         self._layout = np.array(layout or [0], dtype=np.int64)
+        width = max((len(row) for row in transposed), default=1)
+        self._transposed = np.zeros((max(len(transposed), 1), width), dtype=np.float64)
+        for k, row in enumerate(transposed):
+            self._transposed[k, :len(row)] = row
+        self._aggregate = np.zeros((6, width), dtype=np.float64)
         self._rates = np.array(rates, dtype=np.float64)
         self._breaks = np.array(breaks or [0.0], dtype=np.float64)
         self._scratch = np.zeros(scratch, dtype=np.float64)
@@ -331,8 +437,9 @@ class FusedCascade:
             reference.acceleration
         self._reference[:] = (xd, yd, zd, vxd, vyd, vzd, axd, ayd, azd, reference.yaw, reference.yaw_rate)
         failed = cascade_step(t, self._state, self._reference, self._constants, self._switches, self._ints,
-                              self._floats, self._mf, self._params, self._layout, self._rates, self._breaks,
-                              self._scratch, self._ws, self._firings, self._memory, self._out)
+                              self._floats, self._mf, self._params, self._layout, self._transposed,
+                              self._aggregate, self._rates,
+                              self._breaks, self._scratch, self._ws, self._firings, self._memory, self._out)
         out = self._out.tolist()
         loops = self._loops
         stepped = 6 if failed < 0 else failed
