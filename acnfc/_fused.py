@@ -37,15 +37,15 @@ if TYPE_CHECKING:
     from acnfc.cascade import ACNFCCascade, CascadeOptions
     from models.state import State
 
-__all__ = ["FusedCascade", "build", "cascade_step", "supports"]
+__all__ = ["FusedCascade", "build", "cascade_step", "packed_step", "supports"]
 
 _jit = _fastpath._jit
 
 # Columns of the per-loop integer table.
 _N_ERROR, _N_RATE, _MF_START, _FUZZY, _PARAMS_START, _PARAMS_STOP, _LAYOUT_START, _LAYOUT_STOP = range(8)
 _SCRATCH_START, _SCRATCH_STOP, _RATES_START, _BREAKS_START, _N_BREAKS, _UPDATE_FIRST, _MU_START = range(8, 15)
-_MAX_MIN, _TRANSPOSED_START = range(15, 17)
-_N_INT = 17
+_MAX_MIN, _TRANSPOSED_START, _AGGREGATE_ROW = range(15, 18)
+_N_INT = 18
 # Columns of the per-loop float table.
 _K1, _K2, _KAPPA, _SIGN, _OUTPUT_SCALE = range(5)
 _N_FLOAT = 5
@@ -149,41 +149,42 @@ def _loop(i: int, t: float, e: float, e_dot: float, ints: Any, floats: Any, mf: 
     if not (math.isfinite(t) and math.isfinite(e) and math.isfinite(e_dot)):
         return False
     # bisect.bisect_right(breakpoints_s, t) over strictly increasing breakpoints.
-    n_breaks = ints[i, _N_BREAKS]
-    start = ints[i, _BREAKS_START]
+    n_breaks = ints[i * _N_INT + _N_BREAKS]
+    start = ints[i * _N_INT + _BREAKS_START]
     interval = 0
     while interval < n_breaks and breaks[start + interval] <= t:
         interval += 1
-    eta = rates[ints[i, _RATES_START] + interval]
-    if ints[i, _MAX_MIN] != 0:
+    eta = rates[ints[i * _N_INT + _RATES_START] + interval]
+    if ints[i * _N_INT + _MAX_MIN] != 0:
         r = _critic_max_min(
-            e, e_dot, params[ints[i, _PARAMS_START]:ints[i, _PARAMS_STOP]],
-            layout[ints[i, _LAYOUT_START]:ints[i, _LAYOUT_STOP]], transposed, ints[i, _TRANSPOSED_START],
-            scratch[ints[i, _SCRATCH_START]:ints[i, _SCRATCH_STOP]], aggregate[i])
+            e, e_dot, params[ints[i * _N_INT + _PARAMS_START]:ints[i * _N_INT + _PARAMS_STOP]],
+            layout[ints[i * _N_INT + _LAYOUT_START]:ints[i * _N_INT + _LAYOUT_STOP]], transposed, ints[i * _N_INT + _TRANSPOSED_START],
+            scratch[ints[i * _N_INT + _SCRATCH_START]:ints[i * _N_INT + _SCRATCH_STOP]],
+            aggregate[ints[i * _N_INT + _AGGREGATE_ROW]])
         if r != r:
             return False
-    elif ints[i, _FUZZY] != 0:
+    elif ints[i * _N_INT + _FUZZY] != 0:
         r = _fastpath.fuzzy_critic_signal(
-            e, e_dot, params[ints[i, _PARAMS_START]:ints[i, _PARAMS_STOP]],
-            layout[ints[i, _LAYOUT_START]:ints[i, _LAYOUT_STOP]],
-            scratch[ints[i, _SCRATCH_START]:ints[i, _SCRATCH_STOP]])
+            e, e_dot, params[ints[i * _N_INT + _PARAMS_START]:ints[i * _N_INT + _PARAMS_STOP]],
+            layout[ints[i * _N_INT + _LAYOUT_START]:ints[i * _N_INT + _LAYOUT_STOP]],
+            scratch[ints[i * _N_INT + _SCRATCH_START]:ints[i * _N_INT + _SCRATCH_STOP]])
         if r != r:
             return False
     else:
-        r = floats[i, _K1] * e + floats[i, _K2] * e_dot
-    gain = floats[i, _SIGN] * eta * floats[i, _KAPPA] * r
-    n_error = ints[i, _N_ERROR]
-    n_rate = ints[i, _N_RATE]
-    mf_start = ints[i, _MF_START]
-    mu_start = ints[i, _MU_START]
-    f = _fastpath.tsk_step(e, e_dot, gain, ints[i, _UPDATE_FIRST] != 0,
+        r = floats[i * _N_FLOAT + _K1] * e + floats[i * _N_FLOAT + _K2] * e_dot
+    gain = floats[i * _N_FLOAT + _SIGN] * eta * floats[i * _N_FLOAT + _KAPPA] * r
+    n_error = ints[i * _N_INT + _N_ERROR]
+    n_rate = ints[i * _N_INT + _N_RATE]
+    mf_start = ints[i * _N_INT + _MF_START]
+    mu_start = ints[i * _N_INT + _MU_START]
+    f = _fastpath.tsk_step(e, e_dot, gain, ints[i * _N_INT + _UPDATE_FIRST] != 0,
                            mf[mf_start:mf_start + 3 * (n_error + n_rate)], n_error, n_rate, w, firing,
                            scratch[mu_start:mu_start + n_error + n_rate])
     if f != f:
         return False
     out[base + 2] = r
     out[base + 3] = eta
-    out[base + 4] = floats[i, _OUTPUT_SCALE] * f
+    out[base + 4] = floats[i * _N_FLOAT + _OUTPUT_SCALE] * f
     return True
 
 
@@ -301,6 +302,29 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
     return -1
 
 
+# Where each piece lives in the packed arrays ``step`` hands the kernel: a call with 19 arguments costs
+# numba's dispatcher several microseconds, one with 6 a fraction of that.
+(_H_CONSTANTS, _H_FLOATS, _H_MF, _H_PARAMS, _H_RATES, _H_BREAKS, _H_F_END, _H_SWITCHES, _H_INTS, _H_LAYOUT,
+ _H_I_END) = range(11)
+_HEADER = 11
+# The work array: state (12), reference (11), memory, out, then the scratch.
+_W_STATE, _W_REFERENCE, _W_MEMORY, _W_OUT, _W_SCRATCH = 0, 12, 23, 23 + _MEMORY, 23 + _MEMORY + _OUT
+
+
+@_jit
+def packed_step(t: float, work: Any, fdata: Any, idata: Any, rows: Any, buffers: Any) -> int:
+    """``cascade_step`` on packed arguments (see ``FusedCascade``): buffers = the six loops' consequents,
+    then their firing strengths; rows = the max-min critics' set-major rows, then one work row per loop."""
+    return cascade_step(
+        t, work[_W_STATE:_W_REFERENCE], work[_W_REFERENCE:_W_MEMORY], fdata[idata[_H_CONSTANTS]:idata[_H_FLOATS]],
+        idata[idata[_H_SWITCHES]:idata[_H_INTS]], idata[idata[_H_INTS]:idata[_H_LAYOUT]],
+        fdata[idata[_H_FLOATS]:idata[_H_MF]], fdata[idata[_H_MF]:idata[_H_PARAMS]],
+        fdata[idata[_H_PARAMS]:idata[_H_RATES]], idata[idata[_H_LAYOUT]:idata[_H_I_END]],
+        rows, rows,  # whole: a slice of the 2-D array would lose its C layout, and the vectorised loops with it
+        fdata[idata[_H_RATES]:idata[_H_BREAKS]], fdata[idata[_H_BREAKS]:idata[_H_F_END]], work[_W_SCRATCH:],
+        buffers[:6], buffers[6:], work[_W_MEMORY:_W_OUT], work[_W_OUT:_W_SCRATCH])
+
+
 @_jit
 def _difference(e: float, index: int, dt: float, memory: Any) -> float:
     """``ACNFCCascade._differences`` for one error: (e - e_before) / dt, 0 without an earlier e."""
@@ -357,13 +381,6 @@ class FusedCascade:
         o, p = cascade.options, cascade.params
         self._cascade = cascade
         self._loops = cascade._ordered
-        self._constants = np.array([cascade.control_period, p.gravity, p.mass, p.inertia_x, p.inertia_y,
-                                    p.inertia_z, o.tilt_limit if o.tilt_limit is not None else math.nan,
-                                    o.thrust_tilt_floor], dtype=np.float64)
-        self._switches = np.array([
-            o.position_output is PositionOutput.ACCELERATION, o.thrust_output is ThrustOutput.ACCELERATION,
-            o.attitude_output is AttitudeOutput.ANGULAR_ACCELERATION, o.yaw_rotation, o.reference_feedforward,
-            o.error_rate is ErrorRate.FINITE_DIFFERENCE, o.tilt_limit is not None], dtype=np.int64)
         ints = np.zeros((6, _N_INT), dtype=np.int64)
         floats = np.zeros((6, _N_FLOAT), dtype=np.float64)
         mf: list[float] = []
@@ -402,26 +419,36 @@ class FusedCascade:
             breaks += list(loop._breaks)
             row[_UPDATE_FIRST] = loop._update_first
             floats[i] = (loop._k1, loop._k2, loop._kappa, loop._sign, loop._output_scale)
-        self._ints, self._floats = ints, floats
-        # numba needs arrays of one dtype even when empty (no breakpoints, no fuzzy critic).
-        self._mf = np.array(mf, dtype=np.float64)
-        self._params = np.array(params or [0.0], dtype=np.float64)
-        self._layout = np.array(layout or [0], dtype=np.int64)
+        ints[:, _AGGREGATE_ROW] = len(transposed) + np.arange(6)  # each loop's work row, after the set rows
+        # Packed: one float array, one int array (a header of offsets first), one 2-D array of rows.
+        constants = [cascade.control_period, p.gravity, p.mass, p.inertia_x, p.inertia_y, p.inertia_z,
+                     o.tilt_limit if o.tilt_limit is not None else math.nan, o.thrust_tilt_floor]
+        switches = [o.position_output is PositionOutput.ACCELERATION, o.thrust_output is ThrustOutput.ACCELERATION,
+                    o.attitude_output is AttitudeOutput.ANGULAR_ACCELERATION, o.yaw_rotation,
+                    o.reference_feedforward, o.error_rate is ErrorRate.FINITE_DIFFERENCE, o.tilt_limit is not None]
+        float_pieces = (constants, floats.ravel().tolist(), mf, params, rates, breaks)
+        int_pieces = ([int(v) for v in switches], ints.ravel().tolist(), layout)
+        header = [0] * _HEADER
+        offset = 0
+        for k, piece in enumerate(float_pieces):
+            header[_H_CONSTANTS + k] = offset
+            offset += len(piece)
+        header[_H_F_END] = offset
+        offset = _HEADER
+        for k, piece in enumerate(int_pieces):
+            header[_H_SWITCHES + k] = offset
+            offset += len(piece)
+        header[_H_I_END] = offset
         width = max((len(row) for row in transposed), default=1)
-        self._transposed = np.zeros((max(len(transposed), 1), width), dtype=np.float64)
-        for k, row in enumerate(transposed):
-            self._transposed[k, :len(row)] = row
-        self._aggregate = np.zeros((6, width), dtype=np.float64)
-        self._rates = np.array(rates, dtype=np.float64)
-        self._breaks = np.array(breaks or [0.0], dtype=np.float64)
-        self._scratch = np.zeros(scratch, dtype=np.float64)
+        self._fdata = np.array([v for piece in float_pieces for v in piece], dtype=np.float64)
+        self._idata = np.array(header + [v for piece in int_pieces for v in piece], dtype=np.int64)
+        self._rows = np.zeros((len(transposed) + 6, width), dtype=np.float64)
+        for k, values in enumerate(transposed):
+            self._rows[k, :len(values)] = values
+        self._work = np.zeros(_W_SCRATCH + scratch, dtype=np.float64)
+        self._memory = self._work[_W_MEMORY:_W_OUT]
         # The loops' own buffers: the kernel updates them in place, so every reader of a loop sees the state.
-        self._ws = tuple(loop._w for loop in self._loops)
-        self._firings = tuple(loop._firing for loop in self._loops)
-        self._state = np.zeros(12, dtype=np.float64)
-        self._reference = np.zeros(11, dtype=np.float64)
-        self._memory = np.zeros(_MEMORY, dtype=np.float64)
-        self._out = np.zeros(_OUT, dtype=np.float64)
+        self._buffers = tuple(loop._w for loop in self._loops) + tuple(loop._firing for loop in self._loops)
         self.reset()
 
     def reset(self) -> None:
@@ -432,15 +459,13 @@ class FusedCascade:
     def step(self, t: float, state: State, reference: Any) -> Command:
         """``ACNFCCascade.step`` through ``cascade_step``."""
         t = float(t)  # an int would make numba compile another specialisation
-        self._state[:] = _state_values(state)
+        work = self._work
         (xd, yd, zd), (vxd, vyd, vzd), (axd, ayd, azd) = reference.position, reference.velocity, \
             reference.acceleration
-        self._reference[:] = (xd, yd, zd, vxd, vyd, vzd, axd, ayd, azd, reference.yaw, reference.yaw_rate)
-        failed = cascade_step(t, self._state, self._reference, self._constants, self._switches, self._ints,
-                              self._floats, self._mf, self._params, self._layout, self._transposed,
-                              self._aggregate, self._rates,
-                              self._breaks, self._scratch, self._ws, self._firings, self._memory, self._out)
-        out = self._out.tolist()
+        work[_W_STATE:_W_MEMORY] = (*_state_values(state), xd, yd, zd, vxd, vyd, vzd, axd, ayd, azd, reference.yaw,
+                                    reference.yaw_rate)
+        failed = packed_step(t, work, self._fdata, self._idata, self._rows, self._buffers)
+        out = work[_W_OUT:_W_SCRATCH].tolist()
         loops = self._loops
         stepped = 6 if failed < 0 else failed
         for i in range(stepped):
