@@ -15,10 +15,8 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from acnfc import _fused
-from acnfc.controller import ACNFC, PDSeed, make_critic
 from acnfc.critics import Critic, MamdaniOptions
 from acnfc.interface import Command, LearningDiagnostics, ReferenceLike
 from acnfc.learning import LearningRateMode
@@ -27,6 +25,10 @@ from acnfc.tsk import TSKNetwork
 from models.params import QuadrotorParams
 from models.validation import check_enum_fields
 from models.state import State
+
+if TYPE_CHECKING:
+    from acnfc._fused import FusedCascade
+    from acnfc.controller import ACNFC
 
 __all__ = [
     "ACNFCCascade",
@@ -207,6 +209,11 @@ class ACNFCCascade:
         params: QuadrotorParams | None = None,
         control_period: float = 0.01,
     ) -> None:
+        # Imported here, not at the top: the controllers load numba's kernels, and the CLIs import this module
+        # for CascadeOptions alone (a --help must not start numba).
+        from acnfc import _fused
+        from acnfc.controller import ACNFC, PDSeed, make_critic
+
         if not isinstance(critic, Critic):
             raise ValueError(f"critic must be Critic.PD or Critic.FUZZY, got {critic!r}")
         if not (math.isfinite(control_period) and control_period > 0.0):
@@ -250,7 +257,7 @@ class ACNFCCascade:
         self._ordered = tuple(self.loops[axis] for axis in _AXES)
         # The whole period as one compiled call (acnfc/_fused.py) when the kernel implements every option;
         # None: the interpreted path below, which stays the reference the fused kernel is tested against.
-        self._fused: _fused.FusedCascade | None = _fused.build(self)
+        self._fused: FusedCascade | None = _fused.build(self)
         self.reset()
 
     def reset(self) -> None:

@@ -19,7 +19,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from acnfc import _fastpath
 from acnfc.membership import FuzzyPartition, InputPartitions, MFKind
 from models.validation import check_enum_fields
 
@@ -248,20 +247,19 @@ class FuzzyCriticTable:
         return tuple(titles.index(title) for row in self.rules for title in row)
 
 
-_AND_CODES = {FuzzyAnd.MIN: _fastpath.AND_MIN, FuzzyAnd.PRODUCT: _fastpath.AND_PRODUCT}
-_IMPLICATION_CODES = {
-    Implication.MIN: _fastpath.IMPLICATION_MIN,
-    Implication.PRODUCT: _fastpath.IMPLICATION_PRODUCT,
-}
-_AGGREGATION_CODES = {
-    Aggregation.MAX: _fastpath.AGGREGATION_MAX,
-    Aggregation.BOUNDED_SUM: _fastpath.AGGREGATION_BOUNDED_SUM,
-    Aggregation.SUM: _fastpath.AGGREGATION_SUM,
-}
-_CENTROID_CODES = {
-    Defuzzification.CENTROID: _fastpath.CENTROID_TRAPEZOID,
-    Defuzzification.CENTROID_SAMPLE_SUM: _fastpath.CENTROID_SAMPLE_SUM,
-}
+def _kernel_codes(options: MamdaniOptions) -> tuple[int, int, int, int]:
+    """The kernel's integer codes of the AND, implication, aggregation and centroid choices."""
+    from acnfc import _fastpath  # here, not at the top: _fastpath starts numba, which --help must not wait for
+
+    return (
+        {FuzzyAnd.MIN: _fastpath.AND_MIN, FuzzyAnd.PRODUCT: _fastpath.AND_PRODUCT}[options.and_operator],
+        {Implication.MIN: _fastpath.IMPLICATION_MIN,
+         Implication.PRODUCT: _fastpath.IMPLICATION_PRODUCT}[options.implication],
+        {Aggregation.MAX: _fastpath.AGGREGATION_MAX, Aggregation.BOUNDED_SUM: _fastpath.AGGREGATION_BOUNDED_SUM,
+         Aggregation.SUM: _fastpath.AGGREGATION_SUM}[options.aggregation],
+        {Defuzzification.CENTROID: _fastpath.CENTROID_TRAPEZOID,
+         Defuzzification.CENTROID_SAMPLE_SUM: _fastpath.CENTROID_SAMPLE_SUM}[options.defuzzification],
+    )
 
 
 @dataclass(frozen=True)
@@ -292,6 +290,8 @@ class FuzzyCritic:
             raise ValueError("FuzzyCritic.table must be a FuzzyCriticTable")
         if not isinstance(self.options, MamdaniOptions):
             raise ValueError("FuzzyCritic.options must be a MamdaniOptions")
+        from acnfc import _fastpath  # numba starts when the first critic is built, not on import (--help)
+
         universe = self.options.universe or OutputUniverse.covering(self.table.output)
         object.__setattr__(self, "universe", universe)
         output = self.table.output
@@ -315,10 +315,7 @@ class FuzzyCritic:
             len(inputs.error_rate),
             len(output),
             y_pos.size,
-            _AND_CODES[self.options.and_operator],
-            _IMPLICATION_CODES[self.options.implication],
-            _AGGREGATION_CODES[self.options.aggregation],
-            _CENTROID_CODES[self.options.defuzzification],
+            *_kernel_codes(self.options),
             *self.table.rule_outputs,
         ]
         params_buffer = _fastpath.buffer(params)
@@ -336,6 +333,8 @@ class FuzzyCritic:
 
     def kernel_arguments(self) -> tuple[Any, Any, Any]:
         """(params, layout, scratch) for `_fastpath.fuzzy_critic_signal`; scratch is new each call."""
+        from acnfc import _fastpath  # loaded already: __post_init__ imported it
+
         return self._params, self._layout, _fastpath.buffer(np.zeros(self._scratch_size))
 
     def __call__(self, e: float, e_dot: float) -> float:
@@ -345,6 +344,8 @@ class FuzzyCritic:
             ValueError: for non-finite inputs, or if no rule fires (the input partitions do
                 not cover the point).
         """
+        from acnfc import _fastpath  # loaded already: __post_init__ imported it
+
         _check_inputs(e, e_dot)
         r = _fastpath.fuzzy_critic_signal(float(e), float(e_dot), *self.kernel_arguments())
         if r != r:

@@ -1,5 +1,7 @@
 """The quadrotor model: Table 1 parameters, Eq. 7 mixing, the analytic Eqs. 1-6, and the MJCF file."""
 
+from typing import TYPE_CHECKING
+
 from models.analytic import (
     STATE_NAMES,
     air_drag,
@@ -8,10 +10,12 @@ from models.analytic import (
     signed_rotor_speed_sum,
     state_derivative,
 )
-from models.loader import MODEL_PATH, ModelLoadError, load_model
 from models.mixing import ROTOR_SPIN_SIGNS, Mixer, MixResult, mixing_matrix
 from models.params import QuadrotorParams, rpm_to_rad_s
 from models.state import State, euler_from_quat_wxyz, quat_wxyz_from_euler
+
+if TYPE_CHECKING:
+    from models.loader import MODEL_PATH, ModelLoadError, load_model
 
 __all__ = [
     "MODEL_PATH",
@@ -33,3 +37,15 @@ __all__ = [
     "signed_rotor_speed_sum",
     "state_derivative",
 ]
+
+
+def __getattr__(name: str):
+    # The loader's names on first use (PEP 562): it imports mujoco (~0.15 s), which the option dataclasses
+    # that import this package (and a command's --help) do not need.
+    if name in ("MODEL_PATH", "ModelLoadError", "load_model"):
+        from models import loader
+
+        value = getattr(loader, name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'models' has no attribute {name!r}")

@@ -15,16 +15,18 @@ import operator
 import time
 from collections import deque
 from dataclasses import dataclass, field, fields, replace
-from typing import Any, Callable, Protocol, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Protocol, Sequence
 
 import numpy as np
 
 from acnfc.interface import Controller
 from models.analytic import STATE_NAMES
 from models.state import State
-from sims.plant import PlantDivergedError, QuadrotorPlant
 from sims.result import FlightResult, Outcome
 from sims.trajectory import Reference
+
+if TYPE_CHECKING:
+    from sims.plant import QuadrotorPlant
 
 __all__ = ["DivergenceLimits", "FlightInputs", "Monitor", "fly"]
 
@@ -138,6 +140,10 @@ def fly(
       legacy_inputs: the ``FlightInputs`` fields as keywords (``disturbance_torque=``, ``control_delay=``, ...),
         as earlier releases took them; they replace the same fields of ``inputs``.
     """
+    # Here, not at the top: the configuration tree imports this module for DivergenceLimits, and the plant
+    # module brings MuJoCo, dm_control and numba, which a --help must not wait for.
+    from sims.plant import PlantDivergedError
+
     if legacy_inputs:
         unknown = set(legacy_inputs) - {f.name for f in fields(FlightInputs)}
         if unknown:

@@ -351,9 +351,9 @@ class FlightCommand:
     # ------------------------------------------------------------------------------------------- main
     def main(self, argv: list[str] | None = None) -> int:
         """Runs the command; returns the exit status."""
-        from sims.plant import QuadrotorPlant
-
         args = self.parser.parse_args(argv)
+        from sims.plant import QuadrotorPlant  # after parsing: --help answers without MuJoCo and numba
+
         try:
             config = self.config(args)
             QuadrotorPlant(options=config.plant)  # refuses impossible plant options before anything is written

@@ -28,7 +28,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sims.options import Choice
-import scipy.linalg
 
 __all__ = ["DrydenGust", "LowAltitudeGust", "Wind"]
 
@@ -132,6 +131,8 @@ def discretise(A: np.ndarray, B: np.ndarray, period: float) -> tuple[np.ndarray,
       Ad = exp(A period); Qd, the covariance of the noise added over one period; and P, the stationary
       covariance (A P + P A^T + B B^T = 0), which also solves P = Ad P Ad^T + Qd.
     """
+    import scipy.linalg  # here, not at the top: only a gust model's discretisation needs scipy (~0.2 s)
+
     order = A.shape[0]
     M = np.zeros((2 * order, 2 * order))
     M[:order, :order] = -A

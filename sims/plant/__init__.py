@@ -4,7 +4,8 @@
 * ``sims.plant.physics``: ``QuadrotorPhysics`` (named getters) and ``ROTOR_NAMES``;
 * ``sims.plant.native``: the native ``mjcb_passive`` (Eq. 4 drag, Eq. 5 gyroscopic terms, rotor lag, wind)
   and the layout of the parameter block it reads from ``data.userdata``;
-* ``sims.plant.plant``: ``QuadrotorPlant``, ``PlantOptions``, ``PlantDivergedError``.
+* ``sims.plant.plant``: ``QuadrotorPlant``, ``PlantDivergedError``;
+* ``sims.plant.options``: ``PlantOptions`` (no MuJoCo: the configuration tree reads it).
 
 The names below are imported on first use: ``models`` re-exports the loader, and importing it must not
 pull in numba and dm_control.
@@ -17,11 +18,12 @@ from typing import TYPE_CHECKING
 
 __all__ = ["PlantDivergedError", "PlantOptions", "QuadrotorPlant"]
 
-_HOMES = {"PlantDivergedError": "sims.plant.plant", "PlantOptions": "sims.plant.plant",
+_HOMES = {"PlantDivergedError": "sims.plant.plant", "PlantOptions": "sims.plant.options",
           "QuadrotorPlant": "sims.plant.plant"}
 
 if TYPE_CHECKING:
-    from sims.plant.plant import PlantDivergedError, PlantOptions, QuadrotorPlant
+    from sims.plant.options import PlantOptions
+    from sims.plant.plant import PlantDivergedError, QuadrotorPlant
 
 
 def __getattr__(name: str):

@@ -34,7 +34,6 @@ Two realism options, both off by default (the paper's plant):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
 from collections.abc import Sequence
 from typing import Any
@@ -47,6 +46,7 @@ from models.state import State, euler_from_quat_wxyz, quat_wxyz_from_euler
 from sims.plant import native
 from sims.plant.loader import MODEL_PATH
 from sims.plant.native import LAG_COMMAND, LAG_START, LAG_START_TIME, ROTOR_SUM, WIND
+from sims.plant.options import PlantOptions  # defined apart so that a CLI's --help needs no MuJoCo
 from sims.plant.physics import ROTOR_NAMES, QuadrotorPhysics
 
 __all__ = ["PlantDivergedError", "PlantOptions", "QuadrotorPlant"]
@@ -54,33 +54,6 @@ __all__ = ["PlantDivergedError", "PlantOptions", "QuadrotorPlant"]
 
 class PlantDivergedError(RuntimeError):
     """MuJoCo found the state numerically invalid (it would otherwise reset the data silently)."""
-
-
-@dataclass(frozen=True)
-class PlantOptions:
-    """Which of the paper's effects the plant includes (all on: Eqs. 3-5 as written)."""
-
-    drag: bool = field(default=True, metadata={"help": "Eq. 4 air drag in f"})
-    gyroscopic: bool = field(default=True, metadata={"help": "Jp Omega q, Jp Omega p and Jp Omega_dot of Eq. 5"})
-    control_period: float = field(default=0.01, metadata={
-        "unit": "s", "help": "zero-order-hold period of the rotor commands (the paper's step)"})
-    timestep: float | None = field(default=None, metadata={
-        "unit": "s", "help": "MuJoCo step; none keeps the MJCF's (0.01 s, the paper's step)"})
-    # s, first-order rotor lag tau (Omega_dot = (Omega_cmd - Omega) / tau); None: rotors follow at once
-    # (the paper). Must be >= the MuJoCo timestep: RK4's four samples per step cannot resolve a faster
-    # exponential (at tau = timestep the thrust impulse of a step is off by 4e-4 relative; at a tenth, 70 %).
-    rotor_time_constant: float | None = field(default=None, metadata={
-        "unit": "s", "help": "first-order rotor lag tau (0 or none: none; else at least the MuJoCo timestep)",
-        "flags": ("--rotor-time-constant",), "zero_is_none": True})
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.control_period) and self.control_period > 0.0):
-            raise ValueError(f"control_period must be a positive number of seconds, got {self.control_period!r}")
-        if self.timestep is not None and not (math.isfinite(self.timestep) and self.timestep > 0.0):
-            raise ValueError(f"timestep must be a positive number of seconds, got {self.timestep!r}")
-        tau = self.rotor_time_constant
-        if tau is not None and not (math.isfinite(tau) and tau > 0.0):
-            raise ValueError(f"rotor_time_constant must be a positive number of seconds or None, got {tau!r}")
 
 
 class QuadrotorPlant:

@@ -18,8 +18,6 @@ import bisect
 import math
 
 import numpy as np
-import scipy.sparse
-import scipy.sparse.linalg
 
 __all__ = ["ORDER", "PiecewisePolynomial", "minimum_snap_coefficients"]
 
@@ -77,6 +75,11 @@ def minimum_snap_coefficients(times: np.ndarray, values: np.ndarray) -> np.ndarr
             rows.append(row), cols.append(column(n_segments - 1, n)), data.append(float(math.comb(n, k)))
         row += 1
     assert row == unknowns * n_segments, "the boundary-value system must be square"
+
+    # scipy here, not at the top: the CLIs import this module through the trajectory tree, and scipy.sparse
+    # costs their --help ~0.2 s; only a waypoint trajectory's construction needs it.
+    import scipy.sparse
+    import scipy.sparse.linalg
 
     matrix = scipy.sparse.csc_matrix((data, (rows, cols)), shape=(row, row))
     solution = scipy.sparse.linalg.splu(matrix).solve(rhs)  # (7 n_segments, n_axes)

@@ -1,6 +1,7 @@
 """Waypoints: a minimum-snap piecewise polynomial through given points, from parameters or a CSV / TOML file."""
 
 import csv
+import functools
 import math
 import tomllib
 from dataclasses import dataclass
@@ -78,9 +79,15 @@ class Waypoints:
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "yaws", yaws)
         values = np.column_stack([np.asarray(points), np.asarray(yaws) if yaws else np.zeros(len(points))])
-        coefficients = minimum_snap_coefficients(np.asarray(arrival), values)
-        # Derived, not a field: equality, hashing, repr and the configuration see only the parameters.
-        object.__setattr__(self, "_polynomial", PiecewisePolynomial(np.asarray(arrival), values, coefficients))
+        # Derived, not fields: equality, hashing, repr and the configuration see only the parameters.
+        object.__setattr__(self, "_arrival", np.asarray(arrival))
+        object.__setattr__(self, "_values", values)
+
+    @functools.cached_property
+    def _polynomial(self) -> PiecewisePolynomial:
+        # Solved on first use, not in __post_init__ (which has checked everything the solve needs): the CLIs
+        # build every trajectory kind's default to list its options, and the solve's scipy costs a --help ~0.2 s.
+        return PiecewisePolynomial(self._arrival, self._values, minimum_snap_coefficients(self._arrival, self._values))
 
     @property
     def arrival_times(self) -> tuple[float, ...]:
