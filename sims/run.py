@@ -27,7 +27,7 @@ from sims.realism import ModelMismatch
 from sims.result import FlightResult
 from sims.trajectory import smooth_start
 
-__all__ = ["initial_state", "make_controller", "reference_of", "run_flight"]
+__all__ = ["PlantCache", "initial_state", "make_controller", "reference_of", "run_flight"]
 
 # Stream numbers of the realism effects under a run's seed (the disturbance uses the seed itself).
 _SENSOR_NOISE, _WIND, _MISMATCH = 1, 2, 3
@@ -60,21 +60,46 @@ def make_controller(config: FlightConfig, params: QuadrotorParams, control_perio
     return config.controller.build(params, control_period)
 
 
+class PlantCache:
+    """Plants kept between the flights of one process (a campaign worker), one per (vehicle, plant options).
+
+    Building a plant compiles the MJCF, about a tenth of a 40 s flight's cost; ``fly`` resets the plant
+    (``QuadrotorPlant.reset``: MuJoCo's data, the parameter block, rotor and wind state), so a flight on a
+    reused plant is the flight on a fresh one, bit for bit (tests/test_campaign_batch.py).
+    """
+
+    def __init__(self, *, size: int = 8) -> None:
+        self._plants: dict[tuple[QuadrotorParams, Any], QuadrotorPlant] = {}
+        self._size = size  # bounds the memory when every run draws another vehicle
+
+    def plant(self, params: QuadrotorParams, options: Any) -> QuadrotorPlant:
+        """The cached plant of ``params`` and ``options`` (a ``PlantOptions``), built on first use."""
+        key = (params, options)
+        plant = self._plants.get(key)
+        if plant is None:
+            if len(self._plants) >= self._size:
+                self._plants.clear()
+            plant = self._plants[key] = QuadrotorPlant(params=params, options=options)
+        return plant
+
+
 def run_flight(
     config: FlightConfig,
     *,
     params: QuadrotorParams | None = None,
     progress: Callable[[int, int], None] | None = None,
     monitor: Monitor | None = None,
+    plants: PlantCache | None = None,
 ) -> FlightResult:
-    """Flies ``config`` on a fresh MuJoCo plant.
+    """Flies ``config`` on a fresh MuJoCo plant, or on one of ``plants`` (reset first: the same flight).
 
     The result's ``info`` is the config's flat form (``sims.options.flatten``) plus, when the model error
     is drawn per run, the drawn values (``drawn.mass_error``, ``drawn.inertia_error``); ``timing`` holds the
     wall time of the flight and of the controller's one-off warm-up (numba kernels).
     """
     params = params if params is not None else QuadrotorParams()
-    plant = QuadrotorPlant(params=params, options=config.plant)
+    plant = (plants.plant(params, config.plant) if plants is not None
+             else QuadrotorPlant(params=params, options=config.plant))
     n = int(round(config.duration / plant.control_period))
     rng = np.random.default_rng(config.seed)
     torques = config.disturbance.samples(n, rng) if config.disturbance is not None else None

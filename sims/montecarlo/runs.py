@@ -13,7 +13,7 @@ import numpy as np
 
 from sims.metrics import rmse, summary as flight_summary
 from sims.montecarlo.scenarios import FUZZY, PD, PRESETS, ScenarioSpec, parse_flyer
-from sims.run import run_flight
+from sims.run import PlantCache, run_flight
 
 AXES = ("x", "y", "z")
 
@@ -76,12 +76,16 @@ class Campaign:
                 "scenarios": [{"name": scenario.name, **scenario.columns()} for scenario in self.scenarios]}
 
 
+#: This process's plants: a worker flies many runs, and rebuilding the plant for each costs a tenth of a flight.
+_PLANTS = PlantCache()
+
+
 def fly_run(spec: RunSpec) -> dict:
     """Flies one run and returns its row; never raises: an exception is recorded with status ``error``."""
     began = time.perf_counter()
     row = _row_head(spec)
     try:
-        result = run_flight(spec.scenario.config(spec.flyer, spec.seed))
+        result = run_flight(spec.scenario.config(spec.flyer, spec.seed), plants=_PLANTS)
     except Exception as error:  # noqa: BLE001 - a campaign records the error and goes on
         row.update(status="error", message=f"{type(error).__name__}: {error}", error=traceback.format_exc())
     else:
