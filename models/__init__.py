@@ -1,7 +1,5 @@
 """The quadrotor model: Table 1 parameters, Eq. 7 mixing, the analytic Eqs. 1-6, and the MJCF file."""
 
-from typing import TYPE_CHECKING
-
 from models.analytic import (
     STATE_NAMES,
     air_drag,
@@ -13,9 +11,6 @@ from models.analytic import (
 from models.mixing import ROTOR_SPIN_SIGNS, Mixer, MixResult, mixing_matrix
 from models.params import QuadrotorParams, rpm_to_rad_s
 from models.state import State, euler_from_quat_wxyz, quat_wxyz_from_euler
-
-if TYPE_CHECKING:
-    from models.loader import MODEL_PATH, ModelLoadError, load_model
 
 __all__ = [
     "MODEL_PATH",
@@ -40,12 +35,10 @@ __all__ = [
 
 
 def __getattr__(name: str):
-    # The loader's names on first use (PEP 562): it imports mujoco (~0.15 s), which the option dataclasses
-    # that import this package (and a command's --help) do not need.
+    # The loader's home is the plant package (sims.plant.loader, with the plant that needs it); import it only
+    # when asked, so that the controllers, which use models' parameters and state, never pull in MuJoCo.
     if name in ("MODEL_PATH", "ModelLoadError", "load_model"):
         from models import loader
 
-        value = getattr(loader, name)
-        globals()[name] = value
-        return value
+        return getattr(loader, name)
     raise AttributeError(f"module 'models' has no attribute {name!r}")
