@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import multiprocessing
 import os
 import socket
 import time
@@ -76,7 +77,7 @@ class Campaign:
                 "scenarios": [{"name": scenario.name, **scenario.columns()} for scenario in self.scenarios]}
 
 
-#: This process's plants: a worker flies many runs, and rebuilding the plant for each costs a tenth of a flight.
+#: A pool worker's plants: it flies many runs, and rebuilding the plant for each costs a tenth of a flight.
 _PLANTS = PlantCache()
 
 
@@ -85,7 +86,11 @@ def fly_run(spec: RunSpec) -> dict:
     began = time.perf_counter()
     row = _row_head(spec)
     try:
-        result = run_flight(spec.scenario.config(spec.flyer, spec.seed), plants=_PLANTS)
+        config = spec.scenario.config(spec.flyer, spec.seed)
+        # A pool worker (a child process) flies run after run: it keeps its plants. In the campaign's own
+        # process (jobs=1) each run gets a fresh plant, as any other caller of run_flight.
+        result = (run_flight(config, plants=_PLANTS) if multiprocessing.parent_process() is not None
+                  else run_flight(config))
     except Exception as error:  # noqa: BLE001 - a campaign records the error and goes on
         row.update(status="error", message=f"{type(error).__name__}: {error}", error=traceback.format_exc())
     else:

@@ -1,0 +1,128 @@
+"""The closed loop against a bare ``mj_step`` of the same model and step count, in one process (issue 13).
+
+Run:  python benchmarks/bench_loop.py [--repeat 7] [--critic fuzzy] [--duration 40]
+
+Each round times, in turn, with CPU time (``time.process_time``: a loaded machine's waiting does not count):
+  * bare ``mujoco.mj_step`` of the quadrotor model for the flight's step count (no callback, no controller);
+  * the whole flight without recording (``sims.scenario.run_spiral``: plant construction, loop, result);
+  * its parts, replayed from that flight's recorded states, references and commands:
+      - the controller alone (``ACNFCCascade.step`` on the flight's states: the fused kernel when it applies),
+      - the same with the interpreted reference path (``cascade._fused = None``),
+      - the compiled kernel alone (``acnfc._fused.packed_step``, the state already packed),
+      - the plant alone (``QuadrotorPlant.step_controls`` with the flight's commands and disturbance),
+      - the reference trajectory alone (``Spiral.__call__`` every period);
+    the remainder of the flight is the loop's own bookkeeping (``sims.flight.fly``: states, lists, the
+    divergence check, the result arrays).
+Printed: the median over the rounds of each as microseconds per period and as a ratio to the bare step of
+the same round (the goal: the flight <= 3x).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from typing import Callable
+
+import mujoco
+
+from acnfc.cascade import ACNFCCascade
+from acnfc.critics import Critic
+from models import QuadrotorParams, load_model
+from models.state import State
+from sims.plant import QuadrotorPlant
+from sims.scenario import SpiralConfig, run_spiral
+
+
+def _cpu(run: Callable[[], object]) -> float:
+    began = time.process_time()
+    run()
+    return time.process_time() - began
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=7, help="rounds; the medians are shown")
+    parser.add_argument("--critic", choices=[c.value for c in Critic], default="fuzzy")
+    parser.add_argument("--duration", type=float, default=40.0, help="simulated seconds (default 40)")
+    args = parser.parse_args(argv)
+
+    config = SpiralConfig(critic=Critic(args.critic), duration=args.duration)
+    flown = run_spiral(config)  # also the warm-up: numba's kernels load (or compile on a fresh machine)
+    n = len(flown.time)
+    states = [State(*row) for row in flown.state.tolist()]
+    trajectory = config.spiral
+    references = [trajectory(t) for t in flown.time.tolist()]
+    commands = [tuple(row) for row in flown.controls.tolist()]
+    torques = flown.disturbance_torque.tolist()
+
+    model = load_model()
+    thrust = QuadrotorParams().hover_thrust / 4.0
+
+    def bare() -> None:
+        data = mujoco.MjData(model)
+        data.ctrl[:] = thrust
+        for _ in range(n):
+            mujoco.mj_step(model, data)
+
+    fused = ACNFCCascade(Critic(args.critic), config.cascade_options)
+    interpreted = ACNFCCascade(Critic(args.critic), config.cascade_options)
+    interpreted._fused = None  # the reference path
+
+    def controller(cascade: ACNFCCascade) -> Callable[[], None]:
+        def run() -> None:
+            cascade.reset()
+            step = cascade.step
+            for k in range(n):
+                step(k * 0.01, states[k], references[k])
+        return run
+
+    def kernel() -> None:
+        from acnfc import _fused
+
+        fused.reset()
+        f = fused._fused
+        for k in range(n):
+            _fused.packed_step(k * 0.01, f._work, f._fdata, f._idata, f._rows, f._buffers)
+
+    plant = QuadrotorPlant()
+
+    def plant_alone() -> None:
+        plant.reset(states[0])
+        step = plant.step_controls
+        for k in range(n):
+            step(commands[k], disturbance_torque=torques[k])
+
+    def reference_alone() -> None:
+        for k in range(n):
+            trajectory(k * 0.01)
+
+    variants: dict[str, Callable[[], None]] = {
+        "bare mujoco.mj_step": bare,
+        "flight, no recording": lambda: run_spiral(config),
+        "  controller (fused)": controller(fused),
+        "  controller (interpreted)": controller(interpreted),
+        "  kernel call alone": kernel if fused._fused is not None else (lambda: None),
+        "  plant step_controls": plant_alone,
+        "  reference trajectory": reference_alone,
+    }
+    seconds: dict[str, list[float]] = {name: [] for name in variants}
+    ratios: dict[str, list[float]] = {name: [] for name in variants}
+    for _ in range(args.repeat):
+        round_seconds = {name: _cpu(run) for name, run in variants.items()}
+        for name, value in round_seconds.items():
+            seconds[name].append(value)
+            ratios[name].append(value / round_seconds["bare mujoco.mj_step"])
+    print(f"{args.duration:g} s spiral ({n} periods of 0.01 s), ACNFC with {args.critic} critics, CPU time, "
+          f"median of {args.repeat} rounds")
+    for name in variants:
+        us = statistics.median(seconds[name]) / n * 1e6
+        print(f"  {name:28s} {us:7.1f} us per period   {statistics.median(ratios[name]):5.2f} x bare mj_step")
+    flight = statistics.median(seconds["flight, no recording"])
+    parts = sum(statistics.median(seconds[name]) for name in
+                ("  controller (fused)", "  plant step_controls", "  reference trajectory"))
+    print(f"  {'  the rest (fly bookkeeping)':28s} {(flight - parts) / n * 1e6:7.1f} us per period")
+
+
+if __name__ == "__main__":
+    main()
