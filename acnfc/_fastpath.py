@@ -11,6 +11,11 @@ indexing is several times cheaper than numpy scalar indexing). `COMPILED` says w
 makes the matching container. The plain numpy reference implementations live in `tsk.py`,
 `critics.py` and `learning.py`; the tests check these kernels against them.
 
+The flight preset's learning modifications (acnfc.learning: dead-zone, normalised gain, freeze) only change
+the scalar gain handed to ``tsk_step`` and are computed in Python before it; leakage and projection are the
+separate kernel ``leak_and_project``, run after ``tsk_step`` only when one of them is on. ``tsk_step``
+itself is unchanged, so the paper's path is bit for bit what it was.
+
 Membership functions are encoded as triples (code, center, shape):
     code SIGMOID_CODE:  shape = -sigma,       mu = 1 / (1 + exp(shape (x - c)))     (Eq. 11)
     code GAUSSIAN_CODE: shape = 2 sigma^2,    mu = exp(-(x - c)^2 / shape)          (Eq. 12)
@@ -338,3 +343,25 @@ def _pair_general(
         if agg_neg > 1.0:
             agg_neg = 1.0
     return agg_pos, agg_neg
+
+
+@_jit
+def leak_and_project(w: Any, seed: Any, n: int, leakage: float, radius: float) -> None:
+    """In place: w <- w - leakage (w - seed), then w projected onto |w - seed| <= radius if radius > 0.
+
+    The per-step form of ``acnfc.learning.leak_and_project`` (plain reference), same operations in the
+    same order. Only called when one of the two is on, so the paper's path never runs it.
+    """
+    if leakage > 0.0:
+        for i in range(n):
+            w[i] -= leakage * (w[i] - seed[i])
+    if radius > 0.0:
+        total = 0.0
+        for i in range(n):
+            d = w[i] - seed[i]
+            total += d * d
+        distance = math.sqrt(total)
+        if distance > radius:
+            factor = radius / distance
+            for i in range(n):
+                w[i] = seed[i] + (w[i] - seed[i]) * factor

@@ -485,4 +485,8 @@ def build(cascade: ACNFCCascade) -> FusedCascade | None:
     """The compiled cascade, or None where the interpreted path must run (see the module docstring)."""
     if not _fastpath.COMPILED or not supports(cascade.options):
         return None
+    # The loops' robust modifications (dead-zone, normalised gain, leakage, projection) are not in the kernel;
+    # with every option at a value the kernel supports they are off, and this keeps it so if that changes.
+    if any(getattr(loop, "_shaped", False) or getattr(loop, "_regularised", False) for loop in cascade._ordered):
+        return None
     return FusedCascade(cascade)

@@ -98,8 +98,12 @@ def run_flight(
     wall time of the flight and of the controller's one-off warm-up (numba kernels).
     """
     params = params if params is not None else QuadrotorParams()
-    plant = (plants.plant(params, config.plant) if plants is not None
-             else QuadrotorPlant(params=params, options=config.plant))
+    # faults: the plant's alone. A plant with faults is built fresh for each flight: only fault-free plants
+    # are reused (their reset is what tests/test_campaign_batch.py checks).
+    if plants is not None and not config.faults.active:
+        plant = plants.plant(params, config.plant)
+    else:
+        plant = QuadrotorPlant(params=params, options=config.plant, faults=config.faults)
     n = int(round(config.duration / plant.control_period))
     rng = np.random.default_rng(config.seed)
     torques = config.disturbance.samples(n, rng) if config.disturbance is not None else None

@@ -118,3 +118,9 @@ def test_options_the_kernel_does_not_know_fall_back_to_the_interpreted_path() ->
     assert ACNFCCascade(Critic.PD, Extended())._fused is not None
     for options in OPTION_SETS.values():
         assert _fused.supports(options)
+
+
+def test_the_flight_preset_runs_the_interpreted_path() -> None:
+    # Its robust switches (leakage, dead-zone, projection, ...) are not in the kernel.
+    assert not _fused.supports(CascadeOptions.flight())
+    assert ACNFCCascade(Critic.FUZZY, CascadeOptions.flight())._fused is None
