@@ -24,11 +24,10 @@ import enum
 import functools
 import math
 from dataclasses import dataclass, field, fields, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from acnfc.controller import ACNFC, PDSeed, make_critic
 from acnfc.critics import Critic, MamdaniOptions
 from acnfc.interface import Command, LearningDiagnostics, ReferenceLike
 from acnfc.learning import LearningRateMode
@@ -38,6 +37,10 @@ from models.mixing import mixing_matrix
 from models.params import QuadrotorParams
 from models.validation import check_enum_fields
 from models.state import State
+
+if TYPE_CHECKING:
+    from acnfc._fused import FusedCascade
+    from acnfc.controller import ACNFC, PDSeed
 
 __all__ = [
     "ACNFCCascade",
@@ -350,6 +353,11 @@ class ACNFCCascade:
         params: QuadrotorParams | None = None,
         control_period: float = 0.01,
     ) -> None:
+        # Imported here, not at the top: the controllers load numba's kernels, and the CLIs import this module
+        # for CascadeOptions alone (a --help must not start numba).
+        from acnfc import _fused
+        from acnfc.controller import ACNFC, PDSeed, make_critic
+
         if not isinstance(critic, Critic):
             raise ValueError(f"critic must be Critic.PD or Critic.FUZZY, got {critic!r}")
         if not (math.isfinite(control_period) and control_period > 0.0):
@@ -400,6 +408,9 @@ class ACNFCCascade:
         self._square_max = self.params.rotor_speed_max ** 2
         tau = o.attitude_reference_filter
         self._reference_filter = None if tau is None else self.control_period / (tau + self.control_period)
+        # The whole period as one compiled call (acnfc/_fused.py) when the kernel implements every option;
+        # None: the interpreted path below, which stays the reference the fused kernel is tested against.
+        self._fused: FusedCascade | None = _fused.build(self)
         self.reset()
 
     def _robust_learning(self, axis: Axis, critic: Any, seed: PDSeed | None) -> dict[str, Any]:
@@ -428,9 +439,13 @@ class ACNFCCascade:
         self._filtered_reference_rate = (0.0, 0.0)  # phi_d', theta_d' through attitude_reference_filter
         self._previous_feedback_reference: tuple[float, float] | None = None
         self._saturated = False  # whether the last command needed a rotor outside [0, Omega_max]
+        if self._fused is not None:
+            self._fused.reset()
 
     def step(self, t: float, state: State, reference: ReferenceLike) -> Command:
         """One control period of Fig. 2: position loops, then attitude loops; returns U1..U4."""
+        if self._fused is not None:  # the same operations compiled into one call (acnfc/_fused.py)
+            return self._fused.step(t, state, reference)
         # This runs every 10 ms of flight: the options are read once into locals, and the arithmetic is
         # plain floats (benchmarks/bench_spiral.py measures the whole loop).
         o, p = self.options, self.params

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import multiprocessing
 import os
 import socket
 import time
@@ -13,7 +14,7 @@ import numpy as np
 
 from sims.metrics import rmse, summary as flight_summary
 from sims.montecarlo.scenarios import FUZZY, PD, PRESETS, ScenarioSpec, parse_flyer
-from sims.run import run_flight
+from sims.run import PlantCache, run_flight
 
 AXES = ("x", "y", "z")
 
@@ -76,12 +77,20 @@ class Campaign:
                 "scenarios": [{"name": scenario.name, **scenario.columns()} for scenario in self.scenarios]}
 
 
+#: A pool worker's plants: it flies many runs, and rebuilding the plant for each costs a tenth of a flight.
+_PLANTS = PlantCache()
+
+
 def fly_run(spec: RunSpec) -> dict:
     """Flies one run and returns its row; never raises: an exception is recorded with status ``error``."""
     began = time.perf_counter()
     row = _row_head(spec)
     try:
-        result = run_flight(spec.scenario.config(spec.flyer, spec.seed))
+        config = spec.scenario.config(spec.flyer, spec.seed)
+        # A pool worker (a child process) flies run after run: it keeps its plants. In the campaign's own
+        # process (jobs=1) each run gets a fresh plant, as any other caller of run_flight.
+        result = (run_flight(config, plants=_PLANTS) if multiprocessing.parent_process() is not None
+                  else run_flight(config))
     except Exception as error:  # noqa: BLE001 - a campaign records the error and goes on
         row.update(status="error", message=f"{type(error).__name__}: {error}", error=traceback.format_exc())
     else:
