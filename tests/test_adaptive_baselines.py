@@ -36,6 +36,12 @@ def hold_origin(t: float) -> Reference:
     return Reference((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
 
+def _augmented_baseline(params=PARAMS):
+    """The geometric controller L1 augments: pole-placed gains (the plain baseline's default is now the slower
+    delay-margin design of docs/robust.md, which L1 does not use)."""
+    return GeometricController(params, control_period=T, gains=GeometricGains.pole_placement(params, T))
+
+
 class PushedPlant(QuadrotorPlant):
     """The plant with a constant inertial force and body torque from ``start`` s on (``step_controls``)."""
 
@@ -116,7 +122,7 @@ def test_l1_estimate_converges_to_the_injected_matched_uncertainty(force, torque
     estimate = l1.array("matched_estimate")[-1]
     np.testing.assert_allclose(estimate, gain * injected, rtol=2e-5, atol=1e-12)  # measured rtol 1e-8
     np.testing.assert_allclose(l1.array("adaptive_input")[-1], -gain * injected, rtol=2e-5, atol=1e-12)
-    plain = fly(plant, GeometricController(), hold_origin, duration=2.0)
+    plain = fly(plant, _augmented_baseline(), hold_origin, duration=2.0)
     plain_error = np.linalg.norm(plain.position_error[-1]) + np.abs(plain.state[-1, 6:9]).max()
     l1_error = np.linalg.norm(result.position_error[-1]) + np.abs(result.state[-1, 6:9]).max()
     if force[2]:  # the geometric law's steady sag is f_z / k_x (error = reference - position)
@@ -130,7 +136,7 @@ def test_l1_estimates_a_mass_error_and_beats_the_geometric_controller(plant):
     """The vehicle 30 % heavier than the model: sigma^_m,f -> (m_model - m) g e^{A_s T}; hover held."""
     l1 = Logged(L1AdaptiveGeometric(LIGHT), "matched_estimate")
     result = fly(plant, l1, hold_origin, duration=3.0)
-    plain = fly(plant, GeometricController(LIGHT), hold_origin, duration=3.0)
+    plain = fly(plant, _augmented_baseline(LIGHT), hold_origin, duration=3.0)
     expected = (LIGHT.mass - PARAMS.mass) * PARAMS.gravity * math.exp(-T)
     assert l1.array("matched_estimate")[-1, 0] == pytest.approx(expected, rel=1e-4)  # measured 2e-7
     # The geometric law sags by (m - m_model) g / k_x; L1 keeps 1 % of that.
@@ -184,7 +190,7 @@ def test_l1_full_compensation_removes_a_horizontal_force():
     full = L1AdaptiveGeometric(adaptation=L1Parameters(force_compensation=ForceCompensation.FULL))
     matched = fly(PushedPlant(force), L1AdaptiveGeometric(), hold_origin, duration=2.0)
     compensated = fly(PushedPlant(force), full, hold_origin, duration=2.0)
-    plain = fly(PushedPlant(force), GeometricController(), hold_origin, duration=2.0)
+    plain = fly(PushedPlant(force), _augmented_baseline(), hold_origin, duration=2.0)
     offset = -force[0] / GeometricGains.pole_placement(PARAMS, T).position  # error = reference - position
     assert plain.position_error[-1, 0] == pytest.approx(offset, rel=0.02)  # tilted thrust: 2 % nonlinearity
     assert matched.position_error[-1, 0] == pytest.approx(offset, rel=0.02)
@@ -278,7 +284,7 @@ def test_indi_closed_loop_with_a_wrong_inertia_still_follows_its_angular_acceler
 def test_indi_holds_hover_under_a_mass_error_where_the_geometric_law_sags(plant):
     """The vehicle 30 % heavier than the model: a wrong mass is a wrong effectiveness, the increment absorbs it."""
     result = fly(plant, INDIController(LIGHT), hold_origin, duration=3.0)
-    plain = fly(plant, GeometricController(LIGHT), hold_origin, duration=3.0)
+    plain = fly(plant, _augmented_baseline(LIGHT), hold_origin, duration=3.0)
     assert abs(plain.position_error[-1, 2]) > 0.1  # m: the analytic (m - m_model) g / k_x = 0.118
     assert np.abs(result.position_error[-1]).max() < 1e-5  # m; measured 5e-7
     assert np.abs(result.state[-1, 3:6]).max() < 1e-5

@@ -65,7 +65,9 @@ def test_integer_effect_searches_whole_periods():
 def test_flyer_names():
     assert split_flyer("pid") == ("pid", None)
     assert split_flyer("acnfc-fuzzy") == ("acnfc-fuzzy", None)
-    assert split_flyer("acnfc-pd-robust") == ("acnfc-pd", "robust")
+    # The campaign grammar knows acnfc-<critic>-<preset> itself (sims.montecarlo.scenarios.parse_flyer_variant):
+    # such a name is a campaign flyer as it is, and flies that preset.
+    assert split_flyer("acnfc-pd-robust") == ("acnfc-pd-robust", None)
     with pytest.raises(ValueError, match="unknown controller"):
         split_flyer("acnfc-fuzzy-nonsense")
 

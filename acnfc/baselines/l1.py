@@ -136,6 +136,11 @@ class L1AdaptiveGeometric:
                  adaptation: L1Parameters | None = None, gains: GeometricGains | None = None,
                  max_tilt: float = math.radians(45.0)) -> None:
         self.params = params if params is not None else QuadrotorParams()
+        # The adaptation (A_s, the filters' cutoffs) was designed around the pole-placed gains, not the slower
+        # delay-margin design the plain geometric baseline now defaults to (docs/robust.md): keep them unless
+        # told otherwise.
+        if gains is None:
+            gains = GeometricGains.pole_placement(self.params, control_period)
         self.baseline = GeometricController(self.params, control_period=control_period, gains=gains, max_tilt=max_tilt)
         self.control_period = self.baseline.control_period
         self.adaptation = adaptation if adaptation is not None else L1Parameters()

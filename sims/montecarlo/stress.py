@@ -194,7 +194,8 @@ def bisect(success_rate: Callable[[float], float], low: float, high: float, reso
 # ------------------------------------------------------------------------------------------- flyers
 def default_flyers() -> tuple[str, ...]:
     """Every campaign flyer, then the fuzzy ACNFC in each other preset of ``sims.config.VARIANTS``."""
-    return FLYERS + tuple(f"acnfc-fuzzy-{name}" for name in VARIANTS if name != "reproduction")
+    extra = (f"acnfc-fuzzy-{name}" for name in VARIANTS if name != "reproduction")
+    return tuple(dict.fromkeys(FLYERS + tuple(extra)))  # FLYERS may already hold some presets
 
 
 def split_flyer(name: str) -> tuple[str, str | None]:
