@@ -34,7 +34,7 @@ def report(result: FlightResult, config: FlightConfig, outputs: Outputs) -> str:
     smooth = config.smooth_start_s
     lines = [f"{config.trajectory_name}, {config.controller.label}, {disturbance}, {config.duration:g} s"
              + (f", smooth start {smooth:g} s" if smooth else "")]
-    for group in ("trajectory", "realism", "plant"):
+    for group in ("trajectory", "realism", "plant", "faults"):
         changed = settings_line(config, group) if group != "trajectory" else ""
         if changed:
             lines.append(f"{group}: {changed}")

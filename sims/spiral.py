@@ -39,7 +39,7 @@ def report(result: FlightResult, config: FlightConfig, outputs: Outputs) -> str:
     disturbance = (f"white-noise m_x (std {config.disturbance.std:g} N m, seed {config.seed})" if disturbed
                    else "no disturbance")
     lines = [f"spiral (Eq. 20), {label}, {disturbance}, {config.duration:g} s"]
-    for group in ("realism", "plant"):
+    for group in ("realism", "plant", "faults"):
         changed = settings_line(config, group)
         if changed:
             lines.append(f"{group}: {changed}")
