@@ -122,8 +122,17 @@ CELLS: dict[str, Cell] = {cell.name: cell for cell in (
     Cell("mismatch-30", _mismatch(-0.3), description="controller assumes mass and inertia 30 % low"),
     Cell("all", _ALL, description="delay 1, noise, lag 15 ms, gusts W20 7.7, mass and inertia U(-30 %, +30 %) "
                                   "per run"),
+    # The faults of docs/stress.md (the plant knows, the controllers are not told); not in the default matrix,
+    # which was sized to its 15-minute budget before they existed: --cells payload-20g,rotor-loss-30,...
+    Cell("payload-20g", {"faults.payload.mass": 0.02}, description="a 20 g point payload (half the vehicle's mass)"),
+    Cell("payload-10g-off-centre", {"faults.payload.mass": 0.01, "faults.payload.position": [0.01, 0.0, 0.0]},
+         kind="payload", description="a 10 g payload 1 cm off the centre of mass"),
+    Cell("rotor-loss-30", {"faults.rotor.loss": [0.3, 0.0, 0.0, 0.0], "faults.rotor.time": 2.0},
+         description="rotor 1 loses 30 % of its thrust and drag torque at t = 2 s"),
 )}
-DEFAULT_CELLS: tuple[str, ...] = tuple(CELLS)
+#: The default matrix's cells: every realism effect, one at a time and combined (the fault cells on request).
+DEFAULT_CELLS: tuple[str, ...] = ("nominal", "delay-1", "delay-2", "noise", "noise-half", "lag-15ms", "lag-30ms",
+                                  "gust-7.7", "gust-15", "mismatch+30", "mismatch-30", "all")
 
 
 def first_of_each_kind(cells: Sequence[Cell]) -> tuple[Cell, ...]:
