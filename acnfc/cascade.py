@@ -24,13 +24,13 @@ import enum
 import functools
 import math
 from dataclasses import dataclass, field, fields, replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
-from acnfc.critics import Critic, MamdaniOptions
+from acnfc.critics import Critic, FuzzyCritic, FuzzyCriticTable, MamdaniOptions, PDCritic, PDCriticGains
 from acnfc.interface import Command, LearningDiagnostics, ReferenceLike
-from acnfc.learning import LearningRateMode
+from acnfc.learning import LearningRateMode, LearningRateSchedule
 from acnfc.tables import LEARNING_RATES, NETWORK_INPUTS, Axis
 from acnfc.tsk import TSKNetwork
 from models.mixing import mixing_matrix
@@ -335,6 +335,26 @@ class CascadeOptions:
 _AXES = (Axis.X, Axis.Y, Axis.Z, Axis.PHI, Axis.THETA, Axis.PSI)
 
 
+# --- tuned-critic hook (acnfc.tuning): per-axis replacements of Tables 3-7, the paper's where absent ---
+def _tuned_critic(axis: Axis, critic: Critic, mamdani: MamdaniOptions,
+                  tables: Mapping[Axis, FuzzyCriticTable] | None,
+                  gains: Mapping[Axis, PDCriticGains] | None) -> PDCritic | FuzzyCritic:
+    if critic is Critic.FUZZY and tables is not None and axis in tables:
+        return FuzzyCritic(tables[axis], mamdani)
+    if critic is Critic.PD and gains is not None and axis in gains:
+        return PDCritic(gains[axis])
+    from acnfc.controller import make_critic  # lazily, as in ACNFCCascade: numba's kernels load on first use
+
+    return make_critic(axis, critic, mamdani=mamdani)
+
+
+def _tuned_schedule(axis: Axis, schedules: Mapping[Axis, LearningRateSchedule] | None) -> LearningRateSchedule:
+    if schedules is not None and axis in schedules:
+        return schedules[axis]
+    return LEARNING_RATES[axis]
+# --- end of the tuned-critic hook ---
+
+
 class ACNFCCascade:
     """Six ACNFCs wired as in Fig. 2; implements ``acnfc.interface.Controller``.
 
@@ -343,6 +363,10 @@ class ACNFCCascade:
       options: the open choices (default: the measured reproduction).
       params: the vehicle the controller assumes (mass, inertia, gravity).
       control_period: s, the sample time (the paper's 0.01 s).
+      critic_tables, pd_gains, learning_rates: per-axis replacements of Tables 4-6 (fuzzy critic rule
+        bases), Table 3 (PD critic gains) and Table 7 (learning-rate schedules); an axis missing from a
+        mapping, or a mapping left None, keeps the paper's values. This is the hook a tuned critic
+        (``acnfc.tuning``, ``sims.tune``) enters by; it changes nothing else in the cascade.
     """
 
     def __init__(
@@ -352,6 +376,9 @@ class ACNFCCascade:
         *,
         params: QuadrotorParams | None = None,
         control_period: float = 0.01,
+        critic_tables: Mapping[Axis, FuzzyCriticTable] | None = None,
+        pd_gains: Mapping[Axis, PDCriticGains] | None = None,
+        learning_rates: Mapping[Axis, LearningRateSchedule] | None = None,
     ) -> None:
         # Imported here, not at the top: the controllers load numba's kernels, and the CLIs import this module
         # for CascadeOptions alone (a --help must not start numba).
@@ -388,11 +415,11 @@ class ACNFCCascade:
             scale = self._scale[axis]
             seed = PDSeed(kp * scale, kd * scale) if o.seed is Seed.POLE_PLACEMENT else None
             attitude = axis in (Axis.PHI, Axis.THETA, Axis.PSI)
-            chosen_critic = make_critic(axis, critic, mamdani=o.mamdani)
+            chosen_critic = _tuned_critic(axis, critic, o.mamdani, critic_tables, pd_gains)
             self.loops[axis] = ACNFC(
                 TSKNetwork(NETWORK_INPUTS[axis]),
                 chosen_critic,
-                LEARNING_RATES[axis],
+                _tuned_schedule(axis, learning_rates),
                 jacobian_sign=y_sign if axis is Axis.Y else 1,
                 initial_consequents=seed,
                 learning_rate_mode=o.attitude_learning if attitude else o.position_learning,

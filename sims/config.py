@@ -104,11 +104,38 @@ class ACNFCController:
                                      help="the cascade's open choices; a preset name (reproduction, the default: "
                                           "best match to Tables 8-10; literal: the text read literally; robust"
                                           + ("; flight" if "flight" in VARIANTS else "") + ") sets them all")
+    critic_params: str = option("", flags=("--critic-params",),
+                                help="critic file (TOML, written by python -m sims.tune) replacing the paper's "
+                                     "Tables 3-7 for the axes it holds; empty: the paper's tables")
 
     def __post_init__(self) -> None:
         check_enum_fields(self)
         if not isinstance(self.cascade, CascadeOptions):
             raise ValueError(f"cascade must be a CascadeOptions, got {self.cascade!r}")
+        if not isinstance(self.critic_params, str):
+            raise ValueError(f"critic_params must be a file path (str), got {self.critic_params!r}")
+        if self.critic_params:
+            self.tuned_critic()  # a malformed file is refused when the configuration is made, not mid-campaign
+
+    def tuned_critic(self) -> Any:
+        """The ``acnfc.tuning.CriticParameters`` of ``critic_params`` (None when empty).
+
+        Raises:
+          ValueError: one line starting "critic_params:" for an unreadable or malformed file, or one that
+            tunes the other critic.
+        """
+        if not self.critic_params:
+            return None
+        from acnfc.critic_file import read_critic_file
+
+        try:
+            params = read_critic_file(self.critic_params)
+        except ValueError as error:
+            raise ValueError(f"critic_params: {error}") from None
+        if params.critic is not self.critic:
+            raise ValueError(f"critic_params: {self.critic_params} holds a {params.critic.value} critic, but "
+                             f"critic is {self.critic.value}; pass --critic {params.critic.value}")
+        return params
 
     @property
     def name(self) -> str:
@@ -124,7 +151,9 @@ class ACNFCController:
         """The controller for the vehicle ``params`` (what the controller assumes), stepped every period."""
         from acnfc.cascade import ACNFCCascade
 
-        return ACNFCCascade(self.critic, self.cascade, params=params, control_period=control_period)
+        tuned = self.tuned_critic()
+        extra = tuned.cascade_arguments() if tuned is not None else {}
+        return ACNFCCascade(self.critic, self.cascade, params=params, control_period=control_period, **extra)
 
 
 @dataclass(frozen=True)

@@ -5,6 +5,7 @@ import enum
 import json
 import math
 import typing
+from pathlib import Path
 
 import pytest
 
@@ -85,6 +86,8 @@ def _candidates(info):
         return out + [m.value for m in hint if m.value != default]
     if hint is bool:
         return out + [str(not default).lower()]
+    if info.key == "controller.critic_params":  # a path: the committed critic file of the paper's tables
+        return [str(Path(__file__).resolve().parents[1] / "critics" / "paper-fuzzy.toml")]
     if hint is int:
         return out + [str(v) for v in (3, 1, 2) if v != default]
     if hint is float:

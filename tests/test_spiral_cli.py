@@ -31,7 +31,8 @@ def test_short_flight_writes_recording_and_metrics(tmp_path, capsys):
     data = json.loads(metrics.read_text())
     config = data["config"]  # the flight configuration's tree, nested (docs/configuration.md)
     assert data["status"] == "completed" and config["controller"] == {"kind": "acnfc", "critic": "fuzzy",
-                                                                      "cascade": config["controller"]["cascade"]}
+                                                                      "cascade": config["controller"]["cascade"],
+                                                                      "critic_params": ""}
     assert config["disturbance"] == "none" and config["duration"] == 2.0 and config["seed"] == 0
     assert config["trajectory"] == {"kind": "spiral", "radius": 10.0, "angular_rate": 0.5, "climb_rate": 1.0,
                                     "yaw": 0.0}

@@ -1,0 +1,405 @@
+"""A parameterisation of the critics in which every candidate is valid by construction (issue 11).
+
+The paper's critics (Tables 3-7) are hand numbers; a search over them needs a space whose every point is a
+valid, sensible critic, so that no sampled candidate is wasted or silently broken. The building blocks:
+
+* ``SymmetricInput``: the N / Z / P partition of one critic input (Table 4's shape): sigmoid N at -c with
+  slope -s, Gaussian Z at 0 with width w, sigmoid P at +c with slope s. Ordered (-c < 0 < c) and mirror
+  symmetric by construction; coverage: with w >= c / 2 the largest membership is >= exp(-2) = 0.135 at
+  every point of the line (``MIN_COVERAGE``), so some rule always fires.
+* ``SymmetricOutput``: the NB / NS / Z / PS / PB partition of r (Table 5's shape), ordered
+  (-a < -b < 0 < b < a) and mirror symmetric.
+* ``OddRules``: Table 6's 3 x 3 rule matrix, kept symmetric (as the paper's is) and odd
+  (r(-e, -e_dot) = -r(e, e_dot)), which with symmetry forces Z on the anti-diagonal, and monotone
+  (r does not decrease with e or e_dot). Two levels remain free: r(P, Z) = r(Z, P) and r(P, P).
+* Learning-rate schedules (Table 7) are ``acnfc.learning.LearningRateSchedule``, which already refuses
+  unordered breakpoints and negative rates.
+
+Each class raises ``ValueError`` for a hand-built invalid value. ``FUZZY_SPACE`` and ``PD_SPACE`` declare the
+search spaces as data (``Parameter`` rows: name, range, log scale, integer); ``build_fuzzy`` / ``build_pd``
+turn one point of a space into a ``CriticParameters`` (per-axis tables, gains, schedules for
+``acnfc.cascade.ACNFCCascade``'s hook). Every point inside the declared ranges builds; the property tests
+(tests/test_tuning_space.py) check that with hypothesis.
+
+Tying, to keep a 200-trial budget meaningful: x and y share their parameters, and so do phi and theta
+(the vehicle is symmetric about z, Table 1's I_x = I_y); each parameter is a multiplier of, or a
+dimensionless shape of, each axis's own paper value, so the point of all ones (and the paper's shape
+ratios) is exactly the paper's critic. psi is kept at the paper's values: every trajectory of the study holds
+yaw constant, so nothing in the objective could tune it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Mapping
+
+from acnfc.critics import Critic, FuzzyCriticTable, PDCriticGains
+from acnfc.learning import LearningRateSchedule
+from acnfc.membership import FuzzyPartition, InputPartitions, MembershipFunction, MFKind
+from acnfc.tables import CRITIC_INPUTS, CRITIC_OUTPUTS, CRITIC_RULES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
+
+__all__ = [
+    "CriticParameters", "FUZZY_SPACE", "GROUPS", "MIN_COVERAGE", "MIN_WIDTH_RATIO", "OddRules", "PD_SPACE",
+    "Parameter", "SymmetricInput", "SymmetricOutput", "build", "build_fuzzy", "build_pd", "paper_point",
+    "space_of",
+]
+
+#: The narrowest Gaussian Z set relative to the sigmoid centres, w / c: the Z set then still has
+#: membership exp(-1 / (2 * 0.5^2)) = exp(-2) at +-c, where the P and N sets reach 1/2.
+MIN_WIDTH_RATIO = 0.5
+#: The smallest value of max_j mu_j(x) over the whole line that ``SymmetricInput`` guarantees.
+MIN_COVERAGE = math.exp(-2.0)
+
+_OUTPUT_TITLES = ("NB", "NS", "Z", "PS", "PB")  # rule level -2..2, Table 5's titles
+
+
+def _positive(value: float, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0.0:
+        raise ValueError(f"{what} must be a positive finite number, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class SymmetricInput:
+    """The N / Z / P partition of one critic input, Table 4's shape: mirror symmetric, ordered, covering.
+
+    Attributes:
+        center: c > 0, where the sigmoid N and P sets cross 1/2, in the unit of the input (m, m/s, rad, ...).
+        width_ratio: w / c >= ``MIN_WIDTH_RATIO``, the Gaussian Z set's width relative to c (the paper: 1).
+        steepness: s c > 0, the sigmoid slope times c, dimensionless (the paper: 3 for every input).
+    """
+
+    center: float
+    width_ratio: float = 1.0
+    steepness: float = 3.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center", _positive(self.center, "SymmetricInput.center"))
+        object.__setattr__(self, "width_ratio", _positive(self.width_ratio, "SymmetricInput.width_ratio"))
+        object.__setattr__(self, "steepness", _positive(self.steepness, "SymmetricInput.steepness"))
+        if self.width_ratio < MIN_WIDTH_RATIO:
+            raise ValueError(
+                f"SymmetricInput.width_ratio must be >= {MIN_WIDTH_RATIO} (w >= c/2 keeps every point covered "
+                f"with membership >= {MIN_COVERAGE:.3f}), got {self.width_ratio!r}")
+
+    def partition(self, source: str) -> FuzzyPartition:
+        """The three sets (N, Z, P) as Table 4 prints them: (title, type, c, sigma)."""
+        c, s = self.center, self.steepness / self.center
+        return FuzzyPartition(source, (
+            MembershipFunction("N", MFKind.SIGMOID, -c, -s),
+            MembershipFunction("Z", MFKind.GAUSSIAN, 0.0, self.width_ratio * c),
+            MembershipFunction("P", MFKind.SIGMOID, c, s),
+        ))
+
+    @classmethod
+    def of(cls, partition: FuzzyPartition) -> "SymmetricInput":
+        """The shape of a Table 4 partition (N, Z, P; symmetric), e.g. to read the paper's values.
+
+        Raises:
+            ValueError: if the partition does not have this shape.
+        """
+        sets = partition.sets
+        if (len(sets) != 3 or [mf.kind for mf in sets] != [MFKind.SIGMOID, MFKind.GAUSSIAN, MFKind.SIGMOID]
+                or sets[0].center != -sets[2].center or sets[0].sigma != -sets[2].sigma or sets[1].center != 0.0):
+            raise ValueError(f"{partition.source}: not a symmetric N (sigmoid) / Z (Gaussian) / P (sigmoid) partition")
+        c = sets[2].center
+        return cls(c, sets[1].sigma / c, sets[2].sigma * c)
+
+
+@dataclass(frozen=True)
+class SymmetricOutput:
+    """The NB / NS / Z / PS / PB partition of the critic output r, Table 5's shape: symmetric and ordered.
+
+    NB and PB are sigmoids at -+a with slope -+s; NS, Z, PS Gaussians at -b, 0, b of width w.
+
+    Attributes:
+        scale: a > 0, the centre of the outer (sigmoid) sets, in units of r (the paper: 0.45; 0.1 for psi).
+        inner_ratio: b / a in (0, 1): NS and PS lie strictly between Z and the outer sets (the paper: 2/3).
+        width_ratio: w / a > 0, the Gaussian widths relative to a (the paper: 1/3).
+        steepness: s a > 0, the outer slopes times a (the paper: 9).
+    """
+
+    scale: float
+    inner_ratio: float = 2.0 / 3.0
+    width_ratio: float = 1.0 / 3.0
+    steepness: float = 9.0
+
+    def __post_init__(self) -> None:
+        for name in ("scale", "inner_ratio", "width_ratio", "steepness"):
+            object.__setattr__(self, name, _positive(getattr(self, name), f"SymmetricOutput.{name}"))
+        if not self.inner_ratio < 1.0:
+            raise ValueError(f"SymmetricOutput.inner_ratio b/a must be < 1 (NS, PS between Z and NB, PB), "
+                             f"got {self.inner_ratio!r}")
+
+    def partition(self, source: str) -> FuzzyPartition:
+        """The five sets NB, NS, Z, PS, PB as Table 5 prints them."""
+        a = self.scale
+        b, w, s = self.inner_ratio * a, self.width_ratio * a, self.steepness / a
+        return FuzzyPartition(source, (
+            MembershipFunction("NB", MFKind.SIGMOID, -a, -s),
+            MembershipFunction("NS", MFKind.GAUSSIAN, -b, w),
+            MembershipFunction("Z", MFKind.GAUSSIAN, 0.0, w),
+            MembershipFunction("PS", MFKind.GAUSSIAN, b, w),
+            MembershipFunction("PB", MFKind.SIGMOID, a, s),
+        ))
+
+
+@dataclass(frozen=True)
+class OddRules:
+    """Table 6's rule matrix, symmetric, odd and monotone; two consequent levels are free.
+
+    Levels -2..2 name NB, NS, Z, PS, PB. r(P, Z) = r(Z, P) = ``pz`` and r(P, P) = ``pp`` (and their
+    negatives for N); the diagonal's centre and the anti-diagonal are Z (forced by oddness and symmetry).
+    The paper's Table 6 is pz = 1 (PS), pp = 2 (PB).
+
+    Attributes:
+        pz: 1 or 2; 0 would make r blind to e alone, and monotonicity needs pz > 0 for a critic that rewards
+            reducing the error.
+        pp: pz <= pp <= 2 (monotone in e_dot along e = P).
+    """
+
+    pz: int = 1
+    pp: int = 2
+
+    def __post_init__(self) -> None:
+        for name in ("pz", "pp"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ValueError(f"OddRules.{name} must be an integer level (1 = PS, 2 = PB), got {value!r}")
+        if not 1 <= self.pz <= 2:
+            raise ValueError(f"OddRules.pz must be 1 (PS) or 2 (PB), got {self.pz!r}")
+        if not self.pz <= self.pp <= 2:
+            raise ValueError(f"OddRules.pp must be between pz = {self.pz} and 2 (monotone rules), got {self.pp!r}")
+
+    def matrix(self) -> tuple[tuple[str, ...], ...]:
+        """rules[j][k] for e in (N, Z, P), e_dot in (N, Z, P), as ``FuzzyCriticTable.rules``."""
+        levels = ((-self.pp, -self.pz, 0), (-self.pz, 0, self.pz), (0, self.pz, self.pp))
+        return tuple(tuple(_OUTPUT_TITLES[level + 2] for level in row) for row in levels)
+
+
+@dataclass(frozen=True)
+class CriticParameters:
+    """Per-axis replacements of the paper's critic tables, as ``ACNFCCascade`` takes them.
+
+    Attributes:
+        critic: which critic the values are for (a fuzzy file does not tune a PD critic and vice versa).
+        critic_tables: Tables 4-6 per axis (fuzzy only); missing axes keep the paper's.
+        pd_gains: Table 3 per axis (PD only); missing axes keep the paper's.
+        learning_rates: Table 7 per axis; missing axes keep the paper's.
+        point: the raw values of the search space the tables were built from (empty if hand-built).
+        provenance: where the values come from (study, trial, budget, split, objective, code version, date).
+    """
+
+    critic: Critic
+    critic_tables: Mapping[Axis, FuzzyCriticTable] = field(default_factory=dict)
+    pd_gains: Mapping[Axis, PDCriticGains] = field(default_factory=dict)
+    learning_rates: Mapping[Axis, LearningRateSchedule] = field(default_factory=dict)
+    point: Mapping[str, float] = field(default_factory=dict)
+    provenance: Mapping[str, object] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.critic, Critic):
+            raise ValueError(f"CriticParameters.critic must be Critic.FUZZY or Critic.PD, got {self.critic!r}")
+        for name, kind in (("critic_tables", FuzzyCriticTable), ("pd_gains", PDCriticGains),
+                           ("learning_rates", LearningRateSchedule)):
+            mapping = getattr(self, name)
+            for axis, value in mapping.items():
+                if not isinstance(axis, Axis) or not isinstance(value, kind):
+                    raise ValueError(f"CriticParameters.{name} maps an Axis to a {kind.__name__}, got "
+                                     f"{axis!r}: {type(value).__name__}")
+            object.__setattr__(self, name, MappingProxyType(dict(mapping)))
+        if self.critic is Critic.PD and self.critic_tables:
+            raise ValueError("CriticParameters: a PD critic has no fuzzy rule tables (critic_tables must be empty)")
+        if self.critic is Critic.FUZZY and self.pd_gains:
+            raise ValueError("CriticParameters: a fuzzy critic has no PD gains (pd_gains must be empty)")
+        object.__setattr__(self, "point", MappingProxyType(dict(self.point)))
+        object.__setattr__(self, "provenance", MappingProxyType(dict(self.provenance)))
+
+    def cascade_arguments(self) -> dict:
+        """The keyword arguments of ``ACNFCCascade`` that carry these values."""
+        return {"critic_tables": self.critic_tables or None, "pd_gains": self.pd_gains or None,
+                "learning_rates": self.learning_rates or None}
+
+
+# ------------------------------------------------------------------------------------------ search space
+@dataclass(frozen=True)
+class Parameter:
+    """One dimension of a search space: a float (log or linear) or an integer in [low, high].
+
+    ``paper`` is the value that reproduces the paper's tables (the study's first, enqueued trial).
+    """
+
+    name: str
+    low: float
+    high: float
+    paper: float
+    log: bool = False
+    integer: bool = False
+    help: str = ""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high):
+            raise ValueError(f"parameter {self.name}: needs finite low < high, got [{self.low}, {self.high}]")
+        if self.log and self.low <= 0.0:
+            raise ValueError(f"parameter {self.name}: a log-scale range must be positive, got low = {self.low}")
+        if not self.low <= self.paper <= self.high:
+            raise ValueError(f"parameter {self.name}: the paper's value {self.paper} is outside [{self.low}, {self.high}]")
+
+
+#: Groups of axes tuned as one (symmetric vehicle), each with the axis whose paper values the others follow.
+GROUPS: Mapping[str, tuple[Axis, ...]] = MappingProxyType({
+    "xy": (Axis.X, Axis.Y), "z": (Axis.Z,), "att": (Axis.PHI, Axis.THETA)})
+
+_SCALE = 4.0  # centres and gains move within [1/4, 4] of the paper's
+_RATE = 10.0  # learning rates within [1/10, 10] of Table 7's
+
+
+def _schedule_parameters(group: str) -> list[Parameter]:
+    if group == "xy":  # Table 7's x/y row: three rates switching at 10 s and 20 s
+        return [
+            Parameter("xy_rate0", 1 / _RATE, _RATE, 1.0, log=True, help="x/y eta for t < t1, times Table 7's 0.1"),
+            Parameter("xy_rate1", 1 / _RATE, _RATE, 1.0, log=True, help="x/y eta for t1 <= t < t2, times 0.25"),
+            Parameter("xy_rate2", 1 / _RATE, _RATE, 1.0, log=True, help="x/y eta for t >= t2, times 1.0"),
+            Parameter("xy_break1_s", 0.5, 15.0, 10.0, help="t1, s (Table 7: 10 s)"),
+            Parameter("xy_gap_s", 0.5, 15.0, 10.0, help="t2 - t1 > 0, s (Table 7: 10 s): breakpoints ordered"),
+        ]
+    return [Parameter(f"{group}_rate", 1 / _RATE, _RATE, 1.0, log=True, help=f"{group} eta, times Table 7's")]
+
+
+def _fuzzy_space() -> tuple[Parameter, ...]:
+    rows: list[Parameter] = []
+    for group in GROUPS:
+        for var, what in (("e", "e"), ("de", "e_dot")):
+            rows += [
+                Parameter(f"{group}_{var}_center", 1 / _SCALE, _SCALE, 1.0, log=True,
+                          help=f"Table 4 {what} sigmoid centre c, times the paper's"),
+                Parameter(f"{group}_{var}_width", MIN_WIDTH_RATIO, 2.0, 1.0,
+                          help=f"Table 4 {what} Gaussian width / c (coverage needs >= {MIN_WIDTH_RATIO})"),
+                Parameter(f"{group}_{var}_steep", 1.0, 12.0, 3.0, help=f"Table 4 {what} sigmoid slope times c"),
+            ]
+        rows += [
+            Parameter(f"{group}_out_inner", 0.2, 0.9, 2 / 3, help="Table 5 PS centre / PB centre"),
+            Parameter(f"{group}_out_width", 0.1, 0.6, 1 / 3, help="Table 5 Gaussian width / PB centre"),
+            Parameter(f"{group}_out_steep", 3.0, 20.0, 9.0, help="Table 5 PB slope times its centre"),
+            Parameter(f"{group}_rule_pz", 1, 2, 1, integer=True, help="Table 6 r(P, Z) = r(Z, P): 1 PS, 2 PB"),
+            Parameter(f"{group}_rule_pp_step", 0, 1, 1, integer=True,
+                      help="Table 6 r(P, P) = min(2, r(P, Z) + step): monotone"),
+        ]
+        rows += _schedule_parameters(group)
+    return tuple(rows)
+
+
+def _pd_space() -> tuple[Parameter, ...]:
+    rows: list[Parameter] = []
+    for group in GROUPS:
+        rows += [
+            Parameter(f"{group}_k1", 1 / _SCALE, _SCALE, 1.0, log=True, help="Table 3 k1, times the paper's"),
+            Parameter(f"{group}_k2", 1 / _SCALE, _SCALE, 1.0, log=True, help="Table 3 k2, times the paper's"),
+        ]
+        rows += _schedule_parameters(group)
+    return tuple(rows)
+
+
+#: The fuzzy critic's search space (Tables 4-7), 40 dimensions.
+FUZZY_SPACE: tuple[Parameter, ...] = _fuzzy_space()
+#: The PD critic's search space (Tables 3 and 7), the same learning-rate dimensions, 13 in all.
+PD_SPACE: tuple[Parameter, ...] = _pd_space()
+
+
+def space_of(critic: Critic) -> tuple[Parameter, ...]:
+    """The search space of a critic."""
+    return FUZZY_SPACE if critic is Critic.FUZZY else PD_SPACE
+
+
+def paper_point(critic: Critic) -> dict[str, float]:
+    """The point of the space that gives the paper's tables exactly."""
+    return {p.name: (int(p.paper) if p.integer else p.paper) for p in space_of(critic)}
+
+
+def _check_point(space: tuple[Parameter, ...], point: Mapping[str, float]) -> None:
+    names = {p.name for p in space}
+    unknown = sorted(set(point) - names)
+    if unknown:
+        raise ValueError(f"unknown critic parameter(s) {unknown}; the space has {sorted(names)}")
+    for p in space:
+        if p.name not in point:
+            raise ValueError(f"critic parameter {p.name} is missing ({p.help})")
+        value = point[p.name]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ValueError(f"critic parameter {p.name} must be a finite number, got {value!r}")
+        if not p.low <= value <= p.high:
+            raise ValueError(f"critic parameter {p.name} = {value!r} is outside [{p.low:g}, {p.high:g}] ({p.help})")
+        if p.integer and value != int(value):
+            raise ValueError(f"critic parameter {p.name} must be an integer, got {value!r}")
+
+
+def _schedules(point: Mapping[str, float]) -> dict[Axis, LearningRateSchedule]:
+    out: dict[Axis, LearningRateSchedule] = {}
+    for group, axes in GROUPS.items():
+        for axis in axes:
+            paper = LEARNING_RATES[axis]
+            if group == "xy":
+                t1 = float(point["xy_break1_s"])
+                rates = tuple(r * float(point[f"xy_rate{i}"]) for i, r in enumerate(paper.rates))
+                out[axis] = LearningRateSchedule(rates, (t1, t1 + float(point["xy_gap_s"])))
+            else:
+                out[axis] = LearningRateSchedule(tuple(r * float(point[f"{group}_rate"]) for r in paper.rates),
+                                                 paper.breakpoints_s)
+    return out
+
+
+def build_fuzzy(point: Mapping[str, float], provenance: Mapping[str, object] | None = None) -> CriticParameters:
+    """The fuzzy critics of one point of ``FUZZY_SPACE``.
+
+    Raises:
+        ValueError: for a missing, unknown or out-of-range parameter (naming it).
+    """
+    _check_point(FUZZY_SPACE, point)
+    tables: dict[Axis, FuzzyCriticTable] = {}
+    for group, axes in GROUPS.items():
+        pz = int(point[f"{group}_rule_pz"])
+        rules = OddRules(pz, min(2, pz + int(point[f"{group}_rule_pp_step"]))).matrix()
+        for axis in axes:
+            paper_inputs = CRITIC_INPUTS[axis]
+            partitions = []
+            for var, paper_partition in (("e", paper_inputs.error), ("de", paper_inputs.error_rate)):
+                base = SymmetricInput.of(paper_partition)
+                shape = SymmetricInput(base.center * float(point[f"{group}_{var}_center"]),
+                                       float(point[f"{group}_{var}_width"]), float(point[f"{group}_{var}_steep"]))
+                what = "e" if var == "e" else "e_dot"
+                partitions.append(shape.partition(f"tuned {axis.value} critic, input {what}"))
+            output = SymmetricOutput(CRITIC_OUTPUTS[axis].sets[-1].center, float(point[f"{group}_out_inner"]),
+                                     float(point[f"{group}_out_width"]), float(point[f"{group}_out_steep"]))
+            tables[axis] = FuzzyCriticTable(
+                inputs=InputPartitions(*partitions),
+                output=output.partition(f"tuned {axis.value} critic, output r"),
+                rules=rules, rules_source=f"tuned {axis.value} critic rules")
+    return CriticParameters(Critic.FUZZY, critic_tables=tables, learning_rates=_schedules(point),
+                            point=dict(point), provenance=dict(provenance or {}))
+
+
+def build_pd(point: Mapping[str, float], provenance: Mapping[str, object] | None = None) -> CriticParameters:
+    """The PD critics of one point of ``PD_SPACE``.
+
+    Raises:
+        ValueError: for a missing, unknown or out-of-range parameter (naming it).
+    """
+    _check_point(PD_SPACE, point)
+    gains = {axis: PDCriticGains(PD_CRITIC_GAINS[axis].k1 * float(point[f"{group}_k1"]),
+                                 PD_CRITIC_GAINS[axis].k2 * float(point[f"{group}_k2"]))
+             for group, axes in GROUPS.items() for axis in axes}
+    return CriticParameters(Critic.PD, pd_gains=gains, learning_rates=_schedules(point), point=dict(point),
+                            provenance=dict(provenance or {}))
+
+
+def build(critic: Critic, point: Mapping[str, float], provenance: Mapping[str, object] | None = None
+          ) -> CriticParameters:
+    """``build_fuzzy`` or ``build_pd``."""
+    return (build_fuzzy if critic is Critic.FUZZY else build_pd)(point, provenance)
+
+
+# The paper's Table 6 must be what OddRules() gives, and every paper table of a tuned group must have the
+# symmetric shape; checked once at import so that the "all ones is the paper" claim cannot drift.
+assert OddRules().matrix() == CRITIC_RULES

@@ -1,0 +1,153 @@
+"""The study's flights as data: trajectories x effect cells x seeds, split into training and validation.
+
+A ``FlightSet`` is the product of named trajectories, named effect cells (what ``Realism`` and
+``PlantOptions`` add) and seeds, at one duration. A ``Split`` holds the training set (flown inside the
+objective) and the validation set (flown only for the reported best candidates); its trajectories, cells
+and seeds are pairwise disjoint, so the validation numbers measure generalisation, not memory. The split is
+part of a study's definition and written beside it (``Split.describe``).
+
+``DEFAULT_SPLIT`` is the committed study's; ``QUICK_SPLIT`` the ``--quick`` one (two short flights each).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from sims.config import FlightConfig
+from sims.options import flatten
+from sims.plant import PlantOptions
+from sims.realism import ModelMismatch, Realism
+from sims.trajectory import Circle, FigureEight, Helix, Spiral, Waypoints
+from sims.wind import LowAltitudeGust, Wind
+
+__all__ = ["DEFAULT_SPLIT", "EffectCell", "FlightSet", "QUICK_SPLIT", "Split", "TrainingFlight"]
+
+
+@dataclass(frozen=True)
+class EffectCell:
+    """One cell of effects: what the realism layer and the plant add to a flight.
+
+    Attributes:
+        name: the cell's label in tables (unique within a split).
+        realism: sensor noise, delay, model error, wind.
+        plant: the plant's options (rotor lag, drag, ...).
+    """
+
+    name: str
+    realism: Realism = field(default_factory=Realism)
+    plant: PlantOptions = field(default_factory=PlantOptions)
+
+    def __post_init__(self) -> None:
+        if not self.name or "/" in self.name:
+            raise ValueError(f"EffectCell.name must be a non-empty label without '/', got {self.name!r}")
+        if not isinstance(self.realism, Realism) or not isinstance(self.plant, PlantOptions):
+            raise ValueError(f"EffectCell {self.name}: realism must be a Realism and plant a PlantOptions")
+
+
+@dataclass(frozen=True)
+class TrainingFlight:
+    """One flight of a set: its label (trajectory/cell/seed) and its configuration (controller to be set)."""
+
+    label: str
+    config: FlightConfig
+
+
+@dataclass(frozen=True)
+class FlightSet:
+    """trajectories x cells x seeds, each flown for ``duration`` s, starting at rest.
+
+    Attributes:
+        trajectories: (name, trajectory) pairs, names unique.
+        cells: the effect cells.
+        seeds: the seeds (each flight's random draws: gusts, model-error spreads).
+        duration: s, of every flight.
+    """
+
+    trajectories: tuple[tuple[str, Any], ...]
+    cells: tuple[EffectCell, ...]
+    seeds: tuple[int, ...]
+    duration: float  # s
+
+    def __post_init__(self) -> None:
+        for what, names in (("trajectory", [n for n, _ in self.trajectories]), ("cell", [c.name for c in self.cells])):
+            if not names or len(set(names)) != len(names):
+                raise ValueError(f"FlightSet needs at least one {what} and unique {what} names, got {names}")
+        if not self.seeds or len(set(self.seeds)) != len(self.seeds):
+            raise ValueError(f"FlightSet needs unique seeds, got {self.seeds}")
+        if not self.duration > 0.0:
+            raise ValueError(f"FlightSet.duration must be > 0 s, got {self.duration!r}")
+
+    def flights(self, controller: Any = None) -> list[TrainingFlight]:
+        """Every flight, trajectory-major then cell then seed; ``controller`` set when given."""
+        out = []
+        for name, trajectory in self.trajectories:
+            for cell in self.cells:
+                for seed in self.seeds:
+                    config = FlightConfig(trajectory=trajectory, realism=cell.realism, plant=cell.plant,
+                                          duration=self.duration, seed=seed)
+                    if controller is not None:
+                        config = replace(config, controller=controller)
+                    out.append(TrainingFlight(f"{name}/{cell.name}/seed{seed}", config))
+        return out
+
+    def __len__(self) -> int:
+        return len(self.trajectories) * len(self.cells) * len(self.seeds)
+
+    def describe(self) -> dict:
+        """JSON-ready: names, seeds, duration and every flight's flat configuration (``sims.options.flatten``)."""
+        return {"trajectories": [n for n, _ in self.trajectories], "cells": [c.name for c in self.cells],
+                "seeds": list(self.seeds), "duration_s": self.duration,
+                "flights": {f.label: flatten(f.config) for f in self.flights()}}
+
+
+@dataclass(frozen=True)
+class Split:
+    """The training and validation sets of a study: disjoint trajectories, cells and seeds."""
+
+    training: FlightSet
+    validation: FlightSet
+
+    def __post_init__(self) -> None:
+        t, v = self.training, self.validation
+        for what, a, b in (("trajectories", {n for n, _ in t.trajectories}, {n for n, _ in v.trajectories}),
+                           ("effect cells", {c.name for c in t.cells}, {c.name for c in v.cells}),
+                           ("seeds", set(t.seeds), set(v.seeds))):
+            if a & b:
+                raise ValueError(f"training and validation share {what} {sorted(a & b)}: validation must be "
+                                 f"flights the study was not tuned on")
+
+    def describe(self) -> dict:
+        return {"training": self.training.describe(), "validation": self.validation.describe()}
+
+
+# The committed study's split. Effect magnitudes are ones the paper's hand-tuned critics survive in the
+# reproduction preset (sensor noise and control delay make them diverge there: docs/tuning.md), so that the
+# comparison is of tracking, not of which candidate happens to survive.
+_TRAIN_CELLS = (
+    EffectCell("nominal"),
+    EffectCell("mass+15%", Realism(mismatch=ModelMismatch(mass_error=0.15, inertia_error=0.15))),
+    EffectCell("steady-wind+light-gust", Realism(wind=Wind(steady=(2.0, 0.0, 0.0), gust=LowAltitudeGust(7.7)))),
+)
+_VALIDATION_CELLS = (
+    EffectCell("mass-inertia-spread", Realism(mismatch=ModelMismatch(
+        mass_error=-0.05, inertia_error=0.1, mass_spread=0.1, inertia_spread=0.2))),
+    EffectCell("crosswind+moderate-gust", Realism(wind=Wind(steady=(0.0, -1.5, 0.0), gust=LowAltitudeGust(12.0)))),
+    EffectCell("rotor-lag+gust", Realism(wind=Wind(gust=LowAltitudeGust(5.0))),
+               PlantOptions(rotor_time_constant=0.015)),
+)
+
+DEFAULT_SPLIT = Split(
+    training=FlightSet(
+        trajectories=(("spiral", Spiral()), ("circle", Circle()), ("figure-eight", FigureEight())),
+        cells=_TRAIN_CELLS, seeds=(0,), duration=20.0),
+    validation=FlightSet(
+        trajectories=(("helix", Helix(radius=3.0, angular_rate=1.0, climb_rate=0.3)), ("waypoints", Waypoints())),
+        cells=_VALIDATION_CELLS, seeds=(101, 102, 103, 104), duration=20.0),
+)
+
+QUICK_SPLIT = Split(
+    training=FlightSet(trajectories=(("circle", Circle()),), cells=_TRAIN_CELLS[:2], seeds=(0,), duration=2.0),
+    validation=FlightSet(trajectories=(("helix", Helix()),), cells=_VALIDATION_CELLS[:1], seeds=(101, 102),
+                         duration=2.0),
+)

@@ -1,0 +1,492 @@
+"""The tuning report: validation of the tuned critics against the hand-tuned ones and every baseline, figures.
+
+    python -m sims.tuning.report --fuzzy studies/fuzzy-tpe --pd studies/pd-tpe --out docs/tuning.md
+
+flies the validation set of the studies' split (never flown inside the objective) with the paper's and
+the tuned fuzzy and PD critics and every baseline, stores one row per flight in
+``<images>/validation.json``, and writes the Markdown report and its figures from those rows (with
+``--reuse`` the stored rows are read back instead of flown again: the same table either way).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import optuna
+from scipy import stats
+
+from acnfc.baselines import Baseline
+from acnfc.critic_file import read_critic_file
+from acnfc.critics import Critic, FuzzyCritic
+from acnfc.figures import _draw_partition, axis_label, plot_range
+from acnfc.tables import FUZZY_CRITIC_TABLES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
+from sims.config import BaselineController
+from sims.options import flatten
+from sims.tuning.flights import TrainingFlight
+from sims.tuning.objective import controller_for, fly_set
+from sims.tuning.study import StudyDefinition, open_study, preset, preset_name
+
+__all__ = ["main"]
+
+_UNITS = {Axis.X: ("m", "m/s"), Axis.Z: ("m", "m/s"), Axis.PHI: ("rad", "rad/s")}
+
+
+CONTROLLERS = ("ACNFC fuzzy, tuned", "ACNFC fuzzy, paper (hand)", "ACNFC PD, tuned", "ACNFC PD, paper (hand)",
+               *(b.value for b in Baseline))
+
+
+def _controller(name: str, fuzzy_file: Path, pd_file: Path) -> Any:
+    cascade = preset()
+    if name.startswith("ACNFC"):
+        critic = Critic.FUZZY if "fuzzy" in name else Critic.PD
+        tuned = fuzzy_file if critic is Critic.FUZZY else pd_file
+        return controller_for(critic, cascade, str(tuned) if name.endswith("tuned") else "")
+    return BaselineController(Baseline(name))
+
+
+def _fly_one(job: tuple[str, Any, TrainingFlight]) -> dict:
+    name, controller, flight = job
+    score = fly_set([flight], controller, n_for_penalty=1)[0]
+    trajectory, cell, seed = flight.label.split("/")
+    return {"controller": name, "flight": flight.label, "trajectory": trajectory, "cell": cell,
+            "seed": int(seed.removeprefix("seed")), **asdict(score)}
+
+
+def fly_validation(definition: StudyDefinition, fuzzy_file: Path, pd_file: Path, jobs: int,
+                   names: Sequence[str] = CONTROLLERS) -> list[dict]:
+    """One row per (controller, validation flight), for the controllers ``names``."""
+    flights = definition.split.validation.flights()
+    work = [(name, _controller(name, fuzzy_file, pd_file), flight) for name in names for flight in flights]
+    if jobs <= 1:
+        return [_fly_one(job) for job in work]
+    with multiprocessing.get_context("spawn").Pool(jobs) as pool:
+        return pool.map(_fly_one, work, chunksize=4)
+
+
+# ------------------------------------------------------------------------------------------- statistics
+def _by(rows: list[dict], controller: str) -> dict[str, dict]:
+    return {r["flight"]: r for r in rows if r["controller"] == controller}
+
+
+def _paired(rows: list[dict], a: str, b: str) -> dict:
+    """Paired comparison of controller a against b over the flights both complete: differences and ratios."""
+    ra, rb = _by(rows, a), _by(rows, b)
+    both = [k for k in ra if k in rb and not ra[k]["diverged"] and not rb[k]["diverged"]]
+    diff = np.array([ra[k]["rmse_3d"] - rb[k]["rmse_3d"] for k in both])
+    ratio = np.array([ra[k]["rmse_3d"] / rb[k]["rmse_3d"] for k in both])
+    n = len(both)
+    if n < 2:
+        return {"n": n}
+    t = stats.t.ppf(0.975, n - 1)
+    half_d = t * diff.std(ddof=1) / math.sqrt(n)
+    log_ratio = np.log(ratio)
+    half_r = t * log_ratio.std(ddof=1) / math.sqrt(n)
+    return {"n": n, "mean_diff_m": float(diff.mean()), "diff_ci_m": (float(diff.mean() - half_d),
+                                                                     float(diff.mean() + half_d)),
+            "geo_ratio": float(np.exp(log_ratio.mean())),
+            "ratio_ci": (float(np.exp(log_ratio.mean() - half_r)), float(np.exp(log_ratio.mean() + half_r))),
+            "wins": int(np.sum(diff < 0)),
+            "mean_ratio": float(ra_mean(ra, both) / ra_mean(rb, both))}
+
+
+def ra_mean(rows: dict[str, dict], keys: list[str]) -> float:
+    return float(np.mean([rows[k]["rmse_3d"] for k in keys]))
+
+
+def _summary(rows: list[dict], controller: str) -> dict:
+    mine = [r for r in rows if r["controller"] == controller]
+    done = [r["rmse_3d"] for r in mine if not r["diverged"]]
+    cells = sorted({r["cell"] for r in mine})
+    return {"flights": len(mine), "diverged": sum(r["diverged"] for r in mine),
+            "mean": float(np.mean(done)) if done else math.nan,
+            "cells": {c: float(np.mean([r["rmse_3d"] for r in mine if r["cell"] == c and not r["diverged"]] or
+                                       [math.nan])) for c in cells}}
+
+
+# ---------------------------------------------------------------------------------------------- figures
+def _history(ax: Any, study: optuna.Study, title: str) -> None:
+    trials = study.get_trials(deepcopy=False)
+    complete = [t for t in trials if t.state is optuna.trial.TrialState.COMPLETE]
+    pruned = [t for t in trials if t.state is optuna.trial.TrialState.PRUNED and t.intermediate_values]
+    ax.scatter([t.number for t in complete], [t.value for t in complete], s=10, label="complete")
+    ax.scatter([t.number for t in pruned], [t.intermediate_values[max(t.intermediate_values)] for t in pruned],
+               s=10, marker="x", color="grey", label="pruned (running mean when pruned)")
+    best, line = math.inf, []
+    for t in sorted(complete, key=lambda t: t.number):
+        best = min(best, t.value)
+        line.append((t.number, best))
+    if line:
+        ax.step(*zip(*line), where="post", color="C3", label="best so far")
+    paper = [t.value for t in complete if t.user_attrs.get("paper")]
+    if paper:
+        ax.axhline(paper[0], color="k", ls="--", lw=1, label=f"paper's critic ({paper[0]:.3f} m)")
+    ax.set_yscale("log")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("objective (m)")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+
+
+def draw_history(studies: dict[str, optuna.Study], path: Path) -> None:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 4.2), layout="constrained")
+    for ax, (title, study) in zip(fig.subplots(1, len(studies)), studies.items()):
+        _history(ax, study, title)
+    fig.suptitle("Optimisation history: mean 3-D RMSE over the training flights (divergence penalised)")
+    fig.savefig(path, dpi=100)
+
+
+def importances(study: optuna.Study) -> dict[str, float]:
+    """PED-ANOVA importances (no scikit-learn needed) over the complete trials."""
+    try:
+        return optuna.importance.get_param_importances(
+            study, evaluator=optuna.importance.PedAnovaImportanceEvaluator())
+    except (RuntimeError, ValueError):
+        return {}
+
+
+def draw_importances(studies: dict[str, optuna.Study], path: Path, top: int = 15) -> dict[str, dict]:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 4.8), layout="constrained")
+    found = {}
+    for ax, (title, study) in zip(fig.subplots(1, len(studies)), studies.items()):
+        values = importances(study)
+        found[title] = values
+        names = list(values)[:top][::-1]
+        ax.barh(names, [values[n] for n in names])
+        ax.set_title(f"{title}: PED-ANOVA importance (top {min(top, len(values))})", fontsize=9)
+        ax.tick_params(axis="y", labelsize=7)
+        ax.grid(True, axis="x", alpha=0.3)
+    fig.savefig(path, dpi=100)
+    return found
+
+
+def draw_mfs(axis: Axis, tuned: Any, path: Path) -> None:
+    from matplotlib.figure import Figure
+
+    e_unit, de_unit = _UNITS[axis]
+    fig = Figure(figsize=(13, 8.2), layout="constrained")
+    rows = fig.subplots(2, 3)
+    for row, (what, table) in zip(rows, (("paper (Tables 4, 5)", FUZZY_CRITIC_TABLES[axis]), ("tuned", tuned))):
+        _draw_partition(row[0], table.inputs.error, f"e ({e_unit})")
+        _draw_partition(row[1], table.inputs.error_rate, f"\u0117 ({de_unit})")
+        _draw_partition(row[2], table.output, "r")
+        row[0].set_title(what, loc="left", fontsize=9)
+    fig.suptitle(f"Fuzzy critic of the {axis_label(axis)} controller: membership functions, paper (top) and tuned")
+    fig.savefig(path, dpi=90)
+
+
+def draw_surfaces(axis: Axis, tuned: Any, path: Path, points: int = 41) -> None:
+    from matplotlib.figure import Figure
+
+    paper = FUZZY_CRITIC_TABLES[axis]
+    lo_e = max(abs(v) for t in (paper, tuned) for v in plot_range(t.inputs.error))
+    lo_d = max(abs(v) for t in (paper, tuned) for v in plot_range(t.inputs.error_rate))
+    e, de = np.meshgrid(np.linspace(-lo_e, lo_e, points), np.linspace(-lo_d, lo_d, points))
+    e_unit, de_unit = _UNITS[axis]
+    fig = Figure(figsize=(12, 5.0), layout="constrained")
+    for k, (what, table) in enumerate((("paper (Tables 4-6)", paper), ("tuned", tuned))):
+        critic = FuzzyCritic(table)
+        ax = fig.add_subplot(1, 2, k + 1, projection="3d")
+        ax.plot_surface(e, de, critic.evaluate(e, de), cmap="viridis", linewidth=0, antialiased=True)
+        ax.set_xlabel(f"e ({e_unit})")
+        ax.set_ylabel(f"\u0117 ({de_unit})")
+        ax.set_zlabel("r")
+        ax.set_zlim(-0.75, 0.75)
+        ax.set_title(f"{what}", fontsize=9)
+    fig.suptitle(f"Critic surface r(e, \u0117), {axis_label(axis)} controller (same axes for both)")
+    fig.savefig(path, dpi=90)
+
+
+def slopes(table: Any) -> tuple[float, float]:
+    """(dr/de, dr/de_dot) at (0, 0) by central differences (as docs/reproduction.md measures them)."""
+    critic = FuzzyCritic(table)
+    he, hd = 1e-4 * table.inputs.error.sets[2].center, 1e-4 * table.inputs.error_rate.sets[2].center
+    return ((critic(he, 0.0) - critic(-he, 0.0)) / (2 * he), (critic(0.0, hd) - critic(0.0, -hd)) / (2 * hd))
+
+
+# ---------------------------------------------------------------------------------------------- report
+def _f(value: float, digits: int = 4) -> str:
+    return "—" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
+
+
+def _study_facts(folder: Path) -> tuple[StudyDefinition, optuna.Study, dict]:
+    definition = StudyDefinition.from_json(json.loads((folder / "definition.json").read_text()))
+    study = open_study(definition, f"sqlite:///{folder / 'study.db'}")
+    timing = json.loads((folder / "timing.json").read_text()) if (folder / "timing.json").exists() else {}
+    return definition, study, timing
+
+
+def _trial_facts(study: optuna.Study) -> dict:
+    trials = study.get_trials(deepcopy=False)
+    states = {s.name: sum(t.state is s for t in trials) for s in optuna.trial.TrialState}
+    walls = [t.user_attrs["wall_s"] for t in trials if "wall_s" in t.user_attrs]
+    complete = [t for t in trials if t.state is optuna.trial.TrialState.COMPLETE and "flight_wall_s" in t.user_attrs]
+    fly = [t.user_attrs["flight_wall_s"] for t in complete]
+    overhead = [t.user_attrs["wall_s"] - t.user_attrs["flight_wall_s"] for t in complete]
+    starts = [t.datetime_start for t in trials if t.datetime_start]
+    ends = [t.datetime_complete for t in trials if t.datetime_complete]
+    diverging = sum(1 for t in complete if t.user_attrs.get("diverged"))
+    ordered = sorted(starts)
+    gaps = [(b - a).total_seconds() for a, b in zip(ordered, ordered[1:])]
+    return {"states": states, "mean_wall_s": float(np.mean(walls)) if walls else math.nan,
+            "mean_flight_s": float(np.mean(fly)) if fly else math.nan,
+            "mean_overhead_s": float(np.mean(overhead)) if overhead else math.nan,
+            "span_s": (max(ends) - min(starts)).total_seconds() if starts and ends else math.nan,
+            "complete_with_divergence": diverging, "trial_wall_sum_s": float(np.sum(walls)),
+            "longest_gap_s": max(gaps) if gaps else 0.0}
+
+
+def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, rows: list[dict],
+                 validation_s: float | None) -> None:
+    fdef, fstudy, ftiming = _study_facts(fuzzy_folder)
+    pdef, pstudy, ptiming = _study_facts(pd_folder)
+    fuzzy = read_critic_file(fuzzy_folder / "critic.toml")
+    pd = read_critic_file(pd_folder / "critic.toml")
+    rel = lambda p: Path("tuning") / p.name  # noqa: E731 - image paths relative to docs/
+    draw_history({"fuzzy critic": fstudy, "PD critic": pstudy}, images / "history.png")
+    found = draw_importances({"fuzzy critic": fstudy, "PD critic": pstudy}, images / "importance.png")
+    for axis in _UNITS:
+        draw_mfs(axis, fuzzy.critic_tables[axis], images / f"mfs_{axis.value}.png")
+        draw_surfaces(axis, fuzzy.critic_tables[axis], images / f"surface_{axis.value}.png")
+
+    names = list(dict.fromkeys(r["controller"] for r in rows))
+    summaries = {n: _summary(rows, n) for n in names}
+    cells = sorted({r["cell"] for r in rows})
+    hand = summaries["ACNFC fuzzy, paper (hand)"]["mean"]
+    vs_hand = _paired(rows, "ACNFC fuzzy, tuned", "ACNFC fuzzy, paper (hand)")
+    vs_pd = _paired(rows, "ACNFC fuzzy, tuned", "ACNFC PD, tuned")
+    pd_hand = _paired(rows, "ACNFC PD, tuned", "ACNFC PD, paper (hand)")
+    hand_fuzzy_pd = _paired(rows, "ACNFC fuzzy, paper (hand)", "ACNFC PD, paper (hand)")
+    vs_geo = _paired(rows, "ACNFC fuzzy, tuned", "geometric")
+    tuned = summaries["ACNFC fuzzy, tuned"]
+    change = tuned["mean"] / hand - 1.0
+    ff, pf = _trial_facts(fstudy), _trial_facts(pstudy)
+
+    L: list[str] = []
+    L += ["# Systematic design of the fuzzy critic (issue 11)", "",
+          "The paper's fuzzy critics (Tables 4-7) are expert heuristics. `python -m sims.tune` searches them with "
+          "Optuna; this page reports the committed study, generated by",
+          "", "```bash",
+          "nice -n 10 python -m sims.tune --critic fuzzy --trials 200 --jobs 2      # studies/fuzzy-tpe/",
+          "nice -n 10 python -m sims.tune --critic pd --trials 200                  # studies/pd-tpe/",
+          f"python -m sims.tuning.report --fuzzy {fuzzy_folder} --pd {pd_folder} --out {out}",
+          "```", "",
+          f"The tuned critic file is [`critics/fuzzy-tuned.toml`](../critics/fuzzy-tuned.toml) (the PD one "
+          f"[`critics/pd-tuned.toml`](../critics/pd-tuned.toml)); fly it with `--critic-params`, e.g. "
+          f"`python -m sims.fly --trajectory helix --critic-params critics/fuzzy-tuned.toml`.", ""]
+    L += ["## What is searched", "",
+          "`acnfc/tuning.py` parameterises the critics so that every candidate is valid by construction:",
+          "",
+          "- **inputs (Table 4)**: per input a symmetric N / Z / P partition: centre c (x 1/4 ... 4 of the "
+          "paper's), Gaussian width w/c in [0.5, 2] (w >= c/2 keeps max membership >= e^-2 = 0.135 everywhere: "
+          "some rule always fires), sigmoid slope s c in [1, 12] (the paper: 3 everywhere, w/c = 1);",
+          "- **output (Table 5)**: NB/NS/Z/PS/PB symmetric and ordered, the outer centre fixed at the paper's "
+          "0.45 (the output scale and the learning rate multiply each other: one of the two is redundant), "
+          "PS centre / PB centre in [0.2, 0.9], widths / PB centre in [0.1, 0.6], PB slope x centre in [3, 20];",
+          "- **rules (Table 6)**: kept symmetric and odd (r(-e, -ė) = -r(e, ė)), which forces Z on the "
+          "anti-diagonal, and monotone; free: r(P, Z) in {PS, PB} and r(P, P) in {r(P, Z), PB};",
+          "- **learning rates (Table 7)**: multipliers in [1/10, 10] of each rate, and for x/y the two "
+          "breakpoints (t1 in [0.5, 15] s, t2 - t1 in [0.5, 15] s: ordered by construction);",
+          "- **PD critic (Table 3)**: k1, k2 multipliers in [1/4, 4] and the same learning-rate dimensions.",
+          "",
+          f"x and y share parameters, and phi and theta (symmetric vehicle); psi keeps the paper's (every "
+          f"trajectory holds yaw: nothing to tune it on). {len(fdef.space)} dimensions for the fuzzy critic, "
+          f"{len(pdef.space)} for PD. Each parameter is a multiplier or a dimensionless shape of each axis's own "
+          f"paper value, so trial 0 of both studies is the paper's critic exactly (enqueued).", ""]
+    L += ["## How", "",
+          f"- Sampler: multivariate TPE (seeded; CMA-ES started at the paper's critic is `--sampler cmaes`, "
+          f"tested but not the committed study), median pruner on the running mean after each training flight "
+          f"(from trial {fdef.pruner_startup_trials}).",
+          f"- Preset: **`{preset_name()}`** (`VARIANTS.get(\"flight\", CascadeOptions)`: the flight preset once "
+          f"merged" + ("; this study ran before it existed, on the reproduction preset" if preset_name() ==
+                       "reproduction" else "") + "; every field is in `studies/*/definition.json`).",
+          f"- Objective: {fdef.to_json()['objective']}. One divergence among n flights adds >= 10 m to the mean, "
+          f"more than any completed candidate's mean (< 10 m): no diverging candidate can win.",
+          f"- Training ({len(fdef.split.training)} flights of {fdef.split.training.duration:g} s): trajectories "
+          f"{', '.join(n for n, _ in fdef.split.training.trajectories)} x cells "
+          f"{', '.join(c.name for c in fdef.split.training.cells)} x seeds {list(fdef.split.training.seeds)}.",
+          f"- Validation ({len(fdef.split.validation)} flights of {fdef.split.validation.duration:g} s), flown only "
+          f"for the best trial of each study: trajectories "
+          f"{', '.join(n for n, _ in fdef.split.validation.trajectories)} x cells "
+          f"{', '.join(c.name for c in fdef.split.validation.cells)} x seeds {list(fdef.split.validation.seeds)}. "
+          f"No trajectory, cell or seed is shared with training (`Split` refuses it).",
+          "- Effect magnitudes are ones the paper's hand-tuned critics survive in this preset: with sensor noise "
+          "(1 cm, 5 cm/s, 5 mrad, 0.02 rad/s) or a 2-period control delay both hand critics diverge on the circle "
+          "and helix in the reproduction preset, so such cells would compare survival, not tracking.", ""]
+    L += ["## Results on the validation set", "",
+          "| controller | mean 3-D RMSE (m) | vs paper fuzzy | diverged | " + " | ".join(cells) + " |",
+          "|---|---|---|---|" + "---|" * len(cells)]
+    for n in names:
+        s = summaries[n]
+        L.append(f"| {n} | {_f(s['mean'])} | {s['mean'] / hand - 1:+.1%} | {s['diverged']}/{s['flights']} | "
+                 + " | ".join(_f(s["cells"][c]) for c in cells) + " |")
+    L += ["", "Means over the completed flights (a baseline's diverged flights are counted in the diverged column, "
+          "not in its mean). Paired comparisons over the flights both complete (each pair: the same trajectory, "
+          "cell and seed), 95 % t intervals; ratios are geometric means of per-flight ratios:", "",
+          "| comparison | pairs | mean difference (m) [95 % CI] | ratio [95 % CI] | first better |", "|---|---|---|---|---|"]
+    for label, p in (("tuned fuzzy vs paper fuzzy", vs_hand), ("tuned fuzzy vs tuned PD", vs_pd),
+                     ("tuned PD vs paper PD", pd_hand), ("paper fuzzy vs paper PD", hand_fuzzy_pd),
+                     ("tuned fuzzy vs geometric", vs_geo)):
+        if p.get("n", 0) >= 2:
+            L.append(f"| {label} | {p['n']} | {p['mean_diff_m']:+.4f} [{p['diff_ci_m'][0]:+.4f}, "
+                     f"{p['diff_ci_m'][1]:+.4f}] | {p['geo_ratio']:.3f} [{p['ratio_ci'][0]:.3f}, "
+                     f"{p['ratio_ci'][1]:.3f}] | {p['wins']}/{p['n']} |")
+    pd_tuned = summaries["ACNFC PD, tuned"]
+    pd_geo = _paired(rows, "ACNFC PD, tuned", "geometric")
+    ci = vs_pd.get("ratio_ci", (math.nan, math.nan))
+    if ci[1] < 1:
+        verdict = "The tuned fuzzy critic beats the tuned PD critic (CI below 1): met."
+    elif ci[0] > 1:
+        verdict = ("The tuned **PD** critic is significantly better (CI above 1): not met. Whether that is the "
+                   f"search (the same 200 trials for {len(fdef.space)} fuzzy dimensions against {len(pdef.space)} PD "
+                   "ones) or the fuzzy critic itself (a bounded, saturating r) this study does not settle; a longer "
+                   "fuzzy study or CMA-ES would tell.")
+    else:
+        verdict = "No significant difference (CI contains 1): not met."
+    L += ["", "### The goals, honestly", "",
+          f"- **Tuned vs hand-tuned fuzzy, same preset: {change:+.1%}** mean 3-D RMSE (aim: -30 %): "
+          + ("met" if change <= -0.30 else "not met")
+          + f"; paired ratio {vs_hand.get('geo_ratio', math.nan):.3f} over the {vs_hand.get('n', 0)} flights both "
+          f"complete. **Divergences: {tuned['diverged']} of {tuned['flights']}** validation flights (aim: 0): "
+          + ("met." if tuned["diverged"] == 0 else "**not met**."),
+          f"- **Tuned fuzzy vs tuned PD** (same budget, split, preset), paired over trajectories x cells x seeds: "
+          f"ratio {vs_pd.get('geo_ratio', math.nan):.3f} [{ci[0]:.3f}, {ci[1]:.3f}], fuzzy better on "
+          f"{vs_pd.get('wins', 0)}/{vs_pd.get('n', 0)} flights. " + verdict,
+          f"- **Ratio to the geometric controller** (per-flight geometric mean over the flights both complete): tuned "
+          f"fuzzy {vs_geo.get('geo_ratio', math.nan):.2f} [{vs_geo.get('ratio_ci', (math.nan,) * 2)[0]:.2f}, "
+          f"{vs_geo.get('ratio_ci', (math.nan,) * 2)[1]:.2f}]; tuned PD {pd_geo.get('geo_ratio', math.nan):.2f} "
+          f"[{pd_geo.get('ratio_ci', (math.nan,) * 2)[0]:.2f}, {pd_geo.get('ratio_ci', (math.nan,) * 2)[1]:.2f}] "
+          f"(ratio of means {tuned['mean'] / summaries['geometric']['mean']:.2f} and "
+          f"{pd_tuned['mean'] / summaries['geometric']['mean']:.2f}). The aim beyond, below 1: "
+          + ("met by the tuned fuzzy critic." if vs_geo.get("ratio_ci", (2, 2))[1] < 1 else
+             "not met by the tuned fuzzy critic" + (", met by the tuned PD critic: the cascade can learn to track "
+                                                    "this well, the fuzzy critic as searched did not."
+                                                    if pd_geo.get("ratio_ci", (2, 2))[1] < 1 else ".")), ""]
+    for n in ("ACNFC fuzzy, tuned", "ACNFC PD, tuned"):
+        lost = [r for r in rows if r["controller"] == n and r["diverged"]]
+        if lost:
+            L += [f"- {n} diverged on " + ", ".join(f"`{r['flight']}` at {r['diverged_at']:.1f} s" for r in lost)
+                  + ". Its candidate was chosen on the training flights alone (the validation set never selects); "
+                    "the training cells have no actuator lag, so nothing in the objective penalised a critic that "
+                    "learns fast enough to be destabilised by one: the next study should train with rotor lag "
+                    "or control delay in its cells."]
+    L += [""]
+    L += ["## Training objective", "",
+          "| study | paper's critic (trial 0) | best | best trial | finished | pruned | complete trials with a divergence |",
+          "|---|---|---|---|---|---|---|"]
+    for title, study, facts in (("fuzzy", fstudy, ff), ("PD", pstudy, pf)):
+        paper = [t.value for t in study.get_trials(deepcopy=False) if t.user_attrs.get("paper")]
+        L.append(f"| {title} | {_f(paper[0] if paper else math.nan)} | {_f(study.best_value)} | "
+                 f"{study.best_trial.number} | {facts['states']['COMPLETE'] + facts['states']['PRUNED']} | "
+                 f"{facts['states']['PRUNED']} | {facts['complete_with_divergence']} |")
+    L += ["", f"![optimisation history]({rel(images / 'history.png')})", "",
+          f"![parameter importances]({rel(images / 'importance.png')})", "",
+          "Importances are PED-ANOVA (Optuna's, no scikit-learn): which parameters separate the best 10 % of "
+          "trials from the rest.", ""]
+    top = list(found.get("fuzzy critic", {}).items())[:6]
+    if top:
+        L += ["Most important fuzzy parameters: " + ", ".join(f"`{k}` ({v:.2f})" for k, v in top) + ".", ""]
+    L += ["## What the tuned critic changed", "",
+          "Slopes of r at (0, 0) (central differences; docs/reproduction.md: near zero error the critic acts as a "
+          "linear critic, and these slopes times the learning rate set how fast the networks learn):", "",
+          "| axis | paper dr/de, dr/dė | tuned dr/de, dr/dė | paper eta | tuned eta (breakpoints s) | tuned PD k1, k2 (paper) |",
+          "|---|---|---|---|---|---|"]
+    for axis in (Axis.X, Axis.Y, Axis.Z, Axis.PHI, Axis.THETA):
+        ps, ts = slopes(FUZZY_CRITIC_TABLES[axis]), slopes(fuzzy.critic_tables[axis])
+        sched = fuzzy.learning_rates[axis]
+        g, pg = pd.pd_gains[axis], PD_CRITIC_GAINS[axis]
+        L.append(f"| {axis.value} | {ps[0]:.3g}, {ps[1]:.3g} | {ts[0]:.3g}, {ts[1]:.3g} | "
+                 f"{', '.join(f'{r:.3g}' for r in LEARNING_RATES[axis].rates)} | "
+                 f"{', '.join(f'{r:.3g}' for r in sched.rates)}"
+                 + (f" ({', '.join(f'{b:.3g}' for b in sched.breakpoints_s)})" if sched.breakpoints_s else "")
+                 + f" | {g.k1:.3g}, {g.k2:.3g} ({pg.k1:g}, {pg.k2:g}) |")
+    L += [""]
+    for axis in _UNITS:
+        L += [f"![membership functions, {axis.value}]({rel(images / f'mfs_{axis.value}.png')})", "",
+              f"![critic surface, {axis.value}]({rel(images / f'surface_{axis.value}.png')})", ""]
+    L += ["## Where the time goes", "",
+          "| study | workers | trials timed | mean trial wall (s) | of which flying (s, complete trials) | "
+          "storage + sampler + building (s) | first to last trial (min) |", "|---|---|---|---|---|---|---|"]
+    for title, facts, timing in (("fuzzy", ff, ftiming), ("PD", pf, ptiming)):
+        L.append(f"| {title} | {timing.get('timing', {}).get('jobs', '?')} | "
+                 f"{sum(facts['states'].values())} | {_f(facts['mean_wall_s'], 2)} | {_f(facts['mean_flight_s'], 2)} | "
+                 f"{_f(facts['mean_overhead_s'], 2)} | {_f(facts['span_s'] / 60, 1)} |")
+    L += ["",
+          *[f"The {title} study stood still for {facts['longest_gap_s'] / 60:.1f} min between two trials (its "
+            f"workers had stopped; it was continued with `--resume`), included in the span above."
+            for title, facts in (("fuzzy", ff), ("PD", pf)) if facts["longest_gap_s"] > 120], "",
+          "A trial is a candidate flown over the training flights; the flights are nearly all of it (each 20 s "
+          "flight is ~2,000 control periods of MuJoCo RK4 plus six Mamdani centroids; the plant's model is "
+          "compiled once per flight, ~0.08 s). Storage is ~45 SQLite writes per trial (one per parameter "
+          "and per intermediate value): 0.9 s per trial with SQLite's defaults, 0.2 s in WAL mode with "
+          "synchronous=NORMAL (what `sims.tune` sets). Pruned and diverging candidates are cheaper (their "
+          "flights stop early). Measured on the shared 2-core machine with up to 6 other helpers running (load "
+          "average 8-13, our processes at nice 10 got 14 % of a core each): the paper's critics' 9 training "
+          "flights took 6.4 s (fuzzy) and 4.4 s (PD) at load 8, and trials averaged the wall times above. On an "
+          "idle machine a 20 s flight takes ~0.3 s (docs/reproduction.md), so a trial is ~3 s and 200 trials on "
+          "2 workers ~5-6 min (an estimate from those figures, not measured here: the machine was never idle).",
+          (f"Validation ({len(rows)} flights): {validation_s:.0f} s." if validation_s else ""), ""]
+    L += ["## Reproduce, resume, distribute", "",
+          "- `--resume` continues a study after Ctrl-C (the running trial is marked failed) or SIGKILL (its "
+          "heartbeat stops; after 3 heartbeats it is failed and its parameters re-queued once; a trial killed "
+          "before its first heartbeat is failed too); finished trials are committed when they end and never lost "
+          "(tests/test_tune.py kills a run with SIGKILL and resumes it).",
+          "- `--storage postgresql://...` (any Optuna RDB URL): every machine runs `python -m sims.tune --study "
+          "NAME --storage URL --resume`; the definition (split, budget, preset) travels in the study's user "
+          "attributes.",
+          "- `--quick`: 4 trials of 2 s flights, seconds; what the tests run.", ""]
+    out.write_text("\n".join(L) + "\n", encoding="utf-8")
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m sims.tuning.report", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--fuzzy", type=Path, required=True, help="the fuzzy study's folder")
+    parser.add_argument("--pd", type=Path, required=True, help="the PD study's folder")
+    parser.add_argument("--out", type=Path, default=Path("docs/tuning.md"))
+    parser.add_argument("--images", type=Path, default=None, help="figures folder (default: docs/tuning/)")
+    parser.add_argument("--jobs", type=int, default=2, help="processes flying the validation set")
+    parser.add_argument("--reuse", action="store_true", help="read the stored validation rows, do not fly")
+    parser.add_argument("--only", nargs="+", choices=CONTROLLERS, default=None, metavar="NAME",
+                        help="fly only these controllers and replace their rows in the stored ones (the others are "
+                             f"kept); names: {', '.join(CONTROLLERS)}")
+    parser.add_argument("--no-report", action="store_true", help="only fly and store the rows")
+    args = parser.parse_args(argv)
+    images = args.images or args.out.parent / "tuning"
+    images.mkdir(parents=True, exist_ok=True)
+    stored = images / "validation.json"
+    validation_s = None
+    if args.reuse:
+        data = json.loads(stored.read_text())
+        rows, validation_s = data["rows"], data.get("wall_s")
+    else:
+        definition = StudyDefinition.from_json(json.loads((args.fuzzy / "definition.json").read_text()))
+        began = time.perf_counter()
+        names = args.only or CONTROLLERS
+        rows = fly_validation(definition, args.fuzzy / "critic.toml", args.pd / "critic.toml", args.jobs, names)
+        validation_s = time.perf_counter() - began
+        if args.only and stored.exists():
+            before = json.loads(stored.read_text())
+            kept = [r for r in before["rows"] if r["controller"] not in names]
+            rows = sorted(kept + rows, key=lambda r: CONTROLLERS.index(r["controller"]))
+            validation_s += before.get("wall_s") or 0.0
+        stored.write_text(json.dumps({"preset": preset_name(), "preset_fields": flatten(preset()),
+                                      "wall_s": validation_s, "rows": rows}, indent=1) + "\n", encoding="utf-8")
+    if not args.no_report:
+        write_report(args.out, images, args.fuzzy, args.pd, rows, validation_s)
+    print(args.out)
+
+
+if __name__ == "__main__":
+    main()

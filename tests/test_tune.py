@@ -1,0 +1,160 @@
+"""python -m sims.tune: the objective, resuming a killed study (real SQLite, real Optuna), --quick end to end."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import optuna
+import pytest
+
+from acnfc.critics import Critic
+from acnfc.tuning import build, paper_point
+from sims import tune
+from sims.config import ACNFCController
+from sims.result import Outcome
+from sims.run import run_flight
+from sims.tuning.flights import DEFAULT_SPLIT, QUICK_SPLIT, EffectCell, FlightSet, Split
+from sims.tuning.objective import divergence_penalty, fly_candidate
+from sims.tuning.study import StudyDefinition, optimize, preset
+from sims.trajectory import Circle
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _plain_cost(result, n_flights, duration):
+    """A plain reference of the flight cost: sqrt(mean |p_ref - p|^2), or the divergence penalty."""
+    if result.outcome is Outcome.COMPLETED:
+        error = result.reference_position - result.state[:, 0:3]
+        return float(np.sqrt(np.mean(np.sum(error * error, axis=1))))
+    return n_flights * result.info["limits.max_position_error"] * (2 - result.n_periods * result.control_period
+                                                                   / duration)
+
+
+def test_objective_is_the_mean_of_the_flights_it_flies(tmp_path):
+    definition = StudyDefinition(name="objective", quick=True, trials=2, pruner_startup_trials=100)
+    study = optimize(definition, f"sqlite:///{tmp_path / 'study.db'}")
+    flights = definition.split.training.flights()
+    complete = [t for t in study.get_trials() if t.state is optuna.trial.TrialState.COMPLETE]
+    assert len(complete) == 2 and complete[0].user_attrs["paper"] and complete[0].params == paper_point(Critic.FUZZY)
+    for trial in complete:
+        params = build(Critic.FUZZY, trial.params)
+        costs = []
+        for flight in flights:  # flown again here, outside the study, from the trial's stored parameters
+            path = tmp_path / f"trial{trial.number}.toml"
+            from acnfc.critic_file import write_critic_file
+            write_critic_file(params, path)
+            config = flight.config.replace(controller=ACNFCController(critic_params=str(path)))
+            costs.append(_plain_cost(run_flight(config), len(flights), config.duration))
+        # Same flights, same seeds: the costs agree to the rounding of two ways of summing squares.
+        assert trial.value == pytest.approx(sum(costs) / len(costs), rel=1e-12)
+        assert trial.intermediate_values[len(flights) - 1] == trial.value
+
+
+def test_a_divergence_outweighs_any_completed_flight():
+    # A completed flight's 3-D RMSE is below the divergence limit (10 m), so the mean of completed flights is
+    # too; one diverged flight among n adds at least n * 10 m / n = 10 m to the mean.
+    n = len(DEFAULT_SPLIT.training)
+    assert divergence_penalty(n, 10.0, 1.0) / n == 10.0
+    assert divergence_penalty(n, 10.0, 0.1) > divergence_penalty(n, 10.0, 0.9)
+
+
+def test_split_shares_no_trajectory_cell_or_seed():
+    for split in (DEFAULT_SPLIT, QUICK_SPLIT):
+        t, v = split.training, split.validation
+        assert not {n for n, _ in t.trajectories} & {n for n, _ in v.trajectories}
+        assert not {c.name for c in t.cells} & {c.name for c in v.cells} and not set(t.seeds) & set(v.seeds)
+    one = FlightSet((("circle", Circle()),), (EffectCell("nominal"),), (0,), 1.0)
+    with pytest.raises(ValueError, match="share trajectories"):
+        Split(one, one)
+
+
+def _count_finished(path):
+    """Finished trials, read with plain sqlite3 (read-only, so the poll cannot slow the study's writes)."""
+    if not path.exists():
+        return 0
+    try:
+        with contextlib.closing(sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=1)) as db:
+            return db.execute("SELECT count(*) FROM trials WHERE state IN ('COMPLETE', 'PRUNED')").fetchone()[0]
+    except sqlite3.OperationalError:  # tables not created yet, or busy: ask again
+        return 0
+
+
+def _finished(url, name):
+    study = optuna.load_study(study_name=name, storage=url)
+    return study, [t for t in study.get_trials() if t.state in (optuna.trial.TrialState.COMPLETE,
+                                                                optuna.trial.TrialState.PRUNED)]
+
+
+def test_resume_after_sigkill_loses_no_trial_and_adds_no_duplicate(tmp_path):
+    folder = tmp_path / "study"
+    url, name = f"sqlite:///{folder / 'study.db'}", "fuzzy-tpe-quick"
+    args = ["--quick", "--trials", "5", "--heartbeat", "1", "--folder", str(folder), "--no-progress", "--no-validate"]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    log = tmp_path / "first-run.log"
+    with open(log, "w") as out:
+        process = subprocess.Popen([sys.executable, "-m", "sims.tune", *args], cwd=tmp_path, env=env,
+                                   stdout=out, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline and process.poll() is None:
+            if _count_finished(folder / "study.db") >= 2:
+                break
+            time.sleep(0.2)
+        else:
+            pytest.fail(f"the study did not finish 2 trials in time; its output: {log.read_text()[-2000:]}")
+    finally:
+        process.send_signal(signal.SIGKILL)  # no chance to clean up: what a crash or kill -9 does
+        process.wait()
+    _, before = _finished(url, name)
+    kept = {t.number: (t.params, t.value, t.state) for t in before}
+    assert 2 <= len(kept) < 5
+    time.sleep(3.5)  # the killed trial's heartbeat (1 s) is stale after the 3 s grace period
+    tune.main(["--resume", *args])
+    study, after = _finished(url, name)
+    assert len(after) == 5  # resumed to the budget exactly (one worker)
+    assert {t.number: (t.params, t.value, t.state) for t in after if t.number in kept} == kept
+    states = [t.state for t in study.get_trials()]
+    assert optuna.trial.TrialState.RUNNING not in states
+    params = [json.dumps(t.params, sort_keys=True) for t in after]
+    assert len(set(params)) == len(params)  # no finished trial repeats another
+    for failed in (t for t in study.get_trials() if t.state is optuna.trial.TrialState.FAIL):
+        # The killed trial was re-queued once with the parameters it had sampled (maybe only some, if the kill
+        # came mid-sampling) and flown again by the resumed run: not lost.
+        assert any(failed.params.items() <= t.params.items() for t in after)
+
+
+def test_quick_study_end_to_end(tmp_path):
+    folder = tmp_path / "q"
+    summary = tune.main(["--quick", "--folder", str(folder), "--no-progress"])
+    assert summary["finished_trials"] >= 4 and summary["best_value_m"] <= summary["paper_value_m"]
+    controller = ACNFCController(critic_params=str(folder / "critic.toml"))
+    tuned = controller.tuned_critic()
+    for key in ("study", "trial", "budget_trials", "training", "validation", "objective", "objective_value",
+                "code_version", "date", "preset"):
+        assert key in tuned.provenance
+    assert tuned.provenance["training"] == [f.label for f in QUICK_SPLIT.training.flights()]
+    validation = json.loads((folder / "validation.json").read_text())
+    assert {k: len(v) for k, v in validation.items()} == {"tuned": 2, "paper": 2}
+    definition = json.loads((folder / "definition.json").read_text())
+    assert set(definition["split"]["validation"]["flights"]) == set(tuned.provenance["validation"])
+    # The validation numbers are the flights of the stored file, flown again.
+    again = fly_candidate(tuned, Critic.FUZZY, preset(), QUICK_SPLIT.validation.flights())
+    assert [s.rmse_3d for s in again] == [row["rmse_3d"] for row in validation["tuned"]]
+
+
+def test_cmaes_sampler_runs_from_the_paper_critic(tmp_path):
+    summary = tune.main(["--quick", "--critic", "pd", "--sampler", "cmaes", "--trials", "3", "--folder",
+                         str(tmp_path / "c"), "--no-progress", "--no-validate"])
+    assert summary["sampler"] == "cmaes" and summary["finished_trials"] >= 3
+    assert summary["best_value_m"] <= summary["paper_value_m"]
+    tuned = ACNFCController(critic=Critic.PD, critic_params=str(tmp_path / "c" / "critic.toml")).tuned_critic()
+    assert set(tuned.pd_gains) == {a for a in tuned.pd_gains} and tuned.provenance["sampler"] == "cmaes"

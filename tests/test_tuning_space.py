@@ -1,0 +1,111 @@
+"""The critic search space (acnfc/tuning.py): every point builds a valid critic, hand-built invalid ones are refused."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from acnfc.critics import Critic, FuzzyCritic
+from acnfc.membership import MFKind
+from acnfc.tables import FUZZY_CRITIC_TABLES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
+from acnfc.tuning import (FUZZY_SPACE, MIN_COVERAGE, PD_SPACE, OddRules, SymmetricInput, SymmetricOutput,
+                          build_fuzzy, build_pd, paper_point)
+
+
+def _points(space):
+    return st.fixed_dictionaries({
+        p.name: (st.integers(int(p.low), int(p.high)) if p.integer
+                 else st.floats(p.low, p.high, allow_nan=False, allow_infinity=False))
+        for p in space})
+
+
+def _check_partition_symmetric(partition, n):
+    sets = partition.sets
+    assert len(sets) == n
+    centers = [mf.center for mf in sets]
+    assert centers == sorted(centers) and len(set(centers)) == n  # strictly ordered breakpoints
+    for a, b in zip(sets, reversed(sets)):  # mirror symmetry: c -> -c, sigmoid slope -> -slope
+        assert a.kind is b.kind and a.center == -b.center
+        assert a.sigma == (-b.sigma if a.kind is MFKind.SIGMOID else b.sigma)
+
+
+@settings(max_examples=60, deadline=None)
+@given(_points(FUZZY_SPACE))
+def test_every_fuzzy_point_builds_ordered_symmetric_covering_odd_critics(point):
+    params = build_fuzzy(point)
+    assert set(params.critic_tables) == {Axis.X, Axis.Y, Axis.Z, Axis.PHI, Axis.THETA}
+    for axis, table in params.critic_tables.items():
+        for partition in (table.inputs.error, table.inputs.error_rate):
+            _check_partition_symmetric(partition, 3)
+            # Coverage over the whole line (the claim of SymmetricInput): the largest membership never
+            # falls below exp(-2), checked on a grid from far outside to the middle.
+            c = partition.sets[2].center
+            x = np.linspace(-20 * c, 20 * c, 4001)
+            assert partition.memberships(x).max(axis=0).min() >= MIN_COVERAGE * (1 - 1e-12)
+        _check_partition_symmetric(table.output, 5)
+        rules = np.array(table.rules)
+        assert (rules == rules.T).all() and (rules == np.vectorize(
+            {"NB": "PB", "NS": "PS", "Z": "Z", "PS": "NS", "PB": "NB"}.get)(rules[::-1, ::-1])).all()
+        critic = FuzzyCritic(table)
+        e = np.array([0.0, 0.3, -1.1, 2.0]) * c
+        de = np.array([0.0, -0.7, 0.4, 3.0]) * table.inputs.error_rate.sets[2].center
+        r = critic.evaluate(e, de)
+        # Odd symmetry of the critic output r(-e, -de) = -r(e, de), to the centroid's rounding.
+        np.testing.assert_allclose(critic.evaluate(-e, -de), -r, atol=1e-12)
+        assert abs(critic(0.0, 0.0)) <= 1e-15
+        schedule = params.learning_rates[axis]
+        assert all(rate > 0 for rate in schedule.rates)
+        assert list(schedule.breakpoints_s) == sorted(set(schedule.breakpoints_s))
+
+
+@settings(max_examples=60, deadline=None)
+@given(_points(PD_SPACE))
+def test_every_pd_point_builds_positive_gains(point):
+    params = build_pd(point)
+    for axis, gains in params.pd_gains.items():
+        assert gains.k1 > 0 and gains.k2 > 0
+        ratio = gains.k1 / PD_CRITIC_GAINS[axis].k1
+        assert 0.25 * (1 - 1e-12) <= ratio <= 4 * (1 + 1e-12)
+
+
+def test_the_paper_point_is_the_paper_exactly():
+    fuzzy = build_fuzzy(paper_point(Critic.FUZZY))
+    for axis, table in fuzzy.critic_tables.items():
+        paper = FUZZY_CRITIC_TABLES[axis]  # the same numbers, bit for bit (only the sources' names differ)
+        assert table.inputs.error.sets == paper.inputs.error.sets
+        assert table.inputs.error_rate.sets == paper.inputs.error_rate.sets
+        assert table.output.sets == FUZZY_CRITIC_TABLES[axis].output.sets
+        assert table.rules == FUZZY_CRITIC_TABLES[axis].rules
+        assert fuzzy.learning_rates[axis] == LEARNING_RATES[axis]
+    pd = build_pd(paper_point(Critic.PD))
+    assert dict(pd.pd_gains) == {a: PD_CRITIC_GAINS[a] for a in pd.pd_gains}
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: SymmetricInput(0.0), "center must be a positive"),
+    (lambda: SymmetricInput(1.0, width_ratio=0.4), "width_ratio must be >= 0.5"),
+    (lambda: SymmetricInput(1.0, steepness=-1.0), "steepness must be a positive"),
+    (lambda: SymmetricInput(math.nan), "center must be a positive"),
+    (lambda: SymmetricOutput(0.45, inner_ratio=1.0), "inner_ratio b/a must be < 1"),
+    (lambda: SymmetricOutput(-0.45), "scale must be a positive"),
+    (lambda: OddRules(pz=0), "pz must be 1"),
+    (lambda: OddRules(pz=2, pp=1), "pp must be between"),
+    (lambda: OddRules(pz=1.0), "integer level"),
+])
+def test_hand_built_invalid_shapes_are_refused(make, message):
+    with pytest.raises(ValueError, match=message):
+        make()
+
+
+def test_out_of_range_or_missing_points_are_refused_naming_the_parameter():
+    point = paper_point(Critic.FUZZY)
+    with pytest.raises(ValueError, match="xy_e_width = 0.3 is outside"):
+        build_fuzzy({**point, "xy_e_width": 0.3})
+    with pytest.raises(ValueError, match="z_rate is missing"):
+        build_fuzzy({k: v for k, v in point.items() if k != "z_rate"})
+    with pytest.raises(ValueError, match="unknown critic parameter"):
+        build_fuzzy({**point, "bogus": 1.0})
