@@ -260,7 +260,7 @@ def _controller_table(results: dict[tuple[str, bool], FlightResult]) -> str:
         lines.append(
             f"| {name} | {'disturbed' if disturbed else 'nominal'} | {data['status']} | {_cell(result)} | "
             f"{relative} | {err['x']:.3f} / {err['y']:.3f} / {err['z']:.3f} | "
-            f"{data['rotor_saturation_time_s']:.2f} | {data['controller_us_per_step']:.0f} |")
+            f"{data['rotor_saturation_time_s']:.2f} | {result.timing.get('controller_us_per_step', float('nan')):.0f} |")
     return "\n".join(lines)
 
 
