@@ -247,7 +247,7 @@ def _save(fig, path: Path) -> str:
 
 def _controller_table(results: dict[tuple[str, bool], FlightResult]) -> str:
     """Every controller, nominal and disturbed; RMSE also relative to the geometric controller's, the
-    accuracy reference (it alone uses the reference's feed-forward)."""
+    accuracy reference (README: which controllers use the reference's feed-forward)."""
     lines = ["| controller | case | status | RMSE x / y / z (m) | RMSE / geometric's | max error x / y / z (m) "
              "| rotor saturation (s) | controller µs/step |", "|---|---|---|---|---|---|---|---|"]
     for (name, disturbed), result in results.items():
