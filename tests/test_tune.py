@@ -52,7 +52,9 @@ def test_objective_is_the_mean_of_the_flights_it_flies(tmp_path):
             path = tmp_path / f"trial{trial.number}.toml"
             from acnfc.critic_file import write_critic_file
             write_critic_file(params, path)
-            config = flight.config.replace(controller=ACNFCController(critic_params=str(path)))
+            from sims.tuning.study import preset  # the study flies its candidates in this cascade preset
+
+            config = flight.config.replace(controller=ACNFCController(cascade=preset(), critic_params=str(path)))
             costs.append(_plain_cost(run_flight(config), len(flights), config.duration))
         # Same flights, same seeds: the costs agree to the rounding of two ways of summing squares.
         assert trial.value == pytest.approx(sum(costs) / len(costs), rel=1e-12)
