@@ -16,11 +16,14 @@ __all__ = [
     "Progress",
     "check_output_path",
     "finite_float",
+    "float_in",
     "free_path",
+    "int_in",
     "non_negative_float",
     "non_negative_int",
     "positive_float",
     "positive_int",
+    "whole_number",
 ]
 
 
@@ -58,23 +61,61 @@ def non_negative_float(text: str) -> float:
     return value
 
 
-def non_negative_int(text: str) -> int:
-    """argparse type: a whole number >= 0."""
+def whole_number(text: str) -> int:
+    """argparse type: a whole number, also written as ``1e3`` (as the configuration keys accept it)."""
     try:
-        value = int(text)
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if not (math.isfinite(value) and value.is_integer()):
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}")
+    return int(value)
+
+
+def non_negative_int(text: str) -> int:
+    """argparse type: a whole number >= 0."""
+    value = whole_number(text)
     if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {text}")
     return value
 
 
 def positive_int(text: str) -> int:
     """argparse type: a whole number >= 1."""
-    value = non_negative_int(text)
+    value = whole_number(text)
     if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text}")
     return value
+
+
+def int_in(low: int, high: int, why: str) -> Callable[[str], int]:
+    """argparse type: a whole number from ``low`` to ``high``; ``why`` says what the upper bound protects."""
+
+    def parse(text: str) -> int:
+        value = whole_number(text)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be a whole number from {low} to {high} ({why}), got {text}")
+        return value
+
+    parse.__name__ = "whole number"  # argparse names the type in some messages
+    return parse
+
+
+def float_in(low: float, high: float, why: str) -> Callable[[str], float]:
+    """argparse type: a finite number in (``low``, ``high``]; ``why`` says what the upper bound protects."""
+
+    def parse(text: str) -> float:
+        value = finite_float(text)
+        if not low < value <= high:
+            raise argparse.ArgumentTypeError(f"must be > {low:g} and at most {high:g} ({why}), got {text}")
+        return value
+
+    parse.__name__ = "number"
+    return parse
 
 
 class OutputPathError(ValueError):

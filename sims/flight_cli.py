@@ -289,8 +289,9 @@ class FlightCommand:
             key = re.escape(info.key)
             pattern = (rf"(?<![\w.]){key}(?![\w.])" if "." in info.key
                        else rf"(?:^{key}(?=[ :])|(?<![\w.]){key}(?= =))")
-            if info.flags and re.search(pattern, message):
-                return re.sub(pattern, f"{info.key} ({info.flags[0]})", message, count=1)
+            if re.search(pattern, message):
+                flag = info.flags[0] if info.flags else info.flag
+                return re.sub(pattern, f"{info.key} ({flag})", message, count=1)
         return message
 
     def outputs(self, args: argparse.Namespace, config: FlightConfig) -> Outputs:
@@ -356,7 +357,17 @@ class FlightCommand:
         args = self.parser.parse_args(argv)
         try:
             config = self.config(args)
-            QuadrotorPlant(options=config.plant)  # refuses impossible plant options before anything is written
+            try:  # refuses impossible plant options before anything is written
+                QuadrotorPlant(options=config.plant)
+            except ValueError as error:
+                from sims.options import _keyed
+                from sims.plant import PlantOptions
+
+                raise ConfigError(self._with_flags(_keyed(str(error), PlantOptions, "plant."))) from None
+            try:
+                check_flyable(config)
+            except ConfigError as error:
+                raise ConfigError(self._with_flags(str(error))) from None
             outputs = self.outputs(args, config)
         except (OutputPathError, ValueError) as error:
             self.parser.error(str(error))
@@ -428,6 +439,35 @@ class FlightCommand:
         return 0 if result.outcome is Outcome.COMPLETED else 1
 
 
+def check_flyable(config: FlightConfig) -> None:
+    """Refuses a flight that diverges by construction: a start or a reference beyond the divergence limit.
+
+    Such a flight (``--radius 1e6``: 5e5 m/s) diverges on its first period whatever the controller does;
+    flying it would only print the errors of one sample. Raises ``ConfigError`` saying what to change.
+    """
+    from sims.run import reference_of
+    from sims.trajectory import positions_of
+
+    period = config.plant.control_period
+    n = max(1, int(round(config.duration / period)))
+    positions = positions_of(reference_of(config), np.arange(n + 1) * period)
+    steps = np.sqrt(np.sum(np.diff(positions, axis=0) ** 2, axis=1))
+    limit = config.limits.max_position_error
+    offset = math.dist(config.start_offset, (0.0, 0.0, 0.0))
+    if offset > limit:
+        raise ConfigError(f"start_offset puts the vehicle {offset:g} m from the reference's start, farther than the "
+                          f"divergence limit limits.max_position_error of {limit:g} m: the flight would end at once")
+    if not np.all(np.isfinite(positions)):
+        raise ConfigError(f"the reference of trajectory {config.trajectory_name!r} is not finite within the "
+                          f"{config.duration:g} s flight; check its parameters")
+    k = int(np.argmax(steps > limit))  # the first period that outruns the limit
+    if steps[k] > limit:
+        raise ConfigError(f"the reference moves {steps[k]:.3g} m in one {period:g} s control period (t = "
+                          f"{k * period:.2f} s, {steps[k] / period:.3g} m/s), farther than the divergence limit "
+                          f"limits.max_position_error of {limit:g} m: no vehicle can follow it; make the "
+                          f"trajectory slower (its radius, speed or rates)")
+
+
 def metrics_document(result: FlightResult) -> dict:
     """What ``--metrics`` writes: the summary of ``sims.metrics`` and the configuration flown, nested."""
     from sims.metrics import summary
@@ -460,13 +500,28 @@ def _value(value: Any) -> str:
     return str(value)
 
 
-def error_table(result: FlightResult) -> list[str]:
-    """RMSE, largest error and the 3-D RMSE of a flight, one row per axis."""
-    from sims.metrics import rmse
+#: A diverged flight's errors are printed only if it flew at least this many periods: the error of one
+#: sample (the start, where the vehicle sits on the reference) is no tracking result.
+MIN_PERIODS_FOR_ERRORS = 2
 
+
+def no_errors_line(result: FlightResult) -> str | None:
+    """Why a flight has no tracking errors worth printing (diverged within its first period), or None."""
+    if result.n_periods >= MIN_PERIODS_FOR_ERRORS:
+        return None
+    return (f"  no tracking errors: the flight diverged after {result.n_periods} control period"
+            f"{'' if result.n_periods == 1 else 's'}")
+
+
+def error_table(result: FlightResult) -> list[str]:
+    """RMSE, largest error and the 3-D RMSE of a flight, one row per axis (one line if it flew too little)."""
+    from sims.metrics import max_abs_error, rmse
+
+    short = no_errors_line(result)
+    if short is not None:
+        return [short]
     ours = rmse(result)
-    error = np.abs(result.position_error)
-    largest = error.max(axis=0) if result.n_periods else np.zeros(3)
+    largest = max_abs_error(result)
     lines = ["  axis   RMSE (m)   max |e| (m)"]
     for i, axis in enumerate("xyz"):
         lines.append(f"  {axis:4s} {ours[i]:10.4f}   {largest[i]:11.4f}")

@@ -40,7 +40,8 @@ def report(result: FlightResult, config: FlightConfig, outputs: Outputs) -> str:
             lines.append(f"{group}: {changed}")
     if result.outcome is Outcome.DIVERGED:
         lines.append(f"status: diverged at t = {result.diverged_at:.2f} s: {result.message}")
-        lines.append(f"  (errors below cover the {result.flown_duration:g} s flown before that)")
+        if result.n_periods > 1:
+            lines.append(f"  (errors below cover the {result.flown_duration:g} s flown before that)")
     else:
         lines.append("status: completed")
     lines += error_table(result)

@@ -6,7 +6,7 @@ import numpy as np
 
 from sims.result import FlightResult
 
-__all__ = ["PAPER_CHANGE_PERCENT", "PAPER_RMSE_M", "rmse", "summary"]
+__all__ = ["PAPER_CHANGE_PERCENT", "PAPER_RMSE_M", "max_abs_error", "rmse", "summary"]
 
 #: Tables 8-10: RMSE in m of the ACNFC, keyed by (critic, disturbed) -> (x, y, z).
 PAPER_RMSE_M: dict[tuple[str, bool], tuple[float, float, float]] = {
@@ -22,16 +22,32 @@ PAPER_CHANGE_PERCENT: tuple[float, ...] = (-70.59, -39.78, 11.25, -72.01, -11.82
 
 
 def rmse(result: FlightResult) -> np.ndarray:
-    """(3,) Eq. 19 root-mean-square position error over all flown samples, m."""
+    """(3,) Eq. 19 root-mean-square position error over all flown samples, m (NaN if none was flown).
+
+    RMSE_j = sqrt(sum_k e_j(k)^2 / n) over the n flown control periods (a mean over n, not n - 1: Eq. 19
+    measures this flight, it does not estimate a population's spread).
+    """
     error = result.position_error
+    if not len(error):  # a flight that diverged on its first period has no error to average
+        return np.full(3, np.nan)
     return np.sqrt(np.mean(error * error, axis=0))
 
 
+def max_abs_error(result: FlightResult) -> np.ndarray:
+    """(3,) largest |e| per axis over the flown samples, m (NaN if none was flown)."""
+    error = result.position_error
+    if not len(error):
+        return np.full(3, np.nan)
+    return np.abs(error).max(axis=0)
+
+
 def summary(result: FlightResult) -> dict:
-    """The JSON-ready metrics of a flight (``--metrics`` adds the configuration flown, ``result.info``)."""
-    x, y, z = (float(v) for v in rmse(result))
-    error = np.abs(result.position_error)
-    max_x, max_y, max_z = (float(v) for v in error.max(axis=0)) if result.n_periods else (0.0, 0.0, 0.0)
+    """The JSON-ready metrics of a flight (``--metrics`` adds the configuration flown, ``result.info``).
+
+    A flight that flew no period has no errors: RMSE and largest error are then None (JSON null), never 0.
+    """
+    x, y, z = (_number(v) for v in rmse(result))
+    max_x, max_y, max_z = (_number(v) for v in max_abs_error(result))
     data = {
         "status": result.outcome.value,
         "message": result.message,
@@ -42,6 +58,10 @@ def summary(result: FlightResult) -> dict:
         "rotor_saturation_periods": int(np.count_nonzero(result.rotors_saturated)),
         "rotor_saturation_time_s": float(np.count_nonzero(result.rotors_saturated) * result.control_period),
         "rotor_saturation_events": int(np.sum(result.rotors_saturated)),
-        "rmse_3d_m": float(np.sqrt(x * x + y * y + z * z)),
+        "rmse_3d_m": float(np.sqrt(x * x + y * y + z * z)) if result.n_periods else None,
     }
     return data
+
+
+def _number(value: float) -> float | None:
+    return None if np.isnan(value) else float(value)

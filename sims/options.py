@@ -30,6 +30,7 @@ import difflib
 import enum
 import functools
 import math
+import re
 import types
 import typing
 from dataclasses import dataclass, field
@@ -397,9 +398,25 @@ def _build(cls: type, base: Any, remaining: dict[str, Any], prefix: str) -> Any:
     except ConfigError:
         raise
     except (ValueError, TypeError) as error:
-        if not prefix:  # the root's own checks name their fields
-            raise ConfigError(str(error)) from None
-        raise ConfigError(f"{prefix.rstrip('.')}: {error}") from None
+        raise ConfigError(_keyed(str(error), cls, prefix)) from None
+
+
+def _keyed(message: str, cls: type, prefix: str) -> str:
+    """A dataclass's own message with its field named by the full key (``realism.mismatch.mass_error ...``).
+
+    The checks in ``__post_init__`` name their field (``mass_error must ...``); the user knows the key, so
+    the first field named in the message becomes ``prefix + field``; a message naming none gets the prefix.
+    """
+    message = message.replace(f"{cls.__name__}.", "")  # "ModelMismatch.mass_error": the class is not a key
+    found = []
+    for f in dataclasses.fields(cls):
+        match = re.search(rf"(?<![\w.]){re.escape(f.name)}(?!\w)", message)
+        if match:
+            found.append((match.start(), -len(f.name), match))
+    if found:
+        _, _, match = min(found, key=lambda item: item[:2])  # the field the message opens with
+        return message[:match.start()] + prefix + match.group(0) + message[match.end():]
+    return f"{prefix.rstrip('.')}: {message}" if prefix else message
 
 
 def _check_all_used(children: dict[str, Any], key: str, tag: str | None) -> None:

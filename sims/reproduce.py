@@ -23,7 +23,7 @@ import numpy as np
 from acnfc.cascade import AttitudeOutput, CascadeOptions, ErrorRate, PositionOutput, Seed, ThrustOutput, YJacobian
 from acnfc.critics import Aggregation, Critic, Implication, MamdaniOptions
 from acnfc.learning import LearningRateMode
-from sims.cli import ArgumentParser, Progress, non_negative_int, run_main
+from sims.cli import ArgumentParser, Progress, int_in, run_main
 from sims.disturbance import DisturbanceKind, WhiteNoiseRollMoment
 from sims.metrics import PAPER_CHANGE_PERCENT, PAPER_RMSE_M, rmse, summary
 from sims.result import FlightResult, Outcome
@@ -291,7 +291,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity table (4 flights only)")
     parser.add_argument("--no-controllers", action="store_true", help="skip the baseline-controller table")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures (no matplotlib needed)")
-    parser.add_argument("--jobs", type=non_negative_int, default=os.cpu_count() or 1,
+    parser.add_argument("--jobs", type=int_in(1, 256, "each worker holds MuJoCo and the kernels"),
+                        default=os.cpu_count() or 1,
                         help="parallel flights (default: all cores)")
     parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
     args = parser.parse_args(argv)
@@ -301,6 +302,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"report folder {args.out} exists; pass --overwrite to replace it or choose another --out")
     if not args.out.parent.is_dir():
         parser.error(f"folder {args.out.parent} does not exist")
+    problem = _unwritable(args.out)
+    if problem:
+        parser.error(problem)
     if not args.no_figures:
         try:
             import matplotlib  # noqa: F401
@@ -340,6 +344,23 @@ def main(argv: list[str] | None = None) -> int:
         print(f"report: {args.out / 'report.md'}")
     completed = all(r.outcome is Outcome.COMPLETED for r in main_results.values())
     return 0 if completed else 1
+
+
+def _unwritable(out: Path) -> str | None:
+    """Why the report folder ``out`` cannot be written (None if it can), found before anything is flown.
+
+    A real write test: permission bits say little when running as root, and /proc or a read-only mount
+    only refuse when asked. Leaves nothing behind.
+    """
+    import tempfile
+
+    where = out if out.is_dir() else out.parent
+    try:
+        probe = tempfile.mkdtemp(prefix=".reproduce-probe-", dir=where)
+    except OSError as error:
+        return f"cannot write the report folder {out}: {error.strerror}"
+    os.rmdir(probe)
+    return None
 
 
 _START = {Start.REST: "at rest at the origin", Start.ON_REFERENCE: "on the reference with its velocity"}

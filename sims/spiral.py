@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from sims.cli import run_main
 from sims.config import FlightConfig
-from sims.flight_cli import FlightCommand, Outputs, settings_line
+from sims.flight_cli import FlightCommand, Outputs, no_errors_line, settings_line
 from sims.result import FlightResult, Outcome
 
 __all__ = ["COMMAND", "build_parser", "main"]
@@ -51,15 +51,19 @@ def report(result: FlightResult, config: FlightConfig, outputs: Outputs) -> str:
     paper_case = all(getattr(spiral, k) == v for k, v in _PAPER_SPIRAL.items()) and config.smooth_start_s == 0.0
     table = "Table 9" if disturbed else "Table 8"
     paper = PAPER_RMSE_M.get((controller.critic.value, disturbed)) if acnfc and paper_case and not diverged else None
-    if diverged:
+    short = no_errors_line(result)
+    if short is not None:
+        lines.append(short)
+    elif diverged:
         lines.append(f"  (RMSE over the {result.flown_duration:g} s flown before the divergence; no comparison "
                      f"with the paper)")
-    lines.append("  axis   RMSE (m)" + (f"   paper {table} (m)   ratio" if paper else ""))
-    for i, axis in enumerate("xyz"):
-        row = f"  {axis:4s} {ours[i]:10.4f}"
-        if paper:
-            row += f"   {paper[i]:16.4f}   {ours[i] / paper[i]:5.2f}"
-        lines.append(row)
+    if short is None:
+        lines.append("  axis   RMSE (m)" + (f"   paper {table} (m)   ratio" if paper else ""))
+        for i, axis in enumerate("xyz"):
+            row = f"  {axis:4s} {ours[i]:10.4f}"
+            if paper:
+                row += f"   {paper[i]:16.4f}   {ours[i] / paper[i]:5.2f}"
+            lines.append(row)
     saturated = int((result.rotors_saturated > 0).sum())
     lines.append(f"rotor saturation: {saturated} of {result.n_periods} periods")
     wall = result.timing.get("wall_time_s")

@@ -30,9 +30,13 @@ import numpy as np
 from sims.options import Choice
 import scipy.linalg
 
-__all__ = ["DrydenGust", "LowAltitudeGust", "Wind"]
+__all__ = ["MAX_WIND_SPEED", "DrydenGust", "LowAltitudeGust", "Wind"]
 
 _FEET = 0.3048  # m per ft
+
+#: m/s, the largest wind speed (steady, W20, airspeed) a flight accepts: faster than any surface wind measured
+#: (the record gust, Barrow Island 1996, is 113 m/s); beyond it the numbers describe no weather, only overflow.
+MAX_WIND_SPEED = 100.0
 
 
 @dataclass(frozen=True)
@@ -49,10 +53,13 @@ class DrydenGust:
     def __post_init__(self) -> None:
         if len(self.intensity) != 3 or not all(math.isfinite(s) and s >= 0.0 for s in self.intensity):
             raise ValueError(f"gust intensity needs 3 non-negative m/s values, got {self.intensity!r}")
+        # 3-sigma gusts within MAX_WIND_SPEED (MIL-F-8785C's severe low-altitude case has sigma_u about 4.5 m/s)
+        if max(self.intensity) > MAX_WIND_SPEED / 3.0:
+            raise ValueError(f"gust intensity must be at most {MAX_WIND_SPEED / 3.0:.3g} m/s per axis (3-sigma "
+                             f"gusts beyond {MAX_WIND_SPEED:g} m/s are no weather), got {self.intensity!r}")
         if len(self.length_scale) != 3 or not all(math.isfinite(v) and v > 0.0 for v in self.length_scale):
             raise ValueError(f"gust length_scale needs 3 positive m values, got {self.length_scale!r}")
-        if not (math.isfinite(self.airspeed) and self.airspeed > 0.0):
-            raise ValueError(f"gust airspeed must be a positive number of m/s, got {self.airspeed!r}")
+        _check_airspeed(self.airspeed)
 
     @classmethod
     def low_altitude(cls, wind_speed_20ft: float, altitude: float = 10.0, airspeed: float = 5.0) -> DrydenGust:
@@ -63,8 +70,9 @@ class DrydenGust:
           altitude: h in m, at least 3.048 m (10 ft, where the specification starts).
           airspeed: V in m/s.
         """
-        if not (math.isfinite(wind_speed_20ft) and wind_speed_20ft >= 0.0):
-            raise ValueError(f"wind_speed_20ft must be a non-negative number of m/s, got {wind_speed_20ft!r}")
+        if not (math.isfinite(wind_speed_20ft) and 0.0 <= wind_speed_20ft <= MAX_WIND_SPEED):
+            raise ValueError(f"w20 (the mean wind at 20 ft) must be within 0 and {MAX_WIND_SPEED:g} m/s (severe "
+                             f"turbulence is 23 m/s, 45 kn), got {wind_speed_20ft!r}")
         if not (math.isfinite(altitude) and 10.0 * _FEET <= altitude <= 1000.0 * _FEET):
             raise ValueError(f"low-altitude Dryden needs 3.048 m <= altitude <= 304.8 m, got {altitude!r}")
         h = altitude / _FEET  # the specification's formulas are in feet
@@ -123,6 +131,12 @@ class DrydenGust:
                     x1, x2 = a11 * x1 + a12 * x2 + w1, a21 * x1 + a22 * x2 + w2
             gusts[:, axis] = column
         return gusts
+
+
+def _check_airspeed(airspeed: float) -> None:
+    if not (math.isfinite(airspeed) and 0.0 < airspeed <= MAX_WIND_SPEED):
+        raise ValueError(f"gust airspeed must be a positive number of m/s, at most {MAX_WIND_SPEED:g} (faster than a "
+                         f"quadrotor flies), got {airspeed!r}")
 
 
 def discretise(A: np.ndarray, B: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -205,7 +219,11 @@ class Wind:
 
     def __post_init__(self) -> None:
         if len(self.steady) != 3 or not all(math.isfinite(v) for v in self.steady):
-            raise ValueError(f"steady wind needs 3 finite m/s values, got {self.steady!r}")
+            raise ValueError(f"steady (the wind velocity) needs 3 finite m/s values, got {self.steady!r}")
+        speed = math.hypot(*self.steady)
+        if speed > MAX_WIND_SPEED:
+            raise ValueError(f"steady (the wind velocity) must be at most {MAX_WIND_SPEED:g} m/s fast (faster than any "
+                             f"surface wind measured), got {speed:g} m/s")
         if self.gust is not None and not isinstance(self.gust, (LowAltitudeGust, DrydenGust)):
             raise ValueError(f"gust must be a LowAltitudeGust, a DrydenGust or None, got {self.gust!r}")
 

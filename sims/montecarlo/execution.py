@@ -14,6 +14,58 @@ from acnfc.critics import Critic
 from sims.montecarlo.runs import RunSpec, error_row, fly_run
 from sims.scenario import SpiralConfig, run_spiral
 
+__all__ = ["RAY_CONNECT_TIMEOUT_S", "RayUnreachable", "check_ray_address", "execute"]
+
+#: s, how long joining a Ray cluster may take before the campaign gives up (Ray itself retries for minutes).
+RAY_CONNECT_TIMEOUT_S = 15.0
+
+
+class RayUnreachable(ConnectionError):
+    """No Ray cluster answers at the address given (a one-line message saying what to do)."""
+
+
+_REACHED: set[str] = set()  # addresses that answered in this process (checked once)
+
+_PROBE = ("import sys, ray\n"
+          "ray.init(address=sys.argv[1], include_dashboard=False, log_to_driver=False, logging_level='error')\n"
+          "print(int(ray.cluster_resources().get('CPU', 0)))\n"
+          "ray.shutdown()\n")
+
+
+def check_ray_address(address: str | None, *, timeout_s: float = RAY_CONNECT_TIMEOUT_S) -> None:
+    """Raises ``RayUnreachable`` within about ``timeout_s`` unless a Ray cluster answers at ``address``.
+
+    ``ray.init`` retries a dead address for minutes without a word, so the address is tried first: a TCP
+    connection to ``host:port`` (refused at once if nothing listens), then ``ray.init`` in a child process
+    that is killed after ``timeout_s`` (a port that is open but not Ray's). None (start a local instance)
+    needs no check.
+    """
+    if address is None or address in _REACHED:
+        return
+    import socket
+    import subprocess
+
+    hint = ("start one with 'ray start --head' and pass the address it prints, or leave out --ray-address to start "
+            "a local instance")
+    target = address.removeprefix("ray://")
+    host, sep, port = target.rpartition(":")
+    if sep and port.isdigit() and host:
+        try:
+            socket.create_connection((host.strip("[]"), int(port)), timeout=min(5.0, timeout_s)).close()
+        except OSError as error:
+            reason = error.strerror or type(error).__name__
+            raise RayUnreachable(f"no Ray cluster at {address} ({reason.lower()}); {hint}") from None
+    try:
+        probe = subprocess.run([sys.executable, "-c", _PROBE, address], capture_output=True, text=True,
+                               timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        raise RayUnreachable(f"no Ray cluster answered at {address} within {timeout_s:g} s; {hint}") from None
+    if probe.returncode != 0:
+        lines = [line for line in probe.stderr.splitlines() if line.strip()]
+        last = lines[-1] if lines else f"exit status {probe.returncode}"
+        raise RayUnreachable(f"cannot join the Ray cluster at {address}: {last[:200]}; {hint}")
+    _REACHED.add(address)
+
 def execute(
     specs: Sequence[RunSpec],
     on_result: Callable[[dict], None],
@@ -147,6 +199,7 @@ def _execute_ray(specs: Sequence[RunSpec], on_result: Callable[[dict], None], *,
         raise RuntimeError("--backend ray needs Ray: pip install 'ray>=2.40'") from None
     started = not ray.is_initialized()
     if started:
+        check_ray_address(address)
         options: dict = {"include_dashboard": False, "log_to_driver": False}
         if address is None:
             options["num_cpus"] = jobs

@@ -33,6 +33,7 @@ Two realism options, both off by default (the paper's plant):
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -54,6 +55,31 @@ __all__ = ["PlantDivergedError", "PlantOptions", "QuadrotorPlant"]
 
 class PlantDivergedError(RuntimeError):
     """MuJoCo found the state numerically invalid (it would otherwise reset the data silently)."""
+
+
+#: Most MuJoCo steps per control period: beyond it a flight crawls (1000 RK4 steps of 0.01 ms per period
+#: already resolve any rotor lag the plant accepts) and a typo such as timestep = 1e-9 would hang the command.
+MAX_SUBSTEPS = 1000
+
+#: How MuJoCo's mjWARN_BADQACC warning opens (engine_support.c); the plant raises PlantDivergedError for it.
+_BADQACC_TEXT = "Nan, Inf or huge value in QACC"
+
+
+class _BadQaccFilter(logging.Filter):
+    """Keeps MuJoCo's bad-acceleration warning off the terminal: the plant reports it as PlantDivergedError.
+
+    dm_control routes MuJoCo's warnings to absl logging (``mujoco.set_mju_user_warning``), which prints
+    "WARNING:absl:Nan, Inf or huge value in QACC ..." beside the flight's own report. Other warnings pass.
+    """
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.getMessage()).startswith(_BADQACC_TEXT)
+
+
+def _silence_badqacc_warning() -> None:
+    logger = logging.getLogger("absl")
+    if not any(isinstance(f, _BadQaccFilter) for f in logger.filters):
+        logger.addFilter(_BadQaccFilter())
 
 
 @dataclass(frozen=True)
@@ -104,6 +130,7 @@ class QuadrotorPlant:
     ) -> None:
         self.params = params if params is not None else QuadrotorParams()
         self.options = options if options is not None else PlantOptions()
+        _silence_badqacc_warning()
         native.install()  # first: a foreign Python callback would fail the model's compile with a vaguer error
         self.physics = QuadrotorPhysics.load(model_path)
         self.model: mujoco.MjModel = self.physics.model.ptr
@@ -117,6 +144,10 @@ class QuadrotorPlant:
         if self.substeps < 1 or abs(substeps - self.substeps) > 1e-9:
             raise ValueError(f"control_period {self.options.control_period} s is not a whole number of "
                              f"MuJoCo timesteps ({self.timestep} s)")
+        if self.substeps > MAX_SUBSTEPS:
+            raise ValueError(f"timestep {self.timestep:g} s makes {self.substeps} MuJoCo steps per {self.options.control_period:g} "
+                             f"s control period, more than {MAX_SUBSTEPS} (a 40 s flight would take hours); use a "
+                             f"timestep of at least {self.options.control_period / MAX_SUBSTEPS:g} s")
         self.control_period = self.substeps * self.timestep
         tau = self.options.rotor_time_constant
         if tau is not None and tau < self.timestep:
