@@ -279,10 +279,12 @@ class QuadrotorPlant:
         """
         clipped = self.set_inputs(rotor_speeds, disturbance_torque=disturbance_torque,
                                   external_force=external_force, wind_velocity=wind_velocity)
+        began = self.data.time  # MuJoCo's reset on a bad state zeroes data.time: say when from here
         mujoco.mj_step(self.model, self.data, self.substeps)
         if self._badqacc.number != self._badqacc_seen:
             self._badqacc_seen = self._badqacc.number
-            raise PlantDivergedError(f"MuJoCo reported invalid accelerations at t = {self.data.time:.3f} s")
+            raise PlantDivergedError(f"MuJoCo reported invalid accelerations at t = {began + self.control_period:.3f} s "
+                                     f"(in the period from {began:.3f} s)")
         return clipped
 
     def set_inputs(
