@@ -283,15 +283,22 @@ class FlightCommand:
         return config
 
     def _with_flags(self, message: str) -> str:
-        """Names the short flag beside a key in a message (``controller.critic (--critic)``)."""
+        """Names the flag beside each dotted key in a message (``controller.critic (--critic)``); a top-level
+        key (``duration``) only where the message opens with it or names it as a setting (``seed = ...``),
+        and only if no dotted key was named."""
+        named = False
         for info in sorted(self.options, key=lambda i: -len(i.key)):
-            # a dotted key anywhere, a top-level key only where it is named as a setting ("controller = ...")
             key = re.escape(info.key)
-            pattern = (rf"(?<![\w.]){key}(?![\w.])" if "." in info.key
+            dotted = "." in info.key
+            pattern = (rf"(?<![\w.]){key}(?![\w.(])(?! \(--)" if dotted
                        else rf"(?:^{key}(?=[ :])|(?<![\w.]){key}(?= =))")
-            if re.search(pattern, message):
+            opens = not dotted and re.match(rf"{key}(?=[ :])", message) is not None
+            if (dotted or opens or not named) and re.search(pattern, message):
                 flag = info.flags[0] if info.flags else info.flag
-                return re.sub(pattern, f"{info.key} ({flag})", message, count=1)
+                message = re.sub(pattern, f"{info.key} ({flag})", message, count=1)
+                named = named or dotted
+                if not dotted:
+                    break
         return message
 
     def outputs(self, args: argparse.Namespace, config: FlightConfig) -> Outputs:
@@ -350,13 +357,19 @@ class FlightCommand:
         return outputs
 
     # ------------------------------------------------------------------------------------------- main
-    def main(self, argv: list[str] | None = None) -> int:
-        """Runs the command; returns the exit status."""
+    def prepare(self, argv: list[str] | None = None) -> tuple[argparse.Namespace, FlightConfig, Outputs]:
+        """Everything before the flight: parses, builds and checks the config and the outputs.
+
+        Exits with status 2 and one line on stderr (``parser.error``) for anything it refuses; writes nothing.
+        """
         from sims.plant import QuadrotorPlant
 
         args = self.parser.parse_args(argv)
         try:
-            config = self.config(args)
+            # absurd trajectory parameters (a waypoint speed of 1e300) overflow while the trajectory is built;
+            # check_flyable below then refuses the non-finite reference in one line, without numpy's warnings
+            with np.errstate(all="ignore"):
+                config = self.config(args)
             try:  # refuses impossible plant options before anything is written
                 QuadrotorPlant(options=config.plant)
             except ValueError as error:
@@ -371,6 +384,11 @@ class FlightCommand:
             outputs = self.outputs(args, config)
         except (OutputPathError, ValueError) as error:
             self.parser.error(str(error))
+        return args, config, outputs
+
+    def main(self, argv: list[str] | None = None) -> int:
+        """Runs the command; returns the exit status."""
+        args, config, outputs = self.prepare(argv)
 
         from sims.run import reference_of, run_flight
         from sims.trajectory import positions_of
@@ -450,8 +468,9 @@ def check_flyable(config: FlightConfig) -> None:
 
     period = config.plant.control_period
     n = max(1, int(round(config.duration / period)))
-    positions = positions_of(reference_of(config), np.arange(n + 1) * period)
-    steps = np.sqrt(np.sum(np.diff(positions, axis=0) ** 2, axis=1))
+    with np.errstate(all="ignore"):  # absurd parameters overflow: the checks below say so in one line
+        positions = positions_of(reference_of(config), np.arange(n + 1) * period)
+        steps = np.sqrt(np.sum(np.diff(positions, axis=0) ** 2, axis=1))
     limit = config.limits.max_position_error
     offset = math.dist(config.start_offset, (0.0, 0.0, 0.0))
     if offset > limit:
@@ -460,12 +479,21 @@ def check_flyable(config: FlightConfig) -> None:
     if not np.all(np.isfinite(positions)):
         raise ConfigError(f"the reference of trajectory {config.trajectory_name!r} is not finite within the "
                           f"{config.duration:g} s flight; check its parameters")
-    k = int(np.argmax(steps > limit))  # the first period that outruns the limit
-    if steps[k] > limit:
+    k = int(np.argmax(~(steps <= limit)))  # the first period that outruns the limit (or overflows)
+    if not steps[k] <= limit:
         raise ConfigError(f"the reference moves {steps[k]:.3g} m in one {period:g} s control period (t = "
                           f"{k * period:.2f} s, {steps[k] / period:.3g} m/s), farther than the divergence limit "
                           f"limits.max_position_error of {limit:g} m: no vehicle can follow it; make the "
-                          f"trajectory slower (its radius, speed or rates)")
+                          f"trajectory slower ({_trajectory_settings(config)})")
+
+
+def _trajectory_settings(config: FlightConfig) -> str:
+    """The trajectory's numeric settings as ``trajectory.radius = 1e+06`` pairs (flags added by ``_with_flags``)."""
+    from sims.options import flatten
+
+    pairs = [f"{k} = {_value(v)}" for k, v in flatten(config).items()
+             if k.startswith("trajectory.") and isinstance(v, (int, float)) and not isinstance(v, bool)]
+    return ", ".join(pairs) or f"trajectory {config.trajectory_name}"
 
 
 def metrics_document(result: FlightResult) -> dict:

@@ -402,21 +402,30 @@ def _build(cls: type, base: Any, remaining: dict[str, Any], prefix: str) -> Any:
 
 
 def _keyed(message: str, cls: type, prefix: str) -> str:
-    """A dataclass's own message with its field named by the full key (``realism.mismatch.mass_error ...``).
+    """A dataclass's own message with its fields named by their full keys (``realism.mismatch.mass_error ...``).
 
-    The checks in ``__post_init__`` name their field (``mass_error must ...``); the user knows the key, so
-    the first field named in the message becomes ``prefix + field``; a message naming none gets the prefix.
+    The checks in ``__post_init__`` name their fields (``mass_error must ...``, or in words, ``sample
+    time``); the user knows the keys, so each field named becomes ``prefix + field`` (its first mention);
+    a message naming none gets the prefix in front.
     """
     message = message.replace(f"{cls.__name__}.", "")  # "ModelMismatch.mass_error": the class is not a key
-    found = []
-    for f in dataclasses.fields(cls):
-        match = re.search(rf"(?<![\w.]){re.escape(f.name)}(?!\w)", message)
-        if match:
-            found.append((match.start(), -len(f.name), match))
-    if found:
-        _, _, match = min(found, key=lambda item: item[:2])  # the field the message opens with
-        return message[:match.start()] + prefix + match.group(0) + message[match.end():]
-    return f"{prefix.rstrip('.')}: {message}" if prefix else message
+    found = False
+    for f in sorted(dataclasses.fields(cls), key=lambda f: -len(f.name)):
+        if prefix + f.name in message:
+            found = True
+            continue
+        spelled = re.escape(f.name).replace("_", "[ _]")  # "sample_time" or "sample time"
+        match = re.search(rf"(?<![\w.]){spelled}(?![\w])", message)
+        # a one-word name ("timestep", "radius") may be prose ("the MuJoCo timestep"): replaced where it is
+        # the subject of the check ("radius (m) must", "std must", "altitude <= 304.8") or opens the message
+        subject = match is not None and re.match(r"\s*(?:\([^)]*\)\s*)?(?:must|needs|is\b|<=|>=|=|-?\d)",
+                                                 message[match.end():])
+        if match and ("_" in f.name or match.start() == 0 or subject):
+            message = message[:match.start()] + prefix + f.name + message[match.end():]
+            found = True
+    if found or not prefix:
+        return message
+    return f"{prefix.rstrip('.')}: {message}"
 
 
 def _check_all_used(children: dict[str, Any], key: str, tag: str | None) -> None:

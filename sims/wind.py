@@ -74,7 +74,8 @@ class DrydenGust:
             raise ValueError(f"w20 (the mean wind at 20 ft) must be within 0 and {MAX_WIND_SPEED:g} m/s (severe "
                              f"turbulence is 23 m/s, 45 kn), got {wind_speed_20ft!r}")
         if not (math.isfinite(altitude) and 10.0 * _FEET <= altitude <= 1000.0 * _FEET):
-            raise ValueError(f"low-altitude Dryden needs 3.048 m <= altitude <= 304.8 m, got {altitude!r}")
+            raise ValueError(f"altitude must be within 3.048 m and 304.8 m (10 to 1000 ft: low-altitude Dryden), "
+                             f"got {altitude!r}")
         h = altitude / _FEET  # the specification's formulas are in feet
         denominator = 0.177 + 0.000823 * h
         sigma_w = 0.1 * wind_speed_20ft

@@ -196,7 +196,7 @@ def test_fly_cli_metrics_to_standard_output(capsys):
 @pytest.mark.parametrize("argv, message", [
     (["--trajectory", "square"], "trajectory (--trajectory): unknown choice 'square'"),
     (["--trajectory", "circle", "--amplitude-x", "2"], "does not apply to trajectory = 'circle'"),
-    (["--radius", "-2", "--trajectory", "circle"], "circle radius (m) must be >= 0, got -2.0"),
+    (["--radius", "-2", "--trajectory", "circle"], "circle trajectory.radius (--radius) (m) must be >= 0, got -2.0"),
     (["--waypoints", "/nonexistent/path.csv"], "waypoint file"),
     (["--trajectory", "nosuchmodule:thing"], "nosuchmodule"),
     (["--controller", "nosuchmodule:Thing", "--duration", "1"], "nosuchmodule"),

@@ -57,6 +57,9 @@ class PlantDivergedError(RuntimeError):
     """MuJoCo found the state numerically invalid (it would otherwise reset the data silently)."""
 
 
+#: s, the longest control period: the attitude dynamics of a 40 g quadrotor act within tenths of a second.
+MAX_CONTROL_PERIOD = 1.0
+
 #: Most MuJoCo steps per control period: beyond it a flight crawls (1000 RK4 steps of 0.01 ms per period
 #: already resolve any rotor lag the plant accepts) and a typo such as timestep = 1e-9 would hang the command.
 MAX_SUBSTEPS = 1000
@@ -102,6 +105,9 @@ class PlantOptions:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.control_period) and self.control_period > 0.0):
             raise ValueError(f"control_period must be a positive number of seconds, got {self.control_period!r}")
+        if self.control_period > MAX_CONTROL_PERIOD:
+            raise ValueError(f"control_period must be at most {MAX_CONTROL_PERIOD:g} s (a slower loop is no "
+                             f"attitude control), got {self.control_period!r}")
         if self.timestep is not None and not (math.isfinite(self.timestep) and self.timestep > 0.0):
             raise ValueError(f"timestep must be a positive number of seconds, got {self.timestep!r}")
         tau = self.rotor_time_constant
@@ -143,7 +149,7 @@ class QuadrotorPlant:
         self.substeps = int(round(substeps))
         if self.substeps < 1 or abs(substeps - self.substeps) > 1e-9:
             raise ValueError(f"control_period {self.options.control_period} s is not a whole number of "
-                             f"MuJoCo timesteps ({self.timestep} s)")
+                             f"MuJoCo timesteps (timestep {self.timestep} s)")
         if self.substeps > MAX_SUBSTEPS:
             raise ValueError(f"timestep {self.timestep:g} s makes {self.substeps} MuJoCo steps per {self.options.control_period:g} "
                              f"s control period, more than {MAX_SUBSTEPS} (a 40 s flight would take hours); use a "
