@@ -1,0 +1,117 @@
+"""The flight loop's result, array by array, against what went in (found by mutation testing of sims/flight.py)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from acnfc.interface import Command
+from models import QuadrotorParams
+from sims.flight import FlightInputs, fly
+from sims.plant import QuadrotorPlant
+from sims.result import Outcome
+from sims.trajectory import Reference, Spiral
+
+PARAMS = QuadrotorParams()
+
+
+class _Recorder:
+    """Hover thrust, and remembers every (t, measured state, reference) it was given."""
+
+    name = "recorder"
+
+    def __init__(self, controls=None):
+        self.seen = []
+        self.controls = controls
+
+    def reset(self):
+        self.seen.clear()
+
+    def step(self, t, measured, reference):
+        self.seen.append((t, measured, reference))
+        return Command(self.controls or (PARAMS.hover_thrust, 0.0, 0.0, 0.0), (0.01 * t, -0.02 * t, 0.03 * t))
+
+
+@pytest.mark.parametrize("delay", [-1, 1.5, True, "1", None])
+def test_a_control_delay_that_is_not_a_whole_number_of_periods_is_refused(delay):
+    with pytest.raises(ValueError, match=r"control_delay must be a whole number of periods >= 0, got"):
+        FlightInputs(control_delay=delay)
+
+
+def test_zero_and_positive_delays_are_accepted():
+    assert FlightInputs(control_delay=0).control_delay == 0 and FlightInputs(control_delay=3).control_delay == 3
+
+
+def test_every_array_of_the_result_is_what_went_in():
+    n = 50
+    rng = np.random.default_rng(1)
+    noise = rng.normal(scale=1e-3, size=(n, 12))
+    wind = rng.normal(size=(n, 3))
+    torque = rng.normal(scale=1e-5, size=(n, 3))
+    spiral = Spiral()
+    controller = _Recorder()
+    result = fly(QuadrotorPlant(), controller, spiral, duration=0.5,
+                 inputs=FlightInputs(disturbance_torque=torque, measurement_noise=noise, wind_velocity=wind))
+    assert result.outcome is Outcome.COMPLETED and result.n_periods == n
+    np.testing.assert_array_equal(result.time, np.arange(n) * 0.01)
+    # the loop asks for period k's reference at t_(k-1) + period (also the divergence check's target)
+    asked = [0.0] + [(k - 1) * 0.01 + 0.01 for k in range(1, n)]
+    np.testing.assert_array_equal(result.reference_position, [spiral(t).position for t in asked])
+    np.testing.assert_array_equal(result.reference_velocity, [spiral(t).velocity for t in asked])
+    np.testing.assert_array_equal(result.measured_state, result.state + noise)
+    np.testing.assert_array_equal(result.wind_velocity, wind)
+    np.testing.assert_array_equal(result.disturbance_torque, torque)
+    np.testing.assert_array_equal(result.attitude_reference,
+                                  [(0.01 * t, -0.02 * t, 0.03 * t) for t in result.time])
+    # the controller saw the noisy state (STATE_NAMES order) and the reference of its own period
+    for k, (t, measured, reference) in enumerate(controller.seen):
+        assert t == result.time[k]
+        np.testing.assert_array_equal(measured.as_array(), result.measured_state[k])
+        assert reference.position == tuple(result.reference_position[k])
+
+
+def test_without_noise_or_wind_those_arrays_are_absent():
+    result = fly(QuadrotorPlant(), _Recorder(), Spiral(), duration=0.1)
+    assert result.measured_state is None and result.wind_velocity is None
+    assert result.critic_signal is None and result.learning_rate is None and result.consequent_norm is None
+    np.testing.assert_array_equal(result.disturbance_torque, np.zeros((10, 3)))
+
+
+def test_integers_from_a_reference_or_a_controller_become_float_arrays():
+    """A user's reference may return integers: the result's arrays are float64 all the same."""
+
+    def integer_reference(t):
+        return Reference(position=(0, 0, 1), velocity=(0, 0, 0), acceleration=(0, 0, 0), yaw=0)
+
+    result = fly(QuadrotorPlant(), _Recorder(controls=(0, 0, 0, 0)), integer_reference, duration=0.05)
+    for name in ("time", "state", "reference_position", "reference_velocity", "attitude_reference", "controls",
+                 "rotor_speeds", "disturbance_torque"):
+        assert getattr(result, name).dtype == np.float64, name
+    assert result.controls.tolist() == [[0.0] * 4] * 5
+
+
+def test_learning_signals_are_stacked_per_period_for_a_learning_controller():
+    from acnfc.cascade import ACNFCCascade
+    from acnfc.critics import Critic
+
+    result = fly(QuadrotorPlant(), ACNFCCascade(Critic.FUZZY, params=PARAMS), Spiral(), duration=0.3)
+    for name in ("critic_signal", "learning_rate", "consequent_norm"):
+        values = getattr(result, name)
+        assert values.shape == (30, 6) and values.dtype == np.float64 and np.all(np.isfinite(values)), name
+    assert len(np.unique(result.critic_signal)) > 1 and len(np.unique(result.consequent_norm)) > 1
+
+
+def test_a_control_delay_holds_the_hover_command_then_flies_each_command_late():
+    commands = [(PARAMS.hover_thrust * (1.0 + 0.01 * k), 0.0, 0.0, 0.0) for k in range(20)]
+
+    class Scripted(_Recorder):
+        def step(self, t, measured, reference):
+            return Command(commands[round(t / 0.01)], (0.0, 0.0, 0.0))
+
+    plain = fly(QuadrotorPlant(), Scripted(), Spiral(radius=0.0, climb_rate=0.0), duration=0.2)
+    late = fly(QuadrotorPlant(), Scripted(), Spiral(radius=0.0, climb_rate=0.0), duration=0.2,
+               inputs=FlightInputs(control_delay=3))
+    hover = math.sqrt(PARAMS.hover_thrust / (4 * PARAMS.thrust_coefficient))
+    np.testing.assert_allclose(late.rotor_speeds[:3], hover, rtol=1e-12)
+    np.testing.assert_array_equal(late.rotor_speeds[3:], plain.rotor_speeds[:-3])
+    np.testing.assert_array_equal(late.controls, plain.controls)  # the result records what was asked
