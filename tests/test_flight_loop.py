@@ -115,3 +115,53 @@ def test_a_control_delay_holds_the_hover_command_then_flies_each_command_late():
     np.testing.assert_allclose(late.rotor_speeds[:3], hover, rtol=1e-12)
     np.testing.assert_array_equal(late.rotor_speeds[3:], plain.rotor_speeds[:-3])
     np.testing.assert_array_equal(late.controls, plain.controls)  # the result records what was asked
+
+
+def test_input_arrays_of_the_wrong_shape_are_refused_naming_them():
+    for name, good in (("disturbance_torque", 3), ("measurement_noise", 12), ("wind_velocity", 3)):
+        FlightInputs(**{name: np.zeros((10, good))}).check(10)
+        with pytest.raises(ValueError, match=rf"{name} must have shape \(10, {good}\), got \(10, {good + 1}\)"):
+            FlightInputs(**{name: np.zeros((10, good + 1))}).check(10)
+        with pytest.raises(ValueError, match=rf"{name} must have shape \(10, {good}\), got \(9, {good}\)"):
+            fly(QuadrotorPlant(), _Recorder(), Spiral(), duration=0.1, **{name: np.zeros((9, good))})
+
+
+def test_unknown_keywords_are_a_type_error_naming_them():
+    with pytest.raises(TypeError, match=r"unexpected keyword argument\(s\) bogus, noise$"):
+        fly(QuadrotorPlant(), _Recorder(), Spiral(), duration=0.1, noise=1, bogus=2)
+
+
+class _Monitor:
+    def __init__(self, every):
+        self.every, self.chunks = every, []
+
+    def log(self, chunk):
+        self.chunks.append(chunk)
+
+
+@pytest.mark.parametrize("every", [0, -1, True, 1.5])
+def test_a_monitor_needs_a_whole_number_of_periods(every):
+    with pytest.raises(ValueError, match=r"monitor.every must be a whole number of periods >= 1, got"):
+        fly(QuadrotorPlant(), _Recorder(), Spiral(), duration=0.1, monitor=_Monitor(every))
+
+
+def test_a_monitor_every_period_sees_each_period_once():
+    monitor = _Monitor(1)
+    result = fly(QuadrotorPlant(), _Recorder(), Spiral(), duration=0.05, monitor=monitor)
+    assert [c.n_periods for c in monitor.chunks] == [1] * 5
+    np.testing.assert_array_equal(np.concatenate([c.state for c in monitor.chunks]), result.state)
+
+
+def test_the_message_and_the_controller_cost_per_step():
+    import time
+
+    class Slow(_Recorder):
+        def step(self, t, measured, reference):
+            time.sleep(0.002)
+            return super().step(t, measured, reference)
+
+    result = fly(QuadrotorPlant(), Slow(), Spiral(), duration=0.05)
+    assert result.message == "flew 0.05 s" and result.diverged_at is None
+    # at least the 2 ms slept per step; at most 50 ms even on a loaded machine (the total over the 4 steps
+    # after the first, divided by 4: a sum that kept only the last step or started from 1 s would fall out)
+    assert 2000.0 <= result.timing["controller_us_per_step"] <= 50000.0
