@@ -65,6 +65,9 @@ def test_the_position_bound_on_each_axis_from_the_reference(axis):
     outside[axis] -= 10.0 + EPS
     assert limits.check(state(x=inside[0], y=inside[1], z=inside[2]), target) is None
     assert limits.check(state(x=target[0], y=target[1], z=target[2]), target) is None
+    exact = list(target)
+    exact[axis] += 10.0  # "beyond": exactly 10 m is still in (3 + 10, -4 + 10 and 5 + 10 are exact in binary)
+    assert limits.check(state(x=exact[0], y=exact[1], z=exact[2]), target) is None
     reason = limits.check(state(x=outside[0], y=outside[1], z=outside[2]), target)
     assert reason == "position error 10.0 m beyond 10 m"
 

@@ -80,10 +80,14 @@ def test_without_noise_or_wind_those_arrays_are_absent():
 def test_integers_from_a_reference_or_a_controller_become_float_arrays():
     """A user's reference may return integers: the result's arrays are float64 all the same."""
 
+    class IntegerCommands(_Recorder):
+        def step(self, t, measured, reference):
+            return Command((0, 0, 0, 0), (0, 0, 0))
+
     def integer_reference(t):
         return Reference(position=(0, 0, 1), velocity=(0, 0, 0), acceleration=(0, 0, 0), yaw=0)
 
-    result = fly(QuadrotorPlant(), _Recorder(controls=(0, 0, 0, 0)), integer_reference, duration=0.05)
+    result = fly(QuadrotorPlant(), IntegerCommands(), integer_reference, duration=0.05)
     for name in ("time", "state", "reference_position", "reference_velocity", "attitude_reference", "controls",
                  "rotor_speeds", "disturbance_torque"):
         assert getattr(result, name).dtype == np.float64, name
@@ -165,3 +169,16 @@ def test_the_message_and_the_controller_cost_per_step():
     # at least the 2 ms slept per step; at most 50 ms even on a loaded machine (the total over the 4 steps
     # after the first, divided by 4: a sum that kept only the last step or started from 1 s would fall out)
     assert 2000.0 <= result.timing["controller_us_per_step"] <= 50000.0
+
+
+def test_the_start_the_clip_counts_the_period_and_the_info():
+    spiral = Spiral()
+    assert spiral(1.0).position != spiral(0.0).position
+    saturating = _Recorder(controls=(100.0 * PARAMS.hover_thrust, 0.0, 0.0, 0.0))  # every rotor beyond Omega_max
+    result = fly(QuadrotorPlant(), saturating, spiral, duration=0.03, info={"what": "test"})
+    np.testing.assert_array_equal(result.state[0, 0:3], spiral(0.0).position)  # hovering at the reference's start
+    np.testing.assert_array_equal(result.state[0, 3:12], 0.0)
+    assert result.rotors_saturated.tolist() == [4, 4, 4]
+    assert result.control_period == 0.01 and result.info == {"what": "test"}
+    calm = fly(QuadrotorPlant(), _Recorder(), spiral, duration=0.03)
+    assert calm.rotors_saturated.tolist() == [0, 0, 0] and calm.info == {}

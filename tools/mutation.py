@@ -25,8 +25,8 @@ ROOT = Path(__file__).resolve().parents[1]
 #: module -> (files to mutate, pytest arguments selecting its fast tests)
 MODULES: dict[str, tuple[list[str], list[str]]] = {
     "sims.metrics": (["sims/metrics.py"], ["tests/test_metrics.py"]),
-    "sims.flight": (["sims/flight.py"], ["tests/test_divergence.py", "tests/test_flight_loop.py", "tests/test_fly.py",
-                                         "-k", "not every_controller and not console_scripts"]),
+    "sims.flight": (["sims/flight.py"], ["tests/test_divergence.py", "tests/test_flight_loop.py",
+                                         "tests/test_metrics.py", "tests/test_recording_contents.py"]),
     "sims.cli": (["sims/cli.py"], ["tests/test_cli_odd_inputs.py", "-k", "campaign or reproduce or ray"]),
     "sims.flight_cli": (["sims/flight_cli.py"], ["tests/test_cli_odd_inputs.py", "tests/test_spiral_cli.py",
                                                  "tests/test_fly.py", "-k", "cli or odd or refused or flag"]),
