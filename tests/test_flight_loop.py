@@ -182,3 +182,27 @@ def test_the_start_the_clip_counts_the_period_and_the_info():
     assert result.control_period == 0.01 and result.info == {"what": "test"}
     calm = fly(QuadrotorPlant(), _Recorder(), spiral, duration=0.03)
     assert calm.rotors_saturated.tolist() == [0, 0, 0] and calm.info == {}
+
+
+@pytest.mark.parametrize("bad", [0, 1, 2, 3])
+def test_a_non_finite_command_in_any_control_ends_the_flight_before_that_period(bad):
+    """U_bad is NaN at period 5: diverged at t = 0.05 s, every array (learning signals too) holds 5 rows."""
+    from acnfc.interface import LearningDiagnostics
+
+    class Failing(_Recorder):
+        def step(self, t, measured, reference):
+            k = round(t / 0.01)
+            controls = [PARAMS.hover_thrust, 0.0, 0.0, 0.0]
+            if k == 5:
+                controls[bad] = math.nan
+            return Command(tuple(controls), (0.0, 0.0, 0.0),
+                           LearningDiagnostics((float(k),) * 6, (0.1,) * 6, (1.0 + k,) * 6))
+
+    result = fly(QuadrotorPlant(), Failing(), Spiral(), duration=0.2)
+    assert result.outcome is Outcome.DIVERGED and result.message == "non-finite command at t = 0.05 s"
+    assert result.diverged_at == 0.05 and result.n_periods == 5
+    for name in ("time", "state", "reference_position", "reference_velocity", "attitude_reference", "controls",
+                 "rotor_speeds", "rotors_saturated", "critic_signal", "learning_rate", "consequent_norm"):
+        assert len(getattr(result, name)) == 5, name
+    assert np.all(np.isfinite(result.controls))
+    np.testing.assert_array_equal(result.critic_signal[:, 0], [0, 1, 2, 3, 4])
