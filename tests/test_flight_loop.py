@@ -206,3 +206,40 @@ def test_a_non_finite_command_in_any_control_ends_the_flight_before_that_period(
         assert len(getattr(result, name)) == 5, name
     assert np.all(np.isfinite(result.controls))
     np.testing.assert_array_equal(result.critic_signal[:, 0], [0, 1, 2, 3, 4])
+
+
+def test_progress_is_reported_every_100_periods_and_at_the_end():
+    calls = []
+    fly(QuadrotorPlant(), _Recorder(), Spiral(radius=0.0, climb_rate=0.0), duration=2.5, progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(100, 250), (200, 250), (250, 250)]
+
+
+def test_monitor_chunks_put_together_are_the_result_field_by_field():
+    from acnfc.interface import LearningDiagnostics
+    from sims.flight import DivergenceLimits
+
+    class Learning(_Recorder):
+        def step(self, t, measured, reference):
+            k = round(t / 0.01)
+            return Command((1.5 * PARAMS.hover_thrust, 0.0, 0.0, 0.0), (0.0, 0.001 * k, 0.0),
+                           LearningDiagnostics((float(k),) * 6, (0.1 * k,) * 6, (1.0 + k,) * 6))
+
+    n = 40
+    rng = np.random.default_rng(2)
+    inputs = FlightInputs(measurement_noise=rng.normal(scale=1e-3, size=(n, 12)), wind_velocity=rng.normal(size=(n, 3)),
+                          disturbance_torque=rng.normal(scale=1e-6, size=(n, 3)))
+    monitor = _Monitor(8)
+    # U1 = 1.5 m g climbs at g / 2: beyond 0.1 m after sqrt(0.4 / g) = 0.2 s, mid-chunk
+    result = fly(QuadrotorPlant(), Learning(), Spiral(radius=0.0, climb_rate=0.0), duration=n * 0.01, inputs=inputs,
+                 monitor=monitor, limits=DivergenceLimits(max_position_error=0.1))
+    assert result.outcome is Outcome.DIVERGED and result.n_periods % 8 != 0
+    assert result.message == f"position error 0.1 m beyond 0.1 m at t = {result.diverged_at:.2f} s"
+    assert [c.n_periods for c in monitor.chunks[:-1]] == [8] * (len(monitor.chunks) - 1)
+    for name in ("time", "state", "reference_position", "reference_velocity", "attitude_reference", "controls",
+                 "rotor_speeds", "rotors_saturated", "disturbance_torque", "critic_signal", "learning_rate",
+                 "consequent_norm", "measured_state", "wind_velocity"):
+        np.testing.assert_array_equal(np.concatenate([getattr(c, name) for c in monitor.chunks]),
+                                      getattr(result, name), err_msg=name)
+    last = monitor.chunks[-1]
+    assert (last.outcome, last.message, last.diverged_at) == (result.outcome, result.message, result.diverged_at)
+    assert all(c.control_period == 0.01 for c in monitor.chunks)
