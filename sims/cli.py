@@ -101,7 +101,6 @@ def int_in(low: int, high: int, why: str) -> Callable[[str], int]:
             raise argparse.ArgumentTypeError(f"must be a whole number from {low} to {high} ({why}), got {text}")
         return value
 
-    parse.__name__ = "whole number"  # argparse names the type in some messages
     return parse
 
 
@@ -114,7 +113,6 @@ def float_in(low: float, high: float, why: str) -> Callable[[str], float]:
             raise argparse.ArgumentTypeError(f"must be > {low:g} and at most {high:g} ({why}), got {text}")
         return value
 
-    parse.__name__ = "number"
     return parse
 
 

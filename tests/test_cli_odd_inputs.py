@@ -262,3 +262,25 @@ def test_reproduce_into_an_existing_file_or_report(capsys, in_tmp):
         err = capsys.readouterr().err
         assert exit_info.value.code == 2 and message in err, err
     assert (in_tmp / "report" / "report.md").read_text() == "old"
+
+
+def test_the_bounds_themselves_are_accepted():
+    args = campaign.build_parser().parse_args(["--runs", "100000", "--jobs", "256", "--duration", "3600",
+                                               "--campaign-seed", str(2**63 - 1)])
+    assert (args.runs, args.jobs, args.duration, args.campaign_seed) == (100000, 256, 3600.0, 2**63 - 1)
+    args = campaign.build_parser().parse_args(["--runs", "1", "--jobs", "1", "--duration", "1e-3",
+                                               "--campaign-seed", "0"])
+    assert (args.runs, args.jobs, args.duration, args.campaign_seed) == (1, 1, 0.001, 0)
+    assert campaign.build_parser().parse_args(["--runs", "1e3"]).runs == 1000  # as the config keys accept it
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--duration", "x"], "--duration: not a number: 'x'"),
+    (["--duration", "3600.5"], "--duration: must be > 0 and at most 3600"),
+    (["--runs", "100001"], "--runs: must be a whole number from 1 to 100000"),
+    (["--jobs", "257"], "--jobs: must be a whole number from 1 to 256"),
+])
+def test_just_beyond_the_bounds_is_refused(argv, message, capsys):
+    with pytest.raises(SystemExit):
+        campaign.build_parser().parse_args(argv)
+    assert message in capsys.readouterr().err
