@@ -201,3 +201,26 @@ def test_the_environment_uses_the_limits_it_is_given():
     assert task.get_termination(plant.physics) == 0.0
     with pytest.raises(ValueError, match="finite"):
         plant.reset(State(0, 0, 0, 0, 0, 0, 0, 0, 0, math.nan, 0, 0))
+
+
+def test_the_environment_observes_errors_as_reference_minus_state_and_rewards_minus_the_distance():
+    """Found by mutation testing of sims/env.py: signs, indices and the saturation count, at a state off the
+    reference where each component differs."""
+    start = State(1.0, -2.0, 3.5, 0.1, -0.2, 0.3, 0.05, -0.04, 0.3, 0.2, -0.1, 0.4)
+    reference = Hover(position=(0.5, 0.25, 2.0))
+    env = make_spiral_environment(time_limit=1.0, reference=reference, initial_state=start)
+    first = env.reset()
+    np.testing.assert_allclose(first.observation["position_error"], (-0.5, 2.25, -1.5), atol=1e-12)
+    np.testing.assert_allclose(first.observation["velocity_error"], (-0.1, 0.2, -0.3), atol=1e-12)
+    np.testing.assert_allclose(first.observation["euler"], (0.05, -0.04, 0.3), atol=1e-12)
+    np.testing.assert_allclose(first.observation["body_rates"], (0.2, -0.1, 0.4), atol=1e-12)
+    assert env.observation_spec()["body_rates"].name == "body_rates"
+    thrust_max = PARAMS.thrust_max
+    step = env.step(np.array([thrust_max, 0.0, 2.0 * thrust_max, -1.0]))  # two beyond the bounds, two at them
+    x = env.task.plant.state_vector()
+    assert step.reward == pytest.approx(-math.dist(reference.position, x[0:3]), rel=1e-12)
+    np.testing.assert_allclose(step.observation["position_error"], np.subtract(reference.position, x[0:3]),
+                               atol=1e-12)
+    assert env.task.plant.saturation_count == 2
+    env.step(np.array([2.0 * thrust_max] * 4))
+    assert env.task.plant.saturation_count == 6  # counted over the episode
