@@ -164,11 +164,14 @@ def test_the_message_and_the_controller_cost_per_step():
             time.sleep(0.002)
             return super().step(t, measured, reference)
 
-    result = fly(QuadrotorPlant(), Slow(), Spiral(), duration=0.05)
-    assert result.message == "flew 0.05 s" and result.diverged_at is None
-    # at least the 2 ms slept per step; at most 50 ms even on a loaded machine (the total over the 4 steps
-    # after the first, divided by 4: a sum that kept only the last step or started from 1 s would fall out)
+    result = fly(QuadrotorPlant(), Slow(), Spiral(), duration=0.2)
+    assert result.message == "flew 0.2 s" and result.diverged_at is None
+    # at least the 2 ms slept per step; at most 50 ms even on a loaded machine (the total over the 19 steps
+    # after the first, divided by 19: a sum that kept only the last step, started from 1 s or was multiplied
+    # by the count would fall out)
     assert 2000.0 <= result.timing["controller_us_per_step"] <= 50000.0
+    two = fly(QuadrotorPlant(), Slow(), Spiral(), duration=0.02)  # one timed step, divided by one
+    assert 2000.0 <= two.timing["controller_us_per_step"] <= 50000.0
 
 
 def test_the_start_the_clip_counts_the_period_and_the_info():
@@ -242,4 +245,23 @@ def test_monitor_chunks_put_together_are_the_result_field_by_field():
                                       getattr(result, name), err_msg=name)
     last = monitor.chunks[-1]
     assert (last.outcome, last.message, last.diverged_at) == (result.outcome, result.message, result.diverged_at)
+    for chunk in monitor.chunks[:-1]:  # while it flies, every chunk is a completed stretch
+        assert (chunk.outcome, chunk.diverged_at, chunk.info) == (Outcome.COMPLETED, None, {})
+        assert chunk.message.startswith("flew ")
+    assert last.info == {}
     assert all(c.control_period == 0.01 for c in monitor.chunks)
+
+
+@pytest.mark.parametrize("windy", [False, True])
+def test_the_disturbance_torque_acts_with_and_without_wind(windy):
+    """A constant roll torque of 1e-5 N m (J_x about 2e-5 kg m^2) rolls the vehicle: phi grows as m t^2 / (2 J)."""
+    n = 20
+    wind = np.zeros((n, 3)) if windy else None
+    torque = np.tile([1e-5, 0.0, 0.0], (n, 1))
+    hover = Spiral(radius=0.0, climb_rate=0.0)
+    pushed = fly(QuadrotorPlant(), _Recorder(), hover, duration=0.2,
+                 inputs=FlightInputs(disturbance_torque=torque, wind_velocity=wind))
+    calm = fly(QuadrotorPlant(), _Recorder(), hover, duration=0.2, inputs=FlightInputs(wind_velocity=wind))
+    phi = pushed.state[-1, 6]
+    expected = 1e-5 * (0.19 ** 2) / (2.0 * PARAMS.inertia_x)
+    assert abs(calm.state[-1, 6]) < 1e-12 and phi == pytest.approx(expected, rel=0.05)  # drag-free roll
