@@ -283,14 +283,22 @@ class FlightCommand:
         return config
 
     def _with_flags(self, message: str) -> str:
-        """Names the short flag beside a key in a message (``controller.critic (--critic)``)."""
+        """Names the flag beside each dotted key in a message (``controller.critic (--critic)``); a top-level
+        key (``duration``) only where the message opens with it or names it as a setting (``seed = ...``),
+        and only if no dotted key was named."""
+        named = False
         for info in sorted(self.options, key=lambda i: -len(i.key)):
-            # a dotted key anywhere, a top-level key only where it is named as a setting ("controller = ...")
             key = re.escape(info.key)
-            pattern = (rf"(?<![\w.]){key}(?![\w.])" if "." in info.key
+            dotted = "." in info.key
+            pattern = (rf"(?<![\w.]){key}(?![\w.(])(?! \(--)" if dotted
                        else rf"(?:^{key}(?=[ :])|(?<![\w.]){key}(?= =))")
-            if info.flags and re.search(pattern, message):
-                return re.sub(pattern, f"{info.key} ({info.flags[0]})", message, count=1)
+            opens = not dotted and re.match(rf"{key}(?=[ :])", message) is not None
+            if (dotted or opens or not named) and re.search(pattern, message):
+                flag = info.flags[0] if info.flags else info.flag
+                message = re.sub(pattern, f"{info.key} ({flag})", message, count=1)
+                named = named or dotted
+                if not dotted:
+                    break
         return message
 
     def outputs(self, args: argparse.Namespace, config: FlightConfig) -> Outputs:
@@ -349,17 +357,38 @@ class FlightCommand:
         return outputs
 
     # ------------------------------------------------------------------------------------------- main
-    def main(self, argv: list[str] | None = None) -> int:
-        """Runs the command; returns the exit status."""
+    def prepare(self, argv: list[str] | None = None) -> tuple[argparse.Namespace, FlightConfig, Outputs]:
+        """Everything before the flight: parses, builds and checks the config and the outputs.
+
+        Exits with status 2 and one line on stderr (``parser.error``) for anything it refuses; writes nothing.
+        """
         args = self.parser.parse_args(argv)
         from sims.plant import QuadrotorPlant  # after parsing: --help answers without MuJoCo and numba
 
         try:
-            config = self.config(args)
-            QuadrotorPlant(options=config.plant)  # refuses impossible plant options before anything is written
+            # absurd trajectory parameters (a waypoint speed of 1e300) overflow while the trajectory is built;
+            # check_flyable below then refuses the non-finite reference in one line, without numpy's warnings
+            with np.errstate(all="ignore"):
+                config = self.config(args)
+            try:  # refuses impossible plant options before anything is written
+                QuadrotorPlant(options=config.plant)
+            except ValueError as error:
+                from sims.options import _keyed
+                from sims.plant import PlantOptions
+
+                raise ConfigError(self._with_flags(_keyed(str(error), PlantOptions, "plant."))) from None
+            try:
+                check_flyable(config)
+            except ConfigError as error:
+                raise ConfigError(self._with_flags(str(error))) from None
             outputs = self.outputs(args, config)
         except (OutputPathError, ValueError) as error:
             self.parser.error(str(error))
+        return args, config, outputs
+
+    def main(self, argv: list[str] | None = None) -> int:
+        """Runs the command; returns the exit status."""
+        args, config, outputs = self.prepare(argv)
 
         from sims.run import reference_of, run_flight
         from sims.trajectory import positions_of
@@ -428,6 +457,45 @@ class FlightCommand:
         return 0 if result.outcome is Outcome.COMPLETED else 1
 
 
+def check_flyable(config: FlightConfig) -> None:
+    """Refuses a flight that diverges by construction: a start or a reference beyond the divergence limit.
+
+    Such a flight (``--radius 1e6``: 5e5 m/s) diverges on its first period whatever the controller does;
+    flying it would only print the errors of one sample. Raises ``ConfigError`` saying what to change.
+    """
+    from sims.run import reference_of
+    from sims.trajectory import positions_of
+
+    period = config.plant.control_period
+    n = max(1, int(round(config.duration / period)))
+    with np.errstate(all="ignore"):  # absurd parameters overflow: the checks below say so in one line
+        positions = positions_of(reference_of(config), np.arange(n + 1) * period)
+        steps = np.sqrt(np.sum(np.diff(positions, axis=0) ** 2, axis=1))
+    limit = config.limits.max_position_error
+    offset = math.dist(config.start_offset, (0.0, 0.0, 0.0))
+    if offset > limit:
+        raise ConfigError(f"start_offset puts the vehicle {offset:g} m from the reference's start, farther than the "
+                          f"divergence limit limits.max_position_error of {limit:g} m: the flight would end at once")
+    if not np.all(np.isfinite(positions)):
+        raise ConfigError(f"the reference of trajectory {config.trajectory_name!r} is not finite within the "
+                          f"{config.duration:g} s flight; check its parameters")
+    k = int(np.argmax(~(steps <= limit)))  # the first period that outruns the limit (or overflows)
+    if not steps[k] <= limit:
+        raise ConfigError(f"the reference moves {steps[k]:.3g} m in one {period:g} s control period (t = "
+                          f"{k * period:.2f} s, {steps[k] / period:.3g} m/s), farther than the divergence limit "
+                          f"limits.max_position_error of {limit:g} m: no vehicle can follow it; make the "
+                          f"trajectory slower ({_trajectory_settings(config)})")
+
+
+def _trajectory_settings(config: FlightConfig) -> str:
+    """The trajectory's numeric settings as ``trajectory.radius = 1e+06`` pairs (flags added by ``_with_flags``)."""
+    from sims.options import flatten
+
+    pairs = [f"{k} = {_value(v)}" for k, v in flatten(config).items()
+             if k.startswith("trajectory.") and isinstance(v, (int, float)) and not isinstance(v, bool)]
+    return ", ".join(pairs) or f"trajectory {config.trajectory_name}"
+
+
 def metrics_document(result: FlightResult) -> dict:
     """What ``--metrics`` writes: the summary of ``sims.metrics`` and the configuration flown, nested."""
     from sims.metrics import summary
@@ -460,13 +528,28 @@ def _value(value: Any) -> str:
     return str(value)
 
 
-def error_table(result: FlightResult) -> list[str]:
-    """RMSE, largest error and the 3-D RMSE of a flight, one row per axis."""
-    from sims.metrics import rmse
+#: A diverged flight's errors are printed only if it flew at least this many periods: the error of one
+#: sample (the start, where the vehicle sits on the reference) is no tracking result.
+MIN_PERIODS_FOR_ERRORS = 2
 
+
+def no_errors_line(result: FlightResult) -> str | None:
+    """Why a flight has no tracking errors worth printing (diverged within its first period), or None."""
+    if result.n_periods >= MIN_PERIODS_FOR_ERRORS:
+        return None
+    return (f"  no tracking errors: the flight diverged after {result.n_periods} control period"
+            f"{'' if result.n_periods == 1 else 's'}")
+
+
+def error_table(result: FlightResult) -> list[str]:
+    """RMSE, largest error and the 3-D RMSE of a flight, one row per axis (one line if it flew too little)."""
+    from sims.metrics import max_abs_error, rmse
+
+    short = no_errors_line(result)
+    if short is not None:
+        return [short]
     ours = rmse(result)
-    error = np.abs(result.position_error)
-    largest = error.max(axis=0) if result.n_periods else np.zeros(3)
+    largest = max_abs_error(result)
     lines = ["  axis   RMSE (m)   max |e| (m)"]
     for i, axis in enumerate("xyz"):
         lines.append(f"  {axis:4s} {ours[i]:10.4f}   {largest[i]:11.4f}")

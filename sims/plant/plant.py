@@ -50,6 +50,7 @@ plant is bit-identical to one built without them). The controllers are not told 
 
 from __future__ import annotations
 
+import logging
 import math
 from pathlib import Path
 from collections.abc import Sequence
@@ -72,6 +73,64 @@ __all__ = ["PlantDivergedError", "PlantOptions", "QuadrotorPlant"]
 
 class PlantDivergedError(RuntimeError):
     """MuJoCo found the state numerically invalid (it would otherwise reset the data silently)."""
+
+
+#: s, the longest control period: the attitude dynamics of a 40 g quadrotor act within tenths of a second.
+MAX_CONTROL_PERIOD = 1.0
+
+#: Most MuJoCo steps per control period: beyond it a flight crawls (1000 RK4 steps of 0.01 ms per period
+#: already resolve any rotor lag the plant accepts) and a typo such as timestep = 1e-9 would hang the command.
+MAX_SUBSTEPS = 1000
+
+#: How MuJoCo's mjWARN_BADQACC warning opens (engine_support.c); the plant raises PlantDivergedError for it.
+_BADQACC_TEXT = "Nan, Inf or huge value in QACC"
+
+
+class _BadQaccFilter(logging.Filter):
+    """Keeps MuJoCo's bad-acceleration warning off the terminal: the plant reports it as PlantDivergedError.
+
+    dm_control routes MuJoCo's warnings to absl logging (``mujoco.set_mju_user_warning``), which prints
+    "WARNING:absl:Nan, Inf or huge value in QACC ..." beside the flight's own report. Other warnings pass.
+    """
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.getMessage()).startswith(_BADQACC_TEXT)
+
+
+def _silence_badqacc_warning() -> None:
+    logger = logging.getLogger("absl")
+    if not any(isinstance(f, _BadQaccFilter) for f in logger.filters):
+        logger.addFilter(_BadQaccFilter())
+
+
+@dataclass(frozen=True)
+class PlantOptions:
+    """Which of the paper's effects the plant includes (all on: Eqs. 3-5 as written)."""
+
+    drag: bool = field(default=True, metadata={"help": "Eq. 4 air drag in f"})
+    gyroscopic: bool = field(default=True, metadata={"help": "Jp Omega q, Jp Omega p and Jp Omega_dot of Eq. 5"})
+    control_period: float = field(default=0.01, metadata={
+        "unit": "s", "help": "zero-order-hold period of the rotor commands (the paper's step)"})
+    timestep: float | None = field(default=None, metadata={
+        "unit": "s", "help": "MuJoCo step; none keeps the MJCF's (0.01 s, the paper's step)"})
+    # s, first-order rotor lag tau (Omega_dot = (Omega_cmd - Omega) / tau); None: rotors follow at once
+    # (the paper). Must be >= the MuJoCo timestep: RK4's four samples per step cannot resolve a faster
+    # exponential (at tau = timestep the thrust impulse of a step is off by 4e-4 relative; at a tenth, 70 %).
+    rotor_time_constant: float | None = field(default=None, metadata={
+        "unit": "s", "help": "first-order rotor lag tau (0 or none: none; else at least the MuJoCo timestep)",
+        "flags": ("--rotor-time-constant",), "zero_is_none": True})
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.control_period) and self.control_period > 0.0):
+            raise ValueError(f"control_period must be a positive number of seconds, got {self.control_period!r}")
+        if self.control_period > MAX_CONTROL_PERIOD:
+            raise ValueError(f"control_period must be at most {MAX_CONTROL_PERIOD:g} s (a slower loop is no "
+                             f"attitude control), got {self.control_period!r}")
+        if self.timestep is not None and not (math.isfinite(self.timestep) and self.timestep > 0.0):
+            raise ValueError(f"timestep must be a positive number of seconds, got {self.timestep!r}")
+        tau = self.rotor_time_constant
+        if tau is not None and not (math.isfinite(tau) and tau > 0.0):
+            raise ValueError(f"rotor_time_constant must be a positive number of seconds or None, got {tau!r}")
 
 
 class QuadrotorPlant:
@@ -100,6 +159,7 @@ class QuadrotorPlant:
         self.faults = faults if faults is not None else Faults()
         if not isinstance(self.faults, Faults):
             raise ValueError(f"faults must be a sims.faults.Faults, got {self.faults!r}")
+        _silence_badqacc_warning()
         native.install()  # first: a foreign Python callback would fail the model's compile with a vaguer error
         payload = self.faults.payload
         if payload.active:
@@ -117,7 +177,11 @@ class QuadrotorPlant:
         self.substeps = int(round(substeps))
         if self.substeps < 1 or abs(substeps - self.substeps) > 1e-9:
             raise ValueError(f"control_period {self.options.control_period} s is not a whole number of "
-                             f"MuJoCo timesteps ({self.timestep} s)")
+                             f"MuJoCo timesteps (timestep {self.timestep} s)")
+        if self.substeps > MAX_SUBSTEPS:
+            raise ValueError(f"timestep {self.timestep:g} s makes {self.substeps} MuJoCo steps per {self.options.control_period:g} "
+                             f"s control period, more than {MAX_SUBSTEPS} (a 40 s flight would take hours); use a "
+                             f"timestep of at least {self.options.control_period / MAX_SUBSTEPS:g} s")
         self.control_period = self.substeps * self.timestep
         tau = self.options.rotor_time_constant
         if tau is not None and tau < self.timestep:
@@ -254,10 +318,12 @@ class QuadrotorPlant:
         """
         clipped = self.set_inputs(rotor_speeds, disturbance_torque=disturbance_torque,
                                   external_force=external_force, wind_velocity=wind_velocity)
+        began = self.data.time  # MuJoCo's reset on a bad state zeroes data.time: say when from here
         mujoco.mj_step(self.model, self.data, self.substeps)
         if self._badqacc.number != self._badqacc_seen:
             self._badqacc_seen = self._badqacc.number
-            raise PlantDivergedError(f"MuJoCo reported invalid accelerations at t = {self.data.time:.3f} s")
+            raise PlantDivergedError(f"MuJoCo reported invalid accelerations at t = {began + self.control_period:.3f} s "
+                                     f"(in the period from {began:.3f} s)")
         return clipped
 
     def set_inputs(
