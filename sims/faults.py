@@ -78,7 +78,7 @@ class RotorFault:
     def __post_init__(self) -> None:
         _finite(self.loss, 4, "rotor loss", "(fractions)")
         if not all(0.0 <= loss <= 1.0 for loss in self.loss):
-            raise ValueError(f"rotor losses must be fractions between 0 (healthy) and 1 (rotor lost), got {self.loss!r}")
+            raise ValueError(f"loss must be fractions between 0 (healthy) and 1 (rotor lost) for each rotor, got {self.loss!r}")
         _time(self.time, "rotor fault time", optional=False)
 
     @property

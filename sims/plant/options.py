@@ -12,6 +12,10 @@ from dataclasses import dataclass, field
 __all__ = ["PlantOptions"]
 
 
+#: s, the longest control period: the attitude dynamics of a 40 g quadrotor act within tenths of a second.
+MAX_CONTROL_PERIOD = 1.0
+
+
 @dataclass(frozen=True)
 class PlantOptions:
     """Which of the paper's effects the plant includes (all on: Eqs. 3-5 as written)."""
@@ -30,6 +34,9 @@ class PlantOptions:
         "flags": ("--rotor-time-constant",), "zero_is_none": True})
 
     def __post_init__(self) -> None:
+        if isinstance(self.control_period, (int, float)) and self.control_period > MAX_CONTROL_PERIOD:
+            raise ValueError(f"control_period must be at most {MAX_CONTROL_PERIOD:g} s (a slower loop is no "
+                             f"attitude control), got {self.control_period!r}")
         if not (math.isfinite(self.control_period) and self.control_period > 0.0):
             raise ValueError(f"control_period must be a positive number of seconds, got {self.control_period!r}")
         if self.timestep is not None and not (math.isfinite(self.timestep) and self.timestep > 0.0):

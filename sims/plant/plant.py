@@ -75,8 +75,7 @@ class PlantDivergedError(RuntimeError):
     """MuJoCo found the state numerically invalid (it would otherwise reset the data silently)."""
 
 
-#: s, the longest control period: the attitude dynamics of a 40 g quadrotor act within tenths of a second.
-MAX_CONTROL_PERIOD = 1.0
+from sims.plant.options import MAX_CONTROL_PERIOD  # noqa: E402,F401 - re-exported beside the plant's limits
 
 #: Most MuJoCo steps per control period: beyond it a flight crawls (1000 RK4 steps of 0.01 ms per period
 #: already resolve any rotor lag the plant accepts) and a typo such as timestep = 1e-9 would hang the command.
@@ -101,36 +100,6 @@ def _silence_badqacc_warning() -> None:
     logger = logging.getLogger("absl")
     if not any(isinstance(f, _BadQaccFilter) for f in logger.filters):
         logger.addFilter(_BadQaccFilter())
-
-
-@dataclass(frozen=True)
-class PlantOptions:
-    """Which of the paper's effects the plant includes (all on: Eqs. 3-5 as written)."""
-
-    drag: bool = field(default=True, metadata={"help": "Eq. 4 air drag in f"})
-    gyroscopic: bool = field(default=True, metadata={"help": "Jp Omega q, Jp Omega p and Jp Omega_dot of Eq. 5"})
-    control_period: float = field(default=0.01, metadata={
-        "unit": "s", "help": "zero-order-hold period of the rotor commands (the paper's step)"})
-    timestep: float | None = field(default=None, metadata={
-        "unit": "s", "help": "MuJoCo step; none keeps the MJCF's (0.01 s, the paper's step)"})
-    # s, first-order rotor lag tau (Omega_dot = (Omega_cmd - Omega) / tau); None: rotors follow at once
-    # (the paper). Must be >= the MuJoCo timestep: RK4's four samples per step cannot resolve a faster
-    # exponential (at tau = timestep the thrust impulse of a step is off by 4e-4 relative; at a tenth, 70 %).
-    rotor_time_constant: float | None = field(default=None, metadata={
-        "unit": "s", "help": "first-order rotor lag tau (0 or none: none; else at least the MuJoCo timestep)",
-        "flags": ("--rotor-time-constant",), "zero_is_none": True})
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.control_period) and self.control_period > 0.0):
-            raise ValueError(f"control_period must be a positive number of seconds, got {self.control_period!r}")
-        if self.control_period > MAX_CONTROL_PERIOD:
-            raise ValueError(f"control_period must be at most {MAX_CONTROL_PERIOD:g} s (a slower loop is no "
-                             f"attitude control), got {self.control_period!r}")
-        if self.timestep is not None and not (math.isfinite(self.timestep) and self.timestep > 0.0):
-            raise ValueError(f"timestep must be a positive number of seconds, got {self.timestep!r}")
-        tau = self.rotor_time_constant
-        if tau is not None and not (math.isfinite(tau) and tau > 0.0):
-            raise ValueError(f"rotor_time_constant must be a positive number of seconds or None, got {tau!r}")
 
 
 class QuadrotorPlant:
