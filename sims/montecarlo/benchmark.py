@@ -525,11 +525,23 @@ def _nan_last(value: float) -> float:
 #: its own line here.
 CONTROLLER_NOTES: dict[str, tuple[str, str]] = {
     "pid": ("reference velocity in the D term; no acceleration feed-forward (docs/baselines.md)",
-            "discrete pole placement on the hover model (inner 30 rad/s, outer 6 rad/s); not tuned on a trajectory"),
-    "geometric": ("reference velocity and acceleration (Lee et al. 2010)",
-                  "pole placement of the law's hover linearisation; not tuned on a trajectory"),
+            "discrete pole placement on the hover model for 45 deg of phase margin at 2 periods of delay "
+            "(docs/robust.md); not tuned on a trajectory"),
+    "geometric": ("reference velocity, acceleration and jerk (Lee et al. 2010; jerk as W_d)",
+                  "pole placement of the law's hover linearisation for 45 deg at 2 periods of delay "
+                  "(docs/robust.md); not tuned on a trajectory"),
     "mpc": ("the reference's position, velocity and acceleration, extrapolated over the 0.2 s horizon; "
-            "U1 trim m (g + a_z)", "Bryson's rule weights, DARE terminal cost; not tuned on a trajectory"),
+            "U1 trim m (g + a_z)", "Bryson's rule weights, DARE terminal cost, the 2 commands in transit and a "
+                                   "30 ms rotor lag in its model (docs/robust.md); not tuned on a trajectory"),
+    "l1": ("as geometric (velocity, acceleration, jerk)",
+           "the geometric law with pole-placed instant-loop gains plus L1 adaptation (A_s = -1/s, 30 rad/s "
+           "filters; docs/baselines.md); not designed for delay; not tuned on a trajectory"),
+    "indi": ("reference acceleration and jerk (Tal and Karaman)",
+             "the geometric poles per unit mass and inertia, accelerations differenced and filtered at 30 rad/s "
+             "(docs/baselines.md); not designed for delay; not tuned on a trajectory"),
+    "rl": ("through its observation (reference velocity and acceleration in the body frame)",
+           "PPO, 4 M steps on hovers, circles, spirals, figure-eights and legs, nominal plant only "
+           "(docs/rl.md); trained, not tuned on these trajectories"),
 }
 _ACNFC_TUNING = {
     "reproduction": "the paper's Tables 2-7; open choices chosen to match Tables 8-10 on the spiral "
