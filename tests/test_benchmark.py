@@ -131,7 +131,7 @@ def test_the_flyer_grammar_accepts_acnfc_critic_variant_and_keeps_existing_names
             parse_flyer(bad)
     feedforward, _ = bm.controller_notes("acnfc-fuzzy")
     assert feedforward.startswith("none")
-    assert bm.controller_notes("geometric")[0].startswith("reference velocity and acceleration")
+    assert bm.controller_notes("geometric")[0].startswith("reference velocity, acceleration")
 
 
 # ---------------------------------------------------------------------------------------- statistics

@@ -214,12 +214,15 @@ class Recorder:
         return self._inner.step(t, state, reference)
 
 
-def test_controllers_fly_the_nominal_model_whatever_the_faults():
+def test_controllers_fly_the_nominal_model_whatever_the_faults(monkeypatch):
     import importlib
+    from pathlib import Path
 
     from sims.run import run_flight
 
-    # The class the flight loads by name (pytest may have imported this file under another module name).
+    # The class the flight loads by name (pytest may have imported this file under another module name, and
+    # the repository root need not be on sys.path: put it there for "tests.test_plant_faults").
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parent.parent))
     recorder = importlib.import_module("tests.test_plant_faults").Recorder
     recorder.built_with.clear()
     settings = {"controller": "tests.test_plant_faults:Recorder", "trajectory": "hover", "duration": 1.0,
