@@ -34,7 +34,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from sims.cli import ArgumentParser, non_negative_int, positive_float, positive_int, run_main
+from sims.cli import (ArgumentParser, check_engine_arguments, non_negative_int, positive_float, positive_int,
+                      run_main)
 from sims.montecarlo.benchmark import (BENCH_TRAJECTORIES, CELLS, DEFAULT_TRAJECTORIES, LEADERBOARD, HEATMAP,
                                        QUICK_DURATION_S, QUICK_SEEDS, Benchmark, Cell, load_cells, run_benchmark)
 from sims.montecarlo.scenarios import FLYERS, parse_flyer_variant
@@ -169,26 +170,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"cell       * {c.name:14s} {c.kind:9s} {c.description}")
         print("(* : in the default benchmark)")
         return 0
-    if args.resume and args.overwrite:
-        parser.error("--resume and --overwrite exclude each other")
-    if args.retry_errors and not args.resume:
-        parser.error("--retry-errors needs --resume")
-    if args.ray_address is not None and args.backend != "ray":
-        parser.error("--ray-address needs --backend ray")
-    if args.backend == "ray":
-        try:
-            import ray  # noqa: F401
-        except ImportError:
-            parser.error("--backend ray needs Ray: pip install 'ray>=2.40'")
-    if not args.no_figure:
-        try:
-            import matplotlib  # noqa: F401
-        except ImportError:
-            parser.error("the heat map needs matplotlib: pip install -e '.[plots]', or pass --no-figure")
-    try:
-        import pyarrow  # noqa: F401
-    except ImportError:
-        parser.error("the results table needs pyarrow: pip install pyarrow")
+    check_engine_arguments(parser, args, figures=not args.no_figure,
+                           figures_hint="the heat map needs matplotlib: pip install -e '.[plots]', or pass --no-figure")
     out = args.out if args.out is not None else (QUICK_OUT if args.quick else DEFAULT_OUT)
     try:
         benchmark = _benchmark(args)

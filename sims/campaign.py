@@ -37,7 +37,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from sims.cli import ArgumentParser, float_in, int_in, run_main
+from sims.cli import ArgumentParser, check_engine_arguments, float_in, int_in, run_main
 from sims.montecarlo.driver import CampaignResult, run_campaign
 from sims.montecarlo.execution import check_ray_address, execute
 from sims.montecarlo.figures import write_figures
@@ -173,26 +173,8 @@ def main(argv: list[str] | None = None) -> int:
             settings = ", ".join(f"{k}={v}" for k, v in spec.settings().items()) or "the paper's Table 9 case"
             print(f"{name:16s} {settings}")
         return 0
-    if args.resume and args.overwrite:
-        parser.error("--resume and --overwrite exclude each other")
-    if args.retry_errors and not args.resume:
-        parser.error("--retry-errors needs --resume")
-    if args.ray_address is not None and args.backend != "ray":
-        parser.error("--ray-address needs --backend ray")
-    if args.backend == "ray":
-        try:
-            import ray  # noqa: F401
-        except ImportError:
-            parser.error("--backend ray needs Ray: pip install 'ray>=2.40'")
-    if not args.no_figures:
-        try:
-            import matplotlib  # noqa: F401
-        except ImportError:
-            parser.error("figures need matplotlib: pip install -e '.[plots]', or pass --no-figures")
-    try:
-        import pyarrow  # noqa: F401
-    except ImportError:
-        parser.error("the results table needs pyarrow: pip install pyarrow")
+    check_engine_arguments(parser, args, figures=not args.no_figures,
+                           figures_hint="figures need matplotlib: pip install -e '.[plots]', or pass --no-figures")
     try:
         campaign = _campaign(args)
         if args.backend == "ray":  # before the campaign folder exists: a dead address leaves nothing behind

@@ -14,6 +14,7 @@ __all__ = [
     "run_main",
     "OutputPathError",
     "Progress",
+    "check_engine_arguments",
     "check_output_path",
     "finite_float",
     "float_in",
@@ -195,3 +196,32 @@ def run_main(main: Callable[[], int]) -> None:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         status = 1
     sys.exit(status)
+
+
+def check_engine_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace, *, figures: bool,
+                           figures_hint: str) -> None:
+    """The checks every command on the campaign engine makes before it writes anything (exit 2 on failure).
+
+    ``args`` holds the engine's options (``resume``, ``overwrite``, ``retry_errors``, ``backend``,
+    ``ray_address``); ``figures`` says whether matplotlib will be needed, ``figures_hint`` how to do without.
+    """
+    if args.resume and args.overwrite:
+        parser.error("--resume and --overwrite exclude each other")
+    if args.retry_errors and not args.resume:
+        parser.error("--retry-errors needs --resume")
+    if args.ray_address is not None and args.backend != "ray":
+        parser.error("--ray-address needs --backend ray")
+    if args.backend == "ray":
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            parser.error("--backend ray needs Ray: pip install 'ray>=2.40'")
+    if figures:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            parser.error(figures_hint)
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        parser.error("the results table needs pyarrow: pip install pyarrow")
