@@ -509,6 +509,40 @@ def metrics_document(result: FlightResult) -> dict:
     return data
 
 
+def disturbance_text(config: FlightConfig) -> str:
+    """The disturbance flown, for a report's first line."""
+    if config.disturbance is None:
+        return "no disturbance"
+    return f"white-noise m_x (std {config.disturbance.std:g} N m, seed {config.seed})"
+
+
+def settings_lines(config: FlightConfig) -> list[str]:
+    """``group: key = value, ...`` for each of realism, plant and faults that differs from the default."""
+    lines = []
+    for group in ("realism", "plant", "faults"):
+        changed = settings_line(config, group)
+        if changed:
+            lines.append(f"{group}: {changed}")
+    return lines
+
+
+def closing_lines(result: FlightResult, outputs: Outputs) -> list[str]:
+    """A report's last lines: wall time (and the kernels' one-off compile), where the outputs went."""
+    lines = []
+    wall = result.timing.get("wall_time_s")
+    if wall:
+        line = f"wall time: {wall:.2f} s ({result.flown_duration / wall:.3g} x real time)"
+        warm_up = result.timing.get("warm_up_s", 0.0)
+        if warm_up > 0.5:  # a fresh machine: numba compiled the kernels (cached for later runs)
+            line += f", after {warm_up:.1f} s compiling the controller kernels once"
+        lines.append(line)
+    if outputs.recording is not None:
+        lines.append(f"recording: {outputs.recording}   (view: rerun {outputs.recording})")
+    if outputs.metrics is not None and str(outputs.metrics) != "-":
+        lines.append(f"metrics: {outputs.metrics}")
+    return lines
+
+
 def settings_line(config: FlightConfig, keys_from: str) -> str:
     """The non-default settings under ``keys_from`` (``realism``, ``plant``), as ``key = value`` pairs."""
     from sims.options import flatten

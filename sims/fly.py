@@ -14,7 +14,8 @@ from __future__ import annotations
 
 from sims.cli import run_main
 from sims.config import FlightConfig
-from sims.flight_cli import FlightCommand, Outputs, error_table, settings_line
+from sims.flight_cli import (FlightCommand, Outputs, closing_lines, disturbance_text, error_table,
+                             settings_lines)
 from sims.result import FlightResult, Outcome
 
 __all__ = ["COMMAND", "main"]
@@ -29,15 +30,10 @@ def _name(config: FlightConfig) -> str:
 
 def report(result: FlightResult, config: FlightConfig, outputs: Outputs) -> str:
     """The printed summary: what flew, how it ended, RMSE and largest error per axis, saturation time."""
-    disturbance = (f"white-noise m_x (std {config.disturbance.std:g} N m, seed {config.seed})"
-                   if config.disturbance is not None else "no disturbance")
     smooth = config.smooth_start_s
-    lines = [f"{config.trajectory_name}, {config.controller.label}, {disturbance}, {config.duration:g} s"
-             + (f", smooth start {smooth:g} s" if smooth else "")]
-    for group in ("trajectory", "realism", "plant", "faults"):
-        changed = settings_line(config, group) if group != "trajectory" else ""
-        if changed:
-            lines.append(f"{group}: {changed}")
+    lines = [f"{config.trajectory_name}, {config.controller.label}, {disturbance_text(config)}, "
+             f"{config.duration:g} s" + (f", smooth start {smooth:g} s" if smooth else "")]
+    lines += settings_lines(config)
     if result.outcome is Outcome.DIVERGED:
         lines.append(f"status: diverged at t = {result.diverged_at:.2f} s: {result.message}")
         if result.n_periods > 1:
@@ -48,16 +44,7 @@ def report(result: FlightResult, config: FlightConfig, outputs: Outputs) -> str:
     saturated = int((result.rotors_saturated > 0).sum())
     lines.append(f"rotor saturation: {saturated * result.control_period:g} s "
                  f"({saturated} of {result.n_periods} periods)")
-    wall = result.timing.get("wall_time_s")
-    if wall:
-        line = f"wall time: {wall:.2f} s ({result.flown_duration / wall:.3g} x real time)"
-        if result.timing.get("warm_up_s", 0.0) > 0.5:
-            line += f", after {result.timing['warm_up_s']:.1f} s compiling the controller kernels once"
-        lines.append(line)
-    if outputs.recording is not None:
-        lines.append(f"recording: {outputs.recording}   (view: rerun {outputs.recording})")
-    if outputs.metrics is not None and str(outputs.metrics) != "-":
-        lines.append(f"metrics: {outputs.metrics}")
+    lines += closing_lines(result, outputs)
     return "\n".join(lines)
 
 

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 from sims.cli import run_main
 from sims.config import FlightConfig
-from sims.flight_cli import FlightCommand, Outputs, no_errors_line, settings_line
+from sims.flight_cli import (FlightCommand, Outputs, closing_lines, disturbance_text, no_errors_line,
+                             settings_lines)
 from sims.result import FlightResult, Outcome
 
 __all__ = ["COMMAND", "build_parser", "main"]
@@ -36,13 +37,8 @@ def report(result: FlightResult, config: FlightConfig, outputs: Outputs) -> str:
     acnfc = controller.name.startswith("acnfc-")
     label = controller.label if acnfc else controller.name
     disturbed = config.disturbance is not None
-    disturbance = (f"white-noise m_x (std {config.disturbance.std:g} N m, seed {config.seed})" if disturbed
-                   else "no disturbance")
-    lines = [f"spiral (Eq. 20), {label}, {disturbance}, {config.duration:g} s"]
-    for group in ("realism", "plant", "faults"):
-        changed = settings_line(config, group)
-        if changed:
-            lines.append(f"{group}: {changed}")
+    lines = [f"spiral (Eq. 20), {label}, {disturbance_text(config)}, {config.duration:g} s"]
+    lines += settings_lines(config)
     diverged = result.outcome is Outcome.DIVERGED
     lines.append("status: completed" if not diverged else
                  f"status: diverged at t = {result.diverged_at:.2f} s: {result.message}")
@@ -66,17 +62,7 @@ def report(result: FlightResult, config: FlightConfig, outputs: Outputs) -> str:
             lines.append(row)
     saturated = int((result.rotors_saturated > 0).sum())
     lines.append(f"rotor saturation: {saturated} of {result.n_periods} periods")
-    wall = result.timing.get("wall_time_s")
-    if wall:
-        line = f"wall time: {wall:.2f} s ({result.flown_duration / wall:.3g} x real time)"
-        warm_up = result.timing.get("warm_up_s", 0.0)
-        if warm_up > 0.5:  # a fresh machine: numba compiled the kernels (cached for later runs)
-            line += f", after {warm_up:.1f} s compiling the controller kernels once"
-        lines.append(line)
-    if outputs.recording is not None:
-        lines.append(f"recording: {outputs.recording}   (view: rerun {outputs.recording})")
-    if outputs.metrics is not None and str(outputs.metrics) != "-":
-        lines.append(f"metrics: {outputs.metrics}")
+    lines += closing_lines(result, outputs)
     return "\n".join(lines)
 
 
