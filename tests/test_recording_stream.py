@@ -1,5 +1,6 @@
 """Recordings streamed chunk by chunk (to a file and to a live gRPC server) hold what a whole write holds."""
 
+import contextlib
 import io
 import os
 import signal
@@ -134,32 +135,43 @@ def _wait_for_port(port: int, process: subprocess.Popen, timeout: float = 20.0) 
 
 
 # The server saves the stream as it arrives, without the footer a file sink writes on close.
-@pytest.mark.filterwarnings("ignore:RRD file has no footer")
-def test_live_stream_to_a_grpc_server_holds_the_flight(flight, frames, tmp_path):
-    """A flight streamed to a gRPC server (the venv's `rerun`, saving what it receives) and to a file at once."""
+@contextlib.contextmanager
+def _grpc_server(received: Path, local: Path):
+    """A real `rerun --serve-grpc` server saving what it receives to ``received``; yields its URL.
+
+    On leaving, it waits (up to 20 s) until ``received`` holds what the local file ``local`` holds, then stops
+    the server: `rerun` in a venv is a Python launcher running the real binary as its child, so the whole
+    session the server was started in is signalled, and neither outlives the test.
+    """
     viewer = Path(sys.executable).with_name("rerun")
     if not viewer.is_file():
         pytest.skip(f"no rerun executable beside {sys.executable}")
-    port, received, local = _free_port(), tmp_path / "received.rrd", tmp_path / "local.rrd"
+    port = _free_port()
     server = subprocess.Popen([str(viewer), "--serve-grpc", "--bind", "127.0.0.1", "--port", str(port),
                                "--save", str(received)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                               text=True, start_new_session=True)
     try:
         _wait_for_port(port, server)
-        stream_in_chunks(flight, frames, path=local, connect=f"rerun+http://127.0.0.1:{port}/proxy")
-        # close() flushed the gRPC sink; give the server a moment to write what it received, then stop it.
+        yield f"rerun+http://127.0.0.1:{port}/proxy"
+        # The sender flushed its gRPC sink; give the server a moment to write what it received.
         deadline = time.monotonic() + 20.0
         while time.monotonic() < deadline and contents_or_none(received) != contents_or_none(local):
             time.sleep(0.2)
     finally:
-        # `rerun` in a venv is a Python launcher running the real binary as its child: signal the whole
-        # session the server was started in, so that neither outlives the test.
         os.killpg(server.pid, signal.SIGINT)
         try:
             server.wait(timeout=10)
         except subprocess.TimeoutExpired:
             os.killpg(server.pid, signal.SIGKILL)
             server.wait()
+
+
+@pytest.mark.filterwarnings("ignore:RRD file has no footer")
+def test_live_stream_to_a_grpc_server_holds_the_flight(flight, frames, tmp_path):
+    """A flight streamed to a gRPC server (the venv's `rerun`, saving what it receives) and to a file at once."""
+    received, local = tmp_path / "received.rrd", tmp_path / "local.rrd"
+    with _grpc_server(received, local) as url:
+        stream_in_chunks(flight, frames, path=local, connect=url)
     static_live, temporal_live = contents(received)
     static_local, temporal_local = contents(local)
     assert static_live == static_local
@@ -209,33 +221,16 @@ def test_sims_fly_streams_live_to_a_viewer_while_it_flies(tmp_path):
     """`python -m sims.fly --connect URL --recording FILE --render`: one flight, both sinks, frames included."""
     from sims import fly as fly_cli
 
-    viewer = Path(sys.executable).with_name("rerun")
-    if not viewer.is_file():
-        pytest.skip(f"no rerun executable beside {sys.executable}")
     try:
         from sims.render import FlightRenderer
         FlightRenderer().close()
     except Exception as error:  # noqa: BLE001 - no GL here: the streaming part is tested above
         pytest.skip(f"no OpenGL for --render: {error}")
-    port, received, local = _free_port(), tmp_path / "received.rrd", tmp_path / "local.rrd"
-    server = subprocess.Popen([str(viewer), "--serve-grpc", "--bind", "127.0.0.1", "--port", str(port),
-                               "--save", str(received)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                              text=True, start_new_session=True)
-    try:
-        _wait_for_port(port, server)
+    received, local = tmp_path / "received.rrd", tmp_path / "local.rrd"
+    with _grpc_server(received, local) as url:
         status = fly_cli.main(["--trajectory", "circle", "--duration", "1.5", "--quiet", "--recording", str(local),
-                               "--render", "--render-fps", "10", "--connect", f"rerun+http://127.0.0.1:{port}/proxy"])
+                               "--render", "--render-fps", "10", "--connect", url])
         assert status == 0
-        deadline = time.monotonic() + 20.0
-        while time.monotonic() < deadline and contents_or_none(received) != contents_or_none(local):
-            time.sleep(0.2)
-    finally:
-        os.killpg(server.pid, signal.SIGINT)
-        try:
-            server.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.killpg(server.pid, signal.SIGKILL)
-            server.wait()
     static_live, temporal_live = contents(received)
     assert (static_live, temporal_live) == contents(local)
     assert len(temporal_live[("/world/quadrotor", "Transform3D:translation")]) == 150
