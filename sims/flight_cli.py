@@ -80,8 +80,8 @@ def _with_flags(info: OptionInfo, flags: tuple[str, ...]) -> OptionInfo:
     return replace(info, flags=tuple(dict.fromkeys(info.flags + flags)))
 
 
-def read_settings(path: Path) -> dict[str, Any]:
-    """The flat settings of a TOML file: nested tables with ``kind`` for a choice, or quoted dotted keys.
+def read_toml(path: Path, what: str) -> dict[str, Any]:
+    """The tables of the TOML file ``path`` (a ``what`` file: "config", "scenario", "cell").
 
     Raises:
       ConfigError: naming the file, if it cannot be read or is not TOML.
@@ -89,12 +89,20 @@ def read_settings(path: Path) -> dict[str, Any]:
     import tomllib
 
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        return tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as error:
-        raise ConfigError(f"cannot read config file {path}: {error.strerror}") from None
+        raise ConfigError(f"cannot read {what} file {path}: {error.strerror}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-        raise ConfigError(f"config file {path} is not valid TOML: {error}") from None
-    return flatten_table(data)
+        raise ConfigError(f"{what} file {path} is not valid TOML: {error}") from None
+
+
+def read_settings(path: Path) -> dict[str, Any]:
+    """The flat settings of a TOML file: nested tables with ``kind`` for a choice, or quoted dotted keys.
+
+    Raises:
+      ConfigError: naming the file, if it cannot be read or is not TOML.
+    """
+    return flatten_table(read_toml(path, "config"))
 
 
 def flatten_table(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:

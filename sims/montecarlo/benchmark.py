@@ -16,7 +16,6 @@ from __future__ import annotations
 import json
 import math
 import shlex
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -153,14 +152,9 @@ def load_cells(path: Path) -> tuple[Cell, ...]:
     Raises:
       ValueError: naming the file, the cell and what is wrong.
     """
-    from sims.flight_cli import flatten_table
+    from sims.flight_cli import flatten_table, read_toml
 
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as error:
-        raise ValueError(f"cannot read cell file {path}: {error.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-        raise ValueError(f"cell file {path} is not valid TOML: {error}") from None
+    data = read_toml(path, "cell")
     if set(data) != {"cell"} or not isinstance(data["cell"], list) or not data["cell"]:
         raise ValueError(f"cell file {path} must hold [[cell]] tables and nothing else")
     cells = []

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable
@@ -218,14 +217,9 @@ def load_scenarios(path: Path) -> list[ScenarioSpec]:
     Raises:
       ValueError: naming the file, the scenario and what is wrong in it.
     """
-    from sims.flight_cli import expand_waypoint_file, flatten_table
+    from sims.flight_cli import expand_waypoint_file, flatten_table, read_toml
 
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as error:
-        raise ValueError(f"cannot read scenario file {path}: {error.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-        raise ValueError(f"scenario file {path} is not valid TOML: {error}") from None
+    data = read_toml(path, "scenario")
     unknown = set(data) - {"scenario", "grid"}
     if unknown:
         raise ValueError(f"scenario file {path}: unknown table(s) {', '.join(sorted(unknown))}; use [[scenario]] "
