@@ -305,7 +305,11 @@ class CascadeOptions:
 
         Angle outputs for x/y and torque for the attitude loops as in the default; tilt references limited
         to 45 deg, the baselines' limit (PX4's MPC_TILTMAX_AIR; at the default 1 rad, 2 of 10 spiral flights
-        with every effect combined diverged in the first 1.4 s, at 0.9 rad none); the x/y commands rotated
+        with every effect combined diverged in the first 1.4 s, at 0.9 rad none); U1's tilt compensation
+        1 / (cos phi cos theta) capped at 1 / cos 45 deg (``thrust_tilt_floor``: a roll overshooting the
+        limit otherwise asks for up to 5 times the thrust, saturates all four rotors and loses roll authority;
+        measured: 1 of 30 benchmark spirals with a 30 ms rotor lag rolled past 80 deg at 1.2 s per critic,
+        none with the cap); the x/y commands rotated
         into the yaw frame (a gust or a saturated start can turn the vehicle: measured, without it 1 of 20
         combined-effect spiral flights diverged after the yaw reached -2.7 rad); acceleration feed-forward
         and the jerk's tilt rate; e_dot of the attitude loops from the gyros and the attitude reference's
@@ -315,7 +319,8 @@ class CascadeOptions:
         adaptation frozen while the commanded U1..U4 would saturate a rotor.
         """
         return cls(
-            tilt_limit=math.radians(45.0), yaw_rotation=True, reference_feedforward=True, jerk_feedforward=True, attitude_reference_filter=0.2,
+            tilt_limit=math.radians(45.0), thrust_tilt_floor=math.cos(math.radians(45.0)), yaw_rotation=True,
+            reference_feedforward=True, jerk_feedforward=True, attitude_reference_filter=0.2,
             gains=LoopGains.for_delay(attitude_reference_filter=0.2), leakage=0.2, critic_dead_zone=2.0,
             consequent_bound=0.5, normalised_learning=True, saturation_freeze=True,
         )

@@ -101,7 +101,14 @@ def test_bad_adaptation_parameters_are_refused():
 def test_l1_gains_are_stated_values():
     l1 = L1AdaptiveGeometric()
     assert l1.adaptation == L1Parameters(-1.0, -1.0, 30.0, 30.0, ForceCompensation.MATCHED)
-    assert l1.baseline.gains == GeometricGains.pole_placement(PARAMS, T)
+    # The plain geometric baseline's delay design (45 deg at 2 periods), as GeometricController's default.
+    assert l1.baseline.gains == GeometricGains.for_delay(PARAMS, T) == GeometricController().gains
+
+
+def _fast_l1(params: QuadrotorParams = PARAMS, **kwargs) -> L1AdaptiveGeometric:
+    """L1Quad on the instant-loop gains that _augmented_baseline has: the property tests below compare the
+    two and use that design's closed-form offsets (f / k_x); the adaptation does not depend on the gains."""
+    return L1AdaptiveGeometric(params, gains=GeometricGains.pole_placement(params, T), **kwargs)
 
 
 @pytest.mark.parametrize("force, torque", [((0.0, 0.0, -0.1 * PARAMS.hover_thrust), (0.0, 0.0, 0.0)),
@@ -114,7 +121,7 @@ def test_l1_estimate_converges_to_the_injected_matched_uncertainty(force, torque
     99 % of it.
     """
     plant = PushedPlant(force, torque)
-    l1 = Logged(L1AdaptiveGeometric(), "matched_estimate", "adaptive_input")
+    l1 = Logged(_fast_l1(), "matched_estimate", "adaptive_input")
     result = fly(plant, l1, hold_origin, duration=2.0)
     assert result.outcome is Outcome.COMPLETED
     injected = np.array([force[2], *torque])
@@ -134,7 +141,7 @@ def test_l1_estimate_converges_to_the_injected_matched_uncertainty(force, torque
 
 def test_l1_estimates_a_mass_error_and_beats_the_geometric_controller(plant):
     """The vehicle 30 % heavier than the model: sigma^_m,f -> (m_model - m) g e^{A_s T}; hover held."""
-    l1 = Logged(L1AdaptiveGeometric(LIGHT), "matched_estimate")
+    l1 = Logged(_fast_l1(LIGHT), "matched_estimate")
     result = fly(plant, l1, hold_origin, duration=3.0)
     plain = fly(plant, _augmented_baseline(LIGHT), hold_origin, duration=3.0)
     expected = (LIGHT.mass - PARAMS.mass) * PARAMS.gravity * math.exp(-T)
@@ -152,7 +159,7 @@ def test_l1_step_uncertainty_gives_a_first_order_response_at_the_cutoff():
     times the previous one (w_c = 30 rad/s: 0.7408): the filter, not the estimator, sets the bandwidth.
     """
     force = -0.1 * PARAMS.hover_thrust
-    l1 = Logged(L1AdaptiveGeometric(), "adaptive_input")
+    l1 = Logged(_fast_l1(), "adaptive_input")
     fly(PushedPlant((0.0, 0.0, force), start=0.5), l1, hold_origin, duration=1.0)
     u = l1.array("adaptive_input")[:, 0]
     assert np.all(u[:51] == 0.0)  # nothing before the force has acted for a period
@@ -169,7 +176,7 @@ def test_l1_adaptive_input_is_the_estimate_low_passed():
     and u_ad is exactly that estimate through w_c / (s + w_c): the filter bounds the adaptive spectrum."""
     n = 300
     torques = WhiteNoiseRollMoment().samples(n, np.random.default_rng(3))
-    l1 = Logged(L1AdaptiveGeometric(), "matched_estimate", "adaptive_input")
+    l1 = Logged(_fast_l1(), "matched_estimate", "adaptive_input")
     fly(QuadrotorPlant(), l1, hold_origin, duration=n * T, disturbance_torque=torques)
     estimate = l1.array("matched_estimate")[:, 1]
     # sigma^[k] estimates the torque of period k-1 (gain e^{A_s T}); the rest is the model's small error.
@@ -187,8 +194,8 @@ def test_l1_adaptive_input_is_the_estimate_low_passed():
 def test_l1_full_compensation_removes_a_horizontal_force():
     """A horizontal push is unmatched: L1Quad (matched only) leaves the geometric offset, FULL removes it."""
     force = (0.02, 0.0, 0.0)
-    full = L1AdaptiveGeometric(adaptation=L1Parameters(force_compensation=ForceCompensation.FULL))
-    matched = fly(PushedPlant(force), L1AdaptiveGeometric(), hold_origin, duration=2.0)
+    full = _fast_l1(adaptation=L1Parameters(force_compensation=ForceCompensation.FULL))
+    matched = fly(PushedPlant(force), _fast_l1(), hold_origin, duration=2.0)
     compensated = fly(PushedPlant(force), full, hold_origin, duration=2.0)
     plain = fly(PushedPlant(force), _augmented_baseline(), hold_origin, duration=2.0)
     offset = -force[0] / GeometricGains.pole_placement(PARAMS, T).position  # error = reference - position
@@ -266,10 +273,16 @@ def test_indi_tracks_angular_acceleration_with_a_wrong_inertia(axis, inertia_sca
             assert final[axis] == pytest.approx(ndi_miss, rel=1e-3)
 
 
+def _fast_indi(params: QuadrotorParams = PARAMS) -> INDIController:
+    """INDI on the instant-loop poles (6 and 30 rad/s): the settling times and bounds below are that design's;
+    the increments they test do not depend on the gains."""
+    return INDIController(params, gains=INDIGains.pole_placement(T))
+
+
 def test_indi_closed_loop_with_a_wrong_inertia_still_follows_its_angular_acceleration_command(plant):
     """The whole INDI with J_model = 1.6 J recovers a 0.3 rad roll offset like the exact model does."""
-    exact = fly(plant, INDIController(), hold_origin, duration=2.0, initial_state=State(0, 0, 0, 0, 0, 0, 0.3, 0, 0, 0, 0, 0))
-    wrong = Logged(INDIController(ModelMismatch.assumed(PARAMS, 0.0, 0.6)), "angular_acceleration_command",
+    exact = fly(plant, _fast_indi(), hold_origin, duration=2.0, initial_state=State(0, 0, 0, 0, 0, 0, 0.3, 0, 0, 0, 0, 0))
+    wrong = Logged(_fast_indi(ModelMismatch.assumed(PARAMS, 0.0, 0.6)), "angular_acceleration_command",
                    "measured_angular_acceleration")
     result = fly(plant, wrong, hold_origin, duration=2.0, initial_state=State(0, 0, 0, 0, 0, 0, 0.3, 0, 0, 0, 0, 0))
     assert result.outcome is Outcome.COMPLETED
@@ -283,7 +296,7 @@ def test_indi_closed_loop_with_a_wrong_inertia_still_follows_its_angular_acceler
 
 def test_indi_holds_hover_under_a_mass_error_where_the_geometric_law_sags(plant):
     """The vehicle 30 % heavier than the model: a wrong mass is a wrong effectiveness, the increment absorbs it."""
-    result = fly(plant, INDIController(LIGHT), hold_origin, duration=3.0)
+    result = fly(plant, _fast_indi(LIGHT), hold_origin, duration=3.0)
     plain = fly(plant, _augmented_baseline(LIGHT), hold_origin, duration=3.0)
     assert abs(plain.position_error[-1, 2]) > 0.1  # m: the analytic (m - m_model) g / k_x = 0.118
     assert np.abs(result.position_error[-1]).max() < 1e-5  # m; measured 5e-7
@@ -298,19 +311,43 @@ def test_indi_gains_are_the_geometric_poles_per_unit_mass():
     assert gains.attitude == pytest.approx(geometric.attitude / PARAMS.inertia_x, rel=1e-12)
     assert gains.rate == pytest.approx(geometric.rate / PARAMS.inertia_x, rel=1e-12)
     assert gains.filter_cutoff == pytest.approx(30.0)
+    # The default: the geometric delay design per unit mass and inertia, the same poles as GeometricController().
+    default, geometric = INDIController().gains, GeometricController().gains
+    assert default == INDIGains.for_delay(T)
+    assert default.position == pytest.approx(geometric.position / PARAMS.mass, rel=1e-12)
+    assert default.velocity == pytest.approx(geometric.velocity / PARAMS.mass, rel=1e-12)
+    assert default.attitude == pytest.approx(geometric.attitude / PARAMS.inertia_x, rel=1e-12)
+    assert default.rate == pytest.approx(geometric.rate / PARAMS.inertia_x, rel=1e-12)
+    assert default.filter_cutoff == pytest.approx(30.0)
 
 
 # ------------------------------------------------------------------------------ both: whole flights
+@pytest.fixture(scope="module")
+def geometric_spiral_errors(plant):
+    """Per-axis RMSE over t >= 10 s of the geometric baseline on Eq. 20's spiral, nominal and disturbed."""
+    return [_late_spiral_rmse(plant, make_baseline("geometric"), disturbance) for disturbance in _spiral_disturbances()]
+
+
+def _spiral_disturbances():
+    return None, WhiteNoiseRollMoment().samples(4000, np.random.default_rng(0))
+
+
+def _late_spiral_rmse(plant, controller, disturbance) -> np.ndarray:
+    result = fly(plant, controller, Spiral(), duration=40.0, disturbance_torque=disturbance)
+    assert result.outcome is Outcome.COMPLETED
+    late = result.position_error[result.time >= 10.0]
+    return np.sqrt(np.mean(late**2, axis=0))
+
+
 @pytest.mark.parametrize("name", ["l1", "indi"])
-def test_flies_the_whole_spiral(name, plant):
-    """Eq. 20's 40 s spiral, nominal and under the paper's white-noise roll moment: completed, and as
-    accurate in steady tracking as the geometric controller (1 cm per axis) or better."""
-    torques = WhiteNoiseRollMoment().samples(4000, np.random.default_rng(0))
-    for disturbance in (None, torques):
-        result = fly(plant, make_baseline(name), Spiral(), duration=40.0, disturbance_torque=disturbance)
-        assert result.outcome is Outcome.COMPLETED
-        late = result.position_error[result.time >= 10.0]
-        assert np.sqrt(np.mean(late**2, axis=0)).max() < 0.012  # m; geometric 0.011, l1 0.011, indi 0.002
+def test_flies_the_whole_spiral(name, plant, geometric_spiral_errors):
+    """Eq. 20's 40 s spiral, nominal and under the paper's white-noise roll moment: completed, and in steady
+    tracking at least as accurate as the geometric controller whose law (and delay-design gains) each
+    augments, on every axis. Measured (m, x/y/z): geometric 0.190/0.193/0.032, disturbed 0.194/0.470/0.190;
+    l1 0.189/0.191/0.012 and 0.189/0.194/0.006; indi 0.018/0.018/0.004 and 0.022/0.036/0.023."""
+    for disturbance, geometric in zip(_spiral_disturbances(), geometric_spiral_errors):
+        errors = _late_spiral_rmse(plant, make_baseline(name), disturbance)
+        assert np.all(errors <= geometric)
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from acnfc.baselines.geometric import GeometricController, GeometricGains
+from acnfc.baselines.indi import INDIController, INDIGains
+from acnfc.baselines.l1 import L1AdaptiveGeometric
 from acnfc.baselines.linear_hover import (
     CascadeAxisGains,
     cascade_axis_loop,
@@ -137,6 +139,8 @@ def _controllers():
     yield "pid", CascadedPID
     yield "geometric", GeometricController
     yield "mpc", LinearMPC
+    yield "l1", L1AdaptiveGeometric
+    yield "indi", INDIController
 
 
 @pytest.mark.parametrize("name, build", list(_controllers()), ids=[n for n, _ in _controllers()])
@@ -150,8 +154,10 @@ def test_two_periods_of_delay_do_not_topple_any_controller(name, build, plant):
 
 
 @pytest.mark.parametrize("build", [lambda: CascadedPID(gains=PIDGains.derive(PARAMS, T)),
-                                   lambda: GeometricController(gains=GeometricGains.pole_placement(PARAMS, T))],
-                         ids=["pid", "geometric"])
+                                   lambda: GeometricController(gains=GeometricGains.pole_placement(PARAMS, T)),
+                                   lambda: L1AdaptiveGeometric(gains=GeometricGains.pole_placement(PARAMS, T)),
+                                   lambda: INDIController(gains=INDIGains.pole_placement(T))],
+                         ids=["pid", "geometric", "l1", "indi"])
 def test_the_instant_loop_designs_topple_at_two_periods(build, plant):
     """What the delay design is for: the previous defaults diverge within 0.2 s on the same flight."""
     result = fly(plant, build(), Spiral(), duration=3.0, control_delay=2)

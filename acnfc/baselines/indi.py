@@ -43,10 +43,13 @@ written per unit of mass and inertia, because INDI makes each axis a double inte
     a_ref = x_d'' - k_x e_x - k_v e_v,   b3_d = F_c / |F_c|,   R_d, e_R, e_W as in geometric.py,
     nu = -k_R e_R - k_W e_W     (rad/s^2; W_d = (0, 0, psi_d'), as in geometric.py)
 
-with (k_x, k_v, k_R, k_W) = the geometric controller's pole-placed gains divided by m and Ix:
-25.0 s^-2, 7.07 s^-1, 1296 s^-2, 50.9 s^-1, so that roll and pitch, linearised at hover, have the same
-quartic and the same poles (6 and 30 rad/s, zeta = 1/sqrt(2)) as the geometric baseline; yaw (no position
-coupling) is s^2 + 50.9 s + 1296: 36 rad/s, zeta = 0.71. Tal & Karaman also feed the reference's jerk and snap
+with (k_x, k_v, k_R, k_W) = the geometric controller's gains divided by m and Ix, so that roll and pitch,
+linearised at hover, have the same quartic and the same poles as the geometric baseline. The default is
+its delay design (``INDIGains.for_delay``: 45 deg of phase margin with 2 periods of delay, docs/robust.md):
+1.43 s^-2, 1.69 s^-1, 74.0 s^-2, 12.2 s^-1, poles 1.43 and 7.17 rad/s with zeta = 1/sqrt(2); yaw (no
+position coupling) s^2 + 12.2 s + 74.0: 8.6 rad/s, zeta = 0.71. The instant-loop design
+(``INDIGains.pole_placement``: 25.0 s^-2, 7.07 s^-1, 1296 s^-2, 50.9 s^-1, poles 6 and 30 rad/s) tracks
+tighter and diverged on every flight of the benchmark's 2-period delay and 30 ms rotor-lag cells. Tal & Karaman also feed the reference's jerk and snap
 forward through differential flatness (W_d, W_d'): when the reference has a ``jerk`` (m/s^3), W_d includes
 the rotation of the thrust direction it implies, m (j - (b3_d . j) b3_d) / |F_c| (Mellinger & Kumar's
 h_w); without one (``sims.trajectory.Reference`` has none today) W_d is the yaw rate only. W_d' (snap) is
@@ -174,6 +177,22 @@ class INDIGains:
         return cls(position=g.position, velocity=g.velocity, attitude=g.attitude, rate=g.rate,
                    filter_cutoff=filter_cutoff_times_period / control_period)
 
+    @classmethod
+    def for_delay(cls, control_period: float, *, filter_cutoff_times_period: float = 0.3) -> INDIGains:
+        """``GeometricGains.for_delay`` per unit mass and inertia (45 deg of phase margin at 2 periods of delay
+        on the law's hover linearisation, docs/robust.md); the default since the benchmark's delay cells.
+
+        With a right J the increments make each axis the double integrator the geometric law's
+        linearisation assumes, so the geometric delay design's margins are the law's margins here; the
+        filter's lag (w_f T = 0.3) is outside that model and is what the 2-period flights test.
+        """
+        if not (math.isfinite(filter_cutoff_times_period) and 0.0 < filter_cutoff_times_period < math.pi):
+            raise ValueError(f"filter_cutoff_times_period (w_f T) must be in (0, pi), got {filter_cutoff_times_period!r}")
+        unit = QuadrotorParams(mass=1.0, inertia_x=1.0, inertia_y=1.0, inertia_z=1.0)
+        g = GeometricGains.for_delay(unit, control_period)
+        return cls(position=g.position, velocity=g.velocity, attitude=g.attitude, rate=g.rate,
+                   filter_cutoff=filter_cutoff_times_period / control_period)
+
 
 class AngularAccelerationINDI:
     """Smeur et al.'s inner loop: the moments that give the wanted angular acceleration nu.
@@ -227,7 +246,8 @@ class INDIController:
       params: mass and inertia the increments are scaled with (Table 1 by default), and Eq. 7 for the
         realised controls.
       control_period: T in s.
-      gains: default ``INDIGains.pole_placement(control_period)``.
+      gains: default ``INDIGains.for_delay(control_period)`` (45 deg at 2 periods of delay);
+        ``INDIGains.pole_placement(control_period)`` is the faster instant-loop design, which diverges there.
       max_tilt: largest angle between F_c and the vertical, rad (default 45 deg, as the geometric law).
 
     After each ``step``: ``angular_acceleration_command`` (nu, rad/s^2) and ``linear_acceleration_command``
@@ -245,7 +265,7 @@ class INDIController:
             raise ValueError(f"max_tilt must be in (0, pi/2) rad, got {max_tilt!r}")
         self.params = params if params is not None else QuadrotorParams()
         self.control_period = float(control_period)
-        self.gains = gains if gains is not None else INDIGains.pole_placement(self.control_period)
+        self.gains = gains if gains is not None else INDIGains.for_delay(self.control_period)
         self.max_tilt = float(max_tilt)
         self._tan_max_tilt = math.tan(self.max_tilt)
         self._min_vertical_force = 0.05 * self.params.mass * self.params.gravity

@@ -121,7 +121,9 @@ class L1AdaptiveGeometric:
       params: mass and inertia of the controller's model (Table 1 by default).
       control_period: T in s (the L1 sampling time too).
       adaptation: default ``L1Parameters()``.
-      gains: the geometric baseline's; default ``GeometricGains.pole_placement(params, control_period)``.
+      gains: the geometric baseline's; default ``GeometricGains.for_delay(params, control_period)``, the plain
+        geometric baseline's delay design (45 deg of phase margin at 2 periods, docs/robust.md);
+        ``GeometricGains.pole_placement`` is the faster instant-loop design, which diverges at 2 periods.
       max_tilt: the geometric baseline's tilt limit, rad.
 
     After each ``step``: ``matched_estimate`` (sigma^_m,f in N, sigma^_m,M in N m: 4 values),
@@ -136,11 +138,12 @@ class L1AdaptiveGeometric:
                  adaptation: L1Parameters | None = None, gains: GeometricGains | None = None,
                  max_tilt: float = math.radians(45.0)) -> None:
         self.params = params if params is not None else QuadrotorParams()
-        # The adaptation (A_s, the filters' cutoffs) was designed around the pole-placed gains, not the slower
-        # delay-margin design the plain geometric baseline now defaults to (docs/robust.md): keep them unless
-        # told otherwise.
+        # The geometric law's delay design, as the plain baseline: with the instant-loop gains L1Quad diverged
+        # in 2/3 of the benchmark's delay-2, lag-30ms and combined cells (docs/robust.md); the adaptation
+        # (A_s, the filters' 30 rad/s) is unchanged, and its filters sit above the delay design's 8 rad/s
+        # attitude bandwidth, so it still acts within the loop's bandwidth.
         if gains is None:
-            gains = GeometricGains.pole_placement(self.params, control_period)
+            gains = GeometricGains.for_delay(self.params, control_period)
         self.baseline = GeometricController(self.params, control_period=control_period, gains=gains, max_tilt=max_tilt)
         self.control_period = self.baseline.control_period
         self.adaptation = adaptation if adaptation is not None else L1Parameters()

@@ -528,11 +528,11 @@ CONTROLLER_NOTES: dict[str, tuple[str, str]] = {
             "U1 trim m (g + a_z)", "Bryson's rule weights, DARE terminal cost, the 2 commands in transit and a "
                                    "30 ms rotor lag in its model (docs/robust.md); not tuned on a trajectory"),
     "l1": ("as geometric (velocity, acceleration, jerk)",
-           "the geometric law with pole-placed instant-loop gains plus L1 adaptation (A_s = -1/s, 30 rad/s "
-           "filters; docs/baselines.md); not designed for delay; not tuned on a trajectory"),
+           "the geometric law with its delay-design gains (45 deg at 2 periods) plus L1 adaptation (A_s = -1/s, "
+           "30 rad/s filters; docs/baselines.md); not tuned on a trajectory"),
     "indi": ("reference acceleration and jerk (Tal and Karaman)",
-             "the geometric poles per unit mass and inertia, accelerations differenced and filtered at 30 rad/s "
-             "(docs/baselines.md); not designed for delay; not tuned on a trajectory"),
+             "the geometric delay-design poles (45 deg at 2 periods) per unit mass and inertia, accelerations "
+             "differenced and filtered at 30 rad/s (docs/baselines.md); not tuned on a trajectory"),
     "rl": ("through its observation (reference velocity and acceleration in the body frame)",
            "PPO, 4 M steps on hovers, circles, spirals, figure-eights and legs, nominal plant only "
            "(docs/rl.md); trained, not tuned on these trajectories"),
