@@ -34,7 +34,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from sims.cli import (ArgumentParser, check_engine_arguments, non_negative_int, positive_float, positive_int,
+from sims.cli import (ArgumentParser, check_engine_arguments, engine_duration, engine_jobs, engine_seed, engine_seeds,
                       run_main)
 from sims.montecarlo.benchmark import (BENCH_TRAJECTORIES, CELLS, DEFAULT_TRAJECTORIES, LEADERBOARD, HEATMAP,
                                        QUICK_DURATION_S, QUICK_SEEDS, Benchmark, Cell, load_cells, run_benchmark)
@@ -74,11 +74,11 @@ def build_parser() -> ArgumentParser:
     what.add_argument("--cells", metavar="LIST|FILE.toml",
                       help="comma-separated cell names (default: all built-in cells), or a TOML file of [[cell]] "
                            "tables (docs/benchmark.md)")
-    what.add_argument("--seeds", type=positive_int, metavar="N", help="seeds per controller, trajectory and cell "
+    what.add_argument("--seeds", type=engine_seeds, metavar="N", help="seeds per controller, trajectory and cell "
                                                                       f"(default 30; {QUICK_SEEDS} with --quick)")
-    what.add_argument("--campaign-seed", type=non_negative_int, default=0, metavar="N",
+    what.add_argument("--campaign-seed", type=engine_seed, default=0, metavar="N",
                       help="seed every flight's seed is derived from (default 0)")
-    what.add_argument("--duration", type=positive_float, metavar="SECONDS",
+    what.add_argument("--duration", type=engine_duration, metavar="SECONDS",
                       help=f"flight time of every trajectory in s (default: each trajectory's; "
                            f"{QUICK_DURATION_S:g} with --quick)")
     what.add_argument("--quick", action="store_true",
@@ -88,7 +88,7 @@ def build_parser() -> ArgumentParser:
     how = parser.add_argument_group("where and how")
     how.add_argument("--backend", choices=("local", "ray"), default="local",
                      help="local: a process pool on this machine (default); ray: a Ray cluster")
-    how.add_argument("--jobs", type=positive_int, default=os.cpu_count() or 1, metavar="N",
+    how.add_argument("--jobs", type=engine_jobs, default=os.cpu_count() or 1, metavar="N",
                      help="local worker processes, or the CPUs of a Ray instance started here (default: all cores)")
     how.add_argument("--ray-address", metavar="ADDRESS", help="Ray cluster to join (auto, ray://head:10001)")
     out = parser.add_argument_group("output")

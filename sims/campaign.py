@@ -37,9 +37,10 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from sims.cli import ArgumentParser, check_engine_arguments, float_in, int_in, run_main
+from sims.cli import (ArgumentParser, check_engine_arguments, engine_duration, engine_jobs, engine_seed, engine_seeds,
+                       run_main)
 from sims.montecarlo.driver import CampaignResult, run_campaign
-from sims.montecarlo.execution import check_ray_address, execute
+from sims.montecarlo.execution import execute
 from sims.montecarlo.figures import write_figures
 from sims.montecarlo.runs import AXES, RESULT_COLUMNS, Campaign, RunSpec, error_row, fly_run, run_seed
 from sims.montecarlo.scenarios import FLYERS, FUZZY, PD, PRESETS, ScenarioSpec, load_scenarios, parse_flyer
@@ -59,13 +60,6 @@ __all__ = [
 
 DEFAULT_OUT = Path("campaigns/campaign")
 
-#: Upper bounds of the numeric flags, each with what it protects (an error names it).
-MAX_RUNS = 100_000  # seeds per scenario and controller: 1e5 runs of 40 s are already days of CPU
-MAX_JOBS = 256  # worker processes: each holds MuJoCo and the compiled kernels (about 150 MB)
-MAX_DURATION_S = 3600.0  # the flight commands' limit: a flight keeps every period in memory
-MAX_SEED = 2**63 - 1  # numpy's SeedSequence takes any, FlightConfig.seed stops here
-
-
 def build_parser() -> ArgumentParser:
     """The ``sims.campaign`` argument parser."""
     parser = ArgumentParser(
@@ -77,7 +71,7 @@ def build_parser() -> ArgumentParser:
                "130 interrupted (finished runs kept: rerun with --resume). Scenarios: "
                + ", ".join(PRESETS) + " (see --list-scenarios).")
     what = parser.add_argument_group("what to fly")
-    what.add_argument("--runs", type=int_in(1, MAX_RUNS, "more would take days of CPU"), default=100,
+    what.add_argument("--runs", type=engine_seeds, default=100,
                       metavar="N",
                       help="seeds per scenario and controller (default 100)")
     what.add_argument("--scenario", action="append", choices=list(PRESETS), metavar="NAME",
@@ -87,17 +81,17 @@ def build_parser() -> ArgumentParser:
                       help="more scenarios from a TOML file of [[scenario]] and [[grid]] tables (docs/campaign.md)")
     what.add_argument("--controllers", type=_flyers, default=(FUZZY, PD), metavar="LIST",
                       help=f"comma-separated, from {', '.join(FLYERS)} (default acnfc-fuzzy,acnfc-pd)")
-    what.add_argument("--duration", type=float_in(0.0, MAX_DURATION_S, "a flight keeps every period in memory"),
+    what.add_argument("--duration", type=engine_duration,
                       metavar="SECONDS",
                       help="flight time of every scenario in s (default: each scenario's, 40 for the presets)")
-    what.add_argument("--campaign-seed", type=int_in(0, MAX_SEED, "a 64-bit seed"), default=0,
+    what.add_argument("--campaign-seed", type=engine_seed, default=0,
                       metavar="N",
                       help="seed from which every run's seed is derived (default 0)")
     what.add_argument("--list-scenarios", action="store_true", help="print the built-in scenarios and exit")
     how = parser.add_argument_group("where and how")
     how.add_argument("--backend", choices=("local", "ray"), default="local",
                      help="local: a process pool on this machine (default); ray: a Ray cluster")
-    how.add_argument("--jobs", type=int_in(1, MAX_JOBS, "each worker holds MuJoCo and the kernels"),
+    how.add_argument("--jobs", type=engine_jobs,
                      default=os.cpu_count() or 1, metavar="N",
                      help="local worker processes, or the CPUs of a Ray instance started here (default: all cores)")
     how.add_argument("--ray-address", metavar="ADDRESS",
@@ -177,8 +171,6 @@ def main(argv: list[str] | None = None) -> int:
                            figures_hint="figures need matplotlib: pip install -e '.[plots]', or pass --no-figures")
     try:
         campaign = _campaign(args)
-        if args.backend == "ray":  # before the campaign folder exists: a dead address leaves nothing behind
-            check_ray_address(args.ray_address)
         if args.out.exists() and not args.out.is_dir():
             raise ValueError(f"--out {args.out} is a file, not a folder")
         if args.out == DEFAULT_OUT and not DEFAULT_OUT.exists():

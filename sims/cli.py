@@ -14,7 +14,12 @@ __all__ = [
     "run_main",
     "OutputPathError",
     "Progress",
+    "ENGINE_LIMITS",
     "check_engine_arguments",
+    "engine_duration",
+    "engine_jobs",
+    "engine_seed",
+    "engine_seeds",
     "check_output_path",
     "finite_float",
     "float_in",
@@ -198,6 +203,24 @@ def run_main(main: Callable[[], int]) -> None:
     sys.exit(status)
 
 
+class _EngineLimits:
+    """Upper bounds of the campaign engine's numeric flags (sims.campaign, sims.benchmark, sims.stress), each
+    with what it protects: an error names it."""
+
+    runs = 100_000  # seeds per scenario and controller: 1e5 runs of 40 s are already days of CPU
+    jobs = 256  # worker processes: each holds MuJoCo and the compiled kernels (about 150 MB)
+    duration_s = 3600.0  # the flight commands' limit: a flight keeps every period in memory
+    seed = 2**63 - 1  # numpy's SeedSequence takes any, FlightConfig.seed stops here
+
+
+ENGINE_LIMITS = _EngineLimits()
+#: argparse types of the engine's flags, declared once for every command on it.
+engine_seeds = int_in(1, ENGINE_LIMITS.runs, "more would take days of CPU")
+engine_jobs = int_in(1, ENGINE_LIMITS.jobs, "each worker holds MuJoCo and the kernels")
+engine_duration = float_in(0.0, ENGINE_LIMITS.duration_s, "a flight keeps every period in memory")
+engine_seed = int_in(0, ENGINE_LIMITS.seed, "a 64-bit seed")
+
+
 def check_engine_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace, *, figures: bool,
                            figures_hint: str) -> None:
     """The checks every command on the campaign engine makes before it writes anything (exit 2 on failure).
@@ -205,9 +228,9 @@ def check_engine_arguments(parser: argparse.ArgumentParser, args: argparse.Names
     ``args`` holds the engine's options (``resume``, ``overwrite``, ``retry_errors``, ``backend``,
     ``ray_address``); ``figures`` says whether matplotlib will be needed, ``figures_hint`` how to do without.
     """
-    if args.resume and args.overwrite:
+    if args.resume and getattr(args, "overwrite", False):
         parser.error("--resume and --overwrite exclude each other")
-    if args.retry_errors and not args.resume:
+    if getattr(args, "retry_errors", False) and not args.resume:
         parser.error("--retry-errors needs --resume")
     if args.ray_address is not None and args.backend != "ray":
         parser.error("--ray-address needs --backend ray")
@@ -225,3 +248,12 @@ def check_engine_arguments(parser: argparse.ArgumentParser, args: argparse.Names
         import pyarrow  # noqa: F401
     except ImportError:
         parser.error("the results table needs pyarrow: pip install pyarrow")
+    if args.backend == "ray" and args.ray_address is not None:
+        # Before any folder exists: ray.init retries a dead address for minutes without a word, and a
+        # failed command must leave nothing behind (check_ray_address answers within 15 s).
+        from sims.montecarlo.execution import RayUnreachable, check_ray_address
+
+        try:
+            check_ray_address(args.ray_address)
+        except RayUnreachable as error:
+            parser.error(str(error))

@@ -27,7 +27,8 @@ import signal
 import sys
 from pathlib import Path
 
-from sims.cli import ArgumentParser, non_negative_int, positive_float, positive_int, run_main
+from sims.cli import (ArgumentParser, check_engine_arguments, engine_duration, engine_jobs, engine_seed, engine_seeds,
+                      positive_float, run_main)
 from sims.montecarlo.stress import EFFECTS, StressSpec, check_folder, default_flyers, run_stress, split_flyer
 from sims.trajectory import TRAJECTORIES
 
@@ -74,18 +75,18 @@ def build_parser() -> ArgumentParser:
                       metavar="LIST", help="comma-separated (default: " + ",".join(default_flyers()) + ")")
     what.add_argument("--trajectories", type=_names("trajectory", _trajectory), default=("circle",), metavar="LIST",
                       help=f"comma-separated, from {', '.join(_TRAJECTORIES)} (default circle)")
-    what.add_argument("--seeds", type=positive_int, default=10, metavar="N",
+    what.add_argument("--seeds", type=engine_seeds, default=10, metavar="N",
                       help="seeds per magnitude (default 10; 95 %% of 10 is all 10)")
     what.add_argument("--resolution", type=positive_float, metavar="STEP",
                       help="grid step of the bisection in the effect's unit (default: the effect's, see below)")
-    what.add_argument("--duration", type=positive_float, default=10.0, metavar="SECONDS",
+    what.add_argument("--duration", type=engine_duration, default=10.0, metavar="SECONDS",
                       help="flight time in s (default 10)")
-    what.add_argument("--campaign-seed", type=non_negative_int, default=0, metavar="N",
+    what.add_argument("--campaign-seed", type=engine_seed, default=0, metavar="N",
                       help="seed from which the seeds are derived (default 0)")
     how = parser.add_argument_group("where and how")
     how.add_argument("--backend", choices=("local", "ray"), default="local",
                      help="local: a process pool on this machine (default); ray: a Ray cluster")
-    how.add_argument("--jobs", type=positive_int, default=os.cpu_count() or 1, metavar="N",
+    how.add_argument("--jobs", type=engine_jobs, default=os.cpu_count() or 1, metavar="N",
                      help="local worker processes, or the CPUs of a Ray instance started here (default: all cores)")
     how.add_argument("--ray-address", metavar="ADDRESS", help="Ray cluster to join; default: start a local instance")
     out = parser.add_argument_group("output")
@@ -99,6 +100,8 @@ def build_parser() -> ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    check_engine_arguments(parser, args, figures=not args.no_figures,
+                           figures_hint="the figure needs matplotlib: pip install -e '.[plots]', or pass --no-figures")
     try:
         spec = StressSpec(effect=args.effect, flyers=args.controllers, trajectories=args.trajectories,
                           seeds=args.seeds, resolution=args.resolution, duration=args.duration,
@@ -106,8 +109,6 @@ def main(argv: list[str] | None = None) -> int:
         check_folder(args.out, spec, resume=args.resume)
     except (ValueError, FileExistsError) as error:
         parser.error(str(error))
-    if args.backend == "ray" and args.ray_address is None and args.jobs < 1:
-        parser.error("--jobs must be >= 1")
     say = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     try:

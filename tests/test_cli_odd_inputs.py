@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from sims import campaign, reproduce
+from sims import benchmark, campaign, reproduce, stress
 from sims import fly as fly_cli
 from sims.flight_cli import config_options
 from sims.options import flatten
@@ -174,6 +174,38 @@ def test_campaign_odd_inputs(argv, message, capsys, in_tmp):
     assert os.listdir(in_tmp) == []
 
 
+# The same engine flags on the other commands built on it (sims.cli.engine_*: declared once). Each command's
+# own spelling of the seed count and the figure switch; the rest of the argv is what it needs to start.
+ENGINE_COMMANDS = {
+    "campaign": (campaign.main, "--runs", ["--no-figures"]),
+    "benchmark": (benchmark.main, "--seeds", ["--no-figure"]),
+    "stress": (stress.main, "--seeds", ["--effect", "delay", "--no-figures"]),
+}
+
+
+@pytest.mark.parametrize("command", list(ENGINE_COMMANDS))
+@pytest.mark.parametrize("argv, message", [
+    (["{seeds}", "0"], "{seeds}: must be a whole number from 1 to 100000"),
+    (["{seeds}", "-1"], "{seeds}: must be a whole number from 1 to 100000"),
+    (["{seeds}", "1e9"], "{seeds}: must be a whole number from 1 to 100000"),
+    (["{seeds}", "nan"], "{seeds}: not a whole number: 'nan'"),
+    (["--jobs", "0"], "--jobs: must be a whole number from 1 to 256"),
+    (["--jobs", "-3"], "--jobs: must be a whole number from 1 to 256"),
+    (["--campaign-seed", "-1"], "--campaign-seed: must be a whole number from 0 to"),
+    (["--duration", "-2"], "--duration: must be > 0 and at most 3600"),
+    (["--duration", "inf"], "--duration: must be finite"),
+    (["--duration", "1e9"], "--duration: must be > 0 and at most 3600"),
+    (["--ray-address", "auto"], "--ray-address needs --backend ray"),
+])
+def test_engine_commands_refuse_odd_numbers_alike(command, argv, message, capsys, in_tmp):
+    main, seeds, extra = ENGINE_COMMANDS[command]
+    with pytest.raises(SystemExit) as exit_info:
+        main([a.format(seeds=seeds) for a in argv] + ["--out", str(in_tmp / "c")] + extra)
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and message.format(seeds=seeds) in err and err.count("\n") == 1, err
+    assert os.listdir(in_tmp) == []
+
+
 def test_campaign_help_shows_single_percent_signs(capsys):
     with pytest.raises(SystemExit):
         campaign.main(["--help"])
@@ -188,12 +220,14 @@ def _closed_port() -> int:
         return s.getsockname()[1]  # closed again when the socket is: nothing listens there
 
 
-def test_ray_at_a_closed_port_fails_in_seconds_and_leaves_nothing(capsys, in_tmp):
+@pytest.mark.parametrize("command", list(ENGINE_COMMANDS))
+def test_ray_at_a_closed_port_fails_in_seconds_and_leaves_nothing(command, capsys, in_tmp):
+    main, seeds, extra = ENGINE_COMMANDS[command]
     port = _closed_port()
     began = time.monotonic()
     with pytest.raises(SystemExit) as exit_info:
-        campaign.main(["--backend", "ray", "--ray-address", f"127.0.0.1:{port}", "--runs", "1", "--out",
-                       str(in_tmp / "campaigns" / "c"), "--no-figures"])
+        main(["--backend", "ray", "--ray-address", f"127.0.0.1:{port}", seeds, "1", "--out",
+              str(in_tmp / "campaigns" / "c")] + extra)
     took = time.monotonic() - began
     err = capsys.readouterr().err
     assert exit_info.value.code == 2 and f"no Ray cluster at 127.0.0.1:{port} (connection refused)" in err, err
@@ -224,7 +258,10 @@ def test_ray_at_an_open_port_that_is_not_ray_times_out(capsys):
     thread.start()
     try:
         began = time.monotonic()
-        with pytest.raises(RayUnreachable, match=f"no Ray cluster answered at 127.0.0.1:{port} within 3 s"):
+        # Earlier Ray releases retried such a port until the probe was killed (the timeout message); 2.61
+        # refuses it at once (an authentication error): either way a RayUnreachable naming the address.
+        with pytest.raises(RayUnreachable, match=f"(no Ray cluster answered at 127.0.0.1:{port} within 3 s|"
+                                                 f"cannot join the Ray cluster at 127.0.0.1:{port}: )"):
             check_ray_address(f"127.0.0.1:{port}", timeout_s=3.0)
         assert time.monotonic() - began < 10.0
     finally:
