@@ -17,7 +17,7 @@ from typing import Any
 from sims.config import FlightConfig
 from sims.options import flatten
 from sims.plant import PlantOptions
-from sims.realism import ModelMismatch, Realism
+from sims.realism import ModelMismatch, Realism, SensorNoise
 from sims.trajectory import Circle, FigureEight, Helix, Spiral, Waypoints
 from sims.wind import LowAltitudeGust, Wind
 
@@ -121,20 +121,26 @@ class Split:
         return {"training": self.training.describe(), "validation": self.validation.describe()}
 
 
-# The committed study's split. Effect magnitudes are ones the paper's hand-tuned critics survive in the
-# reproduction preset (sensor noise and control delay make them diverge there: docs/tuning.md), so that the
-# comparison is of tracking, not of which candidate happens to survive.
+# The committed study's split, for the flight preset (which survives every benchmark cell: docs/benchmark/).
+# Training and validation both hold actuator lag, control delay and sensor noise, at different magnitudes and
+# in different combinations: the first study (reproduction preset) trained without any actuator lag and its
+# tuned critic diverged on 2 of 24 validation flights with a rotor lag (docs/tuning.md's history).
+_HALF_NOISE = SensorNoise(position_std=0.005, velocity_std=0.01, attitude_std=0.0025, rate_std=0.025)
+_NOISE = SensorNoise(position_std=0.01, velocity_std=0.02, attitude_std=0.005, rate_std=0.05)
 _TRAIN_CELLS = (
     EffectCell("nominal"),
-    EffectCell("mass+15%", Realism(mismatch=ModelMismatch(mass_error=0.15, inertia_error=0.15))),
-    EffectCell("steady-wind+light-gust", Realism(wind=Wind(steady=(2.0, 0.0, 0.0), gust=LowAltitudeGust(7.7)))),
+    EffectCell("mass+15%+lag-10ms", Realism(mismatch=ModelMismatch(mass_error=0.15, inertia_error=0.15)),
+               PlantOptions(rotor_time_constant=0.01)),
+    EffectCell("wind+light-gust+delay-1+half-noise", Realism(
+        wind=Wind(steady=(2.0, 0.0, 0.0), gust=LowAltitudeGust(7.7)), control_delay=1, sensor_noise=_HALF_NOISE)),
 )
 _VALIDATION_CELLS = (
     EffectCell("mass-inertia-spread", Realism(mismatch=ModelMismatch(
         mass_error=-0.05, inertia_error=0.1, mass_spread=0.1, inertia_spread=0.2))),
     EffectCell("crosswind+moderate-gust", Realism(wind=Wind(steady=(0.0, -1.5, 0.0), gust=LowAltitudeGust(12.0)))),
-    EffectCell("rotor-lag+gust", Realism(wind=Wind(gust=LowAltitudeGust(5.0))),
-               PlantOptions(rotor_time_constant=0.015)),
+    EffectCell("rotor-lag-20ms+gust", Realism(wind=Wind(gust=LowAltitudeGust(5.0))),
+               PlantOptions(rotor_time_constant=0.02)),
+    EffectCell("delay-2+noise", Realism(control_delay=2, sensor_noise=_NOISE)),
 )
 
 DEFAULT_SPLIT = Split(

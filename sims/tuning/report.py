@@ -309,9 +309,8 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
           f"- Sampler: multivariate TPE (seeded; CMA-ES started at the paper's critic is `--sampler cmaes`, "
           f"tested but not the committed study), median pruner on the running mean after each training flight "
           f"(from trial {fdef.pruner_startup_trials}).",
-          f"- Preset: **`{preset_name()}`** (`VARIANTS.get(\"flight\", CascadeOptions)`: the flight preset once "
-          f"merged" + ("; this study ran before it existed, on the reproduction preset" if preset_name() ==
-                       "reproduction" else "") + "; every field is in `studies/*/definition.json`).",
+          f"- Preset: **`{preset_name()}`** (`CascadeOptions.flight()`, `--variant flight`), the same for every "
+          f"ACNFC row below; every field is in `studies/*/definition.json`.",
           f"- Objective: {fdef.to_json()['objective']}. One divergence among n flights adds >= 10 m to the mean, "
           f"more than any completed candidate's mean (< 10 m): no diverging candidate can win.",
           f"- Training ({len(fdef.split.training)} flights of {fdef.split.training.duration:g} s): trajectories "
@@ -322,9 +321,10 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
           f"{', '.join(n for n, _ in fdef.split.validation.trajectories)} x cells "
           f"{', '.join(c.name for c in fdef.split.validation.cells)} x seeds {list(fdef.split.validation.seeds)}. "
           f"No trajectory, cell or seed is shared with training (`Split` refuses it).",
-          "- Effect magnitudes are ones the paper's hand-tuned critics survive in this preset: with sensor noise "
-          "(1 cm, 5 cm/s, 5 mrad, 0.02 rad/s) or a 2-period control delay both hand critics diverge on the circle "
-          "and helix in the reproduction preset, so such cells would compare survival, not tracking.", ""]
+          "- Both sets hold actuator lag, control delay and sensor noise, at different magnitudes and in different "
+          "combinations (the flight preset with the hand critics survives every benchmark cell). The first study, "
+          "on the reproduction preset, trained without actuator lag, and its tuned critic diverged on 2 of 24 "
+          "validation flights with a 15 ms rotor lag.", ""]
     L += ["## Results on the validation set", "",
           "| controller | mean 3-D RMSE (m) | vs paper fuzzy | diverged | " + " | ".join(cells) + " |",
           "|---|---|---|---|" + "---|" * len(cells)]
@@ -378,10 +378,7 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
         lost = [r for r in rows if r["controller"] == n and r["diverged"]]
         if lost:
             L += [f"- {n} diverged on " + ", ".join(f"`{r['flight']}` at {r['diverged_at']:.1f} s" for r in lost)
-                  + ". Its candidate was chosen on the training flights alone (the validation set never selects); "
-                    "the training cells have no actuator lag, so nothing in the objective penalised a critic that "
-                    "learns fast enough to be destabilised by one: the next study should train with rotor lag "
-                    "or control delay in its cells."]
+                  + ". Its candidate was chosen on the training flights alone (the validation set never selects)."]
     L += [""]
     L += ["## Training objective", "",
           "| study | paper's critic (trial 0) | best | best trial | finished | pruned | complete trials with a divergence |",

@@ -53,13 +53,13 @@ class Sampler(enum.Enum):
 
 
 def preset_name() -> str:
-    """The cascade preset the study flies: "flight" once that preset exists, else "reproduction"."""
-    return "flight" if "flight" in VARIANTS else "reproduction"
+    """The cascade preset the study flies: the flight preset (``--variant flight``), the one to fly."""
+    return "flight"
 
 
 def preset() -> CascadeOptions:
-    """``VARIANTS.get("flight", CascadeOptions)()``: the flight preset once merged, else the reproduction."""
-    return VARIANTS.get("flight", CascadeOptions)()
+    """``VARIANTS["flight"]()``, i.e. ``CascadeOptions.flight()``."""
+    return VARIANTS[preset_name()]()
 
 
 @dataclass(frozen=True)
