@@ -70,9 +70,8 @@ VARIANTS: dict[str, Callable[[], CascadeOptions]] = {
     "reproduction": CascadeOptions,
     "literal": CascadeOptions.literal,
     "robust": CascadeOptions.robust,
+    "flight": CascadeOptions.flight,
 }
-if hasattr(CascadeOptions, "flight"):
-    VARIANTS["flight"] = CascadeOptions.flight
 
 
 def load_object(spec: str, what: str) -> Any:

@@ -319,3 +319,18 @@ def test_a_user_controller_flies_as_a_flyer_and_matches_the_built_in_it_names():
     assert user["status"] == "completed"
     with pytest.raises(ValueError, match="package.module:attribute"):
         parse_flyer(":nothing")
+
+
+# ------------------------------------------------------------------------------- ablation flyers (~field)
+def test_an_ablation_flyer_is_the_preset_with_that_field_back_at_the_default():
+    assert controller_of("acnfc-pd-flight~leakage", None) == ACNFCController(
+        Critic.PD, CascadeOptions.flight().without("leakage"))
+    both = controller_of("acnfc-fuzzy-flight~leakage~thrust_tilt_floor", None).cascade
+    assert both == CascadeOptions.flight().without("leakage").without("thrust_tilt_floor")
+    assert both.leakage == 0.0 and both.thrust_tilt_floor == 0.2 and both.critic_dead_zone == 2.0
+    assert parse_flyer_variant("acnfc-fuzzy-flight~leakage") == ("acnfc", Critic.FUZZY, "flight~leakage")
+    assert "`leakage` back at the CascadeOptions() value" in bm.controller_notes("acnfc-fuzzy-flight~leakage")[1]
+    for bad, message in (("acnfc-fuzzy-flight~nope", "CascadeOptions has no field 'nope'"),
+                         ("acnfc-fuzzy-nope~leakage", "unknown ACNFC variant 'nope'")):
+        with pytest.raises(ValueError, match=message):
+            parse_flyer_variant(bad)

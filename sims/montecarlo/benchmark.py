@@ -25,7 +25,7 @@ import numpy as np
 from sims.config import FlightConfig
 from sims.montecarlo.driver import run_campaign
 from sims.montecarlo.runs import Campaign, RunSpec, fly_run
-from sims.montecarlo.scenarios import FLYERS, ScenarioSpec, parse_flyer_variant
+from sims.montecarlo.scenarios import ABLATION, FLYERS, ScenarioSpec, parse_flyer_variant, variant_options
 from sims.options import ConfigError, unflatten
 from sims.result import Outcome
 
@@ -552,13 +552,15 @@ def controller_notes(flyer: str) -> tuple[str, str]:
     name, _, variant = parse_flyer_variant(flyer)
     if name != "acnfc":
         return "not stated (add it to sims.montecarlo.benchmark.CONTROLLER_NOTES)", "not stated"
-    from sims.config import VARIANTS
-
     variant = variant or "reproduction"
-    options = VARIANTS[variant]()
+    options = variant_options(variant)
     feedforward = ("reference acceleration (CascadeOptions.reference_feedforward)"
                    if getattr(options, "reference_feedforward", False) else "none: the paper's loops have none")
-    return feedforward, _ACNFC_TUNING.get(variant, f"the CascadeOptions.{variant}() preset (docs/acnfc.md)")
+    preset, *ablated = variant.split(ABLATION)
+    tuning = _ACNFC_TUNING.get(preset, f"the CascadeOptions.{preset}() preset (docs/acnfc.md)")
+    if ablated:
+        tuning += " with " + ", ".join(f"`{f}`" for f in ablated) + " back at the CascadeOptions() value (ablation)"
+    return feedforward, tuning
 
 
 # --------------------------------------------------------------------------------------------- output

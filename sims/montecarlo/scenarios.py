@@ -12,21 +12,22 @@ from __future__ import annotations
 
 import itertools
 import json
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Callable
 
 from acnfc.baselines import BASELINES, Baseline
+from acnfc.cascade import CascadeOptions
 from acnfc.critics import Critic
 from sims.config import VARIANTS, ACNFCController, BaselineController, FlightConfig, UserController
 from sims.disturbance import WhiteNoiseRollMoment
 from sims.options import ConfigError, flatten, schema, unflatten
 
 __all__ = ["FLYERS", "FUZZY", "LEGACY_KEYS", "PD", "PRESETS", "ScenarioSpec", "controller_of",
-           "load_scenarios", "parse_flyer", "parse_flyer_variant"]
+           "load_scenarios", "parse_flyer", "parse_flyer_variant", "variant_options"]
 
-#: Variants listed among the default flyers besides the reproduction: the practitioner's preset once it exists.
-_LISTED_VARIANTS = tuple(v for v in ("flight",) if v in VARIANTS)
+#: Variants listed among the default flyers besides the reproduction: the practitioner's preset.
+_LISTED_VARIANTS = ("flight",)
 
 #: What can fly in a campaign: the ACNFC with either critic (the reproduction cascade, then each listed
 #: variant as ``acnfc-<critic>-<variant>``), and the baseline controllers. ``parse_flyer`` also accepts
@@ -36,6 +37,30 @@ FLYERS: tuple[str, ...] = (("acnfc-fuzzy", "acnfc-pd")
                            + tuple(f"acnfc-{c}-{v}" for v in _LISTED_VARIANTS for c in ("fuzzy", "pd"))
                            + BASELINES)
 FUZZY, PD = "acnfc-fuzzy", "acnfc-pd"
+
+
+#: ``acnfc-<critic>-<variant>~<field>``: the variant with one ``CascadeOptions`` field back at its
+#: ``CascadeOptions()`` value (``CascadeOptions.without``), the ablation of one switch; several ``~field`` may
+#: follow one another. ``python -m sims.benchmark --controllers acnfc-fuzzy-flight,acnfc-fuzzy-flight~leakage``.
+ABLATION = "~"
+
+
+def variant_options(variant: str) -> CascadeOptions:
+    """The cascade options of a flyer's variant: a ``sims.config.VARIANTS`` name, then any ``~field`` ablations.
+
+    Raises:
+      ValueError: an unknown variant or field, naming the choices.
+    """
+    name, *ablated = variant.split(ABLATION)
+    if name not in VARIANTS:
+        raise ValueError(f"unknown ACNFC variant {name!r}; choose from {', '.join(VARIANTS)} (acnfc-<critic>-<variant>)")
+    options = VARIANTS[name]()
+    for field_name in ablated:
+        if field_name not in {f.name for f in fields(CascadeOptions)}:
+            raise ValueError(f"{variant!r}: CascadeOptions has no field {field_name!r} to switch off; fields: "
+                             + ", ".join(f.name for f in fields(CascadeOptions)))
+        options = options.without(field_name)
+    return options
 
 
 def parse_flyer(flyer: str) -> tuple[str, Critic | None]:
@@ -63,10 +88,11 @@ def parse_flyer_variant(flyer: str) -> tuple[str, Critic | None, str | None]:
         if critic in {c.value for c in Critic}:
             if not variant:
                 return "acnfc", Critic(critic), None
-            if variant in VARIANTS:
-                return "acnfc", Critic(critic), variant
-            raise ValueError(f"unknown ACNFC variant {variant!r} in controller {flyer!r}; choose from "
-                             f"{', '.join(VARIANTS)} (acnfc-<critic>-<variant>)")
+            try:
+                variant_options(variant)
+            except ValueError as error:
+                raise ValueError(f"controller {flyer!r}: {error}") from None
+            return "acnfc", Critic(critic), variant
     elif flyer in BASELINES:
         return flyer, None, None
     raise ValueError(f"unknown controller {flyer!r}; choose from {', '.join(FLYERS)} or acnfc-<critic>-<variant> "
@@ -82,7 +108,7 @@ def controller_of(flyer: str, scenario_controller: Any) -> Any:
     name, critic, variant = parse_flyer_variant(flyer)
     if name == "acnfc":
         if variant is not None:
-            return ACNFCController(critic, VARIANTS[variant]())
+            return ACNFCController(critic, variant_options(variant))
         if isinstance(scenario_controller, ACNFCController):
             return replace(scenario_controller, critic=critic)
         return ACNFCController(critic)
