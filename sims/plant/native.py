@@ -156,23 +156,28 @@ def _discover_layout() -> StructLayout:
     """Finds the offsets by searching two different probe models' structs (module docstring)."""
     probes = [_probe(1, 3, 1234.5678, integrator_actuator=False),
               _probe(3, 17, 0.0078125, integrator_actuator=True)]
-    found: list[dict[str, int]] = []
+    seen_in: list[dict[str, list[int]]] = []
     nuserdata_candidates: list[set[int]] = []
     for model, data in probes:
         pointers = {name: getattr(data, name).ctypes.data for name in ("qvel", "ctrl", "qfrc_passive", "userdata")}
-        data_seen = _words_until(data._address, {"time": _as_word(data.time), **pointers}, what="mjData")
-        found.append({name: seen[-1] for name, seen in data_seen.items()})
+        seen_in.append(_words_until(data._address, {"time": _as_word(data.time), **pointers}, what="mjData"))
         # nuserdata sits among mjModel's sizes, before the array pointers: read up to body_mass's pointer.
         model_seen = _words_until(model._address, {"nuserdata": model.nuserdata, "body_mass": model.body_mass.ctypes.data},
                                   what="mjModel")
         nuserdata_candidates.append({k for k in model_seen["nuserdata"] if k < model_seen["body_mass"][0]})
     nuserdata = sorted(nuserdata_candidates[0] & nuserdata_candidates[1])  # other sizes equal 3 and 17 by chance
+    # A field's offset is where both probes hold their own (different) value. Another word of the memory
+    # searched may equal one probe's pointer by chance (seen once in a full test run, 2026-12-18: "appears at
+    # different offsets"), hardly both probes' at the same offset. Of the offsets both share, the last is the
+    # field (_words_until: a zero-size array declared before it aliases its pointer).
+    f: dict[str, int] = {}
     for name in ("time", "qvel", "ctrl", "qfrc_passive", "userdata"):
-        if found[0][name] != found[1][name]:
+        common = sorted(set(seen_in[0][name]) & set(seen_in[1][name]))
+        if not common:
             raise RuntimeError(f"mjData.{name} appears at different offsets in two probe models "
-                               f"({found[0][name]} and {found[1][name]} bytes) in MuJoCo {mujoco.__version__}: "
+                               f"({seen_in[0][name]} and {seen_in[1][name]} bytes) in MuJoCo {mujoco.__version__}: "
                                f"the native passive callback of sims/plant/native.py cannot locate it")
-    f = found[0]
+        f[name] = common[-1]
     return StructLayout(data_time=f["time"], data_qvel=f["qvel"], data_ctrl=f["ctrl"],
                         data_qfrc_passive=f["qfrc_passive"], data_userdata=f["userdata"],
                         model_nuserdata=nuserdata[0])
