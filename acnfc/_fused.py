@@ -309,6 +309,11 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
 _HEADER = 11
 # The work array: state (12), reference (11), memory, out, then the scratch.
 _W_STATE, _W_REFERENCE, _W_MEMORY, _W_OUT, _W_SCRATCH = 0, 12, 23, 23 + _MEMORY, 23 + _MEMORY + _OUT
+#: Public names of the work array's sections, for callers of ``FusedCascade.kernel_arguments``.
+WORK_STATE, WORK_REFERENCE, WORK_OUT = _W_STATE, _W_REFERENCE, _W_OUT
+#: In the output: U1..U4 at 0, phi_d, theta_d, psi_d at 4, then loop i's (e, e_dot, r, eta, effort, norm) at
+#: OUT_LOOPS + 6 i; OUT_SIZE values in all.
+OUT_LOOPS, OUT_SIZE = _LOOP_OUT, _OUT
 
 
 @_jit
@@ -465,7 +470,23 @@ class FusedCascade:
         work[_W_STATE:_W_MEMORY] = (*_state_values(state), xd, yd, zd, vxd, vyd, vzd, axd, ayd, azd, reference.yaw,
                                     reference.yaw_rate)
         failed = packed_step(t, work, self._fdata, self._idata, self._rows, self._buffers)
-        out = work[_W_OUT:_W_SCRATCH].tolist()
+        out = self.finish(t, failed)
+        return Command((out[0], out[1], out[2], out[3]), (out[4], out[5], out[6]),
+                       LearningDiagnostics(tuple(out[9::6]), tuple(out[10::6]), tuple(out[12::6])))
+
+    def kernel_arguments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+        """(work, fdata, idata, rows, buffers): what ``packed_step(t, *arguments)`` steps, for a caller that
+        runs the kernel itself (``sims.fastloop``, a compiled flight loop). Before each call it writes the
+        state and the reference into ``work`` (``WORK_STATE``, ``WORK_REFERENCE``: ``step``'s packing); the
+        results are then at ``WORK_OUT`` (``_OUT`` layout). After its last call it calls ``finish``."""
+        return self._work, self._fdata, self._idata, self._rows, self._buffers
+
+    def finish(self, t: float, failed: int) -> list[float]:
+        """Completes the period ``packed_step(t, ...)`` returned ``failed`` for, as ``step`` does: sets each
+        stepped loop's ``_last`` from the kernel's output (so the loops' diagnostics read the same values as
+        on the interpreted path) and, where a loop would raise (``failed`` >= 0), raises its error.
+        Returns the kernel's output as floats."""
+        out = self._work[_W_OUT:_W_SCRATCH].tolist()
         loops = self._loops
         stepped = 6 if failed < 0 else failed
         for i in range(stepped):
@@ -477,8 +498,7 @@ class FusedCascade:
             b = _LOOP_OUT + 6 * failed
             loops[failed].step(t, out[b], out[b + 1])  # raises the interpreted path's error
             raise RuntimeError(f"the fused cascade kernel stopped at loop {failed} but its step did not raise")
-        return Command((out[0], out[1], out[2], out[3]), (out[4], out[5], out[6]),
-                       LearningDiagnostics(tuple(out[9::6]), tuple(out[10::6]), tuple(out[12::6])))
+        return out
 
 
 def build(cascade: ACNFCCascade) -> FusedCascade | None:

@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from collections.abc import Sequence
 from typing import Any
@@ -68,7 +69,7 @@ from sims.plant.native import LAG_COMMAND, LAG_START, LAG_START_TIME, ROTOR_SUM,
 from sims.plant.options import PlantOptions  # defined apart so that a CLI's --help needs no MuJoCo
 from sims.plant.physics import ROTOR_NAMES, QuadrotorPhysics
 
-__all__ = ["PlantDivergedError", "PlantOptions", "QuadrotorPlant"]
+__all__ = ["NativeStepping", "PlantDivergedError", "PlantOptions", "QuadrotorPlant"]
 
 
 class PlantDivergedError(RuntimeError):
@@ -100,6 +101,52 @@ def _silence_badqacc_warning() -> None:
     logger = logging.getLogger("absl")
     if not any(isinstance(f, _BadQaccFilter) for f in logger.filters):
         logger.addFilter(_BadQaccFilter())
+
+
+@dataclass(frozen=True, eq=False)
+class NativeStepping:
+    """What compiled code needs to fly ``QuadrotorPlant.step_controls`` without Python (``native_stepping``).
+
+    A compiled flight loop (``sims.fastloop``) does, per period, what ``step_controls`` does with these
+    values: inverted Eq. 7 with the clip to [0, Omega_max] (``Mixer.clipped_rotor_speeds``), the inputs
+    ``set_inputs`` writes (thrusts into ``ctrl``, the disturbance torque and the yaw reaction
+    -Jp Omega_dot into ``qfrc_applied``, the signed rotor sum into the parameter block the native passive
+    callback reads), ``substeps`` calls of MuJoCo's C ``mj_step``, and the bad-acceleration check; then it
+    reads the state as ``state`` does. Afterwards ``QuadrotorPlant.resume`` puts the plant's own
+    bookkeeping where ``step_controls`` would have left it.
+
+    Attributes: model_address, data_address: the ``mjModel*`` and ``mjData*``. time_address: of
+    ``mjData.time`` (double). badqacc_address: of the mjWARN_BADQACC warning count (int32) and badqacc_seen
+    its value now. qpos, qvel, ctrl, qfrc_applied: views of the data's arrays; block: view of the
+    callback's parameter block (``sims.plant.native``), rotor_sum_slot its signed-rotor-sum slot.
+    qpos_address, dof_address: of the free joint. actuators: (4,) ctrl indices of rotor1..rotor4.
+    inverse_mixer: (4, 4) inverted Eq. 7 rows. spin_signs: (4,) of Eq. 5's signed sum. rotor_sum: the
+    signed sum of the last period (rad/s), which sets the next period's Omega_dot.
+    """
+
+    model_address: int
+    data_address: int
+    time_address: int
+    badqacc_address: int
+    badqacc_seen: int
+    qpos: np.ndarray
+    qvel: np.ndarray
+    ctrl: np.ndarray
+    qfrc_applied: np.ndarray
+    block: np.ndarray
+    rotor_sum_slot: int
+    qpos_address: int
+    dof_address: int
+    actuators: tuple[int, int, int, int]
+    substeps: int
+    control_period: float  # s
+    thrust_coefficient: float  # b, N s^2/rad^2
+    rotor_inertia: float  # Jp, kg m^2
+    gyroscopic: bool
+    rotor_speed_max: float  # rad/s
+    inverse_mixer: tuple[tuple[float, float, float, float], ...]
+    spin_signs: tuple[int, int, int, int]
+    rotor_sum: float  # rad/s
 
 
 class QuadrotorPlant:
@@ -356,6 +403,39 @@ class QuadrotorPlant:
         v = self._dof_adr
         qacc = self.data.qacc
         return qacc[v:v + 3].copy(), qacc[v + 3:v + 6].copy()
+
+    def native_stepping(self) -> NativeStepping | None:
+        """What compiled code needs to do ``step_controls(controls, disturbance_torque=m_b)`` itself, or None
+        where this plant does something that description does not cover (rotor lag, faults, wind not calm
+        now). ``NativeStepping`` says what the code must do; ``resume`` must follow it."""
+        if self._lagging or self._faulty or self._wind != (0.0, 0.0, 0.0):
+            return None
+        n = int(self.model.nuserdata)
+        warning_counts = self.data.warning.number  # int32 view into mjData.warning[:].number
+        return NativeStepping(
+            model_address=int(self.model._address),
+            data_address=int(self.data._address),
+            time_address=int(self.data._address) + native.struct_layout().data_time,
+            badqacc_address=int(warning_counts.ctypes.data)
+            + int(mujoco.mjtWarning.mjWARN_BADQACC) * int(warning_counts.strides[0]),
+            badqacc_seen=int(self._badqacc_seen),
+            qpos=self.data.qpos, qvel=self.data.qvel, ctrl=self.data.ctrl, qfrc_applied=self.data.qfrc_applied,
+            block=self.data.userdata[n - native.BLOCK_SIZE:], rotor_sum_slot=ROTOR_SUM,
+            qpos_address=self._qpos_adr, dof_address=self._dof_adr,
+            actuators=tuple(int(k) for k in self._actuator_ids),  # type: ignore[arg-type]
+            substeps=self.substeps, control_period=self.control_period, thrust_coefficient=self._b,
+            rotor_inertia=self._jp, gyroscopic=bool(self._gyroscopic), rotor_speed_max=self._speed_max,
+            inverse_mixer=self.mixer._inv_rows, spin_signs=self._signs, rotor_sum=self._rotor_sum,
+        )
+
+    def resume(self, rotor_speeds: tuple[float, float, float, float], rotor_sum: float, clipped: int) -> None:
+        """After compiled code flew periods per ``native_stepping``: the plant's bookkeeping as ``step_controls``
+        would have left it (the last period's clipped ``rotor_speeds`` and signed ``rotor_sum``, ``clipped``
+        rotors counted in all those periods); MuJoCo's data was stepped in place."""
+        self._rotor_speeds = tuple(float(w) for w in rotor_speeds)  # type: ignore[assignment]
+        self._rotor_sum = float(rotor_sum)
+        self.saturation_count += int(clipped)
+        self._badqacc_seen = self._badqacc.number
 
     def step_controls(self, controls: tuple[float, float, float, float], **kwargs) -> int:
         """Flies one control period with the rotor speeds that realise (U1..U4) through inverted Eq. 7.
