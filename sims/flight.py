@@ -162,6 +162,21 @@ def fly(
     controller.reset()
     state = plant.state
 
+    every = monitor.every if monitor is not None else 0
+    if monitor is not None and (isinstance(every, bool) or not isinstance(every, int) or every < 1):
+        raise ValueError(f"monitor.every must be a whole number of periods >= 1, got {every!r}")
+
+    # The same loop compiled, with MuJoCo's C mj_step inside (sims/fastloop.py), where it implements this
+    # flight exactly; everything else flies the loop below. SIMS_INTERPRETED_LOOP=1 forces the loop below.
+    from sims import fastloop
+
+    compiled = fastloop.plan(plant, controller, reference, n=n, measurement_noise=measurement_noise,
+                             wind_velocity=wind_velocity, control_delay=control_delay,
+                             disturbance_torque=disturbance_torque, limits=limits)
+    if compiled is not None:
+        return fastloop.fly_compiled(compiled, plant, n=n, period=period, disturbance_torque=disturbance_torque,
+                                     limits=limits, progress=progress, monitor=monitor, every=every, info=info)
+
     times, states, ref_pos, ref_vel, att_ref, controls, speeds, clipped = [], [], [], [], [], [], [], []
     critic, rate, norm = [], [], []
     lists = (times, states, ref_pos, ref_vel, att_ref, controls, speeds, clipped, critic, rate, norm)
@@ -171,9 +186,6 @@ def fly(
     noise = measurement_noise.tolist() if measurement_noise is not None else None
     winds = wind_velocity.tolist() if wind_velocity is not None else None
     in_transit = deque([(plant.params.hover_thrust, 0.0, 0.0, 0.0)] * control_delay)
-    every = monitor.every if monitor is not None else 0
-    if monitor is not None and (isinstance(every, bool) or not isinstance(every, int) or every < 1):
-        raise ValueError(f"monitor.every must be a whole number of periods >= 1, got {every!r}")
     logged = 0
     isfinite = math.isfinite
 
@@ -242,6 +254,7 @@ def fly(
     # Wall-clock time inside controller.step per period after the first: what the controller costs,
     # without the plant. Kept apart from ``info`` so that two flights of one configuration compare equal.
     result.timing["controller_us_per_step"] = controller_seconds / max(count - 1, 1) * 1e6
+    result.timing["loop"] = "interpreted"
     return result
 
 

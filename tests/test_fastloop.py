@@ -1,0 +1,286 @@
+"""The compiled flight loop (sims/fastloop.py) against fly's interpreted loop, bit for bit.
+
+Each flight is flown twice, interpreted (SIMS_INTERPRETED_LOOP=1) and compiled, from fresh objects: the
+``FlightResult``\\ s must be equal (every array ``==``, outcome, message, divergence time), and so must what
+the flight leaves behind: each loop's learned consequents and last step, the plant's state and bookkeeping.
+Configurations the compiled loop does not implement must fly interpreted.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Callable
+
+import numpy as np
+import pytest
+
+from acnfc import _fastpath
+from acnfc.cascade import ACNFCCascade, CascadeOptions
+from acnfc.critics import Critic
+from sims import fastloop
+from sims.config import ACNFCController, BaselineController, FlightConfig
+from sims.disturbance import DisturbanceKind, WhiteNoiseRollMoment
+from sims.faults import Faults, Payload
+from sims.flight import DivergenceLimits, FlightInputs, fly
+from sims.plant import PlantOptions, QuadrotorPlant
+from sims.realism import ModelMismatch, Realism, SensorNoise
+from sims.result import Outcome
+from sims.run import PlantCache, run_flight
+from sims.scenario import SpiralConfig
+from sims.trajectory import Circle, FigureEight, Helix, Hover, Spiral, Waypoints, smooth_start
+from sims.wind import Wind
+from acnfc.baselines import Baseline
+
+pytestmark = pytest.mark.skipif(not _fastpath.COMPILED, reason="the compiled loop needs numba")
+
+
+@pytest.fixture
+def interpreted(monkeypatch: pytest.MonkeyPatch) -> Callable[[Callable[[], Any]], Any]:
+    """Runs a callable with the interpreted loop forced."""
+    def run(call: Callable[[], Any]) -> Any:
+        with monkeypatch.context() as patch:
+            patch.setenv(fastloop.ENV_INTERPRETED, "1")
+            return call()
+    return run
+
+
+def _spiral_config(critic: Critic, seed: int, duration: float = 40.0, **fields: Any) -> FlightConfig:
+    config = SpiralConfig(critic=critic, disturbance=DisturbanceKind.WHITE_NOISE, seed=seed, duration=duration)
+    return dataclasses.replace(config.flight_config(), **fields)
+
+
+def _same_after(a: tuple[ACNFCCascade, QuadrotorPlant], b: tuple[ACNFCCascade, QuadrotorPlant]) -> None:
+    """What a flight leaves in its controller and plant is the same on both paths."""
+    (cascade_a, plant_a), (cascade_b, plant_b) = a, b
+    for loop_a, loop_b in zip(cascade_a._ordered, cascade_b._ordered):
+        assert np.array_equal(loop_a.consequents, loop_b.consequents, equal_nan=True)
+        assert np.array_equal(loop_a._firing, loop_b._firing, equal_nan=True)
+        assert (loop_a._last is None) == (loop_b._last is None)
+        if loop_a._last is not None:
+            assert np.array_equal(loop_a._last, loop_b._last, equal_nan=True)
+    assert np.array_equal(cascade_a._fused._memory, cascade_b._fused._memory, equal_nan=True)
+    assert plant_a.state == plant_b.state
+    assert np.array_equal(plant_a.rotor_speeds, plant_b.rotor_speeds)
+    assert plant_a._rotor_sum == plant_b._rotor_sum
+    assert plant_a.saturation_count == plant_b.saturation_count
+    assert plant_a._badqacc_seen == plant_b._badqacc_seen
+    assert plant_a.time == plant_b.time
+
+
+def _fly_both(interpreted, flight: Callable[[QuadrotorPlant, ACNFCCascade], Any], *,
+              critic: Critic = Critic.FUZZY, options: CascadeOptions | None = None):
+    """``flight(plant, cascade)`` on both paths from fresh objects: (interpreted, compiled) outcomes, where an
+    outcome is the result or the exception raised, after checking what the flight left behind."""
+    def run() -> tuple[Any, tuple[ACNFCCascade, QuadrotorPlant]]:
+        plant, cascade = QuadrotorPlant(), ACNFCCascade(critic, options)
+        try:
+            outcome = flight(plant, cascade)
+        except BaseException as error:  # noqa: BLE001 - compared below (a callback may interrupt)
+            outcome = error
+        return outcome, (cascade, plant)
+
+    slow, slow_left = interpreted(run)
+    fast, fast_left = run()
+    _same_after(slow_left, fast_left)
+    return slow, fast
+
+
+# --------------------------------------------------------------------------------- the paper's flights
+@pytest.mark.parametrize("critic", [Critic.FUZZY, Critic.PD])
+@pytest.mark.parametrize("seed, duration", [(0, 40.0), (1, 12.0), (7, 12.0)])
+def test_the_papers_disturbed_spiral_is_the_interpreted_flight_bit_for_bit(interpreted, critic, seed, duration):
+    config = _spiral_config(critic, seed, duration)
+    slow = interpreted(lambda: run_flight(config))
+    fast = run_flight(config)
+    assert slow.timing["loop"] == "interpreted" and fast.timing["loop"] == "compiled"
+    assert fast == slow
+    assert fast.outcome is Outcome.COMPLETED and fast.n_periods == round(duration / 0.01)
+    assert np.array_equal(fast.disturbance_torque, slow.disturbance_torque)  # Table 9's draws, in order
+    assert fast.disturbance_torque[:, 0].std() > 0.0
+
+
+@pytest.mark.parametrize("critic", [Critic.FUZZY, Critic.PD])
+def test_the_nominal_spiral_and_what_the_flight_leaves_behind(interpreted, critic):
+    slow, fast = _fly_both(interpreted, lambda plant, cascade: fly(plant, cascade, Spiral(), duration=10.0),
+                           critic=critic)
+    assert fast == slow and fast.timing["loop"] == "compiled"
+    assert 0.0 < fast.timing["controller_us_per_step"] < 1e5
+
+
+def test_a_reused_plant_flies_the_same_compiled_flight(interpreted):
+    config = _spiral_config(Critic.FUZZY, 3, 5.0)
+    cache = PlantCache()
+    first, second = run_flight(config, plants=cache), run_flight(config, plants=cache)
+    assert first == second == interpreted(lambda: run_flight(config))
+    assert second.timing["loop"] == "compiled"
+
+
+def test_a_model_error_changes_only_the_controller_and_flies_compiled(interpreted):
+    realism = Realism(mismatch=ModelMismatch(mass_error=0.2, inertia_error=-0.1))
+    config = _spiral_config(Critic.FUZZY, 2, 5.0, realism=realism)
+    fast = run_flight(config)
+    assert fast.timing["loop"] == "compiled" and fast == interpreted(lambda: run_flight(config))
+
+
+# ----------------------------------------------------------------------------------- diverging flights
+def _noise(n: int, std: float, seed: int) -> np.ndarray:
+    torques = np.zeros((n, 3))
+    torques[:, 0] = np.random.default_rng(seed).normal(0.0, std, n)
+    return torques
+
+
+DIVERGING = {
+    "tilt": (lambda p, c: fly(p, c, Spiral(), duration=5.0, limits=DivergenceLimits(max_tilt=0.05)),
+             "tilt beyond 3 deg"),
+    "position": (lambda p, c: fly(p, c, Spiral(), duration=5.0,
+                                  limits=DivergenceLimits(max_position_error=0.3)), "position error 0.3 m"),
+    "strong noise": (lambda p, c: fly(p, c, Spiral(), duration=10.0,
+                                      inputs=FlightInputs(disturbance_torque=_noise(1000, 0.3, 1))),
+                     "tilt beyond 80 deg"),
+    "mujoco bad state": (lambda p, c: fly(p, c, Spiral(), duration=1.0, inputs=FlightInputs(
+        disturbance_torque=np.array([[0.0, 0.0, 0.0]] * 30 + [[1e300, 0.0, 0.0]] * 70))),
+        "MuJoCo reported invalid accelerations at t = 0.310 s (in the period from 0.300 s)"),
+}
+
+
+@pytest.mark.parametrize("case", DIVERGING)
+def test_a_diverging_flight_ends_at_the_same_period_with_the_same_message(interpreted, case):
+    flight, message = DIVERGING[case]
+    slow, fast = _fly_both(interpreted, flight)
+    assert slow.outcome is Outcome.DIVERGED and message in slow.message
+    assert fast == slow and fast.timing["loop"] == "compiled"
+    assert fast.diverged_at == slow.diverged_at and fast.message == slow.message
+
+
+def test_a_false_alarm_of_the_compiled_check_resumes_the_flight(interpreted, monkeypatch):
+    # The compiled loop hands a position error within a small band below the limit to DivergenceLimits.check
+    # (math.dist decides). A limit just above the error's peak: periods near the peak are handed over, the
+    # exact check finds them within the limit, and the flight goes on from there, to the same result.
+    peak = float(np.linalg.norm(fly(QuadrotorPlant(), ACNFCCascade(Critic.FUZZY), Spiral(), duration=3.0)
+                                .position_error, axis=1).max())
+    limits = DivergenceLimits(max_position_error=peak * (1.0 + 0.25 * fastloop._POSITION_MARGIN))
+    verdicts: list[str | None] = []
+    check = DivergenceLimits.check
+
+    def counted(self, state, target):
+        verdicts.append(check(self, state, target))
+        return verdicts[-1]
+
+    monkeypatch.setattr(DivergenceLimits, "check", counted)
+    slow, fast = _fly_both(interpreted, lambda p, c: fly(p, c, Spiral(), duration=3.0, limits=limits))
+    compiled_verdicts = verdicts[slow.n_periods:]  # the interpreted loop checks every period
+    assert fast == slow and fast.outcome is Outcome.COMPLETED and fast.timing["loop"] == "compiled"
+    assert len(compiled_verdicts) >= 2 and set(compiled_verdicts) == {None}
+
+
+def test_a_controller_error_raises_the_same_error_and_leaves_the_same_loops(interpreted):
+    # A circle of absurd radius: the position networks' outputs overflow until no rule gives a finite output.
+    limits = DivergenceLimits(max_position_error=1.7e308, max_tilt=math.pi / 2)
+    slow, fast = _fly_both(interpreted, lambda p, c: fly(p, c, Circle(radius=1e200, angular_rate=0.5),
+                                                         duration=1.0, limits=limits))
+    assert isinstance(slow, ValueError) and "no rule of the network fires" in str(slow)
+    assert type(fast) is type(slow) and str(fast) == str(slow)
+
+
+# ------------------------------------------------------------------------------ callbacks and trajectories
+class _Monitor:
+    def __init__(self, every: int) -> None:
+        self.every, self.chunks = every, []
+
+    def log(self, chunk) -> None:
+        self.chunks.append(chunk)
+
+
+@pytest.mark.parametrize("every, limits", [(7, DivergenceLimits()), (100, DivergenceLimits()),
+                                           (3, DivergenceLimits(max_position_error=0.5))])
+def test_the_monitor_and_the_progress_see_the_same_chunks(interpreted, every, limits):
+    def flight(plant, cascade, log):
+        monitor = _Monitor(every)
+        result = fly(plant, cascade, Spiral(), duration=3.05, monitor=monitor, limits=limits,
+                     progress=lambda done, total: log.append((done, total)))
+        return result, monitor.chunks, list(log)
+
+    (slow, slow_chunks, slow_progress), (fast, fast_chunks, fast_progress) = _fly_both(
+        interpreted, lambda p, c: flight(p, c, []))
+    assert fast == slow and fast.timing["loop"] == "compiled"
+    assert fast_progress == slow_progress and slow_progress[-1] == (fast.n_periods, 305)
+    assert len(fast_chunks) == len(slow_chunks) > 1 and all(a == b for a, b in zip(fast_chunks, slow_chunks))
+
+
+def test_a_callback_that_raises_leaves_the_same_plant_and_controller(interpreted):
+    def progress(done: int, total: int) -> None:
+        if done == 200:
+            raise KeyboardInterrupt
+
+    slow, fast = _fly_both(interpreted, lambda p, c: fly(p, c, Spiral(), duration=3.0, progress=progress))
+    assert isinstance(slow, KeyboardInterrupt) and isinstance(fast, KeyboardInterrupt)
+
+
+TRAJECTORIES = {
+    "hover": Hover(position=(0.5, -0.5, 1.0)), "circle": Circle(), "helix": Helix(), "figure-eight": FigureEight(),
+    "waypoints": Waypoints(), "smooth spiral": smooth_start(Spiral(), 2.0), "smooth circle": smooth_start(Circle(), 1.0),
+    "spiral, other parameters": Spiral(radius=3.0, angular_rate=-0.8, climb_rate=0.3, yaw=0.4),
+}
+
+
+@pytest.mark.parametrize("name", TRAJECTORIES)
+def test_every_library_trajectory_flies_compiled_bit_for_bit(interpreted, name):
+    reference = TRAJECTORIES[name]
+    slow, fast = _fly_both(interpreted, lambda p, c: fly(p, c, reference, duration=4.0), critic=Critic.PD)
+    assert fast == slow and fast.timing["loop"] == "compiled"
+
+
+def test_other_cascade_options_fly_compiled_bit_for_bit(interpreted):
+    for options in (CascadeOptions.literal(), CascadeOptions.robust()):
+        slow, fast = _fly_both(interpreted, lambda p, c: fly(p, c, Circle(), duration=3.0), options=options)
+        assert fast == slow and fast.timing["loop"] == "compiled"
+
+
+# ---------------------------------------------------------------------------------------- the fallback
+def _user_trajectory(t: float):
+    return Spiral()(t)
+
+
+FALLBACK = {
+    "sensor noise": dict(realism=Realism(sensor_noise=SensorNoise(position_std=0.01))),
+    "control delay": dict(realism=Realism(control_delay=1)),
+    "wind": dict(realism=Realism(wind=Wind(steady=(1.0, 0.0, 0.0)))),
+    "rotor lag": dict(plant=PlantOptions(rotor_time_constant=0.02, timestep=0.002)),
+    "payload": dict(faults=Faults(payload=Payload(mass=0.1))),
+    "flight preset": dict(controller=ACNFCController(Critic.FUZZY, CascadeOptions.flight())),
+    "a baseline": dict(controller=BaselineController(Baseline("pid"))),
+}
+
+
+@pytest.mark.parametrize("case", FALLBACK)
+def test_what_the_compiled_loop_does_not_implement_flies_interpreted(case):
+    result = run_flight(_spiral_config(Critic.FUZZY, 0, 0.5, **FALLBACK[case]))
+    assert result.timing["loop"] == "interpreted"
+
+
+def test_a_users_trajectory_a_subclass_and_the_switch_fly_interpreted(monkeypatch):
+    assert fly(QuadrotorPlant(), ACNFCCascade(Critic.PD), _user_trajectory, duration=0.2).timing["loop"] == "interpreted"
+
+    class Cascade(ACNFCCascade):
+        pass
+
+    assert fly(QuadrotorPlant(), Cascade(Critic.PD), Spiral(), duration=0.2).timing["loop"] == "interpreted"
+    assert fly(QuadrotorPlant(), ACNFCCascade(Critic.PD), Spiral(), duration=0.2).timing["loop"] == "compiled"
+    monkeypatch.setenv(fastloop.ENV_INTERPRETED, "1")
+    assert fly(QuadrotorPlant(), ACNFCCascade(Critic.PD), Spiral(), duration=0.2).timing["loop"] == "interpreted"
+
+
+def test_a_non_finite_disturbance_raises_where_the_interpreted_loop_raises():
+    torques = np.zeros((20, 3))
+    torques[5, 0] = math.nan
+    with pytest.raises(ValueError, match="disturbance torque must be finite"):
+        fly(QuadrotorPlant(), ACNFCCascade(Critic.PD), Spiral(), duration=0.2,
+            inputs=FlightInputs(disturbance_torque=torques))
+
+
+def test_the_loaded_loop_was_compiled_with_the_current_fused_kernel():
+    # numba's cache would keep a loop compiled with an older acnfc/_fused.py; fastloop recompiles it then.
+    native = fastloop._compiled()
+    assert fastloop._probe(native.run) == fastloop._dependency_digest()
+    assert WhiteNoiseRollMoment().std > 0.0  # (the Table 9 disturbance the flights above fly)
