@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 import mujoco
@@ -24,6 +25,9 @@ def load_model(path: str | Path = MODEL_PATH, *, reserve_userdata: int = 0, payl
                payload_position: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> mujoco.MjModel:
     """Compiles an MJCF file into a ``mujoco.MjModel``.
 
+    The packaged model is compiled once per process for each set of arguments; later loads return a copy of
+    that compiled model (``mj_copyModel``: the same model, in memory of its own), until the file changes.
+
     Args:
       path: the MJCF file.
       reserve_userdata: doubles appended to the model's ``nuserdata`` (the MJCF's own userdata, if any,
@@ -41,6 +45,36 @@ def load_model(path: str | Path = MODEL_PATH, *, reserve_userdata: int = 0, payl
         raise ModelLoadError(f"quadrotor model not found: {path}")
     if reserve_userdata < 0:
         raise ValueError(f"reserve_userdata must be >= 0 doubles, got {reserve_userdata}")
+    key = _cache_key(path, reserve_userdata, payload_mass, payload_position)
+    if key is not None and key in _COMPILED:
+        return copy.copy(_COMPILED[key])  # mj_copyModel: every array, option and size equal, its own memory
+    model = _compile(path, reserve_userdata, payload_mass, payload_position)
+    if key is not None:
+        if len(_COMPILED) >= _CACHE_SIZE:  # payloads drawn per run would otherwise grow it without bound
+            _COMPILED.clear()
+        _COMPILED[key] = copy.copy(model)  # a private copy: callers edit the model they get (timestep, faults)
+    return model
+
+
+#: Compiled copies of the packaged model, by ``_cache_key``: compiling it costs about 20 ms (a fifth of a
+#: 40 s flight with the compiled loop, sims/fastloop.py), copying a compiled model about 1 ms.
+_COMPILED: dict[tuple, mujoco.MjModel] = {}
+_CACHE_SIZE = 8
+
+
+def _cache_key(path: Path, reserve_userdata: int, payload_mass: float,
+               payload_position: tuple[float, float, float]) -> tuple | None:
+    """The cache key of a load of the packaged model (its file's modification time and size included, so an
+    edited file compiles afresh); None for any other file, which may include others that change unseen."""
+    if path.resolve() != MODEL_PATH:
+        return None
+    stat = path.stat()
+    return (stat.st_mtime_ns, stat.st_size, int(reserve_userdata), float(payload_mass),
+            tuple(float(p) for p in payload_position))
+
+
+def _compile(path: Path, reserve_userdata: int, payload_mass: float,
+             payload_position: tuple[float, float, float]) -> mujoco.MjModel:
     try:
         if reserve_userdata == 0 and payload_mass == 0.0:
             return mujoco.MjModel.from_xml_path(str(path))
