@@ -4,15 +4,21 @@ Run:  python benchmarks/bench_loop.py [--repeat 7] [--critic fuzzy] [--duration 
 
 Each round times, in turn, with CPU time (``time.process_time``: a loaded machine's waiting does not count):
   * bare ``mujoco.mj_step`` of the quadrotor model for the flight's step count (no callback, no controller);
-  * the whole flight without recording (``sims.scenario.run_spiral``: plant construction, loop, result);
-  * its parts, replayed from that flight's recorded states, references and commands:
+  * the whole flight without recording (``sims.scenario.run_spiral``: plant construction, set-up, loop,
+    result), which flies the compiled loop (``sims.fastloop``);
+  * the same flight with the interpreted loop (``SIMS_INTERPRETED_LOOP=1``: ``sims.flight.fly``'s Python);
+  * parts of the compiled flight: building the plant (``QuadrotorPlant()``: dm_control's Physics and a copy
+    of the compiled MJCF), the flight on a kept plant (``run_flight`` with a ``PlantCache``), and the
+    plant's own ``mj_step`` (its model with the native passive callback's drag and gyroscopic terms, hover
+    thrusts); the compiled kernel alone is below;
+  * parts of the interpreted flight, replayed from the flight's recorded states, references and commands:
       - the controller alone (``ACNFCCascade.step`` on the flight's states: the fused kernel when it applies),
       - the same with the interpreted reference path (``cascade._fused = None``),
       - the compiled kernel alone (``acnfc._fused.packed_step``, the state already packed),
       - the plant alone (``QuadrotorPlant.step_controls`` with the flight's commands and disturbance),
       - the reference trajectory alone (``Spiral.__call__`` every period);
-    the remainder of the flight is the loop's own bookkeeping (``sims.flight.fly``: states, lists, the
-    divergence check, the result arrays).
+    the remainder of the interpreted flight is ``fly``'s own bookkeeping (states, lists, the divergence
+    check, the result arrays).
 Printed: the median over the rounds of each as microseconds per period and as a ratio to the bare step of
 the same round (the goal: the flight <= 3x).
 """
@@ -20,6 +26,7 @@ the same round (the goal: the flight <= 3x).
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 from typing import Callable
@@ -30,7 +37,9 @@ from acnfc.cascade import ACNFCCascade
 from acnfc.critics import Critic
 from models import QuadrotorParams, load_model
 from models.state import State
+from sims.fastloop import ENV_INTERPRETED
 from sims.plant import QuadrotorPlant
+from sims.run import PlantCache, run_flight
 from sims.scenario import SpiralConfig, run_spiral
 
 
@@ -97,9 +106,35 @@ def main(argv: list[str] | None = None) -> None:
         for k in range(n):
             trajectory(k * 0.01)
 
+    def interpreted_flight() -> None:
+        os.environ[ENV_INTERPRETED] = "1"
+        try:
+            run_spiral(config)
+        finally:
+            del os.environ[ENV_INTERPRETED]
+
+    def compiled_flight() -> None:
+        result = run_spiral(config)
+        assert result.timing["loop"] == "compiled", "the flight did not run the compiled loop"
+
+    stepped = QuadrotorPlant()
+
+    def plant_mj_step() -> None:
+        stepped.reset(states[0])
+        model, data = stepped.model, stepped.data
+        for _ in range(n):
+            mujoco.mj_step(model, data, stepped.substeps)
+
+    cache = PlantCache()
+    flight_config = config.flight_config()
+
     variants: dict[str, Callable[[], None]] = {
         "bare mujoco.mj_step": bare,
-        "flight, no recording": lambda: run_spiral(config),
+        "flight, no recording": compiled_flight,
+        "  plant construction": QuadrotorPlant,
+        "  flight on a kept plant": lambda: run_flight(flight_config, plants=cache),
+        "  the plant's mj_step": plant_mj_step,
+        "flight, interpreted loop": interpreted_flight,
         "  controller (fused)": controller(fused),
         "  controller (interpreted)": controller(interpreted),
         "  kernel call alone": kernel if fused._fused is not None else (lambda: None),
@@ -115,13 +150,17 @@ def main(argv: list[str] | None = None) -> None:
             ratios[name].append(value / round_seconds["bare mujoco.mj_step"])
     print(f"{args.duration:g} s spiral ({n} periods of 0.01 s), ACNFC with {args.critic} critics, CPU time, "
           f"median of {args.repeat} rounds")
+
+    def line(name: str, value: float, ratio: float | None = None) -> None:
+        ratio_text = f"   {ratio:5.2f} x bare mj_step" if ratio is not None else ""
+        print(f"  {name:32s} {value / n * 1e6:7.1f} us per period{ratio_text}")
+
     for name in variants:
-        us = statistics.median(seconds[name]) / n * 1e6
-        print(f"  {name:28s} {us:7.1f} us per period   {statistics.median(ratios[name]):5.2f} x bare mj_step")
-    flight = statistics.median(seconds["flight, no recording"])
+        line(name, statistics.median(seconds[name]), statistics.median(ratios[name]))
+    flight = statistics.median(seconds["flight, interpreted loop"])
     parts = sum(statistics.median(seconds[name]) for name in
                 ("  controller (fused)", "  plant step_controls", "  reference trajectory"))
-    print(f"  {'  the rest (fly bookkeeping)':28s} {(flight - parts) / n * 1e6:7.1f} us per period")
+    line("  the rest (fly bookkeeping)", flight - parts)
 
 
 if __name__ == "__main__":
