@@ -151,20 +151,13 @@ def test_a_flight_that_diverges_at_once_prints_no_errors_and_no_warnings(capsys,
 
 
 # ------------------------------------------------------------------------------------------ sims.campaign
+# The engine's numeric flags (--runs, --jobs, --duration, ...) are tested on every command below
+# (test_engine_commands_refuse_odd_numbers_alike); here what only sims.campaign has.
 @pytest.mark.parametrize("argv, message", [
-    (["--runs", "0"], "--runs: must be a whole number from 1 to 100000"),
-    (["--runs", "-1"], "--runs: must be a whole number from 1 to 100000"),
-    (["--runs", "1e9"], "--runs: must be a whole number from 1 to 100000"),
     (["--runs", "2.5"], "--runs: not a whole number: '2.5'"),
-    (["--runs", "nan"], "--runs: not a whole number: 'nan'"),
-    (["--jobs", "0"], "--jobs: must be a whole number from 1 to 256"),
     (["--jobs", "1000"], "--jobs: must be a whole number from 1 to 256"),
-    (["--campaign-seed", "-1"], "--campaign-seed: must be a whole number from 0 to"),
     (["--duration", "0"], "--duration: must be > 0 and at most 3600"),
-    (["--duration", "nan"], "--duration: must be finite"),
-    (["--duration", "1e9"], "--duration: must be > 0 and at most 3600"),
     (["--controllers", ","], "--controllers: no controller given"),
-    (["--ray-address", "auto"], "--ray-address needs --backend ray"),
 ])
 def test_campaign_odd_inputs(argv, message, capsys, in_tmp):
     with pytest.raises(SystemExit) as exit_info:

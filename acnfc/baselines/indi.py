@@ -64,6 +64,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from acnfc.baselines.geometric import GeometricGains
 from acnfc.baselines.linear_hover import YawReactionCompensator, yaw_reaction_ratio
@@ -169,13 +170,7 @@ class INDIGains:
     @classmethod
     def pole_placement(cls, control_period: float, *, filter_cutoff_times_period: float = 0.3) -> INDIGains:
         """The geometric controller's pole-placed gains per unit mass and inertia; w_f T = 0.3 by default."""
-        if not (math.isfinite(filter_cutoff_times_period) and 0.0 < filter_cutoff_times_period < math.pi):
-            raise ValueError(f"filter_cutoff_times_period (w_f T) must be in (0, pi), got {filter_cutoff_times_period!r}")
-        # The per-unit coefficients do not depend on the vehicle: any params give the same ratios.
-        unit = QuadrotorParams(mass=1.0, inertia_x=1.0, inertia_y=1.0, inertia_z=1.0)
-        g = GeometricGains.pole_placement(unit, control_period)
-        return cls(position=g.position, velocity=g.velocity, attitude=g.attitude, rate=g.rate,
-                   filter_cutoff=filter_cutoff_times_period / control_period)
+        return cls._per_unit(GeometricGains.pole_placement, control_period, filter_cutoff_times_period)
 
     @classmethod
     def for_delay(cls, control_period: float, *, filter_cutoff_times_period: float = 0.3) -> INDIGains:
@@ -186,10 +181,16 @@ class INDIGains:
         linearisation assumes, so the geometric delay design's margins are the law's margins here; the
         filter's lag (w_f T = 0.3) is outside that model and is what the 2-period flights test.
         """
+        return cls._per_unit(GeometricGains.for_delay, control_period, filter_cutoff_times_period)
+
+    @classmethod
+    def _per_unit(cls, design: Any, control_period: float, filter_cutoff_times_period: float) -> INDIGains:
+        """A ``GeometricGains`` design (``pole_placement``, ``for_delay``) per unit mass and inertia."""
         if not (math.isfinite(filter_cutoff_times_period) and 0.0 < filter_cutoff_times_period < math.pi):
             raise ValueError(f"filter_cutoff_times_period (w_f T) must be in (0, pi), got {filter_cutoff_times_period!r}")
+        # The per-unit coefficients do not depend on the vehicle: any params give the same ratios.
         unit = QuadrotorParams(mass=1.0, inertia_x=1.0, inertia_y=1.0, inertia_z=1.0)
-        g = GeometricGains.for_delay(unit, control_period)
+        g = design(unit, control_period)
         return cls(position=g.position, velocity=g.velocity, attitude=g.attitude, rate=g.rate,
                    filter_cutoff=filter_cutoff_times_period / control_period)
 
