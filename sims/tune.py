@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import sys
 import time
 from dataclasses import asdict
@@ -32,6 +33,12 @@ from sims.tuning.study import (Progress, Sampler, StudyDefinition, export_best, 
 
 __all__ = ["main", "parse_args", "run"]
 
+
+
+def _cpu_seconds() -> float:
+    """User + system CPU seconds of this process and of its children that have ended (the workers)."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m sims.tune", description=__doc__.split("\n\n")[0],
@@ -116,7 +123,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
         shown[0] = min(p.finished, definition.trials)
         bar.set_postfix(best=f"{p.best:.4f} m" if p.best is not None else "-", pruned=p.pruned, refresh=True)
 
-    began = time.perf_counter()
+    began, cpu_began = time.perf_counter(), _cpu_seconds()
     try:
         study = optimize(definition, url, jobs=args.jobs, on_progress=on_progress)
     except KeyboardInterrupt:
@@ -131,6 +138,9 @@ def main(argv: Sequence[str] | None = None) -> dict:
         if bar is not None:
             bar.close()
     optimize_s = time.perf_counter() - began
+    # CPU seconds of this process and its finished workers: the figure that does not depend on what else
+    # the machine runs (wall time does), i.e. the wall time on as many free cores as workers.
+    optimize_cpu_s = _cpu_seconds() - cpu_began
 
     params = export_best(study, definition, url, folder / "critic.toml")
     trials = study.get_trials(deepcopy=False)
@@ -140,7 +150,8 @@ def main(argv: Sequence[str] | None = None) -> dict:
         "study": name, "storage": url, "critic": critic.value, "sampler": definition.sampler.value,
         "preset": preset_name(), "finished_trials": len(finished_trials(study)), "best_trial": study.best_trial.number,
         "best_value_m": study.best_value, "paper_value_m": _paper_value(study),
-        "timing": {"optimize_wall_s": optimize_s, "jobs": args.jobs, "trials_timed": len(walls),
+        "timing": {"optimize_wall_s": optimize_s, "optimize_cpu_s": optimize_cpu_s, "jobs": args.jobs,
+                   "trials_timed": len(walls),
                    "trial_wall_s_sum": sum(walls), "complete_trial_flight_wall_s_sum": sum(flight_walls),
                    "trial_wall_s_mean": sum(walls) / len(walls) if walls else None},
     }
