@@ -21,6 +21,9 @@ white-noise roll moment, applied the way ``sims.flight.fly`` applies them.
   the episode's generator (default ``TrainingTasks``); or give ``trajectory=``: any callable
   ``reference(t)`` giving ``.position``, ``.velocity``, ``.acceleration``, ``.yaw``, ``.yaw_rate``, flown
   from rest at its start;
+* realism effects either fixed (``realism=``, ``roll_disturbance=``) or drawn afresh for every episode
+  (``effects=``, an ``Effects``: domain randomisation over control delay, sensor noise, rotor lag, the
+  rate loop's assumed mass and inertia, Dryden gusts and the roll-moment noise);
 * randomness only from ``reset(seed=...)``'s generator (``self.np_random``).
 
 ``make_vector_env`` builds the vectorised form (Gymnasium's ``SyncVectorEnv``); training uses
@@ -31,7 +34,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Protocol
 
 import gymnasium
@@ -45,10 +48,12 @@ from models.state import State
 from sims.disturbance import WhiteNoiseRollMoment
 from sims.flight import DivergenceLimits
 from sims.plant import PlantDivergedError, PlantOptions, QuadrotorPlant
-from sims.realism import Realism
+from sims.randomisation import Effects, EpisodeEffects
+from sims.realism import ModelMismatch, Realism
 from sims.trajectory import Reference, Spiral
+from sims.wind import LowAltitudeGust, Wind
 
-__all__ = ["ENV_ID", "EVALUATION_TASKS", "FigureEight", "Hover", "MinimumJerkPath", "QuadrotorTrackingEnv",
+__all__ = ["ENV_ID", "EVALUATION_TASKS", "EpisodeEffects", "Effects", "FigureEight", "Hover", "MinimumJerkPath", "QuadrotorTrackingEnv",
            "RewardWeights", "Rotated", "Task", "TrainingTasks", "make_vector_env"]
 
 ENV_ID = "acnfc/QuadrotorTracking-v0"
@@ -219,13 +224,26 @@ class TrainingTasks:
     spiral: float = 0.4
     figure_eight: float = 0.15
     path: float = 0.2
+    # Spirals whose reference starts fast (from catch_up_speed to max_speed), flown from rest: the catch-up
+    # of Eq. 20's spiral (5.1 m/s behind at the start). 0 in the first policy's training; being last among the
+    # weights, a 0 leaves the other kinds' draws as they were.
+    catch_up: float = 0.0
     max_speed: float = 6.0  # m/s, largest reference speed drawn (Eq. 20's spiral: 5.1 m/s)
     max_radius: float = 10.0  # m, largest circle or spiral radius drawn (Eq. 20's: 10 m)
     start_spread: float = 1.0  # scale of the hover recoveries' initial offsets (0: start on the point)
+    catch_up_speed: float = 3.5  # m/s, the catch-up spirals' slowest reference speed
+
+    def __post_init__(self) -> None:
+        weights = (self.hover, self.spiral, self.figure_eight, self.path, self.catch_up)
+        if not all(math.isfinite(w) and w >= 0.0 for w in weights) or sum(weights) <= 0.0:
+            raise ValueError(f"TrainingTasks' weights must be >= 0 and not all 0, got {weights!r}")
+        if self.catch_up and not 0.0 < self.catch_up_speed <= self.max_speed:
+            raise ValueError(f"catch_up_speed must be in (0, max_speed = {self.max_speed}] m/s, got "
+                             f"{self.catch_up_speed!r}")
 
     def __call__(self, rng: np.random.Generator) -> Task:
-        weights = np.array([self.hover, self.spiral, self.figure_eight, self.path], dtype=float)
-        kind = int(rng.choice(4, p=weights / weights.sum()))
+        weights = np.array([self.hover, self.spiral, self.figure_eight, self.path, self.catch_up], dtype=float)
+        kind = int(rng.choice(5, p=weights / weights.sum()))
         heading = float(rng.uniform(-math.pi, math.pi))
         if kind == 0:
             point = tuple(float(v) for v in rng.uniform(-3.0, 3.0, 3))
@@ -251,6 +269,15 @@ class TrainingTasks:
             climb = float(rng.uniform(-0.5, 0.5)) if rng.random() < 0.5 else 0.0
             trajectory = Rotated(FigureEight(ax, ay, rate, climb), heading)
             return Task(trajectory, _at_rest(trajectory), "figure-eight")
+        if kind == 4:
+            speed = float(rng.uniform(self.catch_up_speed, self.max_speed))
+            climb = float(rng.uniform(-1.0, 1.2)) if rng.random() < 0.7 else 0.0
+            climb = max(-0.5 * speed, min(climb, 0.5 * speed))
+            radius = float(rng.uniform(min(4.0, self.max_radius), self.max_radius))
+            rate = math.sqrt(speed * speed - climb * climb) / radius
+            rate *= 1.0 if rng.random() < 0.5 else -1.0
+            trajectory = Rotated(Spiral(radius=radius, angular_rate=rate, climb_rate=climb), heading)
+            return Task(trajectory, _at_rest(trajectory), "catch-up")
         legs = int(rng.integers(1, 5))
         points = [(0.0, 0.0, 0.0)]
         for _ in range(legs):
@@ -271,6 +298,9 @@ class QuadrotorTrackingEnv(gymnasium.Env):
       realism: sensor noise, control delay and wind (``sims.realism.Realism``; all off by default). The
         controller-side model mismatch is not applied: the rate loop assumes ``params``.
       roll_disturbance: the paper's white-noise roll moment m_x, or None.
+      effects: instead of fixed ``realism`` and ``roll_disturbance``, the effects drawn for every episode
+        (``Effects``; the drawn values are in ``reset``'s info under ``"effects"``). Its mass and inertia
+        errors are applied as a flown controller's are: the rate loop assumes them.
       params: the vehicle (Table 1 by default).
       limits: the divergence check.
       reward: the reward's weights.
@@ -289,6 +319,7 @@ class QuadrotorTrackingEnv(gymnasium.Env):
         plant_options: PlantOptions = PlantOptions(),
         realism: Realism = Realism(),
         roll_disturbance: WhiteNoiseRollMoment | None = None,
+        effects: Effects = Effects(),
         params: QuadrotorParams | None = None,
         limits: DivergenceLimits = DivergenceLimits(),
         reward: RewardWeights = RewardWeights(),
@@ -303,6 +334,9 @@ class QuadrotorTrackingEnv(gymnasium.Env):
         self.params = params if params is not None else QuadrotorParams()
         self.plant = QuadrotorPlant(params=self.params, options=plant_options)
         self.period = self.plant.control_period
+        # One plant per rotor time constant the effects draw (ROTOR_LAG_STEP apart), built when first drawn.
+        self._plants = {plant_options.rotor_time_constant: self.plant}
+        self._plant_options = plant_options
         if not (math.isfinite(duration) and duration >= self.period):
             raise ValueError(f"duration must be at least one control period ({self.period} s), got {duration!r}")
         self.n_steps = int(round(duration / self.period))
@@ -311,6 +345,16 @@ class QuadrotorTrackingEnv(gymnasium.Env):
                              "(give the controller other params instead)")
         if not realism.wind.calm and not plant_options.drag:
             raise ValueError("wind acts through Eq. 4 drag; it needs PlantOptions(drag=True)")
+        if effects.active:
+            if realism.active or roll_disturbance is not None:
+                raise ValueError("give either fixed effects (realism, roll_disturbance) or effects drawn per "
+                                 "episode (effects), not both")
+            if effects.max_rotor_time_constant and plant_options.rotor_time_constant is not None:
+                raise ValueError("effects draw the rotor time constant: leave PlantOptions.rotor_time_constant None")
+            if effects.max_gust_w20 and not plant_options.drag:
+                raise ValueError("gusts act through Eq. 4 drag; they need PlantOptions(drag=True)")
+        self.effects = effects
+        self.episode_effects = EpisodeEffects()
         if trajectory is not None:
             if task is not None:
                 raise ValueError("give either task or trajectory, not both")
@@ -337,20 +381,29 @@ class QuadrotorTrackingEnv(gymnasium.Env):
         rng = self.np_random
         self.task = self._sample(rng)
         n = self.n_steps
-        self._torques = (self.roll_disturbance.samples(n, rng).tolist() if self.roll_disturbance is not None
-                         else None)
-        noise = self.realism.sensor_noise
+        roll, noise, wind, delay = self.roll_disturbance, self.realism.sensor_noise, self.realism.wind, \
+            self.realism.control_delay
+        info: dict[str, Any] = {"task": self.task.name}
+        if self.effects.active:
+            drawn = self.episode_effects = self.effects.draw(rng, self.plant.timestep)
+            roll = WhiteNoiseRollMoment(std=drawn.roll_moment_std) if drawn.roll_moment_std else None
+            noise, delay = drawn.sensor_noise, drawn.control_delay
+            wind = Wind(gust=LowAltitudeGust(w20=drawn.gust_w20)) if drawn.gust_w20 else Wind()
+            self.plant = self._plant_for(drawn.rotor_time_constant)
+            assumed = ModelMismatch.assumed(self.params, drawn.mass_error, drawn.inertia_error)
+            self.rate_loop = RateLoop(assumed, control_period=self.period, scale=self.scale)
+            info["effects"] = drawn.describe()
+        self._torques = roll.samples(n, rng).tolist() if roll is not None else None
         self._noise = noise.samples(n + 1, rng) if noise.active else None
-        wind = self.realism.wind
         self._wind = wind.samples(n, self.period, rng).tolist() if not wind.calm else None
-        self._in_transit = deque([(self.params.hover_thrust, 0.0, 0.0, 0.0)] * self.realism.control_delay)
+        self._in_transit = deque([(self.params.hover_thrust, 0.0, 0.0, 0.0)] * delay)
         self.plant.reset(self.task.start)
         self.rate_loop.reset()
         self._previous_action = np.zeros(ACTION_SIZE)
         self._k = 0
         self._reference = self.task.trajectory(0.0)
         self._measured = self._measure(self.plant.state, 0)
-        return self._observation(), {"task": self.task.name}
+        return self._observation(), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """One control period: the action through the rate loop to the plant, then reward and checks."""
@@ -383,6 +436,13 @@ class QuadrotorTrackingEnv(gymnasium.Env):
         return self._observation(), reward, False, self._k >= self.n_steps, info
 
     # ------------------------------------------------------------------------------------- internals
+    def _plant_for(self, rotor_time_constant: float | None) -> QuadrotorPlant:
+        plant = self._plants.get(rotor_time_constant)
+        if plant is None:
+            options = replace(self._plant_options, rotor_time_constant=rotor_time_constant)
+            plant = self._plants[rotor_time_constant] = QuadrotorPlant(params=self.params, options=options)
+        return plant
+
     def _measure(self, state: State, k: int) -> State:
         if self._noise is None:
             return state

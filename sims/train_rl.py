@@ -33,9 +33,17 @@ from pathlib import Path
 import numpy as np
 
 from acnfc.baselines.rl import ActionScale, MlpPolicy, RLController
-from sims.cli import ArgumentParser, positive_float, positive_int, run_main
+from sims.cli import ArgumentParser, float_in, non_negative_float, non_negative_int, positive_float, positive_int, run_main
+from sims.randomisation import Effects
+from sims.options import ConfigError, add_arguments, option, overrides_from_args, schema, unflatten
 
-__all__ = ["PPOSettings", "build_parser", "evaluate_policy", "export_policy", "main", "train"]
+__all__ = ["PPOSettings", "VALIDATION_SEED", "TrainingOptions", "build_parser", "evaluate_policy", "export_policy",
+           "main", "train", "validate_policy"]
+
+#: Seed of the validation flights that pick ``best_policy.npz`` under effects (``validate_policy``): flight i
+#: draws from ``numpy.random.default_rng((VALIDATION_SEED, i))``. The benchmark's seeds derive from its campaign
+#: seed (0 for the committed docs/benchmark) through ``sims.montecarlo.runs``, never from this one.
+VALIDATION_SEED = 20_240_901
 
 
 @dataclass(frozen=True)
@@ -114,13 +122,83 @@ def evaluate_policy(policy: MlpPolicy) -> dict:
     return {"tasks": rows, "score": score / len(EVALUATION_TASKS)}
 
 
+def validate_policy(policy: MlpPolicy, effects, *, flights: int = 16, seed: int = VALIDATION_SEED,
+                    duration: float = 15.0) -> dict:
+    """Flies Eq. 20's spiral from rest ``flights`` times, each under effects drawn from ``effects`` (its
+    ``nominal`` share ignored: every flight gets effects); how many diverged and their 3-D RMSEs.
+
+    The benchmark's spiral flight (15 s, at rest 5.1 m/s behind) under ``sims.gym.Effects`` draws, flown as
+    ``sims.run.run_flight`` flies a benchmark cell: the rate loop assumes the drawn mass and inertia, the plant
+    has the drawn rotor lag, ``sims.flight.fly`` adds the noise, delay, gusts and roll moment. Flight i draws
+    from ``default_rng((seed, i))``: held apart from the benchmark's own seeds. The score is the mean over
+    flights of the RMSE in m, a diverged flight counting 10 m.
+    """
+    from models.params import QuadrotorParams
+    from sims.disturbance import WhiteNoiseRollMoment
+    from sims.flight import FlightInputs, fly
+    from sims.plant import PlantOptions, QuadrotorPlant
+    from sims.realism import ModelMismatch
+    from sims.result import Outcome
+    from sims.trajectory import Spiral
+    from sims.wind import LowAltitudeGust, Wind
+
+    params = QuadrotorParams()
+    effects = dataclasses.replace(effects, nominal=0.0)
+    plants: dict = {}
+    rmses, diverged, score = [], 0, 0.0
+    for i in range(flights):
+        rng = np.random.default_rng((seed, i))
+        timestep = 0.01  # the plant's (models/quadrotor.xml); checked against the plant below
+        drawn = effects.draw(rng, timestep)
+        tau = drawn.rotor_time_constant
+        plant = plants.get(tau)
+        if plant is None:
+            plant = plants[tau] = QuadrotorPlant(params=params, options=PlantOptions(rotor_time_constant=tau))
+            assert plant.timestep == timestep
+        n = int(round(duration / plant.control_period))
+        torques = (WhiteNoiseRollMoment(std=drawn.roll_moment_std).samples(n, rng) if drawn.roll_moment_std
+                   else None)
+        noise = drawn.sensor_noise.samples(n, rng) if drawn.sensor_noise.active else None
+        wind = (Wind(gust=LowAltitudeGust(w20=drawn.gust_w20)).samples(n, plant.control_period, rng)
+                if drawn.gust_w20 else None)
+        assumed = ModelMismatch.assumed(params, drawn.mass_error, drawn.inertia_error)
+        controller = RLController(assumed, control_period=plant.control_period, policy=policy)
+        inputs = FlightInputs(disturbance_torque=torques, measurement_noise=noise,
+                              control_delay=drawn.control_delay, wind_velocity=wind)
+        result = fly(plant, controller, Spiral(), duration=n * plant.control_period, inputs=inputs)
+        error = result.position_error
+        value = float(np.sqrt(np.mean(np.sum(error * error, axis=1)))) if result.n_periods else math.inf
+        completed = result.outcome is Outcome.COMPLETED
+        diverged += not completed
+        rmses.append(value if completed else None)
+        score += value if completed else 10.0
+    return {"flights": flights, "seed": seed, "diverged": diverged, "rmse_m": rmses, "score": score / flights}
+
+
+@dataclass(frozen=True)
+class TrainingOptions:
+    """The training settings declared once, with units, defaults and help: their flags on ``sims.train_rl``
+    (``--effects benchmark``, ``--effects.max-control-delay 1``) and their record in the provenance."""
+
+    effects: Effects = option(default_factory=Effects, help=(
+        "the realism effects drawn for every training episode (domain randomisation); a preset: none (the "
+        "nominal plant) or benchmark (spans the benchmark's cells)"),
+        presets={"none": Effects, "benchmark": Effects.benchmark})
+
+
 def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettings(), resume: bool = False,
           eval_every: int = 200_000, checkpoint_every: int = 200_000, progress: bool = True,
-          command: str = "", figure: bool = True, tasks=None, reward=None) -> MlpPolicy:
+          command: str = "", figure: bool = True, tasks=None, reward=None, effects: Effects = Effects(),
+          limits=None, validation_flights: int = 16) -> MlpPolicy:
     """Trains (or resumes) PPO until ``steps`` environment steps in all; returns the exported numpy policy.
 
     ``tasks``: the training distribution (default ``sims.gym.TrainingTasks()``) and ``reward`` the reward's
     weights (default ``sims.gym.RewardWeights()``); a resumed run may change both (a curriculum).
+    ``effects``: the realism effects drawn per episode (``sims.gym.Effects``; default none, the nominal plant).
+    ``limits``: the training episodes' divergence check (default the flight loop's ``DivergenceLimits()``); a
+    smaller tilt than the flights' 80 degrees keeps a margin. With effects, each evaluation also runs
+    ``validate_policy`` (``validation_flights`` flights) and ``best_policy.npz`` is the lowest mean of the two
+    scores.
     """
     import torch
     from stable_baselines3 import PPO
@@ -139,6 +217,10 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
     reward = reward if reward is not None else quad_gym.RewardWeights()
     env_kwargs = {"task": tasks, "reward": reward, "duration": settings.episode_duration, "scale": scale,
                   "render_mode": None}
+    if effects.active:
+        env_kwargs["effects"] = effects
+    if limits is not None:
+        env_kwargs["limits"] = limits
     venv = make_vec_env(quad_gym.ENV_ID, n_envs=settings.n_envs, seed=seed, env_kwargs=env_kwargs)
     latest = checkpoints / "latest.zip"
     if resume and latest.exists():
@@ -184,7 +266,9 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
                 "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "library": f"stable-baselines3 {stable_baselines3.__version__}, torch {torch.__version__}",
                 "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.__dict__.items()},
-                "tasks": dataclasses.asdict(tasks), "reward": dataclasses.asdict(reward)}
+                "tasks": dataclasses.asdict(tasks), "reward": dataclasses.asdict(reward),
+                "effects": dataclasses.asdict(effects),
+                "limits": dataclasses.asdict(limits) if limits is not None else None}
 
     class Hooks(BaseCallback):
         def __init__(self) -> None:
@@ -227,6 +311,10 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
         def evaluate(self, n: int) -> None:
             policy = export_policy(self.model, venv, scale=scale, provenance=provenance())
             result = evaluate_policy(policy)
+            if effects.active and validation_flights:
+                result["nominal_score"] = result["score"]
+                result["validation"] = validate_policy(policy, effects, flights=validation_flights)
+                result["score"] = 0.5 * (result["score"] + result["validation"]["score"])
             result |= {"steps": n, "wall_s": time.perf_counter() - started, "cpu_s": cpu_seconds()}
             with open(out / "evaluations.jsonl", "a") as f:
                 f.write(json.dumps(result) + "\n")
@@ -235,8 +323,10 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
                 policy.save(out / "best_policy.npz")
                 (out / "best.json").write_text(json.dumps(result))
             if self.bar is not None:
+                extra = (f", validation {result['validation']['diverged']}/{result['validation']['flights']} "
+                         f"diverged" if "validation" in result else "")
                 self.bar.write(f"{n} steps: score {result['score']:.3f} m, spiral "
-                               f"{result['tasks']['spiral Eq. 20']['rmse_m']:.3f} m")
+                               f"{result['tasks']['spiral Eq. 20']['rmse_m']:.3f} m{extra}")
 
         def _on_training_end(self) -> None:
             if self.bar is not None:
@@ -324,6 +414,19 @@ def build_parser() -> ArgumentParser:
                         help="largest circle/spiral radius of the training tasks, m (default TrainingTasks': 10)")
     parser.add_argument("--tilt-penalty", type=positive_float, default=None,
                         help="reward penalty per rad of tilt beyond 50 degrees (default RewardWeights': 0, off)")
+    parser.add_argument("--catch-up", type=non_negative_float, default=None,
+                        help="weight of the catch-up spirals (reference 3.5-6 m/s, vehicle at rest) among the "
+                             "training tasks, beside hover 0.25, spiral 0.4, figure-eight 0.15, path 0.2 "
+                             "(default TrainingTasks': 0)")
+    parser.add_argument("--max-tilt", type=float_in(1.0, 90.0, "a roll or pitch limit in degrees"), default=None,
+                        help="training episodes end as crashed beyond this roll or pitch, in degrees (a margin "
+                             "below the flights' limit; default the flight loop's 80)")
+    parser.add_argument("--validation-flights", type=non_negative_int, default=16,
+                        help="with effects: Eq. 20 spirals under drawn effects flown at every evaluation "
+                             "(validate_policy; seeds apart from the benchmark's); 0: none (default 16)")
+    dests = add_arguments(parser, schema(TrainingOptions),
+                          group_titles={"effects": "domain randomisation (sims.randomisation.Effects)"})
+    parser.set_defaults(training_option_dests=dests)
     parser.add_argument("--export", type=Path, default=None, help="also write the final numpy policy here")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
@@ -337,21 +440,33 @@ def main(argv: list[str] | None = None) -> int:
         import stable_baselines3  # noqa: F401
     except ModuleNotFoundError:
         parser.error("training needs Stable-Baselines3: pip install -e .[rl]")
+    try:
+        options = unflatten(overrides_from_args(args, args.training_option_dests), TrainingOptions)
+    except ConfigError as error:
+        parser.error(str(error))
     settings = PPOSettings(n_envs=args.n_envs)
+    from sims.flight import DivergenceLimits
     from sims.gym import RewardWeights, TrainingTasks
 
     defaults = TrainingTasks()
     tasks = TrainingTasks(max_speed=args.max_speed if args.max_speed is not None else defaults.max_speed,
-                          max_radius=args.max_radius if args.max_radius is not None else defaults.max_radius)
+                          max_radius=args.max_radius if args.max_radius is not None else defaults.max_radius,
+                          catch_up=args.catch_up if args.catch_up is not None else defaults.catch_up)
+    limits = DivergenceLimits(max_tilt=math.radians(args.max_tilt)) if args.max_tilt is not None else None
     command = "python -m sims.train_rl " + " ".join(sys.argv[1:] if argv is None else argv)
     policy = train(args.out, steps=args.steps, seed=args.seed, settings=settings, resume=args.resume,
                    eval_every=args.eval_every, checkpoint_every=args.checkpoint_every,
                    progress=not args.no_progress and sys.stderr.isatty(), command=command, tasks=tasks,
-                   reward=RewardWeights(tilt=args.tilt_penalty) if args.tilt_penalty is not None else None)
+                   reward=RewardWeights(tilt=args.tilt_penalty) if args.tilt_penalty is not None else None,
+                   effects=options.effects, limits=limits, validation_flights=args.validation_flights)
     result = evaluate_policy(policy)
     for name, row in result["tasks"].items():
         print(f"{name:24s} {'completed' if row['completed'] else 'DIVERGED ':9s} RMSE {row['rmse_m']:.4f} m")
     print(f"score {result['score']:.4f} m; policy in {args.out / 'policy.npz'}")
+    if options.effects.active and args.validation_flights:
+        check = validate_policy(policy, options.effects, flights=args.validation_flights)
+        print(f"validation (Eq. 20 spiral under drawn effects): {check['diverged']} of {check['flights']} diverged, "
+              f"score {check['score']:.4f} m")
     if args.export is not None:
         shutil.copyfile(args.out / "policy.npz", args.export)
         print(f"exported to {args.export}")
