@@ -30,7 +30,12 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
+# One BLAS thread, like torch's one thread below: the machine is shared. Effective when this module is the
+# first to load numpy (python -m sims.train_rl). Measured: with gusts drawn per episode (sims.wind's
+# (n, 2) @ (2, 2) products) an idle OpenBLAS worker spinning beside the main thread added 45 % CPU time.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 from acnfc.baselines.rl import ActionScale, MlpPolicy, RLController
 from sims.cli import ArgumentParser, float_in, non_negative_float, non_negative_int, positive_float, positive_int, run_main

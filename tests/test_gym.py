@@ -16,8 +16,8 @@ from models.params import QuadrotorParams
 from models.state import State
 from sims.disturbance import WhiteNoiseRollMoment
 from sims.flight import DivergenceLimits
-from sims.gym import (ENV_ID, EVALUATION_TASKS, FigureEight, Hover, MinimumJerkPath, QuadrotorTrackingEnv,
-                      RewardWeights, Rotated, Task, TrainingTasks, make_vector_env)
+from sims.gym import (ENV_ID, EVALUATION_TASKS, Effects, EpisodeEffects, FigureEight, Hover, MinimumJerkPath,
+                      QuadrotorTrackingEnv, RewardWeights, Rotated, Task, TrainingTasks, make_vector_env)
 from sims.plant import PlantOptions, QuadrotorPlant
 from sims.realism import Realism, SensorNoise
 from sims.trajectory import Reference, Spiral
@@ -213,6 +213,8 @@ def test_training_tasks_start_at_rest_on_their_reference_except_hover_recoveries
     rng = np.random.default_rng(0)
     tasks = [TrainingTasks()(rng) for _ in range(200)]
     assert {task.name for task in tasks} == {"hover", "spiral", "figure-eight", "path"}
+    with_catch_up = TrainingTasks(catch_up=0.5)
+    tasks += [with_catch_up(rng) for _ in range(100)]
     for task in tasks:
         if task.name != "hover":
             np.testing.assert_array_equal(task.start.position, task.trajectory(0.0).position)
@@ -220,3 +222,82 @@ def test_training_tasks_start_at_rest_on_their_reference_except_hover_recoveries
         speed = np.linalg.norm([task.trajectory(t).velocity for t in np.linspace(0, 10, 41)], axis=1).max()
         assert speed <= TrainingTasks().max_speed + 1e-9
     assert [name for name, _, _ in EVALUATION_TASKS][4] == "spiral Eq. 20"
+
+
+def test_catch_up_spirals_start_fast_from_rest_and_a_zero_weight_leaves_the_other_draws_alone():
+    rng = np.random.default_rng(1)
+    sampler = TrainingTasks(hover=0.0, spiral=0.0, figure_eight=0.0, path=0.0, catch_up=1.0)
+    for _ in range(50):
+        task = sampler(rng)
+        assert task.name == "catch-up"
+        np.testing.assert_array_equal(task.start.velocity, 0.0)
+        speed = np.linalg.norm(task.trajectory(0.0).velocity)
+        # Eq. 20's spiral (5.1 m/s) is inside the drawn range; the radius stays within max_radius.
+        assert sampler.catch_up_speed - 1e-9 <= speed <= sampler.max_speed + 1e-9
+    # catch_up is the last weight: at 0 (the default) every other kind is drawn exactly as before it existed.
+    first = [TrainingTasks()(np.random.default_rng(s)).start for s in range(30)]
+    again = [TrainingTasks(catch_up=0.0)(np.random.default_rng(s)).start for s in range(30)]
+    assert first == again
+    with pytest.raises(ValueError, match="weights"):
+        TrainingTasks(hover=0.0, spiral=0.0, figure_eight=0.0, path=0.0)
+
+
+# ---------------------------------------------------------------------------------- domain randomisation
+def test_effects_draw_within_their_ranges_with_a_nominal_share():
+    effects = Effects.benchmark()
+    rng = np.random.default_rng(0)
+    drawn = [effects.draw(rng, 0.01) for _ in range(400)]
+    nominal = sum(d == EpisodeEffects() for d in drawn)
+    assert 40 < nominal < 130  # a binomial(400, 0.2) share: mean 80, sd 8
+    assert {d.control_delay for d in drawn} == {0, 1, 2}
+    taus = {d.rotor_time_constant for d in drawn}
+    assert taus == {None, 0.01, 0.015, 0.02, 0.025, 0.03}  # the 5 ms grid; below the 10 ms timestep: none
+    for d in drawn:
+        assert abs(d.mass_error) <= 0.3 and abs(d.inertia_error) <= 0.3
+        assert 0.0 <= d.gust_w20 <= 15.0 and 0.0 <= d.roll_moment_std <= 2.2e-3
+        n = d.sensor_noise
+        assert n.position_std <= 0.01 and n.velocity_std <= 0.02 and n.attitude_std <= 0.005 and n.rate_std <= 0.05
+    assert min(d.mass_error for d in drawn) < -0.25 and max(d.mass_error for d in drawn) > 0.25
+    assert not Effects().active and Effects.benchmark().active and not Effects(nominal=1.0, max_gust_w20=5.0).active
+    with pytest.raises(ValueError, match="max_mass_error"):
+        Effects(max_mass_error=1.0)
+    with pytest.raises(ValueError, match="max_control_delay"):
+        Effects(max_control_delay=-1)
+
+
+def test_episodes_under_drawn_effects_are_bit_identical_for_a_seed_and_differ_between_seeds():
+    env = QuadrotorTrackingEnv(effects=Effects.benchmark(), duration=1.0)
+    actions = np.random.default_rng(0).uniform(-0.2, 0.2, (100, 4)).astype(np.float32)
+    first, r1 = _rollout(env, 11, actions)
+    drawn = env.episode_effects
+    again, r2 = _rollout(env, 11, actions)
+    np.testing.assert_array_equal(first, again)
+    np.testing.assert_array_equal(r1, r2)
+    assert env.episode_effects == drawn
+    _, info = env.reset(seed=12)
+    assert info["effects"] != drawn.describe() and set(info["effects"]) == set(drawn.describe())
+
+
+def test_drawn_effects_reach_the_plant_and_the_rate_loop_as_a_flown_controller_gets_them():
+    """The mismatch is the rate loop's assumed mass and inertia (sims.run.run_flight builds the rl controller
+    with ModelMismatch.assumed); the rotor lag is the plant's; the delay is the queue of commands in transit."""
+    effects = Effects(max_control_delay=2, max_rotor_time_constant=0.03, max_mass_error=0.3, max_inertia_error=0.3)
+    env = QuadrotorTrackingEnv(trajectory=Hover(), effects=effects, duration=1.0)
+    for seed in range(12):
+        env.reset(seed=seed)
+        d = env.episode_effects
+        assert env.plant.options.rotor_time_constant == d.rotor_time_constant
+        assert env.rate_loop.params.mass == pytest.approx(PARAMS.mass * (1.0 + d.mass_error), rel=1e-15)
+        assert env.rate_loop.params.inertia_x == pytest.approx(PARAMS.inertia_x * (1.0 + d.inertia_error), rel=1e-15)
+        assert len(env._in_transit) == d.control_delay
+    # One plant per drawn rotor time constant, kept between episodes.
+    assert len(env._plants) <= 6
+
+
+def test_effects_refuse_fixed_effects_beside_them():
+    with pytest.raises(ValueError, match="either fixed effects"):
+        QuadrotorTrackingEnv(effects=Effects.benchmark(), roll_disturbance=WhiteNoiseRollMoment())
+    with pytest.raises(ValueError, match="either fixed effects"):
+        QuadrotorTrackingEnv(effects=Effects.benchmark(), realism=Realism(control_delay=1))
+    with pytest.raises(ValueError, match="rotor time constant"):
+        QuadrotorTrackingEnv(effects=Effects.benchmark(), plant_options=PlantOptions(rotor_time_constant=0.02))

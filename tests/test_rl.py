@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 import math
@@ -19,7 +20,8 @@ from sims.plant import QuadrotorPlant
 from sims.result import Outcome
 from sims.trajectory import Spiral
 
-from sims.train_rl import PPOSettings, evaluate_policy, main, train
+from sims.randomisation import Effects
+from sims.train_rl import PPOSettings, TrainingOptions, build_parser, evaluate_policy, main, train, validate_policy
 
 #: Training needs the rl extra; flying the shipped policy (the tests at the end) needs only numpy.
 needs_sb3 = pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
@@ -28,13 +30,17 @@ needs_sb3 = pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is 
 #: A PPO run of a few thousand steps: 2 environments x 1024 steps per rollout, two rollouts.
 SHORT = PPOSettings(n_envs=2, n_steps=1024, batch_size=512, n_epochs=2, episode_duration=2.0)
 SHORT_STEPS = 4096
+#: The short run trains under drawn effects (domain randomisation) and evaluates once, validation flights
+#: included; without rotor lag, whose extra plants (0.3 s each to build) tests/test_gym.py covers.
+SHORT_EFFECTS = dataclasses.replace(Effects.benchmark(), max_rotor_time_constant=0.0)
+SHORT_OPTIONS = dict(settings=SHORT, eval_every=SHORT_STEPS, checkpoint_every=10**9, progress=False, command="test",
+                     effects=SHORT_EFFECTS, validation_flights=1)
 
 
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("rl")
-    policy = train(out, steps=SHORT_STEPS, seed=3, settings=SHORT, eval_every=10**9, checkpoint_every=10**9,
-                   progress=False, command="test", figure=True)
+    policy = train(out, steps=SHORT_STEPS, seed=3, figure=True, **SHORT_OPTIONS)
     return out, policy
 
 
@@ -77,6 +83,9 @@ def test_short_training_run_writes_everything_with_provenance(short_run):
     provenance = loaded.provenance
     assert provenance["seed"] == 3 and provenance["steps"] == SHORT_STEPS and provenance["command"] == "test"
     assert provenance["control_period"] == 0.01 and provenance["code_version"]
+    assert provenance["effects"] == dataclasses.asdict(SHORT_EFFECTS)
+    evaluation = json.loads((out / "evaluations.jsonl").read_text().splitlines()[0])
+    assert evaluation["validation"]["flights"] == 1 and "nominal_score" in evaluation
     # The observation statistics were learned: not VecNormalize's initial (0, 1).
     assert np.all(policy.obs_var != 1.0) and np.any(policy.obs_mean != 0.0)
 
@@ -84,12 +93,10 @@ def test_short_training_run_writes_everything_with_provenance(short_run):
 @needs_sb3
 def test_same_seed_trains_the_same_policy_and_resume_continues(short_run, tmp_path):
     out, policy = short_run
-    again = train(tmp_path, steps=SHORT_STEPS, seed=3, settings=SHORT, eval_every=10**9, checkpoint_every=10**9,
-                  progress=False, command="test", figure=False)
+    again = train(tmp_path, steps=SHORT_STEPS, seed=3, figure=False, **SHORT_OPTIONS)
     for mine, theirs in zip(again.weights, policy.weights):
         np.testing.assert_array_equal(mine, theirs)
-    resumed = train(tmp_path, steps=2 * SHORT_STEPS, seed=3, settings=SHORT, resume=True, eval_every=10**9,
-                    checkpoint_every=10**9, progress=False, command="test", figure=False)
+    resumed = train(tmp_path, steps=2 * SHORT_STEPS, seed=3, resume=True, figure=False, **SHORT_OPTIONS)
     assert resumed.provenance["steps"] == 2 * SHORT_STEPS
     assert [run["from_steps"] for run in resumed.provenance["runs"]] == [0, SHORT_STEPS]
     assert not np.array_equal(resumed.weights[0], policy.weights[0])
@@ -97,10 +104,30 @@ def test_same_seed_trains_the_same_policy_and_resume_continues(short_run, tmp_pa
 
 @needs_sb3
 def test_cli_refuses_bad_arguments(capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["--steps", "0"])
-    assert info.value.code == 2
-    assert "error" in capsys.readouterr().err
+    for argv in (["--steps", "0"], ["--effects", "strong"], ["--effects.max-mass-error", "1.5"]):
+        with pytest.raises(SystemExit) as info:
+            main(argv)
+        assert info.value.code == 2
+        assert "error" in capsys.readouterr().err
+
+
+def test_effects_flags_come_from_the_declared_options():
+    from sims.options import overrides_from_args, unflatten
+
+    args = build_parser().parse_args(["--effects", "benchmark", "--effects.max-control-delay", "1"])
+    options = unflatten(overrides_from_args(args, args.training_option_dests), TrainingOptions)
+    assert options.effects == dataclasses.replace(Effects.benchmark(), max_control_delay=1)
+    args = build_parser().parse_args([])
+    assert unflatten(overrides_from_args(args, args.training_option_dests), TrainingOptions).effects == Effects()
+
+
+def test_validation_flies_the_spiral_under_drawn_effects_reproducibly():
+    policy = MlpPolicy.load()
+    effects = Effects(max_control_delay=1, max_position_noise=0.01, max_gust_w20=7.7, max_roll_moment_std=1.1e-3)
+    first = validate_policy(policy, effects, flights=2, duration=2.0)
+    assert first == validate_policy(policy, effects, flights=2, duration=2.0)
+    assert first["flights"] == 2 and len(first["rmse_m"]) == 2 and math.isfinite(first["score"])
+    assert first != validate_policy(policy, effects, flights=2, duration=2.0, seed=1)
 
 
 # ------------------------------------------------------------------------------------ shipped policy
