@@ -1,8 +1,14 @@
 """Train the RL tracking policy (PPO, Stable-Baselines3) on ``sims.gym`` and export it for numpy inference.
 
-    python -m sims.train_rl --steps 3000000 --seed 0 --out runs/rl
+    python -m sims.train_rl --steps 3000000 --seed 0 --out runs/rl   # nominal plant (the first policy's recipe)
     python -m sims.train_rl --out runs/rl --resume          # continue from the last checkpoint
-    python -m sims.train_rl --out runs/rl --steps 4000000 --resume --export acnfc/baselines/rl_policy.npz
+    python -m sims.train_rl --out runs/rl --steps 5000000 --seed 0 --effects benchmark --catch-up 0.15 \
+        --tilt-penalty 2 --max-tilt 70                      # the shipped policy's recipe (docs/rl.md)
+
+``--effects`` draws realism effects for every training episode (``sims.randomisation.Effects``; the
+``benchmark`` preset spans the benchmark's cells); with effects, every evaluation also flies validation
+spirals under drawn effects (``validate_policy``, seeds apart from the benchmark's) and ``best_policy.npz``
+is chosen on both.
 
 Writes into ``--out``: ``checkpoints/`` (the PPO model and the observation statistics every
 ``--checkpoint-every`` steps, and ``latest``), ``evaluations.jsonl`` (every ``--eval-every`` steps: each

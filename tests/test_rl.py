@@ -174,3 +174,25 @@ def test_evaluate_policy_scores_every_task():
     assert all(row["completed"] for row in result["tasks"].values())
     assert math.isfinite(result["score"])
     json.dumps(result)
+
+
+@pytest.mark.parametrize("cell", ["nominal", "delay-2", "lag-30ms", "mismatch+30", "mismatch-30", "all"])
+def test_shipped_policy_catches_up_on_the_benchmark_spiral_with_a_tilt_margin(cell):
+    """The benchmark's spiral (15 s, from rest 5.1 m/s behind, Table 9's roll moment) in its harshest cells.
+
+    The first policy tilted to 78 degrees in this catch-up and diverged at 80 on some seeds (19 of 30 with
+    mismatch+30). The shipped one trained under drawn effects with a 70 degree training limit; over the 30
+    judged seeds of these cells it reached at most 65.4 degrees (lag-30ms; docs/rl.md). 72 degrees leaves
+    room for other seeds and still fails a policy that flies as close to the limit as the first one did.
+    """
+    from sims.config import FlightConfig
+    from sims.montecarlo.benchmark import BENCH_TRAJECTORIES, CELLS
+    from sims.montecarlo.scenarios import ScenarioSpec
+    from sims.options import unflatten
+    from sims.run import run_flight
+
+    flat = {**BENCH_TRAJECTORIES["spiral"].settings, **CELLS[cell].settings, "controller": "rl",
+            "duration": BENCH_TRAJECTORIES["spiral"].duration, "seed": 5}
+    result = run_flight(unflatten(flat, FlightConfig, base=ScenarioSpec().flight))
+    assert result.outcome is Outcome.COMPLETED
+    assert np.degrees(np.abs(result.state[:, 6:8]).max()) < 72.0
