@@ -534,8 +534,9 @@ CONTROLLER_NOTES: dict[str, tuple[str, str]] = {
              "the geometric poles per unit mass and inertia, accelerations differenced and filtered at 30 rad/s "
              "(docs/baselines.md); not designed for delay; not tuned on a trajectory"),
     "rl": ("through its observation (reference velocity and acceleration in the body frame)",
-           "PPO, 4 M steps on hovers, circles, spirals, figure-eights and legs, nominal plant only "
-           "(docs/rl.md); trained, not tuned on these trajectories"),
+           "PPO, 4.5 M steps on hovers, circles, spirals (catch-ups from rest included), figure-eights and legs "
+           "under realism effects drawn per episode, in ranges that span these cells (docs/rl.md); checkpoint "
+           "chosen on validation flights, never on these seeds"),
 }
 _ACNFC_TUNING = {
     "reproduction": "the paper's Tables 2-7; open choices chosen to match Tables 8-10 on the spiral "
