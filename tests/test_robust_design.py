@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from acnfc.baselines import make_baseline
 from acnfc.baselines.geometric import GeometricController, GeometricGains
 from acnfc.baselines.indi import INDIController, INDIGains
 from acnfc.baselines.l1 import L1AdaptiveGeometric
@@ -141,6 +142,7 @@ def _controllers():
     yield "mpc", LinearMPC
     yield "l1", L1AdaptiveGeometric
     yield "indi", INDIController
+    yield "rl", lambda: make_baseline("rl")  # the shipped policy, trained under drawn delays (docs/rl.md)
 
 
 @pytest.mark.parametrize("name, build", list(_controllers()), ids=[n for n, _ in _controllers()])
@@ -148,7 +150,7 @@ def test_two_periods_of_delay_do_not_topple_any_controller(name, build, plant):
     """3 s of Eq. 20's spiral from rest (5.1 m/s behind at t = 0) with every command 20 ms late."""
     result = fly(plant, build(), Spiral(), duration=3.0, control_delay=2)
     assert result.outcome is Outcome.COMPLETED, result.message
-    assert np.abs(result.state[:, 6:8]).max() < math.radians(60.0)  # measured 0.69-0.99 rad (ACNFC limit: 1 rad)
+    assert np.abs(result.state[:, 6:8]).max() < math.radians(60.0)  # measured 0.69-0.99 rad (rl 0.96)
     error = np.linalg.norm(result.position_error, axis=1)
     assert error[-50:].max() < 1.5  # m, still catching up on the spiral at 3 s; measured 0.03-0.72
 
