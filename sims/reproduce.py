@@ -260,7 +260,10 @@ def _controller_table(results: dict[tuple[str, bool], FlightResult]) -> str:
         lines.append(
             f"| {name} | {'disturbed' if disturbed else 'nominal'} | {data['status']} | {_cell(result)} | "
             f"{relative} | {err['x']:.3f} / {err['y']:.3f} / {err['z']:.3f} | "
-            f"{data['rotor_saturation_time_s']:.2f} | {result.timing.get('controller_us_per_step', float('nan')):.0f} |")
+            f"{data['rotor_saturation_time_s']:.2f} | {result.timing.get('controller_us_per_step', float('nan')):.0f}"
+            f"{'*' if result.timing.get('loop') == 'compiled' else ''} |")
+    lines += ["", "\\* flown by the compiled flight loop (sims/fastloop.py): the figure is the fused kernel alone, "
+              "without the Python call of `controller.step` that the other rows include."]
     return "\n".join(lines)
 
 
