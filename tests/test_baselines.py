@@ -298,3 +298,22 @@ def test_controllers_do_not_import_mujoco_or_sims():
                 names = [node.module]
             for name in names:
                 assert not name.startswith(("mujoco", "dm_control", "sims")), f"{path.name} imports {name}"
+
+
+def test_mpc_design_is_shared_read_only_and_flies_as_a_fresh_one():
+    """LinearMPC's offline matrices are built once per (vehicle, period, weights, options) and shared
+    read-only; a second controller of the same design flies bit for bit like the first, and one of
+    another vehicle gets its own design."""
+    from acnfc.baselines.mpc import LinearMPC
+    from models.state import State
+    from sims.trajectory import Reference
+
+    first, second = LinearMPC(), LinearMPC()
+    assert second._objective is first._objective and not first._objective.flags.writeable
+    heavy = LinearMPC(QuadrotorParams(mass=0.05))
+    assert heavy._objective is not first._objective and not np.array_equal(heavy._gain_state, first._gain_state)
+    reference = Reference((0.5, -0.2, 1.0), (0.1, 0.0, 0.0), (0.0, 0.0, 0.0))
+    start = State(0.0, 0.0, 0.9, 0.0, 0.0, 0.0, 0.05, -0.02, 0.0, 0.0, 0.0, 0.0)
+    for _ in range(3):  # the shared design survives each controller's steps unchanged
+        a, b = first.step(0.0, start, reference), second.step(0.0, start, reference)
+        assert a.controls == b.controls

@@ -69,8 +69,11 @@ the plant never has to clip the MPC.
 
 from __future__ import annotations
 
+import functools
 import math
+import types
 from dataclasses import dataclass
+from typing import Any
 
 import daqp
 import numpy as np
@@ -168,69 +171,8 @@ class LinearMPC:
         self.control_period = float(control_period)
         self.weights = weights if weights is not None else MPCWeights()
         self.options = options if options is not None else MPCOptions()
-        n, nu, t = self.options.horizon, _N_INPUTS, self.control_period
-
-        ad, bd = discrete_hover_model(self.params, t)
-        q, r = self.weights.matrices(self.params)
-        lag = self.options.rotor_lag
-        if lag > 0.0:
-            # Rotor lag as 4 more states, the thrusts c the rotors give: c+ = beta c + (1 - beta) u, and the
-            # hover model driven by c+ held over the period (sampled to first order in T / tau).
-            beta = math.exp(-t / lag)
-            ad = np.block([[ad, beta * bd], [np.zeros((nu, _N_STATES)), beta * np.eye(nu)]])
-            bd = np.vstack([(1.0 - beta) * bd, (1.0 - beta) * np.eye(nu)])
-            q = np.block([[q, np.zeros((_N_STATES, nu))], [np.zeros((nu, _N_STATES + nu))]])
-            self._beta = beta
-        else:
-            self._beta = 0.0
-        nx = ad.shape[0]
-        self._n_model = nx
-        self.terminal_cost = solve_discrete_are(ad, bd, q, r)
-        self._ad, self._bd = ad, bd
-
-        # Prediction X = Sx x0 + Su U with X = (x_1..x_N), U = (u_0..u_{N-1}).
-        sx = np.zeros((n * nx, nx))
-        su = np.zeros((n * nx, n * nu))
-        powers = [np.eye(nx)]
-        for _ in range(n):
-            powers.append(ad @ powers[-1])
-        for k in range(n):
-            sx[k * nx:(k + 1) * nx] = powers[k + 1]
-            for j in range(k + 1):
-                su[k * nx:(k + 1) * nx, j * nu:(j + 1) * nu] = powers[k - j] @ bd
-        q_bar = np.zeros((n * nx, n * nx))
-        for k in range(n):
-            q_bar[k * nx:(k + 1) * nx, k * nx:(k + 1) * nx] = self.terminal_cost if k == n - 1 else q
-        r_bar = np.kron(np.eye(n), r)
-        hessian = su.T @ q_bar @ su + r_bar
-        # The objective is U^T H U / 2 + f^T U: f = G_x x0 - G_r X_ref - R_bar U_ref (constant terms dropped).
-        hessian = 2.0 * 0.5 * (hessian + hessian.T)
-        self._gain_state = 2.0 * su.T @ q_bar @ sx  # (N nu, nx)
-        self._gain_reference = 2.0 * su.T @ q_bar  # (N nu, N nx)
-        self._gain_input_reference = 2.0 * r_bar  # (N nu, N nu)
-
-        # Variables z = (U, s). Simple bounds: the rotor box on U and s >= 0. General rows: for the predicted
-        # roll and pitch of x_1..x_N, tilt - s <= max (upper only) and tilt + s >= -max (lower only).
-        tilt_rows = np.array([k * nx + i for k in range(n) for i in (6, 7)])
-        self._tilt_state = sx[tilt_rows]  # (2N, nx)
-        tilt_input = su[tilt_rows]  # (2N, N nu)
-        n_var, n_tilt = n * nu + 1, 2 * n
-        column = np.ones((n_tilt, 1))
-        self._constraint_matrix = np.vstack([np.hstack([tilt_input, -column]), np.hstack([tilt_input, column])])
-        self._objective = np.zeros((n_var, n_var))
-        self._objective[:-1, :-1] = hessian
-        self._objective[-1, -1] = 2.0 * self.options.tilt_slack_quadratic
-        self._n_var, self._n_tilt = n_var, n_tilt
-
-        model = hover_model(self.params)
-        self._thrust_to_controls = model.thrust_to_controls
-        self._hover_thrust = model.hover_thrust
-        # Just inside [0, T_max], so that the mixer's rounding never counts an MPC command as clipped.
-        self._lower = model.thrust_max * 1e-9
-        self._upper = model.thrust_max * (1.0 - 1e-9)
-        # Prediction times of x_{d+1}..x_{d+N} after the d periods the commands in transit cover, s.
-        self._tau = t * np.arange(1 + self.options.delay, n + 1 + self.options.delay)
-        self._min_trim_cos = math.cos(self.options.max_trim_tilt)
+        for name, value in _design(self.params, self.control_period, self.weights, self.options).items():
+            setattr(self, name, value)
         self.reset()
 
     # ------------------------------------------------------------------------------------------ API
@@ -238,7 +180,9 @@ class LinearMPC:
         """A fresh solver workspace (no warm start) and the hover history: runs repeat bit for bit."""
         upper, lower = self._bounds(self._hover_thrust, np.zeros(self._n_tilt))
         self._solver = daqp.Model()
-        self._solver.setup(self._objective, np.zeros(self._n_var), self._constraint_matrix, upper, lower)
+        # DAQP takes writable buffers: its own copies of the shared, read-only design (_design).
+        self._solver.setup(self._objective.copy(), np.zeros(self._n_var), self._constraint_matrix.copy(), upper,
+                           lower)
         self._solver.settings = {"iter_limit": self.options.iter_limit}
         self._previous_thrusts = (self._hover_thrust,) * 4
         self._rotor_thrusts = np.full(4, self._hover_thrust)  # the lag state c, from the commands alone
@@ -336,3 +280,80 @@ class LinearMPC:
         upper[self._n_var + n_tilt:] = _INFINITY  # tilt + s >= -max
         lower[self._n_var + n_tilt:] = -max_tilt - free_tilt
         return upper, lower
+
+
+@functools.lru_cache(maxsize=16)
+def _design(params: QuadrotorParams, control_period: float, weights: MPCWeights, options: MPCOptions
+            ) -> types.MappingProxyType:
+    """The MPC's offline part (prediction model, DARE terminal cost, condensed QP matrices, constraint rows)
+    for one (vehicle, period, weights, options): about 0.1 s of CPU that every flight of a campaign paid
+    again (docs/benchmark.md); cached, and every array read-only so that no controller can change another's.
+    The attributes ``LinearMPC.__init__`` sets from it, by name."""
+    d: dict[str, Any] = {}
+    n, nu, t = options.horizon, _N_INPUTS, control_period
+
+    ad, bd = discrete_hover_model(params, t)
+    q, r = weights.matrices(params)
+    lag = options.rotor_lag
+    if lag > 0.0:
+        # Rotor lag as 4 more states, the thrusts c the rotors give: c+ = beta c + (1 - beta) u, and the
+        # hover model driven by c+ held over the period (sampled to first order in T / tau).
+        beta = math.exp(-t / lag)
+        ad = np.block([[ad, beta * bd], [np.zeros((nu, _N_STATES)), beta * np.eye(nu)]])
+        bd = np.vstack([(1.0 - beta) * bd, (1.0 - beta) * np.eye(nu)])
+        q = np.block([[q, np.zeros((_N_STATES, nu))], [np.zeros((nu, _N_STATES + nu))]])
+        d["_beta"] = beta
+    else:
+        d["_beta"] = 0.0
+    nx = ad.shape[0]
+    d["_n_model"] = nx
+    d["terminal_cost"] = solve_discrete_are(ad, bd, q, r)
+    d["_ad"], d["_bd"] = ad, bd
+
+    # Prediction X = Sx x0 + Su U with X = (x_1..x_N), U = (u_0..u_{N-1}).
+    sx = np.zeros((n * nx, nx))
+    su = np.zeros((n * nx, n * nu))
+    powers = [np.eye(nx)]
+    for _ in range(n):
+        powers.append(ad @ powers[-1])
+    for k in range(n):
+        sx[k * nx:(k + 1) * nx] = powers[k + 1]
+        for j in range(k + 1):
+            su[k * nx:(k + 1) * nx, j * nu:(j + 1) * nu] = powers[k - j] @ bd
+    q_bar = np.zeros((n * nx, n * nx))
+    for k in range(n):
+        q_bar[k * nx:(k + 1) * nx, k * nx:(k + 1) * nx] = d["terminal_cost"] if k == n - 1 else q
+    r_bar = np.kron(np.eye(n), r)
+    hessian = su.T @ q_bar @ su + r_bar
+    # The objective is U^T H U / 2 + f^T U: f = G_x x0 - G_r X_ref - R_bar U_ref (constant terms dropped).
+    hessian = 2.0 * 0.5 * (hessian + hessian.T)
+    d["_gain_state"] = 2.0 * su.T @ q_bar @ sx  # (N nu, nx)
+    d["_gain_reference"] = 2.0 * su.T @ q_bar  # (N nu, N nx)
+    d["_gain_input_reference"] = 2.0 * r_bar  # (N nu, N nu)
+
+    # Variables z = (U, s). Simple bounds: the rotor box on U and s >= 0. General rows: for the predicted
+    # roll and pitch of x_1..x_N, tilt - s <= max (upper only) and tilt + s >= -max (lower only).
+    tilt_rows = np.array([k * nx + i for k in range(n) for i in (6, 7)])
+    d["_tilt_state"] = sx[tilt_rows]  # (2N, nx)
+    tilt_input = su[tilt_rows]  # (2N, N nu)
+    n_var, n_tilt = n * nu + 1, 2 * n
+    column = np.ones((n_tilt, 1))
+    d["_constraint_matrix"] = np.vstack([np.hstack([tilt_input, -column]), np.hstack([tilt_input, column])])
+    d["_objective"] = np.zeros((n_var, n_var))
+    d["_objective"][:-1, :-1] = hessian
+    d["_objective"][-1, -1] = 2.0 * options.tilt_slack_quadratic
+    d["_n_var"], d["_n_tilt"] = n_var, n_tilt
+
+    model = hover_model(params)
+    d["_thrust_to_controls"] = model.thrust_to_controls
+    d["_hover_thrust"] = model.hover_thrust
+    # Just inside [0, T_max], so that the mixer's rounding never counts an MPC command as clipped.
+    d["_lower"] = model.thrust_max * 1e-9
+    d["_upper"] = model.thrust_max * (1.0 - 1e-9)
+    # Prediction times of x_{d+1}..x_{d+N} after the d periods the commands in transit cover, s.
+    d["_tau"] = t * np.arange(1 + options.delay, n + 1 + options.delay)
+    d["_min_trim_cos"] = math.cos(options.max_trim_tilt)
+    for value in d.values():
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
+    return types.MappingProxyType(d)
