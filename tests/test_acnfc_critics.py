@@ -1,6 +1,8 @@
 """Critics: PD (Table 3) and Mamdani fuzzy (Tables 4-6) with their open choices."""
 
 import itertools
+import re
+from fractions import Fraction
 import math
 
 import numpy as np
@@ -188,3 +190,116 @@ def test_bad_universes_are_refused(kwargs: dict, message: str) -> None:
 def test_bad_options_are_refused() -> None:
     with pytest.raises(ValueError, match="FuzzyAnd.MIN"):
         MamdaniOptions(and_operator="min")  # type: ignore[arg-type]
+
+
+# --- the constructors' checks and conversions, and a critic whose rules may not fire (mutation audit) ---
+
+from acnfc.critics import FuzzyCriticTable, PDCriticGains  # noqa: E402
+from acnfc.membership import FuzzyPartition, InputPartitions  # noqa: E402
+
+
+def narrow_table(rules=(("N", "Z"), ("Z", "P"))) -> FuzzyCriticTable:
+    """Two narrow Gaussian sets per input (at +-1, width 0.1): far from +-1 no rule fires."""
+    def partition(source: str) -> FuzzyPartition:
+        return FuzzyPartition.from_rows(source, [("N", "G", -1.0, 0.1), ("P", "G", 1.0, 0.1)])
+
+    output = FuzzyPartition.from_rows("out", [("N", "G", -0.5, 0.2), ("Z", "G", 0.0, 0.2), ("P", "G", 0.5, 0.2)])
+    return FuzzyCriticTable(InputPartitions(partition("in e"), partition("in e_dot")), output, rules, "narrow rules")
+
+
+def test_pd_gains_become_floats_and_bad_gains_are_named() -> None:
+    gains = PDCriticGains(2, 3)
+    assert (gains.k1, gains.k2) == (2.0, 3.0) and type(gains.k1) is float and type(gains.k2) is float
+    for bad in (math.nan, math.inf, True, "1"):
+        with pytest.raises(ValueError, match=rf"^PD critic gain k1 must be a finite number, got {re.escape(repr(bad))}$"):
+            PDCriticGains(bad, 1.0)  # type: ignore[arg-type]
+        with pytest.raises(ValueError, match=rf"^PD critic gain k2 must be a finite number, got {re.escape(repr(bad))}$"):
+            PDCriticGains(1.0, bad)  # type: ignore[arg-type]
+
+
+def test_evaluate_computes_in_float64_whatever_the_input_type() -> None:
+    e, e_dot = np.float32([0.3, -1.7]), np.float32([0.7, 2.9])
+    pd = PDCritic(PDCriticGains(0.7, 0.3))  # k1 * a float32 array would stay float32 and round
+    r = pd.evaluate(e, e_dot)
+    assert r.dtype == np.float64
+    assert r.tolist() == [pd(float(a), float(b)) for a, b in zip(e, e_dot)]
+    assert pd.evaluate(e.astype(np.float64), e_dot).tolist() == r.tolist()
+    # Exact rationals are numbers too: converted once to float64, not kept as Python objects.
+    critic = CRITICS[Axis.X]
+    thirds = [Fraction(1, 3), Fraction(-7, 3)]
+    for first, second in ((thirds, [0.5, 0.25]), ([0.5, 0.25], thirds)):
+        fuzzy = critic.evaluate(first, second)
+        assert fuzzy.dtype == np.float64
+        np.testing.assert_allclose(fuzzy, [critic(float(a), float(b)) for a, b in zip(first, second)], rtol=1e-12)
+        assert pd.evaluate(first, second).dtype == np.float64
+
+
+def test_universe_conversions_and_the_smallest_universe() -> None:
+    universe = OutputUniverse(1, np.int64(3))
+    assert type(universe.half_width) is float and type(universe.samples) is int
+    assert universe.grid().tolist() == [-1.0, 0.0, 1.0]
+    assert OutputUniverse.covering(FUZZY_CRITIC_TABLES[Axis.X].output, 11).samples == 11
+    with pytest.raises(ValueError, match=r"^output universe half_width must be a finite number, got nan$"):
+        OutputUniverse(math.nan)
+    with pytest.raises(ValueError, match="odd integer >= 3"):
+        OutputUniverse(1.0, 401.0)  # type: ignore[arg-type]
+
+
+def test_wrong_types_are_refused_with_their_messages() -> None:
+    with pytest.raises(ValueError, match=r"^MamdaniOptions.universe must be an OutputUniverse or None$"):
+        MamdaniOptions(universe=0.75)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"^FuzzyCritic.table must be a FuzzyCriticTable$"):
+        FuzzyCritic(FUZZY_CRITIC_TABLES[Axis.X].rules)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"^FuzzyCritic.options must be a MamdaniOptions$"):
+        FuzzyCritic(FUZZY_CRITIC_TABLES[Axis.X], "min")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"^critic inputs e and e_dot must be finite$"):
+        CRITICS[Axis.X].evaluate(math.nan, 0.0)
+
+
+def test_a_rule_table_is_checked_against_its_partitions() -> None:
+    table = narrow_table([["N", "Z"], ["Z", "P"]])
+    assert table.rules == (("N", "Z"), ("Z", "P")) and table.n_rules == 4
+    assert table.rule_outputs == (0, 1, 1, 2)
+    good = narrow_table()
+    with pytest.raises(ValueError, match=r"^narrow rules: inputs must be an InputPartitions$"):
+        FuzzyCriticTable(good.inputs.error, good.output, good.rules, "narrow rules")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"^narrow rules: output must be a FuzzyPartition$"):
+        FuzzyCriticTable(good.inputs, good.output.sets, good.rules, "narrow rules")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=re.escape(
+            "narrow rules: has 1 rows but in e has 2 error sets ('N', 'P'); give one row per error set")):
+        narrow_table((("N", "Z"),))
+    with pytest.raises(ValueError, match=re.escape(
+            "narrow rules, row 1 (e is P): has 1 entries but in e_dot has 2 error-rate sets ('N', 'P')")):
+        narrow_table((("N", "Z"), ("Z",)))
+    with pytest.raises(ValueError, match=re.escape(
+            "narrow rules, entry (e is P, e_dot is N): output set 'Q' is not in out ('N', 'Z', 'P')")):
+        narrow_table((("N", "Z"), ("Q", "P")))
+
+
+def test_where_no_rule_fires_both_paths_say_so_and_a_weak_rule_still_counts() -> None:
+    critic = FuzzyCritic(narrow_table())
+    with pytest.raises(ValueError, match=re.escape("no rule fires at e=50.0, e_dot=-1.0 (all memberships")):
+        critic(50.0, -1.0)
+    with pytest.raises(ValueError, match=r"^fuzzy critic \(narrow rules\): no rule fires at some input; widen"):
+        critic.evaluate([1.0, 50.0], -1.0)
+    # e = 1.4 is 4 widths from the P set: strength exp(-8), an aggregate far below 1, but not empty.
+    weak = critic.evaluate(1.4, 1.0)
+    assert np.isfinite(weak) and weak == pytest.approx(critic(1.4, 1.0), rel=1e-12)
+    assert 0.3 < weak < 0.7  # the "P" output set, centred at 0.5
+
+
+def test_kernel_arguments_fit_the_kernel_and_cannot_be_written() -> None:
+    from acnfc import _fastpath
+
+    interpreted = getattr(_fastpath.fuzzy_critic_signal, "py_func", _fastpath.fuzzy_critic_signal)
+    for critic in (CRITICS[Axis.X], FuzzyCritic(narrow_table())):
+        params, layout, scratch = critic.kernel_arguments()
+        # The interpreted kernel checks every index: a scratch one float short raises IndexError.
+        assert interpreted(0.9, 1.1, params, layout, np.zeros(len(scratch))) == pytest.approx(critic(0.9, 1.1), rel=1e-12)
+        with pytest.raises(IndexError):
+            interpreted(0.9, 1.1, params, layout, np.zeros(len(scratch) - 1))
+        if isinstance(params, np.ndarray):  # compiled: the tables are read-only arrays
+            with pytest.raises(ValueError, match="read-only"):
+                params[0] = 0.0
+            with pytest.raises(ValueError, match="read-only"):
+                layout[0] = 0

@@ -80,7 +80,9 @@ def run(module: str, jobs: int) -> int:
         match = re.match(r"\s*(\S+): (.+)$", line)
         if match:
             counts[match.group(2).strip()] = counts.get(match.group(2).strip(), 0) + 1
-    killed = counts.get("killed", 0) + counts.get("timeout", 0)
+    # A mutant that crashes the test process (mutmut's "segfault": SIGSEGV or SIGKILL) fails the run as surely
+    # as a failing assertion; numba-compiled kernels given a wrong buffer size crash rather than raise.
+    killed = counts.get("killed", 0) + counts.get("timeout", 0) + counts.get("segfault", 0)
     total = sum(counts.values()) - counts.get("not checked", 0)
     print(f"{module}: {counts}")
     if total:
