@@ -37,7 +37,7 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
     "sims.plant": (["sims/plant/plant.py", "sims/plant/physics.py", "sims/plant/loader.py"],
                    ["tests/test_plant_dynamics.py", "tests/test_plant_inputs.py", "tests/test_plant_native.py",
                     "tests/test_divergence.py", "-k", "not env and not environment"]),
-    "models": (["models/*.py"], ["tests/test_mixing.py", "tests/test_model_xml.py", "tests/test_plant_dynamics.py"]),
+    "models": (["models/*.py"], ["tests/test_models.py", "tests/test_mixing.py", "tests/test_model_xml.py", "tests/test_plant_dynamics.py"]),
     "acnfc.cascade": (["acnfc/cascade.py"], ["tests/test_cascade.py", "tests/test_acnfc_closed_loop.py"]),
     "acnfc.critics": (["acnfc/critics.py"], ["tests/test_acnfc_critics.py"]),
 }
