@@ -1,9 +1,9 @@
 """Critics: PD (Table 3) and Mamdani fuzzy (Tables 4-6) with their open choices."""
 
 import itertools
+import math
 import re
 from fractions import Fraction
-import math
 
 import numpy as np
 import pytest
@@ -24,6 +24,8 @@ from acnfc import (
     OutputUniverse,
     PDCritic,
 )
+from acnfc.critics import FuzzyCriticTable, PDCriticGains
+from acnfc.membership import FuzzyPartition, InputPartitions
 
 AXES = list(Axis)
 # 401 trapezoid samples against 40001: measured 5.2e-6 * half-width at worst over a 17 x 17 grid
@@ -193,10 +195,6 @@ def test_bad_options_are_refused() -> None:
 
 
 # --- the constructors' checks and conversions, and a critic whose rules may not fire (mutation audit) ---
-
-from acnfc.critics import FuzzyCriticTable, PDCriticGains  # noqa: E402
-from acnfc.membership import FuzzyPartition, InputPartitions  # noqa: E402
-
 
 def narrow_table(rules=(("N", "Z"), ("Z", "P"))) -> FuzzyCriticTable:
     """Two narrow Gaussian sets per input (at +-1, width 0.1): far from +-1 no rule fires."""

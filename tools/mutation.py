@@ -36,9 +36,21 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
     "sims.env": (["sims/env.py"], ["tests/test_env.py", "tests/test_divergence.py", "-k", "env or environment"]),
     "sims.plant": (["sims/plant/plant.py", "sims/plant/physics.py", "sims/plant/loader.py"],
                    ["tests/test_plant_dynamics.py", "tests/test_plant_inputs.py", "tests/test_plant_native.py",
-                    "tests/test_divergence.py", "-k", "not env and not environment"]),
+                    "tests/test_plant_faults.py", "tests/test_divergence.py",
+                    *(f"tests/test_realism.py::test_{name}" for name in (
+                        "rotor_lag_shorter_than_the_timestep_is_refused", "rotor_speeds_follow_the_first_order_step_response",
+                        "a_rotor_already_at_its_command_behaves_as_no_lag",
+                        "rotor_lag_and_wind_agree_with_the_analytic_model_and_converge_at_fourth_order",
+                        "wind_makes_eq_4_drag_act_on_the_airspeed", "a_vehicle_at_rest_is_pushed_downwind",
+                        "wind_without_drag_is_refused")),
+                    "-k", "not env and not environment"]),
     "models": (["models/*.py"], ["tests/test_models.py", "tests/test_mixing.py", "tests/test_model_xml.py", "tests/test_plant_dynamics.py"]),
-    "acnfc.cascade": (["acnfc/cascade.py"], ["tests/test_cascade.py", "tests/test_acnfc_closed_loop.py"]),
+    # test_acnfc_fused runs the interpreted step (the mutated Python) against the compiled kernel, which the
+    # default options otherwise take; the compiled-vs-NUMBA_DISABLE_JIT test is left out: its subprocess runs
+    # the same mutant (mutmut's environment variable is inherited), so it can kill nothing and costs seconds.
+    "acnfc.cascade": (["acnfc/cascade.py"], ["tests/test_cascade_unit.py", "tests/test_cascade.py",
+                                             "tests/test_acnfc_closed_loop.py", "tests/test_acnfc_fused.py",
+                                             "tests/test_flight_preset.py", "-k", "not compiled_and_interpreted"]),
     "acnfc.critics": (["acnfc/critics.py"], ["tests/test_acnfc_critics.py"]),
 }
 LINKED = ("acnfc", "models", "sims", "tests", "docs", "README.md")
