@@ -115,7 +115,7 @@ def test_resume_replays_the_journal_to_the_same_decisions(tmp_path):
     (["--effect", "gravity"], "invalid choice"),
     (["--effect", "payload", "--controllers", "pid,nobody"], "unknown controller 'nobody'"),
     (["--effect", "payload", "--trajectories", "moon"], "unknown trajectory 'moon'"),
-    (["--effect", "payload", "--seeds", "0"], "must be a whole number >= 1, got 0"),
+    (["--effect", "payload", "--seeds", "0"], "--seeds: must be a whole number from 1 to 100000"),
     (["--effect", "payload", "--resolution", "1"], "resolution 1 kg must be below"),
     (["--effect", "delay", "--resolution", "0.5"], "whole number"),
     (["--effect", "payload", "--controllers", "pid,pid"], "listed twice"),
