@@ -31,11 +31,10 @@ import argparse
 import os
 import signal
 import sys
-import tempfile
 from pathlib import Path
 
-from sims.cli import (ArgumentParser, check_engine_arguments, engine_duration, engine_jobs, engine_seed, engine_seeds,
-                      run_main)
+from sims.cli import (ArgumentParser, check_engine_arguments, check_writable_folder, engine_duration, engine_jobs,
+                      engine_seed, engine_seeds, run_main)
 from sims.montecarlo.benchmark import (BENCH_TRAJECTORIES, CELLS, DEFAULT_TRAJECTORIES, LEADERBOARD, HEATMAP,
                                        QUICK_DURATION_S, QUICK_SEEDS, Benchmark, Cell, load_cells, run_benchmark)
 from sims.montecarlo.scenarios import FLYERS, parse_flyer_variant
@@ -139,22 +138,6 @@ def _cells(text: str) -> tuple[tuple[Cell, ...], str | None]:
     return tuple(CELLS[name] for name in names), None
 
 
-def _check_writable(folder: Path) -> None:
-    """Raises ValueError unless ``folder`` (or the nearest existing folder above it) can be written."""
-    if folder.exists() and not folder.is_dir():
-        raise ValueError(f"--out {folder} is a file, not a folder")
-    existing = folder
-    while not existing.exists():
-        existing = existing.parent
-    if not existing.is_dir():
-        raise ValueError(f"--out {folder}: {existing} is a file, not a folder")
-    try:  # a real write test: permission bits say little when running as root
-        with tempfile.TemporaryFile(dir=existing):
-            pass
-    except OSError as error:
-        raise ValueError(f"cannot write in {existing}: {error.strerror}") from None
-
-
 def main(argv: list[str] | None = None) -> int:
     """Runs the command; returns the exit status."""
     from sims.campaign import _Bar  # the campaign command's progress bar (tqdm on a terminal)
@@ -178,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
         campaign = benchmark.campaign()
         for scenario in campaign.scenarios:  # settings a plant refuses (a lag shorter than the timestep, ...)
             QuadrotorPlant(options=scenario.flight.plant)
-        _check_writable(out)
+        check_writable_folder(out, what="--out")
         # Opened once to check the folder before anything is flown: refuses results without --resume or
         # --overwrite, and a --resume of a different benchmark, before writing anything.
         CampaignStore(out, campaign, resume=args.resume, overwrite=args.overwrite).close()

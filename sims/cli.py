@@ -6,6 +6,7 @@ import argparse
 import math
 import os
 import sys
+import tempfile
 from pathlib import Path
 from typing import Callable, TextIO
 
@@ -21,6 +22,7 @@ __all__ = [
     "engine_seed",
     "engine_seeds",
     "check_output_path",
+    "check_writable_folder",
     "finite_float",
     "float_in",
     "free_path",
@@ -148,6 +150,28 @@ def check_output_path(path: Path, *, overwrite: bool, what: str) -> Path:
     if not existed:
         path.unlink()  # leave nothing behind if the run fails before writing
     return path
+
+
+def check_writable_folder(folder: Path, *, what: str) -> Path:
+    """Checks, before any work is done, that the folder ``folder`` exists or can be created and written.
+
+    Raises:
+      ValueError: naming ``what`` (the flag): the path is a file, or the nearest existing folder above it
+        cannot be written.
+    """
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{what} {folder} is a file, not a folder")
+    existing = folder
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ValueError(f"{what} {folder}: {existing} is a file, not a folder")
+    try:  # a real write test: permission bits say little when running as root
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as error:
+        raise ValueError(f"{what} {folder}: cannot write in {existing}: {error.strerror}") from None
+    return folder
 
 
 def free_path(path: Path) -> Path:

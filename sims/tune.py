@@ -26,13 +26,17 @@ from pathlib import Path
 from typing import Sequence
 
 import optuna
+import sqlalchemy
 
 from acnfc.critics import Critic
+from sims.cli import ArgumentParser, check_writable_folder, engine_jobs, engine_seeds, float_in, int_in
 from sims.tuning.study import (Progress, Sampler, StudyDefinition, export_best, finished_trials, open_study,
                                optimize, preset_name, validate, write_definition)
 
-__all__ = ["main", "parse_args", "run"]
+__all__ = ["MAX_SAMPLER_SEED", "main", "parse_args", "run"]
 
+#: Largest --seed: Optuna's samplers seed numpy with 32 bits, and worker k uses seed + k.
+MAX_SAMPLER_SEED = 2**32 - 1 - 256
 
 
 def _cpu_seconds() -> float:
@@ -41,33 +45,51 @@ def _cpu_seconds() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="python -m sims.tune", description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="python -m sims.tune", description=__doc__.split("\n\n")[0],
+                            formatter_class=argparse.RawDescriptionHelpFormatter,
+                            epilog="Exit status: 0 done, 2 bad arguments (nothing written), 130 interrupted "
+                                   "(finished trials kept: rerun with --resume).")
     parser.add_argument("--critic", choices=[c.value for c in Critic], default=Critic.FUZZY.value,
                         help="the critic to tune: fuzzy (Tables 4-7) or pd (Tables 3 and 7)")
     parser.add_argument("--sampler", choices=[s.value for s in Sampler], default=Sampler.TPE.value,
                         help="Optuna sampler: multivariate TPE or CMA-ES started at the paper's critic")
-    parser.add_argument("--trials", type=int, default=None,
+    parser.add_argument("--trials", type=engine_seeds, default=None, metavar="N",
                         help="budget of finished (complete or pruned) trials (default 200, --quick 4); with "
                              "--resume, a larger number extends the study")
-    parser.add_argument("--jobs", type=int, default=1, help="local worker processes")
+    parser.add_argument("--jobs", type=engine_jobs, default=1, metavar="N", help="local worker processes")
     parser.add_argument("--study", default=None, help="study name (default: CRITIC-SAMPLER, -quick with --quick)")
     parser.add_argument("--folder", type=Path, default=None, help="study folder (default: studies/NAME)")
     parser.add_argument("--storage", default=None,
                         help="Optuna RDB URL (default: sqlite:///FOLDER/study.db)")
     parser.add_argument("--resume", action="store_true", help="continue an existing study to its budget")
     parser.add_argument("--quick", action="store_true", help="a few trials of 2 s flights (for tests)")
-    parser.add_argument("--seed", type=int, default=0, help="sampler seed (worker k uses seed + k)")
-    parser.add_argument("--heartbeat", type=float, default=10.0,
+    parser.add_argument("--seed", type=int_in(0, MAX_SAMPLER_SEED, "numpy's 32-bit seeds, worker k uses seed + k"),
+                        default=0, metavar="N", help="sampler seed (worker k uses seed + k)")
+    parser.add_argument("--heartbeat", type=float_in(0.0, 3600.0, "a silent worker is failed after 3x this"),
+                        default=10.0, metavar="SECONDS",
                         help="s between a running trial's heartbeats; silent for 3x that: failed and re-queued")
     parser.add_argument("--no-validate", action="store_true", help="skip flying the validation set at the end")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
-    if args.jobs < 1:
-        parser.error(f"--jobs must be >= 1, got {args.jobs}")
-    if args.trials is not None and args.trials < 1:
-        parser.error(f"--trials must be >= 1, got {args.trials}")
+    name = args.study or f"{args.critic}-{args.sampler}" + ("-quick" if args.quick else "")
+    try:  # before anything is written: the name as the study definition checks it, a folder we can write
+        StudyDefinition(name=name)
+        check_writable_folder(args.folder or Path("studies") / name, what="--folder")
+    except ValueError as error:
+        parser.error(str(error))
+    if args.storage is not None:
+        try:
+            sqlalchemy.engine.make_url(args.storage).get_dialect()
+        except Exception as error:  # noqa: BLE001 - sqlalchemy's URL and plugin errors have no common base
+            parser.error(f"--storage {args.storage!r} is not a database URL sqlalchemy can open "
+                         f"({type(error).__name__}: {str(error).splitlines()[0]})")
     return args
+
+
+def _refuse(message: str) -> None:
+    """A user's mistake found after parsing: one line and exit status 2, as the parser's own errors."""
+    print(f"python -m sims.tune: error: {message}", file=sys.stderr)
+    raise SystemExit(2)
 
 
 def _bar(total: int, enabled: bool):
@@ -89,28 +111,29 @@ def main(argv: Sequence[str] | None = None) -> dict:
     requested = StudyDefinition(name=name, critic=critic, sampler=sampler,
                                 trials=args.trials or (4 if args.quick else 200), seed=args.seed, quick=args.quick,
                                 heartbeat_s=args.heartbeat, pruner_startup_trials=2 if args.quick else 10)
-    folder.mkdir(parents=True, exist_ok=True)
     existing = None
-    try:
-        existing = optuna.load_study(study_name=name, storage=url)
-    except KeyError:
-        pass
+    if args.storage is not None or (folder / "study.db").exists():  # the default SQLite file: only if it exists
+        try:
+            existing = optuna.load_study(study_name=name, storage=url)
+        except KeyError:
+            pass
     if existing is not None and existing.get_trials(deepcopy=False) and not args.resume:
-        raise SystemExit(f"study {name!r} already has {len(existing.get_trials(deepcopy=False))} trials in {url}; "
-                         f"pass --resume to continue it, or --study NEW for a new one")
+        _refuse(f"study {name!r} already has {len(existing.get_trials(deepcopy=False))} trials in {url}; "
+                f"pass --resume to continue it, or --study NEW for a new one")
     if args.resume:
         if existing is None:
-            raise SystemExit(f"--resume: no study {name!r} in {url}")
+            _refuse(f"--resume: no study {name!r} in {url}")
         stored = existing.user_attrs.get("definition")
         if stored is None and definition_path.exists():
             stored = json.loads(definition_path.read_text())
         if stored is None:
-            raise SystemExit(f"--resume: study {name!r} has no stored definition")
+            _refuse(f"--resume: study {name!r} has no stored definition")
         definition = StudyDefinition.from_json(stored)
         if args.trials is not None:
             definition = StudyDefinition(**{**asdict(definition), "trials": args.trials})
     else:
         definition = requested
+    folder.mkdir(parents=True, exist_ok=True)
     write_definition(definition, folder)
 
     bar = _bar(definition.trials, not args.no_progress)

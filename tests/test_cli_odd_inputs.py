@@ -314,3 +314,26 @@ def test_just_beyond_the_bounds_is_refused(argv, message, capsys):
     with pytest.raises(SystemExit):
         campaign.build_parser().parse_args(argv)
     assert message in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------------------------- sims.tune
+@pytest.mark.parametrize("argv, message", [
+    (["--trials", "0"], "--trials: must be a whole number from 1 to 100000"),
+    (["--trials", "1e9"], "--trials: must be a whole number from 1 to 100000"),
+    (["--jobs", "1000"], "--jobs: must be a whole number from 1 to 256"),
+    (["--seed", "-1"], "--seed: must be a whole number from 0 to"),
+    (["--heartbeat", "0"], "--heartbeat: must be > 0 and at most 3600"),
+    (["--heartbeat", "nan"], "--heartbeat: must be finite"),
+    (["--study", "a/b"], "study name must be a non-empty word without slashes or spaces"),
+    (["--folder", "/proc/x"], "--folder /proc/x: cannot write in /proc"),
+    (["--storage", "nonsense://x"], "--storage 'nonsense://x' is not a database URL"),
+    (["--resume"], "--resume: no study 'fuzzy-tpe-quick' in sqlite:///"),
+])
+def test_tune_odd_inputs(argv, message, capsys, in_tmp):
+    from sims import tune
+
+    with pytest.raises(SystemExit) as exit_info:
+        tune.main(argv + ["--quick", "--no-progress"])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and message in err and err.count("\n") == 1, err
+    assert os.listdir(in_tmp) == []  # no studies/ folder, no database
