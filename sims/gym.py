@@ -49,9 +49,8 @@ from sims.disturbance import WhiteNoiseRollMoment
 from sims.flight import DivergenceLimits
 from sims.plant import PlantDivergedError, PlantOptions, QuadrotorPlant
 from sims.randomisation import Effects, EpisodeEffects
-from sims.realism import ModelMismatch, Realism
+from sims.realism import Realism
 from sims.trajectory import Reference, Spiral
-from sims.wind import LowAltitudeGust, Wind
 
 __all__ = ["ENV_ID", "EVALUATION_TASKS", "EpisodeEffects", "Effects", "FigureEight", "Hover", "MinimumJerkPath", "QuadrotorTrackingEnv",
            "RewardWeights", "Rotated", "Task", "TrainingTasks", "make_vector_env"]
@@ -386,12 +385,9 @@ class QuadrotorTrackingEnv(gymnasium.Env):
         info: dict[str, Any] = {"task": self.task.name}
         if self.effects.active:
             drawn = self.episode_effects = self.effects.draw(rng, self.plant.timestep)
-            roll = WhiteNoiseRollMoment(std=drawn.roll_moment_std) if drawn.roll_moment_std else None
-            noise, delay = drawn.sensor_noise, drawn.control_delay
-            wind = Wind(gust=LowAltitudeGust(w20=drawn.gust_w20)) if drawn.gust_w20 else Wind()
+            roll, noise, delay, wind = drawn.roll_moment(), drawn.sensor_noise, drawn.control_delay, drawn.wind()
             self.plant = self._plant_for(drawn.rotor_time_constant)
-            assumed = ModelMismatch.assumed(self.params, drawn.mass_error, drawn.inertia_error)
-            self.rate_loop = RateLoop(assumed, control_period=self.period, scale=self.scale)
+            self.rate_loop = RateLoop(drawn.assumed(self.params), control_period=self.period, scale=self.scale)
             info["effects"] = drawn.describe()
         self._torques = roll.samples(n, rng).tolist() if roll is not None else None
         self._noise = noise.samples(n + 1, rng) if noise.active else None

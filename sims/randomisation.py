@@ -15,9 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from models.params import QuadrotorParams
+from sims.disturbance import WhiteNoiseRollMoment
 from sims.options import option
-from sims.realism import SensorNoise
-from sims.wind import LowAltitudeGust
+from sims.realism import ModelMismatch, SensorNoise
+from sims.wind import LowAltitudeGust, Wind
 
 __all__ = ["Effects", "EpisodeEffects", "ROTOR_LAG_STEP"]
 
@@ -36,6 +38,18 @@ class EpisodeEffects:
     inertia_error: float = 0.0  # the rate loop assumes J (1 + inertia_error)
     gust_w20: float = 0.0  # m/s, MIL-F-8785C low-altitude Dryden gusts (0: still air)
     roll_moment_std: float = 0.0  # N m, the paper's white-noise roll moment m_x (0: none)
+
+    def roll_moment(self) -> WhiteNoiseRollMoment | None:
+        """The paper's white-noise roll moment at the drawn std, or None."""
+        return WhiteNoiseRollMoment(std=self.roll_moment_std) if self.roll_moment_std else None
+
+    def wind(self) -> Wind:
+        """Dryden gusts at the drawn W20 (still air at 0)."""
+        return Wind(gust=LowAltitudeGust(w20=self.gust_w20)) if self.gust_w20 else Wind()
+
+    def assumed(self, params: QuadrotorParams) -> QuadrotorParams:
+        """The vehicle the controller (the rl rate loop) assumes: ``params`` with the drawn mass and inertia errors."""
+        return ModelMismatch.assumed(params, self.mass_error, self.inertia_error)
 
     def describe(self) -> dict:
         """The drawn values as plain numbers (for ``info``)."""

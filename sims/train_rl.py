@@ -145,13 +145,10 @@ def validate_policy(policy: MlpPolicy, effects, *, flights: int = 16, seed: int 
     flights of the RMSE in m, a diverged flight counting 10 m.
     """
     from models.params import QuadrotorParams
-    from sims.disturbance import WhiteNoiseRollMoment
     from sims.flight import FlightInputs, fly
     from sims.plant import PlantOptions, QuadrotorPlant
-    from sims.realism import ModelMismatch
     from sims.result import Outcome
     from sims.trajectory import Spiral
-    from sims.wind import LowAltitudeGust, Wind
 
     params = QuadrotorParams()
     effects = dataclasses.replace(effects, nominal=0.0)
@@ -167,12 +164,11 @@ def validate_policy(policy: MlpPolicy, effects, *, flights: int = 16, seed: int 
             plant = plants[tau] = QuadrotorPlant(params=params, options=PlantOptions(rotor_time_constant=tau))
             assert plant.timestep == timestep
         n = int(round(duration / plant.control_period))
-        torques = (WhiteNoiseRollMoment(std=drawn.roll_moment_std).samples(n, rng) if drawn.roll_moment_std
-                   else None)
+        roll = drawn.roll_moment()
+        torques = roll.samples(n, rng) if roll is not None else None
         noise = drawn.sensor_noise.samples(n, rng) if drawn.sensor_noise.active else None
-        wind = (Wind(gust=LowAltitudeGust(w20=drawn.gust_w20)).samples(n, plant.control_period, rng)
-                if drawn.gust_w20 else None)
-        assumed = ModelMismatch.assumed(params, drawn.mass_error, drawn.inertia_error)
+        wind = drawn.wind().samples(n, plant.control_period, rng) if drawn.gust_w20 else None
+        assumed = drawn.assumed(params)
         controller = RLController(assumed, control_period=plant.control_period, policy=policy)
         inputs = FlightInputs(disturbance_torque=torques, measurement_noise=noise,
                               control_delay=drawn.control_delay, wind_velocity=wind)
