@@ -71,10 +71,10 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--no-validate", action="store_true", help="skip flying the validation set at the end")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
-    name = args.study or f"{args.critic}-{args.sampler}" + ("-quick" if args.quick else "")
+    name, folder = _study_of(args)
     try:  # before anything is written: the name as the study definition checks it, a folder we can write
         StudyDefinition(name=name)
-        check_writable_folder(args.folder or Path("studies") / name, what="--folder")
+        check_writable_folder(folder, what="--folder")
     except ValueError as error:
         parser.error(str(error))
     if args.storage is not None:
@@ -84,6 +84,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
             parser.error(f"--storage {args.storage!r} is not a database URL sqlalchemy can open "
                          f"({type(error).__name__}: {str(error).splitlines()[0]})")
     return args
+
+
+def _study_of(args: argparse.Namespace) -> tuple[str, Path]:
+    """The study's name (default CRITIC-SAMPLER, -quick with --quick) and folder (default studies/NAME)."""
+    name = args.study or f"{args.critic}-{args.sampler}" + ("-quick" if args.quick else "")
+    return name, args.folder or Path("studies") / name
 
 
 def _refuse(message: str) -> None:
@@ -104,8 +110,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
     """Run (or resume) one study, export the best critic and fly the validation set; returns the summary."""
     args = parse_args(argv)
     critic, sampler = Critic(args.critic), Sampler(args.sampler)
-    name = args.study or f"{critic.value}-{sampler.value}" + ("-quick" if args.quick else "")
-    folder = args.folder or Path("studies") / name
+    name, folder = _study_of(args)
     url = args.storage or f"sqlite:///{folder / 'study.db'}"
     definition_path = folder / "definition.json"
     requested = StudyDefinition(name=name, critic=critic, sampler=sampler,
