@@ -55,9 +55,10 @@ class DivergenceLimits:
 
     def check(self, state: State, target: Sequence[float]) -> str | None:
         """None while ``state`` is within the limits around the reference position ``target`` (m), else why not."""
-        values = (state.x, state.y, state.z, state.vx, state.vy, state.vz, state.phi, state.theta, state.psi,
-                  state.p, state.q, state.r)
-        if not all(math.isfinite(v) for v in values):
+        isfinite = math.isfinite  # written out: the flight loop calls this every control period
+        if not (isfinite(state.x) and isfinite(state.y) and isfinite(state.z) and isfinite(state.vx)
+                and isfinite(state.vy) and isfinite(state.vz) and isfinite(state.phi) and isfinite(state.theta)
+                and isfinite(state.psi) and isfinite(state.p) and isfinite(state.q) and isfinite(state.r)):
             return "non-finite state"
         limit = self.max_tilt
         if abs(state.phi) > limit or abs(state.theta) > limit:
@@ -229,7 +230,7 @@ def fly(
             outcome, message, diverged_at = Outcome.DIVERGED, str(error), t
             _drop_last(times, states, ref_pos, ref_vel, att_ref, controls, critic, rate, norm)
             break
-        speeds.append(plant.rotor_speeds)
+        speeds.append(plant.rotor_speed_values)
         state = plant.state
         ref = reference(t + period)  # next period's reference, also the divergence check's target
         reason = check(state, ref.position)

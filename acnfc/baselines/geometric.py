@@ -128,7 +128,7 @@ class GeometricGains:
                    attitude=j * attitude_per_j, rate=j * rate_per_j)
 
     @classmethod
-    @functools.lru_cache(maxsize=32)  # ~1 s of bisection over loop margins; every flight builds a controller
+    @functools.lru_cache(maxsize=32)
     def for_delay(
         cls,
         params: QuadrotorParams,
@@ -148,19 +148,8 @@ class GeometricGains:
         acceleration command. Yaw shares k_R and k_W (over Iz, the law's structure) and is not part of the
         search: it keeps 41 deg at 2 periods (``python benchmarks/bench_robust.py --margins``).
         """
-        j, m = params.inertia_x, params.mass
-
-        def loops(w_att: float) -> list:
-            g = cls.pole_placement(params, control_period, attitude_pole_times_period=w_att * control_period,
-                                   separation=separation, damping=damping)
-            gains = CascadeAxisGains(outer_kp=g.position / m, outer_kd=g.velocity / m, inner_kp=g.attitude / j,
-                                     inner_kd=g.rate / j)
-            return [(cascade_axis_loop(gains, period=control_period, delay=delay, gravity=params.gravity,
-                                       broken_at=where), phase_margin_deg) for where in ("inner", "outer")] + [
-                (double_integrator_loop(g.position / m, g.velocity / m, period=control_period, delay=delay),
-                 phase_margin_deg)]
-
-        w_att = fastest_for_margin(loops, control_period, low=0.5, high=0.6 / control_period)
+        w_att = _delay_bandwidth(float(control_period), int(delay), float(phase_margin_deg), float(separation),
+                                 float(damping), float(params.gravity))
         return cls.pole_placement(params, control_period, attitude_pole_times_period=w_att * control_period,
                                   separation=separation, damping=damping)
 
@@ -169,6 +158,33 @@ class GeometricGains:
         a = self.attitude / params.inertia_x
         return (1.0, self.rate / params.inertia_x, a, a * self.velocity / params.mass,
                 a * self.position / params.mass)
+
+
+@functools.lru_cache(maxsize=32)  # ~0.4 s of bisection over loop margins; flights build controllers
+def _delay_bandwidth(control_period: float, delay: int, phase_margin_deg: float, separation: float,
+                     damping: float, gravity: float) -> float:
+    """``GeometricGains.for_delay``'s w_att in rad/s. The linearised loops depend on the gains only through
+    k_x/m, k_v/m, k_R/J and k_W/J, which ``pole_placement`` makes functions of the poles alone, so the
+    bandwidth depends on neither mass nor inertia: one bisection serves every vehicle a benchmark assumes
+    (its mismatch cells draw a vehicle per flight)."""
+    z = damping
+
+    def loops(w_att: float) -> list:
+        # pole_placement's per-mass and per-inertia gains, as the loops see them (its closed forms, with its
+        # rounding of w T / T)
+        w_att = (w_att * control_period) / control_period
+        w_pos = w_att / separation
+        rate_per_j = 2.0 * z * (w_pos + w_att)
+        attitude_per_j = w_pos**2 + w_att**2 + 4.0 * z * z * w_pos * w_att
+        a1 = 2.0 * z * w_pos * w_att * (w_pos + w_att)
+        a0 = (w_pos * w_att) ** 2
+        kx, kv = a0 / attitude_per_j, a1 / attitude_per_j
+        gains = CascadeAxisGains(outer_kp=kx, outer_kd=kv, inner_kp=attitude_per_j, inner_kd=rate_per_j)
+        return [(cascade_axis_loop(gains, period=control_period, delay=delay, gravity=gravity, broken_at=where),
+                 phase_margin_deg) for where in ("inner", "outer")] + [
+            (double_integrator_loop(kx, kv, period=control_period, delay=delay), phase_margin_deg)]
+
+    return fastest_for_margin(loops, control_period, low=0.5, high=0.6 / control_period)
 
 
 @dataclass(frozen=True)

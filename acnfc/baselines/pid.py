@@ -125,7 +125,7 @@ class PIDGains:
                    psi=loop(1.0 / iz, yaw_pole_ratio * w_att), attitude_pole=w_att, position_pole=w_pos)
 
     @classmethod
-    @functools.lru_cache(maxsize=32)  # ~1 s of bisection over loop margins; every flight builds a controller
+    @functools.lru_cache(maxsize=32)
     def for_delay(
         cls,
         params: QuadrotorParams,
@@ -150,23 +150,33 @@ class PIDGains:
         flights). Result at T = 10 ms: w_att = 6.1 rad/s (w_att T = 0.061), w_pos = 1.2 rad/s, yaw 3.0
         rad/s; tests/test_robust_design.py checks the margins.
         """
-        def loops(w_att: float) -> list:
-            inner = discrete_pid_pole_placement(1.0, w_att, control_period)
-            outer = discrete_pid_pole_placement(1.0, w_att / separation, control_period)
-            gains = CascadeAxisGains(outer_kp=outer[0], outer_kd=outer[2], outer_ki=outer[1], inner_kp=inner[0],
-                                     inner_kd=inner[2], inner_ki=inner[1])
-
-            def cascade(where: str):
-                return cascade_axis_loop(gains, period=control_period, delay=delay, gravity=params.gravity,
-                                         broken_at=where)
-
-            z = double_integrator_loop(outer[0], outer[2], outer[1], period=control_period, delay=delay)
-            return [(cascade("inner"), phase_margin_deg), (cascade("outer"), outer_phase_margin_deg),
-                    (z, phase_margin_deg)]
-
-        w_att = fastest_for_margin(loops, control_period, low=0.5, high=0.6 / control_period)
+        w_att = _delay_bandwidth(float(control_period), int(delay), float(phase_margin_deg),
+                                 float(outer_phase_margin_deg), float(separation), float(params.gravity))
         return cls.derive(params, control_period, attitude_pole_times_period=w_att * control_period,
                           separation=separation, yaw_pole_ratio=0.5)
+
+
+@functools.lru_cache(maxsize=32)  # ~0.4 s of bisection over loop margins; flights build controllers
+def _delay_bandwidth(control_period: float, delay: int, phase_margin_deg: float, outer_phase_margin_deg: float,
+                     separation: float, gravity: float) -> float:
+    """``PIDGains.for_delay``'s w_att in rad/s. Its loops are unit-gain plants (``derive`` divides the attitude
+    gains by the inertia), so the bandwidth depends on neither mass nor inertia: one bisection serves every
+    vehicle a benchmark assumes (its mismatch cells draw a vehicle per flight)."""
+    def loops(w_att: float) -> list:
+        inner = discrete_pid_pole_placement(1.0, w_att, control_period)
+        outer = discrete_pid_pole_placement(1.0, w_att / separation, control_period)
+        gains = CascadeAxisGains(outer_kp=outer[0], outer_kd=outer[2], outer_ki=outer[1], inner_kp=inner[0],
+                                 inner_kd=inner[2], inner_ki=inner[1])
+
+        def cascade(where: str):
+            return cascade_axis_loop(gains, period=control_period, delay=delay, gravity=gravity,
+                                     broken_at=where)
+
+        z = double_integrator_loop(outer[0], outer[2], outer[1], period=control_period, delay=delay)
+        return [(cascade("inner"), phase_margin_deg), (cascade("outer"), outer_phase_margin_deg),
+                (z, phase_margin_deg)]
+
+    return fastest_for_margin(loops, control_period, low=0.5, high=0.6 / control_period)
 
 
 class CascadedPID:

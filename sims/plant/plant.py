@@ -81,6 +81,7 @@ from sims.plant.options import MAX_CONTROL_PERIOD  # noqa: E402,F401 - re-export
 #: Most MuJoCo steps per control period: beyond it a flight crawls (1000 RK4 steps of 0.01 ms per period
 #: already resolve any rotor lag the plant accepts) and a typo such as timestep = 1e-9 would hang the command.
 MAX_SUBSTEPS = 1000
+_ZERO3 = (0.0, 0.0, 0.0)  # the inputs' default: no torque, no force (skips their checks)
 
 #: How MuJoCo's mjWARN_BADQACC warning opens (engine_support.c); the plant raises PlantDivergedError for it.
 _BADQACC_TEXT = "Nan, Inf or huge value in QACC"
@@ -288,9 +289,14 @@ class QuadrotorPlant:
 
         With a rotor time constant: the rotors' actual speeds now (the end of the last period).
         """
+        return np.array(self.rotor_speed_values)
+
+    @property
+    def rotor_speed_values(self) -> tuple[float, float, float, float]:
+        """``rotor_speeds`` as four floats (what the flight loop records every period, without an array)."""
         if self._lagging:
-            return np.array(self._lagged_speeds(float(self.data.time)))
-        return np.array(self._rotor_speeds)
+            return self._lagged_speeds(float(self.data.time))
+        return self._rotor_speeds
 
     @property
     def state(self) -> State:
@@ -310,8 +316,8 @@ class QuadrotorPlant:
         self,
         rotor_speeds: Sequence[float] | np.ndarray,
         *,
-        disturbance_torque: tuple[float, float, float] | np.ndarray = (0.0, 0.0, 0.0),
-        external_force: tuple[float, float, float] | np.ndarray = (0.0, 0.0, 0.0),
+        disturbance_torque: tuple[float, float, float] | np.ndarray = _ZERO3,
+        external_force: tuple[float, float, float] | np.ndarray = _ZERO3,
         wind_velocity: tuple[float, float, float] | np.ndarray | None = None,
     ) -> int:
         """Flies one control period with the given rotor speeds held.
@@ -332,8 +338,15 @@ class QuadrotorPlant:
           ValueError: if a speed, the torque or the force is not finite.
           PlantDivergedError: if MuJoCo rejected the state as numerically invalid.
         """
-        clipped = self.set_inputs(rotor_speeds, disturbance_torque=disturbance_torque,
-                                  external_force=external_force, wind_velocity=wind_velocity)
+        speeds, clipped = self._checked_speeds(rotor_speeds)
+        return self._fly_period(speeds, clipped, disturbance_torque, external_force, wind_velocity)
+
+    def _fly_period(self, speeds: tuple[float, float, float, float], clipped: int,
+                    disturbance_torque: tuple[float, float, float] | np.ndarray,
+                    external_force: tuple[float, float, float] | np.ndarray,
+                    wind_velocity: tuple[float, float, float] | np.ndarray | None) -> int:
+        """``step`` for speeds already finite and within [0, Omega_max] (``clipped`` of them were clipped)."""
+        clipped = self._write_inputs(speeds, clipped, disturbance_torque, external_force, wind_velocity)
         began = self.data.time  # MuJoCo's reset on a bad state zeroes data.time: say when from here
         mujoco.mj_step(self.model, self.data, self.substeps)
         if self._badqacc.number != self._badqacc_seen:
@@ -346,8 +359,8 @@ class QuadrotorPlant:
         self,
         rotor_speeds: Sequence[float] | np.ndarray,
         *,
-        disturbance_torque: tuple[float, float, float] | np.ndarray = (0.0, 0.0, 0.0),
-        external_force: tuple[float, float, float] | np.ndarray = (0.0, 0.0, 0.0),
+        disturbance_torque: tuple[float, float, float] | np.ndarray = _ZERO3,
+        external_force: tuple[float, float, float] | np.ndarray = _ZERO3,
         wind_velocity: tuple[float, float, float] | np.ndarray | None = None,
     ) -> int:
         """Writes the inputs of the next control period into MuJoCo without stepping (see ``step``).
@@ -357,8 +370,15 @@ class QuadrotorPlant:
         Returns the number of rotors clipped.
         """
         speeds, clipped = self._checked_speeds(rotor_speeds)
+        return self._write_inputs(speeds, clipped, disturbance_torque, external_force, wind_velocity)
+
+    def _write_inputs(self, speeds: tuple[float, float, float, float], clipped: int,
+                      disturbance_torque: tuple[float, float, float] | np.ndarray,
+                      external_force: tuple[float, float, float] | np.ndarray,
+                      wind_velocity: tuple[float, float, float] | np.ndarray | None) -> int:
+        """``set_inputs`` for speeds already finite and within [0, Omega_max] (``clipped`` of them were clipped)."""
         tx, ty, tz = _finite3(disturbance_torque, "disturbance torque")
-        fx, fy, fz = _finite3(external_force, "external force")
+        fx, fy, fz = (0.0, 0.0, 0.0) if external_force is _ZERO3 else _finite3(external_force, "external force")
         if self._faulty:
             (fx, fy, fz), (tx, ty, tz) = self._apply_faults((fx, fy, fz), (tx, ty, tz))
         if wind_velocity is not None:
@@ -437,15 +457,24 @@ class QuadrotorPlant:
         self.saturation_count += int(clipped)
         self._badqacc_seen = self._badqacc.number
 
-    def step_controls(self, controls: tuple[float, float, float, float], **kwargs) -> int:
+    def step_controls(
+        self,
+        controls: tuple[float, float, float, float],
+        *,
+        disturbance_torque: tuple[float, float, float] | np.ndarray = _ZERO3,
+        external_force: tuple[float, float, float] | np.ndarray = _ZERO3,
+        wind_velocity: tuple[float, float, float] | np.ndarray | None = None,
+    ) -> int:
         """Flies one control period with the rotor speeds that realise (U1..U4) through inverted Eq. 7.
 
-        Returns the number of rotors clipped (by the mixer, to [0, Omega_max]); keyword arguments go to
-        ``step``.
+        Returns the number of rotors clipped (by the mixer, to [0, Omega_max]); the keyword arguments are
+        ``step``'s.
         """
         speeds, clipped = self.mixer.clipped_rotor_speeds(controls)
         self.saturation_count += clipped
-        return self.step(speeds, **kwargs) + clipped
+        # The mixer's speeds are finite (it refuses non-finite controls) and clipped: step's own check of
+        # them would find nothing, so they go straight to the period (this runs every control period).
+        return self._fly_period(speeds, 0, disturbance_torque, external_force, wind_velocity) + clipped
 
     # -------------------------------------------------------------------------------------- internals
     def _init_faults(self) -> None:

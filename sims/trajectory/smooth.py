@@ -67,13 +67,20 @@ class SmoothStart:
         v, a = base.velocity, base.acceleration
         j = getattr(base, "jerk", _ZERO3)
         s1_sq = s1 * s1
+        # Written out per axis: this runs every control period, where generator expressions cost.
+        p0, p1, p2 = base.position
+        v0, v1, v2 = v
+        a0, a1, a2 = a
+        j0, j1, j2 = j
         return Reference(
-            position=tuple(float(x) for x in base.position),
-            velocity=tuple(float(v[k] * s1) for k in range(3)),
-            acceleration=tuple(float(a[k] * s1_sq + v[k] * s2) for k in range(3)),
+            position=(float(p0), float(p1), float(p2)),
+            velocity=(float(v0 * s1), float(v1 * s1), float(v2 * s1)),
+            acceleration=(float(a0 * s1_sq + v0 * s2), float(a1 * s1_sq + v1 * s2), float(a2 * s1_sq + v2 * s2)),
             yaw=float(getattr(base, "yaw", 0.0)),
             yaw_rate=float(getattr(base, "yaw_rate", 0.0) * s1),
-            jerk=tuple(float(j[k] * s1_sq * s1 + 3.0 * a[k] * s1 * s2 + v[k] * s3) for k in range(3)),
+            jerk=(float(j0 * s1_sq * s1 + 3.0 * a0 * s1 * s2 + v0 * s3),
+                  float(j1 * s1_sq * s1 + 3.0 * a1 * s1 * s2 + v1 * s3),
+                  float(j2 * s1_sq * s1 + 3.0 * a2 * s1 * s2 + v2 * s3)),
         )
 
     def positions(self, times: np.ndarray) -> np.ndarray:
