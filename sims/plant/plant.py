@@ -302,10 +302,12 @@ class QuadrotorPlant:
     def state(self) -> State:
         """The current state in the paper's variables."""
         a, v = self._qpos_adr, self._dof_adr
-        qpos, qvel = self._qpos, self._qvel
-        phi, theta, psi = euler_from_quat_wxyz(qpos[a + 3], qpos[a + 4], qpos[a + 5], qpos[a + 6])
-        return State(qpos[a], qpos[a + 1], qpos[a + 2], qvel[v], qvel[v + 1], qvel[v + 2],
-                     phi, theta, psi, qvel[v + 3], qvel[v + 4], qvel[v + 5])
+        # Python floats, not numpy scalars: the same doubles, and a Python controller's arithmetic on them
+        # costs about half (the geometric controller's step: 13 us against 28 us).
+        x, y, z, qw, qx, qy, qz = self._qpos[a:a + 7].tolist()
+        vx, vy, vz, p, q, r = self._qvel[v:v + 6].tolist()
+        phi, theta, psi = euler_from_quat_wxyz(qw, qx, qy, qz)
+        return State(x, y, z, vx, vy, vz, phi, theta, psi, p, q, r)
 
     def state_vector(self) -> np.ndarray:
         """The current (12,) state in ``models.STATE_NAMES`` order."""
