@@ -82,23 +82,35 @@ class Mixer:
         Raises:
           ValueError: if any of U1..U4 is not finite.
         """
-        speeds, flags = self._solve(controls)
-        return speeds, flags.count(True)
+        # ``_solve`` written out for four rotors: the flight loop and several controllers call this every
+        # control period. The same operations in the same order.
+        u1, u2, u3, u4 = _finite_controls(controls)
+        w_max = self._speed_max
+        (a1, a2, a3, a4), (b1, b2, b3, b4), (c1, c2, c3, c4), (d1, d2, d3, d4) = self._inv_rows
+        w1, k1 = _clip(a1 * u1 + a2 * u2 + a3 * u3 + a4 * u4, w_max)
+        w2, k2 = _clip(b1 * u1 + b2 * u2 + b3 * u3 + b4 * u4, w_max)
+        w3, k3 = _clip(c1 * u1 + c2 * u2 + c3 * u3 + c4 * u4, w_max)
+        w4, k4 = _clip(d1 * u1 + d2 * u2 + d3 * u3 + d4 * u4, w_max)
+        return (w1, w2, w3, w4), k1 + k2 + k3 + k4
 
     def _solve(self, controls: Sequence[float] | np.ndarray) -> tuple[tuple[float, ...], list[bool]]:
-        u1, u2, u3, u4 = (float(u) for u in controls)
-        if not (math.isfinite(u1) and math.isfinite(u2) and math.isfinite(u3) and math.isfinite(u4)):
-            raise ValueError(f"control inputs U1..U4 must be finite, got {[u1, u2, u3, u4]}")
+        u1, u2, u3, u4 = _finite_controls(controls)
         w_max = self._speed_max
-        speeds, flags = [], []
-        for c1, c2, c3, c4 in self._inv_rows:
-            square = c1 * u1 + c2 * u2 + c3 * u3 + c4 * u4
-            if square < 0.0:
-                speeds.append(0.0)
-                flags.append(True)
-            else:
-                speed = math.sqrt(square)
-                clip = speed > w_max
-                speeds.append(w_max if clip else speed)
-                flags.append(clip)
-        return tuple(speeds), flags
+        rotors = [_clip(c1 * u1 + c2 * u2 + c3 * u3 + c4 * u4, w_max) for c1, c2, c3, c4 in self._inv_rows]
+        return tuple(speed for speed, _ in rotors), [clipped == 1 for _, clipped in rotors]
+
+
+def _finite_controls(controls: Sequence[float] | np.ndarray) -> tuple[float, float, float, float]:
+    u1, u2, u3, u4 = controls
+    u1, u2, u3, u4 = float(u1), float(u2), float(u3), float(u4)
+    if not (math.isfinite(u1) and math.isfinite(u2) and math.isfinite(u3) and math.isfinite(u4)):
+        raise ValueError(f"control inputs U1..U4 must be finite, got {[u1, u2, u3, u4]}")
+    return u1, u2, u3, u4
+
+
+def _clip(square: float, w_max: float) -> tuple[float, int]:
+    """(Omega, 1 if clipped else 0) for one rotor's Omega^2 from inverted Eq. 7, clipped to [0, w_max]."""
+    if square < 0.0:
+        return 0.0, 1
+    speed = math.sqrt(square)
+    return (w_max, 1) if speed > w_max else (speed, 0)

@@ -218,15 +218,13 @@ class LinearMPC:
         tau = self._tau
         hvx, hvy = cpsi * rvx + spsi * rvy, -spsi * rvx + cpsi * rvy
         hax, hay = cpsi * rax + spsi * ray, -spsi * rax + cpsi * ray
+        # Per row i: position v tau_i + a tau_i^2 / 2, velocity v + a tau_i, the tilt that gives a, yaw psi'
+        # tau_i and psi' (three axes at once; per element the same operations as axis by axis).
         x_ref = np.zeros((n, nx))
-        x_ref[:, 0] = hvx * tau + 0.5 * hax * tau * tau
-        x_ref[:, 1] = hvy * tau + 0.5 * hay * tau * tau
-        x_ref[:, 2] = rvz * tau + 0.5 * raz * tau * tau
-        x_ref[:, 3] = hvx + hax * tau
-        x_ref[:, 4] = hvy + hay * tau
-        x_ref[:, 5] = rvz + raz * tau
-        x_ref[:, 6] = -hay / g
-        x_ref[:, 7] = hax / g
+        v_h, a_h, column = np.array((hvx, hvy, rvz)), np.array((hax, hay, raz)), tau[:, None]
+        x_ref[:, 0:3] = v_h * column + 0.5 * a_h * column * column
+        x_ref[:, 3:6] = v_h + a_h * column
+        x_ref[:, 6:8] = (-hay / g, hax / g)
         x_ref[:, 8] = reference.yaw_rate * tau
         x_ref[:, 11] = reference.yaw_rate
         u_ref = np.full(n * nu, 0.25 * m * raz)
@@ -245,7 +243,7 @@ class LinearMPC:
             raise RuntimeError(f"MPC QP failed at t = {t:.2f} s: DAQP exit flag {exitflag}")
         self.last_tilt_slack = float(solution[-1])
 
-        thrusts = np.clip(solution[:nu] + trim, self._lower, self._upper)
+        thrusts = np.minimum(np.maximum(solution[:nu] + trim, self._lower), self._upper)  # np.clip, faster
         sent = (float(thrusts[0]), float(thrusts[1]), float(thrusts[2]), float(thrusts[3]))
         if self._in_transit:
             # The command the rotors fly in the coming period (sent d periods ago) is next period's "previous".
@@ -257,7 +255,7 @@ class LinearMPC:
             self._rotor_thrusts = self._beta * self._rotor_thrusts + (1.0 - self._beta) * np.asarray(applied)
             applied = tuple(float(v) for v in self._rotor_thrusts)
         self._previous_thrusts = applied
-        u1, u2, u3, u4 = (float(v) for v in self._thrust_to_controls @ thrusts)
+        u1, u2, u3, u4 = (self._thrust_to_controls @ thrusts).tolist()
         # The attitude the plan reaches one period ahead (phi, theta of the body; psi inertial).
         x1 = self._ad @ x0 + self._bd @ (thrusts - trim)
         attitude = (float(x1[6]), float(x1[7]), float(x1[8]) + reference.yaw)
