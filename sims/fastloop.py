@@ -7,11 +7,12 @@ MuJoCo) and MuJoCo's own C ``mj_step`` with the plant's per-period arithmetic (`
 in the scenario layer, imports both.
 
 What one call of ``_fly_periods`` does per control period, in ``fly``'s order with the same IEEE operations:
-the state (Euler angles from the quaternion, as ``QuadrotorPlant.state``), the reference (Eq. 20's spiral
-evaluated in place, or a row of a table of the trajectory's own ``__call__`` values), the controller
-(``packed_step``, timed with ``clock_gettime`` as ``fly`` times ``controller.step``), the non-finite command
-check, inverted Eq. 7 with the clip (``Mixer.clipped_rotor_speeds``), the plant's input writes
-(``QuadrotorPlant.set_inputs``), ``substeps`` calls of ``mj_step`` through its C symbol (the passive forces
+the state (Euler angles from the quaternion, as ``QuadrotorPlant.state``) and the sensor noise added to
+what the controller sees, the reference (Eq. 20's spiral evaluated in place, or a row of a table of the
+trajectory's own ``__call__`` values), the controller (``packed_step``, timed with ``clock_gettime`` as
+``fly`` times ``controller.step``), the non-finite command check, the control delay's line of commands,
+inverted Eq. 7 with the clip (``Mixer.clipped_rotor_speeds``), the plant's input writes
+(``QuadrotorPlant.set_inputs``: the wind, and the rotor lag's state where the rotors lag), ``substeps`` calls of ``mj_step`` through its C symbol (the passive forces
 come from the plant's native callback, as in every flight), MuJoCo's bad-acceleration warning, and the
 divergence check. Python is entered only at chunk ends (``progress`` every 100 periods, a ``Monitor``'s
 ``every``), and where something would raise or end the flight: then the Python side reproduces
@@ -19,8 +20,9 @@ divergence check. Python is entered only at chunk ends (``progress`` every 100 p
 compiled check only flags a state that might cross a limit, with a margin, so a false alarm just resumes).
 
 Supported (``plan``): an ``acnfc.cascade.ACNFCCascade`` running on its fused kernel (PD or fuzzy critics,
-every option set ``acnfc._fused.supports``), a ``QuadrotorPlant`` without rotor lag or faults, any
-disturbance torque, no sensor noise, no control delay, no wind, any ``DivergenceLimits``, and a library
+every option set ``acnfc._fused.supports``), a ``QuadrotorPlant`` without faults (with or without rotor
+lag), any finite disturbance torque, sensor noise and wind (rows of ``FlightInputs``), any control delay,
+any ``DivergenceLimits``, and a library
 trajectory (``sims.trajectory.TRAJECTORIES``, optionally in a ``SmoothStart``): Eq. 20's ``Spiral`` is
 evaluated inside the loop, the others tabulated before it by their own ``__call__`` at the loop's times.
 Anything else, numba missing or disabled, or ``SIMS_INTERPRETED_LOOP=1`` in the environment: ``fly``
@@ -76,19 +78,29 @@ _N_COLUMNS = 49
 _I_MJ_STEP, _I_MODEL, _I_DATA, _I_TIME, _I_BADQACC, _I_CLOCK = range(6)
 _I_QPOS_ADR, _I_DOF_ADR, _I_ACTUATORS, _I_SUBSTEPS, _I_GYROSCOPIC, _I_ROTOR_SUM_SLOT, _I_REF_MODE = (
     6, 7, 8, 12, 13, 14, 15)
-_N_INTS = 16
+# The flight's inputs and the plant's wind and lag: noise rows given, control delay (periods), wind rows
+# given, the block's wind slot, rotor lag on, the block's lag slots (start time, commands, start speeds).
+_I_NOISE, _I_DELAY, _I_WIND, _I_WIND_SLOT, _I_LAGGING, _I_LAG_T0_SLOT, _I_LAG_COMMAND_SLOT, _I_LAG_START_SLOT = (
+    range(16, 24))
+_N_INTS = 24
 # Slots of ``floats``.
 _F_PERIOD, _F_B, _F_JP, _F_SPEED_MAX, _F_SIGNS, _F_INVERSE, _F_MAX_TILT, _F_POSITION_CHECK, _F_REF_PARAMS = (
     0, 1, 2, 3, 4, 8, 24, 25, 26)
-_N_FLOATS = 30
+_F_LAG = 30  # the rotor time constant, s
+_N_FLOATS = 31
 # Slots of ``carry`` (floats kept between calls): the signed rotor sum of the last period, the controller's
 # time (ns), data.time before the last period's mj_step, the last rotor speeds written, and the kernel's
-# output of the period before the last (what a loop that fails keeps, see _controller_error).
+# output of the period before the last (what a loop that fails keeps, see _controller_error); then the
+# wind last written, the rotor lag's start speeds, command and start time, and the command the rotors flew
+# in the last period (with a control delay, the one sent that many periods before).
 _K_ROTOR_SUM, _K_CONTROLLER_NS, _K_BEGAN, _K_SPEEDS, _K_PREVIOUS_OUT = 0, 1, 2, 3, 7
-_N_CARRY = _K_PREVIOUS_OUT + _fused.OUT_SIZE
-# Slots of ``counts`` (integers kept between calls).
-_N_STOPPED, _N_CLIPPED, _N_WRITTEN, _N_BADQACC, _N_FAILED = range(5)
-_N_COUNTS = 5
+_K_WIND = _K_PREVIOUS_OUT + _fused.OUT_SIZE
+_K_LAG_START, _K_LAG_COMMAND, _K_LAG_T0, _K_APPLIED = _K_WIND + 3, _K_WIND + 7, _K_WIND + 11, _K_WIND + 12
+_K_TRUE = _K_APPLIED + 4  # with sensor noise, the true state (without, the kernel's input is the state)
+_N_CARRY = _K_TRUE + 12
+# Slots of ``counts`` (integers kept between calls): ... and the delay line's oldest row.
+_N_STOPPED, _N_CLIPPED, _N_WRITTEN, _N_BADQACC, _N_FAILED, _N_HEAD = range(6)
+_N_COUNTS = 6
 # A squared position error within this fraction below max_position_error^2 goes to DivergenceLimits.check,
 # which decides: math.dist is not the plain root of the sum of squares, which may differ in the last bits
 # (and the scaling by 1 / max_position_error adds a rounding of each term).
@@ -203,12 +215,15 @@ def _reference_at(k: int, period: float, mode: int, params: Any, table: Any, r: 
 
 @_jit
 def _fly_periods(k_start: int, k_stop: int, ints: Any, floats: Any, qpos: Any, qvel: Any,
-                 ctrl: Any, qfrc: Any, block: Any, table: Any, torques: Any, work: Any, fdata: Any, idata: Any,
-                 rows: Any, buffers: Any, record: Any, carry: Any, counts: Any) -> int:
+                 ctrl: Any, qfrc: Any, block: Any, table: Any, torques: Any, noise: Any, winds: Any, transit: Any,
+                 work: Any, fdata: Any, idata: Any, rows: Any, buffers: Any, record: Any, carry: Any,
+                 counts: Any) -> int:
     """Flies periods k_start .. k_stop - 1 as ``fly`` does (module docstring); returns a status and puts the
     period it stopped in (or k_stop) into ``counts[_N_STOPPED]``.
 
     record: (n, _N_COLUMNS) one row per period. carry, counts: state kept between calls (slot names above).
+    noise: (n, 12) sensor noise added to the state the controller sees, winds: (n, 3) inertial wind, where
+    ints say they are given; transit: (max(delay, 1), 4) the commands in transit, a ring from counts[_N_HEAD].
     work, fdata, idata, rows, buffers: ``FusedCascade.kernel_arguments()``. k_start < 0: a probe, which flies
     nothing and reports the dependencies' digest this code was compiled with in counts[0].
     """
@@ -229,7 +244,16 @@ def _fly_periods(k_start: int, k_stop: int, ints: Any, floats: Any, qpos: Any, q
     inverse = floats[_F_INVERSE:_F_INVERSE + 16]
     max_tilt, inverse_limit = floats[_F_MAX_TILT], floats[_F_POSITION_CHECK]
     ref_params = floats[_F_REF_PARAMS:_F_REF_PARAMS + 4]
-    state = work[_WORK_STATE:_WORK_STATE + 12]  # the kernel's inputs, written in place
+    noisy, delay, windy, lagging = ints[_I_NOISE] != 0, ints[_I_DELAY], ints[_I_WIND] != 0, ints[_I_LAGGING] != 0
+    wind_slot, lag_t0_slot = ints[_I_WIND_SLOT], ints[_I_LAG_T0_SLOT]
+    lag_command_slot, lag_start_slot = ints[_I_LAG_COMMAND_SLOT], ints[_I_LAG_START_SLOT]
+    tau = floats[_F_LAG]
+    measured = work[_WORK_STATE:_WORK_STATE + 12]  # the kernel's inputs, written in place
+    # The true state: the measured one itself without noise (fly passes the same State object).
+    state = carry[_K_TRUE:_K_TRUE + 12] if noisy else measured
+    wind = carry[_K_WIND:_K_WIND + 3]
+    lag_start, lag_command = carry[_K_LAG_START:_K_LAG_START + 4], carry[_K_LAG_COMMAND:_K_LAG_COMMAND + 4]
+    applied = carry[_K_APPLIED:_K_APPLIED + 4]
     reference = work[_WORK_REFERENCE:_WORK_REFERENCE + 11]
     out = work[_WORK_OUT:_WORK_OUT + _OUT_SIZE]
     previous = carry[_K_PREVIOUS_OUT:_K_PREVIOUS_OUT + _OUT_SIZE]
@@ -245,6 +269,9 @@ def _fly_periods(k_start: int, k_stop: int, ints: Any, floats: Any, qpos: Any, q
         row[_C_TIME] = t
         for i in range(12):
             row[_C_STATE + i] = state[i]
+        if noisy:  # fly: State(*map(operator.add, state, noise[k]))
+            for i in range(12):
+                measured[i] = state[i] + noise[k, i]
         for i in range(_OUT_SIZE):
             previous[i] = out[i]
         began = _monotonic_ns(clock)
@@ -267,6 +294,13 @@ def _fly_periods(k_start: int, k_stop: int, ints: Any, floats: Any, qpos: Any, q
             row[_C_NORM + i] = out[base + 5]
         if not (math.isfinite(u1) and math.isfinite(u2) and math.isfinite(u3) and math.isfinite(u4)):
             return _NONFINITE_COMMAND
+        if delay:  # fly's deque: the command joins the line, the oldest one flies
+            head = counts[_N_HEAD]
+            a1, a2, a3, a4 = transit[head, 0], transit[head, 1], transit[head, 2], transit[head, 3]
+            transit[head, 0], transit[head, 1], transit[head, 2], transit[head, 3] = u1, u2, u3, u4
+            counts[_N_HEAD] = (head + 1) % delay
+            u1, u2, u3, u4 = a1, a2, a3, a4
+        applied[0], applied[1], applied[2], applied[3] = u1, u2, u3, u4
 
         # models.mixing.Mixer.clipped_rotor_speeds, as QuadrotorPlant.step_controls calls it.
         clipped = 0
@@ -288,14 +322,34 @@ def _fly_periods(k_start: int, k_stop: int, ints: Any, floats: Any, qpos: Any, q
             return _BAD_SPEEDS  # QuadrotorPlant.step raises here: the Python side replays the period
         counts[_N_CLIPPED] += clipped
 
-        # QuadrotorPlant.set_inputs without faults, wind or lag (the external force is zero).
+        # QuadrotorPlant.set_inputs without faults (the external force is zero).
         tx, ty, tz = torques[k, 0], torques[k, 1], torques[k, 2]
-        rotor_sum = s1 * w1 + s2 * w2 + s3 * w3 + s4 * w4
-        if gyroscopic:
-            tz -= jp * (rotor_sum - carry[_K_ROTOR_SUM]) / period
-        carry[_K_ROTOR_SUM] = rotor_sum
-        block[rotor_sum_slot] = rotor_sum
-        ctrl[k1], ctrl[k2], ctrl[k3], ctrl[k4] = b * w1 * w1, b * w2 * w2, b * w3 * w3, b * w4 * w4
+        if windy:  # written when it differs from the last (the tuple comparison; plan refused NaN)
+            wx, wy, wz = winds[k, 0], winds[k, 1], winds[k, 2]
+            if not (wx == wind[0] and wy == wind[1] and wz == wind[2]):
+                wind[0], wind[1], wind[2] = wx, wy, wz
+                block[wind_slot], block[wind_slot + 1], block[wind_slot + 2] = wx, wy, wz
+        if lagging:  # QuadrotorPlant._set_lagged_inputs
+            now = _read_double(ints[_I_TIME])
+            decay = math.exp((carry[_K_LAG_T0] - now) / tau)
+            for i in range(4):
+                lag_start[i] = lag_command[i] + (lag_start[i] - lag_command[i]) * decay
+            lag_command[0], lag_command[1], lag_command[2], lag_command[3] = w1, w2, w3, w4
+            carry[_K_LAG_T0] = now
+            block[lag_t0_slot] = now
+            for i in range(4):
+                block[lag_command_slot + i] = lag_command[i]
+            for i in range(4):
+                block[lag_start_slot + i] = lag_start[i]
+            c1, c2, c3, c4 = lag_start[0], lag_start[1], lag_start[2], lag_start[3]
+            ctrl[k1], ctrl[k2], ctrl[k3], ctrl[k4] = b * c1 * c1, b * c2 * c2, b * c3 * c3, b * c4 * c4
+        else:
+            rotor_sum = s1 * w1 + s2 * w2 + s3 * w3 + s4 * w4
+            if gyroscopic:
+                tz -= jp * (rotor_sum - carry[_K_ROTOR_SUM]) / period
+            carry[_K_ROTOR_SUM] = rotor_sum
+            block[rotor_sum_slot] = rotor_sum
+            ctrl[k1], ctrl[k2], ctrl[k3], ctrl[k4] = b * w1 * w1, b * w2 * w2, b * w3 * w3, b * w4 * w4
         qfrc[v], qfrc[v + 1], qfrc[v + 2] = 0.0, 0.0, 0.0
         qfrc[v + 3], qfrc[v + 4], qfrc[v + 5] = tx, ty, tz
         speeds[0], speeds[1], speeds[2], speeds[3] = w1, w2, w3, w4
@@ -309,8 +363,13 @@ def _fly_periods(k_start: int, k_stop: int, ints: Any, floats: Any, qpos: Any, q
         if seen != counts[_N_BADQACC]:
             counts[_N_BADQACC] = seen
             return _BAD_STATE
-        for i in range(4):
-            row[_C_SPEEDS + i] = w[i]
+        if lagging:  # QuadrotorPlant.rotor_speed_values: the lagging rotors' speeds now
+            decay = math.exp((carry[_K_LAG_T0] - _read_double(ints[_I_TIME])) / tau)
+            for i in range(4):
+                row[_C_SPEEDS + i] = lag_command[i] + (lag_start[i] - lag_command[i]) * decay
+        else:
+            for i in range(4):
+                row[_C_SPEEDS + i] = w[i]
         row[_C_CLIPPED] = clipped
 
         _read_state(qpos, qvel, a, v, state)
@@ -377,8 +436,9 @@ def _probe(run: Any) -> int:
     counts = np.zeros(_N_COUNTS, dtype=np.int64)
     one = np.zeros(1)
     run(-1, 0, np.zeros(_N_INTS, dtype=np.int64), np.zeros(_N_FLOATS), one, one, one, one, one, np.zeros((0, 11)),
-        np.zeros((0, 3)), one, one, np.zeros(1, dtype=np.int64), np.zeros((1, 1)), (one,) * 12,
-        np.zeros((0, _N_COLUMNS)), np.zeros(_N_CARRY), counts)
+        np.zeros((0, 3)), np.zeros((0, 12)), np.zeros((0, 3)), np.zeros((1, 4)), one, one,
+        np.zeros(1, dtype=np.int64), np.zeros((1, 1)), (one,) * 12, np.zeros((0, _N_COLUMNS)), np.zeros(_N_CARRY),
+        counts)
     return int(counts[0])
 
 
@@ -393,6 +453,10 @@ class Plan:
     reference_params: tuple[float, float, float, float]  # the spiral's R, w, c, yaw
     reference_table: np.ndarray  # (n + 1, 11) in table mode (``_table``), else (0, 11)
     torques: np.ndarray  # (n, 3) disturbance torques, float64, C order
+    noise: np.ndarray | None  # (n, 12) sensor noise, float64, C order, or None
+    winds: np.ndarray | None  # (n, 3) inertial wind, float64, C order, or None
+    control_delay: int  # periods
+    hover_thrust: float  # N: U1 of the commands a delay line starts with (U2..U4 = 0)
 
 
 def _reference_kind(reference: Any) -> tuple[int, tuple[float, float, float, float]] | None:
@@ -429,8 +493,6 @@ def plan(plant: Any, controller: Any, reference: Any, *, n: int, measurement_noi
     """
     if os.environ.get(ENV_INTERPRETED, "") not in ("", "0") or not _fastpath.COMPILED:
         return None
-    if measurement_noise is not None or wind_velocity is not None or control_delay != 0:
-        return None
     from acnfc.cascade import ACNFCCascade
     from sims.flight import DivergenceLimits
     from sims.plant.plant import QuadrotorPlant
@@ -445,11 +507,21 @@ def plan(plant: Any, controller: Any, reference: Any, *, n: int, measurement_noi
     torques = np.array(disturbance_torque, dtype=np.float64, order="C")
     if torques.shape != (n, 3) or not np.all(np.isfinite(torques)):
         return None
+    # Non-finite noise or wind, or wind without drag: fly's loop raises or flies them as it always has.
+    noise = winds = None
+    if measurement_noise is not None:
+        noise = np.array(measurement_noise, dtype=np.float64, order="C")
+        if noise.shape != (n, 12) or not np.all(np.isfinite(noise)):
+            return None
+    if wind_velocity is not None:
+        winds = np.array(wind_velocity, dtype=np.float64, order="C")
+        if winds.shape != (n, 3) or not np.all(np.isfinite(winds)):
+            return None
     kind = _reference_kind(reference)
     if kind is None:
         return None
     stepping = plant.native_stepping()
-    if stepping is None:
+    if stepping is None or (winds is not None and not stepping.drag and np.any(winds != 0.0)):
         return None
     mode, params = kind
     if mode == _REF_TABLE:
@@ -460,7 +532,8 @@ def plan(plant: Any, controller: Any, reference: Any, *, n: int, measurement_noi
     else:
         table = np.zeros((0, 11))
     return Plan(fused=fused, stepping=stepping, reference_mode=mode, reference_params=params,
-                reference_table=table, torques=torques)
+                reference_table=table, torques=torques, noise=noise, winds=winds, control_delay=int(control_delay),
+                hover_thrust=float(plant.params.hover_thrust))
 
 
 # ---------------------------------------------------------------------------------------- the flight
@@ -482,6 +555,9 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
     ints[_I_ACTUATORS:_I_ACTUATORS + 4] = st.actuators
     ints[_I_SUBSTEPS], ints[_I_GYROSCOPIC] = st.substeps, int(st.gyroscopic)
     ints[_I_ROTOR_SUM_SLOT], ints[_I_REF_MODE] = st.rotor_sum_slot, plan.reference_mode
+    ints[_I_NOISE], ints[_I_DELAY], ints[_I_WIND] = plan.noise is not None, plan.control_delay, plan.winds is not None
+    ints[_I_WIND_SLOT], ints[_I_LAGGING] = st.wind_slot, st.lagging
+    ints[_I_LAG_T0_SLOT], ints[_I_LAG_COMMAND_SLOT], ints[_I_LAG_START_SLOT] = st.lag_slots
     floats = np.zeros(_N_FLOATS)
     floats[_F_PERIOD], floats[_F_B], floats[_F_JP] = period, st.thrust_coefficient, st.rotor_inertia
     floats[_F_SPEED_MAX] = st.rotor_speed_max
@@ -490,17 +566,26 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
     floats[_F_MAX_TILT] = limits.max_tilt
     floats[_F_POSITION_CHECK] = 1.0 / limits.max_position_error  # the error is compared in its units
     floats[_F_REF_PARAMS:_F_REF_PARAMS + 4] = plan.reference_params
+    floats[_F_LAG] = st.lag_time_constant
     work, fdata, idata, rows, buffers = plan.fused.kernel_arguments()
     record = np.zeros((n, _N_COLUMNS))
     carry = np.zeros(_N_CARRY)
     carry[_K_ROTOR_SUM] = st.rotor_sum
+    carry[_K_LAG_START:_K_LAG_START + 4], carry[_K_LAG_COMMAND:_K_LAG_COMMAND + 4] = st.lag_start, st.lag_command
+    carry[_K_LAG_T0] = st.lag_t0  # the wind starts calm (native_stepping)
+    # fly's delay line: until the first command arrives the rotors hold the hover command.
+    transit = np.zeros((max(plan.control_delay, 1), 4))
+    transit[:, 0] = plan.hover_thrust
+    noise = plan.noise if plan.noise is not None else np.zeros((0, 12))
+    winds = plan.winds if plan.winds is not None else np.zeros((0, 3))
     counts = np.zeros(_N_COUNTS, dtype=np.int64)
     counts[_N_BADQACC] = st.badqacc_seen
     run = native.run
 
     def fly_until(k: int, stop: int) -> tuple[int, int]:
         status = run(k, stop, ints, floats, st.qpos, st.qvel, st.ctrl, st.qfrc_applied, st.block,
-                     plan.reference_table, plan.torques, work, fdata, idata, rows, buffers, record, carry, counts)
+                     plan.reference_table, plan.torques, noise, winds, transit, work, fdata, idata, rows, buffers,
+                     record, carry, counts)
         return status, int(counts[_N_STOPPED])
 
     finished = False
@@ -514,8 +599,11 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
         if last_step >= 0:
             plan.fused.finish(last_step * period, -1)
         if counts[_N_WRITTEN]:
+            lag = (tuple(carry[_K_LAG_START:_K_LAG_START + 4].tolist()),
+                   tuple(carry[_K_LAG_COMMAND:_K_LAG_COMMAND + 4].tolist()), float(carry[_K_LAG_T0]))
             plant.resume(tuple(carry[_K_SPEEDS:_K_SPEEDS + 4].tolist()), float(carry[_K_ROTOR_SUM]),
-                         int(counts[_N_CLIPPED]))
+                         int(counts[_N_CLIPPED]), wind=tuple(carry[_K_WIND:_K_WIND + 3].tolist()),
+                         lag=lag if st.lagging else None)
 
     outcome, message, diverged_at = Outcome.COMPLETED, f"flew {n * period:g} s", None
     count = logged = k = 0
@@ -535,7 +623,8 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
                 last_step = at - 1
             elif status == _CHECK:
                 count = at + 1
-                state = State(*work[_WORK_STATE:_WORK_STATE + 12].tolist())
+                true = carry[_K_TRUE:_K_TRUE + 12] if plan.noise is not None else work[_WORK_STATE:_WORK_STATE + 12]
+                state = State(*true.tolist())
                 reason = limits.check(state, tuple(work[_WORK_REFERENCE:_WORK_REFERENCE + 3].tolist()))
                 if reason is not None:
                     outcome, message, diverged_at = Outcome.DIVERGED, f"{reason} at t = {t + period:.2f} s", t + period
@@ -555,15 +644,16 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
             elif status == _BAD_SPEEDS:
                 finish(at)
                 # The plant raises its error for these controls, which fly does not catch.
-                plant.step_controls(tuple(record[at, _C_CONTROLS:_C_CONTROLS + 4].tolist()),
-                                    disturbance_torque=disturbance_torque.tolist()[at])
+                plant.step_controls(tuple(carry[_K_APPLIED:_K_APPLIED + 4].tolist()),
+                                    disturbance_torque=disturbance_torque.tolist()[at],
+                                    wind_velocity=None if plan.winds is None else plan.winds[at].tolist())
                 raise RuntimeError("the compiled loop found unflyable rotor speeds but the plant accepted them")
             else:
                 _controller_error(plan, work, carry, at, int(counts[_N_FAILED]), period, finish)
             if progress is not None and k % 100 == 0:
                 progress(k, n)
             if every and k % every == 0:
-                monitor.log(_assemble(record, logged, k, disturbance_torque, period, outcome, message, diverged_at, {}))
+                monitor.log(_assemble(record, logged, k, disturbance_torque, plan, period, outcome, message, diverged_at, {}))
                 logged = k
     except BaseException:
         finish(last_step)  # a callback raised: the plant and the controller as after the last period flown
@@ -572,8 +662,10 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
     if progress is not None:
         progress(count, n)
     if monitor is not None and count > logged:
-        monitor.log(_assemble(record, logged, count, disturbance_torque, period, outcome, message, diverged_at, {}))
-    result = _assemble(record, 0, count, disturbance_torque, period, outcome, message, diverged_at, dict(info or {}))
+        monitor.log(_assemble(record, logged, count, disturbance_torque, plan, period, outcome, message, diverged_at,
+                              {}))
+    result = _assemble(record, 0, count, disturbance_torque, plan, period, outcome, message, diverged_at,
+                       dict(info or {}))
     # fly's figure: the controller's time per period after the first (here the kernel's, without the Python
     # around ``controller.step`` that the compiled loop does not have).
     result.timing["controller_us_per_step"] = float(carry[_K_CONTROLLER_NS]) * 1e-3 / max(count - 1, 1)
@@ -595,15 +687,16 @@ def _controller_error(plan: Plan, work: np.ndarray, carry: np.ndarray, at: int, 
     raise RuntimeError("the compiled loop's controller stopped but its failing loop did not raise")
 
 
-def _assemble(record: np.ndarray, start: int, stop: int, disturbance_torque: np.ndarray, period: float,
+def _assemble(record: np.ndarray, start: int, stop: int, disturbance_torque: np.ndarray, plan: Plan, period: float,
               outcome: Outcome, message: str, diverged_at: float | None, info: dict) -> FlightResult:
     """``sims.flight._assemble`` of the record's rows ``start:stop``."""
     rows = record[start:stop]
     count = stop - start
     learning = stop > 0  # the cascade returns learning diagnostics in every period
+    true_state = np.array(rows[:, _C_STATE:_C_STATE + 12], dtype=float)
     return FlightResult(
         time=np.array(rows[:, _C_TIME], dtype=float),
-        state=np.array(rows[:, _C_STATE:_C_STATE + 12], dtype=float),
+        state=true_state,
         reference_position=np.array(rows[:, _C_REF_POS:_C_REF_POS + 3], dtype=float),
         reference_velocity=np.array(rows[:, _C_REF_VEL:_C_REF_VEL + 3], dtype=float),
         attitude_reference=np.array(rows[:, _C_ATT_REF:_C_ATT_REF + 3], dtype=float),
@@ -619,4 +712,6 @@ def _assemble(record: np.ndarray, start: int, stop: int, disturbance_torque: np.
         diverged_at=diverged_at,
         control_period=period,
         info=info,
+        measured_state=true_state + plan.noise[start:stop] if plan.noise is not None else None,
+        wind_velocity=np.array(plan.winds[start:stop], dtype=float) if plan.winds is not None else None,
     )

@@ -2,8 +2,9 @@
 
 Each flight is flown twice, interpreted (SIMS_INTERPRETED_LOOP=1) and compiled, from fresh objects: the
 ``FlightResult``\\ s must be equal (every array ``==``, outcome, message, divergence time), and so must what
-the flight leaves behind: each loop's learned consequents and last step, the plant's state and bookkeeping.
-Configurations the compiled loop does not implement must fly interpreted.
+the flight leaves behind: each loop's learned consequents and last step, the plant's state and bookkeeping
+(the wind it last wrote and the rotor lag's state included). Sensor noise, control delay, wind and rotor lag
+fly compiled; configurations the compiled loop does not implement must fly interpreted.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from sims.result import Outcome
 from sims.run import PlantCache, run_flight
 from sims.scenario import SpiralConfig
 from sims.trajectory import Circle, FigureEight, Helix, Hover, Spiral, Waypoints, smooth_start
-from sims.wind import Wind
+from sims.wind import LowAltitudeGust, Wind
 from acnfc.baselines import Baseline
 
 pytestmark = pytest.mark.skipif(not _fastpath.COMPILED, reason="the compiled loop needs numba")
@@ -66,14 +67,18 @@ def _same_after(a: tuple[ACNFCCascade, QuadrotorPlant], b: tuple[ACNFCCascade, Q
     assert plant_a.saturation_count == plant_b.saturation_count
     assert plant_a._badqacc_seen == plant_b._badqacc_seen
     assert plant_a.time == plant_b.time
+    assert plant_a._wind == plant_b._wind
+    assert (plant_a._lag_start, plant_a._lag_command, plant_a._lag_t0) == (
+        plant_b._lag_start, plant_b._lag_command, plant_b._lag_t0)
 
 
 def _fly_both(interpreted, flight: Callable[[QuadrotorPlant, ACNFCCascade], Any], *,
-              critic: Critic = Critic.FUZZY, options: CascadeOptions | None = None):
+              critic: Critic = Critic.FUZZY, options: CascadeOptions | None = None,
+              plant_options: PlantOptions | None = None):
     """``flight(plant, cascade)`` on both paths from fresh objects: (interpreted, compiled) outcomes, where an
     outcome is the result or the exception raised, after checking what the flight left behind."""
     def run() -> tuple[Any, tuple[ACNFCCascade, QuadrotorPlant]]:
-        plant, cascade = QuadrotorPlant(), ACNFCCascade(critic, options)
+        plant, cascade = QuadrotorPlant(options=plant_options), ACNFCCascade(critic, options)
         try:
             outcome = flight(plant, cascade)
         except BaseException as error:  # noqa: BLE001 - compared below (a callback may interrupt)
@@ -237,16 +242,73 @@ def test_other_cascade_options_fly_compiled_bit_for_bit(interpreted):
         assert fast == slow and fast.timing["loop"] == "compiled"
 
 
+# ------------------------------------------------------------------- sensor noise, delay, wind, rotor lag
+FULL_NOISE = SensorNoise(position_std=0.01, velocity_std=0.02, attitude_std=0.005, rate_std=0.05)
+LAG = dict(plant=PlantOptions(rotor_time_constant=0.015))
+EFFECTS = {
+    "sensor noise": dict(realism=Realism(sensor_noise=FULL_NOISE)),
+    "control delay 1": dict(realism=Realism(control_delay=1)),
+    "control delay 3": dict(realism=Realism(control_delay=3)),
+    "steady wind": dict(realism=Realism(wind=Wind(steady=(2.0, -1.0, 0.5)))),
+    "gusts": dict(realism=Realism(wind=Wind(gust=LowAltitudeGust(w20=15.0)))),
+    "rotor lag": LAG,
+    "rotor lag, fine timestep": dict(plant=PlantOptions(rotor_time_constant=0.03, timestep=0.002)),
+    "all at once": dict(realism=Realism(sensor_noise=FULL_NOISE, control_delay=2,
+                                        wind=Wind(steady=(1.0, 0.0, 0.0), gust=LowAltitudeGust(w20=7.7)),
+                                        mismatch=ModelMismatch(mass_error=0.2)), **LAG),
+}
+
+
+@pytest.mark.parametrize("case", EFFECTS)
+def test_noise_delay_wind_and_rotor_lag_fly_compiled_bit_for_bit(interpreted, case):
+    config = _spiral_config(Critic.FUZZY, 4, 3.0, **EFFECTS[case])
+    slow, fast = interpreted(lambda: run_flight(config)), run_flight(config)
+    assert slow.timing["loop"] == "interpreted" and fast.timing["loop"] == "compiled"
+    assert fast == slow  # the paper's cascade diverges at 3 periods of delay: there, up to the same period
+    # the effect acted: not the flight without it
+    assert not np.array_equal(fast.state, run_flight(_spiral_config(Critic.FUZZY, 4, 3.0)).state)
+
+
+def test_what_noise_delay_wind_and_lag_leave_behind_is_the_same(interpreted):
+    n = 300
+    rng = np.random.default_rng(5)
+    inputs = FlightInputs(measurement_noise=rng.normal(0.0, 0.001, (n, 12)), control_delay=1,
+                          wind_velocity=np.repeat([[1.0, 0.0, 0.0], [0.5, 0.5, 0.0], [0.5, 0.5, 0.0]], n // 3, axis=0))
+    reference = smooth_start(Spiral(), 2.0)
+    slow, fast = _fly_both(interpreted, lambda p, c: fly(p, c, reference, duration=n * 0.01, inputs=inputs),
+                           plant_options=PlantOptions(rotor_time_constant=0.02))
+    assert fast == slow and fast.timing["loop"] == "compiled"
+    assert fast.n_periods > 200  # the paper's cascade diverges at 2.3 s under all four: the same period on both
+    flown = fast.n_periods
+    assert np.array_equal(fast.measured_state, fast.state + inputs.measurement_noise[:flown])
+    assert np.array_equal(fast.wind_velocity, inputs.wind_velocity[:flown])
+
+
+def test_diverging_with_noise_and_delay_ends_as_interpreted(interpreted):
+    # The divergence check sees the true state, not the measured one: a position bound the noisy measurement
+    # would cross earlier (noise of 0.2 m against a 0.3 m bound) must end the flight where fly ends it.
+    n = 500
+    noise = np.random.default_rng(2).normal(0.0, 0.2, (n, 12))
+    inputs = FlightInputs(measurement_noise=noise, control_delay=2)
+    slow, fast = _fly_both(interpreted, lambda p, c: fly(p, c, Spiral(), duration=n * 0.01, inputs=inputs,
+                                                         limits=DivergenceLimits(max_position_error=0.3)))
+    assert slow.outcome is Outcome.DIVERGED and "position error" in slow.message
+    assert fast == slow and fast.timing["loop"] == "compiled" and fast.message == slow.message
+
+
+def test_wind_without_drag_raises_where_the_interpreted_loop_raises():
+    inputs = FlightInputs(wind_velocity=np.ones((20, 3)))
+    with pytest.raises(ValueError, match="wind acts through Eq. 4 drag"):
+        fly(QuadrotorPlant(options=PlantOptions(drag=False)), ACNFCCascade(Critic.PD), Spiral(), duration=0.2,
+            inputs=inputs)
+
+
 # ---------------------------------------------------------------------------------------- the fallback
 def _user_trajectory(t: float):
     return Spiral()(t)
 
 
 FALLBACK = {
-    "sensor noise": dict(realism=Realism(sensor_noise=SensorNoise(position_std=0.01))),
-    "control delay": dict(realism=Realism(control_delay=1)),
-    "wind": dict(realism=Realism(wind=Wind(steady=(1.0, 0.0, 0.0)))),
-    "rotor lag": dict(plant=PlantOptions(rotor_time_constant=0.02, timestep=0.002)),
     "payload": dict(faults=Faults(payload=Payload(mass=0.1))),
     "flight preset": dict(controller=ACNFCController(Critic.FUZZY, CascadeOptions.flight())),
     "a baseline": dict(controller=BaselineController(Baseline("pid"))),

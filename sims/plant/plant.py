@@ -123,6 +123,14 @@ class NativeStepping:
     qpos_address, dof_address: of the free joint. actuators: (4,) ctrl indices of rotor1..rotor4.
     inverse_mixer: (4, 4) inverted Eq. 7 rows. spin_signs: (4,) of Eq. 5's signed sum. rotor_sum: the
     signed sum of the last period (rad/s), which sets the next period's Omega_dot.
+
+    Wind: with ``drag``, a period's inertial wind goes into the block at ``wind_slot`` (3 doubles) when it
+    differs from the last one written (``set_inputs``); without drag only still air can be flown.
+    Rotor lag (``lagging``, time constant ``lag_time_constant`` in s): instead of the rotor sum and the
+    yaw reaction, a period writes the lag's state as ``set_inputs`` does: the speeds the rotors have now,
+    c + (s - c) exp((t0 - now) / tau) from the previous period's start speeds s, command c and start time t0
+    (``lag_start``, ``lag_command``, ``lag_t0`` hold them now), into ``ctrl`` as thrusts and into the block at
+    ``lag_slots`` (start time, 4 commands, 4 start speeds); the callback lags the thrusts inside the period.
     """
 
     model_address: int
@@ -148,6 +156,14 @@ class NativeStepping:
     inverse_mixer: tuple[tuple[float, float, float, float], ...]
     spin_signs: tuple[int, int, int, int]
     rotor_sum: float  # rad/s
+    drag: bool
+    wind_slot: int
+    lagging: bool
+    lag_time_constant: float  # s (0 without lag)
+    lag_slots: tuple[int, int, int]  # LAG_START_TIME, LAG_COMMAND, LAG_START
+    lag_start: tuple[float, float, float, float]  # rad/s
+    lag_command: tuple[float, float, float, float]  # rad/s
+    lag_t0: float  # s
 
 
 class QuadrotorPlant:
@@ -428,9 +444,9 @@ class QuadrotorPlant:
 
     def native_stepping(self) -> NativeStepping | None:
         """What compiled code needs to do ``step_controls(controls, disturbance_torque=m_b)`` itself, or None
-        where this plant does something that description does not cover (rotor lag, faults, wind not calm
-        now). ``NativeStepping`` says what the code must do; ``resume`` must follow it."""
-        if self._lagging or self._faulty or self._wind != (0.0, 0.0, 0.0):
+        where this plant does something that description does not cover (faults, wind not calm now).
+        ``NativeStepping`` says what the code must do; ``resume`` must follow it."""
+        if self._faulty or self._wind != (0.0, 0.0, 0.0):
             return None
         n = int(self.model.nuserdata)
         warning_counts = self.data.warning.number  # int32 view into mjData.warning[:].number
@@ -448,14 +464,26 @@ class QuadrotorPlant:
             substeps=self.substeps, control_period=self.control_period, thrust_coefficient=self._b,
             rotor_inertia=self._jp, gyroscopic=bool(self._gyroscopic), rotor_speed_max=self._speed_max,
             inverse_mixer=self.mixer._inv_rows, spin_signs=self._signs, rotor_sum=self._rotor_sum,
+            drag=bool(self._drag), wind_slot=WIND, lagging=bool(self._lagging), lag_time_constant=self._lag,
+            lag_slots=(LAG_START_TIME, LAG_COMMAND, LAG_START), lag_start=self._lag_start,
+            lag_command=self._lag_command, lag_t0=self._lag_t0,
         )
 
-    def resume(self, rotor_speeds: tuple[float, float, float, float], rotor_sum: float, clipped: int) -> None:
+    def resume(self, rotor_speeds: tuple[float, float, float, float], rotor_sum: float, clipped: int, *,
+               wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
+               lag: tuple[tuple[float, ...], tuple[float, ...], float] | None = None) -> None:
         """After compiled code flew periods per ``native_stepping``: the plant's bookkeeping as ``step_controls``
         would have left it (the last period's clipped ``rotor_speeds`` and signed ``rotor_sum``, ``clipped``
-        rotors counted in all those periods); MuJoCo's data was stepped in place."""
+        rotors counted in all those periods, the last ``wind`` written, with rotor lag the lag's (start
+        speeds, command, start time)); MuJoCo's data and the callback's block were written in place."""
         self._rotor_speeds = tuple(float(w) for w in rotor_speeds)  # type: ignore[assignment]
         self._rotor_sum = float(rotor_sum)
+        self._wind = tuple(float(w) for w in wind)  # type: ignore[assignment]
+        if lag is not None:
+            start, command, t0 = lag
+            self._lag_start = tuple(float(w) for w in start)  # type: ignore[assignment]
+            self._lag_command = tuple(float(w) for w in command)  # type: ignore[assignment]
+            self._lag_t0 = float(t0)
         self.saturation_count += int(clipped)
         self._badqacc_seen = self._badqacc.number
 
