@@ -12,9 +12,10 @@ makes the matching container. The plain numpy reference implementations live in 
 `critics.py` and `learning.py`; the tests check these kernels against them.
 
 The flight preset's learning modifications (acnfc.learning: dead-zone, normalised gain, freeze) only change
-the scalar gain handed to ``tsk_step`` and are computed in Python before it; leakage and projection are the
-separate kernel ``leak_and_project``, run after ``tsk_step`` only when one of them is on. ``tsk_step``
-itself is unchanged, so the paper's path is bit for bit what it was.
+the scalar gain handed to ``tsk_step`` and are computed before it (in Python by ``ACNFC.step``, compiled by
+``acnfc._fused``, the same operations); leakage and projection are the separate kernel ``leak_and_project``,
+run after ``tsk_step`` only when one of them is on. ``tsk_step`` itself is unchanged, so the paper's path is
+bit for bit what it was.
 
 Membership functions are encoded as triples (code, center, shape):
     code SIGMOID_CODE:  shape = -sigma,       mu = 1 / (1 + exp(shape (x - c)))     (Eq. 11)

@@ -7,15 +7,23 @@ reference: ``tests/test_acnfc_fused.py`` checks that both give the same commands
 consequents bit for bit for every option set the kernel supports.
 
 What the kernel supports (``supports``): every field of today's ``CascadeOptions`` with every value of its
-Enums (so the reproduction default, ``literal()`` and ``robust()``), PD and fuzzy critics with any
-``MamdaniOptions``. A field the kernel does not know (added to ``CascadeOptions`` later) is supported only at
-its default value, an Enum member it does not know not at all; without numba (or with NUMBA_DISABLE_JIT=1)
-nothing is. In all those cases ``build`` returns None and the cascade runs its interpreted path.
+Enums (so the reproduction default, ``literal()``, ``robust()``, ``flight()`` and every ablation of it, such as
+``flight().without("leakage")``), PD and fuzzy critics with any ``MamdaniOptions`` and any tuned tables, gains
+and schedules (``critics/*.toml``). The flight preset's robust switches are in it as ``ACNFCCascade.step`` and
+``ACNFC.step`` do them: the jerk's tilt rate and the filtered attitude-reference rate in the attitude e_dot
+(``ACNFCCascade._attitude_reference_rate``), the dead-zone on r and the normalised gain (``acnfc.learning``),
+no update while the last command saturated a rotor (``ACNFCCascade.saturates``), then leakage and projection
+(``_fastpath.leak_and_project``, the interpreted path's own kernel); each loop's numbers (dead-zone width,
+normalisation scales, leakage per step, projection radius, seed) are read from the loop itself. A field the
+kernel does not know (added to ``CascadeOptions`` later) is supported only at its default value, an Enum member
+it does not know not at all; without numba (or with NUMBA_DISABLE_JIT=1) nothing is. In all those cases
+``build`` returns None and the cascade runs its interpreted path.
 
 State: the learned consequents and the firing strengths stay in each loop's own buffers (``ACNFC._w``,
 ``ACNFC._firing``), which the kernel updates in place, and each loop's ``_last`` is set as ``ACNFC.step``
 sets it, so ``loop.consequents``, ``loop.diagnostics`` and ``loop.learning_signals()`` read the same values
-on both paths. The cascade's memory (previous errors, previous attitude reference) lives in ``memory``.
+on both paths. The cascade's memory (previous errors, previous attitude reference, the filtered reference rate
+and its previous feedback part, whether the last command saturated) lives in ``memory``.
 When a loop would raise (non-finite input, no rule fires), the kernel stops before touching that loop and
 the Python side calls the loop's own ``step`` with the same inputs, which raises the interpreted path's error.
 """
@@ -45,17 +53,33 @@ _jit = _fastpath._jit
 _N_ERROR, _N_RATE, _MF_START, _FUZZY, _PARAMS_START, _PARAMS_STOP, _LAYOUT_START, _LAYOUT_STOP = range(8)
 _SCRATCH_START, _SCRATCH_STOP, _RATES_START, _BREAKS_START, _N_BREAKS, _UPDATE_FIRST, _MU_START = range(8, 15)
 _MAX_MIN, _TRANSPOSED_START, _AGGREGATE_ROW = range(15, 18)
-_N_INT = 18
-# Columns of the per-loop float table.
-_K1, _K2, _KAPPA, _SIGN, _OUTPUT_SCALE = range(5)
-_N_FLOAT = 5
+# The robust learning of ``ACNFC.step`` (acnfc.learning): normalised gain on, leakage or projection on
+# (``ACNFC._regularised``), where the loop's seed (the leakage target, the projection centre) starts.
+_NORMALISED, _REGULARISED, _SEED_START = range(18, 21)
+_N_INT = 21
+# Columns of the per-loop float table: the critic's and Eq. 18's constants, then the robust learning's
+# (``ACNFC._dead_zone``, ``_normalisation``, ``_leakage``, ``_projection_radius``; 0 where off).
+_K1, _K2, _KAPPA, _SIGN, _OUTPUT_SCALE, _DEAD_ZONE, _NORMALISATION_E, _NORMALISATION_E_DOT, _LEAKAGE, _RADIUS = \
+    range(10)
+_N_FLOAT = 10
 # The cascade's constants (floats) and switches (ints).
 _DT, _GRAVITY, _MASS, _INERTIA_X, _INERTIA_Y, _INERTIA_Z, _TILT_LIMIT, _TILT_FLOOR = range(8)
+# dt / (tau + dt) of attitude_reference_filter (NaN: none), Omega_max^2, then inverted Eq. 7's rows (16).
+_REFERENCE_FILTER, _SQUARE_MAX, _INVERSE_MIXER = 8, 9, 10
 (_POSITION_ACCELERATION, _THRUST_ACCELERATION, _ATTITUDE_ACCELERATION, _YAW_ROTATION, _FEEDFORWARD,
  _FINITE_DIFFERENCE, _HAS_TILT_LIMIT) = range(7)
+# ``ACNFCCascade._attitude_reference_rate`` in the attitude e_dot (attitude_reference_filter or
+# jerk_feedforward), the jerk's tilt rate in it (jerk and reference feed-forward with angle outputs), the
+# filter on, and saturation_freeze.
+_REFERENCE_RATE, _JERK_RATE, _HAS_REFERENCE_FILTER, _SATURATION_FREEZE = range(7, 11)
 # memory: previous e of x, y, z, phi, theta, psi (NaN: none yet), previous phi_d, theta_d, psi_d, and 1.0
-# once there is a previous attitude reference.
-_MEMORY = 10
+# once there is a previous attitude reference; then the previous feedback part of phi_d, theta_d and 1.0 once
+# there is one (``_previous_feedback_reference``), the filtered phi_d', theta_d'
+# (``_filtered_reference_rate``), and 1.0 while the last command saturated a rotor (``_saturated``).
+_FEEDBACK_PHI, _FEEDBACK_THETA, _HAS_FEEDBACK, _RATE_PHI, _RATE_THETA, _SATURATED = range(10, 16)
+_MEMORY = 16
+# The reference: position, velocity, acceleration, yaw, yaw rate, jerk.
+_REFERENCE = 14
 # out: U1..U4, phi_d, theta_d, psi_d, then per loop (e, e_dot, r, eta, effort, consequent norm).
 _LOOP_OUT = 7
 _OUT = _LOOP_OUT + 6 * 6
@@ -138,11 +162,24 @@ def _critic_max_min(e: float, e_dot: float, params: Any, layout: Any, transposed
 
 
 @_jit
-def _loop(i: int, t: float, e: float, e_dot: float, ints: Any, floats: Any, mf: Any, params: Any, layout: Any,
-          transposed: Any, aggregate: Any, rates: Any, breaks: Any, scratch: Any, w: Any, firing: Any,
-          out: Any) -> bool:
-    """``ACNFC.step`` of loop ``i`` (critic, Eq. 18 gain, ``tsk_step``); False, with nothing changed, where
-    ``ACNFC.step`` would raise. Writes e, e_dot, r, eta and the effort to ``out``."""
+def _dead_zone(critic_signal: float, width: float) -> float:
+    """``acnfc.learning.dead_zone``: 0 inside +-width, r -/+ width outside; r itself for width <= 0."""
+    if width <= 0.0:
+        return critic_signal
+    if critic_signal > width:
+        return critic_signal - width
+    if critic_signal < -width:
+        return critic_signal + width
+    return 0.0
+
+
+@_jit
+def _loop(i: int, t: float, e: float, e_dot: float, adapt: bool, ints: Any, floats: Any, mf: Any, params: Any,
+          layout: Any, transposed: Any, aggregate: Any, rates: Any, breaks: Any, seeds: Any, scratch: Any, w: Any,
+          firing: Any, out: Any) -> bool:
+    """``ACNFC.step(t, e, e_dot, adapt)`` of loop ``i`` (critic, Eq. 18 gain with the dead-zone and the
+    normalisation, ``tsk_step``, leakage and projection); False, with nothing changed, where ``ACNFC.step``
+    would raise. Writes e, e_dot, r, eta and the effort to ``out``."""
     base = _LOOP_OUT + 6 * i
     out[base] = e
     out[base + 1] = e_dot
@@ -172,7 +209,14 @@ def _loop(i: int, t: float, e: float, e_dot: float, ints: Any, floats: Any, mf: 
             return False
     else:
         r = floats[i * _N_FLOAT + _K1] * e + floats[i * _N_FLOAT + _K2] * e_dot
-    gain = floats[i * _N_FLOAT + _SIGN] * eta * floats[i * _N_FLOAT + _KAPPA] * r
+    # ACNFC.step: without a dead-zone the shaped signal is r itself, so the paper's gain is this expression too.
+    shaped = _dead_zone(r, floats[i * _N_FLOAT + _DEAD_ZONE])
+    gain = floats[i * _N_FLOAT + _SIGN] * eta * floats[i * _N_FLOAT + _KAPPA] * shaped
+    if ints[i * _N_INT + _NORMALISED] != 0:  # acnfc.learning.normalised_gain
+        a, b = e / floats[i * _N_FLOAT + _NORMALISATION_E], e_dot / floats[i * _N_FLOAT + _NORMALISATION_E_DOT]
+        gain = gain / (1.0 + a * a + b * b)
+    if not adapt:
+        gain = 0.0
     n_error = ints[i * _N_INT + _N_ERROR]
     n_rate = ints[i * _N_INT + _N_RATE]
     mf_start = ints[i * _N_INT + _MF_START]
@@ -182,6 +226,10 @@ def _loop(i: int, t: float, e: float, e_dot: float, ints: Any, floats: Any, mf: 
                            scratch[mu_start:mu_start + n_error + n_rate])
     if f != f:
         return False
+    if ints[i * _N_INT + _REGULARISED] != 0:
+        seed_start = ints[i * _N_INT + _SEED_START]
+        _fastpath.leak_and_project(w, seeds[seed_start:seed_start + len(w)], len(w), floats[i * _N_FLOAT + _LEAKAGE],
+                                   floats[i * _N_FLOAT + _RADIUS])
     out[base + 2] = r
     out[base + 3] = eta
     out[base + 4] = floats[i * _N_FLOAT + _OUTPUT_SCALE] * f
@@ -190,20 +238,19 @@ def _loop(i: int, t: float, e: float, e_dot: float, ints: Any, floats: Any, mf: 
 
 @_jit
 def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints: Any, floats: Any, mf: Any,
-                 params: Any, layout: Any, transposed: Any, aggregate: Any, rates: Any, breaks: Any, scratch: Any,
-                 ws: Any, firings: Any,
-                 memory: Any, out: Any) -> int:
+                 params: Any, layout: Any, transposed: Any, aggregate: Any, rates: Any, breaks: Any, seeds: Any,
+                 scratch: Any, ws: Any, firings: Any, memory: Any, out: Any) -> int:
     """One control period of ``ACNFCCascade.step`` (Fig. 2), the same operations in the same order.
 
     Args:
-      t: s. s: (12,) state in ``STATE_NAMES`` order. ref: (11,) position, velocity, acceleration, yaw, yaw
-        rate of the reference. constants, switches: the cascade's options and vehicle (see the module's
-        column names). ints, floats: (6, ...) per-loop tables. mf, params, layout, rates, breaks: the loops'
-        MF encodings, critic parameters and layouts, learning-rate schedules, concatenated. transposed: the
-        max-min critics' output memberships set-major and their work space
-        (``_critic_max_min``). scratch: work
-        space. ws, firings: the six loops' consequent and firing-strength buffers (updated in place).
-      memory: (10,) the cascade's memory (updated). out: (43,) results (see ``_OUT``).
+      t: s. s: (12,) state in ``STATE_NAMES`` order. ref: (14,) position, velocity, acceleration, yaw, yaw
+        rate, jerk of the reference. constants, switches: the cascade's options and vehicle (see the module's
+        column names). ints, floats: (6, ...) per-loop tables. mf, params, layout, rates, breaks, seeds: the
+        loops' MF encodings, critic parameters and layouts, learning-rate schedules, initial consequents,
+        concatenated. transposed: the max-min critics' output memberships set-major and their work space
+        (``_critic_max_min``). scratch: work space. ws, firings: the six loops' consequent and
+        firing-strength buffers (updated in place).
+      memory: (16,) the cascade's memory (updated). out: (43,) results (see ``_OUT``).
 
     Returns:
       -1, or the index of the loop whose ``ACNFC.step`` would raise (the loops before it have stepped).
@@ -220,16 +267,18 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
     else:
         ex_dot, ey_dot, ez_dot = vxd - s[3], vyd - s[4], vzd - s[5]
 
-    if not _loop(0, t, ex, ex_dot, ints, floats, mf, params, layout, transposed, aggregate, rates,
-                 breaks, scratch, ws[0], firings[0], out):
+    freeze = switches[_SATURATION_FREEZE] != 0
+    adapt = not (freeze and memory[_SATURATED] != 0.0)  # no update while the last command saturated
+    if not _loop(0, t, ex, ex_dot, adapt, ints, floats, mf, params, layout, transposed, aggregate, rates,
+                 breaks, seeds, scratch, ws[0], firings[0], out):
         return 0
     fx = out[_LOOP_OUT + 4]
-    if not _loop(1, t, ey, ey_dot, ints, floats, mf, params, layout, transposed, aggregate, rates,
-                 breaks, scratch, ws[1], firings[1], out):
+    if not _loop(1, t, ey, ey_dot, adapt, ints, floats, mf, params, layout, transposed, aggregate, rates,
+                 breaks, seeds, scratch, ws[1], firings[1], out):
         return 1
     fy = out[_LOOP_OUT + 6 + 4]
-    if not _loop(2, t, ez, ez_dot, ints, floats, mf, params, layout, transposed, aggregate, rates,
-                 breaks, scratch, ws[2], firings[2], out):
+    if not _loop(2, t, ez, ez_dot, adapt, ints, floats, mf, params, layout, transposed, aggregate, rates,
+                 breaks, seeds, scratch, ws[2], firings[2], out):
         return 2
     fz = out[_LOOP_OUT + 12 + 4]
 
@@ -242,7 +291,8 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
         theta_d, phi_d = fx, fy
         if feedforward:
             theta_d, phi_d = theta_d + axd / g, phi_d - ayd / g
-    if switches[_YAW_ROTATION] != 0:
+    yaw_rotation = switches[_YAW_ROTATION] != 0
+    if yaw_rotation:
         c, sn = math.cos(s[8]), math.sin(s[8])
         theta_d, phi_d = theta_d * c - phi_d * sn, theta_d * sn + phi_d * c
     if switches[_HAS_TILT_LIMIT] != 0:
@@ -272,7 +322,10 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
         q, r = s[10], s[11]
         ttheta = math.tan(theta)
         yaw_rate = ref[10]
-        if memory[9] == 0.0:
+        if switches[_REFERENCE_RATE] != 0:
+            phi_d_rate, theta_d_rate = _attitude_reference_rate(phi_d, theta_d, ref, s[8], g, dt, constants,
+                                                                switches, memory)
+        elif memory[9] == 0.0:
             phi_d_rate = theta_d_rate = 0.0
         else:
             phi_d_rate, theta_d_rate = (phi_d - memory[6]) / dt, (theta_d - memory[7]) / dt
@@ -283,18 +336,20 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
     out[4], out[5], out[6] = phi_d, theta_d, psi_d
     out[0] = u1
 
-    if not _loop(3, t, e_phi, e_phi_dot, ints, floats, mf, params, layout, transposed, aggregate, rates,
-                 breaks, scratch, ws[3], firings[3], out):
+    if not _loop(3, t, e_phi, e_phi_dot, adapt, ints, floats, mf, params, layout, transposed, aggregate, rates,
+                 breaks, seeds, scratch, ws[3], firings[3], out):
         return 3
-    if not _loop(4, t, e_theta, e_theta_dot, ints, floats, mf, params, layout, transposed, aggregate, rates,
-                 breaks, scratch, ws[4], firings[4], out):
+    if not _loop(4, t, e_theta, e_theta_dot, adapt, ints, floats, mf, params, layout, transposed, aggregate, rates,
+                 breaks, seeds, scratch, ws[4], firings[4], out):
         return 4
-    if not _loop(5, t, e_psi, e_psi_dot, ints, floats, mf, params, layout, transposed, aggregate, rates,
-                 breaks, scratch, ws[5], firings[5], out):
+    if not _loop(5, t, e_psi, e_psi_dot, adapt, ints, floats, mf, params, layout, transposed, aggregate, rates,
+                 breaks, seeds, scratch, ws[5], firings[5], out):
         return 5
     u2, u3, u4 = out[_LOOP_OUT + 18 + 4], out[_LOOP_OUT + 24 + 4], out[_LOOP_OUT + 30 + 4]
     if switches[_ATTITUDE_ACCELERATION] != 0:
         u2, u3, u4 = constants[_INERTIA_X] * u2, constants[_INERTIA_Y] * u3, constants[_INERTIA_Z] * u4
+    if freeze:
+        memory[_SATURATED] = 1.0 if _saturates(u1, u2, u3, u4, constants) else 0.0
     out[1], out[2], out[3] = u2, u3, u4
     for i in range(6):
         w = ws[i]
@@ -302,15 +357,65 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
     return -1
 
 
+@_jit
+def _saturates(u1: float, u2: float, u3: float, u4: float, constants: Any) -> bool:
+    """``ACNFCCascade.saturates``: inverted Eq. 7 needs a squared rotor speed outside [0, Omega_max^2]."""
+    top = constants[_SQUARE_MAX]
+    for i in range(4):
+        row = _INVERSE_MIXER + 4 * i
+        square = constants[row] * u1 + constants[row + 1] * u2 + constants[row + 2] * u3 + constants[row + 3] * u4
+        if square < 0.0 or square > top:
+            return True
+    return False
+
+
+@_jit
+def _attitude_reference_rate(phi_d: float, theta_d: float, ref: Any, psi: float, g: float, dt: float,
+                             constants: Any, switches: Any, memory: Any) -> tuple[float, float]:
+    """``ACNFCCascade._attitude_reference_rate``: (phi_d', theta_d'), the differenced feedback part of the
+    reference through the first-order filter, plus the jerk's tilt rate (updates ``memory``)."""
+    feedforward_phi = feedforward_theta = 0.0
+    jerk_phi = jerk_theta = 0.0
+    if switches[_JERK_RATE] != 0:
+        ax, ay = ref[6], ref[7]
+        feedforward_phi, feedforward_theta = -ay / g, ax / g
+        jx, jy = ref[11], ref[12]
+        jerk_phi, jerk_theta = -jy / g, jx / g
+        if switches[_YAW_ROTATION] != 0:
+            c, sn = math.cos(psi), math.sin(psi)
+            feedforward_theta, feedforward_phi = (feedforward_theta * c - feedforward_phi * sn,
+                                                  feedforward_theta * sn + feedforward_phi * c)
+            jerk_theta, jerk_phi = jerk_theta * c - jerk_phi * sn, jerk_theta * sn + jerk_phi * c
+    feedback_phi, feedback_theta = phi_d - feedforward_phi, theta_d - feedforward_theta
+    had_previous = memory[_HAS_FEEDBACK] != 0.0
+    previous_phi, previous_theta = memory[_FEEDBACK_PHI], memory[_FEEDBACK_THETA]
+    memory[_FEEDBACK_PHI], memory[_FEEDBACK_THETA], memory[_HAS_FEEDBACK] = feedback_phi, feedback_theta, 1.0
+    if not had_previous:
+        return jerk_phi, jerk_theta
+    raw_phi, raw_theta = (feedback_phi - previous_phi) / dt, (feedback_theta - previous_theta) / dt
+    if switches[_HAS_REFERENCE_FILTER] == 0:
+        rate_phi, rate_theta = raw_phi, raw_theta
+    else:
+        a = constants[_REFERENCE_FILTER]
+        rate_phi, rate_theta = memory[_RATE_PHI], memory[_RATE_THETA]
+        rate_phi, rate_theta = rate_phi + a * (raw_phi - rate_phi), rate_theta + a * (raw_theta - rate_theta)
+        memory[_RATE_PHI], memory[_RATE_THETA] = rate_phi, rate_theta
+    return rate_phi + jerk_phi, rate_theta + jerk_theta
+
+
 # Where each piece lives in the packed arrays ``step`` hands the kernel: a call with 19 arguments costs
 # numba's dispatcher several microseconds, one with 6 a fraction of that.
-(_H_CONSTANTS, _H_FLOATS, _H_MF, _H_PARAMS, _H_RATES, _H_BREAKS, _H_F_END, _H_SWITCHES, _H_INTS, _H_LAYOUT,
- _H_I_END) = range(11)
-_HEADER = 11
-# The work array: state (12), reference (11), memory, out, then the scratch.
-_W_STATE, _W_REFERENCE, _W_MEMORY, _W_OUT, _W_SCRATCH = 0, 12, 23, 23 + _MEMORY, 23 + _MEMORY + _OUT
-#: Public names of the work array's sections, for callers of ``FusedCascade.kernel_arguments``.
-WORK_STATE, WORK_REFERENCE, WORK_OUT = _W_STATE, _W_REFERENCE, _W_OUT
+(_H_CONSTANTS, _H_FLOATS, _H_MF, _H_PARAMS, _H_RATES, _H_BREAKS, _H_SEEDS, _H_F_END, _H_SWITCHES, _H_INTS,
+ _H_LAYOUT, _H_I_END) = range(12)
+_HEADER = 12
+# The work array: state (12), reference (14), memory, out, then the scratch.
+_W_STATE, _W_REFERENCE = 0, 12
+_W_MEMORY = _W_REFERENCE + _REFERENCE
+_W_OUT = _W_MEMORY + _MEMORY
+_W_SCRATCH = _W_OUT + _OUT
+#: Public names of the work array's sections, for callers of ``FusedCascade.kernel_arguments``; the reference
+#: is REFERENCE_SIZE values: position, velocity, acceleration, yaw, yaw rate, jerk.
+WORK_STATE, WORK_REFERENCE, WORK_OUT, REFERENCE_SIZE = _W_STATE, _W_REFERENCE, _W_OUT, _REFERENCE
 #: In the output: U1..U4 at 0, phi_d, theta_d, psi_d at 4, then loop i's (e, e_dot, r, eta, effort, norm) at
 #: OUT_LOOPS + 6 i; OUT_SIZE values in all.
 OUT_LOOPS, OUT_SIZE = _LOOP_OUT, _OUT
@@ -326,7 +431,8 @@ def packed_step(t: float, work: Any, fdata: Any, idata: Any, rows: Any, buffers:
         fdata[idata[_H_FLOATS]:idata[_H_MF]], fdata[idata[_H_MF]:idata[_H_PARAMS]],
         fdata[idata[_H_PARAMS]:idata[_H_RATES]], idata[idata[_H_LAYOUT]:idata[_H_I_END]],
         rows, rows,  # whole: a slice of the 2-D array would lose its C layout, and the vectorised loops with it
-        fdata[idata[_H_RATES]:idata[_H_BREAKS]], fdata[idata[_H_BREAKS]:idata[_H_F_END]], work[_W_SCRATCH:],
+        fdata[idata[_H_RATES]:idata[_H_BREAKS]], fdata[idata[_H_BREAKS]:idata[_H_SEEDS]],
+        fdata[idata[_H_SEEDS]:idata[_H_F_END]], work[_W_SCRATCH:],
         buffers[:6], buffers[6:], work[_W_MEMORY:_W_OUT], work[_W_OUT:_W_SCRATCH])
 
 
@@ -350,6 +456,10 @@ def supports(options: CascadeOptions) -> bool:
         "yaw_rotation": None, "reference_feedforward": None, "position_learning": tuple(LearningRateMode),
         "attitude_learning": tuple(LearningRateMode), "error_rate": tuple(ErrorRate),
         "y_jacobian": tuple(YJacobian), "gains": None, "mamdani": None,
+        # The robust switches (the flight preset's), read by the loops and by __init__ as numbers and flags.
+        "jerk_feedforward": None, "attitude_reference_filter": None, "leakage": None, "critic_dead_zone": None,
+        "noise_floor": None, "consequent_bound": None, "normalised_learning": None, "normalisation_scales": None,
+        "saturation_freeze": None,
     }
     # Enum members are listed as they are today: a member added later is not one the kernel implements.
     if {len(Seed), len(PositionOutput), len(ThrustOutput), len(AttitudeOutput), len(ErrorRate), len(YJacobian),
@@ -393,6 +503,7 @@ class FusedCascade:
         layout: list[int] = []
         rates: list[float] = []
         breaks: list[float] = []
+        seeds: list[float] = []
         transposed: list[np.ndarray] = []  # one row per output set of each max-min critic
         scratch = 0
         for i, loop in enumerate(self._loops):
@@ -423,15 +534,29 @@ class FusedCascade:
             rates += list(loop._rates)
             breaks += list(loop._breaks)
             row[_UPDATE_FIRST] = loop._update_first
-            floats[i] = (loop._k1, loop._k2, loop._kappa, loop._sign, loop._output_scale)
+            # The robust learning as the loop holds it (ACNFC.step reads the same attributes).
+            normalisation = loop._normalisation if loop._normalisation is not None else (math.nan, math.nan)
+            row[_NORMALISED], row[_REGULARISED] = loop._normalisation is not None, loop._regularised
+            row[_SEED_START] = len(seeds)
+            seeds += list(loop._seed)
+            floats[i] = (loop._k1, loop._k2, loop._kappa, loop._sign, loop._output_scale, loop._dead_zone,
+                         normalisation[0], normalisation[1], loop._leakage, loop._projection_radius)
         ints[:, _AGGREGATE_ROW] = len(transposed) + np.arange(6)  # each loop's work row, after the set rows
         # Packed: one float array, one int array (a header of offsets first), one 2-D array of rows.
+        reference_filter = cascade._reference_filter  # dt / (tau + dt), as the interpreted path holds it
         constants = [cascade.control_period, p.gravity, p.mass, p.inertia_x, p.inertia_y, p.inertia_z,
-                     o.tilt_limit if o.tilt_limit is not None else math.nan, o.thrust_tilt_floor]
+                     o.tilt_limit if o.tilt_limit is not None else math.nan, o.thrust_tilt_floor,
+                     reference_filter if reference_filter is not None else math.nan, cascade._square_max]
+        constants += [c for row in cascade._inv_rows for c in row]
+        angle = o.position_output is PositionOutput.ANGLE
         switches = [o.position_output is PositionOutput.ACCELERATION, o.thrust_output is ThrustOutput.ACCELERATION,
                     o.attitude_output is AttitudeOutput.ANGULAR_ACCELERATION, o.yaw_rotation,
-                    o.reference_feedforward, o.error_rate is ErrorRate.FINITE_DIFFERENCE, o.tilt_limit is not None]
-        float_pieces = (constants, floats.ravel().tolist(), mf, params, rates, breaks)
+                    o.reference_feedforward, o.error_rate is ErrorRate.FINITE_DIFFERENCE, o.tilt_limit is not None,
+                    reference_filter is not None or o.jerk_feedforward,
+                    o.jerk_feedforward and o.reference_feedforward and angle, reference_filter is not None,
+                    o.saturation_freeze]
+        self._jerk = bool(switches[_JERK_RATE])  # the only case the interpreted path reads reference.jerk
+        float_pieces = (constants, floats.ravel().tolist(), mf, params, rates, breaks, seeds)
         int_pieces = ([int(v) for v in switches], ints.ravel().tolist(), layout)
         header = [0] * _HEADER
         offset = 0
@@ -457,9 +582,13 @@ class FusedCascade:
         self.reset()
 
     def reset(self) -> None:
-        """No memory of earlier errors or attitude references (the loops reset themselves)."""
+        """No memory of earlier errors, attitude references, filtered rates or saturation (the loops reset
+        themselves)."""
         self._memory[:] = math.nan
         self._memory[9] = 0.0
+        self._memory[_HAS_FEEDBACK] = 0.0
+        self._memory[_RATE_PHI] = self._memory[_RATE_THETA] = 0.0
+        self._memory[_SATURATED] = 0.0
 
     def step(self, t: float, state: State, reference: Any) -> Command:
         """``ACNFCCascade.step`` through ``cascade_step``."""
@@ -467,8 +596,12 @@ class FusedCascade:
         work = self._work
         (xd, yd, zd), (vxd, vyd, vzd), (axd, ayd, azd) = reference.position, reference.velocity, \
             reference.acceleration
+        if self._jerk:
+            jx, jy, jz = getattr(reference, "jerk", (0.0, 0.0, 0.0))
+        else:
+            jx = jy = jz = 0.0
         work[_W_STATE:_W_MEMORY] = (*_state_values(state), xd, yd, zd, vxd, vyd, vzd, axd, ayd, azd, reference.yaw,
-                                    reference.yaw_rate)
+                                    reference.yaw_rate, jx, jy, jz)
         failed = packed_step(t, work, self._fdata, self._idata, self._rows, self._buffers)
         out = self.finish(t, failed)
         return Command((out[0], out[1], out[2], out[3]), (out[4], out[5], out[6]),
@@ -504,9 +637,5 @@ class FusedCascade:
 def build(cascade: ACNFCCascade) -> FusedCascade | None:
     """The compiled cascade, or None where the interpreted path must run (see the module docstring)."""
     if not _fastpath.COMPILED or not supports(cascade.options):
-        return None
-    # The loops' robust modifications (dead-zone, normalised gain, leakage, projection) are not in the kernel;
-    # with every option at a value the kernel supports they are off, and this keeps it so if that changes.
-    if any(getattr(loop, "_shaped", False) or getattr(loop, "_regularised", False) for loop in cascade._ordered):
         return None
     return FusedCascade(cascade)

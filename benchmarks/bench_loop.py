@@ -1,6 +1,7 @@
 """The closed loop against a bare ``mj_step`` of the same model and step count, in one process (issue 13).
 
-Run:  python benchmarks/bench_loop.py [--repeat 7] [--critic fuzzy] [--duration 40]
+Run:  python benchmarks/bench_loop.py [--repeat 7] [--critic fuzzy] [--variant reproduction] [--duration 40]
+      python benchmarks/bench_loop.py --flights 20 [--variant flight] [--critic fuzzy] [--duration 40]
 
 Each round times, in turn, with CPU time (``time.process_time``: a loaded machine's waiting does not count):
   * bare ``mujoco.mj_step`` of the quadrotor model for the flight's step count (no callback, no controller);
@@ -21,11 +22,19 @@ Each round times, in turn, with CPU time (``time.process_time``: a loaded machin
     check, the result arrays).
 Printed: the median over the rounds of each as microseconds per period and as a ratio to the bare step of
 the same round (the goal: the flight <= 3x).
+
+With ``--flights N``: N flights (seeds 0..N-1, the Table 9 roll-moment noise) of ``run_flight`` on the circle
+and on Eq. 20's spiral with the ``--variant`` preset (default: ``flight``), each flown three ways in one
+process: the compiled loop; the interpreted loop (``SIMS_INTERPRETED_LOOP=1``: ``fly``'s Python, the fused
+kernel per period); and the interpreted loop with the interpreted cascade (``acnfc._fused.build`` disabled:
+how the flight preset flew before the kernel implemented its switches). The results must be equal (checked);
+printed: total CPU seconds of each way and the ratios.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import statistics
 import time
@@ -33,14 +42,18 @@ from typing import Callable
 
 import mujoco
 
+from acnfc import _fused
 from acnfc.cascade import ACNFCCascade
 from acnfc.critics import Critic
 from models import QuadrotorParams, load_model
 from models.state import State
+from sims.config import VARIANTS, ACNFCController, FlightConfig
+from sims.disturbance import WhiteNoiseRollMoment
 from sims.fastloop import ENV_INTERPRETED
 from sims.plant import QuadrotorPlant
 from sims.run import PlantCache, run_flight
 from sims.scenario import SpiralConfig, run_spiral
+from sims.trajectory import Circle, Spiral
 
 
 def _cpu(run: Callable[[], object]) -> float:
@@ -53,10 +66,17 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=7, help="rounds; the medians are shown")
     parser.add_argument("--critic", choices=[c.value for c in Critic], default="fuzzy")
+    parser.add_argument("--variant", choices=list(VARIANTS), default=None,
+                        help="the cascade's preset (default: reproduction; flight with --flights)")
     parser.add_argument("--duration", type=float, default=40.0, help="simulated seconds (default 40)")
+    parser.add_argument("--flights", type=int, default=0,
+                        help="N > 0: time N flights per trajectory three ways instead (module docstring)")
     args = parser.parse_args(argv)
+    if args.flights > 0:
+        flights(Critic(args.critic), args.variant or "flight", args.flights, args.duration)
+        return
 
-    config = SpiralConfig(critic=Critic(args.critic), duration=args.duration)
+    config = SpiralConfig(critic=Critic(args.critic), variant=args.variant or "reproduction", duration=args.duration)
     flown = run_spiral(config)  # also the warm-up: numba's kernels load (or compile on a fresh machine)
     n = len(flown.time)
     states = [State(*row) for row in flown.state.tolist()]
@@ -148,8 +168,8 @@ def main(argv: list[str] | None = None) -> None:
         for name, value in round_seconds.items():
             seconds[name].append(value)
             ratios[name].append(value / round_seconds["bare mujoco.mj_step"])
-    print(f"{args.duration:g} s spiral ({n} periods of 0.01 s), ACNFC with {args.critic} critics, CPU time, "
-          f"median of {args.repeat} rounds")
+    print(f"{args.duration:g} s spiral ({n} periods of 0.01 s), ACNFC with {args.critic} critics "
+          f"({config.variant} preset), CPU time, median of {args.repeat} rounds")
 
     def line(name: str, value: float, ratio: float | None = None) -> None:
         ratio_text = f"   {ratio:5.2f} x bare mj_step" if ratio is not None else ""
@@ -161,6 +181,52 @@ def main(argv: list[str] | None = None) -> None:
     parts = sum(statistics.median(seconds[name]) for name in
                 ("  controller (fused)", "  plant step_controls", "  reference trajectory"))
     line("  the rest (fly bookkeeping)", flight - parts)
+
+
+@contextlib.contextmanager
+def _interpreted(loop: bool, cascade: bool):
+    """fly's interpreted loop (``loop``) and the cascade's interpreted path (``cascade``) while inside."""
+    build = _fused.build
+    if loop:
+        os.environ[ENV_INTERPRETED] = "1"
+    if cascade:
+        _fused.build = lambda _cascade: None  # ACNFCCascade looks it up at construction
+    try:
+        yield
+    finally:
+        _fused.build = build
+        os.environ.pop(ENV_INTERPRETED, None)
+
+
+def flights(critic: Critic, variant: str, count: int, duration: float) -> None:
+    """``--flights``: ``count`` flights per trajectory, compiled, interpreted loop, interpreted cascade."""
+    ways = {"compiled loop": (False, False), "interpreted loop (fused kernel per period)": (True, False),
+            "interpreted loop and cascade": (True, True)}
+    expected_loop = {"compiled loop": "compiled"}
+    print(f"{count} flights of {duration:g} s per trajectory, ACNFC with {critic.value} critics ({variant} preset), "
+          f"Table 9 roll-moment noise, CPU time (time.process_time)")
+    for trajectory in (Circle(), Spiral()):
+        configs = [FlightConfig(trajectory=trajectory, controller=ACNFCController(critic, VARIANTS[variant]()),
+                                disturbance=WhiteNoiseRollMoment(), duration=duration, seed=seed)
+                   for seed in range(count)]
+        cache = PlantCache()
+        run_flight(configs[0], plants=cache)  # warm-up: numba's kernels load, the seed gains are designed
+        seconds: dict[str, float] = {}
+        results: dict[str, list] = {}
+        for name, (loop, cascade) in ways.items():
+            with _interpreted(loop, cascade):
+                began = time.process_time()
+                results[name] = [run_flight(config, plants=cache) for config in configs]
+                seconds[name] = time.process_time() - began
+            assert all(r.timing["loop"] == expected_loop.get(name, "interpreted") for r in results[name]), name
+        first = results["compiled loop"]
+        assert all(r == s for name in ways for r, s in zip(results[name], first)), "the three ways differ"
+        periods = sum(r.n_periods for r in first)
+        outcomes = sum(r.outcome.value == "completed" for r in first)
+        print(f"  {trajectory.kind} ({outcomes}/{count} completed, {periods} periods, results equal):")
+        for name in ways:
+            print(f"    {name:44s} {seconds[name]:7.2f} CPU s  {seconds[name] / periods * 1e6:6.1f} us per period  "
+                  f"{seconds[name] / seconds['compiled loop']:5.1f} x compiled")
 
 
 if __name__ == "__main__":

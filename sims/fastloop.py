@@ -7,25 +7,26 @@ MuJoCo) and MuJoCo's own C ``mj_step`` with the plant's per-period arithmetic (`
 in the scenario layer, imports both.
 
 What one call of ``_fly_periods`` does per control period, in ``fly``'s order with the same IEEE operations:
-the state (Euler angles from the quaternion, as ``QuadrotorPlant.state``), the reference (Eq. 20's spiral
-evaluated in place, or a row of a table of the trajectory's own ``__call__`` values), the controller
-(``packed_step``, timed with ``clock_gettime`` as ``fly`` times ``controller.step``), the non-finite command
-check, inverted Eq. 7 with the clip (``Mixer.clipped_rotor_speeds``), the plant's input writes
-(``QuadrotorPlant.set_inputs``), ``substeps`` calls of ``mj_step`` through its C symbol (the passive forces
-come from the plant's native callback, as in every flight), MuJoCo's bad-acceleration warning, and the
+the state (Euler angles from the quaternion, as ``QuadrotorPlant.state``), the reference with its jerk (Eq.
+20's spiral evaluated in place, or a row of a table of the trajectory's own ``__call__`` values), the
+controller (``packed_step``, timed with ``clock_gettime`` as ``fly`` times ``controller.step``), the
+non-finite command check, inverted Eq. 7 with the clip (``Mixer.clipped_rotor_speeds``), the plant's input
+writes (``QuadrotorPlant.set_inputs``), ``substeps`` calls of ``mj_step`` through its C symbol (the passive
+forces come from the plant's native callback, as in every flight), MuJoCo's bad-acceleration warning, and the
 divergence check. Python is entered only at chunk ends (``progress`` every 100 periods, a ``Monitor``'s
-``every``), and where something would raise or end the flight: then the Python side reproduces
-``fly``'s exact outcome (``DivergenceLimits.check`` decides divergence and writes its message; the
-compiled check only flags a state that might cross a limit, with a margin, so a false alarm just resumes).
+``every``), and where something would raise or end the flight: then the Python side reproduces ``fly``'s exact
+outcome (``DivergenceLimits.check`` decides divergence and writes its message; the compiled check only flags a
+state that might cross a limit, with a margin, so a false alarm just resumes).
 
 Supported (``plan``): an ``acnfc.cascade.ACNFCCascade`` running on its fused kernel (PD or fuzzy critics,
-every option set ``acnfc._fused.supports``), a ``QuadrotorPlant`` without rotor lag or faults, any
-disturbance torque, no sensor noise, no control delay, no wind, any ``DivergenceLimits``, and a library
-trajectory (``sims.trajectory.TRAJECTORIES``, optionally in a ``SmoothStart``): Eq. 20's ``Spiral`` is
-evaluated inside the loop, the others tabulated before it by their own ``__call__`` at the loop's times.
-Anything else, numba missing or disabled, or ``SIMS_INTERPRETED_LOOP=1`` in the environment: ``fly``
-runs its interpreted loop, unchanged. ``tests/test_fastloop.py`` checks that both give equal
-``FlightResult``\\ s (every array ``==``), the same learned consequents and the same plant bookkeeping.
+tuned or not, every option set ``acnfc._fused.supports``: the reproduction, ``literal``, ``robust``,
+``flight`` and its ablations), a ``QuadrotorPlant`` without rotor lag or faults, any disturbance torque, no
+sensor noise, no control delay, no wind, any ``DivergenceLimits``, and a library trajectory
+(``sims.trajectory.TRAJECTORIES``, optionally in a ``SmoothStart``): Eq. 20's ``Spiral`` is evaluated inside
+the loop, the others tabulated before it by their own ``__call__`` at the loop's times. Anything else, numba
+missing or disabled, or ``SIMS_INTERPRETED_LOOP=1`` in the environment: ``fly`` runs its interpreted loop,
+unchanged. ``tests/test_fastloop.py`` checks that both give equal ``FlightResult``\\ s (every array ``==``),
+the same learned consequents and the same plant bookkeeping.
 
 numba's cache: ``_fly_periods`` is ``cache=True``, and it compiles the fused kernel of ``acnfc/_fused.py``
 (with ``acnfc/_fastpath.py``'s kernels) into itself; numba would not notice those files changing. So it
@@ -108,6 +109,7 @@ def _dependency_digest() -> int:
 _DIGEST = _dependency_digest()
 _WORK_STATE, _WORK_REFERENCE, _WORK_OUT, _OUT_LOOPS, _OUT_SIZE = (
     _fused.WORK_STATE, _fused.WORK_REFERENCE, _fused.WORK_OUT, _fused.OUT_LOOPS, _fused.OUT_SIZE)
+_REFERENCE_SIZE = _fused.REFERENCE_SIZE  # position, velocity, acceleration, yaw, yaw rate, jerk
 _packed_step = _fused.packed_step
 
 _jit = numba.njit(cache=True, nogil=True)
@@ -185,10 +187,10 @@ def _read_state(qpos: Any, qvel: Any, a: int, v: int, s: Any) -> None:
 
 @_jit
 def _reference_at(k: int, period: float, mode: int, params: Any, table: Any, r: Any) -> None:
-    """The reference of period k into r (11,: position, velocity, acceleration, yaw, yaw rate), at the time
-    ``fly`` evaluates it: 0.0 for k = 0, else (k - 1) period + period (the previous period's t + period)."""
+    """The reference of period k into r (14,: position, velocity, acceleration, yaw, yaw rate, jerk), at the
+    time ``fly`` evaluates it: 0.0 for k = 0, else (k - 1) period + period (the previous period's t + period)."""
     if mode == _REF_TABLE:
-        for i in range(11):
+        for i in range(_REFERENCE_SIZE):
             r[i] = table[k, i]
         return
     t = 0.0 if k == 0 else (k - 1) * period + period
@@ -199,6 +201,7 @@ def _reference_at(k: int, period: float, mode: int, params: Any, table: Any, r: 
     r[3], r[4], r[5] = -radius * w * sw, radius * w * cw, c
     r[6], r[7], r[8] = -radius * w * w * cw, -radius * w * w * sw, 0.0
     r[9], r[10] = params[3], 0.0
+    r[11], r[12], r[13] = radius * w * w * w * sw, -radius * w * w * w * cw, 0.0
 
 
 @_jit
@@ -230,7 +233,7 @@ def _fly_periods(k_start: int, k_stop: int, ints: Any, floats: Any, qpos: Any, q
     max_tilt, inverse_limit = floats[_F_MAX_TILT], floats[_F_POSITION_CHECK]
     ref_params = floats[_F_REF_PARAMS:_F_REF_PARAMS + 4]
     state = work[_WORK_STATE:_WORK_STATE + 12]  # the kernel's inputs, written in place
-    reference = work[_WORK_REFERENCE:_WORK_REFERENCE + 11]
+    reference = work[_WORK_REFERENCE:_WORK_REFERENCE + _REFERENCE_SIZE]
     out = work[_WORK_OUT:_WORK_OUT + _OUT_SIZE]
     previous = carry[_K_PREVIOUS_OUT:_K_PREVIOUS_OUT + _OUT_SIZE]
     speeds = carry[_K_SPEEDS:_K_SPEEDS + 4]
@@ -376,7 +379,8 @@ def _probe(run: Any) -> int:
     """The digest ``run`` was compiled with; the arguments have the real call's types (one specialisation)."""
     counts = np.zeros(_N_COUNTS, dtype=np.int64)
     one = np.zeros(1)
-    run(-1, 0, np.zeros(_N_INTS, dtype=np.int64), np.zeros(_N_FLOATS), one, one, one, one, one, np.zeros((0, 11)),
+    run(-1, 0, np.zeros(_N_INTS, dtype=np.int64), np.zeros(_N_FLOATS), one, one, one, one, one,
+        np.zeros((0, _REFERENCE_SIZE)),
         np.zeros((0, 3)), one, one, np.zeros(1, dtype=np.int64), np.zeros((1, 1)), (one,) * 12,
         np.zeros((0, _N_COLUMNS)), np.zeros(_N_CARRY), counts)
     return int(counts[0])
@@ -391,7 +395,7 @@ class Plan:
     stepping: Any  # sims.plant.plant.NativeStepping
     reference_mode: int
     reference_params: tuple[float, float, float, float]  # the spiral's R, w, c, yaw
-    reference_table: np.ndarray  # (n + 1, 11) in table mode (``_table``), else (0, 11)
+    reference_table: np.ndarray  # (n + 1, 14) in table mode (``_table``), else (0, 14)
     torques: np.ndarray  # (n, 3) disturbance torques, float64, C order
 
 
@@ -409,8 +413,9 @@ def _reference_kind(reference: Any) -> tuple[int, tuple[float, float, float, flo
 
 
 def _table(reference: Callable[[float], Any], n: int, period: float) -> np.ndarray:
-    """(n + 1, 11) values of ``reference`` at the times ``fly`` evaluates it (see ``_reference_at``)."""
-    table = np.empty((n + 1, 11))
+    """(n + 1, 14) values of ``reference`` at the times ``fly`` evaluates it (see ``_reference_at``); a
+    reference without a jerk has zero jerk (as ``ACNFCCascade`` reads it)."""
+    table = np.empty((n + 1, _REFERENCE_SIZE))
     for k in range(n + 1):
         ref = reference(0.0 if k == 0 else (k - 1) * period + period)
         table[k, 0:3] = ref.position
@@ -418,6 +423,7 @@ def _table(reference: Callable[[float], Any], n: int, period: float) -> np.ndarr
         table[k, 6:9] = ref.acceleration
         table[k, 9] = ref.yaw
         table[k, 10] = ref.yaw_rate
+        table[k, 11:14] = getattr(ref, "jerk", (0.0, 0.0, 0.0))
     return table
 
 
@@ -458,7 +464,7 @@ def plan(plant: Any, controller: Any, reference: Any, *, n: int, measurement_noi
         except Exception:  # noqa: BLE001 - the interpreted loop raises it where it would
             return None
     else:
-        table = np.zeros((0, 11))
+        table = np.zeros((0, _REFERENCE_SIZE))
     return Plan(fused=fused, stepping=stepping, reference_mode=mode, reference_params=params,
                 reference_table=table, torques=torques)
 

@@ -8,17 +8,19 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from acnfc import _fastpath, _fused
+from acnfc.critic_file import read_critic_file
 from acnfc.cascade import (ACNFCCascade, AttitudeOutput, CascadeOptions, ErrorRate, PositionOutput, Seed,
                            ThrustOutput, YJacobian)
 from acnfc.critics import Aggregation, Critic, Defuzzification, FuzzyAnd, Implication, MamdaniOptions
 from acnfc.learning import LearningRateMode
 from models.state import State
-from sims.trajectory import Reference
+from sims.trajectory import Circle, Reference
 
 pytestmark = pytest.mark.skipif(not _fastpath.COMPILED, reason="the fused kernel needs numba")
 
@@ -41,6 +43,16 @@ OPTION_SETS = {
     "max-product": CascadeOptions(mamdani=MamdaniOptions(implication=Implication.PRODUCT)),
     "bounded-sum": CascadeOptions(mamdani=MamdaniOptions(aggregation=Aggregation.BOUNDED_SUM)),
     "product-and-max-min": CascadeOptions(mamdani=MamdaniOptions(and_operator=FuzzyAnd.PRODUCT)),
+    # The flight preset's switches with the other outputs and e_dot: no jerk rate with acceleration outputs,
+    # no reference rate at all by finite difference, the freeze on the inertia-scaled U2..U4.
+    "flight": CascadeOptions.flight(),
+    "flight-acceleration-outputs": CascadeOptions.flight().replace(
+        position_output=PositionOutput.ACCELERATION, attitude_output=AttitudeOutput.ANGULAR_ACCELERATION,
+        attitude_learning=LearningRateMode.PER_SAMPLE),
+    "flight-finite-difference": CascadeOptions.flight().replace(error_rate=ErrorRate.FINITE_DIFFERENCE),
+    "robust-switches-alone": CascadeOptions(leakage=1.0, critic_dead_zone=0.5, consequent_bound=0.1,
+                                            normalised_learning=True, normalisation_scales=(0.3, 0.2, 0.05, 0.5),
+                                            saturation_freeze=True, attitude_reference_filter=0.05),
 }
 
 
@@ -55,7 +67,8 @@ def _inputs(rng: np.random.Generator, n: int) -> list[tuple[float, State, Refere
                                        rng.normal(0.0, 0.5, 3)]).tolist())
         reference = Reference(tuple((position + rng.normal(0.0, 0.3, 3)).tolist()),
                               tuple(rng.normal(0.0, 0.5, 3).tolist()), tuple(rng.normal(0.0, 0.5, 3).tolist()),
-                              float(rng.normal(0.0, 0.3)), float(rng.normal(0.0, 0.2)))
+                              float(rng.normal(0.0, 0.3)), float(rng.normal(0.0, 0.2)),
+                              jerk=tuple(rng.normal(0.0, 1.0, 3).tolist()))
         periods.append((t, state, reference))
     return periods
 
@@ -120,7 +133,92 @@ def test_options_the_kernel_does_not_know_fall_back_to_the_interpreted_path() ->
         assert _fused.supports(options)
 
 
-def test_the_flight_preset_runs_the_interpreted_path() -> None:
-    # Its robust switches (leakage, dead-zone, projection, ...) are not in the kernel.
-    assert not _fused.supports(CascadeOptions.flight())
-    assert ACNFCCascade(Critic.FUZZY, CascadeOptions.flight())._fused is None
+# ------------------------------------------------------------------------ the flight preset, switch by switch
+#: Every field the flight preset sets away from its ``CascadeOptions()`` value: the switches the ablation
+#: (``CascadeOptions.without``, ``acnfc-<critic>-flight~<field>``) turns off one at a time.
+FLIGHT_SWITCHES = tuple(f.name for f in dataclasses.fields(CascadeOptions)
+                        if getattr(CascadeOptions.flight(), f.name) != getattr(CascadeOptions(), f.name))
+CRITIC_FILES = Path(__file__).resolve().parents[1] / "critics"
+
+
+def _flight_like_periods(n: int = 1000) -> list[tuple[float, State, Reference]]:
+    """A circle flown open loop with a tracking error that makes every switch of the flight preset act.
+
+    A start 3 m off the reference (tilt references at the limit, commands that saturate the rotors: the
+    freeze), sensor-like noise on every state (errors inside the critic dead-zone), a burst of tilts beyond
+    45 deg (the thrust tilt floor), yaw (the yaw rotation), the circle's acceleration and jerk (the
+    feed-forwards), and from period 600 a steady error late in the flight (t >= 20 s, Table 7's largest
+    x/y rate), which drives the x and y consequents to the projection bound.
+    """
+    rng = np.random.default_rng(5)
+    circle = Circle(radius=2.0, angular_rate=1.2)
+    offset = np.array([-2.5, 1.5, -1.0])
+    periods = []
+    for k in range(n):
+        t = 0.01 * k + (20.0 if k >= 600 else 0.0)
+        reference = circle(t)
+        offset = 0.995 * offset + rng.normal(0.0, 0.004, 3)
+        if 600 <= k < 900:
+            offset = np.array([0.15, -0.12, 0.08])
+        position = np.array(reference.position) - offset + rng.normal(0.0, 0.01, 3)
+        velocity = np.array(reference.velocity) + rng.normal(0.0, 0.05, 3)
+        attitude = rng.normal(0.0, 0.9 if 300 <= k < 330 else 0.05, 3)
+        attitude[2] = 0.3 + rng.normal(0.0, 0.05)
+        state = State(*np.concatenate([position, velocity, attitude, rng.normal(0.0, 0.3, 3)]).tolist())
+        periods.append((t, state, reference))
+    return periods
+
+
+def _cascade(critic: Critic, options: CascadeOptions, tuned: bool) -> ACNFCCascade:
+    extra = read_critic_file(CRITIC_FILES / f"{critic.value}-tuned.toml").cascade_arguments() if tuned else {}
+    return ACNFCCascade(critic, options, **extra)
+
+
+def _both(critic: Critic, options: CascadeOptions, periods, *, tuned: bool = False, activity: bool = False):
+    """The commands of both paths over ``periods`` (checked equal, with what the loops learned) and, with
+    ``activity``, per period whether the cascade is saturated, each loop's |r| <= its dead-zone, and each loop's
+    consequents on the projection bound."""
+    fused, interpreted = _cascade(critic, options, tuned), _cascade(critic, options, tuned)
+    assert fused._fused is not None
+    interpreted._fused = None
+    commands, saturated, dead, bound = [], [], [], []
+    for t, state, reference in periods:
+        command = fused.step(t, state, reference)
+        assert command == interpreted.step(t, state, reference), t
+        commands.append(command)
+        if activity:
+            saturated.append(interpreted._saturated)
+            dead.append([abs(loop._last[3]) <= loop._dead_zone for loop in interpreted._ordered])
+            bound.append([np.linalg.norm(np.subtract(loop._w, loop._seed)) >= loop._projection_radius * (1.0 - 1e-12)
+                          for loop in interpreted._ordered])
+    _assert_same_loops(fused, interpreted)
+    return commands, np.array(saturated), np.array(dead), np.array(bound)
+
+
+def test_the_kernel_supports_the_flight_preset_and_every_ablation_of_it() -> None:
+    for options in (CascadeOptions.flight(), *(CascadeOptions.flight().without(name) for name in FLIGHT_SWITCHES)):
+        assert _fused.supports(options)
+    assert ACNFCCascade(Critic.FUZZY, CascadeOptions.flight())._fused is not None
+
+
+@pytest.mark.parametrize("critic", list(Critic))
+def test_the_flight_preset_and_each_ablation_are_the_interpreted_path_bit_for_bit(critic: Critic) -> None:
+    periods = _flight_like_periods()
+    preset, saturated, dead, bound = _both(critic, CascadeOptions.flight(), periods, activity=True)
+    # Not vacuous: each mechanism acts in these periods (the freeze, the dead-zone, the projection).
+    assert 50 < saturated.sum() < len(periods) - 50
+    assert dead.any(axis=0).sum() >= 4  # r inside the dead-zone in at least 4 of the 6 loops
+    assert bound[:, 0].sum() > 100  # the x consequents held on the projection bound
+    for name in FLIGHT_SWITCHES:
+        ablated, *_ = _both(critic, CascadeOptions.flight().without(name), periods)
+        # ... and each switch changes the commands (U1..U4) somewhere: it is on in the preset's test above.
+        assert any(a.controls != b.controls for a, b in zip(preset, ablated)), name
+
+
+@pytest.mark.parametrize("critic", list(Critic))
+def test_the_flight_preset_with_the_tuned_critic_file_is_the_interpreted_path(critic: Critic) -> None:
+    # critics/*-tuned.toml: what the flight studies produce (their own critic tables or gains and Table 7).
+    periods = _flight_like_periods(400)
+    tuned, *_ = _both(critic, CascadeOptions.flight(), periods, tuned=True)
+    paper, *_ = _both(critic, CascadeOptions.flight(), periods)
+    assert any(a.controls != b.controls for a, b in zip(tuned, paper))  # the file's values are in the kernel

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
@@ -237,6 +238,43 @@ def test_other_cascade_options_fly_compiled_bit_for_bit(interpreted):
         assert fast == slow and fast.timing["loop"] == "compiled"
 
 
+# ------------------------------------------------------------------------------------------ the flight preset
+CRITIC_FILES = Path(__file__).resolve().parents[1] / "critics"
+
+
+def test_the_flight_preset_flies_compiled_bit_for_bit_and_leaves_the_same_controller(interpreted):
+    # From rest 5.1 m/s behind Eq. 20's spiral (in-place reference with its jerk): the rotors saturate (the
+    # freeze acts), with a roll-moment noise.
+    slow, fast = _fly_both(interpreted, lambda p, c: fly(p, c, Spiral(), duration=3.0, inputs=FlightInputs(
+        disturbance_torque=_noise(300, 0.002, 4))), options=CascadeOptions.flight())
+    assert fast == slow and fast.timing["loop"] == "compiled" and slow.timing["loop"] == "interpreted"
+    assert fast.outcome is Outcome.COMPLETED and fast.rotors_saturated.any()
+
+
+@pytest.mark.parametrize("critic", [Critic.FUZZY, Critic.PD])
+def test_the_flight_preset_with_its_tuned_critic_flies_compiled_bit_for_bit(interpreted, critic):
+    # What the flight studies fly: acnfc-<critic>-flight with critics/<critic>-tuned.toml, here on a smoothly
+    # started circle (a tabulated reference: the jerk comes from the table) with the Table 9 disturbance.
+    config = FlightConfig(trajectory=Circle(), smooth_start=1.0, disturbance=WhiteNoiseRollMoment(), duration=3.0,
+                          seed=2, controller=ACNFCController(critic, CascadeOptions.flight(),
+                                                             critic_params=str(CRITIC_FILES / f"{critic.value}-tuned.toml")))
+    slow = interpreted(lambda: run_flight(config))
+    fast = run_flight(config)
+    assert fast == slow and fast.timing["loop"] == "compiled" and slow.timing["loop"] == "interpreted"
+    assert fast.outcome is Outcome.COMPLETED and fast.n_periods == 300
+
+
+def test_every_ablation_of_the_flight_preset_flies_compiled_bit_for_bit(interpreted):
+    flight = CascadeOptions.flight()
+    switches = [f.name for f in dataclasses.fields(CascadeOptions)
+                if getattr(flight, f.name) != getattr(CascadeOptions(), f.name)]
+    assert len(switches) >= 11
+    for name in switches:  # acnfc-fuzzy-flight~<name>: the preset with one switch back at its default
+        slow, fast = _fly_both(interpreted, lambda p, c: fly(p, c, Spiral(), duration=1.5),
+                               options=flight.without(name))
+        assert fast == slow and fast.timing["loop"] == "compiled", name
+
+
 # ---------------------------------------------------------------------------------------- the fallback
 def _user_trajectory(t: float):
     return Spiral()(t)
@@ -248,7 +286,6 @@ FALLBACK = {
     "wind": dict(realism=Realism(wind=Wind(steady=(1.0, 0.0, 0.0)))),
     "rotor lag": dict(plant=PlantOptions(rotor_time_constant=0.02, timestep=0.002)),
     "payload": dict(faults=Faults(payload=Payload(mass=0.1))),
-    "flight preset": dict(controller=ACNFCController(Critic.FUZZY, CascadeOptions.flight())),
     "a baseline": dict(controller=BaselineController(Baseline("pid"))),
 }
 
