@@ -264,3 +264,293 @@ def test_spiral_config_refuses_options_that_do_not_apply_to_its_controller():
     with pytest.raises(ValueError, match="apply to the acnfc controller only"):
         SpiralConfig(controller="geometric", variant="literal")
     assert SpiralConfig(controller="pid").flight_config().controller == BaselineController(Baseline.PID)
+
+
+# ------------------------------------------------------------------ sims.options on a small tree of its own
+# A toy tree with every kind of node sims.options knows (a choice with a user's objects, an implicit choice,
+# a nested group with presets, an optional group, an implied field, a field declared without ``option``), so
+# that each rule of the flat form, the schema and the flags is checked against what it is documented to do.
+import argparse  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+from typing import Any  # noqa: E402
+
+from sims import options as opts  # noqa: E402
+
+
+class _Colour(enum.Enum):
+    RED = "red"
+    BLUE = "blue"
+
+
+@dataclass(frozen=True)
+class _Inner:
+    gain: float = opts.option(1.0, help="A gain, 50% above the seed.")
+    count: int = opts.option(3, help="How many")
+
+    @classmethod
+    def fast(cls):
+        return cls(gain=2.0)
+
+
+@dataclass(frozen=True)
+class _Disc:
+    radius: float = opts.option(1.0, unit="m", help="Radius.", flags=("--radius",))
+
+
+@dataclass(frozen=True)
+class _Bar:
+    radius: float = opts.option(0.5, unit="m", help="Radius.", flags=("--radius",))
+    length: float = opts.option(2.0, unit="m", help="Length.")
+    inner: _Inner = opts.option(default_factory=_Inner, help="Inner settings.")
+
+
+@dataclass(frozen=True)
+class _Gust:
+    w20: float = opts.option(5.0, unit="m/s", help="Wind at 20 ft.")
+    inner: _Inner = opts.option(default_factory=_Inner, help="Inner settings.")
+
+
+@dataclass(frozen=True)
+class _Steady:
+    speed: float = opts.option(1.0, unit="N m/s^2", help="Speed.")
+    direction: tuple[float, float] = opts.option((1.0, 0.0), help="Direction.")
+    inner: _Inner = opts.option(default_factory=_Inner, help="Inner settings.")
+
+
+@dataclass(frozen=True)
+class _UserShape:  # a user's object that happens to be a dataclass
+    radius: float = 1.0
+    tag: str = "mine:Shape"
+
+
+class _UserThing:  # a user's object that is not a dataclass
+    tag = "mine:thing"
+
+
+def _shape_tag(value):
+    if value is None:
+        return "none"
+    return {_Disc: "disc", _Bar: "bar"}.get(type(value)) or value.tag
+
+
+_SHAPES = opts.Choice({"none": None, "disc": _Disc, "bar": _Bar}, _shape_tag, user=lambda tag: _UserShape(tag=tag))
+# a gust of w20 = 0 is still air: tagged "none" although it is a value
+_GUSTS = opts.Choice({"none": None, "gust": _Gust, "steady": _Steady},
+                     lambda v: "none" if v is None or getattr(v, "w20", 1.0) == 0.0 else
+                     ("gust" if isinstance(v, _Gust) else "steady"), implicit=True)
+
+
+@dataclass(frozen=True)
+class _Toy:
+    shape: Any = opts.option(default_factory=_Disc, help="The shape.", choice=_SHAPES)
+    gust: Any = opts.option(None, help="A gust.", choice=_GUSTS)
+    inner: _Inner = opts.option(default_factory=lambda: _Inner(gain=2.0), help="Inner settings.",
+                                presets={"fast": _Inner.fast, "default": _Inner})
+    spare: _Inner | None = opts.option(None, help="An optional group.")
+    colour: _Colour | None = opts.option(_Colour.RED, help="Colour.")
+    point: tuple[float, float, float] = opts.option((0.0, 0.0, 1.0), unit="m", help="A point.")
+    flag: bool = opts.option(True, help="A switch.")
+    tag: str = opts.option("x", implied=True, help="set by something else")
+    count: int = 3  # declared without option: no unit, no help
+
+
+_TOY_KEYS = ["shape", "shape.radius", "shape.length", "shape.inner.gain", "shape.inner.count", "gust", "gust.w20",
+             "gust.inner.gain", "gust.inner.count", "gust.speed", "gust.direction", "inner", "inner.gain",
+             "inner.count", "spare.gain", "spare.count", "colour", "point", "flag", "count"]
+
+
+def test_option_declares_default_unit_help_flags_and_metadata_once():
+    declared = opts.option(2.0, unit="m", help="h", flags=["--x"], zero_is_none=True)
+    assert declared.default == 2.0 and declared.default_factory is dataclasses.MISSING
+    assert dict(declared.metadata) == {"unit": "m", "help": "h", "flags": ("--x",), "zero_is_none": True}
+    factory = opts.option(default_factory=list, help="h")
+    assert factory.default_factory is list and factory.default is dataclasses.MISSING
+    assert dict(factory.metadata) == {"unit": "", "help": "h", "flags": ()}
+
+
+def test_a_toy_tree_flattens_every_leaf_and_skips_implied_fields():
+    assert opts.flatten(_Toy()) == {
+        "shape": "disc", "shape.radius": 1.0, "gust": "none", "inner.gain": 2.0, "inner.count": 3, "spare": "none",
+        "colour": "red", "point": [0.0, 0.0, 1.0], "flag": True, "count": 3}
+    # a user's object: its tag only, whether or not it is a dataclass
+    assert opts.flatten(_Toy(shape=_UserShape()))["shape"] == "mine:Shape"
+    assert "shape.radius" not in opts.flatten(_Toy(shape=_UserShape()))
+    assert opts.flatten(_Toy(shape=_UserThing()))["shape"] == "mine:thing"
+    assert opts.plain(Path("a/b")) == "a/b" and opts.plain(None) == "none"
+
+
+def test_a_registered_choice_is_a_choice_in_every_surface():
+    @dataclass(frozen=True)
+    class Registered:
+        shape: Any = dataclasses.field(default_factory=_Disc)
+
+    opts.register_choice(Registered, "shape", _SHAPES)
+    assert opts.flatten(Registered()) == {"shape": "disc", "shape.radius": 1.0}
+    assert opts.unflatten({"shape": "bar", "shape.length": 3.0}, Registered).shape == _Bar(length=3.0)
+    assert [i.key for i in opts.schema(Registered)][:2] == ["shape", "shape.radius"]
+
+
+def test_nest_puts_dotted_keys_in_tables_and_a_tag_under_kind():
+    assert opts.nest({"a.b": 1, "a.c.d": 2, "e": 3}) == {"a": {"b": 1, "c": {"d": 2}}, "e": 3}
+    assert opts.nest({"a.b": 1, "a": "x"}) == {"a": {"kind": "x", "b": 1}}
+
+
+def test_unflatten_a_toy_tree():
+    toy = _Toy(count=5, shape=_Disc(3.0))
+    assert opts.unflatten({}, _Toy, base=toy) is toy
+    assert opts.unflatten({"count": "4"}, _Toy).count == 4  # the field after the implied one
+    assert opts.unflatten({"shape": "disc"}, _Toy, base=toy).shape == _Disc(3.0)  # the same tag keeps the value
+    assert opts.unflatten({"shape": "none"}, _Toy).shape is None
+    assert opts.unflatten({"shape": "mine:Other"}, _Toy).shape == _UserShape(tag="mine:Other")
+    # the implicit choice: a key of one kind switches to it, from that kind's defaults when the value was off
+    assert opts.unflatten({"gust.w20": 3.0}, _Toy).gust == _Gust(3.0)
+    assert opts.unflatten({"gust.w20": 3.0, "gust.inner.gain": 4.0}, _Toy).gust == _Gust(3.0, _Inner(4.0))
+    calm = _Toy(gust=_Gust(0.0, _Inner(9.0)))
+    assert opts.unflatten({"gust.w20": 3.0}, _Toy, base=calm).gust == _Gust(3.0)
+    assert opts.unflatten({"gust.w20": 3.0}, _Toy, base=_Toy(gust=_Gust(4.0, _Inner(9.0)))).gust == \
+        _Gust(3.0, _Inner(9.0))
+    assert opts.unflatten({"inner": "default"}, _Toy).inner == _Inner()
+    assert opts.unflatten({"spare.gain": 4.0}, _Toy, base=_Toy(spare=_Inner())).spare == _Inner(4.0)
+
+
+@pytest.mark.parametrize("flat, base, message", [
+    ({"zzzzzzzz": 1}, None, "unknown setting 'zzzzzzzz'"),
+    ({"tag": "y"}, None, "unknown setting 'tag'"),  # an implied field is not a key
+    ({"shape": 3}, None, "shape must be a name, got 3"),
+    ({"shape": "square"}, None,
+     "shape: unknown choice 'square'; choose from none, disc, bar or package.module:attribute"),
+    ({"gust": "storm"}, None, "gust: unknown choice 'storm'; choose from none, gust, steady"),
+    ({"gust.zzz": 1}, None, "gust.zzz needs gust to be set (one of none, gust, steady)"),
+    ({"gust.speed": 2.0}, _Toy(gust=_Gust(4.0)), "gust.speed does not apply to gust = 'gust' (it applies to steady)"),
+    ({"shape.radius": 2.0}, _Toy(shape=_UserShape()),
+     "shape.radius does not apply to shape = 'mine:Shape' (it applies to disc, bar)"),
+    ({"shape.radius": 2.0}, _Toy(shape=_UserThing()),
+     "shape.radius does not apply to shape = 'mine:thing' (it applies to disc, bar)"),
+    ({"shape": "none", "shape.length": 1.0}, None, "shape.length does not apply to shape = 'none' (it applies to bar)"),
+    ({"shape.inner.gain": 1.0}, None, "shape.inner.gain does not apply to shape = 'disc' (it applies to bar)"),
+    ({"shape.nonsense": 1.0}, None, "unknown setting 'shape.nonsense' for shape = 'disc'"),
+    ({"spare": "x"}, None, "spare is a group of settings, not a value; set its keys (spare.<name>)"),
+    ({"inner": "slow"}, None, "inner: unknown preset 'slow'; choose from fast, default"),
+    ({"inner.nonsense": 1.0}, None, "unknown setting 'inner.nonsense' for inner"),
+])
+def test_unflatten_refuses_with_the_whole_message(flat, base, message):
+    with pytest.raises(opts.ConfigError) as error:
+        opts.unflatten(flat, _Toy, base=base)
+    assert str(error.value) == message
+
+
+@pytest.mark.parametrize("value, hint, expected", [
+    ("", tuple[float, ...], ()), ("  ", tuple[float, ...], ()), ("1, 2", tuple[float, ...], (1.0, 2.0)),
+    ("a/b", Path, Path("a/b")), (Path("c"), Path, Path("c")), ("blue", _Colour | None, _Colour.BLUE),
+    ("none", _Colour | None, None), ("text", str, "text"),
+])
+def test_coerce_converts(value, hint, expected):
+    assert opts.coerce(value, hint, "k") == expected
+
+
+@pytest.mark.parametrize("value, hint, message", [
+    (True, float, "k must be a number, got True"),
+    (None, float, "k must be a number, got None"),
+    (5, tuple[float, ...], "k must be a list of numbers, got 5"),
+    (5, tuple[float, float], "k must be a list of numbers, got 5"),
+    (5, tuple[tuple[float, float, float], ...], "k must be a list of numbers, got 5"),
+    ("green", _Colour | None, "k must be one of red, blue or none, got 'green'"),
+    ("green", _Colour, "k must be one of red, blue, got 'green'"),
+    (3, str, "k must be text, got 3"),
+    (3, Path, "k must be a path, got 3"),
+    (1, dict, "k: unsupported option type <class 'dict'>"),
+])
+def test_coerce_refuses_with_the_whole_message(value, hint, message):
+    with pytest.raises(opts.ConfigError) as error:
+        opts.coerce(value, hint, "k")
+    assert str(error.value) == message
+
+
+def test_optional_and_union_annotations():
+    assert opts._strip_optional(int | None) == (int, True)
+    assert opts._strip_optional(int | str | None) == (typing.Union[int, str], True)
+    assert opts._strip_optional(int | str) == (int | str, False)
+    assert opts._describe_type(dict) == str(dict)  # an annotation it has no words for: its repr
+
+
+def test_the_schema_of_a_toy_tree():
+    infos = {i.key: i for i in opts.schema(_Toy)}
+    assert list(infos) == _TOY_KEYS  # tree order, a key shared by kinds once, no implied field
+    assert infos["shape.radius"].defaults == (("disc", 1.0), ("bar", 0.5))
+    assert infos["shape.radius"].applies_to == ("disc", "bar")
+    assert infos["count"].defaults == (("", 3),) and infos["count"].unit == "" and infos["count"].help == ""
+    assert infos["colour"].meta == _Toy.__dataclass_fields__["colour"].metadata
+    assert infos["shape"].type is str and infos["inner"].type is str
+    assert infos["shape"].choices == ("none", "disc", "bar", "package.module:attribute")
+    assert infos["inner"].choices == ("fast", "default") and infos["inner"].defaults == (("", "fast"),)
+    assert infos["inner.gain"].defaults == (("", 2.0),)  # the field's default, not _Inner()'s
+    assert infos["spare.gain"].defaults == (("", 1.0),)  # an optional group that is None: its class's defaults
+    custom = {i.key: i for i in opts.schema(_Toy, instance=_Toy(inner=_Inner(gain=7.0)))}
+    assert custom["inner"].defaults == (("", "custom"),) and custom["inner.gain"].defaults == (("", 7.0),)
+
+
+def test_flags_of_a_toy_tree():
+    parser = argparse.ArgumentParser()
+    dests = opts.add_arguments(parser, opts.schema(_Toy), group_titles={"shape": "geometry", "inner": "geometry"})
+    assert dests == {"cfg__" + key.replace(".", "__"): key for key in _TOY_KEYS}
+    actions = {a.dest: a for a in parser._actions}
+    expected = {  # dest: (flags, metavar, help)
+        "shape": (["--shape"], "{none,disc,bar}|module:attr", "The shape; default disc"),
+        "shape__radius": (["--radius", "--shape.radius"], "M", "Radius; in m; default 1 (disc), 0.5 (bar); for disc, bar"),
+        "gust__w20": (["--gust.w20"], "M_S", "Wind at 20 ft; in m/s; default 5; for gust"),
+        "gust__speed": (["--gust.speed"], "N_M_S2", "Speed; in N m/s^2; default 1; for steady"),
+        "gust__direction": (["--gust.direction"], "LIST", "Direction; default 1,0; for steady"),
+        "gust__inner__gain": (["--gust.inner.gain"], "VALUE", "A gain, 50%% above the seed; default 1; for gust, steady"),
+        "inner": (["--inner"], "{fast,default}", "Inner settings; default fast"),
+        "inner__count": (["--inner.count"], "N", "How many; default 3"),
+        "colour": (["--colour"], "{red,blue}", "Colour; default red"),
+        "point": (["--point"], "X,Y,Z", "A point; in m; default 0,0,1"),
+        "count": (["--count"], "N", "default 3"),
+    }
+    for dest, (flags, metavar, text) in expected.items():
+        action = actions["cfg__" + dest]
+        assert (action.option_strings, action.metavar, action.help) == (flags, metavar, text), dest
+        assert action.default is argparse.SUPPRESS
+    switch = actions["cfg__flag"]
+    assert isinstance(switch, argparse.BooleanOptionalAction) and switch.option_strings == ["--flag", "--no-flag"]
+    assert switch.help == "A switch; default true" and switch.default is argparse.SUPPRESS
+    titles = [g.title for g in parser._action_groups]
+    assert titles.count("geometry") == 1 and "gust" in titles and "shape" not in titles
+    geometry = next(g for g in parser._action_groups if g.title == "geometry")
+    assert {a.dest for a in geometry._group_actions} >= {"cfg__shape", "cfg__inner__gain"}
+    assert "50% above" in parser.format_help()
+    assert opts.overrides_from_args(parser.parse_args([]), dests) == {}
+    assert opts.overrides_from_args(parser.parse_args(["--radius", "2", "--no-flag"]), dests) == \
+        {"shape.radius": "2", "flag": False}
+
+
+def test_a_choice_of_more_than_eight_kinds_shows_name_as_its_metavar():
+    def info(choices):
+        return opts.OptionInfo("k", str, "", "", (("", choices[0]),), (), choices=choices)
+
+    assert opts._metavar(info(tuple("abcdefgh"))) == "{a,b,c,d,e,f,g,h}"
+    assert opts._metavar(info(tuple("abcdefghi"))) == "NAME"
+    assert opts._metavar(info((*"abcdefgh", "package.module:attribute"))) == "{a,b,c,d,e,f,g,h}|module:attr"
+
+
+@dataclass(frozen=True)
+class _Timing:
+    time: float = 1.0
+    sample_time: float = 0.1
+    max_speed: float = 2.0
+    radius: float = 1.0
+
+
+@pytest.mark.parametrize("message, prefix, expected", [
+    ("sample time must be positive", "t.", "t.sample_time must be positive"),  # not "sample t.time"
+    ("t.sample_time must be below max_speed", "t.", "t.sample_time must be below t.max_speed"),
+    ("t.radius must be positive", "t.", "t.radius must be positive"),  # already the full key
+    ("radius must be positive", "t.", "t.radius must be positive"),
+    ("_Timing.radius must be positive", "t.", "t.radius must be positive"),
+    ("radius, at 3 m, is too large", "t.", "t.radius, at 3 m, is too large"),  # opens the message
+    ("too large for the radius of the turn", "t.", "t: too large for the radius of the turn"),  # prose
+    ("something odd", "t.", "t: something odd"),
+    ("something odd", "", "something odd"),
+])
+def test_keyed_names_fields_by_their_full_keys(message, prefix, expected):
+    assert opts._keyed(message, _Timing, prefix) == expected

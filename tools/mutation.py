@@ -53,7 +53,7 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
                                              "tests/test_flight_preset.py", "-k", "not compiled_and_interpreted"]),
     "acnfc.critics": (["acnfc/critics.py"], ["tests/test_acnfc_critics.py"]),
 }
-LINKED = ("acnfc", "models", "sims", "tests", "docs", "README.md")
+LINKED = ("acnfc", "models", "sims", "tests", "docs", "critics", "README.md")
 
 
 def prepare(module: str) -> Path:
@@ -76,7 +76,7 @@ def prepare(module: str) -> Path:
         f"pytest_add_cli_args_test_selection = {listed(tests)}\n"
         'pytest_add_cli_args = ["-p", "no:cacheprovider", "-x", "-q"]\n'
         "use_git_change_detection = false\n"
-        'also_copy = ["docs", "README.md"]\n')
+        'also_copy = ["docs", "critics", "README.md"]\n')  # critics/: test_config reads the paper's critic file
     return folder
 
 
