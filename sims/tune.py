@@ -30,6 +30,7 @@ import sqlalchemy
 
 from acnfc.critics import Critic
 from sims.cli import ArgumentParser, check_writable_folder, engine_jobs, engine_seeds, float_in, int_in
+from sims.tuning.flights import SPLITS
 from sims.tuning.study import (Progress, Sampler, StudyDefinition, export_best, finished_trials, open_study,
                                optimize, preset_name, validate, write_definition)
 
@@ -62,6 +63,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--storage", default=None,
                         help="Optuna RDB URL (default: sqlite:///FOLDER/study.db)")
     parser.add_argument("--resume", action="store_true", help="continue an existing study to its budget")
+    parser.add_argument("--split", choices=[n for n in SPLITS if n != "quick"], default="smooth-starts",
+                        help="the training and validation flights (sims/tuning/flights.py; default "
+                             "smooth-starts, the committed studies'; spiral-catch-up, the first studies')")
     parser.add_argument("--quick", action="store_true", help="a few trials of 2 s flights (for tests)")
     parser.add_argument("--seed", type=int_in(0, MAX_SAMPLER_SEED, "numpy's 32-bit seeds, worker k uses seed + k"),
                         default=0, metavar="N", help="sampler seed (worker k uses seed + k)")
@@ -115,7 +119,8 @@ def main(argv: Sequence[str] | None = None) -> dict:
     definition_path = folder / "definition.json"
     requested = StudyDefinition(name=name, critic=critic, sampler=sampler,
                                 trials=args.trials or (4 if args.quick else 200), seed=args.seed, quick=args.quick,
-                                heartbeat_s=args.heartbeat, pruner_startup_trials=2 if args.quick else 10)
+                                heartbeat_s=args.heartbeat, pruner_startup_trials=2 if args.quick else 10,
+                                split_name=args.split)
     existing = None
     if args.storage is not None or (folder / "study.db").exists():  # the default SQLite file: only if it exists
         try:

@@ -22,7 +22,7 @@ from sims import tune
 from sims.config import ACNFCController
 from sims.result import Outcome
 from sims.run import run_flight
-from sims.tuning.flights import DEFAULT_SPLIT, QUICK_SPLIT, EffectCell, FlightSet, Split
+from sims.tuning.flights import DEFAULT_SPLIT, QUICK_SPLIT, SPLITS, EffectCell, FlightSet, Split
 from sims.tuning.objective import divergence_penalty, fly_candidate
 from sims.tuning.study import StudyDefinition, optimize, preset
 from sims.trajectory import Circle
@@ -70,13 +70,32 @@ def test_a_divergence_outweighs_any_completed_flight():
 
 
 def test_split_shares_no_trajectory_cell_or_seed():
-    for split in (DEFAULT_SPLIT, QUICK_SPLIT):
+    for split in SPLITS.values():
         t, v = split.training, split.validation
         assert not {n for n, _ in t.trajectories} & {n for n, _ in v.trajectories}
         assert not {c.name for c in t.cells} & {c.name for c in v.cells} and not set(t.seeds) & set(v.seeds)
     one = FlightSet((("circle", Circle()),), (EffectCell("nominal"),), (0,), 1.0)
     with pytest.raises(ValueError, match="share trajectories"):
         Split(one, one)
+
+
+def test_a_study_flies_the_split_its_definition_names():
+    # The split is part of a study's definition: a definition.json without a split name is one of the first
+    # studies' (spiral-catch-up), and the flights follow the name, smooth start included.
+    assert StudyDefinition("a").split is DEFAULT_SPLIT is SPLITS["smooth-starts"]
+    first = StudyDefinition.from_json({k: v for k, v in StudyDefinition("a").to_json().items() if k != "split_name"})
+    assert first.split is SPLITS["spiral-catch-up"]
+    assert StudyDefinition.from_json(StudyDefinition("a", split_name="smooth-starts").to_json()).split is DEFAULT_SPLIT
+    assert StudyDefinition("a", quick=True).split is QUICK_SPLIT
+    spirals = [f.config for f in DEFAULT_SPLIT.training.flights() if f.label.startswith("spiral/")]
+    assert spirals and all(c.smooth_start_s == 2.0 for c in spirals)
+    catch_up = [f.config for f in SPLITS["spiral-catch-up"].training.flights() if f.label.startswith("spiral/")]
+    assert catch_up and all(c.smooth_start_s == 0.0 for c in catch_up)
+    assert len(DEFAULT_SPLIT.training) == 27 and len(DEFAULT_SPLIT.validation) == 128
+    with pytest.raises(ValueError, match="unknown split 'quick'"):
+        StudyDefinition("a", split_name="quick")
+    with pytest.raises(ValueError, match="unknown split 'nope'"):
+        StudyDefinition("a", split_name="nope")
 
 
 def _count_finished(path):

@@ -6,7 +6,9 @@ objective) and the validation set (flown only for the reported best candidates);
 and seeds are pairwise disjoint, so the validation numbers measure generalisation, not memory. The split is
 part of a study's definition and written beside it (``Split.describe``).
 
-``DEFAULT_SPLIT`` is the committed study's; ``QUICK_SPLIT`` the ``--quick`` one (two short flights each).
+``SPLITS`` names every split a study can be defined with (``--split``): ``smooth-starts`` (``DEFAULT_SPLIT``,
+the committed studies'), ``spiral-catch-up`` (the first flight-preset studies', kept so that their folders
+still load and report), and ``QUICK_SPLIT``, the ``--quick`` one (two short flights each).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from sims.realism import ModelMismatch, Realism, SensorNoise
 from sims.trajectory import Circle, FigureEight, Helix, Spiral, Waypoints
 from sims.wind import LowAltitudeGust, Wind
 
-__all__ = ["DEFAULT_SPLIT", "EffectCell", "FlightSet", "QUICK_SPLIT", "Split", "TrainingFlight"]
+__all__ = ["DEFAULT_SPLIT", "EffectCell", "FlightSet", "QUICK_SPLIT", "SPLITS", "Split", "TrainingFlight"]
 
 
 @dataclass(frozen=True)
@@ -62,12 +64,15 @@ class FlightSet:
         cells: the effect cells.
         seeds: the seeds (each flight's random draws: gusts, model-error spreads).
         duration: s, of every flight.
+        smooth_start: s of ``FlightConfig.smooth_start`` for every flight (None: FlightConfig's default, which
+            is none for Eq. 20's spiral, 2 s for the others).
     """
 
     trajectories: tuple[tuple[str, Any], ...]
     cells: tuple[EffectCell, ...]
     seeds: tuple[int, ...]
     duration: float  # s
+    smooth_start: float | None = None  # s
 
     def __post_init__(self) -> None:
         for what, names in (("trajectory", [n for n, _ in self.trajectories]), ("cell", [c.name for c in self.cells])):
@@ -85,7 +90,7 @@ class FlightSet:
             for cell in self.cells:
                 for seed in self.seeds:
                     config = FlightConfig(trajectory=trajectory, realism=cell.realism, plant=cell.plant,
-                                          duration=self.duration, seed=seed)
+                                          duration=self.duration, seed=seed, smooth_start=self.smooth_start)
                     if controller is not None:
                         config = replace(config, controller=controller)
                     out.append(TrainingFlight(f"{name}/{cell.name}/seed{seed}", config))
@@ -97,7 +102,7 @@ class FlightSet:
     def describe(self) -> dict:
         """JSON-ready: names, seeds, duration and every flight's flat configuration (``sims.options.flatten``)."""
         return {"trajectories": [n for n, _ in self.trajectories], "cells": [c.name for c in self.cells],
-                "seeds": list(self.seeds), "duration_s": self.duration,
+                "seeds": list(self.seeds), "duration_s": self.duration, "smooth_start_s": self.smooth_start,
                 "flights": {f.label: flatten(f.config) for f in self.flights()}}
 
 
@@ -143,7 +148,11 @@ _VALIDATION_CELLS = (
     EffectCell("delay-2+noise", Realism(control_delay=2, sensor_noise=_NOISE)),
 )
 
-DEFAULT_SPLIT = Split(
+#: The first flight-preset studies' split (studies/fuzzy-flight, studies/pd-flight): one training seed, and Eq.
+#: 20's spiral with its 5.1 m/s catch-up from rest, whose three flights made 90 % of the objective
+#: (0.51-0.54 m each against 0.02-0.05 m for a circle or figure-eight: trial 0, the paper critic), so the
+#: study tuned mostly that transient.
+SPIRAL_CATCH_UP_SPLIT = Split(
     training=FlightSet(
         trajectories=(("spiral", Spiral()), ("circle", Circle()), ("figure-eight", FigureEight())),
         cells=_TRAIN_CELLS, seeds=(0,), duration=20.0),
@@ -152,8 +161,25 @@ DEFAULT_SPLIT = Split(
         cells=_VALIDATION_CELLS, seeds=(101, 102, 103, 104), duration=20.0),
 )
 
+#: The committed studies' split (studies/fuzzy-smooth, studies/pd-smooth), defined before either was run:
+#: every training trajectory smoothly started (the spiral too, so that no single transient dominates the
+#: mean), three training seeds (the gusts, noise and spreads of one seed are a small sample), and a validation
+#: set four times the first one's on fresh seeds (201-216: the first split's 101-104 had been looked at).
+DEFAULT_SPLIT = Split(
+    training=FlightSet(
+        trajectories=(("spiral", Spiral()), ("circle", Circle()), ("figure-eight", FigureEight())),
+        cells=_TRAIN_CELLS, seeds=(0, 1, 2), duration=20.0, smooth_start=2.0),
+    validation=FlightSet(
+        trajectories=(("helix", Helix(radius=3.0, angular_rate=1.0, climb_rate=0.3)), ("waypoints", Waypoints())),
+        cells=_VALIDATION_CELLS, seeds=tuple(range(201, 217)), duration=20.0),
+)
+
 QUICK_SPLIT = Split(
     training=FlightSet(trajectories=(("circle", Circle()),), cells=_TRAIN_CELLS[:2], seeds=(0,), duration=2.0),
     validation=FlightSet(trajectories=(("helix", Helix()),), cells=_VALIDATION_CELLS[:1], seeds=(101, 102),
                          duration=2.0),
 )
+
+#: Every split by the name ``--split`` and a study's definition.json give it.
+SPLITS: dict[str, Split] = {"smooth-starts": DEFAULT_SPLIT, "spiral-catch-up": SPIRAL_CATCH_UP_SPLIT,
+                            "quick": QUICK_SPLIT}

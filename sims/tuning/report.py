@@ -261,8 +261,43 @@ def _trial_facts(study: optuna.Study) -> dict:
             "longest_gap_s": max(gaps) if gaps else 0.0}
 
 
+def earlier_rows(fuzzy_folder: Path, pd_folder: Path) -> list[dict]:
+    """The validation flights an earlier pair of studies flew at its end (each folder's validation.json: its
+    tuned and its paper critic), as rows of ``fly_validation``'s controllers."""
+    rows = []
+    for critic, folder in (("fuzzy", fuzzy_folder), ("PD", pd_folder)):
+        data = json.loads((folder / "validation.json").read_text(encoding="utf-8"))
+        for which, name in (("tuned", "tuned"), ("paper", "paper (hand)")):
+            rows += [{"controller": f"ACNFC {critic}, {name}", "flight": r["label"], "rmse_3d": r["rmse_3d"],
+                      "diverged": r["diverged"]} for r in data[which]]
+    return rows
+
+
+def _earlier_section(folders: tuple[Path, Path]) -> list[str]:
+    fuzzy_folder, pd_folder = folders
+    definition = StudyDefinition.from_json(json.loads((fuzzy_folder / "definition.json").read_text()))
+    rows = earlier_rows(fuzzy_folder, pd_folder)
+    hand, tuned = _summary(rows, "ACNFC fuzzy, paper (hand)"), _summary(rows, "ACNFC fuzzy, tuned")
+    vs_pd = _paired(rows, "ACNFC fuzzy, tuned", "ACNFC PD, tuned")
+    split = definition.split
+    return [
+        "## Earlier studies", "",
+        f"`{fuzzy_folder}` and `{pd_folder}` (split `{definition.split_name}`, the same space, sampler and budget) "
+        f"trained on {len(split.training)} flights: seeds {list(split.training.seeds)}, Eq. 20's spiral started "
+        f"with its 5.1 m/s catch-up, whose three flights made 90 % of the objective. On their "
+        f"{len(split.validation)} validation flights (seeds {list(split.validation.seeds)}): tuned fuzzy "
+        f"{_f(tuned['mean'])} m against the paper's {_f(hand['mean'])} m ({tuned['mean'] / hand['mean'] - 1:+.1%}), "
+        f"{tuned['diverged']}/{tuned['flights']} diverged; tuned fuzzy vs tuned PD, paired: ratio "
+        f"{vs_pd.get('geo_ratio', math.nan):.3f} [{vs_pd.get('ratio_ci', (math.nan,) * 2)[0]:.3f}, "
+        f"{vs_pd.get('ratio_ci', (math.nan,) * 2)[1]:.3f}], fuzzy better on {vs_pd.get('wins', 0)}/"
+        f"{vs_pd.get('n', 0)}. Neither goal was met. Because those validation numbers had been seen, the split "
+        f"above (`smooth-starts`: every trajectory smoothly started, three training seeds, 16 fresh validation "
+        f"seeds) was fixed before its studies ran, and the studies above are the first and only ones on it "
+        f"(their numbers are computed from the folders' validation.json by this report).", ""]
+
+
 def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, rows: list[dict],
-                 validation_s: float | None) -> None:
+                 validation_s: float | None, earlier: tuple[Path, Path] | None = None) -> None:
     fdef, fstudy, ftiming = _study_facts(fuzzy_folder)
     pdef, pstudy, ptiming = _study_facts(pd_folder)
     fuzzy = read_critic_file(fuzzy_folder / "critic.toml")
@@ -330,7 +365,9 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
           f"more than any completed candidate's mean (< 10 m): no diverging candidate can win.",
           f"- Training ({len(fdef.split.training)} flights of {fdef.split.training.duration:g} s): trajectories "
           f"{', '.join(n for n, _ in fdef.split.training.trajectories)} x cells "
-          f"{', '.join(c.name for c in fdef.split.training.cells)} x seeds {list(fdef.split.training.seeds)}.",
+          f"{', '.join(c.name for c in fdef.split.training.cells)} x seeds {list(fdef.split.training.seeds)} "
+          f"(split `{fdef.split_name}`" + (f", every flight smoothly started over {fdef.split.training.smooth_start:g} s"
+                                           if fdef.split.training.smooth_start else "") + ").",
           f"- Validation ({len(fdef.split.validation)} flights of {fdef.split.validation.duration:g} s), flown only "
           f"for the best trial of each study: trajectories "
           f"{', '.join(n for n, _ in fdef.split.validation.trajectories)} x cells "
@@ -458,6 +495,8 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
           "NAME --storage URL --resume`; the definition (split, budget, preset) travels in the study's user "
           "attributes.",
           "- `--quick`: 4 trials of 2 s flights, seconds; what the tests run.", ""]
+    if earlier is not None:
+        L += _earlier_section(earlier)
     out.write_text("\n".join(L) + "\n", encoding="utf-8")
 
 
@@ -473,6 +512,8 @@ def main(argv: Sequence[str] | None = None) -> None:
                         help="fly only these controllers and replace their rows in the stored ones (the others are "
                              f"kept); names: {', '.join(CONTROLLERS)}")
     parser.add_argument("--no-report", action="store_true", help="only fly and store the rows")
+    parser.add_argument("--earlier", type=Path, nargs=2, default=None, metavar=("FUZZY", "PD"),
+                        help="an earlier pair of study folders, summarised from their own validation.json")
     args = parser.parse_args(argv)
     images = args.images or args.out.parent / "tuning"
     images.mkdir(parents=True, exist_ok=True)
@@ -495,7 +536,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         stored.write_text(json.dumps({"preset": preset_name(), "preset_fields": flatten(preset()),
                                       "wall_s": validation_s, "rows": rows}, indent=1) + "\n", encoding="utf-8")
     if not args.no_report:
-        write_report(args.out, images, args.fuzzy, args.pd, rows, validation_s)
+        write_report(args.out, images, args.fuzzy, args.pd, rows, validation_s,
+                     tuple(args.earlier) if args.earlier else None)
     print(args.out)
 
 

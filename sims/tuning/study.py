@@ -36,7 +36,7 @@ from acnfc.critics import Critic
 from acnfc.tuning import CriticParameters, Parameter, build, paper_point, space_of
 from sims.config import VARIANTS
 from sims.options import flatten
-from sims.tuning.flights import DEFAULT_SPLIT, QUICK_SPLIT, Split
+from sims.tuning.flights import QUICK_SPLIT, SPLITS, Split
 from sims.tuning.objective import FlightScore, fly_candidate, mean_cost
 
 __all__ = ["Sampler", "StudyDefinition", "best_parameters", "code_version", "finished_trials", "open_study",
@@ -72,7 +72,9 @@ class StudyDefinition:
         sampler: TPE or CMA-ES.
         trials: the budget, finished (complete or pruned) trials.
         seed: the sampler's seed (worker k uses seed + k).
-        quick: the ``--quick`` split (short flights) instead of the default.
+        quick: the ``--quick`` split (short flights) instead of ``split_name``'s.
+        split_name: which of ``sims.tuning.flights.SPLITS`` the study flies (a definition.json without it is
+            a first study's: ``spiral-catch-up``).
         heartbeat_s: s between a running trial's heartbeats; a trial silent for 3x that is failed.
         pruner_startup_trials: trials before the median pruner may prune.
     """
@@ -85,6 +87,7 @@ class StudyDefinition:
     quick: bool = False
     heartbeat_s: float = 10.0
     pruner_startup_trials: int = 10
+    split_name: str = "smooth-starts"
 
     def __post_init__(self) -> None:
         if not self.name or any(c in self.name for c in "/\\ "):
@@ -95,10 +98,13 @@ class StudyDefinition:
             raise ValueError(f"trials must be a whole number >= 1, got {self.trials!r}")
         if not (math.isfinite(self.heartbeat_s) and self.heartbeat_s > 0.0):
             raise ValueError(f"heartbeat_s must be > 0 s, got {self.heartbeat_s!r}")
+        if self.split_name not in SPLITS or self.split_name == "quick":
+            raise ValueError(f"unknown split {self.split_name!r}; splits: "
+                             f"{', '.join(n for n in SPLITS if n != 'quick')} (and --quick)")
 
     @property
     def split(self) -> Split:
-        return QUICK_SPLIT if self.quick else DEFAULT_SPLIT
+        return QUICK_SPLIT if self.quick else SPLITS[self.split_name]
 
     @property
     def space(self) -> tuple[Parameter, ...]:
@@ -108,7 +114,7 @@ class StudyDefinition:
         """JSON-ready: the fields, the preset (name and every field) and the split with every flight."""
         return {"name": self.name, "critic": self.critic.value, "sampler": self.sampler.value,
                 "trials": self.trials, "seed": self.seed, "quick": self.quick, "heartbeat_s": self.heartbeat_s,
-                "pruner_startup_trials": self.pruner_startup_trials,
+                "pruner_startup_trials": self.pruner_startup_trials, "split_name": self.split_name,
                 "preset": {"name": preset_name(), "fields": flatten(preset())},
                 "space": [{"name": p.name, "low": p.low, "high": p.high, "paper": p.paper, "log": p.log,
                            "integer": p.integer, "help": p.help} for p in self.space],
@@ -118,7 +124,8 @@ class StudyDefinition:
     def from_json(cls, data: dict) -> StudyDefinition:
         return cls(name=data["name"], critic=Critic(data["critic"]), sampler=Sampler(data["sampler"]),
                    trials=int(data["trials"]), seed=int(data["seed"]), quick=bool(data["quick"]),
-                   heartbeat_s=float(data["heartbeat_s"]), pruner_startup_trials=int(data["pruner_startup_trials"]))
+                   heartbeat_s=float(data["heartbeat_s"]), pruner_startup_trials=int(data["pruner_startup_trials"]),
+                   split_name=str(data.get("split_name", "spiral-catch-up")))
 
 
 OBJECTIVE = ("mean over the training flights of the 3-D RMSE (m) of each completed flight; a diverged flight "
@@ -358,7 +365,7 @@ def best_parameters(study: optuna.Study, definition: StudyDefinition, url: str) 
         "finished_trials": sum(t.state in _FINISHED for t in trials),
         "pruned_trials": sum(t.state is TrialState.PRUNED for t in trials),
         "objective": OBJECTIVE, "objective_value": float(best.value),
-        "preset": preset_name(), "quick": definition.quick,
+        "preset": preset_name(), "quick": definition.quick, "split": definition.split_name,
         "training": [f.label for f in split.training.flights()],
         "validation": [f.label for f in split.validation.flights()],
         "code_version": code_version(),
