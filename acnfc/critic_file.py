@@ -4,6 +4,9 @@
     critic = "fuzzy"                      # or "pd"
     [provenance]                          # study, trial, budget, split, objective, code version, date
     [point]                               # the raw values of the search space (acnfc.tuning)
+    [cascade]                             # CascadeOptions fields the file sets (acnfc.tuning.LEARNING_OPTIONS)
+    critic_dead_zone = 0.8                # the flight preset's dead-zone on r and leakage, tuned with the critic
+    leakage = 0.2
     [axes.x]                              # one table per tuned axis; an absent axis keeps the paper's
     learning_rates = [0.1, 0.25, 1.0]     # Table 7
     learning_breakpoints_s = [10.0, 20.0]
@@ -29,7 +32,7 @@ from acnfc.critics import Critic, FuzzyCriticTable, PDCriticGains
 from acnfc.learning import LearningRateSchedule
 from acnfc.membership import FuzzyPartition, InputPartitions
 from acnfc.tables import Axis
-from acnfc.tuning import CriticParameters
+from acnfc.tuning import LEARNING_OPTIONS, CriticParameters
 
 __all__ = ["FORMAT", "dumps", "loads", "read_critic_file", "write_critic_file"]
 
@@ -75,6 +78,8 @@ def dumps(params: CriticParameters) -> str:
         lines += _table("provenance", params.provenance) + [""]
     if params.point:
         lines += _table("point", params.point) + [""]
+    if params.learning_options:
+        lines += _table("cascade", params.learning_options) + [""]
     for axis in Axis:
         entries: dict[str, Any] = {}
         schedule = params.learning_rates.get(axis)
@@ -185,7 +190,7 @@ def loads(text: str) -> CriticParameters:
         critic = Critic(data.get("critic"))
     except ValueError:
         raise ValueError(f'critic must be "fuzzy" or "pd", got {data.get("critic")!r}') from None
-    unknown = sorted(set(data) - {"format", "critic", "provenance", "point", "axes"})
+    unknown = sorted(set(data) - {"format", "critic", "provenance", "point", "cascade", "axes"})
     if unknown:
         raise ValueError(f"unknown top-level key(s) {unknown}")
     axes = data.get("axes", {})
@@ -197,14 +202,21 @@ def loads(text: str) -> CriticParameters:
         if name not in names:
             raise ValueError(f"axes.{name}: unknown axis; use {sorted(names)}")
         _axis(params, names[name], entries, critic)
-    for key in ("provenance", "point"):
+    for key in ("provenance", "point", "cascade"):
         if not isinstance(data.get(key, {}), dict):
             raise ValueError(f"{key} must be a table")
+    options = data.get("cascade", {})
+    for key, value in options.items():
+        if key not in LEARNING_OPTIONS:
+            raise ValueError(f"cascade.{key}: a critic file sets only {', '.join(LEARNING_OPTIONS)}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+            raise ValueError(f"cascade.{key} must be a finite number >= 0, got {value!r}")
     point = data.get("point", {})
     for key, value in point.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"point.{key} must be a number, got {value!r}")
-    return CriticParameters(critic, point=point, provenance=data.get("provenance", {}), **params)
+    return CriticParameters(critic, point=point, provenance=data.get("provenance", {}), learning_options=options,
+                            **params)
 
 
 def read_critic_file(path: str | Path) -> CriticParameters:

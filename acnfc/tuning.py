@@ -26,14 +26,21 @@ Tying, to keep a 200-trial budget meaningful: x and y share their parameters, an
 dimensionless shape of, each axis's own paper value, so the point of all ones (and the paper's shape
 ratios) is exactly the paper's critic. psi is kept at the paper's values: every trajectory of the study holds
 yaw constant, so nothing in the objective could tune it.
+
+``LEARNING_SPACE`` adds two of the flight preset's learning switches (issue 11 allows "the flight preset's
+robustness parameters"): the dead-zone on the critic signal r (``CascadeOptions.critic_dead_zone``, in
+standard deviations of r under the noise floor) and the leakage toward the seed (``CascadeOptions.leakage``,
+1/s). Both shape what the critic's r does to Eq. 18 — the dead-zone is the last stage of r itself — so they are
+tuned with the critic and carried in its file (``CriticParameters.learning_options``); a point without them
+leaves the cascade's values as they are.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
-from typing import Mapping
+from typing import Any, Mapping
 
 from acnfc.critics import Critic, FuzzyCriticTable, PDCriticGains
 from acnfc.learning import LearningRateSchedule
@@ -41,7 +48,7 @@ from acnfc.membership import FuzzyPartition, InputPartitions, MembershipFunction
 from acnfc.tables import CRITIC_INPUTS, CRITIC_OUTPUTS, CRITIC_RULES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
 
 __all__ = [
-    "CriticParameters", "FUZZY_SPACE", "GROUPS", "MIN_COVERAGE", "MIN_WIDTH_RATIO", "OddRules", "PD_SPACE",
+    "CriticParameters", "FUZZY_SPACE", "GROUPS", "LEARNING_OPTIONS", "LEARNING_SPACE", "MIN_COVERAGE", "MIN_WIDTH_RATIO", "OddRules", "PD_SPACE",
     "Parameter", "SymmetricInput", "SymmetricOutput", "build", "build_fuzzy", "build_pd", "paper_point",
     "space_of",
 ]
@@ -53,6 +60,9 @@ MIN_WIDTH_RATIO = 0.5
 MIN_COVERAGE = math.exp(-2.0)
 
 _OUTPUT_TITLES = ("NB", "NS", "Z", "PS", "PB")  # rule level -2..2, Table 5's titles
+
+#: The ``CascadeOptions`` fields a critic file may set, with the name of their dimension in ``LEARNING_SPACE``.
+LEARNING_OPTIONS: Mapping[str, str] = MappingProxyType({"critic_dead_zone": "dead_zone", "leakage": "leakage"})
 
 
 def _positive(value: float, what: str) -> float:
@@ -188,6 +198,8 @@ class CriticParameters:
         critic_tables: Tables 4-6 per axis (fuzzy only); missing axes keep the paper's.
         pd_gains: Table 3 per axis (PD only); missing axes keep the paper's.
         learning_rates: Table 7 per axis; missing axes keep the paper's.
+        learning_options: ``CascadeOptions`` fields (``LEARNING_OPTIONS``) set on the cascade the critic flies
+            in; empty: the cascade's own.
         point: the raw values of the search space the tables were built from (empty if hand-built).
         provenance: where the values come from (study, trial, budget, split, objective, code version, date).
     """
@@ -196,6 +208,7 @@ class CriticParameters:
     critic_tables: Mapping[Axis, FuzzyCriticTable] = field(default_factory=dict)
     pd_gains: Mapping[Axis, PDCriticGains] = field(default_factory=dict)
     learning_rates: Mapping[Axis, LearningRateSchedule] = field(default_factory=dict)
+    learning_options: Mapping[str, float] = field(default_factory=dict)
     point: Mapping[str, float] = field(default_factory=dict)
     provenance: Mapping[str, object] = field(default_factory=dict)
 
@@ -214,8 +227,32 @@ class CriticParameters:
             raise ValueError("CriticParameters: a PD critic has no fuzzy rule tables (critic_tables must be empty)")
         if self.critic is Critic.FUZZY and self.pd_gains:
             raise ValueError("CriticParameters: a fuzzy critic has no PD gains (pd_gains must be empty)")
+        for name, value in self.learning_options.items():
+            if name not in LEARNING_OPTIONS:
+                raise ValueError(f"CriticParameters.learning_options: {name!r} is not one of "
+                                 f"{', '.join(LEARNING_OPTIONS)}")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise ValueError(f"CriticParameters.learning_options: {name} must be a finite number >= 0, got "
+                                 f"{value!r}")
+        object.__setattr__(self, "learning_options",
+                           MappingProxyType({k: float(v) for k, v in self.learning_options.items()}))
         object.__setattr__(self, "point", MappingProxyType(dict(self.point)))
         object.__setattr__(self, "provenance", MappingProxyType(dict(self.provenance)))
+
+    def options_for(self, cascade: Any) -> Any:
+        """``cascade`` (a ``CascadeOptions``) with ``learning_options`` set.
+
+        Raises:
+            ValueError: where ``cascade`` has a switch off (at ``CascadeOptions()``'s value) that the file sets
+                to something else: the tuned value belongs to a preset with that switch (``flight``).
+        """
+        defaults = type(cascade)()
+        for name, value in self.learning_options.items():
+            off = getattr(defaults, name)
+            if getattr(cascade, name) == off and value != off:
+                raise ValueError(f"it sets {name} = {value:g}, which the cascade preset has off; fly it with a "
+                                 f"preset that has it (--variant flight)")
+        return replace(cascade, **self.learning_options) if self.learning_options else cascade
 
     def cascade_arguments(self) -> dict:
         """The keyword arguments of ``ACNFCCascade`` that carry these values."""
@@ -302,29 +339,45 @@ def _pd_space() -> tuple[Parameter, ...]:
     return tuple(rows)
 
 
+def _learning_space() -> tuple[Parameter, ...]:
+    # "paper" here is the flight preset's hand value: the study flies that preset, so trial 0 (all paper
+    # values) is the hand-tuned critic in it exactly.
+    return (
+        Parameter("dead_zone", 0.0, 4.0, 2.0, help="dead-zone half-width on r, standard deviations of r under "
+                                                   "the noise floor (CascadeOptions.critic_dead_zone; flight: 2)"),
+        Parameter("leakage", 0.0, 1.0, 0.2, help="leakage toward the seed, 1/s (CascadeOptions.leakage; "
+                                                 "flight: 0.2)"),
+    )
+
+
 #: The fuzzy critic's search space (Tables 4-7), 40 dimensions.
 FUZZY_SPACE: tuple[Parameter, ...] = _fuzzy_space()
 #: The PD critic's search space (Tables 3 and 7), the same learning-rate dimensions, 13 in all.
 PD_SPACE: tuple[Parameter, ...] = _pd_space()
+#: The flight preset's dead-zone and leakage, added to either critic's space with ``learning=True``.
+LEARNING_SPACE: tuple[Parameter, ...] = _learning_space()
 
 
-def space_of(critic: Critic) -> tuple[Parameter, ...]:
-    """The search space of a critic."""
-    return FUZZY_SPACE if critic is Critic.FUZZY else PD_SPACE
+def space_of(critic: Critic, learning: bool = False) -> tuple[Parameter, ...]:
+    """The search space of a critic, with ``LEARNING_SPACE`` when ``learning``."""
+    return (FUZZY_SPACE if critic is Critic.FUZZY else PD_SPACE) + (LEARNING_SPACE if learning else ())
 
 
-def paper_point(critic: Critic) -> dict[str, float]:
-    """The point of the space that gives the paper's tables exactly."""
-    return {p.name: (int(p.paper) if p.integer else p.paper) for p in space_of(critic)}
+def paper_point(critic: Critic, learning: bool = False) -> dict[str, float]:
+    """The point of the space that gives the paper's tables exactly (and the flight preset's learning values)."""
+    return {p.name: (int(p.paper) if p.integer else p.paper) for p in space_of(critic, learning)}
 
 
 def _check_point(space: tuple[Parameter, ...], point: Mapping[str, float]) -> None:
+    space = space + LEARNING_SPACE  # optional: absent, the cascade keeps its own
     names = {p.name for p in space}
     unknown = sorted(set(point) - names)
     if unknown:
         raise ValueError(f"unknown critic parameter(s) {unknown}; the space has {sorted(names)}")
     for p in space:
         if p.name not in point:
+            if p in LEARNING_SPACE:
+                continue
             raise ValueError(f"critic parameter {p.name} is missing ({p.help})")
         value = point[p.name]
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
@@ -348,6 +401,10 @@ def _schedules(point: Mapping[str, float]) -> dict[Axis, LearningRateSchedule]:
                 out[axis] = LearningRateSchedule(tuple(r * float(point[f"{group}_rate"]) for r in paper.rates),
                                                  paper.breakpoints_s)
     return out
+
+
+def _learning_options(point: Mapping[str, float]) -> dict[str, float]:
+    return {option: float(point[name]) for option, name in LEARNING_OPTIONS.items() if name in point}
 
 
 def build_fuzzy(point: Mapping[str, float], provenance: Mapping[str, object] | None = None) -> CriticParameters:
@@ -377,7 +434,8 @@ def build_fuzzy(point: Mapping[str, float], provenance: Mapping[str, object] | N
                 output=output.partition(f"tuned {axis.value} critic, output r"),
                 rules=rules, rules_source=f"tuned {axis.value} critic rules")
     return CriticParameters(Critic.FUZZY, critic_tables=tables, learning_rates=_schedules(point),
-                            point=dict(point), provenance=dict(provenance or {}))
+                            learning_options=_learning_options(point), point=dict(point),
+                            provenance=dict(provenance or {}))
 
 
 def build_pd(point: Mapping[str, float], provenance: Mapping[str, object] | None = None) -> CriticParameters:
@@ -390,7 +448,8 @@ def build_pd(point: Mapping[str, float], provenance: Mapping[str, object] | None
     gains = {axis: PDCriticGains(PD_CRITIC_GAINS[axis].k1 * float(point[f"{group}_k1"]),
                                  PD_CRITIC_GAINS[axis].k2 * float(point[f"{group}_k2"]))
              for group, axes in GROUPS.items() for axis in axes}
-    return CriticParameters(Critic.PD, pd_gains=gains, learning_rates=_schedules(point), point=dict(point),
+    return CriticParameters(Critic.PD, pd_gains=gains, learning_rates=_schedules(point),
+                            learning_options=_learning_options(point), point=dict(point),
                             provenance=dict(provenance or {}))
 
 

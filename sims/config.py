@@ -105,7 +105,8 @@ class ACNFCController:
                                           + ("; flight" if "flight" in VARIANTS else "") + ") sets them all")
     critic_params: str = option("", flags=("--critic-params",),
                                 help="critic file (TOML, written by python -m sims.tune) replacing the paper's "
-                                     "Tables 3-7 for the axes it holds; empty: the paper's tables")
+                                     "Tables 3-7 for the axes it holds, and the dead-zone and leakage it tuned; "
+                                     "empty: the paper's tables")
 
     def __post_init__(self) -> None:
         check_enum_fields(self)
@@ -134,6 +135,10 @@ class ACNFCController:
         if params.critic is not self.critic:
             raise ValueError(f"critic_params: {self.critic_params} holds a {params.critic.value} critic, but "
                              f"critic is {self.critic.value}; pass --critic {params.critic.value}")
+        try:
+            params.options_for(self.cascade)
+        except ValueError as error:
+            raise ValueError(f"critic_params: {self.critic_params}: {error}") from None
         return params
 
     @property
@@ -151,8 +156,12 @@ class ACNFCController:
         from acnfc.cascade import ACNFCCascade
 
         tuned = self.tuned_critic()
-        extra = tuned.cascade_arguments() if tuned is not None else {}
-        return ACNFCCascade(self.critic, self.cascade, params=params, control_period=control_period, **extra)
+        if tuned is None:
+            return ACNFCCascade(self.critic, self.cascade, params=params, control_period=control_period)
+        # The file's learning options (the flight preset's dead-zone and leakage, tuned with the critic) set on
+        # the cascade, its tables and rates handed to it.
+        return ACNFCCascade(self.critic, tuned.options_for(self.cascade), params=params,
+                            control_period=control_period, **tuned.cascade_arguments())
 
 
 @dataclass(frozen=True)

@@ -63,9 +63,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--storage", default=None,
                         help="Optuna RDB URL (default: sqlite:///FOLDER/study.db)")
     parser.add_argument("--resume", action="store_true", help="continue an existing study to its budget")
-    parser.add_argument("--split", choices=[n for n in SPLITS if n != "quick"], default="smooth-starts",
+    parser.add_argument("--split", choices=[n for n in SPLITS if n != "quick"], default="smooth-starts-fresh",
                         help="the training and validation flights (sims/tuning/flights.py; default "
-                             "smooth-starts, the committed studies'; spiral-catch-up, the first studies')")
+                             "smooth-starts-fresh, the committed studies'; docs/tuning.md has the others)")
+    parser.add_argument("--critic-only", action="store_true",
+                        help="search the critic's tables alone, the flight preset's dead-zone and leakage fixed "
+                             "(default: searched with them)")
     parser.add_argument("--quick", action="store_true", help="a few trials of 2 s flights (for tests)")
     parser.add_argument("--seed", type=int_in(0, MAX_SAMPLER_SEED, "numpy's 32-bit seeds, worker k uses seed + k"),
                         default=0, metavar="N", help="sampler seed (worker k uses seed + k)")
@@ -120,7 +123,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
     requested = StudyDefinition(name=name, critic=critic, sampler=sampler,
                                 trials=args.trials or (4 if args.quick else 200), seed=args.seed, quick=args.quick,
                                 heartbeat_s=args.heartbeat, pruner_startup_trials=2 if args.quick else 10,
-                                split_name=args.split)
+                                split_name=args.split, learning_options=not args.critic_only)
     existing = None
     if args.storage is not None or (folder / "study.db").exists():  # the default SQLite file: only if it exists
         try:

@@ -100,3 +100,61 @@ def test_the_cascade_hook_replaces_only_the_axes_given():
         gains = cascade.loops[axis]._critic.gains
         assert gains == (z_only[axis] if axis is Axis.Z else paper.loops[axis]._critic.gains)
     assert cascade.loops[Axis.Z]._critic.gains.k1 == pytest.approx(3.0)
+
+
+# ------------------------------------------------- the flight preset's dead-zone and leakage in a critic file
+def _learning_point(critic: Critic, dead_zone: float, leakage: float) -> dict:
+    return {**paper_point(critic), "dead_zone": dead_zone, "leakage": leakage}
+
+
+def test_learning_options_round_trip_and_set_the_cascade(tmp_path):
+    from acnfc.cascade import CascadeOptions
+
+    params = build_fuzzy(_learning_point(Critic.FUZZY, 0.5, 0.35), PROVENANCE)
+    assert dict(params.learning_options) == {"critic_dead_zone": 0.5, "leakage": 0.35}
+    path = write_critic_file(params, tmp_path / "c.toml")
+    back = read_critic_file(path)
+    assert dict(back.learning_options) == {"critic_dead_zone": 0.5, "leakage": 0.35} and dumps(back) == dumps(params)
+    assert "[cascade]" in path.read_text()
+    flight = CascadeOptions.flight()
+    assert back.options_for(flight) == flight.replace(critic_dead_zone=0.5, leakage=0.35)
+    # A point without them is a critic-only one: the file sets nothing on the cascade.
+    assert build_fuzzy(paper_point(Critic.FUZZY)).options_for(flight) is flight
+    # Flying the file is flying the preset with those values set by hand and the same tables.
+    tables_only = write_critic_file(build_fuzzy(paper_point(Critic.FUZZY)), tmp_path / "t.toml")
+    base = FlightConfig(trajectory=Circle(), duration=1.5)
+    by_file = run_flight(replace(base, controller=ACNFCController(cascade=flight, critic_params=str(path))))
+    by_hand = run_flight(replace(base, controller=ACNFCController(
+        cascade=flight.replace(critic_dead_zone=0.5, leakage=0.35), critic_params=str(tables_only))))
+    preset = run_flight(replace(base, controller=ACNFCController(cascade=flight, critic_params=str(tables_only))))
+    assert np.array_equal(by_file.state, by_hand.state)
+    assert not np.array_equal(by_file.state, preset.state)
+
+
+def test_learning_options_are_refused_where_the_preset_has_the_switch_off(tmp_path):
+    path = write_critic_file(build_pd(_learning_point(Critic.PD, 1.0, 0.2)), tmp_path / "pd.toml")
+    with pytest.raises(ValueError) as caught:
+        ACNFCController(critic=Critic.PD, critic_params=str(path))  # the reproduction preset: no dead-zone
+    message = str(caught.value)
+    assert "\n" not in message and message.startswith(f"critic_params: {path}: it sets critic_dead_zone = 1")
+    assert "--variant flight" in message
+    # A value equal to the switch's "off" is no change and is accepted anywhere.
+    off = write_critic_file(build_pd(_learning_point(Critic.PD, 0.0, 0.0)), tmp_path / "off.toml")
+    ACNFCController(critic=Critic.PD, critic_params=str(off))
+
+
+@pytest.mark.parametrize("table, names", [
+    ("[cascade]\ntilt_limit = 0.5\n", "cascade.tilt_limit: a critic file sets only critic_dead_zone, leakage"),
+    ("[cascade]\nleakage = -0.1\n", "cascade.leakage must be a finite number >= 0"),
+    ("[cascade]\ncritic_dead_zone = nan\n", "cascade.critic_dead_zone must be a finite number >= 0"),
+    ("[cascade]\nleakage = true\n", "cascade.leakage must be a finite number >= 0"),
+    ('cascade = "flight"\n', "cascade must be a table"),
+])
+def test_malformed_learning_options_are_refused_naming_the_field(tmp_path, table, names):
+    text = GOOD.replace('critic = "fuzzy"\n', 'critic = "fuzzy"\n' + table, 1) if not table.startswith("[") \
+        else GOOD + "\n" + table
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError) as caught:
+        ACNFCController(critic_params=str(path))
+    assert "\n" not in str(caught.value) and names in str(caught.value)

@@ -17,7 +17,7 @@ import optuna
 import pytest
 
 from acnfc.critics import Critic
-from acnfc.tuning import build, paper_point
+from acnfc.tuning import FUZZY_SPACE, build, paper_point
 from sims import tune
 from sims.config import ACNFCController
 from sims.result import Outcome
@@ -44,7 +44,7 @@ def test_objective_is_the_mean_of_the_flights_it_flies(tmp_path):
     study = optimize(definition, f"sqlite:///{tmp_path / 'study.db'}")
     flights = definition.split.training.flights()
     complete = [t for t in study.get_trials() if t.state is optuna.trial.TrialState.COMPLETE]
-    assert len(complete) == 2 and complete[0].user_attrs["paper"] and complete[0].params == paper_point(Critic.FUZZY)
+    assert len(complete) == 2 and complete[0].user_attrs["paper"] and complete[0].params == paper_point(Critic.FUZZY, learning=True)
     for trial in complete:
         params = build(Critic.FUZZY, trial.params)
         costs = []
@@ -79,19 +79,26 @@ def test_split_shares_no_trajectory_cell_or_seed():
         Split(one, one)
 
 
-def test_a_study_flies_the_split_its_definition_names():
-    # The split is part of a study's definition: a definition.json without a split name is one of the first
-    # studies' (spiral-catch-up), and the flights follow the name, smooth start included.
-    assert StudyDefinition("a").split is DEFAULT_SPLIT is SPLITS["smooth-starts"]
-    first = StudyDefinition.from_json({k: v for k, v in StudyDefinition("a").to_json().items() if k != "split_name"})
-    assert first.split is SPLITS["spiral-catch-up"]
-    assert StudyDefinition.from_json(StudyDefinition("a", split_name="smooth-starts").to_json()).split is DEFAULT_SPLIT
+def test_a_study_flies_the_split_and_space_its_definition_names():
+    # The split and the space are part of a study's definition: a definition.json without a split name is one
+    # of the first studies' (spiral-catch-up), one without learning_options a critic-only study's.
+    assert StudyDefinition("a").split is DEFAULT_SPLIT is SPLITS["smooth-starts-fresh"]
+    bare = {k: v for k, v in StudyDefinition("a").to_json().items() if k not in ("split_name", "learning_options")}
+    first = StudyDefinition.from_json(bare)
+    assert first.split is SPLITS["spiral-catch-up"] and not first.learning_options
+    assert [p.name for p in first.space] == [p.name for p in FUZZY_SPACE]
+    smooth = StudyDefinition.from_json(StudyDefinition("a", split_name="smooth-starts").to_json())
+    assert smooth.split is SPLITS["smooth-starts"] and smooth.learning_options
+    assert [p.name for p in smooth.space] == [p.name for p in FUZZY_SPACE] + ["dead_zone", "leakage"]
     assert StudyDefinition("a", quick=True).split is QUICK_SPLIT
     spirals = [f.config for f in DEFAULT_SPLIT.training.flights() if f.label.startswith("spiral/")]
     assert spirals and all(c.smooth_start_s == 2.0 for c in spirals)
     catch_up = [f.config for f in SPLITS["spiral-catch-up"].training.flights() if f.label.startswith("spiral/")]
     assert catch_up and all(c.smooth_start_s == 0.0 for c in catch_up)
     assert len(DEFAULT_SPLIT.training) == 27 and len(DEFAULT_SPLIT.validation) == 128
+    # The two smooth-start splits train on the same flights and validate on disjoint seeds.
+    assert DEFAULT_SPLIT.training == SPLITS["smooth-starts"].training
+    assert not set(DEFAULT_SPLIT.validation.seeds) & set(SPLITS["smooth-starts"].validation.seeds)
     with pytest.raises(ValueError, match="unknown split 'quick'"):
         StudyDefinition("a", split_name="quick")
     with pytest.raises(ValueError, match="unknown split 'nope'"):
@@ -157,7 +164,7 @@ def test_quick_study_end_to_end(tmp_path):
     folder = tmp_path / "q"
     summary = tune.main(["--quick", "--folder", str(folder), "--no-progress"])
     assert summary["finished_trials"] >= 4 and summary["best_value_m"] <= summary["paper_value_m"]
-    controller = ACNFCController(critic_params=str(folder / "critic.toml"))
+    controller = ACNFCController(cascade=preset(), critic_params=str(folder / "critic.toml"))
     tuned = controller.tuned_critic()
     for key in ("study", "trial", "budget_trials", "training", "validation", "objective", "objective_value",
                 "code_version", "date", "preset"):
@@ -177,5 +184,6 @@ def test_cmaes_sampler_runs_from_the_paper_critic(tmp_path):
                          str(tmp_path / "c"), "--no-progress", "--no-validate"])
     assert summary["sampler"] == "cmaes" and summary["finished_trials"] >= 3
     assert summary["best_value_m"] <= summary["paper_value_m"]
-    tuned = ACNFCController(critic=Critic.PD, critic_params=str(tmp_path / "c" / "critic.toml")).tuned_critic()
+    tuned = ACNFCController(critic=Critic.PD, cascade=preset(),
+                            critic_params=str(tmp_path / "c" / "critic.toml")).tuned_critic()
     assert set(tuned.pd_gains) == {a for a in tuned.pd_gains} and tuned.provenance["sampler"] == "cmaes"

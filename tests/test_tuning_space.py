@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 from acnfc.critics import Critic, FuzzyCritic
 from acnfc.membership import MFKind
 from acnfc.tables import FUZZY_CRITIC_TABLES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
-from acnfc.tuning import (FUZZY_SPACE, MIN_COVERAGE, PD_SPACE, OddRules, SymmetricInput, SymmetricOutput,
+from acnfc.cascade import CascadeOptions
+from acnfc.tuning import (FUZZY_SPACE, LEARNING_SPACE, MIN_COVERAGE, build, PD_SPACE, OddRules, SymmetricInput, SymmetricOutput,
                           build_fuzzy, build_pd, paper_point)
 
 
@@ -34,7 +35,7 @@ def _check_partition_symmetric(partition, n):
 
 
 @settings(max_examples=60, deadline=None)
-@given(_points(FUZZY_SPACE))
+@given(_points(FUZZY_SPACE + LEARNING_SPACE))
 def test_every_fuzzy_point_builds_ordered_symmetric_covering_odd_critics(point):
     params = build_fuzzy(point)
     assert set(params.critic_tables) == {Axis.X, Axis.Y, Axis.Z, Axis.PHI, Axis.THETA}
@@ -63,9 +64,13 @@ def test_every_fuzzy_point_builds_ordered_symmetric_covering_odd_critics(point):
 
 
 @settings(max_examples=60, deadline=None)
-@given(_points(PD_SPACE))
+@given(_points(PD_SPACE + LEARNING_SPACE))
 def test_every_pd_point_builds_positive_gains(point):
     params = build_pd(point)
+    # The learning dimensions become the cascade's options, and any value in range is a valid one.
+    assert dict(params.learning_options) == {"critic_dead_zone": point["dead_zone"], "leakage": point["leakage"]}
+    CascadeOptions.flight().replace(**params.learning_options)
+    assert params.options_for(CascadeOptions.flight()).critic_dead_zone == point["dead_zone"]
     for axis, gains in params.pd_gains.items():
         assert gains.k1 > 0 and gains.k2 > 0
         ratio = gains.k1 / PD_CRITIC_GAINS[axis].k1
@@ -83,6 +88,10 @@ def test_the_paper_point_is_the_paper_exactly():
         assert fuzzy.learning_rates[axis] == LEARNING_RATES[axis]
     pd = build_pd(paper_point(Critic.PD))
     assert dict(pd.pd_gains) == {a: PD_CRITIC_GAINS[a] for a in pd.pd_gains}
+    # With the learning dimensions, the paper point is also the flight preset's own dead-zone and leakage.
+    flight = CascadeOptions.flight()
+    for critic in Critic:
+        assert build(critic, paper_point(critic, learning=True)).options_for(flight) == flight
 
 
 @pytest.mark.parametrize("make, message", [
@@ -109,3 +118,7 @@ def test_out_of_range_or_missing_points_are_refused_naming_the_parameter():
         build_fuzzy({k: v for k, v in point.items() if k != "z_rate"})
     with pytest.raises(ValueError, match="unknown critic parameter"):
         build_fuzzy({**point, "bogus": 1.0})
+    with pytest.raises(ValueError, match="dead_zone = 5.0 is outside"):
+        build_fuzzy({**point, "dead_zone": 5.0})
+    with pytest.raises(ValueError, match="leakage = -0.1 is outside"):
+        build_pd({**paper_point(Critic.PD), "leakage": -0.1})

@@ -6,9 +6,10 @@ objective) and the validation set (flown only for the reported best candidates);
 and seeds are pairwise disjoint, so the validation numbers measure generalisation, not memory. The split is
 part of a study's definition and written beside it (``Split.describe``).
 
-``SPLITS`` names every split a study can be defined with (``--split``): ``smooth-starts`` (``DEFAULT_SPLIT``,
-the committed studies'), ``spiral-catch-up`` (the first flight-preset studies', kept so that their folders
-still load and report), and ``QUICK_SPLIT``, the ``--quick`` one (two short flights each).
+``SPLITS`` names every split a study can be defined with (``--split``): ``smooth-starts-fresh``
+(``DEFAULT_SPLIT``, the committed studies'), ``smooth-starts`` (the critic-only studies', the same training
+flights validated on other seeds), ``spiral-catch-up`` (the first flight-preset studies'), each kept so that
+its studies' folders still load and report, and ``QUICK_SPLIT``, the ``--quick`` one (two short flights each).
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from sims.realism import ModelMismatch, Realism, SensorNoise
 from sims.trajectory import Circle, FigureEight, Helix, Spiral, Waypoints
 from sims.wind import LowAltitudeGust, Wind
 
-__all__ = ["DEFAULT_SPLIT", "EffectCell", "FlightSet", "QUICK_SPLIT", "SPLITS", "Split", "TrainingFlight"]
+__all__ = ["DEFAULT_SPLIT", "EffectCell", "FlightSet", "QUICK_SPLIT", "SMOOTH_STARTS_SPLIT", "SPLITS",
+           "SPIRAL_CATCH_UP_SPLIT", "Split", "TrainingFlight"]
 
 
 @dataclass(frozen=True)
@@ -161,11 +163,11 @@ SPIRAL_CATCH_UP_SPLIT = Split(
         cells=_VALIDATION_CELLS, seeds=(101, 102, 103, 104), duration=20.0),
 )
 
-#: The committed studies' split (studies/fuzzy-smooth, studies/pd-smooth), defined before either was run:
+#: The critic-only studies' split (studies/fuzzy-smooth, studies/pd-smooth), defined before either was run:
 #: every training trajectory smoothly started (the spiral too, so that no single transient dominates the
 #: mean), three training seeds (the gusts, noise and spreads of one seed are a small sample), and a validation
 #: set four times the first one's on fresh seeds (201-216: the first split's 101-104 had been looked at).
-DEFAULT_SPLIT = Split(
+SMOOTH_STARTS_SPLIT = Split(
     training=FlightSet(
         trajectories=(("spiral", Spiral()), ("circle", Circle()), ("figure-eight", FigureEight())),
         cells=_TRAIN_CELLS, seeds=(0, 1, 2), duration=20.0, smooth_start=2.0),
@@ -180,6 +182,12 @@ QUICK_SPLIT = Split(
                          duration=2.0),
 )
 
+#: The committed studies' split (studies/fuzzy-fresh, studies/pd-fresh): ``SMOOTH_STARTS_SPLIT``'s training
+#: flights, validated on seeds 301-316. Those studies search the dead-zone and leakage too, a design made after
+#: the critic-only studies' validation on seeds 201-216 had been seen; fresh seeds keep their validation unseen.
+DEFAULT_SPLIT = Split(training=SMOOTH_STARTS_SPLIT.training,
+                      validation=replace(SMOOTH_STARTS_SPLIT.validation, seeds=tuple(range(301, 317))))
+
 #: Every split by the name ``--split`` and a study's definition.json give it.
-SPLITS: dict[str, Split] = {"smooth-starts": DEFAULT_SPLIT, "spiral-catch-up": SPIRAL_CATCH_UP_SPLIT,
-                            "quick": QUICK_SPLIT}
+SPLITS: dict[str, Split] = {"smooth-starts-fresh": DEFAULT_SPLIT, "smooth-starts": SMOOTH_STARTS_SPLIT,
+                            "spiral-catch-up": SPIRAL_CATCH_UP_SPLIT, "quick": QUICK_SPLIT}

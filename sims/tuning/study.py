@@ -75,6 +75,8 @@ class StudyDefinition:
         quick: the ``--quick`` split (short flights) instead of ``split_name``'s.
         split_name: which of ``sims.tuning.flights.SPLITS`` the study flies (a definition.json without it is
             a first study's: ``spiral-catch-up``).
+        learning_options: the flight preset's dead-zone and leakage searched with the critic
+            (``acnfc.tuning.LEARNING_SPACE``); a definition.json without it is a critic-only study's.
         heartbeat_s: s between a running trial's heartbeats; a trial silent for 3x that is failed.
         pruner_startup_trials: trials before the median pruner may prune.
     """
@@ -87,7 +89,8 @@ class StudyDefinition:
     quick: bool = False
     heartbeat_s: float = 10.0
     pruner_startup_trials: int = 10
-    split_name: str = "smooth-starts"
+    split_name: str = "smooth-starts-fresh"
+    learning_options: bool = True
 
     def __post_init__(self) -> None:
         if not self.name or any(c in self.name for c in "/\\ "):
@@ -108,14 +111,14 @@ class StudyDefinition:
 
     @property
     def space(self) -> tuple[Parameter, ...]:
-        return space_of(self.critic)
+        return space_of(self.critic, self.learning_options)
 
     def to_json(self) -> dict:
         """JSON-ready: the fields, the preset (name and every field) and the split with every flight."""
         return {"name": self.name, "critic": self.critic.value, "sampler": self.sampler.value,
                 "trials": self.trials, "seed": self.seed, "quick": self.quick, "heartbeat_s": self.heartbeat_s,
                 "pruner_startup_trials": self.pruner_startup_trials, "split_name": self.split_name,
-                "preset": {"name": preset_name(), "fields": flatten(preset())},
+                "learning_options": self.learning_options, "preset": {"name": preset_name(), "fields": flatten(preset())},
                 "space": [{"name": p.name, "low": p.low, "high": p.high, "paper": p.paper, "log": p.log,
                            "integer": p.integer, "help": p.help} for p in self.space],
                 "objective": OBJECTIVE, "split": self.split.describe()}
@@ -125,7 +128,8 @@ class StudyDefinition:
         return cls(name=data["name"], critic=Critic(data["critic"]), sampler=Sampler(data["sampler"]),
                    trials=int(data["trials"]), seed=int(data["seed"]), quick=bool(data["quick"]),
                    heartbeat_s=float(data["heartbeat_s"]), pruner_startup_trials=int(data["pruner_startup_trials"]),
-                   split_name=str(data.get("split_name", "spiral-catch-up")))
+                   split_name=str(data.get("split_name", "spiral-catch-up")),
+                   learning_options=bool(data.get("learning_options", False)))
 
 
 OBJECTIVE = ("mean over the training flights of the 3-D RMSE (m) of each completed flight; a diverged flight "
@@ -316,7 +320,7 @@ def optimize(definition: StudyDefinition, url: str, *, jobs: int = 1, total: int
     total = definition.trials if total is None else total
     study = open_study(definition, url, create=True)
     if not study.get_trials(deepcopy=False):
-        study.enqueue_trial(paper_point(definition.critic), user_attrs={"paper": True})
+        study.enqueue_trial(paper_point(definition.critic, definition.learning_options), user_attrs={"paper": True})
     if jobs <= 1:
         callbacks = [lambda s, t: on_progress(progress_of(s))] if on_progress else []
         optuna.logging.set_verbosity(optuna.logging.WARNING)
