@@ -160,6 +160,40 @@ def test_resume_after_sigkill_loses_no_trial_and_adds_no_duplicate(tmp_path):
         assert any(failed.params.items() <= t.params.items() for t in after)
 
 
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has ended
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_sigkill_of_the_command_ends_its_workers(tmp_path):
+    # Measured before the fix: after kill -9 of sims.tune --jobs 2 its two workers went on tuning, orphaned.
+    folder = tmp_path / "study"
+    args = ["--quick", "--trials", "200", "--jobs", "2", "--folder", str(folder), "--no-progress", "--no-validate"]
+    process = subprocess.Popen([sys.executable, "-m", "sims.tune", *args], cwd=tmp_path,
+                               env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 180
+        while _count_finished(folder / "study.db") < 2 and time.monotonic() < deadline and process.poll() is None:
+            time.sleep(0.2)
+        assert process.poll() is None, "the study ended before it could be killed"
+        children = Path(f"/proc/{process.pid}/task/{process.pid}/children").read_text().split()
+        workers = [int(c) for c in children if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text()
+                   and "resource_tracker" not in Path(f"/proc/{c}/cmdline").read_text()]
+        assert len(workers) == 2
+    finally:
+        process.send_signal(signal.SIGKILL)
+        process.wait()
+    deadline = time.monotonic() + 10
+    while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(w) for w in workers)
+
+
 def test_quick_study_end_to_end(tmp_path):
     folder = tmp_path / "q"
     summary = tune.main(["--quick", "--folder", str(folder), "--no-progress"])

@@ -14,7 +14,7 @@ from acnfc.critics import Critic
 from sims.montecarlo.runs import RunSpec, error_row, fly_run
 from sims.scenario import SpiralConfig, run_spiral
 
-__all__ = ["RAY_CONNECT_TIMEOUT_S", "RayUnreachable", "check_ray_address", "execute"]
+__all__ = ["RAY_CONNECT_TIMEOUT_S", "RayUnreachable", "check_ray_address", "die_with_parent", "execute"]
 
 #: s, how long joining a Ray cluster may take before the campaign gives up (Ray itself retries for minutes).
 RAY_CONNECT_TIMEOUT_S = 15.0
@@ -107,7 +107,7 @@ def _pool_context() -> multiprocessing.context.BaseContext:
     return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
 
 
-def _worker_init() -> None:
+def die_with_parent() -> None:
     """In each worker: die with the campaign process (Linux), so a SIGKILL of it leaves no orphan behind."""
     if sys.platform.startswith("linux"):
         import ctypes
@@ -133,7 +133,7 @@ def _execute_pool(specs: list[RunSpec], on_result: Callable[[dict], None], *, jo
     while queue:
         suspects = _pool_round(queue, on_result, jobs=jobs, context=context, fly=fly)
         for spec in suspects:  # the pool broke: find the run that kills its worker, one at a time
-            with ProcessPoolExecutor(max_workers=1, mp_context=context, initializer=_worker_init) as alone:
+            with ProcessPoolExecutor(max_workers=1, mp_context=context, initializer=die_with_parent) as alone:
                 try:
                     row = alone.submit(fly, spec).result()
                 except BrokenProcessPool:
@@ -148,7 +148,7 @@ def _pool_round(queue: list[RunSpec], on_result: Callable[[dict], None], *, jobs
 
     At most ``jobs`` runs are in the pool at once, so the runs in flight when a worker dies are known.
     """
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_worker_init)
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=die_with_parent)
     running: dict[Future, RunSpec] = {}
     try:
         while queue or running:

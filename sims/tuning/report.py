@@ -14,6 +14,7 @@ import argparse
 import json
 import math
 import multiprocessing
+import tempfile
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -41,13 +42,37 @@ _UNITS = {Axis.X: ("m", "m/s"), Axis.Z: ("m", "m/s"), Axis.PHI: ("rad", "rad/s")
 
 CONTROLLERS = ("ACNFC fuzzy, tuned", "ACNFC fuzzy, paper (hand)", "ACNFC PD, tuned", "ACNFC PD, paper (hand)",
                *(b.value for b in Baseline))
+#: Where a tuned file also sets the flight preset's dead-zone and leakage: each half of it alone, to show which
+#: of the two the gain comes from (the tuned tables with the preset's values; the paper's tables with the tuned).
+ABLATIONS = ("ACNFC fuzzy, tuned tables only", "ACNFC fuzzy, tuned dead-zone/leakage only",
+             "ACNFC PD, tuned gains only", "ACNFC PD, tuned dead-zone/leakage only")
 
 
-def _controller(name: str, fuzzy_file: Path, pd_file: Path) -> Any:
+def _ablation_files(fuzzy_file: Path, pd_file: Path, scratch: Path) -> dict[str, Path]:
+    """The critic files of ``ABLATIONS`` (written into ``scratch``), for the tuned files that set options."""
+    from acnfc.critic_file import write_critic_file
+    from acnfc.tuning import CriticParameters
+
+    out = {}
+    for title, what, path in (("fuzzy", "tables", fuzzy_file), ("PD", "gains", pd_file)):
+        tuned = read_critic_file(path)
+        if not tuned.learning_options:
+            continue
+        out[f"ACNFC {title}, tuned {what} only"] = write_critic_file(
+            replace(tuned, learning_options={}), scratch / f"{title}-tables.toml")
+        out[f"ACNFC {title}, tuned dead-zone/leakage only"] = write_critic_file(
+            CriticParameters(tuned.critic, learning_options=tuned.learning_options, provenance=tuned.provenance),
+            scratch / f"{title}-options.toml")
+    return out
+
+
+def _controller(name: str, fuzzy_file: Path, pd_file: Path, files: dict[str, Path] | None = None) -> Any:
     cascade = preset()
     if name.startswith("ACNFC"):
         critic = Critic.FUZZY if "fuzzy" in name else Critic.PD
         tuned = fuzzy_file if critic is Critic.FUZZY else pd_file
+        if name in ABLATIONS:
+            return controller_for(critic, cascade, str(files[name]))
         return controller_for(critic, cascade, str(tuned) if name.endswith("tuned") else "")
     return BaselineController(Baseline(name))
 
@@ -61,14 +86,18 @@ def _fly_one(job: tuple[str, Any, TrainingFlight]) -> dict:
 
 
 def fly_validation(definition: StudyDefinition, fuzzy_file: Path, pd_file: Path, jobs: int,
-                   names: Sequence[str] = CONTROLLERS) -> list[dict]:
-    """One row per (controller, validation flight), for the controllers ``names``."""
+                   names: Sequence[str] = CONTROLLERS + ABLATIONS) -> list[dict]:
+    """One row per (controller, validation flight), for the controllers ``names`` (an ablation only where its
+    tuned file sets the dead-zone and leakage)."""
     flights = definition.split.validation.flights()
-    work = [(name, _controller(name, fuzzy_file, pd_file), flight) for name in names for flight in flights]
-    if jobs <= 1:
-        return [_fly_one(job) for job in work]
-    with multiprocessing.get_context("spawn").Pool(jobs) as pool:
-        return pool.map(_fly_one, work, chunksize=4)
+    with tempfile.TemporaryDirectory(prefix="ablation-") as scratch:
+        files = _ablation_files(fuzzy_file, pd_file, Path(scratch))
+        work = [(name, _controller(name, fuzzy_file, pd_file, files), flight)
+                for name in names if name not in ABLATIONS or name in files for flight in flights]
+        if jobs <= 1:
+            return [_fly_one(job) for job in work]
+        with multiprocessing.get_context("spawn").Pool(jobs) as pool:
+            return pool.map(_fly_one, work, chunksize=4)
 
 
 # ------------------------------------------------------------------------------------------- statistics
@@ -268,36 +297,41 @@ def earlier_rows(fuzzy_folder: Path, pd_folder: Path) -> list[dict]:
     for critic, folder in (("fuzzy", fuzzy_folder), ("PD", pd_folder)):
         data = json.loads((folder / "validation.json").read_text(encoding="utf-8"))
         for which, name in (("tuned", "tuned"), ("paper", "paper (hand)")):
-            rows += [{"controller": f"ACNFC {critic}, {name}", "flight": r["label"], "rmse_3d": r["rmse_3d"],
-                      "diverged": r["diverged"]} for r in data[which]]
+            rows += [{"controller": f"ACNFC {critic}, {name}", "flight": r["label"], "cell": r["label"].split("/")[1],
+                      "rmse_3d": r["rmse_3d"], "diverged": r["diverged"]} for r in data[which]]
     return rows
 
 
-def _earlier_section(folders: tuple[Path, Path]) -> list[str]:
-    fuzzy_folder, pd_folder = folders
-    definition = StudyDefinition.from_json(json.loads((fuzzy_folder / "definition.json").read_text()))
-    rows = earlier_rows(fuzzy_folder, pd_folder)
-    hand, tuned = _summary(rows, "ACNFC fuzzy, paper (hand)"), _summary(rows, "ACNFC fuzzy, tuned")
-    vs_pd = _paired(rows, "ACNFC fuzzy, tuned", "ACNFC PD, tuned")
-    split = definition.split
-    return [
-        "## Earlier studies", "",
-        f"`{fuzzy_folder}` and `{pd_folder}` (split `{definition.split_name}`, the same space, sampler and budget) "
-        f"trained on {len(split.training)} flights: seeds {list(split.training.seeds)}, Eq. 20's spiral started "
-        f"with its 5.1 m/s catch-up, whose three flights made 90 % of the objective. On their "
-        f"{len(split.validation)} validation flights (seeds {list(split.validation.seeds)}): tuned fuzzy "
-        f"{_f(tuned['mean'])} m against the paper's {_f(hand['mean'])} m ({tuned['mean'] / hand['mean'] - 1:+.1%}), "
-        f"{tuned['diverged']}/{tuned['flights']} diverged; tuned fuzzy vs tuned PD, paired: ratio "
-        f"{vs_pd.get('geo_ratio', math.nan):.3f} [{vs_pd.get('ratio_ci', (math.nan,) * 2)[0]:.3f}, "
-        f"{vs_pd.get('ratio_ci', (math.nan,) * 2)[1]:.3f}], fuzzy better on {vs_pd.get('wins', 0)}/"
-        f"{vs_pd.get('n', 0)}. Neither goal was met. Because those validation numbers had been seen, the split "
-        f"above (`smooth-starts`: every trajectory smoothly started, three training seeds, 16 fresh validation "
-        f"seeds) was fixed before its studies ran, and the studies above are the first and only ones on it "
-        f"(their numbers are computed from the folders' validation.json by this report).", ""]
+def _earlier_section(pairs: Sequence[tuple[Path, Path]]) -> list[str]:
+    L = ["## Earlier studies", "",
+         "Each pair below ran to its budget and was validated once; each later design (split, space) was fixed "
+         "after the earlier validation had been seen, before its own studies ran, and validates on seeds no "
+         "earlier study flew. Their numbers are computed by this report from the folders' own validation.json "
+         "(each study's tuned and paper critic; the baselines were not flown there).", "",
+         "| studies | split | space | training flights | validation flights (seeds) | tuned fuzzy vs paper fuzzy "
+         "| diverged | tuned fuzzy / tuned PD, paired [95 % CI] | fuzzy better |", "|---|---|---|---|---|---|---|---|---|"]
+    for fuzzy_folder, pd_folder in pairs:
+        definition = StudyDefinition.from_json(json.loads((fuzzy_folder / "definition.json").read_text()))
+        rows = earlier_rows(fuzzy_folder, pd_folder)
+        hand, tuned = _summary(rows, "ACNFC fuzzy, paper (hand)"), _summary(rows, "ACNFC fuzzy, tuned")
+        vs_pd = _paired(rows, "ACNFC fuzzy, tuned", "ACNFC PD, tuned")
+        ci = vs_pd.get("ratio_ci", (math.nan, math.nan))
+        split = definition.split
+        start = ("smooth start " + f"{split.training.smooth_start:g} s" if split.training.smooth_start
+                 else "the spiral's 5.1 m/s catch-up")
+        seeds = split.validation.seeds
+        L.append(f"| `{fuzzy_folder}`, `{pd_folder}` | `{definition.split_name}` | "
+                 + ("critic + dead-zone, leakage" if definition.learning_options else "critic only")
+                 + f" | {len(split.training)} (seeds {list(split.training.seeds)}, {start}) | {len(split.validation)} "
+                 f"({seeds[0]}-{seeds[-1]}) | {_f(tuned['mean'])} m / {_f(hand['mean'])} m = "
+                 f"{tuned['mean'] / hand['mean'] - 1:+.1%} | {tuned['diverged']}/{tuned['flights']} | "
+                 f"{vs_pd.get('geo_ratio', math.nan):.3f} [{ci[0]:.3f}, {ci[1]:.3f}] | "
+                 f"{vs_pd.get('wins', 0)}/{vs_pd.get('n', 0)} |")
+    return L + [""]
 
 
 def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, rows: list[dict],
-                 validation_s: float | None, earlier: tuple[Path, Path] | None = None) -> None:
+                 validation_s: float | None, earlier: Sequence[tuple[Path, Path]] = ()) -> None:
     fdef, fstudy, ftiming = _study_facts(fuzzy_folder)
     pdef, pstudy, ptiming = _study_facts(pd_folder)
     fuzzy = read_critic_file(fuzzy_folder / "critic.toml")
@@ -331,11 +365,14 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
             f"--jobs {t.get('timing', {}).get('jobs', 1)}   # {folder}/"
             for d, t, folder in ((fdef, ftiming, fuzzy_folder), (pdef, ptiming, pd_folder))),
           f"cp {fuzzy_folder}/critic.toml critics/fuzzy-tuned.toml; cp {pd_folder}/critic.toml critics/pd-tuned.toml",
-          f"python -m sims.tuning.report --fuzzy {fuzzy_folder} --pd {pd_folder} --out {out}",
+          f"python -m sims.tuning.report --fuzzy {fuzzy_folder} --pd {pd_folder} --out {out}"
+          + "".join(f" --earlier {a} {b}" for a, b in earlier),
           "```", "",
           f"The tuned critic file is [`critics/fuzzy-tuned.toml`](../critics/fuzzy-tuned.toml) (the PD one "
           f"[`critics/pd-tuned.toml`](../critics/pd-tuned.toml)); fly it with `--critic-params`, e.g. "
-          f"`python -m sims.fly --trajectory helix --critic-params critics/fuzzy-tuned.toml`.", ""]
+          f"`python -m sims.fly --trajectory helix --variant flight --critic-params critics/fuzzy-tuned.toml`"
+          + (" (the file sets the flight preset's dead-zone and leakage: another preset refuses it)."
+             if fuzzy.learning_options else "."), ""]
     L += ["## What is searched", "",
           "`acnfc/tuning.py` parameterises the critics so that every candidate is valid by construction:",
           "",
@@ -350,11 +387,17 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
           "- **learning rates (Table 7)**: multipliers in [1/10, 10] of each rate, and for x/y the two "
           "breakpoints (t1 in [0.5, 15] s, t2 - t1 in [0.5, 15] s: ordered by construction);",
           "- **PD critic (Table 3)**: k1, k2 multipliers in [1/4, 4] and the same learning-rate dimensions.",
+          *(["- **the flight preset's learning switches** (both critics, `acnfc.tuning.LEARNING_SPACE`): the "
+             "dead-zone on r in [0, 4] noise-floor standard deviations (the preset: 2) and the leakage toward the "
+             "seed in [0, 1] /s (the preset: 0.2). The dead-zone is the last stage of the critic signal r, the "
+             "leakage what pulls Eq. 18's consequents back; the critic file carries both (`[cascade]`), and "
+             "flying it sets them on the flight preset."] if fdef.learning_options else []),
           "",
           f"x and y share parameters, and phi and theta (symmetric vehicle); psi keeps the paper's (every "
           f"trajectory holds yaw: nothing to tune it on). {len(fdef.space)} dimensions for the fuzzy critic, "
           f"{len(pdef.space)} for PD. Each parameter is a multiplier or a dimensionless shape of each axis's own "
-          f"paper value, so trial 0 of both studies is the paper's critic exactly (enqueued).", ""]
+          f"paper value, so trial 0 of both studies is the paper's critic exactly (enqueued)"
+          + (", in the flight preset with its own dead-zone and leakage." if fdef.learning_options else "."), ""]
     L += ["## How", "",
           f"- Sampler: multivariate TPE (seeded; CMA-ES started at the paper's critic is `--sampler cmaes`, "
           f"tested but not the committed study), median pruner on the running mean after each training flight "
@@ -388,9 +431,14 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
           "not in its mean). Paired comparisons over the flights both complete (each pair: the same trajectory, "
           "cell and seed), 95 % t intervals; ratios are geometric means of per-flight ratios:", "",
           "| comparison | pairs | mean difference (m) [95 % CI] | ratio [95 % CI] | first better |", "|---|---|---|---|---|"]
+    ablation = [(f"{a} vs {b}", _paired(rows, a, b)) for a, b in (
+        ("ACNFC fuzzy, tuned tables only", "ACNFC fuzzy, paper (hand)"),
+        ("ACNFC fuzzy, tuned dead-zone/leakage only", "ACNFC fuzzy, paper (hand)"),
+        ("ACNFC PD, tuned gains only", "ACNFC PD, paper (hand)"),
+        ("ACNFC PD, tuned dead-zone/leakage only", "ACNFC PD, paper (hand)")) if a in names]
     for label, p in (("tuned fuzzy vs paper fuzzy", vs_hand), ("tuned fuzzy vs tuned PD", vs_pd),
                      ("tuned PD vs paper PD", pd_hand), ("paper fuzzy vs paper PD", hand_fuzzy_pd),
-                     ("tuned fuzzy vs geometric", vs_geo)):
+                     ("tuned fuzzy vs geometric", vs_geo), *ablation):
         if p.get("n", 0) >= 2:
             L.append(f"| {label} | {p['n']} | {p['mean_diff_m']:+.4f} [{p['diff_ci_m'][0]:+.4f}, "
                      f"{p['diff_ci_m'][1]:+.4f}] | {p['geo_ratio']:.3f} [{p['ratio_ci'][0]:.3f}, "
@@ -426,6 +474,20 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
              "not met by the tuned fuzzy critic" + (", met by the tuned PD critic: the cascade can learn to track "
                                                     "this well, the fuzzy critic as searched did not."
                                                     if pd_geo.get("ratio_ci", (2, 2))[1] < 1 else ".")), ""]
+    parts = {a: p for a, p in zip(("ft", "fo", "pt", "po"), (p for _, p in ablation))} if len(ablation) == 4 else {}
+    if parts:
+        def _r(p: dict) -> str:
+            return f"{p['geo_ratio']:.3f} [{p['ratio_ci'][0]:.3f}, {p['ratio_ci'][1]:.3f}]"
+
+        L += [f"- **Where the gain comes from** (each half of a tuned file alone, paired against the same critic's "
+              f"paper values): fuzzy, the tuned tables and rates with the preset's dead-zone and leakage "
+              f"{_r(parts['ft'])}, the paper's tables with the tuned dead-zone and leakage {_r(parts['fo'])}; PD, the "
+              f"tuned gains and rates alone {_r(parts['pt'])}, the tuned dead-zone and leakage alone "
+              f"{_r(parts['po'])}. "
+              + ("The fuzzy study's gain is its dead-zone and leakage: its tables alone are worse than the paper's, "
+                 "so the 200-trial search did not find fuzzy tables that generalise to the validation flights, "
+                 "where it found PD gains that do. "
+                 if parts["ft"]["ratio_ci"][0] > 1 and parts["pt"]["ratio_ci"][1] < 1 else ""), ""]
     for n in ("ACNFC fuzzy, tuned", "ACNFC PD, tuned"):
         lost = [r for r in rows if r["controller"] == n and r["diverged"]]
         if lost:
@@ -462,6 +524,13 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
                  + (f" ({', '.join(f'{b:.3g}' for b in sched.breakpoints_s)})" if sched.breakpoints_s else "")
                  + f" | {g.k1:.3g}, {g.k2:.3g} ({pg.k1:g}, {pg.k2:g}) |")
     L += [""]
+    flight = preset()
+    options = [(title, p.learning_options) for title, p in (("fuzzy", fuzzy), ("PD", pd)) if p.learning_options]
+    if options:
+        L += ["The flight preset's learning switches, tuned with each critic (the preset's hand values: dead-zone "
+              f"{flight.critic_dead_zone:g} noise-floor standard deviations of r, leakage {flight.leakage:g} /s): "
+              + "; ".join(f"{title} critic dead-zone {o.get('critic_dead_zone', flight.critic_dead_zone):.3g}, "
+                          f"leakage {o.get('leakage', flight.leakage):.3g} /s" for title, o in options) + ".", ""]
     for axis in _UNITS:
         L += [f"![membership functions, {axis.value}]({rel(images / f'mfs_{axis.value}.png')})", "",
               f"![critic surface, {axis.value}]({rel(images / f'surface_{axis.value}.png')})", ""]
@@ -495,7 +564,7 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
           "NAME --storage URL --resume`; the definition (split, budget, preset) travels in the study's user "
           "attributes.",
           "- `--quick`: 4 trials of 2 s flights, seconds; what the tests run.", ""]
-    if earlier is not None:
+    if earlier:
         L += _earlier_section(earlier)
     out.write_text("\n".join(L) + "\n", encoding="utf-8")
 
@@ -508,12 +577,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--images", type=Path, default=None, help="figures folder (default: docs/tuning/)")
     parser.add_argument("--jobs", type=int, default=2, help="processes flying the validation set")
     parser.add_argument("--reuse", action="store_true", help="read the stored validation rows, do not fly")
-    parser.add_argument("--only", nargs="+", choices=CONTROLLERS, default=None, metavar="NAME",
+    parser.add_argument("--only", nargs="+", choices=CONTROLLERS + ABLATIONS, default=None, metavar="NAME",
                         help="fly only these controllers and replace their rows in the stored ones (the others are "
-                             f"kept); names: {', '.join(CONTROLLERS)}")
+                             f"kept); names: {', '.join(CONTROLLERS + ABLATIONS)}")
     parser.add_argument("--no-report", action="store_true", help="only fly and store the rows")
-    parser.add_argument("--earlier", type=Path, nargs=2, default=None, metavar=("FUZZY", "PD"),
-                        help="an earlier pair of study folders, summarised from their own validation.json")
+    parser.add_argument("--earlier", type=Path, nargs=2, action="append", default=[], metavar=("FUZZY", "PD"),
+                        help="an earlier pair of study folders, summarised from their own validation.json "
+                             "(repeat for several, oldest first)")
     args = parser.parse_args(argv)
     images = args.images or args.out.parent / "tuning"
     images.mkdir(parents=True, exist_ok=True)
@@ -525,19 +595,18 @@ def main(argv: Sequence[str] | None = None) -> None:
     else:
         definition = StudyDefinition.from_json(json.loads((args.fuzzy / "definition.json").read_text()))
         began = time.perf_counter()
-        names = args.only or CONTROLLERS
+        names = args.only or CONTROLLERS + ABLATIONS
         rows = fly_validation(definition, args.fuzzy / "critic.toml", args.pd / "critic.toml", args.jobs, names)
         validation_s = time.perf_counter() - began
         if args.only and stored.exists():
             before = json.loads(stored.read_text())
             kept = [r for r in before["rows"] if r["controller"] not in names]
-            rows = sorted(kept + rows, key=lambda r: CONTROLLERS.index(r["controller"]))
+            rows = sorted(kept + rows, key=lambda r: (CONTROLLERS + ABLATIONS).index(r["controller"]))
             validation_s += before.get("wall_s") or 0.0
         stored.write_text(json.dumps({"preset": preset_name(), "preset_fields": flatten(preset()),
                                       "wall_s": validation_s, "rows": rows}, indent=1) + "\n", encoding="utf-8")
     if not args.no_report:
-        write_report(args.out, images, args.fuzzy, args.pd, rows, validation_s,
-                     tuple(args.earlier) if args.earlier else None)
+        write_report(args.out, images, args.fuzzy, args.pd, rows, validation_s, [tuple(p) for p in args.earlier])
     print(args.out)
 
 

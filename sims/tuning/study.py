@@ -280,6 +280,11 @@ def objective_of(definition: StudyDefinition) -> Callable[[optuna.Trial], float]
 # -------------------------------------------------------------------------------------------- running
 def _work(definition: StudyDefinition, url: str, worker: int, total: int) -> None:
     """One worker: run trials one at a time until the study holds ``total`` finished trials."""
+    # A SIGKILL of sims.tune must not leave its workers tuning on (measured: they did, orphaned); the finished
+    # trials are in the storage and --resume continues, as the module docstring promises.
+    from sims.montecarlo.execution import die_with_parent
+
+    die_with_parent()
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = storage_of(url, definition)
     study = open_study(definition, storage, worker=worker)
