@@ -62,7 +62,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--folder", type=Path, default=None, help="study folder (default: studies/NAME)")
     parser.add_argument("--storage", default=None,
                         help="Optuna RDB URL (default: sqlite:///FOLDER/study.db)")
-    parser.add_argument("--resume", action="store_true", help="continue an existing study to its budget")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue an existing study to its budget, with its stored definition (critic, "
+                             "sampler, split, space, seed); --trials may extend the budget")
     parser.add_argument("--split", choices=[n for n in SPLITS if n != "quick"], default="smooth-starts-fresh",
                         help="the training and validation flights (sims/tuning/flights.py; default "
                              "smooth-starts-fresh, the committed studies'; docs/tuning.md has the others)")
@@ -142,6 +144,15 @@ def main(argv: Sequence[str] | None = None) -> dict:
         if stored is None:
             _refuse(f"--resume: study {name!r} has no stored definition")
         definition = StudyDefinition.from_json(stored)
+        given = list(sys.argv[1:] if argv is None else argv)
+        for flag, field, value in (("--critic", "critic", critic), ("--sampler", "sampler", sampler),
+                                   ("--split", "split_name", args.split), ("--seed", "seed", args.seed),
+                                   ("--critic-only", "learning_options", not args.critic_only)):
+            if any(a == flag or a.startswith(flag + "=") for a in given) and getattr(definition, field) != value:
+                stored_value = getattr(definition, field)
+                _refuse(f"--resume: study {name!r} was defined with {field} = "
+                        f"{getattr(stored_value, 'value', stored_value)}; {flag} cannot change it (drop {flag}, or "
+                        f"pass --study NEW for a new study)")
         if args.trials is not None:
             definition = StudyDefinition(**{**asdict(definition), "trials": args.trials})
     else:

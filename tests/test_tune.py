@@ -221,3 +221,23 @@ def test_cmaes_sampler_runs_from_the_paper_critic(tmp_path):
     tuned = ACNFCController(critic=Critic.PD, cascade=preset(),
                             critic_params=str(tmp_path / "c" / "critic.toml")).tuned_critic()
     assert set(tuned.pd_gains) == {a for a in tuned.pd_gains} and tuned.provenance["sampler"] == "cmaes"
+
+
+def test_resume_refuses_flags_that_would_change_the_study(tmp_path, capsys):
+    folder = tmp_path / "s"
+    args = ["--quick", "--trials", "2", "--study", "s", "--folder", str(folder), "--no-progress", "--no-validate"]
+    tune.main(args)
+    for extra, says in ((["--critic", "pd"], "critic = fuzzy; --critic cannot change it"),
+                        (["--split", "smooth-starts"], "split_name = smooth-starts-fresh; --split cannot change it"),
+                        (["--critic-only"], "learning_options = True; --critic-only cannot change it")):
+        before = (folder / "definition.json").read_text()
+        capsys.readouterr()
+        with pytest.raises(SystemExit) as stop:
+            tune.main(["--resume", *args, *extra])
+        assert stop.value.code == 2
+        message = capsys.readouterr().err.strip()
+        assert "\n" not in message and says in message
+        assert (folder / "definition.json").read_text() == before  # nothing rewritten
+    # The same values, or none, resume; --trials extends the budget.
+    summary = tune.main(["--resume", *args[:2], "3", *args[3:], "--split", "smooth-starts-fresh"])
+    assert summary["finished_trials"] >= 3
