@@ -48,7 +48,7 @@ from acnfc.membership import FuzzyPartition, InputPartitions, MembershipFunction
 from acnfc.tables import CRITIC_INPUTS, CRITIC_OUTPUTS, CRITIC_RULES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
 
 __all__ = [
-    "CriticParameters", "FUZZY_SPACE", "GROUPS", "LEARNING_OPTIONS", "LEARNING_SPACE", "MIN_COVERAGE", "MIN_WIDTH_RATIO", "OddRules", "PD_SPACE",
+    "CriticParameters", "FUZZY_SCALING_SPACE", "FUZZY_SPACE", "GROUPS", "LEARNING_OPTIONS", "LEARNING_SPACE", "SPACES", "MIN_COVERAGE", "MIN_WIDTH_RATIO", "OddRules", "PD_SPACE",
     "Parameter", "SymmetricInput", "SymmetricOutput", "build", "build_fuzzy", "build_pd", "paper_point",
     "space_of",
 ]
@@ -358,14 +358,33 @@ PD_SPACE: tuple[Parameter, ...] = _pd_space()
 LEARNING_SPACE: tuple[Parameter, ...] = _learning_space()
 
 
-def space_of(critic: Critic, learning: bool = False) -> tuple[Parameter, ...]:
-    """The search space of a critic, with ``LEARNING_SPACE`` when ``learning``."""
-    return (FUZZY_SPACE if critic is Critic.FUZZY else PD_SPACE) + (LEARNING_SPACE if learning else ())
+#: The fuzzy critic's inputs' scaling factors and Table 7 alone, 13 dimensions as ``PD_SPACE``: the classic
+#: first knobs of a Mamdani controller (each input's universe scaled, Table 4's shapes, Table 5 and Table 6
+#: kept). Scaling an input's centre c scales its whole partition (width and slope are relative to c), so
+#: the critic's slope near zero error, dr/de, goes as 1/c: what a PD critic's k1 and k2 are.
+FUZZY_SCALING_SPACE: tuple[Parameter, ...] = tuple(
+    p for p in FUZZY_SPACE if p.name.endswith("_center") or "_rate" in p.name or "_break" in p.name
+    or p.name.endswith("_gap_s"))
+
+#: The spaces a study may search: ``full`` (Tables 4-7) or ``scaling`` (the fuzzy critic's scaling factors;
+#: for the PD critic the same as ``full``: its gains are scaling factors already).
+SPACES = ("full", "scaling")
 
 
-def paper_point(critic: Critic, learning: bool = False) -> dict[str, float]:
+def space_of(critic: Critic, learning: bool = False, space: str = "full") -> tuple[Parameter, ...]:
+    """The search space of a critic (``space``: one of ``SPACES``), with ``LEARNING_SPACE`` when ``learning``."""
+    if space not in SPACES:
+        raise ValueError(f"unknown search space {space!r}; spaces: {', '.join(SPACES)}")
+    if critic is Critic.FUZZY:
+        base = FUZZY_SCALING_SPACE if space == "scaling" else FUZZY_SPACE
+    else:
+        base = PD_SPACE
+    return base + (LEARNING_SPACE if learning else ())
+
+
+def paper_point(critic: Critic, learning: bool = False, space: str = "full") -> dict[str, float]:
     """The point of the space that gives the paper's tables exactly (and the flight preset's learning values)."""
-    return {p.name: (int(p.paper) if p.integer else p.paper) for p in space_of(critic, learning)}
+    return {p.name: (int(p.paper) if p.integer else p.paper) for p in space_of(critic, learning, space)}
 
 
 def _check_point(space: tuple[Parameter, ...], point: Mapping[str, float]) -> None:
@@ -413,6 +432,9 @@ def build_fuzzy(point: Mapping[str, float], provenance: Mapping[str, object] | N
     Raises:
         ValueError: for a missing, unknown or out-of-range parameter (naming it).
     """
+    given = set(point) - {p.name for p in LEARNING_SPACE}
+    if given == {p.name for p in FUZZY_SCALING_SPACE}:  # a point of the scaling space: Tables 4-6's shapes kept
+        point = {**paper_point(Critic.FUZZY), **point}
     _check_point(FUZZY_SPACE, point)
     tables: dict[Axis, FuzzyCriticTable] = {}
     for group, axes in GROUPS.items():

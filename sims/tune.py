@@ -29,6 +29,7 @@ import optuna
 import sqlalchemy
 
 from acnfc.critics import Critic
+from acnfc.tuning import SPACES
 from sims.cli import ArgumentParser, check_writable_folder, engine_jobs, engine_seeds, float_in, int_in
 from sims.tuning.flights import SPLITS
 from sims.tuning.study import (Progress, Sampler, StudyDefinition, export_best, finished_trials, open_study,
@@ -68,6 +69,10 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--split", choices=[n for n in SPLITS if n != "quick"], default="smooth-starts-fresh",
                         help="the training and validation flights (sims/tuning/flights.py; default "
                              "smooth-starts-fresh, the committed studies'; docs/tuning.md has the others)")
+    parser.add_argument("--space", choices=SPACES, default="full",
+                        help="full: Tables 4-7 (40 fuzzy dimensions, 13 PD); scaling: the fuzzy critic's input "
+                             "scaling factors (Table 4's centres, the shapes kept) and Table 7, 13 dimensions as "
+                             "the PD critic's (for PD the same as full)")
     parser.add_argument("--critic-only", action="store_true",
                         help="search the critic's tables alone, the flight preset's dead-zone and leakage fixed "
                              "(default: searched with them)")
@@ -125,7 +130,8 @@ def main(argv: Sequence[str] | None = None) -> dict:
     requested = StudyDefinition(name=name, critic=critic, sampler=sampler,
                                 trials=args.trials or (4 if args.quick else 200), seed=args.seed, quick=args.quick,
                                 heartbeat_s=args.heartbeat, pruner_startup_trials=2 if args.quick else 10,
-                                split_name=args.split, learning_options=not args.critic_only)
+                                split_name=args.split, learning_options=not args.critic_only,
+                                space_name=args.space)
     existing = None
     if args.storage is not None or (folder / "study.db").exists():  # the default SQLite file: only if it exists
         try:
@@ -147,7 +153,8 @@ def main(argv: Sequence[str] | None = None) -> dict:
         given = list(sys.argv[1:] if argv is None else argv)
         for flag, field, value in (("--critic", "critic", critic), ("--sampler", "sampler", sampler),
                                    ("--split", "split_name", args.split), ("--seed", "seed", args.seed),
-                                   ("--critic-only", "learning_options", not args.critic_only)):
+                                   ("--critic-only", "learning_options", not args.critic_only),
+                                   ("--space", "space_name", args.space)):
             if any(a == flag or a.startswith(flag + "=") for a in given) and getattr(definition, field) != value:
                 stored_value = getattr(definition, field)
                 _refuse(f"--resume: study {name!r} was defined with {field} = "

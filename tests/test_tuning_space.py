@@ -9,12 +9,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from acnfc.cascade import CascadeOptions
 from acnfc.critics import Critic, FuzzyCritic
 from acnfc.membership import MFKind
 from acnfc.tables import FUZZY_CRITIC_TABLES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
-from acnfc.cascade import CascadeOptions
-from acnfc.tuning import (FUZZY_SPACE, LEARNING_SPACE, MIN_COVERAGE, build, PD_SPACE, OddRules, SymmetricInput, SymmetricOutput,
-                          build_fuzzy, build_pd, paper_point)
+from acnfc.tuning import (FUZZY_SCALING_SPACE, FUZZY_SPACE, LEARNING_SPACE, MIN_COVERAGE, PD_SPACE, OddRules,
+                          SymmetricInput, SymmetricOutput, build, build_fuzzy, build_pd, paper_point)
 
 
 def _points(space):
@@ -122,3 +122,25 @@ def test_out_of_range_or_missing_points_are_refused_naming_the_parameter():
         build_fuzzy({**point, "dead_zone": 5.0})
     with pytest.raises(ValueError, match="leakage = -0.1 is outside"):
         build_pd({**paper_point(Critic.PD), "leakage": -0.1})
+
+
+def test_the_scaling_space_scales_each_input_and_keeps_the_shapes():
+    # 13 dimensions as the PD critic's: a scaling factor per input, Table 7's rates; Tables 4-6's shapes kept.
+    assert len(FUZZY_SCALING_SPACE) == len(PD_SPACE) == 13
+    paper = build_fuzzy(paper_point(Critic.FUZZY))
+    scaled = build_fuzzy({**paper_point(Critic.FUZZY, space="scaling"), "xy_e_center": 2.0, "att_de_center": 0.5})
+    e, de = np.array([0.0, 0.01, -0.05, 0.3, -2.0]), np.array([0.0, -0.02, 0.04, 0.5, 1.0])
+    for axis in Axis.X, Axis.Y:  # the error's universe doubled: r_scaled(2e, de) = r_paper(e, de)
+        t, p = scaled.critic_tables[axis], paper.critic_tables[axis]
+        np.testing.assert_allclose(FuzzyCritic(t).evaluate(2 * e, de), FuzzyCritic(p).evaluate(e, de), rtol=1e-12,
+                                   atol=1e-15)
+        assert t.inputs.error_rate.sets == p.inputs.error_rate.sets and t.output.sets == p.output.sets
+        assert t.rules == p.rules
+    for axis in Axis.PHI, Axis.THETA:  # the error rate's universe halved
+        t, p = scaled.critic_tables[axis], paper.critic_tables[axis]
+        np.testing.assert_allclose(FuzzyCritic(t).evaluate(e, de / 2), FuzzyCritic(p).evaluate(e, de), rtol=1e-12,
+                                   atol=1e-15)
+    assert scaled.critic_tables[Axis.Z].inputs.error.sets == paper.critic_tables[Axis.Z].inputs.error.sets
+    # A point of neither space is refused naming what is missing.
+    with pytest.raises(ValueError, match="is missing"):
+        build_fuzzy({k: v for k, v in paper_point(Critic.FUZZY, space="scaling").items() if k != "z_rate"})

@@ -188,6 +188,12 @@ QUICK_SPLIT = Split(
 DEFAULT_SPLIT = Split(training=SMOOTH_STARTS_SPLIT.training,
                       validation=replace(SMOOTH_STARTS_SPLIT.validation, seeds=tuple(range(301, 317))))
 
+#: ``SMOOTH_STARTS_SPLIT``'s training flights validated on seeds 401-416: for the fuzzy critic's scaling-factor
+#: study (13 dimensions, as the PD critic's), designed after the 301-316 validation had been seen.
+SCALING_SPLIT = Split(training=SMOOTH_STARTS_SPLIT.training,
+                      validation=replace(SMOOTH_STARTS_SPLIT.validation, seeds=tuple(range(401, 417))))
+
 #: Every split by the name ``--split`` and a study's definition.json give it.
-SPLITS: dict[str, Split] = {"smooth-starts-fresh": DEFAULT_SPLIT, "smooth-starts": SMOOTH_STARTS_SPLIT,
+SPLITS: dict[str, Split] = {"smooth-starts-fresh": DEFAULT_SPLIT, "smooth-starts-401": SCALING_SPLIT,
+                            "smooth-starts": SMOOTH_STARTS_SPLIT,
                             "spiral-catch-up": SPIRAL_CATCH_UP_SPLIT, "quick": QUICK_SPLIT}

@@ -33,7 +33,7 @@ from optuna.trial import TrialState
 from acnfc.cascade import CascadeOptions
 from acnfc.critic_file import write_critic_file
 from acnfc.critics import Critic
-from acnfc.tuning import CriticParameters, Parameter, build, paper_point, space_of
+from acnfc.tuning import SPACES, CriticParameters, Parameter, build, paper_point, space_of
 from sims.config import VARIANTS
 from sims.options import flatten
 from sims.tuning.flights import QUICK_SPLIT, SPLITS, Split
@@ -77,6 +77,8 @@ class StudyDefinition:
             a first study's: ``spiral-catch-up``).
         learning_options: the flight preset's dead-zone and leakage searched with the critic
             (``acnfc.tuning.LEARNING_SPACE``); a definition.json without it is a critic-only study's.
+        space_name: ``full`` (Tables 4-7) or ``scaling`` (the fuzzy critic's input scaling factors and Table 7,
+            13 dimensions as the PD critic's); ``acnfc.tuning.SPACES``.
         heartbeat_s: s between a running trial's heartbeats; a trial silent for 3x that is failed.
         pruner_startup_trials: trials before the median pruner may prune.
     """
@@ -91,6 +93,7 @@ class StudyDefinition:
     pruner_startup_trials: int = 10
     split_name: str = "smooth-starts-fresh"
     learning_options: bool = True
+    space_name: str = "full"
 
     def __post_init__(self) -> None:
         if not self.name or any(c in self.name for c in "/\\ "):
@@ -101,6 +104,8 @@ class StudyDefinition:
             raise ValueError(f"trials must be a whole number >= 1, got {self.trials!r}")
         if not (math.isfinite(self.heartbeat_s) and self.heartbeat_s > 0.0):
             raise ValueError(f"heartbeat_s must be > 0 s, got {self.heartbeat_s!r}")
+        if self.space_name not in SPACES:
+            raise ValueError(f"unknown search space {self.space_name!r}; spaces: {', '.join(SPACES)}")
         if self.split_name not in SPLITS or self.split_name == "quick":
             raise ValueError(f"unknown split {self.split_name!r}; splits: "
                              f"{', '.join(n for n in SPLITS if n != 'quick')} (and --quick)")
@@ -111,14 +116,14 @@ class StudyDefinition:
 
     @property
     def space(self) -> tuple[Parameter, ...]:
-        return space_of(self.critic, self.learning_options)
+        return space_of(self.critic, self.learning_options, self.space_name)
 
     def to_json(self) -> dict:
         """JSON-ready: the fields, the preset (name and every field) and the split with every flight."""
         return {"name": self.name, "critic": self.critic.value, "sampler": self.sampler.value,
                 "trials": self.trials, "seed": self.seed, "quick": self.quick, "heartbeat_s": self.heartbeat_s,
                 "pruner_startup_trials": self.pruner_startup_trials, "split_name": self.split_name,
-                "learning_options": self.learning_options, "preset": {"name": preset_name(), "fields": flatten(preset())},
+                "learning_options": self.learning_options, "space_name": self.space_name, "preset": {"name": preset_name(), "fields": flatten(preset())},
                 "space": [{"name": p.name, "low": p.low, "high": p.high, "paper": p.paper, "log": p.log,
                            "integer": p.integer, "help": p.help} for p in self.space],
                 "objective": OBJECTIVE, "split": self.split.describe()}
@@ -129,7 +134,8 @@ class StudyDefinition:
                    trials=int(data["trials"]), seed=int(data["seed"]), quick=bool(data["quick"]),
                    heartbeat_s=float(data["heartbeat_s"]), pruner_startup_trials=int(data["pruner_startup_trials"]),
                    split_name=str(data.get("split_name", "spiral-catch-up")),
-                   learning_options=bool(data.get("learning_options", False)))
+                   learning_options=bool(data.get("learning_options", False)),
+                   space_name=str(data.get("space_name", "full")))
 
 
 OBJECTIVE = ("mean over the training flights of the 3-D RMSE (m) of each completed flight; a diverged flight "
@@ -325,7 +331,8 @@ def optimize(definition: StudyDefinition, url: str, *, jobs: int = 1, total: int
     total = definition.trials if total is None else total
     study = open_study(definition, url, create=True)
     if not study.get_trials(deepcopy=False):
-        study.enqueue_trial(paper_point(definition.critic, definition.learning_options), user_attrs={"paper": True})
+        study.enqueue_trial(paper_point(definition.critic, definition.learning_options, definition.space_name),
+                            user_attrs={"paper": True})
     if jobs <= 1:
         callbacks = [lambda s, t: on_progress(progress_of(s))] if on_progress else []
         optuna.logging.set_verbosity(optuna.logging.WARNING)
