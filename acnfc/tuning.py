@@ -48,9 +48,9 @@ from acnfc.membership import FuzzyPartition, InputPartitions, MembershipFunction
 from acnfc.tables import CRITIC_INPUTS, CRITIC_OUTPUTS, CRITIC_RULES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
 
 __all__ = [
-    "CriticParameters", "FUZZY_SCALING_SPACE", "FUZZY_SPACE", "GROUPS", "LEARNING_OPTIONS", "LEARNING_SPACE", "SPACES", "MIN_COVERAGE", "MIN_WIDTH_RATIO", "OddRules", "PD_SPACE",
-    "Parameter", "SymmetricInput", "SymmetricOutput", "build", "build_fuzzy", "build_pd", "paper_point",
-    "space_of",
+    "CriticParameters", "FUZZY_SCALING_SPACE", "FUZZY_SPACE", "GROUPS", "LEARNING_OPTIONS", "LEARNING_SPACE",
+    "MIN_COVERAGE", "MIN_WIDTH_RATIO", "OddRules", "PD_SPACE", "Parameter", "SPACES", "SymmetricInput",
+    "SymmetricOutput", "build", "build_fuzzy", "build_pd", "paper_point", "space_of",
 ]
 
 #: The narrowest Gaussian Z set relative to the sigmoid centres, w / c: the Z set then still has
@@ -427,7 +427,8 @@ def _learning_options(point: Mapping[str, float]) -> dict[str, float]:
 
 
 def build_fuzzy(point: Mapping[str, float], provenance: Mapping[str, object] | None = None) -> CriticParameters:
-    """The fuzzy critics of one point of ``FUZZY_SPACE``.
+    """The fuzzy critics of one point of ``FUZZY_SPACE`` or of ``FUZZY_SCALING_SPACE`` (whose absent shape
+    parameters are the paper's), either with or without ``LEARNING_SPACE``'s dimensions.
 
     Raises:
         ValueError: for a missing, unknown or out-of-range parameter (naming it).
