@@ -151,7 +151,10 @@ def test_resume_after_sigkill_loses_no_trial_and_adds_no_duplicate(tmp_path):
     assert len(after) == 5  # resumed to the budget exactly (one worker)
     assert {t.number: (t.params, t.value, t.state) for t in after if t.number in kept} == kept
     states = [t.state for t in study.get_trials()]
-    assert optuna.trial.TrialState.RUNNING not in states
+    # Seen once under heavy load (a full suite beside a mutation run), not reproduced since: the trials'
+    # states and start times in the message say which window a future failure hit.
+    assert optuna.trial.TrialState.RUNNING not in states, [(t.number, t.state.name, str(t.datetime_start))
+                                                           for t in study.get_trials()]
     params = [json.dumps(t.params, sort_keys=True) for t in after]
     assert len(set(params)) == len(params)  # no finished trial repeats another
     for failed in (t for t in study.get_trials() if t.state is optuna.trial.TrialState.FAIL):
