@@ -265,3 +265,76 @@ def test_the_disturbance_torque_acts_with_and_without_wind(windy):
     phi = pushed.state[-1, 6]
     expected = 1e-5 * (0.19 ** 2) / (2.0 * PARAMS.inertia_x)
     assert abs(calm.state[-1, 6]) < 1e-12 and phi == pytest.approx(expected, rel=0.05)  # drag-free roll
+
+
+def test_the_controller_cost_is_the_clock_inside_step_averaged_over_the_steps_after_the_first(monkeypatch):
+    """A fake clock that only the controller advances, 1 ms per step: 1000 us per step exactly (the first
+    step, 50 ms to stand for numba's compile, left out), and the interpreted loop says it flew."""
+    import types
+
+    import sims.flight as flight
+
+    now = [0.0]
+
+    class Timed(_Recorder):
+        def step(self, t, measured, reference):
+            now[0] += 0.05 if t == 0.0 else 1e-3
+            return super().step(t, measured, reference)
+
+    monkeypatch.setattr(flight, "time", types.SimpleNamespace(perf_counter=lambda: now[0]))
+    for duration, steps in ((0.05, 5), (0.03, 3)):
+        result = fly(QuadrotorPlant(), Timed(), Spiral(), duration=duration)
+        assert result.n_periods == steps
+        assert result.timing == {"controller_us_per_step": pytest.approx(1000.0, rel=1e-9), "loop": "interpreted"}
+
+
+def test_a_flight_that_diverges_at_its_first_command_has_empty_arrays_of_the_right_types():
+    class Lost(_Recorder):
+        def step(self, t, measured, reference):
+            return Command((math.nan, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+    result = fly(QuadrotorPlant(), Lost(), Spiral(), duration=0.1)
+    assert result.outcome is Outcome.DIVERGED and result.diverged_at == 0.0 and result.n_periods == 0
+    shapes = {"time": (0,), "state": (0, 12), "reference_position": (0, 3), "controls": (0, 4),
+              "rotor_speeds": (0, 4), "rotors_saturated": (0,), "disturbance_torque": (0, 3)}
+    for name, shape in shapes.items():
+        assert getattr(result, name).shape == shape, name
+    assert result.rotors_saturated.dtype.kind == "i"  # clip counts stay whole numbers, even none of them
+    assert result.time.dtype == np.float64
+
+
+def test_integer_inputs_and_integer_learning_signals_become_float_arrays():
+    """Wind, torque and a user controller's learning diagnostics given as integers: float64 in the result."""
+    from acnfc.interface import LearningDiagnostics
+
+    class IntegerLearning(_Recorder):
+        def step(self, t, measured, reference):
+            k = round(t / 0.01)
+            return Command((PARAMS.hover_thrust, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                           LearningDiagnostics((k,) * 6, (2,) * 6, (k + 1,) * 6))
+
+    n = 5
+    wind = np.tile(np.array([1, -2, 0]), (n, 1))
+    torque = np.zeros((n, 3), dtype=int)
+    result = fly(QuadrotorPlant(), IntegerLearning(), Spiral(), duration=0.05,
+                 inputs=FlightInputs(disturbance_torque=torque, wind_velocity=wind))
+    for name in ("disturbance_torque", "wind_velocity", "critic_signal", "learning_rate", "consequent_norm"):
+        assert getattr(result, name).dtype == np.float64, name
+    assert result.wind_velocity.tolist() == [[1.0, -2.0, 0.0]] * n
+    assert result.critic_signal[:, 0].tolist() == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert result.consequent_norm[:, 5].tolist() == [1.0, 2.0, 3.0, 4.0, 5.0]
+
+
+def test_a_cascade_flies_the_compiled_loop_with_the_progress_the_monitor_and_the_info():
+    """The ACNFC cascade on the spiral flies sims/fastloop.py, handed every callback and the info."""
+    from acnfc.cascade import ACNFCCascade
+    from acnfc.critics import Critic
+
+    calls, monitor = [], _Monitor(50)
+    result = fly(QuadrotorPlant(), ACNFCCascade(Critic.PD, params=PARAMS), Spiral(), duration=2.0,
+                 progress=lambda done, total: calls.append((done, total)), monitor=monitor, info={"run": 7})
+    assert result.timing["loop"] == "compiled" and result.outcome is Outcome.COMPLETED
+    assert calls == [(100, 200), (200, 200), (200, 200)]
+    assert [c.n_periods for c in monitor.chunks] == [50, 50, 50, 50]
+    np.testing.assert_array_equal(np.concatenate([c.state for c in monitor.chunks]), result.state)
+    assert result.info == {"run": 7}
