@@ -35,7 +35,9 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
     "sims.recording": (["sims/recording.py"], ["tests/test_recording_contents.py", "tests/test_recording_stream.py"]),
     "sims.env": (["sims/env.py"], ["tests/test_env.py", "tests/test_divergence.py", "-k", "env or environment"]),
     "sims.plant": (["sims/plant/plant.py", "sims/plant/physics.py", "sims/plant/loader.py"],
-                   ["tests/test_plant_dynamics.py", "tests/test_plant_inputs.py", "tests/test_plant_native.py",
+                   ["tests/test_plant_unit.py", "tests/test_plant_loader.py", "tests/test_plant_compiled.py",
+                    "tests/test_model_cache.py", "tests/test_model_xml.py",
+                    "tests/test_plant_dynamics.py", "tests/test_plant_inputs.py", "tests/test_plant_native.py",
                     "tests/test_plant_faults.py", "tests/test_divergence.py",
                     *(f"tests/test_realism.py::test_{name}" for name in (
                         "rotor_lag_shorter_than_the_timestep_is_refused", "rotor_speeds_follow_the_first_order_step_response",
