@@ -129,3 +129,66 @@ def test_bad_actions_and_options_are_refused_or_clipped():
         SpiralTrackingTask(QuadrotorPlant(), time_limit=0.0)
     with pytest.raises(ValueError, match="Generator"):
         SpiralTrackingTask(QuadrotorPlant(), random="seed")
+
+
+def test_the_environment_steps_mujoco_once_a_period_as_the_plant_does():
+    """``legacy_step=False``: one ``mj_step`` a period, so every MjData field (not only qpos, qvel) equals the
+    plant's after its own steps. dm_control's legacy step adds an ``mj_step1`` after each step, which brings
+    the position-dependent fields (body positions) up to the new state: they would differ from the plant's."""
+    env = make_spiral_environment(time_limit=1.0)
+    env.reset()
+    plant = QuadrotorPlant()
+    plant.reset()
+    thrusts = HOVER_THRUST * np.array([1.2, 0.9, 1.1, 0.95])  # climbs and turns: the bodies move each period
+    for _ in range(5):
+        env.step(thrusts)
+        plant.step(np.sqrt(thrusts / PARAMS.thrust_coefficient))
+    env_data, plant_data = env.physics.data, plant.physics.data
+    np.testing.assert_array_equal(env_data.qpos, plant_data.qpos)
+    np.testing.assert_array_equal(env_data.xpos, plant_data.xpos)
+    np.testing.assert_array_equal(env_data.xquat, plant_data.xquat)
+    assert not np.array_equal(env_data.xpos[1], env_data.qpos[0:3])  # positions lag the state by one step
+
+
+def test_an_unseeded_task_draws_the_noise_of_seed_0():
+    """``random=None`` (and ``seed=None``, the environment's default) is seed 0, not a fresh entropy draw."""
+    def torques(env):
+        env.reset()
+        return env.task._torques.copy()
+
+    expected = WhiteNoiseRollMoment().samples(100, np.random.default_rng(0))
+    np.testing.assert_array_equal(torques(make_spiral_environment(disturbance=WhiteNoiseRollMoment(),
+                                                                  time_limit=1.0)), expected)
+    task = SpiralTrackingTask(QuadrotorPlant(), disturbance=WhiteNoiseRollMoment(), time_limit=1.0)
+    np.testing.assert_array_equal(torques(control.Environment(task.plant.physics, task, time_limit=1.0,
+                                                              control_timestep=0.01, legacy_step=False)), expected)
+    seeded = SpiralTrackingTask(QuadrotorPlant(), disturbance=WhiteNoiseRollMoment(), random=np.int64(7),
+                                time_limit=1.0)
+    np.testing.assert_array_equal(torques(control.Environment(seeded.plant.physics, seeded, time_limit=1.0,
+                                                              control_timestep=0.01, legacy_step=False)),
+                                  WhiteNoiseRollMoment().samples(100, np.random.default_rng(7)))
+
+
+def test_episodes_last_40_s_by_default_and_the_noise_holds_its_last_sample_beyond():
+    """Eq. 20's flight is 40 s: the default episode ends after 4000 periods. A task used past its own time
+    limit holds the last drawn m_x sample (the disturbance is drawn for ``time_limit`` only)."""
+    env = make_spiral_environment(reference=lambda t: Spiral(radius=0.0, climb_rate=0.0)(t))
+    env.reset()
+    hover = np.full(4, HOVER_THRUST)
+    steps = 1
+    while not env.step(hover).last():
+        steps += 1
+    assert steps == 4000
+    task = SpiralTrackingTask(QuadrotorPlant(), lambda t: Spiral(radius=0.0, climb_rate=0.0)(t),
+                              disturbance=WhiteNoiseRollMoment(), random=2, time_limit=0.05)
+    longer = control.Environment(task.plant.physics, task, time_limit=0.1, control_timestep=0.01,
+                                 legacy_step=False)
+    longer.reset()
+    applied = []
+    set_inputs = task.plant.set_inputs
+    task.plant.set_inputs = lambda speeds, **kw: (applied.append(np.array(kw["disturbance_torque"])),
+                                                  set_inputs(speeds, **kw))[1]
+    for _ in range(8):
+        longer.step(hover)
+    drawn = WhiteNoiseRollMoment().samples(5, np.random.default_rng(2))
+    np.testing.assert_array_equal(np.array(applied), drawn[[0, 1, 2, 3, 4, 4, 4, 4]])  # period k: min(k, 4)

@@ -32,7 +32,12 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
     "sims.flight_cli": (["sims/flight_cli.py"], ["tests/test_cli_odd_inputs.py", "tests/test_spiral_cli.py",
                                                  "tests/test_fly.py", "-k", "cli or odd or refused or flag"]),
     "sims.options": (["sims/options.py"], ["tests/test_config.py", "tests/test_cli_odd_inputs.py"]),
-    "sims.recording": (["sims/recording.py"], ["tests/test_recording_contents.py", "tests/test_recording_stream.py"]),
+    # The two tests that stream to a `rerun --serve-grpc` subprocess are left out (11 s a mutant: the wait
+    # for the server's file); they compare what the server received with the local file the same mutant
+    # wrote, so they catch only a broken gRPC sink.
+    "sims.recording": (["sims/recording.py"], ["tests/test_recording_layout.py", "tests/test_recording_contents.py",
+                                               "tests/test_recording_stream.py", "-k",
+                                               "not sims_fly_streams_live and not grpc_server"]),
     "sims.env": (["sims/env.py"], ["tests/test_env.py", "tests/test_divergence.py", "-k", "env or environment"]),
     "sims.plant": (["sims/plant/plant.py", "sims/plant/physics.py", "sims/plant/loader.py"],
                    ["tests/test_plant_dynamics.py", "tests/test_plant_inputs.py", "tests/test_plant_native.py",
@@ -53,6 +58,11 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
                                              "tests/test_flight_preset.py", "-k", "not compiled_and_interpreted"]),
     "acnfc.critics": (["acnfc/critics.py"], ["tests/test_acnfc_critics.py"]),
 }
+#: modules whose tests are not fork-safe: each mutant is forked from a fork server, not from mutmut's main
+#: process. Rerun's threads (started by the stats run) hold locks that a plain fork copies locked: a mutant
+#: forked from that process hangs in a futex on its first recording. The fork server first imports
+#: tests/mutation_warmup.py (a short flight: numba's kernels loaded once, not once a mutant).
+FORKSERVER = {"sims.recording"}
 LINKED = ("acnfc", "models", "sims", "tests", "docs", "critics", "README.md")
 
 
@@ -76,7 +86,9 @@ def prepare(module: str) -> Path:
         f"pytest_add_cli_args_test_selection = {listed(tests)}\n"
         'pytest_add_cli_args = ["-p", "no:cacheprovider", "-x", "-q"]\n'
         "use_git_change_detection = false\n"
-        'also_copy = ["docs", "critics", "README.md"]\n')  # critics/: test_config reads the paper's critic file
+        'also_copy = ["docs", "critics", "README.md"]\n'  # critics/: test_config reads the paper's critic file
+        + ('process_isolation = "forkserver"\nforkserver_warmup = "import"\n'
+           'preload_modules = ["tests.mutation_warmup"]\n' if module in FORKSERVER else ""))
     return folder
 
 
