@@ -9,7 +9,7 @@ from models import QuadrotorParams
 from sims.disturbance import WhiteNoiseRollMoment
 from sims.env import OBSERVATION_NAMES, SpiralTrackingTask, make_spiral_environment
 from sims.plant import PlantOptions, QuadrotorPlant
-from sims.trajectory import Spiral
+from sims.trajectory import Reference, Spiral
 
 PARAMS = QuadrotorParams()
 HOVER_THRUST = PARAMS.hover_thrust / 4.0
@@ -192,3 +192,59 @@ def test_episodes_last_40_s_by_default_and_the_noise_holds_its_last_sample_beyon
         longer.step(hover)
     drawn = WhiteNoiseRollMoment().samples(5, np.random.default_rng(2))
     np.testing.assert_array_equal(np.array(applied), drawn[[0, 1, 2, 3, 4, 4, 4, 4]])  # period k: min(k, 4)
+
+
+def test_a_task_draws_its_noise_for_40_s_by_default():
+    """The task's own default time limit is Eq. 20's 40 s: in a longer episode, period 4000 on holds the last
+    of the 4000 samples drawn at reset (a 41 s default would draw a fresh one)."""
+    task = SpiralTrackingTask(QuadrotorPlant(), lambda t: Spiral(radius=0.0, climb_rate=0.0)(t),
+                              disturbance=WhiteNoiseRollMoment(std=1e-9), random=3)  # weak: no divergence
+    env = control.Environment(task.plant.physics, task, time_limit=40.02, control_timestep=0.01, legacy_step=False)
+    env.reset()
+    applied = []
+    set_inputs = task.plant.set_inputs
+    task.plant.set_inputs = lambda speeds, **kw: (applied.append(np.array(kw["disturbance_torque"])),
+                                                  set_inputs(speeds, **kw))[1]
+    hover = np.full(4, HOVER_THRUST)
+    for _ in range(4002):
+        env.step(hover)
+    drawn = WhiteNoiseRollMoment(std=1e-9).samples(4000, np.random.default_rng(3))
+    np.testing.assert_array_equal(np.array(applied), drawn[np.minimum(np.arange(4002), 3999)])
+
+
+def test_a_generator_given_is_the_one_drawn_from_and_a_bad_seed_is_named():
+    rng = np.random.default_rng(11)
+    env = make_spiral_environment(disturbance=WhiteNoiseRollMoment(), seed=rng, time_limit=1.0)
+    env.reset()
+    np.testing.assert_array_equal(env.task._torques,
+                                  WhiteNoiseRollMoment().samples(100, np.random.default_rng(11)))
+    with pytest.raises(ValueError, match=r"^random must be a numpy Generator, an int seed or None, got str$"):
+        SpiralTrackingTask(QuadrotorPlant(), random="seed")
+
+
+def test_spec_names_say_what_each_array_is():
+    env = make_spiral_environment(time_limit=1.0)
+    assert env.action_spec().name == "rotor_thrusts"
+    assert [spec.name for spec in env.observation_spec().values()] == list(OBSERVATION_NAMES)
+
+
+def test_an_episode_starts_hovering_at_the_references_start():
+    start = np.array([1.0, -2.0, 3.0])
+    env = make_spiral_environment(time_limit=1.0, reference=lambda t: Reference(tuple(start), (0.0, 0.0, 0.0),
+                                                                                  (0.0, 0.0, 0.0)))
+    env.reset()
+    np.testing.assert_array_equal(env.task.plant.state_vector()[0:3], start)
+    np.testing.assert_array_equal(env.task.plant.state_vector()[3:], 0.0)
+
+
+def test_the_plant_given_is_the_one_stepped_at_its_control_period():
+    """A plant with a 5 ms MuJoCo timestep still acts every 10 ms control period: two MuJoCo steps a period."""
+    plant = QuadrotorPlant(options=PlantOptions(timestep=0.005))
+    env = make_spiral_environment(plant=plant, time_limit=0.5)
+    assert env.task.plant is plant and env.physics is plant.physics
+    assert env.control_timestep() == pytest.approx(0.01)
+    env.reset()
+    steps = 1
+    while not env.step(np.full(4, HOVER_THRUST)).last():
+        steps += 1
+    assert steps == 50 and plant.physics.data.time == pytest.approx(0.5)

@@ -27,10 +27,13 @@ def flight():
     return run_flight(config)
 
 
-@pytest.fixture(scope="module")
-def recorded(flight, tmp_path_factory):
-    """{entity: (times in ns, {"Archetype:field": [row values]})} of the time-varying chunks."""
-    path = write_recording(flight, tmp_path_factory.mktemp("rec") / "flight.rrd", title="contents")
+@pytest.fixture
+def recorded(flight, tmp_path):
+    """{entity: (times in ns, {"Archetype:field": [row values]})} of the time-varying chunks.
+
+    Written anew for each test (0.1 s): mutmut runs, for a mutant of ``sims.recording``, the tests that called
+    it, and a module-scoped fixture calls it in the first test's setup only."""
+    path = write_recording(flight, tmp_path / "flight.rrd", title="contents")
     out: dict = {}
     reader = RrdReader(str(path))
     (store,) = reader.recordings()

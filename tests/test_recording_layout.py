@@ -418,7 +418,146 @@ def test_exited_tells_a_finished_child_from_a_running_one():
         time.sleep(0.01)
     else:
         pytest.fail("an exited child was never seen as exited")
-    assert recording._exited(1) is False  # not our child, but alive (init)
+    # A process that is not our child (a grandchild whose parent has exited) and is alive: asked with
+    # signal 0, which checks without delivering anything (the sleeper survives the question).
+    parent = subprocess.run([sys.executable, "-c", "import subprocess, sys; print(subprocess.Popen("
+                             "[sys.executable, '-c', 'import time; time.sleep(30)']).pid)"],
+                            capture_output=True, text=True, check=True)
+    grandchild = int(parent.stdout)
+    try:
+        assert recording._exited(grandchild) is False
+        time.sleep(0.2)
+        assert recording._exited(grandchild) is False  # still alive: no signal reached it
+    finally:
+        import os
+        import signal
+        os.kill(grandchild, signal.SIGKILL)
 
 
 _real_spawn = __import__("rerun._spawn", fromlist=["_spawn_viewer"])._spawn_viewer
+
+
+class _FakeGrpcSink:
+    """Stands for ``rr.GrpcSink`` (which would connect): remembers its URL."""
+
+    def __init__(self, url):
+        self.url = url
+
+
+@pytest.fixture
+def network_sinks(monkeypatch, tmp_path):
+    """The gRPC sinks a Recorder asks for, by URL; the stream gets a file sink in their place."""
+    urls = []
+    original = rr.RecordingStream.set_sinks
+
+    def set_sinks(self, *sinks, **kwargs):
+        files = [s for s in sinks if not isinstance(s, _FakeGrpcSink)]
+        urls.extend(s.url for s in sinks if isinstance(s, _FakeGrpcSink))
+        return original(self, *(files or [rr.FileSink(str(tmp_path / "network.rrd"))]), **kwargs)
+
+    monkeypatch.setattr(recording.rr, "GrpcSink", _FakeGrpcSink)
+    monkeypatch.setattr(rr.RecordingStream, "set_sinks", set_sinks)
+    return urls
+
+
+@pytest.mark.parametrize("url", ["rerun://127.0.0.1:9/proxy", "rerun+http://127.0.0.1:9/proxy",
+                                 "rerun+https://example.org/proxy"])
+def test_connect_streams_to_the_url_given_in_each_rerun_scheme(flight, network_sinks, url):
+    Recorder(title=TITLE, learning=False, realism=False, reference_path=flight.reference_position,
+             connect=url).close()
+    assert network_sinks == [url]
+
+
+def test_spawn_streams_to_the_spawned_viewer_and_a_file_as_well(flight, network_sinks, fake_spawn, tmp_path):
+    calls, _ = fake_spawn
+    path = tmp_path / "both.rrd"
+    with Recorder(title=TITLE, learning=False, realism=False, reference_path=flight.reference_position,
+                  path=path, spawn=True) as recorder:
+        recorder.log(plain(flight))
+    assert network_sinks == [f"rerun+http://127.0.0.1:{recording.SPAWN_PORT}/proxy"] and len(calls) == 1
+    assert len(store(path)[1]["/position/x"]["Scalars:scalars"]) == flight.n_periods
+
+
+def test_recorder_messages_in_full(flight):
+    with pytest.raises(ValueError, match=r"^a Recorder needs at least one sink: a path, spawn=True or a connect "
+                                         r"URL$"):
+        Recorder(title=TITLE, learning=False, realism=False, reference_path=flight.reference_position)
+    with pytest.raises(ValueError, match=r"^connect URL must look like rerun\+http://127.0.0.1:9876/proxy, got "
+                                         r"'http://h:1'$"):
+        Recorder(title=TITLE, learning=False, realism=False, reference_path=flight.reference_position,
+                 connect="http://h:1")
+
+
+def test_a_recorder_draws_with_the_parameters_given(flight, tmp_path):
+    params = dataclasses.replace(PARAMS, arm_moment=3 * PARAMS.arm_moment)
+    path = tmp_path / "p.rrd"
+    with Recorder(title=TITLE, learning=False, realism=False, reference_path=flight.reference_position,
+                  path=path, params=params) as recorder:
+        recorder.log(plain(flight))
+    strips = np.array(store(path)[0][("/world/quadrotor/frame", "LineStrips3D:strips")])
+    np.testing.assert_allclose(np.abs(strips[..., :2]), 20 * params.arm_moment, rtol=1e-6)
+
+
+def test_each_recording_has_its_own_id(flight, tmp_path):
+    """Two recordings open side by side in one viewer must not merge: each gets a fresh recording id."""
+    ids = {RrdReader(str(_write(plain(flight), tmp_path, f"{i}.rrd"))).recordings()[0].recording_id
+           for i in range(2)}
+    for i in range(2):
+        with Recorder(title=TITLE, learning=False, realism=False, reference_path=flight.reference_position,
+                      path=tmp_path / f"r{i}.rrd") as recorder:
+            recorder.log(plain(flight))
+        ids.add(RrdReader(str(tmp_path / f"r{i}.rrd")).recordings()[0].recording_id)
+    assert len(ids) == 4
+
+
+def test_labels_are_sent_once_and_the_first_segment_is_a_point(flight, tmp_path):
+    """Streamed in chunks, each static label (the realism tab's too) is sent once, not once a chunk; the
+    flown path's first segment joins the first position to itself."""
+    path = tmp_path / "c.rrd"
+    with Recorder(title=TITLE, learning=True, realism=True, reference_path=flight.reference_position,
+                  path=path) as recorder:
+        for start in range(0, flight.n_periods, 7):
+            recorder.log(result_rows(flight, start, start + 7))
+    sent: dict[str, int] = {}
+    for chunk, columns, _ in _chunks(path, "recording"):
+        if chunk.is_static and "SeriesLines:names" in columns:
+            sent[chunk.entity_path] = sent.get(chunk.entity_path, 0) + len(columns["SeriesLines:names"])
+    assert sent["/wind"] == 1 and sent["/measured/position"] == 1 and sent["/measured/attitude"] == 1
+    assert set(sent.values()) == {1}
+    segments = np.array(store(path)[1]["/world/flown_path"]["LineStrips3D:strips"], dtype=float)
+    np.testing.assert_allclose(segments[0, 0], [flight.position[0]] * 2, rtol=1e-6)
+    assert np.abs(flight.position[1] - flight.position[0]).max() > 1e-6  # the second position is elsewhere
+
+
+def test_frames_are_jpegs_at_quality_85(flight, tmp_path):
+    """docs/watching.md: JPEG at quality 85. libjpeg scales its standard luminance table (DC entry 16) by
+    200 - 2 q percent for q >= 50: 30 % at 85, so the DC quantiser is (16 * 30 + 50) // 100 = 5."""
+    import io
+
+    from PIL import Image
+
+    path = _write(plain(flight), tmp_path, frames=_frames(1))
+    (blob,) = [rows[0] for chunk, columns, _ in _chunks(path, "recording")
+               if chunk.entity_path == f"/{CAMERA_ENTITY}" for rows in columns["EncodedImage:blob"]]
+    image = Image.open(io.BytesIO(bytes(blob)))
+    assert image.format == "JPEG" and image.quantization[0][0] == (16 * (200 - 2 * 85) + 50) // 100
+
+
+def test_the_side_panels_open_collapsed_so_the_views_fill_the_window(flight, tmp_path):
+    path = _write(plain(flight), tmp_path)
+    states = {}
+    for chunk, columns, _ in _chunks(path, "blueprint"):
+        for name in ("PanelBlueprint:state", "TimePanelBlueprint:state"):
+            if name in columns:
+                states[chunk.entity_path] = columns[name][-1]
+    collapsed = int(rr.blueprint.components.PanelState.Collapsed.value)
+    assert states == {"/blueprint_panel": [collapsed], "/selection_panel": [collapsed], "/time_panel": [collapsed]}
+
+
+def test_every_label_belongs_to_an_entity_that_holds_data(flight, tmp_path):
+    """No static label (series names, colours) for an entity the recording sends nothing to."""
+    static, temporal = store(_write(flight, tmp_path))
+    labelled = {entity for entity, component in static if component.startswith("SeriesLines:")}
+    assert labelled <= set(temporal), sorted(labelled - set(temporal))
+    assert {e for e in temporal if "Scalars:scalars" in temporal[e]} - labelled == {
+        f"/{g}/{a}" for g in ("critic_signal", "consequent_norm", "learning_rate") for a in AXIS_ORDER}

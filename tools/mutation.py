@@ -62,7 +62,7 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
 #: process. Rerun's threads (started by the stats run) hold locks that a plain fork copies locked: a mutant
 #: forked from that process hangs in a futex on its first recording. The fork server first imports
 #: tests/mutation_warmup.py (a short flight: numba's kernels loaded once, not once a mutant).
-FORKSERVER = {"sims.recording"}
+FORKSERVER: set[str] = set()
 LINKED = ("acnfc", "models", "sims", "tests", "docs", "critics", "README.md")
 
 
@@ -86,6 +86,10 @@ def prepare(module: str) -> Path:
         f"pytest_add_cli_args_test_selection = {listed(tests)}\n"
         'pytest_add_cli_args = ["-p", "no:cacheprovider", "-x", "-q"]\n'
         "use_git_change_detection = false\n"
+        # mutmut's wall-clock limit is (estimated test time + timeout_constant) * 15; at nice 19 on a loaded
+        # machine a mutant's process can wait longer than that for the CPU, and a starved mutant would
+        # count as a timeout (killed). 10 s makes it 150 s and more: only a real hang gets there.
+        "timeout_constant = 10.0\n"
         'also_copy = ["docs", "critics", "README.md"]\n'  # critics/: test_config reads the paper's critic file
         + ('process_isolation = "forkserver"\nforkserver_warmup = "import"\n'
            'preload_modules = ["tests.mutation_warmup"]\n' if module in FORKSERVER else ""))
