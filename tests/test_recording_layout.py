@@ -421,13 +421,15 @@ def test_exited_tells_a_finished_child_from_a_running_one():
     # A process that is not our child (a grandchild whose parent has exited) and is alive: asked with
     # signal 0, which checks without delivering anything (the sleeper survives the question).
     parent = subprocess.run([sys.executable, "-c", "import subprocess, sys; print(subprocess.Popen("
-                             "[sys.executable, '-c', 'import time; time.sleep(30)']).pid)"],
+                             "[sys.executable, '-c', 'import time; time.sleep(30)'], stdin=subprocess.DEVNULL, "
+                             "stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True).pid)"],
                             capture_output=True, text=True, check=True)
     grandchild = int(parent.stdout)
+    state = lambda: Path(f"/proc/{grandchild}/stat").read_text().rsplit(")", 1)[1].split()[0]  # noqa: E731
     try:
         assert recording._exited(grandchild) is False
         time.sleep(0.2)
-        assert recording._exited(grandchild) is False  # still alive: no signal reached it
+        assert state() in "SR"  # still sleeping (or running): the question delivered no signal (SIGHUP kills)
     finally:
         import os
         import signal

@@ -32,9 +32,10 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
     "sims.flight_cli": (["sims/flight_cli.py"], ["tests/test_cli_odd_inputs.py", "tests/test_spiral_cli.py",
                                                  "tests/test_fly.py", "-k", "cli or odd or refused or flag"]),
     "sims.options": (["sims/options.py"], ["tests/test_config.py", "tests/test_cli_odd_inputs.py"]),
-    # The two tests that stream to a `rerun --serve-grpc` subprocess are left out (11 s a mutant: the wait
-    # for the server's file); they compare what the server received with the local file the same mutant
-    # wrote, so they catch only a broken gRPC sink.
+    # The two tests that stream to a `rerun --serve-grpc` subprocess are left out: a mutant forked from mutmut's
+    # process after its stats run had opened a gRPC sink hangs in a futex (Rerun's runtime threads are not
+    # forked), and each costs 11 s (the wait for the server's file). They compare what the server received
+    # with the local file the same mutant wrote; test_recording_layout checks the sinks with a stand-in.
     "sims.recording": (["sims/recording.py"], ["tests/test_recording_layout.py", "tests/test_recording_contents.py",
                                                "tests/test_recording_stream.py", "-k",
                                                "not sims_fly_streams_live and not grpc_server"]),
@@ -58,11 +59,6 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
                                              "tests/test_flight_preset.py", "-k", "not compiled_and_interpreted"]),
     "acnfc.critics": (["acnfc/critics.py"], ["tests/test_acnfc_critics.py"]),
 }
-#: modules whose tests are not fork-safe: each mutant is forked from a fork server, not from mutmut's main
-#: process. Rerun's threads (started by the stats run) hold locks that a plain fork copies locked: a mutant
-#: forked from that process hangs in a futex on its first recording. The fork server first imports
-#: tests/mutation_warmup.py (a short flight: numba's kernels loaded once, not once a mutant).
-FORKSERVER: set[str] = set()
 LINKED = ("acnfc", "models", "sims", "tests", "docs", "critics", "README.md")
 
 
@@ -90,9 +86,7 @@ def prepare(module: str) -> Path:
         # machine a mutant's process can wait longer than that for the CPU, and a starved mutant would
         # count as a timeout (killed). 10 s makes it 150 s and more: only a real hang gets there.
         "timeout_constant = 10.0\n"
-        'also_copy = ["docs", "critics", "README.md"]\n'  # critics/: test_config reads the paper's critic file
-        + ('process_isolation = "forkserver"\nforkserver_warmup = "import"\n'
-           'preload_modules = ["tests.mutation_warmup"]\n' if module in FORKSERVER else ""))
+        'also_copy = ["docs", "critics", "README.md"]\n')  # critics/: test_config reads the paper's critic file
     return folder
 
 
