@@ -554,3 +554,22 @@ class _Timing:
 ])
 def test_keyed_names_fields_by_their_full_keys(message, prefix, expected):
     assert opts._keyed(message, _Timing, prefix) == expected
+
+
+def test_nest_puts_a_tag_under_kind_whatever_order_the_keys_come_in():
+    """The flat form's order is free (a TOML file, a JSON object): a choice's tag after its own keys still
+    lands under "kind", and the keys of a table stay in the table."""
+    assert opts.nest({"a.b": 1, "a.c.d": 2, "a": "x", "a.c": "y"}) == {"a": {"kind": "x", "b": 1,
+                                                                           "c": {"kind": "y", "d": 2}}}
+
+
+def test_help_text_drops_only_the_final_full_stop_and_shows_values_as_declared():
+    """A help ending in "X." keeps its X; a text default keeps its capitals; booleans are true/false."""
+    texts = {
+        "U.S.": opts.OptionInfo("k", float, "", "Thrust along X.", (("", 1.5),), ()),
+        "Name": opts.OptionInfo("k", str, "", "The shape.", (("", "Disc"),), ()),
+        "switch": opts.OptionInfo("k", bool, "", "A switch.", (("", False),), ()),
+    }
+    assert opts._help_text(texts["U.S."]) == "Thrust along X; default 1.5"
+    assert opts._help_text(texts["Name"]) == "The shape; default Disc"
+    assert opts._help_text(texts["switch"]) == "A switch; default false"
