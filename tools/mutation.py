@@ -29,8 +29,11 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
                                          "tests/test_metrics.py", "tests/test_recording_contents.py"]),
     "sims.cli": (["sims/cli.py"], ["tests/test_cli_helpers.py", "tests/test_cli_odd_inputs.py", "-k",
                                    "not number_is_refused and not finite_number and not unknown_name"]),
+    # Not: the console-script test (it reads the project's pyproject.toml, which the mutation folder replaces,
+    # and runs the scripts in subprocesses) and the Ray tests (sims.campaign's, seconds each).
     "sims.flight_cli": (["sims/flight_cli.py"], ["tests/test_cli_odd_inputs.py", "tests/test_spiral_cli.py",
-                                                 "tests/test_fly.py", "-k", "cli or odd or refused or flag"]),
+                                                 "tests/test_fly.py", "-k", "(cli or odd or refused or flag) and "
+                                                 "not console_scripts and not ray_at"]),
     "sims.options": (["sims/options.py"], ["tests/test_config.py", "tests/test_cli_odd_inputs.py"]),
     # The two tests that stream to a `rerun --serve-grpc` subprocess are left out: a mutant forked from mutmut's
     # process after its stats run had opened a gRPC sink hangs in a futex (Rerun's runtime threads are not
