@@ -29,10 +29,19 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
                                          "tests/test_metrics.py", "tests/test_recording_contents.py"]),
     "sims.cli": (["sims/cli.py"], ["tests/test_cli_helpers.py", "tests/test_cli_odd_inputs.py", "-k",
                                    "not number_is_refused and not finite_number and not unknown_name"]),
+    # Not: the console-script test (it reads the project's pyproject.toml, which the mutation folder replaces,
+    # and runs the scripts in subprocesses) and the Ray tests (sims.campaign's, seconds each).
     "sims.flight_cli": (["sims/flight_cli.py"], ["tests/test_cli_odd_inputs.py", "tests/test_spiral_cli.py",
-                                                 "tests/test_fly.py", "-k", "cli or odd or refused or flag"]),
+                                                 "tests/test_fly.py", "-k", "(cli or odd or refused or flag) and "
+                                                 "not console_scripts and not ray_at"]),
     "sims.options": (["sims/options.py"], ["tests/test_config.py", "tests/test_cli_odd_inputs.py"]),
-    "sims.recording": (["sims/recording.py"], ["tests/test_recording_contents.py", "tests/test_recording_stream.py"]),
+    # The two tests that stream to a `rerun --serve-grpc` subprocess are left out: a mutant forked from mutmut's
+    # process after its stats run had opened a gRPC sink hangs in a futex (Rerun's runtime threads are not
+    # forked), and each costs 11 s (the wait for the server's file). They compare what the server received
+    # with the local file the same mutant wrote; test_recording_layout checks the sinks with a stand-in.
+    "sims.recording": (["sims/recording.py"], ["tests/test_recording_layout.py", "tests/test_recording_contents.py",
+                                               "tests/test_recording_stream.py", "-k",
+                                               "not sims_fly_streams_live and not grpc_server"]),
     "sims.env": (["sims/env.py"], ["tests/test_env.py", "tests/test_divergence.py", "-k", "env or environment"]),
     "sims.plant": (["sims/plant/plant.py", "sims/plant/physics.py", "sims/plant/loader.py"],
                    ["tests/test_plant_unit.py", "tests/test_plant_loader.py", "tests/test_plant_compiled.py",
@@ -78,6 +87,10 @@ def prepare(module: str) -> Path:
         f"pytest_add_cli_args_test_selection = {listed(tests)}\n"
         'pytest_add_cli_args = ["-p", "no:cacheprovider", "-x", "-q"]\n'
         "use_git_change_detection = false\n"
+        # mutmut's wall-clock limit is (estimated test time + timeout_constant) * 15; at nice 19 on a loaded
+        # machine a mutant's process can wait longer than that for the CPU, and a starved mutant would
+        # count as a timeout (killed). 10 s makes it 150 s and more: only a real hang gets there.
+        "timeout_constant = 10.0\n"
         'also_copy = ["docs", "critics", "README.md"]\n')  # critics/: test_config reads the paper's critic file
     return folder
 
