@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from acnfc import _fastpath
+from acnfc import _fastpath, learning
 from acnfc.interface import Command, LearningDiagnostics
 from models.analytic import STATE_NAMES
 
@@ -161,16 +161,10 @@ def _critic_max_min(e: float, e_dot: float, params: Any, layout: Any, transposed
     return num / den
 
 
-@_jit
-def _dead_zone(critic_signal: float, width: float) -> float:
-    """``acnfc.learning.dead_zone``: 0 inside +-width, r -/+ width outside; r itself for width <= 0."""
-    if width <= 0.0:
-        return critic_signal
-    if critic_signal > width:
-        return critic_signal - width
-    if critic_signal < -width:
-        return critic_signal + width
-    return 0.0
+# acnfc.learning's own scalar functions, compiled: the kernel shapes r and normalises Eq. 18's gain with the
+# code ACNFC.step calls (numba's cache does not see learning.py change: see sims/fastloop.py's digest).
+_dead_zone = _jit(learning.dead_zone)
+_normalised_gain = _jit(learning.normalised_gain)
 
 
 @_jit
@@ -212,9 +206,9 @@ def _loop(i: int, t: float, e: float, e_dot: float, adapt: bool, ints: Any, floa
     # ACNFC.step: without a dead-zone the shaped signal is r itself, so the paper's gain is this expression too.
     shaped = _dead_zone(r, floats[i * _N_FLOAT + _DEAD_ZONE])
     gain = floats[i * _N_FLOAT + _SIGN] * eta * floats[i * _N_FLOAT + _KAPPA] * shaped
-    if ints[i * _N_INT + _NORMALISED] != 0:  # acnfc.learning.normalised_gain
-        a, b = e / floats[i * _N_FLOAT + _NORMALISATION_E], e_dot / floats[i * _N_FLOAT + _NORMALISATION_E_DOT]
-        gain = gain / (1.0 + a * a + b * b)
+    if ints[i * _N_INT + _NORMALISED] != 0:
+        gain = _normalised_gain(gain, e, e_dot, (floats[i * _N_FLOAT + _NORMALISATION_E],
+                                                 floats[i * _N_FLOAT + _NORMALISATION_E_DOT]))
     if not adapt:
         gain = 0.0
     n_error = ints[i * _N_INT + _N_ERROR]

@@ -32,7 +32,7 @@ give equal ``FlightResult``\\ s (every array ``==``), the same learned consequen
 bookkeeping.
 
 numba's cache: ``_fly_periods`` is ``cache=True``, and it compiles the fused kernel of ``acnfc/_fused.py``
-(with ``acnfc/_fastpath.py``'s kernels) into itself; numba would not notice those files changing. So it
+(with ``acnfc/_fastpath.py``'s kernels and ``acnfc/learning.py``'s dead-zone and normalised gain) into itself; numba would not notice those files changing. So it
 carries a digest of their source as a compiled-in constant, and ``_compiled`` recompiles it when the digest
 it reports differs from the files' (as ``sims.plant.native`` does for its struct layout).
 """
@@ -55,7 +55,7 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from acnfc import _fastpath, _fused
+from acnfc import _fastpath, _fused, learning
 from models.state import State
 from sims.result import FlightResult, Outcome
 
@@ -112,7 +112,7 @@ _POSITION_MARGIN = 1e-3
 def _dependency_digest() -> int:
     """A 62-bit digest of the sources compiled into ``_fly_periods`` from other modules."""
     digest = hashlib.sha256()
-    for module in (_fused, _fastpath):
+    for module in (_fused, _fastpath, learning):
         with open(module.__file__, "rb") as source:
             digest.update(source.read())
     return int.from_bytes(digest.digest()[:8], "little") >> 2
@@ -421,9 +421,10 @@ def _compiled() -> _Native:
         return _native[0]
     run = _fly_periods
     if _probe(run) != _DIGEST:
-        # numba's cache holds a loop compiled with older acnfc/_fused.py or acnfc/_fastpath.py code.
+        # numba's cache holds a loop compiled with older acnfc/_fused.py, _fastpath.py or learning.py code.
         warnings.warn("sims/fastloop.py: numba's cached flight loop was compiled with other versions of "
-                      "acnfc/_fused.py or acnfc/_fastpath.py; recompiling it", RuntimeWarning, stacklevel=3)
+                      "acnfc/_fused.py, acnfc/_fastpath.py or acnfc/learning.py; recompiling it", RuntimeWarning,
+                      stacklevel=3)
         run._cache.flush()
         run = _jit(_fly_periods.py_func)
         if _probe(run) != _DIGEST:
