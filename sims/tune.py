@@ -67,8 +67,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                         help="continue an existing study to its budget, with its stored definition (critic, "
                              "sampler, split, space, seed); --trials may extend the budget")
     parser.add_argument("--split", choices=[n for n in SPLITS if n != "quick"], default="smooth-starts-fresh",
-                        help="the training and validation flights (sims/tuning/flights.py; default "
-                             "smooth-starts-fresh, the committed studies'; docs/tuning.md has the others)")
+                        help="the training and validation flights (sims/tuning/flights.py; the committed studies "
+                             "fly smooth-starts-401; docs/tuning.md has them all)")
     parser.add_argument("--space", choices=SPACES, default="full",
                         help="full: Tables 4-7 (40 fuzzy dimensions, 13 PD); scaling: the fuzzy critic's input "
                              "scaling factors (Table 4's centres, the shapes kept) and Table 7, 13 dimensions as "
@@ -151,11 +151,10 @@ def main(argv: Sequence[str] | None = None) -> dict:
             _refuse(f"--resume: study {name!r} has no stored definition")
         definition = StudyDefinition.from_json(stored)
         given = list(sys.argv[1:] if argv is None else argv)
-        for flag, field, value in (("--critic", "critic", critic), ("--sampler", "sampler", sampler),
-                                   ("--split", "split_name", args.split), ("--seed", "seed", args.seed),
-                                   ("--critic-only", "learning_options", not args.critic_only),
-                                   ("--space", "space_name", args.space)):
-            if any(a == flag or a.startswith(flag + "=") for a in given) and getattr(definition, field) != value:
+        for flag, field in (("--critic", "critic"), ("--sampler", "sampler"), ("--split", "split_name"),
+                            ("--seed", "seed"), ("--critic-only", "learning_options"), ("--space", "space_name")):
+            if (any(a == flag or a.startswith(flag + "=") for a in given)
+                    and getattr(definition, field) != getattr(requested, field)):
                 stored_value = getattr(definition, field)
                 _refuse(f"--resume: study {name!r} was defined with {field} = "
                         f"{getattr(stored_value, 'value', stored_value)}; {flag} cannot change it (drop {flag}, or "

@@ -7,9 +7,10 @@ and seeds are pairwise disjoint, so the validation numbers measure generalisatio
 part of a study's definition and written beside it (``Split.describe``).
 
 ``SPLITS`` names every split a study can be defined with (``--split``): ``smooth-starts-fresh``
-(``DEFAULT_SPLIT``, the committed studies'), ``smooth-starts`` (the critic-only studies', the same training
-flights validated on other seeds), ``spiral-catch-up`` (the first flight-preset studies'), each kept so that
-its studies' folders still load and report, and ``QUICK_SPLIT``, the ``--quick`` one (two short flights each).
+(``DEFAULT_SPLIT``, a new study's default), ``smooth-starts-401`` (the committed scaling-space studies'),
+``smooth-starts`` (the critic-only studies'), the three with the same training flights validated on different
+seeds, ``spiral-catch-up`` (the first flight-preset studies'), each kept so that its studies' folders still
+load and report, and ``QUICK_SPLIT``, the ``--quick`` one (two short flights each).
 """
 
 from __future__ import annotations
@@ -128,8 +129,8 @@ class Split:
         return {"training": self.training.describe(), "validation": self.validation.describe()}
 
 
-# The committed study's split, for the flight preset (which survives every benchmark cell: docs/benchmark/).
-# Training and validation both hold actuator lag, control delay and sensor noise, at different magnitudes and
+# The cells of every split but the quick one, for the flight preset (which survives every benchmark cell:
+# docs/benchmark/). Training and validation both hold actuator lag, control delay and sensor noise, at different magnitudes and
 # in different combinations: the first study (reproduction preset) trained without any actuator lag and its
 # tuned critic diverged on 2 of 24 validation flights with a rotor lag (docs/tuning.md's history).
 _HALF_NOISE = SensorNoise(position_std=0.005, velocity_std=0.01, attitude_std=0.0025, rate_std=0.025)
@@ -182,16 +183,20 @@ QUICK_SPLIT = Split(
                          duration=2.0),
 )
 
-#: The committed studies' split (studies/fuzzy-fresh, studies/pd-fresh): ``SMOOTH_STARTS_SPLIT``'s training
-#: flights, validated on seeds 301-316. Those studies search the dead-zone and leakage too, a design made after
-#: the critic-only studies' validation on seeds 201-216 had been seen; fresh seeds keep their validation unseen.
-DEFAULT_SPLIT = Split(training=SMOOTH_STARTS_SPLIT.training,
-                      validation=replace(SMOOTH_STARTS_SPLIT.validation, seeds=tuple(range(301, 317))))
+def _validated_on(seeds: range) -> Split:
+    """``SMOOTH_STARTS_SPLIT``'s training flights, validated on other seeds."""
+    return Split(training=SMOOTH_STARTS_SPLIT.training,
+                 validation=replace(SMOOTH_STARTS_SPLIT.validation, seeds=tuple(seeds)))
 
-#: ``SMOOTH_STARTS_SPLIT``'s training flights validated on seeds 401-416: for the fuzzy critic's scaling-factor
-#: study (13 dimensions, as the PD critic's), designed after the 301-316 validation had been seen.
-SCALING_SPLIT = Split(training=SMOOTH_STARTS_SPLIT.training,
-                      validation=replace(SMOOTH_STARTS_SPLIT.validation, seeds=tuple(range(401, 417))))
+
+#: A new study's default split, the full-space studies' with the dead-zone and leakage (studies/fuzzy-fresh,
+#: studies/pd-fresh): validated on seeds 301-316, a design made after the critic-only studies' validation on
+#: seeds 201-216 had been seen; fresh seeds keep its validation unseen.
+DEFAULT_SPLIT = _validated_on(range(301, 317))
+
+#: The committed scaling-space studies' split (studies/fuzzy-scaling, studies/pd-scaling; the fuzzy critic's
+#: 13 scaling dimensions, as the PD critic's), designed after the 301-316 validation had been seen.
+SCALING_SPLIT = _validated_on(range(401, 417))
 
 #: Every split by the name ``--split`` and a study's definition.json give it.
 SPLITS: dict[str, Split] = {"smooth-starts-fresh": DEFAULT_SPLIT, "smooth-starts-401": SCALING_SPLIT,

@@ -25,10 +25,11 @@ import optuna
 from scipy import stats
 
 from acnfc.baselines import Baseline
-from acnfc.critic_file import read_critic_file
+from acnfc.critic_file import read_critic_file, write_critic_file
 from acnfc.critics import Critic, FuzzyCritic
 from acnfc.figures import _draw_partition, axis_label, plot_range
 from acnfc.tables import FUZZY_CRITIC_TABLES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
+from acnfc.tuning import CriticParameters
 from sims.config import BaselineController
 from sims.options import flatten
 from sims.tuning.flights import TrainingFlight
@@ -50,9 +51,6 @@ ABLATIONS = ("ACNFC fuzzy, tuned tables only", "ACNFC fuzzy, tuned dead-zone/lea
 
 def _ablation_files(fuzzy_file: Path, pd_file: Path, scratch: Path) -> dict[str, Path]:
     """The critic files of ``ABLATIONS`` (written into ``scratch``), for the tuned files that set options."""
-    from acnfc.critic_file import write_critic_file
-    from acnfc.tuning import CriticParameters
-
     out = {}
     for title, what, path in (("fuzzy", "tables", fuzzy_file), ("PD", "gains", pd_file)):
         tuned = read_critic_file(path)
@@ -490,7 +488,7 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
              "not met by the tuned fuzzy critic" + (", met by the tuned PD critic: the cascade can learn to track "
                                                     "this well, the fuzzy critic as searched did not."
                                                     if pd_geo.get("ratio_ci", (2, 2))[1] < 1 else ".")), ""]
-    parts = {a: p for a, p in zip(("ft", "fo", "pt", "po"), (p for _, p in ablation))} if len(ablation) == 4 else {}
+    parts = dict(zip(("ft", "fo", "pt", "po"), (p for _, p in ablation))) if len(ablation) == 4 else {}
     if parts:
         def _r(p: dict) -> str:
             return f"{p['geo_ratio']:.3f} [{p['ratio_ci'][0]:.3f}, {p['ratio_ci'][1]:.3f}]"

@@ -33,7 +33,7 @@ from optuna.trial import TrialState
 from acnfc.cascade import CascadeOptions
 from acnfc.critic_file import write_critic_file
 from acnfc.critics import Critic
-from acnfc.tuning import SPACES, CriticParameters, Parameter, build, paper_point, space_of
+from acnfc.tuning import CriticParameters, Parameter, build, paper_point, space_of
 from sims.config import VARIANTS
 from sims.options import flatten
 from sims.tuning.flights import QUICK_SPLIT, SPLITS, Split
@@ -104,8 +104,7 @@ class StudyDefinition:
             raise ValueError(f"trials must be a whole number >= 1, got {self.trials!r}")
         if not (math.isfinite(self.heartbeat_s) and self.heartbeat_s > 0.0):
             raise ValueError(f"heartbeat_s must be > 0 s, got {self.heartbeat_s!r}")
-        if self.space_name not in SPACES:
-            raise ValueError(f"unknown search space {self.space_name!r}; spaces: {', '.join(SPACES)}")
+        space_of(self.critic, self.learning_options, self.space_name)  # refuses an unknown space, naming it
         if self.split_name not in SPLITS or self.split_name == "quick":
             raise ValueError(f"unknown split {self.split_name!r}; splits: "
                              f"{', '.join(n for n in SPLITS if n != 'quick')} (and --quick)")
@@ -123,7 +122,8 @@ class StudyDefinition:
         return {"name": self.name, "critic": self.critic.value, "sampler": self.sampler.value,
                 "trials": self.trials, "seed": self.seed, "quick": self.quick, "heartbeat_s": self.heartbeat_s,
                 "pruner_startup_trials": self.pruner_startup_trials, "split_name": self.split_name,
-                "learning_options": self.learning_options, "space_name": self.space_name, "preset": {"name": preset_name(), "fields": flatten(preset())},
+                "learning_options": self.learning_options, "space_name": self.space_name,
+                "preset": {"name": preset_name(), "fields": flatten(preset())},
                 "space": [{"name": p.name, "low": p.low, "high": p.high, "paper": p.paper, "log": p.log,
                            "integer": p.integer, "help": p.help} for p in self.space],
                 "objective": OBJECTIVE, "split": self.split.describe()}
