@@ -33,6 +33,13 @@ standard deviations of r under the noise floor) and the leakage toward the seed 
 1/s). Both shape what the critic's r does to Eq. 18 — the dead-zone is the last stage of r itself — so they are
 tuned with the critic and carried in its file (``CriticParameters.learning_options``); a point without them
 leaves the cascade's values as they are.
+
+``FUZZY_SLOPE_SPACE`` (``--space slopes``) puts both critics on one scale: the fuzzy critic's slopes at zero error,
+dr/de and dr/dė at (0, 0), are searched as multipliers of Table 3's PD gains k1 and k2 over the PD space's own
+range, so both critics search the same near-zero-error behaviour; the fuzzy critic adds, per group, where its r
+saturates (Table 5's outer centre, the slopes kept). Why: the earlier spaces were multipliers of each critic's own
+paper values, and the paper's fuzzy attitude critic is 18 times flatter at zero than its PD critic (dr/de 0.028
+against k1 = 0.5), so no fuzzy candidate could reach the attitude gains the PD study found best.
 """
 
 from __future__ import annotations
@@ -50,7 +57,8 @@ from acnfc.tables import CRITIC_INPUTS, CRITIC_OUTPUTS, CRITIC_RULES, LEARNING_R
 __all__ = [
     "CriticParameters", "FUZZY_SCALING_SPACE", "FUZZY_SPACE", "GROUPS", "LEARNING_OPTIONS", "LEARNING_SPACE",
     "MIN_COVERAGE", "MIN_WIDTH_RATIO", "OddRules", "PD_SPACE", "Parameter", "SPACES", "SymmetricInput",
-    "SymmetricOutput", "build", "build_fuzzy", "build_pd", "paper_point", "space_of",
+    "SymmetricOutput", "FUZZY_SLOPE_SPACE", "build", "build_fuzzy", "build_pd", "critic_slopes", "paper_point",
+    "space_of",
 ]
 
 #: The narrowest Gaussian Z set relative to the sigmoid centres, w / c: the Z set then still has
@@ -366,9 +374,28 @@ FUZZY_SCALING_SPACE: tuple[Parameter, ...] = tuple(
     p for p in FUZZY_SPACE if p.name.endswith("_center") or "_rate" in p.name or "_break" in p.name
     or p.name.endswith("_gap_s"))
 
-#: The spaces a study may search: ``full`` (Tables 4-7) or ``scaling`` (the fuzzy critic's scaling factors;
-#: for the PD critic the same as ``full``: its gains are scaling factors already).
-SPACES = ("full", "scaling")
+def _slope_space() -> tuple[Parameter, ...]:
+    rows: list[Parameter] = []
+    for group in GROUPS:
+        rows += [
+            Parameter(f"{group}_k1", 1 / _SCALE, _SCALE, 1.0, log=True,
+                      help="fuzzy dr/de at zero error, times Table 3's k1 (the PD critic's k1 range)"),
+            Parameter(f"{group}_k2", 1 / _SCALE, _SCALE, 1.0, log=True,
+                      help="fuzzy dr/de_dot at zero error, times Table 3's k2 (the PD critic's k2 range)"),
+            Parameter(f"{group}_out_scale", 1 / _SCALE, _SCALE, 1.0, log=True,
+                      help="Table 5's outer centre (where r saturates), times the paper's; the slopes kept"),
+        ]
+        rows += _schedule_parameters(group)
+    return tuple(rows)
+
+
+#: The fuzzy critic's slopes at zero error on the PD critic's scale (multipliers of Table 3's k1, k2, the PD
+#: space's range), where r saturates, and Table 7: 16 dimensions, the PD space's 13 and a saturation per group.
+FUZZY_SLOPE_SPACE: tuple[Parameter, ...] = _slope_space()
+
+#: The spaces a study may search: ``full`` (Tables 4-7), ``scaling`` (the fuzzy critic's scaling factors) or
+#: ``slopes`` (``FUZZY_SLOPE_SPACE``); for the PD critic all three are ``PD_SPACE``: its gains are its slopes.
+SPACES = ("full", "scaling", "slopes")
 
 
 def space_of(critic: Critic, learning: bool = False, space: str = "full") -> tuple[Parameter, ...]:
@@ -376,14 +403,15 @@ def space_of(critic: Critic, learning: bool = False, space: str = "full") -> tup
     if space not in SPACES:
         raise ValueError(f"unknown search space {space!r}; spaces: {', '.join(SPACES)}")
     if critic is Critic.FUZZY:
-        base = FUZZY_SCALING_SPACE if space == "scaling" else FUZZY_SPACE
+        base = {"full": FUZZY_SPACE, "scaling": FUZZY_SCALING_SPACE, "slopes": FUZZY_SLOPE_SPACE}[space]
     else:
         base = PD_SPACE
     return base + (LEARNING_SPACE if learning else ())
 
 
 def paper_point(critic: Critic, learning: bool = False, space: str = "full") -> dict[str, float]:
-    """The point of the space that gives the paper's tables exactly (and the flight preset's learning values)."""
+    """The point of all paper values: the paper's tables exactly in ``full`` and ``scaling`` (and the flight
+    preset's learning values); in ``slopes``, Tables 4-6's shapes with Table 3's slopes at zero error."""
     return {p.name: (int(p.paper) if p.integer else p.paper) for p in space_of(critic, learning, space)}
 
 
@@ -426,14 +454,61 @@ def _learning_options(point: Mapping[str, float]) -> dict[str, float]:
     return {option: float(point[name]) for option, name in LEARNING_OPTIONS.items() if name in point}
 
 
+def critic_slopes(table: FuzzyCriticTable) -> tuple[float, float]:
+    """(dr/de, dr/de_dot) of a fuzzy critic at (0, 0), by central differences (as docs/reproduction.md measures
+    them), with the default Mamdani options (the covering output universe)."""
+    from acnfc.critics import FuzzyCritic  # builds numba kernels: not at import (--help)
+
+    critic = FuzzyCritic(table)
+    he, hd = 1e-4 * table.inputs.error.sets[2].center, 1e-4 * table.inputs.error_rate.sets[2].center
+    return ((critic(he, 0.0) - critic(-he, 0.0)) / (2 * he), (critic(0.0, hd) - critic(0.0, -hd)) / (2 * hd))
+
+
+_PAPER_SLOPES: dict[Axis, tuple[float, float]] = {}
+
+
+def _slope_tables(point: Mapping[str, float]) -> dict[Axis, FuzzyCriticTable]:
+    """Tables 4-6's shapes per axis, the input centres set so that r's slopes at (0, 0) are the point's.
+
+    Exact scalings, no search: with every input set relative to its centre c, r(e; c) = r(e / c; 1), so dr/de
+    goes as 1 / c; with every output set (and the covering universe) relative to the outer centre a, r goes as a.
+    """
+    tables: dict[Axis, FuzzyCriticTable] = {}
+    for group, axes in GROUPS.items():
+        scale = float(point[f"{group}_out_scale"])
+        for axis in axes:
+            paper_inputs = CRITIC_INPUTS[axis]
+            if axis not in _PAPER_SLOPES:
+                _PAPER_SLOPES[axis] = critic_slopes(FuzzyCriticTable(paper_inputs, CRITIC_OUTPUTS[axis], CRITIC_RULES))
+            partitions = []
+            for var, what, paper_partition, paper_slope, gain in (
+                    ("k1", "e", paper_inputs.error, _PAPER_SLOPES[axis][0], PD_CRITIC_GAINS[axis].k1),
+                    ("k2", "e_dot", paper_inputs.error_rate, _PAPER_SLOPES[axis][1], PD_CRITIC_GAINS[axis].k2)):
+                base = SymmetricInput.of(paper_partition)
+                target = gain * float(point[f"{group}_{var}"])
+                shape = replace(base, center=base.center * paper_slope * scale / target)
+                partitions.append(shape.partition(f"tuned {axis.value} critic, input {what}"))
+            output = SymmetricOutput(CRITIC_OUTPUTS[axis].sets[-1].center * scale)
+            tables[axis] = FuzzyCriticTable(
+                inputs=InputPartitions(*partitions), output=output.partition(f"tuned {axis.value} critic, output r"),
+                rules=CRITIC_RULES, rules_source=f"tuned {axis.value} critic rules")
+    return tables
+
+
 def build_fuzzy(point: Mapping[str, float], provenance: Mapping[str, object] | None = None) -> CriticParameters:
-    """The fuzzy critics of one point of ``FUZZY_SPACE`` or of ``FUZZY_SCALING_SPACE`` (whose absent shape
-    parameters are the paper's), either with or without ``LEARNING_SPACE``'s dimensions.
+    """The fuzzy critics of one point of ``FUZZY_SPACE``, of ``FUZZY_SCALING_SPACE`` (whose absent shape
+    parameters are the paper's) or of ``FUZZY_SLOPE_SPACE``, either with or without ``LEARNING_SPACE``'s
+    dimensions.
 
     Raises:
         ValueError: for a missing, unknown or out-of-range parameter (naming it).
     """
     given = set(point) - {p.name for p in LEARNING_SPACE}
+    if given == {p.name for p in FUZZY_SLOPE_SPACE}:
+        _check_point(FUZZY_SLOPE_SPACE, point)
+        return CriticParameters(Critic.FUZZY, critic_tables=_slope_tables(point), learning_rates=_schedules(point),
+                                learning_options=_learning_options(point), point=dict(point),
+                                provenance=dict(provenance or {}))
     if given == {p.name for p in FUZZY_SCALING_SPACE}:  # a point of the scaling space: Tables 4-6's shapes kept
         point = {**paper_point(Critic.FUZZY), **point}
     _check_point(FUZZY_SPACE, point)

@@ -13,8 +13,9 @@ from acnfc.cascade import CascadeOptions
 from acnfc.critics import Critic, FuzzyCritic
 from acnfc.membership import MFKind
 from acnfc.tables import FUZZY_CRITIC_TABLES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
-from acnfc.tuning import (FUZZY_SCALING_SPACE, FUZZY_SPACE, LEARNING_SPACE, MIN_COVERAGE, PD_SPACE, OddRules,
-                          SymmetricInput, SymmetricOutput, build, build_fuzzy, build_pd, paper_point)
+from acnfc.tuning import (FUZZY_SCALING_SPACE, FUZZY_SLOPE_SPACE, FUZZY_SPACE, LEARNING_SPACE, MIN_COVERAGE, PD_SPACE,
+                          OddRules, SymmetricInput, SymmetricOutput, build, build_fuzzy, build_pd, critic_slopes,
+                          paper_point, space_of)
 
 
 def _points(space):
@@ -144,3 +145,50 @@ def test_the_scaling_space_scales_each_input_and_keeps_the_shapes():
     # A point of neither space is refused naming what is missing.
     with pytest.raises(ValueError, match="is missing"):
         build_fuzzy({k: v for k, v in paper_point(Critic.FUZZY, space="scaling").items() if k != "z_rate"})
+
+
+def test_the_slope_space_puts_the_fuzzy_slopes_on_the_pd_critics_scale():
+    # The PD space's 13 dimensions (the same names and ranges: k1, k2 multipliers of Table 3) and a saturation per
+    # group: 16. For PD, --space slopes is the PD space itself.
+    assert len(FUZZY_SLOPE_SPACE) == 16 and space_of(Critic.PD, space="slopes") == PD_SPACE
+    pd_rows = {p.name: p for p in PD_SPACE}
+    for p in FUZZY_SLOPE_SPACE:
+        if p.name in pd_rows:
+            assert (p.low, p.high, p.paper, p.log) == (pd_rows[p.name].low, pd_rows[p.name].high,
+                                                       pd_rows[p.name].paper, pd_rows[p.name].log)
+    assert sorted(set(p.name for p in FUZZY_SLOPE_SPACE) - set(pd_rows)) == ["att_out_scale", "xy_out_scale",
+                                                                               "z_out_scale"]
+    point = {**paper_point(Critic.FUZZY, space="slopes"), "xy_k1": 3.0, "z_k2": 0.5, "att_out_scale": 0.25}
+    params = build_fuzzy(point)
+    paper = FUZZY_CRITIC_TABLES
+    for axis, table in params.critic_tables.items():
+        k1 = PD_CRITIC_GAINS[axis].k1 * (3.0 if axis in (Axis.X, Axis.Y) else 1.0)
+        k2 = PD_CRITIC_GAINS[axis].k2 * (0.5 if axis is Axis.Z else 1.0)
+        np.testing.assert_allclose(critic_slopes(table), (k1, k2), rtol=1e-9)  # the slopes are the point's
+        scale = 0.25 if axis in (Axis.PHI, Axis.THETA) else 1.0
+        assert table.output.sets[-1].center == pytest.approx(paper[axis].output.sets[-1].center * scale, rel=1e-15)
+        assert table.rules == paper[axis].rules
+        for mine, theirs in ((table.inputs.error, paper[axis].inputs.error),
+                             (table.inputs.error_rate, paper[axis].inputs.error_rate)):
+            assert SymmetricInput.of(mine).width_ratio == pytest.approx(SymmetricInput.of(theirs).width_ratio)
+            assert SymmetricInput.of(mine).steepness == pytest.approx(SymmetricInput.of(theirs).steepness)
+        # Where r saturates: far from zero error r tends to the output's centroid bound, which scales with the
+        # outer centre (a quarter of the paper's for phi, theta), however steep the slope.
+        critic, far = FuzzyCritic(table), 50.0 * table.inputs.error.sets[2].center
+        assert 0.5 * table.output.sets[-1].center < critic(far, 0.0) <= table.output.sets[-1].center * 1.2
+    # Every point of the space builds, with slopes within the declared range.
+    with pytest.raises(ValueError, match="xy_out_scale = 5.0 is outside"):
+        build_fuzzy({**point, "xy_out_scale": 5.0})
+
+
+@settings(max_examples=25, deadline=None)
+@given(_points(FUZZY_SLOPE_SPACE + LEARNING_SPACE))
+def test_every_slope_point_builds_symmetric_critics_with_its_slopes(point):
+    params = build_fuzzy(point)
+    for axis, table in params.critic_tables.items():
+        for partition in (table.inputs.error, table.inputs.error_rate):
+            _check_partition_symmetric(partition, 3)
+        _check_partition_symmetric(table.output, 5)
+        group = "xy" if axis in (Axis.X, Axis.Y) else "z" if axis is Axis.Z else "att"
+        np.testing.assert_allclose(critic_slopes(table), (PD_CRITIC_GAINS[axis].k1 * point[f"{group}_k1"],
+                                                          PD_CRITIC_GAINS[axis].k2 * point[f"{group}_k2"]), rtol=1e-7)

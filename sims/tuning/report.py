@@ -29,7 +29,7 @@ from acnfc.critic_file import read_critic_file, write_critic_file
 from acnfc.critics import Critic, FuzzyCritic
 from acnfc.figures import _draw_partition, axis_label, plot_range
 from acnfc.tables import FUZZY_CRITIC_TABLES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
-from acnfc.tuning import CriticParameters
+from acnfc.tuning import CriticParameters, critic_slopes
 from sims.config import BaselineController
 from sims.options import flatten
 from sims.tuning.flights import TrainingFlight
@@ -236,13 +236,6 @@ def draw_surfaces(axis: Axis, tuned: Any, path: Path, points: int = 41) -> None:
     fig.savefig(path, dpi=90)
 
 
-def slopes(table: Any) -> tuple[float, float]:
-    """(dr/de, dr/de_dot) at (0, 0) by central differences (as docs/reproduction.md measures them)."""
-    critic = FuzzyCritic(table)
-    he, hd = 1e-4 * table.inputs.error.sets[2].center, 1e-4 * table.inputs.error_rate.sets[2].center
-    return ((critic(he, 0.0) - critic(-he, 0.0)) / (2 * he), (critic(0.0, hd) - critic(0.0, -hd)) / (2 * hd))
-
-
 # ---------------------------------------------------------------------------------------------- report
 def _f(value: float, digits: int = 4) -> str:
     return "—" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
@@ -394,6 +387,17 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
              f"learning-rate dimensions; Tables 4-6's shapes and rules stay the paper's. 13 dimensions, as the PD "
              f"critic's. The full space (shapes, output sets and rules too) is the `full` row of the earlier "
              f"studies below."] if fdef.space_name == "scaling" else []),
+          *([f"- **the committed fuzzy study searched the `slopes` space** (`--space slopes`, "
+             f"`acnfc.tuning.FUZZY_SLOPE_SPACE`): the fuzzy critic's slopes at zero error, dr/de and dr/dė at (0, 0), "
+             f"as multipliers of Table 3's PD gains k1 and k2 over the PD space's own range (x 1/4 ... 4; each "
+             f"input's centre is set so that the slope is the point's: r(e; c) = r(e / c; 1)), and per group where r "
+             f"saturates, Table 5's outer centre x 1/4 ... 4 with the slopes kept; Tables 4-6's shapes and rules "
+             f"stay the paper's; the same learning-rate dimensions. Both critics thus search the same "
+             f"near-zero-error behaviour, the fuzzy one with its saturation on top (16 dimensions against 13). The "
+             f"earlier spaces were multipliers of each critic's own paper values, and the paper's fuzzy attitude "
+             f"critic is 18 times flatter at zero than its PD one (dr/de 0.028 against k1 = 0.5): no fuzzy "
+             f"candidate could reach the attitude slopes the PD studies found best."]
+            if fdef.space_name == "slopes" else []),
           *(["- **the flight preset's learning switches** (both critics, `acnfc.tuning.LEARNING_SPACE`): the "
              "dead-zone on r in [0, 4] noise-floor standard deviations (the preset: 2) and the leakage toward the "
              "seed in [0, 1] /s (the preset: 0.2). The dead-zone is the last stage of the critic signal r, the "
@@ -402,8 +406,12 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
           "",
           f"x and y share parameters, and phi and theta (symmetric vehicle); psi keeps the paper's (every "
           f"trajectory holds yaw: nothing to tune it on). {len(fdef.space)} dimensions for the fuzzy critic, "
-          f"{len(pdef.space)} for PD. Each parameter is a multiplier or a dimensionless shape of each axis's own "
-          f"paper value, so trial 0 of both studies is the paper's critic exactly (enqueued)"
+          f"{len(pdef.space)} for PD. "
+          + ("Each parameter is a multiplier or a dimensionless shape of each axis's own paper value, so trial 0 "
+             "of both studies is the paper's critic exactly (enqueued)" if fdef.space_name != "slopes" else
+             "Trial 0 of each study (enqueued) is all multipliers 1: for PD the paper's critic exactly, for the fuzzy "
+             "critic Tables 4-6's shapes with Table 3's slopes (the paper's fuzzy critic itself is outside this "
+             "space: it is flown as the hand row of the tables below)")
           + (", in the flight preset with its own dead-zone and leakage." if fdef.learning_options else "."), ""]
     L += ["## How", "",
           f"- Sampler: multivariate TPE (seeded; CMA-ES started at the paper's critic is `--sampler cmaes`, "
@@ -509,7 +517,7 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
                   + ". Its candidate was chosen on the training flights alone (the validation set never selects)."]
     L += [""]
     L += ["## Training objective", "",
-          "| study | paper's critic (trial 0) | best | best trial | finished | pruned | complete trials with a divergence |",
+          "| study | trial 0 (all multipliers 1) | best | best trial | finished | pruned | complete trials with a divergence |",
           "|---|---|---|---|---|---|---|"]
     for title, study, facts in (("fuzzy", fstudy, ff), ("PD", pstudy, pf)):
         paper = [t.value for t in study.get_trials(deepcopy=False) if t.user_attrs.get("paper")]
@@ -529,7 +537,7 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
           "| axis | paper dr/de, dr/dė | tuned dr/de, dr/dė | paper eta | tuned eta (breakpoints s) | tuned PD k1, k2 (paper) |",
           "|---|---|---|---|---|---|"]
     for axis in (Axis.X, Axis.Y, Axis.Z, Axis.PHI, Axis.THETA):
-        ps, ts = slopes(FUZZY_CRITIC_TABLES[axis]), slopes(fuzzy.critic_tables[axis])
+        ps, ts = critic_slopes(FUZZY_CRITIC_TABLES[axis]), critic_slopes(fuzzy.critic_tables[axis])
         sched = fuzzy.learning_rates[axis]
         g, pg = pd.pd_gains[axis], PD_CRITIC_GAINS[axis]
         L.append(f"| {axis.value} | {ps[0]:.3g}, {ps[1]:.3g} | {ts[0]:.3g}, {ts[1]:.3g} | "
