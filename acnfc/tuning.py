@@ -37,7 +37,8 @@ leaves the cascade's values as they are.
 ``FUZZY_SLOPE_SPACE`` (``--space slopes``) puts both critics on one scale: the fuzzy critic's slopes at zero error,
 dr/de and dr/dė at (0, 0), are searched as multipliers of Table 3's PD gains k1 and k2 over the PD space's own
 range, so both critics search the same near-zero-error behaviour; the fuzzy critic adds, per group, where its r
-saturates (Table 5's outer centre, the slopes kept). Why: the earlier spaces were multipliers of each critic's own
+saturates (Table 5's outer centre, the slopes kept); ``FUZZY_GAIN_SPACE`` (``--space gains``) is the same without
+the saturation, the PD space's dimensions exactly. Why: the earlier spaces were multipliers of each critic's own
 paper values, and the paper's fuzzy attitude critic is 18 times flatter at zero than its PD critic (dr/de 0.028
 against k1 = 0.5), so no fuzzy candidate could reach the attitude gains the PD study found best.
 """
@@ -57,7 +58,7 @@ from acnfc.tables import CRITIC_INPUTS, CRITIC_OUTPUTS, CRITIC_RULES, LEARNING_R
 __all__ = [
     "CriticParameters", "FUZZY_SCALING_SPACE", "FUZZY_SPACE", "GROUPS", "LEARNING_OPTIONS", "LEARNING_SPACE",
     "MIN_COVERAGE", "MIN_WIDTH_RATIO", "OddRules", "PD_SPACE", "Parameter", "SPACES", "SymmetricInput",
-    "SymmetricOutput", "FUZZY_SLOPE_SPACE", "build", "build_fuzzy", "build_pd", "critic_slopes", "paper_point",
+    "SymmetricOutput", "FUZZY_GAIN_SPACE", "FUZZY_SLOPE_SPACE", "build", "build_fuzzy", "build_pd", "critic_slopes", "paper_point",
     "space_of",
 ]
 
@@ -392,10 +393,14 @@ def _slope_space() -> tuple[Parameter, ...]:
 #: The fuzzy critic's slopes at zero error on the PD critic's scale (multipliers of Table 3's k1, k2, the PD
 #: space's range), where r saturates, and Table 7: 16 dimensions, the PD space's 13 and a saturation per group.
 FUZZY_SLOPE_SPACE: tuple[Parameter, ...] = _slope_space()
+#: ``FUZZY_SLOPE_SPACE`` with Table 5's saturation kept: the PD space's 13 dimensions exactly (names, ranges,
+#: reference), so the two searches differ only in the critic they build.
+FUZZY_GAIN_SPACE: tuple[Parameter, ...] = tuple(p for p in FUZZY_SLOPE_SPACE if not p.name.endswith("_out_scale"))
 
 #: The spaces a study may search: ``full`` (Tables 4-7), ``scaling`` (the fuzzy critic's scaling factors) or
-#: ``slopes`` (``FUZZY_SLOPE_SPACE``); for the PD critic all three are ``PD_SPACE``: its gains are its slopes.
-SPACES = ("full", "scaling", "slopes")
+#: ``slopes`` (``FUZZY_SLOPE_SPACE``) or ``gains`` (``FUZZY_GAIN_SPACE``); for the PD critic all are ``PD_SPACE``:
+#: its gains are its slopes.
+SPACES = ("full", "scaling", "slopes", "gains")
 
 
 def space_of(critic: Critic, learning: bool = False, space: str = "full") -> tuple[Parameter, ...]:
@@ -403,7 +408,8 @@ def space_of(critic: Critic, learning: bool = False, space: str = "full") -> tup
     if space not in SPACES:
         raise ValueError(f"unknown search space {space!r}; spaces: {', '.join(SPACES)}")
     if critic is Critic.FUZZY:
-        base = {"full": FUZZY_SPACE, "scaling": FUZZY_SCALING_SPACE, "slopes": FUZZY_SLOPE_SPACE}[space]
+        base = {"full": FUZZY_SPACE, "scaling": FUZZY_SCALING_SPACE, "slopes": FUZZY_SLOPE_SPACE,
+                "gains": FUZZY_GAIN_SPACE}[space]
     else:
         base = PD_SPACE
     return base + (LEARNING_SPACE if learning else ())
@@ -475,7 +481,7 @@ def _slope_tables(point: Mapping[str, float]) -> dict[Axis, FuzzyCriticTable]:
     """
     tables: dict[Axis, FuzzyCriticTable] = {}
     for group, axes in GROUPS.items():
-        scale = float(point[f"{group}_out_scale"])
+        scale = float(point.get(f"{group}_out_scale", 1.0))
         for axis in axes:
             paper_inputs = CRITIC_INPUTS[axis]
             if axis not in _PAPER_SLOPES:
@@ -497,15 +503,15 @@ def _slope_tables(point: Mapping[str, float]) -> dict[Axis, FuzzyCriticTable]:
 
 def build_fuzzy(point: Mapping[str, float], provenance: Mapping[str, object] | None = None) -> CriticParameters:
     """The fuzzy critics of one point of ``FUZZY_SPACE``, of ``FUZZY_SCALING_SPACE`` (whose absent shape
-    parameters are the paper's) or of ``FUZZY_SLOPE_SPACE``, either with or without ``LEARNING_SPACE``'s
+    parameters are the paper's), of ``FUZZY_SLOPE_SPACE`` or of ``FUZZY_GAIN_SPACE``, either with or without ``LEARNING_SPACE``'s
     dimensions.
 
     Raises:
         ValueError: for a missing, unknown or out-of-range parameter (naming it).
     """
     given = set(point) - {p.name for p in LEARNING_SPACE}
-    if given == {p.name for p in FUZZY_SLOPE_SPACE}:
-        _check_point(FUZZY_SLOPE_SPACE, point)
+    if given in ({p.name for p in FUZZY_SLOPE_SPACE}, {p.name for p in FUZZY_GAIN_SPACE}):
+        _check_point(FUZZY_SLOPE_SPACE if "xy_out_scale" in given else FUZZY_GAIN_SPACE, point)
         return CriticParameters(Critic.FUZZY, critic_tables=_slope_tables(point), learning_rates=_schedules(point),
                                 learning_options=_learning_options(point), point=dict(point),
                                 provenance=dict(provenance or {}))

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import os
 import sys
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable, TextIO
+from typing import Callable, Iterator, TextIO
 
 __all__ = [
     "ArgumentParser",
@@ -215,6 +217,26 @@ class Progress:
         return self if self._bar is not None else None
 
 
+@contextmanager
+def start_up() -> Iterator[None]:
+    """The cyclic garbage collector paused while a command starts (imports, MuJoCo model, numba's kernels).
+
+    Start-up builds a few hundred thousand objects that live as long as the process (numba's typing and
+    lowering registries above all) and no garbage cycles worth collecting; the collector's full passes over them
+    cost a single flight 0.15-0.2 s of its ~1.5 s (python benchmarks/bench_startup.py). Afterwards they are
+    frozen (``gc.freeze``: later full passes skip them) and collection resumes; ``unfreeze`` at the end of the
+    command gives them back to the collector for callers that go on (tests calling ``main``).
+    """
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.freeze()
+        if enabled:
+            gc.enable()
+
+
 def run_main(main: Callable[[], int]) -> None:
     """Runs a command's ``main`` and exits with its status; a closed pipe (``| head``) ends it quietly."""
     try:
@@ -224,6 +246,10 @@ def run_main(main: Callable[[], int]) -> None:
         # Python would print a traceback when it flushes stdout at exit; point stdout at /dev/null instead.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         status = 1
+    # The interpreter's last collection at exit walks every object numba, MuJoCo and Rerun built, to free
+    # memory the process is about to give back whole: 0.3-0.4 s of a single flight's command. Frozen objects are
+    # skipped by it; everything else of shutdown (atexit handlers, buffered files, module teardown) still runs.
+    gc.freeze()
     sys.exit(status)
 
 

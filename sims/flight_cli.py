@@ -13,6 +13,7 @@ Exit status: 0 the flight completed, 1 it diverged (outputs written up to that m
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import os
@@ -24,7 +25,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from sims.cli import ArgumentParser, OutputPathError, Progress, check_output_path, free_path
+from sims.cli import ArgumentParser, OutputPathError, Progress, check_output_path, free_path, start_up
 from sims.config import FlightConfig, UserController, UserTrajectory
 from sims.options import ConfigError, OptionInfo, add_arguments, nest, overrides_from_args, schema, unflatten
 from sims.result import FlightResult, Outcome
@@ -396,10 +397,19 @@ class FlightCommand:
 
     def main(self, argv: list[str] | None = None) -> int:
         """Runs the command; returns the exit status."""
-        args, config, outputs = self.prepare(argv)
+        try:
+            return self._main(argv)
+        finally:
+            gc.unfreeze()  # start_up froze what it built; a caller that goes on gets it collected again
 
-        from sims.run import reference_of, run_flight
-        from sims.trajectory import positions_of
+    def _main(self, argv: list[str] | None) -> int:
+        with start_up():
+            args, config, outputs = self.prepare(argv)
+            from sims.run import reference_of, run_flight
+            from sims.trajectory import positions_of
+
+            if outputs.recording is not None or outputs.live:
+                import sims.recording  # noqa: F401  (Rerun's import, a third of start-up, is start-up too)
 
         title = f"{config.trajectory_name}, {config.controller.label}"
         path_times = np.linspace(0.0, config.duration, max(2, int(config.duration * 20) + 1))

@@ -73,8 +73,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                         help="full: Tables 4-7 (40 fuzzy dimensions, 13 PD); scaling: the fuzzy critic's input "
                              "scaling factors (Table 4's centres, the shapes kept) and Table 7, 13 dimensions as "
                              "the PD critic's; slopes: the fuzzy critic's slopes at zero error over the PD "
-                             "critic's k1, k2 range, where its r saturates, and Table 7, 16 dimensions (for PD "
-                             "every space is the same 13)")
+                             "critic's k1, k2 range, where its r saturates, and Table 7, 16 dimensions; gains: the "
+                             "same without the saturation, the PD space's 13 exactly (for PD every space is the "
+                             "same 13)")
     parser.add_argument("--critic-only", action="store_true",
                         help="search the critic's tables alone, the flight preset's dead-zone and leakage fixed "
                              "(default: searched with them)")

@@ -17,7 +17,7 @@ import optuna
 import pytest
 
 from acnfc.critics import Critic
-from acnfc.tuning import FUZZY_SPACE, build, paper_point
+from acnfc.tuning import FUZZY_SLOPE_SPACE, FUZZY_SPACE, build, paper_point
 from sims import tune
 from sims.config import ACNFCController
 from sims.result import Outcome
@@ -96,9 +96,16 @@ def test_a_study_flies_the_split_and_space_its_definition_names():
     catch_up = [f.config for f in SPLITS["spiral-catch-up"].training.flights() if f.label.startswith("spiral/")]
     assert catch_up and all(c.smooth_start_s == 0.0 for c in catch_up)
     assert len(DEFAULT_SPLIT.training) == 27 and len(DEFAULT_SPLIT.validation) == 128
-    # The two smooth-start splits train on the same flights and validate on disjoint seeds.
-    assert DEFAULT_SPLIT.training == SPLITS["smooth-starts"].training
-    assert not set(DEFAULT_SPLIT.validation.seeds) & set(SPLITS["smooth-starts"].validation.seeds)
+    # The smooth-start splits train on the same flights and validate on pairwise disjoint seeds.
+    smooth_splits = ("smooth-starts", "smooth-starts-fresh", "smooth-starts-401", "smooth-starts-501")
+    for i, a in enumerate(smooth_splits):
+        assert SPLITS[a].training == DEFAULT_SPLIT.training
+        for b in smooth_splits[i + 1:]:
+            assert not set(SPLITS[a].validation.seeds) & set(SPLITS[b].validation.seeds), (a, b)
+    slopes = StudyDefinition.from_json(StudyDefinition("a", split_name="smooth-starts-501",
+                                                       space_name="slopes").to_json())
+    assert slopes.split is SPLITS["smooth-starts-501"] and list(slopes.split.validation.seeds) == list(range(501, 517))
+    assert [p.name for p in slopes.space] == [p.name for p in FUZZY_SLOPE_SPACE] + ["dead_zone", "leakage"]
     with pytest.raises(ValueError, match="unknown split 'quick'"):
         StudyDefinition("a", split_name="quick")
     with pytest.raises(ValueError, match="unknown split 'nope'"):

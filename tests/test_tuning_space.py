@@ -13,7 +13,7 @@ from acnfc.cascade import CascadeOptions
 from acnfc.critics import Critic, FuzzyCritic
 from acnfc.membership import MFKind
 from acnfc.tables import FUZZY_CRITIC_TABLES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
-from acnfc.tuning import (FUZZY_SCALING_SPACE, FUZZY_SLOPE_SPACE, FUZZY_SPACE, LEARNING_SPACE, MIN_COVERAGE, PD_SPACE,
+from acnfc.tuning import (FUZZY_GAIN_SPACE, FUZZY_SCALING_SPACE, FUZZY_SLOPE_SPACE, FUZZY_SPACE, LEARNING_SPACE, MIN_COVERAGE, PD_SPACE,
                           OddRules, SymmetricInput, SymmetricOutput, build, build_fuzzy, build_pd, critic_slopes,
                           paper_point, space_of)
 
@@ -192,3 +192,20 @@ def test_every_slope_point_builds_symmetric_critics_with_its_slopes(point):
         group = "xy" if axis in (Axis.X, Axis.Y) else "z" if axis is Axis.Z else "att"
         np.testing.assert_allclose(critic_slopes(table), (PD_CRITIC_GAINS[axis].k1 * point[f"{group}_k1"],
                                                           PD_CRITIC_GAINS[axis].k2 * point[f"{group}_k2"]), rtol=1e-7)
+
+
+def test_the_gain_space_is_the_pd_space_and_builds_fuzzy_critics_with_those_slopes():
+    # The two critics' searches differ only in the critic they build: the same rows, names, ranges and paper
+    # values, so a seeded sampler proposes the same first points to both.
+    def rows(space):  # all but the help text, which says what each critic does with the value
+        return [(p.name, p.low, p.high, p.paper, p.log, p.integer) for p in space]
+
+    assert rows(FUZZY_GAIN_SPACE) == rows(PD_SPACE)
+    assert rows(space_of(Critic.FUZZY, True, "gains")) == rows(space_of(Critic.PD, True))
+    point = {**paper_point(Critic.PD), "att_k1": 2.0, "xy_k2": 0.3}
+    fuzzy, pd = build(Critic.FUZZY, point), build(Critic.PD, point)
+    assert fuzzy.critic is Critic.FUZZY and pd.critic is Critic.PD and fuzzy.learning_rates == pd.learning_rates
+    for axis, table in fuzzy.critic_tables.items():
+        np.testing.assert_allclose(critic_slopes(table), (pd.pd_gains[axis].k1, pd.pd_gains[axis].k2), rtol=1e-9)
+        assert table.output.sets == FUZZY_CRITIC_TABLES[axis].output.sets  # Table 5 kept: no saturation knob
+        assert table.rules == FUZZY_CRITIC_TABLES[axis].rules

@@ -387,17 +387,24 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
              f"learning-rate dimensions; Tables 4-6's shapes and rules stay the paper's. 13 dimensions, as the PD "
              f"critic's. The full space (shapes, output sets and rules too) is the `full` row of the earlier "
              f"studies below."] if fdef.space_name == "scaling" else []),
-          *([f"- **the committed fuzzy study searched the `slopes` space** (`--space slopes`, "
-             f"`acnfc.tuning.FUZZY_SLOPE_SPACE`): the fuzzy critic's slopes at zero error, dr/de and dr/dė at (0, 0), "
-             f"as multipliers of Table 3's PD gains k1 and k2 over the PD space's own range (x 1/4 ... 4; each "
-             f"input's centre is set so that the slope is the point's: r(e; c) = r(e / c; 1)), and per group where r "
-             f"saturates, Table 5's outer centre x 1/4 ... 4 with the slopes kept; Tables 4-6's shapes and rules "
-             f"stay the paper's; the same learning-rate dimensions. Both critics thus search the same "
-             f"near-zero-error behaviour, the fuzzy one with its saturation on top (16 dimensions against 13). The "
-             f"earlier spaces were multipliers of each critic's own paper values, and the paper's fuzzy attitude "
-             f"critic is 18 times flatter at zero than its PD one (dr/de 0.028 against k1 = 0.5): no fuzzy "
-             f"candidate could reach the attitude slopes the PD studies found best."]
-            if fdef.space_name == "slopes" else []),
+          *([f"- **the committed fuzzy study searched the `{fdef.space_name}` space** (`--space {fdef.space_name}`, "
+             f"`acnfc.tuning.FUZZY_{'SLOPE' if fdef.space_name == 'slopes' else 'GAIN'}_SPACE`): the fuzzy critic's "
+             f"slopes at zero error, dr/de and dr/dė at (0, 0), as multipliers of Table 3's PD gains k1 and k2 over "
+             f"the PD space's own range (x 1/4 ... 4; each input's centre is set so that the slope is the point's: "
+             f"r(e; c) = r(e / c; 1))"
+             + (", and per group where r saturates, Table 5's outer centre x 1/4 ... 4 with the slopes kept"
+                if fdef.space_name == "slopes" else "")
+             + "; Tables 4-6's shapes and rules stay the paper's"
+             + ("" if fdef.space_name == "slopes" else " (Table 5's outer centre too)")
+             + "; the same learning-rate dimensions. Both critics thus search the same near-zero-error behaviour"
+             + (f", the fuzzy one with its saturation on top ({len(fdef.space)} dimensions against "
+                f"{len(pdef.space)})." if fdef.space_name == "slopes" else
+                ": the two spaces have the same rows (names, ranges, paper values), and the searches differ only "
+                "in the critic they build.")
+             + " The earlier spaces were multipliers of each critic's own paper values, and the paper's fuzzy "
+             "attitude critic is 18 times flatter at zero than its PD one (dr/de 0.028 against k1 = 0.5): no fuzzy "
+             "candidate could reach the attitude slopes the PD studies found best."]
+            if fdef.space_name in ("slopes", "gains") else []),
           *(["- **the flight preset's learning switches** (both critics, `acnfc.tuning.LEARNING_SPACE`): the "
              "dead-zone on r in [0, 4] noise-floor standard deviations (the preset: 2) and the leakage toward the "
              "seed in [0, 1] /s (the preset: 0.2). The dead-zone is the last stage of the critic signal r, the "
@@ -408,7 +415,7 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
           f"trajectory holds yaw: nothing to tune it on). {len(fdef.space)} dimensions for the fuzzy critic, "
           f"{len(pdef.space)} for PD. "
           + ("Each parameter is a multiplier or a dimensionless shape of each axis's own paper value, so trial 0 "
-             "of both studies is the paper's critic exactly (enqueued)" if fdef.space_name != "slopes" else
+             "of both studies is the paper's critic exactly (enqueued)" if fdef.space_name not in ("slopes", "gains") else
              "Trial 0 of each study (enqueued) is all multipliers 1: for PD the paper's critic exactly, for the fuzzy "
              "critic Tables 4-6's shapes with Table 3's slopes (the paper's fuzzy critic itself is outside this "
              "space: it is flown as the hand row of the tables below)")
