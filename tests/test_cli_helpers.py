@@ -1,12 +1,13 @@
 """sims.cli's argument types, output-path checks, progress bar and exit handling (found by mutation testing)."""
 
 import argparse
+import gc
 import io
 
 import pytest
 
 from sims.cli import (Progress, check_output_path, finite_float, free_path, non_negative_float, non_negative_int,
-                      positive_float, positive_int, run_main, whole_number)
+                      positive_float, positive_int, run_main, start_up, whole_number)
 
 
 @pytest.mark.parametrize("parse, text, value", [
@@ -82,6 +83,9 @@ def test_run_main_exits_with_the_status_and_a_closed_pipe_quietly(monkeypatch):
     with pytest.raises(SystemExit) as exit_info:
         run_main(lambda: 3)
     assert exit_info.value.code == 3
+    # It froze what the process holds (the interpreter's last collection skips it); give it back for the others.
+    assert gc.get_freeze_count() > 0
+    gc.unfreeze()
 
     def broken():
         raise BrokenPipeError
@@ -92,3 +96,22 @@ def test_run_main_exits_with_the_status_and_a_closed_pipe_quietly(monkeypatch):
     with pytest.raises(SystemExit) as exit_info:
         run_main(broken)
     assert exit_info.value.code == 1 and duplicated
+    gc.unfreeze()
+
+
+def test_start_up_pauses_the_collector_then_freezes_what_it_built_and_restores_its_state():
+    assert gc.isenabled()
+    frozen = gc.get_freeze_count()
+    with start_up():
+        assert not gc.isenabled()
+        built = [[i] for i in range(5000)]
+    assert gc.isenabled() and gc.get_freeze_count() >= frozen + len(built)
+    gc.unfreeze()
+    gc.disable()  # a caller that had it off keeps it off, even when start-up fails
+    try:
+        with pytest.raises(RuntimeError), start_up():
+            raise RuntimeError
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+        gc.unfreeze()

@@ -1,5 +1,6 @@
 """The user's entry point: ``python -m sims.spiral``, its outputs, its errors (all headless, in tmp_path)."""
 
+import gc
 import json
 import subprocess
 import sys
@@ -24,8 +25,10 @@ def rows_by_entity(path):
 
 def test_short_flight_writes_recording_and_metrics(tmp_path, capsys):
     recording, metrics = tmp_path / "flight.rrd", tmp_path / "flight.json"
+    gc.unfreeze()
     status = spiral.main(SHORT + ["--critic", "fuzzy", "--recording", str(recording), "--metrics", str(metrics)])
     assert status == 0
+    assert gc.isenabled() and gc.get_freeze_count() == 0  # main paused and froze the collector for start-up only
     out = capsys.readouterr().out
     assert "paper Table 8" in out and "completed" in out and str(recording) in out
     data = json.loads(metrics.read_text())

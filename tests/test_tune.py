@@ -97,7 +97,8 @@ def test_a_study_flies_the_split_and_space_its_definition_names():
     assert catch_up and all(c.smooth_start_s == 0.0 for c in catch_up)
     assert len(DEFAULT_SPLIT.training) == 27 and len(DEFAULT_SPLIT.validation) == 128
     # The smooth-start splits train on the same flights and validate on pairwise disjoint seeds.
-    smooth_splits = ("smooth-starts", "smooth-starts-fresh", "smooth-starts-401", "smooth-starts-501")
+    smooth_splits = ("smooth-starts", "smooth-starts-fresh", "smooth-starts-401", "smooth-starts-501",
+                     "smooth-starts-601")
     for i, a in enumerate(smooth_splits):
         assert SPLITS[a].training == DEFAULT_SPLIT.training
         for b in smooth_splits[i + 1:]:

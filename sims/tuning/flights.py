@@ -7,9 +7,9 @@ and seeds are pairwise disjoint, so the validation numbers measure generalisatio
 part of a study's definition and written beside it (``Split.describe``).
 
 ``SPLITS`` names every split a study can be defined with (``--split``): ``smooth-starts-fresh``
-(``DEFAULT_SPLIT``, a new study's default), ``smooth-starts-501`` (the slope-space studies'), ``smooth-starts-401``
-(the scaling-space studies'), ``smooth-starts`` (the critic-only studies'), the four with the same training
-flights validated on different seeds, ``spiral-catch-up`` (the first flight-preset studies'), each kept so that its studies' folders still
+(``DEFAULT_SPLIT``, a new study's default), ``smooth-starts-601`` (the CMA-ES studies'), ``smooth-starts-501`` (the
+slope-space TPE studies'), ``smooth-starts-401`` (the scaling-space studies'), ``smooth-starts`` (the critic-only
+studies'), the five with the same training flights validated on different seeds, ``spiral-catch-up`` (the first flight-preset studies'), each kept so that its studies' folders still
 load and report, and ``QUICK_SPLIT``, the ``--quick`` one (two short flights each).
 """
 
@@ -202,8 +202,12 @@ SCALING_SPLIT = _validated_on(range(401, 417))
 #: Table 3's scale), designed after the 401-416 validation had been seen.
 SLOPES_SPLIT = _validated_on(range(501, 517))
 
+#: The CMA-ES studies' split (studies/fuzzy-cmaes, studies/pd-cmaes), designed after the 501-516 validation of
+#: the TPE studies had been seen (their repeats disagreed: the search's luck decided).
+CMAES_SPLIT = _validated_on(range(601, 617))
+
 #: Every split by the name ``--split`` and a study's definition.json give it.
 SPLITS: dict[str, Split] = {"smooth-starts-fresh": DEFAULT_SPLIT, "smooth-starts-401": SCALING_SPLIT,
-                            "smooth-starts-501": SLOPES_SPLIT,
+                            "smooth-starts-501": SLOPES_SPLIT, "smooth-starts-601": CMAES_SPLIT,
                             "smooth-starts": SMOOTH_STARTS_SPLIT,
                             "spiral-catch-up": SPIRAL_CATCH_UP_SPLIT, "quick": QUICK_SPLIT}

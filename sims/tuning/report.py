@@ -29,7 +29,7 @@ from acnfc.critic_file import read_critic_file, write_critic_file
 from acnfc.critics import Critic, FuzzyCritic
 from acnfc.figures import _draw_partition, axis_label, plot_range
 from acnfc.tables import FUZZY_CRITIC_TABLES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
-from acnfc.tuning import CriticParameters, critic_slopes
+from acnfc.tuning import CriticParameters, build, critic_slopes
 from sims.config import BaselineController
 from sims.options import flatten
 from sims.tuning.flights import TrainingFlight
@@ -46,7 +46,11 @@ CONTROLLERS = ("ACNFC fuzzy, tuned", "ACNFC fuzzy, paper (hand)", "ACNFC PD, tun
 #: Where a tuned file also sets the flight preset's dead-zone and leakage: each half of it alone, to show which
 #: of the two the gain comes from (the tuned tables with the preset's values; the paper's tables with the tuned).
 ABLATIONS = ("ACNFC fuzzy, tuned tables only", "ACNFC fuzzy, tuned dead-zone/leakage only",
-             "ACNFC PD, tuned gains only", "ACNFC PD, tuned dead-zone/leakage only")
+             "ACNFC PD, tuned gains only", "ACNFC PD, tuned dead-zone/leakage only",
+             "ACNFC PD at the tuned fuzzy point", "ACNFC fuzzy at the tuned PD point")
+#: The last two exist where both studies searched the same rows (``--space gains`` against the PD space): each
+#: tuned point built as the other critic, which separates the critic's own effect from what the search found.
+SWAPS = ABLATIONS[-2:]
 
 
 def _ablation_files(fuzzy_file: Path, pd_file: Path, scratch: Path) -> dict[str, Path]:
@@ -61,15 +65,25 @@ def _ablation_files(fuzzy_file: Path, pd_file: Path, scratch: Path) -> dict[str,
         out[f"ACNFC {title}, tuned dead-zone/leakage only"] = write_critic_file(
             CriticParameters(tuned.critic, learning_options=tuned.learning_options, provenance=tuned.provenance),
             scratch / f"{title}-options.toml")
+    fuzzy, pd = read_critic_file(fuzzy_file), read_critic_file(pd_file)
+    if fuzzy.point and set(fuzzy.point) == set(pd.point):  # the same space's rows: swap the critics
+        for name, critic, other in ((SWAPS[0], Critic.PD, fuzzy), (SWAPS[1], Critic.FUZZY, pd)):
+            swapped = build(critic, other.point, {**other.provenance, "built_as": critic.value})
+            out[name] = write_critic_file(swapped, scratch / f"swap-{critic.value}.toml")
     return out
+
+
+def repeat_name(critic: Critic, folder: Path) -> str:
+    """The row name of a repeated study's tuned critic (``--repeat-fuzzy``, ``--repeat-pd``)."""
+    return f"ACNFC {'fuzzy' if critic is Critic.FUZZY else 'PD'}, tuned ({folder.name})"
 
 
 def _controller(name: str, fuzzy_file: Path, pd_file: Path, files: dict[str, Path] | None = None) -> Any:
     cascade = preset()
     if name.startswith("ACNFC"):
-        critic = Critic.FUZZY if "fuzzy" in name else Critic.PD
+        critic = Critic.FUZZY if name.startswith("ACNFC fuzzy") else Critic.PD
         tuned = fuzzy_file if critic is Critic.FUZZY else pd_file
-        if name in ABLATIONS:
+        if files is not None and name in files:  # an ablation's file, or a repeated study's
             return controller_for(critic, cascade, str(files[name]))
         return controller_for(critic, cascade, str(tuned) if name.endswith("tuned") else "")
     return BaselineController(Baseline(name))
@@ -84,12 +98,13 @@ def _fly_one(job: tuple[str, Any, TrainingFlight]) -> dict:
 
 
 def fly_validation(definition: StudyDefinition, fuzzy_file: Path, pd_file: Path, jobs: int,
-                   names: Sequence[str] = CONTROLLERS + ABLATIONS) -> list[dict]:
+                   names: Sequence[str] = CONTROLLERS + ABLATIONS, also: dict[str, Path] | None = None) -> list[dict]:
     """One row per (controller, validation flight), for the controllers ``names`` (an ablation only where its
-    tuned file sets the dead-zone and leakage)."""
+    tuned file sets the dead-zone and leakage) and the critic files ``also`` (row name: file)."""
     flights = definition.split.validation.flights()
     with tempfile.TemporaryDirectory(prefix="ablation-") as scratch:
-        files = _ablation_files(fuzzy_file, pd_file, Path(scratch))
+        files = {**_ablation_files(fuzzy_file, pd_file, Path(scratch)), **(also or {})}
+        names = [*names, *(also or {})]
         work = [(name, _controller(name, fuzzy_file, pd_file, files), flight)
                 for name in names if name not in ABLATIONS or name in files for flight in flights]
         if jobs <= 1:
@@ -322,8 +337,57 @@ def _earlier_section(pairs: Sequence[tuple[Path, Path]]) -> list[str]:
     return L + [""]
 
 
+def _repeats_section(rows: list[dict], fuzzy_folder: Path, pd_folder: Path,
+                     repeats: Sequence[tuple[Critic, Path]]) -> list[str]:
+    """Every fuzzy run against every PD run on the validation flights: is the verdict the critic's or the search's?"""
+    runs = {Critic.FUZZY: [("ACNFC fuzzy, tuned", fuzzy_folder)], Critic.PD: [("ACNFC PD, tuned", pd_folder)]}
+    for critic, folder in repeats:
+        runs[critic].append((repeat_name(critic, folder), folder))
+    facts = {folder: _study_facts(folder) for critic in runs for _, folder in runs[critic]}
+
+    def same_but_seed(a: StudyDefinition, b: StudyDefinition) -> bool:
+        def keep(d: StudyDefinition) -> dict:  # the space by its rows: for PD every --space is the same rows
+            return {k: v for k, v in d.to_json().items() if k not in ("name", "seed", "space_name")}
+
+        return keep(a) == keep(b)
+
+    def label(folder: Path) -> str:
+        definition, study, _ = facts[folder]
+        return f"`{folder.name}` (seed {definition.seed}, training {_f(study.best_value)})"
+
+    differ = [f.name for critic in runs for _, f in runs[critic][1:]
+              if not same_but_seed(facts[f][0], facts[runs[critic][0][1]][0])]
+    L = ["## Search repeats: the critic or the search's luck?", "",
+         "Each fuzzy study below ran the same definition (space, split, budget, preset) with its own sampler seed, and "
+         "so did each PD study; every tuned critic is flown on the same validation flights. A cell is tuned fuzzy / "
+         "tuned PD, paired over the flights both complete (geometric mean of per-flight ratios, 95 % CI), and on how "
+         "many flights the fuzzy one is better. The training objective is each study's best (mean 3-D RMSE, m, over "
+         "the training flights)." + (f" Definitions differing in more than the seed: {', '.join(differ)}."
+                                     if differ else ""), "",
+         "| fuzzy run | " + " | ".join(f"PD {label(f)}" for _, f in runs[Critic.PD]) + " |",
+         "|---|" + "---|" * len(runs[Critic.PD])]
+    uppers = []
+    for fname, ffolder in runs[Critic.FUZZY]:
+        cells = []
+        for pname, _ in runs[Critic.PD]:
+            p = _paired(rows, fname, pname)
+            if p.get("n", 0) < 2:
+                cells.append("—")
+                continue
+            uppers.append(p["ratio_ci"][1])
+            cells.append(f"{p['geo_ratio']:.3f} [{p['ratio_ci'][0]:.3f}, {p['ratio_ci'][1]:.3f}], "
+                         f"{p['wins']}/{p['n']}")
+        L.append(f"| {label(ffolder)} | " + " | ".join(cells) + " |")
+    below = sum(u < 1 for u in uppers)
+    L += ["", f"{below} of {len(uppers)} fuzzy-PD pairings have the whole CI below 1 (the fuzzy run better)"
+          + (": the verdict does not depend on which search run is taken." if uppers and below == len(uppers)
+             else "; the verdict depends on which search runs are compared."), ""]
+    return L
+
+
 def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, rows: list[dict],
-                 validation_s: float | None, earlier: Sequence[tuple[Path, Path]] = ()) -> None:
+                 validation_s: float | None, earlier: Sequence[tuple[Path, Path]] = (),
+                 repeats: Sequence[tuple[Critic, Path]] = ()) -> None:
     fdef, fstudy, ftiming = _study_facts(fuzzy_folder)
     pdef, pstudy, ptiming = _study_facts(pd_folder)
     fuzzy = read_critic_file(fuzzy_folder / "critic.toml")
@@ -355,10 +419,13 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
           "", "```bash",
           *(f"nice -n 5 python -m sims.tune --critic {d.critic.value} --space {d.space_name} --split {d.split_name} "
             + ("" if d.learning_options else "--critic-only ")
+            + (f"--seed {d.seed} " if d.seed else "")
             + f"--trials {d.trials} --study {d.name} --jobs {t.get('timing', {}).get('jobs', 1)}   # {folder}/"
-            for d, t, folder in ((fdef, ftiming, fuzzy_folder), (pdef, ptiming, pd_folder))),
+            for d, t, folder in ((fdef, ftiming, fuzzy_folder), (pdef, ptiming, pd_folder),
+                                 *(_study_facts(f)[::2] + (f,) for _, f in repeats))),
           f"cp {fuzzy_folder}/critic.toml critics/fuzzy-tuned.toml; cp {pd_folder}/critic.toml critics/pd-tuned.toml",
           f"python -m sims.tuning.report --fuzzy {fuzzy_folder} --pd {pd_folder} --out {out}"
+          + "".join(f" --repeat-{c.value} {f}" for c, f in repeats)
           + "".join(f" --earlier {a} {b}" for a, b in earlier),
           "```", "",
           f"The tuned critic file is [`critics/fuzzy-tuned.toml`](../critics/fuzzy-tuned.toml) (the PD one "
@@ -458,9 +525,11 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
         ("ACNFC fuzzy, tuned dead-zone/leakage only", "ACNFC fuzzy, paper (hand)"),
         ("ACNFC PD, tuned gains only", "ACNFC PD, paper (hand)"),
         ("ACNFC PD, tuned dead-zone/leakage only", "ACNFC PD, paper (hand)")) if a in names]
+    swaps = [(f"{a} vs {b}", _paired(rows, a, b)) for a, b in (
+        ("ACNFC fuzzy, tuned", SWAPS[0]), (SWAPS[1], "ACNFC PD, tuned")) if a in names and b in names]
     for label, p in (("tuned fuzzy vs paper fuzzy", vs_hand), ("tuned fuzzy vs tuned PD", vs_pd),
                      ("tuned PD vs paper PD", pd_hand), ("paper fuzzy vs paper PD", hand_fuzzy_pd),
-                     ("tuned fuzzy vs geometric", vs_geo), *ablation):
+                     ("tuned fuzzy vs geometric", vs_geo), *ablation, *swaps):
         if p.get("n", 0) >= 2:
             L.append(f"| {label} | {p['n']} | {p['mean_diff_m']:+.4f} [{p['diff_ci_m'][0]:+.4f}, "
                      f"{p['diff_ci_m'][1]:+.4f}] | {p['geo_ratio']:.3f} [{p['ratio_ci'][0]:.3f}, "
@@ -517,12 +586,26 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
                  "so the 200-trial search did not find fuzzy tables that generalise to the validation flights, "
                  "where it found PD gains that do. "
                  if parts["ft"]["ratio_ci"][0] > 1 and parts["pt"]["ratio_ci"][1] < 1 else ""), ""]
+    if len(swaps) == 2:
+        (_, at_fuzzy), (_, at_pd) = swaps
+
+        def _c(p: dict) -> str:
+            return f"{p['geo_ratio']:.3f} [{p['ratio_ci'][0]:.3f}, {p['ratio_ci'][1]:.3f}], fuzzy better on {p['wins']}/{p['n']}"
+
+        L += [f"- **The critic itself, at the same point** (both studies searched the same rows, so each tuned point "
+              f"can be built as the other critic): fuzzy / PD at the tuned fuzzy point {_c(at_fuzzy)}; at the tuned "
+              f"PD point {_c(at_pd)}. Against the tuned pair's {vs_pd.get('geo_ratio', math.nan):.3f}, the rest of "
+              f"the gap is the point the fuzzy study found: the same point flown with the PD critic is "
+              f"{_paired(rows, SWAPS[0], 'ACNFC PD, tuned').get('geo_ratio', math.nan):.3f} x the tuned PD critic.",
+              ""]
     for n in ("ACNFC fuzzy, tuned", "ACNFC PD, tuned"):
         lost = [r for r in rows if r["controller"] == n and r["diverged"]]
         if lost:
             L += [f"- {n} diverged on " + ", ".join(f"`{r['flight']}` at {r['diverged_at']:.1f} s" for r in lost)
                   + ". Its candidate was chosen on the training flights alone (the validation set never selects)."]
     L += [""]
+    if repeats:
+        L += _repeats_section(rows, fuzzy_folder, pd_folder, repeats)
     L += ["## Training objective", "",
           "| study | trial 0 (all multipliers 1) | best | best trial | finished | pruned | complete trials with a divergence |",
           "|---|---|---|---|---|---|---|"]
@@ -613,7 +696,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--earlier", type=Path, nargs=2, action="append", default=[], metavar=("FUZZY", "PD"),
                         help="an earlier pair of study folders, summarised from their own validation.json "
                              "(repeat for several, oldest first)")
+    for critic in Critic:
+        parser.add_argument(f"--repeat-{critic.value}", type=Path, action="append", default=[], metavar="FOLDER",
+                            help=f"another {critic.value} study of the same definition but its sampler seed, its "
+                                 f"critic flown on this validation set too: every fuzzy run against every PD run "
+                                 f"(the critic, or the search's luck?); repeatable")
     args = parser.parse_args(argv)
+    repeats = [(Critic.FUZZY, f) for f in args.repeat_fuzzy] + [(Critic.PD, f) for f in args.repeat_pd]
+    also = {repeat_name(critic, folder): folder / "critic.toml" for critic, folder in repeats}
     images = args.images or args.out.parent / "tuning"
     images.mkdir(parents=True, exist_ok=True)
     stored = images / "validation.json"
@@ -625,17 +715,20 @@ def main(argv: Sequence[str] | None = None) -> None:
         definition = StudyDefinition.from_json(json.loads((args.fuzzy / "definition.json").read_text()))
         began = time.perf_counter()
         names = args.only or CONTROLLERS + ABLATIONS
-        rows = fly_validation(definition, args.fuzzy / "critic.toml", args.pd / "critic.toml", args.jobs, names)
+        rows = fly_validation(definition, args.fuzzy / "critic.toml", args.pd / "critic.toml", args.jobs, names,
+                              {} if args.only else also)
         validation_s = time.perf_counter() - began
         if args.only and stored.exists():
             before = json.loads(stored.read_text())
             kept = [r for r in before["rows"] if r["controller"] not in names]
-            rows = sorted(kept + rows, key=lambda r: (CONTROLLERS + ABLATIONS).index(r["controller"]))
+            order = [*CONTROLLERS, *ABLATIONS, *dict.fromkeys(r["controller"] for r in before["rows"])]
+            rows = sorted(kept + rows, key=lambda r: order.index(r["controller"]))
             validation_s += before.get("wall_s") or 0.0
         stored.write_text(json.dumps({"preset": preset_name(), "preset_fields": flatten(preset()),
                                       "wall_s": validation_s, "rows": rows}, indent=1) + "\n", encoding="utf-8")
     if not args.no_report:
-        write_report(args.out, images, args.fuzzy, args.pd, rows, validation_s, [tuple(p) for p in args.earlier])
+        write_report(args.out, images, args.fuzzy, args.pd, rows, validation_s, [tuple(p) for p in args.earlier],
+                     repeats)
     print(args.out)
 
 
