@@ -366,12 +366,17 @@ class FlightCommand:
         return outputs
 
     # ------------------------------------------------------------------------------------------- main
-    def prepare(self, argv: list[str] | None = None) -> tuple[argparse.Namespace, FlightConfig, Outputs]:
+    def prepare(self, argv: list[str] | None = None, *,
+                parsed: Callable[[argparse.Namespace], None] | None = None,
+                ) -> tuple[argparse.Namespace, FlightConfig, Outputs]:
         """Everything before the flight: parses, builds and checks the config and the outputs.
 
+        ``parsed(args)`` is called as soon as the arguments are parsed, before the heavy imports.
         Exits with status 2 and one line on stderr (``parser.error``) for anything it refuses; writes nothing.
         """
         args = self.parser.parse_args(argv)
+        if parsed is not None:
+            parsed(args)
         from sims.plant import QuadrotorPlant  # after parsing: --help answers without MuJoCo and numba
 
         try:
@@ -403,12 +408,30 @@ class FlightCommand:
             gc.unfreeze()  # start_up froze what it built; a caller that goes on gets it collected again
 
     def _main(self, argv: list[str] | None) -> int:
+        writers: list[Any] = []
+
+        def start_writer(args: argparse.Namespace) -> None:
+            # A recording written after the flight (not streamed, no camera frames): a second process imports
+            # Rerun on the other core while this one starts and flies (sims/recording_process.py).
+            if not (args.no_recording or args.spawn or args.connect or args.render):
+                from sims.recording_process import RecordingWriter
+
+                writers.append(RecordingWriter())
+
+        try:
+            return self._fly(argv, start_writer, writers)
+        finally:
+            for writer in writers:
+                writer.cancel()  # unless it wrote: a refused argument, Ctrl-C or a failure leaves no recording
+
+    def _fly(self, argv: list[str] | None, start_writer: Callable[[argparse.Namespace], None],
+             writers: list[Any]) -> int:
         with start_up():
-            args, config, outputs = self.prepare(argv)
+            args, config, outputs = self.prepare(argv, parsed=start_writer)
             from sims.run import reference_of, run_flight
             from sims.trajectory import positions_of
 
-            if outputs.recording is not None or outputs.live:
+            if (outputs.recording is not None or outputs.live) and not writers:
                 import sims.recording  # noqa: F401  (Rerun's import, a third of start-up, is start-up too)
 
         title = f"{config.trajectory_name}, {config.controller.label}"
@@ -451,7 +474,15 @@ class FlightCommand:
 
             frames_times, frames = render_frames(result, fps=outputs.fps, width=outputs.size[0],
                                                  height=outputs.size[1])
-        if outputs.recording is not None and not outputs.live:
+        if outputs.recording is not None and not outputs.live and writers:
+            from sims.recording_process import RecordingWriteError
+
+            try:
+                writers[0].write(result, outputs.recording, reference_path=reference_path, title=title)
+            except RecordingWriteError as error:
+                print(f"{self.parser.prog}: error: {error}", file=sys.stderr)
+                return 1
+        elif outputs.recording is not None and not outputs.live:
             from sims.recording import write_recording
 
             write_recording(result, outputs.recording, reference_path=reference_path, title=title,
