@@ -14,6 +14,7 @@ import argparse
 import json
 import math
 import multiprocessing
+import shutil
 import tempfile
 import time
 from dataclasses import asdict, replace
@@ -33,7 +34,7 @@ from acnfc.tuning import CriticParameters, build, critic_slopes
 from sims.config import BaselineController
 from sims.options import flatten
 from sims.tuning.flights import TrainingFlight
-from sims.tuning.objective import controller_for, fly_set
+from sims.tuning.objective import controller_for, fly_candidate, fly_set, mean_cost
 from sims.tuning.study import StudyDefinition, open_study, preset, preset_name
 
 __all__ = ["main"]
@@ -345,25 +346,29 @@ def _repeats_section(rows: list[dict], fuzzy_folder: Path, pd_folder: Path,
         runs[critic].append((repeat_name(critic, folder), folder))
     facts = {folder: _study_facts(folder) for critic in runs for _, folder in runs[critic]}
 
-    def same_but_seed(a: StudyDefinition, b: StudyDefinition) -> bool:
+    def same_search(a: StudyDefinition, b: StudyDefinition) -> bool:
+        """The same critic, space rows, preset and training flights (sampler, seed, budget, validation may differ)."""
         def keep(d: StudyDefinition) -> dict:  # the space by its rows: for PD every --space is the same rows
-            return {k: v for k, v in d.to_json().items() if k not in ("name", "seed", "space_name")}
+            return {k: v for k, v in d.to_json().items()
+                    if k not in ("name", "seed", "sampler", "trials", "space_name", "split_name", "split")}
 
-        return keep(a) == keep(b)
+        return keep(a) == keep(b) and a.split.training == b.split.training
 
     def label(folder: Path) -> str:
         definition, study, _ = facts[folder]
-        return f"`{folder.name}` (seed {definition.seed}, training {_f(study.best_value)})"
+        return (f"`{folder.name}` ({definition.sampler.value} seed {definition.seed}, {definition.trials} trials, "
+                f"training {_f(study.best_value)})")
 
     differ = [f.name for critic in runs for _, f in runs[critic][1:]
-              if not same_but_seed(facts[f][0], facts[runs[critic][0][1]][0])]
+              if not same_search(facts[f][0], facts[runs[critic][0][1]][0])]
     L = ["## Search repeats: the critic or the search's luck?", "",
-         "Each fuzzy study below ran the same definition (space, split, budget, preset) with its own sampler seed, and "
-         "so did each PD study; every tuned critic is flown on the same validation flights. A cell is tuned fuzzy / "
-         "tuned PD, paired over the flights both complete (geometric mean of per-flight ratios, 95 % CI), and on how "
-         "many flights the fuzzy one is better. The training objective is each study's best (mean 3-D RMSE, m, over "
-         "the training flights)." + (f" Definitions differing in more than the seed: {', '.join(differ)}."
-                                     if differ else ""), "",
+         "Every run below searched the same space rows with the same preset and training flights as the committed "
+         "study of its critic; they differ in the sampler, its seed and the budget (and the TPE runs were validated "
+         "on other seeds, so these flights are held out for every one of them). Each tuned critic is flown on this "
+         "page's validation flights. A cell is tuned fuzzy / tuned PD, paired over the flights both complete "
+         "(geometric mean of per-flight ratios, 95 % CI), and on how many flights the fuzzy one is better. The "
+         "training objective is each study's best (mean 3-D RMSE, m, over the training flights)."
+         + (f" Runs whose search differs in more than that: {', '.join(differ)}." if differ else ""), "",
          "| fuzzy run | " + " | ".join(f"PD {label(f)}" for _, f in runs[Critic.PD]) + " |",
          "|---|" + "---|" * len(runs[Critic.PD])]
     uppers = []
@@ -387,7 +392,7 @@ def _repeats_section(rows: list[dict], fuzzy_folder: Path, pd_folder: Path,
 
 def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, rows: list[dict],
                  validation_s: float | None, earlier: Sequence[tuple[Path, Path]] = (),
-                 repeats: Sequence[tuple[Critic, Path]] = ()) -> None:
+                 repeats: Sequence[tuple[Critic, Path]] = (), pool: Sequence[dict] = ()) -> None:
     fdef, fstudy, ftiming = _study_facts(fuzzy_folder)
     pdef, pstudy, ptiming = _study_facts(pd_folder)
     fuzzy = read_critic_file(fuzzy_folder / "critic.toml")
@@ -606,6 +611,8 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
     L += [""]
     if repeats:
         L += _repeats_section(rows, fuzzy_folder, pd_folder, repeats)
+    if pool:
+        L += _pooled_section(rows, list(pool))
     L += ["## Training objective", "",
           "| study | trial 0 (all multipliers 1) | best | best trial | finished | pruned | complete trials with a divergence |",
           "|---|---|---|---|---|---|---|"]
@@ -681,6 +688,79 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
     out.write_text("\n".join(L) + "\n", encoding="utf-8")
 
 
+POOLED = {Critic.FUZZY: "ACNFC fuzzy, pooled", Critic.PD: "ACNFC PD, pooled"}
+
+
+def _pool_job(job: tuple[Critic, str, dict, list[TrainingFlight]]) -> dict:
+    critic, study, point, flights = job
+    scores = fly_candidate(build(critic, point), critic, preset(), flights)
+    return {"critic": critic.value, "study": study, "training": mean_cost(scores),
+            "diverged": sum(s.diverged for s in scores)}
+
+
+def pool_candidates(definition: StudyDefinition, folders: Sequence[Path], jobs: int) -> list[dict]:
+    """Each folder's best point flown as both critics on the training flights (``--pool``).
+
+    Raises:
+        ValueError: for a study whose point is not of the rows both critics share (``--space gains`` / PD).
+    """
+    flights = definition.split.training.flights()
+    work = []
+    for folder in folders:
+        point = dict(read_critic_file(folder / "critic.toml").point)
+        try:
+            build(Critic.FUZZY, point), build(Critic.PD, point)
+        except ValueError as error:
+            raise ValueError(f"--pool {folder}: its point is not one both critics can be built from ({error})") from None
+        work += [(critic, folder.name, point, flights) for critic in Critic]
+    if jobs <= 1:
+        return [_pool_job(job) for job in work]
+    with multiprocessing.get_context("spawn").Pool(jobs) as pool:
+        return pool.map(_pool_job, work, chunksize=1)
+
+
+def _pooled_files(pool: list[dict], folders: Sequence[Path], scratch: Path) -> dict[str, Path]:
+    """Each critic's best candidate on training, written as a critic file, by its row name."""
+    points = {folder.name: dict(read_critic_file(folder / "critic.toml").point) for folder in folders}
+    out = {}
+    for critic in Critic:
+        best = min((c for c in pool if c["critic"] == critic.value), key=lambda c: c["training"])
+        params = build(critic, points[best["study"]], {"pooled_from": best["study"], "training": best["training"]})
+        out[POOLED[critic]] = write_critic_file(params, scratch / f"pooled-{critic.value}.toml")
+    return out
+
+
+def _pooled_section(rows: list[dict], pool: list[dict]) -> list[str]:
+    studies = list(dict.fromkeys(c["study"] for c in pool))
+    cost = {(c["study"], c["critic"]): c for c in pool}
+    chosen = {critic: min((c for c in pool if c["critic"] == critic.value), key=lambda c: c["training"])["study"]
+              for critic in Critic}
+    L = ["## Pooled selection: both critics choose from the same candidates", "",
+         "A secondary analysis, decided after the primary pair's training objectives had been seen (not its "
+         "validation): the best point of every study below (all searched the same rows) is flown as both "
+         "critics on the training flights, each critic takes its best on training, and the two are flown on the "
+         "validation flights. Both critics thus get the same candidates, so no search's luck favours either; "
+         "the selection is still on training alone.", "",
+         "| candidate (study's best point) | fuzzy critic, training (m) | PD critic, training (m) | fuzzy / PD |",
+         "|---|---|---|---|"]
+    for study in studies:
+        f, p = cost[(study, "fuzzy")], cost[(study, "pd")]
+        mark = lambda critic: " **chosen**" if chosen[critic] == study else ""  # noqa: E731
+        L.append(f"| `{study}` | {_f(f['training'])}{mark(Critic.FUZZY)} | {_f(p['training'])}{mark(Critic.PD)} | "
+                 f"{f['training'] / p['training']:.3f} |")
+    better = sum(cost[(s, "fuzzy")]["training"] < cost[(s, "pd")]["training"] for s in studies)
+    paired = _paired(rows, POOLED[Critic.FUZZY], POOLED[Critic.PD])
+    L += ["", f"At {better} of {len(studies)} candidate points the fuzzy critic trains better than the PD critic "
+          f"at the same point."]
+    if paired.get("n", 0) >= 2:
+        L += [f"On the validation flights, pooled fuzzy (`{chosen[Critic.FUZZY]}`'s point) / pooled PD "
+              f"(`{chosen[Critic.PD]}`'s point): ratio {paired['geo_ratio']:.3f} [{paired['ratio_ci'][0]:.3f}, "
+              f"{paired['ratio_ci'][1]:.3f}], fuzzy better on {paired['wins']}/{paired['n']} flights, mean "
+              f"difference {paired['mean_diff_m']:+.4f} m [{paired['diff_ci_m'][0]:+.4f}, "
+              f"{paired['diff_ci_m'][1]:+.4f}]."]
+    return L + [""]
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m sims.tuning.report", description=__doc__.split("\n\n")[0])
     parser.add_argument("--fuzzy", type=Path, required=True, help="the fuzzy study's folder")
@@ -698,25 +778,33 @@ def main(argv: Sequence[str] | None = None) -> None:
                              "(repeat for several, oldest first)")
     for critic in Critic:
         parser.add_argument(f"--repeat-{critic.value}", type=Path, action="append", default=[], metavar="FOLDER",
-                            help=f"another {critic.value} study of the same definition but its sampler seed, its "
-                                 f"critic flown on this validation set too: every fuzzy run against every PD run "
-                                 f"(the critic, or the search's luck?); repeatable")
+                            help=f"another {critic.value} study of the same space rows, budget and training flights "
+                                 f"(another sampler or seed), its critic flown on this validation set too: every "
+                                 f"fuzzy run against every PD run (the critic, or the search's luck?); repeatable")
+    parser.add_argument("--pool", type=Path, nargs="+", default=[], metavar="FOLDER",
+                        help="studies of the rows both critics share: each one's best point flown as both critics on "
+                             "the training flights, each critic's best on training flown on the validation flights")
     args = parser.parse_args(argv)
     repeats = [(Critic.FUZZY, f) for f in args.repeat_fuzzy] + [(Critic.PD, f) for f in args.repeat_pd]
     also = {repeat_name(critic, folder): folder / "critic.toml" for critic, folder in repeats}
     images = args.images or args.out.parent / "tuning"
     images.mkdir(parents=True, exist_ok=True)
     stored = images / "validation.json"
-    validation_s = None
+    validation_s, pool = None, []
     if args.reuse:
         data = json.loads(stored.read_text())
-        rows, validation_s = data["rows"], data.get("wall_s")
+        rows, validation_s, pool = data["rows"], data.get("wall_s"), data.get("pool", [])
     else:
         definition = StudyDefinition.from_json(json.loads((args.fuzzy / "definition.json").read_text()))
         began = time.perf_counter()
         names = args.only or CONTROLLERS + ABLATIONS
+        scratch = Path(tempfile.mkdtemp(prefix="pooled-"))
+        if args.pool and not args.only:
+            pool = pool_candidates(definition, args.pool, args.jobs)
+            also = {**also, **_pooled_files(pool, args.pool, scratch)}
         rows = fly_validation(definition, args.fuzzy / "critic.toml", args.pd / "critic.toml", args.jobs, names,
                               {} if args.only else also)
+        shutil.rmtree(scratch)
         validation_s = time.perf_counter() - began
         if args.only and stored.exists():
             before = json.loads(stored.read_text())
@@ -725,10 +813,11 @@ def main(argv: Sequence[str] | None = None) -> None:
             rows = sorted(kept + rows, key=lambda r: order.index(r["controller"]))
             validation_s += before.get("wall_s") or 0.0
         stored.write_text(json.dumps({"preset": preset_name(), "preset_fields": flatten(preset()),
-                                      "wall_s": validation_s, "rows": rows}, indent=1) + "\n", encoding="utf-8")
+                                      "wall_s": validation_s, "rows": rows, "pool": pool}, indent=1) + "\n",
+                          encoding="utf-8")
     if not args.no_report:
         write_report(args.out, images, args.fuzzy, args.pd, rows, validation_s, [tuple(p) for p in args.earlier],
-                     repeats)
+                     repeats, pool)
     print(args.out)
 
 
