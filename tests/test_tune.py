@@ -98,7 +98,7 @@ def test_a_study_flies_the_split_and_space_its_definition_names():
     assert len(DEFAULT_SPLIT.training) == 27 and len(DEFAULT_SPLIT.validation) == 128
     # The smooth-start splits train on the same flights and validate on pairwise disjoint seeds.
     smooth_splits = ("smooth-starts", "smooth-starts-fresh", "smooth-starts-401", "smooth-starts-501",
-                     "smooth-starts-601")
+                     "smooth-starts-601", "smooth-starts-701")
     for i, a in enumerate(smooth_splits):
         assert SPLITS[a].training == DEFAULT_SPLIT.training
         for b in smooth_splits[i + 1:]:

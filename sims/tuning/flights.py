@@ -8,7 +8,7 @@ part of a study's definition and written beside it (``Split.describe``).
 
 ``SPLITS`` names every split a study can be defined with (``--split``): ``smooth-starts-fresh``
 (``DEFAULT_SPLIT``, a new study's default), ``smooth-starts-601`` (the CMA-ES studies'), ``smooth-starts-501`` (the
-slope-space TPE studies'), ``smooth-starts-401`` (the scaling-space studies'), ``smooth-starts`` (the critic-only
+slope-space TPE studies'), ``smooth-starts-701`` (the pooled selection's confirmatory validation), ``smooth-starts-401`` (the scaling-space studies'), ``smooth-starts`` (the critic-only
 studies'), the five with the same training flights validated on different seeds, ``spiral-catch-up`` (the first flight-preset studies'), each kept so that its studies' folders still
 load and report, and ``QUICK_SPLIT``, the ``--quick`` one (two short flights each).
 """
@@ -206,8 +206,13 @@ SLOPES_SPLIT = _validated_on(range(501, 517))
 #: the TPE studies had been seen (their repeats disagreed: the search's luck decided).
 CMAES_SPLIT = _validated_on(range(601, 617))
 
+#: The confirmatory test of the pooled selection (docs/tuning-pooled.md: ``python -m sims.tuning.report --validation
+#: smooth-starts-701``), decided before any of its flights was flown; no study tunes on it.
+CONFIRMATION_SPLIT = _validated_on(range(701, 717))
+
 #: Every split by the name ``--split`` and a study's definition.json give it.
 SPLITS: dict[str, Split] = {"smooth-starts-fresh": DEFAULT_SPLIT, "smooth-starts-401": SCALING_SPLIT,
                             "smooth-starts-501": SLOPES_SPLIT, "smooth-starts-601": CMAES_SPLIT,
+                            "smooth-starts-701": CONFIRMATION_SPLIT,
                             "smooth-starts": SMOOTH_STARTS_SPLIT,
                             "spiral-catch-up": SPIRAL_CATCH_UP_SPLIT, "quick": QUICK_SPLIT}
