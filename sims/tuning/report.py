@@ -14,10 +14,10 @@ import argparse
 import json
 import math
 import multiprocessing
-import shutil
 import tempfile
 import time
 from dataclasses import asdict, replace
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -35,7 +35,7 @@ from sims.config import BaselineController
 from sims.options import flatten
 from sims.tuning.flights import SPLITS, TrainingFlight
 from sims.tuning.objective import controller_for, fly_candidate, fly_set, mean_cost
-from sims.tuning.study import StudyDefinition, open_study, preset, preset_name
+from sims.tuning.study import StudyDefinition, code_version, open_study, preset, preset_name
 
 __all__ = ["main"]
 
@@ -429,11 +429,14 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
           "", "```bash",
           *(f"nice -n 5 python -m sims.tune --critic {d.critic.value} --space {d.space_name} --split {d.split_name} "
             + ("" if d.learning_options else "--critic-only ")
+            + (f"--sampler {d.sampler.value} " if d.sampler.value != "tpe" else "")
             + (f"--seed {d.seed} " if d.seed else "")
             + f"--trials {d.trials} --study {d.name} --jobs {t.get('timing', {}).get('jobs', 1)}   # {folder}/"
             for d, t, folder in ((fdef, ftiming, fuzzy_folder), (pdef, ptiming, pd_folder),
                                  *(_study_facts(f)[::2] + (f,) for _, f in repeats))),
-          f"cp {fuzzy_folder}/critic.toml critics/fuzzy-tuned.toml; cp {pd_folder}/critic.toml critics/pd-tuned.toml",
+          (f"cp {images}/pooled-fuzzy.toml critics/fuzzy-tuned.toml; cp {images}/pooled-pd.toml critics/pd-tuned.toml"
+           if pool else
+           f"cp {fuzzy_folder}/critic.toml critics/fuzzy-tuned.toml; cp {pd_folder}/critic.toml critics/pd-tuned.toml"),
           f"python -m sims.tuning.report --fuzzy {fuzzy_folder} --pd {pd_folder} --out {out}"
           + "".join(f" --repeat-{c.value} {f}" for c, f in repeats)
           + (" --pool " + " ".join(str(fuzzy_folder.parent / name) for name in dict.fromkeys(c["study"] for c in pool))
@@ -441,7 +444,9 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
           + (f" --validation {validation}" if validation else "")
           + "".join(f" --earlier {a} {b}" for a, b in earlier),
           "```", "",
-          f"The tuned critic file is [`critics/fuzzy-tuned.toml`](../critics/fuzzy-tuned.toml) (the PD one "
+          ("The committed critic files are the pooled selection's (below: each critic's best on the training "
+           "flights among every study's best point): " if pool else "The tuned critic file is ")
+          + f"[`critics/fuzzy-tuned.toml`](../critics/fuzzy-tuned.toml) (the PD one "
           f"[`critics/pd-tuned.toml`](../critics/pd-tuned.toml)); fly it with `--critic-params`, e.g. "
           f"`python -m sims.fly --trajectory helix --variant flight --critic-params critics/fuzzy-tuned.toml`"
           + (" (the file sets the flight preset's dead-zone and leakage: another preset refuses it)."
@@ -501,9 +506,13 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
              "space: it is flown as the hand row of the tables below)")
           + (", in the flight preset with its own dead-zone and leakage." if fdef.learning_options else "."), ""]
     L += ["## How", "",
-          f"- Sampler: multivariate TPE (seeded; CMA-ES started at the paper's critic is `--sampler cmaes`, "
-          f"tested but not the committed study), median pruner on the running mean after each training flight "
-          f"(from trial {fdef.pruner_startup_trials}).",
+          (f"- Sampler: CMA-ES (`--sampler cmaes`, seeded), both studies started at the same point x0 (every "
+           f"multiplier 1, the preset's dead-zone and leakage) with Optuna's default step; median pruner on the "
+           f"running mean after each training flight (from trial {fdef.pruner_startup_trials})."
+           if fdef.sampler.value == "cmaes" else
+           f"- Sampler: multivariate TPE (seeded; CMA-ES started at the paper's critic is `--sampler cmaes`), "
+           f"median pruner on the running mean after each training flight (from trial "
+           f"{fdef.pruner_startup_trials})."),
           f"- Preset: **`{preset_name()}`** (`CascadeOptions.flight()`, `--variant flight`), the same for every "
           f"ACNFC row below; every field is in `studies/*/definition.json`.",
           f"- Objective: {fdef.to_json()['objective']}. One divergence among n flights adds >= 10 m to the mean, "
@@ -581,7 +590,7 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
           + ("met." if tuned["diverged"] == 0 else "**not met**."),
           f"- **Tuned fuzzy vs tuned PD** (same budget, split, preset), paired over trajectories x cells x seeds: "
           f"ratio {vs_pd.get('geo_ratio', math.nan):.3f} [{ci[0]:.3f}, {ci[1]:.3f}], fuzzy better on "
-          f"{vs_pd.get('wins', 0)}/{vs_pd.get('n', 0)} flights. " + verdict,
+          f"{vs_pd.get('wins', 0)}/{vs_pd.get('n', 0)} flights. " + verdict + _pooled_sentence(rows, out, validation),
           f"- **Ratio to the geometric controller** (per-flight geometric mean over the flights both complete): tuned "
           f"fuzzy {vs_geo.get('geo_ratio', math.nan):.2f} [{vs_geo.get('ratio_ci', (math.nan,) * 2)[0]:.2f}, "
           f"{vs_geo.get('ratio_ci', (math.nan,) * 2)[1]:.2f}]; tuned PD {pd_geo.get('geo_ratio', math.nan):.2f} "
@@ -736,13 +745,35 @@ def pool_candidates(definition: StudyDefinition, folders: Sequence[Path], jobs: 
 
 def _pooled_files(pool: list[dict], folders: Sequence[Path], scratch: Path) -> dict[str, Path]:
     """Each critic's best candidate on training, written as a critic file, by its row name."""
-    points = {folder.name: dict(read_critic_file(folder / "critic.toml").point) for folder in folders}
+    files = {folder.name: read_critic_file(folder / "critic.toml") for folder in folders}
     out = {}
     for critic in Critic:
         best = min((c for c in pool if c["critic"] == critic.value), key=lambda c: c["training"])
-        params = build(critic, points[best["study"]], {"pooled_from": best["study"], "training": best["training"]})
+        source = files[best["study"]]
+        params = build(critic, dict(source.point), {
+            **source.provenance,  # the study, trial, budget, split and flights the point comes from
+            "selection": "pooled: the best on the training flights of every candidate below, flown as this critic",
+            "point_from_study": best["study"], "candidates": [f.name for f in folders],
+            "training_objective": best["training"], "code_version": code_version(),
+            "date": datetime.now(timezone.utc).isoformat(timespec="seconds")})
         out[POOLED[critic]] = write_critic_file(params, scratch / f"pooled-{critic.value}.toml")
     return out
+
+
+def _pooled_sentence(rows: list[dict], out: Path, validation: str | None) -> str:
+    """The goals' line on the pooled selection, and where its confirmatory run is (tuning-pooled.md beside)."""
+    p = _paired(rows, POOLED[Critic.FUZZY], POOLED[Critic.PD])
+    if p.get("n", 0) < 2:
+        return ""
+    text = (f" **Equally tuned from the same candidates** (the pooled selection below: every study's best point, "
+            f"each critic taking its best on training): fuzzy / PD {p['geo_ratio']:.3f} [{p['ratio_ci'][0]:.3f}, "
+            f"{p['ratio_ci'][1]:.3f}], fuzzy better on {p['wins']}/{p['n']}: "
+            + ("met" if p["ratio_ci"][1] < 1 else "not met") + ".")
+    confirmation = out.parent / "tuning-pooled.md"
+    if validation is None and confirmation.exists() and confirmation != out:
+        text += (f" Its confirmatory run on seeds nothing had flown, decided before it was flown: "
+                 f"[tuning-pooled.md]({confirmation.name}).")
+    return text
 
 
 def _pooled_section(rows: list[dict], pool: list[dict]) -> list[str]:
@@ -812,6 +843,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.reuse:
         data = json.loads(stored.read_text())
         rows, validation_s, pool = data["rows"], data.get("wall_s"), data.get("pool", [])
+        if pool and args.pool:
+            _pooled_files(pool, args.pool, images)
     else:
         definition = StudyDefinition.from_json(json.loads((args.fuzzy / "definition.json").read_text()))
         if args.validation is not None:
@@ -820,13 +853,12 @@ def main(argv: Sequence[str] | None = None) -> None:
             definition = replace(definition, split_name=args.validation)
         began = time.perf_counter()
         names = args.only or CONTROLLERS + ABLATIONS
-        scratch = Path(tempfile.mkdtemp(prefix="pooled-"))
         if args.pool and not args.only:
             pool = pool_candidates(definition, args.pool, args.jobs)
-            also = {**also, **_pooled_files(pool, args.pool, scratch)}
+            # the pooled critics are kept beside the figures (images/pooled-fuzzy.toml, pooled-pd.toml)
+            also = {**also, **_pooled_files(pool, args.pool, images)}
         rows = fly_validation(definition, args.fuzzy / "critic.toml", args.pd / "critic.toml", args.jobs, names,
                               {} if args.only else also)
-        shutil.rmtree(scratch)
         validation_s = time.perf_counter() - began
         if args.only and stored.exists():
             before = json.loads(stored.read_text())
