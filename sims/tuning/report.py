@@ -746,6 +746,7 @@ def pool_candidates(definition: StudyDefinition, folders: Sequence[Path], jobs: 
 def _pooled_files(pool: list[dict], folders: Sequence[Path], scratch: Path) -> dict[str, Path]:
     """Each critic's best candidate on training, written as a critic file, by its row name."""
     files = {folder.name: read_critic_file(folder / "critic.toml") for folder in folders}
+    version = code_version()  # before the first file is written (writing it would make the tree "dirty")
     out = {}
     for critic in Critic:
         best = min((c for c in pool if c["critic"] == critic.value), key=lambda c: c["training"])
@@ -754,7 +755,7 @@ def _pooled_files(pool: list[dict], folders: Sequence[Path], scratch: Path) -> d
             **source.provenance,  # the study, trial, budget, split and flights the point comes from
             "selection": "pooled: the best on the training flights of every candidate below, flown as this critic",
             "point_from_study": best["study"], "candidates": [f.name for f in folders],
-            "training_objective": best["training"], "code_version": code_version(),
+            "training_objective": best["training"], "code_version": version,
             "date": datetime.now(timezone.utc).isoformat(timespec="seconds")})
         out[POOLED[critic]] = write_critic_file(params, scratch / f"pooled-{critic.value}.toml")
     return out
