@@ -253,6 +253,11 @@ def draw_surfaces(axis: Axis, tuned: Any, path: Path, points: int = 41) -> None:
 
 
 # ---------------------------------------------------------------------------------------------- report
+def _ratio_text(p: dict) -> str:
+    """"ratio [low, high]" of a ``_paired`` comparison."""
+    return f"{p['geo_ratio']:.3f} [{p['ratio_ci'][0]:.3f}, {p['ratio_ci'][1]:.3f}]"
+
+
 def _f(value: float, digits: int = 4) -> str:
     return "—" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
 
@@ -603,9 +608,7 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
                                                     if pd_geo.get("ratio_ci", (2, 2))[1] < 1 else ".")), ""]
     parts = dict(zip(("ft", "fo", "pt", "po"), (p for _, p in ablation))) if len(ablation) == 4 else {}
     if parts:
-        def _r(p: dict) -> str:
-            return f"{p['geo_ratio']:.3f} [{p['ratio_ci'][0]:.3f}, {p['ratio_ci'][1]:.3f}]"
-
+        _r = _ratio_text
         L += [f"- **Where the gain comes from** (each half of a tuned file alone, paired against the same critic's "
               f"paper values): fuzzy, the tuned tables and rates with the preset's dead-zone and leakage "
               f"{_r(parts['ft'])}, the paper's tables with the tuned dead-zone and leakage {_r(parts['fo'])}; PD, the "
@@ -619,7 +622,7 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
         (_, at_fuzzy), (_, at_pd) = swaps
 
         def _c(p: dict) -> str:
-            return f"{p['geo_ratio']:.3f} [{p['ratio_ci'][0]:.3f}, {p['ratio_ci'][1]:.3f}], fuzzy better on {p['wins']}/{p['n']}"
+            return f"{_ratio_text(p)}, fuzzy better on {p['wins']}/{p['n']}"
 
         L += [f"- **The critic itself, at the same point** (both studies searched the same rows, so each tuned point "
               f"can be built as the other critic): fuzzy / PD at the tuned fuzzy point {_c(at_fuzzy)}; at the tuned "
