@@ -318,7 +318,9 @@ def _earlier_section(pairs: Sequence[tuple[Path, Path]]) -> list[str]:
     L = ["## Earlier studies", "",
          "Each pair below ran to its budget and was validated once; each later design (split, space) was fixed "
          "after the earlier validation had been seen, before its own studies ran, and validates on seeds no "
-         "earlier study flew. Their numbers are computed by this report from the folders' own validation.json "
+         "earlier study flew, except where two pairs share a split: the later of those (the `gains` space after the "
+         "`slopes` one) was designed from the earlier one's training objectives, before either's validation was "
+         "read. Their numbers are computed by this report from the folders' own validation.json "
          "(each study's tuned and paper critic; the baselines were not flown there).", "",
          "| studies | split | space | training flights | validation flights (seeds) | tuned fuzzy vs paper fuzzy "
          "| diverged | tuned fuzzy / tuned PD, paired [95 % CI] | fuzzy better |", "|---|---|---|---|---|---|---|---|---|"]
