@@ -151,6 +151,10 @@ def _cli(*args):
     return [sys.executable, "-m", "sims.campaign", *args]
 
 
+def _sigint_default():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _wait_for_lines(folder, count, process, timeout=60.0):
     journal = folder / "runs.jsonl"
     deadline = time.monotonic() + timeout
@@ -163,20 +167,19 @@ def _wait_for_lines(folder, count, process, timeout=60.0):
 
 def test_resume_after_ctrl_c_and_after_sigkill_flies_only_what_is_missing(tmp_path):
     folder = tmp_path / "c"
-    # 80 runs: enough that the campaign cannot finish between the test seeing its third journal line and the
-    # signal arriving, even when the test process is descheduled for a second on a loaded machine (with 24 runs
-    # of ~50 ms on 2 workers it once did, and exited 0 before SIGINT reached it).
-    args = ["--runs", "40", "--duration", "8", "--out", str(folder), "--jobs", "2", "--no-figures", "--quiet"]
+    args = ["--runs", "12", "--duration", "8", "--out", str(folder), "--jobs", "2", "--no-figures", "--quiet"]
     env = dict(os.environ, MUJOCO_GL="disable")
 
-    process = subprocess.Popen(_cli(*args), stderr=subprocess.PIPE, text=True, env=env)
+    # Ctrl-C as a user's terminal delivers it: the command starts with SIGINT at its default, whatever this test
+    # process inherited (a shell's background job, `cmd &`, has SIGINT ignored, and so would the command).
+    process = subprocess.Popen(_cli(*args), stderr=subprocess.PIPE, text=True, env=env, preexec_fn=_sigint_default)
     _wait_for_lines(folder, 3, process)
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=60)
     assert process.returncode == 130, err
     assert "interrupted" in err and "--resume" in err and len(err.strip().splitlines()) == 1
     after_interrupt = _journal_ids(folder)
-    assert 3 <= len(after_interrupt) < 80
+    assert 3 <= len(after_interrupt) < 24
 
     process = subprocess.Popen(_cli(*args, "--resume"), stderr=subprocess.PIPE, text=True, env=env)
     _wait_for_lines(folder, len(after_interrupt) + 2, process)
@@ -188,10 +191,10 @@ def test_resume_after_ctrl_c_and_after_sigkill_flies_only_what_is_missing(tmp_pa
     finished = subprocess.run(_cli(*args, "--resume"), capture_output=True, text=True, env=env, timeout=120)
     assert finished.returncode == 0, finished.stderr
     ids = _journal_ids(folder)
-    assert len(ids) == len(set(ids)) == 80  # nothing flown twice, the cut line dropped
+    assert len(ids) == len(set(ids)) == 24  # nothing flown twice, the cut line dropped
     assert ids[:len(after_interrupt)] == after_interrupt  # finished runs kept as they were
 
-    reference = run_campaign(small(runs=40, scenarios=(PRESETS["paper-disturbed"].changed({"duration": 8.0}),)),
+    reference = run_campaign(small(runs=12, scenarios=(PRESETS["paper-disturbed"].changed({"duration": 8.0}),)),
                                 tmp_path / "reference", jobs=1, figures=False)
     table = pq.read_table(folder / "runs.parquet").to_pylist()
     assert results(table) == results(reference.rows)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import time
 from pathlib import Path
 
@@ -29,8 +30,6 @@ def _content(path):
 
 
 def _ignores_sigint(pid: int) -> bool:
-    import signal
-
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
         if line.startswith("SigIgn:"):
             return bool(int(line.split()[1], 16) >> (signal.SIGINT - 1) & 1)
@@ -74,12 +73,16 @@ def test_a_cancelled_writer_ends_without_writing(tmp_path):
 def test_the_writer_ignores_ctrl_c_and_ends_when_the_command_does(tmp_path):
     # Ctrl-C reaches every process of the terminal's group; the writer leaves it to the command, which closes
     # the pipe (tested above): no traceback from a second process on the user's terminal.
-    import signal
-
     status = Path(f"/proc/{os.getpid()}/status")
     if not status.exists():
         pytest.skip("needs Linux's /proc to see when the child ignores SIGINT")
-    writer = RecordingWriter()
+    # The child must start with SIGINT at its default, as under a terminal, for the test to see it ignore it
+    # itself: a test process run as a background job (`pytest &`) has SIGINT ignored, and children inherit that.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # exec resets a handler to the default
+    try:
+        writer = RecordingWriter()
+    finally:
+        signal.signal(signal.SIGINT, previous)
     process = writer._process
     deadline = time.monotonic() + 60
     while not _ignores_sigint(process.pid):  # the first thing the child does, once Python is up
