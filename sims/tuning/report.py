@@ -727,6 +727,20 @@ def _pool_job(job: tuple[Critic, str, dict, list[TrainingFlight]]) -> dict:
             "diverged": sum(s.diverged for s in scores)}
 
 
+def pool_point(folder: Path) -> dict:
+    """The best point of the study in ``folder``, checked to build as both critics.
+
+    Raises:
+        ValueError: naming the folder, if it has no critic file or its point is not of the rows both critics share.
+    """
+    try:
+        point = dict(read_critic_file(folder / "critic.toml").point)
+        build(Critic.FUZZY, point), build(Critic.PD, point)
+    except (OSError, ValueError) as error:
+        raise ValueError(f"--pool {folder}: not a study whose best point builds as both critics ({error})") from None
+    return point
+
+
 def pool_candidates(definition: StudyDefinition, folders: Sequence[Path], jobs: int) -> list[dict]:
     """Each folder's best point flown as both critics on the training flights (``--pool``).
 
@@ -736,11 +750,7 @@ def pool_candidates(definition: StudyDefinition, folders: Sequence[Path], jobs: 
     flights = definition.split.training.flights()
     work = []
     for folder in folders:
-        point = dict(read_critic_file(folder / "critic.toml").point)
-        try:
-            build(Critic.FUZZY, point), build(Critic.PD, point)
-        except ValueError as error:
-            raise ValueError(f"--pool {folder}: its point is not one both critics can be built from ({error})") from None
+        point = pool_point(folder)
         work += [(critic, folder.name, point, flights) for critic in Critic]
     if jobs <= 1:
         return [_pool_job(job) for job in work]
@@ -840,6 +850,20 @@ def main(argv: Sequence[str] | None = None) -> None:
                         help="studies of the rows both critics share: each one's best point flown as both critics on "
                              "the training flights, each critic's best on training flown on the validation flights")
     args = parser.parse_args(argv)
+    studies = [("--fuzzy", args.fuzzy), ("--pd", args.pd), *(("--earlier", f) for pair in args.earlier for f in pair),
+               *((f"--repeat-{c.value}", f) for c in Critic for f in getattr(args, f"repeat_{c.value}"))]
+    for flag, folder in studies:  # refused in one line before anything is flown or written
+        missing = [name for name in ("definition.json", "critic.toml") if not (folder / name).is_file()]
+        if missing:
+            parser.error(f"{flag} {folder}: not a study folder (no {' or '.join(missing)}; sims.tune writes them)")
+    try:
+        for folder in args.pool:
+            pool_point(folder)
+    except ValueError as error:
+        parser.error(str(error))
+    if args.reuse and not ((args.images or args.out.parent / "tuning") / "validation.json").is_file():
+        parser.error("--reuse: no stored validation rows (validation.json beside the figures); run without --reuse "
+                     "once")
     repeats = [(Critic.FUZZY, f) for f in args.repeat_fuzzy] + [(Critic.PD, f) for f in args.repeat_pd]
     also = {repeat_name(critic, folder): folder / "critic.toml" for critic, folder in repeats}
     images = args.images or args.out.parent / "tuning"
