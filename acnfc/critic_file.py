@@ -32,7 +32,7 @@ from acnfc.critics import Critic, FuzzyCriticTable, PDCriticGains
 from acnfc.learning import LearningRateSchedule
 from acnfc.membership import FuzzyPartition, InputPartitions
 from acnfc.tables import Axis
-from acnfc.tuning import LEARNING_OPTIONS, CriticParameters
+from acnfc.tuning import CriticParameters, check_learning_options
 
 __all__ = ["FORMAT", "dumps", "loads", "read_critic_file", "write_critic_file"]
 
@@ -205,12 +205,7 @@ def loads(text: str) -> CriticParameters:
     for key in ("provenance", "point", "cascade"):
         if not isinstance(data.get(key, {}), dict):
             raise ValueError(f"{key} must be a table")
-    options = data.get("cascade", {})
-    for key, value in options.items():
-        if key not in LEARNING_OPTIONS:
-            raise ValueError(f"cascade.{key}: a critic file sets only {', '.join(LEARNING_OPTIONS)}")
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-            raise ValueError(f"cascade.{key} must be a finite number >= 0, got {value!r}")
+    options = check_learning_options(data.get("cascade", {}), "cascade.")
     point = data.get("point", {})
     for key, value in point.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)):

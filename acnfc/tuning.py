@@ -56,10 +56,10 @@ from acnfc.membership import FuzzyPartition, InputPartitions, MembershipFunction
 from acnfc.tables import CRITIC_INPUTS, CRITIC_OUTPUTS, CRITIC_RULES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
 
 __all__ = [
-    "CriticParameters", "FUZZY_SCALING_SPACE", "FUZZY_SPACE", "GROUPS", "LEARNING_OPTIONS", "LEARNING_SPACE",
-    "MIN_COVERAGE", "MIN_WIDTH_RATIO", "OddRules", "PD_SPACE", "Parameter", "SPACES", "SymmetricInput",
-    "SymmetricOutput", "FUZZY_GAIN_SPACE", "FUZZY_SLOPE_SPACE", "build", "build_fuzzy", "build_pd", "critic_slopes", "paper_point",
-    "space_of",
+    "CriticParameters", "FUZZY_GAIN_SPACE", "FUZZY_SCALING_SPACE", "FUZZY_SLOPE_SPACE", "FUZZY_SPACE", "GROUPS",
+    "LEARNING_OPTIONS", "LEARNING_SPACE", "MIN_COVERAGE", "MIN_WIDTH_RATIO", "OddRules", "PD_SPACE", "Parameter",
+    "SPACES", "SymmetricInput", "SymmetricOutput", "build", "build_fuzzy", "build_pd", "check_learning_options",
+    "critic_slopes", "paper_point", "space_of",
 ]
 
 #: The narrowest Gaussian Z set relative to the sigmoid centres, w / c: the Z set then still has
@@ -72,6 +72,20 @@ _OUTPUT_TITLES = ("NB", "NS", "Z", "PS", "PB")  # rule level -2..2, Table 5's ti
 
 #: The ``CascadeOptions`` fields a critic file may set, with the name of their dimension in ``LEARNING_SPACE``.
 LEARNING_OPTIONS: Mapping[str, str] = MappingProxyType({"critic_dead_zone": "dead_zone", "leakage": "leakage"})
+
+
+def check_learning_options(options: Mapping[str, Any], where: str) -> dict[str, float]:
+    """``options`` as floats, each a ``LEARNING_OPTIONS`` field with a finite value >= 0.
+
+    Raises:
+        ValueError: naming the field as ``where`` + its name (``cascade.`` in a critic file).
+    """
+    for name, value in options.items():
+        if name not in LEARNING_OPTIONS:
+            raise ValueError(f"{where}{name}: a critic file sets only {', '.join(LEARNING_OPTIONS)}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+            raise ValueError(f"{where}{name} must be a finite number >= 0, got {value!r}")
+    return {name: float(value) for name, value in options.items()}
 
 
 def _positive(value: float, what: str) -> float:
@@ -236,15 +250,8 @@ class CriticParameters:
             raise ValueError("CriticParameters: a PD critic has no fuzzy rule tables (critic_tables must be empty)")
         if self.critic is Critic.FUZZY and self.pd_gains:
             raise ValueError("CriticParameters: a fuzzy critic has no PD gains (pd_gains must be empty)")
-        for name, value in self.learning_options.items():
-            if name not in LEARNING_OPTIONS:
-                raise ValueError(f"CriticParameters.learning_options: {name!r} is not one of "
-                                 f"{', '.join(LEARNING_OPTIONS)}")
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise ValueError(f"CriticParameters.learning_options: {name} must be a finite number >= 0, got "
-                                 f"{value!r}")
-        object.__setattr__(self, "learning_options",
-                           MappingProxyType({k: float(v) for k, v in self.learning_options.items()}))
+        options = check_learning_options(self.learning_options, "CriticParameters.learning_options.")
+        object.__setattr__(self, "learning_options", MappingProxyType(options))
         object.__setattr__(self, "point", MappingProxyType(dict(self.point)))
         object.__setattr__(self, "provenance", MappingProxyType(dict(self.provenance)))
 
@@ -375,6 +382,7 @@ FUZZY_SCALING_SPACE: tuple[Parameter, ...] = tuple(
     p for p in FUZZY_SPACE if p.name.endswith("_center") or "_rate" in p.name or "_break" in p.name
     or p.name.endswith("_gap_s"))
 
+
 def _slope_space() -> tuple[Parameter, ...]:
     rows: list[Parameter] = []
     for group in GROUPS:
@@ -417,7 +425,8 @@ def space_of(critic: Critic, learning: bool = False, space: str = "full") -> tup
 
 def paper_point(critic: Critic, learning: bool = False, space: str = "full") -> dict[str, float]:
     """The point of all paper values: the paper's tables exactly in ``full`` and ``scaling`` (and the flight
-    preset's learning values); in ``slopes``, Tables 4-6's shapes with Table 3's slopes at zero error."""
+    preset's learning values); in ``slopes`` and ``gains``, Tables 4-6's shapes with Table 3's slopes at zero
+    error."""
     return {p.name: (int(p.paper) if p.integer else p.paper) for p in space_of(critic, learning, space)}
 
 
@@ -484,8 +493,9 @@ def _slope_tables(point: Mapping[str, float]) -> dict[Axis, FuzzyCriticTable]:
         scale = float(point.get(f"{group}_out_scale", 1.0))
         for axis in axes:
             paper_inputs = CRITIC_INPUTS[axis]
-            if axis not in _PAPER_SLOPES:
-                _PAPER_SLOPES[axis] = critic_slopes(FuzzyCriticTable(paper_inputs, CRITIC_OUTPUTS[axis], CRITIC_RULES))
+            if axis not in _PAPER_SLOPES:  # the paper's tables' slopes, computed once per process
+                paper = FuzzyCriticTable(paper_inputs, CRITIC_OUTPUTS[axis], CRITIC_RULES)
+                _PAPER_SLOPES[axis] = critic_slopes(paper)
             partitions = []
             for var, what, paper_partition, paper_slope, gain in (
                     ("k1", "e", paper_inputs.error, _PAPER_SLOPES[axis][0], PD_CRITIC_GAINS[axis].k1),
@@ -503,8 +513,8 @@ def _slope_tables(point: Mapping[str, float]) -> dict[Axis, FuzzyCriticTable]:
 
 def build_fuzzy(point: Mapping[str, float], provenance: Mapping[str, object] | None = None) -> CriticParameters:
     """The fuzzy critics of one point of ``FUZZY_SPACE``, of ``FUZZY_SCALING_SPACE`` (whose absent shape
-    parameters are the paper's), of ``FUZZY_SLOPE_SPACE`` or of ``FUZZY_GAIN_SPACE``, either with or without ``LEARNING_SPACE``'s
-    dimensions.
+    parameters are the paper's), of ``FUZZY_SLOPE_SPACE`` or of ``FUZZY_GAIN_SPACE``, either with or without
+    ``LEARNING_SPACE``'s dimensions.
 
     Raises:
         ValueError: for a missing, unknown or out-of-range parameter (naming it).
