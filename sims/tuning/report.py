@@ -254,8 +254,9 @@ def draw_surfaces(axis: Axis, tuned: Any, path: Path, points: int = 41) -> None:
 
 # ---------------------------------------------------------------------------------------------- report
 def _ratio_text(p: dict) -> str:
-    """"ratio [low, high]" of a ``_paired`` comparison."""
-    return f"{p['geo_ratio']:.3f} [{p['ratio_ci'][0]:.3f}, {p['ratio_ci'][1]:.3f}]"
+    """"ratio [low, high]" of a ``_paired`` comparison ("nan [nan, nan]" for one of fewer than 2 pairs)."""
+    low, high = p.get("ratio_ci", (math.nan, math.nan))
+    return f"{p.get('geo_ratio', math.nan):.3f} [{low:.3f}, {high:.3f}]"
 
 
 def _f(value: float, digits: int = 4) -> str:
@@ -329,7 +330,6 @@ def _earlier_section(pairs: Sequence[tuple[Path, Path]]) -> list[str]:
         rows = earlier_rows(fuzzy_folder, pd_folder)
         hand, tuned = _summary(rows, "ACNFC fuzzy, paper (hand)"), _summary(rows, "ACNFC fuzzy, tuned")
         vs_pd = _paired(rows, "ACNFC fuzzy, tuned", "ACNFC PD, tuned")
-        ci = vs_pd.get("ratio_ci", (math.nan, math.nan))
         split = definition.split
         start = ("smooth start " + f"{split.training.smooth_start:g} s" if split.training.smooth_start
                  else "the spiral's 5.1 m/s catch-up")
@@ -340,7 +340,7 @@ def _earlier_section(pairs: Sequence[tuple[Path, Path]]) -> list[str]:
                  + f" | {len(split.training)} (seeds {list(split.training.seeds)}, {start}) | {len(split.validation)} "
                  f"({seeds[0]}-{seeds[-1]}) | {_f(tuned['mean'])} m / {_f(hand['mean'])} m = "
                  f"{tuned['mean'] / hand['mean'] - 1:+.1%} | {tuned['diverged']}/{tuned['flights']} | "
-                 f"{vs_pd.get('geo_ratio', math.nan):.3f} [{ci[0]:.3f}, {ci[1]:.3f}] | "
+                 f"{_ratio_text(vs_pd)} | "
                  f"{vs_pd.get('wins', 0)}/{vs_pd.get('n', 0)} |")
     return L + [""]
 
@@ -387,8 +387,7 @@ def _repeats_section(rows: list[dict], fuzzy_folder: Path, pd_folder: Path,
                 cells.append("—")
                 continue
             uppers.append(p["ratio_ci"][1])
-            cells.append(f"{p['geo_ratio']:.3f} [{p['ratio_ci'][0]:.3f}, {p['ratio_ci'][1]:.3f}], "
-                         f"{p['wins']}/{p['n']}")
+            cells.append(f"{_ratio_text(p)}, {p['wins']}/{p['n']}")
         L.append(f"| {label(ffolder)} | " + " | ".join(cells) + " |")
     below = sum(u < 1 for u in uppers)
     L += ["", f"{below} of {len(uppers)} fuzzy-PD pairings have the whole CI below 1 (the fuzzy run better)"
@@ -561,8 +560,7 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
                      ("tuned fuzzy vs geometric", vs_geo), *ablation, *swaps):
         if p.get("n", 0) >= 2:
             L.append(f"| {label} | {p['n']} | {p['mean_diff_m']:+.4f} [{p['diff_ci_m'][0]:+.4f}, "
-                     f"{p['diff_ci_m'][1]:+.4f}] | {p['geo_ratio']:.3f} [{p['ratio_ci'][0]:.3f}, "
-                     f"{p['ratio_ci'][1]:.3f}] | {p['wins']}/{p['n']} |")
+                     f"{p['diff_ci_m'][1]:+.4f}] | {_ratio_text(p)} | {p['wins']}/{p['n']} |")
     pd_tuned = summaries["ACNFC PD, tuned"]
     pd_geo = _paired(rows, "ACNFC PD, tuned", "geometric")
     ci = vs_pd.get("ratio_ci", (math.nan, math.nan))
@@ -596,7 +594,7 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
           f"complete. **Divergences: {tuned['diverged']} of {tuned['flights']}** validation flights (aim: 0): "
           + ("met." if tuned["diverged"] == 0 else "**not met**."),
           f"- **Tuned fuzzy vs tuned PD** (same budget, split, preset), paired over trajectories x cells x seeds: "
-          f"ratio {vs_pd.get('geo_ratio', math.nan):.3f} [{ci[0]:.3f}, {ci[1]:.3f}], fuzzy better on "
+          f"ratio {_ratio_text(vs_pd)}, fuzzy better on "
           f"{vs_pd.get('wins', 0)}/{vs_pd.get('n', 0)} flights. " + verdict + _pooled_sentence(rows, out, validation),
           f"- **Ratio to the geometric controller** (per-flight geometric mean over the flights both complete): tuned "
           f"fuzzy {vs_geo.get('geo_ratio', math.nan):.2f} [{vs_geo.get('ratio_ci', (math.nan,) * 2)[0]:.2f}, "
@@ -758,13 +756,18 @@ def pool_candidates(definition: StudyDefinition, folders: Sequence[Path], jobs: 
         return pool.map(_pool_job, work, chunksize=1)
 
 
+def _pool_choice(pool: Sequence[dict], critic: Critic) -> dict:
+    """The candidate ``critic`` takes in the pooled selection: its best on the training flights."""
+    return min((c for c in pool if c["critic"] == critic.value), key=lambda c: c["training"])
+
+
 def _pooled_files(pool: list[dict], folders: Sequence[Path], scratch: Path) -> dict[str, Path]:
     """Each critic's best candidate on training, written as a critic file, by its row name."""
     files = {folder.name: read_critic_file(folder / "critic.toml") for folder in folders}
     version = code_version()  # before the first file is written (writing it would make the tree "dirty")
     out = {}
     for critic in Critic:
-        best = min((c for c in pool if c["critic"] == critic.value), key=lambda c: c["training"])
+        best = _pool_choice(pool, critic)
         source = files[best["study"]]
         params = build(critic, dict(source.point), {
             **source.provenance,  # the study, trial, budget, split and flights the point comes from
@@ -782,8 +785,8 @@ def _pooled_sentence(rows: list[dict], out: Path, validation: str | None) -> str
     if p.get("n", 0) < 2:
         return ""
     text = (f" **Equally tuned from the same candidates** (the pooled selection below: every study's best point, "
-            f"each critic taking its best on training): fuzzy / PD {p['geo_ratio']:.3f} [{p['ratio_ci'][0]:.3f}, "
-            f"{p['ratio_ci'][1]:.3f}], fuzzy better on {p['wins']}/{p['n']}: "
+            f"each critic taking its best on training): fuzzy / PD {_ratio_text(p)}, fuzzy better on "
+            f"{p['wins']}/{p['n']}: "
             + ("met" if p["ratio_ci"][1] < 1 else "not met") + ".")
     confirmation = out.parent / "tuning-pooled.md"
     if validation is None and confirmation.exists() and confirmation != out:
@@ -795,8 +798,7 @@ def _pooled_sentence(rows: list[dict], out: Path, validation: str | None) -> str
 def _pooled_section(rows: list[dict], pool: list[dict]) -> list[str]:
     studies = list(dict.fromkeys(c["study"] for c in pool))
     cost = {(c["study"], c["critic"]): c for c in pool}
-    chosen = {critic: min((c for c in pool if c["critic"] == critic.value), key=lambda c: c["training"])["study"]
-              for critic in Critic}
+    chosen = {critic: _pool_choice(pool, critic)["study"] for critic in Critic}
     L = ["## Pooled selection: both critics choose from the same candidates", "",
          "A secondary analysis, decided after the primary pair's training objectives had been seen (not its "
          "validation): the best point of every study below (all searched the same rows) is flown as both "
@@ -816,8 +818,8 @@ def _pooled_section(rows: list[dict], pool: list[dict]) -> list[str]:
           f"at the same point."]
     if paired.get("n", 0) >= 2:
         L += [f"On the validation flights, pooled fuzzy (`{chosen[Critic.FUZZY]}`'s point) / pooled PD "
-              f"(`{chosen[Critic.PD]}`'s point): ratio {paired['geo_ratio']:.3f} [{paired['ratio_ci'][0]:.3f}, "
-              f"{paired['ratio_ci'][1]:.3f}], fuzzy better on {paired['wins']}/{paired['n']} flights, mean "
+              f"(`{chosen[Critic.PD]}`'s point): ratio {_ratio_text(paired)}, fuzzy better on "
+              f"{paired['wins']}/{paired['n']} flights, mean "
               f"difference {paired['mean_diff_m']:+.4f} m [{paired['diff_ci_m'][0]:+.4f}, "
               f"{paired['diff_ci_m'][1]:+.4f}]."]
     return L + [""]
@@ -873,8 +875,6 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.reuse:
         data = json.loads(stored.read_text())
         rows, validation_s, pool = data["rows"], data.get("wall_s"), data.get("pool", [])
-        if pool and args.pool:
-            _pooled_files(pool, args.pool, images)
     else:
         definition = StudyDefinition.from_json(json.loads((args.fuzzy / "definition.json").read_text()))
         if args.validation is not None:
@@ -896,6 +896,7 @@ def main(argv: Sequence[str] | None = None) -> None:
             order = [*CONTROLLERS, *ABLATIONS, *dict.fromkeys(r["controller"] for r in before["rows"])]
             rows = sorted(kept + rows, key=lambda r: order.index(r["controller"]))
             validation_s += before.get("wall_s") or 0.0
+            pool = before.get("pool", [])  # the pooled rows are kept, and the candidates they were chosen from
         stored.write_text(json.dumps({"preset": preset_name(), "preset_fields": flatten(preset()),
                                       "wall_s": validation_s, "rows": rows, "pool": pool}, indent=1) + "\n",
                           encoding="utf-8")
