@@ -32,9 +32,10 @@ give equal ``FlightResult``\\ s (every array ``==``), the same learned consequen
 bookkeeping.
 
 numba's cache: ``_fly_periods`` is ``cache=True``, and it compiles the fused kernel of ``acnfc/_fused.py``
-(with ``acnfc/_fastpath.py``'s kernels and ``acnfc/learning.py``'s dead-zone and normalised gain) into itself; numba would not notice those files changing. So it
-carries a digest of their source as a compiled-in constant, and ``_compiled`` recompiles it when the digest
-it reports differs from the files' (as ``sims.plant.native`` does for its struct layout).
+(with ``acnfc/_fastpath.py``'s kernels and ``acnfc/learning.py``'s dead-zone and normalised gain) into itself;
+numba would not notice those files changing. So it carries a digest of their source as a compiled-in constant,
+and ``_compiled`` recompiles it when the digest it reports differs from the files' (as ``sims.plant.native``
+does for its struct layout).
 """
 
 from __future__ import annotations

@@ -67,8 +67,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                         help="continue an existing study to its budget, with its stored definition (critic, "
                              "sampler, split, space, seed); --trials may extend the budget")
     parser.add_argument("--split", choices=[n for n in SPLITS if n != "quick"], default="smooth-starts-fresh",
-                        help="the training and validation flights (sims/tuning/flights.py; the committed studies "
-                             "fly smooth-starts-401; docs/tuning.md has them all)")
+                        help="the training and validation flights (sims/tuning/flights.py; the committed pair "
+                             "flies smooth-starts-601; docs/tuning.md has them all)")
     parser.add_argument("--space", choices=SPACES, default="full",
                         help="full: Tables 4-7 (40 fuzzy dimensions, 13 PD); scaling: the fuzzy critic's input "
                              "scaling factors (Table 4's centres, the shapes kept) and Table 7, 13 dimensions as "

@@ -7,10 +7,12 @@ and seeds are pairwise disjoint, so the validation numbers measure generalisatio
 part of a study's definition and written beside it (``Split.describe``).
 
 ``SPLITS`` names every split a study can be defined with (``--split``): ``smooth-starts-fresh``
-(``DEFAULT_SPLIT``, a new study's default), ``smooth-starts-601`` (the CMA-ES studies'), ``smooth-starts-501`` (the
-slope-space TPE studies'), ``smooth-starts-701`` (the pooled selection's confirmatory validation), ``smooth-starts-401`` (the scaling-space studies'), ``smooth-starts`` (the critic-only
-studies'), the five with the same training flights validated on different seeds, ``spiral-catch-up`` (the first flight-preset studies'), each kept so that its studies' folders still
-load and report, and ``QUICK_SPLIT``, the ``--quick`` one (two short flights each).
+(``DEFAULT_SPLIT``, a new study's default), ``smooth-starts-401`` (the scaling-space studies'),
+``smooth-starts-501`` (the slope- and gain-space TPE studies'), ``smooth-starts-601`` (the committed CMA-ES
+studies'), ``smooth-starts-701`` (the pooled selection's confirmatory validation) and ``smooth-starts`` (the
+critic-only studies'), all with the same training flights validated on different seeds; ``spiral-catch-up``
+(the first flight-preset studies'); each kept so that its studies' folders still load and report. ``QUICK_SPLIT``
+is the ``--quick`` one (two short flights each).
 """
 
 from __future__ import annotations
@@ -130,9 +132,9 @@ class Split:
 
 
 # The cells of every split but the quick one, for the flight preset (which survives every benchmark cell:
-# docs/benchmark/). Training and validation both hold actuator lag, control delay and sensor noise, at different magnitudes and
-# in different combinations: the first study (reproduction preset) trained without any actuator lag and its
-# tuned critic diverged on 2 of 24 validation flights with a rotor lag (docs/tuning.md's history).
+# docs/benchmark/). Training and validation both hold actuator lag, control delay and sensor noise, at different
+# magnitudes and in different combinations: the first study (reproduction preset) trained without any actuator
+# lag and its tuned critic diverged on 2 of 24 validation flights with a rotor lag (docs/tuning.md's history).
 _HALF_NOISE = SensorNoise(position_std=0.005, velocity_std=0.01, attitude_std=0.0025, rate_std=0.025)
 _NOISE = SensorNoise(position_std=0.01, velocity_std=0.02, attitude_std=0.005, rate_std=0.05)
 _TRAIN_CELLS = (
@@ -183,6 +185,7 @@ QUICK_SPLIT = Split(
                          duration=2.0),
 )
 
+
 def _validated_on(seeds: range) -> Split:
     """``SMOOTH_STARTS_SPLIT``'s training flights, validated on other seeds."""
     return Split(training=SMOOTH_STARTS_SPLIT.training,
@@ -206,8 +209,8 @@ SLOPES_SPLIT = _validated_on(range(501, 517))
 #: the TPE studies had been seen (their repeats disagreed: the search's luck decided).
 CMAES_SPLIT = _validated_on(range(601, 617))
 
-#: The confirmatory test of the pooled selection (docs/tuning-pooled.md: ``python -m sims.tuning.report --validation
-#: smooth-starts-701``), decided before any of its flights was flown; no study tunes on it.
+#: The confirmatory test of the pooled selection (docs/tuning-pooled.md: ``python -m sims.tuning.report
+#: --validation smooth-starts-701``), decided before any of its flights was flown; no study tunes on it.
 CONFIRMATION_SPLIT = _validated_on(range(701, 717))
 
 #: Every split by the name ``--split`` and a study's definition.json give it.

@@ -77,8 +77,9 @@ class StudyDefinition:
             a first study's: ``spiral-catch-up``).
         learning_options: the flight preset's dead-zone and leakage searched with the critic
             (``acnfc.tuning.LEARNING_SPACE``); a definition.json without it is a critic-only study's.
-        space_name: ``full`` (Tables 4-7) or ``scaling`` (the fuzzy critic's input scaling factors and Table 7,
-            13 dimensions as the PD critic's); ``acnfc.tuning.SPACES``.
+        space_name: one of ``acnfc.tuning.SPACES``: ``full`` (Tables 4-7), ``scaling`` (the fuzzy critic's input
+            scaling factors and Table 7), ``slopes`` or ``gains`` (the fuzzy critic's slopes at zero error on Table
+            3's scale, with or without where r saturates); for PD every space is the PD space.
         heartbeat_s: s between a running trial's heartbeats; a trial silent for 3x that is failed.
         pruner_startup_trials: trials before the median pruner may prune.
     """
