@@ -32,6 +32,7 @@ from acnfc.figures import _draw_partition, axis_label, plot_range
 from acnfc.tables import FUZZY_CRITIC_TABLES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
 from acnfc.tuning import CriticParameters, build, critic_slopes
 from sims.config import BaselineController
+from sims.montecarlo.benchmark import controller_notes
 from sims.options import flatten
 from sims.tuning.flights import SPLITS, TrainingFlight
 from sims.tuning.objective import controller_for, fly_candidate, fly_set, mean_cost
@@ -544,6 +545,14 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
         s = summaries[n]
         L.append(f"| {n} | {_f(s['mean'])} | {s['mean'] / hand - 1:+.1%} | {s['diverged']}/{s['flights']} | "
                  + " | ".join(_f(s["cells"][c]) for c in cells) + " |")
+    feedforward, preset_tuning = controller_notes(f"acnfc-fuzzy-{preset_name()}")
+    L += ["", "What each controller had (every row flies the same plant, reference, cells and seeds; "
+          "`sims.montecarlo.benchmark.CONTROLLER_NOTES`):", "",
+          "| controller | reference feed-forward | tuning |", "|---|---|---|",
+          f"| every ACNFC row | {feedforward} | {preset_tuning}; \"tuned\" and \"pooled\" rows: their critic file "
+          f"(Tables 3-7, dead-zone, leakage) searched on the training flights above only; \"paper (hand)\" rows: "
+          f"Tables 3-7 as printed |",
+          *(f"| {b.value} | {' | '.join(controller_notes(b.value))} |" for b in Baseline)]
     L += ["", "Means over the completed flights (a baseline's diverged flights are counted in the diverged column, "
           "not in its mean). Paired comparisons over the flights both complete (each pair: the same trajectory, "
           "cell and seed), 95 % t intervals; ratios are geometric means of per-flight ratios:", "",
