@@ -34,18 +34,13 @@ from acnfc.membership import FuzzyPartition, MFKind
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 
-try:
-    import numba
+from acnfc import _jit as _numba
 
-    # NUMBA_DISABLE_JIT=1 makes njit a no-op: then the kernels run interpreted, on lists.
-    COMPILED: bool = not getattr(numba.config, "DISABLE_JIT", False)
-    # cache=True: compile once per machine, not once per process (a compile costs ~1 s).
-    _jit = cast(Callable[[_F], _F], numba.njit(cache=True, nogil=True))
-except ImportError:  # numba is optional: same kernels, interpreted.
-    COMPILED = False
-
-    def _jit(function: _F) -> _F:
-        return function
+#: The kernels run compiled (numba installed, NUMBA_DISABLE_JIT unset): on arrays. Otherwise interpreted, on lists.
+COMPILED: bool = _numba.ENABLED
+# cache=True: compile once per machine, not once per process (a compile costs ~1 s). Deferred (acnfc._jit):
+# importing this module does not import numba; the first kernel called does.
+_jit = cast(Callable[[_F], _F], _numba.njit(cache=True, nogil=True))
 
 
 SIGMOID_CODE = 0.0

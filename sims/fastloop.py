@@ -49,14 +49,11 @@ import warnings
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable
 
-import numba
 import numpy as np
-from llvmlite import ir
-from numba import types
-from numba.core import cgutils
-from numba.extending import intrinsic
 
-from acnfc import _fastpath, _fused, learning
+from acnfc import _aot, _fastpath, _fused, learning
+from acnfc import _jit as _numba
+from acnfc._jit import intrinsic
 from models.state import State
 from sims.result import FlightResult, Outcome
 
@@ -126,7 +123,7 @@ _WORK_STATE, _WORK_REFERENCE, _WORK_OUT, _OUT_LOOPS, _OUT_SIZE = (
 _REFERENCE_SIZE = _fused.REFERENCE_SIZE  # position, velocity, acceleration, yaw, yaw rate, jerk
 _packed_step = _fused.packed_step
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = _numba.njit(cache=True, nogil=True)
 
 
 # ------------------------------------------------------------------------------- native calls
@@ -135,6 +132,9 @@ def _call_mj_step(typingctx, function, model, data):
     """``((void (*)(const mjModel*, mjData*)) function)(model, data)``, all three integer addresses.
 
     An address argument rather than a ctypes function object: numba cannot cache code that embeds one."""
+    from llvmlite import ir
+    from numba import types
+
     sig = types.void(types.intp, types.intp, types.intp)
 
     def codegen(context, builder, signature, args):
@@ -150,6 +150,10 @@ def _call_mj_step(typingctx, function, model, data):
 def _monotonic_ns(typingctx, function):
     """CLOCK_MONOTONIC (perf_counter's clock) in ns: ``clock_gettime`` at the address ``function`` called on a
     timespec of its own stack frame."""
+    from llvmlite import ir
+    from numba import types
+    from numba.core import cgutils
+
     sig = types.int64(types.intp)
 
     def codegen(context, builder, signature, args):
@@ -167,6 +171,9 @@ def _monotonic_ns(typingctx, function):
 @intrinsic
 def _read_double(typingctx, address):
     """The double at an integer address."""
+    from llvmlite import ir
+    from numba import types
+
     sig = types.float64(types.intp)
 
     def codegen(context, builder, signature, args):
@@ -177,6 +184,9 @@ def _read_double(typingctx, address):
 @intrinsic
 def _read_int32(typingctx, address):
     """The int32 at an integer address."""
+    from llvmlite import ir
+    from numba import types
+
     sig = types.int32(types.intp)
 
     def codegen(context, builder, signature, args):
@@ -417,20 +427,26 @@ def _library_mj_step() -> int:
 
 
 def _compiled() -> _Native:
-    """The loop (from numba's disk cache; compiled on a fresh machine), checked against its dependencies."""
+    """The loop: ahead of time compiled (``sims._compiled``, acnfc._aot) where it is built from these sources,
+    else numba's (from its disk cache; compiled on a fresh machine), checked against its dependencies."""
     if _native:
         return _native[0]
-    run = _fly_periods
-    if _probe(run) != _DIGEST:
-        # numba's cache holds a loop compiled with older acnfc/_fused.py, _fastpath.py or learning.py code.
-        warnings.warn("sims/fastloop.py: numba's cached flight loop was compiled with other versions of "
-                      "acnfc/_fused.py, acnfc/_fastpath.py or acnfc/learning.py; recompiling it", RuntimeWarning,
-                      stacklevel=3)
-        run._cache.flush()
-        run = _jit(_fly_periods.py_func)
+    compiled = _aot.module("sims")
+    if compiled is not None and _probe(compiled.fly_periods) == _DIGEST:
+        run = compiled.fly_periods
+    else:
+        _numba.compile_all()
+        run = globals()["_fly_periods"]  # the dispatcher now (compile_all replaced the stand-in)
         if _probe(run) != _DIGEST:
-            raise RuntimeError("the recompiled flight loop reports a stale digest: delete the numba cache files "
-                               "(sims/__pycache__/fastloop*.nbi, *.nbc) and retry")
+            # numba's cache holds a loop compiled with older acnfc/_fused.py, _fastpath.py or learning.py code.
+            warnings.warn("sims/fastloop.py: numba's cached flight loop was compiled with other versions of "
+                          "acnfc/_fused.py, acnfc/_fastpath.py or acnfc/learning.py; recompiling it", RuntimeWarning,
+                          stacklevel=3)
+            run._cache.flush()
+            run = _jit(run.py_func)
+            if _probe(run) != _DIGEST:
+                raise RuntimeError("the recompiled flight loop reports a stale digest: delete the numba cache files "
+                                   "(sims/__pycache__/fastloop*.nbi, *.nbc) and retry")
     libc = ctypes.CDLL(None)
     _native.append(_Native(run=run, mj_step=_library_mj_step(),
                            clock_gettime=int(ctypes.cast(libc.clock_gettime, ctypes.c_void_p).value)))

@@ -16,6 +16,13 @@ def test_the_controllers_import_neither_mujoco_nor_the_scenarios():
     assert not any(name == "sims" or name.startswith("sims.") for name in modules)
 
 
+# What the plant may take from acnfc: the numba plumbing its callback shares with the controllers' kernels (the
+# deferred decorators, acnfc/_jit.py; the ahead-of-time module finder, acnfc/_aot.py) and the package's lazy
+# __init__ that importing them runs. No controller, critic or network.
+_KERNEL_PLUMBING = {"acnfc", "acnfc._jit", "acnfc._aot"}
+
+
 def test_the_plant_imports_no_controller():
-    modules = _imported("import sims.plant; sims.plant.QuadrotorPlant")
-    assert not any(name == "acnfc" or name.startswith("acnfc.") for name in modules)
+    modules = _imported("import sims.plant; sims.plant.QuadrotorPlant; sims.plant.native.passive_callback()")
+    assert "sims.plant.native" in modules
+    assert {name for name in modules if name == "acnfc" or name.startswith("acnfc.")} <= _KERNEL_PLUMBING

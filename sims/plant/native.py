@@ -43,11 +43,12 @@ import math
 import struct
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
-from numba import carray, cfunc, types
-from numba.extending import intrinsic
+
+from acnfc._jit import intrinsic
 
 __all__ = [
     "BLOCK_SIZE",
@@ -191,7 +192,11 @@ _N_LAYOUT = 6
 # ------------------------------------------------------------------------------------ the callback
 @intrinsic
 def _address_of(typingctx, pointer):
-    """The integer address of a void pointer."""
+    """The integer address of a void pointer (an integer, as the ahead-of-time module's export takes, is itself)."""
+    from numba import types
+
+    if isinstance(pointer, types.Integer):
+        return types.intp(pointer), lambda context, builder, signature, args: args[0]
     sig = types.intp(types.voidptr)
 
     def codegen(context, builder, signature, args):
@@ -202,6 +207,8 @@ def _address_of(typingctx, pointer):
 @intrinsic
 def _doubles_at(typingctx, address):
     """A double* at an integer address."""
+    from numba import types
+
     sig = types.CPointer(types.float64)(types.intp)
 
     def codegen(context, builder, signature, args):
@@ -212,6 +219,8 @@ def _doubles_at(typingctx, address):
 @intrinsic
 def _words_at(typingctx, address):
     """An int64* at an integer address."""
+    from numba import types
+
     sig = types.CPointer(types.int64)(types.intp)
 
     def codegen(context, builder, signature, args):
@@ -277,7 +286,50 @@ def _passive(model, data):  # void (const mjModel*, mjData*): see the module doc
         qfrc[v + 4] += h * qvel[v + 3]
 
 
-_SIGNATURE = types.void(types.voidptr, types.voidptr)
+carray: Any = None  # numba.carray, set by _use_numba() before _passive compiles (numba is imported only then)
+
+
+def _use_numba() -> None:
+    """Imports numba and gives ``_passive`` what it calls: the real intrinsics and ``numba.carray``."""
+    global carray, _SIGNATURE
+    if carray is None:
+        import numba
+        from numba import types
+
+        from acnfc import _jit
+
+        _jit.compile_all()
+        carray = numba.carray
+        _SIGNATURE = types.void(types.voidptr, types.voidptr)
+
+
+def __getattr__(name: str) -> Any:
+    if name == "_SIGNATURE":  # numba's type of the callback, made with numba (imported on this first use)
+        _use_numba()
+        return _SIGNATURE
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+#: The C type of ``void (*)(const mjModel*, mjData*)``: how the ahead-of-time compiled callback is handed to MuJoCo.
+_CALLBACK_TYPE = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
+
+
+#: The name under which ``sims._compiled`` exports the C-callable ``_passive`` (sims.compile_kernels).
+CALLBACK_SYMBOL = "acnfc_quadrotor_passive"
+
+
+def _symbol_address(path: str, symbol: str) -> int:
+    """The address of ``symbol`` in the shared library at ``path`` (loaded already: the same handle)."""
+    return int(ctypes.cast(getattr(ctypes.CDLL(path), symbol), ctypes.c_void_p).value)
+
+
+class CompiledCallback:
+    """The callback of the ahead-of-time compiled module (``sims._compiled``, built from ``_passive`` by
+    ``sims.compile_kernels``): ``ctypes`` is what ``mujoco.set_mjcb_passive`` is given, as for numba's ``CFunc``."""
+
+    def __init__(self, address: int) -> None:
+        self.address = address
+        self.ctypes = _CALLBACK_TYPE(address)
 
 
 def _compiled_layout(callback) -> tuple[int, ...]:
@@ -292,13 +344,8 @@ def struct_layout() -> StructLayout:
     return _discover_layout()
 
 
-@functools.cache
-def passive_callback():
-    """The numba ``CFunc`` (found, compiled or loaded from numba's disk cache on first call, ~10 ms warm).
-
-    ``passive_callback().ctypes`` is what ``mujoco.set_mjcb_passive`` is given. Deferred to the first
-    plant, so that importing the package (a command's ``--help``) does not start numba's compiler.
-    """
+def _layout_words() -> tuple[int, ...]:
+    """The offsets of struct_layout() in words, in the order the callback reports them; sets the constants."""
     global _D_TIME, _D_QVEL, _D_CTRL, _D_QFRC_PASSIVE, _D_USERDATA, _M_NUSERDATA
     layout = struct_layout()
     _D_TIME = layout.data_time // _WORD
@@ -307,7 +354,31 @@ def passive_callback():
     _D_QFRC_PASSIVE = layout.data_qfrc_passive // _WORD
     _D_USERDATA = layout.data_userdata // _WORD
     _M_NUSERDATA = layout.model_nuserdata // _WORD
-    expected = (_D_TIME, _D_QVEL, _D_CTRL, _D_QFRC_PASSIVE, _D_USERDATA, _M_NUSERDATA)
+    return (_D_TIME, _D_QVEL, _D_CTRL, _D_QFRC_PASSIVE, _D_USERDATA, _M_NUSERDATA)
+
+
+@functools.cache
+def passive_callback() -> Any:
+    """The callback: the ahead-of-time compiled one (``sims._compiled``, a ``CompiledCallback``) where it was
+    built from this source for this MuJoCo's struct layout, else numba's ``CFunc`` (found, compiled or loaded
+    from numba's disk cache on first call, ~10 ms warm).
+
+    ``passive_callback().ctypes`` is what ``mujoco.set_mjcb_passive`` is given. Deferred to the first
+    plant, so that importing the package (a command's ``--help``) does not start numba's compiler.
+    """
+    expected = _layout_words()
+    from acnfc import _aot
+
+    compiled = _aot.module("sims")
+    if compiled is not None:
+        callback = CompiledCallback(_symbol_address(compiled.__file__, CALLBACK_SYMBOL))
+        if _compiled_layout(callback) == expected:
+            return callback
+        warnings.warn(f"{compiled.__file__} was compiled for another MuJoCo struct layout: the plant uses numba's "
+                      f"callback (rebuild it: python -m sims.compile_kernels)", RuntimeWarning, stacklevel=2)
+    _use_numba()
+    from numba import cfunc
+
     callback = cfunc(_SIGNATURE, cache=True)(_passive)
     if _compiled_layout(callback) != expected:
         # numba's cache holds code compiled for another MuJoCo's struct layout: its constants are stale.
