@@ -9,7 +9,8 @@ time includes waiting for a core, the CPU time does not, so the CPU time is the 
   * ``python -m sims.spiral --help``: goal <= 0.3 s;
   * ``python -m sims.spiral --critic fuzzy`` with its Rerun recording (to a temporary file): goal <= 0.8 s;
   * the same without the recording, and ``python -c pass`` and ``import numpy`` as floors.
-``python -X importtime -m sims.spiral --help`` shows what each import costs.
+``python -X importtime -m sims.spiral --help`` shows what each import costs. The children run without
+``PYTHONDONTWRITEBYTECODE`` (a user's default: Python reads its cached bytecode).
 """
 
 from __future__ import annotations
@@ -25,14 +26,17 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+# The children's environment: this one's, except PYTHONDONTWRITEBYTECODE (some sandboxes set it; with it Python
+# recompiles every module of the project from source at each start, ~0.12 s a user's default does not pay).
+_ENV = {name: value for name, value in os.environ.items() if name != "PYTHONDONTWRITEBYTECODE"}
+_ENV.update(PYTHONPATH=str(ROOT), MUJOCO_GL="disable")
 
 
 def _run(command: list[str]) -> tuple[float, float]:
     """(wall s, CPU s) of one child process."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     began = time.perf_counter()
-    subprocess.run(command, check=True, stdout=subprocess.DEVNULL, cwd=ROOT,
-                   env=dict(os.environ, PYTHONPATH=str(ROOT), MUJOCO_GL="disable"))
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL, cwd=ROOT, env=_ENV)
     wall = time.perf_counter() - began
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)

@@ -408,15 +408,23 @@ class FlightCommand:
             gc.unfreeze()  # start_up froze what it built; a caller that goes on gets it collected again
 
     def _main(self, argv: list[str] | None) -> int:
-        writers: list[Any] = []
+        from sims.recording_process import take_early
+
+        early = take_early()  # started before the command's imports (python -m sims.spiral, sims.fly)
+        writers: list[Any] = [early] if early is not None else []
 
         def start_writer(args: argparse.Namespace) -> None:
             # A recording written after the flight (not streamed, no camera frames): a second process imports
             # Rerun on the other core while this one starts and flies (sims/recording_process.py).
             if not (args.no_recording or args.spawn or args.connect or args.render):
-                from sims.recording_process import RecordingWriter
+                if not writers:
+                    from sims.recording_process import RecordingWriter
 
-                writers.append(RecordingWriter())
+                    writers.append(RecordingWriter())
+            else:
+                for writer in writers:
+                    writer.cancel()
+                writers.clear()
 
         try:
             return self._fly(argv, start_writer, writers)

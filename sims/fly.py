@@ -12,7 +12,15 @@ that moment), 2 bad arguments (nothing is flown and nothing is written), 130 int
 
 from __future__ import annotations
 
-from sims.cli import run_main
+import sys
+
+if __name__ == "__main__":
+    # The recording's writer process starts now, before this command's imports (issue 13: start-up).
+    from sims.recording_process import start_early
+
+    start_early(sys.argv[1:])
+
+from sims.cli import run_main  # noqa: E402
 from sims.config import FlightConfig
 from sims.flight_cli import (FlightCommand, Outputs, closing_lines, disturbance_text, error_table,
                              settings_lines)

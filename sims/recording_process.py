@@ -13,6 +13,7 @@ the child reads end-of-file and exits without writing anything.
 
 from __future__ import annotations
 
+import os
 import pickle
 import signal
 import subprocess
@@ -20,7 +21,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ["RecordingWriter", "RecordingWriteError"]
+__all__ = ["RecordingWriter", "RecordingWriteError", "start_early", "take_early"]
+
+#: Flags after which a flight command writes no recording after the flight (or answers without flying).
+_NO_WRITER_FLAGS = ("--help", "--no-recording", "--spawn", "--connect", "--render")
+_early: list[RecordingWriter] = []
 
 
 class RecordingWriteError(RuntimeError):
@@ -70,6 +75,28 @@ class RecordingWriter:
         return process
 
 
+def start_early(argv: list[str]) -> None:
+    """Starts the writer before a flight command's own imports (``python -m sims.spiral``: ~0.25 s earlier than
+    its parsed arguments could), unless ``argv`` holds a flag after which no recording is written after the
+    flight (``_NO_WRITER_FLAGS``, or an abbreviation argparse would accept). The command takes it with
+    ``take_early`` and cancels it if its parsed arguments want no recording or are refused: the writer then
+    reads end-of-file and exits, having written nothing.
+    """
+    for argument in argv:
+        if argument == "--":
+            break
+        flag = argument.split("=", 1)[0]
+        if flag == "-h" or (flag.startswith("--") and len(flag) > 2 and any(f.startswith(flag) for f in _NO_WRITER_FLAGS)):
+            return
+    if not _early:
+        _early.append(RecordingWriter())
+
+
+def take_early() -> RecordingWriter | None:
+    """The writer ``start_early`` started (once), or None."""
+    return _early.pop() if _early else None
+
+
 def _serve() -> int:
     """The child: import Rerun, wait for the flight, write it; nothing if the parent sends nothing."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it closes the pipe
@@ -80,11 +107,14 @@ def _serve() -> int:
         return 0
     result, path, options = pickle.loads(data)
     try:
-        write_recording(result, path, **options)
+        write_recording(result, path, **options)  # returns once the file is complete (its footer written)
     except Exception as error:  # noqa: BLE001 - reported to the parent in one line
         print(f"{type(error).__name__}: {error}", file=sys.stderr)
         return 1
-    return 0
+    # Done: leave without the interpreter's teardown of Rerun and pyarrow (measured 0.15-0.2 s, all of it on
+    # the command's path, since the parent waits for this exit), nothing of which the written file needs.
+    sys.stderr.flush()
+    os._exit(0)
 
 
 if __name__ == "__main__":
