@@ -153,14 +153,17 @@ def test_resume_after_sigkill_loses_no_trial_and_adds_no_duplicate(tmp_path):
     _, before = _finished(url, name)
     kept = {t.number: (t.params, t.value, t.state) for t in before}
     assert 2 <= len(kept) < 5
-    time.sleep(3.5)  # the killed trial's heartbeat (1 s) is stale after the 3 s grace period
+    # The killed trial's heartbeat (1 s) is stale after the 3 s grace period, as Optuna compares it: SQLite's
+    # CURRENT_TIMESTAMP in whole seconds, so a heartbeat at x.06 s and a check at x + 3.6 s differ by 3 s, not
+    # "more than 3" (seen in CI: 3.5 s of sleep, the killed trial left RUNNING). 4.5 s is past it either way.
+    time.sleep(4.5)
     tune.main(["--resume", *args])
     study, after = _finished(url, name)
     assert len(after) == 5  # resumed to the budget exactly (one worker)
     assert {t.number: (t.params, t.value, t.state) for t in after if t.number in kept} == kept
     states = [t.state for t in study.get_trials()]
-    # Seen once under heavy load (a full suite beside a mutation run), not reproduced since: the trials'
-    # states and start times in the message say which window a future failure hit.
+    # Failed twice with a 3.5 s sleep above (once under heavy load, once in CI): the whole-second clock. The
+    # trials' states and start times in the message say which window a future failure hit.
     assert optuna.trial.TrialState.RUNNING not in states, [(t.number, t.state.name, str(t.datetime_start))
                                                            for t in study.get_trials()]
     params = [json.dumps(t.params, sort_keys=True) for t in after]
