@@ -115,6 +115,9 @@ def build(package: str, path: Path) -> None:
     cc = _CC(f"_compiled")
     cc.output_dir = str(path.parent)
     cc.output_file = path.name
+    # This machine's CPU model (its vector units), as numba's JIT compiles for; the default is a generic x86-64
+    # (measured: the 40 s flight 8 % slower). The modules are built at install, on the machine that runs them.
+    cc.target_cpu = "host"
     for name, (function, signature) in _exports(package).items():
         cc.export(name, signature)(function)
     path.parent.mkdir(parents=True, exist_ok=True)
