@@ -116,6 +116,43 @@ def test_the_modules_carry_the_digest_of_these_sources():
         assert compiled.source_digest() == _aot.source_digest(package)
 
 
+@needs_modules
+def test_a_callback_built_for_another_mujoco_layout_is_passed_over_for_numbas(tmp_path):
+    # As if the module were built against another MuJoCo: its callback reports other struct offsets. The plant
+    # must warn and fly numba's callback, the same flight as the module's (run in a child: MuJoCo's passive
+    # callback is one per process).
+    script = textwrap.dedent("""
+        import pickle, sys, warnings
+        from sims.plant import native
+        real = native._compiled_layout
+        native._compiled_layout = lambda callback: (tuple(x + 1 for x in real(callback))
+                                                    if isinstance(callback, native.CompiledCallback) else real(callback))
+        from sims.config import FlightConfig
+        from sims.run import run_flight
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = run_flight(FlightConfig(duration=2.0))
+        result.timing.clear()
+        with open(sys.argv[1], "wb") as file:
+            pickle.dump((type(native.passive_callback()).__name__, [str(w.message) for w in caught], result), file)
+    """)
+    out = tmp_path / "layout.pickle"
+    env = {k: v for k, v in os.environ.items() if k != _aot.ENV_JIT}
+    subprocess.run([sys.executable, "-c", script, str(out)], cwd=ROOT, check=True, timeout=600,
+                   env=dict(env, MUJOCO_GL="disable"))
+    with out.open("rb") as file:
+        kind, messages, result = pickle.load(file)
+    from sims.config import FlightConfig
+    from sims.run import run_flight
+
+    assert kind == "CFunc"
+    assert any("compiled for another MuJoCo struct layout" in m and "python -m sims.compile_kernels" in m
+               for m in messages), messages
+    here = run_flight(FlightConfig(duration=2.0))
+    here.timing.clear()
+    assert result == here and result.n_periods == 200
+
+
 def test_a_module_built_from_other_sources_is_passed_over_with_a_warning(monkeypatch):
     if not BUILT:
         pytest.skip("the ahead-of-time modules are not built here")
