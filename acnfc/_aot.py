@@ -35,10 +35,12 @@ SOURCES: dict[str, tuple[str, ...]] = {
     "acnfc": ("acnfc/_fused.py", "acnfc/_fastpath.py", "acnfc/learning.py"),
     "sims": ("sims/fastloop.py", "sims/plant/native.py", "acnfc/_fused.py", "acnfc/_fastpath.py", "acnfc/learning.py"),
 }
-#: The kernels that Python calls itself (outside the compiled loop and ``packed_step``), each exported by its
-#: package's module under its own name: their stand-ins (acnfc._jit) call the export, not numba. Today one:
-#: the fuzzy critic's r(e, e_dot), which the flight preset's dead zone samples when the cascade is built.
-PYTHON_CALLED: dict[str, tuple[str, ...]] = {"acnfc": ("acnfc._fastpath.fuzzy_critic_signal",), "sims": ()}
+#: The kernels that Python calls itself (not only from other kernels), each exported by its package's module
+#: under its own name: their stand-ins (acnfc._jit) call the export, not numba. ``packed_step``, which
+#: ``FusedCascade.step`` calls each period of the interpreted loop (and ``run_flight``'s warm-up step), and the
+#: fuzzy critic's r(e, e_dot), which the flight preset's dead zone samples when the cascade is built.
+PYTHON_CALLED: dict[str, tuple[str, ...]] = {
+    "acnfc": ("acnfc._fused.packed_step", "acnfc._fastpath.fuzzy_critic_signal"), "sims": ()}
 _ROOT = Path(__file__).resolve().parent.parent
 
 

@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from acnfc import _aot, _fastpath, learning
+from acnfc import _fastpath, learning
 from acnfc.interface import Command, LearningDiagnostics
 from models.analytic import STATE_NAMES
 
@@ -596,7 +596,7 @@ class FusedCascade:
             jx = jy = jz = 0.0
         work[_W_STATE:_W_MEMORY] = (*_state_values(state), xd, yd, zd, vxd, vyd, vzd, axd, ayd, azd, reference.yaw,
                                     reference.yaw_rate, jx, jy, jz)
-        failed = _kernel()(t, work, self._fdata, self._idata, self._rows, self._buffers)
+        failed = packed_step(t, work, self._fdata, self._idata, self._rows, self._buffers)
         out = self.finish(t, failed)
         return Command((out[0], out[1], out[2], out[3]), (out[4], out[5], out[6]),
                        LearningDiagnostics(tuple(out[9::6]), tuple(out[10::6]), tuple(out[12::6])))
@@ -626,13 +626,6 @@ class FusedCascade:
             loops[failed].step(t, out[b], out[b + 1])  # raises the interpreted path's error
             raise RuntimeError(f"the fused cascade kernel stopped at loop {failed} but its step did not raise")
         return out
-
-
-def _kernel() -> Any:
-    """``packed_step``: ahead of time compiled (``acnfc._compiled``, acnfc._aot) where it is built from these
-    sources, else numba's (compiled or loaded from its disk cache at the first call)."""
-    compiled = _aot.module("acnfc")
-    return compiled.packed_step if compiled is not None else packed_step
 
 
 def build(cascade: ACNFCCascade) -> FusedCascade | None:

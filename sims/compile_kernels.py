@@ -10,7 +10,7 @@ What each module holds, compiled by numba's ahead-of-time compiler (``numba.pycc
 compiles at run time otherwise, with the argument types those get in a flight:
 
 * ``acnfc._compiled``: ``packed_step`` (``acnfc._fused``: one control period of the six loops) and
-  ``fuzzy_critic_signal`` (``acnfc._fastpath``: r(e, e_dot), which Python calls, ``acnfc._aot.PYTHON_CALLED``);
+  ``fuzzy_critic_signal`` (``acnfc._fastpath``: r(e, e_dot)), both called from Python (``acnfc._aot.PYTHON_CALLED``);
 * ``sims._compiled``: ``fly_periods`` (``sims.fastloop._fly_periods``, the compiled flight loop) and the MuJoCo
   passive callback (``sims.plant.native._passive``; numba's C-callable wrapper of it, exported as
   ``sims.plant.native.CALLBACK_SYMBOL``), compiled with the struct layout of the MuJoCo present at the build
@@ -112,7 +112,7 @@ def build(package: str, path: Path) -> None:
             finally:
                 pycc_cc.ModuleCompiler = original
 
-    cc = _CC(f"_compiled")
+    cc = _CC("_compiled")
     cc.output_dir = str(path.parent)
     cc.output_file = path.name
     # This machine's CPU model (its vector units), as numba's JIT compiles for; the default is a generic x86-64

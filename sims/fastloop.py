@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import ctypes
 import glob
-import hashlib
 import math
 import os
 import warnings
@@ -51,7 +50,7 @@ from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
-from acnfc import _aot, _fastpath, _fused, learning
+from acnfc import _aot, _fastpath, _fused
 from acnfc import _jit as _numba
 from acnfc._jit import intrinsic
 from models.state import State
@@ -108,12 +107,9 @@ _POSITION_MARGIN = 1e-3
 
 
 def _dependency_digest() -> int:
-    """A 62-bit digest of the sources compiled into ``_fly_periods`` from other modules."""
-    digest = hashlib.sha256()
-    for module in (_fused, _fastpath, learning):
-        with open(module.__file__, "rb") as source:
-            digest.update(source.read())
-    return int.from_bytes(digest.digest()[:8], "little") >> 2
+    """A 62-bit digest of the sources compiled into ``_fly_periods`` from other modules: ``acnfc/_fused.py``,
+    ``_fastpath.py`` and ``learning.py``, the sources of the ``acnfc._compiled`` module (acnfc._aot)."""
+    return _aot.source_digest("acnfc")
 
 
 # Compiled into _fly_periods as constants (numba freezes module globals when it compiles).

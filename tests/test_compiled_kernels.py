@@ -65,7 +65,7 @@ _CHILD = textwrap.dedent("""
     os.environ[fastloop.ENV_INTERPRETED] = "1"
     results.append(run_flight(configs[-1]))
     paths = (type(fastloop._compiled().run).__module__, type(native.passive_callback()).__name__,
-             type(_fused._kernel()).__name__, "numba" in sys.modules)
+             type(getattr(_fused.packed_step, "aot", None) or _fused.packed_step).__name__, "numba" in sys.modules)
     with open(sys.argv[1], "wb") as file:
         pickle.dump((paths, results), file)
 """)
