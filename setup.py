@@ -32,7 +32,7 @@ class BuildKernels(build_ext):
             return
         sys.path.insert(0, str(ROOT))  # the build imports the kernels' sources from this tree
         try:
-            from sims.compile_kernels import build
+            from sims.cli.build_kernels import build
 
             build(ext.package, Path(self.get_ext_fullpath(ext.name)))
         except Exception as error:  # noqa: BLE001  (optional: numba's JIT does the same work at run time)

@@ -55,7 +55,7 @@ _HOMES = {
     "PD_CRITIC_GAINS": ("acnfc.tables", "PD_CRITIC_GAINS"),
     "Axis": ("acnfc.tables", "Axis"),
     "TSKNetwork": ("acnfc.tsk", "TSKNetwork"),
-    "KERNELS_COMPILED": ("acnfc._fastpath", "COMPILED"),
+    "KERNELS_COMPILED": ("acnfc.kernels.fastpath", "COMPILED"),
 }
 
 if TYPE_CHECKING:
@@ -73,7 +73,7 @@ if TYPE_CHECKING:
         NETWORK_INPUTS, PD_CRITIC_GAINS, Axis,
     )
     from acnfc.tsk import TSKNetwork
-    from acnfc._fastpath import COMPILED as KERNELS_COMPILED
+    from acnfc.kernels.fastpath import COMPILED as KERNELS_COMPILED
 
 __all__ = [
     "ACNFC",

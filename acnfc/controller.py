@@ -15,7 +15,7 @@ from typing import Any, Callable, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from acnfc import _fastpath
+from acnfc.kernels import fastpath as _fastpath
 from acnfc.critics import Critic, FuzzyCritic, MamdaniOptions, PDCritic
 from acnfc.learning import (
     LearningRateMode,

@@ -249,7 +249,7 @@ class FuzzyCriticTable:
 
 def _kernel_codes(options: MamdaniOptions) -> tuple[int, int, int, int]:
     """The kernel's integer codes of the AND, implication, aggregation and centroid choices."""
-    from acnfc import _fastpath  # here, not at the top: _fastpath starts numba, which --help must not wait for
+    from acnfc.kernels import fastpath as _fastpath  # here, not at the top: _fastpath starts numba, which --help must not wait for
 
     return (
         {FuzzyAnd.MIN: _fastpath.AND_MIN, FuzzyAnd.PRODUCT: _fastpath.AND_PRODUCT}[options.and_operator],
@@ -290,7 +290,7 @@ class FuzzyCritic:
             raise ValueError("FuzzyCritic.table must be a FuzzyCriticTable")
         if not isinstance(self.options, MamdaniOptions):
             raise ValueError("FuzzyCritic.options must be a MamdaniOptions")
-        from acnfc import _fastpath  # numba starts when the first critic is built, not on import (--help)
+        from acnfc.kernels import fastpath as _fastpath  # numba starts when the first critic is built, not on import (--help)
 
         universe = self.options.universe or OutputUniverse.covering(self.table.output)
         object.__setattr__(self, "universe", universe)
@@ -333,7 +333,7 @@ class FuzzyCritic:
 
     def kernel_arguments(self) -> tuple[Any, Any, Any]:
         """(params, layout, scratch) for `_fastpath.fuzzy_critic_signal`; scratch is new each call."""
-        from acnfc import _fastpath  # loaded already: __post_init__ imported it
+        from acnfc.kernels import fastpath as _fastpath  # loaded already: __post_init__ imported it
 
         return self._params, self._layout, _fastpath.buffer(np.zeros(self._scratch_size))
 
@@ -344,7 +344,7 @@ class FuzzyCritic:
             ValueError: for non-finite inputs, or if no rule fires (the input partitions do
                 not cover the point).
         """
-        from acnfc import _fastpath  # loaded already: __post_init__ imported it
+        from acnfc.kernels import fastpath as _fastpath  # loaded already: __post_init__ imported it
 
         _check_inputs(e, e_dot)
         r = _fastpath.fuzzy_critic_signal(float(e), float(e_dot), *self.kernel_arguments())

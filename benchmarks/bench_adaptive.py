@@ -46,10 +46,10 @@ from acnfc.baselines.geometric import GeometricController
 from acnfc.baselines.indi import INDIController
 from acnfc.baselines.l1 import ForceCompensation, L1AdaptiveGeometric, L1Parameters
 from models import QuadrotorParams
-from sims.disturbance import WhiteNoiseRollMoment
-from sims.flight import fly
+from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.flight.loop import fly
 from sims.plant import QuadrotorPlant
-from sims.realism import ModelMismatch
+from sims.effects.realism import ModelMismatch
 from sims.trajectory import Reference, Spiral
 
 PARAMS = QuadrotorParams()

@@ -40,8 +40,8 @@ def _flights(folder: Path) -> tuple[int, float]:
 
 
 def estimate(jobs: int) -> None:
-    from sims.montecarlo.benchmark import Benchmark
-    from sims.montecarlo.runs import fly_run
+    from sims.experiments.benchmark import Benchmark
+    from sims.experiments.runs import fly_run
 
     full = Benchmark()
     sample = Benchmark(seeds=1)

@@ -3,7 +3,7 @@
 Run:  python benchmarks/bench_controllers.py [--repeat 5] [--controllers pid geometric mpc acnfc] [--seed 0]
 
 For each controller and each case (no disturbance; white-noise m_x with ``WhiteNoiseRollMoment``'s
-defaults, seed ``--seed``) it flies ``sims.scenario.run_spiral`` (exactly what ``python -m sims.spiral
+defaults, seed ``--seed``) it flies ``sims.experiments.paper.run_spiral`` (exactly what ``python -m sims.spiral
 --controller NAME [--disturbance white-noise]`` flies) and prints one Markdown table row:
 
 * RMSE x, y, z (Eq. 19) and the largest |error| per axis over the flight, m;
@@ -28,9 +28,9 @@ import numpy as np
 
 from models import QuadrotorParams
 from models.state import State
-from sims.disturbance import DisturbanceKind
-from sims.metrics import rmse
-from sims.scenario import CONTROLLERS, SpiralConfig, make_controller, run_spiral
+from sims.effects.disturbance import DisturbanceKind
+from sims.flight.metrics import rmse
+from sims.experiments.paper import CONTROLLERS, SpiralConfig, make_controller, run_spiral
 
 #: Start of the "steady tracking" window, s: every controller has made up the start's 5.1 m/s deficit by then.
 STEADY_FROM_S = 10.0

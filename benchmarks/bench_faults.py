@@ -2,7 +2,7 @@
 
 Run:  nice -n 10 python benchmarks/bench_faults.py [--seeds 10] [--duration 20] [--jobs 2] [--out DIR]
 
-Cases (``sims.faults``; the controllers fly the nominal Table 1 model and are not told):
+Cases (``sims.plant.faults``; the controllers fly the nominal Table 1 model and are not told):
 * ``payload``: a 20 g point mass (half the vehicle's 40 g) at the centre of mass, carried from the start;
 * ``payload-pick``: the same mass picked up at t = 5 s;
 * ``rotor-loss``: rotor 1 loses 30 % of its thrust and drag torque at t = 5 s.
@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sims.montecarlo.driver import run_campaign
-from sims.montecarlo.runs import Campaign
-from sims.montecarlo.scenarios import PAPER_DISTURBED, ScenarioSpec
+from sims.experiments.driver import run_campaign
+from sims.experiments.runs import Campaign
+from sims.experiments.scenarios import PAPER_DISTURBED, ScenarioSpec
 
 CASES = {
     "payload": {"faults.payload.mass": 0.020},

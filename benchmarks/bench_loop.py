@@ -5,9 +5,9 @@ Run:  python benchmarks/bench_loop.py [--repeat 7] [--critic fuzzy] [--variant r
 
 Each round times, in turn, with CPU time (``time.process_time``: a loaded machine's waiting does not count):
   * bare ``mujoco.mj_step`` of the quadrotor model for the flight's step count (no callback, no controller);
-  * the whole flight without recording (``sims.scenario.run_spiral``: plant construction, set-up, loop,
-    result), which flies the compiled loop (``sims.fastloop``);
-  * the same flight with the interpreted loop (``SIMS_INTERPRETED_LOOP=1``: ``sims.flight.fly``'s Python);
+  * the whole flight without recording (``sims.experiments.paper.run_spiral``: plant construction, set-up, loop,
+    result), which flies the compiled loop (``sims.flight.compiled``);
+  * the same flight with the interpreted loop (``SIMS_INTERPRETED_LOOP=1``: ``sims.flight.loop.fly``'s Python);
   * parts of the compiled flight: building the plant (``QuadrotorPlant()``: dm_control's Physics and a copy
     of the compiled MJCF), the flight on a kept plant (``run_flight`` with a ``PlantCache``), and the
     plant's own ``mj_step`` (its model with the native passive callback's drag and gyroscopic terms, hover
@@ -15,7 +15,7 @@ Each round times, in turn, with CPU time (``time.process_time``: a loaded machin
   * parts of the interpreted flight, replayed from the flight's recorded states, references and commands:
       - the controller alone (``ACNFCCascade.step`` on the flight's states: the fused kernel when it applies),
       - the same with the interpreted reference path (``cascade._fused = None``),
-      - the compiled kernel alone (``acnfc._fused.packed_step``, the state already packed),
+      - the compiled kernel alone (``acnfc.kernels.fused.packed_step``, the state already packed),
       - the plant alone (``QuadrotorPlant.step_controls`` with the flight's commands and disturbance),
       - the reference trajectory alone (``Spiral.__call__`` every period);
     the remainder of the interpreted flight is ``fly``'s own bookkeeping (states, lists, the divergence
@@ -26,7 +26,7 @@ the same round (the goal: the flight <= 3x).
 With ``--flights N``: N flights (seeds 0..N-1, the Table 9 roll-moment noise) of ``run_flight`` on the circle
 and on Eq. 20's spiral with the ``--variant`` preset (default: ``flight``), each flown three ways in one
 process: the compiled loop; the interpreted loop (``SIMS_INTERPRETED_LOOP=1``: ``fly``'s Python, the fused
-kernel per period); and the interpreted loop with the interpreted cascade (``acnfc._fused.build`` disabled:
+kernel per period); and the interpreted loop with the interpreted cascade (``acnfc.kernels.fused.build`` disabled:
 how the flight preset flew before the kernel implemented its switches). The results must be equal (checked);
 printed: total CPU seconds of each way and the ratios.
 """
@@ -42,17 +42,17 @@ from typing import Callable
 
 import mujoco
 
-from acnfc import _fused
+from acnfc.kernels import fused as _fused
 from acnfc.cascade import ACNFCCascade
 from acnfc.critics import Critic
 from models import QuadrotorParams, load_model
 from models.state import State
-from sims.config import VARIANTS, ACNFCController, FlightConfig
-from sims.disturbance import WhiteNoiseRollMoment
-from sims.fastloop import ENV_INTERPRETED
+from sims.config.tree import VARIANTS, ACNFCController, FlightConfig
+from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.flight.compiled import ENV_INTERPRETED
 from sims.plant import QuadrotorPlant
-from sims.run import PlantCache, run_flight
-from sims.scenario import SpiralConfig, run_spiral
+from sims.flight.run import PlantCache, run_flight
+from sims.experiments.paper import SpiralConfig, run_spiral
 from sims.trajectory import Circle, Spiral
 
 
@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> None:
         return run
 
     def kernel() -> None:
-        from acnfc import _fused
+        from acnfc.kernels import fused as _fused
 
         fused.reset()
         f = fused._fused

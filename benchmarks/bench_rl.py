@@ -2,11 +2,11 @@
 
 Run:  python benchmarks/bench_rl.py [--controllers acnfc pid geometric mpc rl] [--seed 0] [--skip-robustness]
 
-Part 1 flies every trajectory of ``sims.gym.EVALUATION_TASKS`` (hover, circle r 2 m at 0.2 Hz, helix,
+Part 1 flies every trajectory of ``sims.envs.gym.EVALUATION_TASKS`` (hover, circle r 2 m at 0.2 Hz, helix,
 figure-eight, Eq. 20's spiral, a minimum-jerk path) from rest at the reference's start on the nominal plant
-with ``sims.flight.fly`` and prints the 3-D RMSE in m (``DIV@t`` when it diverged at t s).
+with ``sims.flight.loop.fly`` and prints the 3-D RMSE in m (``DIV@t`` when it diverged at t s).
 
-Part 2 flies Eq. 20's 40 s spiral through ``sims.scenario.run_spiral`` (what ``python -m sims.spiral`` flies)
+Part 2 flies Eq. 20's 40 s spiral through ``sims.experiments.paper.run_spiral`` (what ``python -m sims.spiral`` flies)
 in robustness cells: the paper's white-noise roll moment, sensor noise, a two-period control delay, a
 Dryden gust, a 20 ms rotor lag, and 10 % model mismatch (the controller assumes 10 % more mass and inertia).
 The ACNFC is the paper's fuzzy-critic cascade (``--controller acnfc``, reproduction variant).
@@ -19,14 +19,14 @@ import argparse
 import numpy as np
 
 from models import QuadrotorParams
-from sims.disturbance import DisturbanceKind
-from sims.flight import fly
-from sims.gym import EVALUATION_TASKS
+from sims.effects.disturbance import DisturbanceKind
+from sims.flight.loop import fly
+from sims.envs.gym import EVALUATION_TASKS
 from sims.plant import PlantOptions, QuadrotorPlant
-from sims.realism import ModelMismatch, Realism, SensorNoise
-from sims.result import Outcome
-from sims.scenario import CONTROLLERS, SpiralConfig, make_controller, run_spiral
-from sims.wind import DrydenGust, Wind
+from sims.effects.realism import ModelMismatch, Realism, SensorNoise
+from sims.flight.result import Outcome
+from sims.experiments.paper import CONTROLLERS, SpiralConfig, make_controller, run_spiral
+from sims.effects.wind import DrydenGust, Wind
 
 CELLS: tuple[tuple[str, dict], ...] = (
     ("nominal", {}),

@@ -19,7 +19,7 @@ figure-eight and a rest-to-rest minimum-snap path through waypoints. The circle 
 with a smooth phase ramp (``_RampedPhase``: the phase rate rises from 0 over 2 s with a quintic smoothstep),
 so that the vehicle at rest is not handed a velocity step; the spiral keeps the paper's 5.1 m/s step.
 
-The realism draws follow ``sims.scenario.run_spiral``'s seeding scheme exactly: one stream per effect,
+The realism draws follow ``sims.experiments.paper.run_spiral``'s seeding scheme exactly: one stream per effect,
 ``SeedSequence(seed, spawn_key=(effect,))`` with sensor noise 1, wind 2, mismatch 3.
 
 This is a measurement script, not a test: a full run (5 controllers x 4 trajectories x 12 cells x 10 seeds)
@@ -46,12 +46,12 @@ from acnfc.cascade import ACNFCCascade, CascadeOptions  # noqa: E402
 from acnfc.critics import Critic  # noqa: E402
 from models.params import QuadrotorParams  # noqa: E402
 from models.state import State  # noqa: E402
-from sims.flight import fly  # noqa: E402
+from sims.flight.loop import fly  # noqa: E402
 from sims.plant import PlantOptions, QuadrotorPlant  # noqa: E402
-from sims.realism import ModelMismatch, SensorNoise  # noqa: E402
-from sims.result import Outcome  # noqa: E402
+from sims.effects.realism import ModelMismatch, SensorNoise  # noqa: E402
+from sims.flight.result import Outcome  # noqa: E402
 from sims.trajectory import Spiral  # noqa: E402
-from sims.wind import DrydenGust, Wind  # noqa: E402
+from sims.effects.wind import DrydenGust, Wind  # noqa: E402
 
 
 # ---------------------------------------------------------------------------------------------- trajectories
@@ -202,7 +202,7 @@ CELLS: dict[str, Cell] = {
     "combined": Cell(delay=2, noise_scale=1.0, rotor_lag=0.030, gust_w20=15.0, mismatch=0.3),
 }
 
-# Stream numbers of the realism effects under a run's seed: sims.scenario's (_SENSOR_NOISE, _WIND, _MISMATCH).
+# Stream numbers of the realism effects under a run's seed: sims.experiments.paper's (_SENSOR_NOISE, _WIND, _MISMATCH).
 _SENSOR_NOISE, _WIND, _MISMATCH = 1, 2, 3
 
 

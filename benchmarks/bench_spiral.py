@@ -21,8 +21,8 @@ import mujoco
 
 from acnfc.critics import Critic
 from models import QuadrotorParams, load_model
-from sims.recording import write_recording
-from sims.scenario import SpiralConfig, run_spiral
+from sims.output.recording import write_recording
+from sims.experiments.paper import SpiralConfig, run_spiral
 
 from timing import median_seconds  # benchmarks/timing.py, beside this script
 

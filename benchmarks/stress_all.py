@@ -17,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from sims.montecarlo.stress import EFFECTS, StressSpec, load_points, run_stress
+from sims.experiments.stress import EFFECTS, StressSpec, load_points, run_stress
 
 
 def combined_table(out: Path, effects: list[str]) -> str:

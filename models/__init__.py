@@ -35,7 +35,7 @@ __all__ = [
 
 
 def __getattr__(name: str):
-    # The loader's home is the plant package (sims.plant.loader, with the plant that needs it); import it only
+    # The loader's home is the plant package (models.loader, with the plant that needs it); import it only
     # when asked, so that the controllers, which use models' parameters and state, never pull in MuJoCo.
     if name in ("MODEL_PATH", "ModelLoadError", "load_model"):
         from models import loader

@@ -38,7 +38,7 @@ def check_enum_fields(obj: Any) -> None:
     """Raises ``ValueError`` naming the field and the valid values if an enum field holds anything else.
 
     A plain string equal to a member's value is refused too: the configuration layer converts strings
-    (``sims.options``); code that builds the dataclass directly passes the enum.
+    (``sims.config.options``); code that builds the dataclass directly passes the enum.
     """
     cls = type(obj)
     for name, kind, optional in enum_fields(cls):

@@ -287,7 +287,7 @@ def test_where_no_rule_fires_both_paths_say_so_and_a_weak_rule_still_counts() ->
 
 
 def test_kernel_arguments_fit_the_kernel_and_cannot_be_written() -> None:
-    from acnfc import _fastpath
+    from acnfc.kernels import fastpath as _fastpath
 
     interpreted = getattr(_fastpath.fuzzy_critic_signal, "py_func", _fastpath.fuzzy_critic_signal)
     for critic in (CRITICS[Axis.X], FuzzyCritic(narrow_table())):

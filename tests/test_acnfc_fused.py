@@ -1,4 +1,4 @@
-"""The fused cascade kernel (acnfc/_fused.py) against the interpreted ``ACNFCCascade.step``, bit for bit.
+"""The fused cascade kernel (acnfc/kernels/fused.py) against the interpreted ``ACNFCCascade.step``, bit for bit.
 
 Both paths run the same IEEE operations in the same order, and both call the same compiled exp and libm
 trigonometry, so the comparison is exact (``==`` on every float), for every option set the kernel supports.
@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from acnfc import _fastpath, _fused
+from acnfc.kernels import fastpath as _fastpath
+from acnfc.kernels import fused as _fused
 from acnfc.critic_file import read_critic_file
 from acnfc.cascade import (ACNFCCascade, AttitudeOutput, CascadeOptions, ErrorRate, PositionOutput, Seed,
                            ThrustOutput, YJacobian)

@@ -18,11 +18,11 @@ from acnfc.baselines.indi import AngularAccelerationINDI, ButterworthLowPass, IN
 from acnfc.baselines.l1 import ForceCompensation, L1AdaptiveGeometric, L1Parameters
 from acnfc.baselines.linear_hover import YawReactionCompensator
 from models import QuadrotorParams, State
-from sims.disturbance import WhiteNoiseRollMoment
-from sims.flight import fly
+from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.flight.loop import fly
 from sims.plant import QuadrotorPlant
-from sims.realism import ModelMismatch
-from sims.result import Outcome
+from sims.effects.realism import ModelMismatch
+from sims.flight.result import Outcome
 from sims.trajectory import Reference, Spiral
 
 PARAMS = QuadrotorParams()

@@ -23,10 +23,10 @@ from acnfc.baselines.mpc import LinearMPC, MPCOptions, MPCWeights
 from acnfc.baselines.pid import CascadedPID, PIDGains
 from acnfc.interface import Controller
 from models import QuadrotorParams, State, state_derivative
-from sims.disturbance import WhiteNoiseRollMoment
-from sims.flight import fly
+from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.flight.loop import fly
 from sims.plant import QuadrotorPlant
-from sims.result import Outcome
+from sims.flight.result import Outcome
 from sims.trajectory import Reference, Spiral
 
 PARAMS = QuadrotorParams()

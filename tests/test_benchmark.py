@@ -12,12 +12,12 @@ from scipy import stats
 
 from acnfc.cascade import CascadeOptions
 from acnfc.critics import Critic
-from sims import benchmark as cli
-from sims.config import VARIANTS, ACNFCController
-from sims.montecarlo import benchmark as bm
-from sims.montecarlo.runs import RESULT_COLUMNS, fly_run
-from sims.montecarlo.scenarios import FLYERS, ScenarioSpec, controller_of, parse_flyer, parse_flyer_variant
-from sims.options import flatten
+from sims.cli import benchmark as cli
+from sims.config.tree import VARIANTS, ACNFCController
+from sims.experiments import benchmark as bm
+from sims.experiments.runs import RESULT_COLUMNS, fly_run
+from sims.experiments.scenarios import FLYERS, ScenarioSpec, controller_of, parse_flyer, parse_flyer_variant
+from sims.config.options import flatten
 
 # A benchmark that flies in about a second: two baselines, hover, two cells, two seeds of 0.3 s.
 TINY = bm.Benchmark(controllers=("pid", "geometric"), trajectories=(bm.BENCH_TRAJECTORIES["hover"],),
@@ -307,7 +307,7 @@ def test_fuzzy_against_pd_pairs_on_seeds_as_scipy_does():
 
 
 def test_a_user_controller_flies_as_a_flyer_and_matches_the_built_in_it_names():
-    from sims.config import UserController
+    from sims.config.tree import UserController
 
     spec = "acnfc.baselines.pid:CascadedPID"
     assert parse_flyer_variant(spec) == (spec, None, None)

@@ -14,13 +14,13 @@ import pyarrow.parquet as pq
 import pytest
 from scipy import stats
 
-from sims import campaign as cm
-from sims.montecarlo import runs
-from sims.montecarlo.driver import run_campaign
-from sims.montecarlo.runs import RESULT_COLUMNS, Campaign, RunSpec, fly_run, run_seed
-from sims.montecarlo.scenarios import PRESETS, load_scenarios
-from sims.montecarlo.statistics import summarise, summary_text
-from sims.montecarlo.store import CampaignStore
+from sims.cli import campaign as cm
+from sims.experiments import runs
+from sims.experiments.driver import run_campaign
+from sims.experiments.runs import RESULT_COLUMNS, Campaign, RunSpec, fly_run, run_seed
+from sims.experiments.scenarios import PRESETS, load_scenarios
+from sims.experiments.statistics import summarise, summary_text
+from sims.experiments.store import CampaignStore
 
 SHORT = PRESETS["paper-disturbed"].changed({"duration": 1.0})
 
@@ -365,7 +365,7 @@ def test_cli_help_lists_every_option(capsys):
 
 
 def test_sims_campaign_re_exports_the_library_it_fronts():
-    from sims.montecarlo import driver, scenarios, statistics, store
+    from sims.experiments import driver, scenarios, statistics, store
 
     assert all(hasattr(cm, name) for name in cm.__all__)
     assert (cm.PRESETS, cm.Campaign, cm.run_campaign, cm.CampaignStore, cm.summarise) == (

@@ -1,4 +1,4 @@
-"""Campaign workers fly many runs on reused plants (sims.run.PlantCache): the same flights, bit for bit."""
+"""Campaign workers fly many runs on reused plants (sims.flight.run.PlantCache): the same flights, bit for bit."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 
 from models.params import QuadrotorParams
-from sims.montecarlo.scenarios import FUZZY, PD, PRESETS
-from sims.run import PlantCache, run_flight
+from sims.experiments.scenarios import FUZZY, PD, PRESETS
+from sims.flight.run import PlantCache, run_flight
 
 _ARRAYS = ("time", "state", "controls", "rotor_speeds", "rotors_saturated", "attitude_reference", "critic_signal",
            "consequent_norm")

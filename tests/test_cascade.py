@@ -6,10 +6,10 @@ import pytest
 from acnfc import Axis, Critic
 from acnfc.cascade import ACNFCCascade, CascadeOptions, PositionOutput, Seed
 from models import QuadrotorParams, State
-from sims.disturbance import DisturbanceKind
-from sims.metrics import PAPER_RMSE_M, rmse
-from sims.result import Outcome
-from sims.scenario import SpiralConfig, run_spiral
+from sims.effects.disturbance import DisturbanceKind
+from sims.flight.metrics import PAPER_RMSE_M, rmse
+from sims.flight.result import Outcome
+from sims.experiments.paper import SpiralConfig, run_spiral
 from sims.trajectory import Spiral
 
 PARAMS = QuadrotorParams()

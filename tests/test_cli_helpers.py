@@ -1,4 +1,4 @@
-"""sims.cli's argument types, output-path checks, progress bar and exit handling (found by mutation testing)."""
+"""sims.cli.common's argument types, output-path checks, progress bar and exit handling (found by mutation testing)."""
 
 import argparse
 import gc
@@ -6,7 +6,7 @@ import io
 
 import pytest
 
-from sims.cli import (Progress, check_output_path, finite_float, free_path, non_negative_float, non_negative_int,
+from sims.cli.common import (Progress, check_output_path, finite_float, free_path, non_negative_float, non_negative_int,
                       positive_float, positive_int, run_main, start_up, whole_number)
 
 

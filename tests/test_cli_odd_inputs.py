@@ -12,10 +12,13 @@ from pathlib import Path
 
 import pytest
 
-from sims import benchmark, campaign, reproduce, stress
-from sims import fly as fly_cli
-from sims.flight_cli import config_options
-from sims.options import flatten
+from sims.cli import benchmark
+from sims.cli import campaign
+from sims.cli import reproduce
+from sims.cli import stress
+from sims.cli import fly as fly_cli
+from sims.cli.flight import config_options
+from sims.config.options import flatten
 
 OPTIONS = [info for info in config_options() if info.key not in ("trajectory", "controller")]
 NUMERIC = [info for info in OPTIONS if not info.choices and info.type_text not in ("text", "text or none")
@@ -167,7 +170,7 @@ def test_campaign_odd_inputs(argv, message, capsys, in_tmp):
     assert os.listdir(in_tmp) == []
 
 
-# The same engine flags on the other commands built on it (sims.cli.engine_*: declared once). Each command's
+# The same engine flags on the other commands built on it (sims.cli.common.engine_*: declared once). Each command's
 # own spelling of the seed count and the figure switch; the rest of the argv is what it needs to start.
 ENGINE_COMMANDS = {
     "campaign": (campaign.main, "--runs", ["--no-figures"]),
@@ -230,7 +233,7 @@ def test_ray_at_a_closed_port_fails_in_seconds_and_leaves_nothing(command, capsy
 
 def test_ray_at_an_open_port_that_is_not_ray_times_out(capsys):
     """A TCP server that accepts and says nothing: ray.init would retry for minutes; the check gives up."""
-    from sims.montecarlo.execution import RayUnreachable, check_ray_address
+    from sims.experiments.execution import RayUnreachable, check_ray_address
 
     server = socket.socket()
     server.bind(("0.0.0.0", 0))
@@ -330,7 +333,7 @@ def test_just_beyond_the_bounds_is_refused(argv, message, capsys):
     (["--resume"], "--resume: no study 'fuzzy-tpe-quick' in sqlite:///"),
 ])
 def test_tune_odd_inputs(argv, message, capsys, in_tmp):
-    from sims import tune
+    from sims.cli import tune
 
     with pytest.raises(SystemExit) as exit_info:
         tune.main(argv + ["--quick", "--no-progress"])

@@ -1,4 +1,4 @@
-"""The ahead-of-time compiled kernels (acnfc/_aot.py, sims/compile_kernels.py) and the early recording writer.
+"""The ahead-of-time compiled kernels (acnfc/kernels/aot.py, sims/cli/build_kernels.py) and the early recording writer.
 
 The install builds ``acnfc._compiled`` and ``sims._compiled`` (setup.py); a flight command then imports no
 numba. The modules are compiled by numba from the same sources its JIT compiles, so a flight is the same bit
@@ -20,9 +20,9 @@ from pathlib import Path
 
 import pytest
 
-from acnfc import _aot
-from sims import compile_kernels
-from sims.recording_process import start_early, take_early
+from acnfc.kernels import aot as _aot
+from sims.cli import build_kernels as compile_kernels
+from sims.output.writer import start_early, take_early
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILT = all(compile_kernels.output_path(package).exists() for package in ("acnfc", "sims"))
@@ -34,18 +34,18 @@ needs_modules = pytest.mark.skipif(not BUILT, reason="the ahead-of-time modules 
 # at once, and the same through the interpreted loop (packed_step and the passive callback without fly_periods).
 _CHILD = textwrap.dedent("""
     import dataclasses, os, pickle, sys
-    from acnfc import _fused
+    from acnfc.kernels import fused as _fused
     from acnfc.cascade import CascadeOptions
     from acnfc.critics import Critic
-    from sims import fastloop
-    from sims.config import ACNFCController, FlightConfig
-    from sims.disturbance import DisturbanceKind, WhiteNoiseRollMoment
+    from sims.flight import compiled as fastloop
+    from sims.config.tree import ACNFCController, FlightConfig
+    from sims.effects.disturbance import DisturbanceKind, WhiteNoiseRollMoment
     from sims.plant import PlantOptions, native
-    from sims.realism import ModelMismatch, Realism, SensorNoise
-    from sims.run import run_flight
-    from sims.scenario import SpiralConfig
+    from sims.effects.realism import ModelMismatch, Realism, SensorNoise
+    from sims.flight.run import run_flight
+    from sims.experiments.paper import SpiralConfig
     from sims.trajectory import Circle
-    from sims.wind import LowAltitudeGust, Wind
+    from sims.effects.wind import LowAltitudeGust, Wind
 
     def spiral(critic, seed, duration, **fields):
         config = SpiralConfig(critic=critic, disturbance=DisturbanceKind.WHITE_NOISE, seed=seed, duration=duration)
@@ -127,8 +127,8 @@ def test_a_callback_built_for_another_mujoco_layout_is_passed_over_for_numbas(tm
         real = native._compiled_layout
         native._compiled_layout = lambda callback: (tuple(x + 1 for x in real(callback))
                                                     if isinstance(callback, native.CompiledCallback) else real(callback))
-        from sims.config import FlightConfig
-        from sims.run import run_flight
+        from sims.config.tree import FlightConfig
+        from sims.flight.run import run_flight
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             result = run_flight(FlightConfig(duration=2.0))
@@ -142,8 +142,8 @@ def test_a_callback_built_for_another_mujoco_layout_is_passed_over_for_numbas(tm
                    env=dict(env, MUJOCO_GL="disable"))
     with out.open("rb") as file:
         kind, messages, result = pickle.load(file)
-    from sims.config import FlightConfig
-    from sims.run import run_flight
+    from sims.config.tree import FlightConfig
+    from sims.flight.run import run_flight
 
     assert kind == "CFunc"
     assert any("compiled for another MuJoCo struct layout" in m and "python -m sims.compile_kernels" in m
@@ -160,7 +160,7 @@ def test_a_module_built_from_other_sources_is_passed_over_with_a_warning(monkeyp
     monkeypatch.setattr(_aot, "source_digest", lambda package: real(package) ^ 1)  # as after an edit
     _aot.module.cache_clear()
     try:
-        with pytest.warns(RuntimeWarning, match=r"built from other versions of acnfc/_fused\.py.*"
+        with pytest.warns(RuntimeWarning, match=r"built from other versions of acnfc/kernels/fused\.py.*"
                                                 r"python -m sims\.compile_kernels"):
             assert _aot.module("acnfc") is None
     finally:

@@ -11,17 +11,17 @@ import pytest
 
 from acnfc.cascade import CascadeOptions, LoopGains, PositionOutput
 from acnfc.critics import Critic, MamdaniOptions
-from sims import config_docs
-from sims.config import (ACNFCController, BaselineController, FlightConfig, Start, UserController, UserTrajectory,
+from sims.config import docs as config_docs
+from sims.config.tree import (ACNFCController, BaselineController, FlightConfig, Start, UserController, UserTrajectory,
                          tree_classes)
-from sims.disturbance import WhiteNoiseRollMoment
-from sims.fly import COMMAND as FLY
-from sims.montecarlo.scenarios import load_scenarios
-from sims.options import ConfigError, flatten, nest, schema, unflatten
+from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.cli.fly import COMMAND as FLY
+from sims.experiments.scenarios import load_scenarios
+from sims.config.options import ConfigError, flatten, nest, schema, unflatten
 from sims.plant import PlantOptions
-from sims.realism import ModelMismatch, Realism, SensorNoise
+from sims.effects.realism import ModelMismatch, Realism, SensorNoise
 from sims.trajectory import TRAJECTORIES, Circle, FigureEight, Waypoints
-from sims.wind import DrydenGust, LowAltitudeGust, Wind
+from sims.effects.wind import DrydenGust, LowAltitudeGust, Wind
 from acnfc.baselines import Baseline
 
 OPTIONS = schema(FlightConfig)
@@ -53,7 +53,7 @@ def test_config_flat_config_round_trip(config):
     # and through JSON (what the metrics files and campaign tables hold)
     assert unflatten(json.loads(json.dumps(flat)), FlightConfig) == config
     # and through the nested form a TOML file or the metrics' "config" holds
-    from sims.flight_cli import flatten_table
+    from sims.config.files import flatten_table
     assert unflatten(flatten_table(nest(flat)), FlightConfig) == config
 
 
@@ -257,7 +257,7 @@ def test_every_builtin_trajectory_is_a_choice():
 
 
 def test_spiral_config_refuses_options_that_do_not_apply_to_its_controller():
-    from sims.scenario import SpiralConfig
+    from sims.experiments.paper import SpiralConfig
 
     with pytest.raises(ValueError, match="apply to the acnfc controller only, not pid"):
         SpiralConfig(controller="pid", critic=Critic.PD)
@@ -266,15 +266,15 @@ def test_spiral_config_refuses_options_that_do_not_apply_to_its_controller():
     assert SpiralConfig(controller="pid").flight_config().controller == BaselineController(Baseline.PID)
 
 
-# ------------------------------------------------------------------ sims.options on a small tree of its own
-# A toy tree with every kind of node sims.options knows (a choice with a user's objects, an implicit choice,
+# ------------------------------------------------------------------ sims.config.options on a small tree of its own
+# A toy tree with every kind of node sims.config.options knows (a choice with a user's objects, an implicit choice,
 # a nested group with presets, an optional group, an implied field, a field declared without ``option``), so
 # that each rule of the flat form, the schema and the flags is checked against what it is documented to do.
 import argparse  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
 from typing import Any  # noqa: E402
 
-from sims import options as opts  # noqa: E402
+from sims.config import options as opts  # noqa: E402
 
 
 class _Colour(enum.Enum):

@@ -12,8 +12,8 @@ from acnfc.critic_file import dumps, loads, read_critic_file, write_critic_file
 from acnfc.critics import Critic
 from acnfc.tables import Axis
 from acnfc.tuning import build_fuzzy, build_pd, paper_point
-from sims.config import ACNFCController, FlightConfig
-from sims.run import run_flight
+from sims.config.tree import ACNFCController, FlightConfig
+from sims.flight.run import run_flight
 from sims.trajectory import Circle
 
 PROVENANCE = {"study": "s", "trial": 7, "budget_trials": 200, "objective_value": 0.1234567890123,

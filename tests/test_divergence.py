@@ -12,10 +12,11 @@ from acnfc.interface import Command
 from models import QuadrotorParams
 from models.analytic import STATE_NAMES
 from models.state import State
-from sims.env import SpiralTrackingTask, make_spiral_environment
-from sims.flight import DivergenceLimits, FlightInputs, fly
+from sims.envs.dm import SpiralTrackingTask, make_spiral_environment
+from sims.flight.loop import FlightInputs, fly
+from sims.config.limits import DivergenceLimits
 from sims.plant import PlantDivergedError, QuadrotorPlant
-from sims.result import Outcome
+from sims.flight.result import Outcome
 from sims.trajectory import Hover
 
 PARAMS = QuadrotorParams()
@@ -204,7 +205,7 @@ def test_the_environment_uses_the_limits_it_is_given():
 
 
 def test_the_environment_observes_errors_as_reference_minus_state_and_rewards_minus_the_distance():
-    """Found by mutation testing of sims/env.py: signs, indices and the saturation count, at a state off the
+    """Found by mutation testing of sims/envs/dm.py: signs, indices and the saturation count, at a state off the
     reference where each component differs."""
     start = State(1.0, -2.0, 3.5, 0.1, -0.2, 0.3, 0.05, -0.04, 0.3, 0.2, -0.1, 0.4)
     reference = Hover(position=(0.5, 0.25, 2.0))

@@ -6,8 +6,8 @@ import pytest
 from dm_control.rl import control
 
 from models import QuadrotorParams
-from sims.disturbance import WhiteNoiseRollMoment
-from sims.env import OBSERVATION_NAMES, SpiralTrackingTask, make_spiral_environment
+from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.envs.dm import OBSERVATION_NAMES, SpiralTrackingTask, make_spiral_environment
 from sims.plant import PlantOptions, QuadrotorPlant
 from sims.trajectory import Reference, Spiral
 

@@ -1,4 +1,4 @@
-"""The compiled flight loop (sims/fastloop.py) against fly's interpreted loop, bit for bit.
+"""The compiled flight loop (sims/flight/compiled.py) against fly's interpreted loop, bit for bit.
 
 Each flight is flown twice, interpreted (SIMS_INTERPRETED_LOOP=1) and compiled, from fresh objects: the
 ``FlightResult``\\ s must be equal (every array ``==``, outcome, message, divergence time), and so must what
@@ -17,21 +17,22 @@ from typing import Any, Callable
 import numpy as np
 import pytest
 
-from acnfc import _fastpath
+from acnfc.kernels import fastpath as _fastpath
 from acnfc.cascade import ACNFCCascade, CascadeOptions
 from acnfc.critics import Critic
-from sims import fastloop
-from sims.config import ACNFCController, BaselineController, FlightConfig
-from sims.disturbance import DisturbanceKind, WhiteNoiseRollMoment
-from sims.faults import Faults, Payload
-from sims.flight import DivergenceLimits, FlightInputs, fly
+from sims.flight import compiled as fastloop
+from sims.config.tree import ACNFCController, BaselineController, FlightConfig
+from sims.effects.disturbance import DisturbanceKind, WhiteNoiseRollMoment
+from sims.plant.faults import Faults, Payload
+from sims.flight.loop import FlightInputs, fly
+from sims.config.limits import DivergenceLimits
 from sims.plant import PlantOptions, QuadrotorPlant
-from sims.realism import ModelMismatch, Realism, SensorNoise
-from sims.result import Outcome
-from sims.run import PlantCache, run_flight
-from sims.scenario import SpiralConfig
+from sims.effects.realism import ModelMismatch, Realism, SensorNoise
+from sims.flight.result import Outcome
+from sims.flight.run import PlantCache, run_flight
+from sims.experiments.paper import SpiralConfig
 from sims.trajectory import Circle, FigureEight, Helix, Hover, Spiral, Waypoints, smooth_start
-from sims.wind import LowAltitudeGust, Wind
+from sims.effects.wind import LowAltitudeGust, Wind
 from acnfc.baselines import Baseline
 
 pytestmark = pytest.mark.skipif(not _fastpath.COMPILED, reason="the compiled loop needs numba")
@@ -379,7 +380,7 @@ def test_a_non_finite_disturbance_raises_where_the_interpreted_loop_raises():
 
 
 def test_the_loaded_loop_was_compiled_with_the_current_fused_kernel():
-    # numba's cache would keep a loop compiled with an older acnfc/_fused.py; fastloop recompiles it then.
+    # numba's cache would keep a loop compiled with an older acnfc/kernels/fused.py; fastloop recompiles it then.
     native = fastloop._compiled()
     assert fastloop._probe(native.run) == fastloop._dependency_digest()
     assert WhiteNoiseRollMoment().std > 0.0  # (the Table 9 disturbance the flights above fly)

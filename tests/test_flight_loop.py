@@ -1,4 +1,4 @@
-"""The flight loop's result, array by array, against what went in (found by mutation testing of sims/flight.py)."""
+"""The flight loop's result, array by array, against what went in (found by mutation testing of sims/flight/loop.py)."""
 
 import math
 
@@ -7,9 +7,9 @@ import pytest
 
 from acnfc.interface import Command
 from models import QuadrotorParams
-from sims.flight import FlightInputs, fly
+from sims.flight.loop import FlightInputs, fly
 from sims.plant import QuadrotorPlant
-from sims.result import Outcome
+from sims.flight.result import Outcome
 from sims.trajectory import Reference, Spiral
 
 PARAMS = QuadrotorParams()
@@ -219,7 +219,7 @@ def test_progress_is_reported_every_100_periods_and_at_the_end():
 
 def test_monitor_chunks_put_together_are_the_result_field_by_field():
     from acnfc.interface import LearningDiagnostics
-    from sims.flight import DivergenceLimits
+    from sims.config.limits import DivergenceLimits
 
     class Learning(_Recorder):
         def step(self, t, measured, reference):
@@ -272,7 +272,7 @@ def test_the_controller_cost_is_the_clock_inside_step_averaged_over_the_steps_af
     step, 50 ms to stand for numba's compile, left out), and the interpreted loop says it flew."""
     import types
 
-    import sims.flight as flight
+    import sims.flight.loop as flight
 
     now = [0.0]
 
@@ -326,7 +326,7 @@ def test_integer_inputs_and_integer_learning_signals_become_float_arrays():
 
 
 def test_a_cascade_flies_the_compiled_loop_with_the_progress_the_monitor_and_the_info():
-    """The ACNFC cascade on the spiral flies sims/fastloop.py, handed every callback and the info."""
+    """The ACNFC cascade on the spiral flies sims/flight/compiled.py, handed every callback and the info."""
     from acnfc.cascade import ACNFCCascade
     from acnfc.critics import Critic
 

@@ -8,7 +8,7 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
-from acnfc import _fastpath
+from acnfc.kernels import fastpath as _fastpath
 from acnfc.cascade import ACNFCCascade, CascadeOptions, LoopGains
 from acnfc.controller import PDSeed
 from acnfc.critics import Critic
@@ -167,7 +167,7 @@ def test_jerk_feedforward_enters_the_attitude_error_rate():
 
 
 def test_flight_preset_is_bit_identical_run_to_run():
-    from sims.flight import fly
+    from sims.flight.loop import fly
     from sims.plant import QuadrotorPlant
     from sims.trajectory import Spiral
 

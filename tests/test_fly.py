@@ -11,13 +11,15 @@ from acnfc.baselines import Baseline
 from acnfc.critics import Critic
 from acnfc.interface import Command
 from models.state import State
-from sims import fly as fly_cli
-from sims.config import ACNFCController, BaselineController, FlightConfig
-from sims.flight import DivergenceLimits, FlightInputs, fly
-from sims.metrics import rmse
+from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.cli import fly as fly_cli
+from sims.config.tree import ACNFCController, BaselineController, FlightConfig
+from sims.flight.loop import FlightInputs, fly
+from sims.config.limits import DivergenceLimits
+from sims.flight.metrics import rmse
 from sims.plant import PlantDivergedError, QuadrotorPlant
-from sims.result import Outcome
-from sims.run import run_flight
+from sims.flight.result import Outcome
+from sims.flight.run import run_flight
 from sims.trajectory import TRAJECTORIES, Hover, Spiral
 
 CONTROLLERS = [ACNFCController(Critic.FUZZY), ACNFCController(Critic.PD)] + [BaselineController(b) for b in Baseline]
@@ -41,8 +43,7 @@ def test_the_same_config_flies_to_an_equal_result_and_timings_stay_apart():
     config = FlightConfig(trajectory=TRAJECTORIES["figure-eight"](), duration=3.0, seed=4)
     a, b = run_flight(config), run_flight(config)
     assert a == b and a.timing and "wall_time_s" not in a.info
-    assert a != run_flight(config.replace(seed=5, disturbance=__import__("sims.disturbance").disturbance
-                                          .WhiteNoiseRollMoment()))
+    assert a != run_flight(config.replace(seed=5, disturbance=WhiteNoiseRollMoment()))
 
 
 # -------------------------------------------------------------------------------------- divergence
@@ -150,7 +151,7 @@ class _Chunks:
 def test_a_monitor_sees_the_whole_flight_in_order_in_chunks():
     monitor = _Chunks()
     config = FlightConfig(duration=1.0)
-    from sims.run import run_flight as run
+    from sims.flight.run import run_flight as run
 
     result = run(config, monitor=monitor)
     assert [c.n_periods for c in monitor.chunks] == [7] * 14 + [2]

@@ -14,14 +14,14 @@ from scipy.spatial.transform import Rotation
 from acnfc.baselines.rl import ActionScale, RateLoop, observe
 from models.params import QuadrotorParams
 from models.state import State
-from sims.disturbance import WhiteNoiseRollMoment
-from sims.flight import DivergenceLimits
-from sims.gym import (ENV_ID, EVALUATION_TASKS, Effects, EpisodeEffects, FigureEight, Hover, MinimumJerkPath,
+from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.config.limits import DivergenceLimits
+from sims.envs.gym import (ENV_ID, EVALUATION_TASKS, Effects, EpisodeEffects, FigureEight, Hover, MinimumJerkPath,
                       QuadrotorTrackingEnv, RewardWeights, Rotated, Task, TrainingTasks, make_vector_env)
 from sims.plant import PlantOptions, QuadrotorPlant
-from sims.realism import Realism, SensorNoise
+from sims.effects.realism import Realism, SensorNoise
 from sims.trajectory import Reference, Spiral
-from sims.wind import Wind
+from sims.effects.wind import Wind
 
 PARAMS = QuadrotorParams()
 
@@ -279,7 +279,7 @@ def test_episodes_under_drawn_effects_are_bit_identical_for_a_seed_and_differ_be
 
 
 def test_drawn_effects_reach_the_plant_and_the_rate_loop_as_a_flown_controller_gets_them():
-    """The mismatch is the rate loop's assumed mass and inertia (sims.run.run_flight builds the rl controller
+    """The mismatch is the rate loop's assumed mass and inertia (sims.flight.run.run_flight builds the rl controller
     with ModelMismatch.assumed); the rotor lag is the plant's; the delay is the queue of commands in transit."""
     effects = Effects(max_control_delay=2, max_rotor_time_constant=0.03, max_mass_error=0.3, max_inertia_error=0.3)
     env = QuadrotorTrackingEnv(trajectory=Hover(), effects=effects, duration=1.0)

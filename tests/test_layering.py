@@ -17,9 +17,9 @@ def test_the_controllers_import_neither_mujoco_nor_the_scenarios():
 
 
 # What the plant may take from acnfc: the numba plumbing its callback shares with the controllers' kernels (the
-# deferred decorators, acnfc/_jit.py; the ahead-of-time module finder, acnfc/_aot.py) and the package's lazy
+# deferred decorators, acnfc/kernels/jit.py; the ahead-of-time module finder, acnfc/kernels/aot.py) and the package's lazy
 # __init__ that importing them runs. No controller, critic or network.
-_KERNEL_PLUMBING = {"acnfc", "acnfc._jit", "acnfc._aot"}
+_KERNEL_PLUMBING = {"acnfc", "acnfc.kernels", "acnfc.kernels.jit", "acnfc.kernels.aot"}
 
 
 def test_the_plant_imports_no_controller():

@@ -7,8 +7,8 @@ import warnings
 import numpy as np
 import pytest
 
-from sims.metrics import PAPER_CHANGE_PERCENT, PAPER_RMSE_M, max_abs_error, rmse, summary
-from sims.result import FlightResult, Outcome
+from sims.flight.metrics import PAPER_CHANGE_PERCENT, PAPER_RMSE_M, max_abs_error, rmse, summary
+from sims.flight.result import FlightResult, Outcome
 
 
 def hand_built(errors, *, saturated=None, period=0.01, outcome=Outcome.COMPLETED, diverged_at=None,

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from sims.plant import QuadrotorPlant, loader
+from sims.plant import QuadrotorPlant
+from models import loader
 from sims.plant.native import BLOCK_SIZE
-from sims.scenario import SpiralConfig, run_spiral
+from sims.experiments.paper import SpiralConfig, run_spiral
 
 
 def _arrays(model) -> dict[str, np.ndarray]:

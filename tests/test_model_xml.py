@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from models import MODEL_PATH, ROTOR_SPIN_SIGNS, ModelLoadError, QuadrotorParams, load_model, mixing_matrix
-from sims.physics import ROTOR_NAMES
+from sims.plant.physics import ROTOR_NAMES
 
 PARAMS = QuadrotorParams()
 

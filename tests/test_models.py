@@ -140,7 +140,7 @@ def test_non_negative_parameters_accept_zero_and_refuse_negative_and_infinite(na
 
 
 def test_the_loader_names_are_reached_lazily_and_others_are_refused() -> None:
-    from sims.plant import loader
+    from models import loader
 
     assert getattr(models, "MODEL_PATH") == loader.MODEL_PATH
     assert getattr(models, "ModelLoadError") is loader.ModelLoadError

@@ -10,13 +10,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from acnfc import _fastpath
+from acnfc.kernels import fastpath as _fastpath
 from acnfc.cascade import ACNFCCascade
 from acnfc.critics import Critic
 from models import QuadrotorParams, State
 from models.mixing import ROTOR_SPIN_SIGNS, mixing_matrix
-from sims import fastloop
-from sims.flight import FlightInputs, fly
+from sims.flight import compiled as fastloop
+from sims.flight.loop import FlightInputs, fly
 from sims.plant import PlantOptions, QuadrotorPlant
 from sims.trajectory import Spiral
 

@@ -1,4 +1,4 @@
-"""The plant's faults and loads (sims.faults) against analytic oracles, and bit-identity when they are off."""
+"""The plant's faults and loads (sims.plant.faults) against analytic oracles, and bit-identity when they are off."""
 
 from __future__ import annotations
 
@@ -10,11 +10,11 @@ import pytest
 
 from models.params import QuadrotorParams
 from models.state import State
-from sims.config import FlightConfig
-from sims.faults import ExternalWrench, Faults, Payload, RotorFault, WrenchShape
-from sims.options import ConfigError, unflatten
+from sims.config.tree import FlightConfig
+from sims.plant.faults import ExternalWrench, Faults, Payload, RotorFault, WrenchShape
+from sims.config.options import ConfigError, unflatten
 from sims.plant import QuadrotorPlant
-from sims.plant.loader import PAYLOAD_BODY
+from models.loader import PAYLOAD_BODY
 
 P = QuadrotorParams()
 G = 9.81  # m/s^2, the MJCF's gravity
@@ -218,7 +218,7 @@ def test_controllers_fly_the_nominal_model_whatever_the_faults(monkeypatch):
     import importlib
     from pathlib import Path
 
-    from sims.run import run_flight
+    from sims.flight.run import run_flight
 
     # The class the flight loads by name (pytest may have imported this file under another module name, and
     # the repository root need not be on sys.path: put it there for "tests.test_plant_faults").

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from models import ModelLoadError, QuadrotorParams, State
-from sims.physics import QuadrotorPhysics
+from sims.plant.physics import QuadrotorPhysics
 from sims.plant import PlantOptions, QuadrotorPlant
 
 PARAMS = QuadrotorParams()

@@ -1,4 +1,4 @@
-"""sims.plant.loader: what each argument compiles into the model, its errors, and the cache of the packaged model.
+"""models.loader: what each argument compiles into the model, its errors, and the cache of the packaged model.
 
 Files other than the packaged one are never cached, so a copy of models/quadrotor.xml in a temporary folder
 is compiled afresh on every load: these tests see the compiler's work, not a cached copy.
@@ -12,8 +12,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from sims.plant import loader
-from sims.plant.loader import MODEL_PATH, PAYLOAD_BODY, ModelLoadError, load_model
+from models import loader
+from models.loader import MODEL_PATH, PAYLOAD_BODY, ModelLoadError, load_model
 
 
 @pytest.fixture

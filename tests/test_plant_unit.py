@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from models import QuadrotorParams, State
-from sims.faults import ExternalWrench, Faults, Payload
+from sims.plant.faults import ExternalWrench, Faults, Payload
 from sims.plant import PlantOptions, QuadrotorPlant, plant as plant_module
-from sims.plant.loader import MODEL_PATH, PAYLOAD_BODY, ModelLoadError
+from models.loader import MODEL_PATH, PAYLOAD_BODY, ModelLoadError
 from sims.plant.physics import QuadrotorPhysics
 
 PARAMS = QuadrotorParams()
@@ -38,7 +38,7 @@ def test_the_parameters_given_are_the_ones_flown():
 
 
 def test_faults_of_the_wrong_type_are_refused_naming_them():
-    with pytest.raises(ValueError, match=r"^faults must be a sims.faults.Faults, got 'payload'$"):
+    with pytest.raises(ValueError, match=r"^faults must be a sims.plant.faults.Faults, got 'payload'$"):
         QuadrotorPlant(faults="payload")
 
 
@@ -192,7 +192,7 @@ def test_a_bad_state_is_reported_once_the_next_sane_period_flies(caplog):
 
 def test_a_payload_of_no_mass_with_a_pick_time_leaves_the_vehicle_as_it_is():
     """Beside an active rotor fault, an empty payload's pick time must not switch any body's mass."""
-    from sims.faults import RotorFault
+    from sims.plant.faults import RotorFault
 
     nominal = QuadrotorPlant()
     plant = QuadrotorPlant(faults=Faults(payload=Payload(mass=0.0, pick_time=0.02),

@@ -12,13 +12,13 @@ from scipy.integrate import solve_ivp
 from acnfc.interface import Command
 from models import QuadrotorParams, State, signed_rotor_speed_sum, state_derivative
 from models.analytic import air_drag
-from sims.disturbance import DisturbanceKind
-from sims.flight import fly
+from sims.effects.disturbance import DisturbanceKind
+from sims.flight.loop import fly
 from sims.plant import PlantOptions, QuadrotorPlant
-from sims.realism import ModelMismatch, Realism, SensorNoise
-from sims.scenario import SpiralConfig, run_spiral
+from sims.effects.realism import ModelMismatch, Realism, SensorNoise
+from sims.experiments.paper import SpiralConfig, run_spiral
 from sims.trajectory import Spiral
-from sims.wind import DrydenGust, Wind, discretise
+from sims.effects.wind import DrydenGust, Wind, discretise
 
 PARAMS = QuadrotorParams()
 HOVER = PARAMS.hover_rotor_speed
@@ -36,7 +36,7 @@ def test_zero_wind_zero_noise_and_no_delay_are_bit_identical_to_the_paper_loop()
     paper = run_spiral(base)
     plant = QuadrotorPlant()
     n = paper.n_periods
-    from sims.scenario import make_controller
+    from sims.experiments.paper import make_controller
 
     explicit = fly(plant, make_controller(base, PARAMS, plant.control_period), base.spiral, duration=3.0,
                    initial_state=State.hover(*base.spiral(0.0).position), disturbance_torque=paper.disturbance_torque,

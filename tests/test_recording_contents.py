@@ -8,11 +8,11 @@ from scipy.spatial.transform import Rotation
 
 from acnfc.interface import AXIS_ORDER
 from models import QuadrotorParams
-from sims.config import FlightConfig
-from sims.disturbance import WhiteNoiseRollMoment
-from sims.options import unflatten
-from sims.recording import write_recording
-from sims.run import run_flight
+from sims.config.tree import FlightConfig
+from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.config.options import unflatten
+from sims.output.recording import write_recording
+from sims.flight.run import run_flight
 
 PARAMS = QuadrotorParams()
 
@@ -31,7 +31,7 @@ def flight():
 def recorded(flight, tmp_path):
     """{entity: (times in ns, {"Archetype:field": [row values]})} of the time-varying chunks.
 
-    Written anew for each test (0.1 s): mutmut runs, for a mutant of ``sims.recording``, the tests that called
+    Written anew for each test (0.1 s): mutmut runs, for a mutant of ``sims.output.recording``, the tests that called
     it, and a module-scoped fixture calls it in the first test's setup only."""
     path = write_recording(flight, tmp_path / "flight.rrd", title="contents")
     out: dict = {}

@@ -15,15 +15,15 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
-import sims.recording as recording
+import sims.output.recording as recording
 from acnfc.interface import AXIS_ORDER
 from models import QuadrotorParams
-from sims.plant.loader import load_model
-from sims.config import FlightConfig
-from sims.options import unflatten
-from sims.recording import CAMERA_ENTITY, Recorder, ViewerUnavailable, result_rows, write_recording
-from sims.render import DEFAULT_CAMERA
-from sims.run import run_flight
+from models.loader import load_model
+from sims.config.tree import FlightConfig
+from sims.config.options import unflatten
+from sims.output.recording import CAMERA_ENTITY, Recorder, ViewerUnavailable, result_rows, write_recording
+from sims.output.render import DEFAULT_CAMERA
+from sims.flight.run import run_flight
 
 _real_spawn = rr._spawn._spawn_viewer  # before any test replaces it
 
@@ -143,7 +143,7 @@ def test_the_layout_is_the_3d_view_beside_the_tabs_the_readme_names(flight, tmp_
         assert flight_view["kind"] == "Vertical" and flight_view["shares"] == [3.0, 2.0]
         flight_view, camera_view = flight_view["children"]
         assert camera_view["kind"] == "2D" and camera_view["origin"] == f"/{CAMERA_ENTITY}"
-        assert camera_view["name"] == f"Camera ({DEFAULT_CAMERA})"  # the camera sims.render draws from
+        assert camera_view["name"] == f"Camera ({DEFAULT_CAMERA})"  # the camera sims.output.render draws from
     assert flight_view["kind"] == "3D" and flight_view["origin"] == "/world"
     assert flight_view["name"] == (TITLE if camera else "Flight")
     # The flown path is shown from the start (no lower bound) up to the time cursor (offset 0).

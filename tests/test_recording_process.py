@@ -1,4 +1,4 @@
-"""The recording written by a second process (sims/recording_process.py) is the one write_recording writes."""
+"""The recording written by a second process (sims/output/writer.py) is the one write_recording writes."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from sims.config import FlightConfig
-from sims.recording import write_recording
-from sims.recording_process import RecordingWriter, RecordingWriteError
-from sims.run import run_flight
+from sims.config.tree import FlightConfig
+from sims.output.recording import write_recording
+from sims.output.writer import RecordingWriter, RecordingWriteError
+from sims.flight.run import run_flight
 
 # A fresh recording has its own row ids and start time; everything else is the flight's.
 _PER_RECORDING = {"rerun.controls.RowId", "RecordingInfo:start_time"}

@@ -16,8 +16,8 @@ import pytest
 from PIL import Image
 from rerun.chunk import RrdReader
 
-from sims.recording import CAMERA_ENTITY, Recorder, ViewerUnavailable, result_rows, write_recording
-from sims.scenario import SpiralConfig, run_spiral
+from sims.output.recording import CAMERA_ENTITY, Recorder, ViewerUnavailable, result_rows, write_recording
+from sims.experiments.paper import SpiralConfig, run_spiral
 
 TITLE = "spiral, ACNFC fuzzy"
 CHUNK = 7  # periods per Recorder.log call: not a divisor of 200, so the last chunk is short
@@ -219,10 +219,10 @@ def test_chunks_out_of_order_are_refused(flight, tmp_path):
 @pytest.mark.filterwarnings("ignore:RRD file has no footer")
 def test_sims_fly_streams_live_to_a_viewer_while_it_flies(tmp_path):
     """`python -m sims.fly --connect URL --recording FILE --render`: one flight, both sinks, frames included."""
-    from sims import fly as fly_cli
+    from sims.cli import fly as fly_cli
 
     try:
-        from sims.render import FlightRenderer
+        from sims.output.render import FlightRenderer
         FlightRenderer().close()
     except Exception as error:  # noqa: BLE001 - no GL here: the streaming part is tested above
         pytest.skip(f"no OpenGL for --render: {error}")

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from models import MODEL_PATH, load_model
-from sims.recording import result_rows
-from sims.render import FlightRenderer, RenderUnavailable, frame_rows, render_frames, write_video
-from sims.scenario import SpiralConfig, run_spiral
+from sims.output.recording import result_rows
+from sims.output.render import FlightRenderer, RenderUnavailable, frame_rows, render_frames, write_video
+from sims.experiments.paper import SpiralConfig, run_spiral
 
 WIDTH, HEIGHT = 160, 120
 
@@ -167,7 +167,7 @@ def test_video_needs_even_sizes(tmp_path):
 
 def test_no_gl_is_a_one_line_render_unavailable():
     """A machine whose EGL cannot give a context (here: asking for a device that does not exist)."""
-    code = ("from sims.render import FlightRenderer, RenderUnavailable\n"
+    code = ("from sims.output.render import FlightRenderer, RenderUnavailable\n"
             "try:\n    FlightRenderer()\n"
             "except RenderUnavailable as e:\n    print('RenderUnavailable:', e)\n")
     # MUJOCO_GL unset, as for the CLIs: with MUJOCO_GL=egl, `import mujoco` itself fails on a bad device.
@@ -185,7 +185,7 @@ def test_recording_with_rendered_frames_holds_frames_that_are_not_black(flight, 
     from PIL import Image
     from rerun.chunk import RrdReader
 
-    from sims.recording import CAMERA_ENTITY, write_recording
+    from sims.output.recording import CAMERA_ENTITY, write_recording
 
     times, frames = renderer.render(flight, fps=5)
     path = write_recording(flight, tmp_path / "rendered.rrd", title="spiral, rendered", frames=(times, frames))

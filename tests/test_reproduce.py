@@ -2,7 +2,8 @@
 
 import pytest
 
-from sims import reproduce
+from sims.cli import reproduce
+from sims.experiments.reproduce import sensitivity_rows
 
 
 def test_report_with_table_10_and_figures(tmp_path, capsys):
@@ -27,7 +28,7 @@ def test_existing_report_is_not_replaced(tmp_path):
 
 
 def test_sensitivity_rows_change_one_thing_each():
-    rows = reproduce.sensitivity_rows()
+    rows = sensitivity_rows()
     assert rows[0].name == "default" and all(len(row.configs) == 4 for row in rows)
     names = {row.name for row in rows}
     assert {"seed", "tilt_limit", "attitude_learning", "error_rate", "start", "mamdani", "variant"} <= names
@@ -39,9 +40,9 @@ def test_the_committed_report_numbers_are_reproduced():
     from pathlib import Path
 
     from acnfc.critics import Critic
-    from sims.disturbance import DisturbanceKind
-    from sims.metrics import rmse
-    from sims.scenario import SpiralConfig, run_spiral
+    from sims.effects.disturbance import DisturbanceKind
+    from sims.flight.metrics import rmse
+    from sims.experiments.paper import SpiralConfig, run_spiral
 
     report = (Path(__file__).resolve().parent.parent / "docs" / "reproduction" / "report.md").read_text()
     for critic in (Critic.PD, Critic.FUZZY):

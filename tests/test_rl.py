@@ -14,14 +14,15 @@ from acnfc.baselines import make_baseline
 from acnfc.baselines.rl import DEFAULT_POLICY_PATH, OBSERVATION_SIZE, MlpPolicy, RLController
 from acnfc.interface import Controller
 from models.state import State
-from sims.flight import fly
-from sims.gym import Hover
+from sims.flight.loop import fly
+from sims.envs.gym import Hover
 from sims.plant import QuadrotorPlant
-from sims.result import Outcome
+from sims.flight.result import Outcome
 from sims.trajectory import Spiral
 
-from sims.randomisation import Effects
-from sims.train_rl import PPOSettings, TrainingOptions, build_parser, evaluate_policy, main, train, validate_policy
+from sims.effects.randomisation import Effects
+from sims.cli.train_rl import build_parser, main
+from sims.experiments.train_rl import PPOSettings, TrainingOptions, evaluate_policy, train, validate_policy
 
 #: Training needs the rl extra; flying the shipped policy (the tests at the end) needs only numpy.
 needs_sb3 = pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
@@ -50,7 +51,7 @@ def _torch_mean_action(out, observations: np.ndarray) -> np.ndarray:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from sims.gym import QuadrotorTrackingEnv
+    from sims.envs.gym import QuadrotorTrackingEnv
 
     model = PPO.load(str(out / "checkpoints" / "latest.zip"), device="cpu")
     venv = VecNormalize.load(str(out / "checkpoints" / "latest-vecnormalize.pkl"),
@@ -112,7 +113,7 @@ def test_cli_refuses_bad_arguments(capsys):
 
 
 def test_effects_flags_come_from_the_declared_options():
-    from sims.options import overrides_from_args, unflatten
+    from sims.config.options import overrides_from_args, unflatten
 
     args = build_parser().parse_args(["--effects", "benchmark", "--effects.max-control-delay", "1"])
     options = unflatten(overrides_from_args(args, args.training_option_dests), TrainingOptions)
@@ -185,11 +186,11 @@ def test_shipped_policy_catches_up_on_the_benchmark_spiral_with_a_tilt_margin(ce
     judged seeds of these cells it reached at most 65.4 degrees (lag-30ms; docs/rl.md). 72 degrees leaves
     room for other seeds and still fails a policy that flies as close to the limit as the first one did.
     """
-    from sims.config import FlightConfig
-    from sims.montecarlo.benchmark import BENCH_TRAJECTORIES, CELLS
-    from sims.montecarlo.scenarios import ScenarioSpec
-    from sims.options import unflatten
-    from sims.run import run_flight
+    from sims.config.tree import FlightConfig
+    from sims.experiments.benchmark import BENCH_TRAJECTORIES, CELLS
+    from sims.experiments.scenarios import ScenarioSpec
+    from sims.config.options import unflatten
+    from sims.flight.run import run_flight
 
     flat = {**BENCH_TRAJECTORIES["spiral"].settings, **CELLS[cell].settings, "controller": "rl",
             "duration": BENCH_TRAJECTORIES["spiral"].duration, "seed": 5}

@@ -23,9 +23,9 @@ from acnfc.baselines.pid import CascadedPID, PIDGains
 from acnfc.cascade import ACNFCCascade, CascadeOptions, LoopGains
 from acnfc.critics import Critic
 from models import QuadrotorParams
-from sims.flight import fly
+from sims.flight.loop import fly
 from sims.plant import QuadrotorPlant
-from sims.result import Outcome
+from sims.flight.result import Outcome
 from sims.trajectory import Spiral
 
 PARAMS = QuadrotorParams()

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from sims import spiral
-from sims.recording import ENTITY_PATHS
+from sims.cli import spiral
+from sims.output.recording import ENTITY_PATHS
 
 SHORT = ["--duration", "2"]
 

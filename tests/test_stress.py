@@ -7,9 +7,9 @@ import math
 
 import pytest
 
-from sims import stress as cli
-from sims.montecarlo.runs import fly_run
-from sims.montecarlo.stress import (EFFECTS, PASS_RATE, Bisection, StressSpec, bisect, run_stress, split_flyer)
+from sims.cli import stress as cli
+from sims.experiments.runs import fly_run
+from sims.experiments.stress import (EFFECTS, PASS_RATE, Bisection, StressSpec, bisect, run_stress, split_flyer)
 
 
 # ------------------------------------------------------------------------------------- the bisection
@@ -65,7 +65,7 @@ def test_integer_effect_searches_whole_periods():
 def test_flyer_names():
     assert split_flyer("pid") == ("pid", None)
     assert split_flyer("acnfc-fuzzy") == ("acnfc-fuzzy", None)
-    # The campaign grammar knows acnfc-<critic>-<preset> itself (sims.montecarlo.scenarios.parse_flyer_variant):
+    # The campaign grammar knows acnfc-<critic>-<preset> itself (sims.experiments.scenarios.parse_flyer_variant):
     # such a name is a campaign flyer as it is, and flies that preset.
     assert split_flyer("acnfc-pd-robust") == ("acnfc-pd-robust", None)
     with pytest.raises(ValueError, match="unknown controller"):
@@ -146,8 +146,8 @@ def test_existing_results_need_resume_and_the_same_test(tmp_path, capsys):
 
 
 def test_every_effect_sets_configuration_keys():
-    from sims.config import FlightConfig
-    from sims.options import unflatten
+    from sims.config.tree import FlightConfig
+    from sims.config.options import unflatten
 
     for effect in EFFECTS.values():
         for magnitude in (effect.low, 0.5 * (effect.low + effect.high), effect.high):

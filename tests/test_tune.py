@@ -18,13 +18,13 @@ import pytest
 
 from acnfc.critics import Critic
 from acnfc.tuning import FUZZY_SLOPE_SPACE, FUZZY_SPACE, build, paper_point
-from sims import tune
-from sims.config import ACNFCController
-from sims.result import Outcome
-from sims.run import run_flight
-from sims.tuning.flights import DEFAULT_SPLIT, QUICK_SPLIT, SPLITS, EffectCell, FlightSet, Split
-from sims.tuning.objective import divergence_penalty, fly_candidate
-from sims.tuning.study import StudyDefinition, optimize, preset
+from sims.cli import tune
+from sims.config.tree import ACNFCController
+from sims.flight.result import Outcome
+from sims.flight.run import run_flight
+from sims.experiments.tuning.flights import DEFAULT_SPLIT, QUICK_SPLIT, SPLITS, EffectCell, FlightSet, Split
+from sims.experiments.tuning.objective import divergence_penalty, fly_candidate
+from sims.experiments.tuning.study import StudyDefinition, optimize, preset
 from sims.trajectory import Circle
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,7 +52,7 @@ def test_objective_is_the_mean_of_the_flights_it_flies(tmp_path):
             path = tmp_path / f"trial{trial.number}.toml"
             from acnfc.critic_file import write_critic_file
             write_critic_file(params, path)
-            from sims.tuning.study import preset  # the study flies its candidates in this cascade preset
+            from sims.experiments.tuning.study import preset  # the study flies its candidates in this cascade preset
 
             config = flight.config.replace(controller=ACNFCController(cascade=preset(), critic_params=str(path)))
             costs.append(_plain_cost(run_flight(config), len(flights), config.duration))

@@ -1,4 +1,4 @@
-"""sims.tuning.report refuses bad folders in one line, exit 2, before it flies or writes anything."""
+"""sims.experiments.tuning.report refuses bad folders in one line, exit 2, before it flies or writes anything."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from sims.tuning import report
+from sims.experiments.tuning import report
 
 STUDIES = Path(__file__).resolve().parents[1] / "studies"
 

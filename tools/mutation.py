@@ -1,6 +1,6 @@
 """Mutation testing of one core module with its fast tests (mutmut 3), away from the worktree's own files.
 
-    nice -n 19 python tools/mutation.py sims.metrics          # run, then print the score and the survivors
+    nice -n 19 python tools/mutation.py sims.flight.metrics          # run, then print the score and the survivors
     python tools/mutation.py --list                           # the modules and their test selections
 
 mutmut reads one ``[tool.mutmut]`` table and mutates every file it names; here each module gets its own
@@ -24,26 +24,26 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: module -> (files to mutate, pytest arguments selecting its fast tests)
 MODULES: dict[str, tuple[list[str], list[str]]] = {
-    "sims.metrics": (["sims/metrics.py"], ["tests/test_metrics.py"]),
-    "sims.flight": (["sims/flight.py"], ["tests/test_divergence.py", "tests/test_flight_loop.py",
+    "sims.flight.metrics": (["sims/flight/metrics.py"], ["tests/test_metrics.py"]),
+    "sims.flight.loop": (["sims/flight/loop.py"], ["tests/test_divergence.py", "tests/test_flight_loop.py",
                                          "tests/test_metrics.py", "tests/test_recording_contents.py"]),
-    "sims.cli": (["sims/cli.py"], ["tests/test_cli_helpers.py", "tests/test_cli_odd_inputs.py", "-k",
+    "sims.cli.common": (["sims/cli/common.py"], ["tests/test_cli_helpers.py", "tests/test_cli_odd_inputs.py", "-k",
                                    "not number_is_refused and not finite_number and not unknown_name"]),
     # Not: the console-script test (it reads the project's pyproject.toml, which the mutation folder replaces,
     # and runs the scripts in subprocesses) and the Ray tests (sims.campaign's, seconds each).
-    "sims.flight_cli": (["sims/flight_cli.py"], ["tests/test_cli_odd_inputs.py", "tests/test_spiral_cli.py",
+    "sims.cli.flight": (["sims/cli/flight.py"], ["tests/test_cli_odd_inputs.py", "tests/test_spiral_cli.py",
                                                  "tests/test_fly.py", "-k", "(cli or odd or refused or flag) and "
                                                  "not console_scripts and not ray_at"]),
-    "sims.options": (["sims/options.py"], ["tests/test_config.py", "tests/test_cli_odd_inputs.py"]),
+    "sims.config.options": (["sims/config/options.py"], ["tests/test_config.py", "tests/test_cli_odd_inputs.py"]),
     # The two tests that stream to a `rerun --serve-grpc` subprocess are left out: a mutant forked from mutmut's
     # process after its stats run had opened a gRPC sink hangs in a futex (Rerun's runtime threads are not
     # forked), and each costs 11 s (the wait for the server's file). They compare what the server received
     # with the local file the same mutant wrote; test_recording_layout checks the sinks with a stand-in.
-    "sims.recording": (["sims/recording.py"], ["tests/test_recording_layout.py", "tests/test_recording_contents.py",
+    "sims.output.recording": (["sims/output/recording.py"], ["tests/test_recording_layout.py", "tests/test_recording_contents.py",
                                                "tests/test_recording_stream.py", "-k",
                                                "not sims_fly_streams_live and not grpc_server"]),
-    "sims.env": (["sims/env.py"], ["tests/test_env.py", "tests/test_divergence.py", "-k", "env or environment"]),
-    "sims.plant": (["sims/plant/plant.py", "sims/plant/physics.py", "sims/plant/loader.py"],
+    "sims.envs.dm": (["sims/envs/dm.py"], ["tests/test_env.py", "tests/test_divergence.py", "-k", "env or environment"]),
+    "sims.plant": (["sims/plant/plant.py", "sims/plant/physics.py", "models/loader.py"],
                    ["tests/test_plant_unit.py", "tests/test_plant_loader.py", "tests/test_plant_compiled.py",
                     "tests/test_model_cache.py", "tests/test_model_xml.py",
                     "tests/test_plant_dynamics.py", "tests/test_plant_inputs.py", "tests/test_plant_native.py",

@@ -3,7 +3,7 @@
 The policy is the controller (not a residual on another one). Every control period it maps an observation
 of the tracking task to a collective thrust and three body rates; a fixed proportional rate loop turns
 the rates into the moments U2..U4 (Eq. 7's inputs). This module holds everything the controller and the
-training environment (``sims.gym``) must agree on, so that they cannot drift apart:
+training environment (``sims.envs.gym``) must agree on, so that they cannot drift apart:
 
 * ``observe``: the (21,) observation, in the body frame (so the policy is independent of the heading):
 

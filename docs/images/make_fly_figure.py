@@ -15,9 +15,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from acnfc.baselines import Baseline  # noqa: E402
-from sims.config import ACNFCController, BaselineController, FlightConfig  # noqa: E402
-from sims.metrics import rmse  # noqa: E402
-from sims.run import reference_of, run_flight  # noqa: E402
+from sims.config.tree import ACNFCController, BaselineController, FlightConfig  # noqa: E402
+from sims.flight.metrics import rmse  # noqa: E402
+from sims.flight.run import reference_of, run_flight  # noqa: E402
 from sims.trajectory import FigureEight, positions_of  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "fly-figure-eight.png"

@@ -8,8 +8,8 @@ from pathlib import Path
 
 from PIL import Image
 
-from sims.render import render_frames
-from sims.scenario import SpiralConfig, run_spiral
+from sims.output.render import render_frames
+from sims.experiments.paper import SpiralConfig, run_spiral
 
 OUTPUT = Path(__file__).resolve().parent / "rendered-frame-spiral.png"
 FRAME_TIME = 3.0  # s

@@ -1,6 +1,6 @@
 """The MuJoCo quadrotor plant in one package: model loader, dm_control Physics, native callback, plant.
 
-* ``sims.plant.loader``: ``MODEL_PATH`` (models/quadrotor.xml), ``load_model``, ``ModelLoadError``;
+* ``models.loader``: ``MODEL_PATH`` (models/quadrotor.xml), ``load_model``, ``ModelLoadError``;
 * ``sims.plant.physics``: ``QuadrotorPhysics`` (named getters) and ``ROTOR_NAMES``;
 * ``sims.plant.native``: the native ``mjcb_passive`` (Eq. 4 drag, Eq. 5 gyroscopic terms, rotor lag, wind)
   and the layout of the parameter block it reads from ``data.userdata``;

@@ -17,7 +17,7 @@ What it computes (the same arithmetic, operation for operation, as the Python ca
   plus the yaw reaction qfrc_passive[r] -= Jp Omega_dot(t).
 
 Where its inputs live. Each MjData the plant flies carries a ``BLOCK_SIZE`` block of doubles at the end
-of ``data.userdata`` (``sims.plant.loader.load_model(..., reserve_userdata=BLOCK_SIZE)`` reserves it; the
+of ``data.userdata`` (``models.loader.load_model(..., reserve_userdata=BLOCK_SIZE)`` reserves it; the
 MJCF itself stays untouched). The plant writes its parameters there from Python between steps: per-data
 state, so plants never see each other's forces. The block's first slot holds ``MAGIC``; for any other
 model or data (no userdata, too little, or other numbers in it) the callback returns without touching
@@ -48,7 +48,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from acnfc._jit import intrinsic
+from acnfc.kernels.jit import intrinsic
 
 __all__ = [
     "BLOCK_SIZE",
@@ -296,7 +296,7 @@ def _use_numba() -> None:
         import numba
         from numba import types
 
-        from acnfc import _jit
+        from acnfc.kernels import jit as _jit
 
         _jit.compile_all()
         carray = numba.carray
@@ -367,7 +367,7 @@ def passive_callback() -> Any:
     plant, so that importing the package (a command's ``--help``) does not start numba's compiler.
     """
     expected = _layout_words()
-    from acnfc import _aot
+    from acnfc.kernels import aot as _aot
 
     compiled = _aot.module("sims")
     if compiled is not None:
@@ -416,6 +416,6 @@ def parameter_block(model: mujoco.MjModel, data: mujoco.MjData) -> memoryview:
     n = int(model.nuserdata)
     if n < BLOCK_SIZE:
         raise ValueError(f"the model has nuserdata = {n}; the quadrotor plant needs {BLOCK_SIZE} at its end: "
-                         f"load it with sims.plant.loader.load_model(path, reserve_userdata={BLOCK_SIZE})")
+                         f"load it with models.loader.load_model(path, reserve_userdata={BLOCK_SIZE})")
     # (Typed as a plain memoryview: single-element writes through it cost ~0.1 us, a numpy scalar ~0.25 us.)
     return memoryview(data.userdata[n - BLOCK_SIZE:])

@@ -15,7 +15,7 @@ import numpy as np
 from dm_control import mujoco as dm_mujoco
 from dm_control.mujoco import wrapper
 
-from sims.plant.loader import MODEL_PATH, ModelLoadError, load_model
+from models.loader import MODEL_PATH, ModelLoadError, load_model
 from sims.plant.native import BLOCK_SIZE
 
 __all__ = ["ROTOR_NAMES", "QuadrotorPhysics"]
@@ -34,7 +34,7 @@ class QuadrotorPhysics(dm_mujoco.Physics):
 
         The model reserves the plant's parameter block at the end of its userdata (``sims.plant.native``).
         A positive ``payload_mass`` (kg) adds a point mass at ``payload_position`` (m, body frame) with
-        ``mujoco.MjSpec`` (``sims.plant.loader.load_model``).
+        ``mujoco.MjSpec`` (``models.loader.load_model``).
         """
         model = load_model(path, reserve_userdata=BLOCK_SIZE, payload_mass=payload_mass,
                            payload_position=payload_position)

@@ -28,9 +28,9 @@ Two realism options, both off by default (the paper's plant):
   stage's thrusts b Omega_i(t)^2 into ``ctrl`` (MuJoCo computes actuator forces after passive forces in
   every stage), and the gyroscopic terms, yaw reaction -Jp Omega_dot included, use the same Omega(t).
 * wind: ``step(..., wind_velocity=w)`` makes Eq. 4's drag act on the airspeed v - w instead of v (in every
-  stage, as the drag itself); the wind velocity is held over the period (sims.wind draws it).
+  stage, as the drag itself); the wind velocity is held over the period (sims.effects.wind draws it).
 
-Faults and loads (``sims.faults.Faults``, all off by default; with them off nothing below runs and the
+Faults and loads (``sims.plant.faults.Faults``, all off by default; with them off nothing below runs and the
 plant is bit-identical to one built without them). The controllers are not told of any of them:
 
 * a payload is a point-mass body built into this plant's own model with ``MjSpec`` (``load_model``). A
@@ -62,9 +62,9 @@ import numpy as np
 from models.mixing import ROTOR_SPIN_SIGNS, Mixer
 from models.params import QuadrotorParams
 from models.state import State, euler_from_quat_wxyz, quat_wxyz_from_euler
-from sims.faults import Faults
+from sims.plant.faults import Faults
 from sims.plant import native
-from sims.plant.loader import MODEL_PATH, PAYLOAD_BODY
+from models.loader import MODEL_PATH, PAYLOAD_BODY
 from sims.plant.native import LAG_COMMAND, LAG_START, LAG_START_TIME, ROTOR_SUM, WIND
 from sims.plant.options import PlantOptions  # defined apart so that a CLI's --help needs no MuJoCo
 from sims.plant.physics import ROTOR_NAMES, QuadrotorPhysics
@@ -108,7 +108,7 @@ def _silence_badqacc_warning() -> None:
 class NativeStepping:
     """What compiled code needs to fly ``QuadrotorPlant.step_controls`` without Python (``native_stepping``).
 
-    A compiled flight loop (``sims.fastloop``) does, per period, what ``step_controls`` does with these
+    A compiled flight loop (``sims.flight.compiled``) does, per period, what ``step_controls`` does with these
     values: inverted Eq. 7 with the clip to [0, Omega_max] (``Mixer.clipped_rotor_speeds``), the inputs
     ``set_inputs`` writes (thrusts into ``ctrl``, the disturbance torque and the yaw reaction
     -Jp Omega_dot into ``qfrc_applied``, the signed rotor sum into the parameter block the native passive
@@ -174,7 +174,7 @@ class QuadrotorPlant:
       params: the parameters the plant uses for Eq. 4 drag, the gyroscopic terms and the Eq. 7 mixing;
         mass, inertia and geometry come from the MJCF (tests assert that it matches Table 1).
       options: which effects to include and the control period.
-      faults: payload, rotor faults and external wrench (``sims.faults``; default: none).
+      faults: payload, rotor faults and external wrench (``sims.plant.faults``; default: none).
 
     One ``step`` advances one control period: ``control_period / timestep`` MuJoCo steps (an integer).
     """
@@ -191,7 +191,7 @@ class QuadrotorPlant:
         self.options = options if options is not None else PlantOptions()
         self.faults = faults if faults is not None else Faults()
         if not isinstance(self.faults, Faults):
-            raise ValueError(f"faults must be a sims.faults.Faults, got {self.faults!r}")
+            raise ValueError(f"faults must be a sims.plant.faults.Faults, got {self.faults!r}")
         _silence_badqacc_warning()
         native.install()  # first: a foreign Python callback would fail the model's compile with a vaguer error
         payload = self.faults.payload

@@ -1,0 +1,203 @@
+"""The benchmark that ranks controllers: every controller x trajectories x effect cells x seeds, one leaderboard.
+
+    python -m sims.benchmark --quick                       # a first look: 3 seeds of 5 s, one cell of each kind
+    python -m sims.benchmark                               # the full default (>= 30 seeds per cell)
+    python -m sims.benchmark --out docs/benchmark          # the committed run
+    python -m sims.benchmark --controllers geometric,acnfc-fuzzy --cells nominal,delay-2 --seeds 50
+    python -m sims.benchmark --cells my-cells.toml --trajectories circle
+    python -m sims.benchmark --resume                      # finish an interrupted benchmark
+
+Scenario ``<trajectory>/<cell>`` is the paper's disturbed case (Table 9's roll-moment noise) on that
+trajectory, started at rest, with the cell's settings; every controller flies it on the same seeds. The
+flights run on the campaign engine (``sims.campaign``: local process pool or Ray, fsync'ed journal,
+``--resume``, ``runs.parquet``). The output folder holds, besides the campaign's files:
+
+* ``leaderboard.md``: per controller its divergence rate with the Wilson 95 % upper bound and its rank;
+  the RMSE ratio to the geometric controller per trajectory in the nominal cell; who has reference
+  feed-forward; median and 90th-percentile 3-D RMSE per trajectory and cell; the command that regenerates it;
+* ``heatmap.png``: controller x cell, median RMSE ratio to the geometric controller and divergence rate;
+* ``benchmark.json``: the benchmark's definition (cells' settings, durations, seeds).
+
+All of them are computed from the stored rows alone, so a resumed benchmark writes the same leaderboard.
+docs/benchmark.md: what is flown, the statistics, the ranking rule, timings.
+
+Exit status: 0 every flight recorded, 1 some flights raised (recorded with their error), 2 bad input (nothing
+written), 130 interrupted (finished flights kept; rerun with --resume).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+from pathlib import Path
+
+from sims.cli.common import (ArgumentParser, check_engine_arguments, check_writable_folder, engine_duration, engine_jobs,
+                      engine_seed, engine_seeds, run_main)
+from sims.experiments.benchmark import (BENCH_TRAJECTORIES, CELLS, DEFAULT_TRAJECTORIES, LEADERBOARD, HEATMAP,
+                                       QUICK_DURATION_S, QUICK_SEEDS, Benchmark, Cell, load_cells, run_benchmark)
+from sims.experiments.scenarios import FLYERS, parse_flyer_variant
+from sims.experiments.store import CampaignStore, journal_rows
+
+__all__ = ["DEFAULT_OUT", "QUICK_OUT", "build_parser", "main"]
+
+DEFAULT_OUT, QUICK_OUT = Path("campaigns/benchmark"), Path("campaigns/benchmark-quick")
+
+
+def _names(text: str) -> tuple[str, ...]:
+    names = tuple(name.strip() for name in text.split(",") if name.strip())
+    if not names:
+        raise argparse.ArgumentTypeError("empty list")
+    return names
+
+
+def build_parser() -> ArgumentParser:
+    """The ``sims.benchmark`` argument parser."""
+    parser = ArgumentParser(
+        prog="python -m sims.benchmark",
+        description="Rank controllers: fly every controller on trajectories x effect cells (delay, sensor noise, "
+                    "rotor lag, gusts, model mismatch, all combined) x seeds, and write a leaderboard (divergence "
+                    "rates with Wilson bounds, median and 90th-percentile 3-D RMSE, rank), a heat map and the "
+                    "Parquet table.",
+        epilog="Exit status: 0 every flight recorded, 1 some flights raised, 2 bad input (nothing written), "
+               "130 interrupted (rerun with --resume). Trajectories: " + ", ".join(BENCH_TRAJECTORIES)
+               + ". Cells: " + ", ".join(CELLS) + " (see --list).")
+    what = parser.add_argument_group("what to fly")
+    what.add_argument("--controllers", type=_names, metavar="LIST",
+                      help=f"comma-separated flyers (default: all, {','.join(FLYERS)}); also "
+                           f"acnfc-<critic>-<variant>")
+    what.add_argument("--trajectories", type=_names, metavar="LIST",
+                      help=f"comma-separated, from {', '.join(BENCH_TRAJECTORIES)} (default "
+                           f"{','.join(DEFAULT_TRAJECTORIES)})")
+    what.add_argument("--cells", metavar="LIST|FILE.toml",
+                      help="comma-separated cell names (default: all built-in cells), or a TOML file of [[cell]] "
+                           "tables (docs/benchmark.md)")
+    what.add_argument("--seeds", type=engine_seeds, metavar="N", help="seeds per controller, trajectory and cell "
+                                                                      f"(default 30; {QUICK_SEEDS} with --quick)")
+    what.add_argument("--campaign-seed", type=engine_seed, default=0, metavar="N",
+                      help="seed every flight's seed is derived from (default 0)")
+    what.add_argument("--duration", type=engine_duration, metavar="SECONDS",
+                      help=f"flight time of every trajectory in s (default: each trajectory's; "
+                           f"{QUICK_DURATION_S:g} with --quick)")
+    what.add_argument("--quick", action="store_true",
+                      help="a first look: every controller, trajectories circle and min-snap, the first cell of "
+                           f"each kind, {QUICK_SEEDS} seeds of {QUICK_DURATION_S:g} s (default out {QUICK_OUT})")
+    what.add_argument("--list", action="store_true", help="print the trajectories and cells and exit")
+    how = parser.add_argument_group("where and how")
+    how.add_argument("--backend", choices=("local", "ray"), default="local",
+                     help="local: a process pool on this machine (default); ray: a Ray cluster")
+    how.add_argument("--jobs", type=engine_jobs, default=os.cpu_count() or 1, metavar="N",
+                     help="local worker processes, or the CPUs of a Ray instance started here (default: all cores)")
+    how.add_argument("--ray-address", metavar="ADDRESS", help="Ray cluster to join (auto, ray://head:10001)")
+    out = parser.add_argument_group("output")
+    out.add_argument("--out", type=Path, metavar="DIR",
+                     help=f"benchmark folder (default {DEFAULT_OUT}, {QUICK_OUT} with --quick)")
+    out.add_argument("--resume", action="store_true", help="continue the benchmark in --out: fly only what is missing")
+    out.add_argument("--retry-errors", action="store_true", help="with --resume: fly flights recorded as errors again")
+    out.add_argument("--overwrite", action="store_true", help="replace the results in --out")
+    out.add_argument("--no-figure", action="store_true", help="skip the heat map (no matplotlib needed)")
+    out.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    return parser
+
+
+def _benchmark(args: argparse.Namespace) -> Benchmark:
+    """The benchmark the arguments ask for; ValueError naming what is wrong."""
+    base = Benchmark.quick() if args.quick else Benchmark()
+    changes: dict = {"seed": args.campaign_seed}
+    if args.controllers is not None:
+        for name in args.controllers:
+            parse_flyer_variant(name)
+        changes["controllers"] = args.controllers
+    if args.trajectories is not None:
+        unknown = [name for name in args.trajectories if name not in BENCH_TRAJECTORIES]
+        if unknown:
+            raise ValueError(f"unknown trajectory {', '.join(map(repr, unknown))}; choose from "
+                             f"{', '.join(BENCH_TRAJECTORIES)}")
+        changes["trajectories"] = tuple(BENCH_TRAJECTORIES[name] for name in args.trajectories)
+    if args.cells is not None:
+        changes["cells"], changes["cells_file"] = _cells(args.cells)
+    if args.seeds is not None:
+        changes["seeds"] = args.seeds
+    if args.duration is not None:
+        changes["duration"] = args.duration
+    values = {name: getattr(base, name) for name in ("controllers", "trajectories", "cells", "seeds", "seed",
+                                                    "duration", "cells_file")}
+    return Benchmark(**(values | changes))
+
+
+def _cells(text: str) -> tuple[tuple[Cell, ...], str | None]:
+    path = Path(text)
+    if text.endswith(".toml") or path.is_file():
+        return load_cells(path), text
+    names = _names(text)
+    unknown = [name for name in names if name not in CELLS]
+    if unknown:
+        raise ValueError(f"unknown cell {', '.join(map(repr, unknown))}; choose from {', '.join(CELLS)} or give a "
+                         f"FILE.toml")
+    return tuple(CELLS[name] for name in names), None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Runs the command; returns the exit status."""
+    from sims.cli.campaign import _Bar  # the campaign command's progress bar (tqdm on a terminal)
+    from sims.plant import QuadrotorPlant
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.list:
+        for t in BENCH_TRAJECTORIES.values():
+            mark = "*" if t.name in DEFAULT_TRAJECTORIES else " "
+            print(f"trajectory {mark} {t.name:14s} {t.duration:4g} s  {t.description}")
+        for c in CELLS.values():
+            print(f"cell       * {c.name:14s} {c.kind:9s} {c.description}")
+        print("(* : in the default benchmark)")
+        return 0
+    check_engine_arguments(parser, args, figures=not args.no_figure,
+                           figures_hint="the heat map needs matplotlib: pip install -e '.[plots]', or pass --no-figure")
+    out = args.out if args.out is not None else (QUICK_OUT if args.quick else DEFAULT_OUT)
+    try:
+        benchmark = _benchmark(args)
+        campaign = benchmark.campaign()
+        for scenario in campaign.scenarios:  # settings a plant refuses (a lag shorter than the timestep, ...)
+            QuadrotorPlant(options=scenario.flight.plant)
+        check_writable_folder(out, what="--out")
+        # Opened once to check the folder before anything is flown: refuses results without --resume or
+        # --overwrite, and a --resume of a different benchmark, before writing anything.
+        CampaignStore(out, campaign, resume=args.resume, overwrite=args.overwrite).close()
+    except (ValueError, FileExistsError, OSError) as error:
+        parser.error(str(error))
+
+    bar = _Bar(args.quiet, description="benchmark")
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        result = run_benchmark(benchmark, out, backend=args.backend, jobs=args.jobs, ray_address=args.ray_address,
+                               resume=True, retry_errors=args.retry_errors,
+                               figure=not args.no_figure, progress=bar)
+    except KeyboardInterrupt:
+        bar.close()
+        print(f"{parser.prog}: interrupted; {journal_rows(out)} of {len(campaign.specs())} flights are saved in "
+              f"{out / CampaignStore.JOURNAL}; continue with --resume", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        bar.close()
+    if not args.quiet:
+        width = max(len(s.controller) for s in result.board.controllers)
+        print(f"{'rank':>4s}  {'controller':{width}s}  {'diverged':>12s}  {'Wilson 95% upper':>16s}  score")
+        for s in result.board.controllers:
+            print(f"{s.rank:4d}  {s.controller:{width}s}  {s.diverged:5d}/{s.runs - s.errors:<6d}  "
+                  f"{100 * s.wilson_upper:15.1f}%  {s.score:.3g}")
+        print(f"\n{result.flown} flights flown in {result.wall_s:.1f} s; {result.board.recorded} of "
+              f"{result.board.expected} recorded")
+        print(f"leaderboard: {out / LEADERBOARD}   table: {out / CampaignStore.TABLE}"
+              + ("" if args.no_figure else f"   heat map: {out / HEATMAP}"))
+    return 1 if result.errors else 0
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+if __name__ == "__main__":
+    run_main(main)

@@ -1,0 +1,220 @@
+"""Robustness campaigns: N seeds x scenarios x controllers, in parallel, resumable, summarised with intervals.
+
+    python -m sims.campaign --runs 100                       # the paper's disturbed spiral, fuzzy vs PD critics
+    python -m sims.campaign --runs 30 --scenario delay --scenario sensor-noise --controllers acnfc-fuzzy,pid
+    python -m sims.campaign --scenarios grid.toml --backend ray --ray-address auto
+    python -m sims.campaign --out campaigns/campaign --resume   # finish an interrupted campaign
+
+One paper run says little; this command flies each (scenario, controller) on many seeds and reports
+distributions: per-axis RMSE mean, standard deviation and 95 % confidence interval, divergence rates, and
+the paired comparison of fuzzy against PD critics on the same seeds, which answers the question the paper
+asked with one seed. docs/campaign.md has the measured answer and how long it takes.
+
+The campaign folder (``--out``) holds:
+
+* ``runs.jsonl``: the journal. One JSON line per finished run, appended and fsync'ed as each run ends,
+  so a Ctrl-C, a SIGKILL or a dead worker loses no finished run; ``--resume`` skips what is in it.
+* ``runs.parquet``: every run's metrics and scenario settings as one table (rebuilt from the journal at
+  the end of each invocation; rows sorted by scenario, controller, seed index).
+* ``summary.md`` (also printed) and ``figures/*.png`` (RMSE distributions, paired differences).
+* ``campaign.json``: the campaign's definition; ``--resume`` refuses a different one.
+
+Seeding: run i of scenario S flies seed ``run_seed(campaign_seed, i, S)``, the same for every controller
+(so critics are compared on the same noise), derived with ``numpy.random.SeedSequence``; nothing depends
+on which worker or backend flies it, so every backend writes the same metrics.
+
+Exit status: 0 every run recorded, 1 some runs raised (recorded with their error), 2 bad arguments,
+130 interrupted (finished runs are kept; rerun with --resume).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from sims.cli.common import (ArgumentParser, check_engine_arguments, engine_duration, engine_jobs, engine_seed, engine_seeds,
+                       run_main)
+from sims.experiments.driver import CampaignResult, run_campaign
+from sims.experiments.execution import execute
+from sims.experiments.figures import write_figures
+from sims.experiments.runs import AXES, RESULT_COLUMNS, Campaign, RunSpec, error_row, fly_run, run_seed
+from sims.experiments.scenarios import FLYERS, FUZZY, PD, PRESETS, ScenarioSpec, load_scenarios, parse_flyer
+from sims.experiments.statistics import (ComparisonStats, GroupStats, Interval, Summary, summarise, summary_markdown,
+                                        summary_text)
+from sims.experiments.store import CampaignStore, journal_rows
+from sims.plant import QuadrotorPlant
+
+#: The CLI, and the library names of sims.experiments that ``from sims.cli.campaign import ...`` has always given.
+__all__ = [
+    "AXES", "FLYERS", "FUZZY", "PD", "PRESETS", "RESULT_COLUMNS", "Campaign", "CampaignResult", "CampaignStore",
+    "ComparisonStats", "GroupStats", "Interval", "RunSpec", "ScenarioSpec", "Summary", "build_parser", "error_row",
+    "execute", "fly_run", "journal_rows", "load_scenarios", "main", "parse_flyer", "run_campaign", "run_seed",
+    "summarise", "summary_markdown", "summary_text", "write_figures",
+]
+
+
+DEFAULT_OUT = Path("campaigns/campaign")
+
+def build_parser() -> ArgumentParser:
+    """The ``sims.campaign`` argument parser."""
+    parser = ArgumentParser(
+        prog="python -m sims.campaign",
+        description="Monte Carlo robustness campaign: fly N seeds x scenarios x controllers on the spiral, in "
+                    "parallel, and summarise RMSE distributions, divergence rates and the paired fuzzy-vs-PD "
+                    "critic comparison with 95 % confidence intervals.",
+        epilog="Exit status: 0 every run recorded, 1 some runs raised (recorded with their error), 2 bad arguments, "
+               "130 interrupted (finished runs kept: rerun with --resume). Scenarios: "
+               + ", ".join(PRESETS) + " (see --list-scenarios).")
+    what = parser.add_argument_group("what to fly")
+    what.add_argument("--runs", type=engine_seeds, default=100,
+                      metavar="N",
+                      help="seeds per scenario and controller (default 100)")
+    what.add_argument("--scenario", action="append", choices=list(PRESETS), metavar="NAME",
+                      help="a built-in scenario; repeat for several (default: paper-disturbed unless --scenarios "
+                           "is given). Choices: " + ", ".join(PRESETS))
+    what.add_argument("--scenarios", type=Path, metavar="FILE.toml",
+                      help="more scenarios from a TOML file of [[scenario]] and [[grid]] tables (docs/campaign.md)")
+    what.add_argument("--controllers", type=_flyers, default=(FUZZY, PD), metavar="LIST",
+                      help=f"comma-separated, from {', '.join(FLYERS)} (default acnfc-fuzzy,acnfc-pd)")
+    what.add_argument("--duration", type=engine_duration,
+                      metavar="SECONDS",
+                      help="flight time of every scenario in s (default: each scenario's, 40 for the presets)")
+    what.add_argument("--campaign-seed", type=engine_seed, default=0,
+                      metavar="N",
+                      help="seed from which every run's seed is derived (default 0)")
+    what.add_argument("--list-scenarios", action="store_true", help="print the built-in scenarios and exit")
+    how = parser.add_argument_group("where and how")
+    how.add_argument("--backend", choices=("local", "ray"), default="local",
+                     help="local: a process pool on this machine (default); ray: a Ray cluster")
+    how.add_argument("--jobs", type=engine_jobs,
+                     default=os.cpu_count() or 1, metavar="N",
+                     help="local worker processes, or the CPUs of a Ray instance started here (default: all cores)")
+    how.add_argument("--ray-address", metavar="ADDRESS",
+                     help="Ray cluster to join (auto, ray://head:10001); default: start a local instance")
+    out = parser.add_argument_group("output")
+    out.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
+                     help=f"campaign folder (default {DEFAULT_OUT}, created with its parent)")
+    out.add_argument("--resume", action="store_true", help="continue the campaign in --out: fly only missing runs")
+    out.add_argument("--retry-errors", action="store_true", help="with --resume: fly runs recorded as errors again")
+    out.add_argument("--overwrite", action="store_true", help="replace the results in --out")
+    out.add_argument("--no-figures", action="store_true", help="skip the figures (no matplotlib needed)")
+    out.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    return parser
+
+
+def _flyers(text: str) -> tuple[str, ...]:
+    names = tuple(name.strip() for name in text.split(",") if name.strip())
+    if not names:
+        raise argparse.ArgumentTypeError("no controller given")
+    for name in names:
+        try:
+            parse_flyer(name)
+        except ValueError as error:
+            raise argparse.ArgumentTypeError(str(error)) from None
+    return names
+
+
+def _campaign(args: argparse.Namespace) -> Campaign:
+    scenarios = [PRESETS[name] for name in (args.scenario or ([] if args.scenarios else ["paper-disturbed"]))]
+    if args.scenarios is not None:
+        scenarios += load_scenarios(args.scenarios)
+    if args.duration is not None:
+        scenarios = [s.changed({"duration": args.duration}) for s in scenarios]
+    campaign = Campaign(tuple(scenarios), args.controllers, runs=args.runs, seed=args.campaign_seed)
+    for scenario in campaign.scenarios:  # settings a plant refuses (a lag shorter than the timestep, ...)
+        QuadrotorPlant(options=scenario.config(FUZZY, 0).plant)
+    return campaign
+
+
+class _Bar:
+    """A progress bar over runs on a terminal (tqdm), silent otherwise."""
+
+    def __init__(self, quiet: bool, description: str = "campaign") -> None:
+        self._bar: Any = None
+        self._quiet = quiet
+        self._description = description
+        self._counts = {"diverged": 0, "error": 0}
+
+    def __call__(self, row: dict, done: int, total: int) -> None:
+        if row["status"] in self._counts:
+            self._counts[row["status"]] += 1
+        if self._quiet or not sys.stderr.isatty():
+            return
+        if self._bar is None:  # created after the first result: the pool forks before tqdm starts a thread
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, initial=done - 1, desc=self._description, unit="run", file=sys.stderr,
+                             leave=False)
+        self._bar.set_postfix(self._counts, refresh=False)
+        self._bar.update(1)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Runs the command; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.list_scenarios:
+        for name, spec in PRESETS.items():
+            settings = ", ".join(f"{k}={v}" for k, v in spec.settings().items()) or "the paper's Table 9 case"
+            print(f"{name:16s} {settings}")
+        return 0
+    check_engine_arguments(parser, args, figures=not args.no_figures,
+                           figures_hint="figures need matplotlib: pip install -e '.[plots]', or pass --no-figures")
+    try:
+        campaign = _campaign(args)
+        if args.out.exists() and not args.out.is_dir():
+            raise ValueError(f"--out {args.out} is a file, not a folder")
+        if args.out == DEFAULT_OUT and not DEFAULT_OUT.exists():
+            DEFAULT_OUT.parent.mkdir(exist_ok=True)
+        if not args.out.parent.is_dir():
+            raise ValueError(f"folder {args.out.parent} does not exist")
+        # Open once to check the folder before anything is flown (and to refuse an overwrite).
+        CampaignStore(args.out, campaign, resume=args.resume, overwrite=args.overwrite).close()
+    except (ValueError, FileExistsError, OSError) as error:
+        parser.error(str(error))
+
+    bar = _Bar(args.quiet)
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        result = run_campaign(campaign, args.out, backend=args.backend, jobs=args.jobs, ray_address=args.ray_address,
+                              resume=True, retry_errors=args.retry_errors, figures=not args.no_figures,
+                              progress=bar)
+    except KeyboardInterrupt:
+        bar.close()
+        print(f"{parser.prog}: interrupted; {journal_rows(args.out)} of {len(campaign.specs())} runs are saved in "
+              f"{args.out / CampaignStore.JOURNAL}; continue with --resume", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        bar.close()
+    if not args.quiet:
+        print(summary_text(result.summary))
+        where = f"{args.jobs} local processes" if args.backend == "local" else (
+            f"Ray at {args.ray_address}" if args.ray_address else f"a local Ray instance of {args.jobs} CPUs")
+        print(f"\n{result.flown} runs flown in {result.wall_s:.1f} s on {where}; {len(result.rows)} recorded")
+        print(f"table: {args.out / CampaignStore.TABLE}   summary: {args.out / CampaignStore.SUMMARY}"
+              + (f"   figures: {args.out / CampaignStore.FIGURES}/" if not args.no_figures else ""))
+    return 1 if any(row["status"] == "error" for row in result.rows) else 0
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+
+def run() -> None:
+    """Console-script entry point (``acnfc-campaign``): runs ``main`` and exits with its status."""
+    run_main(main)
+
+
+if __name__ == "__main__":
+    run()

@@ -1,0 +1,243 @@
+"""Systematic design of the ACNFC's critic: an Optuna study over Tables 3-7 (issue 11).
+
+    python -m sims.tune                                   # fuzzy critic, TPE, 200 trials, studies/fuzzy-tpe/
+    python -m sims.tune --critic pd                       # the PD critic's gains, same budget and split
+    python -m sims.tune --sampler cmaes --jobs 2          # CMA-ES from the paper's critic, two workers
+    python -m sims.tune --resume                          # continue after Ctrl-C or a killed run
+    python -m sims.tune --storage postgresql://host/db    # any Optuna RDB URL: several machines, one study
+    python -m sims.tune --quick                           # a few trials of short flights (seconds)
+
+Writes into the study folder: ``definition.json`` (critic, sampler, budget, preset, split with every
+flight), ``study.db`` (the SQLite storage, unless ``--storage``), ``critic.toml`` (the best trial's critic
+with its provenance: fly it with ``--critic-params``), ``validation.json`` (the validation flights of the
+tuned and the paper's critic) and ``timing.json``. ``python -m sims.experiments.tuning.report`` builds docs/tuning.md
+from a fuzzy and a PD study.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Sequence
+
+import optuna
+import sqlalchemy
+
+from acnfc.critics import Critic
+from acnfc.tuning import SPACES
+from sims.cli.common import ArgumentParser, check_writable_folder, engine_jobs, engine_seeds, float_in, int_in
+from sims.experiments.tuning.flights import SPLITS
+from sims.experiments.tuning.study import (Progress, Sampler, StudyDefinition, export_best, finished_trials, open_study,
+                               optimize, preset_name, validate, write_definition)
+
+__all__ = ["MAX_SAMPLER_SEED", "main", "parse_args", "run"]
+
+#: Largest --seed: Optuna's samplers seed numpy with 32 bits, and worker k uses seed + k.
+MAX_SAMPLER_SEED = 2**32 - 1 - 256
+
+
+def _cpu_seconds() -> float:
+    """User + system CPU seconds of this process and of its children that have ended (the workers)."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    parser = ArgumentParser(prog="python -m sims.tune", description=__doc__.split("\n\n")[0],
+                            formatter_class=argparse.RawDescriptionHelpFormatter,
+                            epilog="Exit status: 0 done, 2 bad arguments (nothing written), 130 interrupted "
+                                   "(finished trials kept: rerun with --resume).")
+    parser.add_argument("--critic", choices=[c.value for c in Critic], default=Critic.FUZZY.value,
+                        help="the critic to tune: fuzzy (Tables 4-7) or pd (Tables 3 and 7)")
+    parser.add_argument("--sampler", choices=[s.value for s in Sampler], default=Sampler.TPE.value,
+                        help="Optuna sampler: multivariate TPE or CMA-ES started at the paper's critic")
+    parser.add_argument("--trials", type=engine_seeds, default=None, metavar="N",
+                        help="budget of finished (complete or pruned) trials (default 200, --quick 4); with "
+                             "--resume, a larger number extends the study")
+    parser.add_argument("--jobs", type=engine_jobs, default=1, metavar="N", help="local worker processes")
+    parser.add_argument("--study", default=None, help="study name (default: CRITIC-SAMPLER, -quick with --quick)")
+    parser.add_argument("--folder", type=Path, default=None, help="study folder (default: studies/NAME)")
+    parser.add_argument("--storage", default=None,
+                        help="Optuna RDB URL (default: sqlite:///FOLDER/study.db)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue an existing study to its budget, with its stored definition (critic, "
+                             "sampler, split, space, seed); --trials may extend the budget")
+    parser.add_argument("--split", choices=[n for n in SPLITS if n != "quick"], default="smooth-starts-fresh",
+                        help="the training and validation flights (sims/experiments/tuning/flights.py; the committed pair "
+                             "flies smooth-starts-601; docs/tuning.md has them all)")
+    parser.add_argument("--space", choices=SPACES, default="full",
+                        help="full: Tables 4-7 (40 fuzzy dimensions, 13 PD); scaling: the fuzzy critic's input "
+                             "scaling factors (Table 4's centres, the shapes kept) and Table 7, 13 dimensions as "
+                             "the PD critic's; slopes: the fuzzy critic's slopes at zero error over the PD "
+                             "critic's k1, k2 range, where its r saturates, and Table 7, 16 dimensions; gains: the "
+                             "same without the saturation, the PD space's 13 exactly (for PD every space is the "
+                             "same 13)")
+    parser.add_argument("--critic-only", action="store_true",
+                        help="search the critic's tables alone, the flight preset's dead-zone and leakage fixed "
+                             "(default: searched with them)")
+    parser.add_argument("--quick", action="store_true", help="a few trials of 2 s flights (for tests)")
+    parser.add_argument("--seed", type=int_in(0, MAX_SAMPLER_SEED, "numpy's 32-bit seeds, worker k uses seed + k"),
+                        default=0, metavar="N", help="sampler seed (worker k uses seed + k)")
+    parser.add_argument("--heartbeat", type=float_in(0.0, 3600.0, "a silent worker is failed after 3x this"),
+                        default=10.0, metavar="SECONDS",
+                        help="s between a running trial's heartbeats; silent for 3x that: failed and re-queued")
+    parser.add_argument("--no-validate", action="store_true", help="skip flying the validation set at the end")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    name, folder = _study_of(args)
+    try:  # before anything is written: the name as the study definition checks it, a folder we can write
+        StudyDefinition(name=name)
+        check_writable_folder(folder, what="--folder")
+    except ValueError as error:
+        parser.error(str(error))
+    if args.storage is not None:
+        try:
+            sqlalchemy.engine.make_url(args.storage).get_dialect()
+        except Exception as error:  # noqa: BLE001 - sqlalchemy's URL and plugin errors have no common base
+            parser.error(f"--storage {args.storage!r} is not a database URL sqlalchemy can open "
+                         f"({type(error).__name__}: {str(error).splitlines()[0]})")
+    return args
+
+
+def _study_of(args: argparse.Namespace) -> tuple[str, Path]:
+    """The study's name (default CRITIC-SAMPLER, -quick with --quick) and folder (default studies/NAME)."""
+    name = args.study or f"{args.critic}-{args.sampler}" + ("-quick" if args.quick else "")
+    return name, args.folder or Path("studies") / name
+
+
+def _refuse(message: str) -> None:
+    """A user's mistake found after parsing: one line and exit status 2, as the parser's own errors."""
+    print(f"python -m sims.tune: error: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def _bar(total: int, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="trial", dynamic_ncols=True, file=sys.stderr)
+
+
+def main(argv: Sequence[str] | None = None) -> dict:
+    """Run (or resume) one study, export the best critic and fly the validation set; returns the summary."""
+    args = parse_args(argv)
+    critic, sampler = Critic(args.critic), Sampler(args.sampler)
+    name, folder = _study_of(args)
+    url = args.storage or f"sqlite:///{folder / 'study.db'}"
+    definition_path = folder / "definition.json"
+    requested = StudyDefinition(name=name, critic=critic, sampler=sampler,
+                                trials=args.trials or (4 if args.quick else 200), seed=args.seed, quick=args.quick,
+                                heartbeat_s=args.heartbeat, pruner_startup_trials=2 if args.quick else 10,
+                                split_name=args.split, learning_options=not args.critic_only,
+                                space_name=args.space)
+    existing = None
+    if args.storage is not None or (folder / "study.db").exists():  # the default SQLite file: only if it exists
+        try:
+            existing = optuna.load_study(study_name=name, storage=url)
+        except KeyError:
+            pass
+    if existing is not None and existing.get_trials(deepcopy=False) and not args.resume:
+        _refuse(f"study {name!r} already has {len(existing.get_trials(deepcopy=False))} trials in {url}; "
+                f"pass --resume to continue it, or --study NEW for a new one")
+    if args.resume:
+        if existing is None:
+            _refuse(f"--resume: no study {name!r} in {url}")
+        stored = existing.user_attrs.get("definition")
+        if stored is None and definition_path.exists():
+            stored = json.loads(definition_path.read_text())
+        if stored is None:
+            _refuse(f"--resume: study {name!r} has no stored definition")
+        definition = StudyDefinition.from_json(stored)
+        given = list(sys.argv[1:] if argv is None else argv)
+        for flag, field in (("--critic", "critic"), ("--sampler", "sampler"), ("--split", "split_name"),
+                            ("--seed", "seed"), ("--critic-only", "learning_options"), ("--space", "space_name")):
+            if (any(a == flag or a.startswith(flag + "=") for a in given)
+                    and getattr(definition, field) != getattr(requested, field)):
+                stored_value = getattr(definition, field)
+                _refuse(f"--resume: study {name!r} was defined with {field} = "
+                        f"{getattr(stored_value, 'value', stored_value)}; {flag} cannot change it (drop {flag}, or "
+                        f"pass --study NEW for a new study)")
+        if args.trials is not None:
+            definition = StudyDefinition(**{**asdict(definition), "trials": args.trials})
+    else:
+        definition = requested
+    folder.mkdir(parents=True, exist_ok=True)
+    write_definition(definition, folder)
+
+    bar = _bar(definition.trials, not args.no_progress)
+    shown = [0]
+
+    def on_progress(p: Progress) -> None:
+        if bar is None:
+            return
+        bar.update(max(0, min(p.finished, definition.trials) - shown[0]))
+        shown[0] = min(p.finished, definition.trials)
+        bar.set_postfix(best=f"{p.best:.4f} m" if p.best is not None else "-", pruned=p.pruned, refresh=True)
+
+    began, cpu_began = time.perf_counter(), _cpu_seconds()
+    try:
+        study = optimize(definition, url, jobs=args.jobs, on_progress=on_progress)
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+        study = open_study(definition, url)
+        print(f"\ninterrupted: {len(finished_trials(study))} finished trials are kept in {url}; continue with "
+              f"python -m sims.tune --study {name} --folder {folder} --resume"
+              + (f" --storage {args.storage}" if args.storage else ""), file=sys.stderr)
+        raise SystemExit(130) from None
+    finally:
+        if bar is not None:
+            bar.close()
+    optimize_s = time.perf_counter() - began
+    # CPU seconds of this process and its finished workers: the figure that does not depend on what else
+    # the machine runs (wall time does), i.e. the wall time on as many free cores as workers.
+    optimize_cpu_s = _cpu_seconds() - cpu_began
+
+    params = export_best(study, definition, url, folder / "critic.toml")
+    trials = study.get_trials(deepcopy=False)
+    walls = [t.user_attrs.get("wall_s", 0.0) for t in trials if "wall_s" in t.user_attrs]
+    flight_walls = [t.user_attrs.get("flight_wall_s", 0.0) for t in trials if "flight_wall_s" in t.user_attrs]
+    summary: dict = {
+        "study": name, "storage": url, "critic": critic.value, "sampler": definition.sampler.value,
+        "preset": preset_name(), "finished_trials": len(finished_trials(study)), "best_trial": study.best_trial.number,
+        "best_value_m": study.best_value, "paper_value_m": _paper_value(study),
+        "timing": {"optimize_wall_s": optimize_s, "optimize_cpu_s": optimize_cpu_s, "jobs": args.jobs,
+                   "trials_timed": len(walls),
+                   "trial_wall_s_sum": sum(walls), "complete_trial_flight_wall_s_sum": sum(flight_walls),
+                   "trial_wall_s_mean": sum(walls) / len(walls) if walls else None},
+    }
+    if not args.no_validate:
+        began = time.perf_counter()
+        scores = validate(definition, params)
+        summary["timing"]["validation_wall_s"] = time.perf_counter() - began
+        rows = {which: [asdict(s) for s in values] for which, values in scores.items()}
+        (folder / "validation.json").write_text(json.dumps(rows, indent=1) + "\n", encoding="utf-8")
+        for which, values in scores.items():
+            done = [s.rmse_3d for s in values if not s.diverged]
+            summary[f"validation_{which}"] = {
+                "mean_rmse_3d_m": sum(done) / len(done) if done else None,
+                "diverged": sum(s.diverged for s in values), "flights": len(values)}
+    (folder / "timing.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+    print(json.dumps(summary, indent=1))
+    return summary
+
+
+def _paper_value(study: optuna.Study) -> float | None:
+    for t in study.get_trials(deepcopy=False):
+        if t.user_attrs.get("paper") and t.value is not None:
+            return float(t.value)
+    return None
+
+
+def run() -> None:
+    """Console entry point."""
+    main()
+
+
+if __name__ == "__main__":
+    main()

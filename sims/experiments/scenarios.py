@@ -1,0 +1,303 @@
+"""Campaign scenarios: the flyers, ``ScenarioSpec`` (a name and a ``FlightConfig``), presets, scenario TOML files.
+
+A scenario is everything of a flight but who flies it and the seed: its ``flight`` is a
+``sims.config.tree.FlightConfig`` whose controller is replaced by each flyer's (an ACNFC flyer keeps the
+scenario's cascade options). Scenario files use the configuration's keys (docs/configuration.md): nested
+tables with ``kind`` for a choice (``trajectory = { kind = "circle", radius = 2.0 }``) or quoted dotted keys
+(``"realism.control_delay" = 1``); the flat keys of earlier releases (``duration_s``, ``control_delay_periods``,
+``disturbance_std_nm``, ...) are still read (``LEGACY_KEYS``).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any, Callable
+
+from acnfc.baselines import BASELINES, Baseline
+from acnfc.cascade import CascadeOptions
+from acnfc.critics import Critic
+from sims.config.tree import VARIANTS, ACNFCController, BaselineController, FlightConfig, UserController
+from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.config.options import ConfigError, flatten, schema, unflatten
+
+__all__ = ["FLYERS", "FUZZY", "LEGACY_KEYS", "PD", "PRESETS", "ScenarioSpec", "controller_of",
+           "load_scenarios", "parse_flyer", "parse_flyer_variant", "variant_options"]
+
+#: Variants listed among the default flyers besides the reproduction: the practitioner's preset.
+_LISTED_VARIANTS = ("flight",)
+
+#: What can fly in a campaign: the ACNFC with either critic (the reproduction cascade, then each listed
+#: variant as ``acnfc-<critic>-<variant>``), and the baseline controllers. ``parse_flyer`` also accepts
+#: ``acnfc-<critic>-<variant>`` for every other variant in ``sims.config.tree.VARIANTS`` (``acnfc-pd-robust``), and
+#: a user's controller as ``package.module:attribute``.
+FLYERS: tuple[str, ...] = (("acnfc-fuzzy", "acnfc-pd")
+                           + tuple(f"acnfc-{c}-{v}" for v in _LISTED_VARIANTS for c in ("fuzzy", "pd"))
+                           + BASELINES)
+FUZZY, PD = "acnfc-fuzzy", "acnfc-pd"
+
+
+#: ``acnfc-<critic>-<variant>~<field>``: the variant with one ``CascadeOptions`` field back at its
+#: ``CascadeOptions()`` value (``CascadeOptions.without``), the ablation of one switch; several ``~field`` may
+#: follow one another. ``python -m sims.benchmark --controllers acnfc-fuzzy-flight,acnfc-fuzzy-flight~leakage``.
+ABLATION = "~"
+
+
+def variant_options(variant: str) -> CascadeOptions:
+    """The cascade options of a flyer's variant: a ``sims.config.tree.VARIANTS`` name, then any ``~field`` ablations.
+
+    Raises:
+      ValueError: an unknown variant or field, naming the choices.
+    """
+    name, *ablated = variant.split(ABLATION)
+    if name not in VARIANTS:
+        raise ValueError(f"unknown ACNFC variant {name!r}; choose from {', '.join(VARIANTS)} (acnfc-<critic>-<variant>)")
+    options = VARIANTS[name]()
+    for field_name in ablated:
+        if field_name not in {f.name for f in fields(CascadeOptions)}:
+            raise ValueError(f"{variant!r}: CascadeOptions has no field {field_name!r} to switch off; fields: "
+                             + ", ".join(f.name for f in fields(CascadeOptions)))
+        options = options.without(field_name)
+    return options
+
+
+def parse_flyer(flyer: str) -> tuple[str, Critic | None]:
+    """(controller, critic) of a flyer name: ``acnfc-<critic>[-<variant>]`` or a baseline's name."""
+    controller, critic, _ = parse_flyer_variant(flyer)
+    return controller, critic
+
+
+def parse_flyer_variant(flyer: str) -> tuple[str, Critic | None, str | None]:
+    """(controller, critic, variant) of a flyer name; the variant is None for ``acnfc-fuzzy``, ``acnfc-pd``
+    (the scenario's own cascade), for the baselines and for a user's ``package.module:attribute`` (which
+    is loaded only when flown, ``sims.config.tree.UserController``).
+
+    Raises:
+      ValueError: naming the flyer and the choices.
+    """
+    if not isinstance(flyer, str):
+        raise ValueError(f"a controller name is a string, got {flyer!r}")
+    if ":" in flyer:  # a user's controller, package.module:attribute (sims.config.tree.UserController)
+        if not all(part.strip() for part in flyer.split(":", 1)) or any(c in flyer for c in "|, \t\n"):
+            raise ValueError(f"a user controller is named package.module:attribute, got {flyer!r}")
+        return flyer, None, None
+    if flyer.startswith("acnfc-"):
+        critic, _, variant = flyer.removeprefix("acnfc-").partition("-")
+        if critic in {c.value for c in Critic}:
+            if not variant:
+                return "acnfc", Critic(critic), None
+            try:
+                variant_options(variant)
+            except ValueError as error:
+                raise ValueError(f"controller {flyer!r}: {error}") from None
+            return "acnfc", Critic(critic), variant
+    elif flyer in BASELINES:
+        return flyer, None, None
+    raise ValueError(f"unknown controller {flyer!r}; choose from {', '.join(FLYERS)} or acnfc-<critic>-<variant> "
+                     f"with a variant from {', '.join(VARIANTS)}, or a user's package.module:attribute")
+
+
+def controller_of(flyer: str, scenario_controller: Any) -> Any:
+    """The controller config of ``flyer`` in a scenario whose own controller is ``scenario_controller``.
+
+    ``acnfc-fuzzy`` and ``acnfc-pd`` keep an ACNFC scenario's cascade options; ``acnfc-<critic>-<variant>``
+    flies that variant's preset whatever the scenario says.
+    """
+    name, critic, variant = parse_flyer_variant(flyer)
+    if name == "acnfc":
+        if variant is not None:
+            return ACNFCController(critic, variant_options(variant))
+        if isinstance(scenario_controller, ACNFCController):
+            return replace(scenario_controller, critic=critic)
+        return ACNFCController(critic)
+    if ":" in name:
+        return UserController(name)
+    return BaselineController(Baseline(name))
+
+
+#: The paper's disturbed spiral (Table 9): the base of every scenario unless it says otherwise.
+PAPER_DISTURBED = FlightConfig(disturbance=WhiteNoiseRollMoment())
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """One scenario of a campaign: a name and the flight every flyer flies in it (its controller replaced)."""
+
+    name: str = "paper-disturbed"
+    flight: FlightConfig = field(default_factory=lambda: PAPER_DISTURBED)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name or any(c in self.name for c in "\n\t|"):
+            raise ValueError(f"scenario name must be a non-empty single line without '|', got {self.name!r}")
+        if not isinstance(self.flight, FlightConfig):
+            raise ValueError(f"scenario flight must be a FlightConfig, got {self.flight!r}")
+
+    def config(self, flyer: str, seed: int) -> FlightConfig:
+        """The ``FlightConfig`` that ``flyer`` flies in this scenario with ``seed``."""
+        return replace(self.flight, controller=controller_of(flyer, self.flight.controller), seed=seed)
+
+    def changed(self, settings: dict[str, Any], name: str | None = None) -> ScenarioSpec:
+        """A copy with some flat settings changed (``{"duration": 8.0}``)."""
+        return ScenarioSpec(name or self.name, unflatten(settings, FlightConfig, base=self.flight))
+
+    def settings(self) -> dict:
+        """The flat settings that differ from the paper's disturbed spiral (controller and seed aside)."""
+        base, ours = _scenario_keys(PAPER_DISTURBED), _scenario_keys(self.flight)
+        return {key: value for key, value in ours.items() if base.get(key) != value}
+
+    def columns(self) -> dict[str, Any]:
+        """Every flat setting of the scenario (controller and seed aside), for the campaign table."""
+        return _scenario_keys(self.flight)
+
+
+def _scenario_keys(config: FlightConfig) -> dict[str, Any]:
+    return {k: v for k, v in flatten(config).items() if not k.startswith("controller") and k != "seed"}
+
+
+def _preset(name: str, **settings: Any) -> ScenarioSpec:
+    return ScenarioSpec(name).changed(settings) if settings else ScenarioSpec(name)
+
+
+_NOISE = {"realism.sensor_noise.position_std": 0.002, "realism.sensor_noise.velocity_std": 0.005,
+          "realism.sensor_noise.attitude_std": 0.002, "realism.sensor_noise.rate_std": 0.01}
+_WIND = {"realism.wind.steady": (2.0, 0.0, 0.0), "realism.wind.gust": "low-altitude", "realism.wind.gust.w20": 7.7}
+_MISMATCH = {"realism.mismatch.mass_spread": 0.1, "realism.mismatch.inertia_spread": 0.2}
+
+#: Built-in scenarios: the paper's two cases, then one realism effect at a time on the disturbed spiral,
+#: each at a level the ACNFC mostly survives (docs/campaign.md), and all of them together.
+PRESETS: dict[str, ScenarioSpec] = {spec.name: spec for spec in (
+    _preset("paper-nominal", disturbance="none"),
+    _preset("paper-disturbed"),
+    _preset("sensor-noise", **_NOISE),
+    _preset("delay", **{"realism.control_delay": 1}),
+    _preset("rotor-lag", **{"plant.rotor_time_constant": 0.015}),
+    _preset("wind", **_WIND),
+    _preset("mismatch", **_MISMATCH),
+    _preset("all", **_NOISE, **{"realism.control_delay": 1, "plant.rotor_time_constant": 0.015}, **_WIND,
+            **_MISMATCH),
+)}
+
+
+# -------------------------------------------------------------------------------------- legacy keys
+def _zero_off(key: str, on: dict[str, Any] | None = None) -> Callable[[Any], dict[str, Any]]:
+    def convert(value: Any) -> dict[str, Any]:
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and value == 0:
+            return {}
+        return (on or {}) | {key: value}
+    return convert
+
+
+#: Flat keys of earlier releases' scenario files -> the configuration keys they set (0 meant "off").
+LEGACY_KEYS: dict[str, Callable[[Any], dict[str, Any]]] = {
+    "duration_s": lambda v: {"duration": v},
+    "disturbance_std_nm": lambda v: ({"disturbance": "none"} if v == 0 else
+                                     {"disturbance": "white-noise", "disturbance.std": v}),
+    "variant": lambda v: {"controller.cascade": v},
+    "rotor_time_constant_s": lambda v: {"plant.rotor_time_constant": v},
+    "position_noise_m": lambda v: {"realism.sensor_noise.position_std": v},
+    "velocity_noise_m_s": lambda v: {"realism.sensor_noise.velocity_std": v},
+    "attitude_noise_rad": lambda v: {"realism.sensor_noise.attitude_std": v},
+    "rate_noise_rad_s": lambda v: {"realism.sensor_noise.rate_std": v},
+    "control_delay_periods": lambda v: {"realism.control_delay": v},
+    "gust_w20_m_s": _zero_off("realism.wind.gust.w20", {"realism.wind.gust": "low-altitude"}),
+    "mass_error": lambda v: {"realism.mismatch.mass_error": v},
+    "mass_spread": lambda v: {"realism.mismatch.mass_spread": v},
+    "inertia_error": lambda v: {"realism.mismatch.inertia_error": v},
+    "inertia_spread": lambda v: {"realism.mismatch.inertia_spread": v},
+}
+_LEGACY_WIND = ("wind_x_m_s", "wind_y_m_s", "wind_z_m_s")
+_LEGACY_GUST = {"gust_altitude_m": "realism.wind.gust.altitude", "gust_airspeed_m_s": "realism.wind.gust.airspeed"}
+
+
+def translate_legacy(table: dict[str, Any], base: FlightConfig) -> dict[str, Any]:
+    """``table`` with the flat keys of earlier releases replaced by the configuration keys they mean."""
+    out = {k: v for k, v in table.items()
+           if k not in LEGACY_KEYS and k not in _LEGACY_WIND and k not in _LEGACY_GUST}
+    for key, convert in LEGACY_KEYS.items():
+        if key in table:
+            out |= convert(table[key])
+    if any(key in table for key in _LEGACY_WIND):
+        steady = list(base.realism.wind.steady)
+        for i, key in enumerate(_LEGACY_WIND):
+            if key in table:
+                steady[i] = table[key]
+        out["realism.wind.steady"] = steady
+    gust_on = "realism.wind.gust" in out or base.realism.wind.gust is not None
+    for key, new in _LEGACY_GUST.items():
+        if key in table and gust_on:  # the altitude and airspeed of no gust meant nothing
+            out[new] = table[key]
+    return out
+
+
+# ---------------------------------------------------------------------------------------- scenario files
+def load_scenarios(path: Path) -> list[ScenarioSpec]:
+    """Scenarios from a TOML file: ``[[scenario]]`` tables and ``[[grid]]`` Cartesian products.
+
+    ``[[scenario]]``: ``name``, optional ``base`` (a preset name, default paper-disturbed), and any
+    configuration key (docs/configuration.md), nested or dotted. ``[[grid]]``: ``name``, optional ``base``, and
+    keys whose values are lists of values (for a vector key, a list of vectors); it expands to one scenario per
+    combination, named ``name/key=value,key=value``.
+
+    Raises:
+      ValueError: naming the file, the scenario and what is wrong in it.
+    """
+    from sims.config.files import expand_waypoint_file, flatten_table, read_toml
+
+    data = read_toml(path, "scenario")
+    unknown = set(data) - {"scenario", "grid"}
+    if unknown:
+        raise ValueError(f"scenario file {path}: unknown table(s) {', '.join(sorted(unknown))}; use [[scenario]] "
+                         f"or [[grid]]")
+    out: list[ScenarioSpec] = []
+    vectors = {info.key for info in schema(FlightConfig) if _is_vector(info.type)}
+
+    def build(table: dict, where: str) -> ScenarioSpec:
+        table = dict(table)
+        name = table.pop("name")
+        base_name = table.pop("base", "paper-disturbed")
+        if base_name not in PRESETS:
+            raise ValueError(f"{where}: unknown base {base_name!r}; choose from {', '.join(PRESETS)}")
+        base = PRESETS[base_name]
+        try:
+            settings = expand_waypoint_file(translate_legacy(table, base.flight), path.parent)
+            return base.changed(settings, name=name)
+        except (ConfigError, ValueError) as error:
+            raise ValueError(f"{where}: {error}") from None
+
+    for i, table in enumerate(data.get("scenario", [])):
+        if "name" not in table:
+            raise ValueError(f"scenario file {path}: [[scenario]] number {i + 1} has no name")
+        out.append(build(flatten_table(table), f"scenario file {path}, scenario {table['name']!r}"))
+    for i, table in enumerate(data.get("grid", [])):
+        if "name" not in table:
+            raise ValueError(f"scenario file {path}: [[grid]] number {i + 1} has no name")
+        flat = flatten_table(table)
+        name = flat.pop("name")
+        axes = {key: value for key, value in flat.items() if _is_axis(key, value, vectors)}
+        fixed = {key: value for key, value in flat.items() if key not in axes}
+        if not axes:
+            raise ValueError(f"scenario file {path}, grid {name!r}: no list-valued setting to vary")
+        for combination in itertools.product(*axes.values()):
+            cell = dict(zip(axes, combination))
+            label = ",".join(f"{key}={json.dumps(value) if isinstance(value, list) else value}"
+                             for key, value in cell.items())
+            out.append(build(fixed | cell | {"name": f"{name}/{label}"}, f"scenario file {path}, grid {name!r}"))
+    if not out:
+        raise ValueError(f"scenario file {path} defines no [[scenario]] or [[grid]]")
+    return out
+
+
+def _is_vector(hint: Any) -> bool:
+    import typing
+
+    return typing.get_origin(hint) is tuple or any(typing.get_origin(a) is tuple for a in typing.get_args(hint))
+
+
+def _is_axis(key: str, value: Any, vectors: set[str]) -> bool:
+    if not isinstance(value, list):
+        return False
+    if key in vectors:  # a vector's value is a list: a grid over vectors is a list of lists
+        return bool(value) and all(isinstance(v, list) for v in value)
+    return True

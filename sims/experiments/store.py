@@ -1,0 +1,149 @@
+"""A campaign folder: the fsync'ed journal of runs, the campaign's definition and the Parquet table."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Iterable
+
+from sims.experiments.runs import _HEAD_COLUMNS, _METRIC_COLUMNS, Campaign, RunSpec
+
+class CampaignStore:
+    """A campaign folder: the append-only journal and the files rebuilt from it.
+
+    Args:
+      folder: the campaign folder (created if missing).
+      campaign: the campaign to run or continue.
+      resume: continue the journal in ``folder`` (it must hold the same campaign).
+      overwrite: delete this command's files in ``folder`` first.
+
+    Raises:
+      FileExistsError: ``folder`` holds a campaign and neither ``resume`` nor ``overwrite`` is given.
+      ValueError: ``resume`` on a folder that holds a different campaign.
+    """
+
+    JOURNAL, TABLE, SUMMARY, DEFINITION, FIGURES = "runs.jsonl", "runs.parquet", "summary.md", "campaign.json", "figures"
+
+    def __init__(self, folder: Path, campaign: Campaign, *, resume: bool = False, overwrite: bool = False) -> None:
+        self.folder = folder
+        self.campaign = campaign
+        self.journal = folder / self.JOURNAL
+        definition = folder / self.DEFINITION
+        ours = [folder / name for name in (self.JOURNAL, self.TABLE, self.SUMMARY, self.DEFINITION)]
+        exists = any(path.exists() for path in ours)
+        if exists and not (resume or overwrite):
+            raise FileExistsError(f"campaign folder {folder} holds results; pass --resume to continue it, "
+                                  f"--overwrite to replace them, or choose another --out")
+        if overwrite:
+            for path in ours:
+                path.unlink(missing_ok=True)
+            for png in (folder / self.FIGURES).glob("*.png"):
+                png.unlink()
+        elif exists:
+            try:
+                stored = json.loads(definition.read_text())
+            except (OSError, ValueError):
+                raise ValueError(f"campaign folder {folder} has no readable {self.DEFINITION}; cannot check that "
+                                 f"--resume continues the same campaign") from None
+            if stored != json.loads(json.dumps(campaign.definition())):
+                raise ValueError(f"campaign folder {folder} holds a different campaign (scenarios, controllers or "
+                                 f"campaign seed differ); choose another --out or pass --overwrite")
+        folder.mkdir(parents=True, exist_ok=True)
+        definition.write_text(json.dumps(campaign.definition(), indent=2) + "\n")
+        self.rows: dict[str, dict] = {}  # run_id -> row, the last record of each run
+        self._load()
+        self._file = open(self.journal, "a", encoding="utf-8")
+
+    def _load(self) -> None:
+        if not self.journal.exists():
+            return
+        data = self.journal.read_bytes()
+        good = 0
+        for line in data.splitlines(keepends=True):
+            try:
+                row = json.loads(line)
+            except ValueError:
+                break  # a line cut short by a kill: the run is flown again
+            if not line.endswith(b"\n"):
+                break
+            self.rows[row["run_id"]] = row
+            good += len(line)
+        if good != len(data):
+            with open(self.journal, "r+b") as journal:
+                journal.truncate(good)
+
+    def pending(self, specs: Iterable[RunSpec], *, retry_errors: bool = False) -> list[RunSpec]:
+        """The specs not yet in the journal (and those recorded as errors, with ``retry_errors``)."""
+        out = []
+        for spec in specs:
+            row = self.rows.get(spec.run_id)
+            if row is None or (retry_errors and row["status"] == "error"):
+                out.append(spec)
+        return out
+
+    def record(self, row: dict) -> None:
+        """Appends one finished run to the journal and forces it to disk before returning."""
+        self._file.write(json.dumps(row, allow_nan=True) + "\n")
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self.rows[row["run_id"]] = row
+
+    def close(self) -> None:
+        """Closes the journal."""
+        self._file.close()
+
+    def sorted_rows(self) -> list[dict]:
+        """The campaign's rows in table order: scenario, controller, seed index (runs of other sizes dropped)."""
+        order = {spec.run_id: i for i, spec in enumerate(
+            sorted(self.campaign.specs(), key=lambda s: (self.campaign.scenarios.index(s.scenario),
+                                                         self.campaign.flyers.index(s.flyer), s.index)))}
+        return sorted((row for row in self.rows.values() if row["run_id"] in order), key=lambda r: order[r["run_id"]])
+
+    def write_table(self, rows: list[dict]) -> Path:
+        """Writes ``runs.parquet`` (atomically: a crash leaves the old table or the new one)."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        # Scenario settings as columns named by their configuration keys; a key that only some scenarios have
+        # (a trajectory's parameter) is null elsewhere. Numbers stay numbers; everything else is text
+        # (vectors as JSON lists), so that a column has one type whatever the scenarios hold.
+        settings = {spec.name: spec.columns() for spec in self.campaign.scenarios}
+        columns = list(dict.fromkeys(key for values in settings.values() for key in values))
+        numeric = {key for key in columns if all(_numeric(values.get(key)) for values in settings.values())}
+        full = [row | {key: _cell(settings[row["scenario"]].get(key), key in numeric) for key in columns}
+                for row in rows]
+        names = [*_HEAD_COLUMNS, *_METRIC_COLUMNS, "wall_s", "worker", *columns]
+        types = {"index": pa.int64(), "seed": pa.int64()}
+        types |= {name: pa.string() for name in (*_HEAD_COLUMNS, "worker") if name not in types}
+        types |= {name: pa.string() for name in columns if name not in numeric}
+        table = pa.Table.from_pylist(full, schema=pa.schema([(name, types.get(name, pa.float64())) for name in names]))
+        path = self.folder / self.TABLE
+        partial = path.with_suffix(".parquet.partial")
+        pq.write_table(table, partial)
+        os.replace(partial, path)
+        return path
+
+
+def journal_rows(folder: Path) -> int:
+    """How many distinct runs the journal in ``folder`` holds (complete lines only)."""
+    path = folder / CampaignStore.JOURNAL
+    ids = set()
+    for line in path.read_bytes().splitlines(keepends=True) if path.exists() else []:
+        try:
+            ids.add(json.loads(line)["run_id"])
+        except (ValueError, KeyError, TypeError):
+            break
+    return len(ids)
+
+
+def _numeric(value: object) -> bool:
+    return value is None or value == "none" or (isinstance(value, (int, float)) and not isinstance(value, bool))
+
+
+def _cell(value: object, numeric: bool) -> object:
+    if value is None or (numeric and value == "none"):
+        return None
+    if numeric:
+        return value
+    return json.dumps(value) if isinstance(value, list) else str(value)

@@ -1,0 +1,221 @@
+"""The study's flights as data: trajectories x effect cells x seeds, split into training and validation.
+
+A ``FlightSet`` is the product of named trajectories, named effect cells (what ``Realism`` and
+``PlantOptions`` add) and seeds, at one duration. A ``Split`` holds the training set (flown inside the
+objective) and the validation set (flown only for the reported best candidates); its trajectories, cells
+and seeds are pairwise disjoint, so the validation numbers measure generalisation, not memory. The split is
+part of a study's definition and written beside it (``Split.describe``).
+
+``SPLITS`` names every split a study can be defined with (``--split``): ``smooth-starts-fresh``
+(``DEFAULT_SPLIT``, a new study's default), ``smooth-starts-401`` (the scaling-space studies'),
+``smooth-starts-501`` (the slope- and gain-space TPE studies'), ``smooth-starts-601`` (the committed CMA-ES
+studies'), ``smooth-starts-701`` (the pooled selection's confirmatory validation) and ``smooth-starts`` (the
+critic-only studies'), all with the same training flights validated on different seeds; ``spiral-catch-up``
+(the first flight-preset studies'); each kept so that its studies' folders still load and report. ``QUICK_SPLIT``
+is the ``--quick`` one (two short flights each).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from sims.config.tree import FlightConfig
+from sims.config.options import flatten
+from sims.plant import PlantOptions
+from sims.effects.realism import ModelMismatch, Realism, SensorNoise
+from sims.trajectory import Circle, FigureEight, Helix, Spiral, Waypoints
+from sims.effects.wind import LowAltitudeGust, Wind
+
+__all__ = ["DEFAULT_SPLIT", "EffectCell", "FlightSet", "QUICK_SPLIT", "SMOOTH_STARTS_SPLIT", "SPLITS",
+           "SPIRAL_CATCH_UP_SPLIT", "Split", "TrainingFlight"]
+
+
+@dataclass(frozen=True)
+class EffectCell:
+    """One cell of effects: what the realism layer and the plant add to a flight.
+
+    Attributes:
+        name: the cell's label in tables (unique within a split).
+        realism: sensor noise, delay, model error, wind.
+        plant: the plant's options (rotor lag, drag, ...).
+    """
+
+    name: str
+    realism: Realism = field(default_factory=Realism)
+    plant: PlantOptions = field(default_factory=PlantOptions)
+
+    def __post_init__(self) -> None:
+        if not self.name or "/" in self.name:
+            raise ValueError(f"EffectCell.name must be a non-empty label without '/', got {self.name!r}")
+        if not isinstance(self.realism, Realism) or not isinstance(self.plant, PlantOptions):
+            raise ValueError(f"EffectCell {self.name}: realism must be a Realism and plant a PlantOptions")
+
+
+@dataclass(frozen=True)
+class TrainingFlight:
+    """One flight of a set: its label (trajectory/cell/seed) and its configuration (controller to be set)."""
+
+    label: str
+    config: FlightConfig
+
+
+@dataclass(frozen=True)
+class FlightSet:
+    """trajectories x cells x seeds, each flown for ``duration`` s, starting at rest.
+
+    Attributes:
+        trajectories: (name, trajectory) pairs, names unique.
+        cells: the effect cells.
+        seeds: the seeds (each flight's random draws: gusts, model-error spreads).
+        duration: s, of every flight.
+        smooth_start: s of ``FlightConfig.smooth_start`` for every flight (None: FlightConfig's default, which
+            is none for Eq. 20's spiral, 2 s for the others).
+    """
+
+    trajectories: tuple[tuple[str, Any], ...]
+    cells: tuple[EffectCell, ...]
+    seeds: tuple[int, ...]
+    duration: float  # s
+    smooth_start: float | None = None  # s
+
+    def __post_init__(self) -> None:
+        for what, names in (("trajectory", [n for n, _ in self.trajectories]), ("cell", [c.name for c in self.cells])):
+            if not names or len(set(names)) != len(names):
+                raise ValueError(f"FlightSet needs at least one {what} and unique {what} names, got {names}")
+        if not self.seeds or len(set(self.seeds)) != len(self.seeds):
+            raise ValueError(f"FlightSet needs unique seeds, got {self.seeds}")
+        if not self.duration > 0.0:
+            raise ValueError(f"FlightSet.duration must be > 0 s, got {self.duration!r}")
+
+    def flights(self, controller: Any = None) -> list[TrainingFlight]:
+        """Every flight, trajectory-major then cell then seed; ``controller`` set when given."""
+        out = []
+        for name, trajectory in self.trajectories:
+            for cell in self.cells:
+                for seed in self.seeds:
+                    config = FlightConfig(trajectory=trajectory, realism=cell.realism, plant=cell.plant,
+                                          duration=self.duration, seed=seed, smooth_start=self.smooth_start)
+                    if controller is not None:
+                        config = replace(config, controller=controller)
+                    out.append(TrainingFlight(f"{name}/{cell.name}/seed{seed}", config))
+        return out
+
+    def __len__(self) -> int:
+        return len(self.trajectories) * len(self.cells) * len(self.seeds)
+
+    def describe(self) -> dict:
+        """JSON-ready: names, seeds, duration and every flight's flat configuration (``sims.config.options.flatten``)."""
+        return {"trajectories": [n for n, _ in self.trajectories], "cells": [c.name for c in self.cells],
+                "seeds": list(self.seeds), "duration_s": self.duration, "smooth_start_s": self.smooth_start,
+                "flights": {f.label: flatten(f.config) for f in self.flights()}}
+
+
+@dataclass(frozen=True)
+class Split:
+    """The training and validation sets of a study: disjoint trajectories, cells and seeds."""
+
+    training: FlightSet
+    validation: FlightSet
+
+    def __post_init__(self) -> None:
+        t, v = self.training, self.validation
+        for what, a, b in (("trajectories", {n for n, _ in t.trajectories}, {n for n, _ in v.trajectories}),
+                           ("effect cells", {c.name for c in t.cells}, {c.name for c in v.cells}),
+                           ("seeds", set(t.seeds), set(v.seeds))):
+            if a & b:
+                raise ValueError(f"training and validation share {what} {sorted(a & b)}: validation must be "
+                                 f"flights the study was not tuned on")
+
+    def describe(self) -> dict:
+        return {"training": self.training.describe(), "validation": self.validation.describe()}
+
+
+# The cells of every split but the quick one, for the flight preset (which survives every benchmark cell:
+# docs/benchmark/). Training and validation both hold actuator lag, control delay and sensor noise, at different
+# magnitudes and in different combinations: the first study (reproduction preset) trained without any actuator
+# lag and its tuned critic diverged on 2 of 24 validation flights with a rotor lag (docs/tuning.md's history).
+_HALF_NOISE = SensorNoise(position_std=0.005, velocity_std=0.01, attitude_std=0.0025, rate_std=0.025)
+_NOISE = SensorNoise(position_std=0.01, velocity_std=0.02, attitude_std=0.005, rate_std=0.05)
+_TRAIN_CELLS = (
+    EffectCell("nominal"),
+    EffectCell("mass+15%+lag-10ms", Realism(mismatch=ModelMismatch(mass_error=0.15, inertia_error=0.15)),
+               PlantOptions(rotor_time_constant=0.01)),
+    EffectCell("wind+light-gust+delay-1+half-noise", Realism(
+        wind=Wind(steady=(2.0, 0.0, 0.0), gust=LowAltitudeGust(7.7)), control_delay=1, sensor_noise=_HALF_NOISE)),
+)
+_VALIDATION_CELLS = (
+    EffectCell("mass-inertia-spread", Realism(mismatch=ModelMismatch(
+        mass_error=-0.05, inertia_error=0.1, mass_spread=0.1, inertia_spread=0.2))),
+    EffectCell("crosswind+moderate-gust", Realism(wind=Wind(steady=(0.0, -1.5, 0.0), gust=LowAltitudeGust(12.0)))),
+    EffectCell("rotor-lag-20ms+gust", Realism(wind=Wind(gust=LowAltitudeGust(5.0))),
+               PlantOptions(rotor_time_constant=0.02)),
+    EffectCell("delay-2+noise", Realism(control_delay=2, sensor_noise=_NOISE)),
+)
+
+#: The first flight-preset studies' split (studies/fuzzy-flight, studies/pd-flight): one training seed, and Eq.
+#: 20's spiral with its 5.1 m/s catch-up from rest, whose three flights made 90 % of the objective
+#: (0.51-0.54 m each against 0.02-0.05 m for a circle or figure-eight: trial 0, the paper critic), so the
+#: study tuned mostly that transient.
+SPIRAL_CATCH_UP_SPLIT = Split(
+    training=FlightSet(
+        trajectories=(("spiral", Spiral()), ("circle", Circle()), ("figure-eight", FigureEight())),
+        cells=_TRAIN_CELLS, seeds=(0,), duration=20.0),
+    validation=FlightSet(
+        trajectories=(("helix", Helix(radius=3.0, angular_rate=1.0, climb_rate=0.3)), ("waypoints", Waypoints())),
+        cells=_VALIDATION_CELLS, seeds=(101, 102, 103, 104), duration=20.0),
+)
+
+#: The critic-only studies' split (studies/fuzzy-smooth, studies/pd-smooth), defined before either was run:
+#: every training trajectory smoothly started (the spiral too, so that no single transient dominates the
+#: mean), three training seeds (the gusts, noise and spreads of one seed are a small sample), and a validation
+#: set four times the first one's on fresh seeds (201-216: the first split's 101-104 had been looked at).
+SMOOTH_STARTS_SPLIT = Split(
+    training=FlightSet(
+        trajectories=(("spiral", Spiral()), ("circle", Circle()), ("figure-eight", FigureEight())),
+        cells=_TRAIN_CELLS, seeds=(0, 1, 2), duration=20.0, smooth_start=2.0),
+    validation=FlightSet(
+        trajectories=(("helix", Helix(radius=3.0, angular_rate=1.0, climb_rate=0.3)), ("waypoints", Waypoints())),
+        cells=_VALIDATION_CELLS, seeds=tuple(range(201, 217)), duration=20.0),
+)
+
+QUICK_SPLIT = Split(
+    training=FlightSet(trajectories=(("circle", Circle()),), cells=_TRAIN_CELLS[:2], seeds=(0,), duration=2.0),
+    validation=FlightSet(trajectories=(("helix", Helix()),), cells=_VALIDATION_CELLS[:1], seeds=(101, 102),
+                         duration=2.0),
+)
+
+
+def _validated_on(seeds: range) -> Split:
+    """``SMOOTH_STARTS_SPLIT``'s training flights, validated on other seeds."""
+    return Split(training=SMOOTH_STARTS_SPLIT.training,
+                 validation=replace(SMOOTH_STARTS_SPLIT.validation, seeds=tuple(seeds)))
+
+
+#: A new study's default split, the full-space studies' with the dead-zone and leakage (studies/fuzzy-fresh,
+#: studies/pd-fresh): validated on seeds 301-316, a design made after the critic-only studies' validation on
+#: seeds 201-216 had been seen; fresh seeds keep its validation unseen.
+DEFAULT_SPLIT = _validated_on(range(301, 317))
+
+#: The committed scaling-space studies' split (studies/fuzzy-scaling, studies/pd-scaling; the fuzzy critic's
+#: 13 scaling dimensions, as the PD critic's), designed after the 301-316 validation had been seen.
+SCALING_SPLIT = _validated_on(range(401, 417))
+
+#: The slope-space studies' split (studies/fuzzy-slopes, studies/pd-slopes: both critics' slopes at zero error on
+#: Table 3's scale), designed after the 401-416 validation had been seen.
+SLOPES_SPLIT = _validated_on(range(501, 517))
+
+#: The CMA-ES studies' split (studies/fuzzy-cmaes, studies/pd-cmaes), designed after the 501-516 validation of
+#: the TPE studies had been seen (their repeats disagreed: the search's luck decided).
+CMAES_SPLIT = _validated_on(range(601, 617))
+
+#: The confirmatory test of the pooled selection (docs/tuning-pooled.md: ``python -m sims.experiments.tuning.report
+#: --validation smooth-starts-701``), decided before any of its flights was flown; no study tunes on it.
+CONFIRMATION_SPLIT = _validated_on(range(701, 717))
+
+#: Every split by the name ``--split`` and a study's definition.json give it.
+SPLITS: dict[str, Split] = {"smooth-starts-fresh": DEFAULT_SPLIT, "smooth-starts-401": SCALING_SPLIT,
+                            "smooth-starts-501": SLOPES_SPLIT, "smooth-starts-601": CMAES_SPLIT,
+                            "smooth-starts-701": CONFIRMATION_SPLIT,
+                            "smooth-starts": SMOOTH_STARTS_SPLIT,
+                            "spiral-catch-up": SPIRAL_CATCH_UP_SPLIT, "quick": QUICK_SPLIT}

@@ -1,0 +1,413 @@
+"""The Optuna study over a critic's parameters: definition, storage, samplers, pruning, workers, export.
+
+A study is identified by its name and storage (an Optuna RDB URL; by default a SQLite file in the study
+folder). Its definition (critic, sampler, budget, preset, split) is written to ``definition.json`` in the
+folder and kept in the study's user attributes, so a worker on another machine joining through
+``--storage`` flies the same flights. Every finished trial is committed to the storage when it ends: an
+interrupt (Ctrl-C marks the running trial failed) or SIGKILL (the running trial's heartbeat stops; it is
+failed and its parameters re-queued once, when a worker next starts after the grace period) loses no finished
+trial, and ``--resume`` continues to the budget.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import enum
+import json
+import math
+import multiprocessing
+import sqlite3
+import subprocess
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import optuna
+import sqlalchemy
+from optuna.storages import RDBStorage, RetryFailedTrialCallback
+from optuna.trial import TrialState
+
+from acnfc.cascade import CascadeOptions
+from acnfc.critic_file import write_critic_file
+from acnfc.critics import Critic
+from acnfc.tuning import CriticParameters, Parameter, build, paper_point, space_of
+from sims.config.tree import VARIANTS
+from sims.config.options import flatten
+from sims.experiments.tuning.flights import QUICK_SPLIT, SPLITS, Split
+from sims.experiments.tuning.objective import FlightScore, fly_candidate, mean_cost
+
+__all__ = ["Sampler", "StudyDefinition", "best_parameters", "code_version", "finished_trials", "open_study",
+           "optimize", "preset", "preset_name", "suggest"]
+
+_FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)
+
+
+class Sampler(enum.Enum):
+    """Optuna's sampler of the study."""
+
+    TPE = "tpe"  # multivariate tree-structured Parzen estimator
+    CMAES = "cmaes"  # CMA-ES started at the paper's critic (needs the cmaes package)
+
+
+def preset_name() -> str:
+    """The cascade preset the study flies: the flight preset (``--variant flight``), the one to fly."""
+    return "flight"
+
+
+def preset() -> CascadeOptions:
+    """``VARIANTS["flight"]()``, i.e. ``CascadeOptions.flight()``."""
+    return VARIANTS[preset_name()]()
+
+
+@dataclass(frozen=True)
+class StudyDefinition:
+    """What a study is: its name, critic, sampler, budget, seed, pruning and flights.
+
+    Attributes:
+        name: the study's name in its storage.
+        critic: the critic tuned.
+        sampler: TPE or CMA-ES.
+        trials: the budget, finished (complete or pruned) trials.
+        seed: the sampler's seed (worker k uses seed + k).
+        quick: the ``--quick`` split (short flights) instead of ``split_name``'s.
+        split_name: which of ``sims.experiments.tuning.flights.SPLITS`` the study flies (a definition.json without it is
+            a first study's: ``spiral-catch-up``).
+        learning_options: the flight preset's dead-zone and leakage searched with the critic
+            (``acnfc.tuning.LEARNING_SPACE``); a definition.json without it is a critic-only study's.
+        space_name: one of ``acnfc.tuning.SPACES``: ``full`` (Tables 4-7), ``scaling`` (the fuzzy critic's input
+            scaling factors and Table 7), ``slopes`` or ``gains`` (the fuzzy critic's slopes at zero error on Table
+            3's scale, with or without where r saturates); for PD every space is the PD space.
+        heartbeat_s: s between a running trial's heartbeats; a trial silent for 3x that is failed.
+        pruner_startup_trials: trials before the median pruner may prune.
+    """
+
+    name: str
+    critic: Critic = Critic.FUZZY
+    sampler: Sampler = Sampler.TPE
+    trials: int = 200
+    seed: int = 0
+    quick: bool = False
+    heartbeat_s: float = 10.0
+    pruner_startup_trials: int = 10
+    split_name: str = "smooth-starts-fresh"
+    learning_options: bool = True
+    space_name: str = "full"
+
+    def __post_init__(self) -> None:
+        if not self.name or any(c in self.name for c in "/\\ "):
+            raise ValueError(f"study name must be a non-empty word without slashes or spaces, got {self.name!r}")
+        if not isinstance(self.critic, Critic) or not isinstance(self.sampler, Sampler):
+            raise ValueError("StudyDefinition.critic must be a Critic and sampler a Sampler")
+        if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
+            raise ValueError(f"trials must be a whole number >= 1, got {self.trials!r}")
+        if not (math.isfinite(self.heartbeat_s) and self.heartbeat_s > 0.0):
+            raise ValueError(f"heartbeat_s must be > 0 s, got {self.heartbeat_s!r}")
+        space_of(self.critic, self.learning_options, self.space_name)  # refuses an unknown space, naming it
+        if self.split_name not in SPLITS or self.split_name == "quick":
+            raise ValueError(f"unknown split {self.split_name!r}; splits: "
+                             f"{', '.join(n for n in SPLITS if n != 'quick')} (and --quick)")
+
+    @property
+    def split(self) -> Split:
+        return QUICK_SPLIT if self.quick else SPLITS[self.split_name]
+
+    @property
+    def space(self) -> tuple[Parameter, ...]:
+        return space_of(self.critic, self.learning_options, self.space_name)
+
+    def to_json(self) -> dict:
+        """JSON-ready: the fields, the preset (name and every field) and the split with every flight."""
+        return {"name": self.name, "critic": self.critic.value, "sampler": self.sampler.value,
+                "trials": self.trials, "seed": self.seed, "quick": self.quick, "heartbeat_s": self.heartbeat_s,
+                "pruner_startup_trials": self.pruner_startup_trials, "split_name": self.split_name,
+                "learning_options": self.learning_options, "space_name": self.space_name,
+                "preset": {"name": preset_name(), "fields": flatten(preset())},
+                "space": [{"name": p.name, "low": p.low, "high": p.high, "paper": p.paper, "log": p.log,
+                           "integer": p.integer, "help": p.help} for p in self.space],
+                "objective": OBJECTIVE, "split": self.split.describe()}
+
+    @classmethod
+    def from_json(cls, data: dict) -> StudyDefinition:
+        return cls(name=data["name"], critic=Critic(data["critic"]), sampler=Sampler(data["sampler"]),
+                   trials=int(data["trials"]), seed=int(data["seed"]), quick=bool(data["quick"]),
+                   heartbeat_s=float(data["heartbeat_s"]), pruner_startup_trials=int(data["pruner_startup_trials"]),
+                   split_name=str(data.get("split_name", "spiral-catch-up")),
+                   learning_options=bool(data.get("learning_options", False)),
+                   space_name=str(data.get("space_name", "full")))
+
+
+OBJECTIVE = ("mean over the training flights of the 3-D RMSE (m) of each completed flight; a diverged flight "
+             "costs n_flights x max_position_error x (2 - fraction flown)")
+
+
+def code_version() -> str:
+    """``git rev-parse HEAD`` of the code (plus "-dirty" with uncommitted changes), or "unknown"."""
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        return head + ("-dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+# ---------------------------------------------------------------------------------------------- storage
+def storage_of(url: str, definition: StudyDefinition) -> RDBStorage:
+    """The RDB storage with heartbeats: a SIGKILLed worker's trial is failed and re-queued once.
+
+    A SQLite file is put in write-ahead-log mode with synchronous=NORMAL: each of a trial's ~45 writes (one
+    per parameter, one per intermediate value) then costs no fsync, which cut the storage's share of a
+    trial from 0.9 s to 0.2 s here; a committed trial still survives a killed process (only a power loss
+    could drop the last commits), and WAL lets several local workers read while one writes.
+    """
+    sqlite = url.startswith("sqlite:///")
+    if sqlite:
+        path = Path(url[len("sqlite:///"):])
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with contextlib.closing(sqlite3.connect(path, timeout=60)) as connection:
+            connection.execute("PRAGMA journal_mode=WAL")  # persistent: stored in the file
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # heartbeats are "experimental" in Optuna 5; the retry callback renamed
+        storage = RDBStorage(url, heartbeat_interval=max(1, int(round(definition.heartbeat_s))),
+                             grace_period=max(2, int(round(3 * definition.heartbeat_s))),
+                             failed_trial_callback=RetryFailedTrialCallback(max_retry=1),
+                             engine_kwargs={"connect_args": {"timeout": 60}} if sqlite else None)
+    if sqlite:
+        def _pragmas(connection: Any, _record: Any) -> None:
+            connection.execute("PRAGMA synchronous=NORMAL")
+
+        sqlalchemy.event.listen(storage.engine, "connect", _pragmas)
+        storage.engine.dispose()  # connections opened before the listener get the pragma when reopened
+    return storage
+
+
+def _sampler(definition: StudyDefinition, worker: int, session: int = 0) -> optuna.samplers.BaseSampler:
+    # A resumed run must not replay the random draws of the run it continues (TPE's start-up trials are
+    # plain random draws: the same seed would fly the same candidates again), so the seed also depends on
+    # how many trials the storage held when this worker started (``session``).
+    seed = definition.seed + 1009 * worker + 100_003 * session
+    if definition.sampler is Sampler.CMAES:
+        x0 = {p.name: p.paper for p in definition.space}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # consider_pruned_trials is "experimental"
+            return optuna.samplers.CmaEsSampler(x0=x0, sigma0=None, seed=seed, consider_pruned_trials=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # multivariate and constant_liar are "experimental"
+        return optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=20, constant_liar=True)
+
+
+def open_study(definition: StudyDefinition, url: str | RDBStorage, *, worker: int = 0,
+               create: bool = False) -> optuna.Study:
+    """The study ``definition.name`` in ``url`` (or a storage), with the definition's sampler and a median pruner."""
+    pruner = optuna.pruners.MedianPruner(n_startup_trials=definition.pruner_startup_trials, n_warmup_steps=1)
+    storage = url if isinstance(url, RDBStorage) else storage_of(url, definition)
+    session = 0
+    if not create:
+        study_id = storage.get_study_id_from_name(definition.name)
+        session = len(storage.get_all_trials(study_id, deepcopy=False))
+    common = dict(study_name=definition.name, storage=storage, sampler=_sampler(definition, worker, session),
+                  pruner=pruner)
+    if create:
+        study = optuna.create_study(direction="minimize", load_if_exists=True, **common)
+        if "definition" not in study.user_attrs:
+            study.set_user_attr("definition", definition.to_json())
+        return study
+    return optuna.load_study(**common)
+
+
+def fail_orphans(study: optuna.Study, storage: RDBStorage, grace_s: float) -> list[int]:
+    """Fail RUNNING trials that never recorded a heartbeat and started more than ``grace_s`` ago.
+
+    Optuna's own stale-trial check only sees trials with a heartbeat; a worker killed in the few
+    milliseconds between creating a trial and its first heartbeat leaves a trial RUNNING for ever
+    (measured: the resume test's SIGKILL, sent right after a trial ends, hit that window). Such a trial has
+    not sampled its parameters yet (the heartbeat starts before the objective), so failing it loses nothing.
+    A live trial records its heartbeat within milliseconds of starting, so this is safe with other workers
+    running. Returns the failed trial numbers.
+    """
+    study_id = storage.get_study_id_from_name(study.study_name)
+    with storage.engine.connect() as connection:
+        ids = [row[0] for row in connection.execute(sqlalchemy.text(
+            "SELECT t.trial_id FROM trials t LEFT JOIN trial_heartbeats h ON h.trial_id = t.trial_id "
+            "WHERE t.study_id = :sid AND t.state = 'RUNNING' AND h.trial_id IS NULL"), {"sid": study_id})]
+    failed = []
+    cutoff = _dt.datetime.now() - _dt.timedelta(seconds=grace_s)  # Optuna stores naive local start times
+    for trial_id in ids:
+        trial = storage.get_trial(trial_id)
+        if trial.datetime_start is not None and trial.datetime_start < cutoff:
+            try:
+                if storage.set_trial_state_values(trial_id, state=TrialState.FAIL):
+                    failed.append(trial.number)
+            except optuna.exceptions.UpdateFinishedTrialError:
+                pass  # another worker got there first
+    return failed
+
+
+def finished_trials(study: optuna.Study) -> list[optuna.trial.FrozenTrial]:
+    return study.get_trials(deepcopy=False, states=_FINISHED)
+
+
+def suggest(trial: optuna.Trial, space: tuple[Parameter, ...]) -> dict[str, float]:
+    """One point of ``space`` from ``trial``."""
+    return {p.name: (trial.suggest_int(p.name, int(p.low), int(p.high)) if p.integer
+                     else trial.suggest_float(p.name, p.low, p.high, log=p.log)) for p in space}
+
+
+def objective_of(definition: StudyDefinition) -> Callable[[optuna.Trial], float]:
+    """The objective: build the candidate, fly the training set, report the running mean after each flight."""
+    flights = definition.split.training.flights()
+    cascade = preset()
+
+    def objective(trial: optuna.Trial) -> float:
+        began = time.perf_counter()
+        params = build(definition.critic, suggest(trial, definition.space))
+
+        def after_each(i: int, scores: list[FlightScore]) -> None:
+            trial.report(mean_cost(scores), i)
+            if trial.should_prune():
+                trial.set_user_attr("flights", [s.label for s in scores])
+                trial.set_user_attr("wall_s", time.perf_counter() - began)
+                raise optuna.TrialPruned()
+
+        scores = fly_candidate(params, definition.critic, cascade, flights, after_each=after_each)
+        trial.set_user_attr("rmse_3d_m", [s.rmse_3d if s.rmse_3d == s.rmse_3d else None for s in scores])
+        trial.set_user_attr("diverged", sum(s.diverged for s in scores))
+        trial.set_user_attr("flight_wall_s", sum(s.wall_s for s in scores))
+        trial.set_user_attr("wall_s", time.perf_counter() - began)
+        return mean_cost(scores)
+
+    return objective
+
+
+# -------------------------------------------------------------------------------------------- running
+def _work(definition: StudyDefinition, url: str, worker: int, total: int) -> None:
+    """One worker: run trials one at a time until the study holds ``total`` finished trials."""
+    # A SIGKILL of sims.tune must not leave its workers tuning on (measured: they did, orphaned); the finished
+    # trials are in the storage and --resume continues, as the module docstring promises.
+    from sims.experiments.execution import die_with_parent
+
+    die_with_parent()
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    storage = storage_of(url, definition)
+    study = open_study(definition, storage, worker=worker)
+    fail_orphans(study, storage, 3 * definition.heartbeat_s)
+    objective = objective_of(definition)
+    while len(finished_trials(study)) < total:
+        study.optimize(objective, n_trials=1, gc_after_trial=False, catch=())
+
+
+@dataclass
+class Progress:
+    """What ``optimize`` reports after each poll: finished trials and the best value so far."""
+
+    finished: int
+    best: float | None
+    pruned: int = 0
+    failed: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+def progress_of(study: optuna.Study) -> Progress:
+    trials = study.get_trials(deepcopy=False)
+    complete = [t.value for t in trials if t.state is TrialState.COMPLETE and t.value is not None]
+    pruned = sum(t.state is TrialState.PRUNED for t in trials)
+    failed = sum(t.state is TrialState.FAIL for t in trials)
+    return Progress(len(complete) + pruned, min(complete) if complete else None, pruned, failed)
+
+
+def optimize(definition: StudyDefinition, url: str, *, jobs: int = 1, total: int | None = None,
+             on_progress: Callable[[Progress], None] | None = None, poll_s: float = 1.0) -> optuna.Study:
+    """Run the study to ``total`` (default: the budget) finished trials with ``jobs`` worker processes.
+
+    The first trial of a new study is the paper's critic (enqueued), so the best is never worse than the
+    hand-tuned critic on the training set. ``jobs`` = 1 runs in this process; more start that many processes
+    (each an independent Optuna worker on the shared storage, as workers on other machines would be).
+    Raises KeyboardInterrupt after stopping the workers (finished trials stay in the storage).
+    """
+    total = definition.trials if total is None else total
+    study = open_study(definition, url, create=True)
+    if not study.get_trials(deepcopy=False):
+        study.enqueue_trial(paper_point(definition.critic, definition.learning_options, definition.space_name),
+                            user_attrs={"paper": True})
+    if jobs <= 1:
+        callbacks = [lambda s, t: on_progress(progress_of(s))] if on_progress else []
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        storage = storage_of(url, definition)
+        study = open_study(definition, storage)
+        fail_orphans(study, storage, 3 * definition.heartbeat_s)
+        objective = objective_of(definition)
+        while len(finished_trials(study)) < total:
+            study.optimize(objective, n_trials=1, gc_after_trial=False, callbacks=callbacks)
+        return study
+    context = multiprocessing.get_context("spawn")
+    workers = [context.Process(target=_work, args=(definition, url, k, total), daemon=False) for k in range(jobs)]
+    for w in workers:
+        w.start()
+    try:
+        while any(w.is_alive() for w in workers):
+            if on_progress:
+                on_progress(progress_of(study))
+            time.sleep(poll_s)
+    except KeyboardInterrupt:
+        for w in workers:  # they got the same SIGINT from the terminal; give them time to record it
+            w.join(timeout=10)
+        for w in workers:
+            if w.is_alive():
+                w.terminate()
+        raise
+    for w in workers:
+        w.join()
+    if on_progress:
+        on_progress(progress_of(study))
+    failed = [w.exitcode for w in workers if w.exitcode]
+    if failed:
+        raise RuntimeError(f"{len(failed)} tuning worker(s) exited with codes {failed}; the finished trials are "
+                           f"kept in the storage, continue with --resume")
+    return study
+
+
+def best_parameters(study: optuna.Study, definition: StudyDefinition, url: str) -> CriticParameters:
+    """The best complete trial's critic with its provenance."""
+    best = study.best_trial
+    trials = study.get_trials(deepcopy=False)
+    split = definition.split
+    provenance = {
+        "study": definition.name, "storage": url, "trial": best.number, "sampler": definition.sampler.value,
+        "budget_trials": definition.trials,
+        "finished_trials": sum(t.state in _FINISHED for t in trials),
+        "pruned_trials": sum(t.state is TrialState.PRUNED for t in trials),
+        "objective": OBJECTIVE, "objective_value": float(best.value),
+        "preset": preset_name(), "quick": definition.quick, "split": definition.split_name,
+        "training": [f.label for f in split.training.flights()],
+        "validation": [f.label for f in split.validation.flights()],
+        "code_version": code_version(),
+        "date": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
+    }
+    return build(definition.critic, best.params, provenance)
+
+
+def write_definition(definition: StudyDefinition, folder: Path) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "definition.json"
+    path.write_text(json.dumps(definition.to_json(), indent=1) + "\n", encoding="utf-8")
+    return path
+
+
+def export_best(study: optuna.Study, definition: StudyDefinition, url: str, path: Path) -> CriticParameters:
+    """Write the best trial's critic file to ``path`` and return its values."""
+    params = best_parameters(study, definition, url)
+    write_critic_file(params, path)
+    return params
+
+
+def validate(definition: StudyDefinition, params: CriticParameters) -> dict[str, list[FlightScore]]:
+    """Fly the validation set with the tuned and the paper's critic (never inside the objective)."""
+    flights = definition.split.validation.flights()
+    cascade = preset()
+    return {"tuned": fly_candidate(params, definition.critic, cascade, flights),
+            "paper": fly_candidate(None, definition.critic, cascade, flights)}
