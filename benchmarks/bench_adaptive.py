@@ -47,6 +47,7 @@ from acnfc.baselines.indi import INDIController
 from acnfc.baselines.l1 import ForceCompensation, L1AdaptiveGeometric, L1Parameters
 from models import QuadrotorParams
 from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.effects.plan import EffectPlan
 from sims.flight.loop import fly
 from sims.plant import QuadrotorPlant
 from sims.effects.realism import ModelMismatch
@@ -141,7 +142,7 @@ def flight_row(trajectory: str, case: str, controller: str, seed: int, noise_std
     plant = PushedPlant(PUSH_N) if case == "push" else QuadrotorPlant()
     n = int(round(duration / plant.control_period))
     torques = WhiteNoiseRollMoment(std=noise_std).samples(n, np.random.default_rng(seed))
-    result = fly(plant, make_controller(controller, params), reference, duration=duration, disturbance_torque=torques)
+    result = fly(plant, make_controller(controller, params), reference, duration=duration, inputs=EffectPlan(disturbance_torque=torques))
     error = result.position_error
     steady = error[result.time >= steady_from]
     return {"trajectory": trajectory, "case": case, "controller": controller, "seed": seed, "noise_std": noise_std,

@@ -46,6 +46,7 @@ from acnfc.cascade import ACNFCCascade, CascadeOptions  # noqa: E402
 from acnfc.critics import Critic  # noqa: E402
 from models.params import QuadrotorParams  # noqa: E402
 from models.state import State  # noqa: E402
+from sims.effects.plan import EffectPlan  # noqa: E402
 from sims.flight.loop import fly  # noqa: E402
 from sims.plant import PlantOptions, QuadrotorPlant  # noqa: E402
 from sims.effects.realism import ModelMismatch, SensorNoise  # noqa: E402
@@ -266,8 +267,8 @@ def run_one(job: tuple[str, str, str, int]) -> dict:
     controller = make_controller(controller_name, controller_params, plant.control_period)
     began = time.perf_counter()
     result = fly(plant, controller, reference, duration=n * plant.control_period,
-                 initial_state=State.hover(*reference(0.0).position), measurement_noise=noise,
-                 control_delay=cell.delay, wind_velocity=wind)
+                 initial_state=State.hover(*reference(0.0).position),
+                 inputs=EffectPlan(measurement_noise=noise, control_delay=cell.delay, wind_velocity=wind))
     error = result.position_error
     diverged = result.outcome is Outcome.DIVERGED
     return {"controller": controller_name, "trajectory": trajectory_name, "cell": cell_name, "seed": seed,
@@ -383,7 +384,7 @@ def drift_table(duration: float = 60.0, seed: int = 0) -> str:
     for switch in (None, "critic_dead_zone", "leakage", "consequent_bound", "normalised_learning"):
         options = CascadeOptions.flight() if switch is None else CascadeOptions.flight().without(switch)
         controller = ACNFCCascade(Critic.FUZZY, options)
-        result = fly(plant, controller, hold, duration=duration, measurement_noise=noise)
+        result = fly(plant, controller, hold, duration=duration, inputs=EffectPlan(measurement_noise=noise))
         drift = [float(np.linalg.norm(loop.consequents - loop.initial_consequents)
                        / np.linalg.norm(loop.initial_consequents)) for loop in controller.loops.values()]
         error = np.linalg.norm(result.position_error, axis=1)

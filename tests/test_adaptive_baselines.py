@@ -19,6 +19,7 @@ from acnfc.baselines.l1 import ForceCompensation, L1AdaptiveGeometric, L1Paramet
 from acnfc.baselines.linear_hover import YawReactionCompensator
 from models import QuadrotorParams, State
 from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.effects.plan import EffectPlan
 from sims.flight.loop import fly
 from sims.plant import QuadrotorPlant
 from sims.effects.realism import ModelMismatch
@@ -177,7 +178,7 @@ def test_l1_adaptive_input_is_the_estimate_low_passed():
     n = 300
     torques = WhiteNoiseRollMoment().samples(n, np.random.default_rng(3))
     l1 = Logged(_fast_l1(), "matched_estimate", "adaptive_input")
-    fly(QuadrotorPlant(), l1, hold_origin, duration=n * T, disturbance_torque=torques)
+    fly(QuadrotorPlant(), l1, hold_origin, duration=n * T, inputs=EffectPlan(disturbance_torque=torques))
     estimate = l1.array("matched_estimate")[:, 1]
     # sigma^[k] estimates the torque of period k-1 (gain e^{A_s T}); the rest is the model's small error.
     # 3 % of the noise's std: the Euler predictor against the plant's RK4 while the vehicle rolls, and the
@@ -333,7 +334,7 @@ def _spiral_disturbances():
 
 
 def _late_spiral_rmse(plant, controller, disturbance) -> np.ndarray:
-    result = fly(plant, controller, Spiral(), duration=40.0, disturbance_torque=disturbance)
+    result = fly(plant, controller, Spiral(), duration=40.0, inputs=EffectPlan(disturbance_torque=disturbance))
     assert result.outcome is Outcome.COMPLETED
     late = result.position_error[result.time >= 10.0]
     return np.sqrt(np.mean(late**2, axis=0))

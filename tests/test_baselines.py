@@ -24,6 +24,7 @@ from acnfc.baselines.pid import CascadedPID, PIDGains
 from acnfc.interface import Controller
 from models import QuadrotorParams, State, state_derivative
 from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.effects.plan import EffectPlan
 from sims.flight.loop import fly
 from sims.plant import QuadrotorPlant
 from sims.flight.result import Outcome
@@ -263,10 +264,10 @@ def test_flies_a_short_spiral_with_bounded_error(name, plant):
 def test_reset_and_same_seed_give_bit_identical_flights(name, plant):
     controller = make_baseline(name)
     torques = WhiteNoiseRollMoment().samples(150, np.random.default_rng(0))
-    first = fly(plant, controller, Spiral(), duration=1.5, disturbance_torque=torques)
-    again = fly(plant, controller, Spiral(), duration=1.5, disturbance_torque=torques)  # fly() resets it
+    first = fly(plant, controller, Spiral(), duration=1.5, inputs=EffectPlan(disturbance_torque=torques))
+    again = fly(plant, controller, Spiral(), duration=1.5, inputs=EffectPlan(disturbance_torque=torques))  # fly() resets it
     fresh = fly(plant, make_baseline(name), Spiral(), duration=1.5,
-                disturbance_torque=WhiteNoiseRollMoment().samples(150, np.random.default_rng(0)))
+                inputs=EffectPlan(disturbance_torque=WhiteNoiseRollMoment().samples(150, np.random.default_rng(0))))
     for other in (again, fresh):
         np.testing.assert_array_equal(first.state, other.state)
         np.testing.assert_array_equal(first.controls, other.controls)

@@ -13,7 +13,8 @@ from models import QuadrotorParams
 from models.analytic import STATE_NAMES
 from models.state import State
 from sims.envs.dm import SpiralTrackingTask, make_spiral_environment
-from sims.flight.loop import FlightInputs, fly
+from sims.effects.plan import EffectPlan
+from sims.flight.loop import fly
 from sims.config.limits import DivergenceLimits
 from sims.plant import PlantDivergedError, QuadrotorPlant
 from sims.flight.result import Outcome
@@ -164,7 +165,7 @@ def test_a_real_bad_state_mid_flight_ends_the_flight_as_diverged_at_that_period(
     wind[30:] = (1e12, 0.0, 0.0)
     with caplog.at_level(logging.DEBUG):
         result = fly(QuadrotorPlant(), _Thrust(1.0), Hover(position=(0.0, 0.0, 1.0)), duration=1.0,
-                     inputs=FlightInputs(wind_velocity=wind))
+                     inputs=EffectPlan(wind_velocity=wind))
     assert result.outcome is Outcome.DIVERGED and "invalid accelerations" in result.message
     assert result.n_periods == 30 and result.diverged_at == pytest.approx(0.30)
     assert np.all(np.isfinite(result.state))  # the reset state MuJoCo wrote is not recorded

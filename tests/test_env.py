@@ -154,7 +154,7 @@ def test_an_unseeded_task_draws_the_noise_of_seed_0():
     """``random=None`` (and ``seed=None``, the environment's default) is seed 0, not a fresh entropy draw."""
     def torques(env):
         env.reset()
-        return env.task._torques.copy()
+        return env.task.disturbance_torque
 
     expected = WhiteNoiseRollMoment().samples(100, np.random.default_rng(0))
     np.testing.assert_array_equal(torques(make_spiral_environment(disturbance=WhiteNoiseRollMoment(),
@@ -216,7 +216,7 @@ def test_a_generator_given_is_the_one_drawn_from_and_a_bad_seed_is_named():
     rng = np.random.default_rng(11)
     env = make_spiral_environment(disturbance=WhiteNoiseRollMoment(), seed=rng, time_limit=1.0)
     env.reset()
-    np.testing.assert_array_equal(env.task._torques,
+    np.testing.assert_array_equal(env.task.disturbance_torque,
                                   WhiteNoiseRollMoment().samples(100, np.random.default_rng(11)))
     with pytest.raises(ValueError, match=r"^random must be a numpy Generator, an int seed or None, got str$"):
         SpiralTrackingTask(QuadrotorPlant(), random="seed")

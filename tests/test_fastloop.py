@@ -24,7 +24,8 @@ from sims.flight import compiled as fastloop
 from sims.config.tree import ACNFCController, BaselineController, FlightConfig
 from sims.effects.disturbance import DisturbanceKind, WhiteNoiseRollMoment
 from sims.plant.faults import Faults, Payload
-from sims.flight.loop import FlightInputs, fly
+from sims.effects.plan import EffectPlan
+from sims.flight.loop import fly
 from sims.config.limits import DivergenceLimits
 from sims.plant import PlantOptions, QuadrotorPlant
 from sims.effects.realism import ModelMismatch, Realism, SensorNoise
@@ -143,9 +144,9 @@ DIVERGING = {
     "position": (lambda p, c: fly(p, c, Spiral(), duration=5.0,
                                   limits=DivergenceLimits(max_position_error=0.3)), "position error 0.3 m"),
     "strong noise": (lambda p, c: fly(p, c, Spiral(), duration=10.0,
-                                      inputs=FlightInputs(disturbance_torque=_noise(1000, 0.3, 1))),
+                                      inputs=EffectPlan(disturbance_torque=_noise(1000, 0.3, 1))),
                      "tilt beyond 80 deg"),
-    "mujoco bad state": (lambda p, c: fly(p, c, Spiral(), duration=1.0, inputs=FlightInputs(
+    "mujoco bad state": (lambda p, c: fly(p, c, Spiral(), duration=1.0, inputs=EffectPlan(
         disturbance_torque=np.array([[0.0, 0.0, 0.0]] * 30 + [[1e300, 0.0, 0.0]] * 70))),
         "MuJoCo reported invalid accelerations at t = 0.310 s (in the period from 0.300 s)"),
 }
@@ -274,7 +275,7 @@ def test_noise_delay_wind_and_rotor_lag_fly_compiled_bit_for_bit(interpreted, ca
 def test_what_noise_delay_wind_and_lag_leave_behind_is_the_same(interpreted):
     n = 300
     rng = np.random.default_rng(5)
-    inputs = FlightInputs(measurement_noise=rng.normal(0.0, 0.001, (n, 12)), control_delay=1,
+    inputs = EffectPlan(measurement_noise=rng.normal(0.0, 0.001, (n, 12)), control_delay=1,
                           wind_velocity=np.repeat([[1.0, 0.0, 0.0], [0.5, 0.5, 0.0], [0.5, 0.5, 0.0]], n // 3, axis=0))
     reference = smooth_start(Spiral(), 2.0)
     slow, fast = _fly_both(interpreted, lambda p, c: fly(p, c, reference, duration=n * 0.01, inputs=inputs),
@@ -291,7 +292,7 @@ def test_diverging_with_noise_and_delay_ends_as_interpreted(interpreted):
     # would cross earlier (noise of 0.2 m against a 0.3 m bound) must end the flight where fly ends it.
     n = 500
     noise = np.random.default_rng(2).normal(0.0, 0.2, (n, 12))
-    inputs = FlightInputs(measurement_noise=noise, control_delay=2)
+    inputs = EffectPlan(measurement_noise=noise, control_delay=2)
     slow, fast = _fly_both(interpreted, lambda p, c: fly(p, c, Spiral(), duration=n * 0.01, inputs=inputs,
                                                          limits=DivergenceLimits(max_position_error=0.3)))
     assert slow.outcome is Outcome.DIVERGED and "position error" in slow.message
@@ -299,7 +300,7 @@ def test_diverging_with_noise_and_delay_ends_as_interpreted(interpreted):
 
 
 def test_wind_without_drag_raises_where_the_interpreted_loop_raises():
-    inputs = FlightInputs(wind_velocity=np.ones((20, 3)))
+    inputs = EffectPlan(wind_velocity=np.ones((20, 3)))
     with pytest.raises(ValueError, match="wind acts through Eq. 4 drag"):
         fly(QuadrotorPlant(options=PlantOptions(drag=False)), ACNFCCascade(Critic.PD), Spiral(), duration=0.2,
             inputs=inputs)
@@ -312,7 +313,7 @@ CRITIC_FILES = Path(__file__).resolve().parents[1] / "critics"
 def test_the_flight_preset_flies_compiled_bit_for_bit_and_leaves_the_same_controller(interpreted):
     # From rest 5.1 m/s behind Eq. 20's spiral (in-place reference with its jerk): the rotors saturate (the
     # freeze acts), with a roll-moment noise.
-    slow, fast = _fly_both(interpreted, lambda p, c: fly(p, c, Spiral(), duration=3.0, inputs=FlightInputs(
+    slow, fast = _fly_both(interpreted, lambda p, c: fly(p, c, Spiral(), duration=3.0, inputs=EffectPlan(
         disturbance_torque=_noise(300, 0.002, 4))), options=CascadeOptions.flight())
     assert fast == slow and fast.timing["loop"] == "compiled" and slow.timing["loop"] == "interpreted"
     assert fast.outcome is Outcome.COMPLETED and fast.rotors_saturated.any()
@@ -376,7 +377,7 @@ def test_a_non_finite_disturbance_raises_where_the_interpreted_loop_raises():
     torques[5, 0] = math.nan
     with pytest.raises(ValueError, match="disturbance torque must be finite"):
         fly(QuadrotorPlant(), ACNFCCascade(Critic.PD), Spiral(), duration=0.2,
-            inputs=FlightInputs(disturbance_torque=torques))
+            inputs=EffectPlan(disturbance_torque=torques))
 
 
 def test_the_loaded_loop_was_compiled_with_the_current_fused_kernel():

@@ -7,7 +7,8 @@ import pytest
 
 from acnfc.interface import Command
 from models import QuadrotorParams
-from sims.flight.loop import FlightInputs, fly
+from sims.effects.plan import EffectPlan
+from sims.flight.loop import fly
 from sims.plant import QuadrotorPlant
 from sims.flight.result import Outcome
 from sims.trajectory import Reference, Spiral
@@ -35,11 +36,11 @@ class _Recorder:
 @pytest.mark.parametrize("delay", [-1, 1.5, True, "1", None])
 def test_a_control_delay_that_is_not_a_whole_number_of_periods_is_refused(delay):
     with pytest.raises(ValueError, match=r"control_delay must be a whole number of periods >= 0, got"):
-        FlightInputs(control_delay=delay)
+        EffectPlan(control_delay=delay)
 
 
 def test_zero_and_positive_delays_are_accepted():
-    assert FlightInputs(control_delay=0).control_delay == 0 and FlightInputs(control_delay=3).control_delay == 3
+    assert EffectPlan(control_delay=0).control_delay == 0 and EffectPlan(control_delay=3).control_delay == 3
 
 
 def test_every_array_of_the_result_is_what_went_in():
@@ -51,7 +52,7 @@ def test_every_array_of_the_result_is_what_went_in():
     spiral = Spiral()
     controller = _Recorder()
     result = fly(QuadrotorPlant(), controller, spiral, duration=0.5,
-                 inputs=FlightInputs(disturbance_torque=torque, measurement_noise=noise, wind_velocity=wind))
+                 inputs=EffectPlan(disturbance_torque=torque, measurement_noise=noise, wind_velocity=wind))
     assert result.outcome is Outcome.COMPLETED and result.n_periods == n
     np.testing.assert_array_equal(result.time, np.arange(n) * 0.01)
     # the loop asks for period k's reference at t_(k-1) + period (also the divergence check's target)
@@ -114,7 +115,7 @@ def test_a_control_delay_holds_the_hover_command_then_flies_each_command_late():
 
     plain = fly(QuadrotorPlant(), Scripted(), Spiral(radius=0.0, climb_rate=0.0), duration=0.2)
     late = fly(QuadrotorPlant(), Scripted(), Spiral(radius=0.0, climb_rate=0.0), duration=0.2,
-               inputs=FlightInputs(control_delay=3))
+               inputs=EffectPlan(control_delay=3))
     hover = math.sqrt(PARAMS.hover_thrust / (4 * PARAMS.thrust_coefficient))
     np.testing.assert_allclose(late.rotor_speeds[:3], hover, rtol=1e-12)
     np.testing.assert_array_equal(late.rotor_speeds[3:], plain.rotor_speeds[:-3])
@@ -123,15 +124,16 @@ def test_a_control_delay_holds_the_hover_command_then_flies_each_command_late():
 
 def test_input_arrays_of_the_wrong_shape_are_refused_naming_them():
     for name, good in (("disturbance_torque", 3), ("measurement_noise", 12), ("wind_velocity", 3)):
-        FlightInputs(**{name: np.zeros((10, good))}).check(10)
+        EffectPlan(**{name: np.zeros((10, good))}).check(10)
         with pytest.raises(ValueError, match=rf"{name} must have shape \(10, {good}\), got \(10, {good + 1}\)"):
-            FlightInputs(**{name: np.zeros((10, good + 1))}).check(10)
+            EffectPlan(**{name: np.zeros((10, good + 1))}).check(10)
         with pytest.raises(ValueError, match=rf"{name} must have shape \(10, {good}\), got \(9, {good}\)"):
-            fly(QuadrotorPlant(), _Recorder(), Spiral(), duration=0.1, **{name: np.zeros((9, good))})
+            fly(QuadrotorPlant(), _Recorder(), Spiral(), duration=0.1, inputs=EffectPlan(**{name: np.zeros((9, good))}))
 
 
 def test_unknown_keywords_are_a_type_error_naming_them():
-    with pytest.raises(TypeError, match=r"unexpected keyword argument\(s\) bogus, noise$"):
+    # fly() takes no loose effect arrays (they come in one EffectPlan), so Python itself names the keyword
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'noise'"):
         fly(QuadrotorPlant(), _Recorder(), Spiral(), duration=0.1, noise=1, bogus=2)
 
 
@@ -229,7 +231,7 @@ def test_monitor_chunks_put_together_are_the_result_field_by_field():
 
     n = 40
     rng = np.random.default_rng(2)
-    inputs = FlightInputs(measurement_noise=rng.normal(scale=1e-3, size=(n, 12)), wind_velocity=rng.normal(size=(n, 3)),
+    inputs = EffectPlan(measurement_noise=rng.normal(scale=1e-3, size=(n, 12)), wind_velocity=rng.normal(size=(n, 3)),
                           disturbance_torque=rng.normal(scale=1e-6, size=(n, 3)))
     monitor = _Monitor(8)
     # U1 = 1.5 m g climbs at g / 2: beyond 0.1 m after sqrt(0.4 / g) = 0.2 s, mid-chunk
@@ -260,8 +262,8 @@ def test_the_disturbance_torque_acts_with_and_without_wind(windy):
     torque = np.tile([1e-5, 0.0, 0.0], (n, 1))
     hover = Spiral(radius=0.0, climb_rate=0.0)
     pushed = fly(QuadrotorPlant(), _Recorder(), hover, duration=0.2,
-                 inputs=FlightInputs(disturbance_torque=torque, wind_velocity=wind))
-    calm = fly(QuadrotorPlant(), _Recorder(), hover, duration=0.2, inputs=FlightInputs(wind_velocity=wind))
+                 inputs=EffectPlan(disturbance_torque=torque, wind_velocity=wind))
+    calm = fly(QuadrotorPlant(), _Recorder(), hover, duration=0.2, inputs=EffectPlan(wind_velocity=wind))
     phi = pushed.state[-1, 6]
     expected = 1e-5 * (0.19 ** 2) / (2.0 * PARAMS.inertia_x)
     assert abs(calm.state[-1, 6]) < 1e-12 and phi == pytest.approx(expected, rel=0.05)  # drag-free roll
@@ -317,7 +319,7 @@ def test_integer_inputs_and_integer_learning_signals_become_float_arrays():
     wind = np.tile(np.array([1, -2, 0]), (n, 1))
     torque = np.zeros((n, 3), dtype=int)
     result = fly(QuadrotorPlant(), IntegerLearning(), Spiral(), duration=0.05,
-                 inputs=FlightInputs(disturbance_torque=torque, wind_velocity=wind))
+                 inputs=EffectPlan(disturbance_torque=torque, wind_velocity=wind))
     for name in ("disturbance_torque", "wind_velocity", "critic_signal", "learning_rate", "consequent_norm"):
         assert getattr(result, name).dtype == np.float64, name
     assert result.wind_velocity.tolist() == [[1.0, -2.0, 0.0]] * n

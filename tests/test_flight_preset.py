@@ -167,14 +167,15 @@ def test_jerk_feedforward_enters_the_attitude_error_rate():
 
 
 def test_flight_preset_is_bit_identical_run_to_run():
+    from sims.effects.plan import EffectPlan
     from sims.flight.loop import fly
     from sims.plant import QuadrotorPlant
     from sims.trajectory import Spiral
 
     plant = QuadrotorPlant()
     noise = np.random.default_rng(0).normal(size=(100, 12)) * 1e-3
-    a = fly(plant, ACNFCCascade(Critic.FUZZY, CascadeOptions.flight()), Spiral(), duration=1.0, measurement_noise=noise)
-    b = fly(plant, ACNFCCascade(Critic.FUZZY, CascadeOptions.flight()), Spiral(), duration=1.0, measurement_noise=noise)
+    a = fly(plant, ACNFCCascade(Critic.FUZZY, CascadeOptions.flight()), Spiral(), duration=1.0, inputs=EffectPlan(measurement_noise=noise))
+    b = fly(plant, ACNFCCascade(Critic.FUZZY, CascadeOptions.flight()), Spiral(), duration=1.0, inputs=EffectPlan(measurement_noise=noise))
     np.testing.assert_array_equal(a.state, b.state)
     np.testing.assert_array_equal(a.controls, b.controls)
 

@@ -14,7 +14,8 @@ from models.state import State
 from sims.effects.disturbance import WhiteNoiseRollMoment
 from sims.cli import fly as fly_cli
 from sims.config.tree import ACNFCController, BaselineController, FlightConfig
-from sims.flight.loop import FlightInputs, fly
+from sims.effects.plan import EffectPlan
+from sims.flight.loop import fly
 from sims.config.limits import DivergenceLimits
 from sims.flight.metrics import rmse
 from sims.plant import PlantDivergedError, QuadrotorPlant
@@ -125,17 +126,18 @@ def test_the_plants_bad_state_error_ends_the_flight_as_diverged(monkeypatch):
     assert result.n_periods == 29
 
 
-def test_fly_inputs_are_checked_and_legacy_keywords_still_work():
+def test_fly_inputs_are_checked_and_loose_keywords_refused():
     plant, controller = QuadrotorPlant(), _Constant()
     with pytest.raises(ValueError, match=r"disturbance_torque must have shape \(10, 3\)"):
-        fly(plant, controller, Spiral(), duration=0.1, inputs=FlightInputs(disturbance_torque=np.zeros((9, 3))))
+        fly(plant, controller, Spiral(), duration=0.1, inputs=EffectPlan(disturbance_torque=np.zeros((9, 3))))
     torques = np.zeros((10, 3))
     torques[:, 0] = 1e-4
-    a = fly(plant, controller, Spiral(), duration=0.1, inputs=FlightInputs(disturbance_torque=torques))
-    b = fly(plant, controller, Spiral(), duration=0.1, disturbance_torque=torques)
-    assert a == b and np.array_equal(a.disturbance_torque, torques)
-    with pytest.raises(TypeError, match="unexpected keyword"):
-        fly(plant, controller, Spiral(), duration=0.1, torque=torques)
+    a = fly(plant, controller, Spiral(), duration=0.1, inputs=EffectPlan(disturbance_torque=torques))
+    assert np.array_equal(a.disturbance_torque, torques)
+    # The effects come in one EffectPlan: the keywords earlier releases took one by one are refused.
+    for keyword in ("disturbance_torque", "torque"):
+        with pytest.raises(TypeError, match="unexpected keyword"):
+            fly(plant, controller, Spiral(), duration=0.1, **{keyword: torques})
 
 
 class _Chunks:

@@ -289,7 +289,7 @@ def test_drawn_effects_reach_the_plant_and_the_rate_loop_as_a_flown_controller_g
         assert env.plant.options.rotor_time_constant == d.rotor_time_constant
         assert env.rate_loop.params.mass == pytest.approx(PARAMS.mass * (1.0 + d.mass_error), rel=1e-15)
         assert env.rate_loop.params.inertia_x == pytest.approx(PARAMS.inertia_x * (1.0 + d.inertia_error), rel=1e-15)
-        assert len(env._in_transit) == d.control_delay
+        assert env._stages.plan.control_delay == d.control_delay
     # One plant per drawn rotor time constant, kept between episodes.
     assert len(env._plants) <= 6
 

@@ -16,7 +16,8 @@ from acnfc.critics import Critic
 from models import QuadrotorParams, State
 from models.mixing import ROTOR_SPIN_SIGNS, mixing_matrix
 from sims.flight import compiled as fastloop
-from sims.flight.loop import FlightInputs, fly
+from sims.effects.plan import EffectPlan
+from sims.flight.loop import fly
 from sims.plant import PlantOptions, QuadrotorPlant
 from sims.trajectory import Spiral
 
@@ -26,7 +27,7 @@ PARAMS = QuadrotorParams()
 N = 100  # periods: 1 s
 
 
-def _flight(monkeypatch, interpreted: bool, options: PlantOptions | None, inputs: FlightInputs,
+def _flight(monkeypatch, interpreted: bool, options: PlantOptions | None, inputs: EffectPlan,
             start: State | None):
     with monkeypatch.context() as patch:
         if interpreted:
@@ -39,10 +40,10 @@ def _flight(monkeypatch, interpreted: bool, options: PlantOptions | None, inputs
 
 CASES = {
     # 3 m below the spiral's start and rolled: the cascade asks for more than Omega_max, rotors clip
-    "clipping": (None, FlightInputs(), State(1.0, 0.0, -3.0, 0, 0, 0, 0.3, -0.2, 0.1, 0, 0, 0)),
-    "lag": (PlantOptions(rotor_time_constant=0.02), FlightInputs(), None),
-    "wind": (None, FlightInputs(wind_velocity=np.tile([1.5, -0.8, 0.3], (N, 1))), None),
-    "no-gyroscopic": (PlantOptions(gyroscopic=False, drag=False), FlightInputs(
+    "clipping": (None, EffectPlan(), State(1.0, 0.0, -3.0, 0, 0, 0, 0.3, -0.2, 0.1, 0, 0, 0)),
+    "lag": (PlantOptions(rotor_time_constant=0.02), EffectPlan(), None),
+    "wind": (None, EffectPlan(wind_velocity=np.tile([1.5, -0.8, 0.3], (N, 1))), None),
+    "no-gyroscopic": (PlantOptions(gyroscopic=False, drag=False), EffectPlan(
         disturbance_torque=np.tile([2e-5, -1e-5, 3e-6], (N, 1))), None),
 }
 

@@ -13,6 +13,7 @@ from acnfc.interface import Command
 from models import QuadrotorParams, State, signed_rotor_speed_sum, state_derivative
 from models.analytic import air_drag
 from sims.effects.disturbance import DisturbanceKind
+from sims.effects.plan import EffectPlan
 from sims.flight.loop import fly
 from sims.plant import PlantOptions, QuadrotorPlant
 from sims.effects.realism import ModelMismatch, Realism, SensorNoise
@@ -39,8 +40,9 @@ def test_zero_wind_zero_noise_and_no_delay_are_bit_identical_to_the_paper_loop()
     from sims.experiments.paper import make_controller
 
     explicit = fly(plant, make_controller(base, PARAMS, plant.control_period), base.spiral, duration=3.0,
-                   initial_state=State.hover(*base.spiral(0.0).position), disturbance_torque=paper.disturbance_torque,
-                   measurement_noise=np.zeros((n, 12)), control_delay=0, wind_velocity=np.zeros((n, 3)))
+                   initial_state=State.hover(*base.spiral(0.0).position),
+                   inputs=EffectPlan(disturbance_torque=paper.disturbance_torque, measurement_noise=np.zeros((n, 12)),
+                                     control_delay=0, wind_velocity=np.zeros((n, 3))))
     for name in ("state", "controls", "rotor_speeds", "critic_signal"):
         assert np.array_equal(getattr(paper, name), getattr(explicit, name)), name
 
@@ -225,13 +227,13 @@ def test_the_controller_sees_the_noisy_state_and_the_result_records_the_true_one
     assert samples.shape == (n, 12)
     np.testing.assert_allclose(samples.std(axis=0), noise.std, rtol=0.5)
     controller = Hover()
-    result = fly(QuadrotorPlant(), controller, Spiral(), duration=n * 0.01, measurement_noise=samples)
+    result = fly(QuadrotorPlant(), controller, Spiral(), duration=n * 0.01, inputs=EffectPlan(measurement_noise=samples))
     np.testing.assert_allclose(np.array(controller.seen) - result.state, samples, rtol=0, atol=1e-12)
 
 
 def test_a_delayed_command_reaches_the_rotors_d_periods_later():
     delay, n = 3, 40
-    delayed = fly(QuadrotorPlant(), Hover(), Spiral(), duration=n * 0.01, control_delay=delay)
+    delayed = fly(QuadrotorPlant(), Hover(), Spiral(), duration=n * 0.01, inputs=EffectPlan(control_delay=delay))
     # The same flight by hand: hover for `delay` periods, then command k - delay.
     plant = QuadrotorPlant()
     plant.reset(State.hover(*Spiral()(0.0).position))
@@ -250,7 +252,7 @@ def test_fly_refuses_badly_shaped_realism_inputs():
                           (dict(wind_velocity=np.zeros((10, 2))), "wind_velocity"),
                           (dict(control_delay=-1), "control_delay"), (dict(control_delay=1.5), "control_delay")):
         with pytest.raises(ValueError, match=match):
-            fly(QuadrotorPlant(), Hover(), Spiral(), duration=0.1, **kwargs)
+            fly(QuadrotorPlant(), Hover(), Spiral(), duration=0.1, inputs=EffectPlan(**kwargs))
 
 
 def test_model_mismatch_scales_what_the_controller_assumes():

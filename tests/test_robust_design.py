@@ -23,6 +23,7 @@ from acnfc.baselines.pid import CascadedPID, PIDGains
 from acnfc.cascade import ACNFCCascade, CascadeOptions, LoopGains
 from acnfc.critics import Critic
 from models import QuadrotorParams
+from sims.effects.plan import EffectPlan
 from sims.flight.loop import fly
 from sims.plant import QuadrotorPlant
 from sims.flight.result import Outcome
@@ -148,7 +149,7 @@ def _controllers():
 @pytest.mark.parametrize("name, build", list(_controllers()), ids=[n for n, _ in _controllers()])
 def test_two_periods_of_delay_do_not_topple_any_controller(name, build, plant):
     """3 s of Eq. 20's spiral from rest (5.1 m/s behind at t = 0) with every command 20 ms late."""
-    result = fly(plant, build(), Spiral(), duration=3.0, control_delay=2)
+    result = fly(plant, build(), Spiral(), duration=3.0, inputs=EffectPlan(control_delay=2))
     assert result.outcome is Outcome.COMPLETED, result.message
     assert np.abs(result.state[:, 6:8]).max() < math.radians(60.0)  # measured 0.69-0.99 rad (rl 0.96)
     error = np.linalg.norm(result.position_error, axis=1)
@@ -162,7 +163,7 @@ def test_two_periods_of_delay_do_not_topple_any_controller(name, build, plant):
                          ids=["pid", "geometric", "l1", "indi"])
 def test_the_instant_loop_designs_topple_at_two_periods(build, plant):
     """What the delay design is for: the previous defaults diverge within 0.2 s on the same flight."""
-    result = fly(plant, build(), Spiral(), duration=3.0, control_delay=2)
+    result = fly(plant, build(), Spiral(), duration=3.0, inputs=EffectPlan(control_delay=2))
     assert result.outcome is Outcome.DIVERGED
 
 

@@ -37,6 +37,7 @@ from dm_env import specs
 
 from models.state import State
 from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.effects.plan import EffectPlan, EffectStages
 from sims.config.limits import DivergenceLimits
 from sims.plant import QuadrotorPlant
 from sims.trajectory import Reference, Spiral
@@ -87,7 +88,7 @@ class SpiralTrackingTask(control.Task):
         self._n_periods = int(round(time_limit / plant.control_period))
         self._thrust_max = plant.params.thrust_max
         self._b = plant.params.thrust_coefficient
-        self._torques = np.zeros((self._n_periods, 3))
+        self._stages = EffectStages(EffectPlan(), (plant.params.hover_thrust, 0.0, 0.0, 0.0))
         self._period_index = 0
         self._action_spec = specs.BoundedArray(shape=(4,), dtype=np.float64, minimum=np.zeros(4),
                                                maximum=np.full(4, self._thrust_max), name="rotor_thrusts")
@@ -100,10 +101,14 @@ class SpiralTrackingTask(control.Task):
         start = self.initial_state if self.initial_state is not None else State.hover(*self.reference(0.0).position)
         self.plant.reset(start)
         self._period_index = 0
-        if self.disturbance is not None:
-            self._torques = self.disturbance.samples(self._n_periods, self._rng)
-        else:
-            self._torques = np.zeros((self._n_periods, 3))
+        torques = self.disturbance.samples(self._n_periods, self._rng) if self.disturbance is not None else None
+        self._stages = EffectStages(EffectPlan(disturbance_torque=torques), (self.plant.params.hover_thrust, 0.0, 0.0, 0.0))
+
+    @property
+    def disturbance_torque(self) -> np.ndarray:
+        """(n, 3) this episode's disturbance torques m_b in N m, one row per period (zeros without one)."""
+        torques = self._stages.plan.disturbance_torque
+        return torques.copy() if torques is not None else np.zeros((self._n_periods, 3))
 
     def before_step(self, action, physics) -> None:
         """Writes the rotor speeds for ``action`` (thrusts in N) and this period's disturbance."""
@@ -115,7 +120,7 @@ class SpiralTrackingTask(control.Task):
         clipped = int(np.count_nonzero((thrusts < 0.0) | (thrusts > self._thrust_max)))
         speeds = np.sqrt(np.clip(thrusts, 0.0, self._thrust_max) / self._b)
         k = min(self._period_index, self._n_periods - 1)
-        self.plant.set_inputs(speeds, disturbance_torque=self._torques[k])
+        self.plant.set_inputs(speeds, disturbance_torque=self._stages.torque(k))
         self.plant.saturation_count += clipped
 
     def after_step(self, physics) -> None:

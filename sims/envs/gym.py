@@ -33,8 +33,7 @@ Stable-Baselines3's own vectorisation of the same registered id (``sims.train_rl
 from __future__ import annotations
 
 import math
-from collections import deque
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any, Callable, Protocol
 
 import gymnasium
@@ -46,6 +45,7 @@ from acnfc.interface import ReferenceLike
 from models.params import QuadrotorParams
 from models.state import State
 from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.effects.plan import EffectPlan, EffectStages
 from sims.config.limits import DivergenceLimits
 from sims.plant import PlantDivergedError, PlantOptions, QuadrotorPlant
 from sims.effects.randomisation import Effects, EpisodeEffects
@@ -375,8 +375,16 @@ class QuadrotorTrackingEnv(gymnasium.Env):
 
     # ------------------------------------------------------------------------------------- Gymnasium
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        """Draws the episode's task and effects from the episode's generator; the vehicle at its start."""
+        """Draws the episode's task and effects from the episode's generator; the vehicle at its start.
+
+        ``options={"plan": EffectPlan}`` flies that plan instead of the drawn roll moment, noise, delay and
+        wind (a flight's own, ``EffectPlan.draw``: the episode then meets exactly what ``run_flight`` would
+        give the same seed; its rows must cover the episode, noise rows past them measure the true state).
+        """
         super().reset(seed=seed)
+        given = (options or {}).get("plan")
+        if given is not None and not isinstance(given, EffectPlan):
+            raise ValueError(f"options['plan'] must be an EffectPlan, got {type(given).__name__}")
         rng = self.np_random
         self.task = self._sample(rng)
         n = self.n_steps
@@ -389,16 +397,18 @@ class QuadrotorTrackingEnv(gymnasium.Env):
             self.plant = self._plant_for(drawn.rotor_time_constant)
             self.rate_loop = RateLoop(drawn.assumed(self.params), control_period=self.period, scale=self.scale)
             info["effects"] = drawn.describe()
-        self._torques = roll.samples(n, rng).tolist() if roll is not None else None
-        self._noise = noise.samples(n + 1, rng) if noise.active else None
-        self._wind = wind.samples(n, self.period, rng).tolist() if not wind.calm else None
-        self._in_transit = deque([(self.params.hover_thrust, 0.0, 0.0, 0.0)] * delay)
+        # One row of noise more than periods: the observation after the last period is measured too.
+        plan = EffectPlan(disturbance_torque=roll.samples(n, rng) if roll is not None else None,
+                          measurement_noise=noise.samples(n + 1, rng) if noise.active else None,
+                          control_delay=delay,
+                          wind_velocity=wind.samples(n, self.period, rng) if not wind.calm else None)
+        self._stages = EffectStages(plan if given is None else given, (self.params.hover_thrust, 0.0, 0.0, 0.0))
         self.plant.reset(self.task.start)
         self.rate_loop.reset()
         self._previous_action = np.zeros(ACTION_SIZE)
         self._k = 0
         self._reference = self.task.trajectory(0.0)
-        self._measured = self._measure(self.plant.state, 0)
+        self._measured = self._stages.measure(0, self.plant.state)
         return self._observation(), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -407,15 +417,11 @@ class QuadrotorTrackingEnv(gymnasium.Env):
             raise RuntimeError("call reset() before step()")
         action = np.clip(np.asarray(action, dtype=float).reshape(ACTION_SIZE), -1.0, 1.0)
         k = self._k
-        controls = self.rate_loop.controls(action, self._measured)
-        if self._in_transit:
-            self._in_transit.append(controls)
-            controls = self._in_transit.popleft()
-        torque = self._torques[k] if self._torques is not None else (0.0, 0.0, 0.0)
-        wind = self._wind[k] if self._wind is not None else None
+        stages = self._stages
+        controls = stages.transmit(self.rate_loop.controls(action, self._measured))
         info: dict[str, Any] = {"task": self.task.name}
         try:
-            self.plant.step_controls(controls, disturbance_torque=torque, wind_velocity=wind)
+            self.plant.step_controls(controls, disturbance_torque=stages.torque(k), wind_velocity=stages.wind(k))
         except (PlantDivergedError, ValueError) as error:
             info["divergence"] = str(error)
             return self._observation(), float(self.reward_weights.crash), True, False, info
@@ -425,7 +431,7 @@ class QuadrotorTrackingEnv(gymnasium.Env):
         reason = self.limits.check(state, self._reference.position)
         reward = self._reward(state, action)
         self._previous_action = action
-        self._measured = self._measure(state, self._k)
+        self._measured = stages.measure(self._k, state)
         if reason is not None:
             info["divergence"] = reason
             return self._observation(), reward + self.reward_weights.crash, True, False, info
@@ -438,11 +444,6 @@ class QuadrotorTrackingEnv(gymnasium.Env):
             options = replace(self._plant_options, rotor_time_constant=rotor_time_constant)
             plant = self._plants[rotor_time_constant] = QuadrotorPlant(params=self.params, options=options)
         return plant
-
-    def _measure(self, state: State, k: int) -> State:
-        if self._noise is None:
-            return state
-        return State.from_array(state.as_array() + self._noise[k])
 
     def _observation(self) -> np.ndarray:
         return observe(self._measured, self._reference, self._previous_action, self.scale).astype(np.float32)

@@ -143,7 +143,8 @@ def validate_policy(policy: MlpPolicy, effects, *, flights: int = 16, seed: int 
     flights of the RMSE in m, a diverged flight counting 10 m.
     """
     from models.params import QuadrotorParams
-    from sims.flight.loop import FlightInputs, fly
+    from sims.effects.plan import EffectPlan
+    from sims.flight.loop import fly
     from sims.plant import PlantOptions, QuadrotorPlant
     from sims.flight.result import Outcome
     from sims.trajectory import Spiral
@@ -168,7 +169,7 @@ def validate_policy(policy: MlpPolicy, effects, *, flights: int = 16, seed: int 
         wind = drawn.wind().samples(n, plant.control_period, rng) if drawn.gust_w20 else None
         assumed = drawn.assumed(params)
         controller = RLController(assumed, control_period=plant.control_period, policy=policy)
-        inputs = FlightInputs(disturbance_torque=torques, measurement_noise=noise,
+        inputs = EffectPlan(disturbance_torque=torques, measurement_noise=noise,
                               control_delay=drawn.control_delay, wind_velocity=wind)
         result = fly(plant, controller, Spiral(), duration=n * plant.control_period, inputs=inputs)
         error = result.position_error

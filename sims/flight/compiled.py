@@ -23,7 +23,7 @@ state that might cross a limit, with a margin, so a false alarm just resumes).
 Supported (``plan``): an ``acnfc.cascade.ACNFCCascade`` running on its fused kernel (PD or fuzzy critics,
 tuned or not, every option set ``acnfc.kernels.fused.supports``: the reproduction, ``literal``, ``robust``,
 ``flight`` and its ablations), a ``QuadrotorPlant`` without faults (with or without rotor lag), any finite
-disturbance torque, sensor noise and wind (rows of ``FlightInputs``), any control delay, any
+disturbance torque, sensor noise and wind (rows of ``EffectPlan``), any control delay, any
 ``DivergenceLimits``, and a library trajectory (``sims.trajectory.TRAJECTORIES``, optionally in a
 ``SmoothStart``): Eq. 20's ``Spiral`` is evaluated inside the loop, the others tabulated before it by their
 own ``__call__`` at the loop's times. Anything else, numba missing or disabled, or ``SIMS_INTERPRETED_LOOP=1``

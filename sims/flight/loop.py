@@ -3,9 +3,9 @@
 The loop is the only place where the controller and the plant meet. It knows neither's internals: the
 controller sees a ``models.State`` and a reference, the plant sees U1..U4 and a disturbance torque.
 
-Between the two sit the realism options of ``sims.effects.realism`` (all off by default): the controller may see a
-noisy measurement of the state, its commands may reach the rotors some periods late, and the plant may fly
-through wind. The result always records the true state.
+Between the two sit the stages of ``sims.effects.plan`` (all off by default): the controller may see a noisy
+measurement of the state, its commands may reach the rotors some periods late, and the plant may fly through
+wind and a disturbance torque. The result always records the true state.
 """
 
 from __future__ import annotations
@@ -13,9 +13,7 @@ from __future__ import annotations
 import math
 import operator
 import time
-from collections import deque
-from dataclasses import dataclass, fields, replace
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -23,6 +21,7 @@ from acnfc.interface import Controller
 from models.analytic import STATE_NAMES
 from models.state import State
 from sims.config.limits import DivergenceLimits
+from sims.effects.plan import EffectPlan, EffectStages
 from sims.flight.monitor import Monitor
 from sims.flight.result import FlightResult, Outcome
 from sims.trajectory import Reference
@@ -30,38 +29,7 @@ from sims.trajectory import Reference
 if TYPE_CHECKING:
     from sims.plant import QuadrotorPlant
 
-__all__ = ["FlightInputs", "fly"]
-
-
-@dataclass(frozen=True)
-class FlightInputs:
-    """What acts on a flight besides the controller, one row per control period (see ``fly``).
-
-    Attributes (n = number of periods):
-      disturbance_torque: (n, 3) body torques m_b in N m (the paper's m_x is column 0); None: none.
-      measurement_noise: (n, 12) noise added to the true state (``models.STATE_NAMES`` order) before the
-        controller sees it; None: perfect measurements. The result records the true state.
-      control_delay: periods between a measurement and the rotors flying the command computed from it;
-        until the first command arrives the rotors hold the hover command (U1 = m g, U2..U4 = 0).
-      wind_velocity: (n, 3) inertial wind in m/s (``QuadrotorPlant.step``); None: still air.
-    """
-
-    disturbance_torque: np.ndarray | None = None
-    measurement_noise: np.ndarray | None = None
-    control_delay: int = 0
-    wind_velocity: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        delay = self.control_delay
-        if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
-            raise ValueError(f"control_delay must be a whole number of periods >= 0, got {delay!r}")
-
-    def check(self, n: int) -> None:
-        """Raises ``ValueError`` unless every array has ``n`` rows of the right width."""
-        for name, width in (("disturbance_torque", 3), ("measurement_noise", 12), ("wind_velocity", 3)):
-            value = getattr(self, name)
-            if value is not None and np.shape(value) != (n, width):
-                raise ValueError(f"{name} must have shape ({n}, {width}), got {np.shape(value)}")
+__all__ = ["fly"]
 
 
 def fly(
@@ -70,13 +38,12 @@ def fly(
     reference: Callable[[float], Reference],
     *,
     duration: float,
-    inputs: FlightInputs = FlightInputs(),
+    inputs: EffectPlan = EffectPlan(),
     initial_state: State | None = None,
     limits: DivergenceLimits = DivergenceLimits(),
     progress: Callable[[int, int], None] | None = None,
     monitor: Monitor | None = None,
     info: dict | None = None,
-    **legacy_inputs: Any,
 ) -> FlightResult:
     """Flies ``duration`` seconds and returns every control period's data.
 
@@ -86,25 +53,19 @@ def fly(
       controller: anything implementing ``acnfc.interface.Controller``; it is reset first.
       reference: ``reference(t)`` for t in s (a ``sims.trajectory.Trajectory`` or any such callable).
       duration: flight time in s; rounded to whole control periods.
-      inputs: disturbance, sensor noise, control delay and wind (``FlightInputs``; default: none).
+      inputs: disturbance, sensor noise, control delay and wind (``sims.effects.plan.EffectPlan``; default:
+        none), applied by ``EffectStages`` here and by the same stages compiled in ``sims.flight.compiled``.
       limits: what counts as divergence (``DivergenceLimits.check``): only the plant's state crossing them,
         a non-finite command or MuJoCo's own bad-state error end a flight as DIVERGED. An exception raised
         by the controller is a bug and propagates with its traceback.
       progress: called as ``progress(done, total)`` every 100 periods and at the end.
       monitor: gets the flight in chunks as it flies (``Monitor``), and the last chunk at the end.
       info: copied into the result (what was flown: the configuration's flat form).
-      legacy_inputs: the ``FlightInputs`` fields as keywords (``disturbance_torque=``, ``control_delay=``, ...),
-        as earlier releases took them; they replace the same fields of ``inputs``.
     """
     # Here, not at the top: the plant module brings MuJoCo, dm_control and numba, which a --help must not
     # wait for.
     from sims.plant import PlantDivergedError
 
-    if legacy_inputs:
-        unknown = set(legacy_inputs) - {f.name for f in fields(FlightInputs)}
-        if unknown:
-            raise TypeError(f"fly() got unexpected keyword argument(s) {', '.join(sorted(unknown))}")
-        inputs = replace(inputs, **legacy_inputs)
     period = plant.control_period
     n = int(round(duration / period))
     inputs.check(n)
@@ -138,10 +99,8 @@ def fly(
     lists = (times, states, ref_pos, ref_vel, att_ref, controls, speeds, clipped, critic, rate, norm)
     outcome, message, diverged_at = Outcome.COMPLETED, f"flew {n * period:g} s", None
     check = limits.check
-    torques = disturbance_torque.tolist()
-    noise = measurement_noise.tolist() if measurement_noise is not None else None
-    winds = wind_velocity.tolist() if wind_velocity is not None else None
-    in_transit = deque([(plant.params.hover_thrust, 0.0, 0.0, 0.0)] * control_delay)
+    stages = EffectStages(inputs, (plant.params.hover_thrust, 0.0, 0.0, 0.0))
+    measure, transmit, torque, wind = stages.measure, stages.transmit, stages.torque, stages.wind
     logged = 0
     isfinite = math.isfinite
 
@@ -150,7 +109,7 @@ def fly(
     controller_seconds = 0.0
     for k in range(n):
         t = k * period
-        measured = state if noise is None else State(*map(operator.add, _state_values(state), noise[k]))
+        measured = measure(k, state)
         began = clock()
         command = controller.step(t, measured, ref)
         if k:  # the first step may load or compile kernels (numba): not what a step costs
@@ -173,14 +132,9 @@ def fly(
             outcome, message, diverged_at = Outcome.DIVERGED, f"non-finite command at t = {t:.2f} s", t
             _drop_last(times, states, ref_pos, ref_vel, att_ref, controls, critic, rate, norm)
             break
-        if control_delay:
-            in_transit.append(applied)
-            applied = in_transit.popleft()
+        applied = transmit(applied)
         try:
-            if winds is None:
-                clipped.append(plant.step_controls(applied, disturbance_torque=torques[k]))
-            else:
-                clipped.append(plant.step_controls(applied, disturbance_torque=torques[k], wind_velocity=winds[k]))
+            clipped.append(plant.step_controls(applied, disturbance_torque=torque(k), wind_velocity=wind(k)))
         except PlantDivergedError as error:
             outcome, message, diverged_at = Outcome.DIVERGED, str(error), t
             _drop_last(times, states, ref_pos, ref_vel, att_ref, controls, critic, rate, norm)

@@ -14,13 +14,13 @@ from __future__ import annotations
 import time
 from typing import Any, Callable
 
-import numpy as np
 
 from acnfc.interface import Controller
 from models.params import QuadrotorParams
 from models.state import State
 from sims.config.tree import FlightConfig, Start, UserTrajectory
-from sims.flight.loop import FlightInputs, fly
+from sims.effects.plan import MISMATCH_STREAM, EffectPlan, effect_stream
+from sims.flight.loop import fly
 from sims.flight.monitor import Monitor
 from sims.config.options import flatten
 from sims.plant import QuadrotorPlant
@@ -30,13 +30,6 @@ from sims.trajectory import smooth_start
 
 __all__ = ["PlantCache", "initial_state", "make_controller", "reference_of", "run_flight"]
 
-# Stream numbers of the realism effects under a run's seed (the disturbance uses the seed itself).
-_SENSOR_NOISE, _WIND, _MISMATCH = 1, 2, 3
-
-
-def _stream(seed: int, effect: int) -> np.random.Generator:
-    """The generator of one realism effect of the run seeded ``seed``: independent of the others."""
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(effect,)))
 
 
 def reference_of(config: FlightConfig) -> Any:
@@ -106,19 +99,13 @@ def run_flight(
     else:
         plant = QuadrotorPlant(params=params, options=config.plant, faults=config.faults)
     n = int(round(config.duration / plant.control_period))
-    rng = np.random.default_rng(config.seed)
-    torques = config.disturbance.samples(n, rng) if config.disturbance is not None else None
     realism = config.realism
     info = flatten(config)
     controller_params = params
     if realism.mismatch.active:
-        mass_error, inertia_error = realism.mismatch.draw(_stream(config.seed, _MISMATCH))
+        mass_error, inertia_error = realism.mismatch.draw(effect_stream(config.seed, MISMATCH_STREAM))
         controller_params = ModelMismatch.assumed(params, mass_error, inertia_error)
         info |= {"drawn.mass_error": mass_error, "drawn.inertia_error": inertia_error}
-    noise = (realism.sensor_noise.samples(n, _stream(config.seed, _SENSOR_NOISE))
-             if realism.sensor_noise.active else None)
-    wind = (realism.wind.samples(n, plant.control_period, _stream(config.seed, _WIND))
-            if not realism.wind.calm else None)
     reference = reference_of(config)
     initial = initial_state(config, reference)
     controller = make_controller(config, controller_params, plant.control_period)
@@ -127,8 +114,8 @@ def run_flight(
     began = time.perf_counter()
     controller.step(0.0, initial, reference(0.0))
     warm_up = time.perf_counter() - began
-    inputs = FlightInputs(disturbance_torque=torques, measurement_noise=noise, control_delay=realism.control_delay,
-                          wind_velocity=wind)
+    inputs = EffectPlan.draw(n, plant.control_period, seed=config.seed, disturbance=config.disturbance,
+                             realism=realism)
     began = time.perf_counter()
     result = fly(plant, controller, reference, duration=n * plant.control_period, inputs=inputs,
                  initial_state=initial, limits=config.limits, progress=progress, monitor=monitor, info=info)
