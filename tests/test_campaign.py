@@ -81,6 +81,8 @@ def test_the_table_holds_every_run_with_metrics_and_scenario_settings(tmp_path):
     out = run_campaign(small(runs=2, scenarios=(SHORT, lag)), tmp_path / "c", jobs=1)
     table = pq.read_table(tmp_path / "c" / "runs.parquet")
     assert table.num_rows == 8
+    columns = pq.ParquetFile(tmp_path / "c" / "runs.parquet").metadata.row_group(0)
+    assert {columns.column(i).compression for i in range(columns.num_columns)} == {"ZSTD"}
     assert str(table.schema.field("seed").type) == "int64" and str(table.schema.field("rmse_x_m").type) == "double"
     rows = table.to_pylist()
     assert [r["scenario"] for r in rows] == ["paper-disturbed"] * 4 + ["lag"] * 4
