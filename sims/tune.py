@@ -7,11 +7,13 @@
     python -m sims.tune --storage postgresql://host/db    # any Optuna RDB URL: several machines, one study
     python -m sims.tune --quick                           # a few trials of short flights (seconds)
 
-Writes into the study folder: ``definition.json`` (critic, sampler, budget, preset, split with every
-flight), ``study.db`` (the SQLite storage, unless ``--storage``), ``critic.toml`` (the best trial's critic
-with its provenance: fly it with ``--critic-params``), ``validation.json`` (the validation flights of the
-tuned and the paper's critic) and ``timing.json``. ``python -m sims.tuning.report`` builds docs/tuning.md
-from a fuzzy and a PD study.
+Writes into the study folder: ``definition.json`` (critic, sampler, budget, preset, and the split by name
+and the digest of its flights: ``--resume`` refuses a split the code has changed since), ``study.db`` (the
+SQLite storage, unless ``--storage``), ``critic.toml`` (the best trial's critic with its provenance: fly it
+with ``--critic-params``), ``trials.parquet`` (every trial: number, state, value, parameters, user
+attributes, intermediate values; what a report reads where the storage is not kept), ``validation.parquet``
+(the validation flights of the tuned and the paper's critic) and ``timing.json``. ``python -m
+sims.tuning.report`` builds docs/tuning.md from a fuzzy and a PD study.
 """
 
 from __future__ import annotations
@@ -32,8 +34,9 @@ from acnfc.critics import Critic
 from acnfc.tuning import SPACES
 from sims.cli import ArgumentParser, check_writable_folder, engine_jobs, engine_seeds, float_in, int_in
 from sims.tuning.flights import SPLITS
-from sims.tuning.study import (Progress, Sampler, StudyDefinition, export_best, finished_trials, open_study,
-                               optimize, preset_name, validate, write_definition)
+from sims.tuning.study import (TRIALS_TABLE, Progress, Sampler, StudyDefinition, export_best, export_trials,
+                               finished_trials, open_study, optimize, preset_name, validate, write_definition,
+                               write_validation)
 
 __all__ = ["MAX_SAMPLER_SEED", "main", "parse_args", "run"]
 
@@ -152,7 +155,12 @@ def main(argv: Sequence[str] | None = None) -> dict:
             stored = json.loads(definition_path.read_text())
         if stored is None:
             _refuse(f"--resume: study {name!r} has no stored definition")
-        definition = StudyDefinition.from_json(stored)
+        try:
+            definition = StudyDefinition.from_json(stored)
+        except ValueError as error:  # a split changed since the study was defined, or a bad field
+            _refuse(f"--resume: {error}")
+        except (KeyError, TypeError) as error:
+            _refuse(f"--resume: study {name!r}: its stored definition is not a study definition ({error!r})")
         given = list(sys.argv[1:] if argv is None else argv)
         for flag, field in (("--critic", "critic"), ("--sampler", "sampler"), ("--split", "split_name"),
                             ("--seed", "seed"), ("--critic-only", "learning_options"), ("--space", "space_name")):
@@ -199,6 +207,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
     optimize_cpu_s = _cpu_seconds() - cpu_began
 
     params = export_best(study, definition, url, folder / "critic.toml")
+    export_trials(study, folder / TRIALS_TABLE)
     trials = study.get_trials(deepcopy=False)
     walls = [t.user_attrs.get("wall_s", 0.0) for t in trials if "wall_s" in t.user_attrs]
     flight_walls = [t.user_attrs.get("flight_wall_s", 0.0) for t in trials if "flight_wall_s" in t.user_attrs]
@@ -215,8 +224,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
         began = time.perf_counter()
         scores = validate(definition, params)
         summary["timing"]["validation_wall_s"] = time.perf_counter() - began
-        rows = {which: [asdict(s) for s in values] for which, values in scores.items()}
-        (folder / "validation.json").write_text(json.dumps(rows, indent=1) + "\n", encoding="utf-8")
+        write_validation(folder, scores)
         for which, values in scores.items():
             done = [s.rmse_3d for s in values if not s.diverged]
             summary[f"validation_{which}"] = {

@@ -10,6 +10,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -20,11 +21,13 @@ from acnfc.critics import Critic
 from acnfc.tuning import FUZZY_SLOPE_SPACE, FUZZY_SPACE, build, paper_point
 from sims import tune
 from sims.config import ACNFCController
+from sims.plant import PlantOptions
 from sims.result import Outcome
 from sims.run import run_flight
-from sims.tuning.flights import DEFAULT_SPLIT, QUICK_SPLIT, SPLITS, EffectCell, FlightSet, Split
+from sims.tuning import study as study_module
+from sims.tuning.flights import DEFAULT_SPLIT, QUICK_SPLIT, SPLITS, EffectCell, FlightSet, Split, flights_digest
 from sims.tuning.objective import divergence_penalty, fly_candidate
-from sims.tuning.study import StudyDefinition, optimize, preset
+from sims.tuning.study import StudyDefinition, load_trials, optimize, preset, read_validation
 from sims.trajectory import Circle
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -81,9 +84,11 @@ def test_split_shares_no_trajectory_cell_or_seed():
 
 def test_a_study_flies_the_split_and_space_its_definition_names():
     # The split and the space are part of a study's definition: a definition.json without a split name is one
-    # of the first studies' (spiral-catch-up), one without learning_options a critic-only study's.
+    # of the first studies' (spiral-catch-up, listed flight by flight), one without learning_options a
+    # critic-only study's.
     assert StudyDefinition("a").split is DEFAULT_SPLIT is SPLITS["smooth-starts-fresh"]
     bare = {k: v for k, v in StudyDefinition("a").to_json().items() if k not in ("split_name", "learning_options")}
+    bare["split"] = SPLITS["spiral-catch-up"].describe()
     first = StudyDefinition.from_json(bare)
     assert first.split is SPLITS["spiral-catch-up"] and not first.learning_options
     assert [p.name for p in first.space] == [p.name for p in FUZZY_SPACE]
@@ -111,6 +116,79 @@ def test_a_study_flies_the_split_and_space_its_definition_names():
         StudyDefinition("a", split_name="quick")
     with pytest.raises(ValueError, match="unknown split 'nope'"):
         StudyDefinition("a", split_name="nope")
+
+
+def test_a_definition_stores_its_split_by_name_and_digest_and_reads_back_the_same():
+    for definition in (StudyDefinition("a"), StudyDefinition("b", split_name="spiral-catch-up", learning_options=False),
+                       StudyDefinition("c", split_name="smooth-starts-601", space_name="gains", seed=10),
+                       StudyDefinition("d", quick=True, split_name="smooth-starts-501")):
+        text = json.dumps(definition.to_json(), indent=1)
+        data = json.loads(text)
+        assert data["split"]["name"] == ("quick" if definition.quick else definition.split_name)
+        assert data["split"]["sha256"] == definition.split.digest() and len(data["split"]["sha256"]) == 64
+        assert '"flights"' not in text and len(text) < 16_000  # the first form held every flight: ~600 kB
+        assert StudyDefinition.from_json(data) == definition
+    # The digest is of the flights: one seed, one duration or one cell's effect more or less is another digest.
+    digests = {name: split.digest() for name, split in SPLITS.items()}
+    assert len(set(digests.values())) == len(SPLITS)
+    changed = replace(DEFAULT_SPLIT, training=replace(DEFAULT_SPLIT.training, duration=19.0))
+    assert changed.digest() != DEFAULT_SPLIT.digest()
+    cells = (replace(DEFAULT_SPLIT.training.cells[0], plant=PlantOptions(rotor_time_constant=0.03)),
+             *DEFAULT_SPLIT.training.cells[1:])
+    assert replace(DEFAULT_SPLIT, training=replace(DEFAULT_SPLIT.training, cells=cells)).digest() != digests[
+        "smooth-starts-fresh"]
+    # ... and of the flights alone: each candidate replaces the controller, so its defaults are not hashed.
+    described = {part: s["flights"] for part, s in DEFAULT_SPLIT.describe().items()}
+    for flights in described.values():
+        for flat in flights.values():
+            flat["controller.critic"] = "pd"
+    assert flights_digest(described) == DEFAULT_SPLIT.digest()
+
+
+def test_a_split_changed_since_the_study_was_defined_is_refused_in_one_line(monkeypatch):
+    data = StudyDefinition("s", split_name="smooth-starts-501").to_json()
+    original = SPLITS["smooth-starts-501"]
+    monkeypatch.setitem(SPLITS, "smooth-starts-501", replace(original, validation=replace(
+        original.validation, seeds=tuple(range(502, 518)))))
+    with pytest.raises(study_module.SplitMismatch) as error:
+        StudyDefinition.from_json(data)
+    message = str(error.value)
+    assert "\n" not in message
+    assert "study 's': split 'smooth-starts-501' has changed since the study was defined" in message
+    assert data["split"]["sha256"][:12] in message and SPLITS["smooth-starts-501"].digest()[:12] in message
+    # A definition whose split block names another split than it flies, or records no digest, is refused too.
+    monkeypatch.setitem(SPLITS, "smooth-starts-501", original)
+    with pytest.raises(study_module.SplitMismatch, match="records split 'smooth-starts-601' but flies"):
+        StudyDefinition.from_json({**data, "split": {**data["split"], "name": "smooth-starts-601"}})
+    with pytest.raises(study_module.SplitMismatch, match="records no digest"):
+        StudyDefinition.from_json({**data, "split": {"name": "smooth-starts-501"}})
+    with pytest.raises(study_module.SplitMismatch, match="records no split"):
+        StudyDefinition.from_json({k: v for k, v in data.items() if k != "split"})
+
+
+def test_the_first_form_of_a_definition_is_still_read_and_its_flights_checked():
+    # What to_json wrote before the digest: the split with every flight's flat configuration.
+    definition = StudyDefinition("old", split_name="smooth-starts", learning_options=False)
+    old = {**definition.to_json(), "split": SPLITS["smooth-starts"].describe()}
+    assert "flights" in old["split"]["training"]
+    assert StudyDefinition.from_json(json.loads(json.dumps(old))) == definition
+    # One stored flight that the code now builds otherwise: told, naming the study and the split.
+    label = next(iter(old["split"]["validation"]["flights"]))
+    old["split"]["validation"]["flights"][label]["realism.control_delay"] = 7
+    with pytest.raises(study_module.SplitMismatch, match="the flights its definition lists differ from split "
+                                                         "'smooth-starts' as this code builds it"):
+        StudyDefinition.from_json(old)
+    # The committed definitions: all compact, their splits built unchanged, but the two first studies', whose
+    # cells were renamed and extended after they ran (left in the first form: they list their own flights).
+    for path in sorted((ROOT / "studies").glob("*/definition.json")):
+        data = json.loads(path.read_text())
+        if path.parent.name in ("fuzzy-tpe", "pd-tpe"):
+            assert "flights" in data["split"]["training"]
+            with pytest.raises(study_module.SplitMismatch, match="differ from split 'spiral-catch-up'"):
+                StudyDefinition.from_json(data)
+        else:
+            assert "flights" not in data["split"]["training"], path
+            assert StudyDefinition.from_json(data).name == data["name"]
 
 
 def _count_finished(path):
@@ -218,13 +296,23 @@ def test_quick_study_end_to_end(tmp_path):
                 "code_version", "date", "preset"):
         assert key in tuned.provenance
     assert tuned.provenance["training"] == [f.label for f in QUICK_SPLIT.training.flights()]
-    validation = json.loads((folder / "validation.json").read_text())
+    assert not (folder / "validation.json").exists()
+    validation = read_validation(folder)
     assert {k: len(v) for k, v in validation.items()} == {"tuned": 2, "paper": 2}
     definition = json.loads((folder / "definition.json").read_text())
-    assert set(definition["split"]["validation"]["flights"]) == set(tuned.provenance["validation"])
+    assert definition["split"]["name"] == "quick" and definition["split"]["sha256"] == QUICK_SPLIT.digest()
+    assert StudyDefinition.from_json(definition).split is QUICK_SPLIT
+    assert [f.label for f in QUICK_SPLIT.validation.flights()] == tuned.provenance["validation"]
     # The validation numbers are the flights of the stored file, flown again.
     again = fly_candidate(tuned, Critic.FUZZY, preset(), QUICK_SPLIT.validation.flights())
     assert [s.rmse_3d for s in again] == [row["rmse_3d"] for row in validation["tuned"]]
+    # The exported trials table reads back as the storage's trials.
+    stored = optuna.load_study(study_name="fuzzy-tpe-quick", storage=f"sqlite:///{folder / 'study.db'}")
+    table = load_trials(folder / "trials.parquet")
+    keys = ("number", "state", "value", "params", "distributions", "user_attrs", "intermediate_values",
+            "datetime_start", "datetime_complete")
+    assert ([[getattr(t, k) for k in keys] for t in table.get_trials()]
+            == [[getattr(t, k) for k in keys] for t in stored.get_trials()])
 
 
 def test_cmaes_sampler_runs_from_the_paper_critic(tmp_path):
@@ -237,7 +325,7 @@ def test_cmaes_sampler_runs_from_the_paper_critic(tmp_path):
     assert set(tuned.pd_gains) == {a for a in tuned.pd_gains} and tuned.provenance["sampler"] == "cmaes"
 
 
-def test_resume_refuses_flags_that_would_change_the_study(tmp_path, capsys):
+def test_resume_refuses_flags_that_would_change_the_study(tmp_path, capsys, monkeypatch):
     folder = tmp_path / "s"
     args = ["--quick", "--trials", "2", "--study", "s", "--folder", str(folder), "--no-progress", "--no-validate"]
     tune.main(args)
@@ -255,3 +343,15 @@ def test_resume_refuses_flags_that_would_change_the_study(tmp_path, capsys):
     # The same values, or none, resume; --trials extends the budget.
     summary = tune.main(["--resume", *args[:2], "3", *args[3:], "--split", "smooth-starts-fresh"])
     assert summary["finished_trials"] >= 3
+    # A split changed in the code since the study was defined (here the quick split's validation seeds) is
+    # refused: the resumed trials would fly other flights than the stored ones.
+    monkeypatch.setattr(study_module, "QUICK_SPLIT", replace(QUICK_SPLIT, validation=replace(
+        QUICK_SPLIT.validation, seeds=(103, 104))))
+    before = (folder / "definition.json").read_text()
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as stop:
+        tune.main(["--resume", *args])
+    assert stop.value.code == 2
+    message = capsys.readouterr().err.strip()
+    assert "\n" not in message and "split 'quick' has changed since the study was defined" in message, message
+    assert (folder / "definition.json").read_text() == before  # nothing rewritten

@@ -4,7 +4,8 @@ A ``FlightSet`` is the product of named trajectories, named effect cells (what `
 ``PlantOptions`` add) and seeds, at one duration. A ``Split`` holds the training set (flown inside the
 objective) and the validation set (flown only for the reported best candidates); its trajectories, cells
 and seeds are pairwise disjoint, so the validation numbers measure generalisation, not memory. The split is
-part of a study's definition and written beside it (``Split.describe``).
+part of a study's definition, which names it and records its digest (``Split.digest``): the flights are
+rebuilt from this code when a study is read, and a changed split is detected rather than flown or reported.
 
 ``SPLITS`` names every split a study can be defined with (``--split``): ``smooth-starts-fresh``
 (``DEFAULT_SPLIT``, a new study's default), ``smooth-starts-401`` (the scaling-space studies'),
@@ -17,6 +18,8 @@ is the ``--quick`` one (two short flights each).
 
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -28,7 +31,7 @@ from sims.trajectory import Circle, FigureEight, Helix, Spiral, Waypoints
 from sims.wind import LowAltitudeGust, Wind
 
 __all__ = ["DEFAULT_SPLIT", "EffectCell", "FlightSet", "QUICK_SPLIT", "SMOOTH_STARTS_SPLIT", "SPLITS",
-           "SPIRAL_CATCH_UP_SPLIT", "Split", "TrainingFlight"]
+           "SPIRAL_CATCH_UP_SPLIT", "Split", "TrainingFlight", "flights_digest"]
 
 
 @dataclass(frozen=True)
@@ -104,6 +107,12 @@ class FlightSet:
     def __len__(self) -> int:
         return len(self.trajectories) * len(self.cells) * len(self.seeds)
 
+    def summary(self) -> dict:
+        """JSON-ready: the names, seeds, duration and number of flights (what a reader of a definition wants)."""
+        return {"trajectories": [n for n, _ in self.trajectories], "cells": [c.name for c in self.cells],
+                "seeds": list(self.seeds), "duration_s": self.duration, "smooth_start_s": self.smooth_start,
+                "n_flights": len(self)}
+
     def describe(self) -> dict:
         """JSON-ready: names, seeds, duration and every flight's flat configuration (``sims.options.flatten``)."""
         return {"trajectories": [n for n, _ in self.trajectories], "cells": [c.name for c in self.cells],
@@ -128,7 +137,37 @@ class Split:
                                  f"flights the study was not tuned on")
 
     def describe(self) -> dict:
+        """JSON-ready: both sets with every flight's flat configuration (the form of the first definition files)."""
         return {"training": self.training.describe(), "validation": self.validation.describe()}
+
+    def digest(self) -> str:
+        """``flights_digest`` of this split's flights as this code builds them."""
+        cached = self.__dict__.get("_digest")
+        if cached is None:  # ~0.2 s of flattening, and a report reads a definition per study folder
+            cached = flights_digest({part: s["flights"] for part, s in self.describe().items()})
+            object.__setattr__(self, "_digest", cached)  # frozen, so the flights cannot change after this
+        return cached
+
+
+def _flown(flat: dict) -> dict:
+    """What ``flights_digest`` hashes of a flat flight configuration: all but the controller's keys."""
+    # Every flight of a study is flown with its controller replaced (the candidate's critic in the study's
+    # preset), so a changed controller default changes no flight a study flies and must not fail its digest.
+    return {k: v for k, v in flat.items() if k != "controller" and not k.startswith("controller.")}
+
+
+def flights_digest(flights: dict[str, dict[str, dict]]) -> str:
+    """sha256 (hex) of the canonical JSON of ``{"training": {label: flat}, "validation": {label: flat}}``.
+
+    The canonical JSON keeps each set's flights in their order (the order they are flown and pruned in), sorts
+    the keys of each flat configuration and drops its controller keys (see ``_flown``): a definition file's
+    stored flights (the first files' form) and the code's own give the same digest exactly when they agree on
+    every flight's label, order and configuration outside the controller.
+    """
+    canonical = {part: [[label, _flown(flat)] for label, flat in flights[part].items()]
+                 for part in ("training", "validation")}
+    text = json.dumps(canonical, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+    return hashlib.sha256(text.encode("ascii")).hexdigest()
 
 
 # The cells of every split but the quick one, for the flight preset (which survives every benchmark cell:

@@ -4,8 +4,12 @@
 
 flies the validation set of the studies' split (never flown inside the objective) with the paper's and
 the tuned fuzzy and PD critics and every baseline, stores one row per flight in
-``<images>/validation.json``, and writes the Markdown report and its figures from those rows (with
-``--reuse`` the stored rows are read back instead of flown again: the same table either way).
+``<images>/validation.parquet`` (zstd Parquet; a former ``validation.json`` there is still read), and writes
+the Markdown report from those rows (with ``--reuse`` the stored rows are read back instead of flown again:
+the same table either way). Its figures are drawn from the studies alone (their trials: ``study.db``, or the
+``trials.parquet`` that ``sims.tune`` exports; the tuned fuzzy critic's tables) into ``--figures`` (default:
+the ``--images`` folder): a report on the same studies as another one, validated on other flights, points
+``--figures`` at that report's folder and links its figures instead of storing copies.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import argparse
 import json
 import math
 import multiprocessing
+import os
 import tempfile
 import time
 from dataclasses import asdict, replace
@@ -36,7 +41,9 @@ from sims.montecarlo.benchmark import controller_notes
 from sims.options import flatten
 from sims.tuning.flights import SPLITS, TrainingFlight
 from sims.tuning.objective import controller_for, fly_candidate, fly_set, mean_cost
-from sims.tuning.study import StudyDefinition, code_version, open_study, preset, preset_name
+from sims.tuning.study import (TRIALS_TABLE, VALIDATION_TABLE, StudyDefinition, code_version, load_trials,
+                               open_study, preset, preset_name, read_rows, read_validation, score_columns,
+                               write_rows)
 
 __all__ = ["main"]
 
@@ -264,9 +271,36 @@ def _f(value: float, digits: int = 4) -> str:
     return "—" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
 
 
+def read_definition(folder: Path) -> StudyDefinition:
+    """The study definition in ``folder`` (its split checked against the code's: ``StudyDefinition.from_json``).
+
+    Raises:
+        ValueError: in one line, naming the folder: unreadable, not a definition, or a changed split.
+    """
+    try:
+        return StudyDefinition.from_json(json.loads((folder / "definition.json").read_text(encoding="utf-8")))
+    except ValueError as error:
+        raise ValueError(f"{folder}: {error}") from None
+    except (OSError, KeyError, TypeError) as error:
+        raise ValueError(f"{folder}: no readable study definition ({error!r})") from None
+
+
+def study_trials(folder: Path, definition: StudyDefinition) -> optuna.Study:
+    """The trials of the study in ``folder``: its storage ``study.db`` where kept, else its ``trials.parquet``.
+
+    Raises:
+        ValueError: in one line, naming the folder, if it holds neither.
+    """
+    if (folder / "study.db").is_file():
+        return open_study(definition, f"sqlite:///{folder / 'study.db'}")
+    if (folder / TRIALS_TABLE).is_file():
+        return load_trials(folder / TRIALS_TABLE)
+    raise ValueError(f"{folder}: no trials to report (neither study.db nor {TRIALS_TABLE}; sims.tune writes both)")
+
+
 def _study_facts(folder: Path) -> tuple[StudyDefinition, optuna.Study, dict]:
-    definition = StudyDefinition.from_json(json.loads((folder / "definition.json").read_text()))
-    study = open_study(definition, f"sqlite:///{folder / 'study.db'}")
+    definition = read_definition(folder)
+    study = study_trials(folder, definition)
     timing = json.loads((folder / "timing.json").read_text()) if (folder / "timing.json").exists() else {}
     return definition, study, timing
 
@@ -305,11 +339,11 @@ def _trial_facts(study: optuna.Study) -> dict:
 
 
 def earlier_rows(fuzzy_folder: Path, pd_folder: Path) -> list[dict]:
-    """The validation flights an earlier pair of studies flew at its end (each folder's validation.json: its
+    """The validation flights an earlier pair of studies flew at its end (each folder's validation rows: its
     tuned and its paper critic), as rows of ``fly_validation``'s controllers."""
     rows = []
     for critic, folder in (("fuzzy", fuzzy_folder), ("PD", pd_folder)):
-        data = json.loads((folder / "validation.json").read_text(encoding="utf-8"))
+        data = read_validation(folder)
         for which, name in (("tuned", "tuned"), ("paper", "paper (hand)")):
             rows += [{"controller": f"ACNFC {critic}, {name}", "flight": r["label"], "cell": r["label"].split("/")[1],
                       "rmse_3d": r["rmse_3d"], "diverged": r["diverged"]} for r in data[which]]
@@ -322,12 +356,12 @@ def _earlier_section(pairs: Sequence[tuple[Path, Path]]) -> list[str]:
          "after the earlier validation had been seen, before its own studies ran, and validates on seeds no "
          "earlier study flew, except where two pairs share a split: the later of those (the `gains` space after the "
          "`slopes` one) was designed from the earlier one's training objectives, before either's validation was "
-         "read. Their numbers are computed by this report from the folders' own validation.json "
+         "read. Their numbers are computed by this report from the folders' own validation.parquet "
          "(each study's tuned and paper critic; the baselines were not flown there).", "",
          "| studies | split | space | training flights | validation flights (seeds) | tuned fuzzy vs paper fuzzy "
          "| diverged | tuned fuzzy / tuned PD, paired [95 % CI] | fuzzy better |", "|---|---|---|---|---|---|---|---|---|"]
     for fuzzy_folder, pd_folder in pairs:
-        definition = StudyDefinition.from_json(json.loads((fuzzy_folder / "definition.json").read_text()))
+        definition = read_definition(fuzzy_folder)
         rows = earlier_rows(fuzzy_folder, pd_folder)
         hand, tuned = _summary(rows, "ACNFC fuzzy, paper (hand)"), _summary(rows, "ACNFC fuzzy, tuned")
         vs_pd = _paired(rows, "ACNFC fuzzy, tuned", "ACNFC PD, tuned")
@@ -400,19 +434,25 @@ def _repeats_section(rows: list[dict], fuzzy_folder: Path, pd_folder: Path,
 def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, rows: list[dict],
                  validation_s: float | None, earlier: Sequence[tuple[Path, Path]] = (),
                  repeats: Sequence[tuple[Critic, Path]] = (), pool: Sequence[dict] = (),
-                 validation: str | None = None) -> None:
+                 validation: str | None = None, figures: Path | None = None) -> None:
+    """Draw the figures into ``figures`` (default ``images``) and write the report ``out`` linking them."""
+    figures = images if figures is None else figures
     fdef, fstudy, ftiming = _study_facts(fuzzy_folder)
     if validation is not None:  # --validation: the studies' training flights, validated on another split's seeds
         fdef = replace(fdef, split_name=validation)
     pdef, pstudy, ptiming = _study_facts(pd_folder)
     fuzzy = read_critic_file(fuzzy_folder / "critic.toml")
     pd = read_critic_file(pd_folder / "critic.toml")
-    rel = lambda p: Path("tuning") / p.name  # noqa: E731 - image paths relative to docs/
-    draw_history({"fuzzy critic": fstudy, "PD critic": pstudy}, images / "history.png")
-    found = draw_importances({"fuzzy critic": fstudy, "PD critic": pstudy}, images / "importance.png")
+
+    def rel(path: Path) -> str:
+        """A figure's link, relative to the report's folder."""
+        return Path(os.path.relpath(path, out.parent)).as_posix()
+
+    draw_history({"fuzzy critic": fstudy, "PD critic": pstudy}, figures / "history.png")
+    found = draw_importances({"fuzzy critic": fstudy, "PD critic": pstudy}, figures / "importance.png")
     for axis in _UNITS:
-        draw_mfs(axis, fuzzy.critic_tables[axis], images / f"mfs_{axis.value}.png")
-        draw_surfaces(axis, fuzzy.critic_tables[axis], images / f"surface_{axis.value}.png")
+        draw_mfs(axis, fuzzy.critic_tables[axis], figures / f"mfs_{axis.value}.png")
+        draw_surfaces(axis, fuzzy.critic_tables[axis], figures / f"surface_{axis.value}.png")
 
     names = list(dict.fromkeys(r["controller"] for r in rows))
     summaries = {n: _summary(rows, n) for n in names}
@@ -445,6 +485,8 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
            if pool else
            f"cp {fuzzy_folder}/critic.toml critics/fuzzy-tuned.toml; cp {pd_folder}/critic.toml critics/pd-tuned.toml"),
           f"python -m sims.tuning.report --fuzzy {fuzzy_folder} --pd {pd_folder} --out {out}"
+          + (f" --images {images}" if images != out.parent / "tuning" else "")
+          + (f" --figures {figures}" if figures != images else "")
           + "".join(f" --repeat-{c.value} {f}" for c, f in repeats)
           + (" --pool " + " ".join(str(fuzzy_folder.parent / name) for name in dict.fromkeys(c["study"] for c in pool))
              if pool else "")
@@ -657,8 +699,8 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
         L.append(f"| {title} | {_f(paper[0] if paper else math.nan)} | {_f(study.best_value)} | "
                  f"{study.best_trial.number} | {facts['states']['COMPLETE'] + facts['states']['PRUNED']} | "
                  f"{facts['states']['PRUNED']} | {facts['complete_with_divergence']} |")
-    L += ["", f"![optimisation history]({rel(images / 'history.png')})", "",
-          f"![parameter importances]({rel(images / 'importance.png')})", "",
+    L += ["", f"![optimisation history]({rel(figures / 'history.png')})", "",
+          f"![parameter importances]({rel(figures / 'importance.png')})", "",
           "Importances are PED-ANOVA (Optuna's, no scikit-learn): which parameters separate the best 10 % of "
           "trials from the rest.", ""]
     top = list(found.get("fuzzy critic", {}).items())[:6]
@@ -687,8 +729,8 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
               + "; ".join(f"{title} critic dead-zone {o.get('critic_dead_zone', flight.critic_dead_zone):.3g}, "
                           f"leakage {o.get('leakage', flight.leakage):.3g} /s" for title, o in options) + ".", ""]
     for axis in _UNITS:
-        L += [f"![membership functions, {axis.value}]({rel(images / f'mfs_{axis.value}.png')})", "",
-              f"![critic surface, {axis.value}]({rel(images / f'surface_{axis.value}.png')})", ""]
+        L += [f"![membership functions, {axis.value}]({rel(figures / f'mfs_{axis.value}.png')})", "",
+              f"![critic surface, {axis.value}]({rel(figures / f'surface_{axis.value}.png')})", ""]
     L += ["## Where the time goes", "",
           "| study | workers | trials timed | mean trial wall (s) | of which flying (s, complete trials) | "
           "storage + sampler + building (s) | first to last trial (min) |", "|---|---|---|---|---|---|---|"]
@@ -725,6 +767,32 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
 
 
 POOLED = {Critic.FUZZY: "ACNFC fuzzy, pooled", Critic.PD: "ACNFC PD, pooled"}
+
+#: The stored validation rows of a report, in its ``--images`` folder.
+ROWS_TABLE = "validation.parquet"
+_ROW_COLUMNS = [("controller", "string"), ("flight", "string"), ("trajectory", "string"), ("cell", "string"),
+                ("seed", "int64"), *score_columns()]
+
+
+def read_stored(images: Path) -> dict | None:
+    """The stored rows of a report and what was stored with them (``preset``, ``preset_fields``, ``wall_s``,
+    ``pool``) as one dict, from ``ROWS_TABLE`` or a former ``validation.json`` in ``images``; None if neither."""
+    if (images / ROWS_TABLE).is_file():
+        rows, meta = read_rows(images / ROWS_TABLE)
+        return {**(meta or {}), "rows": rows}
+    if (images / "validation.json").is_file():
+        return json.loads((images / "validation.json").read_text(encoding="utf-8"))
+    return None
+
+
+def write_stored(images: Path, data: dict) -> Path:
+    """Store ``data["rows"]`` as ``ROWS_TABLE`` in ``images``, the rest of ``data`` as its metadata.
+
+    A ``validation.json`` there (the former form of the same rows) is superseded and removed.
+    """
+    path = write_rows(images / ROWS_TABLE, data["rows"], _ROW_COLUMNS, {k: v for k, v in data.items() if k != "rows"})
+    (images / "validation.json").unlink(missing_ok=True)
+    return path
 
 
 def _pool_job(job: tuple[Critic, str, dict, list[TrainingFlight]]) -> dict:
@@ -839,7 +907,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--fuzzy", type=Path, required=True, help="the fuzzy study's folder")
     parser.add_argument("--pd", type=Path, required=True, help="the PD study's folder")
     parser.add_argument("--out", type=Path, default=Path("docs/tuning.md"))
-    parser.add_argument("--images", type=Path, default=None, help="figures folder (default: docs/tuning/)")
+    parser.add_argument("--images", type=Path, default=None,
+                        help="folder of the validation rows (validation.parquet) and pooled critic files, and of the "
+                             "figures unless --figures (default: docs/tuning/ beside --out)")
+    parser.add_argument("--figures", type=Path, default=None,
+                        help="folder the figures are drawn into and linked from (default: --images); a report on the "
+                             "same studies as another one passes that one's folder, so each figure is stored once")
     parser.add_argument("--jobs", type=int, default=2, help="processes flying the validation set")
     parser.add_argument("--reuse", action="store_true", help="read the stored validation rows, do not fly")
     parser.add_argument("--only", nargs="+", choices=CONTROLLERS + ABLATIONS, default=None, metavar="NAME",
@@ -847,8 +920,8 @@ def main(argv: Sequence[str] | None = None) -> None:
                              f"kept); names: {', '.join(CONTROLLERS + ABLATIONS)}")
     parser.add_argument("--no-report", action="store_true", help="only fly and store the rows")
     parser.add_argument("--earlier", type=Path, nargs=2, action="append", default=[], metavar=("FUZZY", "PD"),
-                        help="an earlier pair of study folders, summarised from their own validation.json "
-                             "(repeat for several, oldest first)")
+                        help="an earlier pair of study folders, summarised from their own validation.parquet (or a "
+                             "former validation.json; repeat for several, oldest first)")
     for critic in Critic:
         parser.add_argument(f"--repeat-{critic.value}", type=Path, action="append", default=[], metavar="FOLDER",
                             help=f"another {critic.value} study of the same space rows, budget and training flights "
@@ -872,24 +945,35 @@ def main(argv: Sequence[str] | None = None) -> None:
             pool_point(folder)
     except ValueError as error:
         parser.error(str(error))
-    if args.reuse and not ((args.images or args.out.parent / "tuning") / "validation.json").is_file():
-        parser.error("--reuse: no stored validation rows (validation.json beside the figures); run without --reuse "
-                     "once")
+    images = args.images or args.out.parent / "tuning"
+    if args.reuse and read_stored(images) is None:
+        parser.error(f"--reuse: no stored validation rows ({ROWS_TABLE} in {images}); run without --reuse once")
+    definitions = {}
+    for flag, folder in studies:
+        try:
+            definitions[folder] = read_definition(folder)
+        except ValueError as error:
+            parser.error(f"{flag} {error}")
+    for flag, folder in studies if not args.no_report else ():
+        if flag == "--earlier":  # summarised from the validation flights it flew at its end
+            if not any((folder / name).is_file() for name in (VALIDATION_TABLE, "validation.json")):
+                parser.error(f"{flag} {folder}: no validation rows ({VALIDATION_TABLE}; sims.tune writes it)")
+        elif not any((folder / name).is_file() for name in ("study.db", TRIALS_TABLE)):  # figures, training tables
+            parser.error(f"{flag} {folder}: no trials to report (neither study.db nor {TRIALS_TABLE}; sims.tune "
+                         f"writes both)")
+    definition = definitions[args.fuzzy]
+    if args.validation is not None and not args.reuse:
+        if SPLITS[args.validation].training != definition.split.training:
+            parser.error(f"--validation {args.validation}: its training flights are not the studies'")
+        definition = replace(definition, split_name=args.validation)
     repeats = [(Critic.FUZZY, f) for f in args.repeat_fuzzy] + [(Critic.PD, f) for f in args.repeat_pd]
     also = {repeat_name(critic, folder): folder / "critic.toml" for critic, folder in repeats}
-    images = args.images or args.out.parent / "tuning"
     images.mkdir(parents=True, exist_ok=True)
-    stored = images / "validation.json"
     validation_s, pool = None, []
     if args.reuse:
-        data = json.loads(stored.read_text())
+        data = read_stored(images)
         rows, validation_s, pool = data["rows"], data.get("wall_s"), data.get("pool", [])
     else:
-        definition = StudyDefinition.from_json(json.loads((args.fuzzy / "definition.json").read_text()))
-        if args.validation is not None:
-            if SPLITS[args.validation].training != definition.split.training:
-                parser.error(f"--validation {args.validation}: its training flights are not the studies'")
-            definition = replace(definition, split_name=args.validation)
         began = time.perf_counter()
         names = args.only or CONTROLLERS + ABLATIONS
         if args.pool and not args.only:
@@ -899,19 +983,21 @@ def main(argv: Sequence[str] | None = None) -> None:
         rows = fly_validation(definition, args.fuzzy / "critic.toml", args.pd / "critic.toml", args.jobs, names,
                               {} if args.only else also)
         validation_s = time.perf_counter() - began
-        if args.only and stored.exists():
-            before = json.loads(stored.read_text())
+        before = read_stored(images) if args.only else None
+        if before is not None:
             kept = [r for r in before["rows"] if r["controller"] not in names]
             order = [*CONTROLLERS, *ABLATIONS, *dict.fromkeys(r["controller"] for r in before["rows"])]
             rows = sorted(kept + rows, key=lambda r: order.index(r["controller"]))
             validation_s += before.get("wall_s") or 0.0
             pool = before.get("pool", [])  # the pooled rows are kept, and the candidates they were chosen from
-        stored.write_text(json.dumps({"preset": preset_name(), "preset_fields": flatten(preset()),
-                                      "wall_s": validation_s, "rows": rows, "pool": pool}, indent=1) + "\n",
-                          encoding="utf-8")
+        write_stored(images, {"preset": preset_name(), "preset_fields": flatten(preset()), "wall_s": validation_s,
+                              "rows": rows, "pool": pool})
     if not args.no_report:
+        for folder in (args.out.parent, args.figures):
+            if folder is not None:
+                folder.mkdir(parents=True, exist_ok=True)
         write_report(args.out, images, args.fuzzy, args.pd, rows, validation_s, [tuple(p) for p in args.earlier],
-                     repeats, pool, args.validation)
+                     repeats, pool, args.validation, args.figures)
     print(args.out)
 
 

@@ -1,17 +1,20 @@
 """The Optuna study over a critic's parameters: definition, storage, samplers, pruning, workers, export.
 
 A study is identified by its name and storage (an Optuna RDB URL; by default a SQLite file in the study
-folder). Its definition (critic, sampler, budget, preset, split) is written to ``definition.json`` in the
-folder and kept in the study's user attributes, so a worker on another machine joining through
-``--storage`` flies the same flights. Every finished trial is committed to the storage when it ends: an
-interrupt (Ctrl-C marks the running trial failed) or SIGKILL (the running trial's heartbeat stops; it is
-failed and its parameters re-queued once, when a worker next starts after the grace period) loses no finished
-trial, and ``--resume`` continues to the budget.
+folder). Its definition (critic, sampler, budget, preset, split by name and digest) is written to
+``definition.json`` in the folder and kept in the study's user attributes, so a worker on another machine
+joining through ``--storage`` flies the same flights, or is refused if its code builds that split otherwise.
+Every finished trial is committed to the storage when it ends: an interrupt (Ctrl-C marks the running trial
+failed) or SIGKILL (the running trial's heartbeat stops; it is failed and its parameters re-queued once, when
+a worker next starts after the grace period) loses no finished trial, and ``--resume`` continues to the
+budget. A finished study's trials are also exported as a small table (``export_trials``: ``trials.parquet``)
+that ``load_trials`` reads back as an in-memory study, for reports without the storage.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import datetime as _dt
 import enum
 import json
@@ -23,7 +26,7 @@ import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import optuna
 import sqlalchemy
@@ -35,12 +38,14 @@ from acnfc.critic_file import write_critic_file
 from acnfc.critics import Critic
 from acnfc.tuning import CriticParameters, Parameter, build, paper_point, space_of
 from sims.config import VARIANTS
+from sims.montecarlo.store import write_parquet
 from sims.options import flatten
-from sims.tuning.flights import QUICK_SPLIT, SPLITS, Split
+from sims.tuning.flights import QUICK_SPLIT, SPLITS, Split, flights_digest
 from sims.tuning.objective import FlightScore, fly_candidate, mean_cost
 
-__all__ = ["Sampler", "StudyDefinition", "best_parameters", "code_version", "finished_trials", "open_study",
-           "optimize", "preset", "preset_name", "suggest"]
+__all__ = ["Sampler", "SplitMismatch", "StudyDefinition", "best_parameters", "code_version", "export_trials",
+           "finished_trials", "load_trials", "open_study", "optimize", "preset", "preset_name", "read_rows",
+           "read_validation", "suggest", "write_rows", "write_validation"]
 
 _FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)
 
@@ -119,7 +124,13 @@ class StudyDefinition:
         return space_of(self.critic, self.learning_options, self.space_name)
 
     def to_json(self) -> dict:
-        """JSON-ready: the fields, the preset (name and every field) and the split with every flight."""
+        """JSON-ready: the fields, the preset (name and every field) and the split by name and digest.
+
+        The split is ``{"name", "sha256", "training", "validation"}``: the name of the split flown (``quick`` for
+        a ``--quick`` study), ``sims.tuning.flights.flights_digest`` of its flights, and each set's names, seeds
+        and duration; ``from_json`` rebuilds the flights from the code and checks them against the digest.
+        """
+        split = self.split
         return {"name": self.name, "critic": self.critic.value, "sampler": self.sampler.value,
                 "trials": self.trials, "seed": self.seed, "quick": self.quick, "heartbeat_s": self.heartbeat_s,
                 "pruner_startup_trials": self.pruner_startup_trials, "split_name": self.split_name,
@@ -127,16 +138,71 @@ class StudyDefinition:
                 "preset": {"name": preset_name(), "fields": flatten(preset())},
                 "space": [{"name": p.name, "low": p.low, "high": p.high, "paper": p.paper, "log": p.log,
                            "integer": p.integer, "help": p.help} for p in self.space],
-                "objective": OBJECTIVE, "split": self.split.describe()}
+                "objective": OBJECTIVE,
+                "split": {"name": self.flown_split_name, "sha256": split.digest(),
+                          "training": split.training.summary(), "validation": split.validation.summary()}}
+
+    @property
+    def flown_split_name(self) -> str:
+        """The name of the split the study flies: ``quick`` for a ``--quick`` study, else ``split_name``."""
+        return "quick" if self.quick else self.split_name
 
     @classmethod
     def from_json(cls, data: dict) -> StudyDefinition:
-        return cls(name=data["name"], critic=Critic(data["critic"]), sampler=Sampler(data["sampler"]),
-                   trials=int(data["trials"]), seed=int(data["seed"]), quick=bool(data["quick"]),
-                   heartbeat_s=float(data["heartbeat_s"]), pruner_startup_trials=int(data["pruner_startup_trials"]),
-                   split_name=str(data.get("split_name", "spiral-catch-up")),
-                   learning_options=bool(data.get("learning_options", False)),
-                   space_name=str(data.get("space_name", "full")))
+        """The definition ``to_json`` wrote, or one of the first form (the split with every flight).
+
+        Raises:
+            SplitMismatch: the split's flights as this code builds them are not the ones the definition records
+                (its digest, or in the first form its flights): the split was changed after the study was defined.
+            ValueError, KeyError: not a study definition.
+        """
+        definition = cls(name=data["name"], critic=Critic(data["critic"]), sampler=Sampler(data["sampler"]),
+                         trials=int(data["trials"]), seed=int(data["seed"]), quick=bool(data["quick"]),
+                         heartbeat_s=float(data["heartbeat_s"]),
+                         pruner_startup_trials=int(data["pruner_startup_trials"]),
+                         split_name=str(data.get("split_name", "spiral-catch-up")),
+                         learning_options=bool(data.get("learning_options", False)),
+                         space_name=str(data.get("space_name", "full")))
+        definition.check_split(data.get("split"))
+        return definition
+
+    def check_split(self, stored: Any) -> None:
+        """Refuse a recorded split (``to_json``'s ``split``, or the first form's) that this code no longer builds.
+
+        Raises:
+            SplitMismatch: in one line, naming the study, the split and both digests.
+        """
+        flown = self.flown_split_name
+        if not isinstance(stored, dict):
+            raise SplitMismatch(f"study {self.name!r}: its definition records no split (neither a digest nor the "
+                                f"flights), so the flights of split {flown!r} cannot be checked")
+        code = self.split.digest()
+        first_form = all(isinstance(stored.get(part), dict) and "flights" in stored[part]
+                         for part in ("training", "validation"))
+        if first_form:
+            recorded = flights_digest({part: stored[part]["flights"] for part in ("training", "validation")})
+            if recorded != code:
+                raise SplitMismatch(
+                    f"study {self.name!r}: the flights its definition lists differ from split {flown!r} as this "
+                    f"code builds it (sha256 {recorded[:12]} listed, {code[:12]} built): the split was changed "
+                    f"after the study was defined")
+            return
+        if "name" in stored and stored["name"] != flown:
+            raise SplitMismatch(f"study {self.name!r}: its definition records split {stored['name']!r} but flies "
+                                f"{flown!r}")
+        recorded = stored.get("sha256")
+        if not isinstance(recorded, str):
+            raise SplitMismatch(f"study {self.name!r}: its definition records no digest of split {flown!r} (and no "
+                                f"flights), so its flights cannot be checked")
+        if recorded != code:
+            raise SplitMismatch(
+                f"study {self.name!r}: split {flown!r} has changed since the study was defined (sha256 "
+                f"{recorded[:12]} recorded, {code[:12]} built by this code); restore it in sims/tuning/flights.py "
+                f"or define a new study")
+
+
+class SplitMismatch(ValueError):
+    """A study's recorded split is not the one this code builds under its name (the split was changed)."""
 
 
 OBJECTIVE = ("mean over the training flights of the 3-D RMSE (m) of each completed flight; a diverged flight "
@@ -403,6 +469,154 @@ def export_best(study: optuna.Study, definition: StudyDefinition, url: str, path
     params = best_parameters(study, definition, url)
     write_critic_file(params, path)
     return params
+
+
+# ------------------------------------------------------------------------------------------- tables
+#: A finished study's trials beside its definition: what reports read when the storage is not there.
+TRIALS_TABLE = "trials.parquet"
+#: The validation flights of a study's tuned and paper critic (``validate``), beside its definition.
+VALIDATION_TABLE = "validation.parquet"
+_META_KEY = b"sims"  # the Parquet schema metadata key holding a table's JSON metadata
+
+_SCORE_TYPES = {"label": "string", "cost": "float64", "rmse_3d": "float64", "diverged": "bool",
+                "diverged_at": "float64", "wall_s": "float64"}
+
+
+def score_columns() -> list[tuple[str, str]]:
+    """(name, Arrow type name) of a ``FlightScore`` row, in field order (a new field without a type fails here)."""
+    return [(f.name, _SCORE_TYPES[f.name]) for f in dataclasses.fields(FlightScore)]
+
+
+def write_rows(path: Path, rows: Sequence[dict], columns: Sequence[tuple[str, str]], meta: Any = None) -> Path:
+    """Write ``rows`` (dicts with exactly the ``columns``' keys) as a Parquet table, ``meta`` as JSON in its metadata.
+
+    Compressed and atomic (``sims.montecarlo.store.write_parquet``).
+
+    Raises:
+        ValueError: a row whose keys are not the columns (Arrow would drop an unknown key without a word).
+    """
+    import pyarrow as pa
+
+    names = [name for name, _ in columns]
+    for row in rows:
+        if list(row) != names and set(row) != set(names):
+            raise ValueError(f"{path.name}: a row has the keys {sorted(row)}, the table the columns {names}")
+    schema = pa.schema([(name, pa.type_for_alias(kind)) for name, kind in columns],
+                       metadata={_META_KEY: json.dumps(meta).encode()})
+    return write_parquet(pa.Table.from_pylist(list(rows), schema=schema), path)
+
+
+def read_rows(path: Path) -> tuple[list[dict], Any]:
+    """The rows and the metadata ``write_rows`` wrote to ``path``."""
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path)
+    meta = (table.schema.metadata or {}).get(_META_KEY)
+    return table.to_pylist(), json.loads(meta) if meta is not None else None
+
+
+def write_validation(folder: Path, scores: dict[str, list[FlightScore]]) -> Path:
+    """``validate``'s flights as ``VALIDATION_TABLE`` in ``folder``: one row per (candidate, flight).
+
+    The column ``candidate`` is ``tuned`` or ``paper``; the others are ``FlightScore``'s. A ``validation.json``
+    beside it (the former form of the same rows) is superseded and removed.
+    """
+    rows = [{"candidate": which, **dataclasses.asdict(score)} for which, values in scores.items() for score in values]
+    path = write_rows(folder / VALIDATION_TABLE, rows, [("candidate", "string"), *score_columns()])
+    (folder / "validation.json").unlink(missing_ok=True)
+    return path
+
+
+def read_validation(folder: Path) -> dict[str, list[dict]]:
+    """``{"tuned": rows, "paper": rows}`` of a study folder: its ``VALIDATION_TABLE``, or a former
+    ``validation.json`` (the same rows as pretty-printed JSON); each row a ``FlightScore`` as a dict.
+
+    Raises:
+        FileNotFoundError: the folder holds neither.
+    """
+    path = folder / VALIDATION_TABLE
+    if not path.exists() and (folder / "validation.json").exists():
+        return json.loads((folder / "validation.json").read_text(encoding="utf-8"))
+    rows, _ = read_rows(path)
+    out: dict[str, list[dict]] = {}
+    for row in rows:
+        out.setdefault(row.pop("candidate"), []).append(row)
+    return out
+
+
+def export_trials(study: optuna.Study, path: Path) -> Path:
+    """Write every trial of ``study`` to ``path`` as a compressed Parquet table, one row per trial.
+
+    Columns: ``number``, ``state``, ``value``, ``datetime_start``, ``datetime_complete``, ``intermediate`` (the
+    reported steps and values), ``user_attrs`` (JSON text) and ``params.NAME`` per parameter (Optuna's
+    internal representation, null where a trial has none); the study's name and direction and the parameters'
+    distributions are the file's metadata. The samplers' system attributes are left out: the table is for
+    reading a study (``load_trials``), not for sampling on.
+
+    Raises:
+        ValueError: a parameter with different distributions in different trials (one column cannot say).
+    """
+    import pyarrow as pa
+
+    trials = study.get_trials(deepcopy=False)
+    distributions: dict[str, optuna.distributions.BaseDistribution] = {}
+    for t in trials:
+        for name, distribution in t.distributions.items():
+            if distributions.setdefault(name, distribution) != distribution:
+                raise ValueError(f"study {study.study_name!r}: parameter {name!r} has different distributions in "
+                                 f"different trials")
+    rows = [{"number": t.number, "state": t.state.name, "value": t.value, "datetime_start": t.datetime_start,
+             "datetime_complete": t.datetime_complete,
+             "intermediate": [{"step": k, "value": v} for k, v in sorted(t.intermediate_values.items())],
+             "user_attrs": json.dumps(t.user_attrs),
+             **{f"params.{name}": (d.to_internal_repr(t.params[name]) if name in t.params else None)
+                for name, d in distributions.items()}} for t in trials]
+    meta = {"study_name": study.study_name, "direction": study.direction.name,
+            "distributions": {name: optuna.distributions.distribution_to_json(d) for name, d in distributions.items()}}
+    schema = pa.schema([("number", pa.int64()), ("state", pa.string()), ("value", pa.float64()),
+                        ("datetime_start", pa.timestamp("us")), ("datetime_complete", pa.timestamp("us")),
+                        ("intermediate", pa.list_(pa.struct([("step", pa.int64()), ("value", pa.float64())]))),
+                        ("user_attrs", pa.string()), *((f"params.{name}", pa.float64()) for name in distributions)],
+                       metadata={_META_KEY: json.dumps(meta).encode()})
+    return write_parquet(pa.Table.from_pylist(rows, schema=schema), path)
+
+
+def load_trials(path: Path) -> optuna.Study:
+    """The study ``export_trials`` wrote to ``path``, as an in-memory Optuna study (same trial numbers).
+
+    Raises:
+        ValueError: not such a table.
+    """
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path)
+    meta = (table.schema.metadata or {}).get(_META_KEY)
+    if meta is None:
+        raise ValueError(f"{path}: not a trials table (no {_META_KEY.decode()!r} metadata; export_trials writes it)")
+    meta = json.loads(meta)
+    distributions = {name: optuna.distributions.json_to_distribution(text)
+                     for name, text in meta["distributions"].items()}
+    trials = []
+    for row in table.to_pylist():
+        params = {name: d.to_external_repr(row[f"params.{name}"]) for name, d in distributions.items()
+                  if row[f"params.{name}"] is not None}
+        trials.append(optuna.trial.FrozenTrial(
+            number=row["number"], state=TrialState[row["state"]], value=row["value"],
+            datetime_start=row["datetime_start"], datetime_complete=row["datetime_complete"], params=params,
+            distributions={name: distributions[name] for name in params}, user_attrs=json.loads(row["user_attrs"]),
+            system_attrs={}, intermediate_values={i["step"]: i["value"] for i in row["intermediate"]},
+            trial_id=row["number"]))
+    verbosity = optuna.logging.get_verbosity()
+    optuna.logging.set_verbosity(optuna.logging.WARNING)  # not "A new study created in memory" on every read
+    try:
+        study = optuna.create_study(study_name=meta["study_name"], direction=meta["direction"].lower())
+        study.add_trials(trials)
+    finally:
+        optuna.logging.set_verbosity(verbosity)
+    numbers = [t.number for t in study.get_trials(deepcopy=False)]
+    if numbers != [t.number for t in trials]:  # the in-memory study numbers its trials 0, 1, ...
+        raise ValueError(f"{path}: trial numbers {numbers[:3]}... are not 0, 1, ... in order")
+    return study
 
 
 def validate(definition: StudyDefinition, params: CriticParameters) -> dict[str, list[FlightScore]]:
