@@ -43,7 +43,7 @@ def scenarios(duration: float) -> tuple[ScenarioSpec, ...]:
 
 
 def table(rows: list[dict]) -> str:
-    from scipy import stats
+    from sims.experiments.statistics import mean_interval
 
     by = {(r["scenario"], r["flyer"], r["index"]): r for r in rows}
     names = list(dict.fromkeys(r["scenario"] for r in rows))
@@ -63,8 +63,8 @@ def table(rows: list[dict]) -> str:
                          and by[(name, "geometric", i)]["status"] == "completed"]
                 if len(pairs) >= 2:
                     d = np.array([a - b for a, b in pairs])
-                    half = float(stats.t.ppf(0.975, len(d) - 1)) * d.std(ddof=1) / math.sqrt(len(d))
-                    paired = f"{d.mean():+.4f} [{d.mean() - half:+.4f}, {d.mean() + half:+.4f}]"
+                    interval = mean_interval(d)
+                    paired = f"{interval.value:+.4f} [{interval.low:+.4f}, {interval.high:+.4f}]"
                     lower = f"{int((d < 0).sum())}/{len(d)}"
             lines.append(f"| {name} | {flyer} | {len(done)}/{len(mine)} | {rmse:.4f} | {paired} | {lower} |")
     return "\n".join(lines)

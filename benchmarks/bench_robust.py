@@ -308,7 +308,7 @@ def _rmse_table(rows: list[dict], controllers: list[str], trajectories: list[str
 
 
 def _paired(rows: list[dict], cells: list[str], trajectories: list[str], a: str, b: str) -> str:
-    from scipy import stats
+    from sims.experiments.statistics import mean_interval
 
     lines = [f"Paired difference {a} - {b} of the 3-D RMSE (mm), mean and 95 % t interval over seeds",
              "", "| cell | " + " | ".join(trajectories) + " |", "|---|" + "---|" * len(trajectories)]
@@ -322,9 +322,8 @@ def _paired(rows: list[dict], cells: list[str], trajectories: list[str], a: str,
             if len(diffs) < 2:
                 out.append("-")
                 continue
-            mean = float(np.mean(diffs))
-            half = float(stats.t.ppf(0.975, len(diffs) - 1) * np.std(diffs, ddof=1) / math.sqrt(len(diffs)))
-            out.append(f"{mean:+.2f} [{mean - half:+.2f}, {mean + half:+.2f}]")
+            d = mean_interval(diffs)
+            out.append(f"{d.value:+.2f} [{d.low:+.2f}, {d.high:+.2f}]")
         lines.append(f"| {cell} | " + " | ".join(out) + " |")
     return "\n".join(lines)
 

@@ -135,14 +135,6 @@ def test_the_flyer_grammar_accepts_acnfc_critic_variant_and_keeps_existing_names
 
 
 # ---------------------------------------------------------------------------------------- statistics
-@pytest.mark.parametrize("k, n", [(0, 30), (1, 30), (7, 30), (30, 30), (3, 7), (0, 1), (50, 1440)])
-def test_the_wilson_bound_matches_scipy(k, n):
-    reference = stats.binomtest(k, n).proportion_ci(0.95, method="wilson")
-    low, high = bm.wilson_interval(k, n)
-    assert low == pytest.approx(reference.low, abs=1e-12) and high == pytest.approx(reference.high, abs=1e-12)
-    assert math.isnan(bm.wilson_interval(0, 0)[1])
-
-
 def _row(flyer, scenario, index, status, rmse):
     return {"flyer": flyer, "scenario": scenario, "index": index, "status": status,
             "rmse_3d_m": rmse if status == "completed" else None}

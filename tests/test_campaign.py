@@ -19,7 +19,7 @@ from sims.experiments import runs
 from sims.experiments.driver import run_campaign
 from sims.experiments.runs import RESULT_COLUMNS, Campaign, RunSpec, fly_run, run_seed
 from sims.experiments.scenarios import PRESETS, load_scenarios
-from sims.experiments.statistics import summarise, summary_text
+from sims.experiments.summary import summarise, summary_text
 from sims.experiments.store import CampaignStore
 
 SHORT = PRESETS["paper-disturbed"].changed({"duration": 1.0})
@@ -365,11 +365,11 @@ def test_cli_help_lists_every_option(capsys):
 
 
 def test_sims_campaign_re_exports_the_library_it_fronts():
-    from sims.experiments import driver, scenarios, statistics, store
+    from sims.experiments import driver, scenarios, store, summary
 
     assert all(hasattr(cm, name) for name in cm.__all__)
     assert (cm.PRESETS, cm.Campaign, cm.run_campaign, cm.CampaignStore, cm.summarise) == (
-        scenarios.PRESETS, runs.Campaign, driver.run_campaign, store.CampaignStore, statistics.summarise)
+        scenarios.PRESETS, runs.Campaign, driver.run_campaign, store.CampaignStore, summary.summarise)
 
 
 def test_scenario_files_take_trajectories_and_grids_over_them(tmp_path):

@@ -44,8 +44,8 @@ from sims.experiments.execution import execute
 from sims.experiments.figures import write_figures
 from sims.experiments.runs import AXES, RESULT_COLUMNS, Campaign, RunSpec, error_row, fly_run, run_seed
 from sims.experiments.scenarios import FLYERS, FUZZY, PD, PRESETS, ScenarioSpec, load_scenarios, parse_flyer
-from sims.experiments.statistics import (ComparisonStats, GroupStats, Interval, Summary, summarise, summary_markdown,
-                                        summary_text)
+from sims.experiments.statistics import Interval
+from sims.experiments.summary import ComparisonStats, GroupStats, Summary, summarise, summary_markdown, summary_text
 from sims.experiments.store import CampaignStore, journal_rows
 from sims.plant import QuadrotorPlant
 

@@ -26,6 +26,7 @@ from sims.config.tree import FlightConfig
 from sims.experiments.driver import run_campaign
 from sims.experiments.runs import Campaign, RunSpec, fly_run
 from sims.experiments.scenarios import ABLATION, FLYERS, ScenarioSpec, parse_flyer_variant, variant_options
+from sims.experiments.statistics import mean_interval, wilson
 from sims.config.options import ConfigError, unflatten
 from sims.flight.result import Outcome
 
@@ -33,7 +34,7 @@ __all__ = [
     "BENCH_TRAJECTORIES", "BenchTrajectory", "Benchmark", "BenchmarkResult", "CELLS", "CONTROLLER_NOTES", "Cell",
     "ControllerStats", "CriticComparison", "DEFAULT_CELLS", "DEFAULT_TRAJECTORIES", "GroupStats", "Leaderboard",
     "QUICK_CELLS", "QUICK_TRAJECTORIES", "controller_notes", "critic_pairs", "first_of_each_kind", "leaderboard",
-    "leaderboard_markdown", "load_cells", "percentile", "read_rows", "run_benchmark", "wilson_interval",
+    "leaderboard_markdown", "load_cells", "percentile", "read_rows", "run_benchmark",
     "write_heatmap", "write_outputs",
 ]
 
@@ -318,22 +319,6 @@ class Benchmark:
 
 
 # ---------------------------------------------------------------------------------------- statistics
-def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion k/n (closed form; nan for n = 0).
-
-    With z the two-sided normal quantile: (p + z²/2n ± z sqrt(p(1-p)/n + z²/4n²)) / (1 + z²/n).
-    """
-    from scipy.stats import norm
-
-    if n == 0:
-        return math.nan, math.nan
-    z = float(norm.ppf(0.5 + confidence / 2.0))
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
 def percentile(values: Sequence[float], q: float) -> float:
     """The q-th percentile (numpy's default linear interpolation); nan for no values."""
     return float(np.percentile(np.asarray(values, dtype=float), q)) if len(values) else math.nan
@@ -456,7 +441,7 @@ def leaderboard(rows: Sequence[Mapping[str, Any]], benchmark: Benchmark) -> Lead
                   for g in mine if best[(g.trajectory, g.cell)] > 0]
         flown = runs - errors
         stats.append(ControllerStats(controller, runs, diverged, errors, diverged / flown if flown else math.nan,
-                                     wilson_interval(diverged, flown)[1], float(np.median(ratios)) if ratios
+                                     wilson(diverged, flown).high, float(np.median(ratios)) if ratios
                                      else math.nan, 0))
     order = sorted(stats, key=lambda s: (_nan_last(s.divergence_rate), _nan_last(s.score), s.controller))
     ranked = [replace(s, rank=i + 1) for i, s in enumerate(order)]
@@ -489,8 +474,6 @@ def critic_pairs(controllers: Sequence[str]) -> list[tuple[str, str]]:
 
 def _compare(by_group: Mapping[tuple[str, str], list[Mapping[str, Any]]], fuzzy: str, pd: str, trajectory: str,
              cell: str, scenario: str) -> CriticComparison:
-    from scipy import stats
-
     f = {r["index"]: r for r in by_group.get((fuzzy, scenario), [])}
     p = {r["index"]: r for r in by_group.get((pd, scenario), [])}
     both = sorted(set(f) & set(p))
@@ -498,11 +481,8 @@ def _compare(by_group: Mapping[tuple[str, str], list[Mapping[str, Any]]], fuzzy:
     f_only = sum(f[i]["status"] == Outcome.DIVERGED.value and p[i]["status"] == Outcome.COMPLETED.value for i in both)
     p_only = sum(p[i]["status"] == Outcome.DIVERGED.value and f[i]["status"] == Outcome.COMPLETED.value for i in both)
     difference = np.array([f[i]["rmse_3d_m"] - p[i]["rmse_3d_m"] for i in done])
-    mean = float(difference.mean()) if done else math.nan
-    low = high = math.nan
-    if len(done) >= 2:
-        half = float(stats.t.ppf(0.975, len(done) - 1)) * float(difference.std(ddof=1)) / math.sqrt(len(done))
-        low, high = mean - half, mean + half
+    interval = mean_interval(difference)
+    mean, low, high = interval.value, interval.low, interval.high
     pd_mean = float(np.mean([p[i]["rmse_3d_m"] for i in done])) if done else math.nan
     return CriticComparison(fuzzy, pd, trajectory, cell, len(done), mean, low, high,
                             mean / pd_mean if done and pd_mean > 0 else math.nan, int(np.sum(difference < 0)),

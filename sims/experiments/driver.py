@@ -10,7 +10,7 @@ from typing import Callable
 from sims.experiments.execution import execute
 from sims.experiments.figures import write_figures
 from sims.experiments.runs import Campaign, RunSpec, fly_run
-from sims.experiments.statistics import Summary, summarise, summary_markdown
+from sims.experiments.summary import Summary, summarise, summary_markdown
 from sims.experiments.store import CampaignStore
 
 @dataclass

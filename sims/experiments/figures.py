@@ -8,7 +8,7 @@ import numpy as np
 
 from sims.experiments.runs import AXES, Campaign
 from sims.experiments.scenarios import FUZZY, PD
-from sims.experiments.statistics import Summary
+from sims.experiments.summary import Summary
 
 def write_figures(rows: list[dict], summary: Summary, campaign: Campaign, folder: Path) -> list[str]:
     """RMSE distributions per controller for each scenario, and the paired fuzzy-PD differences (PNG)."""

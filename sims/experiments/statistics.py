@@ -1,20 +1,28 @@
-"""Campaign statistics: intervals, per-group and paired fuzzy-vs-PD statistics, and their tables."""
+"""The experiments' confidence intervals and tests, computed by ``scipy.stats``: Wilson intervals of rates,
+Student t intervals of means and paired differences, percentile bootstrap intervals.
+
+Every report that states an interval (the campaign summary, the benchmark leaderboard, the scripts in
+``benchmarks/``) takes it from here, so that one definition holds everywhere.
+"""
 
 from __future__ import annotations
 
 import math
 import warnings
 from dataclasses import dataclass
+from typing import Callable, Sequence
 
 import numpy as np
 
-from sims.experiments.runs import AXES, Campaign
-from sims.experiments.scenarios import FUZZY, PD
-from sims.flight.result import Outcome
+__all__ = ["CONFIDENCE", "Interval", "bootstrap_interval", "mean_interval", "paired_t", "wilson"]
+
+#: The confidence level of every interval the reports print.
+CONFIDENCE = 0.95
+
 
 @dataclass(frozen=True)
 class Interval:
-    """A mean (or rate) with its 95 % confidence interval."""
+    """A mean (or rate, or other statistic) with its confidence interval; nan where it cannot be computed."""
 
     value: float
     low: float
@@ -24,12 +32,12 @@ class Interval:
         """``value [low, high]`` with at least ``digits`` decimals, more when the interval is narrower."""
         if math.isnan(self.value):
             return "-"
-        return f"{_fixed(self.value, self.decimals(digits))} [{self.bounds(digits)}]"
+        return f"{fixed(self.value, self.decimals(digits))} [{self.bounds(digits)}]"
 
     def bounds(self, digits: int = 4, separator: str = ", ", sign: bool = False) -> str:
         """``low, high`` with the decimals ``text`` uses."""
         decimals = self.decimals(digits)
-        return f"{_fixed(self.low, decimals, sign)}{separator}{_fixed(self.high, decimals, sign)}"
+        return f"{fixed(self.low, decimals, sign)}{separator}{fixed(self.high, decimals, sign)}"
 
     def decimals(self, digits: int = 4) -> int:
         """Enough decimals to tell the bounds apart (two significant digits of the half-width), at most 9."""
@@ -39,211 +47,82 @@ class Interval:
         return min(9, max(digits, 1 - math.floor(math.log10(width))))
 
 
-def _fixed(value: float, decimals: int, sign: bool = False) -> str:
+def fixed(value: float, decimals: int, sign: bool = False) -> str:
+    """``value`` with ``decimals`` decimals, with its sign always shown when ``sign``."""
     return f"{value:+.{decimals}f}" if sign else f"{value:.{decimals}f}"
 
 
-def _sd(value: float, mean: float) -> str:
-    if math.isnan(value):
-        return "-"
-    return "0" if value <= 1e-9 * abs(mean) else f"{value:.2g}"
+_NAN = Interval(math.nan, math.nan, math.nan)
 
 
-def _p(value: float) -> str:
-    return "< 1e-16" if value < 1e-16 else f"{value:.2g}"
+def wilson(k: int, n: int, confidence: float = CONFIDENCE) -> Interval:
+    """The rate k/n with its Wilson score interval (two-sided, no continuity correction); nan for n = 0.
 
-
-@dataclass(frozen=True)
-class GroupStats:
-    """One (scenario, flyer): counts, divergence rate and per-axis RMSE over its completed runs."""
-
-    scenario: str
-    flyer: str
-    runs: int
-    completed: int
-    diverged: int
-    errors: int
-    divergence_rate: Interval  # fraction of runs that flew (not errors), Wilson 95 % interval
-    rmse_mean: dict[str, Interval]  # axis -> mean RMSE in m with its t 95 % interval (completed runs)
-    rmse_std: dict[str, float]  # axis -> sample standard deviation in m
-
-
-@dataclass(frozen=True)
-class ComparisonStats:
-    """Fuzzy minus PD critic RMSE on one axis of one scenario, paired on seeds where both completed."""
-
-    scenario: str
-    axis: str
-    pairs: int
-    difference: Interval  # mean of (fuzzy - PD) in m, t 95 % interval; negative: fuzzy better
-    change_percent: Interval  # 100 mean(fuzzy - PD) / mean(PD), paired bootstrap 95 % interval
-    fuzzy_better: int  # pairs where the fuzzy RMSE is lower
-    p_value: float  # two-sided paired t-test
-    fuzzy_only_diverged: int  # seeds where one critic diverged and the other completed
-    pd_only_diverged: int
-
-
-@dataclass(frozen=True)
-class Summary:
-    """The campaign's summary: per-group statistics and the fuzzy-vs-PD comparisons."""
-
-    groups: list[GroupStats]
-    comparisons: list[ComparisonStats]
-    recorded: int
-    expected: int
-
-
-def _mean_interval(values: np.ndarray) -> tuple[Interval, float]:
+    ``scipy.stats.binomtest(k, n).proportion_ci(confidence, method="wilson")``: with z the two-sided normal
+    quantile, (p + z²/2n ± z sqrt(p(1-p)/n + z²/4n²)) / (1 + z²/n), the lower bound exactly 0 at k = 0 and
+    the upper exactly 1 at k = n.
+    """
     from scipy import stats
 
-    n = len(values)
     if n == 0:
-        return Interval(math.nan, math.nan, math.nan), math.nan
-    mean = float(np.mean(values))
-    if n == 1:
-        return Interval(mean, math.nan, math.nan), math.nan
-    std = float(np.std(values, ddof=1))
-    half = float(stats.t.ppf(0.975, n - 1)) * std / math.sqrt(n)
-    return Interval(mean, mean - half, mean + half), std
+        return _NAN
+    ci = stats.binomtest(k, n).proportion_ci(confidence, method="wilson")
+    return Interval(k / n, float(ci.low), float(ci.high))
 
 
-def _wilson(k: int, n: int) -> Interval:
-    if n == 0:
-        return Interval(math.nan, math.nan, math.nan)
-    z = 1.959963984540054
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return Interval(p, max(0.0, centre - half), min(1.0, centre + half))
+def mean_interval(values: Sequence[float] | np.ndarray, confidence: float = CONFIDENCE) -> Interval:
+    """The mean with its Student t interval, mean ± t(n-1) s/sqrt(n) (``scipy.stats.ttest_1samp``).
 
-
-def summarise(rows: list[dict], campaign: Campaign, *, resamples: int = 10000) -> Summary:
-    """Statistics of a campaign's rows (``CampaignStore.sorted_rows``); deterministic for given rows."""
+    Nan bounds for one value, nan throughout for none; values all alike give the interval [mean, mean].
+    """
     from scipy import stats
 
-    by_group: dict[tuple[str, str], list[dict]] = {}
-    for row in rows:
-        by_group.setdefault((row["scenario"], row["flyer"]), []).append(row)
-    groups = []
-    for scenario in campaign.scenarios:
-        for flyer in campaign.flyers:
-            members = by_group.get((scenario.name, flyer), [])
-            completed = [r for r in members if r["status"] == Outcome.COMPLETED.value]
-            diverged = sum(r["status"] == Outcome.DIVERGED.value for r in members)
-            errors = sum(r["status"] == "error" for r in members)
-            means, stds = {}, {}
-            for axis in AXES:
-                means[axis], stds[axis] = _mean_interval(np.array([r[f"rmse_{axis}_m"] for r in completed]))
-            groups.append(GroupStats(scenario.name, flyer, len(members), len(completed), diverged, errors,
-                                     _wilson(diverged, len(members) - errors), means, stds))
-
-    comparisons = []
-    if FUZZY in campaign.flyers and PD in campaign.flyers:
-        for s, scenario in enumerate(campaign.scenarios):
-            fuzzy = {r["index"]: r for r in by_group.get((scenario.name, FUZZY), [])}
-            pd = {r["index"]: r for r in by_group.get((scenario.name, PD), [])}
-            both = sorted(set(fuzzy) & set(pd))
-            done = [i for i in both if fuzzy[i]["status"] == pd[i]["status"] == Outcome.COMPLETED.value]
-            fuzzy_only = sum(fuzzy[i]["status"] == "diverged" and pd[i]["status"] == "completed" for i in both)
-            pd_only = sum(pd[i]["status"] == "diverged" and fuzzy[i]["status"] == "completed" for i in both)
-            rng = np.random.default_rng(np.random.SeedSequence([campaign.seed, s, 7]))
-            picks = rng.integers(0, len(done), size=(resamples, len(done))) if done else None
-            for axis in AXES:
-                f = np.array([fuzzy[i][f"rmse_{axis}_m"] for i in done])
-                p = np.array([pd[i][f"rmse_{axis}_m"] for i in done])
-                difference, _ = _mean_interval(f - p)
-                if len(done) >= 2:
-                    ratio = 100.0 * (f.mean() - p.mean()) / p.mean()
-                    boot = 100.0 * (f[picks].mean(axis=1) - p[picks].mean(axis=1)) / p[picks].mean(axis=1)
-                    low, high = np.percentile(boot, [2.5, 97.5])
-                    change = Interval(float(ratio), float(low), float(high))
-                    with warnings.catch_warnings():  # differences all alike: scipy warns, p is still right
-                        warnings.simplefilter("ignore", RuntimeWarning)
-                        p_value = float(stats.ttest_rel(f, p).pvalue) if np.any(f != p) else 1.0
-                else:
-                    change, p_value = Interval(math.nan, math.nan, math.nan), math.nan
-                comparisons.append(ComparisonStats(scenario.name, axis, len(done), difference, change,
-                                                   int(np.sum(f < p)), p_value, fuzzy_only, pd_only))
-    return Summary(groups, comparisons, recorded=len(rows), expected=len(campaign.specs()))
+    x = np.asarray(values, dtype=float)
+    if x.size == 0:
+        return _NAN
+    mean = float(np.mean(x))
+    if x.size == 1:
+        return Interval(mean, math.nan, math.nan)
+    with warnings.catch_warnings():  # values all alike (seeds that flew the same): scipy warns, the bounds hold
+        warnings.simplefilter("ignore", RuntimeWarning)
+        ci = stats.ttest_1samp(x, 0.0).confidence_interval(confidence)
+    return Interval(mean, float(ci.low), float(ci.high))
 
 
-def summary_markdown(summary: Summary, campaign: Campaign, *, wall_s: float | None, figures: list[str]) -> str:
-    """The campaign's summary as Markdown (``summary.md``)."""
-    lines = ["# Campaign summary", ""]
-    lines.append(f"{summary.recorded} of {summary.expected} runs recorded: {campaign.runs} seeds x "
-                 f"{len(campaign.scenarios)} scenario(s) x {len(campaign.flyers)} controller(s), campaign seed "
-                 f"{campaign.seed}." + (f" This invocation: {wall_s:.1f} s wall time." if wall_s is not None else ""))
-    lines.append("")
-    answer = _answer(summary)
-    if answer:
-        lines += ["## Fuzzy against PD critics", "", *answer, ""]
-    lines += ["## Scenarios", "", "| scenario | settings (besides the paper's disturbed spiral) |", "|---|---|"]
-    for scenario in campaign.scenarios:
-        settings = ", ".join(f"{k} = {v}" for k, v in scenario.settings().items()) or "none"
-        lines.append(f"| {scenario.name} | {settings} |")
-    lines += ["", "## RMSE per scenario and controller", "",
-              "Mean RMSE in m over completed runs with its 95 % t interval, sample standard deviation; divergence "
-              "rate with its 95 % Wilson interval.", "",
-              "| scenario | controller | runs | completed | diverged | errors | divergence rate | "
-              + " | ".join(f"RMSE {a} mean [95 % CI] | sd {a}" for a in AXES) + " |",
-              "|---|---|---|---|---|---|---|" + "---|---|" * len(AXES)]
-    for g in summary.groups:
-        cells = " | ".join(f"{g.rmse_mean[a].text()} | {_sd(g.rmse_std[a], g.rmse_mean[a].value)}" for a in AXES)
-        lines.append(f"| {g.scenario} | {g.flyer} | {g.runs} | {g.completed} | {g.diverged} | {g.errors} | "
-                     f"{g.divergence_rate.text(2)} | {cells} |")
-    if summary.comparisons:
-        lines += ["", "## Paired comparison: fuzzy minus PD critic, same seeds", "",
-                  "Over the seeds where both critics completed. Difference in m with its 95 % t interval (negative: "
-                  "the fuzzy critic tracks better); change relative to the PD mean with a paired bootstrap 95 % "
-                  "interval; p from the two-sided paired t-test.", "",
-                  "| scenario | axis | pairs | fuzzy - PD (m) [95 % CI] | change % [95 % CI] | fuzzy better in | p | "
-                  "only fuzzy diverged | only PD diverged |", "|---|---|---|---|---|---|---|---|---|"]
-        for c in summary.comparisons:
-            lines.append(f"| {c.scenario} | {c.axis} | {c.pairs} | {c.difference.text(4)} | {c.change_percent.text(1)} "
-                         f"| {c.fuzzy_better} of {c.pairs} | {_p(c.p_value)} | {c.fuzzy_only_diverged} | "
-                         f"{c.pd_only_diverged} |")
-    if figures:
-        lines += ["", "## Figures", ""] + [f"![{name}](figures/{name})" for name in figures]
-    return "\n".join(lines) + "\n"
+def paired_t(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray,
+             confidence: float = CONFIDENCE) -> tuple[Interval, float]:
+    """The mean of a - b over pairs with its t interval, and the two-sided paired t-test's p
+    (``scipy.stats.ttest_rel``): p is 1 when a and b are equal everywhere, nan for fewer than two pairs."""
+    from scipy import stats
+
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.shape != b.shape:
+        raise ValueError(f"paired samples differ in length: {a.shape} and {b.shape}")
+    if a.size < 2:
+        return mean_interval(a - b, confidence), math.nan
+    if not np.any(a != b):  # scipy's t is 0/0 here; no difference at all is p = 1
+        return mean_interval(a - b, confidence), 1.0
+    with warnings.catch_warnings():  # differences all alike: scipy warns, the interval and p still hold
+        warnings.simplefilter("ignore", RuntimeWarning)
+        result = stats.ttest_rel(a, b)
+        ci = result.confidence_interval(confidence)
+    return Interval(float(np.mean(a - b)), float(ci.low), float(ci.high)), float(result.pvalue)
 
 
-def _answer(summary: Summary) -> list[str]:
-    out = []
-    for c in summary.comparisons:
-        if c.axis == "x" and (c.fuzzy_only_diverged or c.pd_only_diverged or c.pairs < 2):
-            fuzzy = next(g for g in summary.groups if g.scenario == c.scenario and g.flyer == FUZZY)
-            pd = next(g for g in summary.groups if g.scenario == c.scenario and g.flyer == PD)
-            out.append(f"- {c.scenario}, divergence: fuzzy {fuzzy.diverged} of {fuzzy.runs - fuzzy.errors}, PD "
-                       f"{pd.diverged} of {pd.runs - pd.errors}; of the same seeds, only fuzzy diverged on "
-                       f"{c.fuzzy_only_diverged}, only PD on {c.pd_only_diverged}"
-                       + ("; too few seeds where both completed to compare RMSE." if c.pairs < 2 else
-                          f"; RMSE compared on the {c.pairs} seeds where both completed."))
-        if c.axis == "z" or c.pairs < 2:
-            continue
-        d = c.difference
-        if d.high < 0.0:
-            verdict = "the fuzzy critic is better"
-        elif d.low > 0.0:
-            verdict = "the PD critic is better"
-        else:
-            verdict = "no significant difference"
-        change, decimals = c.change_percent, min(2, c.change_percent.decimals(1))
-        out.append(f"- {c.scenario}, {c.axis}: {verdict}: fuzzy - PD = {_fixed(d.value, d.decimals(), True)} m "
-                   f"(95 % CI {d.bounds(separator=' to ', sign=True)}), {_fixed(change.value, decimals, True)} % "
-                   f"(95 % CI {_fixed(change.low, decimals, True)} to {_fixed(change.high, decimals, True)} %), "
-                   f"fuzzy lower on {c.fuzzy_better} of {c.pairs} paired seeds.")
-    return out
+def bootstrap_interval(samples: Sequence[np.ndarray], statistic: Callable[..., np.ndarray], *,
+                       rng: np.random.Generator, resamples: int = 10000, paired: bool = True,
+                       confidence: float = CONFIDENCE) -> Interval:
+    """``statistic(*samples)`` with its percentile bootstrap interval (``scipy.stats.bootstrap``).
 
+    ``statistic(*samples, axis=-1)`` must reduce along the last axis (it is called once on all resamples);
+    ``paired`` resamples the samples' elements together (the same seeds of two controllers). The resamples
+    are drawn from ``rng``, so a given Generator state gives the same interval. Needs two or more
+    observations per sample.
+    """
+    from scipy import stats
 
-def summary_text(summary: Summary) -> str:
-    """The printed table: one line per (scenario, controller), then the fuzzy-vs-PD answer."""
-    width = max([len(g.scenario) for g in summary.groups] + [8])
-    lines = [f"{'scenario':{width}s}  {'controller':12s} {'done':>9s} {'diverged':>8s} {'err':>4s}  "
-             + "  ".join(f"{'RMSE ' + a + ' mean [95% CI] (m)':34s}" for a in AXES)]
-    for g in summary.groups:
-        lines.append(f"{g.scenario:{width}s}  {g.flyer:12s} {g.completed:4d}/{g.runs:<4d} {g.diverged:8d} "
-                     f"{g.errors:4d}  " + "  ".join(f"{g.rmse_mean[a].text():34s}" for a in AXES))
-    answer = _answer(summary)
-    if answer:
-        lines += ["", "fuzzy against PD critics (paired on the same seeds):", *answer]
-    return "\n".join(lines)
+    samples = tuple(np.asarray(s, dtype=float) for s in samples)
+    result = stats.bootstrap(samples, statistic, n_resamples=resamples, paired=paired, vectorized=True,
+                             confidence_level=confidence, method="percentile", rng=rng)
+    ci = result.confidence_interval
+    return Interval(float(statistic(*samples, axis=-1)), float(ci.low), float(ci.high))
