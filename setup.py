@@ -1,4 +1,4 @@
-"""The install's one build step: the flight's numba kernels compiled ahead of time (issue 13: start-up).
+"""The install's one build step: the flight's numba kernels compiled ahead of time (for start-up).
 
 Everything else about the package is in ``pyproject.toml``. ``pip install -e .`` (or ``pip install .``) runs
 ``sims.compile_kernels.build`` for the two modules ``acnfc._compiled`` and ``sims._compiled`` (about 40 s);

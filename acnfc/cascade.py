@@ -9,7 +9,7 @@ reproduce Tables 8-10 best, ``CascadeOptions.literal()`` the most literal readin
 ``CascadeOptions.robust()`` a variant that tolerates far stronger disturbances. docs/reproduction.md
 gives the measurements behind every choice.
 
-``CascadeOptions.flight()`` is the preset a practitioner would fly (issue 10, docs/robust.md): the paper's
+``CascadeOptions.flight()`` is the preset a practitioner would fly (docs/robust.md): the paper's
 networks, critics and Eq. 18, plus what robust adaptive control adds, each a separate field that is off
 in ``CascadeOptions()``: reference feed-forward (acceleration and jerk), leakage toward the seed, a
 dead-zone on the critic signal sized to the sensor noise, projection of the consequents onto a ball

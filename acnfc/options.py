@@ -205,7 +205,7 @@ class CascadeOptions:
     gains: LoopGains = field(default_factory=LoopGains, metadata={"help": "pole-placement seed of each loop"})
     mamdani: MamdaniOptions = field(default_factory=MamdaniOptions, metadata={
         "help": "the fuzzy critics' Mamdani inference"})
-    # --- robust adaptive control (issue 10); every one off here, each on in ``flight()`` -----------------
+    # --- robust adaptive control (docs/robust.md); every one off here, each on in ``flight()`` -----------------
     jerk_feedforward: bool = field(default=False, metadata={
         "help": "add the reference jerk's tilt rate (j / g) to the attitude e_dot"})
     attitude_reference_filter: float | None = field(default=None, metadata={

@@ -1,4 +1,4 @@
-"""A parameterisation of the critics in which every candidate is valid by construction (issue 11).
+"""A parameterisation of the critics in which every candidate is valid by construction.
 
 The paper's critics (Tables 3-7) are hand numbers; a search over them needs a space whose every point is a
 valid, sensible critic, so that no sampled candidate is wasted or silently broken. The building blocks:
@@ -27,8 +27,8 @@ dimensionless shape of, each axis's own paper value, so the point of all ones (a
 ratios) is exactly the paper's critic. psi is kept at the paper's values: every trajectory of the study holds
 yaw constant, so nothing in the objective could tune it.
 
-``LEARNING_SPACE`` adds two of the flight preset's learning switches (issue 11 allows "the flight preset's
-robustness parameters"): the dead-zone on the critic signal r (``CascadeOptions.critic_dead_zone``, in
+``LEARNING_SPACE`` adds two of the flight preset's learning switches (the flight preset's robustness
+parameters may be tuned with the critics): the dead-zone on the critic signal r (``CascadeOptions.critic_dead_zone``, in
 standard deviations of r under the noise floor) and the leakage toward the seed (``CascadeOptions.leakage``,
 1/s). Both shape what the critic's r does to Eq. 18 — the dead-zone is the last stage of r itself — so they are
 tuned with the critic and carried in its file (``CriticParameters.learning_options``); a point without them

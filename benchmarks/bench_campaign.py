@@ -1,4 +1,4 @@
-"""Campaign speed: the issue's done-criterion campaign, timed end to end (issue 6's benchmark).
+"""Campaign speed: the disturbed-spiral campaign of `python -m sims.campaign`, timed end to end.
 
 Run:  python benchmarks/bench_campaign.py [--runs 100] [--jobs 2] [--backend local|ray] [--duration 40]
       [--no-figures-run]

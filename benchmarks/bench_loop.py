@@ -1,4 +1,4 @@
-"""The closed loop against a bare ``mj_step`` of the same model and step count, in one process (issue 13).
+"""The closed loop against a bare ``mj_step`` of the same model and step count, in one process.
 
 Run:  python benchmarks/bench_loop.py [--repeat 7] [--critic fuzzy] [--variant reproduction] [--duration 40]
       python benchmarks/bench_loop.py --flights 20 [--variant flight] [--critic fuzzy] [--duration 40]

@@ -1,4 +1,4 @@
-"""Whole-loop speed of the paper's scenario (issue 4's benchmark).
+"""Whole-loop speed of the paper's scenario.
 
 Run:  python benchmarks/bench_spiral.py [--repeat 5] [--critic fuzzy]
 

@@ -1,4 +1,4 @@
-"""Whole-process cost of the flight commands (issue 13's start-up goals), as medians of repeated runs.
+"""Whole-process cost of the flight commands (the start-up goals of docs/speed.md), as medians of repeated runs.
 
 Run:  python benchmarks/bench_startup.py [--repeat 7]
 

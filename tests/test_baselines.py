@@ -225,7 +225,7 @@ def test_holds_hover_exactly(name, plant):
 
 
 def instant_loop_design(name: str) -> Controller:
-    """The baseline designed for a loop without delay (the defaults before issue 10's delay-margin designs):
+    """The baseline designed for a loop without delay (the defaults before the delay-margin designs of docs/robust.md):
     the speed bounds below were stated for these; the delay designs trade that speed for 45 deg of phase
     margin at 2 periods (tests/test_robust_design.py)."""
     if name == "pid":

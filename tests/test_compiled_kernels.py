@@ -96,7 +96,7 @@ def test_the_compiled_modules_fly_as_numbas_jit_bit_for_bit(tmp_path):
 
 @needs_modules
 def test_a_spiral_command_imports_neither_numba_nor_scipy_linalg():
-    # What the modules are for (issue 13): the command's start without numba (~0.5 s with scipy.linalg).
+    # What the modules are for: the command's start without numba (~0.5 s with scipy.linalg).
     script = ("import runpy, sys\n"
               "sys.argv = ['sims.spiral', '--critic', 'fuzzy', '--duration', '2', '--no-recording', '--quiet']\n"
               "try:\n    runpy.run_module('sims.spiral', run_name='__main__')\nexcept SystemExit as e:\n"

@@ -1,4 +1,4 @@
-"""Issue 10's delay design: the loop-margin tools against a closed form, and every controller's stated margin."""
+"""The delay design (docs/robust.md): the loop-margin tools against a closed form, and every controller's stated margin."""
 
 from __future__ import annotations
 

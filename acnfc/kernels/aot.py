@@ -6,7 +6,7 @@ ahead-of-time compiler from the very functions numba otherwise compiles at run t
 C-callable wrapper, the MuJoCo callback) into ``sims._compiled``. Same source, same compiler (LLVM, no
 fast-math), so the same IEEE operations: ``tests/test_compiled_kernels.py`` flies both and compares the results
 bit for bit. What they save is numba itself: a command that finds them imports neither numba nor llvmlite
-(~0.5 s of its start, issue 13).
+(~0.5 s of its start).
 
 A module is used only if it was built from the sources in this checkout: it carries a digest of them
 (``SOURCES``), compared with the files' own at its first use; a module built from other sources (a file edited
@@ -33,7 +33,7 @@ ENV_JIT = "ACNFC_JIT"
 #: The source files compiled into each package's module (paths relative to the project's root).
 SOURCES: dict[str, tuple[str, ...]] = {
     "acnfc": ("acnfc/kernels/fused.py", "acnfc/kernels/fastpath.py", "acnfc/learning.py"),
-    "sims": ("sims/flight/compiled.py", "sims/plant/native.py", "acnfc/kernels/fused.py", "acnfc/kernels/fastpath.py", "acnfc/learning.py"),
+    "sims": ("sims/flight/compiled.py", "sims/flight/intrinsics.py", "sims/plant/native.py", "acnfc/kernels/fused.py", "acnfc/kernels/fastpath.py", "acnfc/learning.py"),
 }
 #: The kernels that Python calls itself (not only from other kernels), each exported by its package's module
 #: under its own name: their stand-ins (acnfc.kernels.jit) call the export, not numba. ``packed_step``, which

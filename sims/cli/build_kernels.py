@@ -1,4 +1,4 @@
-"""Compile the flight's numba kernels ahead of time into two extension modules (issue 13: start-up).
+"""Compile the flight's numba kernels ahead of time into two extension modules (for start-up).
 
     python -m sims.compile_kernels            # rebuild acnfc/_compiled*.so and sims/_compiled*.so in place
 

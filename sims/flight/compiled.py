@@ -1,4 +1,4 @@
-"""``sims.flight.loop.fly`` as one compiled loop, for the configurations it implements exactly (issue 13).
+"""``sims.flight.loop.fly`` as one compiled loop, for the configurations it implements exactly.
 
 Why here: the loop is where the controller and the plant meet (``sims.flight.loop``), and a compiled loop has to
 wire both at once: the fused ACNFC kernel (``acnfc.kernels.fused.packed_step``: the controller knows nothing of
@@ -42,10 +42,12 @@ from __future__ import annotations
 
 import ctypes
 import glob
+import hashlib
 import math
 import os
 import warnings
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
@@ -54,8 +56,12 @@ from acnfc.kernels import aot as _aot
 from acnfc.kernels import fastpath as _fastpath
 from acnfc.kernels import fused as _fused
 from acnfc.kernels import jit as _numba
-from acnfc.kernels.jit import intrinsic
 from models.state import State
+from sims.flight import intrinsics as _intrinsics
+from sims.flight.intrinsics import call_mj_step as _call_mj_step
+from sims.flight.intrinsics import monotonic_ns as _monotonic_ns
+from sims.flight.intrinsics import read_double as _read_double
+from sims.flight.intrinsics import read_int32 as _read_int32
 from sims.flight.result import FlightResult, Outcome
 
 if TYPE_CHECKING:
@@ -111,8 +117,11 @@ _POSITION_MARGIN = 1e-3
 
 def _dependency_digest() -> int:
     """A 62-bit digest of the sources compiled into ``_fly_periods`` from other modules: ``acnfc/kernels/fused.py``,
-    ``_fastpath.py`` and ``learning.py``, the sources of the ``acnfc._compiled`` module (acnfc.kernels.aot)."""
-    return _aot.source_digest("acnfc")
+    ``fastpath.py`` and ``acnfc/learning.py`` (the sources of the ``acnfc._compiled`` module, acnfc.kernels.aot)
+    and ``sims/flight/intrinsics.py``."""
+    digest = hashlib.sha256(_aot.source_digest("acnfc").to_bytes(8, "little"))
+    digest.update(Path(_intrinsics.__file__).read_bytes())
+    return int.from_bytes(digest.digest()[:8], "little") >> 2
 
 
 # Compiled into _fly_periods as constants (numba freezes module globals when it compiles).
@@ -123,74 +132,6 @@ _REFERENCE_SIZE = _fused.REFERENCE_SIZE  # position, velocity, acceleration, yaw
 _packed_step = _fused.packed_step
 
 _jit = _numba.njit(cache=True, nogil=True)
-
-
-# ------------------------------------------------------------------------------- native calls
-@intrinsic
-def _call_mj_step(typingctx, function, model, data):
-    """``((void (*)(const mjModel*, mjData*)) function)(model, data)``, all three integer addresses.
-
-    An address argument rather than a ctypes function object: numba cannot cache code that embeds one."""
-    from llvmlite import ir
-    from numba import types
-
-    sig = types.void(types.intp, types.intp, types.intp)
-
-    def codegen(context, builder, signature, args):
-        pointer = ir.IntType(8).as_pointer()
-        kind = ir.FunctionType(ir.VoidType(), [pointer, pointer])
-        target = builder.inttoptr(args[0], kind.as_pointer())
-        builder.call(target, [builder.inttoptr(args[1], pointer), builder.inttoptr(args[2], pointer)])
-        return context.get_dummy_value()
-    return sig, codegen
-
-
-@intrinsic
-def _monotonic_ns(typingctx, function):
-    """CLOCK_MONOTONIC (perf_counter's clock) in ns: ``clock_gettime`` at the address ``function`` called on a
-    timespec of its own stack frame."""
-    from llvmlite import ir
-    from numba import types
-    from numba.core import cgutils
-
-    sig = types.int64(types.intp)
-
-    def codegen(context, builder, signature, args):
-        i64 = ir.IntType(64)
-        timespec = cgutils.alloca_once(builder, ir.ArrayType(i64, 2))  # in the entry block: once per frame
-        kind = ir.FunctionType(ir.IntType(32), [ir.IntType(32), ir.IntType(8).as_pointer()])
-        target = builder.inttoptr(args[0], kind.as_pointer())
-        builder.call(target, [ir.Constant(ir.IntType(32), 1), builder.bitcast(timespec, ir.IntType(8).as_pointer())])
-        seconds = builder.load(builder.gep(timespec, [ir.Constant(ir.IntType(32), 0), ir.Constant(ir.IntType(32), 0)]))
-        nanoseconds = builder.load(builder.gep(timespec, [ir.Constant(ir.IntType(32), 0), ir.Constant(ir.IntType(32), 1)]))
-        return builder.add(builder.mul(seconds, ir.Constant(i64, 1000000000)), nanoseconds)
-    return sig, codegen
-
-
-@intrinsic
-def _read_double(typingctx, address):
-    """The double at an integer address."""
-    from llvmlite import ir
-    from numba import types
-
-    sig = types.float64(types.intp)
-
-    def codegen(context, builder, signature, args):
-        return builder.load(builder.inttoptr(args[0], ir.DoubleType().as_pointer()))
-    return sig, codegen
-
-
-@intrinsic
-def _read_int32(typingctx, address):
-    """The int32 at an integer address."""
-    from llvmlite import ir
-    from numba import types
-
-    sig = types.int32(types.intp)
-
-    def codegen(context, builder, signature, args):
-        return builder.load(builder.inttoptr(args[0], ir.IntType(32).as_pointer()))
-    return sig, codegen
 
 
 # ------------------------------------------------------------------------------- the compiled loop
@@ -437,15 +378,15 @@ def _compiled() -> _Native:
         _numba.compile_all()
         run = globals()["_fly_periods"]  # the dispatcher now (compile_all replaced the stand-in)
         if _probe(run) != _DIGEST:
-            # numba's cache holds a loop compiled with older acnfc/kernels/fused.py, _fastpath.py or learning.py code.
+            # numba's cache holds a loop compiled with older code of a module compiled into it.
             warnings.warn("sims/flight/compiled.py: numba's cached flight loop was compiled with other versions of "
-                          "acnfc/kernels/fused.py, acnfc/kernels/fastpath.py or acnfc/learning.py; recompiling it", RuntimeWarning,
-                          stacklevel=3)
+                          "acnfc/kernels/fused.py, acnfc/kernels/fastpath.py, acnfc/learning.py or "
+                          "sims/flight/intrinsics.py; recompiling it", RuntimeWarning, stacklevel=3)
             run._cache.flush()
             run = _jit(run.py_func)
             if _probe(run) != _DIGEST:
                 raise RuntimeError("the recompiled flight loop reports a stale digest: delete the numba cache files "
-                                   "(sims/__pycache__/fastloop*.nbi, *.nbc) and retry")
+                                   "(sims/flight/__pycache__/compiled*.nbi, *.nbc) and retry")
     libc = ctypes.CDLL(None)
     _native.append(_Native(run=run, mj_step=_library_mj_step(),
                            clock_gettime=int(ctypes.cast(libc.clock_gettime, ctypes.c_void_p).value)))
