@@ -26,6 +26,11 @@ class Subcommand(NamedTuple):
     module: str
     help: str
     early_writer: bool = False  # the flight commands start their recording's writer before their imports
+    entry: str = ""  # its ``python -m`` module when that is not sims.NAME (with '-' as '_')
+
+    def entry_module(self, name: str) -> str:
+        """The ``python -m`` module of subcommand ``name``."""
+        return self.entry or "sims." + name.replace("-", "_")
 
 
 #: Every subcommand, by the name ``acnfc NAME`` takes (``python -m sims.NAME`` with ``-`` read as ``_``).
@@ -40,10 +45,12 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     "stress": Subcommand("sims.cli.stress", "breaking points: how much of an effect each controller takes"),
     "tune": Subcommand("sims.cli.tune", "an Optuna study of the critic's parameters (resumable)"),
     "tuning-report": Subcommand("sims.experiments.tuning.report",
-                                "validate tuned critics against the hand-tuned ones and every baseline"),
+                                "validate tuned critics against the hand-tuned ones and every baseline",
+                                entry="sims.experiments.tuning.report"),
     "train-rl": Subcommand("sims.cli.train_rl", "train the RL tracking policy (PPO) and export it"),
     "config-docs": Subcommand("sims.config.docs", "print or write docs/configuration.md from the configuration tree"),
-    "build-kernels": Subcommand("sims.cli.build_kernels", "compile the flight's kernels ahead of time"),
+    "build-kernels": Subcommand("sims.cli.build_kernels", "compile the flight's kernels ahead of time",
+                                entry="sims.compile_kernels"),
 }
 
 

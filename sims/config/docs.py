@@ -159,19 +159,18 @@ def assumptions_table(config: FlightConfig, *, prefixes: tuple[str, ...] = ()) -
 
 def main(argv: list[str] | None = None) -> int:
     """Prints the page, or writes docs/configuration.md with ``--write``."""
-    argv = sys.argv[1:] if argv is None else argv
-    if argv in (["--help"], ["-h"]):
-        print("usage: python -m sims.config_docs [--write]\n\nPrints docs/configuration.md, generated from the "
-              "configuration tree; --write regenerates the file.")
-        return 0
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="acnfc config-docs", description="Print docs/configuration.md, generated "
+                                     "from the configuration tree (every option, its default, flag and meaning).")
+    parser.add_argument("--write", action="store_true", help=f"regenerate {DOC_PATH.name} in docs/ instead of "
+                                                             "printing it")
+    args = parser.parse_args(argv)
     text = reference_markdown()
-    if argv == ["--write"]:
+    if args.write:
         DOC_PATH.write_text(text)
         print(f"wrote {DOC_PATH}")
         return 0
-    if argv:
-        print("usage: python -m sims.config_docs [--write]", file=sys.stderr)
-        return 2
     sys.stdout.write(text)
     return 0
 
