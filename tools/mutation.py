@@ -31,7 +31,7 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
                                    "not number_is_refused and not finite_number and not unknown_name"]),
     # Not: the console-script test (it reads the project's pyproject.toml, which the mutation folder replaces,
     # and runs the scripts in subprocesses) and the Ray tests (sims.campaign's, seconds each).
-    "sims.cli.flight": (["sims/cli/flight.py"], ["tests/test_cli_odd_inputs.py", "tests/test_spiral_cli.py",
+    "sims.cli.flight": (["sims/cli/flight.py", "sims/cli/flight_outputs.py", "sims/cli/flight_report.py"], ["tests/test_cli_odd_inputs.py", "tests/test_spiral_cli.py",
                                                  "tests/test_fly.py", "-k", "(cli or odd or refused or flag) and "
                                                  "not console_scripts and not ray_at"]),
     "sims.config.options": (["sims/config/options.py"], ["tests/test_config.py", "tests/test_cli_odd_inputs.py"]),

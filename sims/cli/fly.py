@@ -16,8 +16,9 @@ from __future__ import annotations
 
 from sims.cli.common import run_main
 from sims.config.tree import FlightConfig
-from sims.cli.flight import (FlightCommand, Outputs, closing_lines, disturbance_text, error_table,
-                             settings_lines)
+from sims.cli.flight import FlightCommand
+from sims.cli.flight_outputs import Outputs
+from sims.cli.flight_report import closing_lines, disturbance_text, error_table, settings_lines
 from sims.flight.result import FlightResult, Outcome
 
 __all__ = ["COMMAND", "main"]
