@@ -26,7 +26,12 @@ ROOT = Path(__file__).resolve().parents[1]
 MODULES: dict[str, tuple[list[str], list[str]]] = {
     "sims.flight.metrics": (["sims/flight/metrics.py"], ["tests/test_metrics.py"]),
     "sims.flight.loop": (["sims/flight/loop.py"], ["tests/test_divergence.py", "tests/test_flight_loop.py",
-                                         "tests/test_metrics.py", "tests/test_recording_contents.py"]),
+                                                  "tests/test_metrics.py", "tests/test_recording_contents.py",
+                                                  "tests/test_effect_stages.py"]),
+    # the effects the loop applies through its stages (they were the loop's own code before)
+    "sims.effects.plan": (["sims/effects/plan.py"], ["tests/test_effect_stages.py", "tests/test_flight_loop.py",
+                                                    "tests/test_realism.py", "tests/test_fly.py", "-k",
+                                                    "not console_scripts"]),
     "sims.cli.common": (["sims/cli/common.py"], ["tests/test_cli_helpers.py", "tests/test_cli_odd_inputs.py", "-k",
                                    "not number_is_refused and not finite_number and not unknown_name"]),
     # Not: the console-script test (it reads the project's pyproject.toml, which the mutation folder replaces,
