@@ -28,13 +28,12 @@ written), 130 interrupted (finished flights kept; rerun with --resume).
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import sys
 from pathlib import Path
 
-from sims.cli.common import (ArgumentParser, check_engine_arguments, check_writable_folder, engine_duration, engine_jobs,
-                      engine_seed, engine_seeds, run_main)
+from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_writable_folder,
+                            engine_duration, engine_seed, engine_seeds, run_main)
 from sims.experiments.benchmark import (BENCH_TRAJECTORIES, CELLS, DEFAULT_TRAJECTORIES, LEADERBOARD, HEATMAP,
                                        QUICK_DURATION_S, QUICK_SEEDS, Benchmark, Cell, load_cells, run_benchmark)
 from sims.experiments.scenarios import FLYERS, parse_flyer_variant
@@ -84,20 +83,9 @@ def build_parser() -> ArgumentParser:
                       help="a first look: every controller, trajectories circle and min-snap, the first cell of "
                            f"each kind, {QUICK_SEEDS} seeds of {QUICK_DURATION_S:g} s (default out {QUICK_OUT})")
     what.add_argument("--list", action="store_true", help="print the trajectories and cells and exit")
-    how = parser.add_argument_group("where and how")
-    how.add_argument("--backend", choices=("local", "ray"), default="local",
-                     help="local: a process pool on this machine (default); ray: a Ray cluster")
-    how.add_argument("--jobs", type=engine_jobs, default=os.cpu_count() or 1, metavar="N",
-                     help="local worker processes, or the CPUs of a Ray instance started here (default: all cores)")
-    how.add_argument("--ray-address", metavar="ADDRESS", help="Ray cluster to join (auto, ray://head:10001)")
-    out = parser.add_argument_group("output")
-    out.add_argument("--out", type=Path, metavar="DIR",
-                     help=f"benchmark folder (default {DEFAULT_OUT}, {QUICK_OUT} with --quick)")
-    out.add_argument("--resume", action="store_true", help="continue the benchmark in --out: fly only what is missing")
-    out.add_argument("--retry-errors", action="store_true", help="with --resume: fly flights recorded as errors again")
-    out.add_argument("--overwrite", action="store_true", help="replace the results in --out")
+    out = add_engine_arguments(parser, noun="benchmark", out_default=None,
+                               out_help=f"benchmark folder (default {DEFAULT_OUT}, {QUICK_OUT} with --quick)")
     out.add_argument("--no-figure", action="store_true", help="skip the heat map (no matplotlib needed)")
-    out.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return parser
 
 

@@ -30,14 +30,13 @@ Exit status: 0 every run recorded, 1 some runs raised (recorded with their error
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import sys
 from pathlib import Path
 from typing import Any
 
-from sims.cli.common import (ArgumentParser, check_engine_arguments, engine_duration, engine_jobs, engine_seed, engine_seeds,
-                       run_main)
+from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, engine_duration,
+                            engine_seed, engine_seeds, run_main)
 from sims.experiments.driver import CampaignResult, run_campaign
 from sims.experiments.execution import execute
 from sims.experiments.figures import write_figures
@@ -87,22 +86,9 @@ def build_parser() -> ArgumentParser:
                       metavar="N",
                       help="seed from which every run's seed is derived (default 0)")
     what.add_argument("--list-scenarios", action="store_true", help="print the built-in scenarios and exit")
-    how = parser.add_argument_group("where and how")
-    how.add_argument("--backend", choices=("local", "ray"), default="local",
-                     help="local: a process pool on this machine (default); ray: a Ray cluster")
-    how.add_argument("--jobs", type=engine_jobs,
-                     default=os.cpu_count() or 1, metavar="N",
-                     help="local worker processes, or the CPUs of a Ray instance started here (default: all cores)")
-    how.add_argument("--ray-address", metavar="ADDRESS",
-                     help="Ray cluster to join (auto, ray://head:10001); default: start a local instance")
-    out = parser.add_argument_group("output")
-    out.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
-                     help=f"campaign folder (default {DEFAULT_OUT}, created with its parent)")
-    out.add_argument("--resume", action="store_true", help="continue the campaign in --out: fly only missing runs")
-    out.add_argument("--retry-errors", action="store_true", help="with --resume: fly runs recorded as errors again")
-    out.add_argument("--overwrite", action="store_true", help="replace the results in --out")
+    out = add_engine_arguments(parser, noun="campaign", out_default=DEFAULT_OUT,
+                               out_help=f"campaign folder (default {DEFAULT_OUT}, created with its parent)")
     out.add_argument("--no-figures", action="store_true", help="skip the figures (no matplotlib needed)")
-    out.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return parser
 
 

@@ -16,6 +16,7 @@ from typing import Callable, Iterator
 
 __all__ = [
     "ArgumentParser",
+    "add_engine_arguments",
     "run_main",
     "OutputPathError",
     "Progress",
@@ -245,6 +246,31 @@ engine_seeds = int_in(1, ENGINE_LIMITS.runs, "more would take days of CPU")
 engine_jobs = int_in(1, ENGINE_LIMITS.jobs, "each worker holds MuJoCo and the kernels")
 engine_duration = float_in(0.0, ENGINE_LIMITS.duration_s, "a flight keeps every period in memory")
 engine_seed = int_in(0, ENGINE_LIMITS.seed, "a 64-bit seed")
+
+
+def add_engine_arguments(parser: argparse.ArgumentParser, *, noun: str, out_default: Path | None,
+                         out_help: str, retry_errors: bool = True, overwrite: bool = True) -> argparse._ArgumentGroup:
+    """The campaign engine's flags, the same in every command on it (campaign, benchmark, stress): where and
+    how it flies (``--backend``, ``--jobs``, ``--ray-address``) and its folder (``--out``, ``--resume``,
+    ``--retry-errors``, ``--overwrite``; ``check_engine_arguments`` checks them). Returns the output group,
+    for the command's own output flags."""
+    how = parser.add_argument_group("where and how")
+    how.add_argument("--backend", choices=("local", "ray"), default="local",
+                     help="local: a process pool on this machine (default); ray: a Ray cluster")
+    how.add_argument("--jobs", type=engine_jobs, default=os.cpu_count() or 1, metavar="N",
+                     help="local worker processes, or the CPUs of a Ray instance started here (default: all cores)")
+    how.add_argument("--ray-address", metavar="ADDRESS",
+                     help="Ray cluster to join (auto, ray://head:10001); default: start a local instance")
+    out = parser.add_argument_group("output")
+    out.add_argument("--out", type=Path, default=out_default, metavar="DIR", help=out_help)
+    out.add_argument("--resume", action="store_true", help=f"continue the {noun} in --out: fly only what is missing")
+    if retry_errors:
+        out.add_argument("--retry-errors", action="store_true",
+                         help="with --resume: fly flights recorded as errors again")
+    if overwrite:
+        out.add_argument("--overwrite", action="store_true", help="replace the results in --out")
+    out.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    return out
 
 
 def check_engine_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace, *, figures: bool,

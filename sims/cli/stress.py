@@ -22,13 +22,12 @@ Exit status: 0 done, 1 some flights raised (recorded as errors, counted as failu
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import sys
 from pathlib import Path
 
-from sims.cli.common import (ArgumentParser, check_engine_arguments, engine_duration, engine_jobs, engine_seed, engine_seeds,
-                      positive_float, run_main)
+from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, engine_duration,
+                            engine_seed, engine_seeds, positive_float, run_main)
 from sims.experiments.stress import EFFECTS, StressSpec, check_folder, default_flyers, run_stress, split_flyer
 from sims.trajectory import TRAJECTORIES
 
@@ -83,17 +82,11 @@ def build_parser() -> ArgumentParser:
                       help="flight time in s (default 10)")
     what.add_argument("--campaign-seed", type=engine_seed, default=0, metavar="N",
                       help="seed from which the seeds are derived (default 0)")
-    how = parser.add_argument_group("where and how")
-    how.add_argument("--backend", choices=("local", "ray"), default="local",
-                     help="local: a process pool on this machine (default); ray: a Ray cluster")
-    how.add_argument("--jobs", type=engine_jobs, default=os.cpu_count() or 1, metavar="N",
-                     help="local worker processes, or the CPUs of a Ray instance started here (default: all cores)")
-    how.add_argument("--ray-address", metavar="ADDRESS", help="Ray cluster to join; default: start a local instance")
-    out = parser.add_argument_group("output")
-    out.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR", help=f"folder (default {DEFAULT_OUT})")
-    out.add_argument("--resume", action="store_true", help="continue the stress test in --out")
+    # the stress test's rounds are bisection steps: no --retry-errors (a failed flight is a data point of the
+    # search) and no --overwrite (its folder is checked against the stored definition instead)
+    out = add_engine_arguments(parser, noun="stress test", out_default=DEFAULT_OUT,
+                               out_help=f"folder (default {DEFAULT_OUT})", retry_errors=False, overwrite=False)
     out.add_argument("--no-figures", action="store_true", help="skip the figure")
-    out.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return parser
 
 
