@@ -19,6 +19,7 @@ import argparse
 import numpy as np
 
 from models import QuadrotorParams
+from sims.config.markdown import header, row
 from sims.effects.disturbance import DisturbanceKind
 from sims.flight.loop import fly
 from sims.envs.gym import EVALUATION_TASKS
@@ -52,23 +53,21 @@ def _cell(result) -> str:
 
 
 def trajectories(controllers: list[str]) -> None:
-    print("| controller | " + " | ".join(name for name, _, _ in EVALUATION_TASKS) + " |")
-    print("|---" * (len(EVALUATION_TASKS) + 1) + "|")
+    print(*header(["controller", *(name for name, _, _ in EVALUATION_TASKS)]), sep="\n")
     params = QuadrotorParams()
     for name in controllers:
         plant = QuadrotorPlant(params=params)
         controller = make_controller(SpiralConfig(controller=name), params, plant.control_period)
         cells = [_cell(fly(plant, controller, trajectory, duration=duration))
                  for _, trajectory, duration in EVALUATION_TASKS]
-        print(f"| {name} | " + " | ".join(cells) + " |")
+        print(row([name, *cells]))  # a row as soon as its controller has flown: the flights take minutes
 
 
 def robustness(controllers: list[str], seed: int) -> None:
-    print("| controller | " + " | ".join(name for name, _ in CELLS) + " |")
-    print("|---" * (len(CELLS) + 1) + "|")
+    print(*header(["controller", *(name for name, _ in CELLS)]), sep="\n")
     for name in controllers:
         cells = [_cell(run_spiral(SpiralConfig(controller=name, seed=seed, **kwargs))) for _, kwargs in CELLS]
-        print(f"| {name} | " + " | ".join(cells) + " |")
+        print(row([name, *cells]))
 
 
 def main(argv: list[str] | None = None) -> None:

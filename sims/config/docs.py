@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from sims.config.markdown import table
 from sims.config.tree import FlightConfig
 from sims.config.options import OptionInfo, flatten, schema
 
@@ -112,14 +113,11 @@ def reference_markdown() -> str:
         "",
     ]
     for section, title, text in _SECTIONS:
-        rows = [info for info in options if _section_of(info.key) == section]
+        rows = [[f"`{info.key}`", info.type_text, info.unit or "-", _default(info),
+                 ", ".join(k for k in info.applies_to if k) or "always", _flags(info), info.help]
+                for info in options if _section_of(info.key) == section]
         lines += [f"## {title}", "", text, "",
-                  "| key | type | unit | default | applies to | flags | meaning |", "|---|---|---|---|---|---|---|"]
-        for info in rows:
-            kinds = ", ".join(k for k in info.applies_to if k) or "always"
-            lines.append(f"| `{info.key}` | {info.type_text} | {info.unit or '-'} | {_default(info)} | {kinds} | "
-                         f"{_flags(info)} | {info.help} |")
-        lines.append("")
+                  *table(["key", "type", "unit", "default", "applies to", "flags", "meaning"], rows), ""]
     lines += [
         "## Presets",
         "",
@@ -130,14 +128,12 @@ def reference_markdown() -> str:
     from sims.config.tree import VARIANTS
 
     cascade_keys = [info.key for info in options if info.key.startswith("controller.cascade.")]
-    lines += ["| key | " + " | ".join(VARIANTS) + " |", "|---|" + "---|" * len(VARIANTS)]
     from sims.config.tree import ACNFCController
 
     values = {name: flatten(FlightConfig(controller=ACNFCController(cascade=make()))) for name, make in VARIANTS.items()}
-    for key in cascade_keys:
-        if key in values["reproduction"]:
-            lines.append(f"| `{key.removeprefix('controller.cascade.')}` | "
-                         + " | ".join(f"`{_value(values[name][key])}`" for name in VARIANTS) + " |")
+    lines += table(["key", *VARIANTS], ([f"`{key.removeprefix('controller.cascade.')}`",
+                                         *(f"`{_value(values[name][key])}`" for name in VARIANTS)]
+                                        for key in cascade_keys if key in values["reproduction"]))
     return "\n".join(lines) + "\n"
 
 
@@ -145,7 +141,7 @@ def assumptions_table(config: FlightConfig, *, prefixes: tuple[str, ...] = ()) -
     """A Markdown table of every setting of ``config`` (or those under ``prefixes``): key, value, unit, flag."""
     flat = flatten(config)
     infos = {info.key: info for info in schema(FlightConfig)}
-    lines = ["| setting | value here | unit | flag | meaning |", "|---|---|---|---|---|"]
+    rows = []
     for key, value in flat.items():
         if prefixes and not key.startswith(prefixes):
             continue
@@ -153,8 +149,8 @@ def assumptions_table(config: FlightConfig, *, prefixes: tuple[str, ...] = ()) -
         if info is None:
             continue
         flag = (info.flags or (info.flag,))[0]
-        lines.append(f"| `{key}` | `{_value(value)}` | {info.unit or '-'} | `{flag}` | {info.help} |")
-    return "\n".join(lines)
+        rows.append([f"`{key}`", f"`{_value(value)}`", info.unit or "-", f"`{flag}`", info.help])
+    return "\n".join(table(["setting", "value here", "unit", "flag", "meaning"], rows))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -21,6 +21,7 @@ import numpy as np
 from acnfc.cascade import AttitudeOutput, CascadeOptions, ErrorRate, PositionOutput, Seed, ThrustOutput, YJacobian
 from acnfc.critics import Aggregation, Critic, Implication, MamdaniOptions
 from acnfc.learning import LearningRateMode
+from sims.config.markdown import table
 from sims.output.progress import Progress
 from sims.effects.disturbance import DisturbanceKind, WhiteNoiseRollMoment
 from sims.flight.metrics import PAPER_CHANGE_PERCENT, PAPER_RMSE_M, rmse, summary
@@ -134,20 +135,19 @@ def _change(ours_pd: float, ours_fuzzy: float) -> str:
 
 def table10(results: dict[tuple[Critic, bool], FlightResult]) -> str:
     """Table 10 with the paper's values and this project's, and the relative change rows."""
-    lines = ["| critic | | nominal x | nominal y | nominal z | disturbed x | disturbed y | disturbed z |",
-             "|---|---|---|---|---|---|---|---|"]
     ours = {key: rmse(result) for key, result in results.items()}
+    rows = []
     for critic in (Critic.PD, Critic.FUZZY):
         paper = PAPER_RMSE_M[(critic.value, False)] + PAPER_RMSE_M[(critic.value, True)]
         mine = tuple(ours[(critic, False)]) + tuple(ours[(critic, True)])
-        lines.append(f"| {critic.value} | paper | " + " | ".join(f"{v:.4f}" for v in paper) + " |")
-        lines.append(f"| {critic.value} | ours | " + " | ".join(f"{v:.4f}" for v in mine) + " |")
-        lines.append(f"| {critic.value} | ours / paper | " + " | ".join(f"{m / p:.2f}" for m, p in zip(mine, paper))
-                     + " |")
-    lines.append("| change (%) | paper | " + " | ".join(f"{v:+.2f}" for v in PAPER_CHANGE_PERCENT) + " |")
-    our_change = [_change(ours[(Critic.PD, d)][i], ours[(Critic.FUZZY, d)][i]) for d in (False, True) for i in range(3)]
-    lines.append("| change (%) | ours | " + " | ".join(our_change) + " |")
-    return "\n".join(lines)
+        rows += [[critic.value, "paper", *(f"{v:.4f}" for v in paper)],
+                 [critic.value, "ours", *(f"{v:.4f}" for v in mine)],
+                 [critic.value, "ours / paper", *(f"{m / p:.2f}" for m, p in zip(mine, paper))]]
+    rows.append(["change (%)", "paper", *(f"{v:+.2f}" for v in PAPER_CHANGE_PERCENT)])
+    rows.append(["change (%)", "ours", *(_change(ours[(Critic.PD, d)][i], ours[(Critic.FUZZY, d)][i])
+                                         for d in (False, True) for i in range(3))])
+    return "\n".join(table(["critic", "", "nominal x", "nominal y", "nominal z", "disturbed x", "disturbed y",
+                             "disturbed z"], rows))
 
 
 def _shown(value: object) -> str:
@@ -166,9 +166,9 @@ def _assumptions(options: CascadeOptions, config: SpiralConfig) -> str:
     from sims.config.docs import assumptions_table
 
     flight = config.flight_config()
-    table = assumptions_table(flight)
+    settings = assumptions_table(flight)
     noise = config.noise
-    return (table + f"\n\nThe disturbance m_x is Gaussian, std {noise.std:g} N m held per {noise.sample_time:g} s "
+    return (settings + f"\n\nThe disturbance m_x is Gaussian, std {noise.std:g} N m held per {noise.sample_time:g} s "
             f"(Simulink noise power {noise.power:.3g}), seed {config.seed}; the physics step is RK4.")
 
 
@@ -246,8 +246,7 @@ def _save(fig, path: Path) -> str:
 def _controller_table(results: dict[tuple[str, bool], FlightResult]) -> str:
     """Every controller, nominal and disturbed; RMSE also relative to the geometric controller's, the
     accuracy reference (README: which controllers use the reference's feed-forward)."""
-    lines = ["| controller | case | status | RMSE x / y / z (m) | RMSE / geometric's | max error x / y / z (m) "
-             "| rotor saturation (s) | controller µs/step |", "|---|---|---|---|---|---|---|---|"]
+    rows = []
     for (name, disturbed), result in results.items():
         data = summary(result)
         err = data["max_abs_error_m"]
@@ -255,11 +254,12 @@ def _controller_table(results: dict[tuple[str, bool], FlightResult]) -> str:
         relative = "–"
         if reference is not None and result.outcome is Outcome.COMPLETED:
             relative = " / ".join(f"{v:.2f}" for v in rmse(result) / rmse(reference))
-        lines.append(
-            f"| {name} | {'disturbed' if disturbed else 'nominal'} | {data['status']} | {_cell(result)} | "
-            f"{relative} | {err['x']:.3f} / {err['y']:.3f} / {err['z']:.3f} | "
-            f"{data['rotor_saturation_time_s']:.2f} | {result.timing.get('controller_us_per_step', float('nan')):.0f}"
-            f"{'*' if result.timing.get('loop') == 'compiled' else ''} |")
+        rows.append([name, "disturbed" if disturbed else "nominal", data["status"], _cell(result), relative,
+                     f"{err['x']:.3f} / {err['y']:.3f} / {err['z']:.3f}", f"{data['rotor_saturation_time_s']:.2f}",
+                     f"{result.timing.get('controller_us_per_step', float('nan')):.0f}"
+                     f"{'*' if result.timing.get('loop') == 'compiled' else ''}"])
+    lines = table(["controller", "case", "status", "RMSE x / y / z (m)", "RMSE / geometric's",
+                   "max error x / y / z (m)", "rotor saturation (s)", "controller µs/step"], rows)
     lines += ["", "\\* flown by the compiled flight loop (sims/flight/compiled.py): the figure is the fused kernel alone, "
               "without the Python call of `controller.step` that the other rows include."]
     return "\n".join(lines)
@@ -357,11 +357,9 @@ def _report(main_results, rows, row_results, controller_results, figures, config
                 "",
                 "Each cell is x / y / z RMSE in m (or when the flight diverged). Columns: the four cases.",
                 "",
-                "| switch | change | PD nominal | fuzzy nominal | PD disturbed | fuzzy disturbed |",
-                "|---|---|---|---|---|---|"]
-        for row, flown in zip(rows, row_results):
-            out.append(f"| {row.name} | {row.change} | " + " | ".join(_cell(r) for r in flown) + " |")
-        out.append("")
+                *table(["switch", "change", "PD nominal", "fuzzy nominal", "PD disturbed", "fuzzy disturbed"],
+                       ([row.name, row.change, *(_cell(r) for r in flown)] for row, flown in zip(rows, row_results))),
+                ""]
     if controller_results:
         out += ["## 4. Every controller on the same plant",
                 "",

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sims.config.markdown import table
 from sims.experiments.runs import AXES, Campaign
 from sims.experiments.scenarios import FUZZY, PD
 from sims.experiments.statistics import Interval, bootstrap_interval, fixed, mean_interval, paired_t, wilson
@@ -124,31 +125,27 @@ def summary_markdown(summary: Summary, campaign: Campaign, *, wall_s: float | No
     answer = _answer(summary)
     if answer:
         lines += ["## Fuzzy against PD critics", "", *answer, ""]
-    lines += ["## Scenarios", "", "| scenario | settings (besides the paper's disturbed spiral) |", "|---|---|"]
-    for scenario in campaign.scenarios:
-        settings = ", ".join(f"{k} = {v}" for k, v in scenario.settings().items()) or "none"
-        lines.append(f"| {scenario.name} | {settings} |")
+    scenarios = [[scenario.name, ", ".join(f"{k} = {v}" for k, v in scenario.settings().items()) or "none"]
+                 for scenario in campaign.scenarios]
+    lines += ["## Scenarios", "", *table(["scenario", "settings (besides the paper's disturbed spiral)"], scenarios)]
+    groups = [[g.scenario, g.flyer, g.runs, g.completed, g.diverged, g.errors, g.divergence_rate.text(2),
+               *(cell for a in AXES for cell in (g.rmse_mean[a].text(), _sd(g.rmse_std[a], g.rmse_mean[a].value)))]
+              for g in summary.groups]
     lines += ["", "## RMSE per scenario and controller", "",
               "Mean RMSE in m over completed runs with its 95 % t interval, sample standard deviation; divergence "
               "rate with its 95 % Wilson interval.", "",
-              "| scenario | controller | runs | completed | diverged | errors | divergence rate | "
-              + " | ".join(f"RMSE {a} mean [95 % CI] | sd {a}" for a in AXES) + " |",
-              "|---|---|---|---|---|---|---|" + "---|---|" * len(AXES)]
-    for g in summary.groups:
-        cells = " | ".join(f"{g.rmse_mean[a].text()} | {_sd(g.rmse_std[a], g.rmse_mean[a].value)}" for a in AXES)
-        lines.append(f"| {g.scenario} | {g.flyer} | {g.runs} | {g.completed} | {g.diverged} | {g.errors} | "
-                     f"{g.divergence_rate.text(2)} | {cells} |")
+              *table(["scenario", "controller", "runs", "completed", "diverged", "errors", "divergence rate",
+                      *(name for a in AXES for name in (f"RMSE {a} mean [95 % CI]", f"sd {a}"))], groups)]
     if summary.comparisons:
+        comparisons = [[c.scenario, c.axis, c.pairs, c.difference.text(4), c.change_percent.text(1),
+                        f"{c.fuzzy_better} of {c.pairs}", _p(c.p_value), c.fuzzy_only_diverged, c.pd_only_diverged]
+                       for c in summary.comparisons]
         lines += ["", "## Paired comparison: fuzzy minus PD critic, same seeds", "",
                   "Over the seeds where both critics completed. Difference in m with its 95 % t interval (negative: "
                   "the fuzzy critic tracks better); change relative to the PD mean with a paired bootstrap 95 % "
                   "interval; p from the two-sided paired t-test.", "",
-                  "| scenario | axis | pairs | fuzzy - PD (m) [95 % CI] | change % [95 % CI] | fuzzy better in | p | "
-                  "only fuzzy diverged | only PD diverged |", "|---|---|---|---|---|---|---|---|---|"]
-        for c in summary.comparisons:
-            lines.append(f"| {c.scenario} | {c.axis} | {c.pairs} | {c.difference.text(4)} | {c.change_percent.text(1)} "
-                         f"| {c.fuzzy_better} of {c.pairs} | {_p(c.p_value)} | {c.fuzzy_only_diverged} | "
-                         f"{c.pd_only_diverged} |")
+                  *table(["scenario", "axis", "pairs", "fuzzy - PD (m) [95 % CI]", "change % [95 % CI]",
+                          "fuzzy better in", "p", "only fuzzy diverged", "only PD diverged"], comparisons)]
     if figures:
         lines += ["", "## Figures", ""] + [f"![{name}](figures/{name})" for name in figures]
     return "\n".join(lines) + "\n"
