@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import multiprocessing
 import os
 import sys
 import time
@@ -47,6 +46,7 @@ from acnfc.critics import Critic  # noqa: E402
 from models.params import QuadrotorParams  # noqa: E402
 from models.state import State  # noqa: E402
 from sims.effects.plan import EffectPlan  # noqa: E402
+from sims.experiments.execution import execute_in_order  # noqa: E402
 from sims.flight.loop import fly  # noqa: E402
 from sims.plant import PlantOptions, QuadrotorPlant  # noqa: E402
 from sims.effects.realism import ModelMismatch, SensorNoise  # noqa: E402
@@ -422,11 +422,7 @@ def main(argv: list[str] | None = None) -> None:
     jobs = [(c, traj, cell, seed) for c in controllers for traj in trajectories for cell in cells
             for seed in range(args.seeds)]
     began = time.perf_counter()
-    if args.jobs > 1:
-        with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
-            rows = pool.map(run_one, jobs, chunksize=4)
-    else:
-        rows = [run_one(job) for job in jobs]
+    rows = execute_in_order(jobs, run_one, jobs=args.jobs)
     wall = time.perf_counter() - began
     print(f"{len(rows)} flights in {wall:.0f} s ({args.jobs} jobs)\n")
     print(_table(rows, controllers, cells, trajectories, args.seeds), "\n")

@@ -1,4 +1,9 @@
-"""Flying a campaign's runs: in this process, on a local process pool, or on a Ray cluster."""
+"""Flying a campaign's runs: in this process, on a local process pool, or on a Ray cluster.
+
+The one process pool of the project: ``execute`` also flies work that is not a campaign's (the reproduction's
+flights, ``benchmarks/bench_robust.py``) with its own ``fly`` and ``lost``, and ``execute_in_order`` gives
+such a caller its results in the order of its specs, as ``map`` would.
+"""
 
 from __future__ import annotations
 
@@ -8,13 +13,17 @@ import signal
 import sys
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from typing import Callable, Sequence
+from typing import Callable, NoReturn, Sequence, TypeVar
 
 from acnfc.critics import Critic
-from sims.experiments.runs import RunSpec, error_row, fly_run
+from sims.experiments.runs import error_row, fly_run
 from sims.experiments.paper import SpiralConfig, run_spiral
 
-__all__ = ["RAY_CONNECT_TIMEOUT_S", "RayUnreachable", "check_ray_address", "die_with_parent", "execute"]
+__all__ = ["RAY_CONNECT_TIMEOUT_S", "RayUnreachable", "WorkerLost", "check_ray_address", "die_with_parent", "execute",
+           "execute_in_order", "give_up"]
+
+Spec = TypeVar("Spec")  # what a worker receives (picklable): a RunSpec for a campaign
+Result = TypeVar("Result")  # what it returns (picklable): a row for a campaign
 
 #: s, how long joining a Ray cluster may take before the campaign gives up (Ray itself retries for minutes).
 RAY_CONNECT_TIMEOUT_S = 15.0
@@ -66,39 +75,92 @@ def check_ray_address(address: str | None, *, timeout_s: float = RAY_CONNECT_TIM
         raise RayUnreachable(f"cannot join the Ray cluster at {address}: {last[:200]}; {hint}")
     _REACHED.add(address)
 
+
+class WorkerLost(RuntimeError):
+    """A spec could not be flown (its worker process died twice, or Ray could not run it) and the caller has
+    no result to put in its place."""
+
+
+def give_up(spec: object, message: str) -> NoReturn:
+    """A ``lost`` for callers whose results cannot record a failure: raises ``WorkerLost``."""
+    raise WorkerLost(f"{message}: {spec!r:.300}")
+
+
 def execute(
-    specs: Sequence[RunSpec],
-    on_result: Callable[[dict], None],
+    specs: Sequence[Spec],
+    on_result: Callable[[Result], None],
     *,
     backend: str = "local",
     jobs: int | None = None,
     ray_address: str | None = None,
-    fly: Callable[[RunSpec], dict] = fly_run,
+    fly: Callable[[Spec], Result] = fly_run,
+    lost: Callable[[Spec, str], Result] = error_row,
 ) -> None:
-    """Flies every spec and calls ``on_result(row)`` in the calling process as each one finishes.
+    """Flies every spec and calls ``on_result(fly(spec))`` in the calling process as each one finishes.
 
     Args:
       backend: ``local`` (a process pool over ``jobs`` cores; in this process when jobs is 1) or ``ray``.
       jobs: local worker processes (default: all cores), or the CPUs of a Ray instance started here.
       ray_address: the cluster to join (``auto``, ``ray://host:10001``); None starts a local instance.
-      fly: what a worker runs for one spec (``fly_run``; tests substitute failing ones).
+      fly: what a worker runs for one spec, a module-level function (``fly_run``; tests substitute failing
+        ones). Results arrive in the order they finish, not in the order of ``specs``.
+      lost: the result of a spec whose worker died, from the spec and why (``error_row``); ``give_up``
+        raises instead.
 
     A worker that dies (killed, out of memory, a crash in C) breaks the local pool: the runs it may have
     been flying are then flown again one at a time, each in a fresh process, and one that kills its process
-    again is recorded as an error; the others go on in a new pool. Ray retries a task whose worker died
-    twice, then it is recorded as an error.
+    again is ``lost``; the others go on in a new pool. Ray retries a task whose worker died twice, then it
+    is ``lost``. An exception that ``fly`` raises is raised here on the local backend, ``lost`` on Ray (a
+    ``RayTaskError``). Interrupted (KeyboardInterrupt), it reports the runs that finished until then, waits for the
+    local workers to stop (a terminal's Ctrl-C interrupts their flights too) and raises.
     """
     jobs = jobs or os.cpu_count() or 1
     if backend == "ray":
-        _execute_ray(specs, on_result, jobs=jobs, address=ray_address, fly=fly)
+        _execute_ray(specs, on_result, jobs=jobs, address=ray_address, fly=fly, lost=lost)
     elif backend == "local":
         if jobs == 1:
             for spec in specs:
                 on_result(fly(spec))
         else:
-            _execute_pool(list(specs), on_result, jobs=jobs, fly=fly)
+            _execute_pool(list(specs), on_result, jobs=jobs, fly=fly, lost=lost)
     else:
         raise ValueError(f"unknown backend {backend!r}; choose local or ray")
+
+
+def execute_in_order(
+    specs: Sequence[Spec],
+    fly: Callable[[Spec], Result],
+    *,
+    backend: str = "local",
+    jobs: int | None = None,
+    ray_address: str | None = None,
+    lost: Callable[[Spec, str], Result] = give_up,
+    on_progress: Callable[[int, int], None] | None = None,
+) -> list[Result]:
+    """``[fly(spec) for spec in specs]``, flown by ``execute`` (same ``backend``, ``jobs``, ``ray_address``).
+
+    Args:
+      fly: a module-level function (workers receive it by name); ``lost`` as for ``execute``, but by default
+        ``give_up``: a caller of a plain list has no result to put in place of a lost one.
+      on_progress: called with (finished, total) in this process after each result.
+    """
+    specs = list(specs)
+    results: dict[int, Result] = {}
+
+    def on_result(done: tuple[int, Result]) -> None:
+        results[done[0]] = done[1]
+        if on_progress is not None:
+            on_progress(len(results), len(specs))
+
+    execute([(index, fly, spec) for index, spec in enumerate(specs)], on_result, backend=backend, jobs=jobs,
+            ray_address=ray_address, fly=_fly_numbered, lost=lambda job, message: (job[0], lost(job[2], message)))
+    return [results[index] for index in range(len(specs))]
+
+
+def _fly_numbered(job: tuple[int, Callable[[Spec], Result], Spec]) -> tuple[int, Result]:
+    """In a worker: ``(index, fly(spec))`` of a job ``(index, fly, spec)``; the index puts it back in its place."""
+    index, fly, spec = job
+    return index, fly(spec)
 
 
 def _pool_context() -> multiprocessing.context.BaseContext:
@@ -124,8 +186,8 @@ def _warm_up() -> None:
         run_spiral(SpiralConfig(critic=critic, duration=0.02))
 
 
-def _execute_pool(specs: list[RunSpec], on_result: Callable[[dict], None], *, jobs: int,
-                  fly: Callable[[RunSpec], dict]) -> None:
+def _execute_pool(specs: list[Spec], on_result: Callable[[Result], None], *, jobs: int,
+                  fly: Callable[[Spec], Result], lost: Callable[[Spec, str], Result]) -> None:
     queue = list(reversed(specs))  # pop() from the end: submission in the given order
     context = _pool_context()
     if context.get_start_method() == "fork":
@@ -137,19 +199,19 @@ def _execute_pool(specs: list[RunSpec], on_result: Callable[[dict], None], *, jo
                 try:
                     row = alone.submit(fly, spec).result()
                 except BrokenProcessPool:
-                    row = error_row(spec, "the worker process died while flying this run (twice: killed, out of "
-                                          "memory or a crash in compiled code)")
+                    row = lost(spec, "the worker process died while flying this run (twice: killed, out of "
+                                     "memory or a crash in compiled code)")
             on_result(row)
 
 
-def _pool_round(queue: list[RunSpec], on_result: Callable[[dict], None], *, jobs: int,
-                context: multiprocessing.context.BaseContext, fly: Callable[[RunSpec], dict]) -> list[RunSpec]:
+def _pool_round(queue: list[Spec], on_result: Callable[[Result], None], *, jobs: int,
+                context: multiprocessing.context.BaseContext, fly: Callable[[Spec], Result]) -> list[Spec]:
     """Flies from ``queue`` until it is empty (returns []) or a worker dies (returns the runs in flight).
 
     At most ``jobs`` runs are in the pool at once, so the runs in flight when a worker dies are known.
     """
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=die_with_parent)
-    running: dict[Future, RunSpec] = {}
+    running: dict[Future, Spec] = {}
     try:
         while queue or running:
             while queue and len(running) < jobs:
@@ -179,7 +241,7 @@ def _pool_round(queue: list[RunSpec], on_result: Callable[[dict], None], *, jobs
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _harvest(running: dict[Future, RunSpec], on_result: Callable[[dict], None]) -> list[RunSpec]:
+def _harvest(running: dict[Future, Spec], on_result: Callable[[Result], None]) -> list[Spec]:
     """After a worker died: records the runs that still finished, returns those the broken pool lost."""
     lost = []
     for future, spec in running.items():
@@ -191,8 +253,8 @@ def _harvest(running: dict[Future, RunSpec], on_result: Callable[[dict], None]) 
     return lost
 
 
-def _execute_ray(specs: Sequence[RunSpec], on_result: Callable[[dict], None], *, jobs: int, address: str | None,
-                 fly: Callable[[RunSpec], dict]) -> None:
+def _execute_ray(specs: Sequence[Spec], on_result: Callable[[Result], None], *, jobs: int, address: str | None,
+                 fly: Callable[[Spec], Result], lost: Callable[[Spec, str], Result]) -> None:
     try:
         import ray
     except ImportError:
@@ -220,8 +282,8 @@ def _execute_ray(specs: Sequence[RunSpec], on_result: Callable[[dict], None], *,
                     try:
                         row = ray.get(ref)
                     except ray.exceptions.RayError as error:
-                        row = error_row(spec, f"Ray could not fly this run: {type(error).__name__}: "
-                                              f"{str(error).splitlines()[0] if str(error) else ''}")
+                        row = lost(spec, f"Ray could not fly this run: {type(error).__name__}: "
+                                         f"{str(error).splitlines()[0] if str(error) else ''}")
                     on_result(row)
         except BaseException:
             for ref in running:

@@ -10,9 +10,7 @@ except the paper's own values (``sims.flight.metrics.PAPER_RMSE_M``).
 
 from __future__ import annotations
 
-import multiprocessing
 import shutil
-import signal
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -26,6 +24,7 @@ from sims.output.progress import Progress
 from sims.effects.disturbance import DisturbanceKind, WhiteNoiseRollMoment
 from sims.flight.metrics import PAPER_CHANGE_PERCENT, PAPER_RMSE_M, rmse, summary
 from sims.flight.result import FlightResult, Outcome
+from sims.experiments.execution import execute_in_order
 from sims.experiments.paper import CONTROLLERS, SpiralConfig, Start, run_spiral
 
 __all__ = ["CASES", "reproduce", "sensitivity_rows", "table10"]
@@ -94,33 +93,14 @@ def sensitivity_rows() -> list[Row]:
     ]
 
 
-def _fly(config: SpiralConfig) -> FlightResult:
-    return run_spiral(config)
-
-
-def _ignore_interrupt() -> None:
-    # Workers leave Ctrl-C to the parent, which terminates them: no traceback per worker.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def _run_all(configs: list[SpiralConfig], jobs: int, quiet: bool) -> list[FlightResult]:
+    """Every config flown on ``jobs`` processes of the campaign engine's pool; results in the configs' order."""
     progress = Progress("flights", quiet=quiet)
-    results: list[FlightResult] = []
     try:
-        if jobs <= 1:
-            for i, config in enumerate(configs):
-                results.append(_fly(config))
-                progress(i + 1, len(configs))
-        else:
-            # multiprocessing.Pool rather than concurrent.futures: leaving the block, also on Ctrl-C,
-            # terminates the workers at once instead of waiting for every queued flight.
-            with multiprocessing.Pool(jobs, initializer=_ignore_interrupt) as pool:
-                for i, result in enumerate(pool.imap(_fly, configs)):
-                    results.append(result)
-                    progress(i + 1, len(configs))
+        # lost=give_up (the default): a flight whose worker died twice leaves no report to write.
+        return execute_in_order(configs, run_spiral, jobs=jobs, on_progress=progress)
     finally:
         progress.close()
-    return results
 
 
 def _cell(result: FlightResult) -> str:

@@ -410,6 +410,12 @@ def optimize(definition: StudyDefinition, url: str, *, jobs: int = 1, total: int
         while len(finished_trials(study)) < total:
             study.optimize(objective, n_trials=1, gc_after_trial=False, callbacks=callbacks)
         return study
+    # Not the engine's pool (sims.experiments.execution.execute), which flies specs to results: each worker here
+    # is one long Optuna loop against the shared storage, the storage being what divides the work. The engine
+    # would fly a dead worker's "spec" again alone, i.e. the rest of the study on one core, where the right
+    # answer is to stop and let --resume continue; it waits for a result where this loop polls the storage for
+    # progress; and its Ctrl-C waits for every worker's current task, here possibly the whole study, where this
+    # one gives them 10 s. spawn, not fork: this process holds an open storage (a database connection).
     context = multiprocessing.get_context("spawn")
     workers = [context.Process(target=_work, args=(definition, url, k, total), daemon=False) for k in range(jobs)]
     for w in workers:
