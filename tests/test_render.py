@@ -12,7 +12,7 @@ import pytest
 
 from models import MODEL_PATH, load_model
 from sims.output.recording import result_rows
-from sims.output.render import FlightRenderer, RenderUnavailable, frame_rows, render_frames, write_video
+from sims.output.render import FlightRenderer, RenderUnavailable, frame_rows, write_video
 from sims.experiments.paper import SpiralConfig, run_spiral
 
 WIDTH, HEIGHT = 160, 120
@@ -177,6 +177,23 @@ def test_no_gl_is_a_one_line_render_unavailable():
     lines = done.stdout.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("RenderUnavailable: cannot create an OpenGL context"), done
     assert "apt-get install libegl1 libopengl0 libgl1-mesa-dri" in lines[0]
+
+
+@pytest.mark.parametrize("backend", ["osmesa", "glfw"])
+def test_other_backends_fail_as_one_line_too(backend):
+    """OSMesa without libOSMesa (its half-made context's __del__ fails) and GLFW without a display (a context
+    that cannot render): RenderUnavailable, and no traceback on stderr."""
+    code = ("from sims.output.render import FlightRenderer, RenderUnavailable\n"
+            "try:\n    FlightRenderer().close()\n    print('rendered')\n"
+            "except RenderUnavailable as e:\n    print('RenderUnavailable:', e)\n")
+    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    env |= {"MUJOCO_GL": backend, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60)
+    if done.stdout.strip() == "rendered":
+        pytest.skip(f"MUJOCO_GL={backend} renders on this machine")
+    lines = done.stdout.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("RenderUnavailable: cannot "), done
+    assert "Traceback" not in done.stderr and "Exception ignored" not in done.stderr, done.stderr
 
 
 def test_recording_with_rendered_frames_holds_frames_that_are_not_black(flight, renderer, tmp_path):

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -69,9 +70,25 @@ def _gl_context(width: int, height: int) -> Any:
     # raises its own GLError) means the same thing to the caller: there is no GL to render with.
     except Exception as error:  # noqa: BLE001
         reason = " ".join(str(error).split()) or type(error).__name__
+        _drop_quietly(error)
         raise RenderUnavailable(f"cannot create an OpenGL context with MUJOCO_GL={backend} ({reason}); "
                                 f"{_INSTALL_HINTS[backend]}") from None
     return context
+
+
+def _drop_quietly(error: BaseException) -> None:
+    """Frees ``error``'s traceback now, with the errors raised while it is freed silenced.
+
+    A ``GLContext`` whose ``__init__`` failed is kept alive by the traceback, and its ``__del__`` then fails too
+    (mujoco.osmesa's reads an attribute ``__init__`` never set), printing "Exception ignored in ..." with a
+    traceback after the one-line ``RenderUnavailable``.
+    """
+    hook = sys.unraisablehook
+    sys.unraisablehook = lambda unraisable: None
+    try:
+        error.__traceback__ = None
+    finally:
+        sys.unraisablehook = hook
 
 
 def frame_rows(result: FlightResult, fps: float) -> np.ndarray:
@@ -128,7 +145,15 @@ class FlightRenderer:
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self._camera.fixedcamid = self.model.camera(camera).id
-        self._mjr = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        try:
+            self._mjr = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        except mujoco.FatalError as error:
+            # A context that was made but renders nothing: GLFW without a display only warns when it fails.
+            self._context.free()
+            self._context = None
+            backend = gl_backend()
+            raise RenderUnavailable(f"cannot render with MUJOCO_GL={backend} ({' '.join(str(error).split())}); "
+                                    f"{_INSTALL_HINTS[backend]}") from None
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._mjr)
         self._rect = mujoco.MjrRect(0, 0, width, height)
         self._joint_qpos = self.model.jnt_qposadr[self.model.joint("root").id]
