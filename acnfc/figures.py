@@ -1,18 +1,14 @@
 """Draw the paper's membership functions (Figs. 5-13) and each fuzzy critic's surface r(e, e_dot).
 
-    python -m acnfc.figures --out docs/images [--only 'fig05*'] [--dpi 110]
-
-writes PNGs with fixed names into the given folder only (created if missing), so that a reader
-can compare them with the paper by eye. Needs matplotlib (the `plots` extra).
+Each drawing returns a matplotlib ``Figure``, so that a reader can compare it with the paper by eye;
+``figure_builders`` names them by file stem. ``acnfc figures`` (``sims.cli.figures``) writes them, with the
+documentation's other figures, into docs/images. Needs matplotlib (the `plots` extra), imported only when
+a figure is drawn.
 """
 
 from __future__ import annotations
 
-import argparse
-import fnmatch
 import functools
-import sys
-from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
@@ -24,8 +20,9 @@ from acnfc.tables import FUZZY_CRITIC_TABLES, NETWORK_INPUTS, Axis
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
+#: What to say, in one line, when matplotlib is missing.
 MISSING_MATPLOTLIB = (
-    "acnfc.figures needs matplotlib: pip install 'acnfc-quadrotor[plots]' (or pip install matplotlib)"
+    "the figures need matplotlib: pip install 'acnfc-quadrotor[plots]' (or pip install matplotlib)"
 )
 
 _GREEK = {"phi": "\u03d5", "theta": "\u03b8", "psi": "\u03c8"}
@@ -148,62 +145,3 @@ def figure_builders() -> dict[str, Callable[[], "Figure"]]:
     for axis in Axis:
         builders[f"critic_surface_{axis.value}"] = functools.partial(draw_critic_surface, axis)
     return builders
-
-
-def write_all(out_dir: Path, *, only: str = "*", dpi: int = 110) -> list[Path]:
-    """Draw the figures whose stem matches the glob `only` into `out_dir` (created if missing).
-
-    Only files named `<stem>.png` directly in `out_dir` are written: nothing outside it.
-
-    Returns:
-        The files written, in the paper's order.
-    """
-    out_dir.mkdir(parents=True, exist_ok=True)
-    written = []
-    for stem, build in figure_builders().items():
-        if fnmatch.fnmatchcase(stem, only):
-            path = out_dir / f"{stem}.png"
-            build().savefig(path, dpi=dpi)
-            written.append(path)
-    return written
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: `python -m acnfc.figures --out DIR [--dpi N]`; returns the exit status."""
-    parser = argparse.ArgumentParser(
-        prog="python -m acnfc.figures",
-        description=(
-            "Draw the membership functions of the paper's Figs. 5-13 (Tables 2, 4, 5) and the "
-            "control surface r(e, e_dot) of each fuzzy critic to PNG files in --out."
-        ),
-    )
-    parser.add_argument("--out", type=Path, required=True, help="folder for the PNGs (created if missing)")
-    parser.add_argument("--dpi", type=int, default=110, help="resolution of the PNGs (default 110)")
-    parser.add_argument(
-        "--only",
-        default="*",
-        metavar="PATTERN",
-        help="draw only figures whose name matches this glob, e.g. 'fig05*' or 'critic_surface_*'",
-    )
-    args = parser.parse_args(argv)
-    if args.dpi <= 0:
-        parser.error(f"--dpi must be positive, got {args.dpi}")
-    if args.out.exists() and not args.out.is_dir():
-        parser.error(f"--out {args.out} exists and is not a folder")
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        print(MISSING_MATPLOTLIB, file=sys.stderr)
-        return 2
-    written = write_all(args.out, only=args.only, dpi=args.dpi)
-    if not written:
-        names = ", ".join(figure_builders())
-        print(f"acnfc.figures: no figure matches --only {args.only!r}; names: {names}", file=sys.stderr)
-        return 2
-    for path in written:
-        print(path)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -32,7 +32,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("sims.experiments",),
     ("sims.cli",),
     ("sims.spiral", "sims.fly", "sims.campaign", "sims.benchmark", "sims.stress", "sims.tune", "sims.reproduce",
-     "sims.train_rl", "sims.config_docs", "sims.compile_kernels"),  # the thin `python -m sims.X` entry points
+     "sims.train_rl", "sims.config_docs", "sims.compile_kernels", "sims.figures"),  # the thin `python -m sims.X` entry points
 )
 _RANK = {prefix: rank for rank, layer in enumerate(LAYERS) for prefix in layer}
 

@@ -4,6 +4,7 @@
     acnfc fly --trajectory figure-eight    # any trajectory, any controller
     acnfc campaign --runs 100              # Monte Carlo: seeds x scenarios x controllers, with intervals
     acnfc benchmark --quick                # every controller x trajectories x effect cells, a leaderboard
+    acnfc figures --overwrite              # redraw the docs' figures (Figs. 5-13 and the guides') in docs/images
     acnfc <subcommand> --help              # each subcommand's own flags
 
 ``python -m sims.<name>`` (``sims.spiral``, ``sims.fly``, ...) runs the same code, and so do the older
@@ -42,6 +43,7 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     "tuning-report": Subcommand("sims.experiments.tuning.report",
                                 "validate tuned critics against the hand-tuned ones and every baseline"),
     "train-rl": Subcommand("sims.cli.train_rl", "train the RL tracking policy (PPO) and export it"),
+    "figures": Subcommand("sims.cli.figures", "draw the docs' figures: Figs. 5-13, critic surfaces, flights, a frame"),
     "config-docs": Subcommand("sims.config.docs", "print or write docs/configuration.md from the configuration tree"),
     "build-kernels": Subcommand("sims.cli.build_kernels", "compile the flight's kernels ahead of time"),
 }
