@@ -2,10 +2,12 @@
 
 Run:  nice -n 10 python benchmarks/bench_faults.py [--seeds 10] [--duration 20] [--jobs 2] [--out DIR]
 
-Cases (``sims.plant.faults``; the controllers fly the nominal Table 1 model and are not told):
-* ``payload``: a 20 g point mass (half the vehicle's 40 g) at the centre of mass, carried from the start;
-* ``payload-pick``: the same mass picked up at t = 5 s;
-* ``rotor-loss``: rotor 1 loses 30 % of its thrust and drag torque at t = 5 s.
+Cases (``sims.plant.faults``; the controllers fly the nominal Table 1 model and are not told), each a cell of the
+registry (``CASES``: ``sims.experiments.cells``, docs/cells.md):
+* ``payload`` (``payload-20g``): a 20 g point mass (half the vehicle's 40 g) at the centre of mass, carried from
+  the start;
+* ``payload-pick`` (``payload-20g-pick-5s``): the same mass picked up at t = 5 s;
+* ``rotor-loss`` (``rotor-loss-30-at-5s``): rotor 1 loses 30 % of its thrust and drag torque at t = 5 s.
 Every flight also has the paper's white-noise roll moment (Table 9), drawn per seed: a campaign on the
 engine of ``sims.campaign``, whose run i of a scenario flies the same seed for every controller.
 
@@ -23,23 +25,22 @@ from pathlib import Path
 
 import numpy as np
 
+from sims.experiments.cells import cell
 from sims.experiments.driver import run_campaign
 from sims.experiments.runs import Campaign
 from sims.experiments.scenarios import PAPER_DISTURBED, ScenarioSpec
 
-CASES = {
-    "payload": {"faults.payload.mass": 0.020},
-    "payload-pick": {"faults.payload.mass": 0.020, "faults.payload.pick_time": 5.0},
-    "rotor-loss": {"faults.rotor.loss": (0.3, 0.0, 0.0, 0.0), "faults.rotor.time": 5.0},
-}
+#: This script's case labels (its scenario names) -> the registry cell each one flies.
+CASES = {"payload": "payload-20g", "payload-pick": "payload-20g-pick-5s", "rotor-loss": "rotor-loss-30-at-5s"}
 TRAJECTORIES = ("circle", "figure-eight")
 FLYERS = ("geometric", "l1", "indi")
 
 
 def scenarios(duration: float) -> tuple[ScenarioSpec, ...]:
+    """Every (trajectory, case) on the paper's disturbed case, flown ``duration`` s."""
     return tuple(ScenarioSpec(f"{trajectory}/{case}", PAPER_DISTURBED).changed(
-        {"trajectory": trajectory, "duration": duration} | settings)
-        for trajectory in TRAJECTORIES for case, settings in CASES.items())
+        {"trajectory": trajectory, "duration": duration} | dict(cell(name).settings))
+        for trajectory in TRAJECTORIES for case, name in CASES.items())
 
 
 def table(rows: list[dict]) -> str:

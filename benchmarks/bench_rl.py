@@ -7,8 +7,10 @@ figure-eight, Eq. 20's spiral, a minimum-jerk path) from rest at the reference's
 with ``sims.flight.loop.fly`` and prints the 3-D RMSE in m (``DIV@t`` when it diverged at t s).
 
 Part 2 flies Eq. 20's 40 s spiral through ``sims.experiments.paper.run_spiral`` (what ``python -m sims.spiral`` flies)
-in robustness cells: the paper's white-noise roll moment, sensor noise, a two-period control delay, a
-Dryden gust, a 20 ms rotor lag, and 10 % model mismatch (the controller assumes 10 % more mass and inertia).
+in robustness cells of the registry (``CELLS``: ``sims.experiments.cells``, docs/cells.md): the paper's white-noise
+roll moment, sensor noise (with 0.02 rad/s rate noise), a two-period control delay, a Dryden gust at
+``DrydenGust``'s defaults, a 20 ms rotor lag, and 10 % model mismatch (the controller assumes 10 % more mass and
+inertia).
 The ACNFC is the paper's fuzzy-critic cascade (``--controller acnfc``, reproduction variant).
 """
 
@@ -21,24 +23,36 @@ import numpy as np
 from models import QuadrotorParams
 from sims.config.markdown import header, row
 from sims.effects.disturbance import DisturbanceKind
+from sims.experiments.cells import cell, flight_of
 from sims.flight.loop import fly
 from sims.envs.gym import EVALUATION_TASKS
-from sims.plant import PlantOptions, QuadrotorPlant
-from sims.effects.realism import ModelMismatch, Realism, SensorNoise
+from sims.plant import QuadrotorPlant
 from sims.flight.result import Outcome
 from sims.experiments.paper import CONTROLLERS, SpiralConfig, make_controller, run_spiral
-from sims.effects.wind import DrydenGust, Wind
 
-CELLS: tuple[tuple[str, dict], ...] = (
-    ("nominal", {}),
-    ("white-noise m_x", {"disturbance": DisturbanceKind.WHITE_NOISE}),
-    ("sensor noise", {"realism": Realism(sensor_noise=SensorNoise(position_std=0.01, velocity_std=0.02,
-                                                                  attitude_std=0.005, rate_std=0.02))}),
-    ("delay 2 periods", {"realism": Realism(control_delay=2)}),
-    ("Dryden gust", {"realism": Realism(wind=Wind(gust=DrydenGust()))}),
-    ("rotor lag 20 ms", {"plant": PlantOptions(rotor_time_constant=0.02)}),
-    ("mismatch +10 %", {"realism": Realism(mismatch=ModelMismatch(mass_error=0.1, inertia_error=0.1))}),
+#: The robustness table's columns: its label -> the registry cell flown.
+CELLS: tuple[tuple[str, str], ...] = (
+    ("nominal", "nominal"),
+    ("white-noise m_x", "roll-moment"),
+    ("sensor noise", "noise-rate-0.02"),
+    ("delay 2 periods", "delay-2"),
+    ("Dryden gust", "gust-dryden"),
+    ("rotor lag 20 ms", "lag-20ms"),
+    ("mismatch +10 %", "mismatch+10"),
 )
+
+
+def spiral_changes(name: str) -> dict:
+    """The ``SpiralConfig`` fields of the registry cell ``name``: realism, plant and, if any, the roll moment."""
+    others = [key for key in cell(name).settings if key.split(".")[0] not in ("realism", "plant", "disturbance")]
+    if others:
+        raise ValueError(f"cell {name!r} sets {', '.join(others)}: the spiral flies realism.*, plant.* and the "
+                         f"roll moment only")
+    config = flight_of(name)
+    changes: dict = {"realism": config.realism, "plant": config.plant}
+    if config.disturbance is not None:
+        changes |= {"disturbance": DisturbanceKind.WHITE_NOISE, "noise": config.disturbance}
+    return changes
 
 
 def _rmse3(result) -> float:
@@ -66,7 +80,8 @@ def trajectories(controllers: list[str]) -> None:
 def robustness(controllers: list[str], seed: int) -> None:
     print(*header(["controller", *(name for name, _ in CELLS)]), sep="\n")
     for name in controllers:
-        cells = [_cell(run_spiral(SpiralConfig(controller=name, seed=seed, **kwargs))) for _, kwargs in CELLS]
+        cells = [_cell(run_spiral(SpiralConfig(controller=name, seed=seed, **spiral_changes(cell_name))))
+                 for _, cell_name in CELLS]
         print(row([name, *cells]))
 
 

@@ -1,4 +1,4 @@
-"""Robustness goals of issue 10, section 2: every controller on four trajectories through twelve effect cells.
+"""Robustness goals: every controller on four trajectories through eleven effect cells.
 
 Run:  python benchmarks/bench_robust.py [--seeds 5] [--jobs 1] [--controllers flight-fuzzy,geometric,...]
                                        [--cells nominal,delay2,...] [--trajectories circle,...] [--ablation]
@@ -9,21 +9,24 @@ Flies each (controller, trajectory, cell, seed) from rest at the trajectory's st
 
   * divergences per controller and cell (summed over trajectories and seeds) and where they happened;
   * the median 3-D RMSE per controller and trajectory in the nominal cell, and its ratio to the geometric
-    controller's (the issue's goal: the fuzzy flight preset within 1.5x on every trajectory);
+    controller's (the goal: the fuzzy flight preset within 1.5x on every trajectory);
   * with ``--ablation``: the flight preset with one switch off at a time, on a few cells (docs/robust.md);
   * the fuzzy-minus-PD paired difference of the flight preset's 3-D RMSE over the seeds, per cell.
 
-The trajectories are local stand-ins, TO BE REPLACED by the trajectory library's (issue "Fly anything") when
-it lands: Eq. 20's spiral as the paper flies it, a horizontal circle (r 2 m, 0.2 Hz), a 1:2 Lissajous
-figure-eight and a rest-to-rest minimum-snap path through waypoints. The circle and the figure-eight start
+The trajectories are local stand-ins, TO BE REPLACED by the trajectory library's (sims.trajectory): Eq. 20's
+spiral as the paper flies it, a horizontal circle (r 2 m, 0.2 Hz), a 1:2 Lissajous figure-eight and a
+rest-to-rest minimum-snap path through waypoints. The circle and the figure-eight start
 with a smooth phase ramp (``_RampedPhase``: the phase rate rises from 0 over 2 s with a quintic smoothstep),
 so that the vehicle at rest is not handed a velocity step; the spiral keeps the paper's 5.1 m/s step.
+
+The cells are the cell registry's (``sims.experiments.cells``, docs/cells.md) under this script's short labels
+(``CELLS``: ``delay2`` is ``delay-2``, ``combined`` is ``all-max``); ``--cells`` takes either.
 
 The realism draws follow ``sims.experiments.paper.run_spiral``'s seeding scheme exactly: one stream per effect,
 ``SeedSequence(seed, spawn_key=(effect,))`` with sensor noise 1, wind 2, mismatch 3.
 
-This is a measurement script, not a test: a full run (5 controllers x 4 trajectories x 12 cells x 10 seeds)
-is ~2400 flights, tens of minutes on one core.
+This is a measurement script, not a test: a full run (5 controllers x 4 trajectories x 11 cells x 10 seeds)
+is ~2200 flights, tens of minutes on one core.
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -49,10 +52,10 @@ from sims.effects.plan import EffectPlan  # noqa: E402
 from sims.experiments.execution import execute_in_order  # noqa: E402
 from sims.flight.loop import fly  # noqa: E402
 from sims.plant import PlantOptions, QuadrotorPlant  # noqa: E402
-from sims.effects.realism import ModelMismatch, SensorNoise  # noqa: E402
+from sims.effects.realism import ModelMismatch, Realism  # noqa: E402
+from sims.experiments.cells import realism_and_plant  # noqa: E402
 from sims.flight.result import Outcome  # noqa: E402
 from sims.trajectory import Spiral  # noqa: E402
-from sims.effects.wind import DrydenGust, Wind  # noqa: E402
 
 
 # ---------------------------------------------------------------------------------------------- trajectories
@@ -176,32 +179,31 @@ TRAJECTORIES: dict[str, tuple[Callable[[float], ReferenceWithJerk], float]] = {
 
 
 # ----------------------------------------------------------------------------------------------------- cells
-@dataclass(frozen=True)
-class Cell:
-    """One effect cell: what is between the controller and the plant."""
-
-    delay: int = 0  # control periods
-    noise_scale: float = 0.0  # fraction of the full sensor noise
-    rotor_lag: float | None = None  # s
-    gust_w20: float = 0.0  # m/s, MIL-F-8785C W20; 0 calm
-    mismatch: float = 0.0  # half-width of the uniform mass and inertia error drawn per run
-
-
-FULL_NOISE = SensorNoise(position_std=0.01, velocity_std=0.02, attitude_std=0.005, rate_std=0.05)
-
-CELLS: dict[str, Cell] = {
-    "nominal": Cell(),
-    "delay1": Cell(delay=1),
-    "delay2": Cell(delay=2),
-    "noise": Cell(noise_scale=1.0),
-    "noise-half": Cell(noise_scale=0.5),
-    "lag15": Cell(rotor_lag=0.015),
-    "lag30": Cell(rotor_lag=0.030),
-    "gust7.7": Cell(gust_w20=7.7),
-    "gust15": Cell(gust_w20=15.0),
-    "mismatch": Cell(mismatch=0.3),
-    "combined": Cell(delay=2, noise_scale=1.0, rotor_lag=0.030, gust_w20=15.0, mismatch=0.3),
+#: This script's cell labels (docs/robust.md's tables and commands use them) -> the registry cell each one flies
+#: (sims.experiments.cells, docs/cells.md). Its base is no disturbance at all: its "nominal" flies without the
+#: benchmark's Table 9 roll moment.
+CELLS: dict[str, str] = {
+    "nominal": "nominal",
+    "delay1": "delay-1",
+    "delay2": "delay-2",
+    "noise": "noise",
+    "noise-half": "noise-half",
+    "lag15": "lag-15ms",
+    "lag30": "lag-30ms",
+    "gust7.7": "gust-7.7",
+    "gust15": "gust-15",
+    "mismatch": "mismatch-spread-30",
+    "combined": "all-max",
 }
+
+
+def cell_effects(label: str) -> tuple[Realism, PlantOptions]:
+    """The realism and plant options of a cell (a label of ``CELLS`` or a registry name), from the registry.
+
+    Raises ValueError for a cell setting anything else (a fault, a disturbance): this script flies neither.
+    """
+    return realism_and_plant(CELLS.get(label, label), "bench_robust")
+
 
 # Stream numbers of the realism effects under a run's seed: sims.experiments.paper's (_SENSOR_NOISE, _WIND, _MISMATCH).
 _SENSOR_NOISE, _WIND, _MISMATCH = 1, 2, 3
@@ -246,29 +248,26 @@ def run_one(job: tuple[str, str, str, int]) -> dict:
     """Flies one (controller, trajectory, cell, seed) and returns its row."""
     controller_name, trajectory_name, cell_name, seed = job
     reference, duration = TRAJECTORIES[trajectory_name]
-    cell = CELLS[cell_name]
+    realism, plant_options = cell_effects(cell_name)
     params = QuadrotorParams()
-    plant = QuadrotorPlant(params=params, options=PlantOptions(rotor_time_constant=cell.rotor_lag))
+    plant = QuadrotorPlant(params=params, options=plant_options)
     n = int(round(duration / plant.control_period))
     controller_params = params
-    if cell.mismatch:
-        mismatch = ModelMismatch(mass_spread=cell.mismatch, inertia_spread=cell.mismatch)
-        mass_error, inertia_error = mismatch.draw(_stream(seed, _MISMATCH))
+    if realism.mismatch.active:
+        mass_error, inertia_error = realism.mismatch.draw(_stream(seed, _MISMATCH))
         controller_params = ModelMismatch.assumed(params, mass_error, inertia_error)
     noise = None
-    if cell.noise_scale:
-        s = cell.noise_scale
-        sensor = SensorNoise(FULL_NOISE.position_std * s, FULL_NOISE.velocity_std * s, FULL_NOISE.attitude_std * s,
-                             FULL_NOISE.rate_std * s)
-        noise = sensor.samples(n, _stream(seed, _SENSOR_NOISE))
+    if realism.sensor_noise.active:
+        noise = realism.sensor_noise.samples(n, _stream(seed, _SENSOR_NOISE))
     wind = None
-    if cell.gust_w20:
-        wind = Wind(gust=DrydenGust.low_altitude(cell.gust_w20)).samples(n, plant.control_period, _stream(seed, _WIND))
+    if not realism.wind.calm:
+        wind = realism.wind.samples(n, plant.control_period, _stream(seed, _WIND))
     controller = make_controller(controller_name, controller_params, plant.control_period)
     began = time.perf_counter()
     result = fly(plant, controller, reference, duration=n * plant.control_period,
                  initial_state=State.hover(*reference(0.0).position),
-                 inputs=EffectPlan(measurement_noise=noise, control_delay=cell.delay, wind_velocity=wind))
+                 inputs=EffectPlan(measurement_noise=noise, control_delay=realism.control_delay,
+                                   wind_velocity=wind))
     error = result.position_error
     diverged = result.outcome is Outcome.DIVERGED
     return {"controller": controller_name, "trajectory": trajectory_name, "cell": cell_name, "seed": seed,
@@ -377,7 +376,7 @@ def drift_table(duration: float = 60.0, seed: int = 0) -> str:
 
     plant = QuadrotorPlant()
     n = int(round(duration / plant.control_period))
-    noise = FULL_NOISE.samples(n, _stream(seed, _SENSOR_NOISE))
+    noise = cell_effects("noise")[0].sensor_noise.samples(n, _stream(seed, _SENSOR_NOISE))
     lines = [f"| fuzzy flight preset, {duration:g} s hover, full noise | outcome | drift x, y, z, phi, theta, psi "
              "| RMS error, last third (m) |", "|---|---|---|---|"]
     for switch in (None, "critic_dead_zone", "leakage", "consequent_bound", "normalised_learning"):

@@ -22,6 +22,7 @@ from sims.plant import PlantOptions, QuadrotorPlant
 from sims.effects.realism import Realism, SensorNoise
 from sims.trajectory import Reference, Spiral
 from sims.effects.wind import Wind
+from sims.experiments.train_rl import benchmark_effects
 
 PARAMS = QuadrotorParams()
 
@@ -244,7 +245,7 @@ def test_catch_up_spirals_start_fast_from_rest_and_a_zero_weight_leaves_the_othe
 
 # ---------------------------------------------------------------------------------- domain randomisation
 def test_effects_draw_within_their_ranges_with_a_nominal_share():
-    effects = Effects.benchmark()
+    effects = benchmark_effects()
     rng = np.random.default_rng(0)
     drawn = [effects.draw(rng, 0.01) for _ in range(400)]
     nominal = sum(d == EpisodeEffects() for d in drawn)
@@ -258,7 +259,7 @@ def test_effects_draw_within_their_ranges_with_a_nominal_share():
         n = d.sensor_noise
         assert n.position_std <= 0.01 and n.velocity_std <= 0.02 and n.attitude_std <= 0.005 and n.rate_std <= 0.05
     assert min(d.mass_error for d in drawn) < -0.25 and max(d.mass_error for d in drawn) > 0.25
-    assert not Effects().active and Effects.benchmark().active and not Effects(nominal=1.0, max_gust_w20=5.0).active
+    assert not Effects().active and benchmark_effects().active and not Effects(nominal=1.0, max_gust_w20=5.0).active
     with pytest.raises(ValueError, match="max_mass_error"):
         Effects(max_mass_error=1.0)
     with pytest.raises(ValueError, match="max_control_delay"):
@@ -266,7 +267,7 @@ def test_effects_draw_within_their_ranges_with_a_nominal_share():
 
 
 def test_episodes_under_drawn_effects_are_bit_identical_for_a_seed_and_differ_between_seeds():
-    env = QuadrotorTrackingEnv(effects=Effects.benchmark(), duration=1.0)
+    env = QuadrotorTrackingEnv(effects=benchmark_effects(), duration=1.0)
     actions = np.random.default_rng(0).uniform(-0.2, 0.2, (100, 4)).astype(np.float32)
     first, r1 = _rollout(env, 11, actions)
     drawn = env.episode_effects
@@ -296,8 +297,8 @@ def test_drawn_effects_reach_the_plant_and_the_rate_loop_as_a_flown_controller_g
 
 def test_effects_refuse_fixed_effects_beside_them():
     with pytest.raises(ValueError, match="either fixed effects"):
-        QuadrotorTrackingEnv(effects=Effects.benchmark(), roll_disturbance=WhiteNoiseRollMoment())
+        QuadrotorTrackingEnv(effects=benchmark_effects(), roll_disturbance=WhiteNoiseRollMoment())
     with pytest.raises(ValueError, match="either fixed effects"):
-        QuadrotorTrackingEnv(effects=Effects.benchmark(), realism=Realism(control_delay=1))
+        QuadrotorTrackingEnv(effects=benchmark_effects(), realism=Realism(control_delay=1))
     with pytest.raises(ValueError, match="rotor time constant"):
-        QuadrotorTrackingEnv(effects=Effects.benchmark(), plant_options=PlantOptions(rotor_time_constant=0.02))
+        QuadrotorTrackingEnv(effects=benchmark_effects(), plant_options=PlantOptions(rotor_time_constant=0.02))

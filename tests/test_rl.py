@@ -22,7 +22,8 @@ from sims.trajectory import Spiral
 
 from sims.effects.randomisation import Effects
 from sims.cli.train_rl import build_parser, main
-from sims.experiments.train_rl import PPOSettings, TrainingOptions, evaluate_policy, train, validate_policy
+from sims.experiments.train_rl import (PPOSettings, TrainingOptions, benchmark_effects, evaluate_policy, train,
+                                      validate_policy)
 
 #: Training needs the rl extra; flying the shipped policy (the tests at the end) needs only numpy.
 needs_sb3 = pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
@@ -33,7 +34,7 @@ SHORT = PPOSettings(n_envs=2, n_steps=1024, batch_size=512, n_epochs=2, episode_
 SHORT_STEPS = 4096
 #: The short run trains under drawn effects (domain randomisation) and evaluates once, validation flights
 #: included; without rotor lag, whose extra plants (0.3 s each to build) tests/test_gym.py covers.
-SHORT_EFFECTS = dataclasses.replace(Effects.benchmark(), max_rotor_time_constant=0.0)
+SHORT_EFFECTS = dataclasses.replace(benchmark_effects(), max_rotor_time_constant=0.0)
 SHORT_OPTIONS = dict(settings=SHORT, eval_every=SHORT_STEPS, checkpoint_every=10**9, progress=False, command="test",
                      effects=SHORT_EFFECTS, validation_flights=1)
 
@@ -117,7 +118,7 @@ def test_effects_flags_come_from_the_declared_options():
 
     args = build_parser().parse_args(["--effects", "benchmark", "--effects.max-control-delay", "1"])
     options = unflatten(overrides_from_args(args, args.training_option_dests), TrainingOptions)
-    assert options.effects == dataclasses.replace(Effects.benchmark(), max_control_delay=1)
+    assert options.effects == dataclasses.replace(benchmark_effects(), max_control_delay=1)
     args = build_parser().parse_args([])
     assert unflatten(overrides_from_args(args, args.training_option_dests), TrainingOptions).effects == Effects()
 

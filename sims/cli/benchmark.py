@@ -34,8 +34,10 @@ from pathlib import Path
 
 from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_writable_folder,
                             engine_duration, engine_seed, engine_seeds, run_main)
-from sims.experiments.benchmark import (BENCH_TRAJECTORIES, CELLS, DEFAULT_TRAJECTORIES, LEADERBOARD, HEATMAP,
-                                       QUICK_DURATION_S, QUICK_SEEDS, Benchmark, Cell, load_cells, run_benchmark)
+from sims.experiments.benchmark import (BENCH_TRAJECTORIES, CELLS, DEFAULT_CELLS, DEFAULT_TRAJECTORIES, LEADERBOARD,
+                                       HEATMAP, QUICK_DURATION_S, QUICK_SEEDS, Benchmark, Cell, load_cells,
+                                       run_benchmark)
+from sims.experiments.cells import REGISTRY, cells_named
 from sims.experiments.scenarios import FLYERS, parse_flyer_variant
 from sims.experiments.store import CampaignStore, journal_rows
 
@@ -61,7 +63,7 @@ def build_parser() -> ArgumentParser:
                     "Parquet table.",
         epilog="Exit status: 0 every flight recorded, 1 some flights raised, 2 bad input (nothing written), "
                "130 interrupted (rerun with --resume). Trajectories: " + ", ".join(BENCH_TRAJECTORIES)
-               + ". Cells: " + ", ".join(CELLS) + " (see --list).")
+               + ". Cells: " + ", ".join(CELLS) + " (see --list), or any other of docs/cells.md.")
     what = parser.add_argument_group("what to fly")
     what.add_argument("--controllers", type=_names, metavar="LIST",
                       help=f"comma-separated flyers (default: all, {','.join(FLYERS)}); also "
@@ -70,8 +72,8 @@ def build_parser() -> ArgumentParser:
                       help=f"comma-separated, from {', '.join(BENCH_TRAJECTORIES)} (default "
                            f"{','.join(DEFAULT_TRAJECTORIES)})")
     what.add_argument("--cells", metavar="LIST|FILE.toml",
-                      help="comma-separated cell names (default: all built-in cells), or a TOML file of [[cell]] "
-                           "tables (docs/benchmark.md)")
+                      help="comma-separated cell names (default: the default matrix's cells; any cell of the registry, "
+                           "docs/cells.md), or a TOML file of [[cell]] tables (docs/benchmark.md)")
     what.add_argument("--seeds", type=engine_seeds, metavar="N", help="seeds per controller, trajectory and cell "
                                                                       f"(default 30; {QUICK_SEEDS} with --quick)")
     what.add_argument("--campaign-seed", type=engine_seed, default=0, metavar="N",
@@ -119,11 +121,11 @@ def _cells(text: str) -> tuple[tuple[Cell, ...], str | None]:
     if text.endswith(".toml") or path.is_file():
         return load_cells(path), text
     names = _names(text)
-    unknown = [name for name in names if name not in CELLS]
+    unknown = [name for name in names if name not in REGISTRY]
     if unknown:
-        raise ValueError(f"unknown cell {', '.join(map(repr, unknown))}; choose from {', '.join(CELLS)} or give a "
-                         f"FILE.toml")
-    return tuple(CELLS[name] for name in names), None
+        raise ValueError(f"unknown cell {', '.join(map(repr, unknown))}; choose from {', '.join(CELLS)}, any other "
+                         f"cell of docs/cells.md, or give a FILE.toml")
+    return cells_named(names), None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -138,8 +140,9 @@ def main(argv: list[str] | None = None) -> int:
             mark = "*" if t.name in DEFAULT_TRAJECTORIES else " "
             print(f"trajectory {mark} {t.name:14s} {t.duration:4g} s  {t.description}")
         for c in CELLS.values():
-            print(f"cell       * {c.name:14s} {c.kind:9s} {c.description}")
-        print("(* : in the default benchmark)")
+            mark = "*" if c.name in DEFAULT_CELLS else " "
+            print(f"cell       {mark} {c.name:14s} {c.kind:9s} {c.description}")
+        print("(* : in the default benchmark; --cells also takes any other cell of docs/cells.md)")
         return 0
     check_engine_arguments(parser, args, figures=not args.no_figure,
                            figures_hint="the heat map needs matplotlib: pip install -e '.[plots]', or pass --no-figure")

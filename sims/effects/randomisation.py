@@ -69,9 +69,10 @@ class Effects:
     from -max to +max), so that each episode flies another mix of the effects of the benchmark's cells
     (``sims.experiments.benchmark.CELLS``), most of them weaker than the cells' and a few all at once; a
     share ``nominal`` of the episodes flies without any. All zero (the default) is the nominal plant.
-    ``Effects.benchmark()`` spans the benchmark's cells. The mismatch acts as it does on a flown ``rl``
-    controller: the rate loop is built with the assumed mass and inertia (``ModelMismatch.assumed``), the
-    plant stays the true vehicle.
+    ``sims.experiments.train_rl.benchmark_effects()`` spans the benchmark's cells, with each maximum read from
+    the cell registry (which this layer is below). The mismatch acts as it does on a flown ``rl`` controller: the
+    rate loop is built with the assumed mass and inertia (``ModelMismatch.assumed``), the plant stays the true
+    vehicle.
     """
 
     nominal: float = option(0.0, help="share of the episodes flown without any effect (0 to 1)")
@@ -105,15 +106,6 @@ class Effects:
             if not (isinstance(value, (int, float)) and 0.0 <= value < 1.0):
                 raise ValueError(f"{name} must be in [0, 1): the assumed value must stay positive, got {value!r}")
         LowAltitudeGust(w20=self.max_gust_w20)  # the specification's own bound on W20, with its message
-
-    @classmethod
-    def benchmark(cls) -> Effects:
-        """Spans the benchmark's cells: delay 0-2 periods, sensor noise up to the "noise" cell's (1 cm, 2 cm/s,
-        5 mrad, 0.05 rad/s), rotor lag up to 30 ms, mass and inertia errors within +-30 %, gusts up to W20
-        15 m/s, roll-moment noise up to twice Table 9's; a fifth of the episodes nominal."""
-        return cls(nominal=0.2, max_control_delay=2, max_position_noise=0.01, max_velocity_noise=0.02,
-                   max_attitude_noise=0.005, max_rate_noise=0.05, max_rotor_time_constant=0.03,
-                   max_mass_error=0.3, max_inertia_error=0.3, max_gust_w20=15.0, max_roll_moment_std=2.2e-3)
 
     @property
     def active(self) -> bool:

@@ -1,7 +1,8 @@
 """The benchmark that ranks controllers: controllers x trajectories x effect cells x seeds on the campaign engine.
 
 A benchmark cell is data: a name and a set of flat configuration settings (``sims.config.options`` keys such as
-``"realism.control_delay"``); a benchmark trajectory is a name, the flat settings of its reference and a
+``"realism.control_delay"``), read by name from the cell registry (``sims.experiments.cells``, docs/cells.md)
+or from a user's file; a benchmark trajectory is a name, the flat settings of its reference and a
 flight duration. Scenario ``"<trajectory>/<cell>"`` is the paper's disturbed case (Table 9's white-noise
 roll moment, so that seeds differ in every cell) with the trajectory's and then the cell's settings applied;
 every controller flies every scenario on the same seeds (``sims.experiments.runs.run_seed``).
@@ -23,6 +24,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from sims.config.tree import FlightConfig
+from sims.experiments.cells import Cell, Selection, check_name
 from sims.experiments.driver import run_campaign
 from sims.experiments.runs import Campaign, RunSpec, fly_run
 from sims.experiments.scenarios import ABLATION, FLYERS, ScenarioSpec, parse_flyer_variant, variant_options
@@ -31,24 +33,17 @@ from sims.config.options import ConfigError, unflatten
 from sims.flight.result import Outcome
 
 __all__ = [
-    "BENCH_TRAJECTORIES", "BenchTrajectory", "Benchmark", "BenchmarkResult", "CELLS", "CONTROLLER_NOTES", "Cell",
-    "ControllerStats", "CriticComparison", "DEFAULT_CELLS", "DEFAULT_TRAJECTORIES", "GroupStats", "Leaderboard",
-    "QUICK_CELLS", "QUICK_TRAJECTORIES", "controller_notes", "critic_pairs", "first_of_each_kind", "leaderboard",
-    "leaderboard_markdown", "load_cells", "percentile", "read_rows", "run_benchmark",
-    "write_heatmap", "write_outputs",
+    "BENCHMARK_CELLS", "BENCH_TRAJECTORIES", "BenchTrajectory", "Benchmark", "BenchmarkResult", "CELLS",
+    "CONTROLLER_NOTES", "Cell", "ControllerStats", "CriticComparison", "DEFAULT_CELLS", "DEFAULT_TRAJECTORIES",
+    "GroupStats", "Leaderboard", "QUICK_CELLS", "QUICK_TRAJECTORIES", "controller_notes", "critic_pairs",
+    "first_of_each_kind", "leaderboard", "leaderboard_markdown", "load_cells", "percentile", "read_rows",
+    "run_benchmark", "write_heatmap", "write_outputs",
 ]
 
-#: The reference controller of the RMSE ratios (the issue's yardstick: Lee et al.'s geometric controller).
+#: The reference controller of the RMSE ratios (Lee et al.'s geometric controller).
 REFERENCE_CONTROLLER = "geometric"
 #: The cell whose RMSE ratios to the reference the leaderboard reports per trajectory.
 NOMINAL = "nominal"
-#: Keys a cell may not set: the trajectory, the controller and the seed are the benchmark's other axes.
-_AXIS_KEYS = ("trajectory", "controller", "seed", "duration", "smooth_start")
-
-
-def _check_name(name: Any, what: str) -> None:
-    if not isinstance(name, str) or not name or any(c in name for c in "/|,\n\t ") or name != name.strip():
-        raise ValueError(f"{what} name must be a non-empty word without '/', '|', ',' or spaces, got {name!r}")
 
 
 def _check_settings(settings: Mapping[str, Any], what: str) -> FlightConfig:
@@ -59,77 +54,16 @@ def _check_settings(settings: Mapping[str, Any], what: str) -> FlightConfig:
 
 
 # ---------------------------------------------------------------------------------------------- cells
-@dataclass(frozen=True)
-class Cell:
-    """One effect cell of the benchmark: a name and the flat configuration settings it changes.
-
-    ``kind`` groups cells of one effect at different levels (``delay`` for ``delay-1`` and ``delay-2``):
-    ``--quick`` keeps the first cell of each kind.
-    """
-
-    name: str
-    settings: Mapping[str, Any] = field(default_factory=dict)  # flat keys (sims.config.options), e.g. realism.control_delay
-    kind: str = ""  # default: the name up to its first '-'
-    description: str = ""  # one line for the leaderboard
-
-    def __post_init__(self) -> None:
-        _check_name(self.name, "cell")
-        if not isinstance(self.settings, Mapping):
-            raise ValueError(f"cell {self.name!r}: settings must be a table of configuration keys, got "
-                             f"{self.settings!r}")
-        for key in self.settings:
-            if key.split(".")[0] in _AXIS_KEYS:
-                raise ValueError(f"cell {self.name!r}: {key!r} is set by the benchmark's trajectory, controller or "
-                                 f"seed axis, not by a cell")
-        _check_settings(self.settings, f"cell {self.name!r}")
-        if not self.kind:
-            object.__setattr__(self, "kind", self.name.split("-")[0])
-        _check_name(self.kind, f"cell {self.name!r}: kind")
-
-
-def _noise(scale: float) -> dict[str, float]:
-    # The issue's sensor-noise level: position 1 cm, velocity 2 cm/s, attitude 5 mrad, rates 0.05 rad/s.
-    return {"realism.sensor_noise.position_std": 0.01 * scale, "realism.sensor_noise.velocity_std": 0.02 * scale,
-            "realism.sensor_noise.attitude_std": 0.005 * scale, "realism.sensor_noise.rate_std": 0.05 * scale}
-
-
-def _gust(w20: float) -> dict[str, Any]:
-    return {"realism.wind.gust": "low-altitude", "realism.wind.gust.w20": w20}
-
-
-def _mismatch(error: float) -> dict[str, float]:
-    return {"realism.mismatch.mass_error": error, "realism.mismatch.inertia_error": error}
-
-
-_ALL = {"realism.control_delay": 1, **_noise(1.0), "plant.rotor_time_constant": 0.015, **_gust(7.7),
-        "realism.mismatch.mass_spread": 0.3, "realism.mismatch.inertia_spread": 0.3}
-
-#: The built-in cells, in leaderboard order; the first of each kind is the headline level (``--quick``).
-#: Mismatch: the single-effect cells fly the two corners (+30 % and -30 % on mass and inertia together, the
-#: same on every seed); the combined cell draws mass and inertia errors independently and uniformly within
-#: +-30 % per run, so that it samples the whole box, mixed corners included.
-CELLS: dict[str, Cell] = {cell.name: cell for cell in (
-    Cell(NOMINAL, {}, description="the paper's Table 9 roll-moment noise only"),
-    Cell("delay-1", {"realism.control_delay": 1}, description="1 control period (10 ms) of delay"),
-    Cell("delay-2", {"realism.control_delay": 2}, description="2 control periods (20 ms) of delay"),
-    Cell("noise", _noise(1.0), description="sensor noise 1 cm, 2 cm/s, 5 mrad, 0.05 rad/s (std)"),
-    Cell("noise-half", _noise(0.5), description="half of it: 5 mm, 1 cm/s, 2.5 mrad, 0.025 rad/s"),
-    Cell("lag-15ms", {"plant.rotor_time_constant": 0.015}, description="first-order rotor lag, 15 ms"),
-    Cell("lag-30ms", {"plant.rotor_time_constant": 0.030}, description="first-order rotor lag, 30 ms"),
-    Cell("gust-7.7", _gust(7.7), description="Dryden gusts, MIL-F-8785C low altitude, W20 7.7 m/s"),
-    Cell("gust-15", _gust(15.0), description="Dryden gusts, W20 15 m/s"),
-    Cell("mismatch+30", _mismatch(0.3), kind="mismatch", description="controller assumes mass and inertia 30 % high"),
-    Cell("mismatch-30", _mismatch(-0.3), description="controller assumes mass and inertia 30 % low"),
-    Cell("all", _ALL, description="delay 1, noise, lag 15 ms, gusts W20 7.7, mass and inertia U(-30 %, +30 %) "
-                                  "per run"),
-    # The faults of docs/stress.md (the plant knows, the controllers are not told); not in the default matrix,
-    # which was sized to its 15-minute budget before they existed: --cells payload-20g,rotor-loss-30,...
-    Cell("payload-20g", {"faults.payload.mass": 0.02}, description="a 20 g point payload (half the vehicle's mass)"),
-    Cell("payload-10g-off-centre", {"faults.payload.mass": 0.01, "faults.payload.position": [0.01, 0.0, 0.0]},
-         kind="payload", description="a 10 g payload 1 cm off the centre of mass"),
-    Cell("rotor-loss-30", {"faults.rotor.loss": [0.3, 0.0, 0.0, 0.0], "faults.rotor.time": 2.0},
-         description="rotor 1 loses 30 % of its thrust and drag torque at t = 2 s"),
-)}
+#: The benchmark's cells (registry names; ``CELLS`` looks them up when read), in leaderboard order; the first of
+#: each kind is the headline level (``--quick``). Mismatch: the single-effect cells fly the two corners (+30 % and
+#: -30 % on mass and inertia together, the same on every seed); the combined cell draws mass and inertia errors
+#: independently and uniformly within +-30 % per run, so that it samples the whole box, mixed corners included.
+#: The last three are the faults of docs/stress.md (the plant knows, the controllers are not told); not in the
+#: default matrix, which was sized to its 15-minute budget before they existed: --cells payload-20g,...
+BENCHMARK_CELLS: tuple[str, ...] = ("nominal", "delay-1", "delay-2", "noise", "noise-half", "lag-15ms", "lag-30ms",
+                                    "gust-7.7", "gust-15", "mismatch+30", "mismatch-30", "all", "payload-20g",
+                                    "payload-10g-off-centre", "rotor-loss-30")
+CELLS: Selection = Selection(BENCHMARK_CELLS)
 #: The default matrix's cells: every realism effect, one at a time and combined (the fault cells on request).
 DEFAULT_CELLS: tuple[str, ...] = ("nominal", "delay-1", "delay-2", "noise", "noise-half", "lag-15ms", "lag-30ms",
                                   "gust-7.7", "gust-15", "mismatch+30", "mismatch-30", "all")
@@ -186,7 +120,7 @@ class BenchTrajectory:
     description: str = ""
 
     def __post_init__(self) -> None:
-        _check_name(self.name, "trajectory")
+        check_name(self.name, "trajectory")
         if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration) and self.duration > 0):
             raise ValueError(f"trajectory {self.name!r}: duration must be a positive number of seconds, got "
                              f"{self.duration!r}")
@@ -233,7 +167,8 @@ class Benchmark:
 
     controllers: tuple[str, ...] = FLYERS
     trajectories: tuple[BenchTrajectory, ...] = tuple(BENCH_TRAJECTORIES[n] for n in DEFAULT_TRAJECTORIES)
-    cells: tuple[Cell, ...] = tuple(CELLS[n] for n in DEFAULT_CELLS)
+    # read from the registry when a Benchmark is made, so that a changed registry cell shows in the next one
+    cells: tuple[Cell, ...] = field(default_factory=lambda: tuple(CELLS[n] for n in DEFAULT_CELLS))
     seeds: int = 30  # per (controller, trajectory, cell)
     seed: int = 0  # the campaign seed every run's seed derives from
     duration: float | None = None  # s; None: each trajectory's own

@@ -21,7 +21,8 @@ from acnfc.critics import Aggregation, Critic, Implication, MamdaniOptions
 from acnfc.learning import LearningRateMode
 from sims.config.markdown import table
 from sims.output.progress import Progress
-from sims.effects.disturbance import DisturbanceKind, WhiteNoiseRollMoment
+from sims.effects.disturbance import DisturbanceKind
+from sims.experiments.cells import flight_of
 from sims.flight.metrics import PAPER_CHANGE_PERCENT, PAPER_RMSE_M, rmse, summary
 from sims.flight.result import FlightResult, Outcome
 from sims.experiments.execution import execute_in_order
@@ -60,7 +61,7 @@ def sensitivity_rows() -> list[Row]:
     def option(name: str, change: str, **fields_: object) -> Row:
         return _row(name, change, cascade=base.replace(**fields_))
 
-    noise = WhiteNoiseRollMoment()
+    stronger = flight_of("roll-moment-x4").disturbance  # the registry's cell (docs/cells.md)
     return [
         _row("default", "the reproduction option set (CascadeOptions())"),
         option("seed", "consequents start at zero", seed=Seed.ZERO),
@@ -88,7 +89,7 @@ def sensitivity_rows() -> list[Row]:
                mamdani=MamdaniOptions(aggregation=Aggregation.BOUNDED_SUM)),
         option("mamdani", "sum aggregation in the fuzzy critics", mamdani=MamdaniOptions(aggregation=Aggregation.SUM)),
         _row("start", "start on the reference with its velocity", start=Start.ON_REFERENCE),
-        _row("disturbance", f"m_x std x4 ({4 * noise.std:g} N m)", noise=WhiteNoiseRollMoment(std=4 * noise.std)),
+        _row("disturbance", f"m_x std x4 ({stronger.std:g} N m)", noise=stronger),
         _row("variant", "the literal reading (CascadeOptions.literal())", variant="literal"),
     ]
 

@@ -21,10 +21,11 @@ from acnfc.cascade import CascadeOptions
 from acnfc.critics import Critic
 from sims.config.tree import VARIANTS, ACNFCController, BaselineController, FlightConfig, UserController
 from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.experiments.cells import cell
 from sims.config.options import ConfigError, flatten, schema, unflatten
 
-__all__ = ["FLYERS", "FUZZY", "LEGACY_KEYS", "PD", "PRESETS", "ScenarioSpec", "controller_of",
-           "load_scenarios", "parse_flyer", "parse_flyer_variant", "variant_options"]
+__all__ = ["FLYERS", "FUZZY", "LEGACY_KEYS", "PD", "PRESETS", "PRESET_CELLS", "ScenarioSpec", "controller_of",
+           "load_scenarios", "parse_flyer", "parse_flyer_variant", "preset", "variant_options"]
 
 #: Variants listed among the default flyers besides the reproduction: the practitioner's preset.
 _LISTED_VARIANTS = ("flight",)
@@ -156,28 +157,24 @@ def _scenario_keys(config: FlightConfig) -> dict[str, Any]:
     return {k: v for k, v in flatten(config).items() if not k.startswith("controller") and k != "seed"}
 
 
-def _preset(name: str, **settings: Any) -> ScenarioSpec:
-    return ScenarioSpec(name).changed(settings) if settings else ScenarioSpec(name)
+#: The registry cell (``sims.experiments.cells``) each built-in scenario adds to the paper's disturbed spiral:
+#: the paper's two cases, then one realism effect at a time, each at a level the ACNFC mostly survives
+#: (docs/campaign.md), and all of them together (``all-mild``, not the benchmark's ``all``).
+PRESET_CELLS: dict[str, str] = {"paper-nominal": "no-roll-moment", "paper-disturbed": "nominal",
+                                "sensor-noise": "noise-mild", "delay": "delay-1", "rotor-lag": "lag-15ms",
+                                "wind": "wind-2+gust-7.7", "mismatch": "mismatch-spread-10-20", "all": "all-mild"}
 
 
-_NOISE = {"realism.sensor_noise.position_std": 0.002, "realism.sensor_noise.velocity_std": 0.005,
-          "realism.sensor_noise.attitude_std": 0.002, "realism.sensor_noise.rate_std": 0.01}
-_WIND = {"realism.wind.steady": (2.0, 0.0, 0.0), "realism.wind.gust": "low-altitude", "realism.wind.gust.w20": 7.7}
-_MISMATCH = {"realism.mismatch.mass_spread": 0.1, "realism.mismatch.inertia_spread": 0.2}
+def preset(name: str) -> ScenarioSpec:
+    """The built-in scenario ``name``: the paper's disturbed spiral with its registry cell's settings, read now."""
+    if name not in PRESET_CELLS:
+        raise ValueError(f"unknown scenario {name!r}; choose from {', '.join(PRESET_CELLS)}")
+    settings = cell(PRESET_CELLS[name]).settings
+    return ScenarioSpec(name).changed(dict(settings)) if settings else ScenarioSpec(name)
 
-#: Built-in scenarios: the paper's two cases, then one realism effect at a time on the disturbed spiral,
-#: each at a level the ACNFC mostly survives (docs/campaign.md), and all of them together.
-PRESETS: dict[str, ScenarioSpec] = {spec.name: spec for spec in (
-    _preset("paper-nominal", disturbance="none"),
-    _preset("paper-disturbed"),
-    _preset("sensor-noise", **_NOISE),
-    _preset("delay", **{"realism.control_delay": 1}),
-    _preset("rotor-lag", **{"plant.rotor_time_constant": 0.015}),
-    _preset("wind", **_WIND),
-    _preset("mismatch", **_MISMATCH),
-    _preset("all", **_NOISE, **{"realism.control_delay": 1, "plant.rotor_time_constant": 0.015}, **_WIND,
-            **_MISMATCH),
-)}
+
+#: Built-in scenarios by name (``PRESET_CELLS``, resolved when this module is imported).
+PRESETS: dict[str, ScenarioSpec] = {name: preset(name) for name in PRESET_CELLS}
 
 
 # -------------------------------------------------------------------------------------- legacy keys

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable
 
 from sims.config.tree import VARIANTS
+from sims.experiments.cells import UNITS, level
 from sims.experiments.execution import execute
 from sims.experiments.runs import Campaign, RunSpec, run_seed
 from sims.experiments.scenarios import FLYERS, PAPER_DISTURBED, ScenarioSpec, parse_flyer
@@ -33,27 +34,36 @@ __all__ = ["EFFECTS", "PASS_RATE", "Bisection", "BreakingPoint", "Effect", "Stre
 #: The fraction of seeds that must complete for a magnitude to pass.
 PASS_RATE = 0.95
 
-#: The mass of the payload whose offset the com-shift effect varies, kg (a quarter of Table 1's 40 g).
-COM_SHIFT_PAYLOAD_KG = 0.010
-#: When the rotor-fault effect's rotor loses efficiency, s (after the 2 s smooth start).
-ROTOR_FAULT_TIME_S = 2.0
-#: The sensor noise of the noise effect at magnitude 1 (the campaign's sensor-noise scenario).
-NOISE_UNIT = {"realism.sensor_noise.position_std": 0.002, "realism.sensor_noise.velocity_std": 0.005,
-              "realism.sensor_noise.attitude_std": 0.002, "realism.sensor_noise.rate_std": 0.01}
-
 
 @dataclass(frozen=True)
 class Effect:
-    """One effect whose magnitude is searched: its unit, range, default resolution and flat settings."""
+    """One effect whose magnitude is searched: a unit of the cell registry, its range and default resolution.
+
+    Magnitude m flies ``sign * m`` units of ``sims.experiments.cells.UNITS[scale]`` (``settings``), read from the
+    registry when flown.
+    """
 
     name: str
-    unit: str
+    scale: str  # the registry unit (sims.experiments.cells.UNITS) the magnitude counts
     meaning: str  # what the magnitude is, for tables and docs
     low: float  # the search range's lower end (the nominal case, 0)
     high: float  # its upper end
     resolution: float  # default grid step (a whole number of periods for delay)
-    settings: Callable[[float], dict[str, Any]]
-    integer: bool = False
+    sign: float = 1.0  # -1: the magnitude counts units the other way (mass-error: the vehicle heavier)
+
+    @property
+    def unit(self) -> str:
+        """The magnitude's unit ("periods", "m/s", "kg", "m", "x" for multiples, "" for a fraction)."""
+        return UNITS[self.scale].label
+
+    @property
+    def integer(self) -> bool:
+        """Whether the magnitude is a whole number (control periods)."""
+        return UNITS[self.scale].integer
+
+    def settings(self, magnitude: float) -> dict[str, Any]:
+        """The flat settings at ``magnitude``."""
+        return level(self.scale, self.sign * magnitude)
 
     def check_resolution(self, resolution: float) -> None:
         """``ValueError`` unless ``resolution`` is a usable grid step for this effect."""
@@ -67,22 +77,32 @@ class Effect:
                              f"{self.low:g}..{self.high:g} {self.unit}")
 
 
+def rotor_fault_time_s() -> float:
+    """When the rotor-fault effect's rotor loses efficiency, s (the registry's rotor-loss unit: after the 2 s
+    smooth start)."""
+    return float(UNITS["rotor-loss"].settings["faults.rotor.time"])
+
+
+def _noise_text(unit: str) -> str:
+    s = UNITS[unit].settings
+    return (f"({s['realism.sensor_noise.position_std'] * 1e3:g} mm, {s['realism.sensor_noise.velocity_std'] * 1e3:g} "
+            f"mm/s, {s['realism.sensor_noise.attitude_std'] * 1e3:g} mrad, "
+            f"{s['realism.sensor_noise.rate_std'] * 1e3:g} mrad/s)")
+
+
+# The noise unit is noise-mild (the campaign's sensor-noise preset), not the benchmark's noise: the committed
+# breaking points (docs/stress.md) count multiples of it.
 EFFECTS: dict[str, Effect] = {e.name: e for e in (
-    Effect("delay", "periods", "control delay (10 ms periods)", 0, 32, 1,
-           lambda m: {"realism.control_delay": int(round(m))}, integer=True),
-    Effect("wind", "m/s", "steady wind along +x", 0.0, 64.0, 0.5,
-           lambda m: {"realism.wind.steady": (m, 0.0, 0.0)}),
-    Effect("payload", "kg", "point mass at the centre of mass, carried from the start", 0.0, 0.16, 0.0025,
-           lambda m: {"faults.payload.mass": m}),
-    Effect("com-shift", "m", f"offset along body x of a {COM_SHIFT_PAYLOAD_KG * 1e3:g} g payload", 0.0, 0.128, 0.002,
-           lambda m: {"faults.payload.mass": COM_SHIFT_PAYLOAD_KG, "faults.payload.position": (m, 0.0, 0.0)}),
-    Effect("rotor-fault", "", f"loss of efficiency of rotor 1 from t = {ROTOR_FAULT_TIME_S:g} s (1: lost)",
-           0.0, 1.0, 0.02,
-           lambda m: {"faults.rotor.loss": (m, 0.0, 0.0, 0.0), "faults.rotor.time": ROTOR_FAULT_TIME_S}),
-    Effect("noise", "x", "sensor noise, multiples of (2 mm, 5 mm/s, 2 mrad, 10 mrad/s)", 0.0, 32.0, 0.5,
-           lambda m: {key: m * std for key, std in NOISE_UNIT.items()}),
-    Effect("mass-error", "", "the controller assumes m (1 - magnitude): the vehicle is heavier", 0.0, 0.9, 0.025,
-           lambda m: {"realism.mismatch.mass_error": -m}),
+    Effect("delay", "delay", "control delay (10 ms periods)", 0, 32, 1),
+    Effect("wind", "wind", "steady wind along +x", 0.0, 64.0, 0.5),
+    Effect("payload", "payload", "point mass at the centre of mass, carried from the start", 0.0, 0.16, 0.0025),
+    Effect("com-shift", "com-shift", "offset along body x of a "
+           f"{UNITS['com-shift'].settings['faults.payload.mass'] * 1e3:g} g payload", 0.0, 0.128, 0.002),
+    Effect("rotor-fault", "rotor-loss", f"loss of efficiency of rotor 1 from t = {rotor_fault_time_s():g} s "
+           "(1: lost)", 0.0, 1.0, 0.02),
+    Effect("noise", "noise-mild", f"sensor noise, multiples of {_noise_text('noise-mild')}", 0.0, 32.0, 0.5),
+    Effect("mass-error", "mass-error", "the controller assumes m (1 - magnitude): the vehicle is heavier", 0.0, 0.9,
+           0.025, sign=-1.0),
 )}
 
 
@@ -254,8 +274,8 @@ class StressSpec:
         if isinstance(self.seeds, bool) or not isinstance(self.seeds, int) or self.seeds < 1:
             raise ValueError(f"seeds must be a whole number >= 1, got {self.seeds!r}")
         self.effect_spec.check_resolution(self.step)
-        if not (math.isfinite(self.duration) and self.duration > ROTOR_FAULT_TIME_S):
-            raise ValueError(f"duration must be a number of seconds above {ROTOR_FAULT_TIME_S:g} (the rotor fault's "
+        if not (math.isfinite(self.duration) and self.duration > rotor_fault_time_s()):
+            raise ValueError(f"duration must be a number of seconds above {rotor_fault_time_s():g} (the rotor fault's "
                              f"time), got {self.duration!r}")
 
     @property
@@ -422,7 +442,7 @@ def breaking_point_table(result: StressResult) -> str:
     """The breaking points side by side (Markdown): one row per controller, one column per trajectory."""
     spec, effect = result.spec, result.spec.effect_spec
     unit = f" ({effect.unit})" if effect.unit and effect.unit != "x" else ""
-    lines = [f"| controller | " + " | ".join(f"{t}{unit}" for t in spec.trajectories) + " |",
+    lines = ["| controller | " + " | ".join(f"{t}{unit}" for t in spec.trajectories) + " |",
              "|---|" + "---|" * len(spec.trajectories)]
     for flyer in spec.flyers:
         cells = []

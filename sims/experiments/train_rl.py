@@ -6,9 +6,9 @@
         --tilt-penalty 2 --max-tilt 70                      # the shipped policy's recipe (docs/rl.md)
 
 ``--effects`` draws realism effects for every training episode (``sims.effects.randomisation.Effects``; the
-``benchmark`` preset spans the benchmark's cells); with effects, every evaluation also flies validation
-spirals under drawn effects (``validate_policy``, seeds apart from the benchmark's) and ``best_policy.npz``
-is chosen on both.
+``benchmark`` preset, ``benchmark_effects``, spans the benchmark's cells); with effects, every evaluation also
+flies validation spirals under drawn effects (``validate_policy``, seeds apart from the benchmark's) and
+``best_policy.npz`` is chosen on both.
 
 Writes into ``--out``: ``checkpoints/`` (the PPO model and the observation statistics every
 ``--checkpoint-every`` steps, and ``latest``), ``evaluations.jsonl`` (every ``--eval-every`` steps: each
@@ -45,9 +45,10 @@ import numpy as np  # noqa: E402
 from acnfc.baselines.rl import ActionScale, MlpPolicy, RLController
 from sims.effects.randomisation import Effects
 from sims.config.options import option
+from sims.experiments.cells import cell
 
-__all__ = ["PPOSettings", "VALIDATION_SEED", "TrainingOptions", "evaluate_policy", "export_policy", "train",
-           "validate_policy"]
+__all__ = ["BENCHMARK_SPAN", "PPOSettings", "VALIDATION_SEED", "TrainingOptions", "benchmark_effects",
+           "evaluate_policy", "export_policy", "train", "validate_policy"]
 
 #: Seed of the validation flights that pick ``best_policy.npz`` under effects (``validate_policy``): flight i
 #: draws from ``numpy.random.default_rng((VALIDATION_SEED, i))``. The benchmark's seeds derive from its campaign
@@ -181,6 +182,33 @@ def validate_policy(policy: MlpPolicy, effects, *, flights: int = 16, seed: int 
     return {"flights": flights, "seed": seed, "diverged": diverged, "rmse_m": rmses, "score": score / flights}
 
 
+#: The ``benchmark`` preset's ranges: each ``Effects`` maximum is one setting of a registry cell
+#: (``sims.experiments.cells``), so that the draws span the benchmark's cells: delay 0-2 periods, sensor noise
+#: up to the "noise" cell's, rotor lag up to 30 ms, mass and inertia errors within +-30 %, gusts up to W20
+#: 15 m/s, roll-moment noise up to twice Table 9's.
+BENCHMARK_SPAN: dict[str, tuple[str, str]] = {
+    "max_control_delay": ("delay-2", "realism.control_delay"),
+    "max_position_noise": ("noise", "realism.sensor_noise.position_std"),
+    "max_velocity_noise": ("noise", "realism.sensor_noise.velocity_std"),
+    "max_attitude_noise": ("noise", "realism.sensor_noise.attitude_std"),
+    "max_rate_noise": ("noise", "realism.sensor_noise.rate_std"),
+    "max_rotor_time_constant": ("lag-30ms", "plant.rotor_time_constant"),
+    "max_mass_error": ("mismatch+30", "realism.mismatch.mass_error"),
+    "max_inertia_error": ("mismatch+30", "realism.mismatch.inertia_error"),
+    "max_gust_w20": ("gust-15", "realism.wind.gust.w20"),
+    "max_roll_moment_std": ("roll-moment-x2", "disturbance.std"),
+}
+#: The ``benchmark`` preset's share of episodes flown without any effect.
+BENCHMARK_NOMINAL_SHARE = 0.2
+
+
+def benchmark_effects() -> Effects:
+    """The ``benchmark`` preset: ``BENCHMARK_SPAN``'s ranges, read from the registry now; a fifth of the
+    episodes nominal."""
+    return Effects(nominal=BENCHMARK_NOMINAL_SHARE,
+                   **{name: cell(cell_name).settings[key] for name, (cell_name, key) in BENCHMARK_SPAN.items()})
+
+
 @dataclass(frozen=True)
 class TrainingOptions:
     """The training settings declared once, with units, defaults and help: their flags on ``sims.train_rl``
@@ -189,7 +217,7 @@ class TrainingOptions:
     effects: Effects = option(default_factory=Effects, help=(
         "the realism effects drawn for every training episode (domain randomisation); a preset: none (the "
         "nominal plant) or benchmark (spans the benchmark's cells)"),
-        presets={"none": Effects, "benchmark": Effects.benchmark})
+        presets={"none": Effects, "benchmark": benchmark_effects})
 
 
 def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettings(), resume: bool = False,

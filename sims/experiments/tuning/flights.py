@@ -25,13 +25,13 @@ from typing import Any
 
 from sims.config.tree import FlightConfig
 from sims.config.options import flatten
+from sims.experiments.cells import realism_and_plant
 from sims.plant import PlantOptions
-from sims.effects.realism import ModelMismatch, Realism, SensorNoise
+from sims.effects.realism import Realism
 from sims.trajectory import Circle, FigureEight, Helix, Spiral, Waypoints
-from sims.effects.wind import LowAltitudeGust, Wind
 
 __all__ = ["DEFAULT_SPLIT", "EffectCell", "FlightSet", "QUICK_SPLIT", "SMOOTH_STARTS_SPLIT", "SPLITS",
-           "SPIRAL_CATCH_UP_SPLIT", "Split", "TrainingFlight", "flights_digest"]
+           "SPIRAL_CATCH_UP_SPLIT", "Split", "TRAINING_CELLS", "TrainingFlight", "VALIDATION_CELLS", "flights_digest"]
 
 
 @dataclass(frozen=True)
@@ -53,6 +53,16 @@ class EffectCell:
             raise ValueError(f"EffectCell.name must be a non-empty label without '/', got {self.name!r}")
         if not isinstance(self.realism, Realism) or not isinstance(self.plant, PlantOptions):
             raise ValueError(f"EffectCell {self.name}: realism must be a Realism and plant a PlantOptions")
+
+    @classmethod
+    def named(cls, name: str) -> EffectCell:
+        """The registry cell ``name`` (``sims.experiments.cells``) as an effect cell of the same name.
+
+        Raises:
+          ValueError: an unknown name, or a cell setting more than the realism layer and the plant (a fault, a
+            disturbance: a training flight carries neither).
+        """
+        return cls(name, *realism_and_plant(name, "a tuning split's effect cell"))
 
 
 @dataclass(frozen=True)
@@ -170,27 +180,17 @@ def flights_digest(flights: dict[str, dict[str, dict]]) -> str:
     return hashlib.sha256(text.encode("ascii")).hexdigest()
 
 
-# The cells of every split but the quick one, for the flight preset (which survives every benchmark cell:
-# docs/benchmark/). Training and validation both hold actuator lag, control delay and sensor noise, at different
-# magnitudes and in different combinations: the first study (reproduction preset) trained without any actuator
-# lag and its tuned critic diverged on 2 of 24 validation flights with a rotor lag (docs/tuning.md's history).
-_HALF_NOISE = SensorNoise(position_std=0.005, velocity_std=0.01, attitude_std=0.0025, rate_std=0.025)
-_NOISE = SensorNoise(position_std=0.01, velocity_std=0.02, attitude_std=0.005, rate_std=0.05)
-_TRAIN_CELLS = (
-    EffectCell("nominal"),
-    EffectCell("mass+15%+lag-10ms", Realism(mismatch=ModelMismatch(mass_error=0.15, inertia_error=0.15)),
-               PlantOptions(rotor_time_constant=0.01)),
-    EffectCell("wind+light-gust+delay-1+half-noise", Realism(
-        wind=Wind(steady=(2.0, 0.0, 0.0), gust=LowAltitudeGust(7.7)), control_delay=1, sensor_noise=_HALF_NOISE)),
-)
-_VALIDATION_CELLS = (
-    EffectCell("mass-inertia-spread", Realism(mismatch=ModelMismatch(
-        mass_error=-0.05, inertia_error=0.1, mass_spread=0.1, inertia_spread=0.2))),
-    EffectCell("crosswind+moderate-gust", Realism(wind=Wind(steady=(0.0, -1.5, 0.0), gust=LowAltitudeGust(12.0)))),
-    EffectCell("rotor-lag-20ms+gust", Realism(wind=Wind(gust=LowAltitudeGust(5.0))),
-               PlantOptions(rotor_time_constant=0.02)),
-    EffectCell("delay-2+noise", Realism(control_delay=2, sensor_noise=_NOISE)),
-)
+#: The registry cells (``sims.experiments.cells``, docs/cells.md) of every split's training and validation sets,
+#: by the names the flights' labels carry (``<trajectory>/<cell>/seed<n>``).
+# Chosen for the flight preset (which survives every benchmark cell: docs/benchmark/). Training and validation
+# both hold actuator lag, control delay and sensor noise, at different magnitudes and in different combinations:
+# the first study (reproduction preset) trained without any actuator lag and its tuned critic diverged on 2 of 24
+# validation flights with a rotor lag (docs/tuning.md's history).
+TRAINING_CELLS: tuple[str, ...] = ("nominal", "mass+15%+lag-10ms", "wind+light-gust+delay-1+half-noise")
+VALIDATION_CELLS: tuple[str, ...] = ("mass-inertia-spread", "crosswind+moderate-gust", "rotor-lag-20ms+gust",
+                                     "delay-2+noise")
+_TRAIN_CELLS = tuple(EffectCell.named(name) for name in TRAINING_CELLS)
+_VALIDATION_CELLS = tuple(EffectCell.named(name) for name in VALIDATION_CELLS)
 
 #: The first flight-preset studies' split (studies/fuzzy-flight, studies/pd-flight): one training seed, and Eq.
 #: 20's spiral with its 5.1 m/s catch-up from rest, whose three flights made 90 % of the objective

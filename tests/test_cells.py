@@ -1,0 +1,356 @@
+"""The cell registry: every experiment's effect settings resolve through it, docs/cells.md is current, and every
+experiment flies exactly the flights it flew before the registry existed."""
+
+import ast
+import dataclasses
+import enum
+import hashlib
+import importlib.util
+import json
+import re
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sims.config.options import flatten
+from sims.experiments import benchmark as bm
+from sims.experiments import cells
+from sims.experiments import scenarios, stress
+from sims.experiments.reproduce import sensitivity_rows
+from sims.experiments.train_rl import BENCHMARK_SPAN, benchmark_effects
+from sims.experiments.tuning import flights
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _script(name: str) -> types.ModuleType:
+    """A script of ``benchmarks/`` as a module (they are not a package)."""
+    spec = importlib.util.spec_from_file_location(f"benchmarks_{name}", ROOT / "benchmarks" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up while the class is made
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def scripts() -> dict[str, types.ModuleType]:
+    return {name: _script(name) for name in ("bench_robust", "bench_rl", "bench_faults")}
+
+
+@pytest.fixture
+def changed_units(monkeypatch):
+    """Two units changed in the registry: delay 3 periods per level (not 1), the mild noise 10 x its std."""
+    delay, mild = cells.UNITS["delay"], cells.UNITS["noise-mild"]
+    monkeypatch.setitem(cells.UNITS, "delay", dataclasses.replace(delay, settings={"realism.control_delay": 3}))
+    monkeypatch.setitem(cells.UNITS, "noise-mild", dataclasses.replace(
+        mild, settings={key: 10 * std for key, std in mild.settings.items()}))
+    monkeypatch.setitem(cells.UNITS, "roll-moment", dataclasses.replace(
+        cells.UNITS["roll-moment"], settings={"disturbance": "white-noise", "disturbance.std": 1e-3}))
+    return 3
+
+
+# ------------------------------------------------------------------------------------------ the registry
+def test_every_cell_resolves_and_levels_scale_their_unit():
+    for name in cells.REGISTRY:
+        c = cells.cell(name)
+        assert c.name == name and c.kind == cells.REGISTRY[name].kind
+        cells.flight_of(name)  # every setting is a valid key with a valid value
+    assert cells.cell("delay-2").settings == {"realism.control_delay": 2}
+    assert cells.cell("noise-half").settings == {key: 0.5 * v for key, v in cells.UNITS["noise"].settings.items()}
+    assert cells.cell("all").settings == cells.settings_of("delay-1", "noise", "lag-15ms", "gust-7.7",
+                                                           "mismatch-spread-30")
+    assert cells.level("com-shift", 0.02)["faults.payload.mass"] == cells.UNITS["com-shift"].settings[
+        "faults.payload.mass"]  # a fixed key holds at every magnitude
+    assert cells.level("delay", 2.4) == {"realism.control_delay": 2}  # whole periods
+
+
+def test_bad_names_parts_and_settings_are_one_line_errors(monkeypatch):
+    with pytest.raises(ValueError, match="unknown cell 'nope'; choose from nominal, "):
+        cells.cell("nope")
+    with pytest.raises(ValueError, match="unknown unit 'nope'"):
+        cells.level("nope", 1.0)
+    monkeypatch.setitem(cells.REGISTRY, "clash", cells.Entry("clash", "x", "", parts=("delay-1", "delay-2")))
+    with pytest.raises(ValueError, match="'realism.control_delay' to 1 and 2"):
+        cells.cell("clash")
+    monkeypatch.setitem(cells.REGISTRY, "loop", cells.Entry("loop", "x", "", parts=("loop",)))
+    with pytest.raises(ValueError, match="part of itself"):
+        cells.cell("loop")
+    with pytest.raises(ValueError, match="set by the benchmark's trajectory"):
+        cells.Cell("c", {"seed": 3})
+    with pytest.raises(ValueError, match="cell 'c'"):
+        cells.Cell("c", {"realism.control_delay": -1})
+    with pytest.raises(ValueError, match="name must be a non-empty word"):
+        cells.Cell("a/b")
+    # checked on the paper's disturbed case, the benchmark's base: a user's cell may change the roll moment alone
+    assert cells.Cell("stronger", {"disturbance.std": 2e-3}).kind == "stronger"
+
+
+def test_the_docs_table_of_cells_is_current():
+    """docs/cells.md is ``python -m sims.experiments.cells --write``'s output for the registry as it is."""
+    assert cells.DOC_PATH.read_text() == cells.markdown(), "run: python -m sims.experiments.cells --write"
+    text = cells.markdown()
+    assert all(f"| `{name}` |" in text for name in [*cells.UNITS, *cells.REGISTRY])
+    assert "(cells.md)" in (ROOT / "docs" / "index.md").read_text()
+
+
+# ------------------------------------------------------------------ every experiment resolves through it
+def test_the_benchmark_cells_are_the_registrys_and_follow_a_changed_value(changed_units):
+    delay = changed_units
+    assert all(bm.CELLS[name] == cells.cell(name) for name in bm.CELLS)
+    assert bm.CELLS["delay-2"].settings == {"realism.control_delay": 2 * delay}
+    bench = bm.Benchmark()
+    assert bench.cells == tuple(cells.cell(name) for name in bm.DEFAULT_CELLS)
+    flown = {c.name: bench.scenario(bench.trajectories[0], c).flight for c in bench.cells}
+    assert flown["delay-1"].realism.control_delay == flown["all"].realism.control_delay == delay
+    assert flown["nominal"].realism.control_delay == 0
+
+
+def test_the_campaign_presets_are_registry_cells_and_follow_a_changed_value(changed_units):
+    assert list(scenarios.PRESET_CELLS) == list(scenarios.PRESETS)
+    assert all(name in cells.REGISTRY for name in scenarios.PRESET_CELLS.values())
+    assert scenarios.preset("delay").flight.realism.control_delay == changed_units
+    assert scenarios.preset("all").flight.realism.sensor_noise.position_std == pytest.approx(0.02)
+    assert scenarios.preset("paper-nominal").flight.disturbance is None
+
+
+def test_the_import_time_presets_are_what_the_registry_resolves():
+    assert scenarios.PRESETS == {name: scenarios.preset(name) for name in scenarios.PRESET_CELLS}
+
+
+def test_the_stress_effects_are_levels_of_registry_units(changed_units):
+    for name, effect in stress.EFFECTS.items():
+        assert effect.scale in cells.UNITS and effect.unit == cells.UNITS[effect.scale].label
+    spec = stress.StressSpec("delay")
+    assert spec.scenario("acnfc-fuzzy", "circle", 2)[0].flight.realism.control_delay == 2 * changed_units
+    noise = stress.StressSpec("noise").scenario("pid", "circle", 0.5)[0].flight.realism.sensor_noise
+    assert noise.position_std == pytest.approx(0.5 * 0.02)
+    heavier = stress.StressSpec("mass-error").scenario("pid", "circle", 0.2)[0].flight.realism.mismatch
+    assert heavier.mass_error == -0.2 and heavier.inertia_error == 0.0
+
+
+def test_the_tuning_splits_cells_are_registry_cells():
+    for name, split in flights.SPLITS.items():
+        for cells_of, names in ((split.training.cells, flights.TRAINING_CELLS),
+                                (split.validation.cells, flights.VALIDATION_CELLS)):
+            assert all(c.name in names and c == flights.EffectCell.named(c.name) for c in cells_of), name
+    with pytest.raises(ValueError, match="sets faults.rotor.loss"):
+        flights.EffectCell.named("rotor-loss-30")
+
+
+def test_a_tuning_splits_cell_follows_a_changed_value(changed_units):
+    assert flights.EffectCell.named("delay-2+noise").realism.control_delay == 2 * changed_units
+    assert flights.EffectCell.named("nominal") == flights.EffectCell("nominal")
+
+
+def test_the_rl_randomisation_spans_registry_cells_and_follows_a_changed_value(changed_units):
+    effects = benchmark_effects()
+    for name, (cell_name, key) in BENCHMARK_SPAN.items():
+        assert getattr(effects, name) == cells.cell(cell_name).settings[key], name
+    assert effects.max_control_delay == 2 * changed_units and effects.max_roll_moment_std == 2e-3
+
+
+def test_the_reproduction_and_the_scripts_read_the_registry(changed_units, scripts):
+    row = next(r for r in sensitivity_rows() if r.name == "disturbance")
+    assert all(config.noise.std == pytest.approx(4e-3) for config in row.configs)
+    realism, plant = scripts["bench_robust"].cell_effects("combined")
+    assert realism.control_delay == 2 * changed_units and plant.rotor_time_constant == 0.03
+    assert scripts["bench_rl"].spiral_changes("delay-2")["realism"].control_delay == 2 * changed_units
+    assert scripts["bench_rl"].spiral_changes("roll-moment")["noise"].std == 1e-3
+    for label, name in scripts["bench_faults"].CASES.items():
+        flown = [s for s in scripts["bench_faults"].scenarios(5.0) if s.name.endswith("/" + label)]
+        wanted = json.loads(json.dumps(dict(cells.cell(name).settings)))
+        assert flown and all(json.loads(json.dumps({k: flatten(s.flight)[k] for k in wanted})) == wanted
+                             for s in flown)
+    with pytest.raises(ValueError, match="bench_robust flies realism"):
+        scripts["bench_robust"].cell_effects("payload-20g")
+
+
+# ------------------------------------------------------------------------- no value defined elsewhere
+_EFFECT_KEY = re.compile(r"^(realism|plant|faults|disturbance)(\.|$)")
+#: Constructors of effect objects: a number handed to one of them is an effect setting.
+_EFFECT_TYPES = {"SensorNoise", "ModelMismatch", "Realism", "Wind", "DrydenGust", "LowAltitudeGust", "low_altitude",
+                 "PlantOptions", "WhiteNoiseRollMoment", "Payload", "RotorFault", "ExternalWrench", "Faults",
+                 "Effects", "EpisodeEffects"}
+#: Modules that may hold effect values literally, and why.
+_ALLOWED = {
+    "sims/experiments/cells.py": "the registry itself",
+    "benchmarks/bench_plant.py": "times the plant's step with and without a rotor lag: a speed figure, not an "
+                                 "experiment's effect cell",
+}
+
+
+def _number(node: ast.AST) -> bool:
+    """Whether ``node`` is, or directly combines, a numeric literal (``0.01``, ``-0.3``, ``4 * std``, ``(2, 0, 0)``)."""
+    if isinstance(node, ast.Constant):
+        return isinstance(node.value, (int, float)) and not isinstance(node.value, bool)
+    if isinstance(node, ast.UnaryOp):
+        return _number(node.operand)
+    if isinstance(node, ast.BinOp):
+        return _number(node.left) or _number(node.right)
+    if isinstance(node, (ast.Tuple, ast.List)):
+        return any(_number(e) for e in node.elts)
+    return False
+
+
+def _literal_effect_values(tree: ast.AST) -> list[str]:
+    found = []
+    classes = {id(n) for c in ast.walk(tree) if isinstance(c, ast.ClassDef) and c.name in _EFFECT_TYPES
+               for n in ast.walk(c)}  # ``cls(...)`` inside an effect class constructs one too
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Dict):
+            found += [f"{node.lineno}: {k.value!r}: {ast.unparse(v)}" for k, v in zip(node.keys, node.values)
+                      if isinstance(k, ast.Constant) and isinstance(k.value, str) and _EFFECT_KEY.match(k.value)
+                      and _number(v)]
+        elif isinstance(node, ast.Call):
+            f = node.func
+            name = f.id if isinstance(f, ast.Name) else f.attr if isinstance(f, ast.Attribute) else ""
+            if (name in _EFFECT_TYPES or (name == "cls" and id(node) in classes)) and any(
+                    _number(a) for a in [*node.args, *(k.value for k in node.keywords)]):
+                found.append(f"{node.lineno}: {ast.unparse(node)[:100]}")
+    return found
+
+
+def test_no_module_but_the_registry_defines_an_effect_value():
+    """No flat effect key with a number (``"realism.control_delay": 1``) and no effect object built from numbers
+    (``SensorNoise(position_std=0.01, ...)``) outside ``sims/experiments/cells.py`` and ``_ALLOWED``."""
+    found = []
+    for path in sorted([*ROOT.glob("sims/**/*.py"), *ROOT.glob("benchmarks/*.py"), *ROOT.glob("tools/*.py")]):
+        where = path.relative_to(ROOT).as_posix()
+        if where not in _ALLOWED:
+            found += [f"{where}:{hit}" for hit in _literal_effect_values(ast.parse(path.read_text()))]
+    assert not found, "effect values outside the cell registry:\n" + "\n".join(found)
+
+
+def test_the_literal_scan_finds_what_it_looks_for():
+    found = _literal_effect_values(ast.parse(
+        'a = {"realism.control_delay": 1, "plant.rotor_time_constant": -0.01, "trajectory.radius": 2.0}\n'
+        'b = SensorNoise(position_std=0.01)\nc = Wind(steady=(2.0, 0.0, 0.0))\n'
+        'd = WhiteNoiseRollMoment(std=4 * base.std)\ne = Realism(control_delay=delay)\n'
+        'class Effects:\n    def benchmark(cls):\n        return cls(max_control_delay=2)\n'
+        'class Circle:\n    def small(cls):\n        return cls(radius=1.0)\n'))
+    assert [int(hit.split(":")[0]) for hit in found] == [1, 1, 2, 3, 4, 8]  # not the radius, nor ``delay``
+
+
+# ------------------------------------------------------------------------------------------ bit identity
+def _canon(x):
+    """JSON-ready and exact: floats kept, tuples as lists, dataclasses with their type's name, arrays by digest."""
+    if isinstance(x, enum.Enum):
+        return f"{type(x).__name__}.{x.name}"
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return {"__type__": type(x).__name__, **{f.name: _canon(getattr(x, f.name)) for f in dataclasses.fields(x)}}
+    if isinstance(x, np.ndarray):
+        return {"__array__": list(x.shape), "dtype": str(x.dtype),
+                "sha256": hashlib.sha256(np.ascontiguousarray(x).tobytes()).hexdigest()}
+    if isinstance(x, dict):
+        return {str(k): _canon(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_canon(v) for v in x]
+    if isinstance(x, np.floating):
+        return float(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    if x is None or isinstance(x, (bool, int, float, str)):
+        return x
+    return repr(x)
+
+
+class _Captured(Exception):
+    pass
+
+
+def _bench_robust_inputs(robust: types.ModuleType, monkeypatch) -> list:
+    """What bench_robust's ``run_one`` hands the controller and ``fly`` in every cell (circle, seed 0)."""
+    seen: dict = {}
+
+    def controller(name, params, period):
+        seen["controller_params"] = _canon(params)
+
+    def fly(plant, controller, reference, *, inputs, **kwargs):
+        kwargs.update(measurement_noise=inputs.measurement_noise, control_delay=inputs.control_delay,
+                      wind_velocity=inputs.wind_velocity)
+        seen["fly"] = _canon({k: kwargs.get(k) for k in ("duration", "initial_state", "measurement_noise",
+                                                          "control_delay", "wind_velocity")})
+        seen["plant_options"] = _canon(plant.options)
+        raise _Captured
+
+    monkeypatch.setattr(robust, "make_controller", controller)
+    monkeypatch.setattr(robust, "fly", fly)
+    rows = []
+    for label in robust.CELLS:
+        seen.clear()
+        with pytest.raises(_Captured):
+            robust.run_one(("flight-fuzzy", "circle", label, 0))
+        rows.append([f"circle/{label}/seed0", dict(seen)])
+    return rows
+
+
+def _bench_rl_configs(rl: types.ModuleType, monkeypatch, capsys) -> list:
+    configs = []
+
+    def run_spiral(config):
+        configs.append(_canon(config))
+        return types.SimpleNamespace(outcome=rl.Outcome.COMPLETED, position_error=np.zeros((2, 3)))
+
+    monkeypatch.setattr(rl, "run_spiral", run_spiral)
+    rl.robustness(["acnfc"], 0)
+    capsys.readouterr()
+    return configs
+
+
+def _resolved(scripts, monkeypatch, capsys) -> dict:
+    """Every experiment's resolved flights: (name, flat FlightConfig) lists and the objects the scripts fly."""
+    every = bm.Benchmark(cells=tuple(bm.CELLS.values()), trajectories=tuple(bm.BENCH_TRAJECTORIES.values()))
+    stressed = []
+    for name, effect in stress.EFFECTS.items():
+        spec = stress.StressSpec(name)
+        grid = stress.Bisection(effect.low, effect.high, spec.step)
+        for i in range(grid.steps + 1):
+            for flyer in ("acnfc-fuzzy", "acnfc-pd-flight"):
+                scenario, campaign_flyer = spec.scenario(flyer, "circle", grid.magnitude(i))
+                stressed.append([scenario.name, campaign_flyer, flatten(scenario.flight)])
+    return {
+        "campaign": [[name, flatten(spec.flight)] for name, spec in scenarios.PRESETS.items()],
+        "benchmark": [[s.name, flatten(s.flight)] for s in every.scenarios()],
+        "benchmark-cells": {"cells": [[c.name, c.kind, dict(c.settings)] for c in bm.CELLS.values()],
+                            "default": list(bm.DEFAULT_CELLS), "quick": list(bm.QUICK_CELLS)},
+        "stress": stressed,
+        "stress-effects": {name: [e.unit, e.meaning, e.low, e.high, e.resolution, e.integer,
+                                  stress.StressSpec(name).definition()] for name, e in stress.EFFECTS.items()},
+        "tuning": {name: split.describe() for name, split in flights.SPLITS.items()},
+        "rl": benchmark_effects(),
+        "reproduce": [[row.name, row.change, row.configs] for row in sensitivity_rows()],
+        "bench_robust": _bench_robust_inputs(scripts["bench_robust"], monkeypatch),
+        "bench_rl": _bench_rl_configs(scripts["bench_rl"], monkeypatch, capsys),
+        "bench_faults": [[s.name, flatten(s.flight)] for s in scripts["bench_faults"].scenarios(20.0)],
+    }
+
+
+#: sha256 of the canonical JSON (``_canon``, sorted keys, no spaces) of each experiment's resolved flights, as the
+#: code before the cell registry (commit b90a184: sims/montecarlo/, sims/tuning/, sims/randomisation.py,
+#: benchmarks/ each with its own values) resolved them, with the same selections as ``_resolved``.
+PRE_REGISTRY = {
+    "bench_faults": "b0983a15b19e8294c9867e1af99b21e51086a5beb8c67b12b5e65e61ed68f908",
+    "bench_rl": "58784a115a3b3409d2192881cf2ee109aac9ab4861419ba534268d3631cfb38f",
+    "bench_robust": "e85f45b61f4178c2e6f283fbc5c27928c4a7aceb15b2a7dd14ade48c1db6af3e",
+    "benchmark": "11f2173de7ff86468b905546024bb266b026c5ee148e7e2edc149b493cd27270",
+    "benchmark-cells": "1c3f5b149870df463a8257c8a0f074c5d98193bf3066b3d908c7ff7256e86ab2",
+    "campaign": "80d400769b4da40f8f6c2d94729d3353ce58eacae832d2d1114d31cd5eba674e",
+    "reproduce": "2e6387095b0670f16197bba17543e87ac40654a1c5c242332e5d75d26b8892bd",
+    "rl": "9c08e1f1f9220d1d41f02d012bbefd4c306b728d1efef8aa4e2d0779fdcadd74",
+    "stress": "4b02a2b68e7aa074b3b0394b428aad2e2e0f40844cc0f654d8bffd8a2e0b7312",
+    "stress-effects": "9df837dbf5c8ebbeb838c31b3fb1212dad6b1f2d0997ed7f060b662f2f66a70a",
+    "tuning": "2eff37b81d27fd5996938eb3957bd9814903b83a1d544de633542e3d064fe815",
+}
+
+
+def _digest(value) -> str:
+    text = json.dumps(_canon(value), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def test_every_experiment_flies_bit_for_bit_what_it_flew_before_the_registry(scripts, monkeypatch, capsys):
+    resolved = _resolved(scripts, monkeypatch, capsys)
+    assert {name: _digest(value) for name, value in resolved.items()} == PRE_REGISTRY
