@@ -18,7 +18,7 @@ from sims.cli import campaign as cm
 from sims.experiments import runs
 from sims.experiments.driver import run_campaign
 from sims.experiments.runs import RESULT_COLUMNS, Campaign, RunSpec, fly_run, run_seed
-from sims.experiments.scenarios import PRESETS, load_scenarios
+from sims.experiments.scenarios import PRESETS, RENAMED_KEYS, load_scenarios
 from sims.experiments.summary import summarise, summary_text
 from sims.experiments.store import CampaignStore
 
@@ -273,26 +273,47 @@ def test_summary_statistics_against_scipy():
 # ----------------------------------------------------------------------------------------------- scenarios
 def test_scenario_files_define_scenarios_and_grids(tmp_path):
     path = tmp_path / "grid.toml"
-    path.write_text('[[scenario]]\nname = "slow-rotors"\nrotor_time_constant_s = 0.03\n\n'
-                    '[[grid]]\nname = "noise"\nbase = "paper-nominal"\nduration_s = 5\n'
-                    'control_delay_periods = [0, 1]\nposition_noise_m = [0.0, 0.002]\n')
+    path.write_text('[[scenario]]\nname = "slow-rotors"\n"plant.rotor_time_constant" = 0.03\n\n'
+                    '[[grid]]\nname = "noise"\nbase = "paper-nominal"\nduration = 5\n'
+                    '"realism.control_delay" = [0, 1]\n"realism.sensor_noise.position_std" = [0.0, 0.002]\n')
     scenarios = load_scenarios(path)
-    assert [s.name for s in scenarios] == [
-        "slow-rotors", "noise/control_delay_periods=0,position_noise_m=0.0",
-        "noise/control_delay_periods=0,position_noise_m=0.002", "noise/control_delay_periods=1,position_noise_m=0.0",
-        "noise/control_delay_periods=1,position_noise_m=0.002"]
+    assert [s.name for s in scenarios] == ["slow-rotors"] + [
+        f"noise/realism.control_delay={d},realism.sensor_noise.position_std={p}"
+        for d in (0, 1) for p in (0.0, 0.002)]
     assert scenarios[0].flight.plant.rotor_time_constant == 0.03 and scenarios[0].flight.disturbance is not None
     assert scenarios[4].flight.disturbance is None and scenarios[4].flight.duration == 5.0
     assert scenarios[4].config("acnfc-pd", 1).realism.control_delay == 1
     for text, match in (('[[scenario]]\nname = "a"\nwindy = 3\n', "unknown setting.*windy"),
-                        ('[[scenario]]\nrotor_time_constant_s = 0.1\n', "has no name"),
-                        ('[[scenario]]\nname = "a"\ncontrol_delay_periods = 0.5\n', "whole number"),
-                        ('[[scenario]]\nname = "a"\nposition_noise_m = -1.0\n', "position_std"),
-                        ('[[grid]]\nname = "g"\nduration_s = 3\n', "no list-valued"),
+                        ('[[scenario]]\n"plant.rotor_time_constant" = 0.1\n', "has no name"),
+                        ('[[scenario]]\nname = "a"\n"realism.control_delay" = 0.5\n', "whole number"),
+                        ('[[scenario]]\nname = "a"\n"realism.sensor_noise.position_std" = -1.0\n', "position_std"),
+                        ('[[grid]]\nname = "g"\nduration = 3\n', "no list-valued"),
                         ("[[scenario]\n", "not valid TOML")):
         path.write_text(text)
         with pytest.raises(ValueError, match=match):
             load_scenarios(path)
+
+
+@pytest.mark.parametrize("key", sorted(RENAMED_KEYS))
+def test_a_key_of_earlier_releases_is_refused_with_its_replacement(tmp_path, key):
+    path = tmp_path / "old.toml"
+    path.write_text(f'[[scenario]]\nname = "old"\n{key} = 1\n')
+    with pytest.raises(ValueError) as error:
+        load_scenarios(path)
+    message = str(error.value)
+    assert "scenario 'old'" in message and f"{key!r} is a key of earlier releases; write " in message
+    assert RENAMED_KEYS[key] in message and "\n" not in message
+
+
+def test_the_cli_refuses_a_key_of_earlier_releases_in_one_line(tmp_path, capsys):
+    path = tmp_path / "old.toml"
+    path.write_text('[[grid]]\nname = "g"\ncontrol_delay_periods = [0, 1]\n')
+    with pytest.raises(SystemExit) as exit_info:
+        cm.main(["--scenarios", str(path), "--out", str(tmp_path / "c")])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "'control_delay_periods'" in err and '"realism.control_delay"' in err
+    assert not (tmp_path / "c").exists()
 
 
 def test_presets_cover_each_effect_and_are_valid():
@@ -347,7 +368,7 @@ def test_cli_bad_input_is_a_one_line_error(tmp_path, capsys, args, message):
 
 def test_cli_refuses_a_rotor_lag_the_plant_cannot_fly(tmp_path, capsys):
     path = tmp_path / "s.toml"
-    path.write_text('[[scenario]]\nname = "too-fast"\nrotor_time_constant_s = 0.001\n')
+    path.write_text('[[scenario]]\nname = "too-fast"\n"plant.rotor_time_constant" = 0.001\n')
     with pytest.raises(SystemExit):
         cm.main(["--scenarios", str(path), "--out", str(tmp_path / "c")])
     assert "shorter than the MuJoCo timestep" in capsys.readouterr().err

@@ -4,8 +4,8 @@ A scenario is everything of a flight but who flies it and the seed: its ``flight
 ``sims.config.tree.FlightConfig`` whose controller is replaced by each flyer's (an ACNFC flyer keeps the
 scenario's cascade options). Scenario files use the configuration's keys (docs/configuration.md): nested
 tables with ``kind`` for a choice (``trajectory = { kind = "circle", radius = 2.0 }``) or quoted dotted keys
-(``"realism.control_delay" = 1``); the flat keys of earlier releases (``duration_s``, ``control_delay_periods``,
-``disturbance_std_nm``, ...) are still read (``LEGACY_KEYS``).
+(``"realism.control_delay" = 1``). The flat keys of earlier releases (``duration_s``, ``control_delay_periods``,
+``disturbance_std_nm``, ...) are refused with the key to write instead (``RENAMED_KEYS``).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import itertools
 import json
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from acnfc.baselines import BASELINES, Baseline
 from acnfc.cascade import CascadeOptions
@@ -24,7 +24,7 @@ from sims.effects.disturbance import WhiteNoiseRollMoment
 from sims.experiments.cells import cell
 from sims.config.options import ConfigError, flatten, schema, unflatten
 
-__all__ = ["FLYERS", "FUZZY", "LEGACY_KEYS", "PD", "PRESETS", "PRESET_CELLS", "ScenarioSpec", "controller_of",
+__all__ = ["FLYERS", "FUZZY", "PD", "PRESETS", "PRESET_CELLS", "RENAMED_KEYS", "ScenarioSpec", "controller_of",
            "load_scenarios", "parse_flyer", "parse_flyer_variant", "preset", "variant_options"]
 
 #: Variants listed among the default flyers besides the reproduction: the practitioner's preset.
@@ -177,55 +177,38 @@ def preset(name: str) -> ScenarioSpec:
 PRESETS: dict[str, ScenarioSpec] = {name: preset(name) for name in PRESET_CELLS}
 
 
-# -------------------------------------------------------------------------------------- legacy keys
-def _zero_off(key: str, on: dict[str, Any] | None = None) -> Callable[[Any], dict[str, Any]]:
-    def convert(value: Any) -> dict[str, Any]:
-        if isinstance(value, (int, float)) and not isinstance(value, bool) and value == 0:
-            return {}
-        return (on or {}) | {key: value}
-    return convert
-
-
-#: Flat keys of earlier releases' scenario files -> the configuration keys they set (0 meant "off").
-LEGACY_KEYS: dict[str, Callable[[Any], dict[str, Any]]] = {
-    "duration_s": lambda v: {"duration": v},
-    "disturbance_std_nm": lambda v: ({"disturbance": "none"} if v == 0 else
-                                     {"disturbance": "white-noise", "disturbance.std": v}),
-    "variant": lambda v: {"controller.cascade": v},
-    "rotor_time_constant_s": lambda v: {"plant.rotor_time_constant": v},
-    "position_noise_m": lambda v: {"realism.sensor_noise.position_std": v},
-    "velocity_noise_m_s": lambda v: {"realism.sensor_noise.velocity_std": v},
-    "attitude_noise_rad": lambda v: {"realism.sensor_noise.attitude_std": v},
-    "rate_noise_rad_s": lambda v: {"realism.sensor_noise.rate_std": v},
-    "control_delay_periods": lambda v: {"realism.control_delay": v},
-    "gust_w20_m_s": _zero_off("realism.wind.gust.w20", {"realism.wind.gust": "low-altitude"}),
-    "mass_error": lambda v: {"realism.mismatch.mass_error": v},
-    "mass_spread": lambda v: {"realism.mismatch.mass_spread": v},
-    "inertia_error": lambda v: {"realism.mismatch.inertia_error": v},
-    "inertia_spread": lambda v: {"realism.mismatch.inertia_spread": v},
+# ------------------------------------------------------------------------------------------ renamed keys
+#: The flat keys of earlier releases' scenario files -> what to write instead. They are refused, not translated:
+#: one silent translation per old key was a second reading of every effect beside the configuration's own.
+RENAMED_KEYS: dict[str, str] = {
+    "duration_s": '"duration"',
+    "disturbance_std_nm": '"disturbance.std" (and disturbance = "white-noise"; 0 was disturbance = "none")',
+    "variant": '"controller.cascade"',
+    "rotor_time_constant_s": '"plant.rotor_time_constant"',
+    "position_noise_m": '"realism.sensor_noise.position_std"',
+    "velocity_noise_m_s": '"realism.sensor_noise.velocity_std"',
+    "attitude_noise_rad": '"realism.sensor_noise.attitude_std"',
+    "rate_noise_rad_s": '"realism.sensor_noise.rate_std"',
+    "control_delay_periods": '"realism.control_delay"',
+    "wind_x_m_s": '"realism.wind.steady" = [x, y, z]',
+    "wind_y_m_s": '"realism.wind.steady" = [x, y, z]',
+    "wind_z_m_s": '"realism.wind.steady" = [x, y, z]',
+    "gust_w20_m_s": '"realism.wind.gust.w20" (and "realism.wind.gust" = "low-altitude"; 0 was no gust)',
+    "gust_altitude_m": '"realism.wind.gust.altitude"',
+    "gust_airspeed_m_s": '"realism.wind.gust.airspeed"',
+    "mass_error": '"realism.mismatch.mass_error"',
+    "mass_spread": '"realism.mismatch.mass_spread"',
+    "inertia_error": '"realism.mismatch.inertia_error"',
+    "inertia_spread": '"realism.mismatch.inertia_spread"',
 }
-_LEGACY_WIND = ("wind_x_m_s", "wind_y_m_s", "wind_z_m_s")
-_LEGACY_GUST = {"gust_altitude_m": "realism.wind.gust.altitude", "gust_airspeed_m_s": "realism.wind.gust.airspeed"}
 
 
-def translate_legacy(table: dict[str, Any], base: FlightConfig) -> dict[str, Any]:
-    """``table`` with the flat keys of earlier releases replaced by the configuration keys they mean."""
-    out = {k: v for k, v in table.items()
-           if k not in LEGACY_KEYS and k not in _LEGACY_WIND and k not in _LEGACY_GUST}
-    for key, convert in LEGACY_KEYS.items():
-        if key in table:
-            out |= convert(table[key])
-    if any(key in table for key in _LEGACY_WIND):
-        steady = list(base.realism.wind.steady)
-        for i, key in enumerate(_LEGACY_WIND):
-            if key in table:
-                steady[i] = table[key]
-        out["realism.wind.steady"] = steady
-    gust_on = "realism.wind.gust" in out or base.realism.wind.gust is not None
-    for key, new in _LEGACY_GUST.items():
-        if key in table and gust_on:  # the altitude and airspeed of no gust meant nothing
-            out[new] = table[key]
-    return out
+def _refuse_renamed(table: dict[str, Any]) -> None:
+    """``ConfigError`` naming the first key of an earlier release in ``table`` and its replacement."""
+    for key in table:
+        if key in RENAMED_KEYS:
+            raise ConfigError(f"{key!r} is a key of earlier releases; write {RENAMED_KEYS[key]} instead "
+                              f"(docs/configuration.md)")
 
 
 # ---------------------------------------------------------------------------------------- scenario files
@@ -258,7 +241,8 @@ def load_scenarios(path: Path) -> list[ScenarioSpec]:
             raise ValueError(f"{where}: unknown base {base_name!r}; choose from {', '.join(PRESETS)}")
         base = PRESETS[base_name]
         try:
-            settings = expand_waypoint_file(translate_legacy(table, base.flight), path.parent)
+            _refuse_renamed(table)
+            settings = expand_waypoint_file(table, path.parent)
             return base.changed(settings, name=name)
         except (ConfigError, ValueError) as error:
             raise ValueError(f"{where}: {error}") from None
