@@ -14,7 +14,7 @@ from optuna.distributions import CategoricalDistribution, FloatDistribution, Int
 from optuna.trial import TrialState, create_trial
 
 from sims.experiments.store import write_parquet
-from sims.experiments.tuning import report
+from sims.experiments.tuning import report_facts, report_rows
 from sims.experiments.tuning.objective import FlightScore
 from sims.experiments.tuning.study import (export_trials, load_trials, read_rows, read_validation, write_rows,
                                write_validation)
@@ -67,12 +67,13 @@ def test_a_committed_trials_table_gives_the_report_what_its_database_gave():
     # studies/fuzzy-flight kept its storage until its trials were exported; the report's figures and tables
     # from the table were compared byte for byte with the ones from the database then. Here: what they read.
     study = load_trials(STUDIES / "fuzzy-flight" / "trials.parquet")
-    facts = report._trial_facts(study)
-    assert facts["states"]["COMPLETE"] == 137 and facts["states"]["PRUNED"] == 63
+    facts = report_facts.trial_facts(study)
+    assert facts.states["COMPLETE"] == 137 and facts.states["PRUNED"] == 63
+    assert facts.paper_value == study.trials[0].value and facts.best_trial == study.best_trial.number
     assert [t.number for t in study.get_trials() if t.user_attrs.get("paper")] == [0]
     pruned = [t for t in study.get_trials() if t.state is TrialState.PRUNED]
     assert pruned and all(t.intermediate_values for t in pruned)
-    assert set(report.importances(study)) == set(study.best_trial.params)
+    assert set(report_facts.ped_anova_importances(study)) == set(study.best_trial.params)
 
 
 def test_study_validation_rows_round_trip_and_the_former_json_is_still_read(tmp_path):
@@ -96,14 +97,14 @@ def test_report_rows_round_trip_with_what_was_stored_beside_them(tmp_path):
              "wall_s": 0.25}]
     data = {"preset": "flight", "preset_fields": {"leakage": 0.2}, "wall_s": 12.5, "rows": rows,
             "pool": [{"critic": "pd", "study": "s", "training": 0.014, "diverged": 0}]}
-    assert report.read_stored(tmp_path) is None
+    assert report_rows.read_stored(tmp_path) is None
     (tmp_path / "validation.json").write_text(json.dumps(data, indent=1))
-    assert json.dumps(report.read_stored(tmp_path)) == json.dumps(data)  # the former form
-    report.write_stored(tmp_path, data)
+    assert json.dumps(report_rows.read_stored(tmp_path)) == json.dumps(data)  # the former form
+    report_rows.write_stored(tmp_path, data)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["validation.parquet"]
-    again = report.read_stored(tmp_path)
+    again = report_rows.read_stored(tmp_path)
     assert json.dumps({k: again[k] for k in data}) == json.dumps(data) and set(again) == set(data)
     # A row with a key the table has no column for is refused, not silently dropped.
     with pytest.raises(ValueError, match="a row has the keys"):
-        write_rows(tmp_path / "x.parquet", [{**rows[0], "extra": 1}], report._ROW_COLUMNS)
+        write_rows(tmp_path / "x.parquet", [{**rows[0], "extra": 1}], report_rows._ROW_COLUMNS)
     assert read_rows(tmp_path / "validation.parquet")[1]["wall_s"] == 12.5

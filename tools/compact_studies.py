@@ -26,7 +26,7 @@ from pathlib import Path
 import optuna
 
 from sims.experiments.tuning.flights import QUICK_SPLIT, SPLITS
-from sims.experiments.tuning.report import read_stored, write_stored
+from sims.experiments.tuning.report_rows import read_stored, write_stored
 from sims.experiments.tuning.objective import FlightScore
 from sims.experiments.tuning.study import (TRIALS_TABLE, StudyDefinition, export_trials, load_trials, read_validation,
                                write_validation)
