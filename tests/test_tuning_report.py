@@ -1,15 +1,20 @@
 """sims.experiments.tuning.report refuses bad folders in one line, exit 2, before it flies or writes anything; it reports
-from a study's exported trials table and links figures stored once."""
+from a study's exported trials table and links figures stored once; the committed pages are what their header's
+command renders from the committed data."""
 
 from __future__ import annotations
 
+import json
+import math
 import re
+import shlex
 import shutil
 from pathlib import Path
 
 import pytest
 
-from sims.experiments.tuning import report
+from acnfc.critics import Critic
+from sims.experiments.tuning import report, report_facts, report_markdown, report_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDIES = ROOT / "studies"
@@ -58,3 +63,52 @@ def test_a_report_on_exported_trials_links_figures_stored_in_another_folder(tmp_
     assert sorted(links) == sorted(f"../figs/{name}" for name in FIGURES)
     assert f"--out {out} --images {images} --figures {figures}" in text  # the command as run
     assert "| fuzzy | " in text and "ACNFC fuzzy, tuned" in text
+
+
+def _recorded_study(folder: Path) -> report_facts.StudyFacts:
+    """A committed study whose trials were not kept (no study.db, no trials.parquet): its definition and timing,
+    and of its trials what timing.json recorded (the best and the paper's objective, the best trial's number)."""
+    timing = json.loads((folder / "timing.json").read_text())
+    trials = report_facts.TrialFacts(
+        states={"COMPLETE": 0, "PRUNED": 0}, paper_value=timing["paper_value_m"], best_value=timing["best_value_m"],
+        best_trial=timing["best_trial"], complete_with_divergence=0, mean_wall_s=math.nan, mean_flight_s=math.nan,
+        mean_overhead_s=math.nan, span_s=math.nan, longest_gap_s=0.0)
+    return report_facts.StudyFacts(folder, report_facts.read_definition(folder), timing, trials)
+
+
+def _without_trial_lines(text: str) -> str:
+    """The page without the lines only the studies' trials give: the rows of the training-objective and
+    timing tables, and the most important parameters."""
+    kept, section = [], ""
+    for line in re.sub(r"Most important fuzzy parameters: .*\n\n", "", text).split("\n"):
+        section = line if line.startswith("## ") else section
+        if section in ("## Training objective", "## Where the time goes") and line.startswith(("| fuzzy |", "| PD |")):
+            continue
+        kept.append(line)
+    return "\n".join(kept)
+
+
+@pytest.mark.parametrize("page", ["tuning.md", "tuning-pooled.md"])
+def test_the_committed_pages_are_what_their_header_command_renders_from_the_committed_data(page, monkeypatch):
+    # The command in the page's header, parsed as the report parses it, over the committed studies and stored
+    # rows (read from the repository root, as the command ran; nothing is written). The committed studies kept
+    # neither study.db nor trials.parquet, so the few lines drawn from their trials (the training-objective and
+    # timing rows, the importances) cannot be rendered here and are left out of both sides; the repeats' best
+    # training objectives come from each study's timing.json. Every other byte of the page must be the same.
+    monkeypatch.chdir(ROOT)
+    text = (ROOT / "docs" / page).read_text(encoding="utf-8")
+    command = re.search(r"^python -m sims\.experiments\.tuning\.report (.*)$", text, re.MULTILINE).group(1)
+    args = report.build_parser().parse_args(shlex.split(command))
+    images = args.images or args.out.parent / "tuning"
+    stored = report_rows.read_stored(images)
+    repeats = [(Critic.FUZZY, _recorded_study(f)) for f in args.repeat_fuzzy] + [
+        (Critic.PD, _recorded_study(f)) for f in args.repeat_pd]  # in main's order
+    facts = report_facts.report_facts(
+        out=args.out, images=images, figures=args.figures or images, fuzzy=_recorded_study(args.fuzzy),
+        pd=_recorded_study(args.pd), rows=stored["rows"], validation_s=stored.get("wall_s"), importances={},
+        earlier=[tuple(pair) for pair in args.earlier], repeats=repeats, pool=stored.get("pool", []),
+        validation=args.validation)
+    rendered = report_markdown.render(facts)
+    assert rendered.startswith(report_markdown.TITLE + "\n") and "issue" not in rendered.lower()
+    assert _without_trial_lines(rendered) == _without_trial_lines(text)
+    assert len(rendered.splitlines()) == len(text.splitlines()) - 2  # the importances line and its blank

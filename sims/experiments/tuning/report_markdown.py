@@ -15,7 +15,7 @@ from sims.experiments.tuning.study import StudyDefinition
 
 __all__ = ["TITLE", "render"]
 
-TITLE = "# Systematic design of the fuzzy critic (issue 11)"
+TITLE = "# Systematic design of the fuzzy critic"
 
 
 def _f(value: float | None, digits: int = 4) -> str:
