@@ -19,7 +19,6 @@ judgement, from the rows and the study folders), its text (``report_markdown``: 
 from __future__ import annotations
 
 import argparse
-import multiprocessing
 import tempfile
 import time
 from dataclasses import asdict, replace
@@ -33,6 +32,7 @@ from acnfc.critics import Critic
 from acnfc.tuning import CriticParameters, build
 from sims.config.options import flatten
 from sims.config.tree import BaselineController
+from sims.experiments.execution import execute_in_order
 from sims.experiments.tuning.flights import SPLITS, TrainingFlight
 from sims.experiments.tuning.objective import controller_for, fly_candidate, fly_set, mean_cost
 from sims.experiments.tuning.report_facts import (ped_anova_importances, pool_choice, read_definition, report_facts,
@@ -99,10 +99,8 @@ def fly_validation(definition: StudyDefinition, fuzzy_file: Path, pd_file: Path,
         names = [*names, *(also or {})]
         work = [(name, _controller(name, fuzzy_file, pd_file, files), flight)
                 for name in names if name not in ABLATIONS or name in files for flight in flights]
-        if jobs <= 1:
-            return [_fly_one(job) for job in work]
-        with multiprocessing.get_context("spawn").Pool(jobs) as pool:
-            return pool.map(_fly_one, work, chunksize=4)
+        # max(1, jobs): execute reads jobs=0 as "every core", this command's 0 as "in this process"
+        return execute_in_order(work, _fly_one, jobs=max(1, jobs))
 
 
 def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, rows: list[dict],
@@ -166,10 +164,7 @@ def pool_candidates(definition: StudyDefinition, folders: Sequence[Path], jobs: 
     for folder in folders:
         point = pool_point(folder)
         work += [(critic, folder.name, point, flights) for critic in Critic]
-    if jobs <= 1:
-        return [_pool_job(job) for job in work]
-    with multiprocessing.get_context("spawn").Pool(jobs) as pool:
-        return pool.map(_pool_job, work, chunksize=1)
+    return execute_in_order(work, _pool_job, jobs=max(1, jobs))
 
 
 def _pooled_files(pool: list[dict], folders: Sequence[Path], scratch: Path) -> dict[str, Path]:
