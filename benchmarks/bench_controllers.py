@@ -3,8 +3,9 @@
 Run:  python benchmarks/bench_controllers.py [--repeat 5] [--controllers pid geometric mpc acnfc] [--seed 0]
 
 For each controller and each case (no disturbance; white-noise m_x with ``WhiteNoiseRollMoment``'s
-defaults, seed ``--seed``) it flies ``sims.experiments.paper.run_spiral`` (exactly what ``python -m sims.spiral
---controller NAME [--disturbance white-noise]`` flies) and prints one Markdown table row:
+defaults, seed ``--seed``) it flies Eq. 20's spiral as a ``FlightConfig`` through ``sims.flight.run.run_flight``
+(exactly what ``python -m sims.spiral --controller NAME [--disturbance white-noise]`` flies) and prints one Markdown
+table row:
 
 * RMSE x, y, z (Eq. 19) and the largest |error| per axis over the flight, m;
 * rotor-saturation time: control periods in which the plant clipped a rotor, times 0.01 s;
@@ -26,24 +27,34 @@ import timeit
 
 import numpy as np
 
+from acnfc.baselines import BASELINES, Baseline
 from models import QuadrotorParams
 from models.state import State
-from sims.effects.disturbance import DisturbanceKind
+from sims.config.tree import ACNFCController, BaselineController, FlightConfig
+from sims.effects.disturbance import WhiteNoiseRollMoment
 from sims.flight.metrics import rmse
-from sims.experiments.paper import CONTROLLERS, SpiralConfig, make_controller, run_spiral
+from sims.flight.run import run_flight
+from sims.trajectory import Spiral
+
+#: Every controller ``--controllers`` accepts: the paper's ACNFC cascade and the baselines.
+CONTROLLERS: tuple[str, ...] = ("acnfc", *BASELINES)
 
 #: Start of the "steady tracking" window, s: every controller has made up the start's 5.1 m/s deficit by then.
 STEADY_FROM_S = 10.0
 
-CASES: tuple[tuple[str, DisturbanceKind], ...] = (("nominal", DisturbanceKind.NONE),
-                                                  ("disturbed", DisturbanceKind.WHITE_NOISE))
+CASES: tuple[tuple[str, WhiteNoiseRollMoment | None], ...] = (("nominal", None), ("disturbed", WhiteNoiseRollMoment()))
 
 
-def step_time_us(config: SpiralConfig, result, repeat: int) -> float:
+def _controller(name: str) -> ACNFCController | BaselineController:
+    """``acnfc``: the paper's fuzzy-critic cascade (reproduction option set); otherwise the baseline ``name``."""
+    return ACNFCController() if name == "acnfc" else BaselineController(Baseline(name))
+
+
+def step_time_us(config: FlightConfig, result, repeat: int) -> float:
     """The controller's mean wall time per ``step`` call in us, over the fastest of ``repeat`` replays."""
     params = QuadrotorParams()
-    controller = make_controller(config, params, result.control_period)
-    spiral = config.spiral
+    controller = config.controller.build(params, result.control_period)
+    spiral = config.trajectory
     inputs = [(float(t), State.from_array(x), spiral(float(t))) for t, x in zip(result.time, result.state)]
 
     def replay() -> None:
@@ -142,8 +153,9 @@ def main(argv: list[str] | None = None) -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name in args.controllers:
         for case, disturbance in CASES:
-            config = SpiralConfig(controller=name, disturbance=disturbance, seed=args.seed)
-            result = run_spiral(config)
+            config = FlightConfig(trajectory=Spiral(), controller=_controller(name), disturbance=disturbance,
+                                  seed=args.seed)
+            result = run_flight(config)
             print(row(name, case, result, step_time_us(config, result, args.repeat)), flush=True)
     if args.qp_solvers:
         qp_solvers()

@@ -5,8 +5,8 @@ Run:  python benchmarks/bench_loop.py [--repeat 7] [--critic fuzzy] [--variant r
 
 Each round times, in turn, with CPU time (``time.process_time``: a loaded machine's waiting does not count):
   * bare ``mujoco.mj_step`` of the quadrotor model for the flight's step count (no callback, no controller);
-  * the whole flight without recording (``sims.experiments.paper.run_spiral``: plant construction, set-up, loop,
-    result), which flies the compiled loop (``sims.flight.compiled``);
+  * the whole flight without recording (``sims.flight.run.run_flight`` of the spiral's ``FlightConfig``: plant
+    construction, set-up, loop, result), which flies the compiled loop (``sims.flight.compiled``);
   * the same flight with the interpreted loop (``SIMS_INTERPRETED_LOOP=1``: ``sims.flight.loop.fly``'s Python);
   * parts of the compiled flight: building the plant (``QuadrotorPlant()``: dm_control's Physics and a copy
     of the compiled MJCF), the flight on a kept plant (``run_flight`` with a ``PlantCache``), and the
@@ -52,7 +52,6 @@ from sims.effects.disturbance import WhiteNoiseRollMoment
 from sims.flight.compiled import ENV_INTERPRETED
 from sims.plant import QuadrotorPlant
 from sims.flight.run import PlantCache, run_flight
-from sims.experiments.paper import SpiralConfig, run_spiral
 from sims.trajectory import Circle, Spiral
 
 
@@ -76,11 +75,14 @@ def main(argv: list[str] | None = None) -> None:
         flights(Critic(args.critic), args.variant or "flight", args.flights, args.duration)
         return
 
-    config = SpiralConfig(critic=Critic(args.critic), variant=args.variant or "reproduction", duration=args.duration)
-    flown = run_spiral(config)  # also the warm-up: numba's kernels load (or compile on a fresh machine)
+    variant = args.variant or "reproduction"
+    cascade_options = VARIANTS[variant]()
+    config = FlightConfig(trajectory=Spiral(), controller=ACNFCController(Critic(args.critic), cascade_options),
+                          duration=args.duration)
+    flown = run_flight(config)  # also the warm-up: numba's kernels load (or compile on a fresh machine)
     n = len(flown.time)
     states = [State(*row) for row in flown.state.tolist()]
-    trajectory = config.spiral
+    trajectory = config.trajectory
     references = [trajectory(t) for t in flown.time.tolist()]
     commands = [tuple(row) for row in flown.controls.tolist()]
     torques = flown.disturbance_torque.tolist()
@@ -94,8 +96,8 @@ def main(argv: list[str] | None = None) -> None:
         for _ in range(n):
             mujoco.mj_step(model, data)
 
-    fused = ACNFCCascade(Critic(args.critic), config.cascade_options)
-    interpreted = ACNFCCascade(Critic(args.critic), config.cascade_options)
+    fused = ACNFCCascade(Critic(args.critic), cascade_options)
+    interpreted = ACNFCCascade(Critic(args.critic), cascade_options)
     interpreted._fused = None  # the reference path
 
     def controller(cascade: ACNFCCascade) -> Callable[[], None]:
@@ -129,12 +131,12 @@ def main(argv: list[str] | None = None) -> None:
     def interpreted_flight() -> None:
         os.environ[ENV_INTERPRETED] = "1"
         try:
-            run_spiral(config)
+            run_flight(config)
         finally:
             del os.environ[ENV_INTERPRETED]
 
     def compiled_flight() -> None:
-        result = run_spiral(config)
+        result = run_flight(config)
         assert result.timing["loop"] == "compiled", "the flight did not run the compiled loop"
 
     stepped = QuadrotorPlant()
@@ -146,13 +148,12 @@ def main(argv: list[str] | None = None) -> None:
             mujoco.mj_step(model, data, stepped.substeps)
 
     cache = PlantCache()
-    flight_config = config.flight_config()
 
     variants: dict[str, Callable[[], None]] = {
         "bare mujoco.mj_step": bare,
         "flight, no recording": compiled_flight,
         "  plant construction": QuadrotorPlant,
-        "  flight on a kept plant": lambda: run_flight(flight_config, plants=cache),
+        "  flight on a kept plant": lambda: run_flight(config, plants=cache),
         "  the plant's mj_step": plant_mj_step,
         "flight, interpreted loop": interpreted_flight,
         "  controller (fused)": controller(fused),
@@ -169,7 +170,7 @@ def main(argv: list[str] | None = None) -> None:
             seconds[name].append(value)
             ratios[name].append(value / round_seconds["bare mujoco.mj_step"])
     print(f"{args.duration:g} s spiral ({n} periods of 0.01 s), ACNFC with {args.critic} critics "
-          f"({config.variant} preset), CPU time, median of {args.repeat} rounds")
+          f"({variant} preset), CPU time, median of {args.repeat} rounds")
 
     def line(name: str, value: float, ratio: float | None = None) -> None:
         ratio_text = f"   {ratio:5.2f} x bare mj_step" if ratio is not None else ""

@@ -6,11 +6,11 @@ Part 1 flies every trajectory of ``sims.envs.gym.EVALUATION_TASKS`` (hover, circ
 figure-eight, Eq. 20's spiral, a minimum-jerk path) from rest at the reference's start on the nominal plant
 with ``sims.flight.loop.fly`` and prints the 3-D RMSE in m (``DIV@t`` when it diverged at t s).
 
-Part 2 flies Eq. 20's 40 s spiral through ``sims.experiments.paper.run_spiral`` (what ``python -m sims.spiral`` flies)
-in robustness cells of the registry (``CELLS``: ``sims.experiments.cells``, docs/cells.md): the paper's white-noise
-roll moment, sensor noise (with 0.02 rad/s rate noise), a two-period control delay, a Dryden gust at
-``DrydenGust``'s defaults, a 20 ms rotor lag, and 10 % model mismatch (the controller assumes 10 % more mass and
-inertia).
+Part 2 flies Eq. 20's 40 s spiral as a ``FlightConfig`` through ``sims.flight.run.run_flight`` (what
+``python -m sims.spiral`` flies) in robustness cells of the registry (``CELLS``: ``sims.experiments.cells``,
+docs/cells.md): the paper's white-noise roll moment, sensor noise (with 0.02 rad/s rate noise), a two-period
+control delay, a Dryden gust at ``DrydenGust``'s defaults, a 20 ms rotor lag, and 10 % model mismatch (the
+controller assumes 10 % more mass and inertia).
 The ACNFC is the paper's fuzzy-critic cascade (``--controller acnfc``, reproduction variant).
 """
 
@@ -20,15 +20,20 @@ import argparse
 
 import numpy as np
 
+from acnfc.baselines import BASELINES, Baseline
 from models import QuadrotorParams
 from sims.config.markdown import header, row
-from sims.effects.disturbance import DisturbanceKind
+from sims.config.tree import ACNFCController, BaselineController, FlightConfig
 from sims.experiments.cells import cell, flight_of
 from sims.flight.loop import fly
 from sims.envs.gym import EVALUATION_TASKS
 from sims.plant import QuadrotorPlant
 from sims.flight.result import Outcome
-from sims.experiments.paper import CONTROLLERS, SpiralConfig, make_controller, run_spiral
+from sims.flight.run import run_flight
+from sims.trajectory import Spiral
+
+#: Every controller ``--controllers`` accepts: the paper's ACNFC cascade and the baselines.
+CONTROLLERS: tuple[str, ...] = ("acnfc", *BASELINES)
 
 #: The robustness table's columns: its label -> the registry cell flown.
 CELLS: tuple[tuple[str, str], ...] = (
@@ -43,16 +48,19 @@ CELLS: tuple[tuple[str, str], ...] = (
 
 
 def spiral_changes(name: str) -> dict:
-    """The ``SpiralConfig`` fields of the registry cell ``name``: realism, plant and, if any, the roll moment."""
+    """The ``FlightConfig`` fields of the registry cell ``name``: realism, plant and disturbance (the roll moment
+    or None)."""
     others = [key for key in cell(name).settings if key.split(".")[0] not in ("realism", "plant", "disturbance")]
     if others:
         raise ValueError(f"cell {name!r} sets {', '.join(others)}: the spiral flies realism.*, plant.* and the "
                          f"roll moment only")
     config = flight_of(name)
-    changes: dict = {"realism": config.realism, "plant": config.plant}
-    if config.disturbance is not None:
-        changes |= {"disturbance": DisturbanceKind.WHITE_NOISE, "noise": config.disturbance}
-    return changes
+    return {"realism": config.realism, "plant": config.plant, "disturbance": config.disturbance}
+
+
+def _controller(name: str) -> ACNFCController | BaselineController:
+    """``acnfc``: the paper's fuzzy-critic cascade (reproduction option set); otherwise the baseline ``name``."""
+    return ACNFCController() if name == "acnfc" else BaselineController(Baseline(name))
 
 
 def _rmse3(result) -> float:
@@ -71,7 +79,7 @@ def trajectories(controllers: list[str]) -> None:
     params = QuadrotorParams()
     for name in controllers:
         plant = QuadrotorPlant(params=params)
-        controller = make_controller(SpiralConfig(controller=name), params, plant.control_period)
+        controller = _controller(name).build(params, plant.control_period)
         cells = [_cell(fly(plant, controller, trajectory, duration=duration))
                  for _, trajectory, duration in EVALUATION_TASKS]
         print(row([name, *cells]))  # a row as soon as its controller has flown: the flights take minutes
@@ -80,7 +88,8 @@ def trajectories(controllers: list[str]) -> None:
 def robustness(controllers: list[str], seed: int) -> None:
     print(*header(["controller", *(name for name, _ in CELLS)]), sep="\n")
     for name in controllers:
-        cells = [_cell(run_spiral(SpiralConfig(controller=name, seed=seed, **spiral_changes(cell_name))))
+        cells = [_cell(run_flight(FlightConfig(trajectory=Spiral(), controller=_controller(name), seed=seed,
+                                               **spiral_changes(cell_name))))
                  for _, cell_name in CELLS]
         print(row([name, *cells]))
 

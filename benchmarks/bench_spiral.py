@@ -4,7 +4,7 @@ Run:  python benchmarks/bench_spiral.py [--repeat 5] [--critic fuzzy]
 
 Times, as the median of ``--repeat`` runs after one warm-up run (which also loads the compiled kernels):
   * the 40 s spiral with the ACNFC cascade, fuzzy critics, and the Rerun recording written to a temporary
-    file: ``run_spiral`` + ``write_recording``, the work ``python -m sims.spiral`` does after start-up;
+    file: ``run_flight`` + ``write_recording``, the work ``python -m sims.spiral`` does after start-up;
   * the same flight without the recording;
   * bare ``mujoco.mj_step`` of the same model, timestep and duration (no Python callback, no controller):
     the floor any loop over this model pays.
@@ -21,8 +21,10 @@ import mujoco
 
 from acnfc.critics import Critic
 from models import QuadrotorParams, load_model
+from sims.config.tree import ACNFCController, FlightConfig
+from sims.flight.run import run_flight
 from sims.output.recording import write_recording
-from sims.experiments.paper import SpiralConfig, run_spiral
+from sims.trajectory import Spiral
 
 from timing import median_seconds  # benchmarks/timing.py, beside this script
 
@@ -34,16 +36,16 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--duration", type=float, default=40.0, help="simulated seconds (default 40)")
     args = parser.parse_args(argv)
 
-    config = SpiralConfig(critic=Critic(args.critic), duration=args.duration)
-    reference = config.spiral.positions
+    config = FlightConfig(trajectory=Spiral(), controller=ACNFCController(Critic(args.critic)), duration=args.duration)
+    reference = config.trajectory.positions
     folder = Path(tempfile.mkdtemp())
 
     def with_recording() -> None:
-        result = run_spiral(config)
+        result = run_flight(config)
         write_recording(result, folder / "bench.rrd", reference_path=reference(result.time))
 
     def without_recording() -> None:
-        run_spiral(config)
+        run_flight(config)
 
     model = load_model()
     n_steps = int(round(args.duration / model.opt.timestep))

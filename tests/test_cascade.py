@@ -6,11 +6,12 @@ import pytest
 from acnfc import Axis, Critic
 from acnfc.cascade import ACNFCCascade, CascadeOptions, PositionOutput, Seed
 from models import QuadrotorParams, State
-from sims.effects.disturbance import DisturbanceKind
 from sims.flight.metrics import PAPER_RMSE_M, rmse
 from sims.flight.result import Outcome
-from sims.experiments.paper import SpiralConfig, run_spiral
+from sims.flight.run import run_flight
 from sims.trajectory import Spiral
+
+from flights import spiral_config
 
 PARAMS = QuadrotorParams()
 
@@ -21,8 +22,7 @@ def four_cases():
     results = {}
     for critic in (Critic.PD, Critic.FUZZY):
         for disturbed in (False, True):
-            kind = DisturbanceKind.WHITE_NOISE if disturbed else DisturbanceKind.NONE
-            results[(critic, disturbed)] = run_spiral(SpiralConfig(critic=critic, disturbance=kind))
+            results[(critic, disturbed)] = run_flight(spiral_config(critic, disturbed=disturbed))
     return results
 
 
@@ -46,7 +46,7 @@ def test_every_rmse_within_a_factor_two_of_the_paper(four_cases):
 
 @pytest.mark.parametrize("critic", [Critic.PD, Critic.FUZZY])
 def test_literal_reading_diverges_within_a_second(critic):
-    result = run_spiral(SpiralConfig(critic=critic, variant="literal", duration=2.0))
+    result = run_flight(spiral_config(critic, cascade=CascadeOptions.literal(), duration=2.0))
     assert result.outcome is Outcome.DIVERGED
     assert result.diverged_at < 0.5
 
@@ -68,8 +68,8 @@ def test_seeded_cascade_starts_as_its_pole_placement_law():
 
 
 def test_reset_replays_bit_for_bit():
-    config = SpiralConfig(duration=3.0, disturbance=DisturbanceKind.WHITE_NOISE, seed=4)
-    a, b = run_spiral(config), run_spiral(config)
+    config = spiral_config(disturbed=True, duration=3.0, seed=4)
+    a, b = run_flight(config), run_flight(config)
     np.testing.assert_array_equal(a.state, b.state)
     np.testing.assert_array_equal(a.critic_signal, b.critic_signal)
 

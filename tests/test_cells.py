@@ -154,11 +154,12 @@ def test_the_rl_randomisation_spans_registry_cells_and_follows_a_changed_value(c
 
 def test_the_reproduction_and_the_scripts_read_the_registry(changed_units, scripts):
     row = next(r for r in sensitivity_rows() if r.name == "disturbance")
-    assert all(config.noise.std == pytest.approx(4e-3) for config in row.configs)
+    disturbed = [config.disturbance for config in row.configs if config.disturbance is not None]
+    assert len(disturbed) == 2 and all(noise.std == pytest.approx(4e-3) for noise in disturbed)
     realism, plant = scripts["bench_robust"].cell_effects("combined")
     assert realism.control_delay == 2 * changed_units and plant.rotor_time_constant == 0.03
     assert scripts["bench_rl"].spiral_changes("delay-2")["realism"].control_delay == 2 * changed_units
-    assert scripts["bench_rl"].spiral_changes("roll-moment")["noise"].std == 1e-3
+    assert scripts["bench_rl"].spiral_changes("roll-moment")["disturbance"].std == 1e-3
     for label, name in scripts["bench_faults"].CASES.items():
         flown = [s for s in scripts["bench_faults"].scenarios(5.0) if s.name.endswith("/" + label)]
         wanted = json.loads(json.dumps(dict(cells.cell(name).settings)))
@@ -290,11 +291,11 @@ def _bench_robust_inputs(robust: types.ModuleType, monkeypatch) -> list:
 def _bench_rl_configs(rl: types.ModuleType, monkeypatch, capsys) -> list:
     configs = []
 
-    def run_spiral(config):
+    def run_flight(config):
         configs.append(_canon(config))
         return types.SimpleNamespace(outcome=rl.Outcome.COMPLETED, position_error=np.zeros((2, 3)))
 
-    monkeypatch.setattr(rl, "run_spiral", run_spiral)
+    monkeypatch.setattr(rl, "run_flight", run_flight)
     rl.robustness(["acnfc"], 0)
     capsys.readouterr()
     return configs
@@ -330,15 +331,18 @@ def _resolved(scripts, monkeypatch, capsys) -> dict:
 
 #: sha256 of the canonical JSON (``_canon``, sorted keys, no spaces) of each experiment's resolved flights, as the
 #: code before the cell registry (commit b90a184: sims/montecarlo/, sims/tuning/, sims/randomisation.py,
-#: benchmarks/ each with its own values) resolved them, with the same selections as ``_resolved``.
+#: benchmarks/ each with its own values) resolved them, with the same selections as ``_resolved``. The reproduction
+#: and bench_rl flew ``SpiralConfig``s then; their digests here are of the ``FlightConfig`` each of those became
+#: (``SpiralConfig.flight_config()``), taken at 252e5da, the last commit with sims/experiments/paper.py, where the
+#: ``SpiralConfig`` digests of b90a184 still held.
 PRE_REGISTRY = {
     "bench_faults": "b0983a15b19e8294c9867e1af99b21e51086a5beb8c67b12b5e65e61ed68f908",
-    "bench_rl": "58784a115a3b3409d2192881cf2ee109aac9ab4861419ba534268d3631cfb38f",
+    "bench_rl": "2a0b33720ba2aeb68569452777ef5473bb89844e89f17d89da52cf7d74f39dd1",
     "bench_robust": "e85f45b61f4178c2e6f283fbc5c27928c4a7aceb15b2a7dd14ade48c1db6af3e",
     "benchmark": "11f2173de7ff86468b905546024bb266b026c5ee148e7e2edc149b493cd27270",
     "benchmark-cells": "1c3f5b149870df463a8257c8a0f074c5d98193bf3066b3d908c7ff7256e86ab2",
     "campaign": "80d400769b4da40f8f6c2d94729d3353ce58eacae832d2d1114d31cd5eba674e",
-    "reproduce": "2e6387095b0670f16197bba17543e87ac40654a1c5c242332e5d75d26b8892bd",
+    "reproduce": "1bc6d5819c1821c13bcea3e4f29c0ad11f33a2c95fb28c163275a4c80dac3019",
     "rl": "9c08e1f1f9220d1d41f02d012bbefd4c306b728d1efef8aa4e2d0779fdcadd74",
     "stress": "4b02a2b68e7aa074b3b0394b428aad2e2e0f40844cc0f654d8bffd8a2e0b7312",
     "stress-effects": "9df837dbf5c8ebbeb838c31b3fb1212dad6b1f2d0997ed7f060b662f2f66a70a",

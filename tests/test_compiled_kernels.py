@@ -39,17 +39,16 @@ _CHILD = textwrap.dedent("""
     from acnfc.critics import Critic
     from sims.flight import compiled as fastloop
     from sims.config.tree import ACNFCController, FlightConfig
-    from sims.effects.disturbance import DisturbanceKind, WhiteNoiseRollMoment
+    from sims.effects.disturbance import WhiteNoiseRollMoment
     from sims.plant import PlantOptions, native
     from sims.effects.realism import ModelMismatch, Realism, SensorNoise
     from sims.flight.run import run_flight
-    from sims.experiments.paper import SpiralConfig
-    from sims.trajectory import Circle
+    from sims.trajectory import Circle, Spiral
     from sims.effects.wind import LowAltitudeGust, Wind
 
-    def spiral(critic, seed, duration, **fields):
-        config = SpiralConfig(critic=critic, disturbance=DisturbanceKind.WHITE_NOISE, seed=seed, duration=duration)
-        return dataclasses.replace(config.flight_config(), **fields)
+    def spiral(critic, seed, duration):
+        return FlightConfig(trajectory=Spiral(), controller=ACNFCController(critic), disturbance=WhiteNoiseRollMoment(),
+                            seed=seed, duration=duration)
 
     everything = dict(realism=Realism(sensor_noise=SensorNoise(position_std=0.01, velocity_std=0.02,
                                                                attitude_std=0.005, rate_std=0.05),

@@ -256,16 +256,6 @@ def test_every_builtin_trajectory_is_a_choice():
     assert FlightConfig().smooth_start_s == 0.0  # the paper's spiral starts without one
 
 
-def test_spiral_config_refuses_options_that_do_not_apply_to_its_controller():
-    from sims.experiments.paper import SpiralConfig
-
-    with pytest.raises(ValueError, match="apply to the acnfc controller only, not pid"):
-        SpiralConfig(controller="pid", critic=Critic.PD)
-    with pytest.raises(ValueError, match="apply to the acnfc controller only"):
-        SpiralConfig(controller="geometric", variant="literal")
-    assert SpiralConfig(controller="pid").flight_config().controller == BaselineController(Baseline.PID)
-
-
 # ------------------------------------------------------------------ sims.config.options on a small tree of its own
 # A toy tree with every kind of node sims.config.options knows (a choice with a user's objects, an implicit choice,
 # a nested group with presets, an optional group, an implied field, a field declared without ``option``), so

@@ -22,7 +22,7 @@ from acnfc.cascade import ACNFCCascade, CascadeOptions
 from acnfc.critics import Critic
 from sims.flight import compiled as fastloop
 from sims.config.tree import ACNFCController, BaselineController, FlightConfig
-from sims.effects.disturbance import DisturbanceKind, WhiteNoiseRollMoment
+from sims.effects.disturbance import WhiteNoiseRollMoment
 from sims.plant.faults import Faults, Payload
 from sims.effects.plan import EffectPlan
 from sims.flight.loop import fly
@@ -31,10 +31,11 @@ from sims.plant import PlantOptions, QuadrotorPlant
 from sims.effects.realism import ModelMismatch, Realism, SensorNoise
 from sims.flight.result import Outcome
 from sims.flight.run import PlantCache, run_flight
-from sims.experiments.paper import SpiralConfig
 from sims.trajectory import Circle, FigureEight, Helix, Hover, Spiral, Waypoints, smooth_start
 from sims.effects.wind import LowAltitudeGust, Wind
 from acnfc.baselines import Baseline
+
+from flights import spiral_config
 
 pytestmark = pytest.mark.skipif(not _fastpath.COMPILED, reason="the compiled loop needs numba")
 
@@ -50,8 +51,8 @@ def interpreted(monkeypatch: pytest.MonkeyPatch) -> Callable[[Callable[[], Any]]
 
 
 def _spiral_config(critic: Critic, seed: int, duration: float = 40.0, **fields: Any) -> FlightConfig:
-    config = SpiralConfig(critic=critic, disturbance=DisturbanceKind.WHITE_NOISE, seed=seed, duration=duration)
-    return dataclasses.replace(config.flight_config(), **fields)
+    """Eq. 20's spiral with Table 9's roll moment (``flights.spiral_config``), ``fields`` replaced."""
+    return spiral_config(critic, disturbed=True, seed=seed, duration=duration, **fields)
 
 
 def _same_after(a: tuple[ACNFCCascade, QuadrotorPlant], b: tuple[ACNFCCascade, QuadrotorPlant]) -> None:

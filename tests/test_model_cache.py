@@ -7,7 +7,9 @@ import numpy as np
 from sims.plant import QuadrotorPlant
 from models import loader
 from sims.plant.native import BLOCK_SIZE
-from sims.experiments.paper import SpiralConfig, run_spiral
+from sims.flight.run import run_flight
+
+from flights import spiral_config
 
 
 def _arrays(model) -> dict[str, np.ndarray]:
@@ -37,9 +39,9 @@ def test_a_cached_load_is_the_compiled_model_in_memory_of_its_own(monkeypatch):
 
 def test_a_plant_on_a_copied_model_flies_the_flight_of_a_freshly_compiled_one(monkeypatch):
     monkeypatch.setattr(loader, "_COMPILED", {})
-    config = SpiralConfig(duration=2.0)
-    fresh = run_spiral(config)  # compiles the model
+    config = spiral_config(duration=2.0)
+    fresh = run_flight(config)  # compiles the model
     assert len(loader._COMPILED) == 1
-    assert run_spiral(config) == fresh  # a copy of it
+    assert run_flight(config) == fresh  # a copy of it
     plant = QuadrotorPlant()
     assert plant.model.nuserdata >= BLOCK_SIZE

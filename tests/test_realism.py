@@ -9,17 +9,21 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from acnfc.cascade import ACNFCCascade, CascadeOptions
+from acnfc.critics import Critic
 from acnfc.interface import Command
 from models import QuadrotorParams, State, signed_rotor_speed_sum, state_derivative
 from models.analytic import air_drag
-from sims.effects.disturbance import DisturbanceKind
+from sims.config.tree import FlightConfig
 from sims.effects.plan import EffectPlan
 from sims.flight.loop import fly
 from sims.plant import PlantOptions, QuadrotorPlant
 from sims.effects.realism import ModelMismatch, Realism, SensorNoise
-from sims.experiments.paper import SpiralConfig, run_spiral
+from sims.flight.run import run_flight
 from sims.trajectory import Spiral
 from sims.effects.wind import DrydenGust, Wind, discretise
+
+from flights import spiral_config
 
 PARAMS = QuadrotorParams()
 HOVER = PARAMS.hover_rotor_speed
@@ -29,18 +33,17 @@ HOVER = PARAMS.hover_rotor_speed
 def test_every_option_is_off_by_default():
     assert PlantOptions().rotor_time_constant is None
     assert not Realism().active and Wind().calm and not SensorNoise().active and not ModelMismatch().active
-    assert not SpiralConfig().flight_config().realism.active
+    assert not FlightConfig().realism.active  # the paper's case
 
 
 def test_zero_wind_zero_noise_and_no_delay_are_bit_identical_to_the_paper_loop():
-    base = SpiralConfig(duration=3.0, disturbance=DisturbanceKind.WHITE_NOISE, seed=5)
-    paper = run_spiral(base)
+    paper = run_flight(spiral_config(disturbed=True, duration=3.0, seed=5))
     plant = QuadrotorPlant()
     n = paper.n_periods
-    from sims.experiments.paper import make_controller
-
-    explicit = fly(plant, make_controller(base, PARAMS, plant.control_period), base.spiral, duration=3.0,
-                   initial_state=State.hover(*base.spiral(0.0).position),
+    # Built by hand rather than from the config: the same controller, spiral and start; the flight's m_x draws.
+    controller = ACNFCCascade(Critic.FUZZY, CascadeOptions(), params=PARAMS, control_period=plant.control_period)
+    spiral = Spiral()
+    explicit = fly(plant, controller, spiral, duration=3.0, initial_state=State.hover(*spiral(0.0).position),
                    inputs=EffectPlan(disturbance_torque=paper.disturbance_torque, measurement_noise=np.zeros((n, 12)),
                                      control_delay=0, wind_velocity=np.zeros((n, 3))))
     for name in ("state", "controls", "rotor_speeds", "critic_signal"):
@@ -149,7 +152,7 @@ def test_wind_without_drag_is_refused():
     with pytest.raises(ValueError, match="drag"):
         plant.step([HOVER] * 4, wind_velocity=(1.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="drag"):
-        run_spiral(SpiralConfig(duration=0.1, plant=PlantOptions(drag=False), realism=Realism(wind=Wind((1, 0, 0)))))
+        run_flight(spiral_config(duration=0.1, plant=PlantOptions(drag=False), realism=Realism(wind=Wind((1, 0, 0)))))
     with pytest.raises(ValueError, match="finite"):
         QuadrotorPlant().step([HOVER] * 4, wind_velocity=(math.nan, 0.0, 0.0))
 
@@ -271,9 +274,8 @@ def test_model_mismatch_scales_what_the_controller_assumes():
 
 
 def test_a_mismatched_controller_flies_differently_and_the_draw_is_recorded():
-    base = SpiralConfig(duration=2.0)
-    paper = run_spiral(base)
-    heavy = run_spiral(SpiralConfig(duration=2.0, realism=Realism(mismatch=ModelMismatch(mass_error=0.2))))
+    paper = run_flight(spiral_config(duration=2.0))
+    heavy = run_flight(spiral_config(duration=2.0, realism=Realism(mismatch=ModelMismatch(mass_error=0.2))))
     assert not np.array_equal(paper.state, heavy.state)
     assert heavy.controls[0, 0] > paper.controls[0, 0]  # U1 = m (g + a_z) with the assumed m
     assert heavy.info["drawn.mass_error"] == 0.2
@@ -286,24 +288,24 @@ ALL = Realism(sensor_noise=SensorNoise(0.001, 0.002, 0.001, 0.005), control_dela
 
 
 def _config(seed, realism=ALL):
-    return SpiralConfig(duration=2.0, disturbance=DisturbanceKind.WHITE_NOISE, seed=seed, realism=realism,
-                        plant=PlantOptions(rotor_time_constant=0.02))
+    return spiral_config(disturbed=True, duration=2.0, seed=seed, realism=realism,
+                         plant=PlantOptions(rotor_time_constant=0.02))
 
 
 def test_same_seed_same_flight_with_every_option_on():
-    first, second = run_spiral(_config(11)), run_spiral(_config(11))
+    first, second = run_flight(_config(11)), run_flight(_config(11))
     for name in ("state", "controls", "rotor_speeds", "disturbance_torque", "critic_signal"):
         assert np.array_equal(getattr(first, name), getattr(second, name)), name
     assert first.info == second.info and first == second
 
 
 def test_different_seeds_draw_different_noise_and_each_effect_has_its_own_stream():
-    a, b = run_spiral(_config(11)), run_spiral(_config(12))
+    a, b = run_flight(_config(11)), run_flight(_config(12))
     assert not np.array_equal(a.disturbance_torque, b.disturbance_torque)
     assert not np.array_equal(a.state, b.state)
     assert a.info["drawn.mass_error"] != b.info["drawn.mass_error"]
     # Switching sensor noise off changes neither the disturbance nor the drawn model error.
-    quiet = run_spiral(_config(11, realism=Realism(mismatch=ALL.mismatch, wind=ALL.wind, control_delay=1)))
+    quiet = run_flight(_config(11, realism=Realism(mismatch=ALL.mismatch, wind=ALL.wind, control_delay=1)))
     assert np.array_equal(quiet.disturbance_torque, a.disturbance_torque)
     assert quiet.info["drawn.mass_error"] == a.info["drawn.mass_error"]
 

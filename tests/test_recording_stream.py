@@ -17,7 +17,9 @@ from PIL import Image
 from rerun.chunk import RrdReader
 
 from sims.output.recording import CAMERA_ENTITY, Recorder, ViewerUnavailable, result_rows, write_recording
-from sims.experiments.paper import SpiralConfig, run_spiral
+from sims.flight.run import run_flight
+
+from flights import spiral_config
 
 TITLE = "spiral, ACNFC fuzzy"
 CHUNK = 7  # periods per Recorder.log call: not a divisor of 200, so the last chunk is short
@@ -25,7 +27,7 @@ CHUNK = 7  # periods per Recorder.log call: not a divisor of 200, so the last ch
 
 @pytest.fixture(scope="module")
 def flight():
-    return run_spiral(SpiralConfig(duration=2.0))
+    return run_flight(spiral_config(duration=2.0))
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,9 @@ import pytest
 from models import MODEL_PATH, load_model
 from sims.output.recording import result_rows
 from sims.output.render import FlightRenderer, RenderUnavailable, frame_rows, write_video
-from sims.experiments.paper import SpiralConfig, run_spiral
+from sims.flight.run import run_flight
+
+from flights import spiral_config
 
 WIDTH, HEIGHT = 160, 120
 
@@ -65,7 +67,7 @@ def test_visual_elements_leave_the_dynamics_bit_identical():
 
 @pytest.fixture(scope="module")
 def flight():
-    return run_spiral(SpiralConfig(duration=1.0))
+    return run_flight(spiral_config(duration=1.0))
 
 
 @pytest.fixture(scope="module")

@@ -40,9 +40,9 @@ def test_the_committed_report_numbers_are_reproduced():
     from pathlib import Path
 
     from acnfc.critics import Critic
-    from sims.effects.disturbance import DisturbanceKind
+    from flights import spiral_config
     from sims.flight.metrics import rmse
-    from sims.experiments.paper import SpiralConfig, run_spiral
+    from sims.flight.run import run_flight
 
     report = (Path(__file__).resolve().parent.parent / "docs" / "reproduction" / "report.md").read_text()
     for critic in (Critic.PD, Critic.FUZZY):
@@ -50,6 +50,6 @@ def test_the_committed_report_numbers_are_reproduced():
         assert row is not None, critic
         printed = [float(v) for v in row.group(1).split("|")]
         flown = []
-        for kind in (DisturbanceKind.NONE, DisturbanceKind.WHITE_NOISE):
-            flown += [round(float(v), 4) for v in rmse(run_spiral(SpiralConfig(critic=critic, disturbance=kind)))]
+        for disturbed in (False, True):
+            flown += [round(float(v), 4) for v in rmse(run_flight(spiral_config(critic, disturbed=disturbed)))]
         assert flown == printed, (critic, flown, printed)

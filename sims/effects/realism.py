@@ -13,8 +13,8 @@ knows the vehicle exactly. ``Realism`` adds, between the plant and the controlle
 
 First-order rotor dynamics are a property of the plant: ``sims.plant.PlantOptions.rotor_time_constant``.
 
-Every random draw comes from a ``numpy.random.Generator`` passed in (``sims.experiments.paper`` derives one stream
-per effect from the run's seed), never from global state.
+Every random draw comes from a ``numpy.random.Generator`` passed in (``sims.effects.plan.effect_stream`` derives
+one stream per effect from the run's seed), never from global state.
 """
 
 from __future__ import annotations

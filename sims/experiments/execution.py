@@ -16,8 +16,9 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Callable, NoReturn, Sequence, TypeVar
 
 from acnfc.critics import Critic
+from sims.config.tree import ACNFCController, FlightConfig
 from sims.experiments.runs import error_row, fly_run
-from sims.experiments.paper import SpiralConfig, run_spiral
+from sims.flight.run import run_flight
 
 __all__ = ["RAY_CONNECT_TIMEOUT_S", "RayUnreachable", "WorkerLost", "check_ray_address", "die_with_parent", "execute",
            "execute_in_order", "give_up"]
@@ -183,7 +184,7 @@ def die_with_parent() -> None:
 def _warm_up() -> None:
     """Loads the numba kernels and the model once, before forking, so no worker pays for it again."""
     for critic in Critic:
-        run_spiral(SpiralConfig(critic=critic, duration=0.02))
+        run_flight(FlightConfig(controller=ACNFCController(critic), duration=0.02))
 
 
 def _execute_pool(specs: list[Spec], on_result: Callable[[Result], None], *, jobs: int,

@@ -16,17 +16,20 @@ from pathlib import Path
 
 import numpy as np
 
+from acnfc.baselines import Baseline
 from acnfc.cascade import AttitudeOutput, CascadeOptions, ErrorRate, PositionOutput, Seed, ThrustOutput, YJacobian
 from acnfc.critics import Aggregation, Critic, Implication, MamdaniOptions
 from acnfc.learning import LearningRateMode
 from sims.config.markdown import table
 from sims.output.progress import Progress
-from sims.effects.disturbance import DisturbanceKind
+from sims.config.tree import ACNFCController, BaselineController, FlightConfig, Start
+from sims.effects.disturbance import WhiteNoiseRollMoment
 from sims.experiments.cells import flight_of
 from sims.flight.metrics import PAPER_CHANGE_PERCENT, PAPER_RMSE_M, rmse, summary
 from sims.flight.result import FlightResult, Outcome
 from sims.experiments.execution import execute_in_order
-from sims.experiments.paper import CONTROLLERS, SpiralConfig, Start, run_spiral
+from sims.flight.run import run_flight
+from sims.trajectory import Spiral
 
 __all__ = ["CASES", "reproduce", "sensitivity_rows", "table10"]
 
@@ -42,12 +45,17 @@ class Row:
 
     name: str
     change: str
-    configs: tuple[SpiralConfig, ...]
+    configs: tuple[FlightConfig, ...]
 
 
-def _case(critic: Critic, disturbed: bool, **changes: object) -> SpiralConfig:
-    disturbance = DisturbanceKind.WHITE_NOISE if disturbed else DisturbanceKind.NONE
-    return SpiralConfig(critic=critic, disturbance=disturbance, **changes)  # type: ignore[arg-type]
+def _case(critic: Critic, disturbed: bool, *, cascade: CascadeOptions | None = None,
+          noise: WhiteNoiseRollMoment = WhiteNoiseRollMoment(), **changes: object) -> FlightConfig:
+    """One of the four cases: Eq. 20's spiral (R 10 m, w 0.5 rad/s, c 1 m/s) for 40 s from rest, flown by the
+    ACNFC with ``critic``'s critics in ``cascade`` (default: the reproduction set), with ``noise`` as Table 9's
+    roll moment m_x when ``disturbed``; ``changes`` are further ``FlightConfig`` fields."""
+    controller = ACNFCController(critic, cascade if cascade is not None else CascadeOptions())
+    return FlightConfig(trajectory=Spiral(), controller=controller, disturbance=noise if disturbed else None,
+                        **changes)  # type: ignore[arg-type]
 
 
 def _row(name: str, change: str, **changes: object) -> Row:
@@ -90,16 +98,16 @@ def sensitivity_rows() -> list[Row]:
         option("mamdani", "sum aggregation in the fuzzy critics", mamdani=MamdaniOptions(aggregation=Aggregation.SUM)),
         _row("start", "start on the reference with its velocity", start=Start.ON_REFERENCE),
         _row("disturbance", f"m_x std x4 ({stronger.std:g} N m)", noise=stronger),
-        _row("variant", "the literal reading (CascadeOptions.literal())", variant="literal"),
+        _row("variant", "the literal reading (CascadeOptions.literal())", cascade=CascadeOptions.literal()),
     ]
 
 
-def _run_all(configs: list[SpiralConfig], jobs: int, quiet: bool) -> list[FlightResult]:
+def _run_all(configs: list[FlightConfig], jobs: int, quiet: bool) -> list[FlightResult]:
     """Every config flown on ``jobs`` processes of the campaign engine's pool; results in the configs' order."""
     progress = Progress("flights", quiet=quiet)
     try:
         # lost=give_up (the default): a flight whose worker died twice leaves no report to write.
-        return execute_in_order(configs, run_spiral, jobs=jobs, on_progress=progress)
+        return execute_in_order(configs, run_flight, jobs=jobs, on_progress=progress)
     finally:
         progress.close()
 
@@ -142,18 +150,17 @@ def _shown(value: object) -> str:
     return str(value)
 
 
-def _assumptions(options: CascadeOptions, config: SpiralConfig) -> str:
+def _assumptions(options: CascadeOptions, config: FlightConfig) -> str:
     """Every setting of the flight, generated from the configuration tree (docs/configuration.md)."""
     from sims.config.docs import assumptions_table
 
-    flight = config.flight_config()
-    settings = assumptions_table(flight)
-    noise = config.noise
+    settings = assumptions_table(config)
+    noise = WhiteNoiseRollMoment()  # the disturbed cases' m_x (``_case``); ``config`` is the nominal one
     return (settings + f"\n\nThe disturbance m_x is Gaussian, std {noise.std:g} N m held per {noise.sample_time:g} s "
             f"(Simulink noise power {noise.power:.3g}), seed {config.seed}; the physics step is RK4.")
 
 
-def _figures(results: dict[tuple[Critic, bool], FlightResult], out: Path, config: SpiralConfig) -> list[str]:
+def _figures(results: dict[tuple[Critic, bool], FlightResult], out: Path, config: FlightConfig) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -166,7 +173,7 @@ def _figures(results: dict[tuple[Critic, bool], FlightResult], out: Path, config
     fig = plt.figure(figsize=(6, 5))
     ax = fig.add_subplot(projection="3d")
     times = np.linspace(0.0, config.duration, 801)
-    ref = config.spiral.positions(times)
+    ref = config.trajectory.positions(times)
     ax.plot(*ref.T, "k--", lw=1, label="desired (Eq. 20)")
     for critic, result in nominal.items():
         ax.plot(*result.position.T, color=colours[critic], lw=1, label=f"ACNFC, {critic.value} critic")
@@ -272,13 +279,15 @@ def reproduce(out: Path, *, sensitivity: bool = True, controllers: bool = True, 
     configs = list(default.configs)
     for row in rows[1:]:
         configs.extend(row.configs)
-    baselines = [name for name in CONTROLLERS if name != "acnfc"] if controllers else []
-    controller_configs = [SpiralConfig(controller=name, disturbance=kind) for name in baselines
-                          for kind in (DisturbanceKind.NONE, DisturbanceKind.WHITE_NOISE)]
+    baselines = list(Baseline) if controllers else []
+    controller_configs = [FlightConfig(trajectory=Spiral(), controller=BaselineController(baseline),
+                                       disturbance=disturbance)
+                          for baseline in baselines for disturbance in (None, WhiteNoiseRollMoment())]
     results = _run_all(configs + controller_configs, max(1, jobs), quiet)
     main_results = {case: result for case, result in zip(CASES, results[:4])}
     row_results = [results[:4]] + [results[4 * i:4 * i + 4] for i in range(1, len(rows))]
-    controller_results = {(c.controller, c.disturbed): r for c, r in zip(controller_configs, results[len(configs):])}
+    controller_results = {(c.controller.name, c.disturbance is not None): r
+                          for c, r in zip(controller_configs, results[len(configs):])}
     for critic in (Critic.PD, Critic.FUZZY):
         controller_results[(f"acnfc-{critic.value}", False)] = main_results[(critic, False)]
         controller_results[(f"acnfc-{critic.value}", True)] = main_results[(critic, True)]
@@ -296,8 +305,8 @@ def reproduce(out: Path, *, sensitivity: bool = True, controllers: bool = True, 
 _START = {Start.REST: "at rest at the origin", Start.ON_REFERENCE: "on the reference with its velocity"}
 
 
-def _report(main_results, rows, row_results, controller_results, figures, config: SpiralConfig) -> str:
-    options = config.cascade_options
+def _report(main_results, rows, row_results, controller_results, figures, config: FlightConfig) -> str:
+    options = config.controller.cascade
     ours = {key: rmse(r) for key, r in main_results.items()}
     completed = all(r.outcome is Outcome.COMPLETED for r in main_results.values())
     fuzzy_better = {d: [bool(ours[(Critic.FUZZY, d)][i] < ours[(Critic.PD, d)][i]) for i in range(2)]
@@ -328,7 +337,7 @@ def _report(main_results, rows, row_results, controller_results, figures, config
         "",
         "## 2. Every assumption, with its value",
         "",
-        "The paper leaves these open; each is a named switch (`acnfc/cascade.py`, `sims/experiments/paper.py`).",
+        "The paper leaves these open; each is a named switch (`acnfc/cascade.py`, `sims/config/tree.py`).",
         "",
         _assumptions(options, config),
         "",
