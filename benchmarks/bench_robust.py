@@ -22,7 +22,7 @@ so that the vehicle at rest is not handed a velocity step; the spiral keeps the 
 The cells are the cell registry's (``sims.experiments.cells``, docs/cells.md) under this script's short labels
 (``CELLS``: ``delay2`` is ``delay-2``, ``combined`` is ``all-max``); ``--cells`` takes either.
 
-The realism draws follow ``sims.experiments.paper.run_spiral``'s seeding scheme exactly: one stream per effect,
+The realism draws are ``sims.effects.plan.EffectPlan.draw``'s (run_flight's) exactly: one stream per effect,
 ``SeedSequence(seed, spawn_key=(effect,))`` with sensor noise 1, wind 2, mismatch 3.
 
 This is a measurement script, not a test: a full run (5 controllers x 4 trajectories x 11 cells x 10 seeds)
@@ -48,7 +48,7 @@ from acnfc.cascade import ACNFCCascade, CascadeOptions  # noqa: E402
 from acnfc.critics import Critic  # noqa: E402
 from models.params import QuadrotorParams  # noqa: E402
 from models.state import State  # noqa: E402
-from sims.effects.plan import EffectPlan  # noqa: E402
+from sims.effects.plan import MISMATCH_STREAM, EffectPlan, effect_stream  # noqa: E402
 from sims.experiments.execution import execute_in_order  # noqa: E402
 from sims.flight.loop import fly  # noqa: E402
 from sims.plant import PlantOptions, QuadrotorPlant  # noqa: E402
@@ -205,14 +205,6 @@ def cell_effects(label: str) -> tuple[Realism, PlantOptions]:
     return realism_and_plant(CELLS.get(label, label), "bench_robust")
 
 
-# Stream numbers of the realism effects under a run's seed: sims.experiments.paper's (_SENSOR_NOISE, _WIND, _MISMATCH).
-_SENSOR_NOISE, _WIND, _MISMATCH = 1, 2, 3
-
-
-def _stream(seed: int, effect: int) -> np.random.Generator:
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(effect,)))
-
-
 # ----------------------------------------------------------------------------------------------- controllers
 #: The flight preset's switches, in the order the ablation turns them off (one at a time).
 ABLATION_SWITCHES: tuple[str, ...] = (
@@ -253,21 +245,15 @@ def run_one(job: tuple[str, str, str, int]) -> dict:
     plant = QuadrotorPlant(params=params, options=plant_options)
     n = int(round(duration / plant.control_period))
     controller_params = params
-    if realism.mismatch.active:
-        mass_error, inertia_error = realism.mismatch.draw(_stream(seed, _MISMATCH))
+    if realism.mismatch.active:  # drawn as run_flight draws it
+        mass_error, inertia_error = realism.mismatch.draw(effect_stream(seed, MISMATCH_STREAM))
         controller_params = ModelMismatch.assumed(params, mass_error, inertia_error)
-    noise = None
-    if realism.sensor_noise.active:
-        noise = realism.sensor_noise.samples(n, _stream(seed, _SENSOR_NOISE))
-    wind = None
-    if not realism.wind.calm:
-        wind = realism.wind.samples(n, plant.control_period, _stream(seed, _WIND))
+    # the flight's sensor noise, delay and wind as run_flight's plan (no roll moment: this script's base case)
+    plan = EffectPlan.draw(n, plant.control_period, seed=seed, disturbance=None, realism=realism)
     controller = make_controller(controller_name, controller_params, plant.control_period)
     began = time.perf_counter()
     result = fly(plant, controller, reference, duration=n * plant.control_period,
-                 initial_state=State.hover(*reference(0.0).position),
-                 inputs=EffectPlan(measurement_noise=noise, control_delay=realism.control_delay,
-                                   wind_velocity=wind))
+                 initial_state=State.hover(*reference(0.0).position), inputs=plan)
     error = result.position_error
     diverged = result.outcome is Outcome.DIVERGED
     return {"controller": controller_name, "trajectory": trajectory_name, "cell": cell_name, "seed": seed,
@@ -376,13 +362,13 @@ def drift_table(duration: float = 60.0, seed: int = 0) -> str:
 
     plant = QuadrotorPlant()
     n = int(round(duration / plant.control_period))
-    noise = cell_effects("noise")[0].sensor_noise.samples(n, _stream(seed, _SENSOR_NOISE))
+    plan = EffectPlan.draw(n, plant.control_period, seed=seed, disturbance=None, realism=cell_effects("noise")[0])
     lines = [f"| fuzzy flight preset, {duration:g} s hover, full noise | outcome | drift x, y, z, phi, theta, psi "
              "| RMS error, last third (m) |", "|---|---|---|---|"]
     for switch in (None, "critic_dead_zone", "leakage", "consequent_bound", "normalised_learning"):
         options = CascadeOptions.flight() if switch is None else CascadeOptions.flight().without(switch)
         controller = ACNFCCascade(Critic.FUZZY, options)
-        result = fly(plant, controller, hold, duration=duration, inputs=EffectPlan(measurement_noise=noise))
+        result = fly(plant, controller, hold, duration=duration, inputs=plan)
         drift = [float(np.linalg.norm(loop.consequents - loop.initial_consequents)
                        / np.linalg.norm(loop.initial_consequents)) for loop in controller.loops.values()]
         error = np.linalg.norm(result.position_error, axis=1)
