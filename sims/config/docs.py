@@ -65,6 +65,11 @@ def _section_of(key: str) -> str:
     return top if top in {s for s, _, _ in _SECTIONS if s} else ""
 
 
+def _cell(text: str) -> str:
+    """Help text as a table cell: a ``|`` (``|phi|``) escaped, or Markdown would read it as a column border."""
+    return text.replace("|", "\\|")
+
+
 def reference_markdown() -> str:
     """The whole docs/configuration.md."""
     options = schema(FlightConfig)
@@ -114,7 +119,7 @@ def reference_markdown() -> str:
     ]
     for section, title, text in _SECTIONS:
         rows = [[f"`{info.key}`", info.type_text, info.unit or "-", _default(info),
-                 ", ".join(k for k in info.applies_to if k) or "always", _flags(info), info.help]
+                 ", ".join(k for k in info.applies_to if k) or "always", _flags(info), _cell(info.help)]
                 for info in options if _section_of(info.key) == section]
         lines += [f"## {title}", "", text, "",
                   *table(["key", "type", "unit", "default", "applies to", "flags", "meaning"], rows), ""]
@@ -149,7 +154,7 @@ def assumptions_table(config: FlightConfig, *, prefixes: tuple[str, ...] = ()) -
         if info is None:
             continue
         flag = (info.flags or (info.flag,))[0]
-        rows.append([f"`{key}`", f"`{_value(value)}`", info.unit or "-", f"`{flag}`", info.help])
+        rows.append([f"`{key}`", f"`{_value(value)}`", info.unit or "-", f"`{flag}`", _cell(info.help)])
     return "\n".join(table(["setting", "value here", "unit", "flag", "meaning"], rows))
 
 
