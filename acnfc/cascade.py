@@ -192,6 +192,13 @@ class ACNFCCascade:
         if self._fused is not None:
             self._fused.reset()
 
+    @property
+    def kernel(self) -> FusedCascade | None:
+        """The fused kernel ``step`` runs on (``acnfc.kernels.fused``: one compiled call per control period, the
+        same operations as the Python loops), or None where the options need the Python loops: what a compiled
+        flight loop calls in place of ``step`` (``sims.flight.compiled``), bit for bit the same period."""
+        return self._fused
+
     def step(self, t: float, state: State, reference: ReferenceLike) -> Command:
         """One control period of Fig. 2: position loops, then attitude loops; returns U1..U4."""
         if self._fused is not None:  # the same operations compiled into one call (acnfc/kernels/fused.py)

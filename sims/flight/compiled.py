@@ -464,7 +464,7 @@ def plan(plant: Any, controller: Any, reference: Any, *, n: int, measurement_noi
     # Exact types: a subclass may override step (the controller's) or step_controls (the plant's).
     if type(controller) is not ACNFCCascade or type(plant) is not QuadrotorPlant or type(limits) is not DivergenceLimits:
         return None
-    fused = controller._fused
+    fused = controller.kernel  # the cascade's public handle on its fused kernel, None without one
     if type(fused) is not _fused.FusedCascade:
         return None
     # A copy (writable, C order: one compiled specialisation); a non-finite torque raises in fly's loop.
