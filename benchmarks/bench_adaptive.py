@@ -46,6 +46,7 @@ from acnfc.baselines.geometric import GeometricController
 from acnfc.baselines.indi import INDIController
 from acnfc.baselines.l1 import ForceCompensation, L1AdaptiveGeometric, L1Parameters
 from models import QuadrotorParams
+from sims.config.markdown import header, row
 from sims.effects.disturbance import WhiteNoiseRollMoment
 from sims.effects.plan import EffectPlan
 from sims.flight.loop import fly
@@ -157,9 +158,8 @@ def tables(rows: list[dict], controllers: list[str]) -> str:
     out = []
     for trajectory in TRAJECTORIES:
         out.append(f"\n### {trajectory}\n")
-        out.append("| case | controller | completed | RMSE (m) mean +- std | steady RMSE (m) | "
-                   "paired vs geometric: RMSE diff (m) | steady diff (m) | seeds better (steady) |")
-        out.append("|---|---|---|---|---|---|---|---|")
+        out += header(["case", "controller", "completed", "RMSE (m) mean +- std", "steady RMSE (m)",
+                       "paired vs geometric: RMSE diff (m)", "steady diff (m)", "seeds better (steady)"])
         for case in CASES:
             cell = {c: sorted((r for r in rows if r["trajectory"] == trajectory and r["case"] == case
                                and r["controller"] == c), key=lambda r: r["seed"]) for c in controllers}
@@ -171,16 +171,16 @@ def tables(rows: list[dict], controllers: list[str]) -> str:
                 whole = np.array([r["rmse"] for r in rs])
                 steady = np.array([r["rmse_steady"] for r in rs])
                 done = sum(r["outcome"] == "completed" for r in rs)
-                text = f"| {case} | {c} | {done}/{len(rs)} | {whole.mean():.4f} +- {whole.std():.4f} | " \
-                       f"{steady.mean():.2e} +- {steady.std():.1e} |"
+                cells = [case, c, f"{done}/{len(rs)}", f"{whole.mean():.4f} +- {whole.std():.4f}",
+                         f"{steady.mean():.2e} +- {steady.std():.1e}"]
                 if c != "geometric" and len(base) == len(rs):
                     d = whole - np.array([r["rmse"] for r in base])
                     ds = steady - np.array([r["rmse_steady"] for r in base])
-                    text += f" {d.mean():+.4f} +- {d.std():.4f} | {ds.mean():+.2e} +- {ds.std():.1e} | " \
-                            f"{int(np.sum(ds < 0))}/{len(ds)} |"
+                    cells += [f"{d.mean():+.4f} +- {d.std():.4f}", f"{ds.mean():+.2e} +- {ds.std():.1e}",
+                              f"{int(np.sum(ds < 0))}/{len(ds)}"]
                 else:
-                    text += " - | - | - |"
-                out.append(text)
+                    cells += ["-", "-", "-"]
+                out.append(row(cells))
     return "\n".join(out)
 
 

@@ -30,6 +30,7 @@ import numpy as np
 from acnfc.baselines import BASELINES, Baseline
 from models import QuadrotorParams
 from models.state import State
+from sims.config.markdown import header, row
 from sims.config.tree import ACNFCController, BaselineController, FlightConfig
 from sims.effects.disturbance import WhiteNoiseRollMoment
 from sims.flight.metrics import rmse
@@ -67,7 +68,8 @@ def step_time_us(config: FlightConfig, result, repeat: int) -> float:
     return min(runs) / len(inputs) * 1e6
 
 
-def row(name: str, case: str, result, micros: float) -> str:
+def result_cells(name: str, case: str, result, micros: float) -> list[str]:
+    """One flight's cells of the printed table, in the header's column order."""
     error = np.abs(result.position_error)
     x, y, z = rmse(result)
     mx, my, mz = error.max(axis=0)
@@ -75,8 +77,8 @@ def row(name: str, case: str, result, micros: float) -> str:
     late = result.position_error[result.time >= STEADY_FROM_S]
     lx, ly, lz = np.sqrt(np.mean(late * late, axis=0)) if len(late) else (np.nan,) * 3
     status = "" if result.outcome.value == "completed" else f" ({result.outcome.value} at {result.diverged_at:.2f} s)"
-    return (f"| {name} | {case}{status} | {x:.4f} | {y:.4f} | {z:.4f} | {mx:.3f} | {my:.3f} | {mz:.3f} "
-            f"| {saturation:.2f} | {micros:.0f} | {lx:.1e} | {ly:.1e} | {lz:.1e} |")
+    return [name, f"{case}{status}", f"{x:.4f}", f"{y:.4f}", f"{z:.4f}", f"{mx:.3f}", f"{my:.3f}", f"{mz:.3f}",
+            f"{saturation:.2f}", f"{micros:.0f}", f"{lx:.1e}", f"{ly:.1e}", f"{lz:.1e}"]
 
 
 def qp_solvers() -> None:
@@ -148,15 +150,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--qp-solvers", action="store_true", help="also compare DAQP and OSQP on the MPC's QPs")
     args = parser.parse_args(argv)
 
-    print("| controller | case | RMSE x (m) | RMSE y (m) | RMSE z (m) | max x (m) | max y (m) | max z (m) "
-          "| saturation (s) | step (us) | RMSE x, t>=10 s | RMSE y, t>=10 s | RMSE z, t>=10 s |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print(*header(["controller", "case", "RMSE x (m)", "RMSE y (m)", "RMSE z (m)", "max x (m)", "max y (m)",
+                   "max z (m)", "saturation (s)", "step (us)", "RMSE x, t>=10 s", "RMSE y, t>=10 s",
+                   "RMSE z, t>=10 s"]), sep="\n")
     for name in args.controllers:
         for case, disturbance in CASES:
             config = FlightConfig(trajectory=Spiral(), controller=_controller(name), disturbance=disturbance,
                                   seed=args.seed)
             result = run_flight(config)
-            print(row(name, case, result, step_time_us(config, result, args.repeat)), flush=True)
+            print(row(result_cells(name, case, result, step_time_us(config, result, args.repeat))), flush=True)
     if args.qp_solvers:
         qp_solvers()
 

@@ -49,6 +49,7 @@ def table(rows: list[dict]) -> str:
     by = {(r["scenario"], r["flyer"], r["index"]): r for r in rows}
     names = list(dict.fromkeys(r["scenario"] for r in rows))
     seeds = sorted({r["index"] for r in rows})
+    # by hand, not sims.config.markdown: its geometric rows' empty cells are "|  |" (docs/stress.md), the helper's "| |"
     lines = ["| trajectory / case | controller | completed | 3-D RMSE (m) | minus geometric, paired (m) | lower on |",
              "|---|---|---|---|---|---|"]
     for name in names:

@@ -49,6 +49,7 @@ from acnfc.critics import Critic  # noqa: E402
 from models.params import QuadrotorParams  # noqa: E402
 from models.state import State  # noqa: E402
 from sims.effects.plan import MISMATCH_STREAM, EffectPlan, effect_stream  # noqa: E402
+from sims.config.markdown import table  # noqa: E402
 from sims.experiments.execution import execute_in_order  # noqa: E402
 from sims.flight.loop import fly  # noqa: E402
 from sims.plant import PlantOptions, QuadrotorPlant  # noqa: E402
@@ -265,13 +266,10 @@ def run_one(job: tuple[str, str, str, int]) -> dict:
 
 # ----------------------------------------------------------------------------------------------------- report
 def _table(rows: list[dict], controllers: list[str], cells: list[str], trajectories: list[str], seeds: int) -> str:
-    lines = [f"Divergences (of {seeds * len(trajectories)} flights per cell: {len(trajectories)} trajectories x "
-             f"{seeds} seeds)", "", "| controller | " + " | ".join(cells) + " |",
-             "|---|" + "---|" * len(cells)]
-    for c in controllers:
-        counts = [sum(r["diverged"] for r in rows if r["controller"] == c and r["cell"] == cell) for cell in cells]
-        lines.append(f"| {c} | " + " | ".join(str(v) for v in counts) + " |")
-    return "\n".join(lines)
+    counts = ([c, *(sum(r["diverged"] for r in rows if r["controller"] == c and r["cell"] == cell) for cell in cells)]
+              for c in controllers)
+    return "\n".join([f"Divergences (of {seeds * len(trajectories)} flights per cell: {len(trajectories)} trajectories "
+                      f"x {seeds} seeds)", "", *table(["controller", *cells], counts)])
 
 
 def _rmse_table(rows: list[dict], controllers: list[str], trajectories: list[str], cell: str) -> str:
@@ -281,23 +279,22 @@ def _rmse_table(rows: list[dict], controllers: list[str], trajectories: list[str
         return float(np.median(values)) if values else math.nan
 
     reference = {traj: median("geometric", traj) for traj in trajectories}
-    lines = [f"Median 3-D RMSE in m, cell {cell} (ratio to the geometric controller's)", "",
-             "| controller | " + " | ".join(trajectories) + " |", "|---|" + "---|" * len(trajectories)]
+    rows_out = []
     for c in controllers:
         cells = []
         for traj in trajectories:
             value = median(c, traj)
             ratio = value / reference[traj] if reference[traj] == reference[traj] else math.nan
             cells.append(f"{value:.4f} ({ratio:.2f}x)")
-        lines.append(f"| {c} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+        rows_out.append([c, *cells])
+    return "\n".join([f"Median 3-D RMSE in m, cell {cell} (ratio to the geometric controller's)", "",
+                      *table(["controller", *trajectories], rows_out)])
 
 
 def _paired(rows: list[dict], cells: list[str], trajectories: list[str], a: str, b: str) -> str:
     from sims.experiments.statistics import mean_interval
 
-    lines = [f"Paired difference {a} - {b} of the 3-D RMSE (mm), mean and 95 % t interval over seeds",
-             "", "| cell | " + " | ".join(trajectories) + " |", "|---|" + "---|" * len(trajectories)]
+    rows_out = []
     for cell in cells:
         out = []
         for traj in trajectories:
@@ -310,8 +307,9 @@ def _paired(rows: list[dict], cells: list[str], trajectories: list[str], a: str,
                 continue
             d = mean_interval(diffs)
             out.append(f"{d.value:+.2f} [{d.low:+.2f}, {d.high:+.2f}]")
-        lines.append(f"| {cell} | " + " | ".join(out) + " |")
-    return "\n".join(lines)
+        rows_out.append([cell, *out])
+    return "\n".join([f"Paired difference {a} - {b} of the 3-D RMSE (mm), mean and 95 % t interval over seeds", "",
+                      *table(["cell", *trajectories], rows_out)])
 
 
 def margins_table() -> str:
@@ -339,16 +337,16 @@ def margins_table() -> str:
     rows.append(("geometric (for_delay)", CascadeAxisGains(geo.position / m, geo.velocity / m, geo.attitude / ix,
                                                            geo.rate / ix),
                  (geo.position / m, geo.velocity / m, 0.0), (geo.attitude / iz, geo.rate / iz, 0.0)))
-    lines = ["| loops of | attitude (x/y cascade) d = 0 / 1 / 2 | position d = 0 / 1 / 2 | z d = 0 / 1 / 2 | "
-             "yaw d = 0 / 1 / 2 |", "|---|---|---|---|---|"]
+    margins = []
     for name, cascade, z, yaw in rows:
         cells = []
         for where in ("inner", "outer"):
             cells.append(" / ".join(f"{loop_margins(*cascade_axis_loop(cascade, period=period, delay=d, broken_at=where), period).phase_margin_deg:.1f}" for d in (0, 1, 2)))
         for kp, kd, ki in (z, yaw):
             cells.append(" / ".join(f"{loop_margins(*double_integrator_loop(kp, kd, ki, period=period, delay=d), period).phase_margin_deg:.1f}" for d in (0, 1, 2)))
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+        margins.append([name, *cells])
+    return "\n".join(table(["loops of", "attitude (x/y cascade) d = 0 / 1 / 2", "position d = 0 / 1 / 2",
+                            "z d = 0 / 1 / 2", "yaw d = 0 / 1 / 2"], margins))
 
 
 def drift_table(duration: float = 60.0, seed: int = 0) -> str:
@@ -363,8 +361,7 @@ def drift_table(duration: float = 60.0, seed: int = 0) -> str:
     plant = QuadrotorPlant()
     n = int(round(duration / plant.control_period))
     plan = EffectPlan.draw(n, plant.control_period, seed=seed, disturbance=None, realism=cell_effects("noise")[0])
-    lines = [f"| fuzzy flight preset, {duration:g} s hover, full noise | outcome | drift x, y, z, phi, theta, psi "
-             "| RMS error, last third (m) |", "|---|---|---|---|"]
+    rows = []
     for switch in (None, "critic_dead_zone", "leakage", "consequent_bound", "normalised_learning"):
         options = CascadeOptions.flight() if switch is None else CascadeOptions.flight().without(switch)
         controller = ACNFCCascade(Critic.FUZZY, options)
@@ -374,9 +371,10 @@ def drift_table(duration: float = 60.0, seed: int = 0) -> str:
         error = np.linalg.norm(result.position_error, axis=1)
         tail = error[-max(1, len(error) // 3):]
         outcome = result.outcome.value if result.outcome is Outcome.COMPLETED else result.message
-        lines.append(f"| {'all on' if switch is None else 'without ' + switch} | {outcome} | "
-                     + ", ".join(f"{d:.4f}" for d in drift) + f" | {float(np.sqrt(np.mean(tail ** 2))):.4f} |")
-    return "\n".join(lines)
+        rows.append(["all on" if switch is None else "without " + switch, outcome, ", ".join(f"{d:.4f}" for d in drift),
+                     f"{float(np.sqrt(np.mean(tail ** 2))):.4f}"])
+    return "\n".join(table([f"fuzzy flight preset, {duration:g} s hover, full noise", "outcome",
+                            "drift x, y, z, phi, theta, psi", "RMS error, last third (m)"], rows))
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+from sims.config.markdown import table
 from sims.experiments.stress import EFFECTS, StressSpec, load_points, run_stress
 
 
@@ -31,7 +32,7 @@ def combined_table(out: Path, effects: list[str]) -> str:
         head.append(f"{effect}{unit}")
     lines = []
     for trajectory in trajectories:
-        lines += [f"| {trajectory}: controller | " + " | ".join(head) + " |", "|---|" + "---|" * len(effects)]
+        rows = []
         for flyer in flyers:
             cells = []
             for effect in effects:
@@ -42,8 +43,8 @@ def combined_table(out: Path, effects: list[str]) -> str:
                     cells.append(f">= {passed:.6g}")
                 else:
                     cells.append(f"{passed:.6g}")
-            lines.append(f"| {flyer} | " + " | ".join(cells) + " |")
-        lines.append("")
+            rows.append([flyer, *cells])
+        lines += [*table([f"{trajectory}: controller", *head], rows), ""]
     return "\n".join(lines)
 
 

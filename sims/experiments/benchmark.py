@@ -23,6 +23,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from sims.config.markdown import table
 from sims.config.tree import FlightConfig
 from sims.experiments.cells import Cell, Selection, check_name
 from sims.experiments.driver import run_campaign
@@ -93,13 +94,13 @@ def load_cells(path: Path) -> tuple[Cell, ...]:
     if set(data) != {"cell"} or not isinstance(data["cell"], list) or not data["cell"]:
         raise ValueError(f"cell file {path} must hold [[cell]] tables and nothing else")
     cells = []
-    for i, table in enumerate(data["cell"]):
-        table = dict(table)
-        if "name" not in table:
+    for i, entry in enumerate(data["cell"]):
+        entry = dict(entry)
+        if "name" not in entry:
             raise ValueError(f"cell file {path}: [[cell]] number {i + 1} has no name")
-        name, kind, description = table.pop("name"), table.pop("kind", ""), table.pop("description", "")
+        name, kind, description = entry.pop("name"), entry.pop("kind", ""), entry.pop("description", "")
         try:
-            cells.append(Cell(name, flatten_table(table), kind=kind, description=description))
+            cells.append(Cell(name, flatten_table(entry), kind=kind, description=description))
         except ValueError as error:
             raise ValueError(f"cell file {path}: {error}") from None
     names = [c.name for c in cells]
@@ -511,58 +512,57 @@ def leaderboard_markdown(board: Leaderboard, benchmark: Benchmark, *, command: s
               "median over every (trajectory, cell) of the controller's median 3-D RMSE divided by the lowest "
               "median of any controller there (inf where it completed no flight); then the name. The divergence "
               "bound is the upper end of the Wilson 95 % score interval.", "",
-              "| rank | controller | flights | diverged | divergence rate | Wilson 95 % upper | errors | score |",
-              "|---|---|---|---|---|---|---|---|"]
-    for s in board.controllers:
-        lines.append(f"| {s.rank} | {s.controller} | {s.runs - s.errors} | {s.diverged} | {_pct(s.divergence_rate)} "
-                     f"| {_pct(s.wilson_upper)} | {s.errors} | {_ratio(s.score)} |")
+              *table(["rank", "controller", "flights", "diverged", "divergence rate", "Wilson 95 % upper", "errors",
+                      "score"],
+                     ([s.rank, s.controller, s.runs - s.errors, s.diverged, _pct(s.divergence_rate),
+                       _pct(s.wilson_upper), s.errors, _ratio(s.score)] for s in board.controllers))]
     if board.nominal_ratios:
         lines += ["", f"## 3-D RMSE ratio to the {REFERENCE_CONTROLLER} controller, {NOMINAL} cell", "",
                   "Median 3-D RMSE over seeds divided by the geometric controller's on the same trajectory.", "",
-                  "| controller | " + " | ".join(trajectories) + " |", "|---|" + "---|" * len(trajectories)]
-        for s in board.controllers:
-            lines.append(f"| {s.controller} | "
-                         + " | ".join(_ratio(board.nominal_ratios[(s.controller, t)]) for t in trajectories) + " |")
+                  *table(["controller", *trajectories],
+                         ([s.controller, *(_ratio(board.nominal_ratios[(s.controller, t)]) for t in trajectories)]
+                          for s in board.controllers))]
     lines += ["", "## Who has reference feed-forward, and how each was tuned", "",
-              "| controller | reference feed-forward | gains / tuning |", "|---|---|---|"]
-    for flyer in benchmark.controllers:
-        feedforward, tuning = controller_notes(flyer)
-        lines.append(f"| {flyer} | {feedforward} | {tuning} |")
-    lines += ["", "## What is flown", "", "| trajectory | flight (s) | what |", "|---|---|---|"]
-    lines += [f"| {t.name} | {benchmark.duration_of(t):g} | {t.description} |" for t in benchmark.trajectories]
-    lines += ["", "| cell | settings | what |", "|---|---|---|"]
-    for c in benchmark.cells:
-        settings = ", ".join(f"`{k} = {json.dumps(v)}`" for k, v in c.settings.items()) or "none"
-        lines.append(f"| {c.name} | {settings} | {c.description} |")
+              *table(["controller", "reference feed-forward", "gains / tuning"],
+                     ([flyer, *controller_notes(flyer)] for flyer in benchmark.controllers))]
+    lines += ["", "## What is flown", "",
+              *table(["trajectory", "flight (s)", "what"],
+                     ([t.name, f"{benchmark.duration_of(t):g}", t.description] for t in benchmark.trajectories)),
+              "",
+              *table(["cell", "settings", "what"],
+                     ([c.name, ", ".join(f"`{k} = {json.dumps(v)}`" for k, v in c.settings.items()) or "none",
+                       c.description] for c in benchmark.cells))]
     lines += ["", "Every cell adds its settings to the paper's disturbed case (Table 9: white-noise roll moment, "
                   "std 1.1e-3 N m), started at rest."]
     for fuzzy, pd in critic_pairs(benchmark.controllers):
-        lines += ["", f"## Fuzzy against PD critics: {fuzzy} - {pd}, paired on seeds", "",
-                  "3-D RMSE difference over the seeds where both completed: mean with its paired 95 % t interval "
-                  "(negative: the fuzzy critic tracks closer), relative to the PD mean; seeds where only one "
-                  "diverged.", "",
-                  "| trajectory | cell | pairs | fuzzy - PD (m) [95 % CI] | change | fuzzy lower on | only fuzzy "
-                  "diverged | only PD diverged |", "|---|---|---|---|---|---|---|---|"]
+        rows = []
         for c in board.comparisons:
             if (c.fuzzy, c.pd) == (fuzzy, pd):
                 interval = "-" if math.isnan(c.mean_difference_m) else (
                     f"{c.mean_difference_m:+.5f} [{c.low_m:+.5f}, {c.high_m:+.5f}]" if c.pairs >= 2
                     else f"{c.mean_difference_m:+.5f}")
-                lines.append(f"| {c.trajectory} | {c.cell} | {c.pairs} | {interval} | {_change(c.change)} | "
-                             f"{c.fuzzy_better} of {c.pairs} | {c.fuzzy_only_diverged} | {c.pd_only_diverged} |")
+                rows.append([c.trajectory, c.cell, c.pairs, interval, _change(c.change),
+                             f"{c.fuzzy_better} of {c.pairs}", c.fuzzy_only_diverged, c.pd_only_diverged])
+        lines += ["", f"## Fuzzy against PD critics: {fuzzy} - {pd}, paired on seeds", "",
+                  "3-D RMSE difference over the seeds where both completed: mean with its paired 95 % t interval "
+                  "(negative: the fuzzy critic tracks closer), relative to the PD mean; seeds where only one "
+                  "diverged.", "",
+                  *table(["trajectory", "cell", "pairs", "fuzzy - PD (m) [95 % CI]", "change", "fuzzy lower on",
+                          "only fuzzy diverged", "only PD diverged"], rows)]
     if heatmap:
         lines += ["", "## Heat map", "", f"![controller x cell]({heatmap})"]
     lines += ["", "## Median and 90th-percentile 3-D RMSE (m) per trajectory and cell", "",
               "Over completed flights; `d/n` flights diverged (errors, if any, are not counted as flown)."]
     for t in trajectories:
-        lines += ["", f"### {t}", "", "| controller | " + " | ".join(cells) + " |", "|---|" + "---|" * len(cells)]
+        rows = []
         for s in board.controllers:
             entries = []
             for c in cells:
                 g = board.groups[(s.controller, t, c)]
                 entries.append(f"{_m(g.median_m)} / {_m(g.p90_m)}" + (f" ({g.diverged}/{g.runs - g.errors} d)"
                                                                       if g.diverged else ""))
-            lines.append(f"| {s.controller} | " + " | ".join(entries) + " |")
+            rows.append([s.controller, *entries])
+        lines += ["", f"### {t}", "", *table(["controller", *cells], rows)]
     return "\n".join(lines) + "\n"
 
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
+from sims.config.markdown import table
 from sims.config.tree import VARIANTS
 from sims.experiments.cells import UNITS, level
 from sims.experiments.execution import execute
@@ -442,28 +443,22 @@ def breaking_point_table(result: StressResult) -> str:
     """The breaking points side by side (Markdown): one row per controller, one column per trajectory."""
     spec, effect = result.spec, result.spec.effect_spec
     unit = f" ({effect.unit})" if effect.unit and effect.unit != "x" else ""
-    lines = ["| controller | " + " | ".join(f"{t}{unit}" for t in spec.trajectories) + " |",
-             "|---|" + "---|" * len(spec.trajectories)]
-    for flyer in spec.flyers:
-        cells = []
-        for trajectory in spec.trajectories:
-            point = result.points[(flyer, trajectory)]
-            cells.append(point.text("x" if effect.unit == "x" else ""))
-        lines.append(f"| {flyer} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    shown = "x" if effect.unit == "x" else ""
+    return "\n".join(table(["controller", *(f"{t}{unit}" for t in spec.trajectories)],
+                           ([flyer, *(result.points[(flyer, t)].text(shown) for t in spec.trajectories)]
+                            for flyer in spec.flyers)))
 
 
 def tested_table(result: StressResult) -> str:
     """Every tested magnitude's success rate (Markdown), per controller and trajectory."""
     spec = result.spec
-    lines = ["| controller | trajectory | magnitude: completed seeds |", "|---|---|---|"]
+    rows = []
     for flyer in spec.flyers:
         for trajectory in spec.trajectories:
             point = result.points[(flyer, trajectory)]
-            tested = ", ".join(f"{m:.6g}: {round(rate * spec.seeds)}/{spec.seeds}"
-                               for m, rate in sorted(point.tested))
-            lines.append(f"| {flyer} | {trajectory} | {tested} |")
-    return "\n".join(lines)
+            rows.append([flyer, trajectory, ", ".join(f"{m:.6g}: {round(rate * spec.seeds)}/{spec.seeds}"
+                                                       for m, rate in sorted(point.tested))])
+    return "\n".join(table(["controller", "trajectory", "magnitude: completed seeds"], rows))
 
 
 def summary_markdown(result: StressResult) -> str:

@@ -9,8 +9,9 @@ from __future__ import annotations
 import math
 
 from acnfc.critics import Critic
+from sims.config.markdown import table
 from sims.experiments.tuning.report_facts import (CpuTime, Earlier, Goals, Paired, Pool, ReportFacts, Repeats,
-                                                  StudyFacts, Verdict)
+                                                  SlopeRow, StudyFacts, Verdict)
 from sims.experiments.tuning.study import StudyDefinition
 
 __all__ = ["TITLE", "render"]
@@ -188,25 +189,23 @@ def _results(facts: ReportFacts) -> list[str]:
     feedforward, preset_tuning = facts.acnfc_notes
     return [
         "## Results on the validation set", "",
-        "| controller | mean 3-D RMSE (m) | vs paper fuzzy | diverged | " + " | ".join(cells) + " |",
-        "|---|---|---|---|" + "---|" * len(cells),
-        *(f"| {row.name} | {_f(row.summary.mean_m)} | {row.vs_paper:+.1%} | "
-          f"{row.summary.diverged}/{row.summary.flights} | "
-          + " | ".join(_f(row.summary.cells_m[c]) for c in cells) + " |" for row in facts.results),
+        *table(["controller", "mean 3-D RMSE (m)", "vs paper fuzzy", "diverged", *cells],
+               ([row.name, _f(row.summary.mean_m), f"{row.vs_paper:+.1%}",
+                 f"{row.summary.diverged}/{row.summary.flights}", *(_f(row.summary.cells_m[c]) for c in cells)]
+                for row in facts.results)),
         "", "What each controller had (every row flies the same plant, reference, cells and seeds; "
         "`sims.experiments.benchmark.CONTROLLER_NOTES`):", "",
-        "| controller | reference feed-forward | tuning |", "|---|---|---|",
-        f"| every ACNFC row | {feedforward} | {preset_tuning}; \"tuned\" and \"pooled\" rows: their critic file "
-        f"(Tables 3-7, dead-zone, leakage) searched on the training flights above only; \"paper (hand)\" rows: "
-        f"Tables 3-7 as printed |",
-        *(f"| {name} | {' | '.join(notes)} |" for name, *notes in facts.baseline_notes),
+        *table(["controller", "reference feed-forward", "tuning"],
+               [["every ACNFC row", feedforward, f"{preset_tuning}; \"tuned\" and \"pooled\" rows: their critic "
+                 "file (Tables 3-7, dead-zone, leakage) searched on the training flights above only; \"paper (hand)\" "
+                 "rows: Tables 3-7 as printed"],
+                *facts.baseline_notes]),
         "", "Means over the completed flights (a baseline's diverged flights are counted in the diverged column, "
         "not in its mean). Paired comparisons over the flights both complete (each pair: the same trajectory, "
         "cell and seed), 95 % t intervals; ratios are geometric means of per-flight ratios:", "",
-        "| comparison | pairs | mean difference (m) [95 % CI] | ratio [95 % CI] | first better |",
-        "|---|---|---|---|---|",
-        *(f"| {label} | {p.n} | {_diff_text(p)} | {_ratio_text(p)} | {p.wins}/{p.n} |"
-          for label, p in facts.comparisons if p.comparable)]
+        *table(["comparison", "pairs", "mean difference (m) [95 % CI]", "ratio [95 % CI]", "first better"],
+               ([label, p.n, _diff_text(p), _ratio_text(p), f"{p.wins}/{p.n}"]
+                for label, p in facts.comparisons if p.comparable))]
 
 
 def _verdict(facts: ReportFacts) -> str:
@@ -316,11 +315,9 @@ def _repeats(repeats: Repeats) -> list[str]:
         "training objective is each study's best (mean 3-D RMSE, m, over the training flights)."
         + (f" Runs whose search differs in more than that: {', '.join(repeats.differ)}." if repeats.differ else ""),
         "",
-        "| fuzzy run | " + " | ".join(f"PD {_run_label(s)}" for s in repeats.pd) + " |",
-        "|---|" + "---|" * len(repeats.pd)]
-    for study, cells in zip(repeats.fuzzy, repeats.cells):
-        lines.append(f"| {_run_label(study)} | "
-                     + " | ".join("—" if p is None else f"{_ratio_text(p)}, {p.wins}/{p.n}" for p in cells) + " |")
+        *table(["fuzzy run", *(f"PD {_run_label(s)}" for s in repeats.pd)],
+               ([_run_label(study), *("—" if p is None else f"{_ratio_text(p)}, {p.wins}/{p.n}" for p in cells)]
+                for study, cells in zip(repeats.fuzzy, repeats.cells)))]
     lines += ["", f"{repeats.below} of {repeats.pairings} fuzzy-PD pairings have the whole CI below 1 (the fuzzy run "
               f"better)" + (": the verdict does not depend on which search run is taken."
                             if repeats.unanimous
@@ -336,11 +333,11 @@ def _pool(pool: Pool) -> list[str]:
         "critics on the training flights, each critic takes its best on training, and the two are flown on the "
         "validation flights. Both critics thus get the same candidates, so no search's luck favours either; "
         "the selection is still on training alone.", "",
-        "| candidate (study's best point) | fuzzy critic, training (m) | PD critic, training (m) | fuzzy / PD |",
-        "|---|---|---|---|"]
-    for c in pool.candidates:
-        lines.append(f"| `{c.study}` | {_f(c.fuzzy_training)}{' **chosen**' if c.fuzzy_chosen else ''} | "
-                     f"{_f(c.pd_training)}{' **chosen**' if c.pd_chosen else ''} | {c.ratio:.3f} |")
+        *table(["candidate (study's best point)", "fuzzy critic, training (m)", "PD critic, training (m)",
+                "fuzzy / PD"],
+               ([f"`{c.study}`", _f(c.fuzzy_training) + (" **chosen**" if c.fuzzy_chosen else ""),
+                 _f(c.pd_training) + (" **chosen**" if c.pd_chosen else ""), f"{c.ratio:.3f}"]
+                for c in pool.candidates))]
     p = pool.validation
     lines += ["", f"At {pool.fuzzy_trains_better} of {len(pool.candidates)} candidate points the fuzzy critic trains "
               f"better than the PD critic at the same point."]
@@ -353,15 +350,12 @@ def _pool(pool: Pool) -> list[str]:
 
 
 def _training(facts: ReportFacts) -> list[str]:
+    rows = ([title, _f(t.paper_value), _f(t.best_value), t.best_trial, t.states["COMPLETE"] + t.states["PRUNED"],
+             t.states["PRUNED"], t.complete_with_divergence]
+            for title, t in (("fuzzy", facts.fuzzy.trials), ("PD", facts.pd.trials)))
     lines = ["## Training objective", "",
-             "| study | trial 0 (all multipliers 1) | best | best trial | finished | pruned | complete trials with a "
-             "divergence |",
-             "|---|---|---|---|---|---|---|"]
-    for title, study in (("fuzzy", facts.fuzzy), ("PD", facts.pd)):
-        t = study.trials
-        lines.append(f"| {title} | {_f(t.paper_value)} | {_f(t.best_value)} | {t.best_trial} | "
-                     f"{t.states['COMPLETE'] + t.states['PRUNED']} | {t.states['PRUNED']} | "
-                     f"{t.complete_with_divergence} |")
+             *table(["study", "trial 0 (all multipliers 1)", "best", "best trial", "finished", "pruned",
+                     "complete trials with a divergence"], rows)]
     lines += ["", f"![optimisation history]({facts.history_link})", "",
               f"![parameter importances]({facts.importance_link})", "",
               "Importances are PED-ANOVA (Optuna's, no scikit-learn): which parameters separate the best 10 % of "
@@ -372,23 +366,23 @@ def _training(facts: ReportFacts) -> list[str]:
     return lines
 
 
+def _slope_cells(row: SlopeRow) -> list[str]:
+    """One axis's cells of the slopes table: paper and tuned slopes of r, learning rates, PD gains."""
+    (ps0, ps1), (ts0, ts1), (k1, k2), (pk1, pk2) = (row.paper_slopes, row.tuned_slopes, row.tuned_gains,
+                                                    row.paper_gains)
+    tuned_rates = ", ".join(f"{r:.3g}" for r in row.tuned_rates) + (
+        f" ({', '.join(f'{b:.3g}' for b in row.tuned_breakpoints_s)})" if row.tuned_breakpoints_s else "")
+    return [row.axis, f"{ps0:.3g}, {ps1:.3g}", f"{ts0:.3g}, {ts1:.3g}", ", ".join(f"{r:.3g}" for r in row.paper_rates),
+            tuned_rates, f"{k1:.3g}, {k2:.3g} ({pk1:g}, {pk2:g})"]
+
+
 def _changed(facts: ReportFacts) -> list[str]:
     lines = ["## What the tuned critic changed", "",
              "Slopes of r at (0, 0) (central differences; docs/reproduction.md: near zero error the critic acts as a "
              "linear critic, and these slopes times the learning rate set how fast the networks learn):", "",
-             "| axis | paper dr/de, dr/dė | tuned dr/de, dr/dė | paper eta | tuned eta (breakpoints s) "
-             "| tuned PD k1, k2 (paper) |",
-             "|---|---|---|---|---|---|"]
-    for row in facts.slopes:
-        (ps0, ps1), (ts0, ts1), (k1, k2), (pk1, pk2) = (row.paper_slopes, row.tuned_slopes, row.tuned_gains,
-                                                        row.paper_gains)
-        lines.append(f"| {row.axis} | {ps0:.3g}, {ps1:.3g} | {ts0:.3g}, {ts1:.3g} | "
-                     f"{', '.join(f'{r:.3g}' for r in row.paper_rates)} | "
-                     f"{', '.join(f'{r:.3g}' for r in row.tuned_rates)}"
-                     + (f" ({', '.join(f'{b:.3g}' for b in row.tuned_breakpoints_s)})"
-                        if row.tuned_breakpoints_s else "")
-                     + f" | {k1:.3g}, {k2:.3g} ({pk1:g}, {pk2:g}) |")
-    lines += [""]
+             *table(["axis", "paper dr/de, dr/dė", "tuned dr/de, dr/dė", "paper eta", "tuned eta (breakpoints s)",
+                     "tuned PD k1, k2 (paper)"], (_slope_cells(row) for row in facts.slopes)),
+             ""]
     hand = facts.preset_switches
     if facts.switches:
         lines += ["The flight preset's learning switches, tuned with each critic (the preset's hand values: dead-zone "
@@ -410,14 +404,12 @@ def _cpu_line(cpu: CpuTime) -> str:
 
 def _time(facts: ReportFacts) -> list[str]:
     studies = (("fuzzy", facts.fuzzy), ("PD", facts.pd))
+    rows = ([title, study.timing.get("timing", {}).get("jobs", "?"), sum(study.trials.states.values()),
+             _f(study.trials.mean_wall_s, 2), _f(study.trials.mean_flight_s, 2), _f(study.trials.mean_overhead_s, 2),
+             _f(study.trials.span_s / 60, 1)] for title, study in studies)
     lines = ["## Where the time goes", "",
-             "| study | workers | trials timed | mean trial wall (s) | of which flying (s, complete trials) | "
-             "storage + sampler + building (s) | first to last trial (min) |", "|---|---|---|---|---|---|---|"]
-    for title, study in studies:
-        t = study.trials
-        lines.append(f"| {title} | {study.timing.get('timing', {}).get('jobs', '?')} | "
-                     f"{sum(t.states.values())} | {_f(t.mean_wall_s, 2)} | {_f(t.mean_flight_s, 2)} | "
-                     f"{_f(t.mean_overhead_s, 2)} | {_f(t.span_s / 60, 1)} |")
+             *table(["study", "workers", "trials timed", "mean trial wall (s)", "of which flying (s, complete trials)",
+                     "storage + sampler + building (s)", "first to last trial (min)"], rows)]
     return lines + [
         "",
         *[f"The {title} study stood still for {study.trials.longest_gap_s / 60:.1f} min between two trials (its "
@@ -456,20 +448,20 @@ def _earlier(pairs: tuple[Earlier, ...]) -> list[str]:
         "earlier study flew, except where two pairs share a split: the later of those (the `gains` space after the "
         "`slopes` one) was designed from the earlier one's training objectives, before either's validation was "
         "read. Their numbers are computed by this report from the folders' own validation.parquet "
-        "(each study's tuned and paper critic; the baselines were not flown there).", "",
-        "| studies | split | space | training flights | validation flights (seeds) | tuned fuzzy vs paper fuzzy "
-        "| diverged | tuned fuzzy / tuned PD, paired [95 % CI] | fuzzy better |",
-        "|---|---|---|---|---|---|---|---|---|"]
+        "(each study's tuned and paper critic; the baselines were not flown there).", ""]
+    rows = []
     for e in pairs:
         definition, split = e.definition, e.definition.split
         start = ("smooth start " + f"{split.training.smooth_start:g} s" if split.training.smooth_start
                  else "the spiral's 5.1 m/s catch-up")
         seeds = split.validation.seeds
-        lines.append(f"| `{e.fuzzy_folder}`, `{e.pd_folder}` | `{definition.split_name}` | "
-                     + f"{definition.space_name}, "
-                     + ("critic + dead-zone, leakage" if definition.learning_options else "critic only")
-                     + f" | {len(split.training)} (seeds {list(split.training.seeds)}, {start}) | "
-                     f"{len(split.validation)} ({seeds[0]}-{seeds[-1]}) | {_f(e.tuned.mean_m)} m / "
-                     f"{_f(e.hand.mean_m)} m = {e.change:+.1%} | {e.tuned.diverged}/{e.tuned.flights} | "
-                     f"{_ratio_text(e.vs_pd)} | {e.vs_pd.wins}/{e.vs_pd.n} |")
-    return lines + [""]
+        rows.append([f"`{e.fuzzy_folder}`, `{e.pd_folder}`", f"`{definition.split_name}`",
+                     f"{definition.space_name}, "
+                     + ("critic + dead-zone, leakage" if definition.learning_options else "critic only"),
+                     f"{len(split.training)} (seeds {list(split.training.seeds)}, {start})",
+                     f"{len(split.validation)} ({seeds[0]}-{seeds[-1]})",
+                     f"{_f(e.tuned.mean_m)} m / {_f(e.hand.mean_m)} m = {e.change:+.1%}",
+                     f"{e.tuned.diverged}/{e.tuned.flights}", _ratio_text(e.vs_pd), f"{e.vs_pd.wins}/{e.vs_pd.n}"])
+    return lines + table(["studies", "split", "space", "training flights", "validation flights (seeds)",
+                          "tuned fuzzy vs paper fuzzy", "diverged", "tuned fuzzy / tuned PD, paired [95 % CI]",
+                          "fuzzy better"], rows) + [""]
