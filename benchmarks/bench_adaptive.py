@@ -8,17 +8,18 @@ Trajectories:
 * ``circle``: horizontal, r = 2 m, 0.2 Hz, z = 1 m, centred on (0, 0), 20 s (4 laps), from rest hovering at its
   start point (2, 0, 1) m (2.5 m/s behind the reference at t = 0). Defined here.
 
-Cases:
+Cases, each a cell of the registry (``CASES``: ``sims.experiments.cells``, docs/cells.md):
 * ``nominal``: the plant as the controllers assume it;
-* ``mass+30%``: the vehicle 30 % heavier than the controller's model. The plant takes its mass from the
-  MJCF only (``QuadrotorPlant(params=...)`` changes drag, gyroscopic terms and mixing, not the mass:
-  checked, a plant built with 1.3 m still hovers at U1 = m g), so the controller is built with
+* ``mass+30%`` (``vehicle-mass+30%``): the vehicle 30 % heavier than the controller's model. The plant takes
+  its mass from the MJCF only (``QuadrotorPlant(params=...)`` changes drag, gyroscopic terms and mixing, not
+  the mass: checked, a plant built with 1.3 m still hovers at U1 = m g), so the controller is built with
   ``ModelMismatch.assumed(params, 1/1.3 - 1, 0)``: it believes the vehicle 1/1.3 as heavy as it is;
-* ``push``: a constant inertial external force (0.02, -0.02, -0.04) N (5 %, 5 % and 10 % of the weight
-  m g = 0.392 N) on every period, through ``QuadrotorPlant.step_controls(..., external_force=...)``.
+* ``push`` (``push-20-20-40mN``): a constant inertial external force (0.02, -0.02, -0.04) N (5 %, 5 % and
+  10 % of the weight m g = 0.392 N) on every period: the plant's ``faults.wrench`` (``sims.plant.faults``).
 
-Every flight also has the paper's white-noise roll moment (``WhiteNoiseRollMoment()``, std 1.1e-3 N m),
-drawn from ``numpy.random.default_rng(seed)`` for seeds 0..N-1; every controller flies the same draws.
+Every flight also has the paper's white-noise roll moment (the registry's ``roll-moment``: Table 9's std,
+1.1e-3 N m; ``--noise-std`` another), drawn from ``numpy.random.default_rng(seed)`` for seeds 0..N-1; every
+controller flies the same draws.
 
 Controllers: ``geometric`` (Lee et al., the plain baseline), ``l1`` (L1Quad: matched compensation),
 ``l1-full`` (L1 with the whole force estimate compensated, ``ForceCompensation.FULL``), ``indi``, and
@@ -49,14 +50,18 @@ from models import QuadrotorParams
 from sims.config.markdown import header, row
 from sims.effects.disturbance import WhiteNoiseRollMoment
 from sims.effects.plan import EffectPlan
+from sims.experiments.cells import cell, flight_of
 from sims.flight.loop import fly
 from sims.plant import QuadrotorPlant
+from sims.plant.faults import Faults
 from sims.effects.realism import ModelMismatch
 from sims.trajectory import Reference, Spiral
 
 PARAMS = QuadrotorParams()
-PUSH_N = (0.02, -0.02, -0.04)  # N, inertial
-MASS_FACTOR = 1.3  # true mass / the controller's
+#: This script's case labels -> the registry cell each one flies.
+CASES = {"nominal": "nominal", "mass+30%": "vehicle-mass+30%", "push": "push-20-20-40mN"}
+#: The settings a case may hold: a fixed mass and inertia error, and the plant's faults (no spread, delay, noise...).
+_CASE_KEYS = ("realism.mismatch.mass_error", "realism.mismatch.inertia_error", "faults.")
 
 
 @dataclass(frozen=True)
@@ -107,19 +112,31 @@ class SpiralWithJerk:
         return ReferenceWithJerk(ref.position, ref.velocity, ref.acceleration, jerk, ref.yaw, ref.yaw_rate)
 
 
-class PushedPlant(QuadrotorPlant):
-    """The plant with a constant inertial external force on every period."""
-
-    def __init__(self, force: tuple[float, float, float]) -> None:
-        super().__init__()
-        self.push = force
-
-    def step_controls(self, controls, **kwargs) -> int:
-        return super().step_controls(controls, external_force=self.push, **kwargs)
-
-
 TRAJECTORIES = {"spiral": (Spiral(), 40.0, 10.0), "circle": (Circle(), 20.0, 5.0)}  # reference, duration, steady from
-CASES = ("nominal", "mass+30%", "push")
+
+
+def roll_moment_std() -> float:
+    """The std of every flight's white-noise roll moment by default, N m: the registry's ``roll-moment`` cell."""
+    return flight_of("roll-moment").disturbance.std
+
+
+def case_effects(case: str) -> tuple[QuadrotorParams, Faults]:
+    """The parameters the controllers are built with and the plant's faults in ``case`` (a label of ``CASES``).
+
+    Raises:
+      ValueError: an unknown label, or a registry cell setting anything but a fixed mass or inertia error and
+        faults, which this script would silently drop.
+    """
+    if case not in CASES:
+        raise ValueError(f"unknown case {case!r}; choose from {', '.join(CASES)}")
+    others = [key for key in cell(CASES[case]).settings if not key.startswith(_CASE_KEYS)]
+    if others:
+        raise ValueError(f"cell {CASES[case]!r} sets {', '.join(others)}: bench_adaptive flies a fixed mass and "
+                         f"inertia error and faults only")
+    config = flight_of(CASES[case])
+    mismatch = config.realism.mismatch
+    params = ModelMismatch.assumed(PARAMS, mismatch.mass_error, mismatch.inertia_error) if mismatch.active else PARAMS
+    return params, config.faults
 
 
 def make_controller(name: str, params: QuadrotorParams):
@@ -134,13 +151,15 @@ def make_controller(name: str, params: QuadrotorParams):
     raise ValueError(f"unknown controller {name!r}; choose from geometric, l1, l1-full, indi, indi-jerk")
 
 
-def flight_row(trajectory: str, case: str, controller: str, seed: int, noise_std: float = 1.1e-3) -> dict:
-    """One cell: fly it and return its RMSEs (m) and outcome as plain data."""
+def flight_row(trajectory: str, case: str, controller: str, seed: int, noise_std: float | None = None) -> dict:
+    """One cell: fly it and return its RMSEs (m) and outcome as plain data (``noise_std`` None: the
+    registry's roll moment)."""
     reference, duration, steady_from = TRAJECTORIES[trajectory]
     if controller == "indi-jerk":  # the same trajectory, its references carrying the jerk
         reference = SpiralWithJerk(reference) if trajectory == "spiral" else Circle(with_jerk=True)
-    params = ModelMismatch.assumed(PARAMS, 1.0 / MASS_FACTOR - 1.0, 0.0) if case == "mass+30%" else PARAMS
-    plant = PushedPlant(PUSH_N) if case == "push" else QuadrotorPlant()
+    noise_std = roll_moment_std() if noise_std is None else noise_std
+    params, faults = case_effects(case)
+    plant = QuadrotorPlant(faults=faults)
     n = int(round(duration / plant.control_period))
     torques = WhiteNoiseRollMoment(std=noise_std).samples(n, np.random.default_rng(seed))
     result = fly(plant, make_controller(controller, params), reference, duration=duration, inputs=EffectPlan(disturbance_torque=torques))
@@ -188,7 +207,9 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 of the white-noise roll moment")
     parser.add_argument("--controllers", nargs="+", default=["geometric", "l1", "l1-full", "indi", "indi-jerk"])
-    parser.add_argument("--noise-std", type=float, default=1.1e-3, help="white-noise roll moment std, N m (0: none)")
+    parser.add_argument("--noise-std", type=float, default=roll_moment_std(),
+                        help="white-noise roll moment std, N m (0: none; default: Table 9's, the registry's "
+                             "roll-moment cell)")
     parser.add_argument("--json", help="also write the rows to this file")
     args = parser.parse_args(argv)
     began = time.perf_counter()

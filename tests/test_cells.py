@@ -37,7 +37,7 @@ def _script(name: str) -> types.ModuleType:
 
 @pytest.fixture(scope="module")
 def scripts() -> dict[str, types.ModuleType]:
-    return {name: _script(name) for name in ("bench_robust", "bench_rl", "bench_faults")}
+    return {name: _script(name) for name in ("bench_robust", "bench_rl", "bench_faults", "bench_adaptive")}
 
 
 @pytest.fixture
@@ -167,6 +167,29 @@ def test_the_reproduction_and_the_scripts_read_the_registry(changed_units, scrip
                              for s in flown)
     with pytest.raises(ValueError, match="bench_robust flies realism"):
         scripts["bench_robust"].cell_effects("payload-20g")
+    assert scripts["bench_adaptive"].roll_moment_std() == 1e-3
+
+
+def test_bench_adaptive_flies_its_cases_from_the_registry(scripts, monkeypatch):
+    adaptive = scripts["bench_adaptive"]
+    assert all(name in cells.REGISTRY for name in adaptive.CASES.values())
+    assert adaptive.case_effects("nominal") == (adaptive.PARAMS, cells.flight_of("nominal").faults)
+    params, faults = adaptive.case_effects("mass+30%")
+    assert params.mass == pytest.approx(adaptive.PARAMS.mass / 1.3) and params.inertia_x == adaptive.PARAMS.inertia_x
+    assert not faults.active
+    params, faults = adaptive.case_effects("push")
+    assert params == adaptive.PARAMS and faults.wrench.force == (0.02, -0.02, -0.04)
+    # a changed registry value is what the script flies
+    push = adaptive.CASES["push"]
+    monkeypatch.setitem(cells.REGISTRY, push, dataclasses.replace(cells.REGISTRY[push],
+                                                                  settings={"faults.wrench.force": (0.0, 0.1, 0.0)}))
+    assert adaptive.case_effects("push")[1].wrench.force == (0.0, 0.1, 0.0)
+    monkeypatch.setitem(cells.UNITS, "mass-error", dataclasses.replace(
+        cells.UNITS["mass-error"], settings={"realism.mismatch.mass_error": 2.0}))
+    assert adaptive.case_effects("mass+30%")[0].mass == pytest.approx(adaptive.PARAMS.mass * (1 + 2 * (1 / 1.3 - 1)))
+    monkeypatch.setitem(adaptive.CASES, "push", "delay-1")
+    with pytest.raises(ValueError, match="bench_adaptive flies a fixed mass"):
+        adaptive.case_effects("push")
 
 
 # ------------------------------------------------------------------------- no value defined elsewhere
@@ -288,6 +311,33 @@ def _bench_robust_inputs(robust: types.ModuleType, monkeypatch) -> list:
     return rows
 
 
+def _bench_adaptive_inputs(adaptive: types.ModuleType, monkeypatch) -> list:
+    """What bench_adaptive's ``flight_row`` hands the controller, the plant and ``fly`` in every case (each
+    trajectory, seed 0, the default roll moment)."""
+    seen: dict = {}
+
+    def controller(name, params):
+        seen["controller_params"] = _canon(params)
+
+    def fly(plant, controller, reference, *, duration, inputs):
+        seen["plant"] = _canon({"params": plant.params, "options": plant.options, "faults": plant.faults})
+        seen["fly"] = _canon({"duration": duration, "disturbance_torque": inputs.disturbance_torque,
+                              "measurement_noise": inputs.measurement_noise, "control_delay": inputs.control_delay,
+                              "wind_velocity": inputs.wind_velocity})
+        raise _Captured
+
+    monkeypatch.setattr(adaptive, "make_controller", controller)
+    monkeypatch.setattr(adaptive, "fly", fly)
+    rows = []
+    for trajectory in adaptive.TRAJECTORIES:
+        for case in adaptive.CASES:
+            seen.clear()
+            with pytest.raises(_Captured):
+                adaptive.flight_row(trajectory, case, "l1", 0)
+            rows.append([f"{trajectory}/{case}/seed0", dict(seen)])
+    return rows
+
+
 def _bench_rl_configs(rl: types.ModuleType, monkeypatch, capsys) -> list:
     configs = []
 
@@ -326,6 +376,7 @@ def _resolved(scripts, monkeypatch, capsys) -> dict:
         "bench_robust": _bench_robust_inputs(scripts["bench_robust"], monkeypatch),
         "bench_rl": _bench_rl_configs(scripts["bench_rl"], monkeypatch, capsys),
         "bench_faults": [[s.name, flatten(s.flight)] for s in scripts["bench_faults"].scenarios(20.0)],
+        "bench_adaptive": _bench_adaptive_inputs(scripts["bench_adaptive"], monkeypatch),
     }
 
 
@@ -334,8 +385,11 @@ def _resolved(scripts, monkeypatch, capsys) -> dict:
 #: benchmarks/ each with its own values) resolved them, with the same selections as ``_resolved``. The reproduction
 #: and bench_rl flew ``SpiralConfig``s then; their digests here are of the ``FlightConfig`` each of those became
 #: (``SpiralConfig.flight_config()``), taken at 252e5da, the last commit with sims/experiments/paper.py, where the
-#: ``SpiralConfig`` digests of b90a184 still held.
+#: ``SpiralConfig`` digests of b90a184 still held. bench_adaptive read the registry later: its digest is of its flights
+#: at fcaf05d (its own cases then: ``ModelMismatch.assumed(params, 1/1.3 - 1, 0)``, and a ``QuadrotorPlant`` subclass
+#: adding the push to ``step_controls``, taken here as the ``Faults(wrench=ExternalWrench(force=...))`` it became).
 PRE_REGISTRY = {
+    "bench_adaptive": "4545905af13232bcda2a2c95ac0eb89f9d5c064accac103a84450324bcdb533f",
     "bench_faults": "b0983a15b19e8294c9867e1af99b21e51086a5beb8c67b12b5e65e61ed68f908",
     "bench_rl": "2a0b33720ba2aeb68569452777ef5473bb89844e89f17d89da52cf7d74f39dd1",
     "bench_robust": "e85f45b61f4178c2e6f283fbc5c27928c4a7aceb15b2a7dd14ade48c1db6af3e",

@@ -27,7 +27,9 @@ what it was):
 * mismatch: ``mismatch+30`` / ``mismatch-30`` are fixed errors on every seed (the benchmark's single-effect
   cells); ``mismatch-spread-30`` draws them per run within +-30 % (the benchmark's ``all``, bench_robust's
   "mismatch"); ``mismatch-spread-10-20`` draws mass within 10 % and inertia within 20 % (the campaign's
-  "mismatch"); the stress test's ``mass-error`` unit errs on the mass alone;
+  "mismatch"); the stress test's ``mass-error`` unit errs on the mass alone, and so does
+  benchmarks/bench_adaptive.py's ``vehicle-mass+30%`` (the controller assumes 1/1.3 of the mass: -23.1 %, not
+  -30 %);
 * everything together: ``all`` (the benchmark's: delay 1, noise, lag 15 ms, gusts W20 7.7, spread 30 %),
   ``all-max`` (bench_robust's "combined": delay 2, noise, lag 30 ms, gusts W20 15, spread 30 %) and
   ``all-mild`` (the campaign's "all": noise-mild, delay 1, lag 15 ms, 2 m/s wind with gusts W20 7.7,
@@ -37,6 +39,7 @@ what it was):
   the MIL-F-8785C low-altitude form of every other gust cell);
 * rotor fault: the benchmark's ``rotor-loss-30`` (and the stress test) fail rotor 1 at t = 2 s,
   benchmarks/bench_faults.py's ``rotor-loss-30-at-5s`` at t = 5 s;
+* an external push: only benchmarks/bench_adaptive.py's ``push-20-20-40mN``, a constant force from the start;
 * the base differs, not the cell: ``nominal`` adds nothing, and the benchmark, campaign and stress test fly it
   on Table 9's roll moment, the tuning splits, bench_robust and bench_rl without any.
 """
@@ -302,6 +305,12 @@ REGISTRY: dict[str, Entry] = {e.name: e for e in (
            settings={"faults.payload.pick_time": 5.0}),
     _level("rotor-loss-30-at-5s", "rotor-loss", 0.3, "rotor", "rotor 1 loses 30 % of its thrust and drag torque at "
                                                               "t = 5 s", settings={"faults.rotor.time": 5.0}),
+    # benchmarks/bench_adaptive.py's "mass+30%" and "push"
+    _level("vehicle-mass+30%", "mass-error", 1 / 1.3 - 1, "mismatch",
+           "the vehicle 30 % heavier than the controller's model: it assumes the mass 1/1.3 times the vehicle's "
+           "(the mass alone)"),
+    _literal("push-20-20-40mN", "push", "a constant inertial force (0.02, -0.02, -0.04) N from t = 0 (5 %, 5 % and "
+                                        "10 % of the weight)", {"faults.wrench.force": (0.02, -0.02, -0.04)}),
 )}
 
 
