@@ -6,6 +6,7 @@
     python -m sims.benchmark --controllers geometric,acnfc-fuzzy --cells nominal,delay-2 --seeds 50
     python -m sims.benchmark --cells my-cells.toml --trajectories circle
     python -m sims.benchmark --resume                      # finish an interrupted benchmark
+    python -m sims.benchmark --set test --out docs/benchmark-test   # the sealed test set: the headline run only
 
 Scenario ``<trajectory>/<cell>`` is the paper's disturbed case (Table 9's roll-moment noise) on that
 trajectory, started at rest, with the cell's settings; every controller flies it on the same seeds. The
@@ -20,6 +21,11 @@ flights run on the campaign engine (``sims.campaign``: local process pool or Ray
 
 All of them are computed from the stored rows alone, so a resumed benchmark writes the same leaderboard.
 docs/benchmark.md: what is flown, the statistics, the ranking rule, timings.
+
+``--set dev`` (the default) flies the development set, free for design and tuning; ``--set test`` the sealed
+test set of ``sims/experiments/testset.toml`` (docs/testset.md): its digest checked first, its trajectories,
+cells and seeds fixed (only ``--controllers`` and the engine's flags apply), the run recorded in the ledger
+``docs/benchmark/test-runs.json`` before its first flight. A folder of one set is refused to the other.
 
 Exit status: 0 every flight recorded, 1 some flights raised (recorded with their error), 2 bad input (nothing
 written), 130 interrupted (finished flights kept; rerun with --resume).
@@ -37,6 +43,7 @@ from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_
 from sims.experiments.benchmark import (BENCH_TRAJECTORIES, CELLS, DEFAULT_CELLS, DEFAULT_TRAJECTORIES, LEADERBOARD,
                                        HEATMAP, QUICK_DURATION_S, QUICK_SEEDS, Benchmark, Cell, load_cells,
                                        run_benchmark)
+from sims.experiments import benchsets
 from sims.experiments.cells import REGISTRY, cells_named
 from sims.experiments.scenarios import FLYERS, parse_flyer_variant
 from sims.experiments.store import CampaignStore, journal_rows
@@ -44,6 +51,9 @@ from sims.experiments.store import CampaignStore, journal_rows
 __all__ = ["DEFAULT_OUT", "QUICK_OUT", "build_parser", "main"]
 
 DEFAULT_OUT, QUICK_OUT = Path("campaigns/benchmark"), Path("campaigns/benchmark-quick")
+TEST_OUT = Path("campaigns/benchmark-test")
+#: What the sealed test set fixes: these flags are refused with --set test.
+_SEALED = ("trajectories", "cells", "seeds", "campaign_seed", "duration", "quick")
 
 
 def _names(text: str) -> tuple[str, ...]:
@@ -65,6 +75,10 @@ def build_parser() -> ArgumentParser:
                "130 interrupted (rerun with --resume). Trajectories: " + ", ".join(BENCH_TRAJECTORIES)
                + ". Cells: " + ", ".join(CELLS) + " (see --list), or any other of docs/cells.md.")
     what = parser.add_argument_group("what to fly")
+    what.add_argument("--set", choices=benchsets.SETS, default=benchsets.DEV, dest="bench_set",
+                      help="dev: the development set, free for design and tuning (default); test: the sealed test "
+                           "set (docs/testset.md), for the headline run only, recorded in "
+                           "docs/benchmark/test-runs.json")
     what.add_argument("--controllers", type=_names, metavar="LIST",
                       help=f"comma-separated flyers (default: all, {','.join(FLYERS)}); also "
                            f"acnfc-<critic>-<variant>")
@@ -76,7 +90,7 @@ def build_parser() -> ArgumentParser:
                            "docs/cells.md), or a TOML file of [[cell]] tables (docs/benchmark.md)")
     what.add_argument("--seeds", type=engine_seeds, metavar="N", help="seeds per controller, trajectory and cell "
                                                                       f"(default 30; {QUICK_SEEDS} with --quick)")
-    what.add_argument("--campaign-seed", type=engine_seed, default=0, metavar="N",
+    what.add_argument("--campaign-seed", type=engine_seed, metavar="N",
                       help="seed every flight's seed is derived from (default 0)")
     what.add_argument("--duration", type=engine_duration, metavar="SECONDS",
                       help=f"flight time of every trajectory in s (default: each trajectory's; "
@@ -94,7 +108,7 @@ def build_parser() -> ArgumentParser:
 def _benchmark(args: argparse.Namespace) -> Benchmark:
     """The benchmark the arguments ask for; ValueError naming what is wrong."""
     base = Benchmark.quick() if args.quick else Benchmark()
-    changes: dict = {"seed": args.campaign_seed}
+    changes: dict = {"seed": args.campaign_seed if args.campaign_seed is not None else 0}
     if args.controllers is not None:
         for name in args.controllers:
             parse_flyer_variant(name)
@@ -116,6 +130,28 @@ def _benchmark(args: argparse.Namespace) -> Benchmark:
     return Benchmark(**(values | changes))
 
 
+def _test_benchmark(args: argparse.Namespace) -> tuple[benchsets.BenchSet, Benchmark]:
+    """The sealed test set (its digest checked) and the benchmark flying it; ValueError naming what is wrong."""
+    given = [f"--{name.replace('_', '-')}" for name in _SEALED
+             if getattr(args, name) is not None and getattr(args, name) is not False]
+    if given:
+        raise ValueError(f"the test set is sealed: {', '.join(given)} cannot change it (only --controllers and "
+                         f"the engine's flags apply with --set test)")
+    test_set = benchsets.read_test_set()
+    if args.controllers is not None:
+        for name in args.controllers:
+            parse_flyer_variant(name)
+    return test_set, test_set.benchmark(args.controllers if args.controllers is not None else FLYERS)
+
+
+def _test_command(benchmark: Benchmark, out: Path) -> str:
+    """The command that flies the test set into ``out`` again."""
+    words = ["python", "-m", "sims.benchmark", "--set", "test"]
+    if benchmark.controllers != FLYERS:
+        words += ["--controllers", ",".join(benchmark.controllers)]
+    return " ".join(words + ["--out", str(out)])
+
+
 def _cells(text: str) -> tuple[tuple[Cell, ...], str | None]:
     path = Path(text)
     if text.endswith(".toml") or path.is_file():
@@ -135,6 +171,17 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.list and args.bench_set == benchsets.TEST:
+        try:
+            test_set = benchsets.read_test_set()
+        except ValueError as error:
+            parser.error(str(error))
+        for t in test_set.trajectories:
+            print(f"trajectory   {t.name:20s} {t.duration:4g} s  {t.description}")
+        for c in test_set.cells:
+            print(f"cell         {c.name:20s} {c.kind:11s} {c.description}")
+        print(f"(the sealed test set, digest {test_set.digest[:12]}...; {benchsets.ledger_line()})")
+        return 0
     if args.list:
         for t in BENCH_TRAJECTORIES.values():
             mark = "*" if t.name in DEFAULT_TRAJECTORIES else " "
@@ -146,27 +193,40 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     check_engine_arguments(parser, args, figures=not args.no_figure,
                            figures_hint="the heat map needs matplotlib: pip install -e '.[plots]', or pass --no-figure")
-    out = args.out if args.out is not None else (QUICK_OUT if args.quick else DEFAULT_OUT)
+    test = args.bench_set == benchsets.TEST
+    out = args.out if args.out is not None else (TEST_OUT if test else QUICK_OUT if args.quick else DEFAULT_OUT)
     try:
-        benchmark = _benchmark(args)
+        # The test set's digest is checked before anything else is read or written.
+        test_set, benchmark = _test_benchmark(args) if test else (benchsets.development_set(), _benchmark(args))
         campaign = benchmark.campaign()
         for scenario in campaign.scenarios:  # settings a plant refuses (a lag shorter than the timestep, ...)
             QuadrotorPlant(options=scenario.flight.plant)
         check_writable_folder(out, what="--out")
+        benchsets.check_folder(out, args.bench_set)
         # Opened once to check the folder before anything is flown: refuses results without --resume or
         # --overwrite, and a --resume of a different benchmark, before writing anything.
         CampaignStore(out, campaign, resume=args.resume, overwrite=args.overwrite).close()
     except (ValueError, FileExistsError, OSError) as error:
         parser.error(str(error))
 
+    # A resume is not counted again only where it continues test flights already in the folder: --resume on a
+    # fresh folder is a new run of the test set.
+    continued = args.resume and journal_rows(out) > 0
+    benchsets.mark_folder(out, test_set)
+    ledger = (benchsets.record_test_run(test_set, out=out, controllers=benchmark.controllers,
+                                        flights=len(campaign.specs()), resume=continued) if test else None)
     bar = _Bar(args.quiet, description="benchmark")
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         result = run_benchmark(benchmark, out, backend=args.backend, jobs=args.jobs, ray_address=args.ray_address,
                                resume=True, retry_errors=args.retry_errors,
-                               figure=not args.no_figure, progress=bar)
+                               figure=not args.no_figure, progress=bar,
+                               command=_test_command(benchmark, out) if test else None,
+                               preamble=(benchsets.ledger_line(),))
     except KeyboardInterrupt:
         bar.close()
+        if ledger is not None:
+            benchsets.finish_test_run(ledger, "interrupted", flown=journal_rows(out))
         print(f"{parser.prog}: interrupted; {journal_rows(out)} of {len(campaign.specs())} flights are saved in "
               f"{out / CampaignStore.JOURNAL}; continue with --resume", file=sys.stderr)
         return 130
@@ -183,6 +243,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{result.board.expected} recorded")
         print(f"leaderboard: {out / LEADERBOARD}   table: {out / CampaignStore.TABLE}"
               + ("" if args.no_figure else f"   heat map: {out / HEATMAP}"))
+    if ledger is not None:
+        benchsets.finish_test_run(ledger, "errors" if result.errors else "completed", flown=result.flown)
     return 1 if result.errors else 0
 
 

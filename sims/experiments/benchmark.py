@@ -497,10 +497,12 @@ def _pct(value: float) -> str:
     return "-" if math.isnan(value) else f"{100 * value:.1f} %"
 
 
-def leaderboard_markdown(board: Leaderboard, benchmark: Benchmark, *, command: str, heatmap: str | None) -> str:
-    """The leaderboard as Markdown (``leaderboard.md``): nothing in it depends on how or when it was flown."""
+def leaderboard_markdown(board: Leaderboard, benchmark: Benchmark, *, command: str, heatmap: str | None,
+                         preamble: Sequence[str] = ()) -> str:
+    """The leaderboard as Markdown (``leaderboard.md``): nothing in it depends on how or when it was flown but
+    the ``preamble`` lines under the title (the test set's use so far, ``sims.experiments.benchsets``)."""
     trajectories, cells = [t.name for t in benchmark.trajectories], [c.name for c in benchmark.cells]
-    lines = ["# Controller benchmark: leaderboard", "",
+    lines = ["# Controller benchmark: leaderboard", "", *(f"{line}\n" for line in preamble),
              f"{board.recorded} of {board.expected} flights recorded: {len(benchmark.controllers)} controllers x "
              f"{len(trajectories)} trajectories x {len(cells)} cells x {benchmark.seeds} seeds (campaign seed "
              f"{benchmark.seed}; every controller flies the same seeds). Regenerate with:", "",
@@ -631,8 +633,10 @@ class BenchmarkResult:
 
 
 def write_outputs(folder: Path, benchmark: Benchmark, *, out_name: Path | str | None = None,
-                  figure: bool = True) -> tuple[Leaderboard, list[Path]]:
-    """Reads the stored rows of ``folder`` and writes ``leaderboard.md``, ``heatmap.png`` and ``benchmark.json``."""
+                  figure: bool = True, command: str | None = None,
+                  preamble: Sequence[str] = ()) -> tuple[Leaderboard, list[Path]]:
+    """Reads the stored rows of ``folder`` and writes ``leaderboard.md``, ``heatmap.png`` and ``benchmark.json``
+    (``command``: the regeneration command, default ``benchmark.command``; ``preamble``: lines under the title)."""
     rows = read_rows(folder)
     board = leaderboard(rows, benchmark)
     files = []
@@ -643,8 +647,9 @@ def write_outputs(folder: Path, benchmark: Benchmark, *, out_name: Path | str | 
     if figure and rows:
         files.append(write_heatmap(board, benchmark, folder / HEATMAP))
         heatmap = HEATMAP
-    text = leaderboard_markdown(board, benchmark, command=benchmark.command(out_name if out_name is not None
-                                                                            else folder), heatmap=heatmap)
+    if command is None:
+        command = benchmark.command(out_name if out_name is not None else folder)
+    text = leaderboard_markdown(board, benchmark, command=command, heatmap=heatmap, preamble=preamble)
     (folder / LEADERBOARD).write_text(text)
     files.append(folder / LEADERBOARD)
     return board, files
@@ -663,9 +668,12 @@ def run_benchmark(
     figure: bool = True,
     progress: Callable[[dict, int, int], None] | None = None,
     fly: Callable[[RunSpec], dict] = fly_run,
+    command: str | None = None,
+    preamble: Sequence[str] = (),
 ) -> BenchmarkResult:
     """Flies the benchmark's missing flights into ``folder`` (journal, Parquet, the campaign's summary.md),
-    then writes the leaderboard, heat map and definition from the stored rows.
+    then writes the leaderboard, heat map and definition from the stored rows (``command`` and ``preamble`` as
+    ``write_outputs``'s).
 
     Raises ``KeyboardInterrupt`` when interrupted (finished flights are kept in the journal).
     """
@@ -675,6 +683,6 @@ def run_benchmark(
     result = run_campaign(benchmark.campaign(), folder, backend=backend, jobs=jobs, ray_address=ray_address,
                           resume=resume, overwrite=overwrite, retry_errors=retry_errors, figures=False,
                           progress=progress, fly=fly)
-    board, files = write_outputs(folder, benchmark, figure=figure)
+    board, files = write_outputs(folder, benchmark, figure=figure, command=command, preamble=preamble)
     errors = sum(row["status"] == "error" for row in result.rows)
     return BenchmarkResult(board, result.flown, time.perf_counter() - began, result.files + files, errors)

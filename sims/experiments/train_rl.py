@@ -46,14 +46,17 @@ from acnfc.baselines.rl import ActionScale, MlpPolicy, RLController
 from sims.effects.randomisation import Effects
 from sims.config.options import option
 from sims.experiments.cells import cell
+from sims.trajectory import Spiral
 
-__all__ = ["BENCHMARK_SPAN", "PPOSettings", "VALIDATION_SEED", "TrainingOptions", "benchmark_effects",
+__all__ = ["BENCHMARK_SPAN", "PPOSettings", "VALIDATION_SEED", "VALIDATION_TRAJECTORY", "TrainingOptions", "benchmark_effects",
            "evaluate_policy", "export_policy", "train", "validate_policy"]
 
 #: Seed of the validation flights that pick ``best_policy.npz`` under effects (``validate_policy``): flight i
 #: draws from ``numpy.random.default_rng((VALIDATION_SEED, i))``. The benchmark's seeds derive from its campaign
 #: seed (0 for the committed docs/benchmark) through ``sims.experiments.runs``, never from this one.
 VALIDATION_SEED = 20_240_901
+#: The validation flights' trajectory (``validate_policy``): Eq. 20's spiral, flown from rest.
+VALIDATION_TRAJECTORY = Spiral()
 
 
 @dataclass(frozen=True)
@@ -148,7 +151,6 @@ def validate_policy(policy: MlpPolicy, effects, *, flights: int = 16, seed: int 
     from sims.flight.loop import fly
     from sims.plant import PlantOptions, QuadrotorPlant
     from sims.flight.result import Outcome
-    from sims.trajectory import Spiral
 
     params = QuadrotorParams()
     effects = dataclasses.replace(effects, nominal=0.0)
@@ -172,7 +174,7 @@ def validate_policy(policy: MlpPolicy, effects, *, flights: int = 16, seed: int 
         controller = RLController(assumed, control_period=plant.control_period, policy=policy)
         inputs = EffectPlan(disturbance_torque=torques, measurement_noise=noise,
                               control_delay=drawn.control_delay, wind_velocity=wind)
-        result = fly(plant, controller, Spiral(), duration=n * plant.control_period, inputs=inputs)
+        result = fly(plant, controller, VALIDATION_TRAJECTORY, duration=n * plant.control_period, inputs=inputs)
         error = result.position_error
         value = float(np.sqrt(np.mean(np.sum(error * error, axis=1)))) if result.n_periods else math.inf
         completed = result.outcome is Outcome.COMPLETED
