@@ -342,3 +342,14 @@ def test_the_committed_ledger_is_readable_and_every_run_names_a_digest():
 
 def test_the_docs_page_is_current():
     assert benchsets.DOC_PATH.read_text() == benchsets.markdown()
+
+
+def test_a_development_run_refuses_the_test_sets_campaign_seed_and_cells(tmp_path, capsys, ledger):
+    seed = str(TEST.campaign_seeds[0])
+    cells = tmp_path / "cells.toml"
+    cells.write_text('[[cell]]\nname = "copy"\ndisturbance = "none"\n"plant.rotor_time_constant" = 0.025\n')
+    for flags, words in ((["--campaign-seed", seed], "sealed test set's"), (["--cells", str(cells)], "lag-25ms")):
+        with pytest.raises(SystemExit) as exit_info:
+            cli.main(["--out", str(tmp_path / "dev"), "--quiet", "--no-figure", *flags])
+        assert exit_info.value.code == 2 and words in capsys.readouterr().err
+    assert not (tmp_path / "dev").exists() and not ledger.exists()

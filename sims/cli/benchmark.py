@@ -198,6 +198,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         # The test set's digest is checked before anything else is read or written.
         test_set, benchmark = _test_benchmark(args) if test else (benchsets.development_set(), _benchmark(args))
+        if not test:
+            benchsets.check_development(benchmark)
         campaign = benchmark.campaign()
         for scenario in campaign.scenarios:  # settings a plant refuses (a lag shorter than the timestep, ...)
             QuadrotorPlant(options=scenario.flight.plant)

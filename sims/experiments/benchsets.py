@@ -33,9 +33,9 @@ from sims.experiments.scenarios import FLYERS
 from sims.experiments.store import CampaignStore
 
 __all__ = ["DEV", "DEV_CAMPAIGN_SEEDS", "DEV_SEED_INDICES", "LEDGER_PATH", "SETS", "SET_MARKER", "TEST",
-           "TESTSET_PATH", "BenchSet", "TestSetError", "canonical_digest", "check_folder", "development_set",
-           "finish_test_run", "ledger_line", "mark_folder", "markdown", "read_ledger", "read_test_set",
-           "record_test_run", "rl_range_note", "seal", "test_runs"]
+           "TESTSET_PATH", "BenchSet", "TestSetError", "canonical_digest", "check_development", "check_folder",
+           "development_set", "finish_test_run", "ledger_line", "mark_folder", "markdown", "read_ledger",
+           "read_test_set", "record_test_run", "rl_range_note", "seal", "test_runs"]
 
 ROOT = Path(__file__).resolve().parents[2]
 TESTSET_PATH = Path(__file__).resolve().with_name("testset.toml")
@@ -215,6 +215,29 @@ def ledger_line(path: Path | None = None) -> str:
             f"docs/testset.md).")
 
 
+def check_development(benchmark: Benchmark, test_set: BenchSet | None = None) -> None:
+    """``ValueError`` if a development benchmark would fly part of the test set: its campaign seed, or a cell (a
+    user's cell file) with a test cell's settings. The test set's trajectories are not benchmark trajectories.
+
+    Without a readable test-set file there is nothing to keep apart from (``--set test`` reports the file).
+    """
+    if test_set is None:
+        try:
+            test_set = read_test_set()
+        except TestSetError:
+            return
+    if benchmark.seed in test_set.campaign_seeds:
+        raise ValueError(f"campaign seed {benchmark.seed} is the sealed test set's: choose another --campaign-seed")
+    # the cell that adds nothing is every set's: it cannot be kept apart
+    sealed = {json.dumps(dict(c.settings), sort_keys=True): c.name for c in test_set.cells
+              if dict(c.settings) not in ({}, {"disturbance": "none"})}
+    for c in benchmark.cells:
+        name = sealed.get(json.dumps(dict(c.settings), sort_keys=True))
+        if name is not None:
+            raise ValueError(f"cell {c.name!r} has the settings of the sealed test set's cell {name!r}: a development "
+                             f"run does not fly test cells")
+
+
 # ---------------------------------------------------------------------------------------- the folder
 def check_folder(folder: Path, set_name: str) -> None:
     """``ValueError`` if ``folder`` holds a benchmark of the other set: a test-set run never writes into a
@@ -383,7 +406,10 @@ def markdown(test_set: BenchSet | None = None) -> str:
               "and no design above was chosen on it.", "",
               "Each `--set test` run is recorded, before its first flight, in `docs/benchmark/test-runs.json` (date, "
               "code commit, digest, folder, controllers); every leaderboard prints the count. A benchmark folder "
-              f"names its set in `{SET_MARKER}`, and a folder of one set is refused to the other."]
+              f"names its set in `{SET_MARKER}`, and a folder of one set is refused to the other. A development "
+              "run refuses the test set's campaign seed and a cell with a test cell's settings (a user's cell "
+              "file), and the test set's trajectories are not benchmark trajectories: the development set cannot "
+              "fly a test flight."]
     return "\n".join(lines) + "\n"
 
 
