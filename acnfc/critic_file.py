@@ -19,6 +19,10 @@
 
 The tables read back are the rows written (not rebuilt from ``point``), so a hand-edited file flies what it
 says. Reading refuses anything malformed with a one-line ``ValueError`` naming the key.
+
+A tuned file records its training horizon, the longest flight it was tuned on (``training_horizon_s`` in
+``[provenance]``). A learning rate that starts after the horizon was never flown, so such a file is refused by
+a flight longer than the horizon (``check_duration``); a file without a horizon (the paper's) never is.
 """
 
 from __future__ import annotations
@@ -34,7 +38,8 @@ from acnfc.membership import FuzzyPartition, InputPartitions
 from acnfc.tables import Axis
 from acnfc.tuning import CriticParameters, check_learning_options
 
-__all__ = ["FORMAT", "dumps", "loads", "read_critic_file", "write_critic_file"]
+__all__ = ["FORMAT", "check_duration", "dumps", "late_breakpoint", "loads", "read_critic_file", "training_horizon_s",
+           "write_critic_file"]
 
 FORMAT = "acnfc-critic/1"
 _AXIS_KEYS = {"learning_rates", "learning_breakpoints_s", "rules", "error", "error_rate", "output", "k1", "k2"}
@@ -210,8 +215,10 @@ def loads(text: str) -> CriticParameters:
     for key, value in point.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"point.{key} must be a number, got {value!r}")
-    return CriticParameters(critic, point=point, provenance=data.get("provenance", {}), learning_options=options,
-                            **params)
+    parsed = CriticParameters(critic, point=point, provenance=data.get("provenance", {}), learning_options=options,
+                              **params)
+    training_horizon_s(parsed)  # a malformed horizon is refused on reading, not when a flight asks for it
+    return parsed
 
 
 def read_critic_file(path: str | Path) -> CriticParameters:
@@ -229,3 +236,54 @@ def read_critic_file(path: str | Path) -> CriticParameters:
         return loads(text)
     except ValueError as error:
         raise ValueError(f"{path}: {' '.join(str(error).split())}") from None
+
+
+# ----------------------------------------------------------------------------------------------- horizon
+def training_horizon_s(params: CriticParameters) -> float | None:
+    """The training horizon, s: the longest flight the values were tuned on (provenance ``training_horizon_s``);
+    None for values no flight tuned (the paper's, a hand-built file).
+
+    Raises:
+        ValueError: if the provenance holds something other than a positive number there.
+    """
+    value = params.provenance.get("training_horizon_s")
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"provenance.training_horizon_s must be a positive number of seconds, got {value!r}")
+    return float(value)
+
+
+def late_breakpoint(params: CriticParameters) -> tuple[Axis, float] | None:
+    """The earliest (axis, breakpoint s) of a learning-rate schedule (Table 7, the eta of Eq. 18) after the
+    training horizon: the rate from there on was never flown in training. None if none, or without a horizon."""
+    horizon = training_horizon_s(params)
+    if horizon is None:
+        return None
+    late = [(brk, index, axis) for index, axis in enumerate(Axis) if axis in params.learning_rates
+            for brk in params.learning_rates[axis].breakpoints_s if brk > horizon]
+    return (min(late)[2], min(late)[0]) if late else None
+
+
+def check_duration(params: CriticParameters, duration_s: float) -> None:
+    """Refuse a flight of ``duration_s`` longer than the training horizon when a schedule outlives the horizon.
+
+    Shorter flights pass, and so do values without a time schedule or without a horizon (the paper's). A file
+    that lists its training flights but no horizon is refused whatever the flight: its schedule cannot be checked.
+
+    Raises:
+        ValueError: one line naming the axis, the breakpoint, the horizon and the flight's duration.
+    """
+    horizon = training_horizon_s(params)
+    if horizon is None:
+        if "training" in params.provenance and any(s.breakpoints_s for s in params.learning_rates.values()):
+            raise ValueError("its provenance lists training flights but no training_horizon_s (the longest "
+                             "training flight, s), so its learning-rate schedule cannot be checked against the "
+                             "flights it was tuned on; add it to [provenance]")
+        return
+    late = late_breakpoint(params)
+    if late is not None and duration_s > horizon:
+        axis, brk = late
+        raise ValueError(f"its {axis.value} learning rate (Eq. 18's eta) switches at {brk:g} s, after its training "
+                         f"horizon of {horizon:g} s, so the rate from {brk:g} s on was never flown: refused for a "
+                         f"{duration_s:g} s flight (fly at most {horizon:g} s, or re-tune within the horizon)")

@@ -12,8 +12,10 @@ valid, sensible critic, so that no sampled candidate is wasted or silently broke
 * ``OddRules``: Table 6's 3 x 3 rule matrix, kept symmetric (as the paper's is) and odd
   (r(-e, -e_dot) = -r(e, e_dot)), which with symmetry forces Z on the anti-diagonal, and monotone
   (r does not decrease with e or e_dot). Two levels remain free: r(P, Z) = r(Z, P) and r(P, P).
-* Learning-rate schedules (Table 7) are ``acnfc.learning.LearningRateSchedule``, which already refuses
-  unordered breakpoints and negative rates.
+* Learning-rate schedules (Table 7, the eta of Eq. 18) are ``acnfc.learning.LearningRateSchedule``, which
+  already refuses unordered breakpoints and negative rates. The x/y breakpoints are searched as fractions of
+  the training horizon T, the longest training flight (``breakpoints_within``: t1 < t2 <= T), so no tuned rate
+  starts after the flights it was tuned on end; ``build`` takes T from the study's split.
 
 Each class raises ``ValueError`` for a hand-built invalid value. ``FUZZY_SPACE`` and ``PD_SPACE`` declare the
 search spaces as data (``Parameter`` rows: name, range, log scale, integer); ``build_fuzzy`` / ``build_pd``
@@ -57,9 +59,9 @@ from acnfc.tables import CRITIC_INPUTS, CRITIC_OUTPUTS, CRITIC_RULES, LEARNING_R
 
 __all__ = [
     "CriticParameters", "FUZZY_GAIN_SPACE", "FUZZY_SCALING_SPACE", "FUZZY_SLOPE_SPACE", "FUZZY_SPACE", "GROUPS",
-    "LEARNING_OPTIONS", "LEARNING_SPACE", "MIN_COVERAGE", "MIN_WIDTH_RATIO", "OddRules", "PD_SPACE", "Parameter",
-    "SPACES", "SymmetricInput", "SymmetricOutput", "build", "build_fuzzy", "build_pd", "check_learning_options",
-    "critic_slopes", "paper_point", "space_of",
+    "LEARNING_OPTIONS", "LEARNING_SPACE", "LEGACY_BREAKPOINTS", "MIN_COVERAGE", "MIN_WIDTH_RATIO", "OddRules",
+    "PD_SPACE", "Parameter", "SPACES", "SymmetricInput", "SymmetricOutput", "breakpoints_within", "build",
+    "build_fuzzy", "build_pd", "check_learning_options", "critic_slopes", "paper_point", "space_of",
 ]
 
 #: The narrowest Gaussian Z set relative to the sigmoid centres, w / c: the Z set then still has
@@ -224,7 +226,9 @@ class CriticParameters:
         learning_options: ``CascadeOptions`` fields (``LEARNING_OPTIONS``) set on the cascade the critic flies
             in; empty: the cascade's own.
         point: the raw values of the search space the tables were built from (empty if hand-built).
-        provenance: where the values come from (study, trial, budget, split, objective, code version, date).
+        provenance: where the values come from (study, trial, budget, split, objective, code version, date),
+            and ``training_horizon_s``, the longest training flight (s): a flight longer than that is refused
+            when a learning-rate breakpoint lies after it (``acnfc.critic_file.check_duration``).
     """
 
     critic: Critic
@@ -309,16 +313,41 @@ _SCALE = 4.0  # centres and gains move within [1/4, 4] of the paper's
 _RATE = 10.0  # learning rates within [1/10, 10] of Table 7's
 
 
+#: The x/y breakpoints as the first studies searched them, in seconds whatever the training flights' length: a
+#: point of this form (a committed study's, the paper files') still builds, but no space searches it any more,
+#: since t2 = t1 + gap could lie after the training flights end (21.75 s on 20 s flights), its rate never flown.
+LEGACY_BREAKPOINTS: tuple[Parameter, ...] = (
+    Parameter("xy_break1_s", 0.5, 15.0, 10.0, help="t1, s (Table 7: 10 s)"),
+    Parameter("xy_gap_s", 0.5, 15.0, 10.0, help="t2 - t1 > 0, s (Table 7: 10 s): breakpoints ordered"),
+)
+_BREAKPOINT_NAMES = ("xy_break1_frac", "xy_break2_frac")
+
+
 def _schedule_parameters(group: str) -> list[Parameter]:
     if group == "xy":  # Table 7's x/y row: three rates switching at 10 s and 20 s
         return [
             Parameter("xy_rate0", 1 / _RATE, _RATE, 1.0, log=True, help="x/y eta for t < t1, times Table 7's 0.1"),
             Parameter("xy_rate1", 1 / _RATE, _RATE, 1.0, log=True, help="x/y eta for t1 <= t < t2, times 0.25"),
             Parameter("xy_rate2", 1 / _RATE, _RATE, 1.0, log=True, help="x/y eta for t >= t2, times 1.0"),
-            Parameter("xy_break1_s", 0.5, 15.0, 10.0, help="t1, s (Table 7: 10 s)"),
-            Parameter("xy_gap_s", 0.5, 15.0, 10.0, help="t2 - t1 > 0, s (Table 7: 10 s): breakpoints ordered"),
+            # Fractions of the training horizon T (the longest training flight), so that t1 < t2 <= T by
+            # construction: every rate of the schedule is flown in training, whatever the split's length.
+            Parameter(_BREAKPOINT_NAMES[0], 0.025, 0.75, 0.5,
+                      help="t1 / T, T the training horizon (Table 7: 10 s of 20 s flights)"),
+            Parameter(_BREAKPOINT_NAMES[1], 0.025, 1.0, 1.0,
+                      help="(t2 - t1) / (T - t1): t1 < t2 <= T (Table 7: t2 = 20 s of 20 s flights)"),
         ]
     return [Parameter(f"{group}_rate", 1 / _RATE, _RATE, 1.0, log=True, help=f"{group} eta, times Table 7's")]
+
+
+def breakpoints_within(horizon_s: float, break1_frac: float, break2_frac: float) -> tuple[float, float]:
+    """(t1, t2), s: the x/y breakpoints of Table 7's schedule at fractions of the training horizon T.
+
+    t1 = break1_frac T and t2 = t1 + break2_frac (T - t1), clipped to T against rounding, so that
+    0 < t1 < t2 <= T for every point of the space (break1_frac < 1, break2_frac > 0).
+    """
+    horizon_s = _positive(horizon_s, "the training horizon (s)")
+    t1 = break1_frac * horizon_s
+    return t1, min(horizon_s, t1 + break2_frac * (horizon_s - t1))
 
 
 def _fuzzy_space() -> tuple[Parameter, ...]:
@@ -379,8 +408,7 @@ LEARNING_SPACE: tuple[Parameter, ...] = _learning_space()
 #: kept). Scaling an input's centre c scales its whole partition (width and slope are relative to c), so
 #: the critic's slope near zero error, dr/de, goes as 1/c: what a PD critic's k1 and k2 are.
 FUZZY_SCALING_SPACE: tuple[Parameter, ...] = tuple(
-    p for p in FUZZY_SPACE if p.name.endswith("_center") or "_rate" in p.name or "_break" in p.name
-    or p.name.endswith("_gap_s"))
+    p for p in FUZZY_SPACE if p.name.endswith("_center") or "_rate" in p.name or "_break" in p.name)
 
 
 def _slope_space() -> tuple[Parameter, ...]:
@@ -431,7 +459,7 @@ def paper_point(critic: Critic, learning: bool = False, space: str = "full") -> 
 
 
 def _check_point(space: tuple[Parameter, ...], point: Mapping[str, float]) -> None:
-    space = space + LEARNING_SPACE  # optional: absent, the cascade keeps its own
+    space = _in_form(space, point) + LEARNING_SPACE  # the learning rows are optional: absent, the cascade's own
     names = {p.name for p in space}
     unknown = sorted(set(point) - names)
     if unknown:
@@ -450,15 +478,50 @@ def _check_point(space: tuple[Parameter, ...], point: Mapping[str, float]) -> No
             raise ValueError(f"critic parameter {p.name} must be an integer, got {value!r}")
 
 
-def _schedules(point: Mapping[str, float]) -> dict[Axis, LearningRateSchedule]:
+def _legacy(point: Mapping[str, float]) -> bool:
+    """Whether ``point`` gives the x/y breakpoints in seconds (``LEGACY_BREAKPOINTS``), not as fractions."""
+    return any(p.name in point for p in LEGACY_BREAKPOINTS) and not any(n in point for n in _BREAKPOINT_NAMES)
+
+
+def _in_form(space: tuple[Parameter, ...], point: Mapping[str, float]) -> tuple[Parameter, ...]:
+    """``space`` with its breakpoint rows in the form ``point`` gives them (fractions, or legacy seconds)."""
+    if not _legacy(point):
+        return space
+    rows: list[Parameter] = []
+    for p in space:
+        if p.name == _BREAKPOINT_NAMES[0]:
+            rows += LEGACY_BREAKPOINTS
+        elif p.name != _BREAKPOINT_NAMES[1]:
+            rows.append(p)
+    return tuple(rows)
+
+
+def _horizon(point: Mapping[str, float], horizon_s: float | None,
+             provenance: Mapping[str, object] | None) -> float | None:
+    """The training horizon a point's breakpoint fractions are of: ``horizon_s``, else the provenance's."""
+    if horizon_s is None and provenance:
+        horizon_s = provenance.get("training_horizon_s")  # type: ignore[assignment]
+    if horizon_s is None and not _legacy(point) and any(n in point for n in _BREAKPOINT_NAMES):
+        raise ValueError(f"critic parameters {' and '.join(_BREAKPOINT_NAMES)} are fractions of the training "
+                         f"horizon: give horizon_s (the longest training flight, s)")
+    return None if horizon_s is None else _positive(horizon_s, "the training horizon (s)")
+
+
+def _schedules(point: Mapping[str, float], horizon_s: float | None) -> dict[Axis, LearningRateSchedule]:
     out: dict[Axis, LearningRateSchedule] = {}
     for group, axes in GROUPS.items():
         for axis in axes:
             paper = LEARNING_RATES[axis]
             if group == "xy":
-                t1 = float(point["xy_break1_s"])
+                if _legacy(point):
+                    t1 = float(point["xy_break1_s"])
+                    breaks = (t1, t1 + float(point["xy_gap_s"]))
+                else:
+                    assert horizon_s is not None  # _horizon refused the point otherwise
+                    breaks = breakpoints_within(horizon_s, float(point[_BREAKPOINT_NAMES[0]]),
+                                                float(point[_BREAKPOINT_NAMES[1]]))
                 rates = tuple(r * float(point[f"xy_rate{i}"]) for i, r in enumerate(paper.rates))
-                out[axis] = LearningRateSchedule(rates, (t1, t1 + float(point["xy_gap_s"])))
+                out[axis] = LearningRateSchedule(rates, breaks)
             else:
                 out[axis] = LearningRateSchedule(tuple(r * float(point[f"{group}_rate"]) for r in paper.rates),
                                                  paper.breakpoints_s)
@@ -511,22 +574,33 @@ def _slope_tables(point: Mapping[str, float]) -> dict[Axis, FuzzyCriticTable]:
     return tables
 
 
-def build_fuzzy(point: Mapping[str, float], provenance: Mapping[str, object] | None = None) -> CriticParameters:
+def build_fuzzy(point: Mapping[str, float], provenance: Mapping[str, object] | None = None, *,
+                horizon_s: float | None = None) -> CriticParameters:
     """The fuzzy critics of one point of ``FUZZY_SPACE``, of ``FUZZY_SCALING_SPACE`` (whose absent shape
     parameters are the paper's), of ``FUZZY_SLOPE_SPACE`` or of ``FUZZY_GAIN_SPACE``, either with or without
     ``LEARNING_SPACE``'s dimensions.
 
+    ``horizon_s`` is the training horizon T (the longest training flight, s) the x/y breakpoints are fractions
+    of (``breakpoints_within``); None: the provenance's ``training_horizon_s``. A point with the breakpoints in
+    seconds (``LEGACY_BREAKPOINTS``) needs none.
+
     Raises:
-        ValueError: for a missing, unknown or out-of-range parameter (naming it).
+        ValueError: for a missing, unknown or out-of-range parameter (naming it), or fractions without a horizon.
     """
+    horizon = _horizon(point, horizon_s, provenance)
     given = set(point) - {p.name for p in LEARNING_SPACE}
-    if given in ({p.name for p in FUZZY_SLOPE_SPACE}, {p.name for p in FUZZY_GAIN_SPACE}):
+
+    def names(space: tuple[Parameter, ...]) -> set[str]:
+        return {p.name for p in _in_form(space, point)}
+
+    if given in (names(FUZZY_SLOPE_SPACE), names(FUZZY_GAIN_SPACE)):
         _check_point(FUZZY_SLOPE_SPACE if "xy_out_scale" in given else FUZZY_GAIN_SPACE, point)
-        return CriticParameters(Critic.FUZZY, critic_tables=_slope_tables(point), learning_rates=_schedules(point),
-                                learning_options=_learning_options(point), point=dict(point),
-                                provenance=dict(provenance or {}))
-    if given == {p.name for p in FUZZY_SCALING_SPACE}:  # a point of the scaling space: Tables 4-6's shapes kept
-        point = {**paper_point(Critic.FUZZY), **point}
+        return CriticParameters(Critic.FUZZY, critic_tables=_slope_tables(point),
+                                learning_rates=_schedules(point, horizon), learning_options=_learning_options(point),
+                                point=dict(point), provenance=dict(provenance or {}))
+    if given == names(FUZZY_SCALING_SPACE):  # a point of the scaling space: Tables 4-6's shapes kept
+        shapes = {name: value for name, value in paper_point(Critic.FUZZY).items() if name not in _BREAKPOINT_NAMES}
+        point = {**shapes, **point}
     _check_point(FUZZY_SPACE, point)
     tables: dict[Axis, FuzzyCriticTable] = {}
     for group, axes in GROUPS.items():
@@ -547,30 +621,32 @@ def build_fuzzy(point: Mapping[str, float], provenance: Mapping[str, object] | N
                 inputs=InputPartitions(*partitions),
                 output=output.partition(f"tuned {axis.value} critic, output r"),
                 rules=rules, rules_source=f"tuned {axis.value} critic rules")
-    return CriticParameters(Critic.FUZZY, critic_tables=tables, learning_rates=_schedules(point),
+    return CriticParameters(Critic.FUZZY, critic_tables=tables, learning_rates=_schedules(point, horizon),
                             learning_options=_learning_options(point), point=dict(point),
                             provenance=dict(provenance or {}))
 
 
-def build_pd(point: Mapping[str, float], provenance: Mapping[str, object] | None = None) -> CriticParameters:
-    """The PD critics of one point of ``PD_SPACE``.
+def build_pd(point: Mapping[str, float], provenance: Mapping[str, object] | None = None, *,
+             horizon_s: float | None = None) -> CriticParameters:
+    """The PD critics of one point of ``PD_SPACE`` (``horizon_s`` as ``build_fuzzy``'s).
 
     Raises:
-        ValueError: for a missing, unknown or out-of-range parameter (naming it).
+        ValueError: for a missing, unknown or out-of-range parameter (naming it), or fractions without a horizon.
     """
+    horizon = _horizon(point, horizon_s, provenance)
     _check_point(PD_SPACE, point)
     gains = {axis: PDCriticGains(PD_CRITIC_GAINS[axis].k1 * float(point[f"{group}_k1"]),
                                  PD_CRITIC_GAINS[axis].k2 * float(point[f"{group}_k2"]))
              for group, axes in GROUPS.items() for axis in axes}
-    return CriticParameters(Critic.PD, pd_gains=gains, learning_rates=_schedules(point),
+    return CriticParameters(Critic.PD, pd_gains=gains, learning_rates=_schedules(point, horizon),
                             learning_options=_learning_options(point), point=dict(point),
                             provenance=dict(provenance or {}))
 
 
-def build(critic: Critic, point: Mapping[str, float], provenance: Mapping[str, object] | None = None
-          ) -> CriticParameters:
+def build(critic: Critic, point: Mapping[str, float], provenance: Mapping[str, object] | None = None, *,
+          horizon_s: float | None = None) -> CriticParameters:
     """``build_fuzzy`` or ``build_pd``."""
-    return (build_fuzzy if critic is Critic.FUZZY else build_pd)(point, provenance)
+    return (build_fuzzy if critic is Critic.FUZZY else build_pd)(point, provenance, horizon_s=horizon_s)
 
 
 # The paper's Table 6 must be what OddRules() gives, and every paper table of a tuned group must have the

@@ -3,27 +3,35 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from acnfc.cascade import ACNFCCascade
-from acnfc.critic_file import dumps, loads, read_critic_file, write_critic_file
+from acnfc.cascade import ACNFCCascade, CascadeOptions
+from acnfc.critic_file import (check_duration, dumps, late_breakpoint, loads, read_critic_file, training_horizon_s,
+                               write_critic_file)
 from acnfc.critics import Critic
+from acnfc.learning import LearningRateSchedule
 from acnfc.tables import Axis
 from acnfc.tuning import build_fuzzy, build_pd, paper_point
+from sims.cli import fly
 from sims.config.tree import ACNFCController, FlightConfig
+from sims.experiments.tuning import horizon
+from sims.experiments.tuning.flights import CMAES_SPLIT, QUICK_SPLIT
 from sims.flight.run import run_flight
 from sims.trajectory import Circle
 
 PROVENANCE = {"study": "s", "trial": 7, "budget_trials": 200, "objective_value": 0.1234567890123,
-              "training": ["circle/nominal/seed0"], "code_version": "abc", "date": "2026-12-15T22:00:00+00:00"}
+              "training": ["circle/nominal/seed0"], "training_horizon_s": 20.0, "code_version": "abc",
+              "date": "2026-12-15T22:00:00+00:00"}
+H = 20.0  # s: the horizon the points' x/y breakpoint fractions are of (Table 7's 10 s and 20 s at the paper point)
 
 
 def _odd_point():
     point = paper_point(Critic.FUZZY)
     return {**point, "xy_e_center": 0.37, "xy_de_width": 1.7, "z_out_inner": 0.21, "att_rule_pz": 2,
-            "att_rule_pp_step": 0, "xy_rate2": 3.3, "xy_break1_s": 2.2}
+            "att_rule_pp_step": 0, "xy_rate2": 3.3, "xy_break1_frac": 0.11}
 
 
 def test_fuzzy_file_round_trips_exactly(tmp_path):
@@ -47,7 +55,7 @@ def test_pd_file_round_trips_exactly(tmp_path):
     assert dict(back.pd_gains) == dict(params.pd_gains) and dict(back.learning_rates) == dict(params.learning_rates)
 
 
-GOOD = dumps(build_fuzzy(paper_point(Critic.FUZZY)))
+GOOD = dumps(build_fuzzy(paper_point(Critic.FUZZY), horizon_s=H))
 
 
 @pytest.mark.parametrize("text, names", [
@@ -75,15 +83,16 @@ def test_malformed_files_are_refused_in_one_line_naming_the_field(tmp_path, text
 def test_missing_file_and_wrong_critic_are_refused(tmp_path):
     with pytest.raises(ValueError, match=r"^critic_params: .*nope.toml: cannot read"):
         ACNFCController(critic_params=str(tmp_path / "nope.toml"))
-    path = write_critic_file(build_pd(paper_point(Critic.PD)), tmp_path / "pd.toml")
+    path = write_critic_file(build_pd(paper_point(Critic.PD), horizon_s=H), tmp_path / "pd.toml")
     with pytest.raises(ValueError, match="holds a pd critic, but critic is fuzzy; pass --critic pd"):
         ACNFCController(critic=Critic.FUZZY, critic_params=str(path))
 
 
 def test_the_paper_file_flies_bit_identically_and_a_tuned_one_differently(tmp_path):
     base = FlightConfig(trajectory=Circle(), duration=1.5)
-    paper_file = write_critic_file(build_fuzzy(paper_point(Critic.FUZZY)), tmp_path / "paper.toml")
-    tuned_file = write_critic_file(build_fuzzy({**paper_point(Critic.FUZZY), "xy_rate0": 8.0}), tmp_path / "t.toml")
+    paper_file = write_critic_file(build_fuzzy(paper_point(Critic.FUZZY), horizon_s=H), tmp_path / "paper.toml")
+    tuned_file = write_critic_file(build_fuzzy({**paper_point(Critic.FUZZY), "xy_rate0": 8.0}, horizon_s=H),
+                                   tmp_path / "t.toml")
     plain = run_flight(base)
     same = run_flight(replace(base, controller=ACNFCController(critic_params=str(paper_file))))
     other = run_flight(replace(base, controller=ACNFCController(critic_params=str(tuned_file))))
@@ -92,7 +101,7 @@ def test_the_paper_file_flies_bit_identically_and_a_tuned_one_differently(tmp_pa
 
 
 def test_the_cascade_hook_replaces_only_the_axes_given():
-    params = build_pd({**paper_point(Critic.PD), "z_k1": 3.0})
+    params = build_pd({**paper_point(Critic.PD), "z_k1": 3.0}, horizon_s=H)
     z_only = {Axis.Z: params.pd_gains[Axis.Z]}
     cascade = ACNFCCascade(Critic.PD, pd_gains=z_only)
     paper = ACNFCCascade(Critic.PD)
@@ -119,9 +128,9 @@ def test_learning_options_round_trip_and_set_the_cascade(tmp_path):
     flight = CascadeOptions.flight()
     assert back.options_for(flight) == flight.replace(critic_dead_zone=0.5, leakage=0.35)
     # A point without them is a critic-only one: the file sets nothing on the cascade.
-    assert build_fuzzy(paper_point(Critic.FUZZY)).options_for(flight) is flight
+    assert build_fuzzy(paper_point(Critic.FUZZY), horizon_s=H).options_for(flight) is flight
     # Flying the file is flying the preset with those values set by hand and the same tables.
-    tables_only = write_critic_file(build_fuzzy(paper_point(Critic.FUZZY)), tmp_path / "t.toml")
+    tables_only = write_critic_file(build_fuzzy(paper_point(Critic.FUZZY), horizon_s=H), tmp_path / "t.toml")
     base = FlightConfig(trajectory=Circle(), duration=1.5)
     by_file = run_flight(replace(base, controller=ACNFCController(cascade=flight, critic_params=str(path))))
     by_hand = run_flight(replace(base, controller=ACNFCController(
@@ -132,14 +141,14 @@ def test_learning_options_round_trip_and_set_the_cascade(tmp_path):
 
 
 def test_learning_options_are_refused_where_the_preset_has_the_switch_off(tmp_path):
-    path = write_critic_file(build_pd(_learning_point(Critic.PD, 1.0, 0.2)), tmp_path / "pd.toml")
+    path = write_critic_file(build_pd(_learning_point(Critic.PD, 1.0, 0.2), horizon_s=H), tmp_path / "pd.toml")
     with pytest.raises(ValueError) as caught:
         ACNFCController(critic=Critic.PD, critic_params=str(path))  # the reproduction preset: no dead-zone
     message = str(caught.value)
     assert "\n" not in message and message.startswith(f"critic_params: {path}: it sets critic_dead_zone = 1")
     assert "--variant flight" in message
     # A value equal to the switch's "off" is no change and is accepted anywhere.
-    off = write_critic_file(build_pd(_learning_point(Critic.PD, 0.0, 0.0)), tmp_path / "off.toml")
+    off = write_critic_file(build_pd(_learning_point(Critic.PD, 0.0, 0.0), horizon_s=H), tmp_path / "off.toml")
     ACNFCController(critic=Critic.PD, critic_params=str(off))
 
 
@@ -158,3 +167,109 @@ def test_malformed_learning_options_are_refused_naming_the_field(tmp_path, table
     with pytest.raises(ValueError) as caught:
         ACNFCController(critic_params=str(path))
     assert "\n" not in str(caught.value) and names in str(caught.value)
+
+
+# ----------------------------------------------------------------------------------------- training horizon
+CRITICS = Path(__file__).resolve().parents[1] / "critics"
+
+
+def _late_file(tmp_path, horizon_s=20.0, **provenance):
+    """A tuned PD file whose x/y rate switches at 21.75 s, after its 20 s training horizon (the shipped files')."""
+    point = {**paper_point(Critic.PD), "xy_break1_frac": 7.6 / H, "xy_break2_frac": 1.0}
+    params = build_pd(point, {**PROVENANCE, "training_horizon_s": horizon_s, **provenance}, horizon_s=H)
+    schedule = params.learning_rates[Axis.X]
+    late = LearningRateSchedule(schedule.rates, (7.6, 21.75))
+    return write_critic_file(replace(params, learning_rates={**params.learning_rates, Axis.X: late, Axis.Y: late}),
+                             tmp_path / "late.toml")
+
+
+def test_a_schedule_that_outlives_its_training_horizon_is_refused_by_a_longer_flight(tmp_path):
+    path = _late_file(tmp_path)
+    controller = ACNFCController(critic=Critic.PD, critic_params=str(path))
+    assert late_breakpoint(read_critic_file(path)) == (Axis.X, 21.75)
+    with pytest.raises(ValueError) as refused:
+        FlightConfig(trajectory=Circle(), controller=controller, duration=25.0)
+    message = str(refused.value)
+    assert "\n" not in message and message.startswith(f"controller.critic_params: {path}: its x learning rate")
+    assert "21.75 s" in message and "training horizon of 20 s" in message and "25 s flight" in message
+    for duration in (20.0, 19.5, 1.0):  # within the horizon: flown as before
+        FlightConfig(trajectory=Circle(), controller=controller, duration=duration)
+    assert run_flight(FlightConfig(trajectory=Circle(), controller=controller, duration=1.0)).n_periods == 100
+
+
+def test_a_schedule_within_its_horizon_and_the_papers_files_fly_any_duration(tmp_path):
+    within = build_pd(paper_point(Critic.PD), {**PROVENANCE, "training_horizon_s": 20.0})
+    assert within.learning_rates[Axis.X].breakpoints_s == (10.0, 20.0) and late_breakpoint(within) is None
+    path = write_critic_file(within, tmp_path / "within.toml")
+    FlightConfig(controller=ACNFCController(critic=Critic.PD, critic_params=str(path)), duration=3600.0)
+    for critic in Critic:  # Table 7 switches at 10 s and 20 s, but no flight tuned it: never refused
+        paper = CRITICS / f"paper-{critic.value}.toml"
+        assert training_horizon_s(read_critic_file(paper)) is None
+        FlightConfig(controller=ACNFCController(critic=critic, critic_params=str(paper)), duration=3600.0)
+    # A constant rate has no breakpoint to outlive.
+    constant = replace(within, learning_rates={a: LearningRateSchedule.constant(0.1) for a in within.learning_rates})
+    check_duration(constant, 3600.0)
+
+
+@pytest.mark.parametrize("critic", list(Critic))
+def test_the_shipped_tuned_files_are_refused_beyond_their_20_s_horizon(critic):
+    path = CRITICS / f"{critic.value}-tuned.toml"
+    controller = ACNFCController(critic=critic, cascade=CascadeOptions.flight(), critic_params=str(path))
+    FlightConfig(trajectory=Circle(), controller=controller, duration=20.0)
+    with pytest.raises(ValueError, match=r"switches at 21\.7475 s, after its training horizon of 20 s"):
+        FlightConfig(trajectory=Circle(), controller=controller, duration=25.0)
+
+
+def test_a_tuned_file_without_its_horizon_is_refused_and_a_malformed_one_on_reading(tmp_path):
+    params = build_pd(paper_point(Critic.PD), PROVENANCE)
+    unknown = write_critic_file(replace(params, provenance={k: v for k, v in PROVENANCE.items()
+                                                            if k != "training_horizon_s"}), tmp_path / "u.toml")
+    with pytest.raises(ValueError, match=r"^critic_params: .*u\.toml: its provenance lists training flights but no "
+                                         r"training_horizon_s"):
+        ACNFCController(critic=Critic.PD, critic_params=str(unknown))
+    bad = write_critic_file(replace(params, provenance={**PROVENANCE, "training_horizon_s": "20 s"}),
+                            tmp_path / "bad.toml")
+    with pytest.raises(ValueError, match=r"bad\.toml: provenance\.training_horizon_s must be a positive number"):
+        read_critic_file(bad)
+
+
+def test_the_flight_command_refuses_it_with_exit_2_and_one_line(tmp_path, capsys):
+    path = _late_file(tmp_path)
+    recording = tmp_path / "r.rrd"
+    with pytest.raises(SystemExit) as exit_info:
+        fly.main(["--trajectory", "circle", "--critic", "pd", "--critic-params", str(path), "--duration", "25",
+                  "--recording", str(recording)])
+    assert exit_info.value.code == 2 and not recording.exists()
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "controller.critic_params (--critic-params)" in err and str(path) in err
+    assert "21.75 s, after its training horizon of 20 s" in err
+
+
+def test_the_horizon_round_trips_and_old_files_get_theirs_from_their_split(tmp_path):
+    params = build_pd(paper_point(Critic.PD), PROVENANCE)
+    back = read_critic_file(write_critic_file(params, tmp_path / "c.toml"))
+    assert training_horizon_s(back) == 20.0 and back.provenance["training_horizon_s"] == 20.0
+    # A file written before the horizon was recorded: derived from the split it names, one line added.
+    old = {k: v for k, v in PROVENANCE.items() if k != "training_horizon_s"} | {"split": "smooth-starts-601"}
+    path = write_critic_file(replace(params, provenance=old), tmp_path / "old.toml")
+    before = path.read_text()
+    assert horizon.stamp(path) == CMAES_SPLIT.training_horizon_s
+    added = [line for line in path.read_text().splitlines() if line not in before.splitlines()]
+    assert added == [f"training_horizon_s = {CMAES_SPLIT.training_horizon_s!r}"]
+    assert horizon.training_horizon_of({"split": "x", "quick": True}) == QUICK_SPLIT.training_horizon_s
+    assert horizon.training_horizon_of({}) is None
+
+
+def test_every_committed_tuned_file_carries_the_horizon_its_split_gives():
+    root = CRITICS.parent
+    files = [*CRITICS.glob("*.toml"), *root.glob("studies/*/critic.toml"), *root.glob("docs/**/*.toml")]
+    tuned = 0
+    for path in files:
+        params = read_critic_file(path)
+        if "training" not in params.provenance:
+            continue
+        tuned += 1
+        recorded = {k: v for k, v in params.provenance.items() if k != "training_horizon_s"}
+        derived = horizon.training_horizon_of(recorded, horizon.definition_of(path, recorded))
+        assert training_horizon_s(params) == derived, path
+    assert tuned >= 20

@@ -20,7 +20,7 @@ import pytest
 from acnfc.critics import Critic
 from acnfc.tuning import FUZZY_SLOPE_SPACE, FUZZY_SPACE, build, paper_point
 from sims.cli import tune
-from sims.config.tree import ACNFCController
+from sims.config.tree import ACNFCController, FlightConfig
 from sims.plant import PlantOptions
 from sims.flight.result import Outcome
 from sims.flight.run import run_flight
@@ -50,7 +50,7 @@ def test_objective_is_the_mean_of_the_flights_it_flies(tmp_path):
     complete = [t for t in study.get_trials() if t.state is optuna.trial.TrialState.COMPLETE]
     assert len(complete) == 2 and complete[0].user_attrs["paper"] and complete[0].params == paper_point(Critic.FUZZY, learning=True)
     for trial in complete:
-        params = build(Critic.FUZZY, trial.params)
+        params = build(Critic.FUZZY, trial.params, horizon_s=definition.split.training_horizon_s)
         costs = []
         for flight in flights:  # flown again here, outside the study, from the trial's stored parameters
             path = tmp_path / f"trial{trial.number}.toml"
@@ -297,6 +297,10 @@ def test_quick_study_end_to_end(tmp_path):
                 "code_version", "date", "preset"):
         assert key in tuned.provenance
     assert tuned.provenance["training"] == [f.label for f in QUICK_SPLIT.training.flights()]
+    # Its horizon is the quick split's 2 s flights, and its schedule was searched within them.
+    assert tuned.provenance["training_horizon_s"] == QUICK_SPLIT.training_horizon_s == 2.0
+    assert all(0 < t <= 2.0 for schedule in tuned.learning_rates.values() for t in schedule.breakpoints_s)
+    FlightConfig(controller=controller, duration=60.0)  # every rate flown in training: no flight refuses it
     assert not (folder / "validation.json").exists()
     validation = read_validation(folder)
     assert {k: len(v) for k, v in validation.items()} == {"tuned": 2, "paper": 2}

@@ -10,12 +10,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from acnfc.cascade import CascadeOptions
+from acnfc.critic_file import check_duration, late_breakpoint
 from acnfc.critics import Critic, FuzzyCritic
 from acnfc.membership import MFKind
 from acnfc.tables import FUZZY_CRITIC_TABLES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
 from acnfc.tuning import (FUZZY_GAIN_SPACE, FUZZY_SCALING_SPACE, FUZZY_SLOPE_SPACE, FUZZY_SPACE, LEARNING_SPACE, MIN_COVERAGE, PD_SPACE,
                           OddRules, SymmetricInput, SymmetricOutput, build, build_fuzzy, build_pd, critic_slopes,
                           paper_point, space_of)
+
+
+H = 20.0  # s: the horizon the x/y breakpoint fractions are of (Table 7's 10 s and 20 s at the paper point)
 
 
 def _points(space):
@@ -38,7 +42,7 @@ def _check_partition_symmetric(partition, n):
 @settings(max_examples=60, deadline=None)
 @given(_points(FUZZY_SPACE + LEARNING_SPACE))
 def test_every_fuzzy_point_builds_ordered_symmetric_covering_odd_critics(point):
-    params = build_fuzzy(point)
+    params = build_fuzzy(point, horizon_s=H)
     assert set(params.critic_tables) == {Axis.X, Axis.Y, Axis.Z, Axis.PHI, Axis.THETA}
     for axis, table in params.critic_tables.items():
         for partition in (table.inputs.error, table.inputs.error_rate):
@@ -67,7 +71,7 @@ def test_every_fuzzy_point_builds_ordered_symmetric_covering_odd_critics(point):
 @settings(max_examples=60, deadline=None)
 @given(_points(PD_SPACE + LEARNING_SPACE))
 def test_every_pd_point_builds_positive_gains(point):
-    params = build_pd(point)
+    params = build_pd(point, horizon_s=H)
     # The learning dimensions become the cascade's options, and any value in range is a valid one.
     assert dict(params.learning_options) == {"critic_dead_zone": point["dead_zone"], "leakage": point["leakage"]}
     CascadeOptions.flight().replace(**params.learning_options)
@@ -79,7 +83,7 @@ def test_every_pd_point_builds_positive_gains(point):
 
 
 def test_the_paper_point_is_the_paper_exactly():
-    fuzzy = build_fuzzy(paper_point(Critic.FUZZY))
+    fuzzy = build_fuzzy(paper_point(Critic.FUZZY), horizon_s=H)
     for axis, table in fuzzy.critic_tables.items():
         paper = FUZZY_CRITIC_TABLES[axis]  # the same numbers, bit for bit (only the sources' names differ)
         assert table.inputs.error.sets == paper.inputs.error.sets
@@ -87,12 +91,12 @@ def test_the_paper_point_is_the_paper_exactly():
         assert table.output.sets == FUZZY_CRITIC_TABLES[axis].output.sets
         assert table.rules == FUZZY_CRITIC_TABLES[axis].rules
         assert fuzzy.learning_rates[axis] == LEARNING_RATES[axis]
-    pd = build_pd(paper_point(Critic.PD))
+    pd = build_pd(paper_point(Critic.PD), horizon_s=H)
     assert dict(pd.pd_gains) == {a: PD_CRITIC_GAINS[a] for a in pd.pd_gains}
     # With the learning dimensions, the paper point is also the flight preset's own dead-zone and leakage.
     flight = CascadeOptions.flight()
     for critic in Critic:
-        assert build(critic, paper_point(critic, learning=True)).options_for(flight) == flight
+        assert build(critic, paper_point(critic, learning=True), horizon_s=H).options_for(flight) == flight
 
 
 @pytest.mark.parametrize("make, message", [
@@ -114,22 +118,23 @@ def test_hand_built_invalid_shapes_are_refused(make, message):
 def test_out_of_range_or_missing_points_are_refused_naming_the_parameter():
     point = paper_point(Critic.FUZZY)
     with pytest.raises(ValueError, match="xy_e_width = 0.3 is outside"):
-        build_fuzzy({**point, "xy_e_width": 0.3})
+        build_fuzzy({**point, "xy_e_width": 0.3}, horizon_s=H)
     with pytest.raises(ValueError, match="z_rate is missing"):
-        build_fuzzy({k: v for k, v in point.items() if k != "z_rate"})
+        build_fuzzy({k: v for k, v in point.items() if k != "z_rate"}, horizon_s=H)
     with pytest.raises(ValueError, match="unknown critic parameter"):
-        build_fuzzy({**point, "bogus": 1.0})
+        build_fuzzy({**point, "bogus": 1.0}, horizon_s=H)
     with pytest.raises(ValueError, match="dead_zone = 5.0 is outside"):
-        build_fuzzy({**point, "dead_zone": 5.0})
+        build_fuzzy({**point, "dead_zone": 5.0}, horizon_s=H)
     with pytest.raises(ValueError, match="leakage = -0.1 is outside"):
-        build_pd({**paper_point(Critic.PD), "leakage": -0.1})
+        build_pd({**paper_point(Critic.PD), "leakage": -0.1}, horizon_s=H)
 
 
 def test_the_scaling_space_scales_each_input_and_keeps_the_shapes():
     # 13 dimensions as the PD critic's: a scaling factor per input, Table 7's rates; Tables 4-6's shapes kept.
     assert len(FUZZY_SCALING_SPACE) == len(PD_SPACE) == 13
-    paper = build_fuzzy(paper_point(Critic.FUZZY))
-    scaled = build_fuzzy({**paper_point(Critic.FUZZY, space="scaling"), "xy_e_center": 2.0, "att_de_center": 0.5})
+    paper = build_fuzzy(paper_point(Critic.FUZZY), horizon_s=H)
+    scaled = build_fuzzy({**paper_point(Critic.FUZZY, space="scaling"), "xy_e_center": 2.0, "att_de_center": 0.5},
+                         horizon_s=H)
     e, de = np.array([0.0, 0.01, -0.05, 0.3, -2.0]), np.array([0.0, -0.02, 0.04, 0.5, 1.0])
     for axis in Axis.X, Axis.Y:  # the error's universe doubled: r_scaled(2e, de) = r_paper(e, de)
         t, p = scaled.critic_tables[axis], paper.critic_tables[axis]
@@ -144,7 +149,8 @@ def test_the_scaling_space_scales_each_input_and_keeps_the_shapes():
     assert scaled.critic_tables[Axis.Z].inputs.error.sets == paper.critic_tables[Axis.Z].inputs.error.sets
     # A point of neither space is refused naming what is missing.
     with pytest.raises(ValueError, match="is missing"):
-        build_fuzzy({k: v for k, v in paper_point(Critic.FUZZY, space="scaling").items() if k != "z_rate"})
+        build_fuzzy({k: v for k, v in paper_point(Critic.FUZZY, space="scaling").items() if k != "z_rate"},
+                    horizon_s=H)
 
 
 def test_the_slope_space_puts_the_fuzzy_slopes_on_the_pd_critics_scale():
@@ -159,7 +165,7 @@ def test_the_slope_space_puts_the_fuzzy_slopes_on_the_pd_critics_scale():
     assert sorted(set(p.name for p in FUZZY_SLOPE_SPACE) - set(pd_rows)) == ["att_out_scale", "xy_out_scale",
                                                                                "z_out_scale"]
     point = {**paper_point(Critic.FUZZY, space="slopes"), "xy_k1": 3.0, "z_k2": 0.5, "att_out_scale": 0.25}
-    params = build_fuzzy(point)
+    params = build_fuzzy(point, horizon_s=H)
     paper = FUZZY_CRITIC_TABLES
     for axis, table in params.critic_tables.items():
         k1 = PD_CRITIC_GAINS[axis].k1 * (3.0 if axis in (Axis.X, Axis.Y) else 1.0)
@@ -178,13 +184,13 @@ def test_the_slope_space_puts_the_fuzzy_slopes_on_the_pd_critics_scale():
         assert 0.5 * table.output.sets[-1].center < critic(far, 0.0) <= table.output.sets[-1].center * 1.2
     # Every point of the space builds, with slopes within the declared range.
     with pytest.raises(ValueError, match="xy_out_scale = 5.0 is outside"):
-        build_fuzzy({**point, "xy_out_scale": 5.0})
+        build_fuzzy({**point, "xy_out_scale": 5.0}, horizon_s=H)
 
 
 @settings(max_examples=25, deadline=None)
 @given(_points(FUZZY_SLOPE_SPACE + LEARNING_SPACE))
 def test_every_slope_point_builds_symmetric_critics_with_its_slopes(point):
-    params = build_fuzzy(point)
+    params = build_fuzzy(point, horizon_s=H)
     for axis, table in params.critic_tables.items():
         for partition in (table.inputs.error, table.inputs.error_rate):
             _check_partition_symmetric(partition, 3)
@@ -203,9 +209,42 @@ def test_the_gain_space_is_the_pd_space_and_builds_fuzzy_critics_with_those_slop
     assert rows(FUZZY_GAIN_SPACE) == rows(PD_SPACE)
     assert rows(space_of(Critic.FUZZY, True, "gains")) == rows(space_of(Critic.PD, True))
     point = {**paper_point(Critic.PD), "att_k1": 2.0, "xy_k2": 0.3}
-    fuzzy, pd = build(Critic.FUZZY, point), build(Critic.PD, point)
+    fuzzy, pd = build(Critic.FUZZY, point, horizon_s=H), build(Critic.PD, point, horizon_s=H)
     assert fuzzy.critic is Critic.FUZZY and pd.critic is Critic.PD and fuzzy.learning_rates == pd.learning_rates
     for axis, table in fuzzy.critic_tables.items():
         np.testing.assert_allclose(critic_slopes(table), (pd.pd_gains[axis].k1, pd.pd_gains[axis].k2), rtol=1e-9)
         assert table.output.sets == FUZZY_CRITIC_TABLES[axis].output.sets  # Table 5 kept: no saturation knob
         assert table.rules == FUZZY_CRITIC_TABLES[axis].rules
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.sampled_from(["full", "scaling", "slopes", "gains", "pd"]).flatmap(
+    lambda name: st.tuples(st.just(name), _points(PD_SPACE if name == "pd" else space_of(Critic.FUZZY, space=name)))),
+    st.floats(1.0, 600.0))
+def test_every_point_switches_its_rates_within_the_training_horizon(named_point, horizon_s):
+    # The breakpoints are fractions of the horizon the split gives: every rate of every point is flown in training,
+    # so no built critic is refused by a flight of any length (acnfc.critic_file.check_duration).
+    name, point = named_point
+    params = build(Critic.PD if name == "pd" else Critic.FUZZY, point,
+                   {"training": ["a/b/seed0"], "training_horizon_s": horizon_s})
+    t1, t2 = params.learning_rates[Axis.X].breakpoints_s
+    assert 0.0 < t1 < t2 <= horizon_s and params.learning_rates[Axis.Y].breakpoints_s == (t1, t2)
+    assert late_breakpoint(params) is None
+    check_duration(params, 10 * horizon_s)
+
+
+def test_the_breakpoints_scale_with_the_horizon_and_seconds_points_still_build():
+    point = paper_point(Critic.PD)
+    assert build_pd(point, horizon_s=20.0).learning_rates[Axis.X] == LEARNING_RATES[Axis.X]  # Table 7 exactly
+    assert build_pd(point, horizon_s=60.0).learning_rates[Axis.X].breakpoints_s == (30.0, 60.0)
+    half = build_pd({**point, "xy_break2_frac": 0.5}, horizon_s=20.0)
+    assert half.learning_rates[Axis.X].breakpoints_s == (10.0, 15.0)
+    with pytest.raises(ValueError, match="fractions of the training horizon: give horizon_s"):
+        build_pd(point)
+    # A committed study's point, the breakpoints in seconds (searched before they were bounded by the horizon).
+    legacy = {k: v for k, v in point.items() if not k.startswith("xy_break")} | {"xy_break1_s": 7.5, "xy_gap_s": 14.0}
+    assert build_pd(legacy).learning_rates[Axis.X].breakpoints_s == (7.5, 21.5)
+    assert build_fuzzy({k: v for k, v in paper_point(Critic.FUZZY, space="gains").items()
+                        if not k.startswith("xy_break")} | {"xy_break1_s": 10.0, "xy_gap_s": 10.0}).point
+    with pytest.raises(ValueError, match="unknown critic parameter"):
+        build_pd({**point, "xy_break1_s": 7.5}, horizon_s=20.0)  # both forms at once

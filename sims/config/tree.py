@@ -106,7 +106,8 @@ class ACNFCController:
     critic_params: str = option("", flags=("--critic-params",),
                                 help="critic file (TOML, written by python -m sims.tune) replacing the paper's "
                                      "Tables 3-7 for the axes it holds, and the dead-zone and leakage it tuned; "
-                                     "empty: the paper's tables")
+                                     "refused by a flight longer than its training horizon if a learning rate "
+                                     "starts after it; empty: the paper's tables")
 
     def __post_init__(self) -> None:
         check_enum_fields(self)
@@ -114,8 +115,40 @@ class ACNFCController:
             raise ValueError(f"cascade must be a CascadeOptions, got {self.cascade!r}")
         if not isinstance(self.critic_params, str):
             raise ValueError(f"critic_params must be a file path (str), got {self.critic_params!r}")
+        limit = None
         if self.critic_params:
-            self.tuned_critic()  # a malformed file is refused when the configuration is made, not mid-campaign
+            # A malformed file is refused when the configuration is made, not mid-campaign; so is one whose
+            # schedule cannot be checked against its training flights.
+            from acnfc.critic_file import late_breakpoint, training_horizon_s
+
+            tuned = self.tuned_critic()
+            horizon = training_horizon_s(tuned)
+            if horizon is None:
+                self._refuse_for(tuned, math.inf)  # refused only if it lists training flights without a horizon
+            elif late_breakpoint(tuned) is not None:
+                limit = horizon
+        # Kept so that a flight's configuration checks its duration without reading the file again (a study
+        # makes one per flight); not a field: the file is the configuration.
+        object.__setattr__(self, "_longest_flight_s", limit)
+
+    def _refuse_for(self, tuned: Any, duration_s: float) -> None:
+        from acnfc.critic_file import check_duration
+
+        try:
+            check_duration(tuned, duration_s)
+        except ValueError as error:
+            raise ValueError(f"critic_params: {self.critic_params}: {error}") from None
+
+    def check_duration(self, duration_s: float) -> None:
+        """Refuse a flight of ``duration_s`` that outlives the training horizon of the critic file's schedule.
+
+        Raises:
+          ValueError: one line starting "critic_params:", naming the file, the breakpoint and the horizon
+            (``acnfc.critic_file.check_duration``).
+        """
+        limit = getattr(self, "_longest_flight_s", None)
+        if limit is not None and duration_s > limit:
+            self._refuse_for(self.tuned_critic(), duration_s)
 
     def tuned_critic(self) -> Any:
         """The ``acnfc.tuning.CriticParameters`` of ``critic_params`` (None when empty).
@@ -332,6 +365,11 @@ class FlightConfig:
         if self.duration > MAX_DURATION_S:
             raise ValueError(f"duration {self.duration:g} s is longer than {MAX_DURATION_S:g} s (one flight keeps "
                              f"every period in memory; fly several shorter flights instead)")
+        if isinstance(self.controller, ACNFCController):
+            try:  # a tuned schedule that outlives its training flights
+                self.controller.check_duration(self.duration)
+            except ValueError as error:
+                raise ValueError(f"controller.{error}") from None
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2**63:
             raise ValueError(f"seed must be a whole number from 0 to 2^63 - 1, got {self.seed!r}")
         smooth = self.smooth_start

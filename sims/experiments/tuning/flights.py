@@ -146,6 +146,11 @@ class Split:
                 raise ValueError(f"training and validation share {what} {sorted(a & b)}: validation must be "
                                  f"flights the study was not tuned on")
 
+    @property
+    def training_horizon_s(self) -> float:
+        """The longest training flight, s: how long a tuned learning-rate schedule was flown (Eq. 18's eta)."""
+        return float(self.training.duration)
+
     def describe(self) -> dict:
         """JSON-ready: both sets with every flight's flat configuration (the form of the first definition files)."""
         return {"training": self.training.describe(), "validation": self.validation.describe()}

@@ -131,10 +131,10 @@ def write_report(out: Path, images: Path, fuzzy_folder: Path, pd_folder: Path, r
     out.write_text(render(facts), encoding="utf-8")
 
 
-def _pool_job(job: tuple[Critic, str, dict, list[TrainingFlight]]) -> dict:
+def _pool_job(job: tuple[Critic, str, dict, list[TrainingFlight], float]) -> dict:
     """One pooled candidate: a study's point built as ``critic``, its mean cost over the training flights."""
-    critic, study, point, flights = job
-    scores = fly_candidate(build(critic, point), critic, preset(), flights)
+    critic, study, point, flights, horizon = job
+    scores = fly_candidate(build(critic, point, horizon_s=horizon), critic, preset(), flights)
     return {"critic": critic.value, "study": study, "training": mean_cost(scores),
             "diverged": sum(s.diverged for s in scores)}
 
@@ -146,8 +146,9 @@ def pool_point(folder: Path) -> dict:
         ValueError: naming the folder, if it has no critic file or its point is not of the rows both critics share.
     """
     try:
-        point = dict(read_critic_file(folder / "critic.toml").point)
-        build(Critic.FUZZY, point), build(Critic.PD, point)
+        tuned = read_critic_file(folder / "critic.toml")
+        point = dict(tuned.point)
+        build(Critic.FUZZY, point, tuned.provenance), build(Critic.PD, point, tuned.provenance)
     except (OSError, ValueError) as error:
         raise ValueError(f"--pool {folder}: not a study whose best point builds as both critics ({error})") from None
     return point
@@ -163,7 +164,7 @@ def pool_candidates(definition: StudyDefinition, folders: Sequence[Path], jobs: 
     work = []
     for folder in folders:
         point = pool_point(folder)
-        work += [(critic, folder.name, point, flights) for critic in Critic]
+        work += [(critic, folder.name, point, flights, definition.split.training_horizon_s) for critic in Critic]
     return execute_in_order(work, _pool_job, jobs=max(1, jobs))
 
 

@@ -63,6 +63,7 @@ def _intro(facts: ReportFacts) -> list[str]:
     fuzzy_folder, pd_folder, out, images, figures = (facts.fuzzy.folder, facts.pd.folder, facts.out, facts.images,
                                                      facts.figures)
     validation = facts.validation
+    horizon = facts.definition.split.training_horizon_s
     return [
         TITLE, "",
         "The paper's fuzzy critics (Tables 4-7) are expert heuristics. `python -m sims.tune` searches them with "
@@ -88,9 +89,12 @@ def _intro(facts: ReportFacts) -> list[str]:
          "flights among every study's best point): " if facts.pool_studies else "The tuned critic file is ")
         + "[`critics/fuzzy-tuned.toml`](../critics/fuzzy-tuned.toml) (the PD one "
         "[`critics/pd-tuned.toml`](../critics/pd-tuned.toml)); fly it with `--critic-params`, e.g. "
-        "`python -m sims.fly --trajectory helix --variant flight --critic-params critics/fuzzy-tuned.toml`"
-        + (" (the file sets the flight preset's dead-zone and leakage: another preset refuses it)."
-           if facts.fuzzy_sets_switches else "."), ""]
+        f"`python -m sims.fly --trajectory helix --variant flight --duration {horizon:g} "
+        "--critic-params critics/fuzzy-tuned.toml`"
+        + (" (the file sets the flight preset's dead-zone and leakage: another preset refuses it)"
+           if facts.fuzzy_sets_switches else "")
+        + f". A flight longer than the training flights ({horizon:g} s) refuses a tuned file whose learning rate "
+          f"switches after them: that rate was never flown.", ""]
 
 
 def _searched(facts: ReportFacts) -> list[str]:

@@ -327,11 +327,12 @@ def suggest(trial: optuna.Trial, space: tuple[Parameter, ...]) -> dict[str, floa
 def objective_of(definition: StudyDefinition) -> Callable[[optuna.Trial], float]:
     """The objective: build the candidate, fly the training set, report the running mean after each flight."""
     flights = definition.split.training.flights()
+    horizon = definition.split.training_horizon_s  # the x/y breakpoints are fractions of it: within it
     cascade = preset()
 
     def objective(trial: optuna.Trial) -> float:
         began = time.perf_counter()
-        params = build(definition.critic, suggest(trial, definition.space))
+        params = build(definition.critic, suggest(trial, definition.space), horizon_s=horizon)
 
         def after_each(i: int, scores: list[FlightScore]) -> None:
             trial.report(mean_cost(scores), i)
@@ -455,12 +456,13 @@ def best_parameters(study: optuna.Study, definition: StudyDefinition, url: str) 
         "pruned_trials": sum(t.state is TrialState.PRUNED for t in trials),
         "objective": OBJECTIVE, "objective_value": float(best.value),
         "preset": preset_name(), "quick": definition.quick, "split": definition.split_name,
+        "training_horizon_s": split.training_horizon_s,
         "training": [f.label for f in split.training.flights()],
         "validation": [f.label for f in split.validation.flights()],
         "code_version": code_version(),
         "date": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
     }
-    return build(definition.critic, best.params, provenance)
+    return build(definition.critic, best.params, provenance)  # the fractions of the provenance's horizon
 
 
 def write_definition(definition: StudyDefinition, folder: Path) -> Path:
