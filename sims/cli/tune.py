@@ -157,7 +157,8 @@ def main(argv: Sequence[str] | None = None) -> dict:
             _refuse(f"--resume: study {name!r} has no stored definition")
         try:
             definition = StudyDefinition.from_json(stored)
-        except ValueError as error:  # a split changed since the study was defined, or a bad field
+            definition.check_space(stored.get("space"))
+        except ValueError as error:  # a split or space changed since the study was defined, or a bad field
             _refuse(f"--resume: {error}")
         except (KeyError, TypeError) as error:
             _refuse(f"--resume: study {name!r}: its stored definition is not a study definition ({error!r})")

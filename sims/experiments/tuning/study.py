@@ -201,6 +201,24 @@ class StudyDefinition:
                 f"or define a new study")
 
 
+    def check_space(self, stored: Any) -> None:
+        """Refuse to continue a study whose recorded search space (``to_json``'s ``space``) is not this code's.
+
+        Raises:
+            ValueError: in one line, naming the study and the dimensions that differ (a study defined before the
+                x/y breakpoints were searched as fractions of the training horizon searched them in seconds).
+        """
+        if not isinstance(stored, list):
+            return  # the first definitions recorded no space rows; their names are checked by the trials
+        recorded = [row.get("name") for row in stored if isinstance(row, dict)]
+        searched = [p.name for p in self.space]
+        if recorded != searched:
+            gone, new = sorted(set(recorded) - set(searched)), sorted(set(searched) - set(recorded))
+            raise ValueError(f"study {self.name!r} searched {', '.join(gone) or 'other rows'} where this code "
+                             f"searches {', '.join(new) or 'other rows'}: continuing it would mix two spaces; "
+                             f"define a new study (--study NEW)")
+
+
 class SplitMismatch(ValueError):
     """A study's recorded split is not the one this code builds under its name (the split was changed)."""
 
