@@ -112,7 +112,10 @@ def _searched(facts: ReportFacts) -> list[str]:
         "- **rules (Table 6)**: kept symmetric and odd (r(-e, -ė) = -r(e, ė)), which forces Z on the "
         "anti-diagonal, and monotone; free: r(P, Z) in {PS, PB} and r(P, P) in {r(P, Z), PB};",
         "- **learning rates (Table 7)**: multipliers in [1/10, 10] of each rate, and for x/y the two "
-        "breakpoints (t1 in [0.5, 15] s, t2 - t1 in [0.5, 15] s: ordered by construction);",
+        + ("breakpoints (t1 in [0.5, 15] s, t2 - t1 in [0.5, 15] s: ordered by construction);"
+           if facts.breakpoints_in_seconds else
+           "breakpoints as fractions of the training horizon T (t1 / T in [0.025, 0.75], (t2 - t1) / (T - t1) in "
+           "[0.025, 1]: t1 < t2 <= T by construction, so every rate is flown in training);"),
         "- **PD critic (Table 3)**: k1, k2 multipliers in [1/4, 4] and the same learning-rate dimensions.",
         *(["- **the committed fuzzy study searched the `scaling` space** (`--space scaling`, "
            "`acnfc.tuning.FUZZY_SCALING_SPACE`): per input only the centre multiplier (x 1/4 ... 4), which "
