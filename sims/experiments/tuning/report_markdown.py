@@ -63,6 +63,7 @@ def _intro(facts: ReportFacts) -> list[str]:
     fuzzy_folder, pd_folder, out, images, figures = (facts.fuzzy.folder, facts.pd.folder, facts.out, facts.images,
                                                      facts.figures)
     validation = facts.validation
+    horizon = facts.definition.split.training_horizon_s
     return [
         TITLE, "",
         "The paper's fuzzy critics (Tables 4-7) are expert heuristics. `python -m sims.tune` searches them with "
@@ -88,9 +89,12 @@ def _intro(facts: ReportFacts) -> list[str]:
          "flights among every study's best point): " if facts.pool_studies else "The tuned critic file is ")
         + "[`critics/fuzzy-tuned.toml`](../critics/fuzzy-tuned.toml) (the PD one "
         "[`critics/pd-tuned.toml`](../critics/pd-tuned.toml)); fly it with `--critic-params`, e.g. "
-        "`python -m sims.fly --trajectory helix --variant flight --critic-params critics/fuzzy-tuned.toml`"
-        + (" (the file sets the flight preset's dead-zone and leakage: another preset refuses it)."
-           if facts.fuzzy_sets_switches else "."), ""]
+        f"`python -m sims.fly --trajectory helix --variant flight --duration {horizon:g} "
+        "--critic-params critics/fuzzy-tuned.toml`"
+        + (" (the file sets the flight preset's dead-zone and leakage: another preset refuses it)"
+           if facts.fuzzy_sets_switches else "")
+        + f". A flight longer than the training flights ({horizon:g} s) refuses a tuned file whose learning rate "
+          f"switches after them: that rate was never flown.", ""]
 
 
 def _searched(facts: ReportFacts) -> list[str]:
@@ -108,7 +112,10 @@ def _searched(facts: ReportFacts) -> list[str]:
         "- **rules (Table 6)**: kept symmetric and odd (r(-e, -ė) = -r(e, ė)), which forces Z on the "
         "anti-diagonal, and monotone; free: r(P, Z) in {PS, PB} and r(P, P) in {r(P, Z), PB};",
         "- **learning rates (Table 7)**: multipliers in [1/10, 10] of each rate, and for x/y the two "
-        "breakpoints (t1 in [0.5, 15] s, t2 - t1 in [0.5, 15] s: ordered by construction);",
+        + ("breakpoints (t1 in [0.5, 15] s, t2 - t1 in [0.5, 15] s: ordered by construction);"
+           if facts.breakpoints_in_seconds else
+           "breakpoints as fractions of the training horizon T (t1 / T in [0.025, 0.75], (t2 - t1) / (T - t1) in "
+           "[0.025, 1]: t1 < t2 <= T by construction, so every rate is flown in training);"),
         "- **PD critic (Table 3)**: k1, k2 multipliers in [1/4, 4] and the same learning-rate dimensions.",
         *(["- **the committed fuzzy study searched the `scaling` space** (`--space scaling`, "
            "`acnfc.tuning.FUZZY_SCALING_SPACE`): per input only the centre multiplier (x 1/4 ... 4), which "
