@@ -8,7 +8,6 @@ import hashlib
 import importlib.util
 import json
 import re
-import sys
 import types
 from pathlib import Path
 
@@ -27,17 +26,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _script(name: str) -> types.ModuleType:
-    """A script of ``benchmarks/`` as a module (they are not a package)."""
-    spec = importlib.util.spec_from_file_location(f"benchmarks_{name}", ROOT / "benchmarks" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up while the class is made
-    spec.loader.exec_module(module)
-    return module
+    """A report script of ``sims/experiments/reports/`` by its label (``reports.robust``)."""
+    return importlib.import_module("sims.experiments." + name)
 
 
 @pytest.fixture(scope="module")
 def scripts() -> dict[str, types.ModuleType]:
-    return {name: _script(name) for name in ("bench_robust", "bench_rl", "bench_faults", "bench_adaptive")}
+    return {name: _script(name) for name in ("reports.robust", "reports.rl", "reports.faults", "reports.adaptive")}
 
 
 @pytest.fixture
@@ -156,22 +151,22 @@ def test_the_reproduction_and_the_scripts_read_the_registry(changed_units, scrip
     row = next(r for r in sensitivity_rows() if r.name == "disturbance")
     disturbed = [config.disturbance for config in row.configs if config.disturbance is not None]
     assert len(disturbed) == 2 and all(noise.std == pytest.approx(4e-3) for noise in disturbed)
-    realism, plant = scripts["bench_robust"].cell_effects("combined")
+    realism, plant = scripts["reports.robust"].cell_effects("combined")
     assert realism.control_delay == 2 * changed_units and plant.rotor_time_constant == 0.03
-    assert scripts["bench_rl"].spiral_changes("delay-2")["realism"].control_delay == 2 * changed_units
-    assert scripts["bench_rl"].spiral_changes("roll-moment")["disturbance"].std == 1e-3
-    for label, name in scripts["bench_faults"].CASES.items():
-        flown = [s for s in scripts["bench_faults"].scenarios(5.0) if s.name.endswith("/" + label)]
+    assert scripts["reports.rl"].spiral_changes("delay-2")["realism"].control_delay == 2 * changed_units
+    assert scripts["reports.rl"].spiral_changes("roll-moment")["disturbance"].std == 1e-3
+    for label, name in scripts["reports.faults"].CASES.items():
+        flown = [s for s in scripts["reports.faults"].scenarios(5.0) if s.name.endswith("/" + label)]
         wanted = json.loads(json.dumps(dict(cells.cell(name).settings)))
         assert flown and all(json.loads(json.dumps({k: flatten(s.flight)[k] for k in wanted})) == wanted
                              for s in flown)
-    with pytest.raises(ValueError, match="bench_robust flies realism"):
-        scripts["bench_robust"].cell_effects("payload-20g")
-    assert scripts["bench_adaptive"].roll_moment_std() == 1e-3
+    with pytest.raises(ValueError, match="reports.robust flies realism"):
+        scripts["reports.robust"].cell_effects("payload-20g")
+    assert scripts["reports.adaptive"].roll_moment_std() == 1e-3
 
 
 def test_bench_adaptive_flies_its_cases_from_the_registry(scripts, monkeypatch):
-    adaptive = scripts["bench_adaptive"]
+    adaptive = scripts["reports.adaptive"]
     assert all(name in cells.REGISTRY for name in adaptive.CASES.values())
     assert adaptive.case_effects("nominal") == (adaptive.PARAMS, cells.flight_of("nominal").faults)
     params, faults = adaptive.case_effects("mass+30%")
@@ -188,7 +183,7 @@ def test_bench_adaptive_flies_its_cases_from_the_registry(scripts, monkeypatch):
         cells.UNITS["mass-error"], settings={"realism.mismatch.mass_error": 2.0}))
     assert adaptive.case_effects("mass+30%")[0].mass == pytest.approx(adaptive.PARAMS.mass * (1 + 2 * (1 / 1.3 - 1)))
     monkeypatch.setitem(adaptive.CASES, "push", "delay-1")
-    with pytest.raises(ValueError, match="bench_adaptive flies a fixed mass"):
+    with pytest.raises(ValueError, match="reports.adaptive flies a fixed mass"):
         adaptive.case_effects("push")
 
 
@@ -286,7 +281,7 @@ class _Captured(Exception):
 
 
 def _bench_robust_inputs(robust: types.ModuleType, monkeypatch) -> list:
-    """What bench_robust's ``run_one`` hands the controller and ``fly`` in every cell (circle, seed 0)."""
+    """What reports.robust's ``run_one`` hands the controller and ``fly`` in every cell (circle, seed 0)."""
     seen: dict = {}
 
     def controller(name, params, period):
@@ -312,7 +307,7 @@ def _bench_robust_inputs(robust: types.ModuleType, monkeypatch) -> list:
 
 
 def _bench_adaptive_inputs(adaptive: types.ModuleType, monkeypatch) -> list:
-    """What bench_adaptive's ``flight_row`` hands the controller, the plant and ``fly`` in every case (each
+    """What reports.adaptive's ``flight_row`` hands the controller, the plant and ``fly`` in every case (each
     trajectory, seed 0, the default roll moment)."""
     seen: dict = {}
 
@@ -373,26 +368,26 @@ def _resolved(scripts, monkeypatch, capsys) -> dict:
         "tuning": {name: split.describe() for name, split in flights.SPLITS.items()},
         "rl": benchmark_effects(),
         "reproduce": [[row.name, row.change, row.configs] for row in sensitivity_rows()],
-        "bench_robust": _bench_robust_inputs(scripts["bench_robust"], monkeypatch),
-        "bench_rl": _bench_rl_configs(scripts["bench_rl"], monkeypatch, capsys),
-        "bench_faults": [[s.name, flatten(s.flight)] for s in scripts["bench_faults"].scenarios(20.0)],
-        "bench_adaptive": _bench_adaptive_inputs(scripts["bench_adaptive"], monkeypatch),
+        "reports.robust": _bench_robust_inputs(scripts["reports.robust"], monkeypatch),
+        "reports.rl": _bench_rl_configs(scripts["reports.rl"], monkeypatch, capsys),
+        "reports.faults": [[s.name, flatten(s.flight)] for s in scripts["reports.faults"].scenarios(20.0)],
+        "reports.adaptive": _bench_adaptive_inputs(scripts["reports.adaptive"], monkeypatch),
     }
 
 
 #: sha256 of the canonical JSON (``_canon``, sorted keys, no spaces) of each experiment's resolved flights, as the
 #: code before the cell registry (commit b90a184: sims/montecarlo/, sims/tuning/, sims/randomisation.py,
 #: benchmarks/ each with its own values) resolved them, with the same selections as ``_resolved``. The reproduction
-#: and bench_rl flew ``SpiralConfig``s then; their digests here are of the ``FlightConfig`` each of those became
+#: and reports.rl flew ``SpiralConfig``s then; their digests here are of the ``FlightConfig`` each of those became
 #: (``SpiralConfig.flight_config()``), taken at 252e5da, the last commit with sims/experiments/paper.py, where the
-#: ``SpiralConfig`` digests of b90a184 still held. bench_adaptive read the registry later: its digest is of its flights
+#: ``SpiralConfig`` digests of b90a184 still held. reports.adaptive read the registry later: its digest is of its flights
 #: at fcaf05d (its own cases then: ``ModelMismatch.assumed(params, 1/1.3 - 1, 0)``, and a ``QuadrotorPlant`` subclass
 #: adding the push to ``step_controls``, taken here as the ``Faults(wrench=ExternalWrench(force=...))`` it became).
 PRE_REGISTRY = {
-    "bench_adaptive": "4545905af13232bcda2a2c95ac0eb89f9d5c064accac103a84450324bcdb533f",
-    "bench_faults": "b0983a15b19e8294c9867e1af99b21e51086a5beb8c67b12b5e65e61ed68f908",
-    "bench_rl": "2a0b33720ba2aeb68569452777ef5473bb89844e89f17d89da52cf7d74f39dd1",
-    "bench_robust": "e85f45b61f4178c2e6f283fbc5c27928c4a7aceb15b2a7dd14ade48c1db6af3e",
+    "reports.adaptive": "4545905af13232bcda2a2c95ac0eb89f9d5c064accac103a84450324bcdb533f",
+    "reports.faults": "b0983a15b19e8294c9867e1af99b21e51086a5beb8c67b12b5e65e61ed68f908",
+    "reports.rl": "2a0b33720ba2aeb68569452777ef5473bb89844e89f17d89da52cf7d74f39dd1",
+    "reports.robust": "e85f45b61f4178c2e6f283fbc5c27928c4a7aceb15b2a7dd14ade48c1db6af3e",
     "benchmark": "11f2173de7ff86468b905546024bb266b026c5ee148e7e2edc149b493cd27270",
     "benchmark-cells": "1c3f5b149870df463a8257c8a0f074c5d98193bf3066b3d908c7ff7256e86ab2",
     "campaign": "80d400769b4da40f8f6c2d94729d3353ce58eacae832d2d1114d31cd5eba674e",

@@ -70,3 +70,23 @@ def test_dispatch_reaches_the_subcommand(capsys):
         cli.main(["spiral", "--critic", "nonsense"])
     assert exit_.value.code == 2
     assert "nonsense" in capsys.readouterr().err
+
+
+REPORTS = ("robust", "faults", "rl", "adaptive", "controllers", "stress_all")
+
+
+@pytest.mark.parametrize("name", REPORTS)
+def test_every_report_study_answers_help(name, capsys):
+    # the measurement studies behind the results pages: python -m sims.experiments.reports.NAME
+    module = importlib.import_module(f"sims.experiments.reports.{name}")
+    with pytest.raises(SystemExit) as exit_:
+        module.main(["--help"])
+    assert exit_.value.code in (0, None)
+    assert capsys.readouterr().out.startswith(f"usage: python -m sims.experiments.reports.{name}")
+
+
+def test_the_report_list_is_the_package():
+    from pathlib import Path
+
+    folder = Path(importlib.import_module("sims.experiments.reports").__file__).parent
+    assert sorted(REPORTS) == sorted(p.stem for p in folder.glob("*.py") if p.stem != "__init__")

@@ -146,7 +146,7 @@ class GeometricGains:
         alpha = -(k_R/J)(theta - theta_d) - (k_W/J) omega; z is the PD (k_x/m, k_v/m) alone. The margins are
         checked on those sampled loops (``linear_hover.cascade_axis_loop``), broken at the attitude and at the
         acceleration command. Yaw shares k_R and k_W (over Iz, the law's structure) and is not part of the
-        search: it keeps 41 deg at 2 periods (``python benchmarks/bench_robust.py --margins``).
+        search: it keeps 41 deg at 2 periods (``python -m sims.experiments.reports.robust --margins``).
         """
         w_att = _delay_bandwidth(float(control_period), int(delay), float(phase_margin_deg), float(separation),
                                  float(damping), float(params.gravity))

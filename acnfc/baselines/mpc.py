@@ -27,7 +27,7 @@ set-up; each period only the linear term and the bounds change.
   until the delay-augmented model: with it the MPC is exact at the delay it assumes, but 20 ms off (the
   assumed 2 periods flown with none) that bandwidth limit-cycles at metres of error or diverges. A tenth of
   it, 0.02 N, was the largest of 0.05, 0.02, 0.01 N that flew the spiral and the circle at 0, 1 and 2
-  periods of delay and with a 30 ms rotor lag (benchmarks/bench_robust.py; docs/robust.md).
+  periods of delay and with a 30 ms rotor lag (sims/experiments/reports/robust.py; docs/robust.md).
 * Terminal cost P: the discrete algebraic Riccati solution for (Ad, Bd, Q, R), so the unconstrained MPC is
   the infinite-horizon LQR and the horizon only matters while constraints are active.
 * Horizon N = 20 periods (0.2 s): six time constants of the attitude loop and about the time the rotors
@@ -63,7 +63,7 @@ ships wheels on PyPI. OSQP was tried first: on the 100 QPs of the spiral's first
 constraints are active) OSQP 1.1.3 at eps = 1e-6 needed 25 to 3000 ADMM iterations per QP, median 412
 (the Hessian couples 0.01 s attitude and 1 s position modes), 0.8 s in all, and its first input was still
 2.4e-5 N from the optimum; DAQP solves the same QPs exactly in 35-57 ms, cold-started
-(``python benchmarks/bench_controllers.py --qp-solvers``). The command always respects the rotor limits (clipped to the box to remove rounding), so
+(``python -m sims.experiments.reports.controllers --qp-solvers``). The command always respects the rotor limits (clipped to the box to remove rounding), so
 the plant never has to clip the MPC.
 """
 

@@ -281,7 +281,7 @@ DESIGN_FLIGHTS: tuple[tuple[str, str, str], ...] = (
      "docs/tuning.md"),
     ("pid, geometric (delay designs)",
      "the hover linearisation (45 deg of phase margin at 2 periods of delay, the development set's delay-2 "
-     "level); the PID's yaw pole halved after bench_robust's combined cell (`all-max`) diverged 3 of 8",
+     "level); the PID's yaw pole halved after reports.robust's combined cell (`all-max`) diverged 3 of 8",
      "docs/robust.md"),
     ("mpc", "Bryson's rule weights and a DARE terminal cost; its model holds the 2 commands in transit and a "
             "30 ms rotor lag (the development set's delay-2 and lag-30ms levels)", "docs/robust.md"),

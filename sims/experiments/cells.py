@@ -19,29 +19,29 @@ Where the experiments used to define a setting each for itself, some disagreed; 
 own name here, and the registry shows the difference rather than unifying it (every flight stayed bit for bit
 what it was):
 
-* sensor noise: ``noise`` (1 cm, 2 cm/s, 5 mrad, 0.05 rad/s: the benchmark's, bench_robust's, the tuning's
+* sensor noise: ``noise`` (1 cm, 2 cm/s, 5 mrad, 0.05 rad/s: the benchmark's, reports.robust's, the tuning's
   validation noise and the RL ranges' maximum) and ``noise-mild`` (2 mm, 5 mm/s, 2 mrad, 10 mrad/s: the
   campaign's sensor-noise preset and the stress test's noise unit) are two units, not multiples of each other
   (the ratios are 5, 4, 2.5, 5); the tuning's "half noise" is exactly ``noise-half`` (0.5 x ``noise``);
-  benchmarks/bench_rl.py's noise is ``noise-rate-0.02`` (``noise`` with rate noise 0.02 rad/s, not 0.05);
+  sims/experiments/reports/rl.py's noise is ``noise-rate-0.02`` (``noise`` with rate noise 0.02 rad/s, not 0.05);
 * mismatch: ``mismatch+30`` / ``mismatch-30`` are fixed errors on every seed (the benchmark's single-effect
-  cells); ``mismatch-spread-30`` draws them per run within +-30 % (the benchmark's ``all``, bench_robust's
+  cells); ``mismatch-spread-30`` draws them per run within +-30 % (the benchmark's ``all``, reports.robust's
   "mismatch"); ``mismatch-spread-10-20`` draws mass within 10 % and inertia within 20 % (the campaign's
   "mismatch"); the stress test's ``mass-error`` unit errs on the mass alone, and so does
-  benchmarks/bench_adaptive.py's ``vehicle-mass+30%`` (the controller assumes 1/1.3 of the mass: -23.1 %, not
+  sims/experiments/reports/adaptive.py's ``vehicle-mass+30%`` (the controller assumes 1/1.3 of the mass: -23.1 %, not
   -30 %);
 * everything together: ``all`` (the benchmark's: delay 1, noise, lag 15 ms, gusts W20 7.7, spread 30 %),
-  ``all-max`` (bench_robust's "combined": delay 2, noise, lag 30 ms, gusts W20 15, spread 30 %) and
+  ``all-max`` (reports.robust's "combined": delay 2, noise, lag 30 ms, gusts W20 15, spread 30 %) and
   ``all-mild`` (the campaign's "all": noise-mild, delay 1, lag 15 ms, 2 m/s wind with gusts W20 7.7,
   spreads 10/20 %);
 * wind: the campaign's "wind" adds a 2 m/s steady wind to the gusts (``wind-2+gust-7.7``), the benchmark's
-  ``gust-7.7`` has none; benchmarks/bench_rl.py's gust is ``gust-dryden`` (``DrydenGust``'s defaults, not
+  ``gust-7.7`` has none; sims/experiments/reports/rl.py's gust is ``gust-dryden`` (``DrydenGust``'s defaults, not
   the MIL-F-8785C low-altitude form of every other gust cell);
 * rotor fault: the benchmark's ``rotor-loss-30`` (and the stress test) fail rotor 1 at t = 2 s,
-  benchmarks/bench_faults.py's ``rotor-loss-30-at-5s`` at t = 5 s;
-* an external push: only benchmarks/bench_adaptive.py's ``push-20-20-40mN``, a constant force from the start;
+  sims/experiments/reports/faults.py's ``rotor-loss-30-at-5s`` at t = 5 s;
+* an external push: only sims/experiments/reports/adaptive.py's ``push-20-20-40mN``, a constant force from the start;
 * the base differs, not the cell: ``nominal`` adds nothing, and the benchmark, campaign and stress test fly it
-  on Table 9's roll moment, the tuning splits, bench_robust and bench_rl without any.
+  on Table 9's roll moment, the tuning splits, reports.robust and reports.rl without any.
 """
 
 from __future__ import annotations
@@ -255,7 +255,7 @@ REGISTRY: dict[str, Entry] = {e.name: e for e in (
     _level("payload-20g", "payload", 0.02, "payload", "a 20 g point payload (half the vehicle's mass)"),
     _level("payload-10g-off-centre", "com-shift", 0.01, "payload", "a 10 g payload 1 cm off the centre of mass"),
     _level("rotor-loss-30", "rotor-loss", 0.3, "rotor", "rotor 1 loses 30 % of its thrust and drag torque at t = 2 s"),
-    # benchmarks/bench_robust.py's "mismatch" and "combined"
+    # sims/experiments/reports/robust.py's "mismatch" and "combined"
     _level("mismatch-spread-30", "mismatch-spread", 0.3, "mismatch",
            "mass and inertia errors drawn per run, uniform within +-30 %"),
     _parts("all-max", "all", "every effect at the benchmark's strongest level: delay 2, noise, lag 30 ms, gusts W20 "
@@ -291,11 +291,11 @@ REGISTRY: dict[str, Entry] = {e.name: e for e in (
            "crosswind-1.5", "gust-12"),
     _parts("rotor-lag-20ms+gust", "combined", "tuning validation: gusts W20 5, rotor lag 20 ms", "gust-5", "lag-20ms"),
     _parts("delay-2+noise", "combined", "tuning validation: delay 2, noise", "delay-2", "noise"),
-    # the roll moment's levels: bench_rl's, the RL randomisation's maximum and the reproduction's stronger one
+    # the roll moment's levels: reports.rl's, the RL randomisation's maximum and the reproduction's stronger one
     _level("roll-moment", "roll-moment", 1, "roll-moment", "the paper's white-noise roll moment (Table 9, 1.1e-3 N m)"),
     _level("roll-moment-x2", "roll-moment", 2, "roll-moment", "twice Table 9's roll-moment std (2.2e-3 N m)"),
     _level("roll-moment-x4", "roll-moment", 4, "roll-moment", "four times Table 9's roll-moment std (4.4e-3 N m)"),
-    # benchmarks/bench_rl.py's and bench_faults.py's
+    # sims/experiments/reports/rl.py's and reports.faults.py's
     _level("mismatch+10", "mismatch", 0.1, "mismatch", "controller assumes mass and inertia 10 % high"),
     _level("noise-rate-0.02", "noise", 1.0, "noise", "the noise cell with rate noise 0.02 rad/s instead of 0.05",
            settings={"realism.sensor_noise.rate_std": 0.02}),
@@ -305,7 +305,7 @@ REGISTRY: dict[str, Entry] = {e.name: e for e in (
            settings={"faults.payload.pick_time": 5.0}),
     _level("rotor-loss-30-at-5s", "rotor-loss", 0.3, "rotor", "rotor 1 loses 30 % of its thrust and drag torque at "
                                                               "t = 5 s", settings={"faults.rotor.time": 5.0}),
-    # benchmarks/bench_adaptive.py's "mass+30%" and "push"
+    # sims/experiments/reports/adaptive.py's "mass+30%" and "push"
     _level("vehicle-mass+30%", "mass-error", 1 / 1.3 - 1, "mismatch",
            "the vehicle 30 % heavier than the controller's model: it assumes the mass 1/1.3 times the vehicle's "
            "(the mass alone)"),

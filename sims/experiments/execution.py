@@ -1,7 +1,7 @@
 """Flying a campaign's runs: in this process, on a local process pool, or on a Ray cluster.
 
 The one process pool of the project: ``execute`` also flies work that is not a campaign's (the reproduction's
-flights, ``benchmarks/bench_robust.py``) with its own ``fly`` and ``lost``, and ``execute_in_order`` gives
+flights, ``sims/experiments/reports/robust.py``) with its own ``fly`` and ``lost``, and ``execute_in_order`` gives
 such a caller its results in the order of its specs, as ``map`` would.
 """
 

@@ -1,6 +1,6 @@
 """Every effect's breaking points, side by side: the table and figures of docs/stress.md.
 
-Run:  nice -n 10 python benchmarks/stress_all.py --out stress [--resume] [--jobs 2] [--images docs/images]
+Run:  nice -n 10 python -m sims.experiments.reports.stress_all --out stress [--resume] [--jobs 2] [--images docs/images]
 
 Runs ``python -m sims.stress --effect E --out OUT/E`` (the library call behind it, defaults: every
 controller, the circle, 10 seeds, 10 s flights, each effect's default resolution) for the seven effects in
@@ -48,14 +48,14 @@ def combined_table(out: Path, effects: list[str]) -> str:
     return "\n".join(lines)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m sims.experiments.reports.stress_all", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("stress"))
     parser.add_argument("--resume", action="store_true")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--images", type=Path, default=None, help="copy the figures here as stress-EFFECT.png")
     parser.add_argument("--effects", default=",".join(EFFECTS))
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     effects = [e.strip() for e in args.effects.split(",") if e.strip()]
     for effect in effects:
         began = time.perf_counter()

@@ -1,6 +1,6 @@
 """The adaptive baselines against the plain geometric controller: RMSE paired over seeds, three cases.
 
-Run:  nice -n 10 python benchmarks/bench_adaptive.py [--seeds 10] [--controllers geometric l1 l1-full indi]
+Run:  nice -n 10 python -m sims.experiments.reports.adaptive [--seeds 10] [--controllers geometric l1 l1-full indi]
                                                       [--json rows.json]
 
 Trajectories:
@@ -131,7 +131,7 @@ def case_effects(case: str) -> tuple[QuadrotorParams, Faults]:
         raise ValueError(f"unknown case {case!r}; choose from {', '.join(CASES)}")
     others = [key for key in cell(CASES[case]).settings if not key.startswith(_CASE_KEYS)]
     if others:
-        raise ValueError(f"cell {CASES[case]!r} sets {', '.join(others)}: bench_adaptive flies a fixed mass and "
+        raise ValueError(f"cell {CASES[case]!r} sets {', '.join(others)}: reports.adaptive flies a fixed mass and "
                          f"inertia error and faults only")
     config = flight_of(CASES[case])
     mismatch = config.realism.mismatch
@@ -204,7 +204,7 @@ def tables(rows: list[dict], controllers: list[str]) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m sims.experiments.reports.adaptive", description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 of the white-noise roll moment")
     parser.add_argument("--controllers", nargs="+", default=["geometric", "l1", "l1-full", "indi", "indi-jerk"])
     parser.add_argument("--noise-std", type=float, default=roll_moment_std(),

@@ -1,9 +1,9 @@
 """Robustness goals: every controller on four trajectories through eleven effect cells.
 
-Run:  python benchmarks/bench_robust.py [--seeds 5] [--jobs 1] [--controllers flight-fuzzy,geometric,...]
+Run:  python -m sims.experiments.reports.robust [--seeds 5] [--jobs 1] [--controllers flight-fuzzy,geometric,...]
                                        [--cells nominal,delay2,...] [--trajectories circle,...] [--ablation]
-      python benchmarks/bench_robust.py --margins   (every controller's loop phase margins at 0, 1, 2 periods)
-      python benchmarks/bench_robust.py --drift     (60 s noisy hover: parameter drift per learning switch)
+      python -m sims.experiments.reports.robust --margins   (every controller's loop phase margins at 0, 1, 2 periods)
+      python -m sims.experiments.reports.robust --drift     (60 s noisy hover: parameter drift per learning switch)
 
 Flies each (controller, trajectory, cell, seed) from rest at the trajectory's start and prints
 
@@ -37,26 +37,23 @@ import os
 import sys
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from acnfc.cascade import ACNFCCascade, CascadeOptions  # noqa: E402
-from acnfc.critics import Critic  # noqa: E402
-from models.params import QuadrotorParams  # noqa: E402
-from models.state import State  # noqa: E402
-from sims.effects.plan import MISMATCH_STREAM, EffectPlan, effect_stream  # noqa: E402
-from sims.config.markdown import table  # noqa: E402
-from sims.experiments.execution import execute_in_order  # noqa: E402
-from sims.flight.loop import fly  # noqa: E402
-from sims.plant import PlantOptions, QuadrotorPlant  # noqa: E402
-from sims.effects.realism import ModelMismatch, Realism  # noqa: E402
-from sims.experiments.cells import realism_and_plant  # noqa: E402
-from sims.flight.result import Outcome  # noqa: E402
-from sims.trajectory import Spiral  # noqa: E402
+from acnfc.cascade import ACNFCCascade, CascadeOptions
+from acnfc.critics import Critic
+from models.params import QuadrotorParams
+from models.state import State
+from sims.effects.plan import MISMATCH_STREAM, EffectPlan, effect_stream
+from sims.config.markdown import table
+from sims.experiments.execution import execute_in_order
+from sims.flight.loop import fly
+from sims.plant import PlantOptions, QuadrotorPlant
+from sims.effects.realism import ModelMismatch, Realism
+from sims.experiments.cells import realism_and_plant
+from sims.flight.result import Outcome
+from sims.trajectory import Spiral
 
 
 # ---------------------------------------------------------------------------------------------- trajectories
@@ -203,7 +200,7 @@ def cell_effects(label: str) -> tuple[Realism, PlantOptions]:
 
     Raises ValueError for a cell setting anything else (a fault, a disturbance): this script flies neither.
     """
-    return realism_and_plant(CELLS.get(label, label), "bench_robust")
+    return realism_and_plant(CELLS.get(label, label), "reports.robust")
 
 
 # ----------------------------------------------------------------------------------------------- controllers
@@ -378,7 +375,7 @@ def drift_table(duration: float = 60.0, seed: int = 0) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m sims.experiments.reports.robust", description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--controllers", default="flight-fuzzy,flight-pd,pid,geometric,mpc")
@@ -420,7 +417,7 @@ def main(argv: list[str] | None = None) -> None:
         for r in rows:
             if r["diverged"]:
                 print(f"{r['controller']} {r['trajectory']} {r['cell']} seed {r['seed']}: {r['message']}")
-    print("command:", "python benchmarks/bench_robust.py", " ".join(argv if argv is not None else sys.argv[1:]))
+    print("command:", "python -m sims.experiments.reports.robust", " ".join(argv if argv is not None else sys.argv[1:]))
 
 
 if __name__ == "__main__":

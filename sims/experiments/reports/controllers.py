@@ -1,6 +1,6 @@
 """Every controller on the 40 s spiral, nominal and disturbed: accuracy, saturation and compute time per step.
 
-Run:  python benchmarks/bench_controllers.py [--repeat 5] [--controllers pid geometric mpc acnfc] [--seed 0]
+Run:  python -m sims.experiments.reports.controllers [--repeat 5] [--controllers pid geometric mpc acnfc] [--seed 0]
 
 For each controller and each case (no disturbance; white-noise m_x with ``WhiteNoiseRollMoment``'s
 defaults, seed ``--seed``) it flies Eq. 20's spiral as a ``FlightConfig`` through ``sims.flight.run.run_flight``
@@ -143,7 +143,7 @@ def qp_solvers() -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m sims.experiments.reports.controllers", description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5, help="timed replays per flight; the fastest is shown")
     parser.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS))
     parser.add_argument("--seed", type=int, default=0, help="seed of the disturbed case's m_x (default 0)")

@@ -1,6 +1,6 @@
 """The RL policy beside every other controller: each built-in trajectory from rest, then robustness cells.
 
-Run:  python benchmarks/bench_rl.py [--controllers acnfc pid geometric mpc rl] [--seed 0] [--skip-robustness]
+Run:  python -m sims.experiments.reports.rl [--controllers acnfc pid geometric mpc rl] [--seed 0] [--skip-robustness]
 
 Part 1 flies every trajectory of ``sims.envs.gym.EVALUATION_TASKS`` (hover, circle r 2 m at 0.2 Hz, helix,
 figure-eight, Eq. 20's spiral, a minimum-jerk path) from rest at the reference's start on the nominal plant
@@ -95,7 +95,7 @@ def robustness(controllers: list[str], seed: int) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m sims.experiments.reports.rl", description=__doc__.splitlines()[0])
     parser.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--skip-robustness", action="store_true")

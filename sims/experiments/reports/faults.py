@@ -1,6 +1,6 @@
 """L1 and INDI against the plain geometric controller under a payload and a rotor efficiency loss, paired over seeds.
 
-Run:  nice -n 10 python benchmarks/bench_faults.py [--seeds 10] [--duration 20] [--jobs 2] [--out DIR]
+Run:  nice -n 10 python -m sims.experiments.reports.faults [--seeds 10] [--duration 20] [--jobs 2] [--out DIR]
 
 Cases (``sims.plant.faults``; the controllers fly the nominal Table 1 model and are not told), each a cell of the
 registry (``CASES``: ``sims.experiments.cells``, docs/cells.md):
@@ -72,13 +72,13 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m sims.experiments.reports.faults", description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--duration", type=float, default=20.0)
     parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--out", type=Path, default=Path("/tmp/bench_faults"))
-    args = parser.parse_args()
+    parser.add_argument("--out", type=Path, default=Path("/tmp/faults-report"))
+    args = parser.parse_args(argv)
     campaign = Campaign(scenarios=scenarios(args.duration), flyers=FLYERS, runs=args.seeds)
     began = time.perf_counter()
     result = run_campaign(campaign, args.out, jobs=args.jobs, resume=True, figures=False)
