@@ -26,7 +26,8 @@ def main(argv: list[str] | None = None) -> int:
                     "beside the paper's, and write a Markdown report with figures and a sensitivity table.")
     parser.add_argument("--out", type=Path, default=Path("docs/reproduction"),
                         help="report folder (default docs/reproduction)")
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing report folder")
+    parser.add_argument("--overwrite", action="store_true", help="replace the report and figures this command wrote in --out (the "
+                             "folder's other files stay)")
     parser.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity table (4 flights only)")
     parser.add_argument("--no-controllers", action="store_true", help="skip the baseline-controller table")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures (no matplotlib needed)")
