@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 from pathlib import Path
 from typing import Iterable
 
@@ -56,22 +57,44 @@ class CampaignStore:
         self._file = open(self.journal, "a", encoding="utf-8")
 
     def _load(self) -> None:
+        """Reads the journal: every intact line is kept, a damaged one reported on stderr by its number.
+
+        A line that does not read as a row is dropped (its run is flown again), whatever follows it: a line
+        damaged in the middle costs that run alone. A last line without its newline is what a kill mid-write
+        leaves; it is dropped too. Once said, the journal is rewritten without them (atomically), so that the
+        rows appended next start on a line of their own.
+        """
         if not self.journal.exists():
             return
         data = self.journal.read_bytes()
-        good = 0
-        for line in data.splitlines(keepends=True):
-            try:
-                row = json.loads(line)
-            except ValueError:
-                break  # a line cut short by a kill: the run is flown again
-            if not line.endswith(b"\n"):
-                break
+        kept, damaged, cut = [], [], None
+        lines = data.splitlines(keepends=True)
+        for number, line in enumerate(lines, start=1):
+            row = _row(line)
+            if row is None or not line.endswith(b"\n"):
+                if number == len(lines) and not line.endswith(b"\n"):
+                    cut = number
+                else:
+                    damaged.append(number)
+                continue
             self.rows[row["run_id"]] = row
-            good += len(line)
-        if good != len(data):
-            with open(self.journal, "r+b") as journal:
-                journal.truncate(good)
+            kept.append(line)
+        if not damaged and cut is None:
+            return
+        said = []
+        if damaged:
+            which = ", ".join(map(str, damaged[:10])) + (f" and {len(damaged) - 10} more" if len(damaged) > 10 else "")
+            said.append(f"line{'s' if len(damaged) > 1 else ''} {which} {'are' if len(damaged) > 1 else 'is'} "
+                        f"damaged (dropped, flown again)")
+        if cut is not None:
+            said.append(f"line {cut} was cut short (truncated, flown again)")
+        print(f"{self.journal}: {'; '.join(said)}; {len(kept)} rows kept", file=sys.stderr, flush=True)
+        partial = self.journal.with_name(self.journal.name + ".partial")
+        with open(partial, "wb") as journal:
+            journal.write(b"".join(kept))
+            journal.flush()
+            os.fsync(journal.fileno())
+        os.replace(partial, self.journal)
 
     def pending(self, specs: Iterable[RunSpec], *, retry_errors: bool = False) -> list[RunSpec]:
         """The specs not yet in the journal (and those recorded as errors, with ``retry_errors``)."""
@@ -141,15 +164,21 @@ def write_parquet(table: object, path: Path) -> Path:
 
 
 def journal_rows(folder: Path) -> int:
-    """How many distinct runs the journal in ``folder`` holds (complete lines only)."""
+    """How many distinct runs the journal in ``folder`` holds (intact lines only)."""
     path = folder / CampaignStore.JOURNAL
-    ids = set()
-    for line in path.read_bytes().splitlines(keepends=True) if path.exists() else []:
-        try:
-            ids.add(json.loads(line)["run_id"])
-        except (ValueError, KeyError, TypeError):
-            break
-    return len(ids)
+    lines = path.read_bytes().splitlines(keepends=True) if path.exists() else []
+    return len({row["run_id"] for row in map(_row, lines) if row is not None})
+
+
+def _row(line: bytes) -> dict | None:
+    """The journal row ``line`` holds, None if it is damaged (not a JSON object with a run id)."""
+    try:
+        row = json.loads(line)
+    except ValueError:  # UnicodeDecodeError included
+        return None
+    if not isinstance(row, dict) or not isinstance(row.get("run_id"), str) or not isinstance(row.get("status"), str):
+        return None
+    return row
 
 
 def _numeric(value: object) -> bool:
