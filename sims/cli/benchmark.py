@@ -38,8 +38,8 @@ import signal
 import sys
 from pathlib import Path
 
-from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_writable_folder,
-                            engine_duration, engine_seed, engine_seeds, run_main)
+from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_resume_folder,
+                             check_writable_folder, engine_duration, engine_seed, engine_seeds, run_main)
 from sims.experiments.benchmark import (BENCH_TRAJECTORIES, CELLS, DEFAULT_CELLS, DEFAULT_TRAJECTORIES, LEADERBOARD,
                                        HEATMAP, QUICK_DURATION_S, QUICK_SEEDS, Benchmark, Cell, load_cells,
                                        run_benchmark)
@@ -204,6 +204,8 @@ def main(argv: list[str] | None = None) -> int:
         for scenario in campaign.scenarios:  # settings a plant refuses (a lag shorter than the timestep, ...)
             QuadrotorPlant(options=scenario.flight.plant)
         check_writable_folder(out, what="--out")
+        check_resume_folder(parser, out, resume=args.resume,
+                            markers=(CampaignStore.DEFINITION, CampaignStore.JOURNAL), noun="benchmark")
         benchsets.check_folder(out, args.bench_set)
         # Opened once to check the folder before anything is flown: refuses results without --resume or
         # --overwrite, and a --resume of a different benchmark, before writing anything.

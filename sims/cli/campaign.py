@@ -35,8 +35,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, engine_duration,
-                            engine_seed, engine_seeds, run_main)
+from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_resume_folder,
+                             engine_duration, engine_seed, engine_seeds, run_main)
 from sims.experiments.driver import CampaignResult, run_campaign
 from sims.experiments.execution import execute
 from sims.experiments.figures import write_figures
@@ -162,6 +162,8 @@ def main(argv: list[str] | None = None) -> int:
             DEFAULT_OUT.parent.mkdir(exist_ok=True)
         if not args.out.parent.is_dir():
             raise ValueError(f"folder {args.out.parent} does not exist")
+        check_resume_folder(parser, args.out, resume=args.resume,
+                            markers=(CampaignStore.DEFINITION, CampaignStore.JOURNAL), noun="campaign")
         # Open once to check the folder before anything is flown (and to refuse an overwrite).
         CampaignStore(args.out, campaign, resume=args.resume, overwrite=args.overwrite).close()
     except (ValueError, FileExistsError, OSError) as error:

@@ -12,7 +12,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from sims.output.progress import Progress  # the commands' progress bar, kept importable from here
-from typing import Callable, Iterator
+from typing import Callable, Iterable, Iterator
 
 __all__ = [
     "ArgumentParser",
@@ -22,6 +22,7 @@ __all__ = [
     "Progress",
     "ENGINE_LIMITS",
     "check_engine_arguments",
+    "check_resume_folder",
     "engine_duration",
     "engine_jobs",
     "engine_seed",
@@ -271,6 +272,17 @@ def add_engine_arguments(parser: argparse.ArgumentParser, *, noun: str, out_defa
         out.add_argument("--overwrite", action="store_true", help="replace the results in --out")
     out.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return out
+
+
+def check_resume_folder(parser: argparse.ArgumentParser, folder: Path, *, resume: bool, markers: Iterable[str],
+                        noun: str) -> None:
+    """With ``--resume``, refuses in one line (exit 2, nothing written) a ``folder`` that holds none of the files
+    ``markers`` (relative to it) by which a run of this command is known: nothing to resume.
+
+    A typo in ``--out`` would otherwise start the whole run afresh in a new folder, unnoticed.
+    """
+    if resume and not any((folder / marker).exists() for marker in markers):
+        parser.error(f"--resume: {folder} holds no {noun} to resume; drop --resume to start one")
 
 
 def check_engine_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace, *, figures: bool,

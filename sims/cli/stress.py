@@ -26,9 +26,10 @@ import signal
 import sys
 from pathlib import Path
 
-from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, engine_duration,
-                            engine_seed, engine_seeds, positive_float, run_main)
-from sims.experiments.stress import EFFECTS, StressSpec, check_folder, default_flyers, run_stress, split_flyer
+from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_resume_folder,
+                             engine_duration, engine_seed, engine_seeds, positive_float, run_main)
+from sims.experiments.stress import (DEFINITION, EFFECTS, StressSpec, check_folder, default_flyers, run_stress,
+                                    split_flyer)
 from sims.trajectory import TRAJECTORIES
 
 __all__ = ["build_parser", "main"]
@@ -100,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:
                           seeds=args.seeds, resolution=args.resolution, duration=args.duration,
                           campaign_seed=args.campaign_seed)
         check_folder(args.out, spec, resume=args.resume)
+        check_resume_folder(parser, args.out, resume=args.resume, markers=(DEFINITION,), noun="stress test")
     except (ValueError, FileExistsError) as error:
         parser.error(str(error))
     say = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
