@@ -17,11 +17,11 @@ import shutil  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from sims.cli.common import (ArgumentParser, float_in, non_negative_float, non_negative_int, positive_float,  # noqa: E402
-                             positive_int, run_main)
+from sims.cli.common import (ArgumentParser, check_resume_folder, float_in, non_negative_float,  # noqa: E402
+                             non_negative_int, positive_float, positive_int, run_main)
 from sims.config.options import ConfigError, add_arguments, overrides_from_args, schema, unflatten  # noqa: E402
-from sims.experiments.train_rl import (PPOSettings, TrainingOptions, evaluate_policy, train,  # noqa: E402
-                                       validate_policy)
+from sims.experiments.train_rl import (LATEST_CHECKPOINT, PPOSettings, TrainingOptions,  # noqa: E402
+                                       check_run_folder, evaluate_policy, train, validate_policy)
 
 __all__ = ["build_parser", "main", "run"]
 
@@ -36,6 +36,8 @@ def build_parser() -> ArgumentParser:
                         help="environment steps in all, a resumed run included (default 3 000 000)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the environments and of PPO (default 0)")
     parser.add_argument("--resume", action="store_true", help="continue from --out's latest checkpoint")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the training run in --out (only its files: the folder's others stay)")
     parser.add_argument("--n-envs", type=positive_int, default=PPOSettings.n_envs,
                         help=f"environments in the one process (default {PPOSettings.n_envs})")
     parser.add_argument("--eval-every", type=positive_int, default=200_000, help="steps between evaluations")
@@ -72,6 +74,15 @@ def main(argv: list[str] | None = None) -> int:
         import stable_baselines3  # noqa: F401
     except ModuleNotFoundError:
         parser.error("training needs Stable-Baselines3: pip install -e .[rl]")
+    if args.resume and args.overwrite:
+        parser.error("--resume and --overwrite exclude each other")
+    if args.out.exists() and not args.out.is_dir():
+        parser.error(f"--out {args.out} is a file, not a folder")
+    check_resume_folder(parser, args.out, resume=args.resume, markers=(LATEST_CHECKPOINT,), noun="training run")
+    try:
+        check_run_folder(args.out, resume=args.resume, overwrite=args.overwrite)
+    except (ValueError, FileExistsError) as error:
+        parser.error(str(error))
     try:
         options = unflatten(overrides_from_args(args, args.training_option_dests), TrainingOptions)
     except ConfigError as error:
@@ -87,6 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     limits = DivergenceLimits(max_tilt=math.radians(args.max_tilt)) if args.max_tilt is not None else None
     command = "python -m sims.train_rl " + " ".join(sys.argv[1:] if argv is None else argv)
     policy = train(args.out, steps=args.steps, seed=args.seed, settings=settings, resume=args.resume,
+                   overwrite=args.overwrite,
                    eval_every=args.eval_every, checkpoint_every=args.checkpoint_every,
                    progress=not args.no_progress and sys.stderr.isatty(), command=command, tasks=tasks,
                    reward=RewardWeights(tilt=args.tilt_penalty) if args.tilt_penalty is not None else None,

@@ -28,6 +28,7 @@ import datetime
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -46,10 +47,12 @@ from acnfc.baselines.rl import ActionScale, MlpPolicy, RLController
 from sims.effects.randomisation import Effects
 from sims.config.options import option
 from sims.experiments.cells import cell
+from sims.output.manifest import remove_outputs
 from sims.trajectory import Spiral
 
-__all__ = ["BENCHMARK_SPAN", "PPOSettings", "VALIDATION_SEED", "VALIDATION_TRAJECTORY", "TrainingOptions", "benchmark_effects",
-           "evaluate_policy", "export_policy", "train", "validate_policy"]
+__all__ = ["BENCHMARK_SPAN", "PPOSettings", "RUN_FILES", "VALIDATION_SEED", "VALIDATION_TRAJECTORY", "TrainingOptions",
+           "benchmark_effects", "check_run_folder", "clear_run", "evaluate_policy", "export_policy", "run_files", "train",
+           "validate_policy"]
 
 #: Seed of the validation flights that pick ``best_policy.npz`` under effects (``validate_policy``): flight i
 #: draws from ``numpy.random.default_rng((VALIDATION_SEED, i))``. The benchmark's seeds derive from its campaign
@@ -222,11 +225,64 @@ class TrainingOptions:
         presets={"none": Effects, "benchmark": benchmark_effects})
 
 
+#: The files a training run writes into its folder, besides its numbered checkpoints (``_CHECKPOINT``): a
+#: folder holding any is a run, refused without ``resume``; ``overwrite`` removes these and nothing else.
+RUN_FILES = ("policy.npz", "best_policy.npz", "best.json", "runs.json", "evaluations.jsonl", "episodes.jsonl",
+             "cpu_seconds.json", "training-curve.png", "checkpoints/latest.zip", "checkpoints/latest-vecnormalize.pkl")
+_CHECKPOINT = re.compile(r"ppo-[0-9]+(\.zip|-vecnormalize\.pkl)")
+#: The file without which a run cannot be resumed.
+LATEST_CHECKPOINT = "checkpoints/latest.zip"
+
+
+def run_files(out: Path) -> list[str]:
+    """The training run's files in the folder ``out`` (relative to it); [] if it holds none."""
+    names = [name for name in RUN_FILES if (out / name).is_file()]
+    checkpoints = out / "checkpoints"
+    if checkpoints.is_dir():
+        names += sorted(f"checkpoints/{p.name}" for p in checkpoints.iterdir()
+                        if p.is_file() and _CHECKPOINT.fullmatch(p.name))
+    return names
+
+
+def check_run_folder(out: Path, *, resume: bool, overwrite: bool = False) -> None:
+    """Checks, before anything is written, that training into ``out`` destroys nothing.
+
+    Raises:
+      ValueError: ``out`` is a file, or ``resume`` and ``out`` holds no checkpoint to continue from.
+      FileExistsError: ``out`` holds a training run and neither ``resume`` nor ``overwrite`` is given (a new
+        run would replace its policies and checkpoints and mix its logs into the old ones).
+    """
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file, not a folder")
+    if resume and not (out / LATEST_CHECKPOINT).is_file():
+        raise ValueError(f"--resume: {out} holds no training run to resume; drop --resume to start one")
+    found = run_files(out) if out.is_dir() else []
+    if found and not (resume or overwrite):
+        shown = ", ".join(found[:3]) + (", ..." if len(found) > 3 else "")
+        raise FileExistsError(f"--out {out} holds a training run ({shown}); pass --resume to continue it, "
+                              f"--overwrite to replace it, or choose another --out")
+
+
+def clear_run(out: Path) -> list[str]:
+    """Removes the training run's files from ``out`` (``run_files``), nothing else; returns their names.
+
+    ``checkpoints/`` itself goes only if that leaves it empty: the folder's other files are the user's.
+    """
+    removed = remove_outputs(out, run_files(out))
+    checkpoints = out / "checkpoints"
+    if checkpoints.is_dir() and not any(checkpoints.iterdir()):
+        checkpoints.rmdir()
+    return removed
+
+
 def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettings(), resume: bool = False,
           eval_every: int = 200_000, checkpoint_every: int = 200_000, progress: bool = True,
           command: str = "", figure: bool = True, tasks=None, reward=None, effects: Effects = Effects(),
-          limits=None, validation_flights: int = 16) -> MlpPolicy:
+          limits=None, validation_flights: int = 16, overwrite: bool = False) -> MlpPolicy:
     """Trains (or resumes) PPO until ``steps`` environment steps in all; returns the exported numpy policy.
+
+    A folder that holds a run is refused unless ``resume`` (continue from its latest checkpoint, which must
+    exist) or ``overwrite`` (its run's files removed first, the folder's other files kept): ``check_run_folder``.
 
     ``tasks``: the training distribution (default ``sims.envs.gym.TrainingTasks()``) and ``reward`` the reward's
     weights (default ``sims.envs.gym.RewardWeights()``); a resumed run may change both (a curriculum).
@@ -244,7 +300,10 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
 
     import sims.envs.gym as quad_gym
 
+    check_run_folder(out, resume=resume, overwrite=overwrite)
     torch.set_num_threads(1)  # one core per training process: the machine is shared
+    if overwrite and out.is_dir():
+        clear_run(out)
     out.mkdir(parents=True, exist_ok=True)
     checkpoints = out / "checkpoints"
     checkpoints.mkdir(exist_ok=True)
@@ -259,13 +318,11 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
         env_kwargs["limits"] = limits
     venv = make_vec_env(quad_gym.ENV_ID, n_envs=settings.n_envs, seed=seed, env_kwargs=env_kwargs)
     latest = checkpoints / "latest.zip"
-    if resume and latest.exists():
+    if resume:  # check_run_folder has seen the checkpoint
         venv = VecNormalize.load(str(checkpoints / "latest-vecnormalize.pkl"), venv)
         model = PPO.load(str(latest), env=venv, device="cpu")
         done = model.num_timesteps
     else:
-        if resume:
-            print(f"no checkpoint in {checkpoints}; starting afresh", file=sys.stderr)
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=settings.gamma)
         policy_kwargs = {"net_arch": {"pi": list(settings.policy_layers), "vf": list(settings.value_layers)},
                          "activation_fn": torch.nn.Tanh, "log_std_init": settings.log_std_init}
