@@ -172,6 +172,11 @@ def main(argv: Sequence[str] | None = None) -> dict:
                         f"{getattr(stored_value, 'value', stored_value)}; {flag} cannot change it (drop {flag}, or "
                         f"pass --study NEW for a new study)")
         if args.trials is not None:
+            # Finished trials are spent: a budget below them would be a record that is not true of the study.
+            done = len(finished_trials(existing))
+            if args.trials < done:
+                _refuse(f"--resume: study {name!r} has {done} finished trials; --trials {args.trials} cannot lower "
+                        f"its budget below them (budgets only grow: drop --trials, or pass {done} or more)")
             definition = StudyDefinition(**{**asdict(definition), "trials": args.trials})
     else:
         definition = requested
