@@ -94,16 +94,26 @@ def test_train_rl_refuses_an_existing_run_without_resume(tmp_path, capsys):
 
 
 @needs_sb3
-def test_train_rl_overwrite_removes_only_the_runs_files(tmp_path):
-    from sims.experiments.train_rl import RUN_FILES, clear_run
+def test_train_rl_overwrite_replaces_only_the_runs_files(tmp_path, capsys):
+    from sims.cli.train_rl import main
 
     run = tmp_path / "R"
     before = _old_run(run)
     (run / "checkpoints" / "mine.txt").write_bytes(b"kept")
-    clear_run(run)
+    assert main(["--steps", "64", "--n-envs", "1", "--eval-every", "1000000000", "--checkpoint-every",
+                 "1000000000", "--no-progress", "--out", str(run), "--overwrite"]) == 0
+    assert capsys.readouterr().out.strip().splitlines()[-1].endswith(f"; policy in {run / 'policy.npz'}")
     after = snapshot(run)
-    assert after == {name: data for name, data in before.items() if not name.startswith("checkpoints/")
-                     and name not in RUN_FILES} | {"checkpoints/mine.txt": b"kept"}
+    for name in ("thesis.txt", "notes/n.csv"):
+        assert after[name] == before[name]
+    assert after["checkpoints/mine.txt"] == b"kept"
+    # The old run's files are gone (no evaluation ran: no best policy), the new run's are its own.
+    assert set(after) == {"thesis.txt", "notes/n.csv", "checkpoints/mine.txt", "policy.npz", "runs.json",
+                          "episodes.jsonl", "cpu_seconds.json", "training-curve.png", "checkpoints/latest.zip",
+                          "checkpoints/latest-vecnormalize.pkl", "checkpoints/ppo-512.zip",
+                          "checkpoints/ppo-512-vecnormalize.pkl"}
+    assert all(after[name] != before[name] for name in ("policy.npz", "runs.json", "checkpoints/latest.zip"))
+    assert [r["from_steps"] for r in json.loads(after["runs.json"])] == [0]
 
 
 # ------------------------------------------------------------------------------ --resume with nothing to resume
