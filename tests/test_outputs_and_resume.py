@@ -69,6 +69,21 @@ def test_reproduce_overwrite_replaces_only_the_report_and_its_figures(tmp_path, 
     assert json.loads(after[".acnfc-outputs.json"])["files"] == ["report.md"]
 
 
+def test_campaign_overwrite_keeps_a_users_files_beside_its_own(tmp_path):
+    campaign = Campaign((SHORT,), runs=1)
+    folder = tmp_path / "c"
+    _journal(folder, campaign)
+    mine = user_files(folder)
+    (folder / "figures").mkdir()
+    (folder / "figures" / "mine.png").write_bytes(b"my figure")
+    (folder / "figures" / "rmse-paper-disturbed.png").write_bytes(b"an old figure")
+    CampaignStore(folder, campaign, overwrite=True).close()
+    after = snapshot(folder)
+    assert {name: after[name] for name in mine} == mine and after["figures/mine.png"] == b"my figure"
+    assert set(after) == {*mine, "figures/mine.png", CampaignStore.DEFINITION, CampaignStore.JOURNAL}
+    assert after[CampaignStore.JOURNAL] == b""
+
+
 # ------------------------------------------------------------------------------ sims.train_rl's run folder
 def _old_run(folder: Path) -> dict[str, bytes]:
     """A finished training run's files beside a user's own, as bytes that no training writes."""

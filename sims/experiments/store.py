@@ -39,8 +39,10 @@ class CampaignStore:
         if overwrite:
             for path in ours:
                 path.unlink(missing_ok=True)
-            for png in (folder / self.FIGURES).glob("*.png"):
-                png.unlink()
+            # The figures sims.experiments.figures draws, by their names: a user's own in figures/ stay.
+            for pattern in ("rmse-*.png", "paired-*.png"):
+                for png in (folder / self.FIGURES).glob(pattern):
+                    png.unlink()
         elif exists:
             try:
                 stored = json.loads(definition.read_text())
