@@ -119,7 +119,9 @@ def test_resume_replays_the_journal_to_the_same_decisions(tmp_path):
     (["--effect", "payload", "--resolution", "1"], "resolution 1 kg must be below"),
     (["--effect", "delay", "--resolution", "0.5"], "whole number"),
     (["--effect", "payload", "--controllers", "pid,pid"], "listed twice"),
-    (["--effect", "payload", "--duration", "1"], "duration must be"),
+    # only the rotor fault acts late (t = 2 s); the other effects act from the start, whatever the duration
+    (["--effect", "rotor-fault", "--duration", "1"], "duration must be a number of seconds above 2 (the rotor-fault "
+                                                     "effect starts at t = 2 s)"),
     (["--controllers", "pid"], "the following arguments are required: --effect"),
 ])
 def test_bad_arguments_exit_2_with_one_line_and_write_nothing(tmp_path, capsys, argv, message):

@@ -45,7 +45,7 @@ from sims.experiments.benchmark import (BENCH_TRAJECTORIES, CELLS, DEFAULT_CELLS
                                        run_benchmark)
 from sims.experiments import benchsets
 from sims.experiments.cells import REGISTRY, cells_named
-from sims.experiments.scenarios import FLYERS, parse_flyer_variant
+from sims.experiments.scenarios import FLYERS, check_flyer
 from sims.experiments.store import CampaignStore, journal_rows
 
 __all__ = ["DEFAULT_OUT", "QUICK_OUT", "build_parser", "main"]
@@ -111,7 +111,7 @@ def _benchmark(args: argparse.Namespace) -> Benchmark:
     changes: dict = {"seed": args.campaign_seed if args.campaign_seed is not None else 0}
     if args.controllers is not None:
         for name in args.controllers:
-            parse_flyer_variant(name)
+            check_flyer(name)
         changes["controllers"] = args.controllers
     if args.trajectories is not None:
         unknown = [name for name in args.trajectories if name not in BENCH_TRAJECTORIES]
@@ -140,7 +140,7 @@ def _test_benchmark(args: argparse.Namespace) -> tuple[benchsets.BenchSet, Bench
     test_set = benchsets.read_test_set()
     if args.controllers is not None:
         for name in args.controllers:
-            parse_flyer_variant(name)
+            check_flyer(name)
     return test_set, test_set.benchmark(args.controllers if args.controllers is not None else FLYERS)
 
 

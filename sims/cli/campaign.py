@@ -41,7 +41,8 @@ from sims.experiments.driver import CampaignResult, run_campaign
 from sims.experiments.execution import execute
 from sims.experiments.figures import write_figures
 from sims.experiments.runs import AXES, RESULT_COLUMNS, Campaign, RunSpec, error_row, fly_run, run_seed
-from sims.experiments.scenarios import FLYERS, FUZZY, PD, PRESETS, ScenarioSpec, load_scenarios, parse_flyer
+from sims.experiments.scenarios import (FLYERS, FUZZY, PD, PRESETS, ScenarioSpec, check_flyer, load_scenarios,
+                                       parse_flyer)
 from sims.experiments.statistics import Interval
 from sims.experiments.summary import ComparisonStats, GroupStats, Summary, summarise, summary_markdown, summary_text
 from sims.experiments.store import CampaignStore, journal_rows
@@ -98,7 +99,7 @@ def _flyers(text: str) -> tuple[str, ...]:
         raise argparse.ArgumentTypeError("no controller given")
     for name in names:
         try:
-            parse_flyer(name)
+            check_flyer(name)
         except ValueError as error:
             raise argparse.ArgumentTypeError(str(error)) from None
     return names

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import importlib
 import json
 import math
 import re
@@ -138,9 +139,7 @@ class FlightCommand:
         if isinstance(config.trajectory, UserTrajectory):
             config.trajectory.load()
         if isinstance(config.controller, UserController):
-            from models.params import QuadrotorParams
-
-            config.controller.build(QuadrotorParams(), config.plant.control_period)
+            config.controller.check(config.plant.control_period)
         return config
 
     def _with_flags(self, message: str) -> str:
@@ -237,7 +236,7 @@ class FlightCommand:
             from sims.trajectory import positions_of
 
             if (outputs.recording is not None or outputs.live) and not writers:
-                import sims.output.recording  # noqa: F401  (Rerun's import, a third of start-up, is start-up too)
+                importlib.import_module("sims.output.recording")  # Rerun's import, a third of start-up, is start-up too
 
         title = f"{config.trajectory_name}, {config.controller.label}"
         path_times = np.linspace(0.0, config.duration, max(2, int(config.duration * 20) + 1))

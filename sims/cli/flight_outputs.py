@@ -159,6 +159,14 @@ def check_outputs(args: argparse.Namespace, default_name: str) -> Outputs:
     if args.connect is not None and not args.connect.startswith(("rerun://", "rerun+http://", "rerun+https://")):
         raise OutputPathError(f"--connect needs a Rerun URL like rerun+http://127.0.0.1:9876/proxy, "
                               f"got {args.connect!r}")
+    if args.connect is not None:
+        from sims.output.viewer import ViewerUnreachable, check_viewer
+
+        try:  # Rerun itself would retry a dead address for ever, deaf to Ctrl-C
+            check_viewer(args.connect)
+        except (ViewerUnreachable, ValueError) as error:
+            raise OutputPathError(f"--connect {args.connect}: {error}; start one with: rerun --serve-web "
+                                  f"--bind 127.0.0.1") from None
     if (args.spawn or args.viewer) and sys.platform.startswith("linux") and not (
             os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         flag = "--spawn" if args.spawn else "--viewer"

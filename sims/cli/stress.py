@@ -26,8 +26,9 @@ import signal
 import sys
 from pathlib import Path
 
-from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, engine_duration,
-                            engine_seed, engine_seeds, positive_float, run_main)
+from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_writable_folder,
+                            engine_duration, engine_seed, engine_seeds, positive_float, run_main)
+from sims.experiments.scenarios import check_flyer
 from sims.experiments.stress import EFFECTS, StressSpec, check_folder, default_flyers, run_stress, split_flyer
 from sims.trajectory import TRAJECTORIES
 
@@ -51,6 +52,12 @@ def _names(kind: str, check):
     return parse
 
 
+def _flyer(name: str) -> None:
+    split_flyer(name)
+    if ":" in name:  # a user's controller: loaded and built now, as sims.fly does
+        check_flyer(name)
+
+
 def _trajectory(name: str) -> None:
     if name not in _TRAJECTORIES:
         raise ValueError(f"unknown trajectory {name!r}; choose from {', '.join(_TRAJECTORIES)}")
@@ -70,7 +77,7 @@ def build_parser() -> ArgumentParser:
                "failures), 2 bad arguments (nothing written), 130 interrupted (rerun with --resume).")
     what = parser.add_argument_group("what to fly")
     what.add_argument("--effect", required=True, choices=list(EFFECTS), help="the effect whose magnitude is searched")
-    what.add_argument("--controllers", type=_names("controller", split_flyer), default=default_flyers(),
+    what.add_argument("--controllers", type=_names("controller", _flyer), default=default_flyers(),
                       metavar="LIST", help="comma-separated (default: " + ",".join(default_flyers()) + ")")
     what.add_argument("--trajectories", type=_names("trajectory", _trajectory), default=("circle",), metavar="LIST",
                       help=f"comma-separated, from {', '.join(_TRAJECTORIES)} (default circle)")
@@ -99,6 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         spec = StressSpec(effect=args.effect, flyers=args.controllers, trajectories=args.trajectories,
                           seeds=args.seeds, resolution=args.resolution, duration=args.duration,
                           campaign_seed=args.campaign_seed)
+        check_writable_folder(args.out, what="--out")
         check_folder(args.out, spec, resume=args.resume)
     except (ValueError, FileExistsError) as error:
         parser.error(str(error))

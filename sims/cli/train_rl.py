@@ -17,13 +17,30 @@ import shutil  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from sims.cli.common import (ArgumentParser, float_in, non_negative_float, non_negative_int, positive_float,  # noqa: E402
-                             positive_int, run_main)
+from sims.cli.common import (ArgumentParser, float_in, int_in, non_negative_float, positive_float,  # noqa: E402
+                             run_main)
 from sims.config.options import ConfigError, add_arguments, overrides_from_args, schema, unflatten  # noqa: E402
 from sims.experiments.train_rl import (PPOSettings, TrainingOptions, evaluate_policy, train,  # noqa: E402
                                        validate_policy)
 
-__all__ = ["build_parser", "main", "run"]
+__all__ = ["TRAINING_LIMITS", "build_parser", "main", "run"]
+
+
+class _TrainingLimits:
+    """Upper bounds of the training's size flags, each with what it protects: an error names it."""
+
+    # environments in one process, each a MuJoCo plant and its share of the rollout buffer: 100 000 of them
+    # took 12.5 GB within 45 s
+    n_envs = 256
+    steps = 1_000_000_000  # environment steps: over 300 times the 3 000 000 the shipped policy was trained with
+    validation_flights = 10_000  # 40 s Eq. 20 spirals flown at every evaluation
+
+
+TRAINING_LIMITS = _TrainingLimits()
+_n_envs = int_in(1, TRAINING_LIMITS.n_envs, f"each environment holds a MuJoCo plant and {PPOSettings.n_steps} steps "
+                                            "of rollout buffer in this one process")
+_steps = int_in(1, TRAINING_LIMITS.steps, "over 300 times the shipped policy's training")
+_validation_flights = int_in(0, TRAINING_LIMITS.validation_flights, "each is flown again at every evaluation")
 
 
 def build_parser() -> ArgumentParser:
@@ -32,14 +49,14 @@ def build_parser() -> ArgumentParser:
                             description="Train the PPO tracking policy on sims.envs.gym and export it for numpy "
                                         "inference (acnfc.baselines.rl).")
     parser.add_argument("--out", type=Path, default=Path("runs/rl"), help="run folder (default runs/rl)")
-    parser.add_argument("--steps", type=positive_int, default=3_000_000,
+    parser.add_argument("--steps", type=_steps, default=3_000_000,
                         help="environment steps in all, a resumed run included (default 3 000 000)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the environments and of PPO (default 0)")
     parser.add_argument("--resume", action="store_true", help="continue from --out's latest checkpoint")
-    parser.add_argument("--n-envs", type=positive_int, default=PPOSettings.n_envs,
+    parser.add_argument("--n-envs", type=_n_envs, default=PPOSettings.n_envs,
                         help=f"environments in the one process (default {PPOSettings.n_envs})")
-    parser.add_argument("--eval-every", type=positive_int, default=200_000, help="steps between evaluations")
-    parser.add_argument("--checkpoint-every", type=positive_int, default=200_000, help="steps between checkpoints")
+    parser.add_argument("--eval-every", type=_steps, default=200_000, help="steps between evaluations")
+    parser.add_argument("--checkpoint-every", type=_steps, default=200_000, help="steps between checkpoints")
     parser.add_argument("--max-speed", type=positive_float, default=None,
                         help="largest reference speed of the training tasks, m/s (default TrainingTasks': 6)")
     parser.add_argument("--max-radius", type=positive_float, default=None,
@@ -53,7 +70,7 @@ def build_parser() -> ArgumentParser:
     parser.add_argument("--max-tilt", type=float_in(1.0, 90.0, "a roll or pitch limit in degrees"), default=None,
                         help="training episodes end as crashed beyond this roll or pitch, in degrees (a margin "
                              "below the flights' limit; default the flight loop's 80)")
-    parser.add_argument("--validation-flights", type=non_negative_int, default=16,
+    parser.add_argument("--validation-flights", type=_validation_flights, default=16,
                         help="with effects: Eq. 20 spirals under drawn effects flown at every evaluation "
                              "(validate_policy; seeds apart from the benchmark's); 0: none (default 16)")
     dests = add_arguments(parser, schema(TrainingOptions),

@@ -22,6 +22,7 @@ import argparse
 import json
 import resource
 import sys
+import tempfile
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -103,7 +104,29 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         except Exception as error:  # noqa: BLE001 - sqlalchemy's URL and plugin errors have no common base
             parser.error(f"--storage {args.storage!r} is not a database URL sqlalchemy can open "
                          f"({type(error).__name__}: {str(error).splitlines()[0]})")
+        try:
+            _check_sqlite_folder(args.storage)
+        except ValueError as error:
+            parser.error(str(error))
     return args
+
+
+def _check_sqlite_folder(storage: str) -> None:
+    """``ValueError`` if ``storage`` is a SQLite file whose folder is missing or cannot be written: SQLite
+    creates the file but not its folder, and says only "unable to open database file" deep in a traceback."""
+    url = sqlalchemy.engine.make_url(storage)
+    if url.get_backend_name() != "sqlite" or url.database in (None, "", ":memory:") or \
+            url.database.startswith("file:"):
+        return
+    folder = Path(url.database).parent
+    if not folder.is_dir():
+        state = "is not a folder" if folder.exists() else "does not exist"
+        raise ValueError(f"--storage {storage}: folder {folder} {state}")
+    try:  # a real write test: permission bits say little when running as root
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as error:
+        raise ValueError(f"--storage {storage}: cannot write in {folder}: {error.strerror}") from None
 
 
 def _study_of(args: argparse.Namespace) -> tuple[str, Path]:

@@ -254,6 +254,13 @@ class UserController:
                               f"interface (name, reset(), step(t, state, reference)) of acnfc/interface.py")
         return controller
 
+    def check(self, control_period: float | None = None) -> None:
+        """Loads and builds the controller once, for Table 1's vehicle at ``control_period`` s (default the plant's):
+        ``ConfigError`` naming the controller if it cannot be imported, found or built. Every command runs this
+        before it flies or writes anything."""
+        period = control_period if control_period is not None else PlantOptions().control_period
+        self.build(QuadrotorParams(), period)
+
 
 ControllerChoice = ACNFCController | BaselineController | UserController
 

@@ -24,8 +24,8 @@ from sims.effects.disturbance import WhiteNoiseRollMoment
 from sims.experiments.cells import cell
 from sims.config.options import ConfigError, flatten, schema, unflatten
 
-__all__ = ["FLYERS", "FUZZY", "PD", "PRESETS", "PRESET_CELLS", "RENAMED_KEYS", "ScenarioSpec", "controller_of",
-           "load_scenarios", "parse_flyer", "parse_flyer_variant", "preset", "variant_options"]
+__all__ = ["FLYERS", "FUZZY", "PD", "PRESETS", "PRESET_CELLS", "RENAMED_KEYS", "ScenarioSpec", "check_flyer",
+           "controller_of", "load_scenarios", "parse_flyer", "parse_flyer_variant", "preset", "variant_options"]
 
 #: Variants listed among the default flyers besides the reproduction: the practitioner's preset.
 _LISTED_VARIANTS = ("flight",)
@@ -98,6 +98,20 @@ def parse_flyer_variant(flyer: str) -> tuple[str, Critic | None, str | None]:
         return flyer, None, None
     raise ValueError(f"unknown controller {flyer!r}; choose from {', '.join(FLYERS)} or acnfc-<critic>-<variant> "
                      f"with a variant from {', '.join(VARIANTS)}, or a user's package.module:attribute")
+
+
+def check_flyer(flyer: str) -> tuple[str, Critic | None, str | None]:
+    """``parse_flyer_variant``, and a user's controller loaded and built once (``UserController.check``, as
+    ``sims.fly`` does): what the commands call while parsing, so that a controller that cannot fly is refused
+    before any flight.
+
+    Raises:
+      ValueError: naming the flyer and what is wrong (a ``ConfigError`` for a user's controller).
+    """
+    parsed = parse_flyer_variant(flyer)
+    if ":" in flyer:
+        UserController(flyer).check()
+    return parsed
 
 
 def controller_of(flyer: str, scenario_controller: Any) -> Any:

@@ -29,8 +29,8 @@ from sims.experiments.scenarios import FLYERS, PAPER_DISTURBED, ScenarioSpec, pa
 from sims.experiments.store import CampaignStore
 from sims.trajectory import TRAJECTORIES
 
-__all__ = ["EFFECTS", "PASS_RATE", "Bisection", "BreakingPoint", "Effect", "StressResult", "StressSpec",
-           "default_flyers", "run_stress", "split_flyer"]
+__all__ = ["EFFECTS", "MAX_GRID_STEPS", "PASS_RATE", "Bisection", "BreakingPoint", "Effect", "StressResult",
+           "StressSpec", "default_flyers", "finest_resolution", "run_stress", "split_flyer"]
 
 #: The fraction of seeds that must complete for a magnitude to pass.
 PASS_RATE = 0.95
@@ -51,6 +51,7 @@ class Effect:
     high: float  # its upper end
     resolution: float  # default grid step (a whole number of periods for delay)
     sign: float = 1.0  # -1: the magnitude counts units the other way (mass-error: the vehicle heavier)
+    starts_s: float = 0.0  # s: when the effect begins to act; a flight must last longer to see it
 
     @property
     def unit(self) -> str:
@@ -76,6 +77,24 @@ class Effect:
         if resolution >= self.high - self.low:
             raise ValueError(f"resolution {resolution:g} {self.unit} must be below the {self.name} range "
                              f"{self.low:g}..{self.high:g} {self.unit}")
+        finest = finest_resolution(self.low, self.high)
+        if resolution < finest:
+            shown = float(f"{finest:.3g}")
+            if shown < finest:  # the value named must itself be accepted
+                shown = float(f"{finest * (1 + 1e-3):.3g}")
+            raise ValueError(f"resolution {resolution:g} {self.unit} is too fine for the {self.name} range "
+                             f"{self.low:g}..{self.high:g} {self.unit}: at most {MAX_GRID_STEPS} grid steps: the "
+                             f"smallest allowed is {shown:g} {self.unit}")
+
+
+#: The most grid steps a bisection may search: 2^20 keeps a search to 22 rounds and its grid points distinct
+#: at the 12 significant digits they are named with; a finer grid only multiplies rounds of flights.
+MAX_GRID_STEPS = 2**20
+
+
+def finest_resolution(low: float, high: float) -> float:
+    """The smallest grid step a bisection on ``low..high`` takes: the range in ``MAX_GRID_STEPS`` steps."""
+    return (high - low) / MAX_GRID_STEPS
 
 
 def rotor_fault_time_s() -> float:
@@ -100,7 +119,7 @@ EFFECTS: dict[str, Effect] = {e.name: e for e in (
     Effect("com-shift", "com-shift", "offset along body x of a "
            f"{UNITS['com-shift'].settings['faults.payload.mass'] * 1e3:g} g payload", 0.0, 0.128, 0.002),
     Effect("rotor-fault", "rotor-loss", f"loss of efficiency of rotor 1 from t = {rotor_fault_time_s():g} s "
-           "(1: lost)", 0.0, 1.0, 0.02),
+           "(1: lost)", 0.0, 1.0, 0.02, starts_s=rotor_fault_time_s()),
     Effect("noise", "noise-mild", f"sensor noise, multiples of {_noise_text('noise-mild')}", 0.0, 32.0, 0.5),
     Effect("mass-error", "mass-error", "the controller assumes m (1 - magnitude): the vehicle is heavier", 0.0, 0.9,
            0.025, sign=-1.0),
@@ -156,6 +175,9 @@ class Bisection:
             raise ValueError(f"bisection range must be finite with high > low, got {self.low!r}..{self.high!r}")
         if not (math.isfinite(self.resolution) and 0.0 < self.resolution < self.high - self.low):
             raise ValueError(f"resolution must be in (0, {self.high - self.low:g}), got {self.resolution!r}")
+        if self.resolution < finest_resolution(self.low, self.high):
+            raise ValueError(f"resolution {self.resolution!r} is too fine for {self.low:g}..{self.high:g}: at most "
+                             f"{MAX_GRID_STEPS} grid steps")
         self.steps = math.ceil((self.high - self.low) / self.resolution - 1e-9)
 
     def magnitude(self, i: int) -> float:
@@ -165,8 +187,10 @@ class Bisection:
         return float(f"{self.low + i * self.resolution:.12g}")
 
     def _index(self, magnitude: float) -> int:
-        for i in range(self.steps + 1):
-            if self.magnitude(i) == magnitude:
+        # the nearest grid index or a neighbour (rounding), or the clipped end: not a scan of the whole grid
+        guess = round((magnitude - self.low) / self.resolution)
+        for i in (guess, guess - 1, guess + 1, self.steps):
+            if 0 <= i <= self.steps and self.magnitude(i) == magnitude:
                 return i
         raise ValueError(f"{magnitude!r} is not on the bisection grid")
 
@@ -275,9 +299,10 @@ class StressSpec:
         if isinstance(self.seeds, bool) or not isinstance(self.seeds, int) or self.seeds < 1:
             raise ValueError(f"seeds must be a whole number >= 1, got {self.seeds!r}")
         self.effect_spec.check_resolution(self.step)
-        if not (math.isfinite(self.duration) and self.duration > rotor_fault_time_s()):
-            raise ValueError(f"duration must be a number of seconds above {rotor_fault_time_s():g} (the rotor fault's "
-                             f"time), got {self.duration!r}")
+        starts = self.effect_spec.starts_s
+        if not (math.isfinite(self.duration) and self.duration > starts):
+            why = f" (the {self.effect} effect starts at t = {starts:g} s)" if starts else ""
+            raise ValueError(f"duration must be a number of seconds above {starts:g}{why}, got {self.duration!r}")
 
     @property
     def effect_spec(self) -> Effect:

@@ -41,6 +41,10 @@ _INSTALL_HINTS = {
 }
 
 
+#: ``MUJOCO_GL`` values that name no backend in particular (dm_control's spellings of off, on and unset).
+_ANY_BACKEND = ("", "0", "1", "disable", "disabled", "enable", "enabled", "false", "off", "on", "true")
+
+
 class RenderUnavailable(RuntimeError):
     """No OpenGL context can be created for offscreen rendering on this machine."""
 
@@ -49,10 +53,16 @@ def gl_backend() -> str:
     """The OpenGL backend rendering uses: ``MUJOCO_GL`` if it names one (egl, osmesa, glfw), else egl.
 
     ``disable`` (what ``sims`` sets when the user chose nothing) means "nothing renders unless asked", and a
-    call into this module is the asking, so it falls back to EGL, which needs no display.
+    call into this module is the asking, so it falls back to EGL, which needs no display; so do the other
+    values that name no backend (``on``, ``1``). ``RenderUnavailable`` for any other name.
     """
     requested = os.environ.get("MUJOCO_GL", "").strip().lower()
-    return requested if requested in ("egl", "osmesa", "glfw") else "egl"
+    if requested in ("egl", "osmesa", "glfw"):
+        return requested
+    if requested not in _ANY_BACKEND:
+        raise RenderUnavailable(f"MUJOCO_GL={requested} is not an OpenGL backend MuJoCo renders with; choose egl, "
+                                f"osmesa or glfw")
+    return "egl"
 
 
 def _gl_context(width: int, height: int) -> Any:

@@ -8,15 +8,38 @@ measured difference) and uses this class for everything that is not per-step.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import mujoco
 import numpy as np
-from dm_control import mujoco as dm_mujoco
-from dm_control.mujoco import wrapper
 
 from models.loader import MODEL_PATH, ModelLoadError, load_model
 from sims.plant.native import BLOCK_SIZE
+
+
+def _import_dm_control():
+    """dm_control's MuJoCo wrapper, imported with its OpenGL backend off whatever ``MUJOCO_GL`` says.
+
+    dm_control loads (or, for a name it does not know, refuses) the backend ``MUJOCO_GL`` names as it is
+    imported; nothing of it renders here (``sims.output.render`` makes its own context), so a flight that
+    renders nothing must not depend on the user's choice of backend. ``MUJOCO_GL`` is restored afterwards,
+    for the renderer to read.
+    """
+    requested = os.environ.get("MUJOCO_GL")
+    os.environ["MUJOCO_GL"] = "disable"
+    try:
+        from dm_control import mujoco as dm_mujoco
+        from dm_control.mujoco import wrapper
+    finally:
+        if requested is None:
+            del os.environ["MUJOCO_GL"]
+        else:
+            os.environ["MUJOCO_GL"] = requested
+    return dm_mujoco, wrapper
+
+
+dm_mujoco, wrapper = _import_dm_control()
 
 __all__ = ["ROTOR_NAMES", "QuadrotorPhysics"]
 
