@@ -73,7 +73,7 @@ def parse_flyer(flyer: str) -> tuple[str, Critic | None]:
 def parse_flyer_variant(flyer: str) -> tuple[str, Critic | None, str | None]:
     """(controller, critic, variant) of a flyer name; the variant is None for ``acnfc-fuzzy``, ``acnfc-pd``
     (the scenario's own cascade), for the baselines and for a user's ``package.module:attribute`` (which
-    is loaded only when flown, ``sims.config.tree.UserController``).
+    is not loaded here: ``check_flyer`` loads it, ``sims.config.tree.UserController``).
 
     Raises:
       ValueError: naming the flyer and the choices.
