@@ -12,6 +12,7 @@ import os
 # One BLAS thread: set before numpy first loads (see sims.experiments.train_rl, which sets it too).
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import importlib  # noqa: E402
 import math  # noqa: E402
 import shutil  # noqa: E402
 import sys  # noqa: E402
@@ -86,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        import stable_baselines3  # noqa: F401
+        importlib.import_module("stable_baselines3")  # only whether it is installed, before any work
     except ModuleNotFoundError:
         parser.error("training needs Stable-Baselines3: pip install -e .[rl]")
     try:
