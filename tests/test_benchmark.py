@@ -19,11 +19,12 @@ from sims.experiments.runs import RESULT_COLUMNS, fly_run
 from sims.experiments.scenarios import FLYERS, ScenarioSpec, controller_of, parse_flyer, parse_flyer_variant
 from sims.config.options import flatten
 
-# A benchmark that flies in about a second: two baselines, hover, two cells, two seeds of 0.3 s.
+# A benchmark that flies in about a second: two baselines, hover, two cells, two seeds of 0.3 s (the roll moment,
+# so that hover is not exact: undisturbed, every controller holds it with an RMSE of 0).
 TINY = bm.Benchmark(controllers=("pid", "geometric"), trajectories=(bm.BENCH_TRAJECTORIES["hover"],),
-                    cells=(bm.CELLS["nominal"], bm.CELLS["delay-1"]), seeds=2, duration=0.3)
-TINY_ARGS = ["--controllers", "pid,geometric", "--trajectories", "hover", "--cells", "nominal,delay-1", "--seeds", "2",
-             "--duration", "0.3", "--jobs", "1", "--quiet"]
+                    cells=(bm.CELLS["roll-moment"], bm.CELLS["delay-1"]), seeds=2, duration=0.3)
+TINY_ARGS = ["--controllers", "pid,geometric", "--trajectories", "hover", "--cells", "roll-moment,delay-1", "--seeds",
+             "2", "--duration", "0.3", "--jobs", "1", "--quiet"]
 
 
 def _same(value, expected):
@@ -34,14 +35,18 @@ def _same(value, expected):
 # --------------------------------------------------------------------------------------- the matrix
 def test_the_default_matrix_names_counts_and_settings_reach_the_flight():
     bench = bm.Benchmark()
-    assert bench.controllers == FLYERS and bench.seeds >= 30
+    assert bench.controllers == bm.DEFAULT_CONTROLLERS and bench.seeds >= 30
+    # the geometric law as its two named designs, not under its short name
+    assert [f for f in bench.controllers if f.startswith("geometric")] == ["geometric-instant", "geometric-delay"]
+    assert set(bench.controllers) == set(FLYERS) - {"geometric"} | {"geometric-instant", "geometric-delay"}
     assert [t.name for t in bench.trajectories] == ["spiral", "circle", "figure-eight", "min-snap"]
-    assert [c.name for c in bench.cells] == ["nominal", "delay-1", "delay-2", "noise", "noise-half", "lag-15ms",
-                                             "lag-30ms", "gust-7.7", "gust-15", "mismatch+30", "mismatch-30", "all"]
+    assert [c.name for c in bench.cells] == ["nominal", "roll-moment", "delay-1", "delay-2", "noise", "noise-half",
+                                             "lag-15ms", "lag-30ms", "gust-7.7", "gust-15", "mismatch+30",
+                                             "mismatch-30", "all"]
     scenarios = bench.scenarios()
     assert [s.name for s in scenarios] == [f"{t.name}/{c.name}" for t in bench.trajectories for c in bench.cells]
     specs = bench.campaign().specs()
-    assert len(specs) == len(FLYERS) * 4 * 12 * bench.seeds
+    assert len(specs) == len(bench.controllers) * 4 * 13 * bench.seeds
     kinds = {"spiral": "spiral", "circle": "circle", "figure-eight": "figure-eight", "min-snap": "waypoints"}
     for scenario in scenarios:
         trajectory, cell = scenario.name.split("/")
@@ -49,7 +54,8 @@ def test_the_default_matrix_names_counts_and_settings_reach_the_flight():
         flat = flatten(config)
         assert config.trajectory_name == kinds[trajectory] and config.seed == 7
         assert config.duration == bm.BENCH_TRAJECTORIES[trajectory].duration
-        assert config.disturbance is not None  # Table 9's roll moment: the seeds differ in every cell
+        # nominal means undisturbed: only the roll-moment cell carries Table 9's roll moment
+        assert (config.disturbance is None) == (cell != "roll-moment"), scenario.name
         for key, value in bm.CELLS[cell].settings.items():
             assert _same(flat[key], value), (scenario.name, key)
         others = {k for c in bm.CELLS.values() for k in c.settings} - set(bm.CELLS[cell].settings)
@@ -65,6 +71,10 @@ def test_the_default_matrix_names_counts_and_settings_reach_the_flight():
     assert by_name["circle/mismatch-30"].realism.mismatch.mass_error == -0.3
     assert by_name["spiral/nominal"].smooth_start_s == 0.0 and by_name["circle/nominal"].smooth_start_s == 2.0
     assert by_name["min-snap/all"].trajectory.points == bm.MIN_SNAP_POINTS
+    assert by_name["circle/roll-moment"].disturbance.std == 1.1e-3  # Table 9
+    plain, nominal = flatten(bm.BASE), flatten(by_name["circle/nominal"])
+    assert {k for k in plain.keys() | nominal.keys() if plain.get(k) != nominal.get(k)} <= {
+        "trajectory", "duration"} | {k for k in plain.keys() | nominal.keys() if k.startswith("trajectory.")}
 
 
 def test_seeds_are_shared_across_controllers_and_differ_across_seeds_and_scenarios():
@@ -79,7 +89,7 @@ def test_seeds_are_shared_across_controllers_and_differ_across_seeds_and_scenari
 
 def test_quick_keeps_every_controller_and_one_cell_of_each_kind():
     quick = bm.Benchmark.quick()
-    assert quick.controllers == FLYERS and quick.seeds <= 5 and quick.duration <= 5.0
+    assert quick.controllers == bm.DEFAULT_CONTROLLERS and quick.seeds <= 5 and quick.duration <= 5.0
     assert {c.kind for c in quick.cells} == {c.kind for c in bm.CELLS.values()}
     assert len(quick.cells) == len({c.kind for c in quick.cells})
     assert quick.command("campaigns/q") == "python -m sims.benchmark --quick --out campaigns/q"
@@ -134,6 +144,39 @@ def test_the_flyer_grammar_accepts_acnfc_critic_variant_and_keeps_existing_names
     assert bm.controller_notes("geometric")[0].startswith("reference velocity, acceleration")
 
 
+def test_the_geometric_designs_fly_as_named_flyers_and_the_short_name_is_the_delay_design():
+    from acnfc.baselines import ALIASES, DESIGNS, make_baseline
+    from acnfc.baselines.geometric import GeometricGains
+    from models.params import QuadrotorParams
+    from sims.config.tree import FlightConfig
+    from sims.config.options import unflatten
+
+    params = QuadrotorParams()
+    assert DESIGNS == ("geometric-instant", "geometric-delay") and ALIASES == {"geometric": "geometric-delay"}
+    assert "geometric" in FLYERS and not set(DESIGNS) & set(FLYERS)  # the campaign's and stress test's lists hold
+    for name in DESIGNS:
+        assert parse_flyer_variant(name) == (name, None, None)
+        assert unflatten({"controller": name}, FlightConfig).controller.name == name
+        assert make_baseline(name).name == name
+    assert make_baseline("geometric-instant").gains == GeometricGains.pole_placement(params, 0.01)
+    assert make_baseline("geometric-delay").gains == make_baseline("geometric").gains == GeometricGains.for_delay(
+        params, 0.01)
+    bench = bm.Benchmark(controllers=("geometric", "geometric-delay", "geometric-instant"),
+                         trajectories=(bm.BENCH_TRAJECTORIES["circle"],), cells=(bm.CELLS["roll-moment"],), seeds=1,
+                         duration=1.0)
+    rows = {spec.flyer: fly_run(spec) for spec in bench.campaign().specs()}
+    assert rows["geometric"]["rmse_3d_m"] == rows["geometric-delay"]["rmse_3d_m"]  # an alias, flight for flight
+    assert rows["geometric-instant"]["rmse_3d_m"] < rows["geometric-delay"]["rmse_3d_m"]
+    # a law without integral action says so, with its sag under an unknown +25 % mass, 0.25 m g / k_x
+    for name, design in (("geometric-instant", GeometricGains.pole_placement), ("geometric-delay",
+                                                                                GeometricGains.for_delay)):
+        sag = 0.25 * params.mass * params.gravity / design(params, 0.01).position
+        assert f"No integral action: under an unknown +25 % mass it hovers {sag:.2g} m low" in bm.controller_notes(
+            name)[1]
+    assert "No integral action" in bm.controller_notes("mpc")[1]
+    assert "jerk" in bm.controller_notes("acnfc-fuzzy-flight")[0]
+
+
 # ---------------------------------------------------------------------------------------- statistics
 def _row(flyer, scenario, index, status, rmse):
     return {"flyer": flyer, "scenario": scenario, "index": index, "status": status,
@@ -168,14 +211,64 @@ def test_leaderboard_statistics_and_rank_on_hand_made_rows():
     medians = {(f, c): board.groups[(f, "circle", c)].median_m
                for f in bench.controllers for c in ("nominal", "delay-2")}
     for s in board.controllers:
-        ratios = [medians[(s.controller, c)] / min(medians[(f, c)] for f in bench.controllers)
-                  for c in ("nominal", "delay-2")]
+        ratios = [medians[(s.controller, "nominal")] / min(medians[(f, "nominal")] for f in bench.controllers),
+                  medians[(s.controller, "delay-2")] / medians[("geometric", "delay-2")]]
         assert s.score == pytest.approx(np.median(ratios), rel=1e-15)
-    assert board.nominal_ratios[("pid", "circle")] == medians[("pid", "nominal")] / medians[("geometric", "nominal")]
+    best = {c: min(bench.controllers, key=lambda f: medians[(f, c)]) if c == "nominal" else "geometric"
+            for c in ("nominal", "delay-2")}  # in delay-2 only geometric diverged on no seed
+    assert board.best == {("circle", c): best[c] for c in ("nominal", "delay-2")}
+    assert board.ratios[("pid", "circle", "nominal")] == medians[("pid", "nominal")] / medians[(best["nominal"],
+                                                                                                "nominal")]
     # equal divergences: the score decides
     tied = [r | {"status": "completed", "rmse_3d_m": r["rmse_3d_m"] or 1.0} for r in rows]
     assert [s.controller for s in bm.leaderboard(tied, bench).controllers] == ["geometric", "mpc", "pid"]
     assert bm.percentile([], 90) != bm.percentile([], 90)  # nan for no completed flight
+
+
+def test_the_ranking_measures_each_controller_against_the_best_of_each_cell_on_a_hand_built_table():
+    """Three controllers, two trajectories, two cells, three seeds; the best differs in each (trajectory, cell)."""
+    bench = bm.Benchmark(controllers=("pid", "geometric-instant", "acnfc-fuzzy-flight"),
+                         trajectories=(bm.BENCH_TRAJECTORIES["circle"], bm.BENCH_TRAJECTORIES["min-snap"]),
+                         cells=(bm.CELLS["nominal"], bm.CELLS["delay-2"]), seeds=3)
+    d = None  # a diverged seed
+    table = {  # (trajectory, cell) -> controller -> 3-D RMSE per seed (m)
+        ("circle", "nominal"): {"pid": [0.05, 0.04, 0.03], "geometric-instant": [0.01, 0.01, 0.01],
+                                "acnfc-fuzzy-flight": [0.02, 0.01, 0.03]},
+        # geometric-instant has the lowest median but diverged once: the best is the flight preset
+        ("circle", "delay-2"): {"pid": [0.06, 0.06, 0.07], "geometric-instant": [0.005, d, 0.005],
+                                "acnfc-fuzzy-flight": [0.03, 0.03, 0.03]},
+        ("min-snap", "nominal"): {"pid": [0.01, 0.01, 0.01], "geometric-instant": [0.02, 0.02, 0.02],
+                                  "acnfc-fuzzy-flight": [0.05, 0.05, 0.05]},
+        # every controller diverged somewhere: the best is the one that diverged least (1 of 3)
+        ("min-snap", "delay-2"): {"pid": [d, 0.1, d], "geometric-instant": [d, d, d],
+                                  "acnfc-fuzzy-flight": [0.08, d, 0.08]},
+    }
+    rows = [_row(f, f"{t}/{c}", i, "diverged" if v is None else "completed", v)
+            for (t, c), by in table.items() for f, values in by.items() for i, v in enumerate(values)]
+    board = bm.leaderboard(rows, bench)
+    assert board.best == {("circle", "nominal"): "geometric-instant", ("circle", "delay-2"): "acnfc-fuzzy-flight",
+                          ("min-snap", "nominal"): "pid", ("min-snap", "delay-2"): "acnfc-fuzzy-flight"}
+    expected = {  # controller -> ratios in the order of table
+        "pid": [4.0, 2.0, 1.0, 1.25], "geometric-instant": [1.0, 1 / 6, 2.0, math.inf],
+        "acnfc-fuzzy-flight": [2.0, 1.0, 5.0, 1.0]}
+    for f, ratios in expected.items():
+        got = [board.ratios[(f, t, c)] for t, c in table]
+        assert got == pytest.approx(ratios, rel=1e-12), f
+    score = {s.controller: s.score for s in board.controllers}
+    assert score == pytest.approx({"pid": 1.625, "geometric-instant": 1.5, "acnfc-fuzzy-flight": 1.5}, rel=1e-12)
+    # divergences first (flight 1 of 12, pid 2, geometric-instant 4), then the score
+    assert [(s.rank, s.controller, s.diverged) for s in board.controllers] == [
+        (1, "acnfc-fuzzy-flight", 1), (2, "pid", 2), (3, "geometric-instant", 4)]
+    upper = stats.binomtest(4, 12).proportion_ci(method="wilson").high
+    assert board.controllers[2].wilson_upper == pytest.approx(upper, abs=1e-12)
+    # the heat map's number: the geometric mean over trajectories where it completed flights
+    assert board.ratio_to_best("pid", "delay-2", ["circle", "min-snap"]) == (pytest.approx(math.sqrt(2.5)), 2)
+    assert board.ratio_to_best("geometric-instant", "delay-2", ["circle", "min-snap"]) == (pytest.approx(1 / 6), 1)
+    text = bm.leaderboard_markdown(board, bench, command="x", heatmap=None)
+    assert "| delay-2 | acnfc-fuzzy-flight 0.0300 | acnfc-fuzzy-flight 0.0800 (1/3 d) |" in text
+    assert "| nominal | geometric-instant 0.0100 | pid 0.0100 |" in text
+    assert "| geometric-instant | 1.00 | 0.17 (1/3 d) |" in text  # circle: ratio below 1 beside its divergence
+    assert "| geometric-instant | 2.00 | inf (3/3 d) |" in text  # min-snap
 
 
 # ----------------------------------------------------------------------------------- running, resume

@@ -84,7 +84,8 @@ def test_bad_names_parts_and_settings_are_one_line_errors(monkeypatch):
         cells.Cell("c", {"realism.control_delay": -1})
     with pytest.raises(ValueError, match="name must be a non-empty word"):
         cells.Cell("a/b")
-    # checked on the paper's disturbed case, the benchmark's base: a user's cell may change the roll moment alone
+    # checked on the paper's disturbed case, the campaign's and stress test's base: a cell may change the roll
+    # moment's std alone
     assert cells.Cell("stronger", {"disturbance.std": 2e-3}).kind == "stronger"
 
 
@@ -106,6 +107,7 @@ def test_the_benchmark_cells_are_the_registrys_and_follow_a_changed_value(change
     flown = {c.name: bench.scenario(bench.trajectories[0], c).flight for c in bench.cells}
     assert flown["delay-1"].realism.control_delay == flown["all"].realism.control_delay == delay
     assert flown["nominal"].realism.control_delay == 0
+    assert flown["nominal"].disturbance is None and flown["roll-moment"].disturbance.std == 1e-3  # the changed unit
 
 
 def test_the_campaign_presets_are_registry_cells_and_follow_a_changed_value(changed_units):
@@ -388,13 +390,16 @@ def _resolved(scripts, monkeypatch, capsys) -> dict:
 #: ``SpiralConfig`` digests of b90a184 still held. bench_adaptive read the registry later: its digest is of its flights
 #: at fcaf05d (its own cases then: ``ModelMismatch.assumed(params, 1/1.3 - 1, 0)``, and a ``QuadrotorPlant`` subclass
 #: adding the push to ``step_controls``, taken here as the ``Faults(wrench=ExternalWrench(force=...))`` it became).
+#: The benchmark's two digests changed later, by design: its base became the plain flight (``nominal`` without
+#: Table 9's roll moment, which every cell had carried) and the roll moment a cell of its own (``roll-moment``,
+#: in the default and quick cells); they are of the benchmark after that change. Every other digest is unchanged.
 PRE_REGISTRY = {
     "bench_adaptive": "4545905af13232bcda2a2c95ac0eb89f9d5c064accac103a84450324bcdb533f",
     "bench_faults": "b0983a15b19e8294c9867e1af99b21e51086a5beb8c67b12b5e65e61ed68f908",
     "bench_rl": "2a0b33720ba2aeb68569452777ef5473bb89844e89f17d89da52cf7d74f39dd1",
     "bench_robust": "e85f45b61f4178c2e6f283fbc5c27928c4a7aceb15b2a7dd14ade48c1db6af3e",
-    "benchmark": "11f2173de7ff86468b905546024bb266b026c5ee148e7e2edc149b493cd27270",
-    "benchmark-cells": "1c3f5b149870df463a8257c8a0f074c5d98193bf3066b3d908c7ff7256e86ab2",
+    "benchmark": "088e67be86f39a045daad55db63100f1654fbdee26b79cf6ab8cc42fb994decc",
+    "benchmark-cells": "d0c3db15aa592493700e6193a7e22e85416b9f3d34c5013dafd3265e750d0d04",
     "campaign": "80d400769b4da40f8f6c2d94729d3353ce58eacae832d2d1114d31cd5eba674e",
     "reproduce": "1bc6d5819c1821c13bcea3e4f29c0ad11f33a2c95fb28c163275a4c80dac3019",
     "rl": "9c08e1f1f9220d1d41f02d012bbefd4c306b728d1efef8aa4e2d0779fdcadd74",

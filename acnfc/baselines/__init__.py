@@ -1,6 +1,9 @@
 """Baseline controllers flown on the same plant as the ACNFC: PID, geometric SE(3), linear MPC, L1, INDI, RL (PPO).
 
-Every baseline implements ``acnfc.interface.Controller``; ``make_baseline(name)`` builds one by name.
+Every baseline implements ``acnfc.interface.Controller``; ``make_baseline(name)`` builds one by name. A law
+may also fly under the name of one of its designs (``DESIGNS``: ``geometric-instant``, the textbook pole placement
+for a loop without delay, and ``geometric-delay``, the shipped delay-margin design); its short name flies the
+shipped design (``geometric`` is ``geometric-delay``, flight for flight).
 """
 
 from __future__ import annotations
@@ -11,7 +14,7 @@ import math
 from acnfc.interface import Controller
 from models.params import QuadrotorParams
 
-__all__ = ["BASELINES", "Baseline", "make_baseline"]
+__all__ = ["ALIASES", "BASELINES", "Baseline", "DESIGNS", "NAMES", "make_baseline"]
 
 
 class Baseline(enum.Enum):
@@ -23,23 +26,33 @@ class Baseline(enum.Enum):
     L1 = "l1"  # L1-adaptive augmentation of the geometric controller (L1Quad)
     INDI = "indi"  # incremental nonlinear dynamic inversion (Smeur et al.; Tal and Karaman)
     RL = "rl"  # a PPO policy (Stable-Baselines3) flown in plain numpy (docs/rl.md)
+    # named designs of one law (DESIGNS); listed last so that BASELINES keeps one name per law
+    GEOMETRIC_INSTANT = "geometric-instant"  # GeometricGains.pole_placement: the textbook, delay-free design
+    GEOMETRIC_DELAY = "geometric-delay"  # GeometricGains.for_delay: 45 deg of phase margin at 2 periods
 
 
-#: Names accepted by ``make_baseline`` (and by ``python -m sims.spiral --controller``).
-BASELINES: tuple[str, ...] = tuple(b.value for b in Baseline)
+#: The named designs of a law, beside the law's short name (the scripts' and the stress test's default lists keep
+#: one name per law; the benchmark flies these instead of the short name).
+DESIGNS: tuple[str, ...] = ("geometric-instant", "geometric-delay")
+#: Short name -> the design it flies: old commands keep their flights.
+ALIASES: dict[str, str] = {"geometric": "geometric-delay"}
+#: One name per control law, each at its shipped design (``ALIASES``).
+BASELINES: tuple[str, ...] = tuple(b.value for b in Baseline if b.value not in DESIGNS)
+#: Every name ``make_baseline`` (and ``python -m sims.fly --controller``) accepts.
+NAMES: tuple[str, ...] = tuple(b.value for b in Baseline)
 
 
 def make_baseline(name: str | Baseline, *, params: QuadrotorParams | None = None, control_period: float = 0.01) -> Controller:
     """The baseline controller called ``name`` for the vehicle ``params``, stepped every ``control_period`` s.
 
     Raises:
-      ValueError: for a name not in ``BASELINES`` or a non-positive control period.
+      ValueError: for a name not in ``NAMES`` or a non-positive control period.
       ModuleNotFoundError: for ``"mpc"`` when its QP solver (the ``daqp`` package) is not installed.
     """
     if isinstance(name, Baseline):
         name = name.value
-    if name not in BASELINES:
-        raise ValueError(f"unknown baseline controller {name!r}; choose one of {', '.join(BASELINES)}")
+    if name not in NAMES:
+        raise ValueError(f"unknown baseline controller {name!r}; choose one of {', '.join(NAMES)}")
     if not (isinstance(control_period, (int, float)) and math.isfinite(control_period) and control_period > 0.0):
         raise ValueError(f"control_period must be a positive number of seconds, got {control_period!r}")
     params = params if params is not None else QuadrotorParams()
@@ -47,9 +60,13 @@ def make_baseline(name: str | Baseline, *, params: QuadrotorParams | None = None
     if name == "pid":
         from acnfc.baselines.pid import CascadedPID
         return CascadedPID(params, control_period=control_period)
-    if name == "geometric":
+    if name in ("geometric", "geometric-delay"):
         from acnfc.baselines.geometric import GeometricController
-        return GeometricController(params, control_period=control_period)
+        return GeometricController(params, control_period=control_period, name=name)  # for_delay by default
+    if name == "geometric-instant":
+        from acnfc.baselines.geometric import GeometricController, GeometricGains
+        return GeometricController(params, control_period=control_period, name=name,
+                                   gains=GeometricGains.pole_placement(params, control_period))
     if name == "l1":
         from acnfc.baselines.l1 import L1AdaptiveGeometric
         return L1AdaptiveGeometric(params, control_period=control_period)

@@ -211,12 +211,13 @@ class GeometricController:
       gains: default ``GeometricGains.for_delay(params, control_period)`` (45 deg of phase margin at 2 periods
         of delay); ``GeometricGains.pole_placement(params, control_period)`` is the faster instant-loop design.
       max_tilt: largest angle in rad between the desired thrust vector F and the vertical (default 45 deg).
+      name: what the controller is called in results (``acnfc.baselines.make_baseline`` passes the design's name).
     """
 
-    name = "geometric"
-
     def __init__(self, params: QuadrotorParams | None = None, *, control_period: float = 0.01,
-                 gains: GeometricGains | None = None, max_tilt: float = math.radians(45.0)) -> None:
+                 gains: GeometricGains | None = None, max_tilt: float = math.radians(45.0),
+                 name: str = "geometric") -> None:
+        self.name = name
         if not (math.isfinite(control_period) and control_period > 0.0):
             raise ValueError(f"control_period must be a positive number of seconds, got {control_period!r}")
         self.params = params if params is not None else QuadrotorParams()

@@ -3,19 +3,20 @@
     python -m sims.benchmark --quick                       # a first look: 3 seeds of 5 s, one cell of each kind
     python -m sims.benchmark                               # the full default (>= 30 seeds per cell)
     python -m sims.benchmark --out docs/benchmark          # the committed run
-    python -m sims.benchmark --controllers geometric,acnfc-fuzzy --cells nominal,delay-2 --seeds 50
+    python -m sims.benchmark --controllers geometric-instant,acnfc-fuzzy --cells nominal,delay-2 --seeds 50
     python -m sims.benchmark --cells my-cells.toml --trajectories circle
     python -m sims.benchmark --resume                      # finish an interrupted benchmark
 
-Scenario ``<trajectory>/<cell>`` is the paper's disturbed case (Table 9's roll-moment noise) on that
-trajectory, started at rest, with the cell's settings; every controller flies it on the same seeds. The
+Scenario ``<trajectory>/<cell>`` is the plain flight on that trajectory (no disturbance: the paper's Table 9
+roll-moment noise is the ``roll-moment`` cell), started at rest, with the cell's settings; every controller
+flies it on the same seeds. The
 flights run on the campaign engine (``sims.campaign``: local process pool or Ray, fsync'ed journal,
 ``--resume``, ``runs.parquet``). The output folder holds, besides the campaign's files:
 
 * ``leaderboard.md``: per controller its divergence rate with the Wilson 95 % upper bound and its rank;
-  the RMSE ratio to the geometric controller per trajectory in the nominal cell; who has reference
+  the best controller of each (trajectory, cell) and every controller's RMSE ratio to it; who has reference
   feed-forward; median and 90th-percentile 3-D RMSE per trajectory and cell; the command that regenerates it;
-* ``heatmap.png``: controller x cell, median RMSE ratio to the geometric controller and divergence rate;
+* ``heatmap.png``: controller x cell, median RMSE ratio to the best controller and divergence rate;
 * ``benchmark.json``: the benchmark's definition (cells' settings, durations, seeds).
 
 All of them are computed from the stored rows alone, so a resumed benchmark writes the same leaderboard.
@@ -34,11 +35,11 @@ from pathlib import Path
 
 from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_writable_folder,
                             engine_duration, engine_seed, engine_seeds, run_main)
-from sims.experiments.benchmark import (BENCH_TRAJECTORIES, CELLS, DEFAULT_CELLS, DEFAULT_TRAJECTORIES, LEADERBOARD,
-                                       HEATMAP, QUICK_DURATION_S, QUICK_SEEDS, Benchmark, Cell, load_cells,
-                                       run_benchmark)
+from sims.experiments.benchmark import (BENCH_TRAJECTORIES, CELLS, DEFAULT_CELLS, DEFAULT_CONTROLLERS,
+                                       DEFAULT_TRAJECTORIES, LEADERBOARD, HEATMAP, QUICK_DURATION_S, QUICK_SEEDS,
+                                       Benchmark, Cell, load_cells, run_benchmark)
 from sims.experiments.cells import REGISTRY, cells_named
-from sims.experiments.scenarios import FLYERS, parse_flyer_variant
+from sims.experiments.scenarios import parse_flyer_variant
 from sims.experiments.store import CampaignStore, journal_rows
 
 __all__ = ["DEFAULT_OUT", "QUICK_OUT", "build_parser", "main"]
@@ -66,8 +67,8 @@ def build_parser() -> ArgumentParser:
                + ". Cells: " + ", ".join(CELLS) + " (see --list), or any other of docs/cells.md.")
     what = parser.add_argument_group("what to fly")
     what.add_argument("--controllers", type=_names, metavar="LIST",
-                      help=f"comma-separated flyers (default: all, {','.join(FLYERS)}); also "
-                           f"acnfc-<critic>-<variant>")
+                      help=f"comma-separated flyers (default: {','.join(DEFAULT_CONTROLLERS)}); also "
+                           f"geometric (= geometric-delay), acnfc-<critic>-<variant>")
     what.add_argument("--trajectories", type=_names, metavar="LIST",
                       help=f"comma-separated, from {', '.join(BENCH_TRAJECTORIES)} (default "
                            f"{','.join(DEFAULT_TRAJECTORIES)})")

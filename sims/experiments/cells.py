@@ -40,8 +40,9 @@ what it was):
 * rotor fault: the benchmark's ``rotor-loss-30`` (and the stress test) fail rotor 1 at t = 2 s,
   benchmarks/bench_faults.py's ``rotor-loss-30-at-5s`` at t = 5 s;
 * an external push: only benchmarks/bench_adaptive.py's ``push-20-20-40mN``, a constant force from the start;
-* the base differs, not the cell: ``nominal`` adds nothing, and the benchmark, campaign and stress test fly it
-  on Table 9's roll moment, the tuning splits, bench_robust and bench_rl without any.
+* the base differs, not the cell: ``nominal`` adds nothing, and the campaign and the stress test fly it on
+  Table 9's roll moment, the benchmark, the tuning splits, bench_robust and bench_rl without any (the benchmark
+  flies the roll moment as its own cell, ``roll-moment``).
 """
 
 from __future__ import annotations
@@ -74,7 +75,8 @@ def check_name(name: Any, what: str) -> None:
 
 
 #: The paper's disturbed case (Table 9's roll moment), on which a cell's settings are checked: the base of the
-#: benchmark, the campaign and the stress test, so that a cell may set the roll moment's std alone.
+#: campaign and the stress test, so that a cell may set the roll moment's std alone (on the benchmark's
+#: undisturbed base such a cell must name the disturbance too, as ``roll-moment`` does).
 _CHECK_BASE = FlightConfig(disturbance=WhiteNoiseRollMoment())
 
 
@@ -240,6 +242,7 @@ def _literal(name: str, kind: str, description: str, settings: Mapping[str, Any]
 REGISTRY: dict[str, Entry] = {e.name: e for e in (
     # the benchmark's (sims.experiments.benchmark.CELLS)
     _literal("nominal", "nominal", "nothing added: the experiment's base case alone", {}),
+    _level("roll-moment", "roll-moment", 1, "roll-moment", "the paper's white-noise roll moment (Table 9, 1.1e-3 N m)"),
     _level("delay-1", "delay", 1, "delay", "1 control period (10 ms) of delay"),
     _level("delay-2", "delay", 2, "delay", "2 control periods (20 ms) of delay"),
     _level("noise", "noise", 1.0, "noise", "sensor noise 1 cm, 2 cm/s, 5 mrad, 0.05 rad/s (std)"),
@@ -291,8 +294,8 @@ REGISTRY: dict[str, Entry] = {e.name: e for e in (
            "crosswind-1.5", "gust-12"),
     _parts("rotor-lag-20ms+gust", "combined", "tuning validation: gusts W20 5, rotor lag 20 ms", "gust-5", "lag-20ms"),
     _parts("delay-2+noise", "combined", "tuning validation: delay 2, noise", "delay-2", "noise"),
-    # the roll moment's levels: bench_rl's, the RL randomisation's maximum and the reproduction's stronger one
-    _level("roll-moment", "roll-moment", 1, "roll-moment", "the paper's white-noise roll moment (Table 9, 1.1e-3 N m)"),
+    # the roll moment's other levels (roll-moment, the benchmark's, is bench_rl's too): the RL randomisation's
+    # maximum and the reproduction's stronger one
     _level("roll-moment-x2", "roll-moment", 2, "roll-moment", "twice Table 9's roll-moment std (2.2e-3 N m)"),
     _level("roll-moment-x4", "roll-moment", 4, "roll-moment", "four times Table 9's roll-moment std (4.4e-3 N m)"),
     # benchmarks/bench_rl.py's and bench_faults.py's
@@ -421,7 +424,8 @@ def markdown() -> str:
              "stress test's units, the tuning splits' effect cells, the RL randomisation's ranges, the "
              "reproduction's stronger roll moment and the scripts of `benchmarks/`) is defined once, in `sims.experiments.cells`; each experiment reads its cells by "
              "name. Settings are flat configuration keys (docs/configuration.md), added to the experiment's base "
-             "flight (the benchmark's: the paper's disturbed case, Table 9's roll moment). The module's docstring "
+             "flight (the benchmark's: the plain flight, no disturbance; the campaign's and the stress test's: the "
+             "paper's disturbed case, Table 9's roll moment). The module's docstring "
              "lists where the experiments' settings differ and what each distinct one is called.", "",
              "## Units", "",
              "One unit per effect: a cell at a level of a unit, and each magnitude of the stress test "

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from acnfc.baselines import BASELINES, Baseline
+from acnfc.baselines import BASELINES, DESIGNS, NAMES, Baseline
 from acnfc.cascade import CascadeOptions
 from acnfc.critics import Critic
 from sims.config.tree import VARIANTS, ACNFCController, BaselineController, FlightConfig, UserController
@@ -31,9 +31,10 @@ __all__ = ["FLYERS", "FUZZY", "PD", "PRESETS", "PRESET_CELLS", "RENAMED_KEYS", "
 _LISTED_VARIANTS = ("flight",)
 
 #: What can fly in a campaign: the ACNFC with either critic (the reproduction cascade, then each listed
-#: variant as ``acnfc-<critic>-<variant>``), and the baseline controllers. ``parse_flyer`` also accepts
-#: ``acnfc-<critic>-<variant>`` for every other variant in ``sims.config.tree.VARIANTS`` (``acnfc-pd-robust``), and
-#: a user's controller as ``package.module:attribute``.
+#: variant as ``acnfc-<critic>-<variant>``), and the baseline controllers, one name per law. ``parse_flyer`` also
+#: accepts ``acnfc-<critic>-<variant>`` for every other variant in ``sims.config.tree.VARIANTS``
+#: (``acnfc-pd-robust``), a baseline's named design (``acnfc.baselines.DESIGNS``: ``geometric-instant``,
+#: ``geometric-delay``), and a user's controller as ``package.module:attribute``.
 FLYERS: tuple[str, ...] = (("acnfc-fuzzy", "acnfc-pd")
                            + tuple(f"acnfc-{c}-{v}" for v in _LISTED_VARIANTS for c in ("fuzzy", "pd"))
                            + BASELINES)
@@ -94,10 +95,11 @@ def parse_flyer_variant(flyer: str) -> tuple[str, Critic | None, str | None]:
             except ValueError as error:
                 raise ValueError(f"controller {flyer!r}: {error}") from None
             return "acnfc", Critic(critic), variant
-    elif flyer in BASELINES:
+    elif flyer in NAMES:
         return flyer, None, None
-    raise ValueError(f"unknown controller {flyer!r}; choose from {', '.join(FLYERS)} or acnfc-<critic>-<variant> "
-                     f"with a variant from {', '.join(VARIANTS)}, or a user's package.module:attribute")
+    raise ValueError(f"unknown controller {flyer!r}; choose from {', '.join(FLYERS + DESIGNS)} or "
+                     f"acnfc-<critic>-<variant> with a variant from {', '.join(VARIANTS)}, or a user's "
+                     f"package.module:attribute")
 
 
 def controller_of(flyer: str, scenario_controller: Any) -> Any:

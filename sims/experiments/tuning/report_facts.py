@@ -24,7 +24,7 @@ import numpy as np
 import optuna
 from scipy import stats
 
-from acnfc.baselines import Baseline
+from acnfc.baselines import BASELINES
 from acnfc.critic_file import read_critic_file
 from acnfc.critics import Critic
 from acnfc.tables import FUZZY_CRITIC_TABLES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
@@ -552,7 +552,7 @@ def report_facts(*, out: Path, images: Path, figures: Path, fuzzy: StudyFacts, p
         cells=tuple(sorted({r["cell"] for r in rows})),
         results=tuple(ResultRow(n, s, s.mean_m / hand - 1) for n, s in summaries.items()),
         acnfc_notes=controller_notes(f"acnfc-fuzzy-{preset_name()}"),
-        baseline_notes=tuple((b.value, *controller_notes(b.value)) for b in Baseline),
+        baseline_notes=tuple((name, *controller_notes(name)) for name in BASELINES),  # one per law, as flown
         comparisons=(("tuned fuzzy vs paper fuzzy", goals.vs_hand), ("tuned fuzzy vs tuned PD", goals.vs_pd),
                      ("tuned PD vs paper PD", paired(rows, "ACNFC PD, tuned", "ACNFC PD, paper (hand)")),
                      ("paper fuzzy vs paper PD", paired(rows, "ACNFC fuzzy, paper (hand)", "ACNFC PD, paper (hand)")),

@@ -1,0 +1,461 @@
+"""The benchmark's leaderboard: statistics of its stored rows, the ranking, the Markdown page and the heat map.
+
+Every controller is measured against the **best** controller of each (trajectory, cell), not against one chosen
+in advance: among the controllers with the lowest divergence rate there (in the usual case: those that diverged on
+none of the cell's seeds), the one with the lowest median 3-D RMSE over its completed flights (``best_of``). A
+controller's *ratio* in a (trajectory, cell) is its median 3-D RMSE over the best one's; its *score* is the median
+of its ratios over every (trajectory, cell); the ranking orders by divergence rate over all flights (with its
+Wilson 95 % bound), then score, then name (``leaderboard``). Everything here is a pure function of the rows
+(``runs.parquet``) and of the benchmark's axes, so a resumed benchmark prints the same page (STYLE.md 27).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Mapping, Protocol, Sequence
+
+import numpy as np
+
+from acnfc.cascade import PositionOutput
+from sims.config.markdown import table
+from sims.experiments.cells import Cell
+from sims.experiments.runs import Campaign
+from sims.experiments.scenarios import ABLATION, ScenarioSpec, parse_flyer_variant, variant_options
+from sims.experiments.statistics import mean_interval, wilson
+from sims.flight.result import Outcome
+
+__all__ = ["CONTROLLER_NOTES", "ControllerStats", "CriticComparison", "GroupStats", "Leaderboard", "Matrix",
+           "best_of", "controller_notes", "critic_pairs", "leaderboard", "leaderboard_markdown", "percentile",
+           "write_heatmap"]
+
+
+class Matrix(Protocol):
+    """What the leaderboard reads of a benchmark (``sims.experiments.benchmark.Benchmark``): its axes."""
+
+    controllers: tuple[str, ...]
+    trajectories: tuple[Any, ...]  # BenchTrajectory: .name, .description
+    cells: tuple[Cell, ...]
+    seeds: int
+    seed: int
+
+    def duration_of(self, trajectory: Any) -> float: ...
+
+    def scenario(self, trajectory: Any, cell: Cell) -> ScenarioSpec: ...
+
+    def campaign(self) -> Campaign: ...
+
+
+def percentile(values: Sequence[float], q: float) -> float:
+    """The q-th percentile (numpy's default linear interpolation); nan for no values."""
+    return float(np.percentile(np.asarray(values, dtype=float), q)) if len(values) else math.nan
+
+
+@dataclass(frozen=True)
+class GroupStats:
+    """One (controller, trajectory, cell): its runs and the 3-D RMSE of the completed ones (m)."""
+
+    controller: str
+    trajectory: str
+    cell: str
+    runs: int
+    completed: int
+    diverged: int
+    errors: int
+    median_m: float  # median 3-D RMSE over completed runs
+    p90_m: float  # 90th percentile
+
+    @property
+    def divergence_rate(self) -> float:
+        flown = self.runs - self.errors
+        return self.diverged / flown if flown else math.nan
+
+
+@dataclass(frozen=True)
+class ControllerStats:
+    """One controller over the whole benchmark: divergences with the Wilson 95 % upper bound, score, rank."""
+
+    controller: str
+    runs: int
+    diverged: int
+    errors: int
+    divergence_rate: float  # diverged / runs flown (errors excluded)
+    wilson_upper: float  # the Wilson 95 % interval's upper bound of the divergence rate
+    score: float  # median over (trajectory, cell) of its ratio to the best there (best_of; inf: none completed)
+    rank: int  # 1 = best
+
+
+@dataclass(frozen=True)
+class CriticComparison:
+    """Fuzzy against PD critics of one ACNFC variant in one (trajectory, cell), paired on the seeds."""
+
+    fuzzy: str  # flyer names, e.g. acnfc-fuzzy-flight and acnfc-pd-flight
+    pd: str
+    trajectory: str
+    cell: str
+    pairs: int  # seeds where both completed
+    mean_difference_m: float  # mean over pairs of fuzzy - PD 3-D RMSE (negative: fuzzy better)
+    low_m: float  # its 95 % t interval (paired)
+    high_m: float
+    change: float  # mean difference / mean PD RMSE
+    fuzzy_better: int  # pairs where the fuzzy RMSE is lower
+    fuzzy_only_diverged: int  # seeds where one critic diverged and the other completed
+    pd_only_diverged: int
+
+
+@dataclass(frozen=True)
+class Leaderboard:
+    """The benchmark's statistics, from its stored rows."""
+
+    controllers: list[ControllerStats]  # in rank order
+    groups: dict[tuple[str, str, str], GroupStats]  # (controller, trajectory, cell) -> stats
+    best: dict[tuple[str, str], str | None]  # (trajectory, cell) -> the best controller (best_of); None: none completed
+    ratios: dict[tuple[str, str, str], float]  # (controller, trajectory, cell) -> median RMSE / the best's
+    comparisons: list[CriticComparison]  # for every ACNFC variant flown with both critics
+    recorded: int
+    expected: int
+
+    def ratio_to_best(self, controller: str, cell: str, trajectories: Sequence[str]) -> tuple[float, int]:
+        """Geometric mean, over the ``trajectories`` where the controller completed flights, of its ratio to the
+        best controller in ``cell``, and over how many trajectories it was taken (nan, 0 when none)."""
+        ratios = [self.ratios[(controller, t, cell)] for t in trajectories]
+        ratios = [r for r in ratios if math.isfinite(r) and r > 0]
+        return (float(np.exp(np.mean(np.log(ratios)))) if ratios else math.nan), len(ratios)
+
+
+def best_of(groups: Sequence[GroupStats]) -> GroupStats | None:
+    """The best of one (trajectory, cell)'s groups: among those with the lowest divergence rate there (none
+    diverged, wherever some controller completed every flight it flew), the lowest median 3-D RMSE; a tie goes
+    to the first name. None when no controller completed a flight there.
+
+    A controller that diverged on some seeds may still have a lower median over its completed flights than the
+    best: its ratio is then below 1, and its divergences count first in the ranking.
+    """
+    candidates = [g for g in groups if g.completed]
+    if not candidates:
+        return None
+    fewest = min(g.divergence_rate for g in candidates)
+    return min((g for g in candidates if g.divergence_rate == fewest), key=lambda g: (g.median_m, g.controller))
+
+
+def leaderboard(rows: Sequence[Mapping[str, Any]], benchmark: Matrix) -> Leaderboard:
+    """The leaderboard of a benchmark's stored rows (``read_rows``); a pure function of the rows.
+
+    Ranking rule: fewer divergences first (the divergence rate over every flown run of the controller),
+    then the lower score: the median, over every (trajectory, cell), of the controller's ratio there, its
+    median 3-D RMSE divided by the best controller's (``best_of``; infinite where it completed no run, left
+    out where no controller completed one); then the name.
+    """
+    names = {(t.name, c.name): benchmark.scenario(t, c).name for t in benchmark.trajectories for c in benchmark.cells}
+    by_group: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    for row in rows:
+        by_group.setdefault((row["flyer"], row["scenario"]), []).append(row)
+    groups: dict[tuple[str, str, str], GroupStats] = {}
+    for controller in benchmark.controllers:
+        for t in benchmark.trajectories:
+            for c in benchmark.cells:
+                members = by_group.get((controller, names[(t.name, c.name)]), [])
+                rmse = [r["rmse_3d_m"] for r in members if r["status"] == Outcome.COMPLETED.value]
+                groups[(controller, t.name, c.name)] = GroupStats(
+                    controller, t.name, c.name, len(members), len(rmse),
+                    sum(r["status"] == Outcome.DIVERGED.value for r in members),
+                    sum(r["status"] == "error" for r in members), percentile(rmse, 50), percentile(rmse, 90))
+    best: dict[tuple[str, str], str | None] = {}
+    ratios: dict[tuple[str, str, str], float] = {}
+    for t in benchmark.trajectories:
+        for c in benchmark.cells:
+            top = best_of([groups[(k, t.name, c.name)] for k in benchmark.controllers])
+            best[(t.name, c.name)] = top.controller if top is not None else None
+            for k in benchmark.controllers:
+                mine = groups[(k, t.name, c.name)].median_m
+                ratios[(k, t.name, c.name)] = (math.nan if top is None or not top.median_m > 0 else
+                                               mine / top.median_m if math.isfinite(mine) else math.inf)
+    stats = []
+    for controller in benchmark.controllers:
+        mine = [g for (k, _, _), g in groups.items() if k == controller]
+        runs, diverged, errors = (sum(g.runs for g in mine), sum(g.diverged for g in mine),
+                                  sum(g.errors for g in mine))
+        scores = [r for (k, _, _), r in ratios.items() if k == controller and not math.isnan(r)]
+        flown = runs - errors
+        stats.append(ControllerStats(controller, runs, diverged, errors, diverged / flown if flown else math.nan,
+                                     wilson(diverged, flown).high, float(np.median(scores)) if scores
+                                     else math.nan, 0))
+    order = sorted(stats, key=lambda s: (_nan_last(s.divergence_rate), _nan_last(s.score), s.controller))
+    ranked = [replace(s, rank=i + 1) for i, s in enumerate(order)]
+    comparisons = [_compare(by_group, fuzzy, pd, t.name, c.name, names[(t.name, c.name)])
+                   for fuzzy, pd in critic_pairs(benchmark.controllers)
+                   for t in benchmark.trajectories for c in benchmark.cells]
+    return Leaderboard(ranked, groups, best, ratios, comparisons, recorded=len(rows),
+                       expected=len(benchmark.campaign().specs()))
+
+
+def critic_pairs(controllers: Sequence[str]) -> list[tuple[str, str]]:
+    """(fuzzy, PD) flyer names of every ACNFC variant flown with both critics, in the controllers' order."""
+    out = []
+    for flyer in controllers:
+        name, critic, variant = parse_flyer_variant(flyer)
+        if name == "acnfc" and critic is not None and critic.value == "fuzzy":
+            partner = "acnfc-pd" + (f"-{variant}" if variant else "")
+            if partner in controllers:
+                out.append((flyer, partner))
+    return out
+
+
+def _compare(by_group: Mapping[tuple[str, str], list[Mapping[str, Any]]], fuzzy: str, pd: str, trajectory: str,
+             cell: str, scenario: str) -> CriticComparison:
+    f = {r["index"]: r for r in by_group.get((fuzzy, scenario), [])}
+    p = {r["index"]: r for r in by_group.get((pd, scenario), [])}
+    both = sorted(set(f) & set(p))
+    done = [i for i in both if f[i]["status"] == p[i]["status"] == Outcome.COMPLETED.value]
+    f_only = sum(f[i]["status"] == Outcome.DIVERGED.value and p[i]["status"] == Outcome.COMPLETED.value for i in both)
+    p_only = sum(p[i]["status"] == Outcome.DIVERGED.value and f[i]["status"] == Outcome.COMPLETED.value for i in both)
+    difference = np.array([f[i]["rmse_3d_m"] - p[i]["rmse_3d_m"] for i in done])
+    interval = mean_interval(difference)
+    mean, low, high = interval.value, interval.low, interval.high
+    pd_mean = float(np.mean([p[i]["rmse_3d_m"] for i in done])) if done else math.nan
+    return CriticComparison(fuzzy, pd, trajectory, cell, len(done), mean, low, high,
+                            mean / pd_mean if done and pd_mean > 0 else math.nan, int(np.sum(difference < 0)),
+                            f_only, p_only)
+
+
+def _nan_last(value: float) -> float:
+    return math.inf if math.isnan(value) else value
+
+
+# ----------------------------------------------------------------------------- what each controller is
+_GEOMETRIC_FEEDFORWARD = "reference velocity, acceleration and jerk (Lee et al. 2010; jerk as W_d)"
+#: Steady height error of the geometric law under an unknown +25 % mass, 0.25 m g / k_x, m (k_x of
+#: GeometricGains.pole_placement and .for_delay for Table 1's vehicle at T = 10 ms: 1.000 and 0.0571 N/m).
+_INSTANT_SAG_M, _DELAY_SAG_M = 0.098, 1.72
+
+
+def _no_integral(sag_m: float) -> str:
+    return (f"No integral action: under an unknown +25 % mass it hovers {sag_m:.2g} m low (0.25 m g / k_x), and "
+            f"the mismatch cells' RMSE carries such an offset")
+
+
+#: Per flyer: (reference feed-forward, how its gains were chosen), as the controllers' docs state them.
+#: The ACNFC rows are derived from their cascade options (``controller_notes``); another controller adds
+#: its own line here.
+CONTROLLER_NOTES: dict[str, tuple[str, str]] = {
+    "pid": ("reference velocity in the D term; no acceleration feed-forward (docs/baselines.md)",
+            "discrete pole placement on the hover model for 45 deg of phase margin at 2 periods of delay "
+            "(docs/robust.md); not tuned on a trajectory"),
+    "geometric-instant": (_GEOMETRIC_FEEDFORWARD,
+                          "the textbook design for a loop without delay: pole placement of the law's hover "
+                          "linearisation at 6 and 30 rad/s (GeometricGains.pole_placement, docs/baselines.md); "
+                          "not tuned on a trajectory. " + _no_integral(_INSTANT_SAG_M)),
+    "geometric-delay": (_GEOMETRIC_FEEDFORWARD,
+                        "the shipped design: the same pole placement at the fastest poles with 45 deg of phase "
+                        "margin at 2 periods of delay (GeometricGains.for_delay, docs/robust.md); not tuned on a "
+                        "trajectory. " + _no_integral(_DELAY_SAG_M)),
+    "geometric": (_GEOMETRIC_FEEDFORWARD,
+                  "geometric-delay under its short name: pole placement of the law's hover linearisation for 45 deg "
+                  "at 2 periods of delay (docs/robust.md); not tuned on a trajectory. " + _no_integral(_DELAY_SAG_M)),
+    "mpc": ("the reference's position, velocity and acceleration, extrapolated over the 0.2 s horizon; "
+            "U1 trim m (g + a_z)", "Bryson's rule weights, DARE terminal cost, the 2 commands in transit and a "
+                                   "30 ms rotor lag in its model (docs/robust.md); not tuned on a trajectory. "
+                                   "No integral action or disturbance estimate: a mass error or steady drag "
+                                   "leaves a steady position error"),
+    "l1": ("as geometric (velocity, acceleration, jerk)",
+           "the geometric law with its delay-design gains (45 deg at 2 periods) plus L1 adaptation (A_s = -1/s, "
+           "30 rad/s filters; docs/baselines.md); not tuned on a trajectory"),
+    "indi": ("reference acceleration and jerk (Tal and Karaman)",
+             "the geometric delay-design poles (45 deg at 2 periods) per unit mass and inertia, accelerations "
+             "differenced and filtered at 30 rad/s (docs/baselines.md); not tuned on a trajectory"),
+    "rl": ("through its observation (reference velocity and acceleration in the body frame)",
+           "PPO, 4.5 M steps on hovers, circles, spirals (catch-ups from rest included), figure-eights and legs "
+           "under realism effects drawn per episode, in ranges that span these cells (docs/rl.md); checkpoint "
+           "chosen on validation flights, never on these seeds"),
+}
+_ACNFC_TUNING = {
+    "reproduction": "the paper's Tables 2-7; open choices chosen to match Tables 8-10 on the spiral "
+                    "(docs/reproduction.md)",
+    "literal": "the paper's Tables 2-7 read literally (docs/reproduction.md)",
+    "robust": "the reproduction with attitude networks in angular acceleration (docs/acnfc.md)",
+}
+
+
+def controller_notes(flyer: str) -> tuple[str, str]:
+    """(reference feed-forward, tuning) of a flyer, for the leaderboard's table."""
+    if flyer in CONTROLLER_NOTES:
+        return CONTROLLER_NOTES[flyer]
+    name, _, variant = parse_flyer_variant(flyer)
+    if name != "acnfc":
+        return "not stated (add it to sims.experiments.leaderboard.CONTROLLER_NOTES)", "not stated"
+    variant = variant or "reproduction"
+    options = variant_options(variant)
+    if not getattr(options, "reference_feedforward", False):
+        feedforward = "none: the paper's loops have none"
+    elif options.jerk_feedforward and options.position_output is PositionOutput.ANGLE:  # the law uses it then
+        feedforward = ("reference acceleration and jerk (CascadeOptions.reference_feedforward, "
+                       ".jerk_feedforward)")
+    else:
+        feedforward = "reference acceleration (CascadeOptions.reference_feedforward)"
+    preset, *ablated = variant.split(ABLATION)
+    tuning = _ACNFC_TUNING.get(preset, f"the CascadeOptions.{preset}() preset (docs/acnfc.md)")
+    if ablated:
+        tuning += " with " + ", ".join(f"`{f}`" for f in ablated) + " back at the CascadeOptions() value (ablation)"
+    return feedforward, tuning
+
+
+# --------------------------------------------------------------------------------------------- output
+def _m(value: float) -> str:
+    return "-" if math.isnan(value) else f"{value:.4f}"
+
+
+def _ratio(value: float) -> str:
+    return "-" if math.isnan(value) else ("inf" if math.isinf(value) else f"{value:.2f}")
+
+
+def _change(value: float) -> str:
+    return "-" if math.isnan(value) else f"{100 * value:+.1f} %"
+
+
+def _pct(value: float) -> str:
+    return "-" if math.isnan(value) else f"{100 * value:.1f} %"
+
+
+def _diverged(g: GroupStats) -> str:
+    return f" ({g.diverged}/{g.runs - g.errors} d)" if g.diverged else ""
+
+
+#: What the page says of the flights' base and of where its trajectories and seeds come from.
+BASE_TEXT = ("Every cell adds its settings to the plain flight, started at rest: `nominal` has no disturbance at "
+             "all, `roll-moment` adds the paper's Table 9 white-noise roll moment (std 1.1e-3 N m) and nothing "
+             "else. Where a cell draws nothing at random (nominal, delay, lag, the fixed mismatch corners), its "
+             "seeds fly the same flight.")
+DEVELOPMENT_TEXT = ("These are development-set flights: the trajectories, cells and seeds on which the designs "
+                    "and presets were made and chosen, not a held-out test.")
+RULE_TEXT = ("The best controller of a (trajectory, cell) is, among the controllers with the lowest divergence "
+             "rate there (in the usual case, those that diverged on none of its seeds), the one with the lowest "
+             "median 3-D RMSE over its completed flights (a tie goes to the first name). A controller's ratio "
+             "there is its median 3-D RMSE over the best one's: 1.00 is the best, below 1 a controller that "
+             "tracked closer on the flights it completed but diverged on others, inf one that completed none.")
+
+
+def leaderboard_markdown(board: Leaderboard, benchmark: Matrix, *, command: str, heatmap: str | None) -> str:
+    """The leaderboard as Markdown (``leaderboard.md``): nothing in it depends on how or when it was flown."""
+    trajectories, cells = [t.name for t in benchmark.trajectories], [c.name for c in benchmark.cells]
+    lines = ["# Controller benchmark: leaderboard", "",
+             f"{board.recorded} of {board.expected} flights recorded: {len(benchmark.controllers)} controllers x "
+             f"{len(trajectories)} trajectories x {len(cells)} cells x {benchmark.seeds} seeds (campaign seed "
+             f"{benchmark.seed}; every controller flies the same seeds). Regenerate with:", "",
+             "```bash", command, "```", ""]
+    if board.recorded < board.expected:
+        lines += [f"**Incomplete**: {board.expected - board.recorded} flights missing; continue with `--resume`.", ""]
+    lines += [DEVELOPMENT_TEXT, "", "## Ranking", "",
+              "Rule: the lower divergence rate over all the controller's flights first; then the lower score, the "
+              "median over every (trajectory, cell) of the controller's ratio to the best controller there "
+              "(below; inf where it completed no flight); then the name. The divergence bound is the upper end of "
+              "the Wilson 95 % score interval.", "",
+              *table(["rank", "controller", "flights", "diverged", "divergence rate", "Wilson 95 % upper", "errors",
+                      "score"],
+                     ([s.rank, s.controller, s.runs - s.errors, s.diverged, _pct(s.divergence_rate),
+                       _pct(s.wilson_upper), s.errors, _ratio(s.score)] for s in board.controllers))]
+    lines += ["", "## The best controller per trajectory and cell", "", RULE_TEXT, "",
+              "Each entry: the best controller and its median 3-D RMSE (m).", "",
+              *table(["cell", *trajectories],
+                     ([c, *(_best_entry(board, t, c) for t in trajectories)] for c in cells))]
+    lines += ["", "## 3-D RMSE ratio to the best controller, per trajectory and cell", "",
+              "The controller's median 3-D RMSE over the best one's in the same (trajectory, cell); `d/n d`: "
+              "flights diverged there."]
+    for t in trajectories:
+        lines += ["", f"### {t}", "",
+                  *table(["controller", *cells],
+                         ([s.controller, *(_ratio(board.ratios[(s.controller, t, c)])
+                                           + _diverged(board.groups[(s.controller, t, c)]) for c in cells)]
+                          for s in board.controllers))]
+    lines += ["", "## Who has reference feed-forward, and how each was tuned", "",
+              *table(["controller", "reference feed-forward", "gains / tuning"],
+                     ([flyer, *controller_notes(flyer)] for flyer in benchmark.controllers))]
+    lines += ["", "## What is flown", "",
+              *table(["trajectory", "flight (s)", "what"],
+                     ([t.name, f"{benchmark.duration_of(t):g}", t.description] for t in benchmark.trajectories)),
+              "",
+              *table(["cell", "settings", "what"],
+                     ([c.name, ", ".join(f"`{k} = {json.dumps(v)}`" for k, v in c.settings.items()) or "none",
+                       c.description] for c in benchmark.cells))]
+    lines += ["", BASE_TEXT]
+    for fuzzy, pd in critic_pairs(benchmark.controllers):
+        rows = []
+        for c in board.comparisons:
+            if (c.fuzzy, c.pd) == (fuzzy, pd):
+                interval = "-" if math.isnan(c.mean_difference_m) else (
+                    f"{c.mean_difference_m:+.5f} [{c.low_m:+.5f}, {c.high_m:+.5f}]" if c.pairs >= 2
+                    else f"{c.mean_difference_m:+.5f}")
+                rows.append([c.trajectory, c.cell, c.pairs, interval, _change(c.change),
+                             f"{c.fuzzy_better} of {c.pairs}", c.fuzzy_only_diverged, c.pd_only_diverged])
+        lines += ["", f"## Fuzzy against PD critics: {fuzzy} - {pd}, paired on seeds", "",
+                  "3-D RMSE difference over the seeds where both completed: mean with its paired 95 % t interval "
+                  "(negative: the fuzzy critic tracks closer), relative to the PD mean; seeds where only one "
+                  "diverged.", "",
+                  *table(["trajectory", "cell", "pairs", "fuzzy - PD (m) [95 % CI]", "change", "fuzzy lower on",
+                          "only fuzzy diverged", "only PD diverged"], rows)]
+    if heatmap:
+        lines += ["", "## Heat map", "", f"![controller x cell]({heatmap})"]
+    lines += ["", "## Median and 90th-percentile 3-D RMSE (m) per trajectory and cell", "",
+              "Over completed flights; `d/n` flights diverged (errors, if any, are not counted as flown)."]
+    for t in trajectories:
+        rows = []
+        for s in board.controllers:
+            entries = []
+            for c in cells:
+                g = board.groups[(s.controller, t, c)]
+                entries.append(f"{_m(g.median_m)} / {_m(g.p90_m)}{_diverged(g)}")
+            rows.append([s.controller, *entries])
+        lines += ["", f"### {t}", "", *table(["controller", *cells], rows)]
+    return "\n".join(lines) + "\n"
+
+
+def _best_entry(board: Leaderboard, trajectory: str, cell: str) -> str:
+    best = board.best[(trajectory, cell)]
+    if best is None:
+        return "none completed"
+    return f"{best} {_m(board.groups[(best, trajectory, cell)].median_m)}" + _diverged(
+        board.groups[(best, trajectory, cell)])
+
+
+def write_heatmap(board: Leaderboard, benchmark: Matrix, path: Path) -> Path:
+    """Controller x cell heat map (PNG): colour the geometric mean over trajectories of the ratio to the best
+    controller (``best_of``; log scale), annotated with it and the divergence rate."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+
+    controllers = [s.controller for s in board.controllers]
+    cells, trajectories = [c.name for c in benchmark.cells], [t.name for t in benchmark.trajectories]
+    pairs = [[board.ratio_to_best(k, c, trajectories) for c in cells] for k in controllers]
+    ratio = np.array([[value for value, _ in row] for row in pairs])
+    partial = np.array([[0 < count < len(trajectories) for _, count in row] for row in pairs])
+    diverged = np.array([[sum(board.groups[(k, t, c)].diverged for t in trajectories) for c in cells]
+                         for k in controllers])
+    flown = np.array([[sum(board.groups[(k, t, c)].runs - board.groups[(k, t, c)].errors for t in trajectories)
+                       for c in cells] for k in controllers])
+    finite = ratio[np.isfinite(ratio)]
+    low, high = (max(1e-2, finite.min()), max(finite.max(), 1.01 * max(1e-2, finite.min()))) if finite.size else (1, 2)
+    fig, ax = plt.subplots(figsize=(1.0 + 0.95 * len(cells), 1.2 + 0.5 * len(controllers)))
+    colours = matplotlib.colormaps["viridis"].with_extremes(bad="0.85")
+    image = ax.imshow(np.ma.masked_invalid(ratio), cmap=colours, norm=LogNorm(low, high), aspect="auto")
+    for i in range(len(controllers)):
+        for j in range(len(cells)):
+            share = diverged[i, j] / flown[i, j] if flown[i, j] else math.nan
+            text = f"{_ratio(ratio[i, j])}{'*' if partial[i, j] else ''}\n{_pct(share).replace(' ', '')} div"
+            light = np.isfinite(ratio[i, j]) and ratio[i, j] < math.sqrt(low * high)
+            ax.text(j, i, text, ha="center", va="center", fontsize=7, color="white" if light else "black")
+    ax.set_xticks(range(len(cells)), cells, rotation=45, ha="right", fontsize=8)
+    ax.set_yticks(range(len(controllers)), controllers, fontsize=8)
+    fig.colorbar(image, ax=ax, label="median 3-D RMSE / the best's")
+    ax.set_title(f"median 3-D RMSE ratio to the best controller per (trajectory, cell), geometric mean over "
+                 f"{len(trajectories)} trajectories, and divergence rate\n*: over the trajectories where it "
+                 f"completed flights; grey: none", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
