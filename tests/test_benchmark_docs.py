@@ -1,0 +1,79 @@
+"""The README's benchmark numbers are the committed leaderboard's: both parsed, compared entry by entry."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BOARD = ROOT / "docs" / "benchmark" / "leaderboard.md"
+RATIOS = "## 3-D RMSE ratio to the best controller, per trajectory and cell"
+BEST = "## The best controller per trajectory and cell"
+
+
+def _section(text: str, title: str) -> str:
+    """The lines under ``title`` up to the next second-level heading."""
+    return text.split(title + "\n", 1)[1].split("\n## ", 1)[0]
+
+
+def _rows(lines: list[str]) -> list[list[str]]:
+    """The cells of a Markdown table's lines (header first, the |---| rule left out)."""
+    return [[cell.strip() for cell in line.strip().strip("|").split("|")] for line in lines
+            if line.startswith("|") and not line.startswith("|---")]
+
+
+def ratio_tables(text: str) -> dict[tuple[str, str, str], str]:
+    """(trajectory, controller, cell) -> the ratio as the leaderboard prints it (``2.61``, ``0.17 (1/3 d)``)."""
+    out = {}
+    for block in _section(text, RATIOS).split("\n### ")[1:]:
+        trajectory, *lines = block.splitlines()
+        header, *body = _rows(lines)
+        for row in body:
+            out.update({(trajectory.strip(), row[0], cell): value for cell, value in zip(header[1:], row[1:])})
+    return out
+
+
+def best_table(text: str) -> dict[tuple[str, str], str]:
+    """(trajectory, cell) -> the best controller's name."""
+    header, *body = _rows(_section(text, BEST).splitlines())
+    return {(trajectory, row[0]): entry.split()[0] for row in body for trajectory, entry in zip(header[1:], row[1:])}
+
+
+def _numbers(text: str) -> list[str]:
+    return [word.strip() for word in text.split("/")]
+
+
+def test_the_readme_quotes_the_committed_leaderboard():
+    board, readme = BOARD.read_text(), (ROOT / "README.md").read_text()
+    ratios, best = ratio_tables(board), best_table(board)
+    trajectories = ["spiral", "circle", "figure-eight", "min-snap"]
+    matrix = re.search(r"(\d+) controllers x (\d+) trajectories x (\d+) cells x (\d+) seeds", board).groups()
+    quoted = re.search(r"the full benchmark \((\d+) controllers x (\d+) trajectories x (\d+) cells x (\d+) seeds",
+                       " ".join(readme.split()))
+    assert quoted and quoted.groups() == matrix
+    sentence = re.search(r"the fuzzy flight preset's median 3-D RMSE is ([^(]+?) times the best controller's "
+                         r"\(spiral / circle / figure-eight / min-snap; best: ([^)]+)\)", " ".join(readme.split()))
+    assert sentence, "README: the nominal-cell sentence of the flight preset against the best is missing"
+    assert _numbers(sentence.group(1)) == [ratios[(t, "acnfc-fuzzy-flight", "nominal")] for t in trajectories]
+    assert _numbers(sentence.group(2)) == [best[(t, "nominal")] for t in trajectories]
+    rolled = re.search(r"with the paper's roll moment \(`roll-moment`\) ([^(]+?) times \(best: ([^)]+)\)",
+                       " ".join(readme.split()))
+    assert rolled, "README: the roll-moment sentence is missing"
+    assert _numbers(rolled.group(1)) == [ratios[(t, "acnfc-fuzzy-flight", "roll-moment")] for t in trajectories]
+    assert _numbers(rolled.group(2)) == [best[(t, "roll-moment")] for t in trajectories]
+
+
+def test_the_parsers_read_the_tables_the_leaderboard_writes():
+    from sims.experiments import benchmark as bm
+
+    bench = bm.Benchmark(controllers=("pid", "geometric-instant"), trajectories=(bm.BENCH_TRAJECTORIES["circle"],),
+                         cells=(bm.CELLS["nominal"], bm.CELLS["delay-2"]), seeds=2)
+    rows = [{"flyer": f, "scenario": f"circle/{c}", "index": i, "status": "completed", "rmse_3d_m": v}
+            for f, c, values in (("pid", "nominal", (0.02, 0.02)), ("geometric-instant", "nominal", (0.01, 0.01)),
+                                 ("pid", "delay-2", (0.03, 0.03)), ("geometric-instant", "delay-2", (0.06, 0.06)))
+            for i, v in enumerate(values)]
+    text = bm.leaderboard_markdown(bm.leaderboard(rows, bench), bench, command="x", heatmap=None)
+    assert ratio_tables(text) == {("circle", "pid", "nominal"): "2.00", ("circle", "pid", "delay-2"): "1.00",
+                                  ("circle", "geometric-instant", "nominal"): "1.00",
+                                  ("circle", "geometric-instant", "delay-2"): "2.00"}
+    assert best_table(text) == {("circle", "nominal"): "geometric-instant", ("circle", "delay-2"): "pid"}
