@@ -143,7 +143,7 @@ MIN_SNAP_POINTS = ((0.0, 0.0, 1.0), (2.0, 0.0, 1.5), (2.0, 2.0, 1.0), (0.0, 2.0,
 #: The trajectories ``--trajectories`` accepts. All start at rest (FlightConfig's default start) with
 #: FlightConfig's default smooth start (none for the spiral, whose 5.1 m/s catch-up is the paper's case,
 #: and for waypoints, rest to rest already; 2 s for the others). Durations are sized so that the full
-#: default benchmark fits in 15 minutes on 2 cores (docs/benchmark.md): the spiral flies 15 s of the
+#: default benchmark fits in 15 minutes on 2 free cores (docs/benchmark.md): the spiral flies 15 s of the
 #: paper's 40 s (the catch-up and 1.2 turns), the circle 2 turns after its smooth start.
 BENCH_TRAJECTORIES: dict[str, BenchTrajectory] = {t.name: t for t in (
     BenchTrajectory("spiral", {"trajectory": "spiral"}, 15.0, "the paper's Eq. 20 spiral (R 10 m, 0.5 rad/s, "
