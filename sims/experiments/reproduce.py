@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from acnfc.baselines import Baseline
+from acnfc.baselines import BASELINES, Baseline
 from acnfc.cascade import AttitudeOutput, CascadeOptions, ErrorRate, PositionOutput, Seed, ThrustOutput, YJacobian
 from acnfc.critics import Aggregation, Critic, Implication, MamdaniOptions
 from acnfc.learning import LearningRateMode
@@ -279,7 +279,7 @@ def reproduce(out: Path, *, sensitivity: bool = True, controllers: bool = True, 
     configs = list(default.configs)
     for row in rows[1:]:
         configs.extend(row.configs)
-    baselines = list(Baseline) if controllers else []
+    baselines = [Baseline(name) for name in BASELINES] if controllers else []  # one per law, at its shipped design
     controller_configs = [FlightConfig(trajectory=Spiral(), controller=BaselineController(baseline),
                                        disturbance=disturbance)
                           for baseline in baselines for disturbance in (None, WhiteNoiseRollMoment())]

@@ -11,14 +11,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from acnfc.baselines import Baseline
+from acnfc.baselines import BASELINES
 from acnfc.critics import Critic
 from sims.experiments.tuning.study import read_rows, score_columns, write_rows
 
 __all__ = ["ABLATIONS", "CONTROLLERS", "POOLED", "ROWS_TABLE", "SWAPS", "read_stored", "repeat_name", "write_stored"]
 
 CONTROLLERS = ("ACNFC fuzzy, tuned", "ACNFC fuzzy, paper (hand)", "ACNFC PD, tuned", "ACNFC PD, paper (hand)",
-               *(b.value for b in Baseline))
+               *BASELINES)  # one name per law, as the committed rows flew them
 #: Where a tuned file also sets the flight preset's dead-zone and leakage: each half of it alone, to show which
 #: of the two the gain comes from (the tuned tables with the preset's values; the paper's tables with the tuned).
 ABLATIONS = ("ACNFC fuzzy, tuned tables only", "ACNFC fuzzy, tuned dead-zone/leakage only",
