@@ -28,8 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from sims.experiments.benchmark import BENCH_TRAJECTORIES, CELLS, Benchmark, BenchTrajectory, Cell
-from sims.experiments.scenarios import FLYERS
+from sims.experiments.benchmark import BENCH_TRAJECTORIES, CELLS, DEFAULT_CONTROLLERS, Benchmark, BenchTrajectory, Cell
 from sims.experiments.store import CampaignStore
 
 __all__ = ["DEV", "DEV_CAMPAIGN_SEEDS", "DEV_SEED_INDICES", "LEDGER_PATH", "SETS", "SET_MARKER", "TEST",
@@ -75,7 +74,7 @@ class BenchSet:
     digest: str = ""
     path: Path | None = None  # the file it was read from
 
-    def benchmark(self, controllers: Sequence[str] = FLYERS) -> Benchmark:
+    def benchmark(self, controllers: Sequence[str] = DEFAULT_CONTROLLERS) -> Benchmark:
         """The benchmark that flies this set with ``controllers``."""
         return Benchmark(controllers=tuple(controllers), trajectories=self.trajectories, cells=self.cells,
                          seeds=self.seeds, seed=self.campaign_seeds[0])
