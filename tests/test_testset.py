@@ -316,10 +316,12 @@ def test_the_ledger_counts_runs_and_folders_keep_to_their_set(tmp_path, monkeypa
     assert cli.main(args + ["--overwrite"]) == 0
     assert benchsets.test_runs() == 2
     fresh = tmp_path / "fresh"
-    assert cli.main([*sealed, "--out", str(fresh), "--resume", *engine]) == 0
-    assert benchsets.test_runs() == 3  # --resume of nothing is a new run
+    with pytest.raises(SystemExit) as exit_info:  # --resume of nothing is refused (nothing to resume), not counted
+        cli.main([*sealed, "--out", str(fresh), "--resume", *engine])
+    assert exit_info.value.code == 2 and "holds no benchmark to resume" in capsys.readouterr().err
+    assert benchsets.test_runs() == 2 and not fresh.exists()
     runs = benchsets.read_ledger()
-    assert [r["status"] for r in runs] == ["completed"] * 4 and [r["flown"] for r in runs] == [4, 0, 4, 4]
+    assert [r["status"] for r in runs] == ["completed"] * 3 and [r["flown"] for r in runs] == [4, 0, 4]
     assert all(r["digest"] == benchsets.read_test_set().digest and r["commit"] and r["date"] for r in runs)
     # a development run never writes into a test folder, nor a test run into a development one
     with pytest.raises(SystemExit) as exit_info:
@@ -331,7 +333,7 @@ def test_the_ledger_counts_runs_and_folders_keep_to_their_set(tmp_path, monkeypa
     with pytest.raises(SystemExit) as exit_info:
         cli.main([*sealed, "--out", str(dev), "--overwrite", *engine])
     assert exit_info.value.code == 2 and "dev-set benchmark" in capsys.readouterr().err
-    assert benchsets.test_runs() == 3
+    assert benchsets.test_runs() == 2
 
 
 def test_the_committed_ledger_is_readable_and_every_run_names_a_digest():
