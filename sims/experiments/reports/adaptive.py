@@ -49,6 +49,7 @@ from acnfc.baselines.l1 import ForceCompensation, L1AdaptiveGeometric, L1Paramet
 from models import QuadrotorParams
 from sims.config.markdown import header, row
 from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.effects.realism import Realism
 from sims.effects.plan import EffectPlan
 from sims.experiments.cells import cell, flight_of
 from sims.flight.loop import fly
@@ -161,8 +162,10 @@ def flight_row(trajectory: str, case: str, controller: str, seed: int, noise_std
     params, faults = case_effects(case)
     plant = QuadrotorPlant(faults=faults)
     n = int(round(duration / plant.control_period))
-    torques = WhiteNoiseRollMoment(std=noise_std).samples(n, np.random.default_rng(seed))
-    result = fly(plant, make_controller(controller, params), reference, duration=duration, inputs=EffectPlan(disturbance_torque=torques))
+    # the roll moment drawn as run_flight draws it (EffectPlan.draw: numpy.random.default_rng(seed)); no realism
+    plan = EffectPlan.draw(n, plant.control_period, seed=seed, disturbance=WhiteNoiseRollMoment(std=noise_std),
+                           realism=Realism())
+    result = fly(plant, make_controller(controller, params), reference, duration=duration, inputs=plan)
     error = result.position_error
     steady = error[result.time >= steady_from]
     return {"trajectory": trajectory, "case": case, "controller": controller, "seed": seed, "noise_std": noise_std,
