@@ -29,6 +29,7 @@ from sims.experiments.cells import cell
 from sims.experiments.driver import run_campaign
 from sims.experiments.runs import Campaign
 from sims.experiments.scenarios import PAPER_DISTURBED, ScenarioSpec
+from sims.config.markdown import header, row
 
 #: This script's case labels (its scenario names) -> the registry cell each one flies.
 CASES = {"payload": "payload-20g", "payload-pick": "payload-20g-pick-5s", "rotor-loss": "rotor-loss-30-at-5s"}
@@ -49,9 +50,8 @@ def table(rows: list[dict]) -> str:
     by = {(r["scenario"], r["flyer"], r["index"]): r for r in rows}
     names = list(dict.fromkeys(r["scenario"] for r in rows))
     seeds = sorted({r["index"] for r in rows})
-    # by hand, not sims.config.markdown: its geometric rows' empty cells are "|  |" (docs/stress.md), the helper's "| |"
-    lines = ["| trajectory / case | controller | completed | 3-D RMSE (m) | minus geometric, paired (m) | lower on |",
-             "|---|---|---|---|---|---|"]
+    lines = header(["trajectory / case", "controller", "completed", "3-D RMSE (m)", "minus geometric, paired (m)",
+                    "lower on"])
     for name in names:
         for flyer in FLYERS:
             mine = [by[(name, flyer, i)] for i in seeds if (name, flyer, i) in by]
@@ -68,7 +68,7 @@ def table(rows: list[dict]) -> str:
                     interval = mean_interval(d)
                     paired = f"{interval.value:+.4f} [{interval.low:+.4f}, {interval.high:+.4f}]"
                     lower = f"{int((d < 0).sum())}/{len(d)}"
-            lines.append(f"| {name} | {flyer} | {len(done)}/{len(mine)} | {rmse:.4f} | {paired} | {lower} |")
+            lines.append(row([name, flyer, f"{len(done)}/{len(mine)}", f"{rmse:.4f}", paired, lower]))
     return "\n".join(lines)
 
 
