@@ -48,6 +48,7 @@ from sims.experiments import benchsets
 from sims.experiments.cells import REGISTRY, cells_named
 from sims.experiments.scenarios import check_flyer
 from sims.experiments.store import CampaignStore, journal_rows
+from sims.output.progress import RunProgress
 
 __all__ = ["DEFAULT_OUT", "QUICK_OUT", "build_parser", "main"]
 
@@ -167,7 +168,6 @@ def _cells(text: str) -> tuple[tuple[Cell, ...], str | None]:
 
 def main(argv: list[str] | None = None) -> int:
     """Runs the command; returns the exit status."""
-    from sims.cli.campaign import _Bar  # the campaign command's progress bar (tqdm on a terminal)
     from sims.plant import QuadrotorPlant
 
     parser = build_parser()
@@ -220,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     benchsets.mark_folder(out, test_set)
     ledger = (benchsets.record_test_run(test_set, out=out, controllers=benchmark.controllers,
                                         flights=len(campaign.specs()), resume=continued) if test else None)
-    bar = _Bar(args.quiet, description="benchmark")
+    bar = RunProgress("benchmark", quiet=args.quiet, unit="flights")
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         result = run_benchmark(benchmark, out, backend=args.backend, jobs=args.jobs, ray_address=args.ray_address,

@@ -33,7 +33,6 @@ import argparse
 import signal
 import sys
 from pathlib import Path
-from typing import Any
 
 from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_resume_folder,
                              engine_duration, engine_seed, engine_seeds, run_main)
@@ -47,6 +46,7 @@ from sims.experiments.statistics import Interval
 from sims.experiments.summary import ComparisonStats, GroupStats, Summary, summarise, summary_markdown, summary_text
 from sims.experiments.store import CampaignStore, journal_rows
 from sims.plant import QuadrotorPlant
+from sims.output.progress import RunProgress
 
 #: The CLI, and the library names of sims.experiments that ``from sims.cli.campaign import ...`` has always given.
 __all__ = [
@@ -117,33 +117,6 @@ def _campaign(args: argparse.Namespace) -> Campaign:
     return campaign
 
 
-class _Bar:
-    """A progress bar over runs on a terminal (tqdm), silent otherwise."""
-
-    def __init__(self, quiet: bool, description: str = "campaign") -> None:
-        self._bar: Any = None
-        self._quiet = quiet
-        self._description = description
-        self._counts = {"diverged": 0, "error": 0}
-
-    def __call__(self, row: dict, done: int, total: int) -> None:
-        if row["status"] in self._counts:
-            self._counts[row["status"]] += 1
-        if self._quiet or not sys.stderr.isatty():
-            return
-        if self._bar is None:  # created after the first result: the pool forks before tqdm starts a thread
-            from tqdm import tqdm
-
-            self._bar = tqdm(total=total, initial=done - 1, desc=self._description, unit="run", file=sys.stderr,
-                             leave=False)
-        self._bar.set_postfix(self._counts, refresh=False)
-        self._bar.update(1)
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.close()
-
-
 def main(argv: list[str] | None = None) -> int:
     """Runs the command; returns the exit status."""
     parser = build_parser()
@@ -170,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileExistsError, OSError) as error:
         parser.error(str(error))
 
-    bar = _Bar(args.quiet)
+    bar = RunProgress("campaign", quiet=args.quiet)
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         result = run_campaign(campaign, args.out, backend=args.backend, jobs=args.jobs, ray_address=args.ray_address,

@@ -32,6 +32,7 @@ from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_
 from sims.experiments.scenarios import check_flyer
 from sims.experiments.stress import (DEFINITION, EFFECTS, StressSpec, check_folder, default_flyers, run_stress,
                                     split_flyer)
+from sims.output.progress import RunProgress
 from sims.trajectory import TRAJECTORIES
 
 __all__ = ["build_parser", "main"]
@@ -113,17 +114,26 @@ def main(argv: list[str] | None = None) -> int:
         check_resume_folder(parser, args.out, resume=args.resume, markers=(DEFINITION,), noun="stress test")
     except (ValueError, FileExistsError) as error:
         parser.error(str(error))
-    say = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
+    bar = RunProgress("stress (this round)", quiet=args.quiet, unit="flights")
+
+    def say(text: str) -> None:
+        bar.restart()  # a round begins: its flights are counted from zero, and the bar must not cut its line
+        if not args.quiet:
+            print(text, file=sys.stderr, flush=True)
+
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     try:
         result = run_stress(spec, args.out, backend=args.backend, jobs=args.jobs, ray_address=args.ray_address,
-                            resume=args.resume, figures=not args.no_figures, progress=say)
+                            resume=args.resume, figures=not args.no_figures, progress=say, flight_progress=bar)
     except KeyboardInterrupt:
+        bar.close()
         print(f"interrupted: finished flights are kept in {args.out}; rerun with --resume", file=sys.stderr)
         return 130
     except RuntimeError as error:  # Ray missing
+        bar.close()
         print(f"{parser.prog}: error: {error}", file=sys.stderr)
         return 1
+    bar.close()
     if not args.quiet:
         print((args.out / "breaking_points.md").read_text())
         print("wrote " + ", ".join(str(p) for p in result.files), file=sys.stderr)

@@ -404,8 +404,12 @@ def run_stress(
     figures: bool = True,
     progress: Callable[[str], None] | None = None,
     fly: Callable[[RunSpec], dict] | None = None,
+    flight_progress: Callable[[dict, int, int], None] | None = None,
 ) -> StressResult:
     """Runs (or resumes) the stress test into ``folder``: one campaign round per bisection step.
+
+    ``progress(text)`` is told each round as it begins; ``flight_progress(row, done, total)`` is called after
+    each flight is journaled, counting the flights of the current round (as ``run_campaign``'s ``progress``).
 
     Writes ``stress.json``, ``rounds/NN/`` (each a campaign folder: journal, definition, Parquet table),
     ``breaking_points.md`` and ``breaking_points.json`` and, with ``figures``, ``success_rate.png``.
@@ -439,7 +443,8 @@ def run_stress(
         if progress is not None:
             progress(f"round {rounds}: {len(cells)} searches x {spec.seeds} seeds, {len(todo)} flights to fly")
         try:
-            execute(todo, store.record, backend=backend, jobs=jobs, ray_address=ray_address, fly=fly or fly_run)
+            execute(todo, _counted(store.record, flight_progress, len(campaign.specs()), len(todo)),
+                    backend=backend, jobs=jobs, ray_address=ray_address, fly=fly or fly_run)
         finally:
             store.close()
         flown += len(todo)
@@ -461,6 +466,22 @@ def run_stress(
     result = StressResult(spec, points, all_rows, rounds, flown)
     result.files += write_outputs(result, folder, figures=figures)
     return result
+
+
+def _counted(record: Callable[[dict], None], progress: Callable[[dict, int, int], None] | None, total: int,
+             todo: int) -> Callable[[dict], None]:
+    """``record``, followed by ``progress(row, done, total)`` when there is one."""
+    if progress is None:
+        return record
+    done = total - todo
+
+    def on_result(row: dict) -> None:
+        nonlocal done
+        record(row)
+        done += 1
+        progress(row, done, total)
+
+    return on_result
 
 
 # ------------------------------------------------------------------------------------------- outputs

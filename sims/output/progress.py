@@ -1,11 +1,12 @@
-"""A progress bar for long work: tqdm on a terminal's stderr, nothing when output is piped or ``quiet``."""
+"""Progress for long work: tqdm on a terminal's stderr; for batches of runs, plain lines when it is piped."""
 
 from __future__ import annotations
 
 import sys
-from typing import Callable, TextIO
+import time
+from typing import Any, Callable, TextIO
 
-__all__ = ["Progress"]
+__all__ = ["Progress", "RunProgress"]
 
 
 class Progress:
@@ -32,3 +33,93 @@ class Progress:
     def callback(self) -> Callable[[int, int], None] | None:
         """The ``progress(done, total)`` callable for ``sims.flight.loop.fly``, or None without a bar."""
         return self if self._bar is not None else None
+
+
+def _duration(seconds: float) -> str:
+    """``41 s``, ``7 min`` or ``2 h 05 min``."""
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    hours, minutes = divmod(round(seconds / 60), 60)
+    return f"{hours} h {minutes:02d} min"
+
+
+class RunProgress:
+    """Progress over a batch of runs, as ``progress(row, done, total)`` of ``run_campaign``.
+
+    On a terminal's stream a one-line bar (tqdm) with the diverged and error counts; on any other stream
+    (a pipe, a log file) a plain line (flushed) each time another ``1/steps`` of the runs is done, and after
+    ``interval_s`` seconds without one, e.g. ``benchmark: 1440/17160 flights (8 %), 41 s, about 7 min left``;
+    nothing when ``quiet``.
+    ``restart`` begins a new batch (the stress test's next round).
+    """
+
+    def __init__(self, description: str, *, quiet: bool = False, stream: TextIO | None = None,
+                 unit: str = "runs", steps: int = 10, interval_s: float = 30.0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self._stream = stream if stream is not None else sys.stderr
+        self._quiet = quiet
+        self._terminal = not quiet and self._stream.isatty()
+        self._description, self._unit = description, unit
+        self._steps, self._interval_s, self._clock = max(1, steps), interval_s, clock
+        self._bar: Any = None
+        self.restart()
+
+    def restart(self) -> None:
+        """Closes the bar and counts the next calls as a new batch, timed from now."""
+        self.close()
+        self._counts = {"diverged": 0, "error": 0}
+        self._began = self._last_line = self._clock()
+        self._first: int | None = None  # runs already done (resumed) when the first result of this batch came
+        self._next_step = 1
+
+    def __call__(self, row: dict, done: int, total: int) -> None:
+        if row.get("status") in self._counts:
+            self._counts[row["status"]] += 1
+        if self._quiet:
+            return
+        if self._first is None:
+            self._first = done - 1
+            while self._next_step <= self._steps and self._first >= self._threshold(self._next_step, total):
+                self._next_step += 1  # the steps a resumed batch had already passed
+        if self._terminal:
+            self._update_bar(done, total)
+        else:
+            self._maybe_line(done, total)
+
+    def _update_bar(self, done: int, total: int) -> None:
+        if self._bar is None:  # created after the first result: the pool forks before tqdm starts a thread
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, initial=done - 1, desc=self._description,
+                             unit=self._unit.rstrip("s") or "run", file=self._stream, leave=False)
+        self._bar.set_postfix(self._counts, refresh=False)
+        self._bar.update(1)
+
+    def _maybe_line(self, done: int, total: int) -> None:
+        now = self._clock()
+        step_reached = self._next_step <= self._steps and done >= self._threshold(self._next_step, total)
+        if not (step_reached or now - self._last_line >= self._interval_s):
+            return
+        while self._next_step <= self._steps and done >= self._threshold(self._next_step, total):
+            self._next_step += 1
+        self._last_line = now
+        elapsed = now - self._began
+        flown = done - (self._first or 0)
+        remaining = elapsed / flown * (total - done) if flown > 0 else 0.0
+        left = f", about {_duration(remaining)} left" if remaining >= 1 else ""
+        counts = "".join(f", {n} {'errors' if status == 'error' and n > 1 else status}"
+                         for status, n in self._counts.items() if n)
+        percent = f" ({100 * done / total:.0f} %)" if total else ""
+        print(f"{self._description}: {done}/{total} {self._unit}{percent}, {_duration(elapsed)}{left}{counts}",
+              file=self._stream, flush=True)
+
+    def _threshold(self, step: int, total: int) -> int:
+        return -(-step * total // self._steps)  # ceil(step * total / steps) in integers: 100 % is exactly total
+
+    def close(self) -> None:
+        """Closes the terminal's bar (the plain lines need no closing)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
