@@ -320,9 +320,15 @@ def test_quick_study_end_to_end(tmp_path):
             == [[getattr(t, k) for k in keys] for t in stored.get_trials()])
 
 
-def test_cmaes_sampler_runs_from_the_paper_critic(tmp_path):
+def test_cmaes_sampler_runs_from_the_paper_critic(tmp_path, capsys):
     summary = tune.main(["--quick", "--critic", "pd", "--sampler", "cmaes", "--trials", "3", "--folder",
                          str(tmp_path / "c"), "--no-progress", "--no-validate"])
+    # The summary is JSON for scripts; the last line says, in plain words, where the critic went.
+    out = capsys.readouterr().out
+    head, _, last = out.rstrip("\n").rpartition("\n")
+    assert json.loads(head) == json.loads((tmp_path / "c" / "timing.json").read_text())
+    critic_file = tmp_path / "c" / "critic.toml"
+    assert last == f"wrote {critic_file} (fly it with --critic-params {critic_file})"
     assert summary["sampler"] == "cmaes" and summary["finished_trials"] >= 3
     assert summary["best_value_m"] <= summary["paper_value_m"]
     tuned = ACNFCController(critic=Critic.PD, cascade=preset(),

@@ -261,6 +261,9 @@ def main(argv: Sequence[str] | None = None) -> dict:
                 "diverged": sum(s.diverged for s in values), "flights": len(values)}
     (folder / "timing.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
     print(json.dumps(summary, indent=1))
+    # The JSON above is for scripts (and timing.json); a person reading the end of the output wants the file.
+    critic_file = folder / "critic.toml"
+    print(f"wrote {critic_file} (fly it with --critic-params {critic_file})")
     return summary
 
 
