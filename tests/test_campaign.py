@@ -19,7 +19,7 @@ from sims.experiments import runs
 from sims.experiments.driver import run_campaign
 from sims.experiments.runs import RESULT_COLUMNS, Campaign, RunSpec, fly_run, run_seed
 from sims.experiments.scenarios import PRESETS, RENAMED_KEYS, load_scenarios
-from sims.experiments.summary import summarise, summary_text
+from sims.experiments.summary import summarise, summary_markdown, summary_text
 from sims.experiments.store import CampaignStore
 
 SHORT = PRESETS["paper-disturbed"].changed({"duration": 1.0})
@@ -271,6 +271,19 @@ def test_summary_statistics_against_scipy():
 
 
 # ----------------------------------------------------------------------------------------------- scenarios
+def test_a_single_run_has_no_interval_and_says_so():
+    # One seed gives a mean but no t interval: the tables say why rather than print "[nan, nan]".
+    campaign = small(runs=1)
+    rows = [_row("paper-disturbed", "acnfc-pd", 0, x=0.05, y=0.1, z=0.01),
+            _row("paper-disturbed", "acnfc-fuzzy", 0, x=0.04, y=0.1, z=0.01)]
+    summary = summarise(rows, campaign)
+    text, markdown = summary_text(summary), summary_markdown(summary, campaign, wall_s=None, figures=[])
+    for shown in (text, markdown):
+        assert "nan" not in shown
+    assert "0.0500 [n/a (1 run)]" in text and "0.0400 [n/a (1 run)]" in text
+    assert "0.0500 [n/a (1 run)]" in markdown and "-0.0100 [n/a (1 pair)]" in markdown
+
+
 def test_scenario_files_define_scenarios_and_grids(tmp_path):
     path = tmp_path / "grid.toml"
     path.write_text('[[scenario]]\nname = "slow-rotors"\n"plant.rotor_time_constant" = 0.03\n\n'

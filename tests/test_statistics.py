@@ -74,6 +74,9 @@ def test_mean_interval_of_few_or_equal_values():
     one = mean_interval([2.5])
     assert one.value == 2.5 and math.isnan(one.low) and math.isnan(one.high)
     assert math.isnan(mean_interval([]).value)
+    # A value without bounds is shown as such, not as "[nan, nan]".
+    assert one.text() == "2.5000 [n/a]" and one.text(2, unbounded="n/a (1 run)") == "2.50 [n/a (1 run)]"
+    assert mean_interval([]).text() == "-"
 
 
 def test_paired_t_interval_and_p_in_closed_form():

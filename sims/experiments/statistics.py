@@ -28,10 +28,13 @@ class Interval:
     low: float
     high: float
 
-    def text(self, digits: int = 4) -> str:
-        """``value [low, high]`` with at least ``digits`` decimals, more when the interval is narrower."""
+    def text(self, digits: int = 4, *, unbounded: str = "n/a") -> str:
+        """``value [low, high]`` with at least ``digits`` decimals, more when the interval is narrower;
+        ``value [unbounded]`` when there is a value but no interval (one sample), ``-`` when there is neither."""
         if math.isnan(self.value):
             return "-"
+        if math.isnan(self.low) or math.isnan(self.high):
+            return f"{fixed(self.value, digits)} [{unbounded}]"
         return f"{fixed(self.value, self.decimals(digits))} [{self.bounds(digits)}]"
 
     def bounds(self, digits: int = 4, separator: str = ", ", sign: bool = False) -> str:

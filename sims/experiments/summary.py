@@ -20,7 +20,19 @@ def _sd(value: float, mean: float) -> str:
     return "0" if value <= 1e-9 * abs(mean) else f"{value:.2g}"
 
 
+def _lone(n: int, what: str) -> str:
+    """What stands for the interval of a single sample: a t interval needs two."""
+    return f"n/a ({n} {what})"
+
+
+def _mean(mean: Interval, completed: int) -> str:
+    """A group's mean RMSE with its interval, or with why it has none."""
+    return mean.text(unbounded=_lone(completed, "run"))
+
+
 def _p(value: float) -> str:
+    if math.isnan(value):  # fewer than two pairs: no test
+        return "-"
     return "< 1e-16" if value < 1e-16 else f"{value:.2g}"
 
 
@@ -129,7 +141,7 @@ def summary_markdown(summary: Summary, campaign: Campaign, *, wall_s: float | No
                  for scenario in campaign.scenarios]
     lines += ["## Scenarios", "", *table(["scenario", "settings (besides the paper's disturbed spiral)"], scenarios)]
     groups = [[g.scenario, g.flyer, g.runs, g.completed, g.diverged, g.errors, g.divergence_rate.text(2),
-               *(cell for a in AXES for cell in (g.rmse_mean[a].text(), _sd(g.rmse_std[a], g.rmse_mean[a].value)))]
+               *(cell for a in AXES for cell in (_mean(g.rmse_mean[a], g.completed), _sd(g.rmse_std[a], g.rmse_mean[a].value)))]
               for g in summary.groups]
     lines += ["", "## RMSE per scenario and controller", "",
               "Mean RMSE in m over completed runs with its 95 % t interval, sample standard deviation; divergence "
@@ -137,7 +149,7 @@ def summary_markdown(summary: Summary, campaign: Campaign, *, wall_s: float | No
               *table(["scenario", "controller", "runs", "completed", "diverged", "errors", "divergence rate",
                       *(name for a in AXES for name in (f"RMSE {a} mean [95 % CI]", f"sd {a}"))], groups)]
     if summary.comparisons:
-        comparisons = [[c.scenario, c.axis, c.pairs, c.difference.text(4), c.change_percent.text(1),
+        comparisons = [[c.scenario, c.axis, c.pairs, c.difference.text(4, unbounded=_lone(c.pairs, "pair")), c.change_percent.text(1),
                         f"{c.fuzzy_better} of {c.pairs}", _p(c.p_value), c.fuzzy_only_diverged, c.pd_only_diverged]
                        for c in summary.comparisons]
         lines += ["", "## Paired comparison: fuzzy minus PD critic, same seeds", "",
@@ -186,7 +198,7 @@ def summary_text(summary: Summary) -> str:
              + "  ".join(f"{'RMSE ' + a + ' mean [95% CI] (m)':34s}" for a in AXES)]
     for g in summary.groups:
         lines.append(f"{g.scenario:{width}s}  {g.flyer:12s} {g.completed:4d}/{g.runs:<4d} {g.diverged:8d} "
-                     f"{g.errors:4d}  " + "  ".join(f"{g.rmse_mean[a].text():34s}" for a in AXES))
+                     f"{g.errors:4d}  " + "  ".join(f"{_mean(g.rmse_mean[a], g.completed):34s}" for a in AXES))
     answer = _answer(summary)
     if answer:
         lines += ["", "fuzzy against PD critics (paired on the same seeds):", *answer]
