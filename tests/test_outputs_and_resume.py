@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 import importlib.util
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -18,12 +20,17 @@ from sims.cli import benchmark as benchmark_cli
 from sims.cli import campaign as campaign_cli
 from sims.cli import reproduce as reproduce_cli
 from sims.cli import stress as stress_cli
+from sims.cli import train_rl as train_rl_cli
+from sims.cli import tune as tune_cli
 from sims.experiments.runs import Campaign
 from sims.experiments.scenarios import PRESETS
 from sims.experiments.store import CampaignStore
 
 needs_sb3 = pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
                                reason="the rl extra (pip install -e .[rl]) is not installed")
+
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def snapshot(folder: Path) -> dict[str, bytes]:
@@ -284,3 +291,18 @@ def test_campaign_resume_keeps_the_rows_after_a_damaged_line(tmp_path, capsys):
     assert after[:19] == lines[:2] + lines[3:]  # the 17 rows after the damaged line kept, in place
     assert len(after) == 20 and json.loads(after[19])["run_id"] == json.loads(lines[2])["run_id"]
     assert {name: data for name, data in snapshot(out).items() if name in mine} == mine
+
+
+@pytest.mark.skipif(shutil.which("git") is None or not (ROOT / ".git").exists(), reason="not a git checkout")
+def test_every_commands_default_output_folder_is_git_ignored():
+    # A run with the defaults must not leave untracked results for `git add .` to commit. The commands whose
+    # defaults are committed documents (reproduce, figures: docs/...) or committed studies (tune without
+    # --quick) are left out on purpose.
+    defaults = {"campaign": campaign_cli.DEFAULT_OUT, "benchmark": benchmark_cli.DEFAULT_OUT,
+                "benchmark --quick": benchmark_cli.QUICK_OUT, "stress": stress_cli.DEFAULT_OUT,
+                "train_rl": train_rl_cli.build_parser().get_default("out"),
+                "tune --quick": tune_cli._study_of(tune_cli.parse_args(["--quick"]))[1]}
+    for command, folder in defaults.items():
+        probe = folder / "summary.md"  # any file the command writes there
+        ignored = subprocess.run(["git", "check-ignore", "-q", str(probe)], cwd=ROOT).returncode == 0
+        assert ignored, f"{command}: its default output {folder}/ is not in .gitignore"
