@@ -3,6 +3,7 @@
 import json
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -189,6 +190,31 @@ def test_fly_cli_config_file_with_overrides_and_waypoint_file(tmp_path, capsys):
     assert data["trajectory"]["points"] == [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [1.0, 1.0, 1.5]]
     assert data["trajectory"]["times"] == [0.0, 2.0, 4.0] and data["realism"]["control_delay"] == 1
     assert capsys.readouterr().out == ""
+
+
+def test_fly_cli_header_names_the_variant_and_critic_file_when_not_the_defaults(capsys):
+    critic_file = str(Path(__file__).resolve().parents[1] / "studies" / "fuzzy-flight" / "critic.toml")
+    assert fly_cli.main(["--trajectory", "hover", "--duration", "0.5", "--no-recording", "--variant", "robust",
+                         "--critic-params", critic_file]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1] == f"controller: variant = robust, critic_params = {critic_file}"
+    assert fly_cli.main(["--trajectory", "hover", "--duration", "0.5", "--no-recording"]) == 0
+    assert "controller:" not in capsys.readouterr().out  # the defaults: nothing to say
+
+
+def test_settings_lines_show_cascade_options_that_match_no_variant_one_by_one():
+    from dataclasses import replace
+
+    from acnfc.cascade import CascadeOptions
+    from sims.cli.flight_report import settings_lines
+
+    assert settings_lines(FlightConfig(controller=ACNFCController(cascade=CascadeOptions.literal()))) == [
+        "controller: variant = literal"]
+    # One key set on the default cascade: that key alone, by its name.
+    options = replace(CascadeOptions(), leakage=0.01)
+    assert settings_lines(FlightConfig(controller=ACNFCController(cascade=options))) == [
+        "controller: cascade.leakage = 0.01"]
+    assert settings_lines(FlightConfig(controller=BaselineController(Baseline.PID))) == []
 
 
 def test_fly_cli_metrics_to_standard_output(capsys):

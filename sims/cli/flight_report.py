@@ -9,11 +9,12 @@ from typing import Any
 import numpy as np
 
 from sims.cli.flight_outputs import Outputs
-from sims.config.tree import FlightConfig
+from acnfc.cascade import CascadeOptions
+from sims.config.tree import VARIANTS, ACNFCController, FlightConfig
 from sims.config.options import nest
 from sims.flight.result import FlightResult
 
-__all__ = ["closing_lines", "disturbance_text", "error_table", "metrics_document", "no_errors_line",
+__all__ = ["closing_lines", "controller_line", "disturbance_text", "error_table", "metrics_document", "no_errors_line",
            "settings_line", "settings_lines", "trajectory_settings"]
 
 
@@ -47,8 +48,12 @@ def disturbance_text(config: FlightConfig) -> str:
 
 
 def settings_lines(config: FlightConfig) -> list[str]:
-    """``group: key = value, ...`` for each of realism, plant and faults that differs from the default."""
+    """``group: key = value, ...`` for the ACNFC's variant and critic file and for each of realism, plant and
+    faults, where they differ from the default."""
     lines = []
+    controller = controller_line(config)
+    if controller:
+        lines.append(f"controller: {controller}")
     for group in ("realism", "plant", "faults"):
         changed = settings_line(config, group)
         if changed:
@@ -71,6 +76,30 @@ def closing_lines(result: FlightResult, outputs: Outputs) -> list[str]:
     if outputs.metrics is not None and str(outputs.metrics) != "-":
         lines.append(f"metrics: {outputs.metrics}")
     return lines
+
+
+def controller_line(config: FlightConfig) -> str:
+    """The ACNFC's ``--variant`` and ``--critic-params`` where not the defaults (empty for other controllers).
+
+    The cascade's options are shown by their preset's name when they are one; otherwise (``cascade.*`` keys
+    set one by one) as the keys that differ from the default preset's."""
+    from sims.config.options import flatten
+
+    controller = config.controller
+    if not isinstance(controller, ACNFCController):
+        return ""
+    parts = []
+    if controller.cascade != CascadeOptions():
+        named = [name for name, make in VARIANTS.items() if make() == controller.cascade]
+        if named:
+            parts.append(f"variant = {named[0]}")
+        else:
+            default = flatten(FlightConfig(controller=ACNFCController(critic=controller.critic)))
+            parts += [f"{k.split('.', 1)[1]} = {_value(v)}" for k, v in flatten(config).items()
+                      if k.startswith("controller.cascade.") and default.get(k) != v]
+    if controller.critic_params:
+        parts.append(f"critic_params = {controller.critic_params}")
+    return ", ".join(parts)
 
 
 def settings_line(config: FlightConfig, keys_from: str) -> str:
