@@ -66,18 +66,6 @@ _CASE_KEYS = ("realism.mismatch.mass_error", "realism.mismatch.inertia_error", "
 
 
 @dataclass(frozen=True)
-class ReferenceWithJerk:
-    """A reference that also carries the jerk (m/s^3), for controllers that feed it forward (INDI)."""
-
-    position: tuple[float, float, float]  # m
-    velocity: tuple[float, float, float]  # m/s
-    acceleration: tuple[float, float, float]  # m/s^2
-    jerk: tuple[float, float, float]  # m/s^3
-    yaw: float = 0.0  # rad
-    yaw_rate: float = 0.0  # rad/s
-
-
-@dataclass(frozen=True)
 class Circle:
     """Horizontal circle: p = (r cos w t, r sin w t, z), w = 2 pi f; starts at (r, 0, z) moving along +y.
 
@@ -89,28 +77,15 @@ class Circle:
     height: float = 1.0  # m
     with_jerk: bool = False
 
-    def __call__(self, t: float) -> Reference | ReferenceWithJerk:
+    def __call__(self, t: float) -> Reference:
         w = 2.0 * math.pi * self.frequency
         c, s = math.cos(w * t), math.sin(w * t)
         r = self.radius
         position, velocity = (r * c, r * s, self.height), (-r * w * s, r * w * c, 0.0)
         acceleration = (-r * w * w * c, -r * w * w * s, 0.0)
         if self.with_jerk:
-            return ReferenceWithJerk(position, velocity, acceleration, (r * w**3 * s, -r * w**3 * c, 0.0))
+            return Reference(position, velocity, acceleration, jerk=(r * w**3 * s, -r * w**3 * c, 0.0))
         return Reference(position=position, velocity=velocity, acceleration=acceleration)
-
-
-@dataclass(frozen=True)
-class SpiralWithJerk:
-    """Eq. 20's spiral with its jerk (R w^3 sin w t, -R w^3 cos w t, 0) added to each reference."""
-
-    spiral: Spiral = Spiral()
-
-    def __call__(self, t: float) -> ReferenceWithJerk:
-        ref = self.spiral(t)
-        r, w = self.spiral.radius, self.spiral.angular_rate
-        jerk = (r * w**3 * math.sin(w * t), -r * w**3 * math.cos(w * t), 0.0)
-        return ReferenceWithJerk(ref.position, ref.velocity, ref.acceleration, jerk, ref.yaw, ref.yaw_rate)
 
 
 TRAJECTORIES = {"spiral": (Spiral(), 40.0, 10.0), "circle": (Circle(), 20.0, 5.0)}  # reference, duration, steady from
@@ -156,8 +131,8 @@ def flight_row(trajectory: str, case: str, controller: str, seed: int, noise_std
     """One cell: fly it and return its RMSEs (m) and outcome as plain data (``noise_std`` None: the
     registry's roll moment)."""
     reference, duration, steady_from = TRAJECTORIES[trajectory]
-    if controller == "indi-jerk":  # the same trajectory, its references carrying the jerk
-        reference = SpiralWithJerk(reference) if trajectory == "spiral" else Circle(with_jerk=True)
+    if controller == "indi-jerk" and trajectory != "spiral":  # the same circle, its references carrying the jerk
+        reference = Circle(with_jerk=True)  # (Spiral's references always carry Eq. 20's jerk)
     noise_std = roll_moment_std() if noise_std is None else noise_std
     params, faults = case_effects(case)
     plant = QuadrotorPlant(faults=faults)

@@ -53,22 +53,10 @@ from sims.plant import PlantOptions, QuadrotorPlant
 from sims.effects.realism import ModelMismatch, Realism
 from sims.experiments.cells import realism_and_plant
 from sims.flight.result import Outcome
-from sims.trajectory import Spiral
+from sims.trajectory import Reference, Spiral
 
 
 # ---------------------------------------------------------------------------------------------- trajectories
-@dataclass(frozen=True)
-class ReferenceWithJerk:
-    """The reference at one instant, with the jerk (the flight preset's feed-forward reads it if present)."""
-
-    position: tuple[float, float, float]  # m
-    velocity: tuple[float, float, float]  # m/s
-    acceleration: tuple[float, float, float]  # m/s^2
-    jerk: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m/s^3
-    yaw: float = 0.0  # rad
-    yaw_rate: float = 0.0  # rad/s
-
-
 @dataclass(frozen=True)
 class _RampedPhase:
     """phi(t) whose rate rises from 0 to ``rate`` over ``ramp`` s (quintic smoothstep), then stays constant.
@@ -92,13 +80,13 @@ class _RampedPhase:
             w * (60 * u - 180 * u**2 + 120 * u**3) / (T * T)
 
 
-def _chain(c: tuple, c1: tuple, c2: tuple, c3: tuple, phase: tuple[float, float, float, float]) -> ReferenceWithJerk:
+def _chain(c: tuple, c1: tuple, c2: tuple, c3: tuple, phase: tuple[float, float, float, float]) -> Reference:
     """Position and derivatives of the curve c(phi(t)) from c and its phi-derivatives c1, c2, c3 (chain rule)."""
     _, d1, d2, d3 = phase
     v = tuple(a * d1 for a in c1)
     acc = tuple(b * d1 * d1 + a * d2 for a, b in zip(c1, c2))
     jerk = tuple(cc * d1**3 + 3.0 * b * d1 * d2 + a * d3 for a, b, cc in zip(c1, c2, c3))
-    return ReferenceWithJerk(tuple(c), v, acc, jerk)  # type: ignore[arg-type]
+    return Reference(tuple(c), v, acc, jerk=jerk)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -108,7 +96,7 @@ class Circle:
     radius: float = 2.0  # m
     frequency: float = 0.2  # Hz
 
-    def __call__(self, t: float) -> ReferenceWithJerk:
+    def __call__(self, t: float) -> Reference:
         phase = _RampedPhase(2.0 * math.pi * self.frequency)(t)
         r, (c, s) = self.radius, (math.cos(phase[0]), math.sin(phase[0]))
         return _chain((r * (c - 1.0), r * s, 0.0), (-r * s, r * c, 0.0), (-r * c, -r * s, 0.0), (r * s, -r * c, 0.0),
@@ -123,7 +111,7 @@ class FigureEight:
     b: float = 1.0  # m
     frequency: float = 0.2  # Hz
 
-    def __call__(self, t: float) -> ReferenceWithJerk:
+    def __call__(self, t: float) -> Reference:
         phase = _RampedPhase(2.0 * math.pi * self.frequency)(t)
         p, a, b = phase[0], self.a, self.b
         s1, c1, s2, c2 = math.sin(p), math.cos(p), math.sin(2 * p), math.cos(2 * p)
@@ -139,7 +127,7 @@ class MinimumSnapPath:
     waypoints: tuple[tuple[float, float, float], ...] = ((0, 0, 0), (2, 1, 0.5), (0, 2, 1.0), (-2, 1, 0.5), (0, 0, 0))
     segment: float = 2.5  # s
 
-    def __call__(self, t: float) -> ReferenceWithJerk:
+    def __call__(self, t: float) -> Reference:
         n = len(self.waypoints) - 1
         k = min(int(max(t, 0.0) // self.segment), n - 1)
         u = min(max(t - k * self.segment, 0.0) / self.segment, 1.0)
@@ -150,26 +138,13 @@ class MinimumSnapPath:
         s3 = (840 * u - 5040 * u**2 + 8400 * u**3 - 4200 * u**4) / T**3
         p0, p1 = self.waypoints[k], self.waypoints[k + 1]
         d = tuple(b - a for a, b in zip(p0, p1))
-        return ReferenceWithJerk(tuple(a + e * s for a, e in zip(p0, d)), tuple(e * s1 for e in d),  # type: ignore[arg-type]
-                                 tuple(e * s2 for e in d), tuple(e * s3 for e in d))
-
-
-@dataclass(frozen=True)
-class SpiralWithJerk:
-    """Eq. 20's spiral (sims.trajectory.Spiral) with its jerk."""
-
-    spiral: Spiral = Spiral()
-
-    def __call__(self, t: float) -> ReferenceWithJerk:
-        ref = self.spiral(t)
-        r, w = self.spiral.radius, self.spiral.angular_rate
-        jerk = (r * w**3 * math.sin(w * t), -r * w**3 * math.cos(w * t), 0.0)
-        return ReferenceWithJerk(ref.position, ref.velocity, ref.acceleration, jerk, ref.yaw, ref.yaw_rate)
+        return Reference(tuple(a + e * s for a, e in zip(p0, d)), tuple(e * s1 for e in d),  # type: ignore[arg-type]
+                         tuple(e * s2 for e in d), jerk=tuple(e * s3 for e in d))
 
 
 #: name -> (reference, duration in s).
-TRAJECTORIES: dict[str, tuple[Callable[[float], ReferenceWithJerk], float]] = {
-    "spiral": (SpiralWithJerk(), 20.0),
+TRAJECTORIES: dict[str, tuple[Callable[[float], Reference], float]] = {
+    "spiral": (Spiral(), 20.0),  # its references carry Eq. 20's jerk
     "circle": (Circle(), 12.0),
     "figure8": (FigureEight(), 12.0),
     "minsnap": (MinimumSnapPath(), 11.0),
