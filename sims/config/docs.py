@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from sims.config.markdown import table
 from sims.config.tree import FlightConfig
@@ -158,22 +158,29 @@ def assumptions_table(config: FlightConfig, *, prefixes: tuple[str, ...] = ()) -
     return "\n".join(table(["setting", "value here", "unit", "flag", "meaning"], rows))
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Prints the page, or writes docs/configuration.md with ``--write``."""
+def page_main(argv: list[str] | None, *, prog: str, path: Path, render: Callable[[], str],
+              description: str) -> int:
+    """The command of a page generated from code (this one, docs/cells.md): print ``render()``, or write it
+    to ``path`` with ``--write``; ``--help`` and a bad flag as argparse answers them (exit 0, exit 2)."""
     import argparse
 
-    parser = argparse.ArgumentParser(prog="acnfc config-docs", description="Print docs/configuration.md, generated "
-                                     "from the configuration tree (every option, its default, flag and meaning).")
-    parser.add_argument("--write", action="store_true", help=f"regenerate {DOC_PATH.name} in docs/ instead of "
-                                                             "printing it")
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser.add_argument("--write", action="store_true", help=f"regenerate {path.name} in docs/ instead of printing it")
     args = parser.parse_args(argv)
-    text = reference_markdown()
+    text = render()
     if args.write:
-        DOC_PATH.write_text(text)
-        print(f"wrote {DOC_PATH}")
-        return 0
-    sys.stdout.write(text)
+        path.write_text(text)
+        print(f"wrote {path}")
+    else:
+        sys.stdout.write(text)
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Prints the page, or writes docs/configuration.md with ``--write``."""
+    return page_main(argv, prog="acnfc config-docs", path=DOC_PATH, render=reference_markdown,
+                     description="Print docs/configuration.md, generated from the configuration tree (every option, "
+                                 "its default, flag and meaning).")
 
 
 def run() -> None:

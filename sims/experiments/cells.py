@@ -52,6 +52,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
+from sims.config.docs import page_main
 from sims.config.options import ConfigError, unflatten
 from sims.config.tree import FlightConfig
 from sims.effects.disturbance import WhiteNoiseRollMoment
@@ -447,20 +448,8 @@ def markdown() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Prints docs/cells.md, or writes it with ``--write``."""
-    argv = sys.argv[1:] if argv is None else argv
-    usage = "usage: python -m sims.experiments.cells [--write]"
-    if argv in (["--help"], ["-h"]):
-        print(f"{usage}\n\nPrints docs/cells.md, generated from the cell registry; --write regenerates the file.")
-        return 0
-    if argv == ["--write"]:
-        DOC_PATH.write_text(markdown())
-        print(f"wrote {DOC_PATH}")
-        return 0
-    if argv:
-        print(usage, file=sys.stderr)
-        return 2
-    sys.stdout.write(markdown())
-    return 0
+    return page_main(argv, prog="python -m sims.experiments.cells", path=DOC_PATH, render=markdown,
+                     description="Print docs/cells.md, generated from the cell registry.")
 
 
 if __name__ == "__main__":
