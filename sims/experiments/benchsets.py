@@ -21,7 +21,6 @@ import datetime
 import hashlib
 import json
 import re
-import subprocess
 import sys
 import tomllib
 from dataclasses import dataclass
@@ -29,7 +28,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from sims.experiments.benchmark import BENCH_TRAJECTORIES, CELLS, DEFAULT_CONTROLLERS, Benchmark, BenchTrajectory, Cell
-from sims.experiments.store import CampaignStore
+from sims.experiments.store import CampaignStore, code_version
 
 __all__ = ["DEV", "DEV_CAMPAIGN_SEEDS", "DEV_SEED_INDICES", "LEDGER_PATH", "SETS", "SET_MARKER", "TEST",
            "TESTSET_PATH", "BenchSet", "TestSetError", "canonical_digest", "check_development", "check_folder",
@@ -173,17 +172,6 @@ def test_runs(path: Path | None = None) -> int:
 test_runs.__test__ = False  # type: ignore[attr-defined]  # not a pytest test, whatever its name
 
 
-def _code_version() -> str:
-    try:
-        commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True,
-                                check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return commit + ("+dirty" if dirty else "")
-
-
 def record_test_run(test_set: BenchSet, *, out: Path | str, controllers: Sequence[str], flights: int,
                     resume: bool, path: Path | None = None) -> int:
     """Appends a test-set run to the ledger before any of its flights is flown; returns its index.
@@ -193,7 +181,7 @@ def record_test_run(test_set: BenchSet, *, out: Path | str, controllers: Sequenc
     path = LEDGER_PATH if path is None else Path(path)
     runs = read_ledger(path)
     runs.append({"date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-                 "commit": _code_version(), "digest": test_set.digest, "out": str(out),
+                 "commit": code_version("+dirty"), "digest": test_set.digest, "out": str(out),
                  "controllers": list(controllers), "flights": flights, "resume": resume, "status": "started"})
     _write_ledger(runs, path)
     return len(runs) - 1

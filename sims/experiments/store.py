@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
 import sys
 from pathlib import Path
 from typing import Iterable
@@ -193,3 +194,18 @@ def _cell(value: object, numeric: bool) -> object:
     if numeric:
         return value
     return json.dumps(value) if isinstance(value, list) else str(value)
+
+
+def code_version(dirty_mark: str = "-dirty") -> str:
+    """``git rev-parse HEAD`` of this checkout, plus ``dirty_mark`` with uncommitted changes to tracked files, or
+    "unknown" (no git, not a checkout, or git not answering within 10 s): the provenance every stored result
+    records (study definitions and critic files with "-dirty", the RL run and the test-set ledger with "+dirty")."""
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        return head + (dirty_mark if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"

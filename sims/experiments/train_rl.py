@@ -30,7 +30,6 @@ import math
 import os
 import re
 import shutil
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -47,6 +46,7 @@ from acnfc.baselines.rl import ActionScale, MlpPolicy, RLController
 from sims.effects.randomisation import Effects
 from sims.config.options import option
 from sims.experiments.cells import cell
+from sims.experiments.store import code_version
 from sims.output.manifest import remove_outputs
 from sims.trajectory import Spiral
 
@@ -80,18 +80,6 @@ class PPOSettings:
     policy_layers: tuple[int, ...] = (64, 64)  # what is exported and flown
     value_layers: tuple[int, ...] = (128, 128)
     episode_duration: float = 10.0  # s
-
-
-def _code_version() -> str:
-    root = Path(__file__).resolve().parent.parent
-    try:
-        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
-                                check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return commit + ("+dirty" if dirty else "")
 
 
 def _linear(start: float, end: float):
@@ -334,7 +322,7 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
                     policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0)
         done = 0
     started = time.perf_counter()
-    code_version = _code_version()  # now, at the start: the working tree may change while the run goes on
+    version = code_version("+dirty")  # now, at the start: the working tree may change while the run goes on
     cpu_before = 0.0
     cpu_file = out / "cpu_seconds.json"
     if resume and cpu_file.exists():
@@ -343,7 +331,7 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
     # Every command that trained this run (a resumed run has several), for the provenance.
     runs_file = out / "runs.json"
     runs = json.loads(runs_file.read_text()) if resume and runs_file.exists() else []
-    runs.append({"command": command, "code_version": code_version, "from_steps": int(done)})
+    runs.append({"command": command, "code_version": version, "from_steps": int(done)})
     runs_file.write_text(json.dumps(runs, indent=1))
 
     def cpu_seconds() -> float:
@@ -355,7 +343,7 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
 
         return {"command": command, "seed": seed, "control_period": venv.get_attr("period", [0])[0],
                 "steps": int(model.num_timesteps),
-                "cpu_s": round(cpu_seconds(), 1), "code_version": code_version, "runs": runs,
+                "cpu_s": round(cpu_seconds(), 1), "code_version": version, "runs": runs,
                 "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "library": f"stable-baselines3 {stable_baselines3.__version__}, torch {torch.__version__}",
                 "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.__dict__.items()},

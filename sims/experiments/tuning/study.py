@@ -21,7 +21,6 @@ import json
 import math
 import multiprocessing
 import sqlite3
-import subprocess
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -39,7 +38,7 @@ from acnfc.critics import Critic
 from acnfc.tuning import CriticParameters, Parameter, build, paper_point, space_of
 from sims.config.tree import VARIANTS
 from sims.config.options import flatten
-from sims.experiments.store import write_parquet
+from sims.experiments.store import code_version, write_parquet
 from sims.experiments.tuning.flights import QUICK_SPLIT, SPLITS, Split, flights_digest
 from sims.experiments.tuning.objective import FlightScore, fly_candidate, mean_cost
 
@@ -225,19 +224,6 @@ class SplitMismatch(ValueError):
 
 OBJECTIVE = ("mean over the training flights of the 3-D RMSE (m) of each completed flight; a diverged flight "
              "costs n_flights x max_position_error x (2 - fraction flown)")
-
-
-def code_version() -> str:
-    """``git rev-parse HEAD`` of the code (plus "-dirty" with uncommitted changes), or "unknown"."""
-    here = Path(__file__).resolve().parent
-    try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10,
-                              check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
-                               capture_output=True, text=True, timeout=10).stdout.strip()
-        return head + ("-dirty" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
 
 
 # ---------------------------------------------------------------------------------------------- storage
