@@ -119,8 +119,9 @@ def _test_trajectories() -> dict[str, tuple[object, float]]:
 
 def test_the_test_set_has_new_trajectory_shapes_and_long_flights():
     assert len({type(trajectory) for trajectory, _ in _test_trajectories().values()}) >= 2
-    tuning_s = max(s.duration for split in SPLITS.values() for s in (split.training, split.validation))
-    assert max(t.duration for t in TEST.trajectories) >= 2 * tuning_s
+    # "at least 2x longer than training": a tuned parameter must keep working past its training horizon
+    training_s = max(split.training.duration for split in SPLITS.values())
+    assert max(t.duration for t in TEST.trajectories) >= 2 * training_s
     assert _trajectory_conflicts(_test_trajectories()) == []
 
 

@@ -257,9 +257,17 @@ CMAES_SPLIT = _validated_on(range(601, 617))
 #: --validation smooth-starts-701``), decided before any of its flights was flown; no study tunes on it.
 CONFIRMATION_SPLIT = _validated_on(range(701, 717))
 
+#: The equal-effort studies' split (``python -m sims.tune --controller NAME --split equal-effort``): every
+#: controller, the ACNFC's critics and each baseline's design, tuned on the same training flights (the
+#: smooth-starts ones, 20 s) and validated on flights three times as long (60 s) on fresh seeds (801-808), so
+#: that a tuned parameter that only helps within the training horizon shows in its validation numbers.
+EQUAL_EFFORT_SPLIT = Split(training=SMOOTH_STARTS_SPLIT.training,
+                           validation=replace(SMOOTH_STARTS_SPLIT.validation, seeds=tuple(range(801, 809)),
+                                              duration=60.0))
+
 #: Every split by the name ``--split`` and a study's definition.json give it.
 SPLITS: dict[str, Split] = {"smooth-starts-fresh": DEFAULT_SPLIT, "smooth-starts-401": SCALING_SPLIT,
                             "smooth-starts-501": SLOPES_SPLIT, "smooth-starts-601": CMAES_SPLIT,
-                            "smooth-starts-701": CONFIRMATION_SPLIT,
+                            "smooth-starts-701": CONFIRMATION_SPLIT, "equal-effort": EQUAL_EFFORT_SPLIT,
                             "smooth-starts": SMOOTH_STARTS_SPLIT,
                             "spiral-catch-up": SPIRAL_CATCH_UP_SPLIT, "quick": QUICK_SPLIT}
