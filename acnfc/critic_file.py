@@ -38,10 +38,18 @@ from acnfc.membership import FuzzyPartition, InputPartitions
 from acnfc.tables import Axis
 from acnfc.tuning import CriticParameters, check_learning_options
 
-__all__ = ["FORMAT", "check_duration", "dumps", "late_breakpoint", "loads", "read_critic_file", "training_horizon_s",
+__all__ = ["FORMAT", "TUNED_FOLDER", "check_duration", "tuned_critic_path", "dumps", "late_breakpoint", "loads", "read_critic_file", "training_horizon_s",
            "write_critic_file"]
 
 FORMAT = "acnfc-critic/1"
+#: The shipped tuned critics, ``critics/<critic>-tuned.toml`` (the ``acnfc-<critic>-tuned`` flyers).
+TUNED_FOLDER: Path = Path(__file__).resolve().parents[1] / "critics"
+
+
+def tuned_critic_path(critic: Critic) -> Path:
+    """``critics/<critic>-tuned.toml``: the shipped tuned ``critic``, flown with the flight preset."""
+    return TUNED_FOLDER / f"{Critic(critic).value}-tuned.toml"
+
 _AXIS_KEYS = {"learning_rates", "learning_breakpoints_s", "rules", "error", "error_rate", "output", "k1", "k2"}
 
 

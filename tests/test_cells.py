@@ -367,7 +367,8 @@ def _resolved(scripts, monkeypatch, capsys) -> dict:
         "stress": stressed,
         "stress-effects": {name: [e.unit, e.meaning, e.low, e.high, e.resolution, e.integer,
                                   stress.StressSpec(name).definition()] for name, e in stress.EFFECTS.items()},
-        "tuning": {name: split.describe() for name, split in flights.SPLITS.items()},
+        # the splits that existed before the registry; later ones (equal-effort) are new flights, not changed ones
+        "tuning": {name: split.describe() for name, split in flights.SPLITS.items() if name not in NEWER_SPLITS},
         "rl": benchmark_effects(),
         "reproduce": [[row.name, row.change, row.configs] for row in sensitivity_rows()],
         "reports.robust": _bench_robust_inputs(scripts["reports.robust"], monkeypatch),
@@ -388,6 +389,7 @@ def _resolved(scripts, monkeypatch, capsys) -> dict:
 #: The benchmark's two digests changed later, by design: its base became the plain flight (``nominal`` without
 #: Table 9's roll moment, which every cell had carried) and the roll moment a cell of its own (``roll-moment``,
 #: in the default and quick cells); they are of the benchmark after that change. Every other digest is unchanged.
+NEWER_SPLITS = ("equal-effort",)
 PRE_REGISTRY = {
     "reports.adaptive": "4545905af13232bcda2a2c95ac0eb89f9d5c064accac103a84450324bcdb533f",
     "reports.faults": "b0983a15b19e8294c9867e1af99b21e51086a5beb8c67b12b5e65e61ed68f908",

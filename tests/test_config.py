@@ -5,6 +5,7 @@ import enum
 import json
 import math
 import typing
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -88,6 +89,12 @@ def _candidates(info):
         return out + [str(not default).lower()]
     if info.key == "controller.critic_params":  # a path: the committed critic file of the paper's tables
         return [str(Path(__file__).resolve().parents[1] / "critics" / "paper-fuzzy.toml")]
+    if info.key == "controller.design":  # a path: a design file of the law the tag sets (pid, the first)
+        from acnfc.baselines.designs import DesignFile, shipped_point, write_design_file
+
+        path = Path(tempfile.gettempdir()) / "test-config-pid-design.toml"
+        write_design_file(DesignFile("pid", shipped_point("pid")), path)
+        return [str(path)]
     if hint is int:
         return out + [str(v) for v in (3, 1, 2) if v != default]
     if hint is float:

@@ -28,7 +28,7 @@ from sims.cli.common import ArgumentParser, OutputPathError, Progress, free_path
 from sims.cli.flight_outputs import (RECORDINGS, LiveMonitor, Outputs, add_output_arguments, check_outputs,
                                      replay_in_viewer)
 from sims.cli.flight_report import metrics_document, trajectory_settings
-from sims.config.tree import FlightConfig, UserController, UserTrajectory
+from sims.config.tree import BaselineController, FlightConfig, UserController, UserTrajectory
 from sims.config.files import expand_waypoint_file, read_settings
 from sims.config.options import ConfigError, OptionInfo, add_arguments, overrides_from_args, schema, unflatten
 from sims.flight.result import FlightResult, Outcome
@@ -138,8 +138,11 @@ class FlightCommand:
         # A user's trajectory or controller that cannot be loaded is a usage error: find out before flying.
         if isinstance(config.trajectory, UserTrajectory):
             config.trajectory.load()
-        if isinstance(config.controller, UserController):
-            config.controller.check(config.plant.control_period)
+        if isinstance(config.controller, (UserController, BaselineController)):
+            try:
+                config.controller.check(config.plant.control_period)
+            except ValueError as error:
+                raise ConfigError(self._with_flags(f"controller.{error}")) from None
         return config
 
     def _with_flags(self, message: str) -> str:

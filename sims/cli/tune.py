@@ -1,7 +1,9 @@
-"""Systematic design of the ACNFC's critic: an Optuna study over Tables 3-7.
+"""Systematic design of a controller: an Optuna study over the ACNFC's critic (Tables 3-7) or a baseline's design.
 
     python -m sims.tune                                   # fuzzy critic, TPE, 200 trials, studies/fuzzy-tpe/
     python -m sims.tune --critic pd                       # the PD critic's gains, same budget and split
+    python -m sims.tune --controller geometric --sampler cmaes --split equal-effort --trials 300
+                                                          # a baseline's design (poles), same flights and objective
     python -m sims.tune --sampler cmaes --jobs 2          # CMA-ES from the paper's critic, two workers
     python -m sims.tune --resume                          # continue after Ctrl-C or a killed run
     python -m sims.tune --storage postgresql://host/db    # any Optuna RDB URL: several machines, one study
@@ -10,7 +12,8 @@
 Writes into the study folder: ``definition.json`` (critic, sampler, budget, preset, and the split by name
 and the digest of its flights: ``--resume`` refuses a split the code has changed since), ``study.db`` (the
 SQLite storage, unless ``--storage``), ``critic.toml`` (the best trial's critic with its provenance: fly it
-with ``--critic-params``), ``trials.parquet`` (every trial: number, state, value, parameters, user
+with ``--critic-params``; a baseline's study writes ``controller.toml``, its design: fly it with ``--controller LAW
+--design FILE``), ``trials.parquet`` (every trial: number, state, value, parameters, user
 attributes, intermediate values; what a report reads where the storage is not kept), ``validation.parquet``
 (the validation flights of the tuned and the paper's critic) and ``timing.json``. ``python -m
 sims.experiments.tuning.report`` builds docs/tuning.md from a fuzzy and a PD study.
@@ -35,9 +38,9 @@ from acnfc.critics import Critic
 from acnfc.tuning import SPACES
 from sims.cli.common import ArgumentParser, check_writable_folder, engine_jobs, engine_seeds, float_in, int_in
 from sims.experiments.tuning.flights import SPLITS
-from sims.experiments.tuning.study import (TRIALS_TABLE, Progress, Sampler, StudyDefinition, export_best,
+from sims.experiments.tuning.study import (TRIALS_TABLE, TUNABLE, Progress, Sampler, StudyDefinition, export_best,
                                            export_trials, finished_trials, open_study, optimize, preset_name,
-                                           validate, write_definition, write_validation)
+                                           result_file_name, validate, write_definition, write_validation)
 
 __all__ = ["MAX_SAMPLER_SEED", "main", "parse_args", "run"]
 
@@ -55,10 +58,16 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                             formatter_class=argparse.RawDescriptionHelpFormatter,
                             epilog="Exit status: 0 done, 2 bad arguments (nothing written), 130 interrupted "
                                    "(finished trials kept: rerun with --resume).")
+    parser.add_argument("--controller", choices=TUNABLE, default=None,
+                        help="what to tune: the ACNFC with fuzzy or PD critics (as --critic), or a baseline "
+                             "law's design (acnfc/baselines/designs.py: poles and bandwidths for pid, geometric "
+                             "and indi, Bryson maxima, horizon and model for mpc, adaptation poles and filters "
+                             "for l1); every one with the same objective, sampler and flights, started at its "
+                             "shipped design (default: acnfc-CRITIC)")
     parser.add_argument("--critic", choices=[c.value for c in Critic], default=Critic.FUZZY.value,
                         help="the critic to tune: fuzzy (Tables 4-7) or pd (Tables 3 and 7)")
     parser.add_argument("--sampler", choices=[s.value for s in Sampler], default=Sampler.TPE.value,
-                        help="Optuna sampler: multivariate TPE or CMA-ES started at the paper's critic")
+                        help="Optuna sampler: multivariate TPE or CMA-ES started at the shipped design (the paper's critic)")
     parser.add_argument("--trials", type=engine_seeds, default=None, metavar="N",
                         help="budget of finished (complete or pruned) trials (default 200, --quick 4); with "
                              "--resume, a larger number extends the study")
@@ -92,6 +101,18 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--no-validate", action="store_true", help="skip flying the validation set at the end")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
+    given = list(sys.argv[1:] if argv is None else argv)
+    if args.controller is None:
+        args.controller = f"acnfc-{args.critic}"
+    elif args.controller.startswith("acnfc-"):
+        if _given(given, "--critic") and args.controller != f"acnfc-{args.critic}":
+            parser.error(f"--controller {args.controller} and --critic {args.critic} disagree; pass one of them")
+        args.critic = args.controller.removeprefix("acnfc-")
+    else:
+        for flag in ("--critic", "--space", "--critic-only"):
+            if _given(given, flag):
+                parser.error(f"{flag} is a choice of the ACNFC's critics; the {args.controller} controller has one "
+                             f"design space (acnfc/baselines/designs.py)")
     name, folder = _study_of(args)
     try:  # before anything is written: the name as the study definition checks it, a folder we can write
         StudyDefinition(name=name)
@@ -109,6 +130,10 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         except ValueError as error:
             parser.error(str(error))
     return args
+
+
+def _given(argv: Sequence[str], flag: str) -> bool:
+    return any(a == flag or a.startswith(flag + "=") for a in argv)
 
 
 def _check_sqlite_folder(storage: str) -> None:
@@ -130,8 +155,10 @@ def _check_sqlite_folder(storage: str) -> None:
 
 
 def _study_of(args: argparse.Namespace) -> tuple[str, Path]:
-    """The study's name (default CRITIC-SAMPLER, -quick with --quick) and folder (default studies/NAME)."""
-    name = args.study or f"{args.critic}-{args.sampler}" + ("-quick" if args.quick else "")
+    """The study's name (default CRITIC-SAMPLER or LAW-SAMPLER, -quick with --quick) and folder (default
+    studies/NAME)."""
+    tuned = args.critic if args.controller.startswith("acnfc-") else args.controller
+    name = args.study or f"{tuned}-{args.sampler}" + ("-quick" if args.quick else "")
     return name, args.folder or Path("studies") / name
 
 
@@ -160,7 +187,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
                                 trials=args.trials or (4 if args.quick else 200), seed=args.seed, quick=args.quick,
                                 heartbeat_s=args.heartbeat, pruner_startup_trials=2 if args.quick else 10,
                                 split_name=args.split, learning_options=not args.critic_only,
-                                space_name=args.space)
+                                space_name=args.space, controller=args.controller)
     existing = None
     if args.storage is not None or (folder / "study.db").exists():  # the default SQLite file: only if it exists
         try:
@@ -186,7 +213,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
         except (KeyError, TypeError) as error:
             _refuse(f"--resume: study {name!r}: its stored definition is not a study definition ({error!r})")
         given = list(sys.argv[1:] if argv is None else argv)
-        for flag, field in (("--critic", "critic"), ("--sampler", "sampler"), ("--split", "split_name"),
+        for flag, field in (("--controller", "controller"), ("--critic", "critic"), ("--sampler", "sampler"), ("--split", "split_name"),
                             ("--seed", "seed"), ("--critic-only", "learning_options"), ("--space", "space_name")):
             if (any(a == flag or a.startswith(flag + "=") for a in given)
                     and getattr(definition, field) != getattr(requested, field)):
@@ -235,14 +262,15 @@ def main(argv: Sequence[str] | None = None) -> dict:
     # the machine runs (wall time does), i.e. the wall time on as many free cores as workers.
     optimize_cpu_s = _cpu_seconds() - cpu_began
 
-    params = export_best(study, definition, url, folder / "critic.toml")
+    result_file = folder / result_file_name(definition)
+    params = export_best(study, definition, url, result_file)
     export_trials(study, folder / TRIALS_TABLE)
     trials = study.get_trials(deepcopy=False)
     walls = [t.user_attrs.get("wall_s", 0.0) for t in trials if "wall_s" in t.user_attrs]
     flight_walls = [t.user_attrs.get("flight_wall_s", 0.0) for t in trials if "flight_wall_s" in t.user_attrs]
     summary: dict = {
-        "study": name, "storage": url, "critic": critic.value, "sampler": definition.sampler.value,
-        "preset": preset_name(), "finished_trials": len(finished_trials(study)), "best_trial": study.best_trial.number,
+        "study": name, "storage": url, "controller": definition.controller, "sampler": definition.sampler.value,
+        "preset": preset_name() if definition.law is None else "design", "finished_trials": len(finished_trials(study)), "best_trial": study.best_trial.number,
         "best_value_m": study.best_value, "paper_value_m": _paper_value(study),
         "timing": {"optimize_wall_s": optimize_s, "optimize_cpu_s": optimize_cpu_s, "jobs": args.jobs,
                    "trials_timed": len(walls),
@@ -262,8 +290,10 @@ def main(argv: Sequence[str] | None = None) -> dict:
     (folder / "timing.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
     print(json.dumps(summary, indent=1))
     # The JSON above is for scripts (and timing.json); a person reading the end of the output wants the file.
-    critic_file = folder / "critic.toml"
-    print(f"wrote {critic_file} (fly it with --critic-params {critic_file})")
+    if definition.law is None:
+        print(f"wrote {result_file} (fly it with --critic-params {result_file})")
+    else:
+        print(f"wrote {result_file} (fly it with --controller {definition.law} --design {result_file})")
     return summary
 
 

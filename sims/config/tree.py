@@ -202,9 +202,40 @@ class BaselineController:
     """One of the baseline controllers (``acnfc.baselines``); docs/baselines.md gives the designs."""
 
     baseline: Baseline = option(Baseline.PID, implied=True, help="which baseline")
+    design: str = option("", flags=("--design",),
+                         help="design file (TOML, written by python -m sims.tune --controller LAW) of the "
+                              "baseline's law, flown in place of its shipped design; empty: the name's design "
+                              "(<law>-tuned: controllers/<law>-tuned.toml)")
 
     def __post_init__(self) -> None:
         check_enum_fields(self)
+        if not isinstance(self.design, str):
+            raise ValueError(f"design must be a file path (str), got {self.design!r}")
+        if self.design:  # a malformed file is refused when the configuration is made, not mid-campaign
+            self.check()
+
+    def check(self, control_period: float | None = None) -> None:
+        """Reads the design file (``design``, or a ``<law>-tuned`` name's ``controllers/<law>-tuned.toml``) and
+        builds the controller once for Table 1's vehicle: a ``ValueError`` starting "design:" if it cannot be
+        flown. Every command runs this before it flies or writes anything (a default instance, as the option
+        schema makes, reads no file)."""
+        from acnfc.baselines import TUNED, law_of
+
+        if not (self.design or self.baseline.value in TUNED):
+            return
+        from acnfc.baselines.designs import build_design, read_design_file, tuned_path
+
+        law = law_of(self.baseline)
+        if law == "rl":
+            raise ValueError("design: the rl policy is trained, not designed: it takes no design file")
+        try:
+            file = read_design_file(self.design or tuned_path(law), law)
+            if law != "mpc":  # the MPC's build solves its condensed QP's set-up (~0.1 s); the point was checked
+                period = control_period if control_period is not None else PlantOptions().control_period
+                build_design(law, file.point, QuadrotorParams(), period)
+        except ValueError as error:
+            hint = "" if self.design else f" (write it with python -m sims.tune --controller {law})"
+            raise ValueError(f"design: {error}{hint}") from None
 
     @property
     def name(self) -> str:
@@ -217,7 +248,7 @@ class BaselineController:
     def build(self, params: QuadrotorParams, control_period: float) -> Controller:
         from acnfc.baselines import make_baseline
 
-        return make_baseline(self.baseline, params=params, control_period=control_period)
+        return make_baseline(self.baseline, params=params, control_period=control_period, design=self.design)
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from acnfc.baselines import BASELINES, DESIGNS, NAMES, Baseline
+from acnfc.baselines import BASELINES, DESIGNS, NAMES, TUNED, Baseline
 from acnfc.cascade import CascadeOptions
 from acnfc.critics import Critic
 from sims.config.tree import VARIANTS, ACNFCController, BaselineController, FlightConfig, UserController
@@ -47,13 +47,22 @@ FUZZY, PD = "acnfc-fuzzy", "acnfc-pd"
 ABLATION = "~"
 
 
+#: ``acnfc-<critic>-tuned``: the shipped tuned critic (``critics/<critic>-tuned.toml``, ``--critic-params``) in the
+#: preset it was tuned in (``sims.experiments.tuning.study.preset_name``: the flight preset).
+TUNED_VARIANT, TUNED_PRESET = "tuned", "flight"
+
+
 def variant_options(variant: str) -> CascadeOptions:
     """The cascade options of a flyer's variant: a ``sims.config.tree.VARIANTS`` name, then any ``~field`` ablations.
+
+    ``tuned`` gives the flight preset's options (the tuned critic file adds its own, ``controller_of``).
 
     Raises:
       ValueError: an unknown variant or field, naming the choices.
     """
     name, *ablated = variant.split(ABLATION)
+    if name == TUNED_VARIANT:
+        name = TUNED_PRESET
     if name not in VARIANTS:
         raise ValueError(f"unknown ACNFC variant {name!r}; choose from {', '.join(VARIANTS)} (acnfc-<critic>-<variant>)")
     options = VARIANTS[name]()
@@ -113,6 +122,11 @@ def check_flyer(flyer: str) -> tuple[str, Critic | None, str | None]:
     parsed = parse_flyer_variant(flyer)
     if ":" in flyer:
         UserController(flyer).check()
+    elif parsed[0] in TUNED:
+        try:
+            BaselineController(Baseline(parsed[0])).check()
+        except ValueError as error:
+            raise ValueError(f"controller {flyer!r}: {error}") from None
     return parsed
 
 
@@ -124,6 +138,10 @@ def controller_of(flyer: str, scenario_controller: Any) -> Any:
     """
     name, critic, variant = parse_flyer_variant(flyer)
     if name == "acnfc":
+        if variant is not None and variant.split(ABLATION)[0] == TUNED_VARIANT:
+            from acnfc.critic_file import tuned_critic_path
+
+            return ACNFCController(critic, variant_options(variant), critic_params=str(tuned_critic_path(critic)))
         if variant is not None:
             return ACNFCController(critic, variant_options(variant))
         if isinstance(scenario_controller, ACNFCController):

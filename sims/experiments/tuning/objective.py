@@ -24,13 +24,15 @@ from acnfc.cascade import CascadeOptions
 from acnfc.critic_file import write_critic_file
 from acnfc.critics import Critic
 from acnfc.tuning import CriticParameters
-from sims.config.tree import ACNFCController
+from acnfc.baselines import Baseline
+from acnfc.baselines.designs import DesignFile, write_design_file
+from sims.config.tree import ACNFCController, BaselineController
 from sims.flight.metrics import rmse
 from sims.flight.result import FlightResult, Outcome
 from sims.flight.run import run_flight
 from sims.experiments.tuning.flights import TrainingFlight
 
-__all__ = ["FlightScore", "divergence_penalty", "flight_cost", "fly_set", "mean_cost"]
+__all__ = ["FlightScore", "divergence_penalty", "flight_cost", "fly_design", "fly_set", "mean_cost"]
 
 
 @dataclass(frozen=True)
@@ -101,5 +103,20 @@ def fly_candidate(params: CriticParameters | None, critic: Critic, cascade: Casc
     try:
         write_critic_file(params, name)
         return fly_set(flights, controller_for(critic, cascade, name), after_each=after_each)
+    finally:
+        Path(name).unlink(missing_ok=True)
+
+
+def fly_design(law: str, point: dict | None, flights: Sequence[TrainingFlight], *,
+               after_each: Callable[[int, list[FlightScore]], None] | None = None) -> list[FlightScore]:
+    """Fly ``flights`` with the baseline ``law`` at design ``point`` (None: its shipped design), through a design
+    file as users would (``--design``)."""
+    if point is None:
+        return fly_set(flights, BaselineController(Baseline(law)), after_each=after_each)
+    handle, name = tempfile.mkstemp(prefix="design-", suffix=".toml")
+    os.close(handle)
+    try:
+        write_design_file(DesignFile(law, point), name)
+        return fly_set(flights, BaselineController(Baseline(law), design=name), after_each=after_each)
     finally:
         Path(name).unlink(missing_ok=True)

@@ -1,4 +1,10 @@
-"""The Optuna study over a critic's parameters: definition, storage, samplers, pruning, workers, export.
+"""The Optuna study over a controller's design: definition, storage, samplers, pruning, workers, export.
+
+What is tuned (``StudyDefinition.controller``, ``TUNABLE``): the ACNFC's critic (``acnfc-fuzzy``, ``acnfc-pd``:
+Tables 3-7 in the flight preset, ``acnfc.tuning``), or a baseline law's design (``pid``, ``geometric``, ``mpc``,
+``l1``, ``indi``: poles, bandwidths, Bryson weights, adaptation and filters, ``acnfc.baselines.designs``), each
+with the same objective, samplers, pruning and flights, and each started at its shipped design (the paper's
+critic, the baseline's textbook design): the first, enqueued trial.
 
 A study is identified by its name and storage (an Optuna RDB URL; by default a SQLite file in the study
 folder). Its definition (critic, sampler, budget, preset, split by name and digest) is written to
@@ -32,21 +38,26 @@ import sqlalchemy
 from optuna.storages import RDBStorage, RetryFailedTrialCallback
 from optuna.trial import TrialState
 
+from acnfc.baselines.designs import LAWS, SPACES as DESIGN_SPACES, DesignFile, shipped_point, write_design_file
 from acnfc.cascade import CascadeOptions
 from acnfc.critic_file import write_critic_file
 from acnfc.critics import Critic
 from acnfc.tuning import CriticParameters, Parameter, build, paper_point, space_of
-from sims.config.tree import VARIANTS
+from sims.config.tree import VARIANTS, BaselineController
 from sims.config.options import flatten
 from sims.experiments.store import code_version, write_parquet
 from sims.experiments.tuning.flights import QUICK_SPLIT, SPLITS, Split, flights_digest
-from sims.experiments.tuning.objective import FlightScore, fly_candidate, mean_cost
+from sims.experiments.tuning.objective import FlightScore, fly_candidate, fly_design, mean_cost
 
-__all__ = ["Sampler", "SplitMismatch", "StudyDefinition", "best_parameters", "code_version", "export_trials",
+__all__ = ["TUNABLE", "Sampler", "SplitMismatch", "result_file_name", "StudyDefinition", "best_parameters", "code_version", "export_trials",
            "finished_trials", "load_trials", "open_study", "optimize", "preset", "preset_name", "read_rows",
            "read_validation", "suggest", "write_rows", "write_validation"]
 
 _FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)
+
+#: What a study can tune: the ACNFC with either critic, and every designed baseline law. The RL policy is
+#: trained, not tuned (``sims.train_rl``).
+TUNABLE: tuple[str, ...] = ("acnfc-fuzzy", "acnfc-pd", *LAWS)
 
 
 class Sampler(enum.Enum):
@@ -99,8 +110,16 @@ class StudyDefinition:
     split_name: str = "smooth-starts-fresh"
     learning_options: bool = True
     space_name: str = "full"
+    controller: str = ""
 
     def __post_init__(self) -> None:
+        # "" is the critic's ACNFC (the definitions written before baselines were tuned name no controller)
+        controller = self.controller or f"acnfc-{getattr(self.critic, 'value', self.critic)}"
+        if controller not in TUNABLE:
+            raise ValueError(f"cannot tune controller {controller!r}; choose from {', '.join(TUNABLE)}")
+        object.__setattr__(self, "controller", controller)
+        if controller.startswith("acnfc-"):
+            object.__setattr__(self, "critic", Critic(controller.removeprefix("acnfc-")))
         if not self.name or any(c in self.name for c in "/\\ "):
             raise ValueError(f"study name must be a non-empty word without slashes or spaces, got {self.name!r}")
         if not isinstance(self.critic, Critic) or not isinstance(self.sampler, Sampler):
@@ -110,6 +129,9 @@ class StudyDefinition:
         if not (math.isfinite(self.heartbeat_s) and self.heartbeat_s > 0.0):
             raise ValueError(f"heartbeat_s must be > 0 s, got {self.heartbeat_s!r}")
         space_of(self.critic, self.learning_options, self.space_name)  # refuses an unknown space, naming it
+        if self.law is not None and (self.space_name, self.learning_options) != ("full", True):
+            raise ValueError(f"the {self.law} controller has one design space: --space and --critic-only are the "
+                             f"ACNFC's critics' choices")
         if self.split_name not in SPLITS or self.split_name == "quick":
             raise ValueError(f"unknown split {self.split_name!r}; splits: "
                              f"{', '.join(n for n in SPLITS if n != 'quick')} (and --quick)")
@@ -119,8 +141,21 @@ class StudyDefinition:
         return QUICK_SPLIT if self.quick else SPLITS[self.split_name]
 
     @property
+    def law(self) -> str | None:
+        """The baseline law tuned (``acnfc.baselines.designs.LAWS``), None for the ACNFC's critic."""
+        return None if self.controller.startswith("acnfc-") else self.controller
+
+    @property
     def space(self) -> tuple[Parameter, ...]:
+        if self.law is not None:
+            return DESIGN_SPACES[self.law]
         return space_of(self.critic, self.learning_options, self.space_name)
+
+    def start_point(self) -> dict[str, float]:
+        """The first, enqueued trial: the paper's critic, or the baseline's shipped design."""
+        if self.law is not None:
+            return shipped_point(self.law)
+        return paper_point(self.critic, self.learning_options, self.space_name)
 
     def to_json(self) -> dict:
         """JSON-ready: the fields, the preset (name and every field) and the split by name and digest.
@@ -130,11 +165,13 @@ class StudyDefinition:
         and duration; ``from_json`` rebuilds the flights from the code and checks them against the digest.
         """
         split = self.split
-        return {"name": self.name, "critic": self.critic.value, "sampler": self.sampler.value,
+        return {"name": self.name, "controller": self.controller, "critic": self.critic.value,
+                "sampler": self.sampler.value,
                 "trials": self.trials, "seed": self.seed, "quick": self.quick, "heartbeat_s": self.heartbeat_s,
                 "pruner_startup_trials": self.pruner_startup_trials, "split_name": self.split_name,
                 "learning_options": self.learning_options, "space_name": self.space_name,
-                "preset": {"name": preset_name(), "fields": flatten(preset())},
+                "preset": ({"name": preset_name(), "fields": flatten(preset())} if self.law is None
+                           else {"name": "design", "fields": {}}),
                 "space": [{"name": p.name, "low": p.low, "high": p.high, "paper": p.paper, "log": p.log,
                            "integer": p.integer, "help": p.help} for p in self.space],
                 "objective": OBJECTIVE,
@@ -161,7 +198,8 @@ class StudyDefinition:
                          pruner_startup_trials=int(data["pruner_startup_trials"]),
                          split_name=str(data.get("split_name", "spiral-catch-up")),
                          learning_options=bool(data.get("learning_options", False)),
-                         space_name=str(data.get("space_name", "full")))
+                         space_name=str(data.get("space_name", "full")),
+                         controller=str(data.get("controller", "")))
         definition.check_split(data.get("split"))
         return definition
 
@@ -262,7 +300,7 @@ def _sampler(definition: StudyDefinition, worker: int, session: int = 0) -> optu
     # how many trials the storage held when this worker started (``session``).
     seed = definition.seed + 1009 * worker + 100_003 * session
     if definition.sampler is Sampler.CMAES:
-        x0 = {p.name: p.paper for p in definition.space}
+        x0 = definition.start_point()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # consider_pruned_trials is "experimental"
             return optuna.samplers.CmaEsSampler(x0=x0, sigma0=None, seed=seed, consider_pruned_trials=True)
@@ -336,7 +374,7 @@ def objective_of(definition: StudyDefinition) -> Callable[[optuna.Trial], float]
 
     def objective(trial: optuna.Trial) -> float:
         began = time.perf_counter()
-        params = build(definition.critic, suggest(trial, definition.space), horizon_s=horizon)
+        point = suggest(trial, definition.space)
 
         def after_each(i: int, scores: list[FlightScore]) -> None:
             trial.report(mean_cost(scores), i)
@@ -345,7 +383,11 @@ def objective_of(definition: StudyDefinition) -> Callable[[optuna.Trial], float]
                 trial.set_user_attr("wall_s", time.perf_counter() - began)
                 raise optuna.TrialPruned()
 
-        scores = fly_candidate(params, definition.critic, cascade, flights, after_each=after_each)
+        if definition.law is not None:
+            scores = fly_design(definition.law, point, flights, after_each=after_each)
+        else:
+            params = build(definition.critic, point, horizon_s=horizon)
+            scores = fly_candidate(params, definition.critic, cascade, flights, after_each=after_each)
         trial.set_user_attr("rmse_3d_m", [s.rmse_3d if s.rmse_3d == s.rmse_3d else None for s in scores])
         trial.set_user_attr("diverged", sum(s.diverged for s in scores))
         trial.set_user_attr("flight_wall_s", sum(s.wall_s for s in scores))
@@ -403,8 +445,7 @@ def optimize(definition: StudyDefinition, url: str, *, jobs: int = 1, total: int
     total = definition.trials if total is None else total
     study = open_study(definition, url, create=True)
     if not study.get_trials(deepcopy=False):
-        study.enqueue_trial(paper_point(definition.critic, definition.learning_options, definition.space_name),
-                            user_attrs={"paper": True})
+        study.enqueue_trial(definition.start_point(), user_attrs={"paper": True})
     if jobs <= 1:
         callbacks = [lambda s, t: on_progress(progress_of(s))] if on_progress else []
         optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -448,8 +489,8 @@ def optimize(definition: StudyDefinition, url: str, *, jobs: int = 1, total: int
     return study
 
 
-def best_parameters(study: optuna.Study, definition: StudyDefinition, url: str) -> CriticParameters:
-    """The best complete trial's critic with its provenance."""
+def best_parameters(study: optuna.Study, definition: StudyDefinition, url: str) -> CriticParameters | DesignFile:
+    """The best complete trial's critic (or baseline design) with its provenance."""
     best = study.best_trial
     trials = study.get_trials(deepcopy=False)
     split = definition.split
@@ -459,13 +500,18 @@ def best_parameters(study: optuna.Study, definition: StudyDefinition, url: str) 
         "finished_trials": sum(t.state in _FINISHED for t in trials),
         "pruned_trials": sum(t.state is TrialState.PRUNED for t in trials),
         "objective": OBJECTIVE, "objective_value": float(best.value),
-        "preset": preset_name(), "quick": definition.quick, "split": definition.split_name,
+        "preset": preset_name() if definition.law is None else "design", "quick": definition.quick,
+        "split": definition.split_name,
         "training_horizon_s": split.training_horizon_s,
         "training": [f.label for f in split.training.flights()],
         "validation": [f.label for f in split.validation.flights()],
         "code_version": code_version(),
         "date": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
     }
+    if definition.law is not None:
+        provenance["controller"] = definition.law
+        provenance["flight_seconds_per_trial"] = len(split.training) * split.training.duration
+        return DesignFile(definition.law, dict(best.params), provenance)
     return build(definition.critic, best.params, provenance)  # the fractions of the provenance's horizon
 
 
@@ -476,11 +522,20 @@ def write_definition(definition: StudyDefinition, folder: Path) -> Path:
     return path
 
 
-def export_best(study: optuna.Study, definition: StudyDefinition, url: str, path: Path) -> CriticParameters:
-    """Write the best trial's critic file to ``path`` and return its values."""
+def export_best(study: optuna.Study, definition: StudyDefinition, url: str,
+                path: Path) -> CriticParameters | DesignFile:
+    """Write the best trial's critic file (a baseline's: its design file) to ``path`` and return its values."""
     params = best_parameters(study, definition, url)
-    write_critic_file(params, path)
+    if isinstance(params, DesignFile):
+        write_design_file(params, path)
+    else:
+        write_critic_file(params, path)
     return params
+
+
+def result_file_name(definition: StudyDefinition) -> str:
+    """The study folder's file of the best trial: ``critic.toml`` (the ACNFC's) or ``controller.toml``."""
+    return "critic.toml" if definition.law is None else "controller.toml"
 
 
 # ------------------------------------------------------------------------------------------- tables
@@ -631,9 +686,13 @@ def load_trials(path: Path) -> optuna.Study:
     return study
 
 
-def validate(definition: StudyDefinition, params: CriticParameters) -> dict[str, list[FlightScore]]:
-    """Fly the validation set with the tuned and the paper's critic (never inside the objective)."""
+def validate(definition: StudyDefinition, params: CriticParameters | DesignFile) -> dict[str, list[FlightScore]]:
+    """Fly the validation set with the tuned and the paper's critic (a baseline: the tuned and the shipped
+    design; never inside the objective). The rows keep the names ``tuned`` and ``paper``."""
     flights = definition.split.validation.flights()
+    if isinstance(params, DesignFile):
+        return {"tuned": fly_design(params.law, params.point, flights),
+                "paper": fly_design(params.law, None, flights)}
     cascade = preset()
     return {"tuned": fly_candidate(params, definition.critic, cascade, flights),
             "paper": fly_candidate(None, definition.critic, cascade, flights)}
