@@ -2,6 +2,8 @@
 
 import argparse
 import json
+
+from acnfc.baselines import TUNED
 import math
 import shlex
 
@@ -36,9 +38,12 @@ def _same(value, expected):
 def test_the_default_matrix_names_counts_and_settings_reach_the_flight():
     bench = bm.Benchmark()
     assert bench.controllers == bm.DEFAULT_CONTROLLERS and bench.seeds >= 30
-    # the geometric law as its two named designs, not under its short name
-    assert [f for f in bench.controllers if f.startswith("geometric")] == ["geometric-instant", "geometric-delay"]
-    assert set(bench.controllers) == set(FLYERS) - {"geometric"} | {"geometric-instant", "geometric-delay"}
+    # the geometric law as its two named designs, not under its short name, then its tuned design; every designed
+    # law and both critics beside their tuned designs
+    assert [f for f in bench.controllers if f.startswith("geometric")] == ["geometric-instant", "geometric-delay",
+                                                                            "geometric-tuned"]
+    assert set(bench.controllers) == (set(FLYERS) - {"geometric"} | {"geometric-instant", "geometric-delay"}
+                                      | set(TUNED) | {"acnfc-fuzzy-tuned", "acnfc-pd-tuned"})
     assert [t.name for t in bench.trajectories] == ["spiral", "circle", "figure-eight", "min-snap"]
     assert [c.name for c in bench.cells] == ["nominal", "roll-moment", "delay-1", "delay-2", "noise", "noise-half",
                                              "lag-15ms", "lag-30ms", "gust-7.7", "gust-15", "mismatch+30",
@@ -46,7 +51,10 @@ def test_the_default_matrix_names_counts_and_settings_reach_the_flight():
     scenarios = bench.scenarios()
     assert [s.name for s in scenarios] == [f"{t.name}/{c.name}" for t in bench.trajectories for c in bench.cells]
     specs = bench.campaign().specs()
-    assert len(specs) == len(bench.controllers) * 4 * 13 * bench.seeds
+    # a cell that draws nothing from the seed is flown once (tests/test_single_runs.py)
+    single = bench.campaign().single
+    assert len(single) == 4 * 7  # nominal, delay-1, delay-2, lag-15ms, lag-30ms, mismatch+30, mismatch-30
+    assert len(specs) == len(bench.controllers) * (4 * 13 - len(single)) * bench.seeds + len(bench.controllers) * len(single)
     kinds = {"spiral": "spiral", "circle": "circle", "figure-eight": "figure-eight", "min-snap": "waypoints"}
     for scenario in scenarios:
         trajectory, cell = scenario.name.split("/")
@@ -274,7 +282,8 @@ def test_the_ranking_measures_each_controller_against_the_best_of_each_cell_on_a
 # ----------------------------------------------------------------------------------- running, resume
 def test_resume_after_an_interruption_flies_only_what_is_missing_and_writes_the_same_leaderboard(tmp_path):
     whole = bm.run_benchmark(TINY, tmp_path / "whole", jobs=1)
-    assert whole.flown == 8 and whole.errors == 0
+    # 2 controllers x (roll-moment on 2 seeds + delay-1 once: it draws nothing from the seed)
+    assert whole.flown == 6 and whole.errors == 0
     flown = []
 
     def interrupted(spec):
@@ -292,7 +301,7 @@ def test_resume_after_an_interruption_flies_only_what_is_missing_and_writes_the_
         return fly_run(spec)
 
     resumed = bm.run_benchmark(TINY, tmp_path / "cut", jobs=1, resume=True, fly=counting)
-    assert resumed.flown == 5 and not set(again) & set(flown) and len(set(again) | set(flown)) == 8
+    assert resumed.flown == 3 and not set(again) & set(flown) and len(set(again) | set(flown)) == 6
     text = {name: (tmp_path / name / "leaderboard.md").read_text().replace(str(tmp_path / name), "OUT")
             for name in ("whole", "cut")}
     assert text["whole"] == text["cut"]

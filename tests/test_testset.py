@@ -322,7 +322,8 @@ def test_the_ledger_counts_runs_and_folders_keep_to_their_set(tmp_path, monkeypa
     assert exit_info.value.code == 2 and "holds no benchmark to resume" in capsys.readouterr().err
     assert benchsets.test_runs() == 2 and not fresh.exists()
     runs = benchsets.read_ledger()
-    assert [r["status"] for r in runs] == ["completed"] * 3 and [r["flown"] for r in runs] == [4, 0, 4]
+    # both cells draw nothing from the seed: each flown once (tests/test_single_runs.py)
+    assert [r["status"] for r in runs] == ["completed"] * 3 and [r["flown"] for r in runs] == [2, 0, 2]
     assert all(r["digest"] == benchsets.read_test_set().digest and r["commit"] and r["date"] for r in runs)
     # a development run never writes into a test folder, nor a test run into a development one
     with pytest.raises(SystemExit) as exit_info:

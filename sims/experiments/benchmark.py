@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-from acnfc.baselines import DESIGNS
+from acnfc.baselines import DESIGNS, TUNED
 from sims.config.tree import FlightConfig
 from sims.experiments.cells import Cell, Selection, check_name
 from sims.experiments.driver import run_campaign
@@ -31,6 +31,7 @@ from sims.experiments.leaderboard import (CONTROLLER_NOTES, ControllerStats, Cri
                                           Leaderboard, best_of, controller_notes, critic_pairs, leaderboard,
                                           leaderboard_markdown, percentile, write_heatmap)
 from sims.experiments.runs import Campaign, RunSpec, fly_run
+from sims.flight.run import draws_from_seed
 from sims.experiments.scenarios import FLYERS, ScenarioSpec, parse_flyer_variant
 from sims.config.options import ConfigError, unflatten
 
@@ -45,10 +46,21 @@ __all__ = [
 #: The flight every benchmark scenario starts from: ``FlightConfig()``'s defaults, no disturbance.
 BASE = FlightConfig()
 
-#: The default controllers: every flyer, the geometric law as its two named designs (the textbook instant-loop
-#: pole placement and the shipped delay-margin design) rather than under its short name, an alias of the latter.
-DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(name for flyer in FLYERS
-                                             for name in (DESIGNS if flyer == "geometric" else (flyer,)))
+def _with_designs(flyer: str) -> tuple[str, ...]:
+    if flyer == "geometric":  # its two textbook designs rather than its short name (an alias of the second)
+        return (*DESIGNS, "geometric-tuned")
+    if f"{flyer}-tuned" in TUNED:
+        return (flyer, f"{flyer}-tuned")
+    if flyer == "acnfc-pd-flight":  # the tuned critics after the hand-designed preset they were tuned in
+        return (flyer, "acnfc-fuzzy-tuned", "acnfc-pd-tuned")
+    return (flyer,)
+
+
+#: The default controllers: every flyer, each designed law at its textbook design(s) and at its tuned design
+#: (``<law>-tuned``: the same budget, sampler and training flights as the ACNFC's tuned critics,
+#: ``acnfc-<critic>-tuned``), the geometric law as its two named designs (the instant-loop pole placement and
+#: the shipped delay-margin design) rather than under its short name, an alias of the latter.
+DEFAULT_CONTROLLERS: tuple[str, ...] = tuple(name for flyer in FLYERS for name in _with_designs(flyer))
 
 
 def _check_settings(settings: Mapping[str, Any], what: str) -> FlightConfig:
@@ -221,7 +233,10 @@ class Benchmark:
 
     def campaign(self) -> Campaign:
         """The campaign the benchmark flies (its definition guards ``--resume``)."""
-        return Campaign(self.scenarios(), self.controllers, runs=self.seeds, seed=self.seed)
+        scenarios = self.scenarios()
+        # A scenario that draws nothing from its seed flies the same flight under every seed: flown once.
+        single = tuple(s.name for s in scenarios if not draws_from_seed(s.flight)) if self.seeds > 1 else ()
+        return Campaign(scenarios, self.controllers, runs=self.seeds, seed=self.seed, single=single)
 
     def definition(self) -> dict:
         """The benchmark as data (``benchmark.json``): axes, cells' settings, durations, seeds."""

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping, Protocol, Sequence
 
@@ -23,11 +23,12 @@ from acnfc.cascade import PositionOutput
 from sims.config.markdown import table
 from sims.experiments.cells import Cell
 from sims.experiments.runs import Campaign
-from sims.experiments.scenarios import ABLATION, ScenarioSpec, parse_flyer_variant, variant_options
+from acnfc.baselines import TUNED, law_of
+from sims.experiments.scenarios import ABLATION, TUNED_VARIANT, ScenarioSpec, parse_flyer_variant, variant_options
 from sims.experiments.statistics import mean_interval, wilson
 from sims.flight.result import Outcome
 
-__all__ = ["CONTROLLER_NOTES", "ControllerStats", "CriticComparison", "GroupStats", "Leaderboard", "Matrix",
+__all__ = ["CONTROLLER_NOTES", "ControllerStats", "controller_compute", "CriticComparison", "GroupStats", "Leaderboard", "Matrix",
            "best_of", "controller_notes", "critic_pairs", "leaderboard", "leaderboard_markdown", "percentile",
            "write_heatmap"]
 
@@ -116,6 +117,7 @@ class Leaderboard:
     comparisons: list[CriticComparison]  # for every ACNFC variant flown with both critics
     recorded: int
     expected: int
+    focus: list[FocusRatio] = field(default_factory=list)  # the headline controller against the best, with CIs
 
     def ratio_to_best(self, controller: str, cell: str, trajectories: Sequence[str]) -> tuple[float, int]:
         """Geometric mean, over the ``trajectories`` where the controller completed flights, of its ratio to the
@@ -123,6 +125,84 @@ class Leaderboard:
         ratios = [self.ratios[(controller, t, cell)] for t in trajectories]
         ratios = [r for r in ratios if math.isfinite(r) and r > 0]
         return (float(np.exp(np.mean(np.log(ratios)))) if ratios else math.nan), len(ratios)
+
+
+#: The controller whose ratio to the best the leaderboard gives with intervals, the first of these flown.
+FOCUS_CONTROLLERS: tuple[str, ...] = ("acnfc-fuzzy-tuned", "acnfc-fuzzy-flight")
+BOOTSTRAP_RESAMPLES = 2000
+_BOOTSTRAP_SEED = 20261224  # the intervals are a pure function of the rows
+
+
+@dataclass(frozen=True)
+class FocusRatio:
+    """The headline controller's median 3-D RMSE over the best controller's in one (trajectory, cell), or over a
+    cell's trajectories (``trajectory`` = "all": the geometric mean over them), with a 95 % percentile
+    bootstrap interval over seed indices (both controllers resampled on the same indices). A cell flown once
+    (it draws nothing from the seed) has an exact ratio: its interval is the ratio itself."""
+
+    controller: str
+    best: str | None
+    trajectory: str
+    cell: str
+    ratio: float
+    low: float
+    high: float
+    flights: int  # seed indices flown by both
+    diverged: int  # of the headline controller, on those
+
+
+def _median_ratio(own: np.ndarray, best: np.ndarray) -> float:
+    """median over completed flights (not NaN) of ``own`` over that of ``best``; inf if ``own`` completed none."""
+    own, best = own[np.isfinite(own)], best[np.isfinite(best)]
+    if not len(best) or not np.median(best) > 0:
+        return math.nan
+    return float(np.median(own) / np.median(best)) if len(own) else math.inf
+
+
+def focus_ratios(by_index: Mapping[tuple[str, str, str], Mapping[int, float]], board_best: Mapping[tuple[str, str], str | None],
+                 controller: str, trajectories: Sequence[str], cells: Sequence[str]) -> list[FocusRatio]:
+    """``FocusRatio`` of ``controller`` per (trajectory, cell) and per cell, from each group's RMSE by seed index
+    (NaN: diverged)."""
+    rng = np.random.default_rng(_BOOTSTRAP_SEED)
+    out: list[FocusRatio] = []
+    for c in cells:
+        per_cell: list[tuple[np.ndarray, np.ndarray]] = []
+        for t in trajectories:
+            top = board_best.get((t, c))
+            if top is None:
+                continue
+            mine, theirs = by_index.get((controller, t, c), {}), by_index.get((top, t, c), {})
+            shared = sorted(set(mine) & set(theirs))
+            own = np.array([mine[i] for i in shared], dtype=float)
+            best = np.array([theirs[i] for i in shared], dtype=float)
+            per_cell.append((own, best))
+            ratio = _median_ratio(own, best)
+            if len(shared) > 1:
+                draws = rng.integers(0, len(shared), size=(BOOTSTRAP_RESAMPLES, len(shared)))
+                boot = np.array([_median_ratio(own[d], best[d]) for d in draws])
+                low, high = (float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5)))
+            else:
+                low = high = ratio
+            out.append(FocusRatio(controller, top, t, c, ratio, low, high, len(shared),
+                                  int(np.sum(~np.isfinite(own)))))
+        if per_cell:
+            def geomean(pairs: list[tuple[np.ndarray, np.ndarray]]) -> float:
+                ratios = [_median_ratio(o, b) for o, b in pairs]
+                return float(np.exp(np.mean(np.log(ratios)))) if all(0 < r < math.inf for r in ratios) else (
+                    math.inf if any(r == math.inf for r in ratios) else math.nan)
+
+            ratio = geomean(per_cell)
+            if any(len(o) > 1 for o, _ in per_cell):
+                boot = []
+                for _ in range(BOOTSTRAP_RESAMPLES):
+                    picks = [rng.integers(0, len(o), size=len(o)) for o, _ in per_cell]
+                    boot.append(geomean([(o[d], b[d]) for (o, b), d in zip(per_cell, picks)]))
+                low, high = float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))
+            else:
+                low = high = ratio
+            out.append(FocusRatio(controller, None, "all", c, ratio, low, high, sum(len(o) for o, _ in per_cell),
+                                  sum(int(np.sum(~np.isfinite(o))) for o, _ in per_cell)))
+    return out
 
 
 def best_of(groups: Sequence[GroupStats]) -> GroupStats | None:
@@ -187,8 +267,18 @@ def leaderboard(rows: Sequence[Mapping[str, Any]], benchmark: Matrix) -> Leaderb
     comparisons = [_compare(by_group, fuzzy, pd, t.name, c.name, names[(t.name, c.name)])
                    for fuzzy, pd in critic_pairs(benchmark.controllers)
                    for t in benchmark.trajectories for c in benchmark.cells]
+    focus: list[FocusRatio] = []
+    headline = next((k for k in FOCUS_CONTROLLERS if k in benchmark.controllers), None)
+    if headline is not None:
+        by_index = {(k, t.name, c.name): {r["index"]: (r["rmse_3d_m"] if r["status"] == Outcome.COMPLETED.value
+                                                       else math.nan)
+                                          for r in by_group.get((k, names[(t.name, c.name)]), [])
+                                          if r["status"] != "error"}
+                    for k in benchmark.controllers for t in benchmark.trajectories for c in benchmark.cells}
+        focus = focus_ratios(by_index, best, headline, [t.name for t in benchmark.trajectories],
+                             [c.name for c in benchmark.cells])
     return Leaderboard(ranked, groups, best, ratios, comparisons, recorded=len(rows),
-                       expected=len(benchmark.campaign().specs()))
+                       expected=len(benchmark.campaign().specs()), focus=focus)
 
 
 def critic_pairs(controllers: Sequence[str]) -> list[tuple[str, str]]:
@@ -267,8 +357,10 @@ CONTROLLER_NOTES: dict[str, tuple[str, str]] = {
              "differenced and filtered at 30 rad/s (docs/baselines.md); not tuned on a trajectory"),
     "rl": ("through its observation (reference velocity and acceleration in the body frame)",
            "PPO, 4.5 M steps on hovers, circles, spirals (catch-ups from rest included), figure-eights and legs "
-           "under realism effects drawn per episode, in ranges that span these cells (docs/rl.md); checkpoint "
-           "chosen on validation flights, never on these seeds"),
+           "under realism effects drawn per episode, in ranges that span the development cells (docs/rl.md); "
+           "checkpoint chosen on validation spirals under drawn effects, on seeds apart from the benchmark's, "
+           "but its training and checkpoint tasks include the development set's circle and spiral shapes, "
+           "which the test set's trajectories do not repeat"),
 }
 _ACNFC_TUNING = {
     "reproduction": "the paper's Tables 2-7; open choices chosen to match Tables 8-10 on the spiral "
@@ -278,11 +370,54 @@ _ACNFC_TUNING = {
 }
 
 
+def _tuned_provenance(flyer: str) -> Mapping[str, Any] | None:
+    """The provenance of a tuned flyer's file (``<law>-tuned``, ``acnfc-<critic>-tuned``); None for another."""
+    name, critic, variant = parse_flyer_variant(flyer)
+    if name in TUNED:
+        from acnfc.baselines.designs import read_design_file, tuned_path
+
+        return read_design_file(tuned_path(law_of(name))).provenance
+    if name == "acnfc" and variant is not None and variant.split(ABLATION)[0] == TUNED_VARIANT:
+        from acnfc.critic_file import read_critic_file, tuned_critic_path
+
+        return read_critic_file(tuned_critic_path(critic)).provenance
+    return None
+
+
+def controller_compute(flyer: str) -> str:
+    """How much search or training a flyer's design got, for the leaderboard: trials x flight-seconds of a tuned
+    file (its provenance), training steps of the RL policy, none for a design made without flying."""
+    provenance = _tuned_provenance(flyer)
+    if provenance is not None:
+        trials, flights = provenance.get("finished_trials"), len(provenance.get("training", ()))
+        horizon = float(provenance.get("training_horizon_s", math.nan))
+        return (f"{trials} trials ({provenance.get('sampler')}, split {provenance.get('split')}) x {flights} "
+                f"training flights x {horizon:g} s = {trials * flights * horizon:,.0f} flight-s at most (pruned "
+                f"trials stop early)")
+    name, _, variant = parse_flyer_variant(flyer)
+    if name == "rl":
+        from acnfc.baselines.rl import MlpPolicy
+
+        meta = MlpPolicy.load().provenance
+        return (f"{meta.get('steps', 0):,} training steps of {meta.get('settings', {}).get('episode_duration', '?')} s "
+                f"episodes, {meta.get('cpu_s', math.nan):,.0f} CPU-s (trained, not tuned)")
+    if name == "acnfc" and variant is not None:
+        return "none searched: a hand design, made and checked on development flights"
+    return "none: a design from the law's model, no flight searched"
+
+
 def controller_notes(flyer: str) -> tuple[str, str]:
     """(reference feed-forward, tuning) of a flyer, for the leaderboard's table."""
     if flyer in CONTROLLER_NOTES:
         return CONTROLLER_NOTES[flyer]
-    name, _, variant = parse_flyer_variant(flyer)
+    provenance = _tuned_provenance(flyer)
+    name, critic, variant = parse_flyer_variant(flyer)
+    if provenance is not None and name != "acnfc":
+        base = law_of(name)
+        return (controller_notes("geometric-delay" if base == "geometric" else base)[0],
+                f"tuned: the best of a {provenance.get('sampler')} study ({provenance.get('study')}) over the law's "
+                f"design space (acnfc/baselines/designs.py), started at its shipped design, on the equal-effort "
+                f"training flights; controllers/{name}.toml")
     if name != "acnfc":
         return "not stated (add it to sims.experiments.leaderboard.CONTROLLER_NOTES)", "not stated"
     variant = variant or "reproduction"
@@ -295,7 +430,12 @@ def controller_notes(flyer: str) -> tuple[str, str]:
     else:
         feedforward = "reference acceleration (CascadeOptions.reference_feedforward)"
     preset, *ablated = variant.split(ABLATION)
-    tuning = _ACNFC_TUNING.get(preset, f"the CascadeOptions.{preset}() preset (docs/acnfc.md)")
+    if preset == TUNED_VARIANT and provenance is not None:
+        tuning = (f"tuned critic: the best of a {provenance.get('sampler')} study ({provenance.get('study')}) over "
+                  f"the critic's gains in the flight preset, started at the paper's critic, on the same training "
+                  f"flights as the tuned baselines; critics/{critic.value}-tuned.toml")
+    else:
+        tuning = _ACNFC_TUNING.get(preset, f"the CascadeOptions.{preset}() preset (docs/acnfc.md)")
     if ablated:
         tuning += " with " + ", ".join(f"`{f}`" for f in ablated) + " back at the CascadeOptions() value (ablation)"
     return feedforward, tuning
@@ -357,6 +497,18 @@ def leaderboard_markdown(board: Leaderboard, benchmark: Matrix, *, command: str,
                       "score"],
                      ([s.rank, s.controller, s.runs - s.errors, s.diverged, _pct(s.divergence_rate),
                        _pct(s.wilson_upper), s.errors, _ratio(s.score)] for s in board.controllers))]
+    if board.focus:
+        headline = board.focus[0].controller
+        lines += ["", f"## {headline} against the best controller, per cell", "",
+                  f"Its median 3-D RMSE over the best controller's (the rule below) in each (trajectory, cell), and "
+                  f"per cell the geometric mean over the trajectories; 95 % percentile bootstrap intervals over the "
+                  f"seed indices ({BOOTSTRAP_RESAMPLES} resamples, both controllers on the same indices). A cell "
+                  f"that draws nothing from the seed is flown once: its ratio is exact.", "",
+                  *table(["cell", "trajectory", "best there", "ratio [95 % CI]", "flights", f"{headline} diverged"],
+                         ([f.cell, f.trajectory, f.best or "-",
+                           f"{_ratio(f.ratio)} [{_ratio(f.low)}, {_ratio(f.high)}]" if f.flights > 1 or
+                           f.trajectory == "all" else _ratio(f.ratio), f.flights, f.diverged]
+                          for f in board.focus))]
     lines += ["", "## The best controller per trajectory and cell", "", RULE_TEXT, "",
               "Each entry: the best controller and its median 3-D RMSE (m).", "",
               *table(["cell", *trajectories],
@@ -370,9 +522,9 @@ def leaderboard_markdown(board: Leaderboard, benchmark: Matrix, *, command: str,
                          ([s.controller, *(_ratio(board.ratios[(s.controller, t, c)])
                                            + _diverged(board.groups[(s.controller, t, c)]) for c in cells)]
                           for s in board.controllers))]
-    lines += ["", "## Who has reference feed-forward, and how each was tuned", "",
-              *table(["controller", "reference feed-forward", "gains / tuning"],
-                     ([flyer, *controller_notes(flyer)] for flyer in benchmark.controllers))]
+    lines += ["", "## Who has reference feed-forward, how each was tuned, and the compute its design got", "",
+              *table(["controller", "reference feed-forward", "gains / tuning", "compute"],
+                     ([flyer, *controller_notes(flyer), controller_compute(flyer)] for flyer in benchmark.controllers))]
     lines += ["", "## What is flown", "",
               *table(["trajectory", "flight (s)", "what"],
                      ([t.name, f"{benchmark.duration_of(t):g}", t.description] for t in benchmark.trajectories)),

@@ -49,6 +49,9 @@ class Campaign:
     flyers: tuple[str, ...] = (FUZZY, PD)
     runs: int = 100  # seeds per (scenario, flyer)
     seed: int = 0  # campaign seed
+    #: scenarios flown at seed index 0 only: those that draw nothing from the seed
+    #: (``sims.flight.run.draws_from_seed``), whose every seed would fly the same flight again
+    single: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.scenarios:
@@ -65,16 +68,24 @@ class Campaign:
             raise ValueError(f"runs must be >= 1, got {self.runs}")
         if self.seed < 0:
             raise ValueError(f"campaign seed must be >= 0, got {self.seed}")
+        unknown = sorted(set(self.single) - {s.name for s in self.scenarios})
+        if unknown:
+            raise ValueError(f"single-run scenarios {', '.join(unknown)} are not scenarios of the campaign")
 
     def specs(self) -> list[RunSpec]:
         """Every run, seed index first: an interrupted campaign has whole pairs of critics on the same seeds."""
+        single = set(self.single)
         return [RunSpec(scenario, flyer, index, run_seed(self.seed, index, scenario.name))
-                for index in range(self.runs) for scenario in self.scenarios for flyer in self.flyers]
+                for index in range(self.runs) for scenario in self.scenarios for flyer in self.flyers
+                if index == 0 or scenario.name not in single]
 
     def definition(self) -> dict:
         """What must match for ``--resume`` (everything but the number of runs, which may grow)."""
-        return {"campaign_seed": self.seed, "flyers": list(self.flyers),
-                "scenarios": [{"name": scenario.name, **scenario.columns()} for scenario in self.scenarios]}
+        out = {"campaign_seed": self.seed, "flyers": list(self.flyers),
+               "scenarios": [{"name": scenario.name, **scenario.columns()} for scenario in self.scenarios]}
+        if self.single:  # absent otherwise: the definitions of campaigns before it still match
+            out["single"] = sorted(self.single)
+        return out
 
 
 #: A pool worker's plants: it flies many runs, and rebuilding the plant for each costs a tenth of a flight.

@@ -28,7 +28,21 @@ from sims.effects.realism import ModelMismatch
 from sims.flight.result import FlightResult
 from sims.trajectory import smooth_start
 
-__all__ = ["PlantCache", "initial_state", "make_controller", "reference_of", "run_flight"]
+__all__ = ["PlantCache", "draws_from_seed", "initial_state", "make_controller", "reference_of", "run_flight"]
+
+
+def draws_from_seed(config: FlightConfig) -> bool:
+    """Whether the flight ``config`` draws anything from its seed: the disturbance, sensor noise, gusts, or a
+    per-run spread of the model error (``run_flight``'s draws, the only ones; the plant, the controllers and
+    the faults draw nothing). A flight that draws nothing is the same flight under every seed, so a campaign
+    flies it once (``sims.experiments.runs.Campaign.single``); tests/test_campaign.py flies each registry cell
+    under two seeds to check this function against the flights."""
+    realism = config.realism
+    mismatch = realism.mismatch
+    gust = realism.wind.gust
+    return (config.disturbance is not None or realism.sensor_noise.active
+            or bool(mismatch.mass_spread or mismatch.inertia_spread)
+            or (gust is not None and any(gust.intensity)))
 
 
 
