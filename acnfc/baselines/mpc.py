@@ -293,10 +293,12 @@ def _design(params: QuadrotorParams, control_period: float, weights: MPCWeights,
     ad, bd = discrete_hover_model(params, t)
     q, r = weights.matrices(params)
     lag = options.rotor_lag
-    if lag > 0.0:
+    # beta = 0 (a lag so short that exp(-T / tau) underflows) is a rotor that follows at once: no lag states,
+    # as ``step`` decides from beta (a 2e-16 s lag once built the lag states that step then left out)
+    beta = math.exp(-t / lag) if lag > 0.0 else 0.0
+    if beta > 0.0:
         # Rotor lag as 4 more states, the thrusts c the rotors give: c+ = beta c + (1 - beta) u, and the
         # hover model driven by c+ held over the period (sampled to first order in T / tau).
-        beta = math.exp(-t / lag)
         ad = np.block([[ad, beta * bd], [np.zeros((nu, _N_STATES)), beta * np.eye(nu)]])
         bd = np.vstack([(1.0 - beta) * bd, (1.0 - beta) * np.eye(nu)])
         q = np.block([[q, np.zeros((_N_STATES, nu))], [np.zeros((nu, _N_STATES + nu))]])

@@ -25,7 +25,8 @@ from acnfc.critic_file import write_critic_file
 from acnfc.critics import Critic
 from acnfc.tuning import CriticParameters
 from acnfc.baselines import Baseline
-from acnfc.baselines.designs import DesignFile, write_design_file
+from acnfc.baselines.designs import DesignFile, build_design, write_design_file
+from models.params import QuadrotorParams
 from sims.config.tree import ACNFCController, BaselineController
 from sims.flight.metrics import rmse
 from sims.flight.result import FlightResult, Outcome
@@ -110,13 +111,40 @@ def fly_candidate(params: CriticParameters | None, critic: Critic, cascade: Casc
 def fly_design(law: str, point: dict | None, flights: Sequence[TrainingFlight], *,
                after_each: Callable[[int, list[FlightScore]], None] | None = None) -> list[FlightScore]:
     """Fly ``flights`` with the baseline ``law`` at design ``point`` (None: its shipped design), through a design
-    file as users would (``--design``)."""
+    file as users would (``--design``).
+
+    A point of the design space the law cannot be built from (an ill-conditioned Riccati equation of extreme
+    Bryson weights, say), or whose controller fails during a flight (an infeasible QP), scores that flight as
+    a divergence at t = 0, the worst cost: the sampler learns to avoid it, and the study does not stop.
+    """
     if point is None:
         return fly_set(flights, BaselineController(Baseline(law)), after_each=after_each)
     handle, name = tempfile.mkstemp(prefix="design-", suffix=".toml")
     os.close(handle)
     try:
         write_design_file(DesignFile(law, point), name)
-        return fly_set(flights, BaselineController(Baseline(law), design=name), after_each=after_each)
+        try:
+            controller = BaselineController(Baseline(law), design=name)
+            build_design(law, point, QuadrotorParams(), flights[0].config.plant.control_period if flights else 0.01)
+        except _DESIGN_FAILURES:
+            controller = None
+        scores: list[FlightScore] = []
+        for i, flight in enumerate(flights):
+            if controller is not None:
+                try:
+                    scores += fly_set([flight], controller, n_for_penalty=len(flights))
+                except _DESIGN_FAILURES:
+                    controller = None  # this flight and the rest score as divergences at t = 0
+            if controller is None:
+                limit = flight.config.limits.max_position_error
+                scores.append(FlightScore(flight.label, divergence_penalty(len(flights), limit, 0.0), math.nan, True,
+                                          0.0, 0.0))
+            if after_each is not None:
+                after_each(i, scores)
+        return scores
     finally:
         Path(name).unlink(missing_ok=True)
+
+
+#: What a design that cannot fly raises: the law's own checks and numerical failures (never a bug's TypeError).
+_DESIGN_FAILURES = (ValueError, RuntimeError, ArithmeticError, np.linalg.LinAlgError)
