@@ -212,8 +212,20 @@ def test_a_schedule_within_its_horizon_and_the_papers_files_fly_any_duration(tmp
 
 
 @pytest.mark.parametrize("critic", list(Critic))
-def test_the_shipped_tuned_files_are_refused_beyond_their_20_s_horizon(critic):
+def test_the_shipped_tuned_files_keep_their_schedules_within_their_horizon_and_fly_60_s(critic):
+    # critics/<critic>-tuned.toml come from the equal-effort studies, whose breakpoints are fractions of the
+    # training horizon: no learning rate starts after the 20 s the file was tuned on, so longer flights are allowed
     path = CRITICS / f"{critic.value}-tuned.toml"
+    tuned = read_critic_file(path)
+    assert training_horizon_s(tuned) == 20.0 and late_breakpoint(tuned) is None
+    controller = ACNFCController(critic=critic, cascade=CascadeOptions.flight(), critic_params=str(path))
+    FlightConfig(trajectory=Circle(), controller=controller, duration=60.0)
+
+
+@pytest.mark.parametrize("critic", list(Critic))
+def test_the_former_pooled_files_are_refused_beyond_their_20_s_horizon(critic):
+    # the files shipped before the equal-effort studies: an x/y breakpoint at 21.75 s after 20 s of training
+    path = CRITICS.parent / "docs" / "tuning-pooled" / f"pooled-{critic.value}.toml"
     controller = ACNFCController(critic=critic, cascade=CascadeOptions.flight(), critic_params=str(path))
     FlightConfig(trajectory=Circle(), controller=controller, duration=20.0)
     with pytest.raises(ValueError, match=r"switches at 21\.7475 s, after its training horizon of 20 s"):

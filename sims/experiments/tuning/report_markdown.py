@@ -73,9 +73,6 @@ def _intro(facts: ReportFacts) -> list[str]:
         "", "```bash",
         _tune_command(facts.fuzzy, facts.definition), _tune_command(facts.pd),
         *(_tune_command(study) for _, study in facts.repeat_flags),
-        (f"cp {images}/pooled-fuzzy.toml critics/fuzzy-tuned.toml; cp {images}/pooled-pd.toml critics/pd-tuned.toml"
-         if facts.pool_studies else
-         f"cp {fuzzy_folder}/critic.toml critics/fuzzy-tuned.toml; cp {pd_folder}/critic.toml critics/pd-tuned.toml"),
         f"python -m sims.experiments.tuning.report --fuzzy {fuzzy_folder} --pd {pd_folder} --out {out}"
         + (f" --images {images}" if images != out.parent / "tuning" else "")
         + (f" --figures {figures}" if figures != images else "")
@@ -85,12 +82,14 @@ def _intro(facts: ReportFacts) -> list[str]:
         + (f" --validation {validation}" if validation else "")
         + "".join(f" --earlier {a} {b}" for a, b in facts.earlier_flags),
         "```", "",
-        ("The committed critic files are the pooled selection's (below: each critic's best on the training "
-         "flights among every study's best point): " if facts.pool_studies else "The tuned critic file is ")
-        + "[`critics/fuzzy-tuned.toml`](../critics/fuzzy-tuned.toml) (the PD one "
-        "[`critics/pd-tuned.toml`](../critics/pd-tuned.toml)); fly it with `--critic-params`, e.g. "
+        ("This page's selection (below: each critic's best on the training flights among every study's best "
+         f"point, `{images}/pooled-fuzzy.toml` and `pooled-pd.toml`)" if facts.pool_studies else
+         f"This page's tuned critic (`{fuzzy_folder}/critic.toml`, the PD one `{pd_folder}/critic.toml`)")
+        + " was shipped as `critics/fuzzy-tuned.toml` until the equal-effort studies replaced it "
+        "([tuning-equal-effort.md](tuning-equal-effort.md): every controller tuned with the same budget, sampler and "
+        "training flights, validated on 60 s flights); fly it with `--critic-params`, e.g. "
         f"`python -m sims.fly --trajectory helix --variant flight --duration {horizon:g} "
-        "--critic-params critics/fuzzy-tuned.toml`"
+        f"--critic-params {images}/pooled-fuzzy.toml`"
         + (" (the file sets the flight preset's dead-zone and leakage: another preset refuses it)"
            if facts.fuzzy_sets_switches else "")
         + f". A flight longer than the training flights ({horizon:g} s) refuses a tuned file whose learning rate "
