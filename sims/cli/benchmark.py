@@ -39,10 +39,10 @@ import signal
 import sys
 from pathlib import Path
 
-from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_resume_folder,
-                             check_writable_folder, engine_duration, engine_seed, engine_seeds, run_main)
-from sims.experiments.benchmark import (BENCH_TRAJECTORIES, CELLS, DEFAULT_CELLS, DEFAULT_CONTROLLERS,
-                                       DEFAULT_TRAJECTORIES, LEADERBOARD, HEATMAP, QUICK_DURATION_S, QUICK_SEEDS,
+from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_output_folder,
+                             engine_duration, engine_seed, engine_seeds, run_main)
+from sims.experiments.benchmark import (BENCH_TRAJECTORIES, BENCHMARK_OUTPUTS, CELLS, DEFAULT_CELLS,
+                                       DEFAULT_CONTROLLERS, DEFAULT_TRAJECTORIES, LEADERBOARD, HEATMAP, QUICK_DURATION_S, QUICK_SEEDS,
                                        Benchmark, Cell, load_cells, run_benchmark)
 from sims.experiments import benchsets
 from sims.experiments.cells import REGISTRY, cells_named
@@ -204,14 +204,13 @@ def main(argv: list[str] | None = None) -> int:
         campaign = benchmark.campaign()
         for scenario in campaign.scenarios:  # settings a plant refuses (a lag shorter than the timestep, ...)
             QuadrotorPlant(options=scenario.flight.plant)
-        check_writable_folder(out, what="--out")
-        check_resume_folder(parser, out, resume=args.resume,
-                            markers=(CampaignStore.DEFINITION, CampaignStore.JOURNAL), noun="benchmark")
+        check_output_folder(parser, BENCHMARK_OUTPUTS, out, resume=args.resume, overwrite=args.overwrite)
         benchsets.check_folder(out, args.bench_set)
-        # Opened once to check the folder before anything is flown: refuses results without --resume or
-        # --overwrite, and a --resume of a different benchmark, before writing anything.
-        CampaignStore(out, campaign, resume=args.resume, overwrite=args.overwrite).close()
-    except (ValueError, FileExistsError, OSError) as error:
+        # Opened once to check the folder before anything is flown: a --resume of a different benchmark, or of
+        # fewer seeds, is refused here (and --overwrite removes the old results' files, only those).
+        CampaignStore(out, campaign, resume=args.resume, overwrite=args.overwrite,
+                      outputs=BENCHMARK_OUTPUTS).close()
+    except (ValueError, OSError) as error:
         parser.error(str(error))
 
     # A resume is not counted again only where it continues test flights already in the folder: --resume on a

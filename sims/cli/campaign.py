@@ -34,7 +34,7 @@ import signal
 import sys
 from pathlib import Path
 
-from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_resume_folder,
+from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_output_folder,
                              engine_duration, engine_seed, engine_seeds, run_main)
 from sims.experiments.driver import CampaignResult, run_campaign
 from sims.experiments.execution import execute
@@ -44,7 +44,7 @@ from sims.experiments.scenarios import (FLYERS, FUZZY, PD, PRESETS, ScenarioSpec
                                        parse_flyer)
 from sims.experiments.statistics import Interval
 from sims.experiments.summary import ComparisonStats, GroupStats, Summary, summarise, summary_markdown, summary_text
-from sims.experiments.store import CampaignStore, journal_rows
+from sims.experiments.store import CAMPAIGN_OUTPUTS, CampaignStore, journal_rows
 from sims.plant import QuadrotorPlant
 from sims.output.progress import RunProgress
 
@@ -130,17 +130,11 @@ def main(argv: list[str] | None = None) -> int:
                            figures_hint="figures need matplotlib: pip install -e '.[plots]', or pass --no-figures")
     try:
         campaign = _campaign(args)
-        if args.out.exists() and not args.out.is_dir():
-            raise ValueError(f"--out {args.out} is a file, not a folder")
-        if args.out == DEFAULT_OUT and not DEFAULT_OUT.exists():
-            DEFAULT_OUT.parent.mkdir(exist_ok=True)
-        if not args.out.parent.is_dir():
-            raise ValueError(f"folder {args.out.parent} does not exist")
-        check_resume_folder(parser, args.out, resume=args.resume,
-                            markers=(CampaignStore.DEFINITION, CampaignStore.JOURNAL), noun="campaign")
-        # Open once to check the folder before anything is flown (and to refuse an overwrite).
+        check_output_folder(parser, CAMPAIGN_OUTPUTS, args.out, resume=args.resume, overwrite=args.overwrite)
+        # Opened once to check the folder before anything is flown: a --resume of a different campaign, or of
+        # fewer runs, is refused here (and --overwrite removes the old results' files, only those).
         CampaignStore(args.out, campaign, resume=args.resume, overwrite=args.overwrite).close()
-    except (ValueError, FileExistsError, OSError) as error:
+    except (ValueError, OSError) as error:
         parser.error(str(error))
 
     bar = RunProgress("campaign", quiet=args.quiet)

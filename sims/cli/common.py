@@ -12,7 +12,10 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from sims.output.progress import Progress  # the commands' progress bar, kept importable from here
-from typing import Callable, Iterable, Iterator
+from typing import TYPE_CHECKING, Callable, Iterator
+
+if TYPE_CHECKING:
+    from sims.output.policy import CommandOutputs
 
 __all__ = [
     "ArgumentParser",
@@ -22,7 +25,7 @@ __all__ = [
     "Progress",
     "ENGINE_LIMITS",
     "check_engine_arguments",
-    "check_resume_folder",
+    "check_output_folder",
     "engine_duration",
     "engine_jobs",
     "engine_seed",
@@ -274,15 +277,16 @@ def add_engine_arguments(parser: argparse.ArgumentParser, *, noun: str, out_defa
     return out
 
 
-def check_resume_folder(parser: argparse.ArgumentParser, folder: Path, *, resume: bool, markers: Iterable[str],
-                        noun: str) -> None:
-    """With ``--resume``, refuses in one line (exit 2, nothing written) a ``folder`` that holds none of the files
-    ``markers`` (relative to it) by which a run of this command is known: nothing to resume.
+def check_output_folder(parser: argparse.ArgumentParser, outputs: "CommandOutputs", folder: Path, *,
+                        resume: bool = False, overwrite: bool = False) -> None:
+    """The output and resume policy (``sims.output.policy.check_folder``) for the folder ``folder`` of a command
+    writing ``outputs``: a refusal is one line and exit status 2, before anything is written."""
+    from sims.output.policy import OutputRefused, check_folder
 
-    A typo in ``--out`` would otherwise start the whole run afresh in a new folder, unnoticed.
-    """
-    if resume and not any((folder / marker).exists() for marker in markers):
-        parser.error(f"--resume: {folder} holds no {noun} to resume; drop --resume to start one")
+    try:
+        check_folder(outputs, folder, resume=resume, overwrite=overwrite)
+    except OutputRefused as error:
+        parser.error(str(error))
 
 
 def check_engine_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace, *, figures: bool,

@@ -13,7 +13,7 @@ import os
 import sys
 from pathlib import Path
 
-from sims.cli.common import ArgumentParser, int_in, run_main
+from sims.cli.common import ArgumentParser, check_output_folder, int_in, run_main
 
 __all__ = ["main", "run"]
 
@@ -25,9 +25,10 @@ def main(argv: list[str] | None = None) -> int:
         description="Fly the paper's four cases (PD and fuzzy critics, nominal and disturbed), print Table 10 "
                     "beside the paper's, and write a Markdown report with figures and a sensitivity table.")
     parser.add_argument("--out", type=Path, default=Path("docs/reproduction"),
-                        help="report folder (default docs/reproduction)")
-    parser.add_argument("--overwrite", action="store_true", help="replace the report and figures this command wrote in --out (the "
-                             "folder's other files stay)")
+                        help="report folder, created with its parents (default docs/reproduction)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the report and figures this command wrote in --out (the folder's other files "
+                             "stay)")
     parser.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity table (4 flights only)")
     parser.add_argument("--no-controllers", action="store_true", help="skip the baseline-controller table")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures (no matplotlib needed)")
@@ -36,22 +37,15 @@ def main(argv: list[str] | None = None) -> int:
                         help="parallel flights (default: all cores)")
     parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
     args = parser.parse_args(argv)
-    if args.out.exists() and not args.out.is_dir():
-        parser.error(f"--out {args.out} is a file, not a folder")
-    if args.out.exists() and any(args.out.iterdir()) and not args.overwrite:
-        parser.error(f"report folder {args.out} exists; pass --overwrite to replace it or choose another --out")
-    if not args.out.parent.is_dir():
-        parser.error(f"folder {args.out.parent} does not exist")
-    problem = _unwritable(args.out)
-    if problem:
-        parser.error(problem)
+    from sims.experiments.reproduce import REPRODUCE_OUTPUTS, reproduce, table10  # after parsing: --help stays quick
+
+    check_output_folder(parser, REPRODUCE_OUTPUTS, args.out, overwrite=args.overwrite)
     if not args.no_figures:
         try:
             import matplotlib  # noqa: F401
         except ImportError:
             parser.error("figures need matplotlib: pip install -e '.[plots]', or pass --no-figures")
 
-    from sims.experiments.reproduce import reproduce, table10  # after the checks: --help stays quick
     from sims.flight.result import Outcome
 
     try:
@@ -66,23 +60,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"report: {args.out / 'report.md'}")
     completed = all(r.outcome is Outcome.COMPLETED for r in main_results.values())
     return 0 if completed else 1
-
-
-def _unwritable(out: Path) -> str | None:
-    """Why the report folder ``out`` cannot be written (None if it can), found before anything is flown.
-
-    A real write test: permission bits say little when running as root, and /proc or a read-only mount
-    only refuse when asked. Leaves nothing behind.
-    """
-    import tempfile
-
-    where = out if out.is_dir() else out.parent
-    try:
-        probe = tempfile.mkdtemp(prefix=".reproduce-probe-", dir=where)
-    except OSError as error:
-        return f"cannot write the report folder {out}: {error.strerror}"
-    os.rmdir(probe)
-    return None
 
 
 def run() -> None:

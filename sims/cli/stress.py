@@ -26,11 +26,10 @@ import signal
 import sys
 from pathlib import Path
 
-from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_resume_folder,
-                             check_writable_folder, engine_duration, engine_seed, engine_seeds, positive_float,
-                             run_main)
+from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, engine_duration,
+                             engine_seed, engine_seeds, positive_float, run_main)
 from sims.experiments.scenarios import check_flyer
-from sims.experiments.stress import (DEFINITION, EFFECTS, StressSpec, check_folder, default_flyers, run_stress,
+from sims.experiments.stress import (EFFECTS, StressSpec, check_folder, default_flyers, run_stress,
                                     split_flyer)
 from sims.output.progress import RunProgress
 from sims.trajectory import TRAJECTORIES
@@ -93,9 +92,10 @@ def build_parser() -> ArgumentParser:
     what.add_argument("--campaign-seed", type=engine_seed, default=0, metavar="N",
                       help="seed from which the seeds are derived (default 0)")
     # the stress test's rounds are bisection steps: no --retry-errors (a failed flight is a data point of the
-    # search) and no --overwrite (its folder is checked against the stored definition instead)
+    # search)
     out = add_engine_arguments(parser, noun="stress test", out_default=DEFAULT_OUT,
-                               out_help=f"folder (default {DEFAULT_OUT})", retry_errors=False, overwrite=False)
+                               out_help=f"folder (default {DEFAULT_OUT}, created with its parents)",
+                               retry_errors=False)
     out.add_argument("--no-figures", action="store_true", help="skip the figure")
     return parser
 
@@ -109,10 +109,8 @@ def main(argv: list[str] | None = None) -> int:
         spec = StressSpec(effect=args.effect, flyers=args.controllers, trajectories=args.trajectories,
                           seeds=args.seeds, resolution=args.resolution, duration=args.duration,
                           campaign_seed=args.campaign_seed)
-        check_writable_folder(args.out, what="--out")
-        check_folder(args.out, spec, resume=args.resume)
-        check_resume_folder(parser, args.out, resume=args.resume, markers=(DEFINITION,), noun="stress test")
-    except (ValueError, FileExistsError) as error:
+        check_folder(args.out, spec, resume=args.resume, overwrite=args.overwrite)
+    except ValueError as error:
         parser.error(str(error))
     bar = RunProgress("stress (this round)", quiet=args.quiet, unit="flights")
 
@@ -124,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     try:
         result = run_stress(spec, args.out, backend=args.backend, jobs=args.jobs, ray_address=args.ray_address,
-                            resume=args.resume, figures=not args.no_figures, progress=say, flight_progress=bar)
+                            resume=args.resume, overwrite=args.overwrite, figures=not args.no_figures, progress=say,
+                            flight_progress=bar)
     except KeyboardInterrupt:
         bar.close()
         print(f"interrupted: finished flights are kept in {args.out}; rerun with --resume", file=sys.stderr)

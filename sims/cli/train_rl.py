@@ -14,17 +14,18 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import importlib  # noqa: E402
 import math  # noqa: E402
+import shlex  # noqa: E402
 import shutil  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from sims.cli.common import (ArgumentParser, check_resume_folder, float_in, int_in, non_negative_float,  # noqa: E402
-                             positive_float, run_main)
+from sims.cli.common import (ArgumentParser, OutputPathError, check_output_path, float_in, int_in,  # noqa: E402
+                             non_negative_float, positive_float, run_main)
 from sims.config.options import ConfigError, add_arguments, overrides_from_args, schema, unflatten  # noqa: E402
-from sims.experiments.train_rl import (LATEST_CHECKPOINT, PPOSettings, TrainingOptions,  # noqa: E402
-                                       check_run_folder, evaluate_policy, train, validate_policy)
+from sims.experiments.train_rl import (LATEST_CHECKPOINT, PPOSettings, TrainingInterrupted, TrainingOptions,  # noqa: E402
+                                       check_run_folder, evaluate_policy, run_definition, train, validate_policy)
 
-__all__ = ["TRAINING_LIMITS", "build_parser", "main", "run"]
+__all__ = ["TRAINING_LIMITS", "build_parser", "main", "resume_command", "run"]
 
 
 class _TrainingLimits:
@@ -35,6 +36,8 @@ class _TrainingLimits:
     n_envs = 256
     steps = 1_000_000_000  # environment steps: over 300 times the 3 000 000 the shipped policy was trained with
     validation_flights = 10_000  # 40 s Eq. 20 spirals flown at every evaluation
+    # numpy and gymnasium take seeds from 0 to 2**32 - 1, and environment k of the vector is seeded seed + k
+    seed = 2**32 - 1 - n_envs
 
 
 TRAINING_LIMITS = _TrainingLimits()
@@ -42,6 +45,7 @@ _n_envs = int_in(1, TRAINING_LIMITS.n_envs, f"each environment holds a MuJoCo pl
                                             "of rollout buffer in this one process")
 _steps = int_in(1, TRAINING_LIMITS.steps, "over 300 times the shipped policy's training")
 _validation_flights = int_in(0, TRAINING_LIMITS.validation_flights, "each is flown again at every evaluation")
+_seed = int_in(0, TRAINING_LIMITS.seed, "32-bit seeds; environment k is seeded seed + k")
 
 
 def build_parser() -> ArgumentParser:
@@ -52,10 +56,14 @@ def build_parser() -> ArgumentParser:
     parser.add_argument("--out", type=Path, default=Path("runs/rl"), help="run folder (default runs/rl)")
     parser.add_argument("--steps", type=_steps, default=3_000_000,
                         help="environment steps in all, a resumed run included (default 3 000 000)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the environments and of PPO (default 0)")
-    parser.add_argument("--resume", action="store_true", help="continue from --out's latest checkpoint")
+    parser.add_argument("--seed", type=_seed, default=0,
+                        help=f"seed of the environments and of PPO, 0 to {TRAINING_LIMITS.seed} (default 0)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue from --out's latest checkpoint (the same --seed and --n-envs; --steps only "
+                             "grows)")
     parser.add_argument("--overwrite", action="store_true",
-                        help="replace the training run in --out (only its files: the folder's others stay)")
+                        help="replace the training run in --out (only its files: the folder's others stay), and an "
+                             "existing --export file")
     parser.add_argument("--n-envs", type=_n_envs, default=PPOSettings.n_envs,
                         help=f"environments in the one process (default {PPOSettings.n_envs})")
     parser.add_argument("--eval-every", type=_steps, default=200_000, help="steps between evaluations")
@@ -79,7 +87,8 @@ def build_parser() -> ArgumentParser:
     dests = add_arguments(parser, schema(TrainingOptions),
                           group_titles={"effects": "domain randomisation (sims.effects.randomisation.Effects)"})
     parser.set_defaults(training_option_dests=dests)
-    parser.add_argument("--export", type=Path, default=None, help="also write the final numpy policy here")
+    parser.add_argument("--export", type=Path, default=None,
+                        help="also write the final numpy policy to this file (an existing one only with --overwrite)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -92,14 +101,17 @@ def main(argv: list[str] | None = None) -> int:
         importlib.import_module("stable_baselines3")  # only whether it is installed, before any work
     except ModuleNotFoundError:
         parser.error("training needs Stable-Baselines3: pip install -e .[rl]")
-    if args.resume and args.overwrite:
-        parser.error("--resume and --overwrite exclude each other")
-    if args.out.exists() and not args.out.is_dir():
-        parser.error(f"--out {args.out} is a file, not a folder")
-    check_resume_folder(parser, args.out, resume=args.resume, markers=(LATEST_CHECKPOINT,), noun="training run")
-    try:
-        check_run_folder(args.out, resume=args.resume, overwrite=args.overwrite)
-    except (ValueError, FileExistsError) as error:
+    try:  # the output and resume policy (sims.output.policy), then the export file: before any work
+        check_run_folder(args.out, resume=args.resume, overwrite=args.overwrite,
+                         definition=run_definition(steps=args.steps, seed=args.seed, n_envs=args.n_envs))
+        if args.export is not None:
+            if args.resume and args.export.is_file():  # --overwrite would replace the run being resumed
+                raise OutputPathError(f"--export {args.export} exists; a resumed run exports to a new file "
+                                      f"(choose another path, or move that one away)")
+            check_output_path(args.export, overwrite=args.overwrite, what="--export")
+            if args.export.resolve() == (args.out / "policy.npz").resolve():
+                raise OutputPathError(f"--export {args.export} is the run's own policy.npz; choose another file")
+    except ValueError as error:
         parser.error(str(error))
     try:
         options = unflatten(overrides_from_args(args, args.training_option_dests), TrainingOptions)
@@ -114,13 +126,27 @@ def main(argv: list[str] | None = None) -> int:
                           max_radius=args.max_radius if args.max_radius is not None else defaults.max_radius,
                           catch_up=args.catch_up if args.catch_up is not None else defaults.catch_up)
     limits = DivergenceLimits(max_tilt=math.radians(args.max_tilt)) if args.max_tilt is not None else None
-    command = "python -m sims.train_rl " + " ".join(sys.argv[1:] if argv is None else argv)
-    policy = train(args.out, steps=args.steps, seed=args.seed, settings=settings, resume=args.resume,
-                   overwrite=args.overwrite,
-                   eval_every=args.eval_every, checkpoint_every=args.checkpoint_every,
-                   progress=not args.no_progress and sys.stderr.isatty(), command=command, tasks=tasks,
-                   reward=RewardWeights(tilt=args.tilt_penalty) if args.tilt_penalty is not None else None,
-                   effects=options.effects, limits=limits, validation_flights=args.validation_flights)
+    given = list(sys.argv[1:] if argv is None else argv)
+    command = "python -m sims.train_rl " + " ".join(given)
+    try:
+        policy = train(args.out, steps=args.steps, seed=args.seed, settings=settings, resume=args.resume,
+                       overwrite=args.overwrite,
+                       eval_every=args.eval_every, checkpoint_every=args.checkpoint_every,
+                       progress=not args.no_progress and sys.stderr.isatty(), command=command, tasks=tasks,
+                       reward=RewardWeights(tilt=args.tilt_penalty) if args.tilt_penalty is not None else None,
+                       effects=options.effects, limits=limits, validation_flights=args.validation_flights)
+    except TrainingInterrupted as stopped:
+        print(f"{parser.prog}: interrupted at {stopped.steps} of {args.steps} steps; saved {stopped.checkpoint} and "
+              f"{args.out / 'policy.npz'}; continue with: {resume_command(given)}", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:  # while training started (imports, environments), or a second signal while saving
+        if (args.out / LATEST_CHECKPOINT).is_file():
+            print(f"{parser.prog}: interrupted; the last complete checkpoint is {args.out / LATEST_CHECKPOINT}; "
+                  f"continue with: {resume_command(given)}", file=sys.stderr)
+        else:
+            print(f"{parser.prog}: interrupted before the first checkpoint, nothing to resume; start again with: "
+                  f"{restart_command(given)}", file=sys.stderr)
+        return 130
     result = evaluate_policy(policy)
     for name, row in result["tasks"].items():
         print(f"{name:24s} {'completed' if row['completed'] else 'DIVERGED ':9s} RMSE {row['rmse_m']:.4f} m")
@@ -133,6 +159,18 @@ def main(argv: list[str] | None = None) -> int:
         shutil.copyfile(args.out / "policy.npz", args.export)
         print(f"exported to {args.export}")
     return 0
+
+
+def resume_command(argv: list[str]) -> str:
+    """The command that continues the run ``argv`` started: the same arguments, ``--resume`` for ``--overwrite``."""
+    words = [word for word in argv if word not in ("--overwrite", "--resume")]
+    return shlex.join(["python", "-m", "sims.train_rl", *words, "--resume"])
+
+
+def restart_command(argv: list[str]) -> str:
+    """The command that starts the run ``argv`` again in its folder: ``--overwrite`` replaces its first files."""
+    words = [word for word in argv if word not in ("--overwrite", "--resume")]
+    return shlex.join(["python", "-m", "sims.train_rl", *words, "--overwrite"])
 
 
 def run() -> None:

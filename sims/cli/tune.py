@@ -33,10 +33,10 @@ import sqlalchemy
 
 from acnfc.critics import Critic
 from acnfc.tuning import SPACES
-from sims.cli.common import ArgumentParser, check_writable_folder, engine_jobs, engine_seeds, float_in, int_in
+from sims.cli.common import ArgumentParser, check_output_folder, engine_jobs, engine_seeds, float_in, int_in
 from sims.experiments.tuning.flights import SPLITS
-from sims.experiments.tuning.study import (TRIALS_TABLE, Progress, Sampler, StudyDefinition, export_best,
-                                           export_trials, finished_trials, open_study, optimize, preset_name,
+from sims.experiments.tuning.study import (TRIALS_TABLE, TUNE_OUTPUTS, Progress, Sampler, StudyDefinition,
+                                           export_best, export_trials, finished_trials, open_study, optimize, preset_name,
                                            validate, write_definition, write_validation)
 
 __all__ = ["MAX_SAMPLER_SEED", "main", "parse_args", "run"]
@@ -61,7 +61,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                         help="Optuna sampler: multivariate TPE or CMA-ES started at the paper's critic")
     parser.add_argument("--trials", type=engine_seeds, default=None, metavar="N",
                         help="budget of finished (complete or pruned) trials (default 200, --quick 4); with "
-                             "--resume, a larger number extends the study")
+                             "--resume, a larger number extends the study, a smaller one is refused (budgets only "
+                             "grow)")
     parser.add_argument("--jobs", type=engine_jobs, default=1, metavar="N", help="local worker processes")
     parser.add_argument("--study", default=None, help="study name (default: CRITIC-SAMPLER, -quick with --quick)")
     parser.add_argument("--folder", type=Path, default=None, help="study folder (default: studies/NAME)")
@@ -95,9 +96,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     name, folder = _study_of(args)
     try:  # before anything is written: the name as the study definition checks it, a folder we can write
         StudyDefinition(name=name)
-        check_writable_folder(folder, what="--folder")
     except ValueError as error:
         parser.error(str(error))
+    # The output policy (sims.output.policy): a folder holding a study's files is refused to a new study, and
+    # --resume needs one there, except with --storage, whose study a worker on another machine continues from a
+    # folder of its own.
+    check_output_folder(parser, TUNE_OUTPUTS, folder, resume=args.resume and args.storage is None)
     if args.storage is not None:
         try:
             sqlalchemy.engine.make_url(args.storage).get_dialect()
@@ -195,11 +199,11 @@ def main(argv: Sequence[str] | None = None) -> dict:
                         f"{getattr(stored_value, 'value', stored_value)}; {flag} cannot change it (drop {flag}, or "
                         f"pass --study NEW for a new study)")
         if args.trials is not None:
-            # Finished trials are spent: a budget below them would be a record that is not true of the study.
-            done = len(finished_trials(existing))
-            if args.trials < done:
-                _refuse(f"--resume: study {name!r} has {done} finished trials; --trials {args.trials} cannot lower "
-                        f"its budget below them (budgets only grow: drop --trials, or pass {done} or more)")
+            # Budgets only grow (sims.output.policy): a study's budget is part of its definition, and one lowered
+            # on resume would no longer say what the study set out to do.
+            if args.trials < definition.trials:
+                _refuse(f"--resume: study {name!r} has a budget of {definition.trials} trials; --trials {args.trials} "
+                        f"cannot lower it (budgets only grow: drop --trials, or pass {definition.trials} or more)")
             definition = StudyDefinition(**{**asdict(definition), "trials": args.trials})
     else:
         definition = requested

@@ -31,6 +31,8 @@ from sims.experiments.leaderboard import (CONTROLLER_NOTES, ControllerStats, Cri
                                           Leaderboard, best_of, controller_notes, critic_pairs, leaderboard,
                                           leaderboard_markdown, percentile, write_heatmap)
 from sims.experiments.runs import Campaign, RunSpec, fly_run
+from sims.experiments.store import CAMPAIGN_FILES, CAMPAIGN_OUTPUTS
+from sims.output.policy import CommandOutputs, record
 from sims.experiments.scenarios import FLYERS, ScenarioSpec, parse_flyer_variant
 from sims.config.options import ConfigError, unflatten
 
@@ -261,6 +263,13 @@ class Benchmark:
 
 # ---------------------------------------------------------------------------------------------- files
 LEADERBOARD, HEATMAP, DEFINITION = "leaderboard.md", "heatmap.png", "benchmark.json"
+#: The file naming the set (development or test) a benchmark folder holds (``sims.experiments.benchsets``).
+SET_MARKER = "benchmark-set.json"
+#: What a benchmark writes into its folder (``sims.output.policy``): a campaign folder's files (a benchmark's
+#: budget is its seeds, the campaign's runs), the leaderboard, heat map, definition and set marker.
+BENCHMARK_OUTPUTS = CommandOutputs("sims.benchmark", "benchmark",
+                                   fixed=(*CAMPAIGN_FILES, LEADERBOARD, HEATMAP, DEFINITION, SET_MARKER),
+                                   resumable=CAMPAIGN_OUTPUTS.resumable, budgets=(("runs", "--seeds"),))
 
 
 def read_rows(folder: Path) -> list[dict]:
@@ -331,7 +340,8 @@ def run_benchmark(
     began = time.perf_counter()
     result = run_campaign(benchmark.campaign(), folder, backend=backend, jobs=jobs, ray_address=ray_address,
                           resume=resume, overwrite=overwrite, retry_errors=retry_errors, figures=False,
-                          progress=progress, fly=fly)
+                          progress=progress, fly=fly, outputs=BENCHMARK_OUTPUTS)
     board, files = write_outputs(folder, benchmark, figure=figure, command=command, preamble=preamble)
+    record(BENCHMARK_OUTPUTS, folder)
     errors = sum(row["status"] == "error" for row in result.rows)
     return BenchmarkResult(board, result.flown, time.perf_counter() - began, result.files + files, errors)

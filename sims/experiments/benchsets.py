@@ -27,7 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from sims.experiments.benchmark import BENCH_TRAJECTORIES, CELLS, DEFAULT_CONTROLLERS, Benchmark, BenchTrajectory, Cell
+from sims.experiments.benchmark import (BENCH_TRAJECTORIES, CELLS, DEFAULT_CONTROLLERS, SET_MARKER, Benchmark,
+                                       BenchTrajectory, Cell)
 from sims.experiments.store import CampaignStore, code_version
 
 __all__ = ["DEV", "DEV_CAMPAIGN_SEEDS", "DEV_SEED_INDICES", "LEDGER_PATH", "SETS", "SET_MARKER", "TEST",
@@ -41,7 +42,6 @@ LEDGER_PATH = ROOT / "docs" / "benchmark" / "test-runs.json"
 DOC_PATH = ROOT / "docs" / "testset.md"
 DEV, TEST = "dev", "test"
 SETS = (DEV, TEST)
-SET_MARKER = "benchmark-set.json"
 
 #: The campaign seeds the development set has been flown on: 0, the committed benchmark's (docs/benchmark), and
 #: 1, the RL policy's validation benchmark (docs/rl.md, "What is held out").

@@ -11,7 +11,8 @@ from sims.experiments.execution import execute
 from sims.experiments.figures import write_figures
 from sims.experiments.runs import Campaign, RunSpec, fly_run
 from sims.experiments.summary import Summary, summarise, summary_markdown
-from sims.experiments.store import CampaignStore
+from sims.experiments.store import CAMPAIGN_OUTPUTS, CampaignStore
+from sims.output.policy import CommandOutputs, record
 
 @dataclass
 class CampaignResult:
@@ -37,14 +38,16 @@ def run_campaign(
     figures: bool = True,
     progress: Callable[[dict, int, int], None] | None = None,
     fly: Callable[[RunSpec], dict] = fly_run,
+    outputs: CommandOutputs = CAMPAIGN_OUTPUTS,
 ) -> CampaignResult:
     """Flies the campaign's missing runs into ``folder`` and writes the table, summary and figures.
 
-    ``progress(row, done, total)`` is called after each run is journaled. Raises ``KeyboardInterrupt``
+    ``progress(row, done, total)`` is called after each run is journaled. ``outputs``: the command whose folder
+    it is (``sims.output.policy``; the benchmark's has more files), whose manifest lists what was written. Raises ``KeyboardInterrupt``
     (after closing the journal) when interrupted; the runs finished until then are kept.
     """
     began = time.perf_counter()
-    store = CampaignStore(folder, campaign, resume=resume, overwrite=overwrite)
+    store = CampaignStore(folder, campaign, resume=resume, overwrite=overwrite, outputs=outputs)
     specs = campaign.specs()
     todo = store.pending(specs, retry_errors=retry_errors)
     total, done = len(specs), len(specs) - len(todo)
@@ -68,4 +71,5 @@ def run_campaign(
     wall = time.perf_counter() - began
     (folder / store.SUMMARY).write_text(summary_markdown(stats, campaign, wall_s=wall, figures=names))
     files += [folder / store.SUMMARY] + [folder / store.FIGURES / name for name in names]
+    record(outputs, folder, [f"{store.FIGURES}/{name}" for name in names])
     return CampaignResult(rows, stats, flown, wall, files)

@@ -20,7 +20,7 @@ from acnfc.cascade import AttitudeOutput, CascadeOptions, ErrorRate, PositionOut
 from acnfc.critics import Aggregation, Critic, Implication, MamdaniOptions
 from acnfc.learning import LearningRateMode
 from sims.config.markdown import table
-from sims.output.manifest import record_outputs, remove_outputs
+from sims.output.policy import CommandOutputs, clear, record
 from sims.output.progress import Progress
 from sims.config.tree import ACNFCController, BaselineController, FlightConfig, Start
 from sims.effects.disturbance import WhiteNoiseRollMoment
@@ -272,7 +272,7 @@ def reproduce(out: Path, *, sensitivity: bool = True, controllers: bool = True, 
               jobs: int = 1, quiet: bool = False) -> dict[tuple[Critic, bool], FlightResult]:
     """Flies the four cases (and the sensitivity rows and baseline controllers unless switched off), writes
     the report and its figures into ``out`` (replacing only the files this command wrote there before, listed
-    in its manifest ``sims.output.manifest``) and returns the four cases' results by (critic, disturbed). Raises ``KeyboardInterrupt`` before anything is written if interrupted while flying.
+    in its manifest, ``sims.output.policy``) and returns the four cases' results by (critic, disturbed). Raises ``KeyboardInterrupt`` before anything is written if interrupted while flying.
     """
     rows = [] if not sensitivity else sensitivity_rows()
     default = _row("default", "")
@@ -293,20 +293,23 @@ def reproduce(out: Path, *, sensitivity: bool = True, controllers: bool = True, 
         controller_results[(f"acnfc-{critic.value}", True)] = main_results[(critic, True)]
 
     # Only this command's files are replaced: the folder may hold a user's own (``--out .``).
-    out.mkdir(exist_ok=True)
-    remove_outputs(out, REPORT_FILES)
+    out.mkdir(parents=True, exist_ok=True)
+    clear(REPRODUCE_OUTPUTS, out)
     drawn = [] if not figures else _figures(main_results, out, default.configs[0])
     report = _report(main_results, rows, row_results, controller_results if baselines else {}, drawn,
                      default.configs[0])
     (out / "report.md").write_text(report)
-    record_outputs(out, ["report.md", *drawn])
+    record(REPRODUCE_OUTPUTS, out, ["report.md", *drawn])
     return main_results
 
 
 #: Every file a report folder may hold from this command (the figures are ``_figures``' names): what
 #: ``--overwrite`` removes in a folder written before the manifest was kept.
 REPORT_FILES = ("report.md", "fig14-trajectory.png",
-                *(f"fig{15 + i}-{axis}-tracking.png" for i, axis in enumerate("xyz")), "fig18-disturbance.png", *(f"fig{19 + i}-{axis}-disturbance.png" for i, axis in enumerate("xyz")))
+                *(f"fig{15 + i}-{axis}-tracking.png" for i, axis in enumerate("xyz")), "fig18-disturbance.png",
+                *(f"fig{19 + i}-{axis}-disturbance.png" for i, axis in enumerate("xyz")))
+#: What the reproduction writes into its folder (``sims.output.policy``): no ``--resume``, a report is one run.
+REPRODUCE_OUTPUTS = CommandOutputs("sims.reproduce", "reproduction report", fixed=REPORT_FILES)
 
 
 _START = {Start.REST: "at rest at the origin", Start.ON_REFERENCE: "on the reference with its velocity"}

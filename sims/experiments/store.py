@@ -1,100 +1,100 @@
-"""A campaign folder: the fsync'ed journal of runs, the campaign's definition and the Parquet table."""
+"""A campaign folder: the fsync'ed, checksummed journal of runs, the campaign's definition and the Parquet table."""
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
+import zlib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
 
 from sims.experiments.runs import _HEAD_COLUMNS, _METRIC_COLUMNS, Campaign, RunSpec
+from sims.output.policy import CommandOutputs, OutputRefused, check_folder, check_resumed, clear, record
+
+#: What a campaign writes into its folder (``sims.output.policy``): the journal, the table, the summary, the
+#: definition and the figures ``sims.experiments.figures`` draws (by their names: a user's own in figures/ stay).
+CAMPAIGN_FILES = ("runs.jsonl", "runs.parquet", "summary.md", "campaign.json")
+CAMPAIGN_OUTPUTS = CommandOutputs("sims.campaign", "campaign", fixed=CAMPAIGN_FILES,
+                                  patterns=(r"figures/(rmse|paired)-.+\.png",),
+                                  resumable=("campaign.json", "runs.jsonl"), budgets=(("runs", "--runs"),))
+
 
 class CampaignStore:
     """A campaign folder: the append-only journal and the files rebuilt from it.
 
     Args:
-      folder: the campaign folder (created if missing).
+      folder: the campaign folder (created with its parents if missing).
       campaign: the campaign to run or continue.
-      resume: continue the journal in ``folder`` (it must hold the same campaign).
-      overwrite: delete this command's files in ``folder`` first.
+      resume: continue the journal in ``folder`` (it must hold the same campaign, with no fewer runs).
+      overwrite: delete this command's files in ``folder`` first (``sims.output.policy.clear``).
+      outputs: the command whose folder it is (its files, its resume check); a benchmark's or a stress
+        round's folder is a campaign folder with more files.
 
     Raises:
-      FileExistsError: ``folder`` holds a campaign and neither ``resume`` nor ``overwrite`` is given.
-      ValueError: ``resume`` on a folder that holds a different campaign.
+      OutputRefused: ``folder`` holds results and neither ``resume`` nor ``overwrite`` is given, or ``resume`` on
+        a folder that holds a different campaign or more runs than asked (budgets only grow).
     """
 
     JOURNAL, TABLE, SUMMARY, DEFINITION, FIGURES = "runs.jsonl", "runs.parquet", "summary.md", "campaign.json", "figures"
 
-    def __init__(self, folder: Path, campaign: Campaign, *, resume: bool = False, overwrite: bool = False) -> None:
+    def __init__(self, folder: Path, campaign: Campaign, *, resume: bool = False, overwrite: bool = False,
+                 outputs: CommandOutputs = CAMPAIGN_OUTPUTS) -> None:
         self.folder = folder
         self.campaign = campaign
         self.journal = folder / self.JOURNAL
         definition = folder / self.DEFINITION
-        ours = [folder / name for name in (self.JOURNAL, self.TABLE, self.SUMMARY, self.DEFINITION)]
-        exists = any(path.exists() for path in ours)
-        if exists and not (resume or overwrite):
-            raise FileExistsError(f"campaign folder {folder} holds results; pass --resume to continue it, "
-                                  f"--overwrite to replace them, or choose another --out")
+        requested = campaign.definition() | {"runs": campaign.runs}
+        exists = any((folder / name).exists() for name in CAMPAIGN_FILES)
         if overwrite:
-            for path in ours:
-                path.unlink(missing_ok=True)
-            # The figures sims.experiments.figures draws, by their names: a user's own in figures/ stay.
-            for pattern in ("rmse-*.png", "paired-*.png"):
-                for png in (folder / self.FIGURES).glob(pattern):
-                    png.unlink()
+            clear(outputs, folder)
+        elif exists and not resume:
+            check_folder(outputs, folder)  # refuses, naming the files found
         elif exists:
             try:
                 stored = json.loads(definition.read_text())
             except (OSError, ValueError):
-                raise ValueError(f"campaign folder {folder} has no readable {self.DEFINITION}; cannot check that "
-                                 f"--resume continues the same campaign") from None
-            if stored != json.loads(json.dumps(campaign.definition())):
-                raise ValueError(f"campaign folder {folder} holds a different campaign (scenarios, controllers or "
-                                 f"campaign seed differ); choose another --out or pass --overwrite")
+                raise OutputRefused(f"--resume: {folder} has no readable {self.DEFINITION}; cannot check that it "
+                                    f"continues the same {outputs.noun}") from None
+            if not isinstance(stored, dict):
+                raise OutputRefused(f"--resume: {folder}/{self.DEFINITION} is not a campaign definition")
+            check_resumed(outputs, folder, stored, requested)
         folder.mkdir(parents=True, exist_ok=True)
-        definition.write_text(json.dumps(campaign.definition(), indent=2) + "\n")
+        definition.write_text(json.dumps(requested, indent=2) + "\n")
+        record(outputs, folder, [self.DEFINITION, self.JOURNAL])
         self.rows: dict[str, dict] = {}  # run_id -> row, the last record of each run
         self._load()
         self._file = open(self.journal, "a", encoding="utf-8")
 
     def _load(self) -> None:
-        """Reads the journal: every intact line is kept, a damaged one reported on stderr by its number.
-
-        A line that does not read as a row is dropped (its run is flown again), whatever follows it: a line
-        damaged in the middle costs that run alone. A last line without its newline is what a kill mid-write
-        leaves; it is dropped too. Once said, the journal is rewritten without them (atomically), so that the
-        rows appended next start on a line of their own.
-        """
+        """Reads the journal (``read_journal``): every intact line is kept, each damaged one reported on stderr
+        by its number, a cut last line truncated; once said, the journal is rewritten without them (atomically),
+        so that the rows appended next start on a line of their own. A journal of an earlier release (lines
+        without checksums) is rewritten with them, and said so."""
         if not self.journal.exists():
             return
-        data = self.journal.read_bytes()
-        kept, damaged, cut = [], [], None
-        lines = data.splitlines(keepends=True)
-        for number, line in enumerate(lines, start=1):
-            row = _row(line)
-            if row is None or not line.endswith(b"\n"):
-                if number == len(lines) and not line.endswith(b"\n"):
-                    cut = number
-                else:
-                    damaged.append(number)
-                continue
+        read = read_journal(self.journal.read_bytes())
+        for row in read.rows:
             self.rows[row["run_id"]] = row
-            kept.append(line)
-        if not damaged and cut is None:
+        if not read.damaged and read.cut is None and not read.legacy:
             return
         said = []
-        if damaged:
-            which = ", ".join(map(str, damaged[:10])) + (f" and {len(damaged) - 10} more" if len(damaged) > 10 else "")
-            said.append(f"line{'s' if len(damaged) > 1 else ''} {which} {'are' if len(damaged) > 1 else 'is'} "
-                        f"damaged (dropped, flown again)")
-        if cut is not None:
-            said.append(f"line {cut} was cut short (truncated, flown again)")
-        print(f"{self.journal}: {'; '.join(said)}; {len(kept)} rows kept", file=sys.stderr, flush=True)
+        if read.damaged:
+            n = len(read.damaged)
+            which = ", ".join(map(str, read.damaged[:10])) + (f" and {n - 10} more" if n > 10 else "")
+            said.append(f"line{'s' if n > 1 else ''} {which} {'are' if n > 1 else 'is'} damaged (dropped, flown again)")
+        if read.cut is not None:
+            said.append(f"line {read.cut} was cut short (truncated, flown again)")
+        if read.legacy:
+            said.append(f"{read.legacy} rows of an earlier release had no checksums (kept as they read, now "
+                        f"checksummed)")
+        print(f"{self.journal}: {'; '.join(said)}; {len(read.rows)} rows kept", file=sys.stderr, flush=True)
         partial = self.journal.with_name(self.journal.name + ".partial")
         with open(partial, "wb") as journal:
-            journal.write(b"".join(kept))
+            journal.write(b"".join(read.lines))
             journal.flush()
             os.fsync(journal.fileno())
         os.replace(partial, self.journal)
@@ -110,7 +110,7 @@ class CampaignStore:
 
     def record(self, row: dict) -> None:
         """Appends one finished run to the journal and forces it to disk before returning."""
-        self._file.write(json.dumps(row, allow_nan=True) + "\n")
+        self._file.write(journal_line(row))
         self._file.flush()
         os.fsync(self._file.fileno())
         self.rows[row["run_id"]] = row
@@ -169,8 +169,68 @@ def write_parquet(table: object, path: Path) -> Path:
 def journal_rows(folder: Path) -> int:
     """How many distinct runs the journal in ``folder`` holds (intact lines only)."""
     path = folder / CampaignStore.JOURNAL
-    lines = path.read_bytes().splitlines(keepends=True) if path.exists() else []
-    return len({row["run_id"] for row in map(_row, lines) if row is not None})
+    return len({row["run_id"] for row in read_journal(path.read_bytes()).rows}) if path.exists() else 0
+
+
+#: A journal line: the row's JSON with its CRC-32 as a last key, ``{..., "crc32": "1a2b3c4d"}``. The checksum
+#: covers the line's bytes before ``,"crc32"`` (the row's JSON without its closing brace), so a damaged line is
+#: found even when it still reads as JSON, and the line stays one JSON object for any other reader.
+_CHECKSUM = re.compile(rb',"crc32":"([0-9a-f]{8})"}\n\Z')
+CHECKSUM_KEY = "crc32"
+
+
+def journal_line(row: dict) -> str:
+    """The journal line of ``row`` (a dict with ``run_id`` and ``status``), newline included."""
+    body = json.dumps({k: v for k, v in row.items() if k != CHECKSUM_KEY}, allow_nan=True)[:-1]
+    return f'{body},"{CHECKSUM_KEY}":"{zlib.crc32(body.encode("utf-8")):08x}"}}\n'
+
+
+@dataclass(frozen=True)
+class JournalRead:
+    """What ``read_journal`` found: the intact rows in journal order and their checksummed lines (an earlier
+    release's given their checksums), the damaged lines by number (from 1), the number of a last line cut short
+    (None if none) and how many intact rows had no checksum (an earlier release's)."""
+
+    rows: list[dict]
+    lines: list[bytes]
+    damaged: list[int]
+    cut: int | None
+    legacy: int
+
+
+def read_journal(data: bytes) -> JournalRead:
+    """Reads a journal's bytes line by line; every intact line is kept, whatever is damaged before it.
+
+    A line is intact when its checksum matches (``journal_line``). A line without a checksum is an earlier
+    release's only if no line of the journal has one (journals are rewritten with checksums when read, so a
+    journal mixes no kinds); it is kept if it reads as a row. Any other line is damaged. A last line without its
+    newline is what a kill mid-write leaves: reported as cut, not as damaged.
+    """
+    *whole, last = data.split(b"\n")  # lines end at b"\n" alone: a damaged b"\r" is inside a line
+    lines = [line + b"\n" for line in whole] + ([last] if last else [])
+    checked = any(_CHECKSUM.search(line) for line in lines)
+    rows, kept, damaged, cut, legacy = [], [], [], None, 0
+    for number, line in enumerate(lines, start=1):
+        if not line.endswith(b"\n"):
+            cut = number  # only the last line can lack its newline
+            continue
+        match = _CHECKSUM.search(line)
+        if match is not None:
+            body = line[:match.start()]
+            row = _row(body + b"}") if zlib.crc32(body) == int(match.group(1), 16) else None
+        elif not checked:
+            row = _row(line)
+            if row is not None and any(CHECKSUM_KEY[:3] in key for key in row):
+                row = None  # a checksummed line whose checksum key was damaged
+            legacy += row is not None
+        else:
+            row = None
+        if row is None:
+            damaged.append(number)
+        else:
+            rows.append(row)
+            kept.append(line if match is not None else journal_line(row).encode("utf-8"))
+    return JournalRead(rows, kept, damaged, cut, legacy)
 
 
 def _row(line: bytes) -> dict | None:

@@ -26,7 +26,9 @@ from sims.experiments.cells import UNITS, level
 from sims.experiments.execution import execute
 from sims.experiments.runs import Campaign, RunSpec, run_seed
 from sims.experiments.scenarios import FLYERS, PAPER_DISTURBED, ScenarioSpec, parse_flyer
-from sims.experiments.store import CampaignStore
+from sims.experiments.store import CAMPAIGN_FILES, CampaignStore
+from sims.output.policy import CommandOutputs, OutputRefused, check_resumed, clear, record
+from sims.output.policy import check_folder as policy_check
 from sims.trajectory import TRAJECTORIES
 
 __all__ = ["EFFECTS", "MAX_GRID_STEPS", "PASS_RATE", "Bisection", "BreakingPoint", "Effect", "StressResult",
@@ -369,28 +371,31 @@ class StressResult:
 
 
 DEFINITION = "stress.json"
+#: What a stress test writes into its folder (``sims.output.policy``): its definition, the breaking points and
+#: figure, and each round's campaign folder ``rounds/NN/`` (the round folders go when ``clear`` empties them).
+STRESS_OUTPUTS = CommandOutputs(
+    "sims.stress", "stress test",
+    fixed=(DEFINITION, "breaking_points.md", "breaking_points.json", "success_rate.png"),
+    patterns=(r"rounds/[0-9]{2,}/(runs\.jsonl|runs\.parquet|campaign\.json|summary\.md|\.acnfc-outputs\.json)",),
+    resumable=(DEFINITION,))
+#: A round's campaign folder: its manifest lists the round's files, for a reader of that folder alone.
+ROUND_OUTPUTS = CommandOutputs("sims.stress", "stress round", fixed=CAMPAIGN_FILES,
+                               resumable=(CampaignStore.DEFINITION,))
 
 
-def check_folder(folder: Path, spec: StressSpec, *, resume: bool) -> None:
-    """Raises before anything is written: ``FileExistsError`` for results without ``resume``, ``ValueError``
-    for a resume of a different stress test."""
-    path = folder / DEFINITION
-    if folder.exists() and not folder.is_dir():
-        raise ValueError(f"--out {folder} is a file, not a folder")
-    if not path.exists():
-        if folder.is_dir() and (folder / "rounds").exists():
-            raise FileExistsError(f"stress folder {folder} holds rounds but no {DEFINITION}; choose another --out")
-        return
+def check_folder(folder: Path, spec: StressSpec, *, resume: bool, overwrite: bool = False) -> None:
+    """Raises ``OutputRefused`` before anything is written: results without ``resume`` or ``overwrite``, a
+    ``resume`` with nothing to resume or of a different stress test (``sims.output.policy``)."""
+    policy_check(STRESS_OUTPUTS, folder, resume=resume, overwrite=overwrite)
     if not resume:
-        raise FileExistsError(f"stress folder {folder} holds results; pass --resume to continue it or choose "
-                              f"another --out")
+        return
     try:
-        stored = json.loads(path.read_text())
+        stored = json.loads((folder / DEFINITION).read_text())
     except (OSError, ValueError):
-        raise ValueError(f"stress folder {folder} has an unreadable {DEFINITION}") from None
-    if stored != json.loads(json.dumps(spec.definition())):
-        raise ValueError(f"stress folder {folder} holds a different stress test (effect, controllers, trajectories, "
-                         f"seeds, resolution or duration differ); choose another --out")
+        raise OutputRefused(f"--resume: {folder} has an unreadable {DEFINITION}") from None
+    if not isinstance(stored, dict):
+        raise OutputRefused(f"--resume: {folder}/{DEFINITION} is not a stress test's definition")
+    check_resumed(STRESS_OUTPUTS, folder, stored, spec.definition())
 
 
 def run_stress(
@@ -401,6 +406,7 @@ def run_stress(
     jobs: int | None = None,
     ray_address: str | None = None,
     resume: bool = False,
+    overwrite: bool = False,
     figures: bool = True,
     progress: Callable[[str], None] | None = None,
     fly: Callable[[RunSpec], dict] | None = None,
@@ -411,14 +417,18 @@ def run_stress(
     ``progress(text)`` is told each round as it begins; ``flight_progress(row, done, total)`` is called after
     each flight is journaled, counting the flights of the current round (as ``run_campaign``'s ``progress``).
 
+    ``overwrite`` removes the stress test's files in ``folder`` first (``STRESS_OUTPUTS``; nothing else).
     Writes ``stress.json``, ``rounds/NN/`` (each a campaign folder: journal, definition, Parquet table),
     ``breaking_points.md`` and ``breaking_points.json`` and, with ``figures``, ``success_rate.png``.
     """
     from sims.experiments.runs import fly_run
 
-    check_folder(folder, spec, resume=resume)
+    check_folder(folder, spec, resume=resume, overwrite=overwrite)
+    if overwrite:
+        clear(STRESS_OUTPUTS, folder)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / DEFINITION).write_text(json.dumps(spec.definition(), indent=2) + "\n")
+    record(STRESS_OUTPUTS, folder)
     effect = spec.effect_spec
     searches = {(flyer, trajectory): Bisection(effect.low, effect.high, spec.step)
                 for flyer in spec.flyers for trajectory in spec.trajectories}
@@ -438,7 +448,7 @@ def run_stress(
                                flyers=tuple(dict.fromkeys(flyer for _, flyer in cells)),
                                runs=spec.seeds, seed=spec.campaign_seed, cells=tuple(cells))
         round_folder = folder / "rounds" / f"{rounds:02d}"
-        store = CampaignStore(round_folder, campaign, resume=round_folder.exists())
+        store = CampaignStore(round_folder, campaign, resume=round_folder.exists(), outputs=ROUND_OUTPUTS)
         todo = store.pending(campaign.specs())
         if progress is not None:
             progress(f"round {rounds}: {len(cells)} searches x {spec.seeds} seeds, {len(todo)} flights to fly")
@@ -465,6 +475,7 @@ def run_stress(
     points = {key: search.result() for key, search in searches.items()}
     result = StressResult(spec, points, all_rows, rounds, flown)
     result.files += write_outputs(result, folder, figures=figures)
+    record(STRESS_OUTPUTS, folder)
     return result
 
 

@@ -18,7 +18,8 @@ numpy policy), ``best_policy.npz`` (the one with the lowest evaluation score so 
 ``training-curve.png``. ``--export`` copies the final policy elsewhere (the shipped one lives at
 ``acnfc/baselines/rl_policy.npz``).
 
-Exit status: 0 done, 2 bad arguments. Needs the ``rl`` extra (``pip install -e .[rl]``).
+Exit status: 0 done, 2 bad arguments (nothing written), 130 interrupted (the state at that step saved: rerun
+with --resume). Needs the ``rl`` extra (``pip install -e .[rl]``).
 """
 
 from __future__ import annotations
@@ -28,9 +29,10 @@ import datetime
 import json
 import math
 import os
-import re
 import shutil
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,12 +49,12 @@ from sims.effects.randomisation import Effects
 from sims.config.options import option
 from sims.experiments.cells import cell
 from sims.experiments.store import code_version
-from sims.output.manifest import remove_outputs
+from sims.output.policy import CommandOutputs, OutputRefused, check_folder, check_resumed, clear, record
 from sims.trajectory import Spiral
 
-__all__ = ["BENCHMARK_SPAN", "PPOSettings", "RUN_FILES", "VALIDATION_SEED", "VALIDATION_TRAJECTORY", "TrainingOptions",
-           "benchmark_effects", "check_run_folder", "clear_run", "evaluate_policy", "export_policy", "run_files", "train",
-           "validate_policy"]
+__all__ = ["BENCHMARK_SPAN", "PPOSettings", "RUN_DEFINITION", "RUN_FILES", "TRAINING_OUTPUTS", "TrainingInterrupted",
+           "VALIDATION_SEED", "VALIDATION_TRAJECTORY", "TrainingOptions", "benchmark_effects", "check_run_folder",
+           "clear_run", "evaluate_policy", "export_policy", "run_definition", "train", "validate_policy"]
 
 #: Seed of the validation flights that pick ``best_policy.npz`` under effects (``validate_policy``): flight i
 #: draws from ``numpy.random.default_rng((VALIDATION_SEED, i))``. The benchmark's seeds derive from its campaign
@@ -213,54 +215,62 @@ class TrainingOptions:
         presets={"none": Effects, "benchmark": benchmark_effects})
 
 
-#: The files a training run writes into its folder, besides its numbered checkpoints (``_CHECKPOINT``): a
-#: folder holding any is a run, refused without ``resume``; ``overwrite`` removes these and nothing else.
-RUN_FILES = ("policy.npz", "best_policy.npz", "best.json", "runs.json", "evaluations.jsonl", "episodes.jsonl",
-             "cpu_seconds.json", "training-curve.png", "checkpoints/latest.zip", "checkpoints/latest-vecnormalize.pkl")
-_CHECKPOINT = re.compile(r"ppo-[0-9]+(\.zip|-vecnormalize\.pkl)")
+#: The training run's parameters a ``--resume`` must keep (its seed, its number of environments: the checkpoint's
+#: rollout buffer is theirs) and its budget, which may only grow (``steps``).
+RUN_DEFINITION = "training.json"
+#: The files a training run writes into its folder, besides its numbered checkpoints (``TRAINING_OUTPUTS``'s
+#: pattern): a folder holding any is a run, refused without ``resume``; ``overwrite`` removes these and nothing else.
+RUN_FILES = ("policy.npz", "best_policy.npz", "best.json", "runs.json", RUN_DEFINITION, "evaluations.jsonl",
+             "episodes.jsonl", "cpu_seconds.json", "training-curve.png", "checkpoints/latest.zip",
+             "checkpoints/latest-vecnormalize.pkl")
 #: The file without which a run cannot be resumed.
 LATEST_CHECKPOINT = "checkpoints/latest.zip"
+#: What a training run writes into its folder (``sims.output.policy``).
+TRAINING_OUTPUTS = CommandOutputs("sims.train_rl", "training run", fixed=RUN_FILES,
+                                  patterns=(r"checkpoints/ppo-[0-9]+(\.zip|-vecnormalize\.pkl)",),
+                                  resumable=(LATEST_CHECKPOINT,), budgets=(("steps", "--steps"),))
 
 
-def run_files(out: Path) -> list[str]:
-    """The training run's files in the folder ``out`` (relative to it); [] if it holds none."""
-    names = [name for name in RUN_FILES if (out / name).is_file()]
-    checkpoints = out / "checkpoints"
-    if checkpoints.is_dir():
-        names += sorted(f"checkpoints/{p.name}" for p in checkpoints.iterdir()
-                        if p.is_file() and _CHECKPOINT.fullmatch(p.name))
-    return names
+def run_definition(*, steps: int, seed: int, n_envs: int) -> dict:
+    """What ``training.json`` stores of a run: its seed and environments, which a resume keeps, and its budget."""
+    return {"seed": seed, "n_envs": n_envs, "steps": steps}
 
 
-def check_run_folder(out: Path, *, resume: bool, overwrite: bool = False) -> None:
-    """Checks, before anything is written, that training into ``out`` destroys nothing.
+def check_run_folder(out: Path, *, resume: bool, overwrite: bool = False, definition: dict | None = None) -> None:
+    """Checks, before anything is written, that training into ``out`` destroys nothing (``sims.output.policy``).
+
+    With ``resume`` and a ``definition`` (``run_definition``), the run stored in ``out`` must have the same seed
+    and environments and no larger budget; a run of an earlier release (no ``training.json``) is not checked.
 
     Raises:
-      ValueError: ``out`` is a file, or ``resume`` and ``out`` holds no checkpoint to continue from.
-      FileExistsError: ``out`` holds a training run and neither ``resume`` nor ``overwrite`` is given (a new
-        run would replace its policies and checkpoints and mix its logs into the old ones).
+      OutputRefused: ``out`` is a file or cannot be written; it holds a training run and neither ``resume`` nor
+        ``overwrite`` is given (a new run would replace its policies and checkpoints and mix its logs into the
+        old ones); ``resume`` and it holds no checkpoint, or a different run, or a larger budget.
     """
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out} is a file, not a folder")
-    if resume and not (out / LATEST_CHECKPOINT).is_file():
-        raise ValueError(f"--resume: {out} holds no training run to resume; drop --resume to start one")
-    found = run_files(out) if out.is_dir() else []
-    if found and not (resume or overwrite):
-        shown = ", ".join(found[:3]) + (", ..." if len(found) > 3 else "")
-        raise FileExistsError(f"--out {out} holds a training run ({shown}); pass --resume to continue it, "
-                              f"--overwrite to replace it, or choose another --out")
+    check_folder(TRAINING_OUTPUTS, out, resume=resume, overwrite=overwrite)
+    stored_file = out / RUN_DEFINITION
+    if resume and definition is not None and stored_file.is_file():
+        try:
+            stored = json.loads(stored_file.read_text())
+        except ValueError:
+            raise OutputRefused(f"--resume: {stored_file} cannot be read") from None
+        check_resumed(TRAINING_OUTPUTS, out, stored, definition)
 
 
 def clear_run(out: Path) -> list[str]:
-    """Removes the training run's files from ``out`` (``run_files``), nothing else; returns their names.
+    """Removes the training run's files from ``out`` (``TRAINING_OUTPUTS``), nothing else; returns their names.
 
     ``checkpoints/`` itself goes only if that leaves it empty: the folder's other files are the user's.
     """
-    removed = remove_outputs(out, run_files(out))
-    checkpoints = out / "checkpoints"
-    if checkpoints.is_dir() and not any(checkpoints.iterdir()):
-        checkpoints.rmdir()
-    return removed
+    return clear(TRAINING_OUTPUTS, out)
+
+
+class TrainingInterrupted(Exception):
+    """Training stopped by SIGINT or SIGTERM after saving its state: ``steps`` done, the checkpoint to resume."""
+
+    def __init__(self, steps: int, checkpoint: Path) -> None:
+        super().__init__(f"interrupted at {steps} steps; checkpoint {checkpoint}")
+        self.steps, self.checkpoint = steps, checkpoint
 
 
 def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettings(), resume: bool = False,
@@ -269,7 +279,8 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
           limits=None, validation_flights: int = 16, overwrite: bool = False) -> MlpPolicy:
     """Trains (or resumes) PPO until ``steps`` environment steps in all; returns the exported numpy policy.
 
-    A folder that holds a run is refused unless ``resume`` (continue from its latest checkpoint, which must
+    SIGINT or SIGTERM while it trains: the state at that step is saved (the checkpoint, ``policy.npz``) and
+    ``TrainingInterrupted`` raised. A folder that holds a run is refused unless ``resume`` (continue from its latest checkpoint, which must
     exist) or ``overwrite`` (its run's files removed first, the folder's other files kept): ``check_run_folder``.
 
     ``tasks``: the training distribution (default ``sims.envs.gym.TrainingTasks()``) and ``reward`` the reward's
@@ -288,13 +299,16 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
 
     import sims.envs.gym as quad_gym
 
-    check_run_folder(out, resume=resume, overwrite=overwrite)
+    definition = run_definition(steps=steps, seed=seed, n_envs=settings.n_envs)
+    check_run_folder(out, resume=resume, overwrite=overwrite, definition=definition)
     torch.set_num_threads(1)  # one core per training process: the machine is shared
     if overwrite and out.is_dir():
         clear_run(out)
     out.mkdir(parents=True, exist_ok=True)
     checkpoints = out / "checkpoints"
     checkpoints.mkdir(exist_ok=True)
+    (out / RUN_DEFINITION).write_text(json.dumps(definition, indent=1) + "\n")
+    record(TRAINING_OUTPUTS, out, [RUN_DEFINITION])
     scale = ActionScale()
     tasks = tasks if tasks is not None else quad_gym.TrainingTasks()
     reward = reward if reward is not None else quad_gym.RewardWeights()
@@ -371,6 +385,8 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
                                 dynamic_ncols=True)
 
         def _on_step(self) -> bool:
+            if stop:
+                return False  # SIGINT or SIGTERM: learn() ends here, between two steps, and the state is saved
             n = self.model.num_timesteps
             if self.bar is not None:
                 self.bar.n = n
@@ -417,17 +433,43 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
     def save_checkpoint(n: int) -> None:
         model.save(str(checkpoints / f"ppo-{n}.zip"))
         venv.save(str(checkpoints / f"ppo-{n}-vecnormalize.pkl"))
-        shutil.copyfile(checkpoints / f"ppo-{n}.zip", latest)
-        shutil.copyfile(checkpoints / f"ppo-{n}-vecnormalize.pkl", checkpoints / "latest-vecnormalize.pkl")
+        # latest: the old pair or the new one, never half of each (a kill while copying leaves the old)
+        for source, target in ((f"ppo-{n}-vecnormalize.pkl", "latest-vecnormalize.pkl"), (f"ppo-{n}.zip", latest.name)):
+            partial = checkpoints / f".{target}.partial"
+            shutil.copyfile(checkpoints / source, partial)
+            os.replace(partial, checkpoints / target)
         cpu_file.write_text(json.dumps({"cpu_s": cpu_seconds(), "steps": n}))
+        record(TRAINING_OUTPUTS, out)
+
+    # SIGINT and SIGTERM stop the training at its next step (the callback says so to learn()), so that the state
+    # saved is one PPO itself would save, not one cut inside an update; a second signal interrupts at once.
+    stop: list[int] = []
+
+    def request_stop(signum: int, frame: object) -> None:
+        stop.append(signum)
+        for number, handler in previous.items():
+            signal.signal(number, handler)
 
     hooks = Hooks()
     remaining = max(steps - done, 0)
-    if remaining:
-        model.learn(total_timesteps=remaining, callback=hooks, reset_num_timesteps=False)
+    previous = {number: signal.getsignal(number) for number in (signal.SIGINT, signal.SIGTERM)}
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    if in_main_thread:
+        for number in previous:
+            signal.signal(number, request_stop)
+    try:
+        if remaining:
+            model.learn(total_timesteps=remaining, callback=hooks, reset_num_timesteps=False)
+    finally:
+        if in_main_thread:
+            for number, handler in previous.items():
+                signal.signal(number, handler)
     save_checkpoint(int(model.num_timesteps))
     policy = export_policy(model, venv, scale=scale, provenance=provenance())
     policy.save(out / "policy.npz")
+    record(TRAINING_OUTPUTS, out)
+    if stop:
+        raise TrainingInterrupted(int(model.num_timesteps), latest)
     if figure:
         try:
             write_training_curve(out)

@@ -41,6 +41,7 @@ from sims.config.options import flatten
 from sims.experiments.store import code_version, write_parquet
 from sims.experiments.tuning.flights import QUICK_SPLIT, SPLITS, Split, flights_digest
 from sims.experiments.tuning.objective import FlightScore, fly_candidate, mean_cost
+from sims.output.policy import CommandOutputs
 
 __all__ = ["Sampler", "SplitMismatch", "StudyDefinition", "best_parameters", "code_version", "export_trials",
            "finished_trials", "load_trials", "open_study", "optimize", "preset", "preset_name", "read_rows",
@@ -488,6 +489,13 @@ def export_best(study: optuna.Study, definition: StudyDefinition, url: str, path
 TRIALS_TABLE = "trials.parquet"
 #: The validation flights of a study's tuned and paper critic (``validate``), beside its definition.
 VALIDATION_TABLE = "validation.parquet"
+#: What a study writes into its folder (``sims.output.policy``): a folder holding a study is refused to a new one
+#: (``--resume`` continues it; no ``--overwrite``: a study's trials may live in a shared database).
+TUNE_OUTPUTS = CommandOutputs("sims.tune", "tuning study",
+                              fixed=("definition.json", "study.db", "critic.toml", TRIALS_TABLE, VALIDATION_TABLE,
+                                     "timing.json"),
+                              resumable=("definition.json", "study.db"), budgets=(("trials", "--trials"),),
+                              flag="--folder", overwrite=False)
 _META_KEY = b"sims"  # the Parquet schema metadata key holding a table's JSON metadata
 
 _SCORE_TYPES = {"label": "string", "cost": "float64", "rmse_3d": "float64", "diverged": "bool",

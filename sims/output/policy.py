@@ -1,0 +1,238 @@
+"""One output and resume policy for every command that writes a results folder.
+
+The rules, the same for ``sims.campaign``, ``sims.benchmark``, ``sims.stress``, ``sims.reproduce``,
+``sims.train_rl`` and ``sims.tune`` (each declares its files once, as a ``CommandOutputs``):
+
+* A folder that holds this command's results is refused, before anything is written, unless ``--resume``
+  continues it or ``--overwrite`` replaces it. A folder holding only other files (a user's, another
+  command's) is written into: nothing of it is replaced.
+* ``--overwrite`` removes only the files this command writes: those listed under its name in the folder's
+  manifest ``.acnfc-outputs.json`` (kept by ``record``) and its fixed and numbered names (``fixed``,
+  ``patterns``: what a folder written before the manifest was kept holds). Never the folder, never another
+  file; a sub-folder goes only if removing the command's files emptied it.
+* ``--resume`` on a folder that holds no run of this command is refused in one line (a typo in ``--out``
+  would otherwise start the whole run afresh, unnoticed).
+* A resumed run must be the run stored (``check_resumed``: the stored parameters against the requested, by
+  name), and its budgets only grow: a smaller budget than the stored one is refused.
+
+Every refusal is an ``OutputRefused`` (a ``ValueError``) whose message is the one line the user sees; the
+command line turns it into exit status 2 (``sims.cli.common.check_output_folder``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+__all__ = ["MANIFEST", "CommandOutputs", "OutputRefused", "check_folder", "check_resumed", "clear", "record",
+           "recorded"]
+
+#: The manifest's name inside a results folder: per command, the files it wrote there.
+MANIFEST = ".acnfc-outputs.json"
+#: The manifest of earlier releases was ``{"files": [...]}``, written by sims.reproduce alone.
+_LEGACY_OWNER = "sims.reproduce"
+
+
+class OutputRefused(ValueError):
+    """A results folder a command must not write (or resume) as asked; the message is one line for the user."""
+
+
+@dataclass(frozen=True)
+class CommandOutputs:
+    """What one command writes into its results folder, and how a run of it is recognised there.
+
+    Attributes:
+      command: the command's name (``sims.campaign``): its key in the manifest.
+      noun: what a run of it is called in messages ("campaign", "training run").
+      fixed: the fixed names it writes, relative to the folder ("runs.jsonl", "checkpoints/latest.zip").
+      patterns: its numbered names, each a ``/``-separated path of regular expressions matched whole, one per
+        folder level (``r"checkpoints/ppo-[0-9]+\\.zip"``): only the folders they name are listed.
+      resumable: the files one of which a ``--resume`` needs (those a run writes first); () for a command
+        without ``--resume``.
+      budgets: the stored parameters that may grow on ``--resume`` but never shrink, each with its flag
+        (``(("runs", "--runs"),)``); ``check_resumed`` compares every other parameter for equality.
+      flag: the flag naming the folder, for messages.
+      overwrite: whether the command has ``--overwrite`` (``sims.tune`` has not: a study is continued or a new
+        one named).
+    """
+
+    command: str
+    noun: str
+    fixed: tuple[str, ...] = ()
+    patterns: tuple[str, ...] = ()
+    resumable: tuple[str, ...] = ()
+    budgets: tuple[tuple[str, str], ...] = ()
+    flag: str = "--out"
+    overwrite: bool = True
+
+    def found(self, folder: Path) -> list[str]:
+        """This command's files in ``folder`` (relative, sorted): its manifest's, fixed and numbered names."""
+        if not folder.is_dir():
+            return []
+        names = [name for name in (*recorded(self, folder), *self.fixed) if _inside(name)]
+        for pattern in self.patterns:
+            names += _matching(folder, pattern.split("/"))
+        return sorted(name for name in set(names) if (folder / name).is_file() or (folder / name).is_symlink())
+
+    def holds(self, folder: Path) -> bool:
+        """Whether ``folder`` holds results of this command."""
+        return bool(self.found(folder))
+
+
+def check_folder(outputs: CommandOutputs, folder: Path, *, resume: bool = False, overwrite: bool = False) -> None:
+    """Checks, before anything is written, that writing ``outputs`` into ``folder`` destroys nothing.
+
+    The folder (and its parents) may be missing: the command creates them. Raises ``OutputRefused``:
+    ``--resume`` with ``--overwrite``; the path is a file; nothing above it can be written; it holds this
+    command's results without ``resume`` or ``overwrite``; ``resume`` and it holds nothing to resume.
+    """
+    flag, noun = outputs.flag, outputs.noun
+    if resume and overwrite:
+        raise OutputRefused("--resume and --overwrite exclude each other")
+    if folder.exists() and not folder.is_dir():
+        raise OutputRefused(f"{flag} {folder} is a file, not a folder")
+    existing = folder
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise OutputRefused(f"{flag} {folder}: {existing} is a file, not a folder")
+    try:  # a real write test: permission bits say little when running as root, /proc refuses only when asked
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as error:
+        raise OutputRefused(f"{flag} {folder}: cannot write in {existing}: {error.strerror}") from None
+    if resume:
+        if not any((folder / name).is_file() for name in outputs.resumable):
+            raise OutputRefused(f"--resume: {folder} holds no {noun} to resume; drop --resume to start one")
+        return
+    found = outputs.found(folder)
+    if found and not overwrite:
+        shown = ", ".join(found[:3]) + (", ..." if len(found) > 3 else "")
+        how = ", ".join([*(["pass --resume to continue it"] if outputs.resumable else []),
+                         *(["--overwrite to replace it"] if outputs.overwrite else [])])
+        raise OutputRefused(f"{flag} {folder} holds a {noun} ({shown}); {how}, or choose another {flag}")
+
+
+def check_resumed(outputs: CommandOutputs, folder: Path, stored: Mapping[str, Any],
+                  requested: Mapping[str, Any]) -> dict[str, Any]:
+    """The definition a ``--resume`` of ``folder`` continues with: ``requested``, once checked against ``stored``.
+
+    Every key but the budgets (``CommandOutputs.budgets``) must be equal (compared as JSON reads them back). A
+    requested budget below the stored one is refused (budgets only grow), a larger one extends the run; a
+    budget missing from ``stored`` (a folder of an earlier release) takes the requested value.
+
+    Raises:
+      OutputRefused: naming the first key that differs, with both values, or the budget that would shrink.
+    """
+    budgets = dict(outputs.budgets)
+    stored = json.loads(json.dumps(stored))
+    wanted = json.loads(json.dumps(requested))
+    for key in sorted(set(stored) | set(wanted)):
+        if key in budgets:
+            continue
+        if stored.get(key) != wanted.get(key):
+            raise OutputRefused(f"--resume: {folder} holds a different {outputs.noun}: its {key} is "
+                                f"{_shown(stored.get(key))}, this one's {_shown(wanted.get(key))}; resume it with "
+                                f"the same settings, or choose another {outputs.flag} (or pass --overwrite)")
+    for key, flag in budgets.items():
+        have, want = stored.get(key), wanted.get(key)
+        if have is not None and want is not None and want < have:
+            raise OutputRefused(f"--resume: {folder} holds a {outputs.noun} with {key} = {have}; {flag} {want} "
+                                f"cannot lower it (budgets only grow: drop {flag}, or pass {have} or more)")
+    return dict(requested)
+
+
+def clear(outputs: CommandOutputs, folder: Path) -> list[str]:
+    """Removes this command's files from ``folder`` (``CommandOutputs.found``) and its manifest entry; returns
+    what was removed. A sub-folder that this leaves empty goes too; the folder and every other file stay."""
+    removed = outputs.found(folder)
+    for name in removed:
+        (folder / name).unlink()
+    emptied = sorted({parent for name in removed for parent in Path(name).parents if parent != Path(".")},
+                     key=lambda p: len(p.parts), reverse=True)
+    for sub in emptied:
+        path = folder / sub
+        if path.is_dir() and not path.is_symlink() and not any(path.iterdir()):
+            path.rmdir()
+    _write_manifest(folder, {command: files for command, files in _manifest(folder).items()
+                             if command != outputs.command})
+    return removed
+
+
+def record(outputs: CommandOutputs, folder: Path, written: Iterable[str] = ()) -> Path:
+    """Adds to ``folder``'s manifest, under this command, the files ``written`` (relative) and those of its
+    names found there; the other commands' entries are kept. Atomic: the old manifest or the new one."""
+    entries = _manifest(folder)
+    entries[outputs.command] = sorted({*entries.get(outputs.command, ()), *(n for n in written if _inside(n)),
+                                       *outputs.found(folder)})
+    return _write_manifest(folder, entries)
+
+
+def recorded(outputs: CommandOutputs, folder: Path) -> list[str]:
+    """The files the manifest of ``folder`` lists under this command; [] if there is none or it cannot be read.
+
+    Names that would leave the folder (absolute, ``..``) are dropped: a manifest is data, not a command.
+    """
+    return [name for name in _manifest(folder).get(outputs.command, []) if _inside(name)]
+
+
+def _manifest(folder: Path) -> dict[str, list[str]]:
+    try:
+        data = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    if not isinstance(data, dict):
+        return {}
+    if "files" in data and "commands" not in data:
+        data = {"commands": {_LEGACY_OWNER: data["files"]}}
+    commands = data.get("commands")
+    if not isinstance(commands, dict):
+        return {}
+    return {command: [n for n in files if isinstance(n, str)] for command, files in commands.items()
+            if isinstance(command, str) and isinstance(files, list)}
+
+
+def _write_manifest(folder: Path, entries: Mapping[str, list[str]]) -> Path:
+    path = folder / MANIFEST
+    entries = {command: files for command, files in entries.items() if files}
+    if not entries:
+        path.unlink(missing_ok=True)
+        return path
+    folder.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(path.name + ".partial")
+    partial.write_text(json.dumps({"commands": dict(sorted(entries.items()))}, indent=1) + "\n", encoding="utf-8")
+    os.replace(partial, path)
+    return path
+
+
+def _matching(folder: Path, parts: list[str]) -> list[str]:
+    """The relative paths under ``folder`` whose components fully match ``parts``' regular expressions."""
+    here = [Path()]
+    for depth, part in enumerate(parts):
+        last = depth == len(parts) - 1
+        pattern = re.compile(part)
+        next_level = []
+        for relative in here:
+            try:
+                entries = list((folder / relative).iterdir())
+            except OSError:
+                continue
+            next_level += [relative / entry.name for entry in entries if pattern.fullmatch(entry.name)
+                           and (last or entry.is_dir())]
+        here = next_level
+    return [path.as_posix() for path in here]
+
+
+def _inside(name: str) -> bool:
+    parts = Path(name).parts
+    return bool(parts) and not Path(name).is_absolute() and ".." not in parts
+
+
+def _shown(value: Any) -> str:
+    text = json.dumps(value)
+    return text if len(text) <= 60 else text[:57] + "..."
