@@ -108,9 +108,9 @@ def main(argv: list[str] | None = None) -> int:
             if args.resume and args.export.is_file():  # --overwrite would replace the run being resumed
                 raise OutputPathError(f"--export {args.export} exists; a resumed run exports to a new file "
                                       f"(choose another path, or move that one away)")
-            check_output_path(args.export, overwrite=args.overwrite, what="--export")
             if args.export.resolve() == (args.out / "policy.npz").resolve():
                 raise OutputPathError(f"--export {args.export} is the run's own policy.npz; choose another file")
+            check_output_path(args.export, overwrite=args.overwrite, what="--export")
     except ValueError as error:
         parser.error(str(error))
     try:

@@ -35,6 +35,7 @@ from acnfc.critics import Critic
 from acnfc.tuning import SPACES
 from sims.cli.common import ArgumentParser, check_output_folder, engine_jobs, engine_seeds, float_in, int_in
 from sims.experiments.tuning.flights import SPLITS
+from sims.output.policy import record
 from sims.experiments.tuning.study import (TRIALS_TABLE, TUNE_OUTPUTS, Progress, Sampler, StudyDefinition,
                                            export_best, export_trials, finished_trials, open_study, optimize, preset_name,
                                            validate, write_definition, write_validation)
@@ -198,17 +199,30 @@ def main(argv: Sequence[str] | None = None) -> dict:
                 _refuse(f"--resume: study {name!r} was defined with {field} = "
                         f"{getattr(stored_value, 'value', stored_value)}; {flag} cannot change it (drop {flag}, or "
                         f"pass --study NEW for a new study)")
+        # The budget as last grown: the study's record (kept in the storage, which every worker reads) or, for a
+        # study an earlier release extended, the folder's definition.json.
+        budget = definition.trials
+        if definition_path.exists():
+            try:
+                budget = max(budget, int(json.loads(definition_path.read_text()).get("trials", budget)))
+            except (ValueError, TypeError, AttributeError):
+                pass
+        definition = StudyDefinition(**{**asdict(definition), "trials": budget})
         if args.trials is not None:
             # Budgets only grow (sims.output.policy): a study's budget is part of its definition, and one lowered
             # on resume would no longer say what the study set out to do.
-            if args.trials < definition.trials:
-                _refuse(f"--resume: study {name!r} has a budget of {definition.trials} trials; --trials {args.trials} "
-                        f"cannot lower it (budgets only grow: drop --trials, or pass {definition.trials} or more)")
-            definition = StudyDefinition(**{**asdict(definition), "trials": args.trials})
+            if args.trials < budget:
+                _refuse(f"--resume: study {name!r} has a budget of {budget} trials; --trials {args.trials} "
+                        f"cannot lower it (budgets only grow: drop --trials, or pass {budget} or more)")
+            if args.trials > budget:
+                definition = StudyDefinition(**{**asdict(definition), "trials": args.trials})
+                stored["trials"] = args.trials  # the study's own record grows with it
+                existing.set_user_attr("definition", stored)
     else:
         definition = requested
     folder.mkdir(parents=True, exist_ok=True)
     write_definition(definition, folder)
+    record(TUNE_OUTPUTS, folder)
 
     bar = _bar(definition.trials, not args.no_progress)
     shown = [0]
@@ -264,6 +278,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
                 "mean_rmse_3d_m": sum(done) / len(done) if done else None,
                 "diverged": sum(s.diverged for s in values), "flights": len(values)}
     (folder / "timing.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+    record(TUNE_OUTPUTS, folder)
     print(json.dumps(summary, indent=1))
     # The JSON above is for scripts (and timing.json); a person reading the end of the output wants the file.
     critic_file = folder / "critic.toml"

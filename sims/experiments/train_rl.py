@@ -477,6 +477,7 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
             if error.name != "matplotlib":
                 raise
             print("no training-curve.png: it needs matplotlib (pip install -e .[rl,plots])", file=sys.stderr)
+        record(TRAINING_OUTPUTS, out)
     return policy
 
 

@@ -136,9 +136,10 @@ def check_resumed(outputs: CommandOutputs, folder: Path, stored: Mapping[str, An
         if key in budgets:
             continue
         if stored.get(key) != wanted.get(key):
-            raise OutputRefused(f"--resume: {folder} holds a different {outputs.noun}: its {key} is "
-                                f"{_shown(stored.get(key))}, this one's {_shown(wanted.get(key))}; resume it with "
-                                f"the same settings, or choose another {outputs.flag} (or pass --overwrite)")
+            instead = f"choose another {outputs.flag}" + (" or pass --overwrite" if outputs.overwrite else "")
+            raise OutputRefused(f"--resume: {folder} holds a different {outputs.noun} ({key}: "
+                                f"{_shown(stored.get(key))} there, {_shown(wanted.get(key))} here); resume it with "
+                                f"the same settings, or {instead}")
     for key, flag in budgets.items():
         have, want = stored.get(key), wanted.get(key)
         if have is not None and want is not None and want < have:

@@ -492,7 +492,8 @@ VALIDATION_TABLE = "validation.parquet"
 #: What a study writes into its folder (``sims.output.policy``): a folder holding a study is refused to a new one
 #: (``--resume`` continues it; no ``--overwrite``: a study's trials may live in a shared database).
 TUNE_OUTPUTS = CommandOutputs("sims.tune", "tuning study",
-                              fixed=("definition.json", "study.db", "critic.toml", TRIALS_TABLE, VALIDATION_TABLE,
+                              fixed=("definition.json", "study.db", "study.db-wal", "study.db-shm",
+                                     "study.db-journal", "critic.toml", TRIALS_TABLE, VALIDATION_TABLE,
                                      "timing.json"),
                               resumable=("definition.json", "study.db"), budgets=(("trials", "--trials"),),
                               flag="--folder", overwrite=False)
