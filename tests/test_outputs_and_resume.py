@@ -11,9 +11,15 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import os
 import re
+import shlex
 import shutil
+import signal
 import subprocess
+import sys
+import threading
+import time
 from pathlib import Path
 from typing import Callable
 
@@ -453,11 +459,6 @@ def test_train_rl_resume_keeps_seed_and_environments_and_steps_only_grow(tmp_pat
 
 @needs_sb3
 def test_train_rl_ctrl_c_saves_and_says_how_to_resume(tmp_path):
-    import os
-    import signal
-    import sys
-    import time
-
     run = tmp_path / "R"
     args = ["--steps", "200000", *TINY_TRAINING, "--seed", "1", "--out", str(run)]
     env = dict(os.environ, MUJOCO_GL="disable", PYTHONPATH=str(ROOT))
@@ -481,20 +482,42 @@ def test_train_rl_ctrl_c_saves_and_says_how_to_resume(tmp_path):
     assert {"policy.npz", "checkpoints/latest.zip", "checkpoints/latest-vecnormalize.pkl",
             f"checkpoints/ppo-{steps}.zip", "training.json"} <= set(files)
     assert json.loads(files["cpu_seconds.json"])["steps"] == steps
+    assert resume.endswith(" --resume") and "--overwrite" not in resume
+
+
+def _interrupt_when(path: Path) -> threading.Thread:
+    """A thread sending this process SIGINT (as Ctrl-C does) once ``path`` exists (at most 60 s)."""
+    def watch() -> None:
+        deadline = time.monotonic() + 60
+        while not path.exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    thread = threading.Thread(target=watch, daemon=True)
+    thread.start()
+    return thread
+
+
+@needs_sb3
+def test_train_rl_resumes_with_the_command_an_interrupt_printed(tmp_path, capsys):
+    run = tmp_path / "R"
+    args = ["--steps", "200000", *TINY_TRAINING, "--seed", "1", "--out", str(run)]
+    _interrupt_when(run / "checkpoints" / "ppo-256.zip")
+    assert train_rl_cli.main(args) == 130
+    err = capsys.readouterr().err
+    steps = int(err.split("interrupted at ")[1].split(" ")[0])
+    resume = shlex.split(err.strip().split("continue with: ")[1])
+    assert resume[:3] == ["python", "-m", "sims.train_rl"] and resume[3:] == [*args, "--resume"]
+    first = snapshot(run)
     # The command it printed continues that run: PPO's step count goes on from where it stopped (its next
     # checkpoint, 256 steps on, is written), and the run's record says so; Ctrl-C ends it the same way.
-    assert resume.endswith(" --resume") and "--overwrite" not in resume
-    process = subprocess.Popen(resume.split(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                               cwd=tmp_path, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     following = (steps // 256 + 1) * 256
-    while not (run / "checkpoints" / f"ppo-{following}.zip").exists():
-        assert process.poll() is None and time.monotonic() < deadline + 60, process.communicate()
-        time.sleep(0.05)
-    process.send_signal(signal.SIGINT)
-    _, err = process.communicate(timeout=60)
-    assert process.returncode == 130 and f"of 200000 steps; saved {run / 'checkpoints' / 'latest.zip'}" in err, err
+    _interrupt_when(run / "checkpoints" / f"ppo-{following}.zip")
+    assert train_rl_cli.main(resume[3:]) == 130
+    assert f"of 200000 steps; saved {run / 'checkpoints' / 'latest.zip'}" in capsys.readouterr().err
     assert [r["from_steps"] for r in json.loads((run / "runs.json").read_text())] == [0, steps]
-    assert files["checkpoints/ppo-256.zip"] == (run / "checkpoints" / "ppo-256.zip").read_bytes()  # kept as it was
+    assert json.loads((run / "cpu_seconds.json").read_text())["steps"] > following
+    assert (run / "checkpoints" / "ppo-256.zip").read_bytes() == first["checkpoints/ppo-256.zip"]  # kept as it was
 
 
 @needs_sb3
