@@ -319,7 +319,7 @@ def test_cli_flies_a_tiny_benchmark_refuses_to_overwrite_and_resumes(tmp_path, c
     assert (out / "runs.jsonl").read_text() == before and (out / "leaderboard.md").read_text() == text
     with pytest.raises(SystemExit):  # a different benchmark in the same folder
         cli.main(TINY_ARGS + ["--out", str(out), "--resume", "--seeds", "3", "--campaign-seed", "1"])
-    assert "different campaign" in capsys.readouterr().err
+    assert "holds a different benchmark (campaign_seed: 0 there, 1 here)" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("args, message", [

@@ -21,6 +21,7 @@ from sims.experiments.runs import RESULT_COLUMNS, Campaign, RunSpec, fly_run, ru
 from sims.experiments.scenarios import PRESETS, RENAMED_KEYS, load_scenarios
 from sims.experiments.summary import summarise, summary_markdown, summary_text
 from sims.experiments.store import CampaignStore
+from sims.output.policy import OutputRefused
 
 SHORT = PRESETS["paper-disturbed"].changed({"duration": 1.0})
 
@@ -212,10 +213,12 @@ def test_the_journal_tolerates_a_cut_last_line_and_resume_checks_the_campaign(tm
     assert len(store.rows) == 2 and len(store.pending(campaign.specs())) == 2
     store.close()
     assert journal.read_text() == "".join(lines[:2])  # the cut line is gone before anything is appended
-    with pytest.raises(FileExistsError, match="--resume"):
+    with pytest.raises(OutputRefused, match="--resume"):
         CampaignStore(tmp_path / "c", campaign)
-    with pytest.raises(ValueError, match="different campaign"):
+    with pytest.raises(OutputRefused, match=r"different campaign \(campaign_seed: 0 there, 1 here\)"):
         CampaignStore(tmp_path / "c", small(runs=2, seed=1), resume=True)
+    with pytest.raises(OutputRefused, match="runs = 2; --runs 1 cannot lower it"):  # budgets only grow
+        CampaignStore(tmp_path / "c", small(runs=1), resume=True)
     grown = CampaignStore(tmp_path / "c", small(runs=3), resume=True)  # more seeds of the same campaign: fine
     assert len(grown.pending(small(runs=3).specs())) == 4
     grown.close()

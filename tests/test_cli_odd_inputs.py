@@ -270,8 +270,9 @@ def test_ray_at_an_open_port_that_is_not_ray_times_out(capsys):
 
 # ----------------------------------------------------------------------------------------- sims.reproduce
 @pytest.mark.parametrize("argv, message", [
-    (["--out", "/proc/rep"], "cannot write the report folder /proc/rep"),
-    (["--out", "/nonexistent-folder/rep"], "folder /nonexistent-folder does not exist"),
+    (["--out", "/proc/rep"], "--out /proc/rep: cannot write in /proc"),
+    (["--out", "/proc/x/rep"], "--out /proc/x/rep: cannot write in /proc"),
+    (["--out", "/dev/null/rep"], "--out /dev/null/rep: /dev/null is a file, not a folder"),
     (["--jobs", "0"], "--jobs: must be a whole number from 1 to 256"),
     (["--jobs", "-1"], "--jobs: must be a whole number from 1 to 256"),
     (["--jobs", "x"], "--jobs: not a whole number: 'x'"),
@@ -289,7 +290,8 @@ def test_reproduce_into_an_existing_file_or_report(capsys, in_tmp):
     (in_tmp / "report").mkdir()
     (in_tmp / "report" / "report.md").write_text("old")
     for argv, message in ((["--out", "file"], "--out file is a file"),
-                          (["--out", "report"], "report folder report exists; pass --overwrite")):
+                          (["--out", "report"], "--out report holds a reproduction report (report.md); pass "
+                                                "--overwrite to replace it, or choose another --out")):
         with pytest.raises(SystemExit) as exit_info:
             reproduce.main(argv)
         err = capsys.readouterr().err
@@ -330,7 +332,7 @@ def test_just_beyond_the_bounds_is_refused(argv, message, capsys):
     (["--study", "a/b"], "study name must be a non-empty word without slashes or spaces"),
     (["--folder", "/proc/x"], "--folder /proc/x: cannot write in /proc"),
     (["--storage", "nonsense://x"], "--storage 'nonsense://x' is not a database URL"),
-    (["--resume"], "--resume: no study 'fuzzy-tpe-quick' in sqlite:///"),
+    (["--resume"], "--resume: studies/fuzzy-tpe-quick holds no tuning study to resume; drop --resume to start one"),
 ])
 def test_tune_odd_inputs(argv, message, capsys, in_tmp):
     from sims.cli import tune

@@ -113,9 +113,9 @@ def check_folder(outputs: CommandOutputs, folder: Path, *, resume: bool = False,
     found = outputs.found(folder)
     if found and not overwrite:
         shown = ", ".join(found[:3]) + (", ..." if len(found) > 3 else "")
-        how = ", ".join([*(["pass --resume to continue it"] if outputs.resumable else []),
+        how = ", ".join([*(["--resume to continue it"] if outputs.resumable else []),
                          *(["--overwrite to replace it"] if outputs.overwrite else [])])
-        raise OutputRefused(f"{flag} {folder} holds a {noun} ({shown}); {how}, or choose another {flag}")
+        raise OutputRefused(f"{flag} {folder} holds a {noun} ({shown}); pass {how}, or choose another {flag}")
 
 
 def check_resumed(outputs: CommandOutputs, folder: Path, stored: Mapping[str, Any],
