@@ -278,6 +278,17 @@ def test_resume_of_a_folder_that_holds_no_run_is_refused(tmp_path, capsys, name,
     assert snapshot(folder) == before and folder.exists() == exists
 
 
+@pytest.mark.parametrize("name", sorted(n for n, (_, _, o) in FOLDER_COMMANDS.items() if o.overwrite and o.resumable))
+def test_resume_and_overwrite_together_are_refused(tmp_path, capsys, name):
+    main, argv, outputs = _command(name)
+    folder = tmp_path / "out"
+    before = user_files(folder)
+    with pytest.raises(SystemExit) as stop:
+        main([*argv(folder), "--resume", "--overwrite"])
+    assert "--resume and --overwrite exclude each other" in one_line_error(capsys, stop)
+    assert snapshot(folder) == before
+
+
 @pytest.mark.parametrize("name", ["campaign", "stress"])
 def test_parents_of_the_folder_are_created(tmp_path, capsys, name):
     main, argv, outputs = _command(name)

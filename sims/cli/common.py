@@ -291,13 +291,12 @@ def check_output_folder(parser: argparse.ArgumentParser, outputs: "CommandOutput
 
 def check_engine_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace, *, figures: bool,
                            figures_hint: str) -> None:
-    """The checks every command on the campaign engine makes before it writes anything (exit 2 on failure).
+    """The checks every command on the campaign engine makes before it writes anything (exit 2 on failure); its
+    folder's are the output policy's (``check_output_folder``).
 
     ``args`` holds the engine's options (``resume``, ``overwrite``, ``retry_errors``, ``backend``,
     ``ray_address``); ``figures`` says whether matplotlib will be needed, ``figures_hint`` how to do without.
     """
-    if args.resume and getattr(args, "overwrite", False):
-        parser.error("--resume and --overwrite exclude each other")
     if getattr(args, "retry_errors", False) and not args.resume:
         parser.error("--retry-errors needs --resume")
     if args.ray_address is not None and args.backend != "ray":
