@@ -377,6 +377,19 @@ def test_tune_refuses_a_new_study_in_a_folder_holding_another(tmp_path, capsys):
     assert snapshot(folder) == before
 
 
+def test_tune_with_storage_resumes_from_its_folder_or_another(tmp_path):
+    # A study in --storage is continued by any worker: from the folder it was started in, or from a machine's
+    # own empty folder; the folder policy does not stand in the way of --resume there.
+    url = f"sqlite:///{tmp_path / 'shared.db'}"
+    args = ["--quick", "--study", "s", "--storage", url, "--no-progress", "--no-validate"]
+    assert tune_cli.main([*args, "--trials", "1", "--folder", str(tmp_path / "here")])["finished_trials"] == 1
+    assert tune_cli.main([*args, "--trials", "2", "--folder", str(tmp_path / "here"),
+                          "--resume"])["finished_trials"] == 2
+    assert tune_cli.main([*args, "--trials", "3", "--folder", str(tmp_path / "elsewhere"),
+                          "--resume"])["finished_trials"] == 3
+    assert TUNE_OUTPUTS.holds(tmp_path / "elsewhere")
+
+
 # ------------------------------------------------------------------------------ commands that write one file
 def _fly(path: Path) -> list[str]:
     return ["--trajectory", "hover", "--duration", "0.2", "--recording", str(path), "--quiet"]

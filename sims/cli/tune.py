@@ -35,7 +35,7 @@ from acnfc.critics import Critic
 from acnfc.tuning import SPACES
 from sims.cli.common import ArgumentParser, check_output_folder, engine_jobs, engine_seeds, float_in, int_in
 from sims.experiments.tuning.flights import SPLITS
-from sims.output.policy import record
+from sims.output.policy import OutputRefused, check_writable, record
 from sims.experiments.tuning.study import (TRIALS_TABLE, TUNE_OUTPUTS, Progress, Sampler, StudyDefinition,
                                            export_best, export_trials, finished_trials, open_study, optimize, preset_name,
                                            validate, write_definition, write_validation)
@@ -100,9 +100,15 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     except ValueError as error:
         parser.error(str(error))
     # The output policy (sims.output.policy): a folder holding a study's files is refused to a new study, and
-    # --resume needs one there, except with --storage, whose study a worker on another machine continues from a
-    # folder of its own.
-    check_output_folder(parser, TUNE_OUTPUTS, folder, resume=args.resume and args.storage is None)
+    # --resume needs one there, except with --storage: its study is continued from any folder (a worker on
+    # another machine has one of its own, a second worker here shares this one), the storage says what to resume.
+    if args.storage is not None and args.resume:
+        try:
+            check_writable(TUNE_OUTPUTS, folder)
+        except OutputRefused as error:
+            parser.error(str(error))
+    else:
+        check_output_folder(parser, TUNE_OUTPUTS, folder, resume=args.resume)
     if args.storage is not None:
         try:
             sqlalchemy.engine.make_url(args.storage).get_dialect()

@@ -29,8 +29,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-__all__ = ["MANIFEST", "CommandOutputs", "OutputRefused", "check_folder", "check_resumed", "clear", "record",
-           "recorded"]
+__all__ = ["MANIFEST", "CommandOutputs", "OutputRefused", "check_folder", "check_resumed", "check_writable", "clear",
+           "record", "recorded"]
 
 #: The manifest's name inside a results folder: per command, the files it wrote there.
 MANIFEST = ".acnfc-outputs.json"
@@ -94,6 +94,23 @@ def check_folder(outputs: CommandOutputs, folder: Path, *, resume: bool = False,
     flag, noun = outputs.flag, outputs.noun
     if resume and overwrite:
         raise OutputRefused("--resume and --overwrite exclude each other")
+    check_writable(outputs, folder)
+    if resume:
+        if not any((folder / name).is_file() for name in outputs.resumable):
+            raise OutputRefused(f"--resume: {folder} holds no {noun} to resume; drop --resume to start one")
+        return
+    found = outputs.found(folder)
+    if found and not overwrite:
+        shown = ", ".join(found[:3]) + (", ..." if len(found) > 3 else "")
+        how = ", ".join([*(["--resume to continue it"] if outputs.resumable else []),
+                         *(["--overwrite to replace it"] if outputs.overwrite else [])])
+        raise OutputRefused(f"{flag} {folder} holds a {noun} ({shown}); pass {how}, or choose another {flag}")
+
+
+def check_writable(outputs: CommandOutputs, folder: Path) -> None:
+    """Raises ``OutputRefused`` if ``folder`` is a file or neither it nor the nearest existing folder above it
+    can be written (a real write test); a missing folder and missing parents are fine: the command makes them."""
+    flag = outputs.flag
     if folder.exists() and not folder.is_dir():
         raise OutputRefused(f"{flag} {folder} is a file, not a folder")
     existing = folder
@@ -106,16 +123,6 @@ def check_folder(outputs: CommandOutputs, folder: Path, *, resume: bool = False,
             pass
     except OSError as error:
         raise OutputRefused(f"{flag} {folder}: cannot write in {existing}: {error.strerror}") from None
-    if resume:
-        if not any((folder / name).is_file() for name in outputs.resumable):
-            raise OutputRefused(f"--resume: {folder} holds no {noun} to resume; drop --resume to start one")
-        return
-    found = outputs.found(folder)
-    if found and not overwrite:
-        shown = ", ".join(found[:3]) + (", ..." if len(found) > 3 else "")
-        how = ", ".join([*(["--resume to continue it"] if outputs.resumable else []),
-                         *(["--overwrite to replace it"] if outputs.overwrite else [])])
-        raise OutputRefused(f"{flag} {folder} holds a {noun} ({shown}); pass {how}, or choose another {flag}")
 
 
 def check_resumed(outputs: CommandOutputs, folder: Path, stored: Mapping[str, Any],
