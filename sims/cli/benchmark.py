@@ -42,7 +42,8 @@ from pathlib import Path
 from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_output_folder,
                              engine_duration, engine_seed, engine_seeds, run_main)
 from sims.experiments.benchmark import (BENCH_TRAJECTORIES, BENCHMARK_OUTPUTS, CELLS, DEFAULT_CELLS,
-                                       DEFAULT_CONTROLLERS, DEFAULT_TRAJECTORIES, LEADERBOARD, HEATMAP, QUICK_DURATION_S, QUICK_SEEDS,
+                                       DEFAULT_CONTROLLERS, DEFAULT_TRAJECTORIES, LEADERBOARD, HEATMAP,
+                                       QUICK_DURATION_S, QUICK_SEEDS,
                                        Benchmark, Cell, load_cells, run_benchmark)
 from sims.experiments import benchsets
 from sims.experiments.cells import REGISTRY, cells_named

@@ -22,8 +22,8 @@ from pathlib import Path  # noqa: E402
 from sims.cli.common import (ArgumentParser, OutputPathError, check_output_path, float_in, int_in,  # noqa: E402
                              non_negative_float, positive_float, run_main)
 from sims.config.options import ConfigError, add_arguments, overrides_from_args, schema, unflatten  # noqa: E402
-from sims.experiments.train_rl import (LATEST_CHECKPOINT, PPOSettings, TrainingInterrupted, TrainingOptions,  # noqa: E402
-                                       check_run_folder, evaluate_policy, run_definition, train, validate_policy)
+from sims.experiments.train_rl import (LATEST_CHECKPOINT, PPOSettings, TrainingInterrupted,  # noqa: E402
+                                       TrainingOptions, check_run_folder, evaluate_policy, run_definition, train, validate_policy)
 
 __all__ = ["TRAINING_LIMITS", "build_parser", "main", "resume_command", "run"]
 

@@ -35,10 +35,10 @@ from acnfc.critics import Critic
 from acnfc.tuning import SPACES
 from sims.cli.common import ArgumentParser, check_output_folder, engine_jobs, engine_seeds, float_in, int_in
 from sims.experiments.tuning.flights import SPLITS
-from sims.output.policy import OutputRefused, check_writable, record
 from sims.experiments.tuning.study import (TRIALS_TABLE, TUNE_OUTPUTS, Progress, Sampler, StudyDefinition,
-                                           export_best, export_trials, finished_trials, open_study, optimize, preset_name,
-                                           validate, write_definition, write_validation)
+                                           export_best, export_trials, finished_trials, open_study, optimize,
+                                           preset_name, validate, write_definition, write_validation)
+from sims.output.policy import OutputRefused, check_writable, record
 
 __all__ = ["MAX_SAMPLER_SEED", "main", "parse_args", "run"]
 

@@ -43,8 +43,9 @@ def run_campaign(
     """Flies the campaign's missing runs into ``folder`` and writes the table, summary and figures.
 
     ``progress(row, done, total)`` is called after each run is journaled. ``outputs``: the command whose folder
-    it is (``sims.output.policy``; the benchmark's has more files), whose manifest lists what was written. Raises ``KeyboardInterrupt``
-    (after closing the journal) when interrupted; the runs finished until then are kept.
+    it is (``sims.output.policy``; the benchmark's has more files), whose manifest lists what was written.
+    Raises ``KeyboardInterrupt`` (after closing the journal) when interrupted; the runs finished until then are
+    kept.
     """
     began = time.perf_counter()
     store = CampaignStore(folder, campaign, resume=resume, overwrite=overwrite, outputs=outputs)

@@ -272,7 +272,8 @@ def reproduce(out: Path, *, sensitivity: bool = True, controllers: bool = True, 
               jobs: int = 1, quiet: bool = False) -> dict[tuple[Critic, bool], FlightResult]:
     """Flies the four cases (and the sensitivity rows and baseline controllers unless switched off), writes
     the report and its figures into ``out`` (replacing only the files this command wrote there before, listed
-    in its manifest, ``sims.output.policy``) and returns the four cases' results by (critic, disturbed). Raises ``KeyboardInterrupt`` before anything is written if interrupted while flying.
+    in its manifest, ``sims.output.policy``) and returns the four cases' results by (critic, disturbed). Raises
+    ``KeyboardInterrupt`` before anything is written if interrupted while flying.
     """
     rows = [] if not sensitivity else sensitivity_rows()
     default = _row("default", "")
