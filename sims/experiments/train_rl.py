@@ -227,7 +227,8 @@ RUN_FILES = ("policy.npz", "best_policy.npz", "best.json", "runs.json", RUN_DEFI
 LATEST_CHECKPOINT = "checkpoints/latest.zip"
 #: What a training run writes into its folder (``sims.output.policy``).
 TRAINING_OUTPUTS = CommandOutputs("sims.train_rl", "training run", fixed=RUN_FILES,
-                                  patterns=(r"checkpoints/ppo-[0-9]+(\.zip|-vecnormalize\.pkl)",),
+                                  patterns=(r"checkpoints/ppo-[0-9]+(\.zip|-vecnormalize\.pkl)",
+                                            r"checkpoints/\.latest(\.zip|-vecnormalize\.pkl)\.partial"),
                                   resumable=(LATEST_CHECKPOINT,), budgets=(("steps", "--steps"),))
 
 
@@ -280,8 +281,9 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
     """Trains (or resumes) PPO until ``steps`` environment steps in all; returns the exported numpy policy.
 
     SIGINT or SIGTERM while it trains: the state at that step is saved (the checkpoint, ``policy.npz``) and
-    ``TrainingInterrupted`` raised. A folder that holds a run is refused unless ``resume`` (continue from its latest checkpoint, which must
-    exist) or ``overwrite`` (its run's files removed first, the folder's other files kept): ``check_run_folder``.
+    ``TrainingInterrupted`` raised. A folder that holds a run is refused unless ``resume`` (continue from its
+    latest checkpoint, which must exist) or ``overwrite`` (its run's files removed first, the folder's other
+    files kept): ``check_run_folder``.
 
     ``tasks``: the training distribution (default ``sims.envs.gym.TrainingTasks()``) and ``reward`` the reward's
     weights (default ``sims.envs.gym.RewardWeights()``); a resumed run may change both (a curriculum).
@@ -433,8 +435,10 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
     def save_checkpoint(n: int) -> None:
         model.save(str(checkpoints / f"ppo-{n}.zip"))
         venv.save(str(checkpoints / f"ppo-{n}-vecnormalize.pkl"))
-        # latest: the old pair or the new one, never half of each (a kill while copying leaves the old)
-        for source, target in ((f"ppo-{n}-vecnormalize.pkl", "latest-vecnormalize.pkl"), (f"ppo-{n}.zip", latest.name)):
+        # each latest file replaced whole (a kill while copying leaves the old one, not half of the new); a signal
+        # while saving is held until the save is done (request_stop)
+        for source, target in ((f"ppo-{n}-vecnormalize.pkl", "latest-vecnormalize.pkl"),
+                               (f"ppo-{n}.zip", latest.name)):
             partial = checkpoints / f".{target}.partial"
             shutil.copyfile(checkpoints / source, partial)
             os.replace(partial, checkpoints / target)
@@ -460,14 +464,14 @@ def train(out: Path, *, steps: int, seed: int, settings: PPOSettings = PPOSettin
     try:
         if remaining:
             model.learn(total_timesteps=remaining, callback=hooks, reset_num_timesteps=False)
+        save_checkpoint(int(model.num_timesteps))
+        policy = export_policy(model, venv, scale=scale, provenance=provenance())
+        policy.save(out / "policy.npz")
+        record(TRAINING_OUTPUTS, out)
     finally:
         if in_main_thread:
             for number, handler in previous.items():
                 signal.signal(number, handler)
-    save_checkpoint(int(model.num_timesteps))
-    policy = export_policy(model, venv, scale=scale, provenance=provenance())
-    policy.save(out / "policy.npz")
-    record(TRAINING_OUTPUTS, out)
     if stop:
         raise TrainingInterrupted(int(model.num_timesteps), latest)
     if figure:
