@@ -467,6 +467,7 @@ def test_train_rl_resume_keeps_seed_and_environments_and_steps_only_grow(tmp_pat
     run = tmp_path / "R"
     args = ["--steps", "512", *TINY_TRAINING, "--seed", "3", "--out", str(run)]
     assert train_rl_cli.main(args) == 0
+    (run / "thesis.txt").write_bytes(b"a user's file")
     assert json.loads((run / "training.json").read_text()) == {"seed": 3, "n_envs": 2, "steps": 512}
     before = snapshot(run)
     capsys.readouterr()
@@ -474,7 +475,9 @@ def test_train_rl_resume_keeps_seed_and_environments_and_steps_only_grow(tmp_pat
             (["--seed", "4"], f"--resume: {run} holds a different training run (seed: 3 there, 4 here)"),
             (["--n-envs", "1"], f"--resume: {run} holds a different training run (n_envs: 2 there, 1 here)"),
             (["--steps", "256"], f"--resume: {run} holds a training run with steps = 512; --steps 256 cannot lower "
-                                 f"it (budgets only grow: drop --steps, or pass 512 or more)")):
+                                 f"it (budgets only grow: drop --steps, or pass 512 or more)"),
+            (["--export", str(run / "thesis.txt")], f"--export {run / 'thesis.txt'} exists; a resumed run exports to "
+                                                    f"a new file")):
         with pytest.raises(SystemExit) as stop:
             train_rl_cli.main([*args, *change, "--resume"])
         assert message in one_line_error(capsys, stop)

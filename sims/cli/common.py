@@ -267,12 +267,15 @@ def add_engine_arguments(parser: argparse.ArgumentParser, *, noun: str, out_defa
                      help="Ray cluster to join (auto, ray://head:10001); default: start a local instance")
     out = parser.add_argument_group("output")
     out.add_argument("--out", type=Path, default=out_default, metavar="DIR", help=out_help)
-    out.add_argument("--resume", action="store_true", help=f"continue the {noun} in --out: fly only what is missing")
+    out.add_argument("--resume", action="store_true",
+                     help=f"continue the {noun} in --out: fly only what is missing (the same settings; a budget "
+                          f"may grow, never shrink)")
     if retry_errors:
         out.add_argument("--retry-errors", action="store_true",
                          help="with --resume: fly flights recorded as errors again")
     if overwrite:
-        out.add_argument("--overwrite", action="store_true", help="replace the results in --out")
+        out.add_argument("--overwrite", action="store_true",
+                         help="replace this command's results in --out (only its files: the folder's others stay)")
     out.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return out
 
