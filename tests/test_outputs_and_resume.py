@@ -93,6 +93,14 @@ def test_found_lists_fixed_numbered_and_manifest_names_only(tmp_path):
     assert TOY.found(tmp_path) == ["a.json", "extra.png", "sub/b.txt", "sub/c-1.bin", "sub/c-22.bin"]
     assert policy.recorded(TOY, tmp_path) == ["a.json", "extra.png", "sub/b.txt", "sub/c-1.bin", "sub/c-22.bin"]
     assert TOY.found(tmp_path / "missing") == [] and not TOY.holds(tmp_path / "missing")
+    elsewhere = tmp_path.parent / f"{tmp_path.name}-elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "b.txt").write_bytes(b"not in the folder")
+    shutil.rmtree(tmp_path / "sub")
+    (tmp_path / "sub").symlink_to(elsewhere)  # sub/b.txt now names a file outside the folder: not the command's
+    assert TOY.found(tmp_path) == ["a.json", "extra.png"]
+    policy.clear(TOY, tmp_path)
+    assert (elsewhere / "b.txt").read_bytes() == b"not in the folder"
     assert all((tmp_path / name).read_bytes() == data for name, data in mine.items())
 
 

@@ -77,7 +77,10 @@ class CommandOutputs:
         names = [name for name in (*recorded(self, folder), *self.fixed) if _inside(name)]
         for pattern in self.patterns:
             names += _matching(folder, pattern.split("/"))
-        return sorted(name for name in set(names) if (folder / name).is_file() or (folder / name).is_symlink())
+        root = folder.resolve()
+        # a file reached through a linked folder is not in this folder: what a link points at is not ours
+        return sorted(name for name in set(names) if ((folder / name).is_file() or (folder / name).is_symlink())
+                      and (folder / name).parent.resolve().is_relative_to(root))
 
     def holds(self, folder: Path) -> bool:
         """Whether ``folder`` holds results of this command."""
