@@ -176,6 +176,8 @@ def test_check_resumed_compares_every_parameter_and_budgets_only_grow(tmp_path):
     with pytest.raises(OutputRefused, match=rf"^--resume: {tmp_path} holds a toy run with n = 10; --n 9 cannot "
                                             r"lower it \(budgets only grow: drop --n, or pass 10 or more\)$"):
         policy.check_resumed(TOY, tmp_path, stored, {"seed": 1, "cells": ["a", "b"], "n": 9})
+    with pytest.raises(OutputRefused, match=r"--n 9 cannot lower it"):  # the budget is said first
+        policy.check_resumed(TOY, tmp_path, stored, {"seed": 2, "n": 9})
 
 
 # ------------------------------------------------------------------------------ every command that writes a folder

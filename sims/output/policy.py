@@ -132,9 +132,9 @@ def check_resumed(outputs: CommandOutputs, folder: Path, stored: Mapping[str, An
                   requested: Mapping[str, Any]) -> dict[str, Any]:
     """The definition a ``--resume`` of ``folder`` continues with: ``requested``, once checked against ``stored``.
 
-    Every key but the budgets (``CommandOutputs.budgets``) must be equal (compared as JSON reads them back). A
-    requested budget below the stored one is refused (budgets only grow), a larger one extends the run; a
-    budget missing from ``stored`` (a folder of an earlier release) takes the requested value.
+    A requested budget (``CommandOutputs.budgets``) below the stored one is refused first (budgets only grow), a
+    larger one extends the run; a budget missing from ``stored`` (a folder of an earlier release) takes the
+    requested value. Every other key must be equal (compared as JSON reads them back).
 
     Raises:
       OutputRefused: naming the first key that differs, with both values, or the budget that would shrink.
@@ -142,6 +142,11 @@ def check_resumed(outputs: CommandOutputs, folder: Path, stored: Mapping[str, An
     budgets = dict(outputs.budgets)
     stored = json.loads(json.dumps(stored))
     wanted = json.loads(json.dumps(requested))
+    for key, flag in budgets.items():
+        have, want = stored.get(key), wanted.get(key)
+        if have is not None and want is not None and want < have:
+            raise OutputRefused(f"--resume: {folder} holds a {outputs.noun} with {key} = {have}; {flag} {want} "
+                                f"cannot lower it (budgets only grow: drop {flag}, or pass {have} or more)")
     for key in sorted(set(stored) | set(wanted)):
         if key in budgets:
             continue
@@ -150,11 +155,6 @@ def check_resumed(outputs: CommandOutputs, folder: Path, stored: Mapping[str, An
             raise OutputRefused(f"--resume: {folder} holds a different {outputs.noun} ({key}: "
                                 f"{_shown(stored.get(key))} there, {_shown(wanted.get(key))} here); resume it with "
                                 f"the same settings, or {instead}")
-    for key, flag in budgets.items():
-        have, want = stored.get(key), wanted.get(key)
-        if have is not None and want is not None and want < have:
-            raise OutputRefused(f"--resume: {folder} holds a {outputs.noun} with {key} = {have}; {flag} {want} "
-                                f"cannot lower it (budgets only grow: drop {flag}, or pass {have} or more)")
     return dict(requested)
 
 
