@@ -69,8 +69,9 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
                                              "tests/test_flight_preset.py", "-k", "not compiled_and_interpreted"]),
     "acnfc.critics": (["acnfc/critics.py"], ["tests/test_acnfc_critics.py"]),
     # the output and resume policy and the campaign journal: their unit tests, without the commands' real runs
-    "sims.output.policy": (["sims/output/policy.py"], ["tests/test_outputs_and_resume.py", "-k",
-                                                       "found or clear or manifest or check_folder or check_resumed"]),
+    "sims.output.policy": (["sims/output/policy.py"], ["tests/test_outputs_and_resume.py", "tests/test_cli_helpers.py",
+                                                       "-k", "found or clear or manifest or check_folder or "
+                                                             "check_resumed or check_output_path"]),
     "sims.experiments.store": (["sims/experiments/store.py"], ["tests/test_outputs_and_resume.py", "-k",
                                                                "journal or damaged or tail"]),
 }

@@ -138,27 +138,18 @@ class OutputPathError(ValueError):
 
 
 def check_output_path(path: Path, *, overwrite: bool, what: str) -> Path:
-    """Checks, before any work is done, that ``path`` can be written without destroying anything.
+    """The output policy for one file (``sims.output.policy.check_file``), before any work is done.
 
     Raises:
-      OutputPathError: the folder is missing, the path is a folder, or the file exists and ``overwrite``
-        is off.
+      OutputPathError: the folder is missing, the path is a folder, the file exists and ``overwrite`` is off, or
+        it cannot be written.
     """
-    if path.is_dir():
-        raise OutputPathError(f"{what} path {path} is a directory")
-    if not path.parent.is_dir():
-        raise OutputPathError(f"{what} folder {path.parent} does not exist")
-    if path.exists() and not overwrite:
-        raise OutputPathError(f"{what} {path} exists; pass --overwrite to replace it or choose another path")
-    existed = path.exists()
-    try:  # a real write test: permission bits say little when running as root
-        with open(path, "ab"):
-            pass
-    except OSError as error:
-        raise OutputPathError(f"cannot write {what} {path}: {error.strerror}") from None
-    if not existed:
-        path.unlink()  # leave nothing behind if the run fails before writing
-    return path
+    from sims.output.policy import OutputRefused, check_file
+
+    try:
+        return check_file(path, overwrite=overwrite, what=what)
+    except OutputRefused as error:
+        raise OutputPathError(str(error)) from None
 
 
 def check_writable_folder(folder: Path, *, what: str) -> Path:

@@ -15,8 +15,12 @@ The rules, the same for ``sims.campaign``, ``sims.benchmark``, ``sims.stress``, 
 * A resumed run must be the run stored (``check_resumed``: the stored parameters against the requested, by
   name), and its budgets only grow: a smaller budget than the stored one is refused.
 
+A command that writes single files (``sims.fly``, ``sims.spiral``, ``acnfc figures``, ``sims.train_rl
+--export``) has the same rule for each (``check_file``): an existing file is replaced only with ``--overwrite``,
+and then that file alone.
+
 Every refusal is an ``OutputRefused`` (a ``ValueError``) whose message is the one line the user sees; the
-command line turns it into exit status 2 (``sims.cli.common.check_output_folder``).
+command line turns it into exit status 2 (``sims.cli.common.check_output_folder``, ``check_output_path``).
 """
 
 from __future__ import annotations
@@ -29,8 +33,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-__all__ = ["MANIFEST", "CommandOutputs", "OutputRefused", "check_folder", "check_resumed", "check_writable", "clear",
-           "record", "recorded"]
+__all__ = ["MANIFEST", "CommandOutputs", "OutputRefused", "check_file", "check_folder", "check_resumed",
+           "check_writable", "clear", "record", "recorded"]
 
 #: The manifest's name inside a results folder: per command, the files it wrote there.
 MANIFEST = ".acnfc-outputs.json"
@@ -126,6 +130,31 @@ def check_writable(outputs: CommandOutputs, folder: Path) -> None:
             pass
     except OSError as error:
         raise OutputRefused(f"{flag} {folder}: cannot write in {existing}: {error.strerror}") from None
+
+
+def check_file(path: Path, *, overwrite: bool, what: str) -> Path:
+    """The same policy for a command that writes one file (a recording, metrics, a video, a figure, an export):
+    checks, before any work is done, that ``path`` can be written without replacing anything unasked.
+
+    Raises ``OutputRefused``: ``path`` is a folder; its folder is missing (a file's folder is not created: a typo
+    in it would scatter results); it exists and ``overwrite`` is off; it cannot be written (a real write test,
+    which leaves nothing behind).
+    """
+    if path.is_dir():
+        raise OutputRefused(f"{what} path {path} is a directory")
+    if not path.parent.is_dir():
+        raise OutputRefused(f"{what} folder {path.parent} does not exist")
+    if path.exists() and not overwrite:
+        raise OutputRefused(f"{what} {path} exists; pass --overwrite to replace it or choose another path")
+    existed = path.exists()
+    try:  # a real write test: permission bits say little when running as root
+        with open(path, "ab"):
+            pass
+    except OSError as error:
+        raise OutputRefused(f"cannot write {what} {path}: {error.strerror}") from None
+    if not existed:
+        path.unlink()  # leave nothing behind if the run fails before writing
+    return path
 
 
 def check_resumed(outputs: CommandOutputs, folder: Path, stored: Mapping[str, Any],
