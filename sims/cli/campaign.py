@@ -12,12 +12,14 @@ asked with one seed. docs/campaign.md has the measured answer and how long it ta
 
 The campaign folder (``--out``) holds:
 
-* ``runs.jsonl``: the journal. One JSON line per finished run, appended and fsync'ed as each run ends,
-  so a Ctrl-C, a SIGKILL or a dead worker loses no finished run; ``--resume`` skips what is in it.
+* ``runs.jsonl``: the journal. One JSON line per finished run, with its CRC-32, appended and fsync'ed as each
+  run ends, so a Ctrl-C, a SIGKILL or a dead worker loses no finished run; ``--resume`` skips what is in it
+  (a damaged line is reported by its number and only its run flown again).
 * ``runs.parquet``: every run's metrics and scenario settings as one table (rebuilt from the journal at
   the end of each invocation; rows sorted by scenario, controller, seed index).
 * ``summary.md`` (also printed) and ``figures/*.png`` (RMSE distributions, paired differences).
-* ``campaign.json``: the campaign's definition; ``--resume`` refuses a different one.
+* ``campaign.json``: the campaign's definition; ``--resume`` refuses a different one, or fewer ``--runs``.
+* ``.acnfc-outputs.json``: the files this command wrote (``sims.output.policy``): all ``--overwrite`` removes.
 
 Seeding: run i of scenario S flies seed ``run_seed(campaign_seed, i, S)``, the same for every controller
 (so critics are compared on the same noise), derived with ``numpy.random.SeedSequence``; nothing depends
