@@ -492,6 +492,15 @@ def test_train_rl_resume_keeps_seed_and_environments_and_steps_only_grow(tmp_pat
             train_rl_cli.main([*args, *change, "--resume"])
         assert message in one_line_error(capsys, stop)
         assert snapshot(run) == before
+    # A run of an earlier release has no training.json: its seed and environments are read from the checkpoint.
+    (run / "training.json").unlink()
+    before = snapshot(run)
+    for change, message in ((["--seed", "4"], "(seed: 3 there, 4 here)"),
+                            (["--n-envs", "1"], "(n_envs: 2 there, 1 here)")):
+        with pytest.raises(SystemExit) as stop:
+            train_rl_cli.main([*args, *change, "--resume"])
+        assert message in one_line_error(capsys, stop)
+        assert snapshot(run) == before
 
 
 @needs_sb3

@@ -241,7 +241,8 @@ def check_run_folder(out: Path, *, resume: bool, overwrite: bool = False, defini
     """Checks, before anything is written, that training into ``out`` destroys nothing (``sims.output.policy``).
 
     With ``resume`` and a ``definition`` (``run_definition``), the run stored in ``out`` must have the same seed
-    and environments and no larger budget; a run of an earlier release (no ``training.json``) is not checked.
+    and environments and no larger budget; for a run of an earlier release (no ``training.json``) the seed and
+    environments are read from its checkpoint (Stable-Baselines3's ``data`` member), and its budget is not known.
 
     Raises:
       OutputRefused: ``out`` is a file or cannot be written; it holds a training run and neither ``resume`` nor
@@ -249,13 +250,33 @@ def check_run_folder(out: Path, *, resume: bool, overwrite: bool = False, defini
         old ones); ``resume`` and it holds no checkpoint, or a different run, or a larger budget.
     """
     check_folder(TRAINING_OUTPUTS, out, resume=resume, overwrite=overwrite)
+    if not resume or definition is None:
+        return
     stored_file = out / RUN_DEFINITION
-    if resume and definition is not None and stored_file.is_file():
+    if stored_file.is_file():
         try:
             stored = json.loads(stored_file.read_text())
         except ValueError:
             raise OutputRefused(f"--resume: {stored_file} cannot be read") from None
-        check_resumed(TRAINING_OUTPUTS, out, stored, definition)
+    else:
+        stored = _checkpoint_definition(out / LATEST_CHECKPOINT)
+    if isinstance(stored, dict):
+        check_resumed(TRAINING_OUTPUTS, out, stored, {k: v for k, v in definition.items() if k in stored or
+                                                      k == "steps"})
+
+
+def _checkpoint_definition(checkpoint: Path) -> dict | None:
+    """The seed and environments a Stable-Baselines3 checkpoint was trained with (its ``data`` member, JSON);
+    None if it cannot be read so (the load will say what is wrong)."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(checkpoint) as archive:
+            data = json.loads(archive.read("data"))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+    found = {key: data.get(key) for key in ("seed", "n_envs")}
+    return {key: value for key, value in found.items() if isinstance(value, int)}
 
 
 def clear_run(out: Path) -> list[str]:
