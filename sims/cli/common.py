@@ -12,7 +12,10 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from sims.output.progress import Progress  # the commands' progress bar, kept importable from here
-from typing import Callable, Iterable, Iterator
+from typing import TYPE_CHECKING, Callable, Iterator
+
+if TYPE_CHECKING:
+    from sims.output.policy import CommandOutputs
 
 __all__ = [
     "ArgumentParser",
@@ -22,7 +25,7 @@ __all__ = [
     "Progress",
     "ENGINE_LIMITS",
     "check_engine_arguments",
-    "check_resume_folder",
+    "check_output_folder",
     "engine_duration",
     "engine_jobs",
     "engine_seed",
@@ -135,27 +138,18 @@ class OutputPathError(ValueError):
 
 
 def check_output_path(path: Path, *, overwrite: bool, what: str) -> Path:
-    """Checks, before any work is done, that ``path`` can be written without destroying anything.
+    """The output policy for one file (``sims.output.policy.check_file``), before any work is done.
 
     Raises:
-      OutputPathError: the folder is missing, the path is a folder, or the file exists and ``overwrite``
-        is off.
+      OutputPathError: the folder is missing, the path is a folder, the file exists and ``overwrite`` is off, or
+        it cannot be written.
     """
-    if path.is_dir():
-        raise OutputPathError(f"{what} path {path} is a directory")
-    if not path.parent.is_dir():
-        raise OutputPathError(f"{what} folder {path.parent} does not exist")
-    if path.exists() and not overwrite:
-        raise OutputPathError(f"{what} {path} exists; pass --overwrite to replace it or choose another path")
-    existed = path.exists()
-    try:  # a real write test: permission bits say little when running as root
-        with open(path, "ab"):
-            pass
-    except OSError as error:
-        raise OutputPathError(f"cannot write {what} {path}: {error.strerror}") from None
-    if not existed:
-        path.unlink()  # leave nothing behind if the run fails before writing
-    return path
+    from sims.output.policy import OutputRefused, check_file
+
+    try:
+        return check_file(path, overwrite=overwrite, what=what)
+    except OutputRefused as error:
+        raise OutputPathError(str(error)) from None
 
 
 def check_writable_folder(folder: Path, *, what: str) -> Path:
@@ -264,36 +258,39 @@ def add_engine_arguments(parser: argparse.ArgumentParser, *, noun: str, out_defa
                      help="Ray cluster to join (auto, ray://head:10001); default: start a local instance")
     out = parser.add_argument_group("output")
     out.add_argument("--out", type=Path, default=out_default, metavar="DIR", help=out_help)
-    out.add_argument("--resume", action="store_true", help=f"continue the {noun} in --out: fly only what is missing")
+    out.add_argument("--resume", action="store_true",
+                     help=f"continue the {noun} in --out: fly only what is missing (the same settings; a budget "
+                          f"may grow, never shrink)")
     if retry_errors:
         out.add_argument("--retry-errors", action="store_true",
                          help="with --resume: fly flights recorded as errors again")
     if overwrite:
-        out.add_argument("--overwrite", action="store_true", help="replace the results in --out")
+        out.add_argument("--overwrite", action="store_true",
+                         help="replace this command's results in --out (only its files: the folder's others stay)")
     out.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return out
 
 
-def check_resume_folder(parser: argparse.ArgumentParser, folder: Path, *, resume: bool, markers: Iterable[str],
-                        noun: str) -> None:
-    """With ``--resume``, refuses in one line (exit 2, nothing written) a ``folder`` that holds none of the files
-    ``markers`` (relative to it) by which a run of this command is known: nothing to resume.
+def check_output_folder(parser: argparse.ArgumentParser, outputs: "CommandOutputs", folder: Path, *,
+                        resume: bool = False, overwrite: bool = False) -> None:
+    """The output and resume policy (``sims.output.policy.check_folder``) for the folder ``folder`` of a command
+    writing ``outputs``: a refusal is one line and exit status 2, before anything is written."""
+    from sims.output.policy import OutputRefused, check_folder
 
-    A typo in ``--out`` would otherwise start the whole run afresh in a new folder, unnoticed.
-    """
-    if resume and not any((folder / marker).exists() for marker in markers):
-        parser.error(f"--resume: {folder} holds no {noun} to resume; drop --resume to start one")
+    try:
+        check_folder(outputs, folder, resume=resume, overwrite=overwrite)
+    except OutputRefused as error:
+        parser.error(str(error))
 
 
 def check_engine_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace, *, figures: bool,
                            figures_hint: str) -> None:
-    """The checks every command on the campaign engine makes before it writes anything (exit 2 on failure).
+    """The checks every command on the campaign engine makes before it writes anything (exit 2 on failure); its
+    folder's are the output policy's (``check_output_folder``).
 
     ``args`` holds the engine's options (``resume``, ``overwrite``, ``retry_errors``, ``backend``,
     ``ray_address``); ``figures`` says whether matplotlib will be needed, ``figures_hint`` how to do without.
     """
-    if args.resume and getattr(args, "overwrite", False):
-        parser.error("--resume and --overwrite exclude each other")
     if getattr(args, "retry_errors", False) and not args.resume:
         parser.error("--retry-errors needs --resume")
     if args.ray_address is not None and args.backend != "ray":

@@ -36,11 +36,13 @@ import sqlalchemy
 
 from acnfc.critics import Critic
 from acnfc.tuning import SPACES
-from sims.cli.common import ArgumentParser, check_writable_folder, engine_jobs, engine_seeds, float_in, int_in
+from sims.cli.common import ArgumentParser, check_output_folder, engine_jobs, engine_seeds, float_in, int_in
 from sims.experiments.tuning.flights import SPLITS
-from sims.experiments.tuning.study import (TRIALS_TABLE, TUNABLE, Progress, Sampler, StudyDefinition, export_best,
-                                           export_trials, finished_trials, open_study, optimize, preset_name,
-                                           result_file_name, validate, write_definition, write_validation)
+from sims.experiments.tuning.study import (TRIALS_TABLE, TUNABLE, TUNE_OUTPUTS, Progress, Sampler,
+                                           StudyDefinition, export_best, export_trials, finished_trials, open_study,
+                                           optimize, preset_name, result_file_name, validate, write_definition,
+                                           write_validation)
+from sims.output.policy import OutputRefused, check_writable, record
 
 __all__ = ["MAX_SAMPLER_SEED", "main", "parse_args", "run"]
 
@@ -70,7 +72,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                         help="Optuna sampler: multivariate TPE or CMA-ES started at the shipped design (the paper's critic)")
     parser.add_argument("--trials", type=engine_seeds, default=None, metavar="N",
                         help="budget of finished (complete or pruned) trials (default 200, --quick 4); with "
-                             "--resume, a larger number extends the study")
+                             "--resume, a larger number extends the study, a smaller one is refused (budgets only "
+                             "grow)")
     parser.add_argument("--jobs", type=engine_jobs, default=1, metavar="N", help="local worker processes")
     parser.add_argument("--study", default=None, help="study name (default: CRITIC-SAMPLER, -quick with --quick)")
     parser.add_argument("--folder", type=Path, default=None, help="study folder (default: studies/NAME)")
@@ -116,9 +119,18 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     name, folder = _study_of(args)
     try:  # before anything is written: the name as the study definition checks it, a folder we can write
         StudyDefinition(name=name)
-        check_writable_folder(folder, what="--folder")
     except ValueError as error:
         parser.error(str(error))
+    # The output policy (sims.output.policy): a folder holding a study's files is refused to a new study, and
+    # --resume needs one there, except with --storage: its study is continued from any folder (a worker on
+    # another machine has one of its own, a second worker here shares this one), the storage says what to resume.
+    if args.storage is not None and args.resume:
+        try:
+            check_writable(TUNE_OUTPUTS, folder)
+        except OutputRefused as error:
+            parser.error(str(error))
+    else:
+        check_output_folder(parser, TUNE_OUTPUTS, folder, resume=args.resume)
     if args.storage is not None:
         try:
             sqlalchemy.engine.make_url(args.storage).get_dialect()
@@ -221,17 +233,30 @@ def main(argv: Sequence[str] | None = None) -> dict:
                 _refuse(f"--resume: study {name!r} was defined with {field} = "
                         f"{getattr(stored_value, 'value', stored_value)}; {flag} cannot change it (drop {flag}, or "
                         f"pass --study NEW for a new study)")
+        # The budget as last grown: the study's record (kept in the storage, which every worker reads) or, for a
+        # study an earlier release extended, the folder's definition.json.
+        budget = definition.trials
+        if definition_path.exists():
+            try:
+                budget = max(budget, int(json.loads(definition_path.read_text()).get("trials", budget)))
+            except (ValueError, TypeError, AttributeError):
+                pass
+        definition = StudyDefinition(**{**asdict(definition), "trials": budget})
         if args.trials is not None:
-            # Finished trials are spent: a budget below them would be a record that is not true of the study.
-            done = len(finished_trials(existing))
-            if args.trials < done:
-                _refuse(f"--resume: study {name!r} has {done} finished trials; --trials {args.trials} cannot lower "
-                        f"its budget below them (budgets only grow: drop --trials, or pass {done} or more)")
-            definition = StudyDefinition(**{**asdict(definition), "trials": args.trials})
+            # Budgets only grow (sims.output.policy): a study's budget is part of its definition, and one lowered
+            # on resume would no longer say what the study set out to do.
+            if args.trials < budget:
+                _refuse(f"--resume: study {name!r} has a budget of {budget} trials; --trials {args.trials} "
+                        f"cannot lower it (budgets only grow: drop --trials, or pass {budget} or more)")
+            if args.trials > budget:
+                definition = StudyDefinition(**{**asdict(definition), "trials": args.trials})
+                stored["trials"] = args.trials  # the study's own record grows with it
+                existing.set_user_attr("definition", stored)
     else:
         definition = requested
     folder.mkdir(parents=True, exist_ok=True)
     write_definition(definition, folder)
+    record(TUNE_OUTPUTS, folder)
 
     bar = _bar(definition.trials, not args.no_progress)
     shown = [0]
@@ -288,6 +313,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
                 "mean_rmse_3d_m": sum(done) / len(done) if done else None,
                 "diverged": sum(s.diverged for s in values), "flights": len(values)}
     (folder / "timing.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+    record(TUNE_OUTPUTS, folder)
     print(json.dumps(summary, indent=1))
     # The JSON above is for scripts (and timing.json); a person reading the end of the output wants the file.
     if definition.law is None:
