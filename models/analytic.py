@@ -58,9 +58,13 @@ def air_drag(velocity: np.ndarray, params: QuadrotorParams) -> np.ndarray:
     return -np.asarray(params.drag_gains) * v * np.abs(v)
 
 
-def signed_rotor_speed_sum(rotor_speeds: np.ndarray) -> float:
-    """Omega of Eq. 5: the algebraic sum of the rotor speeds, positive about the body +z axis (rad/s)."""
-    return float(np.dot(ROTOR_SPIN_SIGNS, rotor_speeds))
+def signed_rotor_speed_sum(rotor_speeds: np.ndarray, params: QuadrotorParams | None = None) -> float:
+    """Omega of Eq. 5: the algebraic sum of the rotor speeds, positive about the body +z axis (rad/s).
+
+    The spin signs are ``params.rotor_spin_signs`` (default: Eq. 7's, ``ROTOR_SPIN_SIGNS``).
+    """
+    signs = ROTOR_SPIN_SIGNS if params is None else params.rotor_spin_signs
+    return float(np.dot(signs, rotor_speeds))
 
 
 def state_derivative(
@@ -112,7 +116,7 @@ def state_derivative(
     if external_torque is not None:
         torque = torque + np.asarray(external_torque, dtype=float)
     if gyroscopic:
-        omega = signed_rotor_speed_sum(speeds)
+        omega = signed_rotor_speed_sum(speeds, params)
         jp = params.rotor_inertia
         torque = torque + np.array([-jp * omega * q, jp * omega * p, -jp * rotor_speed_sum_rate])
     angular_acceleration = np.array([

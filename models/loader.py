@@ -7,6 +7,8 @@ from pathlib import Path
 
 import mujoco
 
+from models.params import QuadrotorParams
+
 __all__ = ["MODEL_PATH", "ModelLoadError", "PAYLOAD_BODY", "load_model"]
 
 #: The quadrotor MJCF shipped with the package (the single source of mass and geometry), models/quadrotor.xml.
@@ -22,8 +24,9 @@ PAYLOAD_BODY = "payload"
 
 
 def load_model(path: str | Path = MODEL_PATH, *, reserve_userdata: int = 0, payload_mass: float = 0.0,
-               payload_position: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> mujoco.MjModel:
-    """Compiles an MJCF file into a ``mujoco.MjModel``.
+               payload_position: tuple[float, float, float] = (0.0, 0.0, 0.0),
+               vehicle: QuadrotorParams | None = None, timestep: float | None = None) -> mujoco.MjModel:
+    """Compiles an MJCF file (or the model of a vehicle's parameters) into a ``mujoco.MjModel``.
 
     The packaged model is compiled once per process for each set of arguments; later loads return a copy of
     that compiled model (``mj_copyModel``: the same model, in memory of its own), until the file changes.
@@ -36,10 +39,15 @@ def load_model(path: str | Path = MODEL_PATH, *, reserve_userdata: int = 0, payl
       payload_mass: kg; if positive, a point mass (body ``PAYLOAD_BODY``, zero inertia of its own) is added
         as a child of body "quadrotor" with ``mujoco.MjSpec`` (the MJCF text is not edited).
       payload_position: m, where the point mass sits in the quadrotor's body frame.
+      vehicle: if given, the model is built from these parameters with ``mujoco.MjSpec``
+        (``models.vehicle_model.vehicle_spec``) and ``path`` is not read.
+      timestep: s, the MuJoCo step of a vehicle's model (default ``models.vehicle_model.TIMESTEP``).
 
     Raises:
       ModelLoadError: naming the path, if the file does not exist or MuJoCo cannot compile it.
     """
+    if vehicle is not None:
+        return _vehicle_model(vehicle, timestep, reserve_userdata, payload_mass, payload_position)
     path = Path(path)
     if not path.is_file():
         raise ModelLoadError(f"quadrotor model not found: {path}")
@@ -89,3 +97,31 @@ def _compile(path: Path, reserve_userdata: int, payload_mass: float,
     except ValueError as error:  # MuJoCo reports XML and compile errors as ValueError
         message = " ".join(str(error).split())
         raise ModelLoadError(f"cannot load quadrotor model {path}: {message}") from None
+
+
+def _vehicle_model(params: QuadrotorParams, timestep: float | None, reserve_userdata: int, payload_mass: float,
+                   payload_position: tuple[float, float, float]) -> mujoco.MjModel:
+    """The compiled MjSpec model of a vehicle, cached as the packaged file's is."""
+    from models.vehicle_model import TIMESTEP, vehicle_spec
+
+    if reserve_userdata < 0:
+        raise ValueError(f"reserve_userdata must be >= 0 doubles, got {reserve_userdata}")
+    step = TIMESTEP if timestep is None else float(timestep)
+    key = ("vehicle", params, step, int(reserve_userdata), float(payload_mass),
+           tuple(float(p) for p in payload_position))
+    if key in _COMPILED:
+        return copy.copy(_COMPILED[key])
+    spec = vehicle_spec(params, timestep=step)
+    spec.nuserdata += reserve_userdata
+    if payload_mass > 0.0:
+        spec.body("quadrotor").add_body(name=PAYLOAD_BODY, pos=list(payload_position), ipos=[0.0, 0.0, 0.0],
+                                        mass=float(payload_mass), inertia=[0.0, 0.0, 0.0])
+    try:
+        model = spec.compile()
+    except ValueError as error:
+        message = " ".join(str(error).split())
+        raise ModelLoadError(f"cannot build the model of vehicle parameters {params}: {message}") from None
+    if len(_COMPILED) >= _CACHE_SIZE:
+        _COMPILED.clear()
+    _COMPILED[key] = copy.copy(model)
+    return model

@@ -17,8 +17,21 @@ ROTOR_SPIN_SIGNS: tuple[int, int, int, int] = (1, -1, -1, 1)
 
 
 def mixing_matrix(params: QuadrotorParams) -> np.ndarray:
-    """The (4, 4) matrix M of Eq. 7 with (U1, U2, U3, U4) = M @ (Omega_1^2, ..., Omega_4^2)."""
+    """The (4, 4) matrix M of Eq. 7 with (U1, U2, U3, U4) = M @ (Omega_1^2, ..., Omega_4^2).
+
+    For a vehicle with its own rotor layout (``params.rotor_positions``), the same physics: a thrust T_i
+    along body z at (x_i, y_i, z_i) gives the torque (y_i T_i, -x_i T_i, 0), and the rotor's drag torque is
+    -s_i d Omega_i^2 about z (s_i its spin sign).
+    """
     b, d, l = params.thrust_coefficient, params.drag_torque_coefficient, params.arm_moment
+    if params.rotor_positions is not None:
+        positions, signs = params.rotor_positions, params.rotor_spin_signs
+        return np.array([
+            [b, b, b, b],
+            [b * y for _, y, _ in positions],
+            [-b * x for x, _, _ in positions],
+            [-d * s for s in signs],
+        ])
     return np.array([
         [b, b, b, b],
         [-b * l, -b * l, b * l, b * l],

@@ -36,6 +36,11 @@ class QuadrotorParams:
     area_y: float = 25e-4  # Ay, m^2
     area_z: float = 70e-4  # Az, m^2
     gravity: float = 9.81  # g, m / s^2
+    # The rotor layout: None places the rotors as Eq. 7 does, at (+-l, +-l, 0) with l = arm_moment (rotors 1..4 at
+    # (-l, -l), (l, -l), (-l, l), (l, l)); otherwise 4 body-frame positions (x, y, z) in m (models.vehicle).
+    rotor_positions: tuple[tuple[float, float, float], ...] | None = None
+    rotor_spin_signs: tuple[int, int, int, int] = (1, -1, -1, 1)  # sign(Omega_i) of Eq. 5, +1 about body +z
+    motor_time_constant: float = 0.0  # tau, s, first-order rotor speed lag (0: the paper's instant rotors)
 
     def __post_init__(self) -> None:
         for name in ("thrust_coefficient", "drag_torque_coefficient", "mass", "inertia_x", "inertia_y",
@@ -43,10 +48,27 @@ class QuadrotorParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"QuadrotorParams.{name} must be a positive finite number, got {value!r}")
-        for name in ("rotor_inertia", "air_density", "drag_coefficient", "area_x", "area_y", "area_z"):
+        for name in ("rotor_inertia", "air_density", "drag_coefficient", "area_x", "area_y", "area_z",
+                     "motor_time_constant"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"QuadrotorParams.{name} must be a non-negative finite number, got {value!r}")
+        signs = self.rotor_spin_signs
+        if len(signs) != 4 or any(isinstance(s, bool) or s not in (1, -1) for s in signs):
+            raise ValueError(f"QuadrotorParams.rotor_spin_signs must be 4 signs, each 1 or -1, got {signs!r}")
+        if self.rotor_positions is not None:
+            positions = self.rotor_positions
+            if len(positions) != 4 or any(len(p) != 3 or not all(math.isfinite(v) for v in p) for p in positions):
+                raise ValueError(f"QuadrotorParams.rotor_positions must be 4 finite (x, y, z) positions in m, "
+                                 f"got {positions!r}")
+
+    @property
+    def rotor_xyz(self) -> tuple[tuple[float, float, float], ...]:
+        """The (4, 3) body-frame rotor positions in m, Eq. 7's order."""
+        if self.rotor_positions is not None:
+            return self.rotor_positions
+        l = self.arm_moment
+        return ((-l, -l, 0.0), (l, -l, 0.0), (-l, l, 0.0), (l, l, 0.0))
 
     @property
     def rotor_speed_max(self) -> float:

@@ -22,7 +22,7 @@ from typing import Callable
 import numpy as np
 from scipy.linalg import expm
 
-from models.mixing import ROTOR_SPIN_SIGNS, mixing_matrix
+from models.mixing import mixing_matrix
 from models.params import QuadrotorParams
 
 __all__ = [
@@ -107,7 +107,7 @@ def zoh(a: np.ndarray, b: np.ndarray, period: float) -> tuple[np.ndarray, np.nda
 def signed_rotor_speed_sum(thrusts: tuple[float, float, float, float], params: QuadrotorParams) -> float:
     """Omega of Eq. 5, sum of sign_i Omega_i in rad/s, for rotor thrusts T_i = b Omega_i^2 (N); 0 at hover."""
     b = params.thrust_coefficient
-    return sum(sign * math.sqrt(max(thrust, 0.0) / b) for sign, thrust in zip(ROTOR_SPIN_SIGNS, thrusts))
+    return sum(sign * math.sqrt(max(thrust, 0.0) / b) for sign, thrust in zip(params.rotor_spin_signs, thrusts))
 
 
 def discrete_hover_model(params: QuadrotorParams, period: float) -> tuple[np.ndarray, np.ndarray]:
@@ -125,7 +125,7 @@ def discrete_hover_model(params: QuadrotorParams, period: float) -> tuple[np.nda
     torque_column = np.zeros((12, 1))
     torque_column[11, 0] = 1.0 / params.inertia_z
     _, yaw_torque = zoh(model.a, torque_column, period)
-    sigma = np.array(ROTOR_SPIN_SIGNS, dtype=float) / (2.0 * params.thrust_coefficient * params.hover_rotor_speed)
+    sigma = np.array(params.rotor_spin_signs, dtype=float) / (2.0 * params.thrust_coefficient * params.hover_rotor_speed)
     jp_over_t = params.rotor_inertia / period
     ad = np.zeros((13, 13))
     bd = np.zeros((13, 4))

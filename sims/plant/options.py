@@ -26,11 +26,12 @@ class PlantOptions:
         "unit": "s", "help": "zero-order-hold period of the rotor commands (the paper's step)"})
     timestep: float | None = field(default=None, metadata={
         "unit": "s", "help": "MuJoCo step; none keeps the MJCF's (0.01 s, the paper's step)"})
-    # s, first-order rotor lag tau (Omega_dot = (Omega_cmd - Omega) / tau); None: rotors follow at once
-    # (the paper). Must be >= the MuJoCo timestep: RK4's four samples per step cannot resolve a faster
+    # s, first-order rotor lag tau (Omega_dot = (Omega_cmd - Omega) / tau); None: the vehicle's motor time constant
+    # (QuadrotorParams.motor_time_constant; 0, rotors that follow at once, for the paper's). Must be >= the MuJoCo timestep: RK4's four samples per step cannot resolve a faster
     # exponential (at tau = timestep the thrust impulse of a step is off by 4e-4 relative; at a tenth, 70 %).
     rotor_time_constant: float | None = field(default=None, metadata={
-        "unit": "s", "help": "first-order rotor lag tau (0 or none: none; else at least the MuJoCo timestep)",
+        "unit": "s", "help": "first-order rotor lag tau (0 or none: the vehicle's motor time constant, none for the "
+                             "paper's; else at least the MuJoCo timestep)",
         "flags": ("--rotor-time-constant",), "zero_is_none": True})
 
     def __post_init__(self) -> None:

@@ -44,7 +44,7 @@ dm_mujoco, wrapper = _import_dm_control()
 __all__ = ["ROTOR_NAMES", "QuadrotorPhysics"]
 
 #: Actuator and site names of models/quadrotor.xml, in Eq. 7's order Omega_1..Omega_4.
-ROTOR_NAMES: tuple[str, str, str, str] = ("rotor1", "rotor2", "rotor3", "rotor4")
+from models.vehicle_model import ROTOR_NAMES  # noqa: E402 - one list of the rotor names, beside the model builder
 
 
 class QuadrotorPhysics(dm_mujoco.Physics):
@@ -52,15 +52,17 @@ class QuadrotorPhysics(dm_mujoco.Physics):
 
     @classmethod
     def load(cls, path: str | Path = MODEL_PATH, *, payload_mass: float = 0.0,
-             payload_position: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> QuadrotorPhysics:
+             payload_position: tuple[float, float, float] = (0.0, 0.0, 0.0), vehicle=None,
+             timestep: float | None = None) -> QuadrotorPhysics:
         """Compiles the MJCF at ``path`` (clear ``ModelLoadError`` naming the path if it fails).
 
         The model reserves the plant's parameter block at the end of its userdata (``sims.plant.native``).
         A positive ``payload_mass`` (kg) adds a point mass at ``payload_position`` (m, body frame) with
-        ``mujoco.MjSpec`` (``models.loader.load_model``).
+        ``mujoco.MjSpec`` (``models.loader.load_model``). ``vehicle`` (a ``QuadrotorParams``) builds the model of
+        those parameters instead of reading ``path`` (``models.vehicle_model``), with MuJoCo step ``timestep``.
         """
         model = load_model(path, reserve_userdata=BLOCK_SIZE, payload_mass=payload_mass,
-                           payload_position=payload_position)
+                           payload_position=payload_position, vehicle=vehicle, timestep=timestep)
         missing = [name for name in ROTOR_NAMES if _id_or_none(model, "actuator", name) is None]
         if _id_or_none(model, "body", "quadrotor") is None or missing:
             what = "body 'quadrotor'" if not missing else f"actuators {missing}"

@@ -22,7 +22,8 @@ the paper's Simulink model would apply.
 
 Two realism options, both off by default (the paper's plant):
 
-* ``PlantOptions.rotor_time_constant``: first-order rotor dynamics tau Omega_i_dot = Omega_cmd_i - Omega_i.
+* ``PlantOptions.rotor_time_constant`` (or, when it is None, the vehicle's ``motor_time_constant``): first-order
+  rotor dynamics tau Omega_i_dot = Omega_cmd_i - Omega_i.
   The command is held over the period, so Omega_i(t) = Omega_cmd_i + (Omega_i(t0) - Omega_cmd_i)
   exp(-(t - t0) / tau) exactly; the passive callback evaluates it at each RK4 stage's time and writes the
   stage's thrusts b Omega_i(t)^2 into ``ctrl`` (MuJoCo computes actuator forces after passive forces in
@@ -59,9 +60,10 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from models.mixing import ROTOR_SPIN_SIGNS, Mixer
+from models.mixing import Mixer
 from models.params import QuadrotorParams
 from models.state import State, euler_from_quat_wxyz, quat_wxyz_from_euler
+from models.vehicle import VehicleSpec
 from sims.plant.faults import Faults
 from sims.plant import native
 from models.loader import MODEL_PATH, PAYLOAD_BODY
@@ -175,6 +177,8 @@ class QuadrotorPlant:
         mass, inertia and geometry come from the MJCF (tests assert that it matches Table 1).
       options: which effects to include and the control period.
       faults: payload, rotor faults and external wrench (``sims.plant.faults``; default: none).
+      vehicle: a vehicle file's spec (``models.vehicle``): the plant flies its model and its parameters (then
+        ``params`` must be None). Its motor time constant is the rotor lag unless ``options`` sets one.
 
     One ``step`` advances one control period: ``control_period / timestep`` MuJoCo steps (an integer).
     """
@@ -186,8 +190,12 @@ class QuadrotorPlant:
         params: QuadrotorParams | None = None,
         options: PlantOptions | None = None,
         faults: Faults | None = None,
+        vehicle: VehicleSpec | None = None,
     ) -> None:
-        self.params = params if params is not None else QuadrotorParams()
+        if vehicle is not None and params is not None:
+            raise ValueError("QuadrotorPlant takes a vehicle (its model and parameters) or params, not both")
+        self.vehicle = vehicle
+        self.params = vehicle.params if vehicle is not None else (params if params is not None else QuadrotorParams())
         self.options = options if options is not None else PlantOptions()
         self.faults = faults if faults is not None else Faults()
         if not isinstance(self.faults, Faults):
@@ -195,16 +203,27 @@ class QuadrotorPlant:
         _silence_badqacc_warning()
         native.install()  # first: a foreign Python callback would fail the model's compile with a vaguer error
         payload = self.faults.payload
+        # A vehicle other than the paper's flies the model built from its parameters (models.vehicle_model); the
+        # paper's flies models/quadrotor.xml, which tests/test_vehicles.py finds equal to the built one.
+        built = vehicle.params if vehicle is not None and vehicle.params != QuadrotorParams() else None
         if payload.active:
             self.physics = QuadrotorPhysics.load(model_path, payload_mass=payload.mass,
-                                                 payload_position=payload.position)
+                                                 payload_position=payload.position, vehicle=built)
         else:
-            self.physics = QuadrotorPhysics.load(model_path)
+            self.physics = QuadrotorPhysics.load(model_path, vehicle=built)
         self.model: mujoco.MjModel = self.physics.model.ptr
         self.data: mujoco.MjData = self.physics.data.ptr
         self.mixer = Mixer(self.params)
         if self.options.timestep is not None:
             self.model.opt.timestep = self.options.timestep
+        # The rotor lag: the option's if set, else the vehicle's motor time constant (0: instant rotors).
+        tau = self.options.rotor_time_constant
+        if tau is None and self.params.motor_time_constant > 0.0:
+            tau = self.params.motor_time_constant
+            if self.options.timestep is None and tau < self.model.opt.timestep:
+                # A vehicle's own fast motor: the MuJoCo step shrinks to a whole fraction of the control period
+                # no longer than tau, which RK4 resolves (see PlantOptions.rotor_time_constant).
+                self.model.opt.timestep = self.options.control_period / math.ceil(self.options.control_period / tau)
         self.timestep = float(self.model.opt.timestep)
         substeps = self.options.control_period / self.timestep
         self.substeps = int(round(substeps))
@@ -216,7 +235,6 @@ class QuadrotorPlant:
                              f"s control period, more than {MAX_SUBSTEPS} (a 40 s flight would take hours); use a "
                              f"timestep of at least {self.options.control_period / MAX_SUBSTEPS:g} s")
         self.control_period = self.substeps * self.timestep
-        tau = self.options.rotor_time_constant
         if tau is not None and tau < self.timestep:
             raise ValueError(f"rotor_time_constant {tau} s is shorter than the MuJoCo timestep {self.timestep} s; "
                              f"RK4 cannot resolve it: use a smaller plant.timestep (--plant.timestep) or a longer rotor time constant")
@@ -243,7 +261,7 @@ class QuadrotorPlant:
         self._gyroscopic = self.options.gyroscopic
         self._b = self.params.thrust_coefficient
         self._speed_max = self.params.rotor_speed_max
-        self._signs = ROTOR_SPIN_SIGNS
+        self._signs = tuple(self.params.rotor_spin_signs)
         self._rotor_sum = 0.0  # signed Omega of Eq. 5 over the current period, rad/s
         self._rotor_speeds = (0.0, 0.0, 0.0, 0.0)
         # Rotor lag: the speeds at the start of the current period, the held command and the period's start.
