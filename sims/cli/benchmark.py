@@ -203,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
             benchsets.check_development(benchmark)
         campaign = benchmark.campaign()
         for scenario in campaign.scenarios:  # settings a plant refuses (a lag shorter than the timestep, ...)
-            QuadrotorPlant(options=scenario.flight.plant)
+            QuadrotorPlant(vehicle=scenario.flight.vehicle_spec, options=scenario.flight.plant)
         check_writable_folder(out, what="--out")
         check_resume_folder(parser, out, resume=args.resume,
                             markers=(CampaignStore.DEFINITION, CampaignStore.JOURNAL), noun="benchmark")

@@ -113,7 +113,8 @@ def _campaign(args: argparse.Namespace) -> Campaign:
         scenarios = [s.changed({"duration": args.duration}) for s in scenarios]
     campaign = Campaign(tuple(scenarios), args.controllers, runs=args.runs, seed=args.campaign_seed)
     for scenario in campaign.scenarios:  # settings a plant refuses (a lag shorter than the timestep, ...)
-        QuadrotorPlant(options=scenario.config(FUZZY, 0).plant)
+        flight = scenario.config(FUZZY, 0)
+        QuadrotorPlant(vehicle=flight.vehicle_spec, options=flight.plant)
     return campaign
 
 

@@ -181,7 +181,7 @@ class FlightCommand:
             with np.errstate(all="ignore"):
                 config = self.config(args)
             try:  # refuses impossible plant options before anything is written
-                QuadrotorPlant(options=config.plant)
+                QuadrotorPlant(vehicle=config.vehicle_spec, options=config.plant)
             except ValueError as error:
                 from sims.config.options import _keyed
                 from sims.plant import PlantOptions

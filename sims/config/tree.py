@@ -29,6 +29,7 @@ from acnfc.critics import Critic
 from acnfc.interface import Controller
 from models.params import QuadrotorParams
 from models.validation import check_enum_fields
+from models.vehicle import BUILTIN_VEHICLES, DEFAULT_VEHICLE, VehicleSpec, load_vehicle
 from sims.effects.disturbance import WhiteNoiseRollMoment
 from sims.plant.faults import Faults
 from sims.config.limits import DivergenceLimits
@@ -341,6 +342,9 @@ class FlightConfig:
     disturbance: WhiteNoiseRollMoment | None = option(None, choice=DISTURBANCE_CHOICE, flags=("--disturbance",),
                                                       help="none (Table 8) or the white-noise roll moment m_x "
                                                            "(Table 9)")
+    vehicle: str = option(DEFAULT_VEHICLE, flags=("--vehicle",),
+                          help="the vehicle flown, and the one every controller is designed for: a built-in ("
+                               + ", ".join(BUILTIN_VEHICLES) + "; docs/vehicles.md) or a vehicle file NAME.toml")
     plant: PlantOptions = option(default_factory=PlantOptions, help="the plant's effects and steps")
     faults: Faults = option(default_factory=Faults, help="payload, rotor faults and an external wrench (all off; "
                                                          "the plant knows, the controller is not told)")
@@ -356,6 +360,9 @@ class FlightConfig:
     def __post_init__(self) -> None:
         check_enum_fields(self)
         _controller_tag(self.controller)
+        if not isinstance(self.vehicle, str):
+            raise ValueError(f"vehicle must be a built-in's name or a vehicle file's path (str), got {self.vehicle!r}")
+        load_vehicle(self.vehicle)  # a bad name or file is refused here, in one line (models.vehicle.VehicleError)
         if not callable(self.trajectory):
             raise ValueError(f"trajectory must be callable as trajectory(t), got {self.trajectory!r}")
         for name, kind in (("plant", PlantOptions), ("faults", Faults), ("realism", Realism),
@@ -386,6 +393,12 @@ class FlightConfig:
             raise ValueError(f"start_offset needs 3 finite m values, got {self.start_offset!r}")
         if not self.realism.wind.calm and not self.plant.drag:
             raise ValueError("wind acts through Eq. 4 drag; it needs plant.drag on")
+
+    @property
+    def vehicle_spec(self) -> VehicleSpec:
+        """The vehicle ``vehicle`` names (``models.vehicle.load_vehicle``): what the plant flies and the controller
+        is designed from (its ``params``)."""
+        return load_vehicle(self.vehicle)
 
     @property
     def trajectory_name(self) -> str:

@@ -43,6 +43,7 @@ from gymnasium import spaces
 from acnfc.baselines.rl import ACTION_SIZE, OBSERVATION_SIZE, ActionScale, RateLoop, observe
 from acnfc.interface import ReferenceLike
 from models.params import QuadrotorParams
+from models.vehicle import VehicleSpec, load_vehicle
 from models.state import State
 from sims.effects.disturbance import WhiteNoiseRollMoment
 from sims.effects.plan import EffectPlan, EffectStages
@@ -300,7 +301,9 @@ class QuadrotorTrackingEnv(gymnasium.Env):
       effects: instead of fixed ``realism`` and ``roll_disturbance``, the effects drawn for every episode
         (``Effects``; the drawn values are in ``reset``'s info under ``"effects"``). Its mass and inertia
         errors are applied as a flown controller's are: the rate loop assumes them.
-      params: the vehicle (Table 1 by default).
+      params: the vehicle's parameters, flown on the paper's model (Table 1 by default).
+      vehicle: instead of ``params``, a vehicle (a built-in's name, a vehicle file, or a
+        ``models.vehicle.VehicleSpec``; ``FlightConfig.vehicle``): its model, parameters and motor lag.
       limits: the divergence check.
       reward: the reward's weights.
       scale: the action's ranges and the observation's clipping (must match the policy that flies it).
@@ -324,14 +327,20 @@ class QuadrotorTrackingEnv(gymnasium.Env):
         reward: RewardWeights = RewardWeights(),
         scale: ActionScale = ActionScale(),
         render_mode: str | None = None,
+        vehicle: str | VehicleSpec | None = None,
     ) -> None:
         super().__init__()
         if render_mode is not None:
             raise ValueError(f"the environment does not render (render_mode {render_mode!r}); record a flight "
                              f"with sims.output.recording instead")
         self.render_mode = None
-        self.params = params if params is not None else QuadrotorParams()
-        self.plant = QuadrotorPlant(params=self.params, options=plant_options)
+        if vehicle is not None and params is not None:
+            raise ValueError("give the environment a vehicle (its model and parameters) or params, not both")
+        # The vehicle: a built-in's name or a vehicle file, as FlightConfig.vehicle (--vehicle) takes it.
+        self.vehicle = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
+        self.params = (self.vehicle.params if self.vehicle is not None
+                       else params if params is not None else QuadrotorParams())
+        self.plant = self._new_plant(plant_options)
         self.period = self.plant.control_period
         # One plant per rotor time constant the effects draw (ROTOR_LAG_STEP apart), built when first drawn.
         self._plants = {plant_options.rotor_time_constant: self.plant}
@@ -442,8 +451,13 @@ class QuadrotorTrackingEnv(gymnasium.Env):
         plant = self._plants.get(rotor_time_constant)
         if plant is None:
             options = replace(self._plant_options, rotor_time_constant=rotor_time_constant)
-            plant = self._plants[rotor_time_constant] = QuadrotorPlant(params=self.params, options=options)
+            plant = self._plants[rotor_time_constant] = self._new_plant(options)
         return plant
+
+    def _new_plant(self, options: PlantOptions) -> QuadrotorPlant:
+        if self.vehicle is not None:
+            return QuadrotorPlant(vehicle=self.vehicle, options=options)
+        return QuadrotorPlant(params=self.params, options=options)
 
     def _observation(self) -> np.ndarray:
         return observe(self._measured, self._reference, self._previous_action, self.scale).astype(np.float32)

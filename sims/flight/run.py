@@ -66,14 +66,16 @@ class PlantCache:
         self._plants: dict[tuple[QuadrotorParams, Any], QuadrotorPlant] = {}
         self._size = size  # bounds the memory when every run draws another vehicle
 
-    def plant(self, params: QuadrotorParams, options: Any) -> QuadrotorPlant:
-        """The cached plant of ``params`` and ``options`` (a ``PlantOptions``), built on first use."""
-        key = (params, options)
+    def plant(self, params: QuadrotorParams, options: Any, *, vehicle: Any = None) -> QuadrotorPlant:
+        """The cached plant of ``params`` and ``options`` (a ``PlantOptions``), built on first use; with a
+        ``vehicle`` (a ``models.vehicle.VehicleSpec`` whose parameters are ``params``) that vehicle's plant."""
+        key = (params, options, vehicle is not None)
         plant = self._plants.get(key)
         if plant is None:
             if len(self._plants) >= self._size:
                 self._plants.clear()
-            plant = self._plants[key] = QuadrotorPlant(params=params, options=options)
+            plant = self._plants[key] = (QuadrotorPlant(vehicle=vehicle, options=options) if vehicle is not None
+                                         else QuadrotorPlant(params=params, options=options))
         return plant
 
 
@@ -91,13 +93,17 @@ def run_flight(
     is drawn per run, the drawn values (``drawn.mass_error``, ``drawn.inertia_error``); ``timing`` holds the
     wall time of the flight and of the controller's one-off warm-up (numba kernels).
     """
-    params = params if params is not None else QuadrotorParams()
+    # The vehicle: the config's (its model and parameters), unless ``params`` are given (then the paper's model
+    # with those parameters, as QuadrotorPlant(params=...) flies).
+    vehicle = config.vehicle_spec if params is None else None
+    params = params if params is not None else vehicle.params
     # faults: the plant's alone. A plant with faults is built fresh for each flight: only fault-free plants
     # are reused (their reset is what tests/test_campaign_batch.py checks).
     if plants is not None and not config.faults.active:
-        plant = plants.plant(params, config.plant)
+        plant = plants.plant(params, config.plant, vehicle=vehicle)
     else:
-        plant = QuadrotorPlant(params=params, options=config.plant, faults=config.faults)
+        plant = QuadrotorPlant(params=None if vehicle is not None else params, options=config.plant,
+                               faults=config.faults, vehicle=vehicle)
     n = int(round(config.duration / plant.control_period))
     realism = config.realism
     info = flatten(config)
