@@ -256,12 +256,27 @@ def test_the_literal_scan_finds_what_it_looks_for():
 
 
 # ------------------------------------------------------------------------------------------ bit identity
+#: Fields added after the digests below were taken, at the defaults that fly what was flown before (the paper's
+#: vehicle: its Eq. 7 rotor layout and instant rotors). Left out of the canonical form at those defaults, so the
+#: digests still pin every other field; any other value of them is digested (and so changes the digest). The flat
+#: form leaves FlightConfig.vehicle out at its default itself (``omit_default``, sims.config.options.flatten).
+_LATER_DEFAULTS = {
+    ("FlightConfig", "vehicle"): "paper",
+    ("QuadrotorParams", "rotor_positions"): None,
+    ("QuadrotorParams", "rotor_spin_signs"): (1, -1, -1, 1),
+    ("QuadrotorParams", "motor_time_constant"): 0.0,
+}
+
+
 def _canon(x):
     """JSON-ready and exact: floats kept, tuples as lists, dataclasses with their type's name, arrays by digest."""
     if isinstance(x, enum.Enum):
         return f"{type(x).__name__}.{x.name}"
     if dataclasses.is_dataclass(x) and not isinstance(x, type):
-        return {"__type__": type(x).__name__, **{f.name: _canon(getattr(x, f.name)) for f in dataclasses.fields(x)}}
+        name = type(x).__name__
+        return {"__type__": name, **{f.name: _canon(getattr(x, f.name)) for f in dataclasses.fields(x)
+                                     if (name, f.name) not in _LATER_DEFAULTS
+                                     or getattr(x, f.name) != _LATER_DEFAULTS[name, f.name]}}
     if isinstance(x, np.ndarray):
         return {"__array__": list(x.shape), "dtype": str(x.dtype),
                 "sha256": hashlib.sha256(np.ascontiguousarray(x).tobytes()).hexdigest()}

@@ -86,6 +86,8 @@ def _candidates(info):
         return out + [m.value for m in hint if m.value != default]
     if hint is bool:
         return out + [str(not default).lower()]
+    if info.key == "vehicle":  # a built-in's name (or a file's path): another built-in
+        return ["crazyflie"]
     if info.key == "controller.critic_params":  # a path: the committed critic file of the paper's tables
         return [str(Path(__file__).resolve().parents[1] / "critics" / "paper-fuzzy.toml")]
     if hint is int:

@@ -65,7 +65,7 @@ def option(default: Any = dataclasses.MISSING, *, unit: str = "", help: str, fla
     ``flags`` are extra command-line spellings (``("--radius",)``) besides the dotted ``--key`` flag.
     Further ``metadata`` keys: ``choice`` (a ``Choice``), ``presets`` (name -> constructor),
     ``zero_is_none`` (an optional number where 0 also means off), ``implied`` (not part of the flat form:
-    the enclosing choice's tag sets it).
+    the enclosing choice's tag sets it), ``omit_default`` (left out of the flat form at its default; ``flatten``).
     """
     meta = {"unit": unit, "help": help, "flags": tuple(flags), **metadata}
     if default_factory is not dataclasses.MISSING:
@@ -272,7 +272,12 @@ def _node(f: dataclasses.Field, hint: Any, cls: type | None = None) -> str:
 
 
 def flatten(obj: Any, prefix: str = "") -> dict[str, Any]:
-    """The flat ``{dotted key: plain value}`` form of a dataclass tree (every leaf, defaults included)."""
+    """The flat ``{dotted key: plain value}`` form of a dataclass tree (every leaf, defaults included).
+
+    Except a field declared with ``omit_default=True`` while it holds its default: a key added after flights
+    were digested in their flat form (committed study definitions, the benchmark's test set), whose default
+    flies what those flights flew; it appears as soon as it holds anything else.
+    """
     out: dict[str, Any] = {}
     cls = type(obj)
     hints = _hints(cls)
@@ -280,6 +285,8 @@ def flatten(obj: Any, prefix: str = "") -> dict[str, Any]:
         if f.metadata.get("implied"):
             continue
         key, value = prefix + f.name, getattr(obj, f.name)
+        if f.metadata.get("omit_default") and value == f.default:
+            continue
         kind = _node(f, hints[f.name], cls)
         if kind == "choice":
             out[key] = _choice(cls, f).tag_of(value)

@@ -342,7 +342,9 @@ class FlightConfig:
     disturbance: WhiteNoiseRollMoment | None = option(None, choice=DISTURBANCE_CHOICE, flags=("--disturbance",),
                                                       help="none (Table 8) or the white-noise roll moment m_x "
                                                            "(Table 9)")
-    vehicle: str = option(DEFAULT_VEHICLE, flags=("--vehicle",),
+    # omit_default: the paper's vehicle flies what every flight flew before this key existed, and the committed
+    # digests of flights' flat forms (study definitions, the benchmark's test set) stay valid.
+    vehicle: str = option(DEFAULT_VEHICLE, flags=("--vehicle",), omit_default=True,
                           help="the vehicle flown, and the one every controller is designed for: a built-in ("
                                + ", ".join(BUILTIN_VEHICLES) + "; docs/vehicles.md) or a vehicle file NAME.toml")
     plant: PlantOptions = option(default_factory=PlantOptions, help="the plant's effects and steps")
