@@ -313,3 +313,44 @@ def test_an_unknown_vehicle_name_lists_the_builtins():
     with pytest.raises(VehicleError, match="unknown vehicle 'crazyfly' .did you mean crazyflie.*paper"):
         load_vehicle("crazyfly")
 
+
+
+# ------------------------------------------------------------------------------ controllers from the vehicle
+def _controllers() -> dict:
+    from acnfc.critics import Critic
+    from sims.config.tree import CONTROLLER_CHOICE, ACNFCController
+
+    makers = {tag: make for tag, make in CONTROLLER_CHOICE.kinds.items()}
+    makers["acnfc-pd"] = lambda: ACNFCController(critic=Critic.PD)
+    return makers
+
+
+@pytest.mark.parametrize("tag", list(_controllers()))
+def test_every_controller_is_designed_from_the_vehicle_it_is_given(tag):
+    """A vehicle k times heavier in every mass-like number (mass, inertias, Jp, b, d, drag areas) has the same
+    accelerations for k times the controls (Eqs. 3-5, 7). A controller designed from the parameters it is given
+    commands exactly k times as much; a constant of the paper's vehicle left in it (a gain in N m/rad, a thrust
+    in N, a hover speed) would break the ratio."""
+    from sims.trajectory import Circle
+
+    k = 3.0
+    a = load_vehicle("paper").params
+    b = dataclasses.replace(a, mass=k * a.mass, inertia_x=k * a.inertia_x, inertia_y=k * a.inertia_y,
+                            inertia_z=k * a.inertia_z, rotor_inertia=k * a.rotor_inertia,
+                            thrust_coefficient=k * a.thrust_coefficient,
+                            drag_torque_coefficient=k * a.drag_torque_coefficient,
+                            area_x=k * a.area_x, area_y=k * a.area_y, area_z=k * a.area_z)
+    make = _controllers()[tag]
+    reference = Circle(radius=1.0)
+    states = [State(0.3, -0.2, 0.1, 0.5, 0.2, -0.1, 0.05, -0.04, 0.1, 0.3, -0.2, 0.1),
+              State(0.2, -0.1, 0.2, 0.4, 0.1, 0.0, 0.02, -0.03, 0.2, 0.1, -0.1, 0.2),
+              State(0.1, 0.0, 0.2, 0.3, 0.1, 0.1, 0.01, -0.02, 0.25, 0.0, 0.0, 0.1)]
+    commands = {}
+    for name, params in (("a", a), ("b", b)):
+        controller = make().build(params, 0.01)
+        controller.reset()
+        commands[name] = np.array([controller.step(i * 0.01, s, reference(i * 0.01)).controls
+                                   for i, s in enumerate(states)])
+    # Rounding only: the same operations on numbers k times as large.
+    np.testing.assert_allclose(commands["b"], k * commands["a"], rtol=1e-9, atol=1e-12 * np.max(np.abs(commands["b"])))
+    assert np.all(np.abs(commands["a"][:, 1:]) > 0)  # the states ask for torques on every axis

@@ -99,7 +99,8 @@ class MPCWeights:
     velocity: float = 1.0  # m/s
     angle: float = 0.5  # rad, roll, pitch and yaw
     rate: float = 5.0  # rad/s, body rates
-    thrust: float | None = 0.02  # N per rotor; None: T_max - T_hover (0.21 N, the delay-free design)
+    thrust: float | None = 0.02  # N per rotor of the paper's vehicle (scaled to another's authority, ``matrices``);
+    # None: T_max - T_hover (0.21 N for the paper's, the delay-free design)
 
     def __post_init__(self) -> None:
         for name in ("position", "velocity", "angle", "rate", "thrust"):
@@ -109,7 +110,11 @@ class MPCWeights:
 
     def matrices(self, params: QuadrotorParams) -> tuple[np.ndarray, np.ndarray]:
         """(13, 13) Q and (4, 4) R; the held rotor-speed sum (13th state) is not penalised."""
-        thrust = self.thrust if self.thrust is not None else params.thrust_max - params.hover_thrust / 4.0
+        # 0.02 N is a rotor thrust of the paper's vehicle: scaled by the rotors' authority b Omega_max^2 over
+        # Table 1's (exactly 1 for the paper's, and under a model error of mass and inertia, which leaves the rotors).
+        paper = QuadrotorParams()
+        authority = params.thrust_max / paper.thrust_max
+        thrust = self.thrust * authority if self.thrust is not None else params.thrust_max - params.hover_thrust / 4.0
         maxima = [self.position] * 3 + [self.velocity] * 3 + [self.angle] * 3 + [self.rate] * 3
         q = np.zeros((_N_STATES, _N_STATES))
         q[:12, :12] = np.diag([1.0 / v**2 for v in maxima])
