@@ -136,14 +136,7 @@ class ACNFCCascade:
         for axis in _AXES:
             kp, kd = o.gains.pd(axis)
             scale = self._scale[axis]
-            # The network's output in units of the paper's vehicle: Table 7's learning rates move the consequents
-            # by amounts sized for its control authority (a torque output learns in its N m). A vehicle with k
-            # times the authority gets effort = k f and the seed over k, so that it learns the same f and is flown
-            # as the paper's design scaled to it; 1.0 (bit for bit the paper's cascade) for the paper's vehicle
-            # and for any model error of mass and inertia (``_authority_ratio``).
-            authority = _authority_ratio(axis, o, p)
-            seed = (PDSeed(kp * scale / authority, kd * scale / authority) if o.seed is Seed.POLE_PLACEMENT
-                    else None)
+            seed = PDSeed(kp * scale, kd * scale) if o.seed is Seed.POLE_PLACEMENT else None
             attitude = axis in (Axis.PHI, Axis.THETA, Axis.PSI)
             chosen_critic = _tuned_critic(axis, critic, o.mamdani, critic_tables, pd_gains)
             self.loops[axis] = ACNFC(
@@ -155,7 +148,6 @@ class ACNFCCascade:
                 learning_rate_mode=o.attitude_learning if attitude else o.position_learning,
                 dt=self.control_period,
                 axis=axis,
-                output_scale=authority,
                 **self._robust_learning(axis, chosen_critic, seed),
             )
         self._ordered = tuple(self.loops[axis] for axis in _AXES)
@@ -369,23 +361,3 @@ def critic_noise_std(critic: Any, error_std: float, rate_std: float) -> float:
     k1 = (critic(h, 0.0) - critic(-h, 0.0)) / (2.0 * h)
     k2 = (critic(0.0, h) - critic(0.0, -h)) / (2.0 * h)
     return math.hypot(k1 * error_std, k2 * rate_std)
-
-
-def _authority_ratio(axis: Axis, options: CascadeOptions, params: QuadrotorParams) -> float:
-    """The vehicle's control authority on ``axis`` over the paper's (Table 1), where the network outputs a force
-    or torque: 4 b Omega_max^2 for the thrust, b l Omega_max^2 for roll and pitch, d Omega_max^2 for yaw; 1 where it
-    outputs an acceleration or an angle. Made of the rotors' numbers alone, which a model error of mass and
-    inertia (``sims.effects.realism.ModelMismatch``) leaves as they are."""
-    paper = _PAPER
-    speed = params.rotor_speed_max ** 2 / paper.rotor_speed_max ** 2
-    if axis is Axis.Z:
-        return (params.thrust_coefficient / paper.thrust_coefficient) * speed \
-            if options.thrust_output is ThrustOutput.FORCE else 1.0
-    if axis in (Axis.PHI, Axis.THETA) and options.attitude_output is AttitudeOutput.TORQUE:
-        return (params.thrust_coefficient * params.arm_moment) / (paper.thrust_coefficient * paper.arm_moment) * speed
-    if axis is Axis.PSI and options.attitude_output is AttitudeOutput.TORQUE:
-        return (params.drag_torque_coefficient / paper.drag_torque_coefficient) * speed
-    return 1.0
-
-
-_PAPER = QuadrotorParams()  # Table 1: the vehicle whose units Table 7's learning rates are in

@@ -345,6 +345,13 @@ def test_every_controller_is_designed_from_the_vehicle_it_is_given(tag):
     states = [State(0.3, -0.2, 0.1, 0.5, 0.2, -0.1, 0.05, -0.04, 0.1, 0.3, -0.2, 0.1),
               State(0.2, -0.1, 0.2, 0.4, 0.1, 0.0, 0.02, -0.03, 0.2, 0.1, -0.1, 0.2),
               State(0.1, 0.0, 0.2, 0.3, 0.1, 0.1, 0.01, -0.02, 0.25, 0.0, 0.0, 0.1)]
+    if tag.startswith("acnfc"):
+        # The ACNFC's design (the seed of its consequents, Table 3's PD gains times the vehicle's mass or inertia)
+        # is the vehicle's; its learning is not: Table 7's rates move the consequents by amounts in the paper's
+        # vehicle's units (N m per unit of critic signal for the torque outputs), the same on any vehicle, and
+        # the model-error flights (sims.effects.realism.ModelMismatch) and the studies tuned on them rely on
+        # that. So only the first command, before any learning has acted, scales.
+        states = states[:1]
     commands = {}
     for name, params in (("a", a), ("b", b)):
         controller = make().build(params, 0.01)
