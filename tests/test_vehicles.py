@@ -361,3 +361,31 @@ def test_every_controller_is_designed_from_the_vehicle_it_is_given(tag):
     # Rounding only: the same operations on numbers k times as large.
     np.testing.assert_allclose(commands["b"], k * commands["a"], rtol=1e-9, atol=1e-12 * np.max(np.abs(commands["b"])))
     assert np.all(np.abs(commands["a"][:, 1:]) > 0)  # the states ask for torques on every axis
+
+
+# ------------------------------------------------------------------------ the yaw impulse of instant rotors
+def yaw_impulse_ratio(p: QuadrotorParams, period: float) -> float:
+    """Jp / (2 d Omega_hover T): the yaw impulse of the reaction -Jp dOmega over the drag torque's dU4 T, for a
+    small change dU4 of the yaw command held for one period T at hover, with rotors that follow at once (linearised:
+    dU4 = -2 d Omega_hover dOmega, dOmega the change of the signed rotor sum of Eq. 5)."""
+    return p.rotor_inertia / (2.0 * p.drag_torque_coefficient * p.hover_rotor_speed * period)
+
+
+def test_instant_rotors_add_jp_over_2_d_omega_t_periods_of_yaw_impulse_per_change_of_u4():
+    """docs/vehicles.md: with instant rotor speeds, a step of U4 turns the vehicle, in its first period, 1 + 1.56
+    times as much as U4 alone would (the paper's vehicle): the reaction of the step in rotor speed lands as one
+    period's impulse. A yaw loop designed on U4 / Iz alone sees its gain 2.56 times larger at once."""
+    p = QuadrotorParams()
+    du4 = 1e-3 * p.hover_thrust * p.arm_moment  # small: the linearisation holds to ~1e-3
+    turned = {}
+    for gyroscopic in (False, True):
+        plant = QuadrotorPlant(options=PlantOptions(drag=False, gyroscopic=gyroscopic))
+        plant.step_controls((p.hover_thrust, 0.0, 0.0, du4))
+        turned[gyroscopic] = plant.state.r
+    assert turned[False] == pytest.approx(du4 * plant.control_period / p.inertia_z, rel=1e-9)
+    ratio = yaw_impulse_ratio(p, plant.control_period)
+    assert ratio == pytest.approx(1.556, abs=1e-3)
+    assert turned[True] / turned[False] == pytest.approx(1.0 + ratio, rel=2e-3)
+    # The next period, with U4 held, the rotors no longer change: the reaction is gone.
+    plant.step_controls((p.hover_thrust, 0.0, 0.0, du4))
+    assert plant.state.r - turned[True] == pytest.approx(turned[False], rel=2e-3)
