@@ -49,13 +49,14 @@ from sims.experiments.cells import REGISTRY, cells_named
 from sims.experiments.scenarios import check_flyer
 from sims.experiments.store import CampaignStore, journal_rows
 from sims.output.progress import RunProgress
+from sims.config.tree import FlightConfig
 
 __all__ = ["DEFAULT_OUT", "QUICK_OUT", "build_parser", "main"]
 
 DEFAULT_OUT, QUICK_OUT = Path("campaigns/benchmark"), Path("campaigns/benchmark-quick")
 TEST_OUT = Path("campaigns/benchmark-test")
 #: What the sealed test set fixes: these flags are refused with --set test.
-_SEALED = ("trajectories", "cells", "seeds", "campaign_seed", "duration", "quick")
+_SEALED = ("trajectories", "cells", "seeds", "campaign_seed", "duration", "quick", "vehicle")
 
 
 def _names(text: str) -> tuple[str, ...]:
@@ -100,6 +101,8 @@ def build_parser() -> ArgumentParser:
     what.add_argument("--quick", action="store_true",
                       help="a first look: every controller, trajectories circle and min-snap, the first cell of "
                            f"each kind, {QUICK_SEEDS} seeds of {QUICK_DURATION_S:g} s (default out {QUICK_OUT})")
+    what.add_argument("--vehicle", metavar="NAME|FILE.toml",
+                      help=FlightConfig.__dataclass_fields__["vehicle"].metadata["help"] + " (default paper)")
     what.add_argument("--list", action="store_true", help="print the trajectories and cells and exit")
     out = add_engine_arguments(parser, noun="benchmark", out_default=None,
                                out_help=f"benchmark folder (default {DEFAULT_OUT}, {QUICK_OUT} with --quick)")
@@ -127,8 +130,10 @@ def _benchmark(args: argparse.Namespace) -> Benchmark:
         changes["seeds"] = args.seeds
     if args.duration is not None:
         changes["duration"] = args.duration
+    if args.vehicle is not None:
+        changes["vehicle"] = args.vehicle
     values = {name: getattr(base, name) for name in ("controllers", "trajectories", "cells", "seeds", "seed",
-                                                    "duration", "cells_file")}
+                                                    "duration", "cells_file", "vehicle")}
     return Benchmark(**(values | changes))
 
 

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 from acnfc.baselines import DESIGNS
+from models.vehicle import DEFAULT_VEHICLE, load_vehicle
 from sims.config.tree import FlightConfig
 from sims.experiments.cells import Cell, Selection, check_name
 from sims.experiments.driver import run_campaign
@@ -179,8 +180,10 @@ class Benchmark:
     seed: int = 0  # the campaign seed every run's seed derives from
     duration: float | None = None  # s; None: each trajectory's own
     cells_file: str | None = None  # where the cells came from, for the regeneration command
+    vehicle: str = DEFAULT_VEHICLE  # FlightConfig.vehicle of every flight (a built-in's name or a vehicle file)
 
     def __post_init__(self) -> None:
+        load_vehicle(self.vehicle)  # a bad name or file: one line (models.vehicle.VehicleError, a ValueError)
         for what, items in (("controller", self.controllers), ("trajectory", [t.name for t in self.trajectories]),
                             ("cell", [c.name for c in self.cells])):
             if not items:
@@ -213,6 +216,8 @@ class Benchmark:
         """Scenario ``"<trajectory>/<cell>"``: the plain flight (``BASE``) with the trajectory's, then the cell's
         settings."""
         settings = {**trajectory.settings, "duration": self.duration_of(trajectory), **cell.settings}
+        if self.vehicle != DEFAULT_VEHICLE:  # the paper's: the scenarios as they were before vehicles existed
+            settings["vehicle"] = self.vehicle
         return ScenarioSpec(f"{trajectory.name}/{cell.name}", BASE).changed(settings)
 
     def scenarios(self) -> tuple[ScenarioSpec, ...]:
@@ -232,14 +237,15 @@ class Benchmark:
             "cells": [{"name": c.name, "kind": c.kind, "settings": dict(c.settings), "description": c.description}
                       for c in self.cells],
             "seeds": self.seeds, "campaign_seed": self.seed,
+            **({"vehicle": self.vehicle} if self.vehicle != DEFAULT_VEHICLE else {}),
         }
 
     def command(self, out: Path | str) -> str:
         """The shortest ``python -m sims.benchmark`` command that flies exactly this benchmark into ``out``."""
-        quick = Benchmark.quick(controllers=self.controllers, seed=self.seed)
+        quick = Benchmark.quick(controllers=self.controllers, seed=self.seed, vehicle=self.vehicle)
         same_axes = (self.trajectories, self.cells, self.seeds, self.duration) == (
             quick.trajectories, quick.cells, quick.seeds, quick.duration)
-        reference = quick if same_axes else Benchmark(controllers=self.controllers, seed=self.seed)
+        reference = quick if same_axes else Benchmark(controllers=self.controllers, seed=self.seed, vehicle=self.vehicle)
         words = ["python", "-m", "sims.benchmark"] + (["--quick"] if same_axes else [])
         if self.controllers != DEFAULT_CONTROLLERS:
             words += ["--controllers", ",".join(self.controllers)]
@@ -255,6 +261,8 @@ class Benchmark:
             words += ["--campaign-seed", str(self.seed)]
         if self.duration != reference.duration:
             words += ["--duration", repr(float(self.duration))]  # repr: parses back to the same float
+        if self.vehicle != DEFAULT_VEHICLE:
+            words += ["--vehicle", self.vehicle]
         words += ["--out", str(out)]
         return shlex.join(words)
 
