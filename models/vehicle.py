@@ -32,8 +32,8 @@ import numpy as np
 
 from models.params import QuadrotorParams
 
-__all__ = ["BUILTIN_VEHICLES", "DEFAULT_VEHICLE", "VEHICLES_DIR", "VehicleError", "VehicleSpec", "load_vehicle",
-           "vehicle_keys"]
+__all__ = ["BUILTIN_VEHICLES", "DEFAULT_VEHICLE", "VEHICLES_DIR", "VehicleError", "VehicleSpec", "keys_markdown",
+           "load_vehicle", "vehicle_keys"]
 
 #: Where the built-in vehicle files live.
 VEHICLES_DIR: Path = Path(__file__).resolve().parent / "vehicles"
@@ -287,6 +287,15 @@ def _typed(name: str, value: Any, hint: Any, where: str) -> Any:
 def vehicle_keys() -> list[dataclasses.Field]:
     """The keys of a vehicle file, in declaration order (for docs and tests)."""
     return [f for f in dataclasses.fields(VehicleSpec) if f.name != "sources"]
+
+
+def keys_markdown() -> str:
+    """The Markdown table of a vehicle file's keys (docs/vehicles.md holds it; a test keeps the two equal)."""
+    lines = ["| key | unit | | meaning |", "|---|---|---|---|"]
+    for f in vehicle_keys():
+        given = "required" if f.default is dataclasses.MISSING else "optional"
+        lines.append(f"| `{f.name}` | {f.metadata['unit']} | {given} | {f.metadata['help']} |")
+    return "\n".join(lines) + "\n"
 
 
 def _builtin_names() -> tuple[str, ...]:

@@ -72,7 +72,7 @@ def test_dispatch_reaches_the_subcommand(capsys):
     assert "nonsense" in capsys.readouterr().err
 
 
-REPORTS = ("robust", "faults", "rl", "adaptive", "controllers", "stress_all")
+REPORTS = ("robust", "faults", "rl", "adaptive", "controllers", "stress_all", "vehicles")
 
 
 @pytest.mark.parametrize("name", REPORTS)

@@ -389,3 +389,10 @@ def test_instant_rotors_add_jp_over_2_d_omega_t_periods_of_yaw_impulse_per_chang
     # The next period, with U4 held, the rotors no longer change: the reaction is gone.
     plant.step_controls((p.hover_thrust, 0.0, 0.0, du4))
     assert plant.state.r - turned[True] == pytest.approx(turned[False], rel=2e-3)
+
+
+def test_docs_vehicles_md_holds_the_generated_key_table():
+    from models.vehicle import keys_markdown
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "vehicles.md").read_text()
+    assert keys_markdown() in page, "docs/vehicles.md's key table is stale: paste models.vehicle.keys_markdown()"
