@@ -251,12 +251,12 @@ class FlightCommand:
             if outputs.frames:
                 from sims.output.render import FlightRenderer
 
-                renderer = FlightRenderer(width=outputs.size[0], height=outputs.size[1])
+                renderer = FlightRenderer(_vehicle_model(config), width=outputs.size[0], height=outputs.size[1])
             realism = config.realism.sensor_noise.active or not config.realism.wind.calm
             learning = config.controller.name.startswith("acnfc-")
             recorder = Recorder(title=title, learning=learning, realism=realism, reference_path=reference_path,
                                 path=outputs.recording, spawn=outputs.spawn, connect=outputs.connect,
-                                camera=outputs.render)
+                                camera=outputs.render, params=config.vehicle_spec.params)
             monitor = LiveMonitor(recorder, renderer, outputs.fps, every=10)  # 0.1 s of flight per message
         progress = Progress(self.parser.prog.split()[-1], quiet=args.quiet)
         try:
@@ -277,12 +277,13 @@ class FlightCommand:
             from sims.output.render import render_frames
 
             frames_times, frames = render_frames(result, fps=outputs.fps, width=outputs.size[0],
-                                                 height=outputs.size[1])
+                                                 height=outputs.size[1], model=_vehicle_model(config))
         if outputs.recording is not None and not outputs.live and writers:
             from sims.output.writer import RecordingWriteError
 
             try:
-                writers[0].write(result, outputs.recording, reference_path=reference_path, title=title)
+                writers[0].write(result, outputs.recording, reference_path=reference_path, title=title,
+                                 params=config.vehicle_spec.params)
             except RecordingWriteError as error:
                 print(f"{self.parser.prog}: error: {error}", file=sys.stderr)
                 return 1
@@ -290,7 +291,8 @@ class FlightCommand:
             from sims.output.recording import write_recording
 
             write_recording(result, outputs.recording, reference_path=reference_path, title=title,
-                            frames=(frames_times, frames) if outputs.render else None)
+                            frames=(frames_times, frames) if outputs.render else None,
+                            params=config.vehicle_spec.params)
         if outputs.video is not None and frames is not None and len(frames):
             from sims.output.render import write_video
 
@@ -340,3 +342,13 @@ def check_flyable(config: FlightConfig) -> None:
                           f"trajectory slower ({trajectory_settings(config)})")
 
 
+
+
+def _vehicle_model(config: FlightConfig):
+    """The MuJoCo model frames of ``config``'s flight are rendered with: None (the packaged model) for the
+    paper's vehicle, else the model built from the vehicle's file (``models.vehicle_model``)."""
+    from models.loader import load_model
+    from models.params import QuadrotorParams
+
+    params = config.vehicle_spec.params
+    return None if params == QuadrotorParams() else load_model(vehicle=params)

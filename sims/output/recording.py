@@ -324,9 +324,11 @@ def _log_static(rec: rr.RecordingStream, reference_path: np.ndarray, params: Qua
             static=True)
     rec.log("world/flown_path", rr.LineStrips3D.from_fields(colors=[(30, 144, 255)], radii=[0.025]), static=True)
     l = params.arm_moment * _FRAME_SCALE
-    rec.log("world/quadrotor/frame", rr.LineStrips3D(
-        [[(-l, -l, 0), (l, l, 0)], [(l, -l, 0), (-l, l, 0)]], colors=[(60, 60, 60)], radii=[0.03]),
-        static=True)
+    if params.rotor_positions is None:  # Eq. 7's X: the two diagonals
+        strips = [[(-l, -l, 0), (l, l, 0)], [(l, -l, 0), (-l, l, 0)]]
+    else:  # a vehicle's own layout: an arm from the centre to each rotor
+        strips = [[(0.0, 0.0, 0.0), tuple(v * _FRAME_SCALE for v in p)] for p in params.rotor_xyz]
+    rec.log("world/quadrotor/frame", rr.LineStrips3D(strips, colors=[(60, 60, 60)], radii=[0.03]), static=True)
     flown_and_reference = [(30, 144, 255), (150, 150, 150)]
     for name, (series, reference) in _attitude_names().items():
         rec.log(f"attitude/{name}", rr.SeriesLines(names=[series, reference], colors=flown_and_reference),
@@ -365,7 +367,8 @@ def _log_columns(stream: _Stream, result: FlightResult) -> None:
     segments = np.stack([previous, state[:, 0:3]], axis=1)
     rec.send_columns("world/flown_path", times, rr.LineStrips3D.columns(strips=segments))
     l = params.arm_moment * _FRAME_SCALE
-    sites = np.array([(-l, -l, 0.0), (l, -l, 0.0), (-l, l, 0.0), (l, l, 0.0)])
+    sites = (np.array([(-l, -l, 0.0), (l, -l, 0.0), (-l, l, 0.0), (l, l, 0.0)]) if params.rotor_positions is None
+             else np.array(params.rotor_xyz) * _FRAME_SCALE)
     # Thrust arrows in the body frame, 1 m per 0.1 N so that hover (0.098 N a rotor) is visible.
     thrust = params.thrust_coefficient * result.rotor_speeds**2
     vectors = np.zeros((n, 4, 3))
