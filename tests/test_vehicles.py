@@ -302,7 +302,7 @@ def test_a_bad_vehicle_file_is_one_clear_line_and_exit_2(case, tmp_path, capsys,
     monkeypatch.chdir(tmp_path)
     before = sorted(os.listdir(tmp_path))
     with pytest.raises(SystemExit) as exit_info:
-        main(["--vehicle", str(path), "--duration", "0.1"])
+        main(["--vehicle", str(path), "--duration", "0.1", "--no-recording"])  # no recording writer to start
     err = capsys.readouterr().err
     assert exit_info.value.code == 2, err
     assert err.count("\n") == 1 and message in err and str(path) in err and "Traceback" not in err, err
