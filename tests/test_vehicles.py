@@ -396,3 +396,38 @@ def test_docs_vehicles_md_holds_the_generated_key_table():
 
     page = (Path(__file__).resolve().parents[1] / "docs" / "vehicles.md").read_text()
     assert keys_markdown() in page, "docs/vehicles.md's key table is stale: paste models.vehicle.keys_markdown()"
+
+
+# ------------------------------------------------------------------------------------- every surface flies it
+@pytest.mark.parametrize("flat", [
+    {"vehicle": "hummingbird", "controller": "acnfc"},  # lag 5 ms: a 5 ms MuJoCo step, 2 per period (the ACNFC: the
+    # cascade the compiled loop flies; the baselines fly interpreted on every vehicle)
+    {"vehicle": "crazyflie", "controller": "acnfc", "trajectory": "hover", "start_offset": (0.1, 0.0, 0.0)},
+])
+def test_a_lagged_vehicle_flies_the_compiled_loop_bit_for_bit_as_the_interpreted_one(flat, monkeypatch):
+    from sims.config.options import unflatten
+    from sims.config.tree import FlightConfig
+    from sims.flight import compiled as fastloop
+    from sims.flight.run import run_flight
+
+    config = unflatten({"trajectory": "circle", "duration": 1.0, **flat}, FlightConfig)
+    planned = []
+    original = fastloop.plan
+    monkeypatch.setattr(fastloop, "plan", lambda *a, **k: planned.append(original(*a, **k)) or planned[-1])
+    compiled = run_flight(config)
+    assert planned[-1] is not None, "the compiled loop refused the vehicle's flight"
+    monkeypatch.setenv(fastloop.ENV_INTERPRETED, "1")
+    assert run_flight(config) == compiled
+
+
+def test_the_gymnasium_environment_flies_the_vehicle_it_is_given():
+    from sims.envs.gym import QuadrotorTrackingEnv
+
+    env = QuadrotorTrackingEnv(vehicle="f450", duration=0.1)
+    assert env.params == load_vehicle("f450").params and env.plant.params == env.params
+    assert env.plant.model.body("quadrotor").mass[0] == 1.5 and env.plant._lagging
+    env.reset(seed=0)
+    _, _, terminated, _, _ = env.step(np.zeros(4, dtype=np.float32))
+    assert not terminated
+    with pytest.raises(ValueError, match="not both"):
+        QuadrotorTrackingEnv(vehicle="f450", params=QuadrotorParams())
