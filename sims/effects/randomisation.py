@@ -33,7 +33,7 @@ class EpisodeEffects:
 
     control_delay: int = 0  # periods
     sensor_noise: SensorNoise = SensorNoise()
-    rotor_time_constant: float | None = None  # s; None: the rotors follow at once
+    rotor_time_constant: float | None = None  # s; None: the vehicle's own (instant rotors for the paper's)
     mass_error: float = 0.0  # the rate loop assumes m (1 + mass_error)
     inertia_error: float = 0.0  # the rate loop assumes J (1 + inertia_error)
     gust_w20: float = 0.0  # m/s, MIL-F-8785C low-altitude Dryden gusts (0: still air)
