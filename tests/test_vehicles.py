@@ -341,6 +341,12 @@ def test_every_controller_is_designed_from_the_vehicle_it_is_given(tag):
                             drag_torque_coefficient=k * a.drag_torque_coefficient,
                             area_x=k * a.area_x, area_y=k * a.area_y, area_z=k * a.area_z)
     make = _controllers()[tag]
+    if tag.endswith("-tuned"):
+        from acnfc.baselines import law_of
+        from acnfc.baselines.designs import tuned_path
+
+        if not tuned_path(law_of(tag)).is_file():  # a tuned design is a study's output: none committed yet
+            pytest.skip(f"no {tuned_path(law_of(tag)).name} (python -m sims.tune --controller {law_of(tag)} writes it)")
     reference = Circle(radius=1.0)
     states = [State(0.3, -0.2, 0.1, 0.5, 0.2, -0.1, 0.05, -0.04, 0.1, 0.3, -0.2, 0.1),
               State(0.2, -0.1, 0.2, 0.4, 0.1, 0.0, 0.02, -0.03, 0.2, 0.1, -0.1, 0.2),
