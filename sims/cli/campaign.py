@@ -30,12 +30,12 @@ Exit status: 0 every run recorded, 1 some runs raised (recorded with their error
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 
 from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_resume_folder,
-                             engine_duration, engine_seed, engine_seeds, run_main)
+                             engine_duration, engine_seed, engine_seeds, interrupted_line, run_main)
+from sims.experiments import interrupts
 from sims.experiments.driver import CampaignResult, run_campaign
 from sims.experiments.execution import execute
 from sims.experiments.figures import write_figures
@@ -120,6 +120,7 @@ def _campaign(args: argparse.Namespace) -> Campaign:
 def main(argv: list[str] | None = None) -> int:
     """Runs the command; returns the exit status."""
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     if args.list_scenarios:
         for name, spec in PRESETS.items():
@@ -144,19 +145,19 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(str(error))
 
     bar = RunProgress("campaign", quiet=args.quiet)
-    previous = signal.signal(signal.SIGTERM, _interrupt)
-    try:
-        result = run_campaign(campaign, args.out, backend=args.backend, jobs=args.jobs, ray_address=args.ray_address,
-                              resume=True, retry_errors=args.retry_errors, figures=not args.no_figures,
-                              progress=bar)
-    except KeyboardInterrupt:
-        bar.close()
-        print(f"{parser.prog}: interrupted; {journal_rows(args.out)} of {len(campaign.specs())} runs are saved in "
-              f"{args.out / CampaignStore.JOURNAL}; continue with --resume", file=sys.stderr)
-        return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        bar.close()
+    with interrupts.guard():
+        try:
+            result = run_campaign(campaign, args.out, backend=args.backend, jobs=args.jobs,
+                                  ray_address=args.ray_address, resume=True, retry_errors=args.retry_errors,
+                                  figures=not args.no_figures, progress=bar)
+            interrupts.check()
+        except KeyboardInterrupt as stop:
+            bar.close()
+            print(interrupted_line(parser.prog, stop, f"{journal_rows(args.out)} of {len(campaign.specs())} runs are "
+                                   f"saved in {args.out / CampaignStore.JOURNAL}", argv), file=sys.stderr)
+            return interrupts.EXIT_STATUS
+        finally:
+            bar.close()
     if not args.quiet:
         print(summary_text(result.summary))
         where = f"{args.jobs} local processes" if args.backend == "local" else (
@@ -165,10 +166,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"table: {args.out / CampaignStore.TABLE}   summary: {args.out / CampaignStore.SUMMARY}"
               + (f"   figures: {args.out / CampaignStore.FIGURES}/" if not args.no_figures else ""))
     return 1 if any(row["status"] == "error" for row in result.rows) else 0
-
-
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
 
 
 

@@ -6,13 +6,14 @@ import argparse
 import gc
 import math
 import os
+import signal
 import sys
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
 from sims.output.progress import Progress  # the commands' progress bar, kept importable from here
-from typing import Callable, Iterable, Iterator
+from typing import Callable, Iterable, Iterator, Sequence
 
 __all__ = [
     "ArgumentParser",
@@ -32,6 +33,7 @@ __all__ = [
     "finite_float",
     "float_in",
     "free_path",
+    "interrupted_line",
     "int_in",
     "non_negative_float",
     "non_negative_int",
@@ -215,11 +217,28 @@ def start_up() -> Iterator[None]:
             gc.enable()
 
 
-def run_main(main: Callable[[], int]) -> None:
-    """Runs a command's ``main`` and exits with its status; a closed pipe (``| head``) ends it quietly."""
+def run_main(main: Callable[[], int], *, prog: str | None = None) -> None:
+    """Runs a command's ``main`` and exits with its status; a closed pipe (``| head``) ends it quietly.
+
+    An interrupt (SIGINT, or SIGTERM under ``sims.experiments.interrupts``) that the command did not report
+    itself (the long commands report what they saved) gives one line and exit status 130, not a traceback. One
+    that arrived after the command's last step is reported too, with the same status: the command was asked
+    to stop, and did only after finishing.
+    """
+    from sims.experiments import interrupts
+
+    prog = prog or os.path.basename(sys.argv[0])
     try:
         status = main()
         sys.stdout.flush()
+        if interrupts.received() is not None and status != interrupts.EXIT_STATUS:
+            print(f"{prog}: interrupted ({signal.Signals(interrupts.received()).name}) as it finished: its results "
+                  f"are complete", file=sys.stderr)
+            status = interrupts.EXIT_STATUS
+    except KeyboardInterrupt as stop:
+        name = signal.Signals(getattr(stop, "signum", signal.SIGINT)).name
+        print(f"{prog}: interrupted ({name})", file=sys.stderr)
+        status = interrupts.EXIT_STATUS
     except BrokenPipeError:
         # Python would print a traceback when it flushes stdout at exit; point stdout at /dev/null instead.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
@@ -229,6 +248,18 @@ def run_main(main: Callable[[], int]) -> None:
     # skipped by it; everything else of shutdown (atexit handlers, buffered files, module teardown) still runs.
     gc.freeze()
     sys.exit(status)
+
+
+def interrupted_line(prog: str, stop: KeyboardInterrupt, saved: str, argv: Sequence[str]) -> str:
+    """The line a long command prints when interrupted: which signal, what is ``saved``, the command that resumes.
+
+    ``argv``: the command's arguments, repeated with ``--resume`` (``--overwrite`` dropped).
+    """
+    from sims.experiments import interrupts
+
+    name = signal.Signals(getattr(stop, "signum", signal.SIGINT)).name
+    return (f"{prog}: interrupted ({name}); {saved}; continue with: "
+            f"{interrupts.resume_command(prog, argv)}")
 
 
 class _EngineLimits:

@@ -27,6 +27,8 @@ class Subcommand(NamedTuple):
     module: str
     help: str
     early_writer: bool = False  # the flight commands start their recording's writer before their imports
+    #: a long command: SIGINT and SIGTERM are handled from before its imports (sims.experiments.interrupts)
+    interrupts: bool = False
     entry: str = ""  # its ``python -m`` module when that is not sims.NAME (with '-' as '_')
 
     def entry_module(self, name: str) -> str:
@@ -40,11 +42,11 @@ SUBCOMMANDS: dict[str, Subcommand] = {
                       early_writer=True),
     "spiral": Subcommand("sims.cli.spiral", "fly Eq. 20's spiral, print RMSE beside Tables 8-9, save a recording",
                          early_writer=True),
-    "reproduce": Subcommand("sims.cli.reproduce", "the paper's four cases: Table 10 and a report with figures"),
-    "campaign": Subcommand("sims.cli.campaign", "Monte Carlo campaign: seeds x scenarios x controllers, resumable"),
-    "benchmark": Subcommand("sims.cli.benchmark", "rank every controller on trajectories x effect cells x seeds"),
-    "stress": Subcommand("sims.cli.stress", "breaking points: how much of an effect each controller takes"),
-    "tune": Subcommand("sims.cli.tune", "an Optuna study of the critic's parameters (resumable)"),
+    "reproduce": Subcommand("sims.cli.reproduce", "the paper's four cases: Table 10 and a report with figures", interrupts=True),
+    "campaign": Subcommand("sims.cli.campaign", "Monte Carlo campaign: seeds x scenarios x controllers, resumable", interrupts=True),
+    "benchmark": Subcommand("sims.cli.benchmark", "rank every controller on trajectories x effect cells x seeds", interrupts=True),
+    "stress": Subcommand("sims.cli.stress", "breaking points: how much of an effect each controller takes", interrupts=True),
+    "tune": Subcommand("sims.cli.tune", "an Optuna study of the critic's parameters (resumable)", interrupts=True),
     "tuning-report": Subcommand("sims.experiments.tuning.report",
                                 "validate tuned critics against the hand-tuned ones and every baseline",
                                 entry="sims.experiments.tuning.report"),
@@ -79,6 +81,11 @@ def run_command(name: str, argv: list[str] | None = None) -> None:
     """Runs subcommand ``name`` with ``argv`` (default: the process's arguments) and exits with its status."""
     sub = SUBCOMMANDS[name]
     argv = sys.argv[1:] if argv is None else argv
+    if sub.interrupts:
+        # Before the imports: a signal during them is then kept and acted on (exit 130), not lost.
+        from sims.experiments import interrupts
+
+        interrupts.install()
     if sub.early_writer:
         from sims.output.writer import start_early
 
@@ -86,7 +93,7 @@ def run_command(name: str, argv: list[str] | None = None) -> None:
     module = importlib.import_module(sub.module)
     from sims.cli.common import run_main
 
-    run_main(lambda: _status(module.main(argv)))
+    run_main(lambda: _status(module.main(argv)), prog=f"python -m {sub.entry_module(name)}")
 
 
 def _status(value: object) -> int:

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from sims.experiments import interrupts
 from sims.experiments.execution import execute
 from sims.experiments.figures import write_figures
 from sims.experiments.runs import Campaign, RunSpec, fly_run
@@ -64,7 +65,9 @@ def run_campaign(
     rows = store.sorted_rows()
     stats = summarise(rows, campaign)
     files = [store.write_table(rows)]
+    interrupts.check()  # between the steps (the figures take seconds): a --resume writes them again
     names = write_figures(rows, stats, campaign, folder / store.FIGURES) if figures and rows else []
+    interrupts.check()
     wall = time.perf_counter() - began
     (folder / store.SUMMARY).write_text(summary_markdown(stats, campaign, wall_s=wall, figures=names))
     files += [folder / store.SUMMARY] + [folder / store.FIGURES / name for name in names]

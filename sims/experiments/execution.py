@@ -16,6 +16,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Callable, NoReturn, Sequence, TypeVar
 
 from acnfc.critics import Critic
+from sims.experiments import interrupts
 from sims.config.tree import ACNFCController, FlightConfig
 from sims.experiments.runs import error_row, fly_run
 from sims.flight.run import run_flight
@@ -112,8 +113,10 @@ def execute(
     been flying are then flown again one at a time, each in a fresh process, and one that kills its process
     again is ``lost``; the others go on in a new pool. Ray retries a task whose worker died twice, then it
     is ``lost``. An exception that ``fly`` raises is raised here on the local backend, ``lost`` on Ray (a
-    ``RayTaskError``). Interrupted (KeyboardInterrupt), it reports the runs that finished until then, waits for the
-    local workers to stop (a terminal's Ctrl-C interrupts their flights too) and raises.
+    ``RayTaskError``). Interrupted (KeyboardInterrupt; SIGINT or SIGTERM under ``interrupts.guard``), it reports the
+    runs that finished until then, stops the local workers (the runs they were flying are not reported: a
+    ``--resume`` flies them) and raises. ``on_result`` is never interrupted: a signal that arrives in it raises
+    after it returns (``interrupts``), so a journal line is written whole or not at all.
     """
     jobs = jobs or os.cpu_count() or 1
     if backend == "ray":
@@ -121,7 +124,10 @@ def execute(
     elif backend == "local":
         if jobs == 1:
             for spec in specs:
-                on_result(fly(spec))
+                with interrupts.interruptible():
+                    result = fly(spec)
+                on_result(result)
+            interrupts.check()
         else:
             _execute_pool(list(specs), on_result, jobs=jobs, fly=fly, lost=lost)
     else:
@@ -172,6 +178,10 @@ def _pool_context() -> multiprocessing.context.BaseContext:
 
 def die_with_parent() -> None:
     """In each worker: die with the campaign process (Linux), so a SIGKILL of it leaves no orphan behind."""
+    # Stopping is the parent's to decide (it stops the workers): a terminal's Ctrl-C reaches every process of
+    # the group, and a worker that raised KeyboardInterrupt on its own would print a traceback beside it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker would inherit the parent's handler
     if sys.platform.startswith("linux"):
         import ctypes
 
@@ -198,7 +208,8 @@ def _execute_pool(specs: list[Spec], on_result: Callable[[Result], None], *, job
         for spec in suspects:  # the pool broke: find the run that kills its worker, one at a time
             with ProcessPoolExecutor(max_workers=1, mp_context=context, initializer=die_with_parent) as alone:
                 try:
-                    row = alone.submit(fly, spec).result()
+                    with interrupts.interruptible():
+                        row = alone.submit(fly, spec).result()
                 except BrokenProcessPool:
                     row = lost(spec, "the worker process died while flying this run (twice: killed, out of "
                                      "memory or a crash in compiled code)")
@@ -222,7 +233,8 @@ def _pool_round(queue: list[Spec], on_result: Callable[[Result], None], *, jobs:
                 except BrokenProcessPool:  # a worker died since the last wait
                     queue.append(spec)
                     return _harvest(running, on_result)
-            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            with interrupts.interruptible():
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
             for future in done:
                 spec = running.pop(future)
                 try:
@@ -231,15 +243,26 @@ def _pool_round(queue: list[Spec], on_result: Callable[[Result], None], *, jobs:
                     running[future] = spec
                     return _harvest(running, on_result)
                 on_result(row)
+                interrupts.check()
         return []
     except BaseException:
         # Interrupted: keep what finished meanwhile; the rest stays missing from the journal.
         for future in running:
             if future.done() and not future.cancelled() and future.exception() is None:
                 on_result(future.result())
+        _stop_workers(pool)
         raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Ends the pool's workers at once: ``shutdown`` would wait for every run in flight (a whole flight each)."""
+    # The executor keeps its processes in a private mapping (a public terminate_workers arrives in Python 3.14);
+    # without it, shutdown still ends them, only later.
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        if process.is_alive():
+            process.terminate()
 
 
 def _harvest(running: dict[Future, Spec], on_result: Callable[[Result], None]) -> list[Spec]:
@@ -277,7 +300,8 @@ def _execute_ray(specs: Sequence[Spec], on_result: Callable[[Result], None], *, 
                 while queue and len(running) < window:
                     spec = queue.pop()
                     running[task.remote(spec)] = spec
-                done, _ = ray.wait(list(running), num_returns=1)
+                with interrupts.interruptible():
+                    done, _ = ray.wait(list(running), num_returns=1)
                 for ref in done:
                     spec = running.pop(ref)
                     try:
@@ -286,6 +310,7 @@ def _execute_ray(specs: Sequence[Spec], on_result: Callable[[Result], None], *, 
                         row = lost(spec, f"Ray could not fly this run: {type(error).__name__}: "
                                          f"{str(error).splitlines()[0] if str(error) else ''}")
                     on_result(row)
+                    interrupts.check()
         except BaseException:
             for ref in running:
                 ray.cancel(ref, force=True)

@@ -1,0 +1,209 @@
+"""SIGINT and SIGTERM in the long commands: exit 130, a line saying what was saved, a folder a resume finishes.
+
+The module (sims.experiments.interrupts) is checked in this process with real signals sent to itself; the
+campaign command in a subprocess, signalled at random moments.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from sims.experiments import interrupts
+from sims.experiments.execution import execute
+from sims.experiments.runs import RESULT_COLUMNS
+
+
+@pytest.fixture
+def guarded():
+    assert interrupts.install()
+    try:
+        yield
+    finally:
+        interrupts.uninstall()
+
+
+def _deliver(signum: int) -> None:
+    """Sends ``signum`` to this process and gives the interpreter the bytecode boundaries to run its handler."""
+    os.kill(os.getpid(), signum)
+    for _ in range(1000):
+        pass
+
+
+# ------------------------------------------------------------------------------------------ the module
+@pytest.mark.parametrize("signum", interrupts.SIGNALS)
+def test_outside_an_interruptible_block_a_signal_is_kept_and_the_next_check_raises(guarded, signum):
+    _deliver(signum)  # no exception here: the code between two checks runs to its end
+    assert interrupts.received() == signum
+    with pytest.raises(interrupts.Interrupted) as stop:
+        interrupts.check()
+    assert stop.value.signum == signum and isinstance(stop.value, KeyboardInterrupt)
+    with pytest.raises(interrupts.Interrupted):  # kept: every later check raises too
+        interrupts.check()
+
+
+@pytest.mark.parametrize("signum", interrupts.SIGNALS)
+def test_inside_an_interruptible_block_a_signal_raises_at_once(guarded, signum):
+    reached = []
+    with pytest.raises(interrupts.Interrupted):
+        with interrupts.interruptible():
+            _deliver(signum)
+            reached.append(True)
+            time.sleep(5)  # a wait: the handler runs at once
+    assert not reached
+
+
+def test_an_interrupt_swallowed_inside_the_block_is_raised_at_its_end(guarded):
+    # What "Exception ignored in ... _get_module_lock" did: the KeyboardInterrupt raised inside a callback that
+    # cannot pass it on; the interpreter printed it and went on.
+    with pytest.raises(interrupts.Interrupted):
+        with interrupts.interruptible():
+            try:
+                _deliver(signal.SIGINT)
+                time.sleep(5)
+            except KeyboardInterrupt:
+                pass
+            went_on = True
+    assert went_on
+
+
+def test_guard_restores_the_handlers_it_replaced_and_forgets_the_signal():
+    before = {s: signal.getsignal(s) for s in interrupts.SIGNALS}
+    with interrupts.guard():
+        with interrupts.guard():  # nested: the outer one's
+            assert signal.getsignal(signal.SIGTERM) is not before[signal.SIGTERM]
+        assert signal.getsignal(signal.SIGTERM) is not before[signal.SIGTERM]
+        _deliver(signal.SIGTERM)
+    assert {s: signal.getsignal(s) for s in interrupts.SIGNALS} == before
+    assert interrupts.received() is None
+    interrupts.check()  # nothing to raise: no guard, Python's own handling
+
+
+def test_without_a_guard_the_blocks_change_nothing():
+    with interrupts.interruptible():
+        interrupts.check()
+    with pytest.raises(KeyboardInterrupt):
+        with interrupts.interruptible():
+            _deliver(signal.SIGINT)  # Python's default handler
+            time.sleep(5)
+
+
+def test_resume_command_adds_resume_once_and_drops_overwrite():
+    assert interrupts.resume_command("python -m sims.campaign", ["--out", "my dir", "--overwrite"]) == \
+        "python -m sims.campaign --out 'my dir' --resume"
+    assert interrupts.resume_command("p", ["--resume", "--jobs", "2"]) == "p --resume --jobs 2"
+
+
+# ------------------------------------------------------------------------------------------ the engine
+def _swallowing_fly(spec: int) -> int:
+    """A run during which the interrupt is raised and swallowed (as the import system's callback did)."""
+    if spec == 1:
+        try:
+            _deliver(signal.SIGINT)
+            time.sleep(5)
+        except KeyboardInterrupt:
+            pass
+    return spec
+
+
+def test_the_engine_stops_after_a_swallowed_interrupt(guarded):
+    recorded = []
+    with pytest.raises(KeyboardInterrupt):
+        execute(list(range(5)), recorded.append, jobs=1, fly=_swallowing_fly)
+    assert recorded == [0]  # the run that was interrupted is not reported as finished
+
+
+def test_a_signal_during_on_result_lets_it_finish_then_stops(guarded):
+    written = []
+
+    def on_result(row: int) -> None:  # as the journal's append: a line is written whole or not at all
+        written.append(f"{row}:")
+        _deliver(signal.SIGTERM)
+        written[-1] += "end"
+
+    with pytest.raises(interrupts.Interrupted) as stop:
+        execute(list(range(5)), on_result, jobs=1, fly=int)
+    assert written == ["0:end"] and stop.value.signum == signal.SIGTERM
+
+
+def _slow(spec: int) -> int:
+    time.sleep(0.2 if spec < 2 else 30)
+    return spec
+
+
+def test_the_pool_stops_its_workers_at_once_and_keeps_what_finished(guarded):
+    recorded = []
+    began = time.monotonic()
+    with pytest.raises(interrupts.Interrupted):
+        execute(list(range(4)), lambda r: (recorded.append(r), r == 1 and os.kill(os.getpid(), signal.SIGTERM)),
+                jobs=2, fly=_slow)
+    # Runs 2 and 3 would take 30 s each: the workers were ended, not waited for.
+    assert sorted(recorded) == [0, 1] and time.monotonic() - began < 15
+
+
+# ---------------------------------------------------------------------------------- the campaign command
+_ARGS = ["--runs", "2", "--duration", "1.5", "--controllers", "acnfc-fuzzy,pid", "--no-figures", "--quiet"]
+_TRIES = 20
+
+
+def _default_signals() -> None:
+    # As a terminal starts a command: SIGINT at its default, whatever this test process inherited.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _campaign(*args: str) -> list[str]:
+    return [sys.executable, "-m", "sims.campaign", *_ARGS, *args]
+
+
+def _rows(folder) -> list[dict]:
+    return [{key: row[key] for key in RESULT_COLUMNS} for row in pq.read_table(folder / "runs.parquet").to_pylist()]
+
+
+def test_sigint_and_sigterm_at_random_moments_end_in_130_and_a_resume_gives_the_uninterrupted_result(tmp_path):
+    from sims.cli import campaign
+
+    env = dict(os.environ, MUJOCO_GL="disable")
+    began = time.monotonic()
+    whole = subprocess.run(_campaign("--out", str(tmp_path / "whole"), "--jobs", "1"), env=env,
+                           capture_output=True, text=True, timeout=120, preexec_fn=_default_signals)
+    uninterrupted_s = time.monotonic() - began
+    assert whole.returncode == 0, whole.stderr
+    expected = _rows(tmp_path / "whole")
+    rng = np.random.default_rng(20261224)
+    moments = []
+    for k in range(_TRIES):
+        signum = interrupts.SIGNALS[k % 2]
+        jobs = str(1 + (k // 2) % 2)  # in this process and on the pool, each with both signals
+        # From 0.1 s (the interpreter's own start-up comes before any code of ours can handle a signal) to 70 %
+        # of the uninterrupted command's time, so the signal arrives before it ends even on a busy machine.
+        moment = float(rng.uniform(0.1, 0.7 * uninterrupted_s))
+        moments.append(moment)
+        out = tmp_path / f"try{k}"
+        process = subprocess.Popen(_campaign("--out", str(out), "--jobs", jobs), env=env, stderr=subprocess.PIPE,
+                                   text=True, preexec_fn=_default_signals)
+        time.sleep(moment)
+        assert process.poll() is None, f"try {k}: the campaign ended before its signal at {moment:.2f} s"
+        process.send_signal(signum)
+        _, err = process.communicate(timeout=60)
+        name = signal.Signals(signum).name
+        assert process.returncode == interrupts.EXIT_STATUS, (k, moment, name, err)
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and f"interrupted ({name})" in lines[0], (k, moment, err)
+        if "continue with:" in lines[0]:  # what was saved and the command that resumes
+            assert " runs are saved in " in lines[0] and lines[0].endswith(" --resume"), lines[0]
+            assert (out / "campaign.json").exists()
+            status = campaign.main(_ARGS + ["--out", str(out), "--jobs", "1", "--resume"])
+        else:  # stopped before it wrote anything: nothing to resume, the same command starts it
+            assert not out.exists(), (k, moment, err)
+            status = campaign.main(_ARGS + ["--out", str(out), "--jobs", "1"])
+        assert status == 0
+        assert _rows(out) == expected, (k, moment, name)
+    assert max(moments) > 0.5 * uninterrupted_s  # the moments spread over the run, not only its start-up
