@@ -207,3 +207,38 @@ def test_sigint_and_sigterm_at_random_moments_end_in_130_and_a_resume_gives_the_
         assert status == 0
         assert _rows(out) == expected, (k, moment, name)
     assert max(moments) > 0.5 * uninterrupted_s  # the moments spread over the run, not only its start-up
+
+
+# ------------------------------------------------------------------------------------ every long command
+#: (command, arguments in a folder F, the phrase saying what was saved): each flies for several seconds.
+_LONG_COMMANDS = {
+    "benchmark": (["--controllers", "pid,acnfc-fuzzy", "--trajectories", "circle", "--seeds", "8", "--duration", "3",
+                   "--jobs", "1", "--no-figure", "--quiet", "--out", "F"], " flights are saved in "),
+    "stress": (["--effect", "wind", "--controllers", "pid", "--seeds", "4", "--duration", "3", "--jobs", "1",
+                "--no-figures", "--quiet", "--out", "F"], "the finished flights are saved in "),
+    "tune": (["--quick", "--trials", "30", "--jobs", "2", "--folder", "F", "--no-validate", "--no-progress"],
+             " finished trials are saved in "),
+    "reproduce": (["--no-controllers", "--no-figures", "--jobs", "1", "--quiet", "--out", "F"],
+                  "nothing was written"),
+}
+
+
+@pytest.mark.parametrize("command", sorted(_LONG_COMMANDS))
+def test_every_long_command_ends_a_signal_in_130_with_one_line_saying_what_was_saved(tmp_path, command):
+    args, saved = _LONG_COMMANDS[command]
+    folder = tmp_path / "out"
+    argv = [str(folder) if a == "F" else a for a in args]
+    signum = interrupts.SIGNALS[sorted(_LONG_COMMANDS).index(command) % 2]
+    process = subprocess.Popen([sys.executable, "-m", f"sims.{command}", *argv], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, env=dict(os.environ, MUJOCO_GL="disable"),
+                               preexec_fn=_default_signals)
+    time.sleep(3.0)  # past the imports, into the flights
+    assert process.poll() is None, process.communicate()
+    process.send_signal(signum)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == interrupts.EXIT_STATUS, err
+    line = [text for text in err.splitlines() if "interrupted" in text]
+    assert len(line) == 1 and f"interrupted ({signal.Signals(signum).name})" in line[0] and saved in line[0], err
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    if command != "reproduce":  # the others continue where they stopped
+        assert line[0].endswith(" --resume"), line[0]

@@ -35,12 +35,13 @@ written), 130 interrupted (finished flights kept; rerun with --resume).
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 
 from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_resume_folder,
-                             check_writable_folder, engine_duration, engine_seed, engine_seeds, run_main)
+                             check_writable_folder, engine_duration, engine_seed, engine_seeds, interrupted_line,
+                             run_main)
+from sims.experiments import interrupts
 from sims.experiments.benchmark import (BENCH_TRAJECTORIES, CELLS, DEFAULT_CELLS, DEFAULT_CONTROLLERS,
                                        DEFAULT_TRAJECTORIES, LEADERBOARD, HEATMAP, QUICK_DURATION_S, QUICK_SEEDS,
                                        Benchmark, Cell, load_cells, run_benchmark)
@@ -171,6 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     from sims.plant import QuadrotorPlant
 
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     if args.list and args.bench_set == benchsets.TEST:
         try:
@@ -221,23 +223,23 @@ def main(argv: list[str] | None = None) -> int:
     ledger = (benchsets.record_test_run(test_set, out=out, controllers=benchmark.controllers,
                                         flights=len(campaign.specs()), resume=continued) if test else None)
     bar = RunProgress("benchmark", quiet=args.quiet, unit="flights")
-    previous = signal.signal(signal.SIGTERM, _interrupt)
-    try:
-        result = run_benchmark(benchmark, out, backend=args.backend, jobs=args.jobs, ray_address=args.ray_address,
-                               resume=True, retry_errors=args.retry_errors,
-                               figure=not args.no_figure, progress=bar,
-                               command=_test_command(benchmark, out) if test else None,
-                               preamble=(benchsets.ledger_line(),))
-    except KeyboardInterrupt:
-        bar.close()
-        if ledger is not None:
-            benchsets.finish_test_run(ledger, "interrupted", flown=journal_rows(out))
-        print(f"{parser.prog}: interrupted; {journal_rows(out)} of {len(campaign.specs())} flights are saved in "
-              f"{out / CampaignStore.JOURNAL}; continue with --resume", file=sys.stderr)
-        return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        bar.close()
+    with interrupts.guard():
+        try:
+            result = run_benchmark(benchmark, out, backend=args.backend, jobs=args.jobs,
+                                   ray_address=args.ray_address, resume=True, retry_errors=args.retry_errors,
+                                   figure=not args.no_figure, progress=bar,
+                                   command=_test_command(benchmark, out) if test else None,
+                                   preamble=(benchsets.ledger_line(),))
+            interrupts.check()
+        except KeyboardInterrupt as stop:
+            bar.close()
+            if ledger is not None:
+                benchsets.finish_test_run(ledger, "interrupted", flown=journal_rows(out))
+            print(interrupted_line(parser.prog, stop, f"{journal_rows(out)} of {len(campaign.specs())} flights are "
+                                   f"saved in {out / CampaignStore.JOURNAL}", argv), file=sys.stderr)
+            return interrupts.EXIT_STATUS
+        finally:
+            bar.close()
     if not args.quiet:
         width = max(len(s.controller) for s in result.board.controllers)
         print(f"{'rank':>4s}  {'controller':{width}s}  {'diverged':>12s}  {'Wilson 95% upper':>16s}  score")
@@ -251,10 +253,6 @@ def main(argv: list[str] | None = None) -> int:
     if ledger is not None:
         benchsets.finish_test_run(ledger, "errors" if result.errors else "completed", flown=result.flown)
     return 1 if result.errors else 0
-
-
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":

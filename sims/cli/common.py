@@ -236,8 +236,7 @@ def run_main(main: Callable[[], int], *, prog: str | None = None) -> None:
                   f"are complete", file=sys.stderr)
             status = interrupts.EXIT_STATUS
     except KeyboardInterrupt as stop:
-        name = signal.Signals(getattr(stop, "signum", signal.SIGINT)).name
-        print(f"{prog}: interrupted ({name})", file=sys.stderr)
+        print(f"{prog}: interrupted ({interrupts.signal_name(stop)})", file=sys.stderr)
         status = interrupts.EXIT_STATUS
     except BrokenPipeError:
         # Python would print a traceback when it flushes stdout at exit; point stdout at /dev/null instead.
@@ -257,8 +256,7 @@ def interrupted_line(prog: str, stop: KeyboardInterrupt, saved: str, argv: Seque
     """
     from sims.experiments import interrupts
 
-    name = signal.Signals(getattr(stop, "signum", signal.SIGINT)).name
-    return (f"{prog}: interrupted ({name}); {saved}; continue with: "
+    return (f"{prog}: interrupted ({interrupts.signal_name(stop)}); {saved}; continue with: "
             f"{interrupts.resume_command(prog, argv)}")
 
 

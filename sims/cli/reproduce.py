@@ -54,12 +54,18 @@ def main(argv: list[str] | None = None) -> int:
     from sims.experiments.reproduce import reproduce, table10  # after the checks: --help stays quick
     from sims.flight.result import Outcome
 
-    try:
-        main_results = reproduce(args.out, sensitivity=not args.no_sensitivity, controllers=not args.no_controllers,
-                                 figures=not args.no_figures, jobs=args.jobs, quiet=args.quiet)
-    except KeyboardInterrupt:
-        print(f"{parser.prog}: interrupted; the report was not written", file=sys.stderr)
-        return 130
+    from sims.experiments import interrupts
+
+    with interrupts.guard():
+        try:
+            main_results = reproduce(args.out, sensitivity=not args.no_sensitivity,
+                                     controllers=not args.no_controllers, figures=not args.no_figures,
+                                     jobs=args.jobs, quiet=args.quiet)
+        except KeyboardInterrupt as stop:
+            # The flights are kept in memory only until the report is written: nothing on disk changed.
+            print(f"{parser.prog}: interrupted ({interrupts.signal_name(stop)}); nothing was written (the report "
+                  f"needs all its flights); run the same command again", file=sys.stderr)
+            return interrupts.EXIT_STATUS
     if not args.quiet:
         print("Table 10, reproduced (RMSE in m):")
         print(table10(main_results))

@@ -22,13 +22,13 @@ Exit status: 0 done, 1 some flights raised (recorded as errors, counted as failu
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 
 from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_resume_folder,
-                             check_writable_folder, engine_duration, engine_seed, engine_seeds, positive_float,
-                             run_main)
+                             check_writable_folder, engine_duration, engine_seed, engine_seeds, interrupted_line,
+                             positive_float, run_main)
+from sims.experiments import interrupts
 from sims.experiments.scenarios import check_flyer
 from sims.experiments.stress import (DEFINITION, EFFECTS, StressSpec, check_folder, default_flyers, run_stress,
                                     split_flyer)
@@ -102,6 +102,7 @@ def build_parser() -> ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     check_engine_arguments(parser, args, figures=not args.no_figures,
                            figures_hint="the figure needs matplotlib: pip install -e '.[plots]', or pass --no-figures")
@@ -121,18 +122,20 @@ def main(argv: list[str] | None = None) -> int:
         if not args.quiet:
             print(text, file=sys.stderr, flush=True)
 
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
-    try:
-        result = run_stress(spec, args.out, backend=args.backend, jobs=args.jobs, ray_address=args.ray_address,
-                            resume=args.resume, figures=not args.no_figures, progress=say, flight_progress=bar)
-    except KeyboardInterrupt:
-        bar.close()
-        print(f"interrupted: finished flights are kept in {args.out}; rerun with --resume", file=sys.stderr)
-        return 130
-    except RuntimeError as error:  # Ray missing
-        bar.close()
-        print(f"{parser.prog}: error: {error}", file=sys.stderr)
-        return 1
+    with interrupts.guard():
+        try:
+            result = run_stress(spec, args.out, backend=args.backend, jobs=args.jobs, ray_address=args.ray_address,
+                                resume=args.resume, figures=not args.no_figures, progress=say, flight_progress=bar)
+            interrupts.check()
+        except KeyboardInterrupt as stop:
+            bar.close()
+            print(interrupted_line(parser.prog, stop, f"the finished flights are saved in {args.out / 'rounds'}",
+                                   argv), file=sys.stderr)
+            return interrupts.EXIT_STATUS
+        except RuntimeError as error:  # Ray missing
+            bar.close()
+            print(f"{parser.prog}: error: {error}", file=sys.stderr)
+            return 1
     bar.close()
     if not args.quiet:
         print((args.out / "breaking_points.md").read_text())

@@ -33,7 +33,10 @@ import sqlalchemy
 
 from acnfc.critics import Critic
 from acnfc.tuning import SPACES
-from sims.cli.common import ArgumentParser, check_writable_folder, engine_jobs, engine_seeds, float_in, int_in
+from sims.cli.common import (ArgumentParser, check_writable_folder, engine_jobs, engine_seeds, float_in, int_in,
+                             interrupted_line)
+from sims.experiments import interrupts
+from sims.output.progress import CountProgress
 from sims.experiments.tuning.flights import SPLITS
 from sims.experiments.tuning.study import (TRIALS_TABLE, Progress, Sampler, StudyDefinition, export_best,
                                            export_trials, finished_trials, open_study, optimize, preset_name,
@@ -41,6 +44,7 @@ from sims.experiments.tuning.study import (TRIALS_TABLE, Progress, Sampler, Stud
 
 __all__ = ["MAX_SAMPLER_SEED", "main", "parse_args", "run"]
 
+PROG = "python -m sims.tune"
 #: Largest --seed: Optuna's samplers seed numpy with 32 bits, and worker k uses seed + k.
 MAX_SAMPLER_SEED = 2**32 - 1 - 256
 
@@ -51,7 +55,7 @@ def _cpu_seconds() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
-    parser = ArgumentParser(prog="python -m sims.tune", description=__doc__.split("\n\n")[0],
+    parser = ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0],
                             formatter_class=argparse.RawDescriptionHelpFormatter,
                             epilog="Exit status: 0 done, 2 bad arguments (nothing written), 130 interrupted "
                                    "(finished trials kept: rerun with --resume).")
@@ -90,7 +94,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                         default=10.0, metavar="SECONDS",
                         help="s between a running trial's heartbeats; silent for 3x that: failed and re-queued")
     parser.add_argument("--no-validate", action="store_true", help="skip flying the validation set at the end")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--no-progress", action="store_true",
+                        help="no progress (default: a bar on a terminal, else a line on stdout per 10 %% of the "
+                             "trials and every 30 s)")
     args = parser.parse_args(argv)
     name, folder = _study_of(args)
     try:  # before anything is written: the name as the study definition checks it, a folder we can write
@@ -141,17 +147,12 @@ def _refuse(message: str) -> None:
     raise SystemExit(2)
 
 
-def _bar(total: int, enabled: bool):
-    if not enabled:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="trial", dynamic_ncols=True, file=sys.stderr)
-
-
 def main(argv: Sequence[str] | None = None) -> dict:
     """Run (or resume) one study, export the best critic and fly the validation set; returns the summary."""
     args = parse_args(argv)
+    # Optuna's INFO lines (a study created, each trial's value) would interleave with the progress lines; the
+    # trials are in the storage and trials.parquet. Its warnings stay.
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
     critic, sampler = Critic(args.critic), Sampler(args.sampler)
     name, folder = _study_of(args)
     url = args.storage or f"sqlite:///{folder / 'study.db'}"
@@ -206,30 +207,37 @@ def main(argv: Sequence[str] | None = None) -> dict:
     folder.mkdir(parents=True, exist_ok=True)
     write_definition(definition, folder)
 
-    bar = _bar(definition.trials, not args.no_progress)
-    shown = [0]
+    bar = CountProgress("tune", quiet=args.no_progress, unit="trials")
+    lost_workers: list[int] = []
 
     def on_progress(p: Progress) -> None:
-        if bar is None:
-            return
-        bar.update(max(0, min(p.finished, definition.trials) - shown[0]))
-        shown[0] = min(p.finished, definition.trials)
-        bar.set_postfix(best=f"{p.best:.4f} m" if p.best is not None else "-", pruned=p.pruned, refresh=True)
+        lost_workers[:] = p.lost_workers
+        bar.update(p.finished, definition.trials,
+                   {"best": f"{p.best:.4f} m" if p.best is not None else "-", "pruned": str(p.pruned)})
 
     began, cpu_began = time.perf_counter(), _cpu_seconds()
-    try:
-        study = optimize(definition, url, jobs=args.jobs, on_progress=on_progress)
-    except KeyboardInterrupt:
-        if bar is not None:
+    with interrupts.guard():
+        try:
+            study = optimize(definition, url, jobs=args.jobs, on_progress=on_progress)
+            interrupts.check()
+        except KeyboardInterrupt as stop:
             bar.close()
-        study = open_study(definition, url)
-        print(f"\ninterrupted: {len(finished_trials(study))} finished trials are kept in {url}; continue with "
-              f"python -m sims.tune --study {name} --folder {folder} --resume"
-              + (f" --storage {args.storage}" if args.storage else ""), file=sys.stderr)
-        raise SystemExit(130) from None
-    finally:
-        if bar is not None:
+            study = open_study(definition, url)
+            given = list(sys.argv[1:] if argv is None else argv)
+            print(interrupted_line(PROG, stop, f"{len(finished_trials(study))} finished trials are saved in {url}",
+                                   given), file=sys.stderr)
+            raise SystemExit(interrupts.EXIT_STATUS) from None
+        except RuntimeError as error:  # workers died before the budget was reached
             bar.close()
+            print(f"{PROG}: error: {error}", file=sys.stderr)
+            raise SystemExit(1) from None
+        finally:
+            bar.close()
+    if lost_workers:
+        print(f"{PROG}: {len(lost_workers)} worker(s) died (exit status {', '.join(map(str, lost_workers))}); the "
+              f"others finished the study; the trial each was flying is not counted (failed once its heartbeat fell "
+              f"silent, its parameters queued again)",
+              file=sys.stderr)
     optimize_s = time.perf_counter() - began
     # CPU seconds of this process and its finished workers: the figure that does not depend on what else
     # the machine runs (wall time does), i.e. the wall time on as many free cores as workers.
@@ -251,7 +259,15 @@ def main(argv: Sequence[str] | None = None) -> dict:
     }
     if not args.no_validate:
         began = time.perf_counter()
-        scores = validate(definition, params)
+        try:
+            with interrupts.guard(), interrupts.interruptible():
+                scores = validate(definition, params)
+        except KeyboardInterrupt as stop:
+            print(f"{PROG}: interrupted ({interrupts.signal_name(stop)}) while flying the validation set; the study "
+                  f"is finished and {folder / 'critic.toml'} written; fly the validation set with: "
+                  f"{interrupts.resume_command(PROG, list(sys.argv[1:] if argv is None else argv))}",
+                  file=sys.stderr)
+            raise SystemExit(interrupts.EXIT_STATUS) from None
         summary["timing"]["validation_wall_s"] = time.perf_counter() - began
         write_validation(folder, scores)
         for which, values in scores.items():

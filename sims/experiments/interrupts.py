@@ -26,7 +26,7 @@ from contextlib import contextmanager
 from typing import Iterator, Sequence
 
 __all__ = ["EXIT_STATUS", "SIGNALS", "Interrupted", "check", "guard", "install", "interruptible", "received",
-           "resume_command", "uninstall"]
+           "resume_command", "signal_name", "uninstall"]
 
 #: The exit status of an interrupted command (128 + SIGINT's number, as a shell reports Ctrl-C).
 EXIT_STATUS = 130
@@ -117,6 +117,11 @@ def interruptible() -> Iterator[None]:
     finally:
         _STATE.raising -= 1
     check()
+
+
+def signal_name(stop: KeyboardInterrupt) -> str:
+    """SIGINT or SIGTERM: which signal ``stop`` came from (a plain KeyboardInterrupt is Python's SIGINT)."""
+    return signal.Signals(getattr(stop, "signum", signal.SIGINT)).name
 
 
 def resume_command(prog: str, argv: Sequence[str], *, drop: Sequence[str] = ("--overwrite",)) -> str:

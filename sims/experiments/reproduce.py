@@ -27,6 +27,7 @@ from sims.effects.disturbance import WhiteNoiseRollMoment
 from sims.experiments.cells import flight_of
 from sims.flight.metrics import PAPER_CHANGE_PERCENT, PAPER_RMSE_M, rmse, summary
 from sims.flight.result import FlightResult, Outcome
+from sims.experiments import interrupts
 from sims.experiments.execution import execute_in_order
 from sims.flight.run import run_flight
 from sims.trajectory import Spiral
@@ -284,6 +285,7 @@ def reproduce(out: Path, *, sensitivity: bool = True, controllers: bool = True, 
                                        disturbance=disturbance)
                           for baseline in baselines for disturbance in (None, WhiteNoiseRollMoment())]
     results = _run_all(configs + controller_configs, max(1, jobs), quiet)
+    interrupts.check()  # a signal kept while the last flight ended: stop before writing anything
     main_results = {case: result for case, result in zip(CASES, results[:4])}
     row_results = [results[:4]] + [results[4 * i:4 * i + 4] for i in range(1, len(rows))]
     controller_results = {(c.controller.name, c.disturbance is not None): r

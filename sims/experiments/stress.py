@@ -23,6 +23,7 @@ from typing import Any, Callable, Iterable
 from sims.config.markdown import table
 from sims.config.tree import VARIANTS
 from sims.experiments.cells import UNITS, level
+from sims.experiments import interrupts
 from sims.experiments.execution import execute
 from sims.experiments.runs import Campaign, RunSpec, run_seed
 from sims.experiments.scenarios import FLYERS, PAPER_DISTURBED, ScenarioSpec, parse_flyer
@@ -425,6 +426,7 @@ def run_stress(
     all_rows: list[dict] = []
     rounds = flown = 0
     while True:
+        interrupts.check()  # between rounds: a --resume replays the finished ones from their journals
         wanted = [(key, magnitude) for key, search in searches.items() for magnitude in search.pending()]
         if not wanted:
             break

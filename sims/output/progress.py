@@ -6,7 +6,7 @@ import sys
 import time
 from typing import Any, Callable, TextIO
 
-__all__ = ["Progress", "RunProgress"]
+__all__ = ["CountProgress", "Progress", "RunProgress"]
 
 
 class Progress:
@@ -117,6 +117,68 @@ class RunProgress:
 
     def _threshold(self, step: int, total: int) -> int:
         return -(-step * total // self._steps)  # ceil(step * total / steps) in integers: 100 % is exactly total
+
+    def close(self) -> None:
+        """Closes the terminal's bar (the plain lines need no closing)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+
+class CountProgress:
+    """Progress as a count towards a total with a few named figures (a study's trials: best value, pruned).
+
+    On a terminal (``terminal``'s stream, by default stderr) a tqdm bar there; otherwise a plain line on
+    ``lines`` (by default stdout, beside the command's other output in a log) each time another ``1/steps``
+    of the total is done, and after ``interval_s`` seconds without one, e.g.
+    ``tune: 12/200 trials (6 %), 3 min, about 50 min left, best 0.0412 m, pruned 3``; nothing when ``quiet``.
+    ``update(done, total, figures)`` may repeat a count (a poll): a line is printed only when the count enters
+    another step, or the interval passes.
+    """
+
+    def __init__(self, description: str, *, quiet: bool = False, terminal: TextIO | None = None,
+                 lines: TextIO | None = None, unit: str = "trials", steps: int = 10, interval_s: float = 30.0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self._terminal = terminal if terminal is not None else sys.stderr
+        self._lines = lines if lines is not None else sys.stdout
+        self._quiet = quiet
+        self._on_terminal = not quiet and self._terminal.isatty()
+        self._description, self._unit = description, unit
+        self._steps, self._interval_s, self._clock = max(1, steps), interval_s, clock
+        self._bar: Any = None
+        self._began = self._last_line = clock()
+        self._first: int | None = None  # the count when the first update came (a resumed study's)
+        self._shown_step = -1  # the last step a line was printed for (the first update prints one)
+
+    def update(self, done: int, total: int, figures: dict[str, str] | None = None) -> None:
+        if self._quiet:
+            return
+        done = min(done, total)
+        figures = figures or {}
+        if self._first is None:
+            self._first = done
+        if self._on_terminal:
+            if self._bar is None:
+                from tqdm import tqdm
+
+                self._bar = tqdm(total=total, initial=done, desc=self._description, unit=self._unit.rstrip("s"),
+                                 file=self._terminal, dynamic_ncols=True)
+            self._bar.update(done - self._bar.n)
+            self._bar.set_postfix(figures, refresh=True)
+            return
+        now = self._clock()
+        step = self._steps * done // total if total else self._steps  # the whole steps of the total done
+        if step <= self._shown_step and now - self._last_line < self._interval_s:
+            return
+        self._shown_step, self._last_line = step, now
+        elapsed = now - self._began
+        counted = done - self._first
+        remaining = elapsed / counted * (total - done) if counted > 0 else 0.0
+        left = f", about {_duration(remaining)} left" if remaining >= 1 else ""
+        percent = f" ({100 * done / total:.0f} %)" if total else ""
+        extra = "".join(f", {name} {value}" for name, value in figures.items())
+        print(f"{self._description}: {done}/{total} {self._unit}{percent}, {_duration(elapsed)}{left}{extra}",
+              file=self._lines, flush=True)
 
     def close(self) -> None:
         """Closes the terminal's bar (the plain lines need no closing)."""

@@ -20,10 +20,11 @@ import enum
 import json
 import math
 import multiprocessing
+import signal
 import sqlite3
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -38,6 +39,7 @@ from acnfc.critics import Critic
 from acnfc.tuning import CriticParameters, Parameter, build, paper_point, space_of
 from sims.config.tree import VARIANTS
 from sims.config.options import flatten
+from sims.experiments import interrupts
 from sims.experiments.store import code_version, write_parquet
 from sims.experiments.tuning.flights import QUICK_SPLIT, SPLITS, Split, flights_digest
 from sims.experiments.tuning.objective import FlightScore, fly_candidate, mean_cost
@@ -363,13 +365,23 @@ def _work(definition: StudyDefinition, url: str, worker: int, total: int) -> Non
     from sims.experiments.execution import die_with_parent
 
     die_with_parent()
+    # SIGINT (a terminal's Ctrl-C) or SIGTERM (the parent stopping its workers): the running trial is interrupted,
+    # Optuna records it as failed (a --resume need not wait for its heartbeat to go silent), and the loop ends
+    # quietly. The parent started this process with both signals blocked: one sent during its start-up is
+    # delivered here, to this handler, not lost and not a traceback from the middle of an import.
+    interrupts.install()
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, interrupts.SIGNALS)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = storage_of(url, definition)
-    study = open_study(definition, storage, worker=worker)
-    fail_orphans(study, storage, 3 * definition.heartbeat_s)
-    objective = objective_of(definition)
-    while len(finished_trials(study)) < total:
-        study.optimize(objective, n_trials=1, gc_after_trial=False, catch=())
+    try:
+        storage = storage_of(url, definition)
+        study = open_study(definition, storage, worker=worker)
+        fail_orphans(study, storage, 3 * definition.heartbeat_s)
+        objective = objective_of(definition)
+        while len(finished_trials(study)) < total:
+            with interrupts.interruptible():
+                study.optimize(objective, n_trials=1, gc_after_trial=False, catch=())
+    except KeyboardInterrupt:
+        return
 
 
 @dataclass
@@ -381,6 +393,7 @@ class Progress:
     pruned: int = 0
     failed: int = 0
     extra: dict = field(default_factory=dict)
+    lost_workers: tuple[int, ...] = ()  # exit statuses of workers that died (reported once, at the end)
 
 
 def progress_of(study: optuna.Study) -> Progress:
@@ -413,7 +426,8 @@ def optimize(definition: StudyDefinition, url: str, *, jobs: int = 1, total: int
         fail_orphans(study, storage, 3 * definition.heartbeat_s)
         objective = objective_of(definition)
         while len(finished_trials(study)) < total:
-            study.optimize(objective, n_trials=1, gc_after_trial=False, callbacks=callbacks)
+            with interrupts.interruptible():  # a trial in this process: Optuna records it as failed and re-raises
+                study.optimize(objective, n_trials=1, gc_after_trial=False, callbacks=callbacks)
         return study
     # Not the engine's pool (sims.experiments.execution.execute), which flies specs to results: each worker here
     # is one long Optuna loop against the shared storage, the storage being what divides the work. The engine
@@ -423,28 +437,42 @@ def optimize(definition: StudyDefinition, url: str, *, jobs: int = 1, total: int
     # one gives them 10 s. spawn, not fork: this process holds an open storage (a database connection).
     context = multiprocessing.get_context("spawn")
     workers = [context.Process(target=_work, args=(definition, url, k, total), daemon=False) for k in range(jobs)]
-    for w in workers:
-        w.start()
+    # Started with SIGINT and SIGTERM blocked (a child inherits the mask), unblocked in _work once it handles them;
+    # here they stay pending for the few milliseconds of the starts and are handled just after.
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, interrupts.SIGNALS)
+    try:
+        for w in workers:
+            w.start()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
     try:
         while any(w.is_alive() for w in workers):
             if on_progress:
                 on_progress(progress_of(study))
-            time.sleep(poll_s)
+            with interrupts.interruptible():
+                time.sleep(poll_s)
     except KeyboardInterrupt:
-        for w in workers:  # they got the same SIGINT from the terminal; give them time to record it
+        for w in workers:  # a terminal's Ctrl-C reached them too, a SIGTERM of this process did not
+            if w.is_alive():
+                w.terminate()
+        for w in workers:  # give them time to record their running trial as failed
             w.join(timeout=10)
         for w in workers:
             if w.is_alive():
-                w.terminate()
+                w.kill()
         raise
     for w in workers:
         w.join()
+    failed = tuple(w.exitcode for w in workers if w.exitcode)
+    done = progress_of(study)
     if on_progress:
-        on_progress(progress_of(study))
-    failed = [w.exitcode for w in workers if w.exitcode]
-    if failed:
-        raise RuntimeError(f"{len(failed)} tuning worker(s) exited with codes {failed}; the finished trials are "
-                           f"kept in the storage, continue with --resume")
+        on_progress(replace(done, lost_workers=failed))
+    if failed and done.finished < total:
+        raise RuntimeError(f"{len(failed)} tuning worker(s) exited with codes {list(failed)} before the study "
+                           f"reached {total} finished trials ({done.finished}); the finished trials are kept in the "
+                           f"storage, continue with --resume")
+    # A worker that died (killed, out of memory) while the others finished the study lost only its running
+    # trial: failed by its silent heartbeat and flown again (RetryFailedTrialCallback) by a worker still running.
     return study
 
 
