@@ -20,7 +20,9 @@ import enum
 import json
 import math
 import multiprocessing
+import os
 import signal
+import socket
 import sqlite3
 import time
 import warnings
@@ -338,6 +340,8 @@ def objective_of(definition: StudyDefinition) -> Callable[[optuna.Trial], float]
 
     def objective(trial: optuna.Trial) -> float:
         began = time.perf_counter()
+        # Which process flies it (several machines may share a study): provenance, and how a lost trial is traced.
+        trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
         params = build(definition.critic, suggest(trial, definition.space), horizon_s=horizon)
 
         def after_each(i: int, scores: list[FlightScore]) -> None:
@@ -377,11 +381,39 @@ def _work(definition: StudyDefinition, url: str, worker: int, total: int) -> Non
         study = open_study(definition, storage, worker=worker)
         fail_orphans(study, storage, 3 * definition.heartbeat_s)
         objective = objective_of(definition)
-        while len(finished_trials(study)) < total:
+        while next_slot(study, storage, total, definition):
             with interrupts.interruptible():
                 study.optimize(objective, n_trials=1, gc_after_trial=False, catch=())
     except KeyboardInterrupt:
         return
+
+
+def next_slot(study: optuna.Study, storage: RDBStorage, total: int, definition: StudyDefinition, *,
+              poll_s: float = 0.5) -> bool:
+    """Whether a worker may start another trial: False once ``total`` trials are finished, True while fewer are
+    finished or running; otherwise (every slot left is held by a running trial, of any worker on any machine)
+    it waits until one ends.
+
+    A slot held by a worker that died (SIGKILL, a machine lost) frees itself: its trial's heartbeat falls
+    silent, the wait fails it (Optuna's stale-trial check, which also queues its parameters again for the
+    next trial, ``RetryFailedTrialCallback``) and a live worker flies it. Without the wait the live workers
+    would finish the budget first and leave that trial RUNNING, its parameters never flown; starting a trial
+    whenever fewer than ``total`` are finished would also overshoot the budget by up to one trial per worker.
+    Two workers that check in the same few milliseconds can still both start (by one trial over the budget).
+    """
+    while True:
+        trials = study.get_trials(deepcopy=False, states=(*_FINISHED, TrialState.RUNNING))
+        finished = sum(t.state in _FINISHED for t in trials)
+        if finished >= total:
+            return False
+        if len(trials) < total:
+            return True
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # fail_stale_trials is "experimental" in Optuna 5
+            optuna.storages.fail_stale_trials(study)
+        fail_orphans(study, storage, 3 * definition.heartbeat_s)
+        with interrupts.interruptible():
+            time.sleep(poll_s)
 
 
 @dataclass
@@ -425,7 +457,7 @@ def optimize(definition: StudyDefinition, url: str, *, jobs: int = 1, total: int
         study = open_study(definition, storage)
         fail_orphans(study, storage, 3 * definition.heartbeat_s)
         objective = objective_of(definition)
-        while len(finished_trials(study)) < total:
+        while next_slot(study, storage, total, definition):
             with interrupts.interruptible():  # a trial in this process: Optuna records it as failed and re-raises
                 study.optimize(objective, n_trials=1, gc_after_trial=False, callbacks=callbacks)
         return study
