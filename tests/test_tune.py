@@ -382,3 +382,12 @@ def test_resume_refuses_flags_that_would_change_the_study(tmp_path, capsys, monk
     assert stop.value.code == 2
     message = capsys.readouterr().err.strip()
     assert "\n" not in message and "searched xy_break1_s, xy_gap_s where this code searches xy_break1_frac" in message
+
+
+def test_a_storage_password_is_never_printed_or_written():
+    from sims.experiments.tuning.study import shown_storage
+
+    assert shown_storage("postgresql+psycopg://tuner:s3cret@db:5432/studies") == \
+        "postgresql+psycopg://tuner:***@db:5432/studies"
+    for url in ("sqlite:////tmp/x/study.db", "postgresql+psycopg://postgres:@/postgres?host=/tmp/pg"):
+        assert shown_storage(url) == url  # nothing to hide: the URL as given

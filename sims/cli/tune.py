@@ -40,7 +40,7 @@ from sims.output.progress import CountProgress
 from sims.experiments.tuning.flights import SPLITS
 from sims.experiments.tuning.study import (TRIALS_TABLE, Progress, Sampler, StudyDefinition, export_best,
                                            export_trials, finished_trials, open_study, optimize, preset_name,
-                                           validate, write_definition, write_validation)
+                                           shown_storage, validate, write_definition, write_validation)
 
 __all__ = ["MAX_SAMPLER_SEED", "main", "parse_args", "run"]
 
@@ -156,6 +156,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
     critic, sampler = Critic(args.critic), Sampler(args.sampler)
     name, folder = _study_of(args)
     url = args.storage or f"sqlite:///{folder / 'study.db'}"
+    shown = shown_storage(url)  # without its password, if it has one
     definition_path = folder / "definition.json"
     requested = StudyDefinition(name=name, critic=critic, sampler=sampler,
                                 trials=args.trials or (4 if args.quick else 200), seed=args.seed, quick=args.quick,
@@ -169,11 +170,11 @@ def main(argv: Sequence[str] | None = None) -> dict:
         except KeyError:
             pass
     if existing is not None and existing.get_trials(deepcopy=False) and not args.resume:
-        _refuse(f"study {name!r} already has {len(existing.get_trials(deepcopy=False))} trials in {url}; "
+        _refuse(f"study {name!r} already has {len(existing.get_trials(deepcopy=False))} trials in {shown}; "
                 f"pass --resume to continue it, or --study NEW for a new one")
     if args.resume:
         if existing is None:
-            _refuse(f"--resume: no study {name!r} in {url}")
+            _refuse(f"--resume: no study {name!r} in {shown}; start it first (without --resume) on one machine")
         stored = existing.user_attrs.get("definition")
         if stored is None and definition_path.exists():
             stored = json.loads(definition_path.read_text())
@@ -224,7 +225,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
             bar.close()
             study = open_study(definition, url)
             given = list(sys.argv[1:] if argv is None else argv)
-            print(interrupted_line(PROG, stop, f"{len(finished_trials(study))} finished trials are saved in {url}",
+            print(interrupted_line(PROG, stop, f"{len(finished_trials(study))} finished trials are saved in {shown}",
                                    given), file=sys.stderr)
             raise SystemExit(interrupts.EXIT_STATUS) from None
         except RuntimeError as error:  # workers died before the budget was reached
@@ -249,7 +250,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
     walls = [t.user_attrs.get("wall_s", 0.0) for t in trials if "wall_s" in t.user_attrs]
     flight_walls = [t.user_attrs.get("flight_wall_s", 0.0) for t in trials if "flight_wall_s" in t.user_attrs]
     summary: dict = {
-        "study": name, "storage": url, "critic": critic.value, "sampler": definition.sampler.value,
+        "study": name, "storage": shown, "critic": critic.value, "sampler": definition.sampler.value,
         "preset": preset_name(), "finished_trials": len(finished_trials(study)), "best_trial": study.best_trial.number,
         "best_value_m": study.best_value, "paper_value_m": _paper_value(study),
         "timing": {"optimize_wall_s": optimize_s, "optimize_cpu_s": optimize_cpu_s, "jobs": args.jobs,

@@ -441,9 +441,11 @@ def _reproduce() -> list[str]:
         "heartbeat stops; after 3 heartbeats it is failed and its parameters re-queued once; a trial killed "
         "before its first heartbeat is failed too); finished trials are committed when they end and never lost "
         "(tests/test_tune.py kills a run with SIGKILL and resumes it).",
-        "- `--storage postgresql://...` (any Optuna RDB URL): every machine runs `python -m sims.tune --study "
-        "NAME --storage URL --resume`; the definition (split, budget, preset) travels in the study's user "
-        "attributes.",
+        "- `--storage postgresql+psycopg://...` (any Optuna RDB URL): one machine starts the study, every other "
+        "runs `python -m sims.tune --study NAME --storage URL --resume`; the definition (split, budget, preset) "
+        "travels in the study's user attributes, and the machines together stop at the budget "
+        "([usage.md](usage.md#several-machines-one-study-postgresql); tests/test_tune_postgres.py kills a worker "
+        "mid-trial on a real server).",
         "- `--quick`: 4 trials of 2 s flights, seconds; what the tests run.", ""]
 
 

@@ -231,6 +231,16 @@ OBJECTIVE = ("mean over the training flights of the 3-D RMSE (m) of each complet
 
 
 # ---------------------------------------------------------------------------------------------- storage
+def shown_storage(url: str) -> str:
+    """``url`` as it may be printed or written into a file (a critic's provenance, timing.json): its password,
+    if it has one, replaced by ``***``."""
+    try:
+        parsed = sqlalchemy.engine.make_url(url)
+    except sqlalchemy.exc.ArgumentError:
+        return url
+    return parsed.render_as_string(hide_password=True) if parsed.password else url
+
+
 def storage_of(url: str, definition: StudyDefinition) -> RDBStorage:
     """The RDB storage with heartbeats: a SIGKILLed worker's trial is failed and re-queued once.
 
@@ -388,6 +398,10 @@ def _work(definition: StudyDefinition, url: str, worker: int, total: int) -> Non
         return
 
 
+#: s a failed trial keeps its slot while its copy may still be queued (``next_slot``): the two writes take ms.
+_RETRY_WINDOW_S = 2.0
+
+
 def next_slot(study: optuna.Study, storage: RDBStorage, total: int, definition: StudyDefinition, *,
               poll_s: float = 0.5) -> bool:
     """Whether a worker may start another trial: False once ``total`` trials are finished, True while fewer are
@@ -400,13 +414,24 @@ def next_slot(study: optuna.Study, storage: RDBStorage, total: int, definition: 
     would finish the budget first and leave that trial RUNNING, its parameters never flown; starting a trial
     whenever fewer than ``total`` are finished would also overshoot the budget by up to one trial per worker.
     Two workers that check in the same few milliseconds can still both start (by one trial over the budget).
+
+    Failing a silent trial and queueing its copy are two writes; between them its slot looks free, and a worker
+    checking then (the others wait on the same poll, so it happens) would start a new trial and leave the copy
+    unflown at the budget. So a trial that failed less than ``_RETRY_WINDOW_S`` ago and has no copy yet still
+    holds its slot (any failure: Optuna does not record which kind; a copy, once queued, is the next trial any
+    worker starts).
     """
     while True:
-        trials = study.get_trials(deepcopy=False, states=(*_FINISHED, TrialState.RUNNING))
+        trials = study.get_trials(deepcopy=False)
         finished = sum(t.state in _FINISHED for t in trials)
         if finished >= total:
             return False
-        if len(trials) < total:
+        copied = {t.system_attrs.get("failed_trial") for t in trials}
+        recent = _dt.datetime.now() - _dt.timedelta(seconds=_RETRY_WINDOW_S)  # Optuna's naive local times
+        held = finished + sum(t.state is TrialState.RUNNING or (
+            t.state is TrialState.FAIL and t.number not in copied and t.datetime_complete is not None
+            and t.datetime_complete > recent) for t in trials)
+        if held < total:
             return True
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # fail_stale_trials is "experimental" in Optuna 5
@@ -514,7 +539,7 @@ def best_parameters(study: optuna.Study, definition: StudyDefinition, url: str) 
     trials = study.get_trials(deepcopy=False)
     split = definition.split
     provenance = {
-        "study": definition.name, "storage": url, "trial": best.number, "sampler": definition.sampler.value,
+        "study": definition.name, "storage": shown_storage(url), "trial": best.number, "sampler": definition.sampler.value,
         "budget_trials": definition.trials,
         "finished_trials": sum(t.state in _FINISHED for t in trials),
         "pruned_trials": sum(t.state is TrialState.PRUNED for t in trials),
