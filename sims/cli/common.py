@@ -44,7 +44,14 @@ __all__ = [
 
 
 class ArgumentParser(argparse.ArgumentParser):
-    """argparse with a one-line error: ``prog: error: what is wrong (see --help)``, exit status 2."""
+    """argparse with a one-line error: ``prog: error: what is wrong (see --help)``, exit status 2, and
+    ``--version`` (``sims.version``)."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        from sims.version import add_version_argument
+
+        add_version_argument(self)
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")

@@ -100,7 +100,21 @@ class FlightCommand:
         self.default_name = default_name
         self.report = report
         self.options = config_options(trajectory=trajectory)
-        self.parser = ArgumentParser(prog=prog, description=description, epilog=epilog)
+        # --help shows the flags most flights need; --help-all every key of the configuration (hundreds of lines).
+        self.parser = ArgumentParser(prog=prog, description=description, epilog=epilog, add_help=False,
+                                     usage="%(prog)s [options]")
+        about = self.parser.add_argument_group("help")
+        about.add_argument("-h", "--help", action=_BriefHelp, help="show the common options and exit")
+        about.add_argument("--help-all", action=_FullHelp,
+                           help="show every option (every key of the flight configuration) and exit")
+        if trajectory is not None:  # its parameters are what a user of a one-trajectory command changes
+            self.parser.brief_groups = frozenset({GROUP_TITLES["trajectory"]})  # type: ignore[attr-defined]
+        if trajectory is None:
+            from sims.cli.listing import LISTS
+
+            about.add_argument("--list", choices=LISTS, metavar="|".join(LISTS),
+                               help="list the trajectories, controllers or effect cells (as the flags that fly "
+                                    "them) and exit")
         self.parser.add_argument("--config", type=Path, metavar="FILE.toml",
                                  help="read the flight's settings from a TOML file (the keys of campaign scenarios, "
                                       "docs/configuration.md); flags on the command line override it")
@@ -171,6 +185,11 @@ class FlightCommand:
         Exits with status 2 and one line on stderr (``parser.error``) for anything it refuses; writes nothing.
         """
         args = self.parser.parse_args(argv)
+        if getattr(args, "list", None) is not None:
+            from sims.cli.listing import listing
+
+            print(listing(args.list, self.options))
+            raise SystemExit(0)
         if parsed is not None:
             parsed(args)
         from sims.plant import QuadrotorPlant  # after parsing: --help answers without MuJoCo and numba
@@ -274,10 +293,25 @@ class FlightCommand:
         if monitor is not None and monitor.frames:
             frames = np.concatenate(monitor.frames)
         elif outputs.frames and not outputs.live:
+            import time
+
+            from sims.output.progress import CountProgress
             from sims.output.render import render_frames
 
-            frames_times, frames = render_frames(result, fps=outputs.fps, width=outputs.size[0],
-                                                 height=outputs.size[1])
+            # After the flight and often longer than it (tens of ms a frame): a bar on a terminal, plain lines
+            # on stderr when piped (stdout may carry --metrics -), and its time in the report.
+            rendering = CountProgress("rendering", quiet=args.quiet, lines=sys.stderr, unit="frames")
+            began = time.perf_counter()
+            try:
+                frames_times, frames = render_frames(result, fps=outputs.fps, width=outputs.size[0],
+                                                     height=outputs.size[1],
+                                                     progress=lambda done, total: rendering.update(done, total))
+            except KeyboardInterrupt:
+                print(f"{self.parser.prog}: interrupted while rendering; nothing was written", file=sys.stderr)
+                return 130
+            finally:
+                rendering.close()
+            outputs.render_s, outputs.frames_rendered = time.perf_counter() - began, len(frames)
         if outputs.recording is not None and not outputs.live and writers:
             from sims.output.writer import RecordingWriteError
 
@@ -308,6 +342,58 @@ class FlightCommand:
         if outputs.viewer:
             replay_in_viewer(result)
         return 0 if result.outcome is Outcome.COMPLETED else 1
+
+
+#: The configuration flags ``--help`` shows (by their short spelling); the others are in ``--help-all``.
+BRIEF_FLAGS = frozenset({"--version", "--config", "--waypoints", "--trajectory", "--smooth-start", "--controller", "--critic",
+                         "--variant", "--critic-params", "--disturbance", "--start", "--duration", "--seed"})
+#: Groups ``--help`` shows whole.
+BRIEF_GROUPS = frozenset({"help", "output", "watching (docs/watching.md)"})
+
+
+class _BriefHelp(argparse.Action):
+    """``--help``: the usage line, the common flags (each by its short spelling), and where the rest are."""
+
+    def __init__(self, option_strings: list[str], dest: str = argparse.SUPPRESS, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest=dest, nargs=0, default=argparse.SUPPRESS, help=kwargs.get("help"))
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
+                 option_string: str | None = None) -> None:
+        groups = BRIEF_GROUPS | getattr(parser, "brief_groups", frozenset())
+        shown = {id(a) for g in parser._action_groups if g.title in groups for a in g._group_actions}
+        hidden, saved = 0, []
+        for action in parser._actions:
+            saved.append((action, action.help, action.option_strings))
+            if id(action) in shown or action.dest == "help":
+                continue
+            if BRIEF_FLAGS & set(action.option_strings):
+                # the short spelling alone (--critic, not also --controller.critic)
+                action.option_strings = [f for f in action.option_strings if f in BRIEF_FLAGS] or \
+                    action.option_strings
+            else:
+                action.help = argparse.SUPPRESS
+                hidden += 1
+        try:
+            text = parser.format_help()
+        finally:
+            for action, help_text, flags in saved:
+                action.help, action.option_strings = help_text, flags
+        print(text + f"\n{hidden} more options, one for every key of the flight configuration (the trajectory's "
+                     f"parameters, the cascade's options, plant, faults, realism, limits): --help-all lists them, "
+                     f"docs/configuration.md explains each.")
+        parser.exit(0)
+
+
+class _FullHelp(argparse.Action):
+    """``--help-all``: argparse's full help, every option."""
+
+    def __init__(self, option_strings: list[str], dest: str = argparse.SUPPRESS, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest=dest, nargs=0, default=argparse.SUPPRESS, help=kwargs.get("help"))
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
+                 option_string: str | None = None) -> None:
+        parser.print_help()
+        parser.exit(0)
 
 
 def check_flyable(config: FlightConfig) -> None:

@@ -39,6 +39,8 @@ class Outputs:
     viewer: bool = False  # replay in MuJoCo's passive viewer afterwards
     fps: float = 10.0
     size: tuple[int, int] = (320, 240)
+    render_s: float | None = None  # s spent rendering frames after the flight (set once done; None: none)
+    frames_rendered: int = 0
 
     @property
     def live(self) -> bool:
@@ -154,8 +156,9 @@ def check_outputs(args: argparse.Namespace, default_name: str) -> Outputs:
         for other in (recording, metrics):
             if other is not None and str(other) != "-" and other.resolve() == video.resolve():
                 raise OutputPathError(f"--video and another output are the same file {video}; choose two paths")
-    if args.render and recording is None and not (args.spawn or args.connect):
-        raise OutputPathError("--render adds frames to the recording: it needs a recording, --spawn or --connect")
+    if args.render and recording is None and not (args.spawn or args.connect or video is not None):
+        raise OutputPathError("--render adds frames to the recording: it needs a recording, --spawn, --connect or "
+                              "--video")
     if args.connect is not None and not args.connect.startswith(("rerun://", "rerun+http://", "rerun+https://")):
         raise OutputPathError(f"--connect needs a Rerun URL like rerun+http://127.0.0.1:9876/proxy, "
                               f"got {args.connect!r}")

@@ -70,6 +70,8 @@ def closing_lines(result: FlightResult, outputs: Outputs) -> list[str]:
         warm_up = result.timing.get("warm_up_s", 0.0)
         if warm_up > 0.5:  # a fresh machine: numba compiled the kernels (cached for later runs)
             line += f", after {warm_up:.1f} s compiling the controller kernels once"
+        if outputs.render_s is not None:  # rendered after the flight: not in the flight's wall time
+            line += f"; then {outputs.render_s:.2f} s rendering {outputs.frames_rendered} frames"
         lines.append(line)
     if outputs.recording is not None:
         lines.append(f"recording: {outputs.recording}   (view: rerun {outputs.recording})")

@@ -59,12 +59,9 @@ SUBCOMMANDS: dict[str, Subcommand] = {
 
 
 def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
+    from sims.version import package_version
 
-    try:
-        return version("acnfc-quadrotor")
-    except PackageNotFoundError:  # a source tree that was never installed
-        return "unknown (not installed)"
+    return package_version()
 
 
 def _usage() -> str:

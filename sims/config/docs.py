@@ -164,7 +164,10 @@ def page_main(argv: list[str] | None, *, prog: str, path: Path, render: Callable
     to ``path`` with ``--write``; ``--help`` and a bad flag as argparse answers them (exit 0, exit 2)."""
     import argparse
 
+    from sims.version import add_version_argument
+
     parser = argparse.ArgumentParser(prog=prog, description=description)
+    add_version_argument(parser)
     parser.add_argument("--write", action="store_true", help=f"regenerate {path.name} in docs/ instead of printing it")
     args = parser.parse_args(argv)
     text = render()

@@ -21,7 +21,7 @@ import math
 import os
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import mujoco
 import numpy as np
@@ -184,8 +184,11 @@ class FlightRenderer:
         mujoco.mjr_readPixels(pixels, None, self._rect, self._mjr)
         return np.flipud(pixels)  # OpenGL's first row is the bottom one
 
-    def render(self, result: FlightResult, *, fps: float = 30.0) -> tuple[np.ndarray, np.ndarray]:
+    def render(self, result: FlightResult, *, fps: float = 30.0,
+               progress: Callable[[int, int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Frames of ``result`` at the absolute times k / fps (see ``frame_rows``).
+
+        ``progress(done, total)`` is called after each frame (a frame takes milliseconds to tens of them).
 
         Returns:
           times: (m,) start of the period each frame shows, s (the frame's state is ``result.state`` there).
@@ -195,6 +198,8 @@ class FlightRenderer:
         frames = np.empty((len(rows), self.height, self.width, 3), dtype=np.uint8)
         for i, row in enumerate(rows):
             frames[i] = self.render_state(result.state[row])
+            if progress is not None:
+                progress(i + 1, len(rows))
         return result.time[rows].copy(), frames
 
     def close(self) -> None:
@@ -214,8 +219,9 @@ class FlightRenderer:
 
 def render_frames(result: FlightResult, *, fps: float = 30.0, width: int = 320, height: int = 240,
                   camera: str = DEFAULT_CAMERA, model: mujoco.MjModel | None = None,
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Renders a finished flight offscreen: frames at the absolute times k / fps through ``camera``.
+                  progress: Callable[[int, int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Renders a finished flight offscreen: frames at the absolute times k / fps through ``camera``
+    (``progress(done, total)`` after each).
 
     Returns:
       times: (m,) start of the control period each frame shows, s.
@@ -227,7 +233,7 @@ def render_frames(result: FlightResult, *, fps: float = 30.0, width: int = 320, 
         unknown camera.
     """
     with FlightRenderer(model, width=width, height=height, camera=camera) as renderer:
-        return renderer.render(result, fps=fps)
+        return renderer.render(result, fps=fps, progress=progress)
 
 
 def write_video(path: str | Path, frames: np.ndarray, fps: float) -> Path:

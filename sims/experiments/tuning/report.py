@@ -188,8 +188,11 @@ def _pooled_files(pool: list[dict], folders: Sequence[Path], scratch: Path) -> d
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``main`` (the command a report prints in its header parses with it)."""
+    from sims.version import add_version_argument
+
     parser = argparse.ArgumentParser(prog="python -m sims.experiments.tuning.report",
                                      description=__doc__.split("\n\n")[0])
+    add_version_argument(parser)
     parser.add_argument("--fuzzy", type=Path, required=True, help="the fuzzy study's folder")
     parser.add_argument("--pd", type=Path, required=True, help="the PD study's folder")
     parser.add_argument("--out", type=Path, default=Path("docs/tuning.md"))

@@ -477,6 +477,8 @@ def optimize(definition: StudyDefinition, url: str, *, jobs: int = 1, total: int
                             user_attrs={"paper": True})
     if jobs <= 1:
         callbacks = [lambda s, t: on_progress(progress_of(s))] if on_progress else []
+        if on_progress:  # where it starts (a resumed study's count), before the first trial's seconds
+            on_progress(progress_of(study))
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         storage = storage_of(url, definition)
         study = open_study(definition, storage)
