@@ -238,3 +238,52 @@ def test_sims_fly_streams_live_to_a_viewer_while_it_flies(tmp_path):
     assert len(temporal_live[("/world/quadrotor", "Transform3D:translation")]) == 150
     camera = [key for key in temporal_live if key[0] == "/" + CAMERA_ENTITY]
     assert camera and len(temporal_live[camera[0]]) == 15  # 1.5 s at 10 frames per second
+
+
+class _Sent:
+    """A recorder that keeps what it is sent."""
+
+    def __init__(self) -> None:
+        self.chunks = []
+
+    def log(self, chunk) -> None:
+        self.chunks.append(chunk)
+
+
+def test_the_live_monitor_sends_at_most_every_interval_and_every_period_once(flight):
+    from sims.cli.flight_outputs import LiveMonitor
+
+    now = [0.0]
+    sent = _Sent()
+    monitor = LiveMonitor(sent, None, 10.0, every=CHUNK, interval_s=0.2, clock=lambda: now[0])
+    calls = 0
+    for start in range(0, flight.n_periods, CHUNK):  # 29 calls, 10 ms of wall time apart
+        now[0] += 0.01
+        monitor.log(result_rows(flight, start, start + CHUNK))
+        calls += 1
+    monitor.flush()
+    # Every 0.2 s of the 0.29 s: one send at 0.2 s, the rest at the flush. Sent once per loop call, as before,
+    # the stream cost ~30 ms of Rerun's Python each (a 20 s hover: 6.4 s instead of 0.15 s).
+    assert calls == 29 and len(sent.chunks) == 2
+    times = np.concatenate([c.time for c in sent.chunks])
+    np.testing.assert_array_equal(times, flight.time)
+    for name in ("state", "controls", "rotor_speeds", "critic_signal", "reference_position"):
+        np.testing.assert_array_equal(np.concatenate([getattr(c, name) for c in sent.chunks]), getattr(flight, name))
+    monitor.flush()  # nothing held: nothing sent
+    assert len(sent.chunks) == 2
+
+
+def test_a_batched_live_recording_holds_what_write_recording_holds(flight, tmp_path):
+    from sims.cli.flight_outputs import LiveMonitor
+
+    whole, live = tmp_path / "whole.rrd", tmp_path / "live.rrd"
+    write_recording(flight, whole, title=TITLE)
+    now = [0.0]
+    with Recorder(title=TITLE, learning=True, realism=False, reference_path=flight.reference_position,
+                  path=live) as recorder:
+        monitor = LiveMonitor(recorder, None, 10.0, every=CHUNK, interval_s=0.05, clock=lambda: now[0])
+        for start in range(0, flight.n_periods, CHUNK):
+            now[0] += 0.01  # a send every 5 calls: chunks of 35 periods, joined across the loop's chunks
+            monitor.log(result_rows(flight, start, start + CHUNK))
+        monitor.flush()
+    assert contents(live) == contents(whole)

@@ -286,6 +286,7 @@ class FlightCommand:
         finally:
             progress.close()
             if monitor is not None:
+                monitor.flush()  # the periods held since its last send (a Ctrl-C too: they were flown)
                 monitor.recorder.close()
             if renderer is not None:
                 renderer.close()

@@ -10,9 +10,10 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -54,15 +55,39 @@ class Outputs:
 
 
 class LiveMonitor:
-    """Streams a flight to a ``sims.output.recording.Recorder`` as it flies (``sims.flight.loop.Monitor``), frames too."""
+    """Streams a flight to a ``sims.output.recording.Recorder`` as it flies (``sims.flight.loop.Monitor``), frames too.
 
-    def __init__(self, recorder: Any, renderer: Any, fps: float, every: int) -> None:
+    The loop hands it the periods flown every ``every`` periods; it sends them on at most every ``interval_s``
+    seconds of wall time, the chunks held meanwhile joined into one (``flush`` sends what is held: call it when
+    the flight ends). Each send costs ~30 ms of Rerun's Python whatever its length (about 35 columns built and
+    sent), so sending every 10 periods made a 20 s hover that flies in 0.15 s take 6.4 s; a viewer redrawn
+    five times a second loses nothing a person can see.
+    """
+
+    def __init__(self, recorder: Any, renderer: Any, fps: float, every: int, *, interval_s: float = 0.2,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.recorder, self.renderer, self.fps, self.every = recorder, renderer, fps, every
+        self.interval_s, self._clock = interval_s, clock
         self.frames: list[np.ndarray] = []
+        self._held: list[FlightResult] = []
+        self._sent_at = clock()
 
     def log(self, chunk: FlightResult) -> None:
+        if chunk.n_periods:
+            self._held.append(chunk)
+        if self._clock() - self._sent_at >= self.interval_s:
+            self.flush()
+
+    def flush(self) -> None:
+        """Sends the periods held (joined into one chunk), and their frames."""
+        self._sent_at = self._clock()
+        if not self._held:
+            return
+        from sims.output.recording import concat_results
+
+        chunk, self._held = concat_results(self._held), []
         self.recorder.log(chunk)
-        if self.renderer is not None and chunk.n_periods:
+        if self.renderer is not None:
             times, images = self.renderer.render(chunk, fps=self.fps)
             if len(times):
                 self.recorder.log_frames(times, images)

@@ -27,6 +27,7 @@ import sys
 import uuid
 from dataclasses import fields, replace
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 import rerun as rr
@@ -37,7 +38,8 @@ from models.params import QuadrotorParams
 from models.state import quat_wxyz_from_euler
 from sims.flight.result import FlightResult
 
-__all__ = ["CAMERA_ENTITY", "ENTITY_PATHS", "Recorder", "ViewerUnavailable", "result_rows", "write_recording"]
+__all__ = ["CAMERA_ENTITY", "ENTITY_PATHS", "Recorder", "ViewerUnavailable", "concat_results", "result_rows",
+           "write_recording"]
 
 _TIMELINE = "sim_time"
 APPLICATION_ID = "acnfc_quadrotor"
@@ -128,6 +130,22 @@ def result_rows(result: FlightResult, start: int, stop: int) -> FlightResult:
     sliced = {f.name: getattr(result, f.name)[start:stop] for f in fields(result)
               if isinstance(getattr(result, f.name), np.ndarray) and getattr(result, f.name).shape[:1] == (n,)}
     return replace(result, **sliced)
+
+
+def concat_results(chunks: Sequence[FlightResult]) -> FlightResult:
+    """Consecutive chunks of one flight (``result_rows`` of it, in order) as one chunk: the per-period arrays
+    joined, everything else the last chunk's (its outcome, message and so on are the flight's latest)."""
+    if len(chunks) == 1:
+        return chunks[0]
+    last = chunks[-1]
+    joined = {}
+    for f in fields(last):
+        value = getattr(last, f.name)
+        if isinstance(value, np.ndarray) and all(
+                isinstance(getattr(c, f.name), np.ndarray) and getattr(c, f.name).shape[:1] == (c.n_periods,)
+                for c in chunks):
+            joined[f.name] = np.concatenate([getattr(c, f.name) for c in chunks])
+    return replace(last, **joined)
 
 
 class _Stream:
