@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -159,6 +160,21 @@ def _default_signals() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
+def _wait_until_handled(pid: int, signum: int, timeout_s: float = 30.0) -> None:
+    """Waits until process ``pid`` catches ``signum`` (its SigCgt mask in /proc has the bit)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            status = Path(f"/proc/{pid}/status").read_text()
+        except FileNotFoundError:
+            return
+        caught = int(next(line for line in status.splitlines() if line.startswith("SigCgt:")).split()[1], 16)
+        if caught >> (signum - 1) & 1:
+            return
+        time.sleep(0.002)
+    raise AssertionError(f"process {pid} did not handle signal {signum} within {timeout_s} s")
+
+
 def _campaign(*args: str) -> list[str]:
     return [sys.executable, "-m", "sims.campaign", *_ARGS, *args]
 
@@ -167,6 +183,7 @@ def _rows(folder) -> list[dict]:
     return [{key: row[key] for key in RESULT_COLUMNS} for row in pq.read_table(folder / "runs.parquet").to_pylist()]
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the signal masks in /proc")
 def test_sigint_and_sigterm_at_random_moments_end_in_130_and_a_resume_gives_the_uninterrupted_result(tmp_path):
     from sims.cli import campaign
 
@@ -182,13 +199,15 @@ def test_sigint_and_sigterm_at_random_moments_end_in_130_and_a_resume_gives_the_
     for k in range(_TRIES):
         signum = interrupts.SIGNALS[k % 2]
         jobs = str(1 + (k // 2) % 2)  # in this process and on the pool, each with both signals
-        # From 0.1 s (the interpreter's own start-up comes before any code of ours can handle a signal) to 70 %
-        # of the uninterrupted command's time, so the signal arrives before it ends even on a busy machine.
-        moment = float(rng.uniform(0.1, 0.7 * uninterrupted_s))
+        # From the moment the command handles SIGTERM (the interpreter's own start-up comes before any code can:
+        # there the kernel's default ends it) to 70 % of the uninterrupted command's time, so the signal arrives
+        # before it ends even on a busy machine.
+        moment = float(rng.uniform(0.0, 0.7 * uninterrupted_s))
         moments.append(moment)
         out = tmp_path / f"try{k}"
         process = subprocess.Popen(_campaign("--out", str(out), "--jobs", jobs), env=env, stderr=subprocess.PIPE,
                                    text=True, preexec_fn=_default_signals)
+        _wait_until_handled(process.pid, signal.SIGTERM)
         time.sleep(moment)
         assert process.poll() is None, f"try {k}: the campaign ended before its signal at {moment:.2f} s"
         process.send_signal(signum)
@@ -202,6 +221,7 @@ def test_sigint_and_sigterm_at_random_moments_end_in_130_and_a_resume_gives_the_
             assert (out / "campaign.json").exists()
             status = campaign.main(_ARGS + ["--out", str(out), "--jobs", "1", "--resume"])
         else:  # stopped before it wrote anything: nothing to resume, the same command starts it
+            assert lines[0].endswith("before it began; nothing was written"), lines[0]
             assert not out.exists(), (k, moment, err)
             status = campaign.main(_ARGS + ["--out", str(out), "--jobs", "1"])
         assert status == 0

@@ -40,7 +40,7 @@ from pathlib import Path
 
 from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_resume_folder,
                              check_writable_folder, engine_duration, engine_seed, engine_seeds, interrupted_line,
-                             run_main)
+                             run_main, stop_if_interrupted)
 from sims.experiments import interrupts
 from sims.experiments.benchmark import (BENCH_TRAJECTORIES, CELLS, DEFAULT_CELLS, DEFAULT_CONTROLLERS,
                                        DEFAULT_TRAJECTORIES, LEADERBOARD, HEATMAP, QUICK_DURATION_S, QUICK_SEEDS,
@@ -196,6 +196,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     check_engine_arguments(parser, args, figures=not args.no_figure,
                            figures_hint="the heat map needs matplotlib: pip install -e '.[plots]', or pass --no-figure")
+    stop_if_interrupted(parser.prog)
     test = args.bench_set == benchsets.TEST
     out = args.out if args.out is not None else (TEST_OUT if test else QUICK_OUT if args.quick else DEFAULT_OUT)
     try:

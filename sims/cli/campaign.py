@@ -34,7 +34,8 @@ import sys
 from pathlib import Path
 
 from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_resume_folder,
-                             engine_duration, engine_seed, engine_seeds, interrupted_line, run_main)
+                             engine_duration, engine_seed, engine_seeds, interrupted_line, run_main,
+                             stop_if_interrupted)
 from sims.experiments import interrupts
 from sims.experiments.driver import CampaignResult, run_campaign
 from sims.experiments.execution import execute
@@ -129,6 +130,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     check_engine_arguments(parser, args, figures=not args.no_figures,
                            figures_hint="figures need matplotlib: pip install -e '.[plots]', or pass --no-figures")
+    stop_if_interrupted(parser.prog)
     try:
         campaign = _campaign(args)
         if args.out.exists() and not args.out.is_dir():

@@ -34,6 +34,7 @@ __all__ = [
     "float_in",
     "free_path",
     "interrupted_line",
+    "stop_if_interrupted",
     "int_in",
     "non_negative_float",
     "non_negative_int",
@@ -254,6 +255,17 @@ def run_main(main: Callable[[], int], *, prog: str | None = None) -> None:
     # skipped by it; everything else of shutdown (atexit handlers, buffered files, module teardown) still runs.
     gc.freeze()
     sys.exit(status)
+
+
+def stop_if_interrupted(prog: str) -> None:
+    """Before a long command writes anything: exits with status 130 and one line if SIGINT or SIGTERM arrived
+    meanwhile (during its imports, say: ``sims.experiments.interrupts`` kept it)."""
+    from sims.experiments import interrupts
+
+    if interrupts.received() is not None:
+        print(f"{prog}: interrupted ({signal.Signals(interrupts.received()).name}) before it began; nothing was "
+              f"written", file=sys.stderr)
+        raise SystemExit(interrupts.EXIT_STATUS)
 
 
 def interrupted_line(prog: str, stop: KeyboardInterrupt, saved: str, argv: Sequence[str]) -> str:

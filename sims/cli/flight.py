@@ -346,8 +346,8 @@ class FlightCommand:
 
 
 #: The configuration flags ``--help`` shows (by their short spelling); the others are in ``--help-all``.
-BRIEF_FLAGS = frozenset({"--version", "--config", "--waypoints", "--trajectory", "--smooth-start", "--controller", "--critic",
-                         "--variant", "--critic-params", "--disturbance", "--start", "--duration", "--seed"})
+BRIEF_FLAGS = frozenset({"--version", "--config", "--waypoints", "--trajectory", "--smooth-start", "--controller",
+                         "--critic", "--variant", "--critic-params", "--disturbance", "--start", "--duration", "--seed"})
 #: Groups ``--help`` shows whole.
 BRIEF_GROUPS = frozenset({"help", "output", "watching (docs/watching.md)"})
 

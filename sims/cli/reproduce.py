@@ -13,7 +13,7 @@ import os
 import sys
 from pathlib import Path
 
-from sims.cli.common import ArgumentParser, int_in, run_main
+from sims.cli.common import ArgumentParser, int_in, run_main, stop_if_interrupted
 
 __all__ = ["main", "run"]
 
@@ -56,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from sims.experiments import interrupts
 
+    stop_if_interrupted(parser.prog)
     with interrupts.guard():
         try:
             main_results = reproduce(args.out, sensitivity=not args.no_sensitivity,

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from sims.cli.common import (ArgumentParser, add_engine_arguments, check_engine_arguments, check_resume_folder,
                              check_writable_folder, engine_duration, engine_seed, engine_seeds, interrupted_line,
-                             positive_float, run_main)
+                             positive_float, run_main, stop_if_interrupted)
 from sims.experiments import interrupts
 from sims.experiments.scenarios import check_flyer
 from sims.experiments.stress import (DEFINITION, EFFECTS, StressSpec, check_folder, default_flyers, run_stress,
@@ -106,6 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     check_engine_arguments(parser, args, figures=not args.no_figures,
                            figures_hint="the figure needs matplotlib: pip install -e '.[plots]', or pass --no-figures")
+    stop_if_interrupted(parser.prog)
     try:
         spec = StressSpec(effect=args.effect, flyers=args.controllers, trajectories=args.trajectories,
                           seeds=args.seeds, resolution=args.resolution, duration=args.duration,

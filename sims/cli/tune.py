@@ -34,7 +34,7 @@ import sqlalchemy
 from acnfc.critics import Critic
 from acnfc.tuning import SPACES
 from sims.cli.common import (ArgumentParser, check_writable_folder, engine_jobs, engine_seeds, float_in, int_in,
-                             interrupted_line)
+                             interrupted_line, stop_if_interrupted)
 from sims.experiments import interrupts
 from sims.output.progress import CountProgress
 from sims.experiments.tuning.flights import SPLITS
@@ -205,6 +205,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
             definition = StudyDefinition(**{**asdict(definition), "trials": args.trials})
     else:
         definition = requested
+    stop_if_interrupted(PROG)
     folder.mkdir(parents=True, exist_ok=True)
     write_definition(definition, folder)
 
