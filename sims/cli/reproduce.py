@@ -13,7 +13,7 @@ import os
 import sys
 from pathlib import Path
 
-from sims.cli.common import ArgumentParser, check_output_folder, int_in, run_main
+from sims.cli.common import ArgumentParser, check_output_folder, int_in, run_main, stop_if_interrupted
 
 __all__ = ["main", "run"]
 
@@ -48,12 +48,19 @@ def main(argv: list[str] | None = None) -> int:
 
     from sims.flight.result import Outcome
 
-    try:
-        main_results = reproduce(args.out, sensitivity=not args.no_sensitivity, controllers=not args.no_controllers,
-                                 figures=not args.no_figures, jobs=args.jobs, quiet=args.quiet)
-    except KeyboardInterrupt:
-        print(f"{parser.prog}: interrupted; the report was not written", file=sys.stderr)
-        return 130
+    from sims.experiments import interrupts
+
+    stop_if_interrupted(parser.prog)
+    with interrupts.guard():
+        try:
+            main_results = reproduce(args.out, sensitivity=not args.no_sensitivity,
+                                     controllers=not args.no_controllers, figures=not args.no_figures,
+                                     jobs=args.jobs, quiet=args.quiet)
+        except KeyboardInterrupt as stop:
+            # The flights are kept in memory only until the report is written: nothing on disk changed.
+            print(f"{parser.prog}: interrupted ({interrupts.signal_name(stop)}); nothing was written (the report "
+                  f"needs all its flights); run the same command again", file=sys.stderr)
+            return interrupts.EXIT_STATUS
     if not args.quiet:
         print("Table 10, reproduced (RMSE in m):")
         print(table10(main_results))

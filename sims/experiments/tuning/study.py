@@ -26,10 +26,13 @@ import enum
 import json
 import math
 import multiprocessing
+import os
+import signal
+import socket
 import sqlite3
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -43,8 +46,9 @@ from acnfc.cascade import CascadeOptions
 from acnfc.critic_file import write_critic_file
 from acnfc.critics import Critic
 from acnfc.tuning import CriticParameters, Parameter, build, paper_point, space_of
-from sims.config.tree import VARIANTS, BaselineController
+from sims.config.tree import VARIANTS
 from sims.config.options import flatten
+from sims.experiments import interrupts
 from sims.experiments.store import code_version, write_parquet
 from sims.experiments.tuning.flights import QUICK_SPLIT, SPLITS, Split, flights_digest
 from sims.experiments.tuning.objective import FlightScore, fly_candidate, fly_design, mean_cost
@@ -266,6 +270,16 @@ OBJECTIVE = ("mean over the training flights of the 3-D RMSE (m) of each complet
 
 
 # ---------------------------------------------------------------------------------------------- storage
+def shown_storage(url: str) -> str:
+    """``url`` as it may be printed or written into a file (a critic's provenance, timing.json): its password,
+    if it has one, replaced by ``***``."""
+    try:
+        parsed = sqlalchemy.engine.make_url(url)
+    except sqlalchemy.exc.ArgumentError:
+        return url
+    return parsed.render_as_string(hide_password=True) if parsed.password else url
+
+
 def storage_of(url: str, definition: StudyDefinition) -> RDBStorage:
     """The RDB storage with heartbeats: a SIGKILLed worker's trial is failed and re-queued once.
 
@@ -375,6 +389,8 @@ def objective_of(definition: StudyDefinition) -> Callable[[optuna.Trial], float]
 
     def objective(trial: optuna.Trial) -> float:
         began = time.perf_counter()
+        # Which process flies it (several machines may share a study): provenance, and how a lost trial is traced.
+        trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
         point = suggest(trial, definition.space)
 
         def after_each(i: int, scores: list[FlightScore]) -> None:
@@ -406,13 +422,66 @@ def _work(definition: StudyDefinition, url: str, worker: int, total: int) -> Non
     from sims.experiments.execution import die_with_parent
 
     die_with_parent()
+    # SIGINT (a terminal's Ctrl-C) or SIGTERM (the parent stopping its workers): the running trial is interrupted,
+    # Optuna records it as failed (a --resume need not wait for its heartbeat to go silent), and the loop ends
+    # quietly. The parent started this process with both signals blocked: one sent during its start-up is
+    # delivered here, to this handler, not lost and not a traceback from the middle of an import.
+    interrupts.install()
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, interrupts.SIGNALS)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = storage_of(url, definition)
-    study = open_study(definition, storage, worker=worker)
-    fail_orphans(study, storage, 3 * definition.heartbeat_s)
-    objective = objective_of(definition)
-    while len(finished_trials(study)) < total:
-        study.optimize(objective, n_trials=1, gc_after_trial=False, catch=())
+    try:
+        storage = storage_of(url, definition)
+        study = open_study(definition, storage, worker=worker)
+        fail_orphans(study, storage, 3 * definition.heartbeat_s)
+        objective = objective_of(definition)
+        while next_slot(study, storage, total, definition):
+            with interrupts.interruptible():
+                study.optimize(objective, n_trials=1, gc_after_trial=False, catch=())
+    except KeyboardInterrupt:
+        return
+
+
+#: s a failed trial keeps its slot while its copy may still be queued (``next_slot``): the two writes take ms.
+_RETRY_WINDOW_S = 2.0
+
+
+def next_slot(study: optuna.Study, storage: RDBStorage, total: int, definition: StudyDefinition, *,
+              poll_s: float = 0.5) -> bool:
+    """Whether a worker may start another trial: False once ``total`` trials are finished, True while fewer are
+    finished or running; otherwise (every slot left is held by a running trial, of any worker on any machine)
+    it waits until one ends.
+
+    A slot held by a worker that died (SIGKILL, a machine lost) frees itself: its trial's heartbeat falls
+    silent, the wait fails it (Optuna's stale-trial check, which also queues its parameters again for the
+    next trial, ``RetryFailedTrialCallback``) and a live worker flies it. Without the wait the live workers
+    would finish the budget first and leave that trial RUNNING, its parameters never flown; starting a trial
+    whenever fewer than ``total`` are finished would also overshoot the budget by up to one trial per worker.
+    Two workers that check in the same few milliseconds can still both start (by one trial over the budget).
+
+    Failing a silent trial and queueing its copy are two writes; between them its slot looks free, and a worker
+    checking then (the others wait on the same poll, so it happens) would start a new trial and leave the copy
+    unflown at the budget. So a trial that failed less than ``_RETRY_WINDOW_S`` ago and has no copy yet still
+    holds its slot (any failure: Optuna does not record which kind; a copy, once queued, is the next trial any
+    worker starts).
+    """
+    while True:
+        trials = study.get_trials(deepcopy=False)
+        finished = sum(t.state in _FINISHED for t in trials)
+        if finished >= total:
+            return False
+        copied = {t.system_attrs.get("failed_trial") for t in trials}
+        recent = _dt.datetime.now() - _dt.timedelta(seconds=_RETRY_WINDOW_S)  # Optuna's naive local times
+        held = finished + sum(t.state is TrialState.RUNNING or (
+            t.state is TrialState.FAIL and t.number not in copied and t.datetime_complete is not None
+            and t.datetime_complete > recent) for t in trials)
+        if held < total:
+            return True
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # fail_stale_trials is "experimental" in Optuna 5
+            optuna.storages.fail_stale_trials(study)
+        fail_orphans(study, storage, 3 * definition.heartbeat_s)
+        with interrupts.interruptible():
+            time.sleep(poll_s)
 
 
 @dataclass
@@ -424,6 +493,7 @@ class Progress:
     pruned: int = 0
     failed: int = 0
     extra: dict = field(default_factory=dict)
+    lost_workers: tuple[int, ...] = ()  # exit statuses of workers that died (reported once, at the end)
 
 
 def progress_of(study: optuna.Study) -> Progress:
@@ -449,13 +519,16 @@ def optimize(definition: StudyDefinition, url: str, *, jobs: int = 1, total: int
         study.enqueue_trial(definition.start_point(), user_attrs={"paper": True})
     if jobs <= 1:
         callbacks = [lambda s, t: on_progress(progress_of(s))] if on_progress else []
+        if on_progress:  # where it starts (a resumed study's count), before the first trial's seconds
+            on_progress(progress_of(study))
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         storage = storage_of(url, definition)
         study = open_study(definition, storage)
         fail_orphans(study, storage, 3 * definition.heartbeat_s)
         objective = objective_of(definition)
-        while len(finished_trials(study)) < total:
-            study.optimize(objective, n_trials=1, gc_after_trial=False, callbacks=callbacks)
+        while next_slot(study, storage, total, definition):
+            with interrupts.interruptible():  # a trial in this process: Optuna records it as failed and re-raises
+                study.optimize(objective, n_trials=1, gc_after_trial=False, callbacks=callbacks)
         return study
     # Not the engine's pool (sims.experiments.execution.execute), which flies specs to results: each worker here
     # is one long Optuna loop against the shared storage, the storage being what divides the work. The engine
@@ -465,28 +538,42 @@ def optimize(definition: StudyDefinition, url: str, *, jobs: int = 1, total: int
     # one gives them 10 s. spawn, not fork: this process holds an open storage (a database connection).
     context = multiprocessing.get_context("spawn")
     workers = [context.Process(target=_work, args=(definition, url, k, total), daemon=False) for k in range(jobs)]
-    for w in workers:
-        w.start()
+    # Started with SIGINT and SIGTERM blocked (a child inherits the mask), unblocked in _work once it handles them;
+    # here they stay pending for the few milliseconds of the starts and are handled just after.
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, interrupts.SIGNALS)
+    try:
+        for w in workers:
+            w.start()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
     try:
         while any(w.is_alive() for w in workers):
             if on_progress:
                 on_progress(progress_of(study))
-            time.sleep(poll_s)
+            with interrupts.interruptible():
+                time.sleep(poll_s)
     except KeyboardInterrupt:
-        for w in workers:  # they got the same SIGINT from the terminal; give them time to record it
+        for w in workers:  # a terminal's Ctrl-C reached them too, a SIGTERM of this process did not
+            if w.is_alive():
+                w.terminate()
+        for w in workers:  # give them time to record their running trial as failed
             w.join(timeout=10)
         for w in workers:
             if w.is_alive():
-                w.terminate()
+                w.kill()
         raise
     for w in workers:
         w.join()
+    failed = tuple(w.exitcode for w in workers if w.exitcode)
+    done = progress_of(study)
     if on_progress:
-        on_progress(progress_of(study))
-    failed = [w.exitcode for w in workers if w.exitcode]
-    if failed:
-        raise RuntimeError(f"{len(failed)} tuning worker(s) exited with codes {failed}; the finished trials are "
-                           f"kept in the storage, continue with --resume")
+        on_progress(replace(done, lost_workers=failed))
+    if failed and done.finished < total:
+        raise RuntimeError(f"{len(failed)} tuning worker(s) exited with codes {list(failed)} before the study "
+                           f"reached {total} finished trials ({done.finished}); the finished trials are kept in the "
+                           f"storage, continue with --resume")
+    # A worker that died (killed, out of memory) while the others finished the study lost only its running
+    # trial: failed by its silent heartbeat and flown again (RetryFailedTrialCallback) by a worker still running.
     return study
 
 
@@ -496,7 +583,7 @@ def best_parameters(study: optuna.Study, definition: StudyDefinition, url: str) 
     trials = study.get_trials(deepcopy=False)
     split = definition.split
     provenance = {
-        "study": definition.name, "storage": url, "trial": best.number, "sampler": definition.sampler.value,
+        "study": definition.name, "storage": shown_storage(url), "trial": best.number, "sampler": definition.sampler.value,
         "budget_trials": definition.trials,
         "finished_trials": sum(t.state in _FINISHED for t in trials),
         "pruned_trials": sum(t.state is TrialState.PRUNED for t in trials),
