@@ -2,6 +2,8 @@
 
     python -m sims.reproduce                      # writes docs/reproduction/ (refuses to replace it)
     python -m sims.reproduce --out /tmp/r --no-sensitivity --no-figures
+    python -m sims.reproduce fit --trials 300     # search the readings of the paper (sims.cli.reproduce_fit)
+    python -m sims.reproduce fit-report           # docs/reproduction-fit.md from the searches
 
 The flights and the report are ``sims.experiments.reproduce``'s; this module parses and checks the arguments
 before anything is flown or written.
@@ -17,13 +19,24 @@ from sims.cli.common import ArgumentParser, int_in, run_main
 
 __all__ = ["main", "run"]
 
+#: The subcommands taken as the first argument, and their function in ``sims.cli.reproduce_fit``.
+_SUBCOMMANDS = {"fit": "main", "fit-report": "main_report"}
+
 
 def main(argv: list[str] | None = None) -> int:
-    """Runs the reproduction; returns the exit status (0 when every default case completed)."""
+    """Runs the reproduction (or its ``fit`` / ``fit-report`` subcommand); returns the exit status (0 when every
+    default case completed)."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in _SUBCOMMANDS:
+        from sims.cli import reproduce_fit
+
+        return getattr(reproduce_fit, _SUBCOMMANDS[argv[0]])(argv[1:])
     parser = ArgumentParser(
         prog="python -m sims.reproduce",
         description="Fly the paper's four cases (PD and fuzzy critics, nominal and disturbed), print Table 10 "
-                    "beside the paper's, and write a Markdown report with figures and a sensitivity table.")
+                    "beside the paper's, and write a Markdown report with figures and a sensitivity table.",
+        epilog="Subcommands: 'fit' searches the readings of the paper for the one closest to Tables 8-10, "
+               "'fit-report' writes docs/reproduction-fit.md from that search (each has its own --help).")
     parser.add_argument("--out", type=Path, default=Path("docs/reproduction"),
                         help="report folder (default docs/reproduction)")
     parser.add_argument("--overwrite", action="store_true", help="replace the report and figures this command wrote in --out (the "
