@@ -35,7 +35,7 @@ from sims.config.tree import ACNFCController, FlightConfig, Start
 from sims.effects.disturbance import WhiteNoiseRollMoment
 from sims.trajectory import Spiral
 
-__all__ = ["CASES", "DIMENSIONS", "Dimension", "Reading", "SPACES", "default_point", "distance_from_default",
+__all__ = ["CASES", "DIMENSIONS", "Dimension", "EXCLUDED", "Reading", "SPACES", "default_point", "distance_from_default",
            "dimensions_of", "reading"]
 
 #: The paper's four cases: (critic, disturbed), in Table 10's order of columns (nominal, then disturbed).
@@ -191,6 +191,19 @@ DIMENSIONS: tuple[Dimension, ...] = (
               "on [-0.75, 0.75], no scale against the PD critics' r", "a weak reason: an output gain on the fuzzy "
               "critic (r enters Eq. 18 only as eta r, so it is a factor on the fuzzy runs' eta)", 1.0, low=0.5,
               high=8.0, log=True, space="stretch"),
+)
+
+#: The choices docs/reproduction.md lists that the space leaves out, and why: the text rules them out.
+EXCLUDED: tuple[tuple[str, str], ...] = (
+    ("reference_feedforward", "Fig. 2 draws no feed-forward of the reference; the paper's controller is the six "
+     "networks alone (with it, x RMSE falls 6x for both critics, further from Table 8)"),
+    ("tilt_limit = none", "no limit flips the vehicle at 0.07 s (docs/reproduction.md, section 2); 1.4 rad, the "
+     "range's end, is the nearest reading that flies"),
+    ("smooth_start", "eases the reference in, i.e. flies another reference than Eq. 20's"),
+    ("the robust switches (leakage, dead-zone, projection, normalised learning, saturation freeze, jerk "
+     "feed-forward, reference filter)", "robust adaptive control the paper does not use (docs/robust.md)"),
+    ("gains.yaw", "psi stays at ~0 on this spiral (yaw held at 0): the yaw seed does not move the cells"),
+    ("thrust_tilt_floor", "a guard of the tilt compensation (it acts only beyond 78 deg of tilt), no reading of the text"),
 )
 
 _BY_NAME = {d.name: d for d in DIMENSIONS}

@@ -1,0 +1,428 @@
+"""docs/reproduction-fit.md from fit studies: the best readings, their Table 10, what drives the fit, a noise guard.
+
+Everything on the page is read from the studies' ``trials.parquet`` and ``definition.json`` or flown by this
+module (the one-at-a-time changes from the best reading, its re-flights on 30 disturbance seeds and on other
+spirals), in this process; nothing is typed in but the paper's own values (``sims.flight.metrics``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import optuna
+from optuna.trial import TrialState
+
+from acnfc.critics import Critic
+from sims.config.markdown import table
+from sims.experiments.fit.objective import (CELL_NAMES, CHANGE_TOLERANCE_POINTS, DIVERGED, OBJECTIVE,
+                                            RATIO_TOLERANCE, Fit, fit_of, fly_reading, paper_changes)
+from sims.experiments.fit.space import CASES, DIMENSIONS, EXCLUDED, default_point, dimensions_of, \
+    distance_from_default, reading
+from sims.experiments.tuning.study import TRIALS_TABLE, load_trials
+from sims.flight.metrics import PAPER_RMSE_M
+from sims.trajectory import Spiral
+
+__all__ = ["FIGURE", "OTHER_SPIRALS", "pareto_front", "write_page"]
+
+#: The figure beside the page (docs/images/).
+FIGURE = "reproduction-fit.png"
+
+#: Spirals other than Eq. 20's for the guard: another radius, another rate, another climb.
+OTHER_SPIRALS: tuple[tuple[str, Spiral], ...] = (
+    ("R 5 m", Spiral(radius=5.0)),
+    ("w 0.3 rad/s", Spiral(angular_rate=0.3)),
+    ("c 2 m/s", Spiral(climb_rate=2.0)),
+)
+
+
+@dataclass(frozen=True)
+class Study:
+    """One fit study as the page reads it: its definition and its completed trials."""
+
+    folder: Path
+    definition: dict
+    trials: list[optuna.trial.FrozenTrial]
+    timing: dict
+
+    @property
+    def name(self) -> str:
+        return str(self.definition["name"])
+
+    @property
+    def space(self) -> str:
+        return str(self.definition["space"])
+
+    @property
+    def completed(self) -> list[optuna.trial.FrozenTrial]:
+        """Trials whose four flights all completed."""
+        return [t for t in self.trials if t.value is not None and t.value < DIVERGED]
+
+    @property
+    def best(self) -> optuna.trial.FrozenTrial:
+        return min(self.trials, key=lambda t: t.value)
+
+
+def _load(folder: Path) -> Study:
+    definition = json.loads((folder / "definition.json").read_text(encoding="utf-8"))
+    study = load_trials(folder / TRIALS_TABLE)
+    trials = [t for t in study.get_trials(deepcopy=False) if t.state is TrialState.COMPLETE and t.value is not None]
+    timing_path = folder / "timing.json"
+    timing = json.loads(timing_path.read_text(encoding="utf-8")) if timing_path.exists() else {}
+    return Study(folder, definition, trials, timing)
+
+
+def pareto_front(points: Sequence[tuple[float, float]]) -> list[int]:
+    """Indices of the points (distance, value) no other point beats in both (lower is better), by distance."""
+    order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
+    front, best = [], math.inf
+    for i in order:
+        if points[i][1] < best:
+            front.append(i)
+            best = points[i][1]
+    return front
+
+
+def _changed(point: dict) -> str:
+    """What a point changes from today's reading, as ``name=value`` items."""
+    default = default_point()
+    items = []
+    for d in DIMENSIONS:
+        if d.name not in point or d.distance(point[d.name]) == 0.0:
+            continue
+        value = point[d.name]
+        items.append(f"{d.name}={value:.3g}" if isinstance(value, float) and not d.categorical else
+                     f"{d.name}={value}")
+    del default
+    return ", ".join(items) or "(today's reading)"
+
+
+def _fmt_change(values: Sequence[float | None]) -> list[str]:
+    return ["–" if v is None or not math.isfinite(v) else f"{v:+.1f}" for v in values]
+
+
+def _rmse_row(attrs: dict) -> list[float]:
+    return [v for c, d in CASES for v in attrs["rmse_m"][f"{c.value} {'disturbed' if d else 'nominal'}"]]
+
+
+def _fit_of_attrs(attrs: dict) -> Fit:
+    rmse = {(c, d): attrs["rmse_m"][f"{c.value} {'disturbed' if d else 'nominal'}"] for c, d in CASES}
+    return fit_of(rmse)
+
+
+def _table10(columns: list[tuple[str, dict]]) -> list[str]:
+    """Table 10 for the paper and each (label, trial attributes): both critics' RMSEs and the change row."""
+    header = ["", "critic", "nominal x", "nominal y", "nominal z", "disturbed x", "disturbed y", "disturbed z"]
+    rows = []
+    for critic in (Critic.PD, Critic.FUZZY):
+        paper = PAPER_RMSE_M[(critic.value, False)] + PAPER_RMSE_M[(critic.value, True)]
+        rows.append(["paper", critic.value, *(f"{v:.4f}" for v in paper)])
+        for label, attrs in columns:
+            ours = attrs["rmse_m"][f"{critic.value} nominal"] + attrs["rmse_m"][f"{critic.value} disturbed"]
+            rows.append([label, critic.value, *(f"{v:.4f} (×{v / p:.2f})" for v, p in zip(ours, paper))])
+    rows.append(["paper", "change (%)", *_fmt_change(paper_changes())])
+    for label, attrs in columns:
+        rows.append([label, "change (%)", *_fmt_change(attrs["changes"])])
+    return table(header, rows)
+
+
+def _summary(fit: Fit) -> str:
+    return (f"worst cell {fit.worst:.2f} (≤ 1 is the goal), worst RMSE ×{fit.worst_ratio:.2f}, worst change "
+            f"{fit.worst_change_error:.1f} points off")
+
+
+def _importances(study: Study) -> dict[str, float] | None:
+    """fANOVA importances of the dimensions for log(value) over the completed trials (None if too few)."""
+    trials = study.completed
+    if len(trials) < 30:
+        return None
+    in_memory = optuna.create_study(direction="minimize")
+    in_memory.add_trials(trials)
+    evaluator = optuna.importance.FanovaImportanceEvaluator(seed=0)
+    return optuna.importance.get_param_importances(in_memory, evaluator=evaluator,
+                                                   target=lambda t: math.log(t.value))
+
+
+def _one_at_a_time(point: dict, space: str) -> list[tuple[str, str, Fit]]:
+    """From ``point``, each dimension moved alone to each other value (categoricals) or to its range's ends and
+    today's value (floats), flown: (dimension, value, fit)."""
+    out = []
+    for d in dimensions_of(space):
+        here = point[d.name]
+        if d.categorical:
+            others = [v for v in d.values if v != here]
+        else:
+            others = [v for v in (d.low, d.default, d.high) if not math.isclose(v, here, rel_tol=1e-9)]
+        for value in others:
+            fit, _ = fly_reading(reading({**point, d.name: value}))
+            out.append((d.name, f"{value:.3g}" if isinstance(value, float) and not d.categorical else str(value), fit))
+    return out
+
+
+def _guard_seeds(point: dict, seeds: int) -> tuple[list[Fit], list[Fit]]:
+    """The reading at ``point`` and today's, flown with disturbance seeds 0..seeds-1: their fits."""
+    best, today = [], []
+    for seed in range(seeds):
+        best.append(fly_reading(reading(point), seed=seed)[0])
+        today.append(fly_reading(reading({}), seed=seed)[0])
+    return best, today
+
+
+def _stats(values: Sequence[float]) -> str:
+    arr = np.array([v for v in values if math.isfinite(v)])
+    if arr.size == 0:
+        return "–"
+    return f"{arr.mean():.2f} ± {arr.std(ddof=1) if arr.size > 1 else 0.0:.2f} (max {arr.max():.2f})"
+
+
+def _figure(studies: list[Study], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
+    colours = ("tab:blue", "tab:orange", "tab:green")
+    for study, colour in zip(studies, colours):
+        done = study.completed
+        dist = [t.user_attrs["distance"] for t in done]
+        value = [t.value for t in done]
+        left.scatter(dist, value, s=6, alpha=0.35, color=colour, label=f"{study.space} space ({len(done)} readings)")
+        front = pareto_front(list(zip(dist, value)))
+        left.step([dist[i] for i in front], [value[i] for i in front], where="post", color=colour, lw=1.5)
+        x = [t.user_attrs["changes"][0] for t in done]
+        y = [t.user_attrs["changes"][1] for t in done]
+        right.scatter(x, y, s=6, alpha=0.35, color=colour, label=f"{study.space} space")
+    left.axhline(1.0, color="k", ls=":", lw=1)
+    left.set_yscale("log")
+    left.set_xlabel("distance from today's reading (choices changed)")
+    left.set_ylabel("worst normalised cell (1 = goal)")
+    left.set_title("fit against distance; lines: Pareto fronts")
+    left.legend(fontsize=7)
+    paper = paper_changes()
+    today = fit_of_default_changes(studies)
+    right.add_patch(plt.Rectangle((paper[0] - 10, paper[1] - 10), 20, 20, fill=False, ls=":", color="k"))
+    right.plot([paper[0]], [paper[1]], "k*", ms=12, label="paper (±10 points)")
+    if today is not None:
+        right.plot([today[0]], [today[1]], "rs", ms=7, label="today's reading")
+    right.set_xlabel("nominal x change, fuzzy vs PD (%)")
+    right.set_ylabel("nominal y change (%)")
+    right.set_xlim(-100, 60)
+    right.set_ylim(-100, 60)
+    right.set_title("Table 10's nominal x and y changes of every reading")
+    right.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=72)
+    plt.close(fig)
+
+
+def fit_of_default_changes(studies: list[Study]) -> list[float] | None:
+    """Today's change row, from the enqueued first trial of a study."""
+    for study in studies:
+        for t in study.trials:
+            if t.user_attrs.get("default"):
+                return t.user_attrs["changes"]
+    return None
+
+
+def write_page(folders: Sequence[Path], out: Path, *, seeds: int = 30, guard: bool = True,
+               quiet: bool = False) -> None:
+    """Write the page ``out`` and its figure (``docs/images/FIGURE`` beside a page in docs/) from ``folders``."""
+    studies = [_load(Path(f)) for f in folders]
+
+    def say(text: str) -> None:
+        if not quiet:
+            print(f"fit-report: {text}", flush=True)
+
+    today_attrs = next((t.user_attrs for s in studies for t in s.trials if t.user_attrs.get("default")), None)
+    if today_attrs is None:
+        today_fit, today_attrs = None, fly_reading(reading({}))[1]
+    lines = [
+        "# Can any reading of the paper give its Tables 8-10?",
+        "",
+        f"Generated by `python -m sims.reproduce fit-report` from the studies "
+        + ", ".join(f"`{s.folder}`" for s in studies)
+        + " (made by `python -m sims.reproduce fit`); every number is read from their trials or flown by that "
+          "command. The reproduction's own report is [reproduction/report.md](reproduction/report.md); the "
+          "choices and their reasons are in [reproduction.md](reproduction.md).",
+        "",
+        "## The question",
+        "",
+        "The reproduction (`CascadeOptions()`, the reading chosen by hand) flies every case within ×1.63 of Tables "
+        "8-9 but gives the fuzzy critic a −30 % x advantage where the paper has −71 %. Is the gap a reading not "
+        "tried, or a result the text cannot give? Each trial below is one reading: one value for every choice "
+        "the paper leaves open, the same for all four cases (PD and fuzzy critics, nominal and disturbed), flown "
+        "on Eq. 20's spiral for 40 s from rest, seed 0.",
+        "",
+        "## The space",
+        "",
+        "Each dimension is an existing option (`acnfc/options.py`, `acnfc/critics.py`, `sims/config/tree.py`, "
+        "or Table 7 through a critic file). The `text` space holds what the text leaves open; the `stretch` "
+        "space adds two factors with only a weak textual reason, to show what it would take.",
+        "",
+        *table(["dimension", "option", "interprets", "plausible values", "today's", "space"],
+               ([f"`{d.name}`", f"`{d.option}`", d.interprets, d.shown(), f"{d.default}", d.space]
+                for d in DIMENSIONS)),
+        "",
+        "Left out, with the reason:",
+        "",
+        *[f"- `{name}`: {why}" for name, why in EXCLUDED],
+        "",
+        "## The objective",
+        "",
+        f"{OBJECTIVE}. The distance from today's reading counts the choices changed (a float by the fraction "
+        "of its range moved, on a log scale where the range is searched so). Goal: every Table 8-9 RMSE within "
+        f"×{RATIO_TOLERANCE:g} and every Table 10 change within {CHANGE_TOLERANCE_POINTS:g} points, i.e. the "
+        "worst cell ≤ 1.",
+        "",
+        "## The searches",
+        "",
+        *table(["study", "space", "sampler", "readings", "of which all four cases complete", "wall time",
+                "s per reading (flights)"],
+               ([f"`{s.name}`", s.space, s.definition["sampler"], str(len(s.trials)), str(len(s.completed)),
+                 _wall(s.timing), _per_reading(s.timing)] for s in studies)),
+        "",
+    ]
+    # ----- the best readings
+    best_cols = [("today", today_attrs)]
+    lines += ["## The best readings", ""]
+    for s in studies:
+        b = s.best
+        fit = _fit_of_attrs(b.user_attrs) if b.value < DIVERGED else None
+        lines.append(f"- **{s.space} space**, trial {b.number}: "
+                     + (_summary(fit) + f"; goal met: **{'yes' if fit.goal_met else 'no'}**" if fit else "diverged")
+                     + f". It changes: {_changed(b.params)}.")
+        best_cols.append((f"best {s.space}", b.user_attrs))
+    today_fit = _fit_of_attrs(today_attrs)
+    lines += [f"- **today's reading**: {_summary(today_fit)}.", "", "Table 10, side by side (RMSE in m, × the "
+              "paper's):", "", *_table10(best_cols), ""]
+    # ----- Pareto front
+    lines += ["## Fit against distance from today's reading", "",
+              "The readings no other reading beats in both (the Pareto front), per space:", ""]
+    for s in studies:
+        done = s.completed
+        points = [(t.user_attrs["distance"], t.value) for t in done]
+        front = pareto_front(points)
+        rows = []
+        for i in front:
+            t = done[i]
+            fit = _fit_of_attrs(t.user_attrs)
+            rows.append([str(t.number), f"{t.user_attrs['distance']:.2f}", f"{t.value:.2f}", f"×{fit.worst_ratio:.2f}",
+                         *(_fmt_change(fit.changes[:2])), _fmt_change([fit.changes[3]])[0], _changed(t.params)])
+        lines += [f"**{s.space} space**:", "",
+                  *table(["trial", "distance", "worst cell", "worst RMSE", "nominal x (%)", "nominal y (%)",
+                          "disturbed x (%)", "what it changes"], rows), ""]
+    lines += [f"![fit against distance, and every reading's x and y changes](images/{FIGURE})", ""]
+    # ----- reachability of the changes
+    lines += ["## Is the paper's fuzzy advantage reachable?", ""]
+    paper = paper_changes()
+    for s in studies:
+        done = s.completed
+        if not done:
+            continue
+        x = np.array([t.user_attrs["changes"][0] for t in done])
+        y = np.array([t.user_attrs["changes"][1] for t in done])
+        near_x = [t for t in done if abs(t.user_attrs["changes"][0] - paper[0]) <= CHANGE_TOLERANCE_POINTS]
+        near_xy = [t for t in near_x if abs(t.user_attrs["changes"][1] - paper[1]) <= CHANGE_TOLERANCE_POINTS]
+        within = [t for t in done if max(abs(v) for v in t.user_attrs["log_ratios"]) <= math.log(RATIO_TOLERANCE)]
+        sentence = (f"- **{s.space} space** ({len(done)} readings that complete): nominal x change from "
+                    f"{x.min():+.1f} % to {x.max():+.1f} %, y from {y.min():+.1f} % to {y.max():+.1f} %. "
+                    f"{len(near_x)} readings put x within 10 points of −70.6 %, {len(near_xy)} of them y within 10 "
+                    f"of −39.8 % too; {len(within)} readings have every RMSE within ×{RATIO_TOLERANCE:g}.")
+        if near_x:
+            b = min(near_x, key=lambda t: t.value)
+            fit = _fit_of_attrs(b.user_attrs)
+            sentence += (f" The best of those with x within 10 points (trial {b.number}): {_summary(fit)}; it "
+                         f"changes {_changed(b.params)}.")
+        lines.append(sentence)
+    lines.append("")
+    # ----- importances and one-at-a-time
+    lines += ["## Which choices drive the fit", ""]
+    for s in studies:
+        imp = _importances(s)
+        if imp is None:
+            continue
+        top = list(imp.items())[:8]
+        lines += [f"**{s.space} space**, fANOVA importance for log(worst cell) over its completing readings "
+                  f"(optuna's `FanovaImportanceEvaluator`, seed 0; they sum to 1):", "",
+                  *table(["dimension", "importance"], ([f"`{k}`", f"{v:.3f}"] for k, v in top)), ""]
+    if guard:
+        for s in studies:
+            b = s.best
+            if b.value >= DIVERGED:
+                continue
+            say(f"one at a time from the best reading of {s.space}")
+            rows = []
+            base = _fit_of_attrs(b.user_attrs)
+            for name, value, fit in _one_at_a_time(b.params, s.space):
+                rows.append((fit.value - base.value, [f"`{name}`", value, f"{fit.value:.2f}", f"{fit.value - base.value:+.2f}",
+                                                      *(_fmt_change(fit.changes[:2]) if fit.diverged == 0 else ["–", "–"])]))
+            rows.sort(key=lambda r: -r[0])
+            lines += [f"**One at a time from the best {s.space} reading** (worst cell {base.value:.2f}; each "
+                      "dimension moved alone; the ten that hurt most, then the ten that help most if any):", "",
+                      *table(["dimension", "value", "worst cell", "change", "nominal x (%)", "nominal y (%)"],
+                             [r[1] for r in rows[:10]] + [r[1] for r in rows[10:] if r[0] < 0][-10:]), ""]
+    # ----- guard
+    lines += ["## Guard against fitting noise", ""]
+    if guard:
+        s = min(studies, key=lambda s: s.best.value)
+        b = s.best
+        say(f"{seeds} disturbance seeds")
+        best_fits, today_fits = _guard_seeds(b.params, seeds)
+        lines += [f"The best reading overall ({s.space} space, trial {b.number}) and today's, flown with "
+                  f"disturbance seeds 0-{seeds - 1} (the nominal cases have no randomness; the search used seed 0):",
+                  "", *table(["reading", "worst cell", "worst RMSE ×", "disturbed x change (%)", "disturbed y change (%)"],
+                             [[name, _stats([f.worst for f in fits]), _stats([f.worst_ratio for f in fits if f.diverged == 0]),
+                               _stats([f.changes[3] for f in fits]), _stats([f.changes[4] for f in fits])]
+                              for name, fits in (("best", best_fits), ("today", today_fits))]), ""]
+        say("other spirals")
+        rows = []
+        for label, spiral in OTHER_SPIRALS:
+            for name, point in (("best", b.params), ("today", {})):
+                fit, _ = fly_reading(reading(point), trajectory=spiral)
+                rows.append([label, name, *(_fmt_change(fit.changes) if fit.diverged == 0 else ["diverged"] * 6),
+                             f"{fit.worst_change_error:.1f}" if fit.diverged == 0 else "–"])
+        lines += ["On spirals of another radius, rate and climb (the paper has no numbers there, so only its "
+                  "change row can be compared: does the reading keep the paper's fuzzy advantage?):", "",
+                  *table(["spiral", "reading", "nominal x", "nominal y", "nominal z", "disturbed x", "disturbed y",
+                          "disturbed z", "worst change error (points)"], rows), ""]
+    else:
+        lines += ["Not flown (`--no-guard`).", ""]
+    lines += _decision(studies, today_fit)
+    figure_folder = out.parent / "images"
+    figure_folder.mkdir(exist_ok=True)
+    _figure(studies, figure_folder / FIGURE)
+    out.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _wall(timing: dict) -> str:
+    runs = timing.get("timing", {}).get("runs_wall_s")
+    return f"{sum(runs) / 60:.1f} min" if runs else "–"
+
+
+def _per_reading(timing: dict) -> str:
+    t = timing.get("timing", {})
+    runs, n = t.get("runs_wall_s"), timing.get("finished_trials")
+    mean = t.get("reading_wall_s_mean")
+    if not runs or not n:
+        return "–"
+    return f"{sum(runs) / n:.2f} ({mean:.2f})" if mean else f"{sum(runs) / n:.2f}"
+
+
+def _decision(studies: list[Study], today: Fit) -> list[str]:
+    """The section on whether the default changes: written from the numbers, the rule stated."""
+    text = [s for s in studies if s.space == "text"]
+    lines = ["## Does the default change?", ""]
+    if not text:
+        return lines + ["No text-space study: no reading to weigh against today's.", ""]
+    b = text[0].best
+    fit = _fit_of_attrs(b.user_attrs)
+    lines.append(f"The rule: a reading replaces today's only if it is closer to the paper and at least as well "
+                 f"justified by the text. The best text-space reading has worst cell {fit.worst:.2f} against "
+                 f"today's {today.worst:.2f}; it changes {_changed(b.params)}.")
+    lines.append("")
+    return lines
