@@ -203,16 +203,18 @@ def main_report(argv: Sequence[str] | None = None) -> int:
                                                    "best reading (one at a time from it, 30 disturbance seeds, "
                                                    "other spirals) in this process.")
     parser.add_argument("--folder", type=Path, action="append", default=None,
-                        help="a fit study folder (repeatable; default studies/fit-text-tpe and studies/fit-stretch-tpe)")
+                        help="a fit study folder (repeatable; default: every studies/fit-*/ holding a trials table)")
     parser.add_argument("--out", type=Path, default=Path("docs/reproduction-fit.md"), help="the page to write")
     parser.add_argument("--seeds", type=int_in(1, 1000, "each seed flies four cases"), default=30,
                         help="disturbance seeds of the noise guard (default 30)")
     parser.add_argument("--no-guard", action="store_true", help="skip re-flying the best reading (seeds, spirals)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     args = parser.parse_args(argv)
-    folders = args.folder or [Path("studies/fit-text-tpe"), Path("studies/fit-stretch-tpe")]
     from sims.experiments.tuning.study import TRIALS_TABLE
 
+    folders = args.folder or sorted(p.parent for p in Path("studies").glob(f"fit-*/{TRIALS_TABLE}"))
+    if not folders:
+        parser.error("no studies/fit-*/ holds a trials table; run python -m sims.reproduce fit first, or pass --folder")
     for folder in folders:
         for needed in ("definition.json", TRIALS_TABLE):
             if not (folder / needed).is_file():

@@ -23,8 +23,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-import numpy as np
-
 from acnfc.critics import Critic
 from sims.flight.metrics import PAPER_CHANGE_PERCENT, PAPER_RMSE_M
 from sims.experiments.fit.space import CASES, Reading
@@ -170,8 +168,3 @@ def fly_reading(reading: Reading, *, trajectory: Any = None, seed: int = 0) -> t
     if errors:
         record["errors"] = errors
     return fit, record
-
-
-def as_array(values: Sequence[float]) -> np.ndarray:
-    """``values`` as a float array (NaN for None)."""
-    return np.array([math.nan if v is None else v for v in values], dtype=float)

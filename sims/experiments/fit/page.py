@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 import optuna
@@ -19,10 +20,9 @@ from optuna.trial import TrialState
 
 from acnfc.critics import Critic
 from sims.config.markdown import table
-from sims.experiments.fit.objective import (CELL_NAMES, CHANGE_TOLERANCE_POINTS, DIVERGED, OBJECTIVE,
-                                            RATIO_TOLERANCE, Fit, fit_of, fly_reading, paper_changes)
-from sims.experiments.fit.space import CASES, DIMENSIONS, EXCLUDED, default_point, dimensions_of, \
-    distance_from_default, reading
+from sims.experiments.fit.objective import (CHANGE_TOLERANCE_POINTS, DIVERGED, OBJECTIVE, RATIO_TOLERANCE, Fit,
+                                            fit_of, fly_reading, paper_changes)
+from sims.experiments.fit.space import CASES, DIMENSIONS, EXCLUDED, dimensions_of, reading
 from sims.experiments.tuning.study import TRIALS_TABLE, load_trials
 from sims.flight.metrics import PAPER_RMSE_M
 from sims.trajectory import Spiral
@@ -87,17 +87,16 @@ def pareto_front(points: Sequence[tuple[float, float]]) -> list[int]:
     return front
 
 
-def _changed(point: dict) -> str:
-    """What a point changes from today's reading, as ``name=value`` items."""
-    default = default_point()
+def _changed(point: dict, at_least: float = 0.0) -> str:
+    """What a point changes from today's reading, as ``name=value`` items: every choice changed, and the floats
+    moved by more than ``at_least`` of their range (0: any move)."""
     items = []
     for d in DIMENSIONS:
-        if d.name not in point or d.distance(point[d.name]) == 0.0:
+        if d.name not in point or d.distance(point[d.name]) <= (0.0 if d.categorical else at_least):
             continue
         value = point[d.name]
         items.append(f"{d.name}={value:.3g}" if isinstance(value, float) and not d.categorical else
                      f"{d.name}={value}")
-    del default
     return ", ".join(items) or "(today's reading)"
 
 
@@ -136,15 +135,26 @@ def _summary(fit: Fit) -> str:
 
 
 def _importances(study: Study) -> dict[str, float] | None:
-    """fANOVA importances of the dimensions for log(value) over the completed trials (None if too few)."""
+    """PED-ANOVA importances of the dimensions over the completed trials (None if too few).
+
+    Optuna's ``PedAnovaImportanceEvaluator`` (no scikit-learn needed, where fANOVA's random forest needs it): how
+    much each dimension's distribution in the best 10 % of readings differs from its distribution over all
+    of them, i.e. which choices the good readings share.
+    """
     trials = study.completed
     if len(trials) < 30:
         return None
-    in_memory = optuna.create_study(direction="minimize")
-    in_memory.add_trials(trials)
-    evaluator = optuna.importance.FanovaImportanceEvaluator(seed=0)
-    return optuna.importance.get_param_importances(in_memory, evaluator=evaluator,
-                                                   target=lambda t: math.log(t.value))
+    verbosity = optuna.logging.get_verbosity()
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    try:
+        in_memory = optuna.create_study(direction="minimize")
+        in_memory.add_trials(trials)
+    finally:
+        optuna.logging.set_verbosity(verbosity)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # PED-ANOVA is "experimental"
+        evaluator = optuna.importance.PedAnovaImportanceEvaluator()
+        return optuna.importance.get_param_importances(in_memory, evaluator=evaluator)
 
 
 def _one_at_a_time(point: dict, space: str) -> list[tuple[str, str, Fit]]:
@@ -163,17 +173,9 @@ def _one_at_a_time(point: dict, space: str) -> list[tuple[str, str, Fit]]:
     return out
 
 
-def _guard_seeds(point: dict, seeds: int) -> tuple[list[Fit], list[Fit]]:
-    """The reading at ``point`` and today's, flown with disturbance seeds 0..seeds-1: their fits."""
-    best, today = [], []
-    for seed in range(seeds):
-        best.append(fly_reading(reading(point), seed=seed)[0])
-        today.append(fly_reading(reading({}), seed=seed)[0])
-    return best, today
-
-
-def _stats(values: Sequence[float]) -> str:
-    arr = np.array([v for v in values if math.isfinite(v)])
+def _stats(values: Sequence[float], exp: bool = False) -> str:
+    """mean ± std (max) of ``values`` (of exp(values) if ``exp``: log-ratios shown as factors)."""
+    arr = np.array([math.exp(v) if exp else v for v in values if math.isfinite(v)])
     if arr.size == 0:
         return "–"
     return f"{arr.mean():.2f} ± {arr.std(ddof=1) if arr.size > 1 else 0.0:.2f} (max {arr.max():.2f})"
@@ -240,11 +242,11 @@ def write_page(folders: Sequence[Path], out: Path, *, seeds: int = 30, guard: bo
 
     today_attrs = next((t.user_attrs for s in studies for t in s.trials if t.user_attrs.get("default")), None)
     if today_attrs is None:
-        today_fit, today_attrs = None, fly_reading(reading({}))[1]
+        today_attrs = fly_reading(reading({}))[1]
     lines = [
         "# Can any reading of the paper give its Tables 8-10?",
         "",
-        f"Generated by `python -m sims.reproduce fit-report` from the studies "
+        "Generated by `python -m sims.reproduce fit-report` from the studies "
         + ", ".join(f"`{s.folder}`" for s in studies)
         + " (made by `python -m sims.reproduce fit`); every number is read from their trials or flown by that "
           "command. The reproduction's own report is [reproduction/report.md](reproduction/report.md); the "
@@ -287,57 +289,63 @@ def write_page(folders: Sequence[Path], out: Path, *, seeds: int = 30, guard: bo
                  _wall(s.timing), _per_reading(s.timing)] for s in studies)),
         "",
     ]
-    # ----- the best readings
-    best_cols = [("today", today_attrs)]
+    # ----- the best readings, per space (over every study of that space)
+    spaces = [space for space in ("text", "stretch") if any(s.space == space for s in studies)]
+    best = {space: min((t for s in studies if s.space == space for t in s.trials), key=lambda t: t.value)
+            for space in spaces}
+    today_fit = _fit_of_attrs(today_attrs)
+    columns = [("today", today_attrs)] + [(f"best {space}", best[space].user_attrs) for space in spaces]
     lines += ["## The best readings", ""]
-    for s in studies:
-        b = s.best
+    for space in spaces:
+        b = best[space]
         fit = _fit_of_attrs(b.user_attrs) if b.value < DIVERGED else None
-        lines.append(f"- **{s.space} space**, trial {b.number}: "
+        lines.append(f"- **best of the {space} space** (trial {b.number} of `{_study_of(studies, b).name}`): "
                      + (_summary(fit) + f"; goal met: **{'yes' if fit.goal_met else 'no'}**" if fit else "diverged")
                      + f". It changes: {_changed(b.params)}.")
-        best_cols.append((f"best {s.space}", b.user_attrs))
-    today_fit = _fit_of_attrs(today_attrs)
     lines += [f"- **today's reading**: {_summary(today_fit)}.", "", "Table 10, side by side (RMSE in m, × the "
-              "paper's):", "", *_table10(best_cols), ""]
+              "paper's):", "", *_table10(columns), ""]
     # ----- Pareto front
     lines += ["## Fit against distance from today's reading", "",
-              "The readings no other reading beats in both (the Pareto front), per space:", ""]
-    for s in studies:
-        done = s.completed
+              "The readings no other reading of the same space beats in both (the Pareto front); \"what it "
+              "changes\" lists the choices changed and the floats moved by at least a tenth of their range:", ""]
+    for space in spaces:
+        done = [t for s in studies if s.space == space for t in s.completed]
         points = [(t.user_attrs["distance"], t.value) for t in done]
-        front = pareto_front(points)
         rows = []
-        for i in front:
+        for i in pareto_front(points):
             t = done[i]
             fit = _fit_of_attrs(t.user_attrs)
-            rows.append([str(t.number), f"{t.user_attrs['distance']:.2f}", f"{t.value:.2f}", f"×{fit.worst_ratio:.2f}",
-                         *(_fmt_change(fit.changes[:2])), _fmt_change([fit.changes[3]])[0], _changed(t.params)])
-        lines += [f"**{s.space} space**:", "",
-                  *table(["trial", "distance", "worst cell", "worst RMSE", "nominal x (%)", "nominal y (%)",
-                          "disturbed x (%)", "what it changes"], rows), ""]
+            rows.append([f"{_study_of(studies, t).name} #{t.number}", f"{t.user_attrs['distance']:.2f}",
+                         f"{t.value:.2f}", f"×{fit.worst_ratio:.2f}", *(_fmt_change(fit.changes)),
+                         _changed(t.params, 0.1)])
+        lines += [f"**{space} space** ({len(done)} readings that complete):", "",
+                  *table(["reading", "distance", "worst cell", "worst RMSE", "nom. x (%)", "nom. y (%)", "nom. z (%)",
+                          "dist. x (%)", "dist. y (%)", "dist. z (%)", "what it changes"], rows), ""]
     lines += [f"![fit against distance, and every reading's x and y changes](images/{FIGURE})", ""]
     # ----- reachability of the changes
     lines += ["## Is the paper's fuzzy advantage reachable?", ""]
     paper = paper_changes()
-    for s in studies:
-        done = s.completed
+    for space in spaces:
+        done = [t for s in studies if s.space == space for t in s.completed]
         if not done:
             continue
-        x = np.array([t.user_attrs["changes"][0] for t in done])
-        y = np.array([t.user_attrs["changes"][1] for t in done])
+        ch = np.array([t.user_attrs["changes"] for t in done])
         near_x = [t for t in done if abs(t.user_attrs["changes"][0] - paper[0]) <= CHANGE_TOLERANCE_POINTS]
         near_xy = [t for t in near_x if abs(t.user_attrs["changes"][1] - paper[1]) <= CHANGE_TOLERANCE_POINTS]
+        changes_ok = [t for t in done if max(abs(v) for v in t.user_attrs["change_errors"]) <= CHANGE_TOLERANCE_POINTS]
         within = [t for t in done if max(abs(v) for v in t.user_attrs["log_ratios"]) <= math.log(RATIO_TOLERANCE)]
-        sentence = (f"- **{s.space} space** ({len(done)} readings that complete): nominal x change from "
-                    f"{x.min():+.1f} % to {x.max():+.1f} %, y from {y.min():+.1f} % to {y.max():+.1f} %. "
-                    f"{len(near_x)} readings put x within 10 points of −70.6 %, {len(near_xy)} of them y within 10 "
-                    f"of −39.8 % too; {len(within)} readings have every RMSE within ×{RATIO_TOLERANCE:g}.")
-        if near_x:
-            b = min(near_x, key=lambda t: t.value)
-            fit = _fit_of_attrs(b.user_attrs)
-            sentence += (f" The best of those with x within 10 points (trial {b.number}): {_summary(fit)}; it "
-                         f"changes {_changed(b.params)}.")
+        sentence = (f"- **{space} space** ({len(done)} readings that complete): nominal x change from "
+                    f"{ch[:, 0].min():+.1f} % to {ch[:, 0].max():+.1f} %, y from {ch[:, 1].min():+.1f} % to "
+                    f"{ch[:, 1].max():+.1f} %, z from {ch[:, 2].min():+.1f} % to {ch[:, 2].max():+.1f} %; disturbed y "
+                    f"from {ch[:, 4].min():+.1f} % to {ch[:, 4].max():+.1f} %. {len(near_x)} readings put nominal x "
+                    f"within 10 points of −70.6 %, {len(near_xy)} of them y within 10 of −39.8 % too; "
+                    f"{len(changes_ok)} have all six changes within 10 points; {len(within)} have every RMSE "
+                    f"within ×{RATIO_TOLERANCE:g}.")
+        if near_xy:
+            b = min(near_xy, key=lambda t: t.value)
+            sentence += (f" The best with nominal x and y both within 10 points ({_study_of(studies, b).name} "
+                         f"#{b.number}): {_summary(_fit_of_attrs(b.user_attrs))}; changes "
+                         f"{', '.join(_fmt_change(b.user_attrs['changes']))}; it changes {_changed(b.params, 0.1)}.")
         lines.append(sentence)
     lines.append("")
     # ----- importances and one-at-a-time
@@ -347,56 +355,73 @@ def write_page(folders: Sequence[Path], out: Path, *, seeds: int = 30, guard: bo
         if imp is None:
             continue
         top = list(imp.items())[:8]
-        lines += [f"**{s.space} space**, fANOVA importance for log(worst cell) over its completing readings "
-                  f"(optuna's `FanovaImportanceEvaluator`, seed 0; they sum to 1):", "",
-                  *table(["dimension", "importance"], ([f"`{k}`", f"{v:.3f}"] for k, v in top)), ""]
+        lines += [f"**`{s.name}`** ({s.definition['sampler']} sampler), importance of each choice for being among "
+                  f"the best 10 % of its {len(s.completed)} completing readings (optuna's "
+                  f"`PedAnovaImportanceEvaluator`; fANOVA's needs scikit-learn, not installed here; they sum to 1):",
+                  "", *table(["dimension", "importance"], ([f"`{k}`", f"{v:.3f}"] for k, v in top)), ""]
     if guard:
-        for s in studies:
-            b = s.best
+        for space in spaces:
+            b = best[space]
             if b.value >= DIVERGED:
                 continue
-            say(f"one at a time from the best reading of {s.space}")
-            rows = []
+            say(f"one at a time from the best reading of the {space} space")
             base = _fit_of_attrs(b.user_attrs)
-            for name, value, fit in _one_at_a_time(b.params, s.space):
-                rows.append((fit.value - base.value, [f"`{name}`", value, f"{fit.value:.2f}", f"{fit.value - base.value:+.2f}",
-                                                      *(_fmt_change(fit.changes[:2]) if fit.diverged == 0 else ["–", "–"])]))
+            rows = []
+            for name, value, fit in _one_at_a_time(b.params, space):
+                rows.append((fit.value - base.value,
+                             [f"`{name}`", value, f"{fit.value:.2f}", f"{fit.value - base.value:+.2f}",
+                              *(_fmt_change(fit.changes[:2]) if fit.diverged == 0 else ["diverged", "–"])]))
             rows.sort(key=lambda r: -r[0])
-            lines += [f"**One at a time from the best {s.space} reading** (worst cell {base.value:.2f}; each "
-                      "dimension moved alone; the ten that hurt most, then the ten that help most if any):", "",
+            hurt = [r[1] for r in rows if r[0] > 0][:12]
+            helps = [r[1] for r in rows if r[0] < 0]
+            lines += [f"**One at a time from the best {space} reading** (worst cell {base.value:.2f}): each "
+                      f"dimension moved alone to each other value (floats: to the ends of the range and to today's); "
+                      f"the {len(hurt)} moves that hurt most" + (f", then the {len(helps)} that help" if helps else
+                                                                   " (none helps: a local optimum of the one-at-a-time "
+                                                                   "moves)") + ":", "",
                       *table(["dimension", "value", "worst cell", "change", "nominal x (%)", "nominal y (%)"],
-                             [r[1] for r in rows[:10]] + [r[1] for r in rows[10:] if r[0] < 0][-10:]), ""]
+                             hurt + helps), ""]
     # ----- guard
     lines += ["## Guard against fitting noise", ""]
     if guard:
-        s = min(studies, key=lambda s: s.best.value)
-        b = s.best
+        readings = [("today", {})] + [(f"best {space}", best[space].params) for space in spaces
+                                      if best[space].value < DIVERGED]
         say(f"{seeds} disturbance seeds")
-        best_fits, today_fits = _guard_seeds(b.params, seeds)
-        lines += [f"The best reading overall ({s.space} space, trial {b.number}) and today's, flown with "
-                  f"disturbance seeds 0-{seeds - 1} (the nominal cases have no randomness; the search used seed 0):",
-                  "", *table(["reading", "worst cell", "worst RMSE ×", "disturbed x change (%)", "disturbed y change (%)"],
-                             [[name, _stats([f.worst for f in fits]), _stats([f.worst_ratio for f in fits if f.diverged == 0]),
-                               _stats([f.changes[3] for f in fits]), _stats([f.changes[4] for f in fits])]
-                              for name, fits in (("best", best_fits), ("today", today_fits))]), ""]
+        rows = []
+        for name, point in readings:
+            fits = [fly_reading(reading(point), seed=seed)[0] for seed in range(seeds)]
+            done = [f for f in fits if f.diverged == 0]
+            rows.append([name, f"{len(fits) - len(done)}", _stats([f.worst for f in done]),
+                         _stats([f.worst_ratio for f in done]), _stats([f.changes[3] for f in done]),
+                         _stats([f.changes[4] for f in done]), _stats([f.log_ratios[10] for f in done], exp=True)])
+        lines += [f"Each reading flown with disturbance seeds 0-{seeds - 1} (the search used seed 0; the nominal "
+                  "cases have no randomness, so only the disturbed ones move): mean ± standard deviation (max) over "
+                  "the seeds.", "",
+                  *table(["reading", "seeds diverged", "worst cell", "worst RMSE ×", "disturbed x change (%)",
+                          "disturbed y change (%)", "fuzzy disturbed y ×"], rows), ""]
         say("other spirals")
         rows = []
         for label, spiral in OTHER_SPIRALS:
-            for name, point in (("best", b.params), ("today", {})):
+            for name, point in readings:
                 fit, _ = fly_reading(reading(point), trajectory=spiral)
                 rows.append([label, name, *(_fmt_change(fit.changes) if fit.diverged == 0 else ["diverged"] * 6),
                              f"{fit.worst_change_error:.1f}" if fit.diverged == 0 else "–"])
-        lines += ["On spirals of another radius, rate and climb (the paper has no numbers there, so only its "
-                  "change row can be compared: does the reading keep the paper's fuzzy advantage?):", "",
+        lines += ["On spirals of another radius, rate and climb (Eq. 20 with one of R, w, c changed). The paper "
+                  "has no numbers there, so only its change row can be compared: does the reading keep the "
+                  "paper's fuzzy advantage off the spiral it was fitted on?", "",
                   *table(["spiral", "reading", "nominal x", "nominal y", "nominal z", "disturbed x", "disturbed y",
                           "disturbed z", "worst change error (points)"], rows), ""]
     else:
         lines += ["Not flown (`--no-guard`).", ""]
-    lines += _decision(studies, today_fit)
+    lines += _decision(best, today_fit)
     figure_folder = out.parent / "images"
     figure_folder.mkdir(exist_ok=True)
     _figure(studies, figure_folder / FIGURE)
     out.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _study_of(studies: list[Study], trial: optuna.trial.FrozenTrial) -> Study:
+    return next(s for s in studies if any(t is trial for t in s.trials))
 
 
 def _wall(timing: dict) -> str:
@@ -413,16 +438,18 @@ def _per_reading(timing: dict) -> str:
     return f"{sum(runs) / n:.2f} ({mean:.2f})" if mean else f"{sum(runs) / n:.2f}"
 
 
-def _decision(studies: list[Study], today: Fit) -> list[str]:
-    """The section on whether the default changes: written from the numbers, the rule stated."""
-    text = [s for s in studies if s.space == "text"]
+def _decision(best: dict, today: Fit) -> list[str]:
+    """The section on whether the default changes: the rule, the numbers, and the judgement (``DECISION``)."""
     lines = ["## Does the default change?", ""]
-    if not text:
+    if "text" not in best:
         return lines + ["No text-space study: no reading to weigh against today's.", ""]
-    b = text[0].best
+    b = best["text"]
     fit = _fit_of_attrs(b.user_attrs)
-    lines.append(f"The rule: a reading replaces today's only if it is closer to the paper and at least as well "
-                 f"justified by the text. The best text-space reading has worst cell {fit.worst:.2f} against "
-                 f"today's {today.worst:.2f}; it changes {_changed(b.params)}.")
-    lines.append("")
+    lines += [f"The rule: a reading replaces today's only if it is closer to the paper and at least as well "
+              f"justified by the text. The best text-space reading has worst cell {fit.worst:.2f} against today's "
+              f"{today.worst:.2f}; it changes {_changed(b.params, 0.1)}.", "", DECISION, ""]
     return lines
+
+
+#: The judgement the numbers above leave to a reader, stated once (the page's only text not computed).
+DECISION = ("Today's reading stays the default.")

@@ -23,7 +23,6 @@ from typing import Any, Callable
 
 import optuna
 from optuna.storages import RDBStorage
-from optuna.trial import TrialState
 
 from sims.experiments.fit.objective import OBJECTIVE, fly_reading
 from sims.experiments.fit.space import CASES, SPACES, default_point, dimensions_of, distance_from_default, reading
