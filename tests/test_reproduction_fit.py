@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 
 import optuna
 import pytest
@@ -138,35 +139,45 @@ def test_resume_without_a_study_is_refused(tmp_path, capsys):
     assert not (tmp_path / "s").exists()
 
 
-def _stored_study(folder, definition):
+@pytest.fixture(scope="module")
+def empty_storage(tmp_path_factory):
+    """A SQLite file with Optuna's schema and no study: made once (the schema costs a second), copied per test."""
+    path = tmp_path_factory.mktemp("storage") / "study.db"
+    optuna.storages.RDBStorage(f"sqlite:///{path}").engine.dispose()
+    return path
+
+
+def _stored_study(folder, definition, template):
     folder.mkdir()
+    shutil.copyfile(template, folder / "study.db")
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(study_name="s", storage=f"sqlite:///{folder / 'study.db'}")
     study.set_user_attr("definition", definition)
     study.add_trial(optuna.trial.create_trial(value=1.0))
     return sorted(p.name for p in folder.iterdir())
 
 
-def test_resume_of_a_critic_study_is_refused_in_one_line(tmp_path, capsys):
+def test_resume_of_a_critic_study_is_refused_in_one_line(tmp_path, capsys, empty_storage):
     folder = tmp_path / "s"
-    before = _stored_study(folder, {"name": "s", "critic": "fuzzy", "sampler": "tpe", "trials": 5})
+    before = _stored_study(folder, {"name": "s", "critic": "fuzzy", "sampler": "tpe", "trials": 5}, empty_storage)
     _refused(["--folder", str(folder), "--study", "s", "--resume"], capsys, "not a reproduction-fit study")
     assert sorted(p.name for p in folder.iterdir()) == before  # no definition.json, no trials table
 
 
-def test_resume_of_another_space_is_refused_in_one_line(tmp_path, capsys):
+def test_resume_of_another_space_is_refused_in_one_line(tmp_path, capsys, empty_storage):
     folder = tmp_path / "s"
     stored = FitDefinition(name="s", space="text").to_json()
     stored["dimensions"][0]["values"] = ["zero"]  # a space whose seed had one value
-    before = _stored_study(folder, stored)
+    before = _stored_study(folder, stored, empty_storage)
     _refused(["--folder", str(folder), "--study", "s", "--resume"], capsys, "another space")
     assert sorted(p.name for p in folder.iterdir()) == before
     with pytest.raises(SpaceMismatch):
         FitDefinition.from_json(stored)
 
 
-def test_resume_refuses_a_flag_that_would_change_the_study(tmp_path, capsys):
+def test_resume_refuses_a_flag_that_would_change_the_study(tmp_path, capsys, empty_storage):
     folder = tmp_path / "s"
-    before = _stored_study(folder, FitDefinition(name="s", space="text").to_json())
+    before = _stored_study(folder, FitDefinition(name="s", space="text").to_json(), empty_storage)
     _refused(["--folder", str(folder), "--study", "s", "--resume", "--space", "stretch"], capsys, "space = text")
     _refused(["--folder", str(folder), "--study", "s"], capsys, "--resume")  # exists: refused without it
     assert sorted(p.name for p in folder.iterdir()) == before

@@ -43,7 +43,7 @@ OBJECTIVE = ("worst of the 18 normalised cells: |ln(ours/paper)| / ln 1.1 for th
 _AXES = "xyz"
 #: The cells' names, in the order of ``Fit.normalised``: 12 RMSEs (CASES' order, x y z), then 6 changes.
 CELL_NAMES: tuple[str, ...] = (
-    *(f"{c.value} {'disturbed' if d else 'nominal'} {a}" for c, d in CASES for a in _AXES),
+    *(f"{c.value} {'disturbed' if d else 'nominal'} {a} RMSE" for c, d in CASES for a in _AXES),
     *(f"change {'disturbed' if d else 'nominal'} {a}" for d in (False, True) for a in _AXES),
 )
 

@@ -20,7 +20,7 @@ from optuna.trial import TrialState
 
 from acnfc.critics import Critic
 from sims.config.markdown import table
-from sims.experiments.fit.objective import (CHANGE_TOLERANCE_POINTS, DIVERGED, OBJECTIVE, RATIO_TOLERANCE, Fit,
+from sims.experiments.fit.objective import (CELL_NAMES, CHANGE_TOLERANCE_POINTS, DIVERGED, OBJECTIVE, RATIO_TOLERANCE, Fit,
                                             fit_of, fly_reading, paper_changes)
 from sims.experiments.fit.space import CASES, DIMENSIONS, EXCLUDED, dimensions_of, reading
 from sims.experiments.tuning.study import TRIALS_TABLE, load_trials
@@ -31,6 +31,10 @@ __all__ = ["FIGURE", "OTHER_SPIRALS", "pareto_front", "write_page"]
 
 #: The figure beside the page (docs/images/).
 FIGURE = "reproduction-fit.png"
+
+#: Tables 8-9: how much the y RMSE rises under the disturbance, fuzzy and PD (0.1358 / 0.0948, 0.1540 / 0.1573).
+_PAPER_RISE = (PAPER_RMSE_M[("fuzzy", True)][1] / PAPER_RMSE_M[("fuzzy", False)][1],
+               PAPER_RMSE_M[("pd", True)][1] / PAPER_RMSE_M[("pd", False)][1])
 
 #: Spirals other than Eq. 20's for the guard: another radius, another rate, another climb.
 OTHER_SPIRALS: tuple[tuple[str, Spiral], ...] = (
@@ -132,6 +136,12 @@ def _table10(columns: list[tuple[str, dict]]) -> list[str]:
 def _summary(fit: Fit) -> str:
     return (f"worst cell {fit.worst:.2f} (≤ 1 is the goal), worst RMSE ×{fit.worst_ratio:.2f}, worst change "
             f"{fit.worst_change_error:.1f} points off")
+
+
+def _binding(fit: Fit, n: int = 3) -> str:
+    """The ``n`` worst cells of ``fit`` with their normalised values."""
+    order = sorted(range(len(fit.normalised)), key=lambda i: -fit.normalised[i])[:n]
+    return ", ".join(f"{CELL_NAMES[i]} {fit.normalised[i]:.2f}" for i in order)
 
 
 def _importances(study: Study) -> dict[str, float] | None:
@@ -300,9 +310,10 @@ def write_page(folders: Sequence[Path], out: Path, *, seeds: int = 30, guard: bo
         b = best[space]
         fit = _fit_of_attrs(b.user_attrs) if b.value < DIVERGED else None
         lines.append(f"- **best of the {space} space** (trial {b.number} of `{_study_of(studies, b).name}`): "
-                     + (_summary(fit) + f"; goal met: **{'yes' if fit.goal_met else 'no'}**" if fit else "diverged")
+                     + (_summary(fit) + f"; goal met: **{'yes' if fit.goal_met else 'no'}**; the worst cells: "
+                        + _binding(fit) if fit else "diverged")
                      + f". It changes: {_changed(b.params)}.")
-    lines += [f"- **today's reading**: {_summary(today_fit)}.", "", "Table 10, side by side (RMSE in m, × the "
+    lines += [f"- **today's reading**: {_summary(today_fit)}; the worst cells: {_binding(today_fit)}.", "", "Table 10, side by side (RMSE in m, × the "
               "paper's):", "", *_table10(columns), ""]
     # ----- Pareto front
     lines += ["## Fit against distance from today's reading", "",
@@ -341,6 +352,15 @@ def write_page(folders: Sequence[Path], out: Path, *, seeds: int = 30, guard: bo
                     f"within 10 points of −70.6 %, {len(near_xy)} of them y within 10 of −39.8 % too; "
                     f"{len(changes_ok)} have all six changes within 10 points; {len(within)} have every RMSE "
                     f"within ×{RATIO_TOLERANCE:g}.")
+        rise = np.array([t.user_attrs["rmse_m"]["fuzzy disturbed"][1] / t.user_attrs["rmse_m"]["fuzzy nominal"][1]
+                         for t in done])
+        rise_pd = np.array([t.user_attrs["rmse_m"]["pd disturbed"][1] / t.user_attrs["rmse_m"]["pd nominal"][1]
+                            for t in done])
+        sentence += (f" The disturbance's effect on y: the paper's fuzzy y RMSE rises ×{_PAPER_RISE[0]:.2f} under it "
+                     f"(PD ×{_PAPER_RISE[1]:.2f}), which moves its y change by 28 points; over these readings the "
+                     f"fuzzy y rises ×{rise.min():.2f} to ×{rise.max():.2f} (PD ×{rise_pd.min():.2f} to "
+                     f"×{rise_pd.max():.2f}), and the y change moves by at most "
+                     f"{np.abs(ch[:, 4] - ch[:, 1]).max():.1f} points.")
         if near_xy:
             b = min(near_xy, key=lambda t: t.value)
             sentence += (f" The best with nominal x and y both within 10 points ({_study_of(studies, b).name} "
