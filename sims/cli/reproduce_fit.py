@@ -139,9 +139,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     from sims.output.progress import RunProgress
 
     progress = RunProgress("fit", quiet=args.quiet, unit="readings", steps=20)
-    seen = [0]
+    seen: list[int | None] = [None]
 
     def on_progress(done: int, total: int, best: float | None) -> None:
+        if seen[0] is None:  # the readings a resumed study holds already are not this run's: the rate leaves them out
+            seen[0] = done - 1
         while seen[0] < done:  # one call per finished reading (the bar and the plain lines count calls)
             seen[0] += 1
             progress({"status": "ok"}, min(seen[0], total), total)

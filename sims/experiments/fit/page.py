@@ -104,6 +104,11 @@ def _changed(point: dict, at_least: float = 0.0) -> str:
     return ", ".join(items) or "(today's reading)"
 
 
+def _value(dimension, value) -> str:
+    """A dimension's value for a table: floats to 4 significant digits, choices as they are."""
+    return f"{value:.4g}" if isinstance(value, float) and not dimension.categorical else str(value)
+
+
 def _fmt_change(values: Sequence[float | None]) -> list[str]:
     return ["–" if v is None or not math.isfinite(v) else f"{v:+.1f}" for v in values]
 
@@ -313,8 +318,14 @@ def write_page(folders: Sequence[Path], out: Path, *, seeds: int = 30, guard: bo
                      + (_summary(fit) + f"; goal met: **{'yes' if fit.goal_met else 'no'}**; the worst cells: "
                         + _binding(fit) if fit else "diverged")
                      + f". It changes: {_changed(b.params)}.")
-    lines += [f"- **today's reading**: {_summary(today_fit)}; the worst cells: {_binding(today_fit)}.", "", "Table 10, side by side (RMSE in m, × the "
-              "paper's):", "", *_table10(columns), ""]
+    lines += [f"- **today's reading**: {_summary(today_fit)}; the worst cells: {_binding(today_fit)}.", "",
+              "Table 10, side by side (RMSE in m, × the paper's):", "", *_table10(columns), "",
+              "The readings in full (`sims.experiments.fit.space.reading(point)` builds the four flights of a point; "
+              "a dimension a space does not hold is at today's value):", "",
+              *table(["dimension", "today", *(f"best {space}" for space in spaces)],
+                     ([f"`{d.name}`", _value(d, d.default),
+                       *(_value(d, best[space].params.get(d.name, d.default)) for space in spaces)]
+                      for d in DIMENSIONS)), ""]
     # ----- Pareto front
     lines += ["## Fit against distance from today's reading", "",
               "The readings no other reading of the same space beats in both (the Pareto front); \"what it "
