@@ -414,6 +414,7 @@ def write_page(folders: Sequence[Path], out: Path, *, seeds: int = 30, guard: bo
                              hurt + helps), ""]
     # ----- guard
     lines += ["## Guard against fitting noise", ""]
+    held: dict[str, dict[str, float]] = {}  # reading -> the guard's means, for the decision
     if guard:
         readings = [("today", {})] + [(f"best {space}", best[space].params) for space in spaces
                                       if best[space].value < DIVERGED]
@@ -422,6 +423,7 @@ def write_page(folders: Sequence[Path], out: Path, *, seeds: int = 30, guard: bo
         for name, point in readings:
             fits = [fly_reading(reading(point), seed=seed)[0] for seed in range(seeds)]
             done = [f for f in fits if f.diverged == 0]
+            held.setdefault(name, {})["seeds_worst"] = float(np.mean([f.worst for f in done])) if done else math.inf
             rows.append([name, f"{len(fits) - len(done)}", _stats([f.worst for f in done]),
                          _stats([f.worst_ratio for f in done]), _stats([f.changes[3] for f in done]),
                          _stats([f.changes[4] for f in done]), _stats([f.log_ratios[10] for f in done], exp=True)])
@@ -435,6 +437,8 @@ def write_page(folders: Sequence[Path], out: Path, *, seeds: int = 30, guard: bo
         for label, spiral in OTHER_SPIRALS:
             for name, point in readings:
                 fit, _ = fly_reading(reading(point), trajectory=spiral)
+                errors = held.setdefault(name, {}).setdefault("spiral_errors", [])  # type: ignore[arg-type]
+                errors.append(fit.worst_change_error if fit.diverged == 0 else math.inf)  # type: ignore[union-attr]
                 rows.append([label, name, *(_fmt_change(fit.changes) if fit.diverged == 0 else ["diverged"] * 6),
                              f"{fit.worst_change_error:.1f}" if fit.diverged == 0 else "–"])
         lines += ["On spirals of another radius, rate and climb (Eq. 20 with one of R, w, c changed). The paper "
@@ -444,7 +448,7 @@ def write_page(folders: Sequence[Path], out: Path, *, seeds: int = 30, guard: bo
                           "disturbed z", "worst change error (points)"], rows), ""]
     else:
         lines += ["Not flown (`--no-guard`).", ""]
-    lines += _decision(best, today_fit)
+    lines += _decision(best, today_fit, held)
     figure_folder = out.parent / "images"
     figure_folder.mkdir(exist_ok=True)
     _figure(studies, figure_folder / FIGURE)
@@ -469,18 +473,37 @@ def _per_reading(timing: dict) -> str:
     return f"{sum(runs) / n:.2f} ({mean:.2f})" if mean else f"{sum(runs) / n:.2f}"
 
 
-def _decision(best: dict, today: Fit) -> list[str]:
-    """The section on whether the default changes: the rule, the numbers, and the judgement (``DECISION``)."""
+def _decision(best: dict, today: Fit, held: dict) -> list[str]:
+    """The section on whether the default changes: the rule, the numbers, and the judgement."""
     lines = ["## Does the default change?", ""]
     if "text" not in best:
         return lines + ["No text-space study: no reading to weigh against today's.", ""]
     b = best["text"]
     fit = _fit_of_attrs(b.user_attrs)
     lines += [f"The rule: a reading replaces today's only if it is closer to the paper and at least as well "
-              f"justified by the text. The best text-space reading has worst cell {fit.worst:.2f} against today's "
-              f"{today.worst:.2f}; it changes {_changed(b.params, 0.1)}.", "", DECISION, ""]
+              f"justified by the text. The best text-space reading is closer (worst cell {fit.worst:.2f} against "
+              f"today's {today.worst:.2f}) but it changes {_changed(b.params, 0.1)}."]
+    guard = held.get("best text")
+    if guard and "today" in held:
+        seeds = f"over the disturbance seeds its worst cell averages {guard['seeds_worst']:.2f} (today's " \
+                f"{held['today']['seeds_worst']:.2f})"
+        spirals = ", ".join(f"{a:.0f}" if math.isfinite(a) else "diverged" for a in guard["spiral_errors"])
+        spirals_today = ", ".join(f"{a:.0f}" if math.isfinite(a) else "diverged" for a in held["today"]["spiral_errors"])
+        lines[-1] += (f" The guard: {seeds}; on the other spirals its worst change error is {spirals} points "
+                      f"(today's {spirals_today}).")
+    met = [t for t in best.values() if t.value < DIVERGED and _fit_of_attrs(t.user_attrs).goal_met]
+    lines += ["", ("Some reading meets the goal (see the best readings above)." if met else
+                   "No reading of either space meets the goal."), "", DECISION, ""]
     return lines
 
 
-#: The judgement the numbers above leave to a reader, stated once (the page's only text not computed).
-DECISION = ("Today's reading stays the default.")
+#: The judgement the numbers above leave to a reader: the one paragraph of the page not computed.
+DECISION = (
+    "**Today's reading stays the default.** The closest reading is not better justified: "
+    "it moves the seed poles of every loop, the tilt limit, the fuzzy critics' output range and the noise "
+    "level, and no sentence of the paper states any of them. Their values are chosen by the fit to the very "
+    "tables the reproduction is meant to test, so adopting them would turn its agreement with Tables 8-10 into "
+    "a fitted result. Today's values each have a reason of their own: pole placement on the linearised hover "
+    "model with the attitude loop an order of magnitude faster, the universe that covers every output set, a "
+    "noise at 10 % of the roll authority (docs/reproduction.md). The best readings stay one call away "
+    "(`reading(point)` with the table above), and this page is regenerated from the studies.")
