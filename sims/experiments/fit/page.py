@@ -208,12 +208,12 @@ def _figure(studies: list[Study], out: Path) -> None:
         done = study.completed
         dist = [t.user_attrs["distance"] for t in done]
         value = [t.value for t in done]
-        left.scatter(dist, value, s=6, alpha=0.35, color=colour, label=f"{study.space} space ({len(done)} readings)")
+        left.scatter(dist, value, s=6, alpha=0.35, color=colour, label=f"{study.name} ({len(done)} readings)")
         front = pareto_front(list(zip(dist, value)))
         left.step([dist[i] for i in front], [value[i] for i in front], where="post", color=colour, lw=1.5)
         x = [t.user_attrs["changes"][0] for t in done]
         y = [t.user_attrs["changes"][1] for t in done]
-        right.scatter(x, y, s=6, alpha=0.35, color=colour, label=f"{study.space} space")
+        right.scatter(x, y, s=6, alpha=0.35, color=colour, label=study.name)
     left.axhline(1.0, color="k", ls=":", lw=1)
     left.set_yscale("log")
     left.set_xlabel("distance from today's reading (choices changed)")
@@ -407,7 +407,7 @@ def write_page(folders: Sequence[Path], out: Path, *, seeds: int = 30, guard: bo
             helps = [r[1] for r in rows if r[0] < 0]
             lines += [f"**One at a time from the best {space} reading** (worst cell {base.value:.2f}): each "
                       f"dimension moved alone to each other value (floats: to the ends of the range and to today's); "
-                      f"the {len(hurt)} moves that hurt most" + (f", then the {len(helps)} that help" if helps else
+                      f"the {len(hurt)} moves that hurt most" + (f", then the {len(helps)} that help{'s' if len(helps) == 1 else ''}" if helps else
                                                                    " (none helps: a local optimum of the one-at-a-time "
                                                                    "moves)") + ":", "",
                       *table(["dimension", "value", "worst cell", "change", "nominal x (%)", "nominal y (%)"],
@@ -489,8 +489,11 @@ def _decision(best: dict, today: Fit, held: dict) -> list[str]:
                 f"{held['today']['seeds_worst']:.2f})"
         spirals = ", ".join(f"{a:.0f}" if math.isfinite(a) else "diverged" for a in guard["spiral_errors"])
         spirals_today = ", ".join(f"{a:.0f}" if math.isfinite(a) else "diverged" for a in held["today"]["spiral_errors"])
+        flies = sum(math.isfinite(a) for a in guard["spiral_errors"])
+        flies_today = sum(math.isfinite(a) for a in held["today"]["spiral_errors"])
         lines[-1] += (f" The guard: {seeds}; on the other spirals its worst change error is {spirals} points "
-                      f"(today's {spirals_today}).")
+                      f"(today's {spirals_today}): it flies {flies} of the {len(OTHER_SPIRALS)} other spirals, "
+                      f"today's reading {flies_today}.")
     met = [t for t in best.values() if t.value < DIVERGED and _fit_of_attrs(t.user_attrs).goal_met]
     lines += ["", ("Some reading meets the goal (see the best readings above)." if met else
                    "No reading of either space meets the goal."), "", DECISION, ""]
@@ -499,9 +502,9 @@ def _decision(best: dict, today: Fit, held: dict) -> list[str]:
 
 #: The judgement the numbers above leave to a reader: the one paragraph of the page not computed.
 DECISION = (
-    "**Today's reading stays the default.** The closest reading is not better justified: "
-    "it moves the seed poles of every loop, the tilt limit, the fuzzy critics' output range and the noise "
-    "level, and no sentence of the paper states any of them. Their values are chosen by the fit to the very "
+    "**Today's reading stays the default.** The closest reading is not better justified: it moves the seed "
+    "poles of every loop and several of the other choices (the Mamdani operators, the output range, the tilt "
+    "limit, the noise), and no sentence of the paper states any of them. Their values are chosen by the fit to the very "
     "tables the reproduction is meant to test, so adopting them would turn its agreement with Tables 8-10 into "
     "a fitted result. Today's values each have a reason of their own: pole placement on the linearised hover "
     "model with the attitude loop an order of magnitude faster, the universe that covers every output set, a "
