@@ -281,8 +281,8 @@ def write_page(folders: Sequence[Path], out: Path, *, seeds: int = 30, guard: bo
         "or Table 7 through a critic file). The `text` space holds what the text leaves open; the `stretch` "
         "space adds two factors with only a weak textual reason, to show what it would take.",
         "",
-        *table(["dimension", "option", "interprets", "plausible values", "today's", "space"],
-               ([f"`{d.name}`", f"`{d.option}`", d.interprets, d.shown(), f"{d.default}", d.space]
+        *table(["dimension", "option", "interprets", "plausible values", "why these", "today's", "space"],
+               ([f"`{d.name}`", f"`{d.option}`", d.interprets, d.shown(), d.why, f"{d.default}", d.space]
                 for d in DIMENSIONS)),
         "",
         "Left out, with the reason:",

@@ -171,7 +171,7 @@ DIMENSIONS: tuple[Dimension, ...] = (
               MamdaniOptions().implication.value, values=tuple(v.value for v in Implication)),
     Dimension("aggregation", "mamdani.aggregation", "Section 2.2: Mamdani", "max (textbook, MATLAB's default), "
               "bounded sum or sum", MamdaniOptions().aggregation.value, values=tuple(v.value for v in Aggregation)),
-    Dimension("defuzzification", "mamdani.defuzzification", "Section 2.2: Mamdani, Tables 5's output sets",
+    Dimension("defuzzification", "mamdani.defuzzification", "Section 2.2: Mamdani, Table 5's output sets",
               "continuous centroid, or MATLAB's sample-sum centroid", MamdaniOptions().defuzzification.value,
               values=tuple(v.value for v in Defuzzification)),
     Dimension("universe", "mamdani.universe", "Table 5 and Figs. 8-13: the output sets, no range stated",

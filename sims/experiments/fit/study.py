@@ -12,7 +12,6 @@ The first trial of a new study is today's reading (enqueued), so the study's bes
 
 from __future__ import annotations
 
-import datetime as _dt
 import enum
 import math
 import multiprocessing
@@ -40,6 +39,10 @@ class FitSampler(enum.Enum):
 
     TPE = "tpe"  # multivariate tree-structured Parzen estimator (categoricals and floats together)
     RANDOM = "random"  # independent uniform draws: what fANOVA's importances are least biased on
+
+
+#: The fields of a stored dimension that say what was searched (the others are its description).
+_SEARCHED = ("name", "option", "default", "values", "low", "high", "log", "space")
 
 
 class SpaceMismatch(ValueError):
@@ -102,11 +105,12 @@ class FitDefinition:
         except (KeyError, TypeError, ValueError) as error:
             raise SpaceMismatch(f"study {data.get('name')!r}: its definition is not a fit definition ({error})") \
                 from None
-        stored = data.get("dimensions")
-        ours = [d.to_json() for d in dimensions_of(definition.space)]
+        # What is searched must match (names, values, ranges, scales, today's values); the prose may be reworded.
+        stored = [{k: row.get(k) for k in _SEARCHED} for row in data.get("dimensions") or [] if isinstance(row, dict)]
+        ours = [{k: d.to_json()[k] for k in _SEARCHED} for d in dimensions_of(definition.space)]
         if stored != ours:
-            names = {row.get("name") for row in stored or [] if isinstance(row, dict)}
-            changed = sorted({d["name"] for d in ours if d not in (stored or [])} | (names - {d["name"] for d in ours}))
+            names = {row.get("name") for row in stored}
+            changed = sorted({d["name"] for d in ours if d not in stored} | (names - {d["name"] for d in ours}))
             raise SpaceMismatch(f"study {definition.name!r} searched another space than this code's {definition.space!r} "
                                 f"(dimensions differing: {', '.join(map(str, changed)) or 'their order'}): continuing "
                                 f"it would mix two spaces; pass --study NEW")
@@ -240,8 +244,3 @@ def optimize_fit(definition: FitDefinition, url: str, *, jobs: int = 1,
         raise RuntimeError(f"{len(failed)} fit worker(s) exited with codes {failed}; the finished trials are kept "
                            f"in the storage, continue with --resume")
     return study
-
-
-def finished_at() -> str:
-    """Now, UTC, to the second (for the timing record)."""
-    return _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat()
