@@ -25,9 +25,10 @@ def test_benchmark_prints_progress_lines_when_stderr_is_not_a_terminal(tmp_path,
     assert bench_cli.main([*BENCH_ARGS, "--out", str(tmp_path / "b")]) == 0
     lines = _progress_lines(capsys.readouterr().err, "benchmark")
     assert len(lines) >= 2
-    assert [int(m["total"]) for m in lines] == [8] * len(lines)
+    # 2 controllers x (roll-moment on 2 seeds + delay-1 once: it draws nothing from the seed)
+    assert [int(m["total"]) for m in lines] == [6] * len(lines)
     done = [int(m["done"]) for m in lines]
-    assert done == sorted(done) and done[-1] == 8 and lines[-1]["percent"] == "100"
+    assert done == sorted(done) and done[-1] == 6 and lines[-1]["percent"] == "100"
 
 
 def test_stress_prints_progress_lines_for_each_round(tmp_path, capsys):

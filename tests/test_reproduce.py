@@ -20,11 +20,12 @@ def test_report_with_table_10_and_figures(tmp_path, capsys):
 def test_existing_report_is_not_replaced(tmp_path):
     out = tmp_path / "mine"
     out.mkdir()
-    (out / "notes.md").write_text("mine")
+    (out / "notes.md").write_text("mine")  # a user's file does not count as a report (sims.output.policy)
+    (out / "report.md").write_text("an earlier report")
     with pytest.raises(SystemExit) as exit_info:
         reproduce.main(["--out", str(out), "--no-sensitivity"])
     assert exit_info.value.code == 2
-    assert (out / "notes.md").read_text() == "mine"
+    assert (out / "notes.md").read_text() == "mine" and (out / "report.md").read_text() == "an earlier report"
 
 
 def test_sensitivity_rows_change_one_thing_each():

@@ -214,8 +214,8 @@ def test_the_committed_file_matches_its_digest():
 def _edited(tmp_path: Path) -> Path:
     path = tmp_path / "testset.toml"
     text = benchsets.TESTSET_PATH.read_text()
-    assert text.count("seeds = 30") == 1
-    path.write_text(text.replace("seeds = 30", "seeds = 31"))
+    assert text.count("seeds = 16") == 1
+    path.write_text(text.replace("seeds = 16", "seeds = 17"))
     return path
 
 

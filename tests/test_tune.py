@@ -182,6 +182,8 @@ def test_the_first_form_of_a_definition_is_still_read_and_its_flights_checked():
     # The committed definitions: all compact, their splits built unchanged, but the two first studies', whose
     # cells were renamed and extended after they ran (left in the first form: they list their own flights).
     for path in sorted((ROOT / "studies").glob("*/definition.json")):
+        if path.parent.name.startswith("fit-"):
+            continue  # the reproduction-fit studies (sims.experiments.fit), defined by their own space
         data = json.loads(path.read_text())
         if path.parent.name in ("fuzzy-tpe", "pd-tpe"):
             assert "flights" in data["split"]["training"]

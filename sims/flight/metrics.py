@@ -6,7 +6,7 @@ import numpy as np
 
 from sims.flight.result import FlightResult
 
-__all__ = ["PAPER_CHANGE_PERCENT", "PAPER_RMSE_M", "max_abs_error", "rmse", "summary"]
+__all__ = ["PAPER_CHANGE_PERCENT", "PAPER_RMSE_M", "max_abs_error", "rmse", "summary", "window_rmse_3d"]
 
 #: Tables 8-10: RMSE in m of the ACNFC, keyed by (critic, disturbed) -> (x, y, z).
 PAPER_RMSE_M: dict[tuple[str, bool], tuple[float, float, float]] = {
@@ -31,6 +31,18 @@ def rmse(result: FlightResult) -> np.ndarray:
     if not len(error):  # a flight that diverged on its first period has no error to average
         return np.full(3, np.nan)
     return np.sqrt(np.mean(error * error, axis=0))
+
+
+def window_rmse_3d(result: FlightResult, start: float, end: float) -> float:
+    """3-D RMSE, m, over the flown samples with start <= t < end (Eq. 19's per-axis RMSEs combined as
+    sqrt(x^2 + y^2 + z^2)); NaN if no flown sample lies in the window (a flight that diverged before it)."""
+    error = result.position_error
+    t = np.asarray(result.time)[: len(error)]
+    inside = (t >= start) & (t < end)
+    if not np.any(inside):
+        return float("nan")
+    part = error[inside]
+    return float(np.sqrt(np.sum(np.mean(part * part, axis=0))))
 
 
 def max_abs_error(result: FlightResult) -> np.ndarray:

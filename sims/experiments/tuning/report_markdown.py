@@ -445,6 +445,10 @@ def _reproduce() -> list[str]:
         "travels in the study's user attributes, and the machines together stop at the budget "
         "([usage.md](usage.md#several-machines-one-study-postgresql); tests/test_tune_postgres.py kills a worker "
         "mid-trial on a real server).",
+        "- The study folder follows the commands' shared policy ([usage.md](usage.md#outputs-and-resuming)): a "
+        "folder holding a study's files is refused to a new study (`--resume` continues it; there is no "
+        "`--overwrite`: name a new study or folder), and `--resume --trials N` refuses an N below the study's "
+        "budget (budgets only grow; a larger N extends the study and is recorded in its user attributes).",
         "- `--quick`: 4 trials of 2 s flights, seconds; what the tests run.", ""]
 
 

@@ -1,0 +1,169 @@
+"""docs/tuning-equal-effort.md: every controller tuned with the same budget, sampler, flights and objective.
+
+    python -m sims.experiments.tuning.effort                 # reads studies/<name>-equal/, writes the page
+    python -m sims.experiments.tuning.effort --no-windows    # without re-flying the tuned critics' 60 s windows
+
+Each study was run by ``python -m sims.tune --controller NAME --split equal-effort --sampler cmaes --trials 300
+--jobs 2`` (the ACNFC's critics with ``--space gains``): CMA-ES started at the shipped design, the median pruner,
+the 27 training flights of 20 s, and the 64 validation flights of 60 s on seeds no study flew. The page reads
+each study's committed ``definition.json``, ``timing.json`` and ``validation.parquet``; with windows (the
+default) it also flies the tuned critics on the validation flights again to measure whether their tracking
+holds after the training horizon: the 3-D RMSE of the last 20 s against that of seconds 10-30.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from sims.config.markdown import table
+
+__all__ = ["STUDIES", "WINDOW_GOAL", "main", "markdown", "window_ratios"]
+
+ROOT = Path(__file__).resolve().parents[3]
+DOC_PATH = ROOT / "docs" / "tuning-equal-effort.md"
+#: The re-flown windows (``window_ratios``), so the page regenerates without flying (``--no-windows``).
+WINDOWS_PATH = ROOT / "docs" / "tuning-equal-effort" / "windows.json"
+#: (controller, study folder name), in the leaderboard's order.
+STUDIES: tuple[tuple[str, str], ...] = (("acnfc-fuzzy", "fuzzy-equal"), ("acnfc-pd", "pd-equal"), ("pid", "pid-equal"),
+                                        ("geometric", "geometric-equal"), ("mpc", "mpc-equal"), ("l1", "l1-equal"),
+                                        ("indi", "indi-equal"))
+#: The tuned critics' goal: on 60 s held-out flights, RMSE(last 20 s) <= 1.5 x RMSE(10-30 s).
+WINDOW_GOAL = 1.5
+EARLY, LATE = (10.0, 30.0), (40.0, 60.0)
+
+
+def _validation(folder: Path) -> dict[str, list[dict]]:
+    from sims.experiments.tuning.study import read_validation
+
+    return read_validation(folder)
+
+
+def _mean_and_diverged(rows: list[dict]) -> tuple[float, int, int]:
+    done = [r["rmse_3d"] for r in rows if not r["diverged"]]
+    return (float(np.mean(done)) if done else math.nan), sum(r["diverged"] for r in rows), len(rows)
+
+
+def window_ratios(critic: str, folder: Path, *, say=print) -> list[dict]:
+    """Each validation flight of the study in ``folder`` flown with its tuned critic (``critic.toml``):
+    label, RMSE of seconds 10-30 and 40-60 (m), and their ratio (NaN where the flight diverged first)."""
+    from dataclasses import replace
+
+    from acnfc.critics import Critic
+    from sims.experiments.tuning.report_facts import read_definition
+    from sims.experiments.tuning.study import preset
+    from sims.flight.metrics import window_rmse_3d
+    from sims.flight.run import run_flight
+    from sims.config.tree import ACNFCController
+
+    definition = read_definition(folder)
+    controller = ACNFCController(Critic(critic), preset(), critic_params=str(folder / "critic.toml"))
+    flights = definition.split.validation.flights()
+    out = []
+    for i, flight in enumerate(flights):
+        result = run_flight(replace(flight.config, controller=controller))
+        early, late = window_rmse_3d(result, *EARLY), window_rmse_3d(result, *LATE)
+        out.append({"label": flight.label, "early_m": early, "late_m": late, "ratio": late / early})
+        if (i + 1) % 16 == 0 or i + 1 == len(flights):
+            say(f"{critic}: {i + 1}/{len(flights)} validation flights re-flown")
+    return out
+
+
+def _fmt(value: float, digits: int = 4) -> str:
+    return "-" if not math.isfinite(value) else f"{value:.{digits}f}"
+
+
+def markdown(studies: Sequence[tuple[str, Path]], windows: dict[str, list[dict]] | None) -> str:
+    rows, missing = [], []
+    for controller, folder in studies:
+        if not (folder / "timing.json").exists():
+            missing.append(f"{controller} ({folder.name})")
+            continue
+        timing = json.loads((folder / "timing.json").read_text(encoding="utf-8"))
+        definition = json.loads((folder / "definition.json").read_text(encoding="utf-8"))
+        validation = _validation(folder)
+        shipped, tuned = _mean_and_diverged(validation["paper"]), _mean_and_diverged(validation["tuned"])
+        t = timing["timing"]
+        rows.append([controller, f"`{folder.relative_to(ROOT)}`", len(definition["space"]),
+                     f"{timing['finished_trials']}", f"{t['optimize_cpu_s']:.0f}", f"{t['optimize_wall_s'] / 60:.1f}",
+                     f"{t['optimize_cpu_s'] / 60 / t['jobs']:.1f}",
+                     f"{_fmt(timing['paper_value_m'])} -> {_fmt(timing['best_value_m'])}",
+                     f"{_fmt(shipped[0])} ({shipped[1]}/{shipped[2]} d)", f"{_fmt(tuned[0])} ({tuned[1]}/{tuned[2]} d)"])
+    lines = ["# Every controller tuned with equal effort", "",
+             "<!-- Generated by `python -m sims.experiments.tuning.effort` from the committed studies; a test checks "
+             "the page is current. -->", "",
+             "Each controller's design was searched by the same study: `python -m sims.tune --controller NAME --split "
+             "equal-effort --sampler cmaes --trials 300 --jobs 2` (the ACNFC's critics with `--space gains`, their "
+             "Table 3-7 gains and learning rates with the flight preset's dead-zone and leakage). CMA-ES starts at "
+             "the shipped design (the paper's critic; each baseline's textbook design, "
+             "[acnfc/baselines/designs.py](../acnfc/baselines/designs.py)), whose score is the first trial's. The "
+             "objective is the mean 3-D RMSE over the 27 training flights of 20 s (spiral, circle and figure-eight "
+             "from rest x nominal, +15 % mass with a 10 ms rotor lag, and light gusts with one period of delay and "
+             "half the sensor noise x 3 seeds); a divergence costs more than any completed flight. The best trial "
+             "is the tuned file (`controllers/<law>-tuned.toml`, `critics/<critic>-tuned.toml`), flown by the "
+             "`<law>-tuned` and `acnfc-<critic>-tuned` rows of the benchmark. Validation: 64 flights of 60 s, three "
+             "times the training horizon (a helix and a waypoint path x a mass-inertia spread, cross-wind with "
+             "moderate gusts, a 20 ms rotor lag with gusts, two periods of delay with noise x seeds 801-808), "
+             "flown once per study after it ended and never by the sampler.", "",
+             "CPU time is the optimisation's (the workers' user + system seconds, validation excluded); the machine "
+             "also ran other jobs (load 2-10), so the wall time is longer than the CPU time over the two workers, "
+             "which is what two free cores would take.", "",
+             *table(["controller", "study", "dimensions", "finished trials", "CPU (s)", "wall (min)",
+                     "on 2 free cores (min)", "training objective (m): shipped -> tuned",
+                     "validation 60 s, shipped: mean 3-D RMSE (m) (diverged)", "tuned"], rows)]
+    if missing:
+        lines += ["", "Not run yet: " + ", ".join(missing) + "."]
+    lines += ["", "A tuned fixed-gain design that diverges on validation flights the shipped design completes was "
+                  "made faster than its delay and lag margins allow: the training flights carry one period of delay "
+                  "and a 10 ms lag, the validation flights two periods and 20 ms. The benchmark's tuned rows fly "
+                  "these files as they are: tuning is what the budget bought, on the training flights alone."]
+    if windows:
+        lines += ["", "## Do the tuned critics keep tracking after the training horizon?", "",
+                  f"Each tuned critic flown again on the 64 validation flights of 60 s: the 3-D RMSE of the last 20 s "
+                  f"(40-60 s) over that of seconds 10-30, per flight. Goal: at most {WINDOW_GOAL:g}.", ""]
+        rows = []
+        for critic, flights in windows.items():
+            ratios = np.array([f["ratio"] for f in flights if math.isfinite(f["ratio"])])
+            worst = max(flights, key=lambda f: f["ratio"] if math.isfinite(f["ratio"]) else math.inf)
+            rows.append([f"acnfc-{critic}-tuned", len(ratios), _fmt(float(np.median(ratios)), 2),
+                         _fmt(float(np.max(ratios)), 2), worst["label"],
+                         f"{int(np.sum(ratios <= WINDOW_GOAL))} of {len(flights)}",
+                         _fmt(float(np.median([f['early_m'] for f in flights])), 4),
+                         _fmt(float(np.median([f['late_m'] for f in flights])), 4)])
+        lines += table(["critic", "flights", "median ratio", "worst ratio", "worst flight", f"ratio <= {WINDOW_GOAL:g}",
+                        "median RMSE 10-30 s (m)", "median RMSE 40-60 s (m)"], rows)
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sims.experiments.tuning.effort", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--studies", type=Path, default=ROOT / "studies", help="folder of the <name>-equal studies")
+    parser.add_argument("--out", type=Path, default=DOC_PATH, help="the page to write (default docs/tuning-equal-effort.md)")
+    parser.add_argument("--no-windows", action="store_true",
+                        help="do not re-fly the tuned critics' validation flights: the window table comes from "
+                             "docs/tuning-equal-effort/windows.json, as last flown")
+    args = parser.parse_args(argv)
+    studies = [(controller, args.studies / name) for controller, name in STUDIES]
+    if args.no_windows:
+        windows = json.loads(WINDOWS_PATH.read_text(encoding="utf-8")) if WINDOWS_PATH.exists() else None
+    else:
+        windows = {}
+        for controller, folder in studies[:2]:
+            if (folder / "critic.toml").exists():
+                windows[controller.removeprefix("acnfc-")] = window_ratios(
+                    controller.removeprefix("acnfc-"), folder, say=lambda m: print(m, file=sys.stderr, flush=True))
+        WINDOWS_PATH.parent.mkdir(parents=True, exist_ok=True)
+        WINDOWS_PATH.write_text(json.dumps(windows, indent=1) + "\n", encoding="utf-8")
+    args.out.write_text(markdown(studies, windows), encoding="utf-8")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
