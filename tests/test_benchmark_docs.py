@@ -77,3 +77,25 @@ def test_the_parsers_read_the_tables_the_leaderboard_writes():
                                   ("circle", "geometric-instant", "nominal"): "1.00",
                                   ("circle", "geometric-instant", "delay-2"): "2.00"}
     assert best_table(text) == {("circle", "nominal"): "geometric-instant", ("circle", "delay-2"): "pid"}
+
+
+TEST_BOARD = ROOT / "docs" / "benchmark-test" / "leaderboard.md"
+
+
+def focus_table(text: str) -> tuple[str, dict[str, str]]:
+    """(controller, {cell: "ratio [low, high]"}) of the leaderboard's headline section, its per-cell rows."""
+    title = re.search(r"^## (\S+) against the best controller, per cell$", text, re.MULTILINE)
+    header, *body = _rows(_section(text, title.group(0)[3:]).splitlines())
+    return title.group(1), {row[0]: row[3] for row in body if row[1] == "all"}
+
+
+def test_the_readme_quotes_the_test_set_headline():
+    board, readme = TEST_BOARD.read_text(), " ".join((ROOT / "README.md").read_text().split())
+    controller, cells = focus_table(board)
+    quoted = re.search(rf"`{re.escape(controller)}`'s 3-D RMSE over the best controller's, per cell \(([^)]*)\): (.+?)\.",
+                       readme)
+    assert quoted, "README: the test-set headline sentence is missing"
+    entries = dict(re.findall(r"([\w.+%-]+) ([0-9.]+ \[[0-9.]+, [0-9.]+\]|[0-9.]+|inf)", quoted.group(2)))
+    assert entries == {cell: value for cell, value in cells.items()}
+    flights = re.search(r"(\d+) of (\d+) flights recorded", board).groups()
+    assert f"{int(flights[1]):,} flights" in readme
