@@ -263,9 +263,12 @@ DESIGN_FLIGHTS: tuple[tuple[str, str, str], ...] = (
      "the development set: `thrust_tilt_floor` was added for one benchmark flight (spiral, lag-30ms, seed index 4, "
      "campaign seed 0) and the preset's fields were ablated on the development set's cells; its seed gains by the "
      "45 deg at 2 periods rule on the hover linearisation", "docs/robust.md"),
-    ("critics/fuzzy-tuned.toml, critics/pd-tuned.toml (tuned critics)",
-     "the tuning splits below: trained on their training flights, chosen on their validation flights",
-     "docs/tuning.md"),
+    ("acnfc-fuzzy-tuned, acnfc-pd-tuned (critics/fuzzy-tuned.toml, critics/pd-tuned.toml)",
+     "the `equal-effort` split below: trained on its 27 training flights (the best trial on them is the file); its "
+     "60 s validation flights measured them after the choice, chose nothing", "docs/tuning-equal-effort.md"),
+    ("pid-tuned, geometric-tuned, mpc-tuned, l1-tuned, indi-tuned (controllers/<law>-tuned.toml)",
+     "the same `equal-effort` training flights, budget and sampler as the tuned critics, each started at the "
+     "law's shipped design", "docs/tuning-equal-effort.md"),
     ("pid, geometric (delay designs)",
      "the hover linearisation (45 deg of phase margin at 2 periods of delay, the development set's delay-2 "
      "level); the PID's yaw pole halved after reports.robust's combined cell (`all-max`) diverged 3 of 8",
