@@ -34,6 +34,11 @@ WINDOWS_PATH = ROOT / "docs" / "tuning-equal-effort" / "windows.json"
 STUDIES: tuple[tuple[str, str], ...] = (("acnfc-fuzzy", "fuzzy-equal"), ("acnfc-pd", "pd-equal"), ("pid", "pid-equal"),
                                         ("geometric", "geometric-equal"), ("mpc", "mpc-equal"), ("l1", "l1-equal"),
                                         ("indi", "indi-equal"))
+#: Studies run in more than one session: timing.json holds the last session's CPU and wall time only.
+SESSIONS: dict[str, str] = {
+    "fuzzy-equal": "run to 200 trials, then resumed to 300 (`--resume --trials 300`): its CPU and wall columns are "
+                   "the resumed session's; the first session took 358 CPU-s and 3.5 min wall (`/usr/bin/time`)",
+}
 #: The tuned critics' goal: on 60 s held-out flights, RMSE(last 20 s) <= 1.5 x RMSE(10-30 s).
 WINDOW_GOAL = 1.5
 EARLY, LATE = (10.0, 30.0), (40.0, 60.0)
@@ -117,6 +122,8 @@ def markdown(studies: Sequence[tuple[str, Path]], windows: dict[str, list[dict]]
              *table(["controller", "study", "dimensions", "finished trials", "CPU (s)", "wall (min)",
                      "on 2 free cores (min)", "training objective (m): shipped -> tuned",
                      "validation 60 s, shipped: mean 3-D RMSE (m) (diverged)", "tuned"], rows)]
+    lines += [f"\n`{name}` was {note}." for name, note in SESSIONS.items()
+              if any(folder.name == name for _, folder in studies)]
     if missing:
         lines += ["", "Not run yet: " + ", ".join(missing) + "."]
     lines += ["", "A tuned fixed-gain design that diverges on validation flights the shipped design completes was "
