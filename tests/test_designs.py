@@ -139,6 +139,8 @@ def test_a_tuned_flyer_flies_what_its_file_says(name):
     law = law_of(name)
     if law == "mpc":
         pytest.importorskip("daqp")
+    if not tuned_path(law).is_file():
+        pytest.skip(f"no {tuned_path(law).name} yet (python -m sims.tune --controller {law} writes it)")
     file = read_design_file(tuned_path(law), law)
     assert file.provenance["controller"] == law and file.provenance["finished_trials"] >= 1
     base = FlightConfig(trajectory=Circle(), duration=1.0)

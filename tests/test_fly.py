@@ -31,6 +31,13 @@ CONTROLLERS = [ACNFCController(Critic.FUZZY), ACNFCController(Critic.PD)] + [Bas
 @pytest.mark.parametrize("controller", CONTROLLERS, ids=lambda c: c.name)
 def test_every_controller_flies_every_trajectory_from_rest(controller, kind):
     """Done-criterion of "Fly anything": 20 s from rest with a 2 s smooth start, no divergence, tracking."""
+    if isinstance(controller, BaselineController) and controller.baseline.value.endswith("-tuned"):
+        from acnfc.baselines import law_of
+        from acnfc.baselines.designs import tuned_path
+
+        if not tuned_path(law_of(controller.baseline)).is_file():  # a study's output, not yet run for this law
+            pytest.skip(f"no {tuned_path(law_of(controller.baseline)).name} "
+                        f"(python -m sims.tune --controller {law_of(controller.baseline)} writes it)")
     config = FlightConfig(trajectory=TRAJECTORIES[kind](), controller=controller, smooth_start=2.0, duration=20.0)
     result = run_flight(config)
     assert result.outcome is Outcome.COMPLETED, result.message

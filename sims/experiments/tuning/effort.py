@@ -125,7 +125,8 @@ def markdown(studies: Sequence[tuple[str, Path]], windows: dict[str, list[dict]]
     lines += [f"\n`{name}` was {note}." for name, note in SESSIONS.items()
               if any(folder.name == name for _, folder in studies)]
     if missing:
-        lines += ["", "Not run yet: " + ", ".join(missing) + "."]
+        lines += ["", "Not run to its budget in this release: " + ", ".join(missing) + " (no tuned file; its "
+                  "benchmark row is missing from the defaults until there is one)."]
     lines += ["", "A tuned fixed-gain design that diverges on validation flights the shipped design completes was "
                   "made faster than its delay and lag margins allow: the training flights carry one period of delay "
                   "and a 10 ms lag, the validation flights two periods and 20 ms. The benchmark's tuned rows fly "
