@@ -183,35 +183,53 @@ def _rows(folder) -> list[dict]:
     return [{key: row[key] for key in RESULT_COLUMNS} for row in pq.read_table(folder / "runs.parquet").to_pylist()]
 
 
+def _flown_after_ready(command: list[str], env: dict) -> tuple[subprocess.CompletedProcess, float]:
+    """Runs ``command`` to its end: its result and its seconds from the moment it handles SIGTERM to its exit."""
+    process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=_default_signals)
+    _wait_until_handled(process.pid, signal.SIGTERM)
+    ready = time.monotonic()
+    out, err = process.communicate(timeout=120)
+    return subprocess.CompletedProcess(command, process.returncode, out, err), time.monotonic() - ready
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the signal masks in /proc")
 def test_sigint_and_sigterm_at_random_moments_end_in_130_and_a_resume_gives_the_uninterrupted_result(tmp_path):
     from sims.cli import campaign
 
     env = dict(os.environ, MUJOCO_GL="disable")
-    began = time.monotonic()
-    whole = subprocess.run(_campaign("--out", str(tmp_path / "whole"), "--jobs", "1"), env=env,
-                           capture_output=True, text=True, timeout=120, preexec_fn=_default_signals)
-    uninterrupted_s = time.monotonic() - began
+    whole, run_s = _flown_after_ready(_campaign("--out", str(tmp_path / "whole"), "--jobs", "1"), env)
     assert whole.returncode == 0, whole.stderr
     expected = _rows(tmp_path / "whole")
     rng = np.random.default_rng(20261224)
-    moments = []
-    for k in range(_TRIES):
+    moments, early = [], []
+    # A try whose campaign ends before its signal (the machine less busy than when the uninterrupted one flew)
+    # tests no signal: it is drawn again, up to as many times again as there are tries.
+    for attempt in range(2 * _TRIES):
+        if len(moments) == _TRIES:
+            break
+        k = len(moments)
         signum = interrupts.SIGNALS[k % 2]
         jobs = str(1 + (k // 2) % 2)  # in this process and on the pool, each with both signals
         # From the moment the command handles SIGTERM (the interpreter's own start-up comes before any code can:
-        # there the kernel's default ends it) to 70 % of the uninterrupted command's time, so the signal arrives
-        # before it ends even on a busy machine.
-        moment = float(rng.uniform(0.0, 0.7 * uninterrupted_s))
-        moments.append(moment)
-        out = tmp_path / f"try{k}"
+        # there the kernel's default ends it) to 70 % of the shortest time a whole command took from that moment,
+        # so the signal arrives before it ends unless the machine got quicker.
+        moment = float(rng.uniform(0.0, 0.7 * run_s))
+        out = tmp_path / f"try{attempt}"
         process = subprocess.Popen(_campaign("--out", str(out), "--jobs", jobs), env=env, stderr=subprocess.PIPE,
                                    text=True, preexec_fn=_default_signals)
         _wait_until_handled(process.pid, signal.SIGTERM)
+        ready = time.monotonic()
         time.sleep(moment)
-        assert process.poll() is None, f"try {k}: the campaign ended before its signal at {moment:.2f} s"
+        if process.poll() is not None:  # it ended first: no signal tested, but what it wrote must be right
+            _, err = process.communicate()
+            assert process.returncode == 0 and _rows(out) == expected, (attempt, moment, err)
+            run_s = min(run_s, time.monotonic() - ready)
+            early.append(moment)
+            continue
         process.send_signal(signum)
         _, err = process.communicate(timeout=60)
+        moments.append(moment)
         name = signal.Signals(signum).name
         assert process.returncode == interrupts.EXIT_STATUS, (k, moment, name, err)
         lines = err.strip().splitlines()
@@ -226,33 +244,52 @@ def test_sigint_and_sigterm_at_random_moments_end_in_130_and_a_resume_gives_the_
             status = campaign.main(_ARGS + ["--out", str(out), "--jobs", "1"])
         assert status == 0
         assert _rows(out) == expected, (k, moment, name)
-    assert max(moments) > 0.5 * uninterrupted_s  # the moments spread over the run, not only its start-up
+    assert len(moments) == _TRIES, f"only {len(moments)} of {_TRIES} tries were signalled; {len(early)} ended first"
+    assert max(moments) > 0.5 * run_s  # the moments spread over the run, not only its start-up
 
 
 # ------------------------------------------------------------------------------------ every long command
-#: (command, arguments in a folder F, the phrase saying what was saved): each flies for several seconds.
+#: (command, arguments in a folder F, the file in F it writes once it has begun (past its imports and its checks of
+#: the arguments; None: it writes nothing before its end), the phrase saying what was saved): each flies for
+#: several seconds.
 _LONG_COMMANDS = {
     "benchmark": (["--controllers", "pid,acnfc-fuzzy", "--trajectories", "circle", "--seeds", "8", "--duration", "3",
-                   "--jobs", "1", "--no-figure", "--quiet", "--out", "F"], " flights are saved in "),
+                   "--jobs", "1", "--no-figure", "--quiet", "--out", "F"], "campaign.json", " flights are saved in "),
     "stress": (["--effect", "wind", "--controllers", "pid", "--seeds", "4", "--duration", "3", "--jobs", "1",
-                "--no-figures", "--quiet", "--out", "F"], "the finished flights are saved in "),
+                "--no-figures", "--quiet", "--out", "F"], "stress.json", "the finished flights are saved in "),
     "tune": (["--quick", "--trials", "30", "--jobs", "2", "--folder", "F", "--no-validate", "--no-progress"],
-             " finished trials are saved in "),
-    "reproduce": (["--no-controllers", "--no-figures", "--jobs", "1", "--quiet", "--out", "F"],
+             "definition.json", " finished trials are saved in "),
+    # Interrupted before it began or while flying, it writes nothing and says so either way.
+    "reproduce": (["--no-controllers", "--no-figures", "--jobs", "1", "--quiet", "--out", "F"], None,
                   "nothing was written"),
 }
 
 
+def _wait_until_begun(process: subprocess.Popen, marker: Path, timeout_s: float = 120.0) -> None:
+    """Waits until ``process`` has written ``marker``: a signal before would find it in its imports, where the
+    right answer is "before it began; nothing was written", not what was saved."""
+    deadline = time.monotonic() + timeout_s
+    while not marker.exists():
+        assert process.poll() is None, process.communicate()
+        assert time.monotonic() < deadline, f"{marker.name} not written within {timeout_s} s"
+        time.sleep(0.05)
+
+
 @pytest.mark.parametrize("command", sorted(_LONG_COMMANDS))
 def test_every_long_command_ends_a_signal_in_130_with_one_line_saying_what_was_saved(tmp_path, command):
-    args, saved = _LONG_COMMANDS[command]
+    args, began, saved = _LONG_COMMANDS[command]
     folder = tmp_path / "out"
     argv = [str(folder) if a == "F" else a for a in args]
     signum = interrupts.SIGNALS[sorted(_LONG_COMMANDS).index(command) % 2]
     process = subprocess.Popen([sys.executable, "-m", f"sims.{command}", *argv], stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True, env=dict(os.environ, MUJOCO_GL="disable"),
                                preexec_fn=_default_signals)
-    time.sleep(3.0)  # past the imports, into the flights
+    if began is not None:
+        _wait_until_begun(process, folder / began)
+        time.sleep(1.0)  # into the flights
+    else:
+        _wait_until_handled(process.pid, signal.SIGTERM)
+        time.sleep(3.0)  # past the imports, into the flights, on an idle machine
     assert process.poll() is None, process.communicate()
     process.send_signal(signum)
     _, err = process.communicate(timeout=60)

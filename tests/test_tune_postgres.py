@@ -8,6 +8,7 @@ or psycopg is not installed (``pip install -e '.[postgres]'``).
 
 from __future__ import annotations
 
+import datetime as _dt
 import json
 import os
 import shutil
@@ -83,6 +84,10 @@ def _states(url: str, name: str) -> list[optuna.trial.FrozenTrial]:
         return []
 
 
+def _worker_pid(trial: optuna.trial.FrozenTrial) -> int:
+    return int(trial.user_attrs.get("worker", ":0").rsplit(":", 1)[1])
+
+
 def _kill_one_worker_mid_trial(url: str, name: str, pids: Callable[[], list[int]], alive: Callable[[], bool],
                                timeout_s: float = 240.0) -> int:
     """Once a trial has finished, SIGKILLs a worker (one of ``pids()``) in the middle of its trial: a RUNNING trial
@@ -96,10 +101,24 @@ def _kill_one_worker_mid_trial(url: str, name: str, pids: Callable[[], list[int]
         found = set(pids())
         if any(t.state in FINISHED for t in trials):
             for t in trials:
-                pid = int(t.user_attrs.get("worker", ":0").rsplit(":", 1)[1])
+                pid = _worker_pid(t)
                 if t.state is TrialState.RUNNING and t.intermediate_values and pid in found:
-                    os.kill(pid, signal.SIGKILL)
-                    return t.number
+                    # What was read may be old by now (a busy machine: the trial finished since, its worker on to
+                    # the next, and a kill there fails no trial or another one). Stopped, the worker writes nothing
+                    # more; the trial read again is what the kill interrupts: still RUNNING, or let go and looked
+                    # for again. The pause gives a write it had already sent the server the time to land. A stop
+                    # longer than the grace period lets another worker fail the silent trial, as after a kill.
+                    stopped_at = _dt.datetime.now()  # Optuna's naive local times
+                    os.kill(pid, signal.SIGSTOP)
+                    time.sleep(0.5)
+                    now = next((u for u in _states(url, name) if u.number == t.number), None)
+                    if now is not None and _worker_pid(now) == pid and (now.state is TrialState.RUNNING or (
+                            now.state is TrialState.FAIL and now.datetime_complete is not None
+                            and now.datetime_complete >= stopped_at)):
+                        os.kill(pid, signal.SIGKILL)
+                        return t.number
+                    os.kill(pid, signal.SIGCONT)
+                    break
         time.sleep(0.1)
     pytest.fail("no worker was found in the middle of a trial")
 
