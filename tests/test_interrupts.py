@@ -143,7 +143,10 @@ def test_the_pool_stops_its_workers_at_once_and_keeps_what_finished(guarded):
     recorded = []
     began = time.monotonic()
     with pytest.raises(interrupts.Interrupted):
-        execute(list(range(4)), lambda r: (recorded.append(r), r == 1 and os.kill(os.getpid(), signal.SIGTERM)),
+        # Signalled once runs 0 and 1 are both in, whichever came first (on a busy machine run 1's worker may
+        # start first).
+        execute(list(range(4)), lambda r: (recorded.append(r),
+                                           set(recorded) == {0, 1} and os.kill(os.getpid(), signal.SIGTERM)),
                 jobs=2, fly=_slow)
     # Runs 2 and 3 would take 30 s each: the workers were ended, not waited for.
     assert sorted(recorded) == [0, 1] and time.monotonic() - began < 15
