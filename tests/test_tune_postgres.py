@@ -74,10 +74,18 @@ def _workers_of(pid: int) -> list[int]:
     return found
 
 
+#: One storage per URL for the polls: a read is then one query, in milliseconds (a new study per read connects
+#: and checks the schema again, near a second on a busy machine, during which the trial read may end).
+_STORAGES: dict[str, optuna.storages.RDBStorage] = {}
+
+
 def _states(url: str, name: str) -> list[optuna.trial.FrozenTrial]:
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:
-        return optuna.load_study(study_name=name, storage=url).get_trials(deepcopy=False)
+        if url not in _STORAGES:
+            _STORAGES[url] = optuna.storages.RDBStorage(url)
+        storage = _STORAGES[url]
+        return storage.get_all_trials(storage.get_study_id_from_name(name), deepcopy=False)
     except KeyError:  # not created yet
         return []
     except sqlalchemy.exc.DBAPIError:  # the tables being created by the command at this moment: ask again
@@ -91,7 +99,9 @@ def _worker_pid(trial: optuna.trial.FrozenTrial) -> int:
 def _kill_one_worker_mid_trial(url: str, name: str, pids: Callable[[], list[int]], alive: Callable[[], bool],
                                timeout_s: float = 240.0) -> int:
     """Once a trial has finished, SIGKILLs a worker (one of ``pids()``) in the middle of its trial: a RUNNING trial
-    whose ``worker`` attribute names it and which has reported a flight (its parameters are drawn, flights remain).
+    whose ``worker`` attribute names it and whose parameters are drawn (its flights begun). Not only one that has
+    reported a flight: with two flights a trial, it may be pruned at that report, or be done with its last flight
+    a second later, and on a busy machine no trial of the study may be found in the few ms between.
 
     Returns the number of that trial.
     """
@@ -102,7 +112,7 @@ def _kill_one_worker_mid_trial(url: str, name: str, pids: Callable[[], list[int]
         if any(t.state in FINISHED for t in trials):
             for t in trials:
                 pid = _worker_pid(t)
-                if t.state is TrialState.RUNNING and t.intermediate_values and pid in found:
+                if t.state is TrialState.RUNNING and t.params and pid in found:
                     # What was read may be old by now (a busy machine: the trial finished since, its worker on to
                     # the next, and a kill there fails no trial or another one). Stopped, the worker writes nothing
                     # more; the trial read again is what the kill interrupts: still RUNNING, or let go and looked
@@ -119,7 +129,7 @@ def _kill_one_worker_mid_trial(url: str, name: str, pids: Callable[[], list[int]
                         return t.number
                     os.kill(pid, signal.SIGCONT)
                     break
-        time.sleep(0.1)
+        time.sleep(0.05)
     pytest.fail("no worker was found in the middle of a trial")
 
 
