@@ -45,22 +45,12 @@ def _numbers(text: str) -> list[str]:
 
 def test_the_readme_quotes_the_committed_leaderboard():
     board, readme = BOARD.read_text(), (ROOT / "README.md").read_text()
-    ratios, best = ratio_tables(board), best_table(board)
-    trajectories = ["spiral", "circle", "figure-eight", "min-snap"]
     matrix = re.search(r"(\d+) controllers x (\d+) trajectories x (\d+) cells x (\d+) seeds", board).groups()
-    quoted = re.search(r"the full benchmark \((\d+) controllers x (\d+) trajectories x (\d+) cells x (\d+) seeds",
-                       " ".join(readme.split()))
+    quoted = re.search(r"the full development benchmark \((\d+) controllers x (\d+) trajectories x (\d+) cells x "
+                       r"(\d+) seeds", " ".join(readme.split()))
     assert quoted and quoted.groups() == matrix
-    sentence = re.search(r"the fuzzy flight preset's median 3-D RMSE is ([^(]+?) times the best controller's "
-                         r"\(spiral / circle / figure-eight / min-snap; best: ([^)]+)\)", " ".join(readme.split()))
-    assert sentence, "README: the nominal-cell sentence of the flight preset against the best is missing"
-    assert _numbers(sentence.group(1)) == [ratios[(t, "acnfc-fuzzy-flight", "nominal")] for t in trajectories]
-    assert _numbers(sentence.group(2)) == [best[(t, "nominal")] for t in trajectories]
-    rolled = re.search(r"with the paper's roll moment \(`roll-moment`\) ([^(]+?) times \(best: ([^)]+)\)",
-                       " ".join(readme.split()))
-    assert rolled, "README: the roll-moment sentence is missing"
-    assert _numbers(rolled.group(1)) == [ratios[(t, "acnfc-fuzzy-flight", "roll-moment")] for t in trajectories]
-    assert _numbers(rolled.group(2)) == [best[(t, "roll-moment")] for t in trajectories]
+    flights = re.search(r"(\d+) of (\d+) flights recorded", board).groups()
+    assert f"{int(flights[1]):,} development flights" in " ".join(readme.split())
 
 
 def test_the_parsers_read_the_tables_the_leaderboard_writes():

@@ -272,7 +272,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
     began, cpu_began = time.perf_counter(), _cpu_seconds()
     with interrupts.guard():
         try:
-            study = optimize(definition, url, jobs=args.jobs, on_progress=on_progress)
+            study = optimize(definition, url, jobs=args.jobs, on_progress=on_progress, joined=args.resume)
             interrupts.check()
         except KeyboardInterrupt as stop:
             bar.close()

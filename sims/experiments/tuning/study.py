@@ -309,11 +309,20 @@ def storage_of(url: str, definition: StudyDefinition) -> RDBStorage:
     return storage
 
 
-def _sampler(definition: StudyDefinition, worker: int, session: int = 0) -> optuna.samplers.BaseSampler:
+def _sampler(definition: StudyDefinition, worker: int, session: int = 0,
+             joined: bool = False) -> optuna.samplers.BaseSampler:
     # A resumed run must not replay the random draws of the run it continues (TPE's start-up trials are
     # plain random draws: the same seed would fly the same candidates again), so the seed also depends on
     # how many trials the storage held when this worker started (``session``).
     seed = definition.seed + 1009 * worker + 100_003 * session
+    if joined:
+        # A worker joining a running study (--resume, another machine on one --storage) cannot know the other
+        # sessions' worker numbers: two that start while the storage holds the same number of trials would get
+        # the same seed and fly the same candidates (measured: 2 of 4 two-command PostgreSQL runs flew a
+        # candidate twice). Such a session is not reproducible anyway (it depends on when it joined), so its
+        # seed also takes 32 bits from the operating system.
+        seed += int.from_bytes(os.urandom(4), "little")
+    seed %= 2**32
     if definition.sampler is Sampler.CMAES:
         x0 = definition.start_point()
         with warnings.catch_warnings():
@@ -325,7 +334,7 @@ def _sampler(definition: StudyDefinition, worker: int, session: int = 0) -> optu
 
 
 def open_study(definition: StudyDefinition, url: str | RDBStorage, *, worker: int = 0,
-               create: bool = False) -> optuna.Study:
+               create: bool = False, joined: bool = False) -> optuna.Study:
     """The study ``definition.name`` in ``url`` (or a storage), with the definition's sampler and a median pruner."""
     pruner = optuna.pruners.MedianPruner(n_startup_trials=definition.pruner_startup_trials, n_warmup_steps=1)
     storage = url if isinstance(url, RDBStorage) else storage_of(url, definition)
@@ -333,7 +342,7 @@ def open_study(definition: StudyDefinition, url: str | RDBStorage, *, worker: in
     if not create:
         study_id = storage.get_study_id_from_name(definition.name)
         session = len(storage.get_all_trials(study_id, deepcopy=False))
-    common = dict(study_name=definition.name, storage=storage, sampler=_sampler(definition, worker, session),
+    common = dict(study_name=definition.name, storage=storage, sampler=_sampler(definition, worker, session, joined),
                   pruner=pruner)
     if create:
         study = optuna.create_study(direction="minimize", load_if_exists=True, **common)
@@ -415,7 +424,7 @@ def objective_of(definition: StudyDefinition) -> Callable[[optuna.Trial], float]
 
 
 # -------------------------------------------------------------------------------------------- running
-def _work(definition: StudyDefinition, url: str, worker: int, total: int) -> None:
+def _work(definition: StudyDefinition, url: str, worker: int, total: int, joined: bool = False) -> None:
     """One worker: run trials one at a time until the study holds ``total`` finished trials."""
     # A SIGKILL of sims.tune must not leave its workers tuning on (measured: they did, orphaned); the finished
     # trials are in the storage and --resume continues, as the module docstring promises.
@@ -431,7 +440,7 @@ def _work(definition: StudyDefinition, url: str, worker: int, total: int) -> Non
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:
         storage = storage_of(url, definition)
-        study = open_study(definition, storage, worker=worker)
+        study = open_study(definition, storage, worker=worker, joined=joined)
         fail_orphans(study, storage, 3 * definition.heartbeat_s)
         objective = objective_of(definition)
         while next_slot(study, storage, total, definition):
@@ -505,8 +514,12 @@ def progress_of(study: optuna.Study) -> Progress:
 
 
 def optimize(definition: StudyDefinition, url: str, *, jobs: int = 1, total: int | None = None,
-             on_progress: Callable[[Progress], None] | None = None, poll_s: float = 1.0) -> optuna.Study:
+             on_progress: Callable[[Progress], None] | None = None, poll_s: float = 1.0,
+             joined: bool = False) -> optuna.Study:
     """Run the study to ``total`` (default: the budget) finished trials with ``jobs`` worker processes.
+
+    ``joined``: this session continues a study others may be running too (``--resume``): its samplers' seeds also
+    take 32 bits from the operating system (``_sampler``), so that no two sessions fly the same candidates.
 
     The first trial of a new study is the paper's critic (enqueued), so the best is never worse than the
     hand-tuned critic on the training set. ``jobs`` = 1 runs in this process; more start that many processes
@@ -523,7 +536,7 @@ def optimize(definition: StudyDefinition, url: str, *, jobs: int = 1, total: int
             on_progress(progress_of(study))
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         storage = storage_of(url, definition)
-        study = open_study(definition, storage)
+        study = open_study(definition, storage, joined=joined)
         fail_orphans(study, storage, 3 * definition.heartbeat_s)
         objective = objective_of(definition)
         while next_slot(study, storage, total, definition):
@@ -537,7 +550,7 @@ def optimize(definition: StudyDefinition, url: str, *, jobs: int = 1, total: int
     # progress; and its Ctrl-C waits for every worker's current task, here possibly the whole study, where this
     # one gives them 10 s. spawn, not fork: this process holds an open storage (a database connection).
     context = multiprocessing.get_context("spawn")
-    workers = [context.Process(target=_work, args=(definition, url, k, total), daemon=False) for k in range(jobs)]
+    workers = [context.Process(target=_work, args=(definition, url, k, total, joined), daemon=False) for k in range(jobs)]
     # Started with SIGINT and SIGTERM blocked (a child inherits the mask), unblocked in _work once it handles them;
     # here they stay pending for the few milliseconds of the starts and are handled just after.
     blocked = signal.pthread_sigmask(signal.SIG_BLOCK, interrupts.SIGNALS)
