@@ -82,10 +82,24 @@ def focus_table(text: str) -> tuple[str, dict[str, str]]:
 def test_the_readme_quotes_the_test_set_headline():
     board, readme = TEST_BOARD.read_text(), " ".join((ROOT / "README.md").read_text().split())
     controller, cells = focus_table(board)
-    quoted = re.search(rf"`{re.escape(controller)}`'s 3-D RMSE over the best controller's, per cell \(([^)]*)\): (.+?)\.",
+    quoted = re.search(rf"`{re.escape(controller)}`'s 3-D RMSE over the best controller's, per cell \(([^)]*)\): (.+?\])\. ",
                        readme)
     assert quoted, "README: the test-set headline sentence is missing"
     entries = dict(re.findall(r"([\w.+%-]+) ([0-9.]+ \[[0-9.]+, [0-9.]+\]|[0-9.]+|inf)", quoted.group(2)))
     assert entries == {cell: value for cell, value in cells.items()}
     flights = re.search(r"(\d+) of (\d+) flights recorded", board).groups()
     assert f"{int(flights[1]):,} flights" in readme
+
+
+def test_the_committed_test_set_leaderboard_regenerates_from_its_rows():
+    """docs/benchmark-test/leaderboard.md, byte for byte, from its runs.parquet (the ledger line as committed)."""
+    import sims.cli.benchmark as cli
+    from sims.experiments import benchsets
+    from sims.experiments.benchmark import HEATMAP, leaderboard, leaderboard_markdown, read_rows
+
+    folder = TEST_BOARD.parent
+    bench = benchsets.read_test_set().benchmark()
+    board = leaderboard(read_rows(folder), bench)
+    text = leaderboard_markdown(board, bench, command=cli._test_command(bench, Path("docs/benchmark-test")),
+                                heatmap=HEATMAP, preamble=(benchsets.ledger_line(),), held_out=True)
+    assert text == TEST_BOARD.read_text()

@@ -146,7 +146,11 @@ def test_the_committed_leaderboard_and_summary_regenerate_from_the_committed_row
     benchmark = Benchmark()  # the committed one: python -m sims.benchmark --out docs/benchmark
     rows = read_rows(DOCS)
     board = leaderboard(rows, benchmark)
-    text = leaderboard_markdown(board, benchmark, command=benchmark.command("docs/benchmark"), heatmap=HEATMAP)
+    from sims.experiments import benchsets
+
+    # the line the command prints under the title: the test set's use so far, as the ledger records it
+    text = leaderboard_markdown(board, benchmark, command=benchmark.command("docs/benchmark"), heatmap=HEATMAP,
+                                preamble=(benchsets.ledger_line(),))
     assert text == (DOCS / "leaderboard.md").read_text()
 
     committed = (DOCS / "summary.md").read_text()

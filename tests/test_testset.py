@@ -311,6 +311,9 @@ def test_the_ledger_counts_runs_and_folders_keep_to_their_set(tmp_path, monkeypa
     assert cli.main(args) == 0
     assert benchsets.test_runs() == 1
     assert "Test set flown 1 time so far" in (out / "leaderboard.md").read_text()
+    # a test-set board says it is held out, not "development-set flights"
+    assert "These are test-set flights" in (out / "leaderboard.md").read_text()
+    assert "development-set flights" not in (out / "leaderboard.md").read_text()
     assert "python -m sims.benchmark --set test --controllers pid --out" in (out / "leaderboard.md").read_text()
     assert cli.main(args + ["--resume"]) == 0  # continues the run: recorded, not counted again
     assert benchsets.test_runs() == 1 and len(benchsets.read_ledger()) == 2

@@ -235,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
                                    ray_address=args.ray_address, resume=True, retry_errors=args.retry_errors,
                                    figure=not args.no_figure, progress=bar,
                                    command=_test_command(benchmark, out) if test else None,
-                                   preamble=(benchsets.ledger_line(),))
+                                   preamble=(benchsets.ledger_line(),), held_out=test)
             interrupts.check()
         except KeyboardInterrupt as stop:
             bar.close()

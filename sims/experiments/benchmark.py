@@ -321,7 +321,7 @@ class BenchmarkResult:
 
 def write_outputs(folder: Path, benchmark: Benchmark, *, out_name: Path | str | None = None,
                   figure: bool = True, command: str | None = None,
-                  preamble: Sequence[str] = ()) -> tuple[Leaderboard, list[Path]]:
+                  preamble: Sequence[str] = (), held_out: bool = False) -> tuple[Leaderboard, list[Path]]:
     """Reads the stored rows of ``folder`` and writes ``leaderboard.md``, ``heatmap.png`` and ``benchmark.json``
     (``command``: the regeneration command, default ``benchmark.command``; ``preamble``: lines under the title)."""
     rows = read_rows(folder)
@@ -336,7 +336,8 @@ def write_outputs(folder: Path, benchmark: Benchmark, *, out_name: Path | str | 
         heatmap = HEATMAP
     if command is None:
         command = benchmark.command(out_name if out_name is not None else folder)
-    text = leaderboard_markdown(board, benchmark, command=command, heatmap=heatmap, preamble=preamble)
+    text = leaderboard_markdown(board, benchmark, command=command, heatmap=heatmap, preamble=preamble,
+                                held_out=held_out)
     (folder / LEADERBOARD).write_text(text)
     files.append(folder / LEADERBOARD)
     return board, files
@@ -357,6 +358,7 @@ def run_benchmark(
     fly: Callable[[RunSpec], dict] = fly_run,
     command: str | None = None,
     preamble: Sequence[str] = (),
+    held_out: bool = False,
 ) -> BenchmarkResult:
     """Flies the benchmark's missing flights into ``folder`` (journal, Parquet, the campaign's summary.md),
     then writes the leaderboard, heat map and definition from the stored rows (``command`` and ``preamble`` as
@@ -370,7 +372,8 @@ def run_benchmark(
     result = run_campaign(benchmark.campaign(), folder, backend=backend, jobs=jobs, ray_address=ray_address,
                           resume=resume, overwrite=overwrite, retry_errors=retry_errors, figures=False,
                           progress=progress, fly=fly, outputs=BENCHMARK_OUTPUTS)
-    board, files = write_outputs(folder, benchmark, figure=figure, command=command, preamble=preamble)
+    board, files = write_outputs(folder, benchmark, figure=figure, command=command, preamble=preamble,
+                                 held_out=held_out)
     record(BENCHMARK_OUTPUTS, folder)
     errors = sum(row["status"] == "error" for row in result.rows)
     return BenchmarkResult(board, result.flown, time.perf_counter() - began, result.files + files, errors)

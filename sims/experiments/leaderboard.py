@@ -469,6 +469,9 @@ BASE_TEXT = ("Every cell adds its settings to the plain flight, started at rest:
              "seeds fly the same flight.")
 DEVELOPMENT_TEXT = ("These are development-set flights: the trajectories, cells and seeds on which the designs "
                     "and presets were made and chosen, not a held-out test.")
+TEST_TEXT = ("These are test-set flights: trajectories, effect levels and seeds that no tuning, training, checkpoint "
+             "choice or design decision has used (docs/testset.md lists, per controller, what its design saw); the set "
+             "is flown for a release only, and design changes are judged on the development set.")
 RULE_TEXT = ("The best controller of a (trajectory, cell) is, among the controllers with the lowest divergence "
              "rate there (in the usual case, those that diverged on none of its seeds), the one with the lowest "
              "median 3-D RMSE over its completed flights (a tie goes to the first name). A controller's ratio "
@@ -477,7 +480,7 @@ RULE_TEXT = ("The best controller of a (trajectory, cell) is, among the controll
 
 
 def leaderboard_markdown(board: Leaderboard, benchmark: Matrix, *, command: str, heatmap: str | None,
-                         preamble: Sequence[str] = ()) -> str:
+                         preamble: Sequence[str] = (), held_out: bool = False) -> str:
     """The leaderboard as Markdown (``leaderboard.md``): nothing in it depends on how or when it was flown but
     the ``preamble`` lines under the title (the test set's use so far, ``sims.experiments.benchsets``)."""
     trajectories, cells = [t.name for t in benchmark.trajectories], [c.name for c in benchmark.cells]
@@ -488,7 +491,7 @@ def leaderboard_markdown(board: Leaderboard, benchmark: Matrix, *, command: str,
              "```bash", command, "```", ""]
     if board.recorded < board.expected:
         lines += [f"**Incomplete**: {board.expected - board.recorded} flights missing; continue with `--resume`.", ""]
-    lines += [DEVELOPMENT_TEXT, "", "## Ranking", "",
+    lines += [TEST_TEXT if held_out else DEVELOPMENT_TEXT, "", "## Ranking", "",
               "Rule: the lower divergence rate over all the controller's flights first; then the lower score, the "
               "median over every (trajectory, cell) of the controller's ratio to the best controller there "
               "(below; inf where it completed no flight); then the name. The divergence bound is the upper end of "
