@@ -90,10 +90,16 @@ def test_guard_restores_the_handlers_it_replaced_and_forgets_the_signal():
 def test_without_a_guard_the_blocks_change_nothing():
     with interrupts.interruptible():
         interrupts.check()
-    with pytest.raises(KeyboardInterrupt):
-        with interrupts.interruptible():
-            _deliver(signal.SIGINT)  # Python's default handler
-            time.sleep(5)
+    # Python's default handler, as a command has it before its guard: a pytest-xdist worker runs with SIGINT
+    # ignored (measured: the signal then did nothing and the test failed under -n auto only)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with interrupts.interruptible():
+                _deliver(signal.SIGINT)
+                time.sleep(5)
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def test_resume_command_adds_resume_once_and_drops_overwrite():
