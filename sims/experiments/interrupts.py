@@ -54,10 +54,22 @@ class _State:
 _STATE = _State()
 
 
+def _in_import(frame: object) -> bool:
+    """Whether ``frame`` (or a caller) is the import system's: an exception raised there, e.g. in the module
+    lock's weakref callback, is printed as "Exception ignored in ... _get_module_lock" and swallowed."""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):  # type: ignore[attr-defined]
+            return True
+        frame = frame.f_back  # type: ignore[attr-defined]
+    return False
+
+
 def _handle(signum: int, frame: object) -> None:
     if _STATE.signum is None:
         _STATE.signum = signum
-    if _STATE.raising:
+    # Inside an import the raise would be swallowed with a traceback on stderr (measured: 1 of 20 random-moment
+    # signals under CI's load); kept instead, it is raised by the next check (at the latest, the block's exit).
+    if _STATE.raising and not _in_import(frame):
         raise Interrupted(_STATE.signum)
 
 
