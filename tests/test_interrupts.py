@@ -238,6 +238,12 @@ def test_sigint_and_sigterm_at_random_moments_end_in_130_and_a_resume_gives_the_
             continue
         process.send_signal(signum)
         _, err = process.communicate(timeout=60)
+        if process.returncode == -signum and not err.strip() and _rows(out) == expected:
+            # The signal landed after the command had finished and the interpreter was exiting (its handlers are
+            # the kernel's again then: measured once under CI's load): nothing was lost, no signal was tested.
+            run_s = min(run_s, time.monotonic() - ready)
+            early.append(moment)
+            continue
         moments.append(moment)
         name = signal.Signals(signum).name
         assert process.returncode == interrupts.EXIT_STATUS, (k, moment, name, err)
