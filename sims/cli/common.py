@@ -366,3 +366,36 @@ def check_engine_arguments(parser: argparse.ArgumentParser, args: argparse.Names
             check_ray_address(args.ray_address)
         except RayUnreachable as error:
             parser.error(str(error))
+
+
+def flag_given(argv: Sequence[str], flag: str) -> bool:
+    """Whether ``flag`` was typed in ``argv`` (``--seed 3`` or ``--seed=3``), not left at its default."""
+    return any(a == flag or a.startswith(flag + "=") for a in argv)
+
+
+def check_storage(parser: argparse.ArgumentParser, storage: str | None) -> None:
+    """``parser.error`` (one line, exit 2, nothing written) for a ``--storage`` URL that sqlalchemy cannot
+    open, or a SQLite file whose folder is missing or cannot be written (SQLite creates the file but not its
+    folder, and says only "unable to open database file" deep in a traceback). None: the default storage."""
+    if storage is None:
+        return
+    import sqlalchemy
+
+    try:
+        url = sqlalchemy.engine.make_url(storage)
+        url.get_dialect()
+    except Exception as error:  # noqa: BLE001 - sqlalchemy's URL and plugin errors have no common base
+        parser.error(f"--storage {storage!r} is not a database URL sqlalchemy can open "
+                     f"({type(error).__name__}: {str(error).splitlines()[0]})")
+    if url.get_backend_name() != "sqlite" or url.database in (None, "", ":memory:") or \
+            url.database.startswith("file:"):
+        return
+    folder = Path(url.database).parent
+    if not folder.is_dir():
+        state = "is not a folder" if folder.exists() else "does not exist"
+        parser.error(f"--storage {storage}: folder {folder} {state}")
+    try:  # a real write test: permission bits say little when running as root
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as error:
+        parser.error(f"--storage {storage}: cannot write in {folder}: {error.strerror}")

@@ -22,7 +22,8 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-from sims.cli.common import ArgumentParser, check_writable_folder, engine_jobs, engine_seeds, int_in
+from sims.cli.common import (ArgumentParser, check_storage, check_writable_folder, engine_jobs, engine_seeds,
+                             flag_given, int_in)
 
 __all__ = ["main", "main_report"]
 
@@ -67,8 +68,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run (or resume) one fit study; returns 0 (the exit status)."""
     parser = _parser()
     args = parser.parse_args(argv)
-    import sqlalchemy
-
     name = args.study or f"fit-{args.space}-{args.sampler}"
     folder = args.folder or Path("studies") / name
     from sims.experiments.fit.study import FitDefinition, FitSampler, SpaceMismatch
@@ -79,18 +78,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         check_writable_folder(folder, what="--folder")
     except ValueError as error:
         parser.error(str(error))
-    if args.storage is not None:
-        try:
-            sqlalchemy.engine.make_url(args.storage).get_dialect()
-        except Exception as error:  # noqa: BLE001 - sqlalchemy's URL and plugin errors have no common base
-            parser.error(f"--storage {args.storage!r} is not a database URL sqlalchemy can open "
-                         f"({type(error).__name__}: {str(error).splitlines()[0]})")
-        from sims.cli.tune import _check_sqlite_folder
-
-        try:
-            _check_sqlite_folder(args.storage)
-        except ValueError as error:
-            parser.error(str(error))
+    check_storage(parser, args.storage)
     url = args.storage or f"sqlite:///{folder / 'study.db'}"
 
     import optuna
@@ -115,7 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             _refuse(f"--resume: {error}")
         given = list(sys.argv[1:] if argv is None else argv)
         for flag, field in (("--space", "space"), ("--sampler", "sampler"), ("--seed", "seed")):
-            if any(a == flag or a.startswith(flag + "=") for a in given) \
+            if flag_given(given, flag) \
                     and getattr(definition, field) != getattr(requested, field):
                 value = getattr(definition, field)
                 _refuse(f"--resume: study {name!r} was defined with {field} = {getattr(value, 'value', value)}; "

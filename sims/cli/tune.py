@@ -25,19 +25,17 @@ import argparse
 import json
 import resource
 import sys
-import tempfile
 import time
 from dataclasses import asdict
 from pathlib import Path
 from typing import Sequence
 
 import optuna
-import sqlalchemy
 
 from acnfc.critics import Critic
 from acnfc.tuning import SPACES
-from sims.cli.common import (ArgumentParser, check_output_folder, engine_jobs, engine_seeds, float_in, int_in,
-                             interrupted_line, stop_if_interrupted)
+from sims.cli.common import (ArgumentParser, check_output_folder, check_storage, engine_jobs, engine_seeds, flag_given,
+                             float_in, int_in, interrupted_line, stop_if_interrupted)
 from sims.experiments import interrupts
 from sims.output.progress import CountProgress
 from sims.experiments.tuning.flights import SPLITS
@@ -114,12 +112,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     if args.controller is None:
         args.controller = f"acnfc-{args.critic}"
     elif args.controller.startswith("acnfc-"):
-        if _given(given, "--critic") and args.controller != f"acnfc-{args.critic}":
+        if flag_given(given, "--critic") and args.controller != f"acnfc-{args.critic}":
             parser.error(f"--controller {args.controller} and --critic {args.critic} disagree; pass one of them")
         args.critic = args.controller.removeprefix("acnfc-")
     else:
         for flag in ("--critic", "--space", "--critic-only"):
-            if _given(given, flag):
+            if flag_given(given, flag):
                 parser.error(f"{flag} is a choice of the ACNFC's critics; the {args.controller} controller has one "
                              f"design space (acnfc/baselines/designs.py)")
     name, folder = _study_of(args)
@@ -137,39 +135,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
             parser.error(str(error))
     else:
         check_output_folder(parser, TUNE_OUTPUTS, folder, resume=args.resume)
-    if args.storage is not None:
-        try:
-            sqlalchemy.engine.make_url(args.storage).get_dialect()
-        except Exception as error:  # noqa: BLE001 - sqlalchemy's URL and plugin errors have no common base
-            parser.error(f"--storage {args.storage!r} is not a database URL sqlalchemy can open "
-                         f"({type(error).__name__}: {str(error).splitlines()[0]})")
-        try:
-            _check_sqlite_folder(args.storage)
-        except ValueError as error:
-            parser.error(str(error))
+    check_storage(parser, args.storage)
     return args
-
-
-def _given(argv: Sequence[str], flag: str) -> bool:
-    return any(a == flag or a.startswith(flag + "=") for a in argv)
-
-
-def _check_sqlite_folder(storage: str) -> None:
-    """``ValueError`` if ``storage`` is a SQLite file whose folder is missing or cannot be written: SQLite
-    creates the file but not its folder, and says only "unable to open database file" deep in a traceback."""
-    url = sqlalchemy.engine.make_url(storage)
-    if url.get_backend_name() != "sqlite" or url.database in (None, "", ":memory:") or \
-            url.database.startswith("file:"):
-        return
-    folder = Path(url.database).parent
-    if not folder.is_dir():
-        state = "is not a folder" if folder.exists() else "does not exist"
-        raise ValueError(f"--storage {storage}: folder {folder} {state}")
-    try:  # a real write test: permission bits say little when running as root
-        with tempfile.TemporaryFile(dir=folder):
-            pass
-    except OSError as error:
-        raise ValueError(f"--storage {storage}: cannot write in {folder}: {error.strerror}") from None
 
 
 def _study_of(args: argparse.Namespace) -> tuple[str, Path]:
@@ -229,7 +196,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
         given = list(sys.argv[1:] if argv is None else argv)
         for flag, field in (("--controller", "controller"), ("--critic", "critic"), ("--sampler", "sampler"), ("--split", "split_name"),
                             ("--seed", "seed"), ("--critic-only", "learning_options"), ("--space", "space_name")):
-            if (any(a == flag or a.startswith(flag + "=") for a in given)
+            if (flag_given(given, flag)
                     and getattr(definition, field) != getattr(requested, field)):
                 stored_value = getattr(definition, field)
                 _refuse(f"--resume: study {name!r} was defined with {field} = "
