@@ -318,3 +318,39 @@ def test_mpc_design_is_shared_read_only_and_flies_as_a_fresh_one():
     for _ in range(3):  # the shared design survives each controller's steps unchanged
         a, b = first.step(0.0, start, reference), second.step(0.0, start, reference)
         assert a.controls == b.controls
+
+
+@pytest.mark.parametrize("options", [MPCOptions(), MPCOptions(delay=0, rotor_lag=0.0), MPCOptions(delay=3, horizon=5),
+                                     MPCOptions(delay=30, horizon=4, rotor_lag=0.01)])
+def test_mpc_stacked_map_is_the_delay_line_and_the_extrapolated_reference(options):
+    """``step``'s one matrix-vector product gives the QP data of the condensed form written out (module
+    docstring): x_d from the delay line run period by period, X_ref and U_ref from the reference's derivatives
+    row by row, f = G_x x_d - G_r X_ref - G_u U_ref, the free tilt S_tilt x_d and x_1's attitude; random z."""
+    mpc = LinearMPC(PARAMS, control_period=T, options=options)
+    rng = np.random.default_rng(3)
+    nx, n, d, g = mpc._n_model, options.horizon, options.delay, PARAMS.gravity
+    ad, bd = mpc._ad, mpc._bd
+    for _ in range(5):
+        x0, transit = rng.normal(size=nx), rng.normal(0.03, 0.01, size=(d, 4))
+        trim = 0.06 + 0.01 * rng.random()
+        hv, ha, yaw_rate = rng.normal(size=3), rng.normal(size=3), rng.normal()
+        x_d = x0.copy()
+        for u in transit:  # oldest first: the rotors fly it next
+            x_d = ad @ x_d + bd @ (u - trim)
+        x_ref = np.zeros((n, nx))
+        for k in range(n):
+            tau = T * (k + 1 + d)
+            x_ref[k, 0:3], x_ref[k, 3:6] = hv * tau + 0.5 * ha * tau**2, hv + ha * tau
+            x_ref[k, 6], x_ref[k, 7] = -ha[1] / g, ha[0] / g
+            x_ref[k, 8], x_ref[k, 11] = yaw_rate * tau, yaw_rate
+        u_ref = np.full(n * 4, 0.25 * PARAMS.mass * ha[2])
+        f = mpc._gain_state @ x_d - mpc._gain_reference @ x_ref.ravel() - mpc._gain_input_reference @ u_ref
+        u0 = rng.normal(0.06, 0.01, size=4)
+        x1 = ad @ x_d + bd @ (u0 - trim)
+        z = np.concatenate([x0, transit.ravel(), [trim], hv, ha, [yaw_rate]])
+        data = mpc._stacked @ z
+        n_f, n_tilt = mpc._n_var - 1, mpc._n_tilt
+        scale = 1.0 + np.abs(f).max()
+        np.testing.assert_allclose(data[:n_f], f, rtol=1e-9, atol=1e-9 * scale)  # sums in another order
+        np.testing.assert_allclose(data[n_f:n_f + n_tilt], mpc._tilt_state @ x_d, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(data[n_f + n_tilt:] + mpc._bd_attitude @ u0, x1[6:9], rtol=1e-9, atol=1e-12)

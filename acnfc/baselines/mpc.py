@@ -190,7 +190,7 @@ class LinearMPC:
                            lower)
         self._solver.settings = {"iter_limit": self.options.iter_limit}
         self._previous_thrusts = (self._hover_thrust,) * 4
-        self._rotor_thrusts = np.full(4, self._hover_thrust)  # the lag state c, from the commands alone
+        self._rotor_thrusts = (self._hover_thrust,) * 4  # the lag state c, from the commands alone
         # The thrusts sent in the last d periods, oldest first: the rotors fly them in the coming d periods.
         self._in_transit = [(self._hover_thrust,) * 4 for _ in range(self.options.delay)]
         self.last_exitflag = 0
@@ -199,45 +199,35 @@ class LinearMPC:
 
     def step(self, t: float, state: State, reference: ReferenceLike) -> Command:
         """Solves the QP for the state at ``t`` and returns u_0 as U1..U4 (Eq. 7)."""
-        n, nx, nu = self.options.horizon, self._n_model, _N_INPUTS
         g, m = self.params.gravity, self.params.mass
         cpsi, spsi = math.cos(state.psi), math.sin(state.psi)
         (rx, ry, rz), (rvx, rvy, rvz), (rax, ray, raz) = reference.position, reference.velocity, reference.acceleration
 
         # State in the heading frame (rotated by -psi), position relative to reference(t).
         dx, dy = state.x - rx, state.y - ry
-        x0 = np.array([cpsi * dx + spsi * dy, -spsi * dx + cpsi * dy, state.z - rz,
-                       cpsi * state.vx + spsi * state.vy, -spsi * state.vx + cpsi * state.vy, state.vz,
-                       state.phi, state.theta, math.remainder(state.psi - reference.yaw, 2.0 * math.pi),
-                       state.p, state.q, state.r, signed_rotor_speed_sum(self._previous_thrusts, self.params)])
         tilt = max(math.cos(state.phi) * math.cos(state.theta), self._min_trim_cos)
         trim = min(0.25 * m * g / tilt, self._upper)
-        lagging = self._beta > 0.0
-        if lagging:
-            x0 = np.concatenate([x0, self._rotor_thrusts - trim])
-        # The delay line: fly the commands in transit through the model to the state d periods ahead.
-        for thrusts_in_transit in self._in_transit:
-            x0 = self._ad @ x0 + self._bd @ (np.asarray(thrusts_in_transit) - trim)
-
-        # Reference over the horizon, extrapolated from reference(t)'s derivatives (module docstring).
-        tau = self._tau
         hvx, hvy = cpsi * rvx + spsi * rvy, -spsi * rvx + cpsi * rvy
         hax, hay = cpsi * rax + spsi * ray, -spsi * rax + cpsi * ray
-        # Per row i: position v tau_i + a tau_i^2 / 2, velocity v + a tau_i, the tilt that gives a, yaw psi'
-        # tau_i and psi' (three axes at once; per element the same operations as axis by axis).
-        x_ref = np.zeros((n, nx))
-        v_h, a_h, column = np.array((hvx, hvy, rvz)), np.array((hax, hay, raz)), tau[:, None]
-        x_ref[:, 0:3] = v_h * column + 0.5 * a_h * column * column
-        x_ref[:, 3:6] = v_h + a_h * column
-        x_ref[:, 6:8] = (-hay / g, hax / g)
-        x_ref[:, 8] = reference.yaw_rate * tau
-        x_ref[:, 11] = reference.yaw_rate
-        u_ref = np.full(n * nu, 0.25 * m * raz)
-
+        # Everything the QP's data depend on, as one vector z (``_design``'s stacked map): the state x0 (the
+        # lagging rotors' thrusts as deviations from the trim), the commands in transit (the delay line),
+        # the trim and the reference's derivatives in the heading frame.
+        z = [cpsi * dx + spsi * dy, -spsi * dx + cpsi * dy, state.z - rz,
+             cpsi * state.vx + spsi * state.vy, -spsi * state.vx + cpsi * state.vy, state.vz,
+             state.phi, state.theta, math.remainder(state.psi - reference.yaw, 2.0 * math.pi),
+             state.p, state.q, state.r, signed_rotor_speed_sum(self._previous_thrusts, self.params)]
+        lagging = self._beta > 0.0
+        if lagging:
+            z.extend([c - trim for c in self._rotor_thrusts])
+        for thrusts_in_transit in self._in_transit:
+            z.extend(thrusts_in_transit)
+        z.extend((trim, hvx, hvy, rvz, hax, hay, raz, reference.yaw_rate))
+        data = self._stacked @ np.array(z)
+        n_f, n_tilt = self._n_var - 1, self._n_tilt
         linear = np.empty(self._n_var)
-        linear[:-1] = self._gain_state @ x0 - self._gain_reference @ x_ref.ravel() - self._gain_input_reference @ u_ref
+        linear[:-1] = data[:n_f]
         linear[-1] = self.options.tilt_slack_linear
-        upper, lower = self._bounds(trim, self._tilt_state @ x0)
+        upper, lower = self._bounds(trim, data[n_f:n_f + n_tilt])
 
         solver = self._solver
         solver.update(f=linear, bupper=upper, blower=lower)
@@ -248,7 +238,7 @@ class LinearMPC:
             raise RuntimeError(f"MPC QP failed at t = {t:.2f} s: DAQP exit flag {exitflag}")
         self.last_tilt_slack = float(solution[-1])
 
-        thrusts = np.minimum(np.maximum(solution[:nu] + trim, self._lower), self._upper)  # np.clip, faster
+        thrusts = np.minimum(np.maximum(solution[:_N_INPUTS] + trim, self._lower), self._upper)  # np.clip, faster
         sent = (float(thrusts[0]), float(thrusts[1]), float(thrusts[2]), float(thrusts[3]))
         if self._in_transit:
             # The command the rotors fly in the coming period (sent d periods ago) is next period's "previous".
@@ -257,13 +247,14 @@ class LinearMPC:
         else:
             applied = sent
         if lagging:
-            self._rotor_thrusts = self._beta * self._rotor_thrusts + (1.0 - self._beta) * np.asarray(applied)
-            applied = tuple(float(v) for v in self._rotor_thrusts)
+            beta = self._beta
+            self._rotor_thrusts = tuple(beta * c + (1.0 - beta) * a for c, a in zip(self._rotor_thrusts, applied))
+            applied = self._rotor_thrusts
         self._previous_thrusts = applied
         u1, u2, u3, u4 = (self._thrust_to_controls @ thrusts).tolist()
         # The attitude the plan reaches one period ahead (phi, theta of the body; psi inertial).
-        x1 = self._ad @ x0 + self._bd @ (thrusts - trim)
-        attitude = (float(x1[6]), float(x1[7]), float(x1[8]) + reference.yaw)
+        x1 = data[n_f + n_tilt:] + self._bd_attitude @ thrusts
+        attitude = (float(x1[0]), float(x1[1]), float(x1[2]) + reference.yaw)
         return Command(controls=(u1, u2, u3, u4), attitude_reference=attitude)
 
     # ------------------------------------------------------------------------------------ internals
@@ -319,7 +310,7 @@ def _design(params: QuadrotorParams, control_period: float, weights: MPCWeights,
     sx = np.zeros((n * nx, nx))
     su = np.zeros((n * nx, n * nu))
     powers = [np.eye(nx)]
-    for _ in range(n):
+    for _ in range(max(n, options.delay)):  # Ad^0..Ad^N for the prediction, up to Ad^d for the delay line
         powers.append(ad @ powers[-1])
     for k in range(n):
         sx[k * nx:(k + 1) * nx] = powers[k + 1]
@@ -349,14 +340,45 @@ def _design(params: QuadrotorParams, control_period: float, weights: MPCWeights,
     d["_objective"][-1, -1] = 2.0 * options.tilt_slack_quadratic
     d["_n_var"], d["_n_tilt"] = n_var, n_tilt
 
+    # The per-period data as one linear map of z = (x0, the d commands in transit, trim, the reference's
+    # hv_x, hv_y, v_z, ha_x, ha_y, a_z, psi'), so that ``step`` does one matrix-vector product:
+    #   x_d = Ad^d x0 + sum_j Ad^(d-1-j) Bd (u_j - trim)      (the delay line)
+    #   X_ref = K (hv, ha, psi'),  U_ref = m a_z / 4           (the extrapolated reference, module docstring)
+    #   f = G_x x_d - G_r X_ref - G_u U_ref,  free tilt = S_tilt x_d,  x_1 - Bd[6:9] u_0 = Ad x_d - Bd 1 trim.
+    # The same arithmetic as propagating the delay line and building X_ref each period, summed in another
+    # order (so flights agree with that form to rounding, not bit for bit), at a third of the cost.
+    delay = options.delay
+    transit = np.zeros((nx, nu * delay))  # x_d's dependence on the commands in transit, oldest first
+    for j in range(delay):
+        transit[:, j * nu:(j + 1) * nu] = powers[delay - 1 - j] @ bd
+    ahead = powers[delay]
+    # x_d = [ahead | transit | -transit 1] (x0, u, trim)
+    x_d = np.hstack([ahead, transit, -transit.sum(axis=1, keepdims=True)])
+    tau = t * np.arange(1 + delay, n + 1 + delay)  # prediction times of x_{d+1}..x_{d+N}, s
+    k_ref = np.zeros((n * nx, 7))  # X_ref from (hv_x, hv_y, v_z, ha_x, ha_y, a_z, psi')
+    for k in range(n):
+        row = k * nx
+        for i in range(3):
+            k_ref[row + i, i], k_ref[row + i, 3 + i] = tau[k], 0.5 * tau[k] ** 2
+            k_ref[row + 3 + i, i], k_ref[row + 3 + i, 3 + i] = 1.0, tau[k]
+        k_ref[row + 6, 4] = -1.0 / params.gravity
+        k_ref[row + 7, 3] = 1.0 / params.gravity
+        k_ref[row + 8, 6] = tau[k]
+        k_ref[row + 11, 6] = 1.0
+    reference_part = -d["_gain_reference"] @ k_ref
+    reference_part[:, 5] -= d["_gain_input_reference"] @ np.full(n * nu, 0.25 * params.mass)
+    x_d_part = np.vstack([d["_gain_state"], d["_tilt_state"], ad[6:9]]) @ x_d
+    x_d_part[-3:, -1] -= bd[6:9].sum(axis=1)  # x_1 = Ad x_d + Bd (u_0 - trim): the trim's share
+    reference_rows = np.vstack([reference_part, np.zeros((n_tilt + 3, 7))])
+    d["_stacked"] = np.hstack([x_d_part, reference_rows])  # (N nu + 2N + 3, nx + 4d + 1 + 7)
+    d["_bd_attitude"] = bd[6:9]
+
     model = hover_model(params)
     d["_thrust_to_controls"] = model.thrust_to_controls
     d["_hover_thrust"] = model.hover_thrust
     # Just inside [0, T_max], so that the mixer's rounding never counts an MPC command as clipped.
     d["_lower"] = model.thrust_max * 1e-9
     d["_upper"] = model.thrust_max * (1.0 - 1e-9)
-    # Prediction times of x_{d+1}..x_{d+N} after the d periods the commands in transit cover, s.
-    d["_tau"] = t * np.arange(1 + options.delay, n + 1 + options.delay)
     d["_min_trim_cos"] = math.cos(options.max_trim_tilt)
     for value in d.values():
         if isinstance(value, np.ndarray):
