@@ -145,7 +145,7 @@ def _check_nothing_lost_or_counted_twice(trials: list[optuna.trial.FrozenTrial],
     assert not [t for t in trials if t.state is TrialState.RUNNING]  # nothing left hanging
     failed = [t for t in trials if t.state is TrialState.FAIL]
     assert [t.number for t in failed] == [killed]  # the killed worker's trial, failed once
-    # ... and not lost: RetryFailedTrialCallback queued its parameters again and a live worker flew them.
+    # ... and not lost: its parameters were queued again (requeue_stale) and a live worker flew them.
     retried = [t for t in finished if t.system_attrs.get("failed_trial") == failed[0].number]
     assert len(retried) == 1, " ".join(f"{t.number}:{t.state.name}:{t.system_attrs.get('failed_trial')}"
                                        for t in trials)
@@ -176,11 +176,6 @@ def test_workers_on_postgres_finish_the_study_when_one_is_killed_mid_trial(datab
     _check_nothing_lost_or_counted_twice(_states(database, definition.name), total, workers, killed)
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "known race, not yet fixed: under load the killed trial's re-queued copy can arrive after the other workers "
-    "have filled the budget, and it stays WAITING (a retry left unflown; no finished trial is lost or counted "
-    "twice). Measured on a loaded 2-core CI run: 8:WAITING after 7 finished. The three-worker test above "
-    "checks the same guarantees in one command."))
 def test_two_commands_on_one_postgres_storage_finish_the_study_when_a_worker_is_killed(database, tmp_path):
     # As two machines would: one starts the study with two workers, the other joins it with --resume.
     total, name = 7, "pg-cli"

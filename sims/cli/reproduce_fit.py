@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Sequence
 
 from sims.cli.common import (ArgumentParser, check_storage, check_writable_folder, engine_jobs, engine_seeds,
-                             flag_given, int_in)
+                             flag_given, int_in, interrupted_line, stop_if_interrupted)
 
 __all__ = ["main", "main_report"]
 
@@ -120,10 +120,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         definition = requested
 
+    stop_if_interrupted(_PROG)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "definition.json").write_text(json.dumps(definition.to_json(), indent=1) + "\n", encoding="utf-8")
     from sims.experiments.fit.study import optimize_fit
-    from sims.experiments.tuning.study import TRIALS_TABLE, export_trials, finished_trials
+    from sims.experiments.tuning.study import TRIALS_TABLE, export_trials, finished_trials, shown_storage
     from sims.output.progress import RunProgress
 
     progress = RunProgress("fit", quiet=args.quiet, unit="readings", steps=20)
@@ -137,19 +138,30 @@ def main(argv: Sequence[str] | None = None) -> int:
             progress({"status": "ok"}, min(seen[0], total), total)
 
     began = time.perf_counter()
+    from sims.experiments import interrupts
     from sims.experiments.fit.study import open_fit_study
 
-    try:
-        study = optimize_fit(definition, url, jobs=args.jobs, on_progress=on_progress)
-    except KeyboardInterrupt:
-        progress.close()
-        study = open_fit_study(definition, url)
-        print(f"\ninterrupted: {len(finished_trials(study))} finished readings are kept in {url}; continue with "
-              f"{_PROG} --study {name} --folder {folder} --resume"
-              + (f" --storage {args.storage}" if args.storage else ""), file=sys.stderr)
-        return 130
-    finally:
-        progress.close()
+    with interrupts.guard():
+        try:
+            study, lost = optimize_fit(definition, url, jobs=args.jobs, on_progress=on_progress)
+            interrupts.check()
+        except KeyboardInterrupt as stop:
+            progress.close()
+            done = len(finished_trials(open_fit_study(definition, url)))
+            given = list(sys.argv[1:] if argv is None else argv)
+            print(interrupted_line(_PROG, stop, f"{done} finished readings are saved in {shown_storage(url)}", given),
+                  file=sys.stderr)
+            return interrupts.EXIT_STATUS
+        except RuntimeError as error:  # workers died before the budget was reached
+            progress.close()
+            print(f"{_PROG}: error: {error}", file=sys.stderr)
+            return 1
+        finally:
+            progress.close()
+    if lost:
+        print(f"{_PROG}: {len(lost)} worker(s) died (exit status {', '.join(map(str, lost))}); the others finished "
+              f"the study; the reading each was flying is not counted (failed once its heartbeat fell silent, and "
+              f"flown again)", file=sys.stderr)
     wall = time.perf_counter() - began
     export_trials(study, folder / TRIALS_TABLE)
     trials = finished_trials(study)

@@ -13,9 +13,8 @@ The first trial of a new study is today's reading (enqueued), so the study's bes
 from __future__ import annotations
 
 import enum
+import functools
 import math
-import multiprocessing
-import time
 import warnings
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -26,7 +25,7 @@ from optuna.storages import RDBStorage
 from sims.experiments.fit.objective import OBJECTIVE, fly_reading
 from sims.experiments.fit.space import CASES, SPACES, default_point, dimensions_of, distance_from_default, reading
 from sims.experiments.store import code_version
-from sims.experiments.tuning.study import fail_orphans, finished_trials, storage_of
+from sims.experiments.tuning.study import finished_trials, run_trials, run_workers, storage_of
 
 __all__ = ["FitDefinition", "FitSampler", "KIND", "SpaceMismatch", "open_fit_study", "optimize_fit", "suggest_point"]
 
@@ -180,33 +179,24 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
-def _run(definition: FitDefinition, url: str, total: int, worker: int,
-         on_trial: Callable[[optuna.Study, optuna.trial.FrozenTrial], None] | None) -> None:
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = storage_of(url, definition)  # type: ignore[arg-type]
-    study = open_fit_study(definition, storage, worker=worker)
-    fail_orphans(study, storage, 3 * definition.heartbeat_s)
-    objective = objective_of(definition)
-    callbacks = [on_trial] if on_trial is not None else []
-    while len(finished_trials(study)) < total:
-        study.optimize(objective, n_trials=1, gc_after_trial=False, callbacks=callbacks)
-
-
-def _work(definition: FitDefinition, url: str, worker: int, total: int) -> None:
-    """One worker process: trials until the study holds ``total`` finished ones."""
-    from sims.experiments.execution import die_with_parent
-
-    die_with_parent()
-    _run(definition, url, total, worker, None)
+def _open_worker(definition: FitDefinition, url: str,
+                 worker: int) -> tuple[optuna.Study, RDBStorage, Callable[[optuna.Trial], float]]:
+    """The fit study's ``Opener`` for ``run_workers`` (bound with ``functools.partial``)."""
+    storage = storage_of(url, definition)
+    return open_fit_study(definition, storage, worker=worker), storage, objective_of(definition)
 
 
 def optimize_fit(definition: FitDefinition, url: str, *, jobs: int = 1,
                  on_progress: Callable[[int, int, float | None], None] | None = None,
-                 poll_s: float = 2.0) -> optuna.Study:
-    """Run the study to its budget with ``jobs`` worker processes (1: in this process).
+                 poll_s: float = 2.0) -> tuple[optuna.Study, tuple[int, ...]]:
+    """Run the study to its budget with ``jobs`` worker processes (1: in this process), as the tuning studies
+    run (``sims.experiments.tuning.study.run_workers``: budget slots, a killed worker's trial flown again, SIGINT
+    and SIGTERM recording the running trials as failed). Returns the study and the exit statuses of workers
+    that died while the others finished it.
 
     ``on_progress(finished, total, best)`` after each trial (``jobs`` = 1) or each poll. Raises
-    KeyboardInterrupt after stopping the workers (finished trials stay in the storage).
+    KeyboardInterrupt after stopping the workers (finished trials stay in the storage); RuntimeError if workers
+    died before the budget was reached.
     """
     study = open_fit_study(definition, url, create=True)
     if not study.get_trials(deepcopy=False):
@@ -218,29 +208,17 @@ def optimize_fit(definition: FitDefinition, url: str, *, jobs: int = 1,
             values = [t.value for t in done if t.value is not None]
             on_progress(len(done), definition.trials, min(values) if values else None)
 
+    opener = functools.partial(_open_worker, definition, url)
     if jobs <= 1:
-        _run(definition, url, definition.trials, 0, lambda s, t: report(s))
-        return open_fit_study(definition, url)
-    context = multiprocessing.get_context("spawn")  # this process holds an open storage: no fork
-    workers = [context.Process(target=_work, args=(definition, url, k, definition.trials)) for k in range(jobs)]
-    for w in workers:
-        w.start()
-    try:
-        while any(w.is_alive() for w in workers):
-            report(study)
-            time.sleep(poll_s)
-    except KeyboardInterrupt:
-        for w in workers:
-            w.join(timeout=10)
-        for w in workers:
-            if w.is_alive():
-                w.terminate()
-        raise
-    for w in workers:
-        w.join()
+        worker_study, storage, objective = opener(0)
+        run_trials(worker_study, storage, objective, definition.trials, definition,
+                   callbacks=[lambda s, t: report(s)])
+        return open_fit_study(definition, url), ()
+    failed = run_workers(opener, definition, jobs, definition.trials, on_poll=lambda: report(study), poll_s=poll_s)
     report(study)
-    failed = [w.exitcode for w in workers if w.exitcode]
-    if failed:
-        raise RuntimeError(f"{len(failed)} fit worker(s) exited with codes {failed}; the finished trials are kept "
-                           f"in the storage, continue with --resume")
-    return study
+    done = len(finished_trials(study))
+    if failed and done < definition.trials:
+        raise RuntimeError(f"{len(failed)} fit worker(s) exited with codes {list(failed)} before the study reached "
+                           f"{definition.trials} finished trials ({done}); the finished trials are kept in the "
+                           f"storage, continue with --resume")
+    return study, failed

@@ -23,6 +23,7 @@ import contextlib
 import dataclasses
 import datetime as _dt
 import enum
+import functools
 import json
 import math
 import multiprocessing
@@ -38,7 +39,7 @@ from typing import Any, Callable, Sequence
 
 import optuna
 import sqlalchemy
-from optuna.storages import RDBStorage, RetryFailedTrialCallback
+from optuna.storages import RDBStorage
 from optuna.trial import TrialState
 
 from acnfc.baselines.designs import LAWS, SPACES as DESIGN_SPACES, DesignFile, shipped_point, write_design_file
@@ -280,8 +281,42 @@ def shown_storage(url: str) -> str:
     return parsed.render_as_string(hide_password=True) if parsed.password else url
 
 
-def storage_of(url: str, definition: StudyDefinition) -> RDBStorage:
-    """The RDB storage with heartbeats: a SIGKILLed worker's trial is failed and re-queued once.
+#: The system attribute a stale trial (its heartbeat silent) gets just before it is failed: only such a trial is
+#: flown again (``requeue_stale``); one failed otherwise (Ctrl-C, an error, never a heartbeat) is not.
+STALE_ATTR = "sims:stale"
+#: How many times a stale trial's parameters are flown again (a copy that falls silent too is not copied).
+MAX_RETRY = 1
+
+
+class _StudyStorage(RDBStorage):
+    """Optuna's RDB storage that marks a stale trial (``STALE_ATTR``) before Optuna fails it.
+
+    Optuna fails a trial whose heartbeat fell silent in ``fail_stale_trials`` (every worker calls it before each
+    trial), from the ids this method returns. The mark is written while the trial is still RUNNING, so a FAIL
+    carrying it is known to be a stale one, to be flown again, whoever failed it and whenever; a process killed
+    between the mark and the fail leaves a marked RUNNING trial, failed by the next check.
+    """
+
+    def _get_stale_trial_ids(self, study_id: int) -> list[int]:
+        ids = super()._get_stale_trial_ids(study_id)
+        for trial_id in ids:
+            try:
+                self.set_trial_system_attr(trial_id, STALE_ATTR, True)
+            except optuna.exceptions.UpdateFinishedTrialError:
+                pass  # another worker failed it first (and marked it before)
+        return ids
+
+
+if not callable(getattr(RDBStorage, "_get_stale_trial_ids", None)):  # the hook above; Optuna 4.0-5.1 have it
+    raise ImportError("this Optuna's RDBStorage has no _get_stale_trial_ids: stale trials could not be re-queued")
+
+
+def storage_of(url: str, definition: Any) -> RDBStorage:
+    """The RDB storage with heartbeats: a SIGKILLed worker's trial is failed (marked stale) and re-queued once.
+
+    ``definition``: anything with ``heartbeat_s`` (a tuning or a fit study's definition). The copy of a stale
+    trial is written by ``requeue_stale`` (from ``next_slot``), not by Optuna's ``RetryFailedTrialCallback``: that
+    one writes it after the fail, in a second write, and a trial failed but not yet copied looked like a free slot.
 
     A SQLite file is put in write-ahead-log mode with synchronous=NORMAL: each of a trial's ~45 writes (one
     per parameter, one per intermediate value) then costs no fsync, which cut the storage's share of a
@@ -295,11 +330,10 @@ def storage_of(url: str, definition: StudyDefinition) -> RDBStorage:
         with contextlib.closing(sqlite3.connect(path, timeout=60)) as connection:
             connection.execute("PRAGMA journal_mode=WAL")  # persistent: stored in the file
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # heartbeats are "experimental" in Optuna 5; the retry callback renamed
-        storage = RDBStorage(url, heartbeat_interval=max(1, int(round(definition.heartbeat_s))),
-                             grace_period=max(2, int(round(3 * definition.heartbeat_s))),
-                             failed_trial_callback=RetryFailedTrialCallback(max_retry=1),
-                             engine_kwargs={"connect_args": {"timeout": 60}} if sqlite else None)
+        warnings.simplefilter("ignore")  # heartbeats are "experimental" in Optuna 5
+        storage = _StudyStorage(url, heartbeat_interval=max(1, int(round(definition.heartbeat_s))),
+                                grace_period=max(2, int(round(3 * definition.heartbeat_s))),
+                                engine_kwargs={"connect_args": {"timeout": 60}} if sqlite else None)
     if sqlite:
         def _pragmas(connection: Any, _record: Any) -> None:
             connection.execute("PRAGMA synchronous=NORMAL")
@@ -307,6 +341,87 @@ def storage_of(url: str, definition: StudyDefinition) -> RDBStorage:
         sqlalchemy.event.listen(storage.engine, "connect", _pragmas)
         storage.engine.dispose()  # connections opened before the listener get the pragma when reopened
     return storage
+
+
+@contextlib.contextmanager
+def retry_lock(storage: RDBStorage) -> Any:
+    """Hold the storage's re-queue lock for the block: one process at a time decides which copies are missing.
+
+    Released by the database or the kernel when the holding process dies (nothing to clean up, nothing that
+    waits for a dead holder): PostgreSQL's session advisory lock on its own connection; for a SQLite file, an
+    exclusive ``flock`` of the folder holding it (its workers share the machine; SQLite's own locks are POSIX
+    locks on the file and do not interact with it). Another database (MySQL) takes none: two workers of such
+    a study re-queueing in the same milliseconds could each write a copy.
+    """
+    dialect = storage.engine.dialect.name
+    if dialect == "postgresql":
+        with storage.engine.connect() as connection:
+            connection.execute(sqlalchemy.text("SELECT pg_advisory_lock(:a, :b)"), {"a": _LOCK_CLASS, "b": 0})
+            connection.commit()
+            try:
+                yield
+            finally:
+                connection.execute(sqlalchemy.text("SELECT pg_advisory_unlock(:a, :b)"), {"a": _LOCK_CLASS, "b": 0})
+                connection.commit()
+    elif dialect == "sqlite" and storage.engine.url.database not in (None, "", ":memory:"):
+        import fcntl
+
+        descriptor = os.open(Path(storage.engine.url.database).resolve().parent, os.O_RDONLY)
+        try:
+            fcntl.flock(descriptor, fcntl.LOCK_EX)
+            yield
+        finally:
+            os.close(descriptor)  # releases the flock
+    else:
+        yield
+
+
+#: The first key of the PostgreSQL advisory lock (``retry_lock``): any fixed 32-bit number ("sims" in ASCII).
+_LOCK_CLASS = 0x73696D73
+
+
+def _copied_numbers(trials: Sequence[optuna.trial.FrozenTrial]) -> set[int]:
+    """The numbers of the trials a copy exists of: the last of each trial's ``retry_history`` (Optuna's
+    ``failed_trial`` is the first of the chain; with one retry they are the same)."""
+    copied = set()
+    for t in trials:
+        history = t.system_attrs.get("retry_history") or []
+        if history:
+            copied.add(int(history[-1]))
+        elif t.system_attrs.get("failed_trial") is not None:
+            copied.add(int(t.system_attrs["failed_trial"]))
+    return copied
+
+
+def awaiting_copy(trials: Sequence[optuna.trial.FrozenTrial]) -> list[optuna.trial.FrozenTrial]:
+    """The failed trials to be flown again that have no copy yet: failed stale (``STALE_ATTR``), within
+    ``MAX_RETRY`` (a copy's ``retry_history`` names the trials before it), none of the trials a copy of them."""
+    copied = _copied_numbers(trials)
+    return [t for t in trials if t.state is TrialState.FAIL and t.system_attrs.get(STALE_ATTR)
+            and len(t.system_attrs.get("retry_history") or []) < MAX_RETRY and t.number not in copied]
+
+
+def requeue_stale(study: optuna.Study, storage: RDBStorage) -> list[optuna.trial.FrozenTrial]:
+    """Queue a copy (WAITING: the next trial a worker starts flies it) of every stale trial that has none, under
+    ``retry_lock``; returns the study's trials as read under the lock, with the copies written.
+
+    The copy is Optuna's ``RetryFailedTrialCallback``'s: the parameters, distributions and user attributes, and
+    the system attributes ``failed_trial`` (the first trial of the chain) and ``retry_history``. Under the lock
+    no two processes write a copy of one trial; and since the copy is written by whichever process next looks
+    for a slot (not only by the one that failed the trial), a copy never fails to come: a process killed before
+    its copy was committed (one transaction) leaves none, and the next look writes it.
+    """
+    with retry_lock(storage):
+        trials = study.get_trials(deepcopy=False)
+        missing = awaiting_copy(trials)
+        for trial in missing:
+            system_attrs = {"failed_trial": trial.number, "retry_history": [],
+                            **{k: v for k, v in trial.system_attrs.items() if k != STALE_ATTR}}
+            system_attrs["retry_history"] = [*system_attrs["retry_history"], trial.number]
+            study.add_trial(optuna.trial.create_trial(
+                state=TrialState.WAITING, params=trial.params, distributions=trial.distributions,
+                user_attrs=trial.user_attrs, system_attrs=system_attrs))
+        return study.get_trials(deepcopy=False) if missing else trials
 
 
 def _sampler(definition: StudyDefinition, worker: int, session: int = 0,
@@ -424,65 +539,129 @@ def objective_of(definition: StudyDefinition) -> Callable[[optuna.Trial], float]
 
 
 # -------------------------------------------------------------------------------------------- running
-def _work(definition: StudyDefinition, url: str, worker: int, total: int, joined: bool = False) -> None:
-    """One worker: run trials one at a time until the study holds ``total`` finished trials."""
-    # A SIGKILL of sims.tune must not leave its workers tuning on (measured: they did, orphaned); the finished
-    # trials are in the storage and --resume continues, as the module docstring promises.
+#: What a worker process opens (``run_workers``): called with the worker's number in the worker, it returns the
+#: study (with that worker's sampler), its storage and the objective. Picklable (a module-level function, or a
+#: ``functools.partial`` of one): the workers are spawned.
+Opener = Callable[[int], "tuple[optuna.Study, RDBStorage, Callable[[optuna.Trial], float]]"]
+
+
+def run_trials(study: optuna.Study, storage: RDBStorage, objective: Callable[[optuna.Trial], float], total: int,
+               definition: Any, *, callbacks: Sequence[Callable] = ()) -> None:
+    """Trials one at a time in this process while ``next_slot`` gives one (``total`` finished trials, counted over
+    every worker of the storage). ``definition``: anything with ``heartbeat_s``.
+
+    Each trial runs inside ``interrupts.interruptible()``: a SIGINT or SIGTERM under ``interrupts.guard`` stops it
+    at once, Optuna records it as failed (a ``--resume`` need not wait for its heartbeat to fall silent, and it is
+    not flown again: not stale) and the ``KeyboardInterrupt`` is raised on to the caller.
+    """
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    fail_orphans(study, storage, 3 * definition.heartbeat_s)
+    while next_slot(study, storage, total, definition):
+        with interrupts.interruptible():
+            study.optimize(objective, n_trials=1, gc_after_trial=False, catch=(), callbacks=list(callbacks))
+
+
+def work(opener: Opener, definition: Any, worker: int, total: int) -> None:
+    """A worker process of ``run_workers``: ``run_trials`` on what ``opener(worker)`` opens; returns quietly when
+    interrupted (its running trial recorded as failed)."""
+    # A SIGKILL of the command must not leave its workers flying on (measured: they did, orphaned); the finished
+    # trials are in the storage and --resume continues.
     from sims.experiments.execution import die_with_parent
 
     die_with_parent()
     # SIGINT (a terminal's Ctrl-C) or SIGTERM (the parent stopping its workers): the running trial is interrupted,
-    # Optuna records it as failed (a --resume need not wait for its heartbeat to go silent), and the loop ends
-    # quietly. The parent started this process with both signals blocked: one sent during its start-up is
-    # delivered here, to this handler, not lost and not a traceback from the middle of an import.
+    # Optuna records it as failed, and the loop ends quietly. The parent started this process with both signals
+    # blocked: one sent during its start-up is delivered here, to this handler, not lost and not a traceback from
+    # the middle of an import.
     interrupts.install()
     signal.pthread_sigmask(signal.SIG_UNBLOCK, interrupts.SIGNALS)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:
-        storage = storage_of(url, definition)
-        study = open_study(definition, storage, worker=worker, joined=joined)
-        fail_orphans(study, storage, 3 * definition.heartbeat_s)
-        objective = objective_of(definition)
-        while next_slot(study, storage, total, definition):
-            with interrupts.interruptible():
-                study.optimize(objective, n_trials=1, gc_after_trial=False, catch=())
+        study, storage, objective = opener(worker)
+        run_trials(study, storage, objective, total, definition)
     except KeyboardInterrupt:
         return
 
 
-#: s a failed trial keeps its slot while its copy may still be queued (``next_slot``): the two writes take ms.
-_RETRY_WINDOW_S = 2.0
+def run_workers(opener: Opener, definition: Any, jobs: int, total: int, *,
+                on_poll: Callable[[], None] | None = None, poll_s: float = 1.0) -> tuple[int, ...]:
+    """Run ``jobs`` worker processes (``work``) on one storage until the study holds ``total`` finished trials;
+    ``on_poll()`` every ``poll_s`` while they run. Returns the non-zero exit statuses of workers that died (a
+    SIGKILL, out of memory); whether the others finished the study is the caller's to say.
+
+    A ``KeyboardInterrupt`` here (SIGINT or SIGTERM under ``interrupts.guard``; a terminal's Ctrl-C reaches the
+    workers too) stops the workers (SIGTERM: each records its running trial as failed), gives them 10 s, kills
+    those left, and is raised on. The finished trials are in the storage.
+    """
+    # Not the engine's pool (sims.experiments.execution.execute), which flies specs to results: each worker here
+    # is one long Optuna loop against the shared storage, the storage being what divides the work. The engine
+    # would fly a dead worker's "spec" again alone, i.e. the rest of the study on one core, where the right
+    # answer is to stop and let --resume continue; it waits for a result where this loop polls the storage for
+    # progress; and its Ctrl-C waits for every worker's current task, here possibly the whole study, where this
+    # one gives them 10 s. spawn, not fork: this process holds an open storage (a database connection).
+    context = multiprocessing.get_context("spawn")
+    workers = [context.Process(target=work, args=(opener, definition, k, total), daemon=False) for k in range(jobs)]
+    # Started with SIGINT and SIGTERM blocked (a child inherits the mask), unblocked in work once it handles them;
+    # here they stay pending for the few milliseconds of the starts and are handled just after.
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, interrupts.SIGNALS)
+    try:
+        for w in workers:
+            w.start()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+    try:
+        while any(w.is_alive() for w in workers):
+            if on_poll:
+                on_poll()
+            with interrupts.interruptible():
+                time.sleep(poll_s)
+    except KeyboardInterrupt:
+        for w in workers:  # a terminal's Ctrl-C reached them too, a SIGTERM of this process did not
+            if w.is_alive():
+                w.terminate()
+        for w in workers:  # give them time to record their running trial as failed
+            w.join(timeout=10)
+        for w in workers:
+            if w.is_alive():
+                w.kill()
+        raise
+    for w in workers:
+        w.join()
+    return tuple(w.exitcode for w in workers if w.exitcode)
 
 
-def next_slot(study: optuna.Study, storage: RDBStorage, total: int, definition: StudyDefinition, *,
+def _open_worker(definition: StudyDefinition, url: str, joined: bool,
+                 worker: int) -> tuple[optuna.Study, RDBStorage, Callable[[optuna.Trial], float]]:
+    """A tuning study's ``Opener`` (bound with ``functools.partial``)."""
+    storage = storage_of(url, definition)
+    return open_study(definition, storage, worker=worker, joined=joined), storage, objective_of(definition)
+
+
+def next_slot(study: optuna.Study, storage: RDBStorage, total: int, definition: Any, *,
               poll_s: float = 0.5) -> bool:
     """Whether a worker may start another trial: False once ``total`` trials are finished, True while fewer are
     finished or running; otherwise (every slot left is held by a running trial, of any worker on any machine)
-    it waits until one ends.
+    it waits until one ends. ``definition``: anything with ``heartbeat_s``.
 
     A slot held by a worker that died (SIGKILL, a machine lost) frees itself: its trial's heartbeat falls
-    silent, the wait fails it (Optuna's stale-trial check, which also queues its parameters again for the
-    next trial, ``RetryFailedTrialCallback``) and a live worker flies it. Without the wait the live workers
+    silent, the wait fails it (Optuna's stale-trial check, marking it ``STALE_ATTR``), and its copy is queued
+    for the next trial (``requeue_stale``) so that a live worker flies it. Without the wait the live workers
     would finish the budget first and leave that trial RUNNING, its parameters never flown; starting a trial
     whenever fewer than ``total`` are finished would also overshoot the budget by up to one trial per worker.
     Two workers that check in the same few milliseconds can still both start (by one trial over the budget).
 
-    Failing a silent trial and queueing its copy are two writes; between them its slot looks free, and a worker
-    checking then (the others wait on the same poll, so it happens) would start a new trial and leave the copy
-    unflown at the budget. So a trial that failed less than ``_RETRY_WINDOW_S`` ago and has no copy yet still
-    holds its slot (any failure: Optuna does not record which kind; a copy, once queued, is the next trial any
-    worker starts).
+    The slot of a stale trial is held until its copy exists, with no time limit: the trials are counted as read
+    under the re-queue lock, after the missing copies were written, so a trial failed but not yet copied (the
+    fail and the copy are two writes, possibly of two processes) never looks like a free slot, and the look that
+    would free it writes the copy. A copy whose writer died is thus written by the next look: none is waited for.
+    A copy, once queued (WAITING), is the next trial any worker starts.
     """
     while True:
-        trials = study.get_trials(deepcopy=False)
+        trials = requeue_stale(study, storage)
         finished = sum(t.state in _FINISHED for t in trials)
         if finished >= total:
             return False
-        copied = {t.system_attrs.get("failed_trial") for t in trials}
-        recent = _dt.datetime.now() - _dt.timedelta(seconds=_RETRY_WINDOW_S)  # Optuna's naive local times
-        held = finished + sum(t.state is TrialState.RUNNING or (
-            t.state is TrialState.FAIL and t.number not in copied and t.datetime_complete is not None
-            and t.datetime_complete > recent) for t in trials)
+        held = finished + sum(t.state is TrialState.RUNNING for t in trials) + len(awaiting_copy(trials))
         if held < total:
             return True
         with warnings.catch_warnings():
@@ -530,54 +709,16 @@ def optimize(definition: StudyDefinition, url: str, *, jobs: int = 1, total: int
     study = open_study(definition, url, create=True)
     if not study.get_trials(deepcopy=False):
         study.enqueue_trial(definition.start_point(), user_attrs={"paper": True})
+    opener = functools.partial(_open_worker, definition, url, joined)
     if jobs <= 1:
         callbacks = [lambda s, t: on_progress(progress_of(s))] if on_progress else []
         if on_progress:  # where it starts (a resumed study's count), before the first trial's seconds
             on_progress(progress_of(study))
-        optuna.logging.set_verbosity(optuna.logging.WARNING)
-        storage = storage_of(url, definition)
-        study = open_study(definition, storage, joined=joined)
-        fail_orphans(study, storage, 3 * definition.heartbeat_s)
-        objective = objective_of(definition)
-        while next_slot(study, storage, total, definition):
-            with interrupts.interruptible():  # a trial in this process: Optuna records it as failed and re-raises
-                study.optimize(objective, n_trials=1, gc_after_trial=False, callbacks=callbacks)
+        study, storage, objective = opener(0)
+        run_trials(study, storage, objective, total, definition, callbacks=callbacks)
         return study
-    # Not the engine's pool (sims.experiments.execution.execute), which flies specs to results: each worker here
-    # is one long Optuna loop against the shared storage, the storage being what divides the work. The engine
-    # would fly a dead worker's "spec" again alone, i.e. the rest of the study on one core, where the right
-    # answer is to stop and let --resume continue; it waits for a result where this loop polls the storage for
-    # progress; and its Ctrl-C waits for every worker's current task, here possibly the whole study, where this
-    # one gives them 10 s. spawn, not fork: this process holds an open storage (a database connection).
-    context = multiprocessing.get_context("spawn")
-    workers = [context.Process(target=_work, args=(definition, url, k, total, joined), daemon=False) for k in range(jobs)]
-    # Started with SIGINT and SIGTERM blocked (a child inherits the mask), unblocked in _work once it handles them;
-    # here they stay pending for the few milliseconds of the starts and are handled just after.
-    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, interrupts.SIGNALS)
-    try:
-        for w in workers:
-            w.start()
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
-    try:
-        while any(w.is_alive() for w in workers):
-            if on_progress:
-                on_progress(progress_of(study))
-            with interrupts.interruptible():
-                time.sleep(poll_s)
-    except KeyboardInterrupt:
-        for w in workers:  # a terminal's Ctrl-C reached them too, a SIGTERM of this process did not
-            if w.is_alive():
-                w.terminate()
-        for w in workers:  # give them time to record their running trial as failed
-            w.join(timeout=10)
-        for w in workers:
-            if w.is_alive():
-                w.kill()
-        raise
-    for w in workers:
-        w.join()
-    failed = tuple(w.exitcode for w in workers if w.exitcode)
+    failed = run_workers(opener, definition, jobs, total, poll_s=poll_s,
+                         on_poll=(lambda: on_progress(progress_of(study))) if on_progress else None)
     done = progress_of(study)
     if on_progress:
         on_progress(replace(done, lost_workers=failed))
@@ -586,7 +727,7 @@ def optimize(definition: StudyDefinition, url: str, *, jobs: int = 1, total: int
                            f"reached {total} finished trials ({done.finished}); the finished trials are kept in the "
                            f"storage, continue with --resume")
     # A worker that died (killed, out of memory) while the others finished the study lost only its running
-    # trial: failed by its silent heartbeat and flown again (RetryFailedTrialCallback) by a worker still running.
+    # trial: failed by its silent heartbeat and flown again (``requeue_stale``) by a worker still running.
     return study
 
 
