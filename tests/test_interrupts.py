@@ -274,6 +274,9 @@ _LONG_COMMANDS = {
                 "--no-figures", "--quiet", "--out", "F"], "stress.json", "the finished flights are saved in "),
     "tune": (["--quick", "--trials", "30", "--jobs", "2", "--folder", "F", "--no-validate", "--no-progress"],
              "definition.json", " finished trials are saved in "),
+    # The fit study's workers are the tuning study's (run_workers): the same stop, in readings.
+    "reproduce fit": (["--trials", "30", "--jobs", "2", "--quiet", "--folder", "F"], "definition.json",
+                      " finished readings are saved in "),
     # Interrupted before it began or while flying, it writes nothing and says so either way.
     "reproduce": (["--no-controllers", "--no-figures", "--jobs", "1", "--quiet", "--out", "F"], None,
                   "nothing was written"),
@@ -296,7 +299,8 @@ def test_every_long_command_ends_a_signal_in_130_with_one_line_saying_what_was_s
     folder = tmp_path / "out"
     argv = [str(folder) if a == "F" else a for a in args]
     signum = interrupts.SIGNALS[sorted(_LONG_COMMANDS).index(command) % 2]
-    process = subprocess.Popen([sys.executable, "-m", f"sims.{command}", *argv], stdout=subprocess.PIPE,
+    module, *subcommand = command.split()
+    process = subprocess.Popen([sys.executable, "-m", f"sims.{module}", *subcommand, *argv], stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True, env=dict(os.environ, MUJOCO_GL="disable"),
                                preexec_fn=_default_signals)
     if began is not None:

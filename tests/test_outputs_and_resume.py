@@ -444,6 +444,116 @@ def test_file_commands_refuse_an_existing_file_and_overwrite_only_it(tmp_path, c
     assert set(after) == set(before)  # nothing else written beside the one file
 
 
+# ------------------------------------------------------------------------------ the docs generators
+def _effort(folder: Path) -> list[str]:
+    return ["--no-windows", "--studies", str(folder / "no-studies"), "--out", str(folder / "page.md")]
+
+
+def _adaptive(folder: Path) -> list[str]:
+    return ["--seeds", "0", "--json", str(folder / "rows.json")]  # no flight: the rows file alone
+
+
+def _tuning_report(folder: Path) -> list[str]:  # refused before its study folders are read
+    return ["--fuzzy", str(folder / "f"), "--pd", str(folder / "p"), "--out", str(folder / "page.md")]
+
+
+def _fit_report(folder: Path) -> list[str]:
+    return ["--folder", str(folder / "f"), "--out", str(folder / "page.md"), "--no-guard"]
+
+
+def _stress_all(folder: Path) -> list[str]:
+    return ["--effects", "payload", "--out", str(folder / "stress"), "--images", str(folder)]
+
+
+def _main_of(module: str) -> Callable:
+    return importlib.import_module(module).main
+
+
+#: name: (its main, its arguments writing into a folder, the files a user may already have there (relative), and
+#: whether a run is cheap enough to test --overwrite and the replacement of its own output). The policy
+#: (``policy.check_generated``): a generator replaces its own earlier output (listed in the folder's manifest,
+#: or committed in its default docs/ folder) and refuses any other existing file without --overwrite.
+GENERATORS: dict[str, tuple[Callable[[], Callable], Callable[[Path], list[str]], list[str], bool]] = {
+    "tuning.effort": (lambda: _main_of("sims.experiments.tuning.effort"), _effort, ["page.md"], True),
+    "reports.adaptive": (lambda: _main_of("sims.experiments.reports.adaptive"), _adaptive, ["rows.json"], True),
+    "tuning.report": (lambda: _main_of("sims.experiments.tuning.report"), _tuning_report,
+                      ["page.md", "tuning/history.png", "tuning/validation.parquet"], False),
+    "fit-report": (lambda: reproduce_cli.main, lambda d: ["fit-report", *_fit_report(d)],
+                   ["page.md", "images/reproduction-fit.png"], False),
+    "reports.stress_all": (lambda: _main_of("sims.experiments.reports.stress_all"), _stress_all,
+                           ["stress-payload.png"], False),
+}
+
+
+def _one_line_refusal(capsys, stop) -> str:
+    """Like ``one_line_error``, for a parser's own exit (``parser.exit(2, line)``) or its ``error``."""
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    return err.strip()
+
+
+@pytest.mark.parametrize("name", sorted(GENERATORS))
+@pytest.mark.parametrize("which", [0, -1])
+def test_a_generator_refuses_to_replace_a_file_it_did_not_write(tmp_path, capsys, name, which):
+    main, argv, theirs, _ = GENERATORS[name]
+    folder = tmp_path / "out"
+    mine = user_files(folder)
+    target = folder / theirs[which]
+    target.parent.mkdir(parents=True, exist_ok=True)
+    target.write_bytes(b"my own page")
+    before = snapshot(folder)
+    with pytest.raises(SystemExit) as stop:
+        main()(argv(folder))
+    message = _one_line_refusal(capsys, stop)
+    assert f"{target} exists and was not written by" in message and "--overwrite" in message, message
+    assert snapshot(folder) == before and {n: before[n] for n in mine} == mine
+
+
+@pytest.mark.parametrize("name", sorted(n for n, g in GENERATORS.items() if g[3]))
+def test_a_generator_replaces_its_own_output_and_with_overwrite_only_the_files_it_writes(tmp_path, capsys, name):
+    main, argv, theirs, _ = GENERATORS[name]
+    folder = tmp_path / "out"
+    mine = user_files(folder)
+    (folder / theirs[0]).write_bytes(b"my own page")
+    assert main()([*argv(folder), "--overwrite"]) in (0, None)
+    after = snapshot(folder)
+    assert after[theirs[0]] != b"my own page" and {n: after[n] for n in mine} == mine
+    assert set(after) == set(mine) | {theirs[0], MANIFEST}  # nothing else written beside it
+    (folder / theirs[0]).write_bytes(b"stale generated page")  # its own output, as an older release wrote it
+    capsys.readouterr()
+    assert main()(argv(folder)) in (0, None)  # listed in the manifest as its own: replaced without --overwrite
+    assert (folder / theirs[0]).read_bytes() != b"stale generated page"
+    assert {n: snapshot(folder)[n] for n in mine} == mine
+
+
+def test_a_generator_replaces_its_committed_pages_in_docs_without_overwrite(tmp_path):
+    # In its default folder a generator's declared names are its own (the committed pages carry no manifest);
+    # the same name anywhere else is not.
+    from sims.experiments.tuning import effort
+
+    page = effort.DOC_PATH
+    policy.check_generated(effort.EFFORT_OUTPUTS, page.parent, [page.name], overwrite=False,
+                           default_folders=(page.parent,))
+    (tmp_path / page.name).write_bytes(b"a user's file of that name")
+    with pytest.raises(OutputRefused, match="was not written by"):
+        policy.check_generated(effort.EFFORT_OUTPUTS, tmp_path, [page.name], overwrite=False,
+                               default_folders=(page.parent,))
+
+
+def test_the_faults_report_refuses_a_folder_holding_another_campaign(tmp_path, capsys):
+    from sims.experiments.reports import faults
+
+    folder = tmp_path / "out"
+    folder.mkdir()
+    (folder / "campaign.json").write_text(json.dumps({"runs": 1, "scenarios": ["another"]}))
+    before = snapshot(folder)
+    with pytest.raises(SystemExit) as stop:
+        faults.main(["--seeds", "1", "--duration", "0.3", "--jobs", "1", "--out", str(folder)])
+    assert "holds a different campaign" in _one_line_refusal(capsys, stop)
+    assert snapshot(folder) == before
+
+
 # ------------------------------------------------------------------------------ sims.train_rl (case 10)
 TINY_TRAINING = ["--n-envs", "2", "--eval-every", "1000000000", "--checkpoint-every", "256", "--no-progress"]
 

@@ -211,8 +211,20 @@ def main_report(argv: Sequence[str] | None = None) -> int:
                         help="disturbance seeds of the noise guard (default 30)")
     parser.add_argument("--no-guard", action="store_true", help="skip re-flying the best reading (seeds, spirals)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an existing page or figure this command did not write (its own, listed in the "
+                             "folder's manifest or committed in docs/, are replaced anyway)")
     args = parser.parse_args(argv)
+    from sims.experiments.fit.page import DEFAULT_FOLDERS, FIGURE, PAGE_OUTPUTS
     from sims.experiments.tuning.study import TRIALS_TABLE
+    from sims.output.policy import OutputRefused, check_generated, record_generated
+
+    written = [(args.out.parent, [args.out.name]), (args.out.parent / "images", [FIGURE])]
+    try:  # before the guard flies anything: nothing replaced that is not this command's
+        for folder, names in written:
+            check_generated(PAGE_OUTPUTS, folder, names, overwrite=args.overwrite, default_folders=DEFAULT_FOLDERS)
+    except OutputRefused as error:
+        parser.error(str(error))
 
     folders = args.folder or sorted(p.parent for p in Path("studies").glob(f"fit-*/{TRIALS_TABLE}"))
     if not folders:
@@ -232,5 +244,7 @@ def main_report(argv: Sequence[str] | None = None) -> int:
     from sims.experiments.fit.page import write_page
 
     write_page(folders, args.out, seeds=args.seeds, guard=not args.no_guard, quiet=args.quiet)
+    for folder, names in written:
+        record_generated(PAGE_OUTPUTS, folder, names, default_folders=DEFAULT_FOLDERS)
     print(f"wrote {args.out}")
     return 0

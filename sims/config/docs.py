@@ -172,7 +172,13 @@ def page_main(argv: list[str] | None, *, prog: str, path: Path, render: Callable
     args = parser.parse_args(argv)
     text = render()
     if args.write:
-        path.write_text(text)
+        # Its one page at its fixed path (no flag chooses another): the file is this command's by definition, so
+        # --write replaces it, as regenerating a committed page should; a failure to write is one line, exit 2.
+        try:
+            path.write_text(text)
+        except OSError as error:
+            print(f"{prog}: error: cannot write {path}: {error.strerror}", file=sys.stderr)
+            return 2
         print(f"wrote {path}")
     else:
         sys.stdout.write(text)

@@ -19,6 +19,13 @@ A command that writes single files (``sims.fly``, ``sims.spiral``, ``acnfc figur
 --export``) has the same rule for each (``check_file``): an existing file is replaced only with ``--overwrite``,
 and then that file alone.
 
+A command that generates pages and their data (the docs generators: ``acnfc config-docs``, the tuning and fit
+reports, ``sims.experiments.reports.*``) regenerates files that are committed, so replacing its own earlier
+output is its job, not a loss: ``check_generated`` lets it replace a file it wrote (listed under it in the
+folder's manifest, or one of its declared names in its default folder, where the committed pages are), and
+refuses any other existing file without ``--overwrite``; ``record_generated`` lists what it wrote (outside its
+default folder: no manifest is added beside the committed pages).
+
 Every refusal is an ``OutputRefused`` (a ``ValueError``) whose message is the one line the user sees; the
 command line turns it into exit status 2 (``sims.cli.common.check_output_folder``, ``check_output_path``).
 """
@@ -33,8 +40,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-__all__ = ["MANIFEST", "CommandOutputs", "OutputRefused", "check_file", "check_folder", "check_resumed",
-           "check_writable", "clear", "record", "recorded"]
+__all__ = ["MANIFEST", "CommandOutputs", "OutputRefused", "check_file", "check_folder", "check_generated",
+           "check_resumed", "check_writable", "clear", "record", "record_generated", "recorded"]
 
 #: The manifest's name inside a results folder: per command, the files it wrote there.
 MANIFEST = ".acnfc-outputs.json"
@@ -155,6 +162,55 @@ def check_file(path: Path, *, overwrite: bool, what: str) -> Path:
     if not existed:
         path.unlink()  # leave nothing behind if the run fails before writing
     return path
+
+
+def _is_default(folder: Path, default_folders: Iterable[Path]) -> bool:
+    return any(folder.resolve() == default.resolve() for default in default_folders)
+
+
+def check_generated(outputs: CommandOutputs, folder: Path, names: Iterable[str], *, overwrite: bool,
+                    default_folders: Iterable[Path] = (), flag: str | None = None) -> None:
+    """A generator's policy, before anything is computed: writing ``names`` (relative) into ``folder`` replaces
+    nothing but this command's own earlier output.
+
+    Its own: the files the folder's manifest lists under ``outputs.command`` (``record_generated``), and, when
+    ``folder`` is one of ``default_folders`` (docs/, say), its declared names there (``outputs.found``: the committed
+    pages it regenerates, which carry no manifest). ``overwrite`` lets it replace any file of ``names``.
+
+    Raises ``OutputRefused`` in one line: ``folder`` is a file or cannot be written; one of ``names`` is a folder;
+    one exists, is not its own, and ``overwrite`` is off. ``flag`` (default ``outputs.flag``) names the path.
+    """
+    flag = flag or outputs.flag
+    check_writable(replace_flag(outputs, flag), folder)
+    own = set(recorded(outputs, folder))
+    if _is_default(folder, default_folders):
+        own |= set(outputs.found(folder))
+    for name in names:
+        path = folder / name
+        if path.is_dir() and not path.is_symlink():
+            raise OutputRefused(f"{flag} {path} is a folder, not a file")
+        if (path.exists() or path.is_symlink()) and not overwrite and name not in own:
+            raise OutputRefused(f"{flag} {path} exists and was not written by {outputs.command} (its {MANIFEST} "
+                                f"there does not list it); pass --overwrite to replace it, or choose another path")
+
+
+def record_generated(outputs: CommandOutputs, folder: Path, names: Iterable[str], *,
+                     default_folders: Iterable[Path] = ()) -> None:
+    """After writing ``names`` into ``folder``: lists them under ``outputs.command`` in its manifest, so that the
+    next run replaces them without ``--overwrite``. Not in ``default_folders``, whose declared names are the
+    command's already (no manifest beside committed pages); only the names given, not every declared name found."""
+    if _is_default(folder, default_folders):
+        return
+    entries = _manifest(folder)
+    entries[outputs.command] = sorted({*entries.get(outputs.command, ()), *(n for n in names if _inside(n))})
+    _write_manifest(folder, entries)
+
+
+def replace_flag(outputs: CommandOutputs, flag: str) -> CommandOutputs:
+    """``outputs`` with another flag in its messages (a generator writes through several: --out, --images)."""
+    from dataclasses import replace
+
+    return outputs if flag == outputs.flag else replace(outputs, flag=flag)
 
 
 def check_resumed(outputs: CommandOutputs, folder: Path, stored: Mapping[str, Any],

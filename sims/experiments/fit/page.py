@@ -25,12 +25,19 @@ from sims.experiments.fit.objective import (CELL_NAMES, CHANGE_TOLERANCE_POINTS,
 from sims.experiments.fit.space import CASES, DIMENSIONS, EXCLUDED, dimensions_of, reading
 from sims.experiments.tuning.study import TRIALS_TABLE, load_trials
 from sims.flight.metrics import PAPER_RMSE_M
+from sims.output.policy import CommandOutputs
 from sims.trajectory import Spiral
 
-__all__ = ["FIGURE", "OTHER_SPIRALS", "pareto_front", "write_page"]
+__all__ = ["DEFAULT_FOLDERS", "FIGURE", "OTHER_SPIRALS", "PAGE_OUTPUTS", "pareto_front", "write_page"]
 
 #: The figure beside the page (docs/images/).
 FIGURE = "reproduction-fit.png"
+_DOCS = Path(__file__).resolve().parents[3] / "docs"
+#: Where the committed page and its figure live: there the declared names are this command's own.
+DEFAULT_FOLDERS = (_DOCS, _DOCS / "images")
+#: What ``write_page`` writes: the page, and its figure in ``images/`` beside it (``sims.output.policy``).
+PAGE_OUTPUTS = CommandOutputs("python -m sims.reproduce fit-report", "fit page", fixed=("reproduction-fit.md", FIGURE),
+                              flag="--out")
 
 #: Tables 8-9: how much the y RMSE rises under the disturbance, fuzzy and PD (0.1358 / 0.0948, 0.1540 / 0.1573).
 _PAPER_RISE = (PAPER_RMSE_M[("fuzzy", True)][1] / PAPER_RMSE_M[("fuzzy", False)][1],

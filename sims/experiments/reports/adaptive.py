@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 import math
 import time
 from dataclasses import dataclass
@@ -57,6 +58,7 @@ from sims.plant import QuadrotorPlant
 from sims.plant.faults import Faults
 from sims.effects.realism import ModelMismatch
 from sims.trajectory import Reference, Spiral
+from sims.output.policy import CommandOutputs, OutputRefused, check_generated, record_generated
 
 PARAMS = QuadrotorParams()
 #: This script's case labels -> the registry cell each one flies.
@@ -181,6 +183,10 @@ def tables(rows: list[dict], controllers: list[str]) -> str:
     return "\n".join(out)
 
 
+#: The rows file ``--json`` names (no default: a file the command wrote is listed in the folder's manifest).
+JSON_OUTPUTS = CommandOutputs("sims.experiments.reports.adaptive", "rows file", flag="--json")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m sims.experiments.reports.adaptive", description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 of the white-noise roll moment")
@@ -188,8 +194,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--noise-std", type=float, default=roll_moment_std(),
                         help="white-noise roll moment std, N m (0: none; default: Table 9's, the registry's "
                              "roll-moment cell)")
-    parser.add_argument("--json", help="also write the rows to this file")
+    parser.add_argument("--json", type=Path, help="also write the rows to this file")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an existing --json this command did not write (its own are replaced anyway)")
     args = parser.parse_args(argv)
+    if args.json is not None:
+        try:  # before the flights (sims.output.policy): its own earlier rows are replaced, nothing else
+            check_generated(JSON_OUTPUTS, args.json.parent, [args.json.name], overwrite=args.overwrite)
+        except OutputRefused as error:
+            parser.exit(2, f"{parser.prog}: error: {error}\n")
+        if not args.json.parent.is_dir():
+            parser.exit(2, f"{parser.prog}: error: --json {args.json}: folder {args.json.parent} does not exist\n")
     began = time.perf_counter()
     rows = [flight_row(trajectory, case, controller, seed, args.noise_std)
             for trajectory in TRAJECTORIES for case in CASES for controller in args.controllers
@@ -197,6 +212,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.json:
         with open(args.json, "w") as handle:
             json.dump(rows, handle, indent=1)
+        record_generated(JSON_OUTPUTS, args.json.parent, [args.json.name])
     print(tables(rows, args.controllers))
     print(f"\n{len(rows)} flights in {time.perf_counter() - began:.0f} s")
 

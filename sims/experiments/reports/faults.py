@@ -28,6 +28,7 @@ import numpy as np
 from sims.experiments.cells import cell
 from sims.experiments.driver import run_campaign
 from sims.experiments.runs import Campaign
+from sims.output.policy import OutputRefused
 from sims.experiments.scenarios import PAPER_DISTURBED, ScenarioSpec
 from sims.config.markdown import header, row
 
@@ -77,11 +78,21 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--duration", type=float, default=20.0)
     parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--out", type=Path, default=Path("/tmp/faults-report"))
+    parser.add_argument("--out", type=Path, default=Path("/tmp/faults-report"),
+                        help="the campaign's folder (CAMPAIGN_OUTPUTS): continued when it holds this campaign, "
+                             "refused when it holds another one")
+    parser.add_argument("--overwrite", action="store_true", help="replace the campaign's files in --out (only them)")
     args = parser.parse_args(argv)
     campaign = Campaign(scenarios=scenarios(args.duration), flyers=FLYERS, runs=args.seeds)
     began = time.perf_counter()
-    result = run_campaign(campaign, args.out, jobs=args.jobs, resume=True, figures=False)
+    # The campaign's own output policy (``sims.experiments.store.CampaignStore``): a folder holding this campaign
+    # is continued (the report's cache: a rerun flies only what is missing), one holding another is refused in one
+    # line before anything is flown, --overwrite replaces only the campaign's files.
+    try:
+        result = run_campaign(campaign, args.out, jobs=args.jobs, resume=not args.overwrite,
+                              overwrite=args.overwrite, figures=False)
+    except OutputRefused as error:
+        parser.exit(2, f"{parser.prog}: error: {error}\n")
     print(table(result.rows))
     print(f"\n{len(result.rows)} flights ({result.flown} flown now) in {time.perf_counter() - began:.0f} s; "
           f"rows in {args.out}/runs.parquet")

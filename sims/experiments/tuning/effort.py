@@ -23,6 +23,7 @@ from typing import Sequence
 import numpy as np
 
 from sims.config.markdown import table
+from sims.output.policy import CommandOutputs, OutputRefused, check_generated, record_generated
 
 __all__ = ["STUDIES", "WINDOW_GOAL", "main", "markdown", "window_ratios"]
 
@@ -30,6 +31,11 @@ ROOT = Path(__file__).resolve().parents[3]
 DOC_PATH = ROOT / "docs" / "tuning-equal-effort.md"
 #: The re-flown windows (``window_ratios``), so the page regenerates without flying (``--no-windows``).
 WINDOWS_PATH = ROOT / "docs" / "tuning-equal-effort" / "windows.json"
+#: What it writes (``sims.output.policy.check_generated``): the page, and the window ratios it flew beside it. In
+#: docs/ and docs/tuning-equal-effort/ these are its committed files, replaced at each run; elsewhere (``--out``) a
+#: file it did not write is refused without ``--overwrite``.
+EFFORT_OUTPUTS = CommandOutputs("sims.experiments.tuning.effort", "equal-effort page",
+                                fixed=(DOC_PATH.name, WINDOWS_PATH.name), flag="--out")
 #: (controller, study folder name), in the leaderboard's order.
 STUDIES: tuple[tuple[str, str], ...] = (("acnfc-fuzzy", "fuzzy-equal"), ("acnfc-pd", "pd-equal"), ("pid", "pid-equal"),
                                         ("geometric", "geometric-equal"), ("mpc", "mpc-equal"), ("l1", "l1-equal"),
@@ -156,7 +162,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--no-windows", action="store_true",
                         help="do not re-fly the tuned critics' validation flights: the window table comes from "
                              "docs/tuning-equal-effort/windows.json, as last flown")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an existing --out this command did not write (its own are replaced anyway)")
     args = parser.parse_args(argv)
+    defaults = (DOC_PATH.parent, WINDOWS_PATH.parent)
+    try:  # before anything is flown: nothing replaced that is not this command's
+        check_generated(EFFORT_OUTPUTS, args.out.parent, [args.out.name], overwrite=args.overwrite,
+                        default_folders=defaults)
+        if not args.no_windows:
+            check_generated(EFFORT_OUTPUTS, WINDOWS_PATH.parent, [WINDOWS_PATH.name], overwrite=args.overwrite,
+                            default_folders=defaults, flag="the window ratios")
+    except OutputRefused as error:
+        parser.exit(2, f"{parser.prog}: error: {error}\n")
+    if not args.out.parent.is_dir():
+        parser.exit(2, f"{parser.prog}: error: --out {args.out}: folder {args.out.parent} does not exist\n")
     studies = [(controller, args.studies / name) for controller, name in STUDIES]
     if args.no_windows:
         windows = json.loads(WINDOWS_PATH.read_text(encoding="utf-8")) if WINDOWS_PATH.exists() else None
@@ -169,6 +188,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         WINDOWS_PATH.parent.mkdir(parents=True, exist_ok=True)
         WINDOWS_PATH.write_text(json.dumps(windows, indent=1) + "\n", encoding="utf-8")
     args.out.write_text(markdown(studies, windows), encoding="utf-8")
+    record_generated(EFFORT_OUTPUTS, args.out.parent, [args.out.name], default_folders=defaults)
     print(f"wrote {args.out}")
     return 0
 

@@ -30,6 +30,7 @@ from acnfc.baselines import Baseline
 from acnfc.critic_file import read_critic_file, write_critic_file
 from acnfc.critics import Critic
 from acnfc.tuning import CriticParameters, build
+from sims.output.policy import CommandOutputs, OutputRefused, check_generated, record_generated
 from sims.config.options import flatten
 from sims.config.tree import BaselineController
 from sims.experiments.execution import execute_in_order
@@ -186,6 +187,41 @@ def _pooled_files(pool: list[dict], folders: Sequence[Path], scratch: Path) -> d
     return out
 
 
+#: Where the committed reports live: the pages in docs/, their rows, critic files and figures in docs/tuning*/.
+#: There the declared names below are this command's own, replaced at each run (``check_generated``).
+_DOCS = Path(__file__).resolve().parents[3] / "docs"
+DEFAULT_FOLDERS = (_DOCS, _DOCS / "tuning", _DOCS / "tuning-pooled", _DOCS / "tuning-reproduction")
+#: What it writes: the page (``--out``), the validation rows and pooled critic files (``--images``), the figures
+#: (``--figures``, default ``--images``). Elsewhere a file of these names it did not write (not in the folder's
+#: manifest) is refused without ``--overwrite``.
+REPORT_OUTPUTS = CommandOutputs(
+    "sims.experiments.tuning.report", "tuning report",
+    fixed=("tuning.md", "tuning-pooled.md", "tuning-reproduction.md", ROWS_TABLE, HISTORY, IMPORTANCE,
+           *(name for axis in FIGURE_AXES for name in critic_figures(axis))),
+    patterns=(r"pooled-[a-z]+\.toml",), flag="--out")
+
+
+def _check_outputs(parser: argparse.ArgumentParser, args: argparse.Namespace, images: Path) -> None:
+    """The output policy for every file this run will write, before anything is flown: one line and exit 2."""
+    figures = args.figures or images
+    writes: list[tuple[str, Path, list[str]]] = [] if args.no_report else [("--out", args.out.parent,
+                                                                            [args.out.name])]
+    at_images = [] if args.reuse else [ROWS_TABLE]
+    if args.pool and not args.only and not args.reuse:
+        at_images += [f"pooled-{critic.value}.toml" for critic in Critic]
+    writes.append(("--images", images, at_images))
+    if not args.no_report:
+        writes.append(("--figures" if args.figures else "--images", figures,
+                       [HISTORY, IMPORTANCE, *(name for axis in FIGURE_AXES for name in critic_figures(axis))]))
+    try:
+        for flag, folder, names in writes:
+            check_generated(REPORT_OUTPUTS, folder, names, overwrite=args.overwrite, default_folders=DEFAULT_FOLDERS,
+                            flag=flag)
+    except OutputRefused as error:
+        parser.exit(2, f"{parser.prog}: error: {error}\n")
+    args.written = [(folder, names) for _, folder, names in writes]
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``main`` (the command a report prints in its header parses with it)."""
     from sims.version import add_version_argument
@@ -222,6 +258,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--pool", type=Path, nargs="+", default=[], metavar="FOLDER",
                         help="studies of the rows both critics share: each one's best point flown as both critics on "
                              "the training flights, each critic's best on training flown on the validation flights")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace existing files of the report's names that this command did not write (its own "
+                             "earlier output, listed in the folder's manifest or committed in docs/, is replaced "
+                             "anyway)")
     return parser
 
 
@@ -229,6 +269,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     """Check the folders, fly (or with ``--reuse`` read) the validation rows, store them, write the report."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    images = args.images or args.out.parent / "tuning"
+    _check_outputs(parser, args, images)
     studies = [("--fuzzy", args.fuzzy), ("--pd", args.pd), *(("--earlier", f) for pair in args.earlier for f in pair),
                *((f"--repeat-{c.value}", f) for c in Critic for f in getattr(args, f"repeat_{c.value}"))]
     for flag, folder in studies:  # refused in one line before anything is flown or written
@@ -240,7 +282,6 @@ def main(argv: Sequence[str] | None = None) -> None:
             pool_point(folder)
     except ValueError as error:
         parser.error(str(error))
-    images = args.images or args.out.parent / "tuning"
     if args.reuse and read_stored(images) is None:
         parser.error(f"--reuse: no stored validation rows ({ROWS_TABLE} in {images}); run without --reuse once")
     definitions = {}
@@ -293,6 +334,8 @@ def main(argv: Sequence[str] | None = None) -> None:
                 folder.mkdir(parents=True, exist_ok=True)
         write_report(args.out, images, args.fuzzy, args.pd, rows, validation_s, [tuple(p) for p in args.earlier],
                      repeats, pool, args.validation, args.figures)
+    for folder, names in args.written:
+        record_generated(REPORT_OUTPUTS, folder, names, default_folders=DEFAULT_FOLDERS)
     print(args.out)
 
 
