@@ -24,6 +24,11 @@ from optuna.trial import TrialState
 from sims.experiments.tuning.study import (STALE_ATTR, StudyDefinition, awaiting_copy, next_slot, requeue_stale,
                                            retry_lock, storage_of)
 
+# The states are built with Optuna's own calls outside study.optimize: its stale-trial check is "experimental",
+# and a trial asked for by hand on a storage with heartbeats draws a reminder that optimize sends them.
+pytestmark = [pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning"),
+              pytest.mark.filterwarnings("ignore:Heartbeat of storage is supposed to be used with Study.optimize")]
+
 DEFINITION = StudyDefinition(name="retry", heartbeat_s=1.0, quick=True)
 LONG_AGO = _dt.datetime(2000, 1, 1)
 

@@ -344,31 +344,43 @@ def storage_of(url: str, definition: Any) -> RDBStorage:
 
 
 @contextlib.contextmanager
-def retry_lock(storage: RDBStorage) -> Any:
+def retry_lock(storage: RDBStorage, *, poll_s: float = 0.05) -> Any:
     """Hold the storage's re-queue lock for the block: one process at a time decides which copies are missing.
 
     Released by the database or the kernel when the holding process dies (nothing to clean up, nothing that
     waits for a dead holder): PostgreSQL's session advisory lock on its own connection; for a SQLite file, an
     exclusive ``flock`` of the folder holding it (its workers share the machine; SQLite's own locks are POSIX
     locks on the file and do not interact with it). Another database (MySQL) takes none: two workers of such
-    a study re-queueing in the same milliseconds could each write a copy.
+    a study re-queueing in the same milliseconds could each write a copy. A holder keeps it for one read and
+    the copies' writes (milliseconds); it is asked for without blocking, every ``poll_s`` inside
+    ``interrupts.interruptible()``, so that a SIGINT or SIGTERM stops a worker waiting for it.
     """
     dialect = storage.engine.dialect.name
     if dialect == "postgresql":
         with storage.engine.connect() as connection:
-            connection.execute(sqlalchemy.text("SELECT pg_advisory_lock(:a, :b)"), {"a": _LOCK_CLASS, "b": 0})
+            keys = {"a": _LOCK_CLASS, "b": 0}
+            while not connection.execute(sqlalchemy.text("SELECT pg_try_advisory_lock(:a, :b)"), keys).scalar():
+                connection.commit()
+                with interrupts.interruptible():
+                    time.sleep(poll_s)
             connection.commit()
             try:
                 yield
             finally:
-                connection.execute(sqlalchemy.text("SELECT pg_advisory_unlock(:a, :b)"), {"a": _LOCK_CLASS, "b": 0})
+                connection.execute(sqlalchemy.text("SELECT pg_advisory_unlock(:a, :b)"), keys)
                 connection.commit()
     elif dialect == "sqlite" and storage.engine.url.database not in (None, "", ":memory:"):
         import fcntl
 
         descriptor = os.open(Path(storage.engine.url.database).resolve().parent, os.O_RDONLY)
         try:
-            fcntl.flock(descriptor, fcntl.LOCK_EX)
+            while True:
+                try:
+                    fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except BlockingIOError:
+                    with interrupts.interruptible():
+                        time.sleep(poll_s)
             yield
         finally:
             os.close(descriptor)  # releases the flock
