@@ -1,6 +1,7 @@
 """The Optuna study over the readings of the paper: definition, storage, sampler, trials, export.
 
-Stored as the critic studies are (``sims.experiments.tuning.study``, whose storage and export this reuses): a
+Stored and run as the critic studies are (``sims.experiments.tuning.study``, whose storage, worker loop and
+export this reuses: budget slots, a killed worker's trial flown again, SIGINT/SIGTERM stopping the workers): a
 folder under ``studies/`` holding ``definition.json`` (the space with every dimension's values and today's,
 the objective, the cases, the sampler, the budget, the code version), the SQLite storage ``study.db`` (not
 committed) and, when a run ends, ``trials.parquet`` (every trial: its parameters and the user attributes that
