@@ -53,6 +53,7 @@ from typing import TYPE_CHECKING, Any, Callable
 import numpy as np
 
 from acnfc.kernels import aot as _aot
+from acnfc.kernels import baselines as _baselines
 from acnfc.kernels import fastpath as _fastpath
 from acnfc.kernels import fused as _fused
 from acnfc.kernels import jit as _numba
@@ -90,7 +91,10 @@ _I_QPOS_ADR, _I_DOF_ADR, _I_ACTUATORS, _I_SUBSTEPS, _I_GYROSCOPIC, _I_ROTOR_SUM_
 # given, the block's wind slot, rotor lag on, the block's lag slots (start time, commands, start speeds).
 _I_NOISE, _I_DELAY, _I_WIND, _I_WIND_SLOT, _I_LAGGING, _I_LAG_T0_SLOT, _I_LAG_COMMAND_SLOT, _I_LAG_START_SLOT = (
     range(16, 24))
-_N_INTS = 24
+# Which controller kernel steps: the fused ACNFC cascade or a fixed-gain baseline (acnfc.kernels.baselines).
+_I_CONTROLLER = 24
+_N_INTS = 25
+_CASCADE, _BASELINE = 0, 1
 # Slots of ``floats``.
 _F_PERIOD, _F_B, _F_JP, _F_SPEED_MAX, _F_SIGNS, _F_INVERSE, _F_MAX_TILT, _F_POSITION_CHECK, _F_REF_PARAMS = (
     0, 1, 2, 3, 4, 8, 24, 25, 26)
@@ -117,10 +121,11 @@ _POSITION_MARGIN = 1e-3
 
 def _dependency_digest() -> int:
     """A 62-bit digest of the sources compiled into ``_fly_periods`` from other modules: ``acnfc/kernels/fused.py``,
-    ``fastpath.py`` and ``acnfc/learning.py`` (the sources of the ``acnfc._compiled`` module, acnfc.kernels.aot)
-    and ``sims/flight/intrinsics.py``."""
+    ``fastpath.py`` and ``acnfc/learning.py`` (the sources of the ``acnfc._compiled`` module, acnfc.kernels.aot),
+    ``sims/flight/intrinsics.py`` and ``acnfc/kernels/baselines.py``."""
     digest = hashlib.sha256(_aot.source_digest("acnfc").to_bytes(8, "little"))
     digest.update(Path(_intrinsics.__file__).read_bytes())
+    digest.update(Path(_baselines.__file__).read_bytes())
     return int.from_bytes(digest.digest()[:8], "little") >> 2
 
 
@@ -130,6 +135,7 @@ _WORK_STATE, _WORK_REFERENCE, _WORK_OUT, _OUT_LOOPS, _OUT_SIZE = (
     _fused.WORK_STATE, _fused.WORK_REFERENCE, _fused.WORK_OUT, _fused.OUT_LOOPS, _fused.OUT_SIZE)
 _REFERENCE_SIZE = _fused.REFERENCE_SIZE  # position, velocity, acceleration, yaw, yaw rate, jerk
 _packed_step = _fused.packed_step
+_baseline_step = _baselines.step
 
 _jit = _numba.njit(cache=True, nogil=True)
 
@@ -203,6 +209,7 @@ def _fly_periods(k_start: int, k_stop: int, ints: Any, floats: Any, qpos: Any, q
     wind_slot, lag_t0_slot = ints[_I_WIND_SLOT], ints[_I_LAG_T0_SLOT]
     lag_command_slot, lag_start_slot = ints[_I_LAG_COMMAND_SLOT], ints[_I_LAG_START_SLOT]
     tau = floats[_F_LAG]
+    cascade = ints[_I_CONTROLLER] == _CASCADE
     measured = work[_WORK_STATE:_WORK_STATE + 12]  # the kernel's inputs, written in place
     # The true state: the measured one itself without noise (fly passes the same State object).
     state = carry[_K_TRUE:_K_TRUE + 12] if noisy else measured
@@ -230,7 +237,10 @@ def _fly_periods(k_start: int, k_stop: int, ints: Any, floats: Any, qpos: Any, q
         for i in range(_OUT_SIZE):
             previous[i] = out[i]
         began = _monotonic_ns(clock)
-        failed = _packed_step(t, work, fdata, idata, rows, buffers)
+        if cascade:
+            failed = _packed_step(t, work, fdata, idata, rows, buffers)
+        else:
+            failed = _baseline_step(t, work, fdata, idata, rows, buffers)
         if k:  # as fly: the first step may load kernels, it is not what a step costs
             carry[_K_CONTROLLER_NS] += _monotonic_ns(clock) - began
         if failed >= 0:
@@ -242,11 +252,12 @@ def _fly_periods(k_start: int, k_stop: int, ints: Any, floats: Any, qpos: Any, q
             row[_C_ATT_REF + i] = out[4 + i]
         u1, u2, u3, u4 = out[0], out[1], out[2], out[3]
         row[_C_CONTROLS], row[_C_CONTROLS + 1], row[_C_CONTROLS + 2], row[_C_CONTROLS + 3] = u1, u2, u3, u4
-        for i in range(6):
-            base = _OUT_LOOPS + 6 * i
-            row[_C_CRITIC + i] = out[base + 2]
-            row[_C_RATE + i] = out[base + 3]
-            row[_C_NORM + i] = out[base + 5]
+        if cascade:  # the baselines have no learning diagnostics
+            for i in range(6):
+                base = _OUT_LOOPS + 6 * i
+                row[_C_CRITIC + i] = out[base + 2]
+                row[_C_RATE + i] = out[base + 3]
+                row[_C_NORM + i] = out[base + 5]
         if not (math.isfinite(u1) and math.isfinite(u2) and math.isfinite(u3) and math.isfinite(u4)):
             return _NONFINITE_COMMAND
         if delay:  # fly's deque: the command joins the line, the oldest one flies
@@ -409,7 +420,7 @@ def _probe(run: Any) -> int:
 class Plan:
     """A flight ``fly_compiled`` flies exactly: the controller's kernel, the plant's stepping, the reference."""
 
-    fused: Any  # acnfc.kernels.fused.FusedCascade
+    fused: Any  # acnfc.kernels.fused.FusedCascade, or None for a baseline
     stepping: Any  # sims.plant.plant.NativeStepping
     reference_mode: int
     reference_params: tuple[float, float, float, float]  # the spiral's R, w, c, yaw
@@ -419,6 +430,14 @@ class Plan:
     winds: np.ndarray | None  # (n, 3) inertial wind, float64, C order, or None
     control_delay: int  # periods
     hover_thrust: float  # N: U1 of the commands a delay line starts with (U2..U4 = 0)
+    baseline: Any = None  # acnfc.kernels.baselines.BaselineKernel, or None for the cascade
+    controller: Any = None  # the baseline controller (its own step raises a kernel's error)
+    reference: Any = None  # the trajectory (the reference of a period whose controller raises)
+
+    @property
+    def kernel(self) -> Any:
+        """The controller's kernel: the fused cascade's or the baseline's (``kernel_arguments``)."""
+        return self.fused if self.fused is not None else self.baseline
 
 
 def _reference_kind(reference: Any) -> tuple[int, tuple[float, float, float, float]] | None:
@@ -434,19 +453,21 @@ def _reference_kind(reference: Any) -> tuple[int, tuple[float, float, float, flo
     return None  # a user's callable may keep state or have side effects: fly calls it as it always has
 
 
-def _table(reference: Callable[[float], Any], n: int, period: float) -> np.ndarray:
-    """(n + 1, 14) values of ``reference`` at the times ``fly`` evaluates it (see ``_reference_at``); a
-    reference without a jerk has zero jerk (as ``ACNFCCascade`` reads it)."""
+def _table(reference: Callable[[float], Any], n: int, period: float) -> tuple[np.ndarray, bool]:
+    """(n + 1, 14) values of ``reference`` at the times ``fly`` evaluates it (see ``_reference_at``), and whether
+    every one had a jerk; one without has zero jerk (as ``ACNFCCascade`` reads it)."""
     table = np.empty((n + 1, _REFERENCE_SIZE))
+    jerk = True
     for k in range(n + 1):
         ref = reference(0.0 if k == 0 else (k - 1) * period + period)
+        jerk = jerk and hasattr(ref, "jerk")
         table[k, 0:3] = ref.position
         table[k, 3:6] = ref.velocity
         table[k, 6:9] = ref.acceleration
         table[k, 9] = ref.yaw
         table[k, 10] = ref.yaw_rate
         table[k, 11:14] = getattr(ref, "jerk", (0.0, 0.0, 0.0))
-    return table
+    return table, jerk
 
 
 def plan(plant: Any, controller: Any, reference: Any, *, n: int, measurement_noise: Any, wind_velocity: Any,
@@ -462,10 +483,14 @@ def plan(plant: Any, controller: Any, reference: Any, *, n: int, measurement_noi
     from sims.plant.plant import QuadrotorPlant
 
     # Exact types: a subclass may override step (the controller's) or step_controls (the plant's).
-    if type(controller) is not ACNFCCascade or type(plant) is not QuadrotorPlant or type(limits) is not DivergenceLimits:
+    if type(plant) is not QuadrotorPlant or type(limits) is not DivergenceLimits:
         return None
-    fused = controller.kernel  # the cascade's public handle on its fused kernel, None without one
-    if type(fused) is not _fused.FusedCascade:
+    fused = baseline = None
+    if type(controller) is ACNFCCascade:
+        fused = controller.kernel  # the cascade's public handle on its fused kernel, None without one
+        if type(fused) is not _fused.FusedCascade:
+            return None
+    elif not _baselines.supported(controller):
         return None
     # A copy (writable, C order: one compiled specialisation); a non-finite torque raises in fly's loop.
     torques = np.array(disturbance_torque, dtype=np.float64, order="C")
@@ -490,14 +515,23 @@ def plan(plant: Any, controller: Any, reference: Any, *, n: int, measurement_noi
     mode, params = kind
     if mode == _REF_TABLE:
         try:
-            table = _table(reference, n, plant.control_period)
+            table, jerk = _table(reference, n, plant.control_period)
         except Exception:  # noqa: BLE001 - the interpreted loop raises it where it would
             return None
     else:
-        table = np.zeros((0, _REFERENCE_SIZE))
+        table, jerk = np.zeros((0, _REFERENCE_SIZE)), True  # Spiral's references carry their jerk
+    if fused is None:
+        # The baselines' kernels read the reference's jerk where the interpreted laws find one; built last
+        # (it copies the controller's memory, which nothing above changes).
+        if not jerk:
+            return None
+        baseline = _baselines.build(controller)
+        if baseline is None:
+            return None
     return Plan(fused=fused, stepping=stepping, reference_mode=mode, reference_params=params,
                 reference_table=table, torques=torques, noise=noise, winds=winds, control_delay=int(control_delay),
-                hover_thrust=float(plant.params.hover_thrust))
+                hover_thrust=float(plant.params.hover_thrust), baseline=baseline,
+                controller=controller if baseline is not None else None, reference=reference)
 
 
 # ---------------------------------------------------------------------------------------- the flight
@@ -522,6 +556,7 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
     ints[_I_NOISE], ints[_I_DELAY], ints[_I_WIND] = plan.noise is not None, plan.control_delay, plan.winds is not None
     ints[_I_WIND_SLOT], ints[_I_LAGGING] = st.wind_slot, st.lagging
     ints[_I_LAG_T0_SLOT], ints[_I_LAG_COMMAND_SLOT], ints[_I_LAG_START_SLOT] = st.lag_slots
+    ints[_I_CONTROLLER] = _CASCADE if plan.fused is not None else _BASELINE
     floats = np.zeros(_N_FLOATS)
     floats[_F_PERIOD], floats[_F_B], floats[_F_JP] = period, st.thrust_coefficient, st.rotor_inertia
     floats[_F_SPEED_MAX] = st.rotor_speed_max
@@ -531,7 +566,7 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
     floats[_F_POSITION_CHECK] = 1.0 / limits.max_position_error  # the error is compared in its units
     floats[_F_REF_PARAMS:_F_REF_PARAMS + 4] = plan.reference_params
     floats[_F_LAG] = st.lag_time_constant
-    work, fdata, idata, rows, buffers = plan.fused.kernel_arguments()
+    work, fdata, idata, rows, buffers = plan.kernel.kernel_arguments()
     record = np.zeros((n, _N_COLUMNS))
     carry = np.zeros(_N_CARRY)
     carry[_K_ROTOR_SUM] = st.rotor_sum
@@ -560,7 +595,9 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
         if finished:
             return
         finished = True
-        if last_step >= 0:
+        if plan.baseline is not None:
+            plan.baseline.store()
+        elif last_step >= 0:
             plan.fused.finish(last_step * period, -1)
         if counts[_N_WRITTEN]:
             lag = (tuple(carry[_K_LAG_START:_K_LAG_START + 4].tolist()),
@@ -612,6 +649,8 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
                                     disturbance_torque=disturbance_torque.tolist()[at],
                                     wind_velocity=None if plan.winds is None else plan.winds[at].tolist())
                 raise RuntimeError("the compiled loop found unflyable rotor speeds but the plant accepted them")
+            elif plan.baseline is not None:
+                _baseline_error(plan, work, at, period, finish)
             else:
                 _controller_error(plan, work, carry, at, int(counts[_N_FAILED]), period, finish)
             if progress is not None and k % 100 == 0:
@@ -651,12 +690,21 @@ def _controller_error(plan: Plan, work: np.ndarray, carry: np.ndarray, at: int, 
     raise RuntimeError("the compiled loop's controller stopped but its failing loop did not raise")
 
 
+def _baseline_error(plan: Plan, work: np.ndarray, at: int, period: float, finish: Callable[[int], None]) -> None:
+    """Period ``at``'s baseline kernel found that the interpreted ``step`` raises (its memory is as after period
+    at - 1): the controller steps itself on the same inputs and raises its own error."""
+    finish(at - 1)
+    measured = State(*work[_WORK_STATE:_WORK_STATE + 12].tolist())
+    plan.controller.step(at * period, measured, plan.reference(0.0 if at == 0 else (at - 1) * period + period))
+    raise RuntimeError("the compiled loop's baseline kernel stopped but the controller's step did not raise")
+
+
 def _assemble(record: np.ndarray, start: int, stop: int, disturbance_torque: np.ndarray, plan: Plan, period: float,
               outcome: Outcome, message: str, diverged_at: float | None, info: dict) -> FlightResult:
     """``sims.flight.loop._assemble`` of the record's rows ``start:stop``."""
     rows = record[start:stop]
     count = stop - start
-    learning = stop > 0  # the cascade returns learning diagnostics in every period
+    learning = stop > 0 and plan.fused is not None  # the cascade returns learning diagnostics in every period
     true_state = np.array(rows[:, _C_STATE:_C_STATE + 12], dtype=float)
     return FlightResult(
         time=np.array(rows[:, _C_TIME], dtype=float),
