@@ -351,7 +351,8 @@ def _user_trajectory(t: float):
 
 FALLBACK = {
     "payload": dict(faults=Faults(payload=Payload(mass=0.1))),
-    "a baseline": dict(controller=BaselineController(Baseline("pid"))),
+    # the fixed-gain baselines fly compiled (tests/test_fastloop_baselines.py); the MPC does not
+    "the mpc baseline": dict(controller=BaselineController(Baseline("mpc"))),
 }
 
 

@@ -22,7 +22,8 @@ PACKAGES = ("models", "acnfc", "sims")
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("models",),                                  # the vehicle: imports nothing of ours
     ("acnfc.kernels", "acnfc.kernels.jit", "acnfc.kernels.aot"),  # numba plumbing the plant's callback shares
-    ("acnfc", "acnfc.kernels.fastpath", "acnfc.kernels.fused"),  # the paper's controller, its kernels, baselines
+    # the paper's controller, its kernels, the baselines and theirs
+    ("acnfc", "acnfc.kernels.fastpath", "acnfc.kernels.fused", "acnfc.kernels.baselines"),
     ("sims", "sims.config", "sims.config.options"),  # the declaration language every layer above uses
     ("sims.plant", "sims.trajectory"),
     ("sims.effects",),

@@ -2,10 +2,10 @@
 
 ``sims.compile_kernels`` builds them at install (``pip install -e .`` runs it, ``setup.py``) with numba's
 ahead-of-time compiler from the very functions numba otherwise compiles at run time: ``acnfc.kernels.fused
-.packed_step`` into ``acnfc._compiled``; ``sims.flight.compiled._fly_periods`` (with ``acnfc.kernels.baselines.step``) and ``sims.plant.native._passive`` (its
-C-callable wrapper, the MuJoCo callback) into ``sims._compiled``. Same source, same compiler (LLVM, no
-fast-math), so the same IEEE operations: ``tests/test_compiled_kernels.py`` flies both and compares the results
-bit for bit. What they save is numba itself: a command that finds them imports neither numba nor llvmlite
+.packed_step`` into ``acnfc._compiled``; ``sims.flight.compiled._fly_periods`` (with ``acnfc.kernels.baselines
+.step`` in it) and ``sims.plant.native._passive`` (its C-callable wrapper, the MuJoCo callback) into
+``sims._compiled``. Same source, same compiler (LLVM, no fast-math), so the same IEEE operations:
+``tests/test_compiled_kernels.py`` flies both and compares the results bit for bit. What they save is numba itself: a command that finds them imports neither numba nor llvmlite
 (~0.5 s of its start).
 
 A module is used only if it was built from the sources in this checkout: it carries a digest of them

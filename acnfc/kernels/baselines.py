@@ -696,7 +696,8 @@ class BaselineKernel:
         elif self.law == INDI:
             inner = c._inner
             mem[_IM_YAW] = c._yaw._previous_u4
-            mem[_IM_INNER_S1:_IM_INNER_S1 + 6], mem[_IM_INNER_S2:_IM_INNER_S2 + 6] = inner._filter._s1, inner._filter._s2
+            mem[_IM_INNER_S1:_IM_INNER_S1 + 6] = inner._filter._s1
+            mem[_IM_INNER_S2:_IM_INNER_S2 + 6] = inner._filter._s2
             mem[_IM_HAS_RATES] = inner._previous_rates is not None
             mem[_IM_RATES:_IM_RATES + 3] = inner._previous_rates if inner._previous_rates is not None else (0.0,) * 3
             mem[_IM_APPLIED:_IM_APPLIED + 3] = inner._applied
@@ -704,7 +705,8 @@ class BaselineKernel:
             mem[_IM_OUTER_S1:_IM_OUTER_S1 + 6], mem[_IM_OUTER_S2:_IM_OUTER_S2 + 6] = c._outer_filter._s1, \
                 c._outer_filter._s2
             mem[_IM_HAS_VELOCITY] = c._previous_velocity is not None
-            mem[_IM_VELOCITY:_IM_VELOCITY + 3] = c._previous_velocity if c._previous_velocity is not None else (0.0,) * 3
+            velocity = c._previous_velocity
+            mem[_IM_VELOCITY:_IM_VELOCITY + 3] = velocity if velocity is not None else (0.0,) * 3
             mem[_IM_B3:_IM_B3 + 3] = c._previous_b3
             mem[_IM_THRUST], mem[_IM_U4] = c._applied_thrust, c._previous_u4
             mem[_IM_NU:_IM_NU + 3] = c.angular_acceleration_command

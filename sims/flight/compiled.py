@@ -9,8 +9,8 @@ in the scenario layer, imports both.
 What one call of ``_fly_periods`` does per control period, in ``fly``'s order with the same IEEE operations:
 the state (Euler angles from the quaternion, as ``QuadrotorPlant.state``) and the sensor noise added to
 what the controller sees, the reference with its jerk (Eq. 20's spiral evaluated in place, or a row of a table
-of the trajectory's own ``__call__`` values), the controller (``packed_step``, timed with ``clock_gettime`` as
-``fly`` times ``controller.step``), the non-finite command check, the control delay's line of commands,
+of the trajectory's own ``__call__`` values), the controller (``packed_step``, or a baseline's
+``acnfc.kernels.baselines.step``, timed with ``clock_gettime`` as ``fly`` times ``controller.step``), the non-finite command check, the control delay's line of commands,
 inverted Eq. 7 with the clip (``Mixer.clipped_rotor_speeds``), the plant's input writes
 (``QuadrotorPlant.set_inputs``: the wind, and the rotor lag's state where the rotors lag), ``substeps`` calls
 of ``mj_step`` through its C symbol (the passive forces come from the plant's native callback, as in every
@@ -22,17 +22,20 @@ state that might cross a limit, with a margin, so a false alarm just resumes).
 
 Supported (``plan``): an ``acnfc.cascade.ACNFCCascade`` running on its fused kernel (PD or fuzzy critics,
 tuned or not, every option set ``acnfc.kernels.fused.supports``: the reproduction, ``literal``, ``robust``,
-``flight`` and its ablations), a ``QuadrotorPlant`` without faults (with or without rotor lag), any finite
-disturbance torque, sensor noise and wind (rows of ``EffectPlan``), any control delay, any
+``flight`` and its ablations), or a fixed-gain baseline on its kernel (``acnfc.kernels.baselines.supported``:
+the PID, geometric, INDI and L1 laws with any gains, so every design and ``-tuned`` file; the kernel takes the
+controller's memory after fly's reset and ``finish`` gives it back), a ``QuadrotorPlant`` without faults
+(with or without rotor lag), any finite disturbance torque, sensor noise and wind (rows of ``EffectPlan``), any control delay, any
 ``DivergenceLimits``, and a library trajectory (``sims.trajectory.TRAJECTORIES``, optionally in a
 ``SmoothStart``): Eq. 20's ``Spiral`` is evaluated inside the loop, the others tabulated before it by their
 own ``__call__`` at the loop's times. Anything else, numba missing or disabled, or ``SIMS_INTERPRETED_LOOP=1``
 in the environment: ``fly`` runs its interpreted loop, unchanged. ``tests/test_fastloop.py`` checks that both
 give equal ``FlightResult``\\ s (every array ``==``), the same learned consequents and the same plant
-bookkeeping.
+bookkeeping; ``tests/test_fastloop_baselines.py`` the same for the baselines and the memory they are left with.
 
 numba's cache: ``_fly_periods`` is ``cache=True``, and it compiles the fused kernel of ``acnfc/kernels/fused.py``
-(with ``acnfc/kernels/fastpath.py``'s kernels and ``acnfc/learning.py``'s dead-zone and normalised gain) into itself;
+(with ``acnfc/kernels/fastpath.py``'s kernels and ``acnfc/learning.py``'s dead-zone and normalised gain) and the
+baselines' of ``acnfc/kernels/baselines.py`` into itself;
 numba would not notice those files changing. So it carries a digest of their source as a compiled-in constant,
 and ``_compiled`` recompiles it when the digest it reports differs from the files' (as ``sims.plant.native``
 does for its struct layout).
@@ -391,8 +394,9 @@ def _compiled() -> _Native:
         if _probe(run) != _DIGEST:
             # numba's cache holds a loop compiled with older code of a module compiled into it.
             warnings.warn("sims/flight/compiled.py: numba's cached flight loop was compiled with other versions of "
-                          "acnfc/kernels/fused.py, acnfc/kernels/fastpath.py, acnfc/learning.py or "
-                          "sims/flight/intrinsics.py; recompiling it", RuntimeWarning, stacklevel=3)
+                          "acnfc/kernels/fused.py, acnfc/kernels/fastpath.py, acnfc/learning.py, "
+                          "acnfc/kernels/baselines.py or sims/flight/intrinsics.py; recompiling it", RuntimeWarning,
+                          stacklevel=3)
             run._cache.flush()
             run = _jit(run.py_func)
             if _probe(run) != _DIGEST:
