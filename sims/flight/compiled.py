@@ -120,6 +120,8 @@ _N_COUNTS = 6
 # which decides: math.dist is not the plain root of the sum of squares, which may differ in the last bits
 # (and the scaling by 1 / max_position_error adds a rounding of each term).
 _POSITION_MARGIN = 1e-3
+# Periods of the first chunk whose reference rows are evaluated before it flies (the chunks then double).
+_FIRST_CHUNK = 128
 
 
 def _dependency_digest() -> int:
@@ -428,7 +430,7 @@ class Plan:
     stepping: Any  # sims.plant.plant.NativeStepping
     reference_mode: int
     reference_params: tuple[float, float, float, float]  # the spiral's R, w, c, yaw
-    reference_table: np.ndarray  # (n + 1, 14) in table mode (``_table``), else (0, 14)
+    reference_table: np.ndarray  # (n + 1, 14) in table mode (``_fill``, row 0 filled), else (0, 14)
     torques: np.ndarray  # (n, 3) disturbance torques, float64, C order
     noise: np.ndarray | None  # (n, 12) sensor noise, float64, C order, or None
     winds: np.ndarray | None  # (n, 3) inertial wind, float64, C order, or None
@@ -457,13 +459,17 @@ def _reference_kind(reference: Any) -> tuple[int, tuple[float, float, float, flo
     return None  # a user's callable may keep state or have side effects: fly calls it as it always has
 
 
-def _table(reference: Callable[[float], Any], n: int, period: float) -> tuple[np.ndarray, bool]:
-    """(n + 1, 14) values of ``reference`` at the times ``fly`` evaluates it (see ``_reference_at``), and whether
-    every one had a jerk; one without has zero jerk (as ``ACNFCCascade`` reads it)."""
-    table = np.empty((n + 1, _REFERENCE_SIZE))
+def _fill(table: np.ndarray, reference: Callable[[float], Any], start: int, stop: int,
+          period: float) -> tuple[int, bool, Exception | None]:
+    """Rows start .. stop - 1 of the (n + 1, 14) table: the values of ``reference`` at the times ``fly`` evaluates
+    it (see ``_reference_at``). Returns the rows filled (stop, or the row whose call raised), whether every one had
+    a jerk (one without has zero jerk, as ``ACNFCCascade`` reads it) and the error raised, if one was."""
     jerk = True
-    for k in range(n + 1):
-        ref = reference(0.0 if k == 0 else (k - 1) * period + period)
+    for k in range(start, stop):
+        try:
+            ref = reference(0.0 if k == 0 else (k - 1) * period + period)
+        except Exception as error:  # noqa: BLE001 - the caller raises it where fly would
+            return k, jerk, error
         jerk = jerk and hasattr(ref, "jerk")
         table[k, 0:3] = ref.position
         table[k, 3:6] = ref.velocity
@@ -471,7 +477,7 @@ def _table(reference: Callable[[float], Any], n: int, period: float) -> tuple[np
         table[k, 9] = ref.yaw
         table[k, 10] = ref.yaw_rate
         table[k, 11:14] = getattr(ref, "jerk", (0.0, 0.0, 0.0))
-    return table, jerk
+    return stop, jerk, None
 
 
 def plan(plant: Any, controller: Any, reference: Any, *, n: int, measurement_noise: Any, wind_velocity: Any,
@@ -518,9 +524,11 @@ def plan(plant: Any, controller: Any, reference: Any, *, n: int, measurement_noi
         return None
     mode, params = kind
     if mode == _REF_TABLE:
-        try:
-            table, jerk = _table(reference, n, plant.control_period)
-        except Exception:  # noqa: BLE001 - the interpreted loop raises it where it would
+        # Row 0 here, the others as the flight reaches them (fly_compiled): a flight that diverges early does not
+        # evaluate the whole trajectory first.
+        table = np.empty((n + 1, _REFERENCE_SIZE))
+        _, jerk, error = _fill(table, reference, 0, 1, plant.control_period)
+        if error is not None:  # the interpreted loop raises it where it would
             return None
     else:
         table, jerk = np.zeros((0, _REFERENCE_SIZE)), True  # Spiral's references carry their jerk
@@ -610,6 +618,28 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
                          int(counts[_N_CLIPPED]), wind=tuple(carry[_K_WIND:_K_WIND + 3].tolist()),
                          lag=lag if st.lagging else None)
 
+    # The table's rows are filled ahead of the periods that read them, in chunks that double (at most twice the
+    # evaluations the flight needs). Where the trajectory raises for row j, the row is NaN: the loop stops
+    # at the end of period j - 1 (its check fails), where fly's call of reference(t + period) raises it.
+    filled = 1 if plan.reference_mode == _REF_TABLE else n + 1
+    chunk, failed_row = _FIRST_CHUNK, n + 1
+    failure: Exception | None = None
+
+    def fill(upto: int) -> None:
+        """Rows up to ``upto`` (inclusive) filled, or NaN from the first that raises."""
+        nonlocal filled, failure, failed_row
+        stop = min(upto + 1, n + 1)
+        if filled >= stop or failure is not None:
+            return
+        reached, jerk, error = _fill(plan.reference_table, plan.reference, filled, stop, period)
+        if not jerk and plan.baseline is not None:  # (Reference has one: not seen with a library trajectory)
+            raise RuntimeError("a library trajectory gave a reference without a jerk: the baselines' kernels read it")
+        if error is not None:
+            failure, failed_row = error, reached
+            plan.reference_table[reached] = math.nan
+            reached += 1
+        filled = reached
+
     outcome, message, diverged_at = Outcome.COMPLETED, f"flew {n * period:g} s", None
     count = logged = k = 0
     last_step = -1  # the last period the controller stepped in
@@ -620,12 +650,20 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
                 stop = min(stop, (k // 100 + 1) * 100)
             if every:
                 stop = min(stop, (k // every + 1) * every)
+            if filled <= n:  # the end of period stop - 1 reads row stop
+                stop = min(stop, k + chunk)
+                chunk *= 2
+                fill(stop)
+                stop = min(stop, failed_row)
             status, at = fly_until(k, stop)
             t = at * period
             last_step = at
             if status == _DONE:
                 count = k = at
                 last_step = at - 1
+            elif status == _CHECK and at + 1 == failed_row:
+                last_step = at
+                raise failure  # fly's reference(t + period) after this period: as after it (finish, below)
             elif status == _CHECK:
                 count = at + 1
                 true = carry[_K_TRUE:_K_TRUE + 12] if plan.noise is not None else work[_WORK_STATE:_WORK_STATE + 12]
