@@ -240,6 +240,23 @@ def test_every_library_trajectory_flies_compiled_bit_for_bit(interpreted, name):
     assert fast == slow and fast.timing["loop"] == "compiled"
 
 
+@pytest.mark.parametrize("name", [n for n in TRAJECTORIES if n != "waypoints"]
+                         + ["smooth helix", "smooth figure-eight", "smooth hover"])
+def test_the_closed_forms_evaluated_in_the_loop_are_the_trajectorys_own_values(name):
+    reference = {"smooth helix": smooth_start(Helix(climb_rate=-0.3, yaw=0.2), 1.5),
+                 "smooth figure-eight": smooth_start(FigureEight(period=5.0), 2.0),
+                 "smooth hover": smooth_start(Hover(position=(1.0, 2.0, 3.0), yaw=-0.5), 1.0)}.get(name) \
+        or TRAJECTORIES[name]
+    mode, params = fastloop._reference_kind(reference)
+    assert mode != fastloop._REF_TABLE
+    period, row = 0.01, np.empty(fastloop._REFERENCE_SIZE)
+    for k in list(range(0, 400)) + [1234, 4000]:  # the smooth starts' warp, its end, and long after
+        fastloop._reference_at(k, period, mode, np.array(params), np.zeros((0, fastloop._REFERENCE_SIZE)), row)
+        ref = reference(0.0 if k == 0 else (k - 1) * period + period)  # fly's times
+        expected = (*ref.position, *ref.velocity, *ref.acceleration, ref.yaw, ref.yaw_rate, *ref.jerk)
+        assert [repr(v) for v in row.tolist()] == [repr(float(v)) for v in expected]  # every bit, -0.0 too
+
+
 def test_other_cascade_options_fly_compiled_bit_for_bit(interpreted):
     for options in (CascadeOptions.literal(), CascadeOptions.robust()):
         slow, fast = _fly_both(interpreted, lambda p, c: fly(p, c, Circle(), duration=3.0), options=options)

@@ -204,19 +204,27 @@ def test_a_controller_error_raises_the_same_error_and_leaves_the_same_controller
 
 @pytest.mark.parametrize("law", ["pid", "l1"])
 def test_a_trajectory_that_raises_mid_flight_raises_after_the_same_period(interpreted, monkeypatch, law):
-    # The compiled loop evaluates the reference in chunks ahead of the periods: a call that raises must surface
-    # where fly's own call raises it, after the period before (plant and controller as the interpreted loop leaves
-    # them); 1.375 s is inside the second chunk.
-    call = Circle.__call__
+    # The compiled loop tabulates a spline's references in chunks ahead of the periods: a call that raises must
+    # surface where fly's own call raises it, after the period before (plant and controller as the interpreted
+    # loop leaves them); 1.375 s is inside the second chunk.
+    call = Waypoints.__call__
 
-    def raising(self: Circle, t: float):
+    def raising(self: Waypoints, t: float):
         if t > 1.375:
             raise ArithmeticError(f"no reference at t = {t}")
         return call(self, t)
 
-    monkeypatch.setattr(Circle, "__call__", raising)
-    slow, fast = _fly_both(interpreted, law, lambda p, c: fly(p, c, Circle(), duration=3.0))
+    monkeypatch.setattr(Waypoints, "__call__", raising)
+    original, flown = fastloop.fly_compiled, []
+
+    def spy(*args: Any, **kwargs: Any) -> Any:
+        flown.append(True)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(fastloop, "fly_compiled", spy)
+    slow, fast = _fly_both(interpreted, law, lambda p, c: fly(p, c, Waypoints(), duration=3.0))
     assert isinstance(slow, ArithmeticError) and type(fast) is type(slow) and str(fast) == str(slow)
+    assert flown == [True]  # the second flight flew compiled
 
 
 def test_the_kernel_reports_where_step_raises_and_keeps_its_memory():

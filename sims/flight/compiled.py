@@ -8,30 +8,33 @@ in the scenario layer, imports both.
 
 What one call of ``_fly_periods`` does per control period, in ``fly``'s order with the same IEEE operations:
 the state (Euler angles from the quaternion, as ``QuadrotorPlant.state``) and the sensor noise added to
-what the controller sees, the reference with its jerk (Eq. 20's spiral evaluated in place, or a row of a table
-of the trajectory's own ``__call__`` values), the controller (``packed_step``, or a baseline's
-``acnfc.kernels.baselines.step``, timed with ``clock_gettime`` as ``fly`` times ``controller.step``), the non-finite command check, the control delay's line of commands,
-inverted Eq. 7 with the clip (``Mixer.clipped_rotor_speeds``), the plant's input writes
-(``QuadrotorPlant.set_inputs``: the wind, and the rotor lag's state where the rotors lag), ``substeps`` calls
-of ``mj_step`` through its C symbol (the passive forces come from the plant's native callback, as in every
-flight), MuJoCo's bad-acceleration warning, and the
+what the controller sees, the reference with its jerk (the library's closed forms evaluated in place, or a
+row of a table of the trajectory's own ``__call__`` values), the controller (``packed_step``, or a baseline's
+``acnfc.kernels.baselines.step``, timed with ``clock_gettime`` as ``fly`` times ``controller.step``), the
+non-finite command check, the control delay's line of commands, inverted Eq. 7 with the clip
+(``Mixer.clipped_rotor_speeds``), the plant's input writes (``QuadrotorPlant.set_inputs``: the wind, and the
+rotor lag's state where the rotors lag), ``substeps`` calls of ``mj_step`` through its C symbol (the passive
+forces come from the plant's native callback, as in every flight), MuJoCo's bad-acceleration warning, and the
 divergence check. Python is entered only at chunk ends (``progress`` every 100 periods, a ``Monitor``'s
-``every``), and where something would raise or end the flight: then the Python side reproduces ``fly``'s exact
-outcome (``DivergenceLimits.check`` decides divergence and writes its message; the compiled check only flags a
-state that might cross a limit, with a margin, so a false alarm just resumes).
+``every``, the next rows of a trajectory's table), and where something would raise or end the flight: then the
+Python side reproduces ``fly``'s exact outcome (``DivergenceLimits.check`` decides divergence and writes its
+message; the compiled check only flags a state that might cross a limit, with a margin, so a false alarm just
+resumes).
 
 Supported (``plan``): an ``acnfc.cascade.ACNFCCascade`` running on its fused kernel (PD or fuzzy critics,
 tuned or not, every option set ``acnfc.kernels.fused.supports``: the reproduction, ``literal``, ``robust``,
 ``flight`` and its ablations), or a fixed-gain baseline on its kernel (``acnfc.kernels.baselines.supported``:
 the PID, geometric, INDI and L1 laws with any gains, so every design and ``-tuned`` file; the kernel takes the
 controller's memory after fly's reset and ``finish`` gives it back), a ``QuadrotorPlant`` without faults
-(with or without rotor lag), any finite disturbance torque, sensor noise and wind (rows of ``EffectPlan``), any control delay, any
-``DivergenceLimits``, and a library trajectory (``sims.trajectory.TRAJECTORIES``, optionally in a
-``SmoothStart``): Eq. 20's ``Spiral`` is evaluated inside the loop, the others tabulated before it by their
-own ``__call__`` at the loop's times. Anything else, numba missing or disabled, or ``SIMS_INTERPRETED_LOOP=1``
-in the environment: ``fly`` runs its interpreted loop, unchanged. ``tests/test_fastloop.py`` checks that both
-give equal ``FlightResult``\\ s (every array ``==``), the same learned consequents and the same plant
-bookkeeping; ``tests/test_fastloop_baselines.py`` the same for the baselines and the memory they are left with.
+(with or without rotor lag), any finite disturbance torque, sensor noise and wind (rows of ``EffectPlan``), any
+control delay, any ``DivergenceLimits``, and a library trajectory (``sims.trajectory.TRAJECTORIES``,
+optionally in a ``SmoothStart``): the closed forms (``Spiral``, Eq. 20, ``Circle``, ``Helix``, ``FigureEight``,
+``Hover``, and the smooth start's time warp) are evaluated inside the loop (``_reference_at``), the splines
+tabulated by their own ``__call__`` at the loop's times, in chunks ahead of the periods that read them.
+Anything else, numba missing or disabled, or ``SIMS_INTERPRETED_LOOP=1`` in the environment: ``fly`` runs its
+interpreted loop, unchanged. ``tests/test_fastloop.py`` checks that both give equal ``FlightResult``\\ s
+(every array ``==``), the same learned consequents and the same plant bookkeeping;
+``tests/test_fastloop_baselines.py`` the same for the baselines and the memory they are left with.
 
 numba's cache: ``_fly_periods`` is ``cache=True``, and it compiles the fused kernel of ``acnfc/kernels/fused.py``
 (with ``acnfc/kernels/fastpath.py``'s kernels and ``acnfc/learning.py``'s dead-zone and normalised gain) and the
@@ -81,7 +84,11 @@ ENV_INTERPRETED = "SIMS_INTERPRETED_LOOP"
 # Statuses of ``_fly_periods``.
 _DONE, _CHECK, _NONFINITE_COMMAND, _CONTROLLER_ERROR, _BAD_SPEEDS, _BAD_STATE = range(6)
 # How the loop gets the reference: a table of the trajectory's own values, or Eq. 20's spiral in place.
-_REF_TABLE, _REF_SPIRAL = 0, 1
+# How the loop gets the reference: a table of the trajectory's own values, or the library's closed forms
+# evaluated in place (Eq. 20's spiral, the circle, the helix, the figure-eight, the hover), each optionally in a
+# SmoothStart (params[_SMOOTH] > 0: its duration).
+_REF_TABLE, _REF_SPIRAL, _REF_CIRCLE, _REF_HELIX, _REF_FIGURE_EIGHT, _REF_HOVER = range(6)
+_N_REF_PARAMS, _SMOOTH = 6, 5
 # Columns of the record: one row per period, what fly's lists hold.
 _C_TIME, _C_STATE, _C_REF_POS, _C_REF_VEL, _C_ATT_REF, _C_CONTROLS = 0, 1, 13, 16, 19, 22
 _C_SPEEDS, _C_CLIPPED, _C_CRITIC, _C_RATE, _C_NORM = 26, 30, 31, 37, 43
@@ -101,8 +108,8 @@ _CASCADE, _BASELINE = 0, 1
 # Slots of ``floats``.
 _F_PERIOD, _F_B, _F_JP, _F_SPEED_MAX, _F_SIGNS, _F_INVERSE, _F_MAX_TILT, _F_POSITION_CHECK, _F_REF_PARAMS = (
     0, 1, 2, 3, 4, 8, 24, 25, 26)
-_F_LAG = 30  # the rotor time constant, s
-_N_FLOATS = 31
+_F_LAG = _F_REF_PARAMS + _N_REF_PARAMS  # the rotor time constant, s
+_N_FLOATS = _F_LAG + 1
 # Slots of ``carry`` (floats kept between calls): the signed rotor sum of the last period, the controller's
 # time (ns), data.time before the last period's mj_step, the last rotor speeds written, and the kernel's
 # output of the period before the last (what a loop that fails keeps, see _controller_error); then the
@@ -169,13 +176,70 @@ def _reference_at(k: int, period: float, mode: int, params: Any, table: Any, r: 
             r[i] = table[k, i]
         return
     t = 0.0 if k == 0 else (k - 1) * period + period
-    # sims.trajectory.Spiral.__call__, operation for operation.
-    radius, w, c = params[0], params[1], params[2]
+    d = params[_SMOOTH]
+    if d == 0.0:
+        _shape_at(t, mode, params, r)
+        return
+    # sims.trajectory.SmoothStart.warp and __call__, operation for operation.
+    if t <= 0.0:
+        warped, s1, s2, s3 = 0.0, 0.0, 0.0, 0.0
+    elif t >= d:
+        warped, s1, s2, s3 = t - 0.5 * d, 1.0, 0.0, 0.0
+    else:
+        tau = t / d
+        tau2 = tau * tau
+        warped = d * tau2 * tau2 * (tau * (tau - 3.0) + 2.5)
+        s1 = tau2 * tau * (tau * (6.0 * tau - 15.0) + 10.0)
+        s2 = 30.0 * tau2 * (tau - 1.0) * (tau - 1.0) / d
+        s3 = 60.0 * tau * (tau - 1.0) * (2.0 * tau - 1.0) / (d * d)
+    _shape_at(warped, mode, params, r)
+    s1_sq = s1 * s1
+    for i in range(3):
+        v, a, j = r[3 + i], r[6 + i], r[11 + i]
+        r[3 + i] = v * s1
+        r[6 + i] = a * s1_sq + v * s2
+        r[11 + i] = j * s1_sq * s1 + 3.0 * a * s1 * s2 + v * s3
+    r[10] = r[10] * s1
+
+
+@_jit
+def _shape_at(t: float, mode: int, params: Any, r: Any) -> None:
+    """The ``__call__`` of the library's closed-form trajectory ``mode`` at t into r, operation for operation:
+    ``sims.trajectory.shapes`` (params as ``_reference_kind`` packs them)."""
+    if mode == _REF_HOVER:
+        r[0], r[1], r[2] = params[0], params[1], params[2]
+        for i in range(3, 9):
+            r[i] = 0.0
+        r[9], r[10] = params[3], 0.0
+        r[11], r[12], r[13] = 0.0, 0.0, 0.0
+        return
+    if mode == _REF_FIGURE_EIGHT:
+        ax, ay, w, h = params[0], params[1], params[2], params[3]
+        c1, s1 = math.cos(w * t), math.sin(w * t)
+        c2, s2 = math.cos(2.0 * w * t), math.sin(2.0 * w * t)
+        r[0], r[1], r[2] = ax * s1, ay * s2, h
+        r[3], r[4], r[5] = ax * w * c1, 2.0 * ay * w * c2, 0.0
+        r[6], r[7], r[8] = -ax * w * w * s1, -4.0 * ay * w * w * s2, 0.0
+        r[9], r[10] = params[4], 0.0
+        r[11], r[12], r[13] = -ax * w * w * w * c1, -8.0 * ay * w * w * w * c2, 0.0
+        return
+    # Spiral (Eq. 20), Circle, Helix: R, w, then (c, yaw), (h, yaw), (c, h, yaw).
+    radius, w = params[0], params[1]
     cw, sw = math.cos(w * t), math.sin(w * t)
-    r[0], r[1], r[2] = radius * (cw - 1.0), radius * sw, c * t
-    r[3], r[4], r[5] = -radius * w * sw, radius * w * cw, c
+    if mode == _REF_SPIRAL:
+        c = params[2]
+        r[0], r[1], r[2] = radius * (cw - 1.0), radius * sw, c * t
+        r[5], r[9] = c, params[3]
+    elif mode == _REF_CIRCLE:
+        r[0], r[1], r[2] = radius * cw, radius * sw, params[2]
+        r[5], r[9] = 0.0, params[3]
+    else:
+        c = params[2]
+        r[0], r[1], r[2] = radius * cw, radius * sw, params[3] + c * t
+        r[5], r[9] = c, params[4]
+    r[3], r[4] = -radius * w * sw, radius * w * cw
     r[6], r[7], r[8] = -radius * w * w * cw, -radius * w * w * sw, 0.0
-    r[9], r[10] = params[3], 0.0
+    r[10] = 0.0
     r[11], r[12], r[13] = radius * w * w * w * sw, -radius * w * w * w * cw, 0.0
 
 
@@ -209,7 +273,7 @@ def _fly_periods(k_start: int, k_stop: int, ints: Any, floats: Any, qpos: Any, q
     s1, s2, s3, s4 = floats[_F_SIGNS], floats[_F_SIGNS + 1], floats[_F_SIGNS + 2], floats[_F_SIGNS + 3]
     inverse = floats[_F_INVERSE:_F_INVERSE + 16]
     max_tilt, inverse_limit = floats[_F_MAX_TILT], floats[_F_POSITION_CHECK]
-    ref_params = floats[_F_REF_PARAMS:_F_REF_PARAMS + 4]
+    ref_params = floats[_F_REF_PARAMS:_F_REF_PARAMS + _N_REF_PARAMS]
     noisy, delay, windy, lagging = ints[_I_NOISE] != 0, ints[_I_DELAY], ints[_I_WIND] != 0, ints[_I_LAGGING] != 0
     wind_slot, lag_t0_slot = ints[_I_WIND_SLOT], ints[_I_LAG_T0_SLOT]
     lag_command_slot, lag_start_slot = ints[_I_LAG_COMMAND_SLOT], ints[_I_LAG_START_SLOT]
@@ -429,7 +493,7 @@ class Plan:
     fused: Any  # acnfc.kernels.fused.FusedCascade, or None for a baseline
     stepping: Any  # sims.plant.plant.NativeStepping
     reference_mode: int
-    reference_params: tuple[float, float, float, float]  # the spiral's R, w, c, yaw
+    reference_params: tuple[float, ...]  # _N_REF_PARAMS: the shape's (``_shape_at``), the smooth start's duration
     reference_table: np.ndarray  # (n + 1, 14) in table mode (``_fill``, row 0 filled), else (0, 14)
     torques: np.ndarray  # (n, 3) disturbance torques, float64, C order
     noise: np.ndarray | None  # (n, 12) sensor noise, float64, C order, or None
@@ -446,16 +510,34 @@ class Plan:
         return self.fused if self.fused is not None else self.baseline
 
 
-def _reference_kind(reference: Any) -> tuple[int, tuple[float, float, float, float]] | None:
-    """How the loop gets ``reference``'s values, or None for a trajectory it does not know."""
-    from sims.trajectory import TRAJECTORIES, SmoothStart, Spiral
+def _reference_kind(reference: Any) -> tuple[int, tuple[float, ...]] | None:
+    """How the loop gets ``reference``'s values (the mode and ``_N_REF_PARAMS`` parameters), or None for a
+    trajectory it does not know."""
+    from sims.trajectory import TRAJECTORIES, Circle, FigureEight, Helix, Hover, SmoothStart, Spiral
+    from sims.trajectory.shapes import _TWO_PI
 
-    if type(reference) is Spiral:
-        return _REF_SPIRAL, (float(reference.radius), float(reference.angular_rate), float(reference.climb_rate),
-                             float(reference.yaw))
-    base = reference.trajectory if type(reference) is SmoothStart else reference
-    if type(base) in TRAJECTORIES.values():  # the library's closed forms and splines: pure functions of t
-        return _REF_TABLE, (0.0, 0.0, 0.0, 0.0)
+    smooth = type(reference) is SmoothStart
+    base = reference.trajectory if smooth else reference
+    duration = float(reference.duration) if smooth else 0.0
+    kind = type(base)
+    shape: tuple[int, tuple[float, ...]] | None = None
+    if kind is Spiral:
+        shape = _REF_SPIRAL, (base.radius, base.angular_rate, base.climb_rate, base.yaw)
+    elif kind is Circle:
+        shape = _REF_CIRCLE, (base.radius, base.angular_rate, base.height, base.yaw)
+    elif kind is Helix:
+        shape = _REF_HELIX, (base.radius, base.angular_rate, base.climb_rate, base.height, base.yaw)
+    elif kind is FigureEight:  # w = 2 pi / period as __call__ computes it
+        shape = _REF_FIGURE_EIGHT, (base.amplitude_x, base.amplitude_y, _TWO_PI / base.period, base.height, base.yaw)
+    elif kind is Hover:
+        shape = _REF_HOVER, (*base.position, base.yaw)
+    if shape is not None:
+        mode, values = shape
+        params = [float(v) for v in values] + [0.0] * (_N_REF_PARAMS - len(values))
+        params[_SMOOTH] = duration  # SmoothStart's is > 0 (it refuses 0)
+        return mode, tuple(params)
+    if kind in TRAJECTORIES.values():  # the library's splines: pure functions of t, tabulated
+        return _REF_TABLE, (0.0,) * _N_REF_PARAMS
     return None  # a user's callable may keep state or have side effects: fly calls it as it always has
 
 
@@ -531,7 +613,7 @@ def plan(plant: Any, controller: Any, reference: Any, *, n: int, measurement_noi
         if error is not None:  # the interpreted loop raises it where it would
             return None
     else:
-        table, jerk = np.zeros((0, _REFERENCE_SIZE)), True  # Spiral's references carry their jerk
+        table, jerk = np.zeros((0, _REFERENCE_SIZE)), True  # the closed forms' references carry their jerk
     if fused is None:
         # The baselines' kernels read the reference's jerk where the interpreted laws find one; built last
         # (it copies the controller's memory, which nothing above changes).
@@ -576,7 +658,7 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
     floats[_F_INVERSE:_F_INVERSE + 16] = [c for row in st.inverse_mixer for c in row]
     floats[_F_MAX_TILT] = limits.max_tilt
     floats[_F_POSITION_CHECK] = 1.0 / limits.max_position_error  # the error is compared in its units
-    floats[_F_REF_PARAMS:_F_REF_PARAMS + 4] = plan.reference_params
+    floats[_F_REF_PARAMS:_F_REF_PARAMS + _N_REF_PARAMS] = plan.reference_params
     floats[_F_LAG] = st.lag_time_constant
     work, fdata, idata, rows, buffers = plan.kernel.kernel_arguments()
     record = np.zeros((n, _N_COLUMNS))
