@@ -4,8 +4,9 @@ Run:  python benchmarks/baseline_loop_speed.py [--duration 30] [--repeat 3] [--n
 
 For each of the benchmark's fixed-gain rows (``pid``, ``geometric-instant``, ``geometric-delay``, ``indi``, ``l1``
 and the ``-tuned`` designs of each law, ``controllers/<law>-tuned.toml``) and each trajectory (the circle and
-Eq. 20's spiral, each from a 1 s smooth start, and the circle again with the benchmark's combined effects:
-2 periods of delay, sensor noise, wind with gusts and a 20 ms rotor lag), one ``run_flight`` of the whole flight
+Eq. 20's spiral, each from a 1 s smooth start, and the circle again in the benchmark's ``all`` cell: a period of
+delay, sensor noise, a 15 ms rotor lag, gusts and a model mismatch, ``sims.experiments.cells``), one
+``run_flight`` of the whole flight
 (plant construction, set-up, loop, result) is timed with CPU time (``time.process_time``: a loaded machine's
 waiting does not count) with the interpreted loop (``SIMS_INTERPRETED_LOOP=1``) and with the compiled loop
 (``sims.flight.compiled``), ``--repeat`` times each, alternating; the median is kept. The two results must be
@@ -23,19 +24,13 @@ import time
 
 from acnfc.baselines import Baseline
 from sims.config.tree import BaselineController, FlightConfig
-from sims.effects.realism import Realism, SensorNoise
-from sims.effects.wind import LowAltitudeGust, Wind
+from sims.experiments.cells import flight_of
 from sims.flight.compiled import ENV_INTERPRETED
 from sims.flight.run import run_flight
-from sims.plant import PlantOptions
 from sims.trajectory import Circle, Spiral
 
 NAMES = ("pid", "pid-tuned", "geometric-instant", "geometric-delay", "geometric-tuned", "indi", "indi-tuned", "l1",
          "l1-tuned")
-COMBINED = dict(realism=Realism(control_delay=2, sensor_noise=SensorNoise(position_std=0.01, velocity_std=0.02,
-                                                                          attitude_std=0.005, rate_std=0.05),
-                                wind=Wind(steady=(2.0, 0.0, 0.0), gust=LowAltitudeGust(w20=7.7))),
-                plant=PlantOptions(rotor_time_constant=0.02))
 
 
 def _cpu(config: FlightConfig, interpreted: bool) -> tuple[float, object]:
@@ -59,9 +54,11 @@ def main(argv: list[str] | None = None) -> None:
     unknown = [n for n in names if n not in {b.value for b in Baseline}]
     if unknown or args.duration <= 0.0 or args.repeat < 1:
         parser.error(f"unknown baseline {unknown[0]!r}" if unknown else "--duration and --repeat must be positive")
+    effects = flight_of("all")
     trajectories = {"circle": dict(trajectory=Circle(), smooth_start=1.0),
                     "spiral": dict(trajectory=Spiral(), smooth_start=1.0),
-                    "circle+effects": dict(trajectory=Circle(), smooth_start=1.0, **COMBINED)}
+                    "circle, all": dict(trajectory=Circle(), smooth_start=1.0, realism=effects.realism,
+                                        plant=effects.plant, disturbance=effects.disturbance)}
     print(f"{'controller':<18} {'trajectory':<15} {'interpreted x':>13} {'compiled x':>11} {'ratio':>6}  loop")
     total_slow = total_fast = flown = 0.0
     for name in names:
