@@ -406,9 +406,11 @@ def test_docs_vehicles_md_holds_the_generated_key_table():
 
 # ------------------------------------------------------------------------------------- every surface flies it
 @pytest.mark.parametrize("flat", [
-    {"vehicle": "hummingbird", "controller": "acnfc"},  # lag 5 ms: a 5 ms MuJoCo step, 2 per period (the ACNFC: the
-    # cascade the compiled loop flies; the baselines fly interpreted on every vehicle)
+    {"vehicle": "hummingbird", "controller": "acnfc"},  # lag 5 ms: a 5 ms MuJoCo step, 2 per period
     {"vehicle": "crazyflie", "controller": "acnfc", "trajectory": "hover", "start_offset": (0.1, 0.0, 0.0)},
+    # the fixed-gain baselines fly the compiled loop too, with the vehicle's model
+    {"vehicle": "crazyflie", "controller": "pid"},
+    {"vehicle": "hummingbird", "controller": "indi"},
 ])
 def test_a_lagged_vehicle_flies_the_compiled_loop_bit_for_bit_as_the_interpreted_one(flat, monkeypatch):
     from sims.config.options import unflatten
