@@ -180,6 +180,29 @@ def test_what_noise_delay_wind_and_lag_leave_in_the_controller_is_the_same(inter
         assert fast == slow and fast.timing["loop"] == "compiled"
 
 
+class _Monitor:
+    def __init__(self, every: int) -> None:
+        self.every, self.chunks = every, []
+
+    def log(self, chunk: Any) -> None:
+        self.chunks.append(chunk)
+
+
+@pytest.mark.parametrize("every", [7, 100, 160])
+def test_the_monitor_and_the_progress_see_the_same_chunks_on_a_tabulated_trajectory(interpreted, every):
+    # The waypoints' table is filled in chunks of 128, 256, ... periods: they must not show in the callbacks.
+    def flight(plant: QuadrotorPlant, controller: Any) -> Any:
+        monitor, log = _Monitor(every), []
+        result = fly(plant, controller, Waypoints(), duration=6.05, monitor=monitor,
+                     progress=lambda done, total: log.append((done, total)))
+        return result, monitor.chunks, log
+
+    (slow, slow_chunks, slow_log), (fast, fast_chunks, fast_log) = _fly_both(interpreted, "geometric", flight)
+    assert fast == slow and fast.timing["loop"] == "compiled"
+    assert fast_log == slow_log and slow_log[-1] == (605, 605)
+    assert len(fast_chunks) == len(slow_chunks) > 1 and all(a == b for a, b in zip(fast_chunks, slow_chunks))
+
+
 # --------------------------------------------------------------------------- divergence and errors
 @pytest.mark.parametrize("law", LAWS)
 def test_a_diverging_flight_ends_at_the_same_period_with_the_same_message(interpreted, law):
