@@ -8,31 +8,37 @@ in the scenario layer, imports both.
 
 What one call of ``_fly_periods`` does per control period, in ``fly``'s order with the same IEEE operations:
 the state (Euler angles from the quaternion, as ``QuadrotorPlant.state``) and the sensor noise added to
-what the controller sees, the reference with its jerk (Eq. 20's spiral evaluated in place, or a row of a table
-of the trajectory's own ``__call__`` values), the controller (``packed_step``, timed with ``clock_gettime`` as
-``fly`` times ``controller.step``), the non-finite command check, the control delay's line of commands,
-inverted Eq. 7 with the clip (``Mixer.clipped_rotor_speeds``), the plant's input writes
-(``QuadrotorPlant.set_inputs``: the wind, and the rotor lag's state where the rotors lag), ``substeps`` calls
-of ``mj_step`` through its C symbol (the passive forces come from the plant's native callback, as in every
-flight), MuJoCo's bad-acceleration warning, and the
+what the controller sees, the reference with its jerk (the library's closed forms evaluated in place, or a
+row of a table of the trajectory's own ``__call__`` values), the controller (``packed_step``, or a baseline's
+``acnfc.kernels.baselines.step``, timed with ``clock_gettime`` as ``fly`` times ``controller.step``), the
+non-finite command check, the control delay's line of commands, inverted Eq. 7 with the clip
+(``Mixer.clipped_rotor_speeds``), the plant's input writes (``QuadrotorPlant.set_inputs``: the wind, and the
+rotor lag's state where the rotors lag), ``substeps`` calls of ``mj_step`` through its C symbol (the passive
+forces come from the plant's native callback, as in every flight), MuJoCo's bad-acceleration warning, and the
 divergence check. Python is entered only at chunk ends (``progress`` every 100 periods, a ``Monitor``'s
-``every``), and where something would raise or end the flight: then the Python side reproduces ``fly``'s exact
-outcome (``DivergenceLimits.check`` decides divergence and writes its message; the compiled check only flags a
-state that might cross a limit, with a margin, so a false alarm just resumes).
+``every``, the next rows of a trajectory's table), and where something would raise or end the flight: then the
+Python side reproduces ``fly``'s exact outcome (``DivergenceLimits.check`` decides divergence and writes its
+message; the compiled check only flags a state that might cross a limit, with a margin, so a false alarm just
+resumes).
 
 Supported (``plan``): an ``acnfc.cascade.ACNFCCascade`` running on its fused kernel (PD or fuzzy critics,
 tuned or not, every option set ``acnfc.kernels.fused.supports``: the reproduction, ``literal``, ``robust``,
-``flight`` and its ablations), a ``QuadrotorPlant`` without faults (with or without rotor lag), any finite
-disturbance torque, sensor noise and wind (rows of ``EffectPlan``), any control delay, any
-``DivergenceLimits``, and a library trajectory (``sims.trajectory.TRAJECTORIES``, optionally in a
-``SmoothStart``): Eq. 20's ``Spiral`` is evaluated inside the loop, the others tabulated before it by their
-own ``__call__`` at the loop's times. Anything else, numba missing or disabled, or ``SIMS_INTERPRETED_LOOP=1``
-in the environment: ``fly`` runs its interpreted loop, unchanged. ``tests/test_fastloop.py`` checks that both
-give equal ``FlightResult``\\ s (every array ``==``), the same learned consequents and the same plant
-bookkeeping.
+``flight`` and its ablations), or a fixed-gain baseline on its kernel (``acnfc.kernels.baselines.supported``:
+the PID, geometric, INDI and L1 laws with any gains, so every design and ``-tuned`` file; the kernel takes the
+controller's memory after fly's reset and ``finish`` gives it back), a ``QuadrotorPlant`` without faults
+(with or without rotor lag), any finite disturbance torque, sensor noise and wind (rows of ``EffectPlan``), any
+control delay, any ``DivergenceLimits``, and a library trajectory (``sims.trajectory.TRAJECTORIES``,
+optionally in a ``SmoothStart``): the closed forms (``Spiral``, Eq. 20, ``Circle``, ``Helix``, ``FigureEight``,
+``Hover``, and the smooth start's time warp) are evaluated inside the loop (``_reference_at``), the splines
+tabulated by their own ``__call__`` at the loop's times, in chunks ahead of the periods that read them.
+Anything else, numba missing or disabled, or ``SIMS_INTERPRETED_LOOP=1`` in the environment: ``fly`` runs its
+interpreted loop, unchanged. ``tests/test_fastloop.py`` checks that both give equal ``FlightResult``\\ s
+(every array ``==``), the same learned consequents and the same plant bookkeeping;
+``tests/test_fastloop_baselines.py`` the same for the baselines and the memory they are left with.
 
 numba's cache: ``_fly_periods`` is ``cache=True``, and it compiles the fused kernel of ``acnfc/kernels/fused.py``
-(with ``acnfc/kernels/fastpath.py``'s kernels and ``acnfc/learning.py``'s dead-zone and normalised gain) into itself;
+(with ``acnfc/kernels/fastpath.py``'s kernels and ``acnfc/learning.py``'s dead-zone and normalised gain) and the
+baselines' of ``acnfc/kernels/baselines.py`` into itself;
 numba would not notice those files changing. So it carries a digest of their source as a compiled-in constant,
 and ``_compiled`` recompiles it when the digest it reports differs from the files' (as ``sims.plant.native``
 does for its struct layout).
@@ -53,6 +59,7 @@ from typing import TYPE_CHECKING, Any, Callable
 import numpy as np
 
 from acnfc.kernels import aot as _aot
+from acnfc.kernels import baselines as _baselines
 from acnfc.kernels import fastpath as _fastpath
 from acnfc.kernels import fused as _fused
 from acnfc.kernels import jit as _numba
@@ -77,7 +84,11 @@ ENV_INTERPRETED = "SIMS_INTERPRETED_LOOP"
 # Statuses of ``_fly_periods``.
 _DONE, _CHECK, _NONFINITE_COMMAND, _CONTROLLER_ERROR, _BAD_SPEEDS, _BAD_STATE = range(6)
 # How the loop gets the reference: a table of the trajectory's own values, or Eq. 20's spiral in place.
-_REF_TABLE, _REF_SPIRAL = 0, 1
+# How the loop gets the reference: a table of the trajectory's own values, or the library's closed forms
+# evaluated in place (Eq. 20's spiral, the circle, the helix, the figure-eight, the hover), each optionally in a
+# SmoothStart (params[_SMOOTH] > 0: its duration).
+_REF_TABLE, _REF_SPIRAL, _REF_CIRCLE, _REF_HELIX, _REF_FIGURE_EIGHT, _REF_HOVER = range(6)
+_N_REF_PARAMS, _SMOOTH = 6, 5
 # Columns of the record: one row per period, what fly's lists hold.
 _C_TIME, _C_STATE, _C_REF_POS, _C_REF_VEL, _C_ATT_REF, _C_CONTROLS = 0, 1, 13, 16, 19, 22
 _C_SPEEDS, _C_CLIPPED, _C_CRITIC, _C_RATE, _C_NORM = 26, 30, 31, 37, 43
@@ -90,12 +101,15 @@ _I_QPOS_ADR, _I_DOF_ADR, _I_ACTUATORS, _I_SUBSTEPS, _I_GYROSCOPIC, _I_ROTOR_SUM_
 # given, the block's wind slot, rotor lag on, the block's lag slots (start time, commands, start speeds).
 _I_NOISE, _I_DELAY, _I_WIND, _I_WIND_SLOT, _I_LAGGING, _I_LAG_T0_SLOT, _I_LAG_COMMAND_SLOT, _I_LAG_START_SLOT = (
     range(16, 24))
-_N_INTS = 24
+# Which controller kernel steps: the fused ACNFC cascade or a fixed-gain baseline (acnfc.kernels.baselines).
+_I_CONTROLLER = 24
+_N_INTS = 25
+_CASCADE, _BASELINE = 0, 1
 # Slots of ``floats``.
 _F_PERIOD, _F_B, _F_JP, _F_SPEED_MAX, _F_SIGNS, _F_INVERSE, _F_MAX_TILT, _F_POSITION_CHECK, _F_REF_PARAMS = (
     0, 1, 2, 3, 4, 8, 24, 25, 26)
-_F_LAG = 30  # the rotor time constant, s
-_N_FLOATS = 31
+_F_LAG = _F_REF_PARAMS + _N_REF_PARAMS  # the rotor time constant, s
+_N_FLOATS = _F_LAG + 1
 # Slots of ``carry`` (floats kept between calls): the signed rotor sum of the last period, the controller's
 # time (ns), data.time before the last period's mj_step, the last rotor speeds written, and the kernel's
 # output of the period before the last (what a loop that fails keeps, see _controller_error); then the
@@ -113,14 +127,17 @@ _N_COUNTS = 6
 # which decides: math.dist is not the plain root of the sum of squares, which may differ in the last bits
 # (and the scaling by 1 / max_position_error adds a rounding of each term).
 _POSITION_MARGIN = 1e-3
+# Periods of the first chunk whose reference rows are evaluated before it flies (the chunks then double).
+_FIRST_CHUNK = 128
 
 
 def _dependency_digest() -> int:
     """A 62-bit digest of the sources compiled into ``_fly_periods`` from other modules: ``acnfc/kernels/fused.py``,
-    ``fastpath.py`` and ``acnfc/learning.py`` (the sources of the ``acnfc._compiled`` module, acnfc.kernels.aot)
-    and ``sims/flight/intrinsics.py``."""
+    ``fastpath.py`` and ``acnfc/learning.py`` (the sources of the ``acnfc._compiled`` module, acnfc.kernels.aot),
+    ``sims/flight/intrinsics.py`` and ``acnfc/kernels/baselines.py``."""
     digest = hashlib.sha256(_aot.source_digest("acnfc").to_bytes(8, "little"))
     digest.update(Path(_intrinsics.__file__).read_bytes())
+    digest.update(Path(_baselines.__file__).read_bytes())
     return int.from_bytes(digest.digest()[:8], "little") >> 2
 
 
@@ -130,6 +147,7 @@ _WORK_STATE, _WORK_REFERENCE, _WORK_OUT, _OUT_LOOPS, _OUT_SIZE = (
     _fused.WORK_STATE, _fused.WORK_REFERENCE, _fused.WORK_OUT, _fused.OUT_LOOPS, _fused.OUT_SIZE)
 _REFERENCE_SIZE = _fused.REFERENCE_SIZE  # position, velocity, acceleration, yaw, yaw rate, jerk
 _packed_step = _fused.packed_step
+_baseline_step = _baselines.step
 
 _jit = _numba.njit(cache=True, nogil=True)
 
@@ -158,13 +176,70 @@ def _reference_at(k: int, period: float, mode: int, params: Any, table: Any, r: 
             r[i] = table[k, i]
         return
     t = 0.0 if k == 0 else (k - 1) * period + period
-    # sims.trajectory.Spiral.__call__, operation for operation.
-    radius, w, c = params[0], params[1], params[2]
+    d = params[_SMOOTH]
+    if d == 0.0:
+        _shape_at(t, mode, params, r)
+        return
+    # sims.trajectory.SmoothStart.warp and __call__, operation for operation.
+    if t <= 0.0:
+        warped, s1, s2, s3 = 0.0, 0.0, 0.0, 0.0
+    elif t >= d:
+        warped, s1, s2, s3 = t - 0.5 * d, 1.0, 0.0, 0.0
+    else:
+        tau = t / d
+        tau2 = tau * tau
+        warped = d * tau2 * tau2 * (tau * (tau - 3.0) + 2.5)
+        s1 = tau2 * tau * (tau * (6.0 * tau - 15.0) + 10.0)
+        s2 = 30.0 * tau2 * (tau - 1.0) * (tau - 1.0) / d
+        s3 = 60.0 * tau * (tau - 1.0) * (2.0 * tau - 1.0) / (d * d)
+    _shape_at(warped, mode, params, r)
+    s1_sq = s1 * s1
+    for i in range(3):
+        v, a, j = r[3 + i], r[6 + i], r[11 + i]
+        r[3 + i] = v * s1
+        r[6 + i] = a * s1_sq + v * s2
+        r[11 + i] = j * s1_sq * s1 + 3.0 * a * s1 * s2 + v * s3
+    r[10] = r[10] * s1
+
+
+@_jit
+def _shape_at(t: float, mode: int, params: Any, r: Any) -> None:
+    """The ``__call__`` of the library's closed-form trajectory ``mode`` at t into r, operation for operation:
+    ``sims.trajectory.shapes`` (params as ``_reference_kind`` packs them)."""
+    if mode == _REF_HOVER:
+        r[0], r[1], r[2] = params[0], params[1], params[2]
+        for i in range(3, 9):
+            r[i] = 0.0
+        r[9], r[10] = params[3], 0.0
+        r[11], r[12], r[13] = 0.0, 0.0, 0.0
+        return
+    if mode == _REF_FIGURE_EIGHT:
+        ax, ay, w, h = params[0], params[1], params[2], params[3]
+        c1, s1 = math.cos(w * t), math.sin(w * t)
+        c2, s2 = math.cos(2.0 * w * t), math.sin(2.0 * w * t)
+        r[0], r[1], r[2] = ax * s1, ay * s2, h
+        r[3], r[4], r[5] = ax * w * c1, 2.0 * ay * w * c2, 0.0
+        r[6], r[7], r[8] = -ax * w * w * s1, -4.0 * ay * w * w * s2, 0.0
+        r[9], r[10] = params[4], 0.0
+        r[11], r[12], r[13] = -ax * w * w * w * c1, -8.0 * ay * w * w * w * c2, 0.0
+        return
+    # Spiral (Eq. 20), Circle, Helix: R, w, then (c, yaw), (h, yaw), (c, h, yaw).
+    radius, w = params[0], params[1]
     cw, sw = math.cos(w * t), math.sin(w * t)
-    r[0], r[1], r[2] = radius * (cw - 1.0), radius * sw, c * t
-    r[3], r[4], r[5] = -radius * w * sw, radius * w * cw, c
+    if mode == _REF_SPIRAL:
+        c = params[2]
+        r[0], r[1], r[2] = radius * (cw - 1.0), radius * sw, c * t
+        r[5], r[9] = c, params[3]
+    elif mode == _REF_CIRCLE:
+        r[0], r[1], r[2] = radius * cw, radius * sw, params[2]
+        r[5], r[9] = 0.0, params[3]
+    else:
+        c = params[2]
+        r[0], r[1], r[2] = radius * cw, radius * sw, params[3] + c * t
+        r[5], r[9] = c, params[4]
+    r[3], r[4] = -radius * w * sw, radius * w * cw
     r[6], r[7], r[8] = -radius * w * w * cw, -radius * w * w * sw, 0.0
-    r[9], r[10] = params[3], 0.0
+    r[10] = 0.0
     r[11], r[12], r[13] = radius * w * w * w * sw, -radius * w * w * w * cw, 0.0
 
 
@@ -198,11 +273,12 @@ def _fly_periods(k_start: int, k_stop: int, ints: Any, floats: Any, qpos: Any, q
     s1, s2, s3, s4 = floats[_F_SIGNS], floats[_F_SIGNS + 1], floats[_F_SIGNS + 2], floats[_F_SIGNS + 3]
     inverse = floats[_F_INVERSE:_F_INVERSE + 16]
     max_tilt, inverse_limit = floats[_F_MAX_TILT], floats[_F_POSITION_CHECK]
-    ref_params = floats[_F_REF_PARAMS:_F_REF_PARAMS + 4]
+    ref_params = floats[_F_REF_PARAMS:_F_REF_PARAMS + _N_REF_PARAMS]
     noisy, delay, windy, lagging = ints[_I_NOISE] != 0, ints[_I_DELAY], ints[_I_WIND] != 0, ints[_I_LAGGING] != 0
     wind_slot, lag_t0_slot = ints[_I_WIND_SLOT], ints[_I_LAG_T0_SLOT]
     lag_command_slot, lag_start_slot = ints[_I_LAG_COMMAND_SLOT], ints[_I_LAG_START_SLOT]
     tau = floats[_F_LAG]
+    cascade = ints[_I_CONTROLLER] == _CASCADE
     measured = work[_WORK_STATE:_WORK_STATE + 12]  # the kernel's inputs, written in place
     # The true state: the measured one itself without noise (fly passes the same State object).
     state = carry[_K_TRUE:_K_TRUE + 12] if noisy else measured
@@ -230,7 +306,10 @@ def _fly_periods(k_start: int, k_stop: int, ints: Any, floats: Any, qpos: Any, q
         for i in range(_OUT_SIZE):
             previous[i] = out[i]
         began = _monotonic_ns(clock)
-        failed = _packed_step(t, work, fdata, idata, rows, buffers)
+        if cascade:
+            failed = _packed_step(t, work, fdata, idata, rows, buffers)
+        else:
+            failed = _baseline_step(t, work, fdata, idata, rows, buffers)
         if k:  # as fly: the first step may load kernels, it is not what a step costs
             carry[_K_CONTROLLER_NS] += _monotonic_ns(clock) - began
         if failed >= 0:
@@ -242,11 +321,12 @@ def _fly_periods(k_start: int, k_stop: int, ints: Any, floats: Any, qpos: Any, q
             row[_C_ATT_REF + i] = out[4 + i]
         u1, u2, u3, u4 = out[0], out[1], out[2], out[3]
         row[_C_CONTROLS], row[_C_CONTROLS + 1], row[_C_CONTROLS + 2], row[_C_CONTROLS + 3] = u1, u2, u3, u4
-        for i in range(6):
-            base = _OUT_LOOPS + 6 * i
-            row[_C_CRITIC + i] = out[base + 2]
-            row[_C_RATE + i] = out[base + 3]
-            row[_C_NORM + i] = out[base + 5]
+        if cascade:  # the baselines have no learning diagnostics
+            for i in range(6):
+                base = _OUT_LOOPS + 6 * i
+                row[_C_CRITIC + i] = out[base + 2]
+                row[_C_RATE + i] = out[base + 3]
+                row[_C_NORM + i] = out[base + 5]
         if not (math.isfinite(u1) and math.isfinite(u2) and math.isfinite(u3) and math.isfinite(u4)):
             return _NONFINITE_COMMAND
         if delay:  # fly's deque: the command joins the line, the oldest one flies
@@ -380,8 +460,9 @@ def _compiled() -> _Native:
         if _probe(run) != _DIGEST:
             # numba's cache holds a loop compiled with older code of a module compiled into it.
             warnings.warn("sims/flight/compiled.py: numba's cached flight loop was compiled with other versions of "
-                          "acnfc/kernels/fused.py, acnfc/kernels/fastpath.py, acnfc/learning.py or "
-                          "sims/flight/intrinsics.py; recompiling it", RuntimeWarning, stacklevel=3)
+                          "acnfc/kernels/fused.py, acnfc/kernels/fastpath.py, acnfc/learning.py, "
+                          "acnfc/kernels/baselines.py or sims/flight/intrinsics.py; recompiling it", RuntimeWarning,
+                          stacklevel=3)
             run._cache.flush()
             run = _jit(run.py_func)
             if _probe(run) != _DIGEST:
@@ -409,44 +490,76 @@ def _probe(run: Any) -> int:
 class Plan:
     """A flight ``fly_compiled`` flies exactly: the controller's kernel, the plant's stepping, the reference."""
 
-    fused: Any  # acnfc.kernels.fused.FusedCascade
+    fused: Any  # acnfc.kernels.fused.FusedCascade, or None for a baseline
     stepping: Any  # sims.plant.plant.NativeStepping
     reference_mode: int
-    reference_params: tuple[float, float, float, float]  # the spiral's R, w, c, yaw
-    reference_table: np.ndarray  # (n + 1, 14) in table mode (``_table``), else (0, 14)
+    reference_params: tuple[float, ...]  # _N_REF_PARAMS: the shape's (``_shape_at``), the smooth start's duration
+    reference_table: np.ndarray  # (n + 1, 14) in table mode (``_fill``, row 0 filled), else (0, 14)
     torques: np.ndarray  # (n, 3) disturbance torques, float64, C order
     noise: np.ndarray | None  # (n, 12) sensor noise, float64, C order, or None
     winds: np.ndarray | None  # (n, 3) inertial wind, float64, C order, or None
     control_delay: int  # periods
     hover_thrust: float  # N: U1 of the commands a delay line starts with (U2..U4 = 0)
+    baseline: Any = None  # acnfc.kernels.baselines.BaselineKernel, or None for the cascade
+    controller: Any = None  # the baseline controller (its own step raises a kernel's error)
+    reference: Any = None  # the trajectory (the reference of a period whose controller raises)
+
+    @property
+    def kernel(self) -> Any:
+        """The controller's kernel: the fused cascade's or the baseline's (``kernel_arguments``)."""
+        return self.fused if self.fused is not None else self.baseline
 
 
-def _reference_kind(reference: Any) -> tuple[int, tuple[float, float, float, float]] | None:
-    """How the loop gets ``reference``'s values, or None for a trajectory it does not know."""
-    from sims.trajectory import TRAJECTORIES, SmoothStart, Spiral
+def _reference_kind(reference: Any) -> tuple[int, tuple[float, ...]] | None:
+    """How the loop gets ``reference``'s values (the mode and ``_N_REF_PARAMS`` parameters), or None for a
+    trajectory it does not know."""
+    from sims.trajectory import TRAJECTORIES, Circle, FigureEight, Helix, Hover, SmoothStart, Spiral
+    from sims.trajectory.shapes import _TWO_PI
 
-    if type(reference) is Spiral:
-        return _REF_SPIRAL, (float(reference.radius), float(reference.angular_rate), float(reference.climb_rate),
-                             float(reference.yaw))
-    base = reference.trajectory if type(reference) is SmoothStart else reference
-    if type(base) in TRAJECTORIES.values():  # the library's closed forms and splines: pure functions of t
-        return _REF_TABLE, (0.0, 0.0, 0.0, 0.0)
+    smooth = type(reference) is SmoothStart
+    base = reference.trajectory if smooth else reference
+    duration = float(reference.duration) if smooth else 0.0
+    kind = type(base)
+    shape: tuple[int, tuple[float, ...]] | None = None
+    if kind is Spiral:
+        shape = _REF_SPIRAL, (base.radius, base.angular_rate, base.climb_rate, base.yaw)
+    elif kind is Circle:
+        shape = _REF_CIRCLE, (base.radius, base.angular_rate, base.height, base.yaw)
+    elif kind is Helix:
+        shape = _REF_HELIX, (base.radius, base.angular_rate, base.climb_rate, base.height, base.yaw)
+    elif kind is FigureEight:  # w = 2 pi / period as __call__ computes it
+        shape = _REF_FIGURE_EIGHT, (base.amplitude_x, base.amplitude_y, _TWO_PI / base.period, base.height, base.yaw)
+    elif kind is Hover:
+        shape = _REF_HOVER, (*base.position, base.yaw)
+    if shape is not None:
+        mode, values = shape
+        params = [float(v) for v in values] + [0.0] * (_N_REF_PARAMS - len(values))
+        params[_SMOOTH] = duration  # SmoothStart's is > 0 (it refuses 0)
+        return mode, tuple(params)
+    if kind in TRAJECTORIES.values():  # the library's splines: pure functions of t, tabulated
+        return _REF_TABLE, (0.0,) * _N_REF_PARAMS
     return None  # a user's callable may keep state or have side effects: fly calls it as it always has
 
 
-def _table(reference: Callable[[float], Any], n: int, period: float) -> np.ndarray:
-    """(n + 1, 14) values of ``reference`` at the times ``fly`` evaluates it (see ``_reference_at``); a
-    reference without a jerk has zero jerk (as ``ACNFCCascade`` reads it)."""
-    table = np.empty((n + 1, _REFERENCE_SIZE))
-    for k in range(n + 1):
-        ref = reference(0.0 if k == 0 else (k - 1) * period + period)
+def _fill(table: np.ndarray, reference: Callable[[float], Any], start: int, stop: int,
+          period: float) -> tuple[int, bool, Exception | None]:
+    """Rows start .. stop - 1 of the (n + 1, 14) table: the values of ``reference`` at the times ``fly`` evaluates
+    it (see ``_reference_at``). Returns the rows filled (stop, or the row whose call raised), whether every one had
+    a jerk (one without has zero jerk, as ``ACNFCCascade`` reads it) and the error raised, if one was."""
+    jerk = True
+    for k in range(start, stop):
+        try:
+            ref = reference(0.0 if k == 0 else (k - 1) * period + period)
+        except Exception as error:  # noqa: BLE001 - the caller raises it where fly would
+            return k, jerk, error
+        jerk = jerk and hasattr(ref, "jerk")
         table[k, 0:3] = ref.position
         table[k, 3:6] = ref.velocity
         table[k, 6:9] = ref.acceleration
         table[k, 9] = ref.yaw
         table[k, 10] = ref.yaw_rate
         table[k, 11:14] = getattr(ref, "jerk", (0.0, 0.0, 0.0))
-    return table
+    return stop, jerk, None
 
 
 def plan(plant: Any, controller: Any, reference: Any, *, n: int, measurement_noise: Any, wind_velocity: Any,
@@ -462,10 +575,14 @@ def plan(plant: Any, controller: Any, reference: Any, *, n: int, measurement_noi
     from sims.plant.plant import QuadrotorPlant
 
     # Exact types: a subclass may override step (the controller's) or step_controls (the plant's).
-    if type(controller) is not ACNFCCascade or type(plant) is not QuadrotorPlant or type(limits) is not DivergenceLimits:
+    if type(plant) is not QuadrotorPlant or type(limits) is not DivergenceLimits:
         return None
-    fused = controller.kernel  # the cascade's public handle on its fused kernel, None without one
-    if type(fused) is not _fused.FusedCascade:
+    fused = baseline = None
+    if type(controller) is ACNFCCascade:
+        fused = controller.kernel  # the cascade's public handle on its fused kernel, None without one
+        if type(fused) is not _fused.FusedCascade:
+            return None
+    elif not _baselines.supported(controller):
         return None
     # A copy (writable, C order: one compiled specialisation); a non-finite torque raises in fly's loop.
     torques = np.array(disturbance_torque, dtype=np.float64, order="C")
@@ -489,15 +606,26 @@ def plan(plant: Any, controller: Any, reference: Any, *, n: int, measurement_noi
         return None
     mode, params = kind
     if mode == _REF_TABLE:
-        try:
-            table = _table(reference, n, plant.control_period)
-        except Exception:  # noqa: BLE001 - the interpreted loop raises it where it would
+        # Row 0 here, the others as the flight reaches them (fly_compiled): a flight that diverges early does not
+        # evaluate the whole trajectory first.
+        table = np.empty((n + 1, _REFERENCE_SIZE))
+        _, jerk, error = _fill(table, reference, 0, 1, plant.control_period)
+        if error is not None:  # the interpreted loop raises it where it would
             return None
     else:
-        table = np.zeros((0, _REFERENCE_SIZE))
+        table, jerk = np.zeros((0, _REFERENCE_SIZE)), True  # the closed forms' references carry their jerk
+    if fused is None:
+        # The baselines' kernels read the reference's jerk where the interpreted laws find one; built last
+        # (it copies the controller's memory, which nothing above changes).
+        if not jerk:
+            return None
+        baseline = _baselines.build(controller)
+        if baseline is None:
+            return None
     return Plan(fused=fused, stepping=stepping, reference_mode=mode, reference_params=params,
                 reference_table=table, torques=torques, noise=noise, winds=winds, control_delay=int(control_delay),
-                hover_thrust=float(plant.params.hover_thrust))
+                hover_thrust=float(plant.params.hover_thrust), baseline=baseline,
+                controller=controller if baseline is not None else None, reference=reference)
 
 
 # ---------------------------------------------------------------------------------------- the flight
@@ -522,6 +650,7 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
     ints[_I_NOISE], ints[_I_DELAY], ints[_I_WIND] = plan.noise is not None, plan.control_delay, plan.winds is not None
     ints[_I_WIND_SLOT], ints[_I_LAGGING] = st.wind_slot, st.lagging
     ints[_I_LAG_T0_SLOT], ints[_I_LAG_COMMAND_SLOT], ints[_I_LAG_START_SLOT] = st.lag_slots
+    ints[_I_CONTROLLER] = _CASCADE if plan.fused is not None else _BASELINE
     floats = np.zeros(_N_FLOATS)
     floats[_F_PERIOD], floats[_F_B], floats[_F_JP] = period, st.thrust_coefficient, st.rotor_inertia
     floats[_F_SPEED_MAX] = st.rotor_speed_max
@@ -529,9 +658,9 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
     floats[_F_INVERSE:_F_INVERSE + 16] = [c for row in st.inverse_mixer for c in row]
     floats[_F_MAX_TILT] = limits.max_tilt
     floats[_F_POSITION_CHECK] = 1.0 / limits.max_position_error  # the error is compared in its units
-    floats[_F_REF_PARAMS:_F_REF_PARAMS + 4] = plan.reference_params
+    floats[_F_REF_PARAMS:_F_REF_PARAMS + _N_REF_PARAMS] = plan.reference_params
     floats[_F_LAG] = st.lag_time_constant
-    work, fdata, idata, rows, buffers = plan.fused.kernel_arguments()
+    work, fdata, idata, rows, buffers = plan.kernel.kernel_arguments()
     record = np.zeros((n, _N_COLUMNS))
     carry = np.zeros(_N_CARRY)
     carry[_K_ROTOR_SUM] = st.rotor_sum
@@ -560,7 +689,9 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
         if finished:
             return
         finished = True
-        if last_step >= 0:
+        if plan.baseline is not None:
+            plan.baseline.store()
+        elif last_step >= 0:
             plan.fused.finish(last_step * period, -1)
         if counts[_N_WRITTEN]:
             lag = (tuple(carry[_K_LAG_START:_K_LAG_START + 4].tolist()),
@@ -568,6 +699,28 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
             plant.resume(tuple(carry[_K_SPEEDS:_K_SPEEDS + 4].tolist()), float(carry[_K_ROTOR_SUM]),
                          int(counts[_N_CLIPPED]), wind=tuple(carry[_K_WIND:_K_WIND + 3].tolist()),
                          lag=lag if st.lagging else None)
+
+    # The table's rows are filled ahead of the periods that read them, in chunks that double (at most twice the
+    # evaluations the flight needs). Where the trajectory raises for row j, the row is NaN: the loop stops
+    # at the end of period j - 1 (its check fails), where fly's call of reference(t + period) raises it.
+    filled = 1 if plan.reference_mode == _REF_TABLE else n + 1
+    chunk, failed_row = _FIRST_CHUNK, n + 1
+    failure: Exception | None = None
+
+    def fill(upto: int) -> None:
+        """Rows up to ``upto`` (inclusive) filled, or NaN from the first that raises."""
+        nonlocal filled, failure, failed_row
+        stop = min(upto + 1, n + 1)
+        if filled >= stop or failure is not None:
+            return
+        reached, jerk, error = _fill(plan.reference_table, plan.reference, filled, stop, period)
+        if not jerk and plan.baseline is not None:  # (Reference has one: not seen with a library trajectory)
+            raise RuntimeError("a library trajectory gave a reference without a jerk: the baselines' kernels read it")
+        if error is not None:
+            failure, failed_row = error, reached
+            plan.reference_table[reached] = math.nan
+            reached += 1
+        filled = reached
 
     outcome, message, diverged_at = Outcome.COMPLETED, f"flew {n * period:g} s", None
     count = logged = k = 0
@@ -579,12 +732,20 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
                 stop = min(stop, (k // 100 + 1) * 100)
             if every:
                 stop = min(stop, (k // every + 1) * every)
+            if filled <= n:  # the end of period stop - 1 reads row stop
+                stop = min(stop, k + chunk)
+                chunk *= 2
+                fill(stop)
+                stop = min(stop, failed_row)
             status, at = fly_until(k, stop)
             t = at * period
             last_step = at
             if status == _DONE:
                 count = k = at
                 last_step = at - 1
+            elif status == _CHECK and at + 1 == failed_row:
+                last_step = at
+                raise failure  # fly's reference(t + period) after this period: as after it (finish, below)
             elif status == _CHECK:
                 count = at + 1
                 true = carry[_K_TRUE:_K_TRUE + 12] if plan.noise is not None else work[_WORK_STATE:_WORK_STATE + 12]
@@ -612,6 +773,8 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
                                     disturbance_torque=disturbance_torque.tolist()[at],
                                     wind_velocity=None if plan.winds is None else plan.winds[at].tolist())
                 raise RuntimeError("the compiled loop found unflyable rotor speeds but the plant accepted them")
+            elif plan.baseline is not None:
+                _baseline_error(plan, work, at, period, finish)
             else:
                 _controller_error(plan, work, carry, at, int(counts[_N_FAILED]), period, finish)
             if progress is not None and k % 100 == 0:
@@ -651,12 +814,21 @@ def _controller_error(plan: Plan, work: np.ndarray, carry: np.ndarray, at: int, 
     raise RuntimeError("the compiled loop's controller stopped but its failing loop did not raise")
 
 
+def _baseline_error(plan: Plan, work: np.ndarray, at: int, period: float, finish: Callable[[int], None]) -> None:
+    """Period ``at``'s baseline kernel found that the interpreted ``step`` raises (its memory is as after period
+    at - 1): the controller steps itself on the same inputs and raises its own error."""
+    finish(at - 1)
+    measured = State(*work[_WORK_STATE:_WORK_STATE + 12].tolist())
+    plan.controller.step(at * period, measured, plan.reference(0.0 if at == 0 else (at - 1) * period + period))
+    raise RuntimeError("the compiled loop's baseline kernel stopped but the controller's step did not raise")
+
+
 def _assemble(record: np.ndarray, start: int, stop: int, disturbance_torque: np.ndarray, plan: Plan, period: float,
               outcome: Outcome, message: str, diverged_at: float | None, info: dict) -> FlightResult:
     """``sims.flight.loop._assemble`` of the record's rows ``start:stop``."""
     rows = record[start:stop]
     count = stop - start
-    learning = stop > 0  # the cascade returns learning diagnostics in every period
+    learning = stop > 0 and plan.fused is not None  # the cascade returns learning diagnostics in every period
     true_state = np.array(rows[:, _C_STATE:_C_STATE + 12], dtype=float)
     return FlightResult(
         time=np.array(rows[:, _C_TIME], dtype=float),
