@@ -16,6 +16,11 @@ dead-zone on the critic signal sized to the sensor noise, projection of the cons
 around the seed, a normalised learning rate, adaptation frozen while the commanded U1..U4 would saturate
 a rotor (Eq. 7), a filtered attitude-reference rate in e_dot, and loop gains designed for 45 deg of phase
 margin with two periods (20 ms) of delay.
+
+Three precision switches make the feed-forward model-exact where the small-angle reading leaves errors the
+feedback must take (docs/robust.md, "Precision on the development set"): the tilt references from the exact
+inverse of Eq. 3 (``exact_tilt``), Eq. 4's drag at the reference velocity (``drag_feedforward``), and the
+feed-forward tilt's angular acceleration times the inertia in U2, U3 (``tilt_acceleration_feedforward``).
 """
 
 from __future__ import annotations
@@ -188,6 +193,8 @@ class ACNFCCascade:
         self._previous_attitude_reference: tuple[float, float, float] | None = None
         self._filtered_reference_rate = (0.0, 0.0)  # phi_d', theta_d' through attitude_reference_filter
         self._previous_feedback_reference: tuple[float, float] | None = None
+        self._feedforward_rate = (0.0, 0.0)  # the jerk's phi_d', theta_d' of this step (_attitude_reference_rate)
+        self._previous_feedforward_rate: tuple[float, float] | None = None  # ... of the last step
         self._saturated = False  # whether the last command needed a rotor outside [0, Omega_max]
         if self._fused is not None:
             self._fused.reset()
@@ -209,6 +216,8 @@ class ACNFCCascade:
         dt, g = self.control_period, p.gravity
         (xd, yd, zd), (vxd, vyd, vzd), (axd, ayd, azd) = reference.position, reference.velocity, \
             reference.acceleration
+        if o.drag_feedforward:
+            (axd, ayd, azd), _ = self._feedforward_acceleration(reference)
         ex, ey, ez = xd - state.x, yd - state.y, zd - state.z
         finite_difference = o.error_rate is ErrorRate.FINITE_DIFFERENCE
         if finite_difference:
@@ -241,6 +250,10 @@ class ACNFCCascade:
             # Small-angle inverse of Eq. 3's yaw rotation: the commands are inertial, the tilts body-level.
             c, s = math.cos(state.psi), math.sin(state.psi)
             theta_d, phi_d = theta_d * c - phi_d * s, theta_d * s + phi_d * c
+        if o.thrust_output is ThrustOutput.ACCELERATION and feedforward:
+            fz += azd
+        if o.exact_tilt:
+            theta_d, phi_d = self._exact_tilt(theta_d, phi_d, fz)
         limit = o.tilt_limit
         if limit is not None:
             theta_d = -limit if theta_d < -limit else (limit if theta_d > limit else theta_d)
@@ -250,8 +263,6 @@ class ACNFCCascade:
         phi, theta = state.phi, state.theta
         cphi, sphi, ctheta = math.cos(phi), math.sin(phi), math.cos(theta)
         if o.thrust_output is ThrustOutput.ACCELERATION:
-            if feedforward:
-                fz += azd
             tilt = cphi * ctheta
             floor = o.thrust_tilt_floor
             u1 = p.mass * (g + fz) / (tilt if tilt > floor else floor)
@@ -290,6 +301,9 @@ class ACNFCCascade:
             u4 = loop_psi.step(t, e_psi, e_psi_dot)
         if o.attitude_output is AttitudeOutput.ANGULAR_ACCELERATION:
             u2, u3, u4 = p.inertia_x * u2, p.inertia_y * u3, p.inertia_z * u4
+        if o.tilt_acceleration_feedforward:
+            phi_dd, theta_dd = self._tilt_acceleration()
+            u2, u3 = u2 + p.inertia_x * phi_dd, u3 + p.inertia_y * theta_dd
         if o.saturation_freeze:
             self._saturated = self.saturates(u1, u2, u3, u4)
 
@@ -313,15 +327,22 @@ class ACNFCCascade:
         feedforward_phi = feedforward_theta = 0.0
         jerk_phi = jerk_theta = 0.0
         if o.jerk_feedforward and o.reference_feedforward and o.position_output is PositionOutput.ANGLE:
-            ax, ay, _ = reference.acceleration
-            feedforward_phi, feedforward_theta = -ay / g, ax / g
-            jx, jy, _ = getattr(reference, "jerk", (0.0, 0.0, 0.0))
-            jerk_phi, jerk_theta = -jy / g, jx / g
-            if o.yaw_rotation:  # the same rotation step() gave theta_d and phi_d
-                c, s = math.cos(psi), math.sin(psi)
-                feedforward_theta, feedforward_phi = (feedforward_theta * c - feedforward_phi * s,
-                                                      feedforward_theta * s + feedforward_phi * c)
-                jerk_theta, jerk_phi = jerk_theta * c - jerk_phi * s, jerk_theta * s + jerk_phi * c
+            if o.exact_tilt:
+                feedforward_phi, feedforward_theta, jerk_phi, jerk_theta = self._exact_feedforward_tilt(reference, psi)
+            else:
+                if o.drag_feedforward:
+                    (ax, ay, _), (jx, jy, _) = self._feedforward_acceleration(reference)
+                else:
+                    ax, ay, _ = reference.acceleration
+                    jx, jy, _ = getattr(reference, "jerk", (0.0, 0.0, 0.0))
+                feedforward_phi, feedforward_theta = -ay / g, ax / g
+                jerk_phi, jerk_theta = -jy / g, jx / g
+                if o.yaw_rotation:  # the same rotation step() gave theta_d and phi_d
+                    c, s = math.cos(psi), math.sin(psi)
+                    feedforward_theta, feedforward_phi = (feedforward_theta * c - feedforward_phi * s,
+                                                          feedforward_theta * s + feedforward_phi * c)
+                    jerk_theta, jerk_phi = jerk_theta * c - jerk_phi * s, jerk_theta * s + jerk_phi * c
+        self._feedforward_rate = (jerk_phi, jerk_theta)
         feedback_phi, feedback_theta = phi_d - feedforward_phi, theta_d - feedforward_theta
         previous = self._previous_feedback_reference
         self._previous_feedback_reference = (feedback_phi, feedback_theta)
@@ -336,6 +357,76 @@ class ACNFCCascade:
             rate_phi, rate_theta = rate_phi + a * (raw_phi - rate_phi), rate_theta + a * (raw_theta - rate_theta)
             self._filtered_reference_rate = (rate_phi, rate_theta)
         return rate_phi + jerk_phi, rate_theta + jerk_theta
+
+    def _exact_tilt(self, theta_d: float, phi_d: float, fz: float) -> tuple[float, float]:
+        """The tilt references for the commanded acceleration a = (g theta_d, -g phi_d) (yaw frame) from the
+        exact inverse of Eq. 3's translational part, in place of its small-angle reading a / g.
+
+        With U1 = m (g + a_z) / (cos phi cos theta) (the z loop's tilt compensation), Eq. 3 at psi = 0 gives
+        x'' = (g + a_z) tan theta and y'' = -(g + a_z) tan phi / cos theta: theta_d = atan(a_x / (g + a_z)),
+        phi_d = atan(-a_y cos theta_d / (g + a_z)). The small-angle reading asks for a / g and gets
+        (g + a_z) tan(a / g): 3.5 % too much at 0.32 rad (the benchmark circle's 3.2 m/s^2), the rest left to
+        the feedback. ``fz``: the z command in m/s^2 (with its feed-forward), used only with
+        ``ThrustOutput.ACCELERATION`` (with a force output, a_z = 0).
+        """
+        g = self.params.gravity
+        az = fz if self.options.thrust_output is ThrustOutput.ACCELERATION else 0.0
+        lift = g + az
+        lift = lift if lift > 0.1 * g else 0.1 * g  # a command to fall: keep the tilts finite and signed as a / g
+        theta = math.atan(g * theta_d / lift)
+        return theta, math.atan(g * phi_d * math.cos(theta) / lift)
+
+    def _exact_feedforward_tilt(self, reference: ReferenceLike, psi: float) -> tuple[float, float, float, float]:
+        """(phi_ff, theta_ff, phi_ff', theta_ff') with ``exact_tilt``: the tilt that the reference acceleration
+        alone asks for through ``_exact_tilt``'s inverse (theta = atan(a_x / (g + a_z)),
+        phi = atan(-a_y cos theta / (g + a_z)), a in the yaw frame with ``yaw_rotation``), and its exact rate by the
+        chain rule with the reference jerk (the yaw rate's share of the rotation left out, as the small-angle
+        path leaves it out)."""
+        o, g = self.options, self.params.gravity
+        (ax, ay, az), (jx, jy, jz) = self._feedforward_acceleration(reference)
+        if o.yaw_rotation:  # the small-angle path's rotation of (theta, phi) = (a_x / g, -a_y / g), on a and j
+            c, s = math.cos(psi), math.sin(psi)
+            ax, ay = ax * c + ay * s, ay * c - ax * s
+            jx, jy = jx * c + jy * s, jy * c - jx * s
+        lift = g + (az if o.thrust_output is ThrustOutput.ACCELERATION else 0.0)
+        if lift <= 0.1 * g:  # the reference falls faster than 0.9 g: as _exact_tilt, a floor, and no rate from it
+            lift, jz = 0.1 * g, 0.0
+        elif o.thrust_output is not ThrustOutput.ACCELERATION:
+            jz = 0.0
+        u = ax / lift
+        theta = math.atan(u)
+        theta_rate = (jx - u * jz) / lift / (1.0 + u * u)
+        ct, st = math.cos(theta), math.sin(theta)
+        v = -ay * ct / lift
+        phi = math.atan(v)
+        v_rate = (-jy * ct + ay * st * theta_rate - v * jz) / lift
+        return phi, theta, v_rate / (1.0 + v * v), theta_rate
+
+    def _feedforward_acceleration(self, reference: ReferenceLike) -> tuple[tuple[float, float, float],
+                                                                            tuple[float, float, float]]:
+        """The acceleration and jerk the feed-forward asks for: the reference's, plus with ``drag_feedforward``
+        Eq. 4's drag at the reference velocity (F_di = -k_i v_i |v_i|, ``QuadrotorParams.drag_gains``) cancelled:
+        a_i + k_i v_i |v_i| / m, and its derivative j_i + 2 k_i |v_i| a_i / m."""
+        a, j = reference.acceleration, getattr(reference, "jerk", (0.0, 0.0, 0.0))
+        if not self.options.drag_feedforward:
+            return tuple(a), tuple(j)
+        v, m = reference.velocity, self.params.mass
+        k = self.params.drag_gains
+        return (tuple(a[i] + k[i] * v[i] * abs(v[i]) / m for i in range(3)),  # type: ignore[return-value]
+                tuple(j[i] + 2.0 * k[i] * abs(v[i]) * a[i] / m for i in range(3)))
+
+    def _tilt_acceleration(self) -> tuple[float, float]:
+        """(phi_d'', theta_d'') of the feed-forward tilt for ``tilt_acceleration_feedforward``: its rate (the
+        jerk's, ``_attitude_reference_rate``) differenced over one period, 0 at the first step; what the attitude
+        loops (Eq. 5: I_x p' = U2, I_y q' = U3 about hover) need on top of their feedback to follow the tilt
+        the acceleration feed-forward asks for."""
+        rate = self._feedforward_rate
+        previous = self._previous_feedforward_rate
+        self._previous_feedforward_rate = rate
+        if previous is None:
+            return 0.0, 0.0
+        dt = self.control_period
+        return (rate[0] - previous[0]) / dt, (rate[1] - previous[1]) / dt
 
     def _differences(self, errors: tuple[float, float, float], offset: int) -> list[float]:
         previous = self._previous_error

@@ -225,6 +225,17 @@ class CascadeOptions:
         "unit": "m, m/s, rad, rad/s", "help": "e_0 and e_dot_0 of the position loops, then of the attitude loops"})
     saturation_freeze: bool = field(default=False, metadata={
         "help": "no Eq. 18 update while the last U1..U4 needed a rotor outside its limits"})
+    # --- precision (docs/robust.md, "Precision on the development set"); every one off here ----------------------
+    exact_tilt: bool = field(default=False, metadata={
+        "help": "tilt references from the exact inverse of Eq. 3 (theta_d = atan(a_x / (g + a_z)), phi_d = "
+                "atan(-a_y cos theta_d / (g + a_z)), in the yaw frame) instead of the small-angle a / g; with "
+                "jerk_feedforward the feed-forward tilt and its rate are the exact ones too"})
+    drag_feedforward: bool = field(default=False, metadata={
+        "help": "add Eq. 4's drag at the reference velocity (k_i v_i |v_i| / m, k_i = rho Cd A_i / 2) to the "
+                "acceleration feed-forward, and its derivative to the jerk's"})
+    tilt_acceleration_feedforward: bool = field(default=False, metadata={
+        "help": "add I_x phi_d'' and I_y theta_d'' of the feed-forward tilt (its jerk rate differenced over one "
+                "period: s / g about hover) to U2, U3 (Eq. 5's I p' = U2 at hover); needs jerk_feedforward"})
 
     def __post_init__(self) -> None:
         check_enum_fields(self)  # a string such as "acceleration" would take different branches in different places

@@ -13,7 +13,9 @@ and schedules (``critics/*.toml``). The flight preset's robust switches are in i
 ``ACNFC.step`` do them: the jerk's tilt rate and the filtered attitude-reference rate in the attitude e_dot
 (``ACNFCCascade._attitude_reference_rate``), the dead-zone on r and the normalised gain (``acnfc.learning``),
 no update while the last command saturated a rotor (``ACNFCCascade.saturates``), then leakage and projection
-(``_fastpath.leak_and_project``, the interpreted path's own kernel); each loop's numbers (dead-zone width,
+(``_fastpath.leak_and_project``, the interpreted path's own kernel); the precision switches as
+``ACNFCCascade`` does them (``_exact_tilt``, ``_exact_feedforward_tilt``, ``_feedforward_acceleration``,
+``_tilt_acceleration``); each loop's numbers (dead-zone width,
 normalisation scales, leakage per step, projection radius, seed) are read from the loop itself. A field the
 kernel does not know (added to ``CascadeOptions`` later) is supported only at its default value, an Enum member
 it does not know not at all; without numba (or with NUMBA_DISABLE_JIT=1) nothing is. In all those cases
@@ -23,7 +25,8 @@ State: the learned consequents and the firing strengths stay in each loop's own 
 ``ACNFC._firing``), which the kernel updates in place, and each loop's ``_last`` is set as ``ACNFC.step``
 sets it, so ``loop.consequents``, ``loop.diagnostics`` and ``loop.learning_signals()`` read the same values
 on both paths. The cascade's memory (previous errors, previous attitude reference, the filtered reference rate
-and its previous feedback part, whether the last command saturated) lives in ``memory``.
+and its previous feedback part, whether the last command saturated, the jerk's tilt rate of this and the last
+period) lives in ``memory``.
 When a loop would raise (non-finite input, no rule fires), the kernel stops before touching that loop and
 the Python side calls the loop's own ``step`` with the same inputs, which raises the interpreted path's error.
 """
@@ -65,20 +68,27 @@ _K1, _K2, _KAPPA, _SIGN, _OUTPUT_SCALE, _DEAD_ZONE, _NORMALISATION_E, _NORMALISA
 _N_FLOAT = 10
 # The cascade's constants (floats) and switches (ints).
 _DT, _GRAVITY, _MASS, _INERTIA_X, _INERTIA_Y, _INERTIA_Z, _TILT_LIMIT, _TILT_FLOOR = range(8)
-# dt / (tau + dt) of attitude_reference_filter (NaN: none), Omega_max^2, then inverted Eq. 7's rows (16).
+# dt / (tau + dt) of attitude_reference_filter (NaN: none), Omega_max^2, then inverted Eq. 7's rows (16), then
+# Eq. 4's drag factors k_x, k_y, k_z (``QuadrotorParams.drag_gains``, for drag_feedforward).
 _REFERENCE_FILTER, _SQUARE_MAX, _INVERSE_MIXER = 8, 9, 10
+_DRAG = _INVERSE_MIXER + 16
 (_POSITION_ACCELERATION, _THRUST_ACCELERATION, _ATTITUDE_ACCELERATION, _YAW_ROTATION, _FEEDFORWARD,
  _FINITE_DIFFERENCE, _HAS_TILT_LIMIT) = range(7)
 # ``ACNFCCascade._attitude_reference_rate`` in the attitude e_dot (attitude_reference_filter or
 # jerk_feedforward), the jerk's tilt rate in it (jerk and reference feed-forward with angle outputs), the
 # filter on, and saturation_freeze.
 _REFERENCE_RATE, _JERK_RATE, _HAS_REFERENCE_FILTER, _SATURATION_FREEZE = range(7, 11)
+# The precision switches: exact_tilt, drag_feedforward, tilt_acceleration_feedforward.
+_EXACT_TILT, _DRAG_FEEDFORWARD, _TILT_ACCELERATION = range(11, 14)
 # memory: previous e of x, y, z, phi, theta, psi (NaN: none yet), previous phi_d, theta_d, psi_d, and 1.0
 # once there is a previous attitude reference; then the previous feedback part of phi_d, theta_d and 1.0 once
 # there is one (``_previous_feedback_reference``), the filtered phi_d', theta_d'
 # (``_filtered_reference_rate``), and 1.0 while the last command saturated a rotor (``_saturated``).
 _FEEDBACK_PHI, _FEEDBACK_THETA, _HAS_FEEDBACK, _RATE_PHI, _RATE_THETA, _SATURATED = range(10, 16)
-_MEMORY = 16
+# Then the jerk's phi_d', theta_d' of this period (``_feedforward_rate``, 0 until set), those of the last period
+# and 1.0 once there are some (``_previous_feedforward_rate``), for tilt_acceleration_feedforward.
+_FF_RATE_PHI, _FF_RATE_THETA, _PREVIOUS_FF_PHI, _PREVIOUS_FF_THETA, _HAS_PREVIOUS_FF = range(16, 21)
+_MEMORY = 21
 # The reference: position, velocity, acceleration, yaw, yaw rate, jerk.
 _REFERENCE = 14
 # out: U1..U4, phi_d, theta_d, psi_d, then per loop (e, e_dot, r, eta, effort, consequent norm).
@@ -253,6 +263,8 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
     dt = constants[_DT]
     g = constants[_GRAVITY]
     xd, yd, zd, vxd, vyd, vzd, axd, ayd, azd = ref[0], ref[1], ref[2], ref[3], ref[4], ref[5], ref[6], ref[7], ref[8]
+    if switches[_DRAG_FEEDFORWARD] != 0:
+        axd, ayd, azd, _jx, _jy, _jz = _feedforward_acceleration(ref, constants)
     ex, ey, ez = xd - s[0], yd - s[1], zd - s[2]
     finite_difference = switches[_FINITE_DIFFERENCE] != 0
     if finite_difference:
@@ -290,6 +302,14 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
     if yaw_rotation:
         c, sn = math.cos(s[8]), math.sin(s[8])
         theta_d, phi_d = theta_d * c - phi_d * sn, theta_d * sn + phi_d * c
+    thrust_acceleration = switches[_THRUST_ACCELERATION] != 0
+    if thrust_acceleration and feedforward:
+        fz += azd
+    if switches[_EXACT_TILT] != 0:  # ACNFCCascade._exact_tilt
+        lift = g + (fz if thrust_acceleration else 0.0)
+        lift = lift if lift > 0.1 * g else 0.1 * g
+        theta_d = math.atan(g * theta_d / lift)
+        phi_d = math.atan(g * phi_d * math.cos(theta_d) / lift)
     if switches[_HAS_TILT_LIMIT] != 0:
         limit = constants[_TILT_LIMIT]
         theta_d = -limit if theta_d < -limit else (limit if theta_d > limit else theta_d)
@@ -299,9 +319,7 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
     phi, theta = s[6], s[7]
     cphi, sphi, ctheta = math.cos(phi), math.sin(phi), math.cos(theta)
     mass = constants[_MASS]
-    if switches[_THRUST_ACCELERATION] != 0:
-        if feedforward:
-            fz += azd
+    if thrust_acceleration:
         tilt = cphi * ctheta
         floor = constants[_TILT_FLOOR]
         u1 = mass * (g + fz) / (tilt if tilt > floor else floor)
@@ -343,6 +361,16 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
     u2, u3, u4 = out[_LOOP_OUT + 18 + 4], out[_LOOP_OUT + 24 + 4], out[_LOOP_OUT + 30 + 4]
     if switches[_ATTITUDE_ACCELERATION] != 0:
         u2, u3, u4 = constants[_INERTIA_X] * u2, constants[_INERTIA_Y] * u3, constants[_INERTIA_Z] * u4
+    if switches[_TILT_ACCELERATION] != 0:  # ACNFCCascade._tilt_acceleration
+        rate_phi, rate_theta = memory[_FF_RATE_PHI], memory[_FF_RATE_THETA]
+        had_previous = memory[_HAS_PREVIOUS_FF] != 0.0
+        previous_phi, previous_theta = memory[_PREVIOUS_FF_PHI], memory[_PREVIOUS_FF_THETA]
+        memory[_PREVIOUS_FF_PHI], memory[_PREVIOUS_FF_THETA], memory[_HAS_PREVIOUS_FF] = rate_phi, rate_theta, 1.0
+        if had_previous:
+            phi_dd, theta_dd = (rate_phi - previous_phi) / dt, (rate_theta - previous_theta) / dt
+        else:
+            phi_dd = theta_dd = 0.0
+        u2, u3 = u2 + constants[_INERTIA_X] * phi_dd, u3 + constants[_INERTIA_Y] * theta_dd
     if freeze:
         memory[_SATURATED] = 1.0 if _saturates(u1, u2, u3, u4, constants) else 0.0
     out[1], out[2], out[3] = u2, u3, u4
@@ -372,15 +400,23 @@ def _attitude_reference_rate(phi_d: float, theta_d: float, ref: Any, psi: float,
     feedforward_phi = feedforward_theta = 0.0
     jerk_phi = jerk_theta = 0.0
     if switches[_JERK_RATE] != 0:
-        ax, ay = ref[6], ref[7]
-        feedforward_phi, feedforward_theta = -ay / g, ax / g
-        jx, jy = ref[11], ref[12]
-        jerk_phi, jerk_theta = -jy / g, jx / g
-        if switches[_YAW_ROTATION] != 0:
-            c, sn = math.cos(psi), math.sin(psi)
-            feedforward_theta, feedforward_phi = (feedforward_theta * c - feedforward_phi * sn,
-                                                  feedforward_theta * sn + feedforward_phi * c)
-            jerk_theta, jerk_phi = jerk_theta * c - jerk_phi * sn, jerk_theta * sn + jerk_phi * c
+        if switches[_EXACT_TILT] != 0:
+            feedforward_phi, feedforward_theta, jerk_phi, jerk_theta = _exact_feedforward_tilt(ref, psi, g, constants,
+                                                                                               switches)
+        else:
+            if switches[_DRAG_FEEDFORWARD] != 0:
+                ax, ay, _az, jx, jy, _jz = _feedforward_acceleration(ref, constants)
+            else:
+                ax, ay = ref[6], ref[7]
+                jx, jy = ref[11], ref[12]
+            feedforward_phi, feedforward_theta = -ay / g, ax / g
+            jerk_phi, jerk_theta = -jy / g, jx / g
+            if switches[_YAW_ROTATION] != 0:
+                c, sn = math.cos(psi), math.sin(psi)
+                feedforward_theta, feedforward_phi = (feedforward_theta * c - feedforward_phi * sn,
+                                                      feedforward_theta * sn + feedforward_phi * c)
+                jerk_theta, jerk_phi = jerk_theta * c - jerk_phi * sn, jerk_theta * sn + jerk_phi * c
+    memory[_FF_RATE_PHI], memory[_FF_RATE_THETA] = jerk_phi, jerk_theta
     feedback_phi, feedback_theta = phi_d - feedforward_phi, theta_d - feedforward_theta
     had_previous = memory[_HAS_FEEDBACK] != 0.0
     previous_phi, previous_theta = memory[_FEEDBACK_PHI], memory[_FEEDBACK_THETA]
@@ -396,6 +432,48 @@ def _attitude_reference_rate(phi_d: float, theta_d: float, ref: Any, psi: float,
         rate_phi, rate_theta = rate_phi + a * (raw_phi - rate_phi), rate_theta + a * (raw_theta - rate_theta)
         memory[_RATE_PHI], memory[_RATE_THETA] = rate_phi, rate_theta
     return rate_phi + jerk_phi, rate_theta + jerk_theta
+
+
+@_jit
+def _feedforward_acceleration(ref: Any, constants: Any) -> tuple[float, float, float, float, float, float]:
+    """``ACNFCCascade._feedforward_acceleration`` with drag_feedforward: the reference acceleration and jerk
+    with Eq. 4's drag at the reference velocity cancelled (a_x, a_y, a_z, j_x, j_y, j_z)."""
+    m = constants[_MASS]
+    kx, ky, kz = constants[_DRAG], constants[_DRAG + 1], constants[_DRAG + 2]
+    vx, vy, vz = ref[3], ref[4], ref[5]
+    ax, ay, az = ref[6], ref[7], ref[8]
+    return (ax + kx * vx * abs(vx) / m, ay + ky * vy * abs(vy) / m, az + kz * vz * abs(vz) / m,
+            ref[11] + 2.0 * kx * abs(vx) * ax / m, ref[12] + 2.0 * ky * abs(vy) * ay / m,
+            ref[13] + 2.0 * kz * abs(vz) * az / m)
+
+
+@_jit
+def _exact_feedforward_tilt(ref: Any, psi: float, g: float, constants: Any,
+                            switches: Any) -> tuple[float, float, float, float]:
+    """``ACNFCCascade._exact_feedforward_tilt``: (phi_ff, theta_ff, phi_ff', theta_ff') from the exact inverse
+    of Eq. 3 and the chain rule with the reference jerk."""
+    if switches[_DRAG_FEEDFORWARD] != 0:
+        ax, ay, az, jx, jy, jz = _feedforward_acceleration(ref, constants)
+    else:
+        ax, ay, az, jx, jy, jz = ref[6], ref[7], ref[8], ref[11], ref[12], ref[13]
+    if switches[_YAW_ROTATION] != 0:
+        c, sn = math.cos(psi), math.sin(psi)
+        ax, ay = ax * c + ay * sn, ay * c - ax * sn
+        jx, jy = jx * c + jy * sn, jy * c - jx * sn
+    thrust_acceleration = switches[_THRUST_ACCELERATION] != 0
+    lift = g + (az if thrust_acceleration else 0.0)
+    if lift <= 0.1 * g:
+        lift, jz = 0.1 * g, 0.0
+    elif not thrust_acceleration:
+        jz = 0.0
+    u = ax / lift
+    theta = math.atan(u)
+    theta_rate = (jx - u * jz) / lift / (1.0 + u * u)
+    ct, st = math.cos(theta), math.sin(theta)
+    v = -ay * ct / lift
+    phi = math.atan(v)
+    v_rate = (-jy * ct + ay * st * theta_rate - v * jz) / lift
+    return phi, theta, v_rate / (1.0 + v * v), theta_rate
 
 
 # Where each piece lives in the packed arrays ``step`` hands the kernel: a call with 19 arguments costs
@@ -455,6 +533,8 @@ def supports(options: CascadeOptions) -> bool:
         "jerk_feedforward": None, "attitude_reference_filter": None, "leakage": None, "critic_dead_zone": None,
         "noise_floor": None, "consequent_bound": None, "normalised_learning": None, "normalisation_scales": None,
         "saturation_freeze": None,
+        # The precision switches (flags, read by __init__).
+        "exact_tilt": None, "drag_feedforward": None, "tilt_acceleration_feedforward": None,
     }
     # Enum members are listed as they are today: a member added later is not one the kernel implements.
     if {len(Seed), len(PositionOutput), len(ThrustOutput), len(AttitudeOutput), len(ErrorRate), len(YJacobian),
@@ -543,13 +623,14 @@ class FusedCascade:
                      o.tilt_limit if o.tilt_limit is not None else math.nan, o.thrust_tilt_floor,
                      reference_filter if reference_filter is not None else math.nan, cascade._square_max]
         constants += [c for row in cascade._inv_rows for c in row]
+        constants += list(p.drag_gains)
         angle = o.position_output is PositionOutput.ANGLE
         switches = [o.position_output is PositionOutput.ACCELERATION, o.thrust_output is ThrustOutput.ACCELERATION,
                     o.attitude_output is AttitudeOutput.ANGULAR_ACCELERATION, o.yaw_rotation,
                     o.reference_feedforward, o.error_rate is ErrorRate.FINITE_DIFFERENCE, o.tilt_limit is not None,
                     reference_filter is not None or o.jerk_feedforward,
                     o.jerk_feedforward and o.reference_feedforward and angle, reference_filter is not None,
-                    o.saturation_freeze]
+                    o.saturation_freeze, o.exact_tilt, o.drag_feedforward, o.tilt_acceleration_feedforward]
         self._jerk = bool(switches[_JERK_RATE])  # the only case the interpreted path reads reference.jerk
         float_pieces = (constants, floats.ravel().tolist(), mf, params, rates, breaks, seeds)
         int_pieces = ([int(v) for v in switches], ints.ravel().tolist(), layout)
@@ -584,6 +665,8 @@ class FusedCascade:
         self._memory[_HAS_FEEDBACK] = 0.0
         self._memory[_RATE_PHI] = self._memory[_RATE_THETA] = 0.0
         self._memory[_SATURATED] = 0.0
+        self._memory[_FF_RATE_PHI] = self._memory[_FF_RATE_THETA] = 0.0
+        self._memory[_HAS_PREVIOUS_FF] = 0.0
 
     def step(self, t: float, state: State, reference: Any) -> Command:
         """``ACNFCCascade.step`` through ``cascade_step``."""
