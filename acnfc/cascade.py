@@ -253,7 +253,7 @@ class ACNFCCascade:
         if o.thrust_output is ThrustOutput.ACCELERATION and feedforward:
             fz += azd
         if o.exact_tilt:
-            theta_d, phi_d = self._exact_tilt(theta_d, phi_d, fz)
+            theta_d, phi_d = self._exact_tilt(theta_d, phi_d, azd if feedforward else 0.0)
         limit = o.tilt_limit
         if limit is not None:
             theta_d = -limit if theta_d < -limit else (limit if theta_d > limit else theta_d)
@@ -358,21 +358,23 @@ class ACNFCCascade:
             self._filtered_reference_rate = (rate_phi, rate_theta)
         return rate_phi + jerk_phi, rate_theta + jerk_theta
 
-    def _exact_tilt(self, theta_d: float, phi_d: float, fz: float) -> tuple[float, float]:
-        """The tilt references for the commanded acceleration a = (g theta_d, -g phi_d) (yaw frame) from the
-        exact inverse of Eq. 3's translational part, in place of its small-angle reading a / g.
+    def _exact_tilt(self, theta_d: float, phi_d: float, az: float) -> tuple[float, float]:
+        """The tilt references for the commanded horizontal acceleration a = (g theta_d, -g phi_d) (yaw frame)
+        from the exact inverse of Eq. 3's translational part, in place of its small-angle reading a / g.
 
-        With U1 = m (g + a_z) / (cos phi cos theta) (the z loop's tilt compensation), Eq. 3 at psi = 0 gives
-        x'' = (g + a_z) tan theta and y'' = -(g + a_z) tan phi / cos theta: theta_d = atan(a_x / (g + a_z)),
-        phi_d = atan(-a_y cos theta_d / (g + a_z)). The small-angle reading asks for a / g and gets
-        (g + a_z) tan(a / g): 3.5 % too much at 0.32 rad (the benchmark circle's 3.2 m/s^2), the rest left to
-        the feedback. ``fz``: the z command in m/s^2 (with its feed-forward), used only with
-        ``ThrustOutput.ACCELERATION`` (with a force output, a_z = 0).
+        A vehicle that follows the reference accelerates upward at the reference's a_z, so its thrust's vertical
+        part is m (g + a_z); Eq. 3 at psi = 0 then gives x'' = (g + a_z) tan theta and
+        y'' = -(g + a_z) tan phi / cos theta: theta_d = atan(a_x / (g + a_z)), phi_d = atan(-a_y cos theta_d /
+        (g + a_z)). The small-angle reading asks for a / g and gets (g + a_z) tan(a / g): 3.6 % too much at
+        0.32 rad (the benchmark circle's 3.2 m/s^2), left to the feedback. ``az``: the reference's vertical
+        acceleration (with ``drag_feedforward``, its drag's share too; 0 without reference feed-forward), not
+        the z loop's command: under a mass error or a payload that command holds the model's error, which is
+        not an acceleration of the vehicle (measured on the development set: with the command in place of the
+        reference, the mismatch and payload cells were 1.5-6 times less accurate).
         """
         g = self.params.gravity
-        az = fz if self.options.thrust_output is ThrustOutput.ACCELERATION else 0.0
         lift = g + az
-        lift = lift if lift > 0.1 * g else 0.1 * g  # a command to fall: keep the tilts finite and signed as a / g
+        lift = lift if lift > 0.1 * g else 0.1 * g  # a reference falling faster than 0.9 g: finite, signed tilts
         theta = math.atan(g * theta_d / lift)
         return theta, math.atan(g * phi_d * math.cos(theta) / lift)
 
@@ -388,11 +390,9 @@ class ACNFCCascade:
             c, s = math.cos(psi), math.sin(psi)
             ax, ay = ax * c + ay * s, ay * c - ax * s
             jx, jy = jx * c + jy * s, jy * c - jx * s
-        lift = g + (az if o.thrust_output is ThrustOutput.ACCELERATION else 0.0)
+        lift = g + az
         if lift <= 0.1 * g:  # the reference falls faster than 0.9 g: as _exact_tilt, a floor, and no rate from it
             lift, jz = 0.1 * g, 0.0
-        elif o.thrust_output is not ThrustOutput.ACCELERATION:
-            jz = 0.0
         u = ax / lift
         theta = math.atan(u)
         theta_rate = (jx - u * jz) / lift / (1.0 + u * u)

@@ -228,7 +228,8 @@ class CascadeOptions:
     # --- precision (docs/robust.md, "Precision on the development set"); every one off here ----------------------
     exact_tilt: bool = field(default=False, metadata={
         "help": "tilt references from the exact inverse of Eq. 3 (theta_d = atan(a_x / (g + a_z)), phi_d = "
-                "atan(-a_y cos theta_d / (g + a_z)), in the yaw frame) instead of the small-angle a / g; with "
+                "atan(-a_y cos theta_d / (g + a_z)), in the yaw frame, a_z the reference's) instead of the "
+                "small-angle a / g; with "
                 "jerk_feedforward the feed-forward tilt and its rate are the exact ones too"})
     drag_feedforward: bool = field(default=False, metadata={
         "help": "add Eq. 4's drag at the reference velocity (k_i v_i |v_i| / m, k_i = rho Cd A_i / 2) to the "

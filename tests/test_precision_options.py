@@ -71,13 +71,21 @@ def test_exact_tilt_is_the_atan_of_the_acceleration_over_the_lift() -> None:
     assert phi_d == pytest.approx(math.atan(-ay * math.cos(theta_d) / (G + az)), rel=1e-14)
 
 
-def test_exact_tilt_with_a_force_output_and_a_command_to_fall_stays_finite() -> None:
-    # With U1 in N the z loop's acceleration is not known: the lift is g. A command to fall faster than 0.9 g
-    # is floored at 0.1 g: the tilt keeps the sign of a / g and stays below pi / 2.
+def test_exact_tilt_divides_by_the_references_lift_not_the_z_command() -> None:
+    # The lift is g + the reference's a_z, whatever the z loop commands: with U1 in N, and with the vehicle
+    # 0.3 m below the reference (the z loop then asks for more than a_z). A reference falling faster than
+    # 0.9 g is floored at 0.1 g: the tilt keeps the sign of a / g and stays below pi / 2.
     force = ACNFCCascade(Critic.PD, CascadeOptions(exact_tilt=True, thrust_output=ThrustOutput.FORCE, **_BASE))
     reference = _reference((3.2, 0.0, -5.0))
     _, theta_d, _ = force.step(0.0, _on_reference(reference), reference).attitude_reference
-    assert theta_d == pytest.approx(math.atan(3.2 / G), rel=1e-14)
+    assert theta_d == pytest.approx(math.atan(3.2 / (G - 5.0)), rel=1e-14)
+    low = ACNFCCascade(Critic.PD, CascadeOptions(exact_tilt=True, **_BASE))
+    reference = _reference((3.2, 0.0, 0.5))
+    (x, y, z), (vx, vy, vz) = reference.position, reference.velocity
+    command = low.step(0.0, State(x, y, z - 0.3, vx, vy, vz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), reference)
+    _, theta_d, _ = command.attitude_reference
+    assert command.controls[0] > PARAMS.mass * (G + 0.5 + 1.0)  # the z loop asks for well over a_z ...
+    assert theta_d == pytest.approx(math.atan(3.2 / (G + 0.5)), rel=1e-14)  # ... the tilt does not follow it
     falling = ACNFCCascade(Critic.PD, CascadeOptions(exact_tilt=True, **_BASE))
     reference = _reference((1.0, -1.0, -12.0))
     phi_d, theta_d, _ = falling.step(0.0, _on_reference(reference), reference).attitude_reference

@@ -306,7 +306,7 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
     if thrust_acceleration and feedforward:
         fz += azd
     if switches[_EXACT_TILT] != 0:  # ACNFCCascade._exact_tilt
-        lift = g + (fz if thrust_acceleration else 0.0)
+        lift = g + (azd if feedforward else 0.0)
         lift = lift if lift > 0.1 * g else 0.1 * g
         theta_d = math.atan(g * theta_d / lift)
         phi_d = math.atan(g * phi_d * math.cos(theta_d) / lift)
@@ -460,12 +460,9 @@ def _exact_feedforward_tilt(ref: Any, psi: float, g: float, constants: Any,
         c, sn = math.cos(psi), math.sin(psi)
         ax, ay = ax * c + ay * sn, ay * c - ax * sn
         jx, jy = jx * c + jy * sn, jy * c - jx * sn
-    thrust_acceleration = switches[_THRUST_ACCELERATION] != 0
-    lift = g + (az if thrust_acceleration else 0.0)
+    lift = g + az
     if lift <= 0.1 * g:
         lift, jz = 0.1 * g, 0.0
-    elif not thrust_acceleration:
-        jz = 0.0
     u = ax / lift
     theta = math.atan(u)
     theta_rate = (jx - u * jz) / lift / (1.0 + u * u)
