@@ -252,8 +252,8 @@ class ACNFCCascade:
             theta_d, phi_d = theta_d * c - phi_d * s, theta_d * s + phi_d * c
         if o.thrust_output is ThrustOutput.ACCELERATION and feedforward:
             fz += azd
-        if o.exact_tilt:
-            theta_d, phi_d = self._exact_tilt(theta_d, phi_d, azd if feedforward else 0.0)
+        if o.exact_tilt and feedforward:
+            theta_d, phi_d = self._exact_tilt(theta_d, phi_d, axd, ayd, reference, state.psi)
         limit = o.tilt_limit
         if limit is not None:
             theta_d = -limit if theta_d < -limit else (limit if theta_d > limit else theta_d)
@@ -358,32 +358,39 @@ class ACNFCCascade:
             self._filtered_reference_rate = (rate_phi, rate_theta)
         return rate_phi + jerk_phi, rate_theta + jerk_theta
 
-    def _exact_tilt(self, theta_d: float, phi_d: float, az: float) -> tuple[float, float]:
-        """The tilt references for the commanded horizontal acceleration a = (g theta_d, -g phi_d) (yaw frame)
-        from the exact inverse of Eq. 3's translational part, in place of its small-angle reading a / g.
+    def _exact_tilt(self, theta_d: float, phi_d: float, ax: float, ay: float, reference: ReferenceLike,
+                    psi: float) -> tuple[float, float]:
+        """(theta_d, phi_d) with the acceleration feed-forward's small-angle tilt (a_x / g, -a_y / g, rotated
+        into the yaw frame with ``yaw_rotation``; ``ax``, ``ay`` with the drag's share under ``drag_feedforward``)
+        replaced by the exact one of ``_exact_feedforward_tilt``; the feedback's tilt stays as the networks and
+        their pole-placed seed give it, in the small-angle units the seed gains were designed in.
 
-        A vehicle that follows the reference accelerates upward at the reference's a_z, so its thrust's vertical
-        part is m (g + a_z); Eq. 3 at psi = 0 then gives x'' = (g + a_z) tan theta and
-        y'' = -(g + a_z) tan phi / cos theta: theta_d = atan(a_x / (g + a_z)), phi_d = atan(-a_y cos theta_d /
-        (g + a_z)). The small-angle reading asks for a / g and gets (g + a_z) tan(a / g): 3.6 % too much at
-        0.32 rad (the benchmark circle's 3.2 m/s^2), left to the feedback. ``az``: the reference's vertical
-        acceleration (with ``drag_feedforward``, its drag's share too; 0 without reference feed-forward), not
-        the z loop's command: under a mass error or a payload that command holds the model's error, which is
-        not an acceleration of the vehicle (measured on the development set: with the command in place of the
-        reference, the mismatch and payload cells were 1.5-6 times less accurate).
+        The small-angle reading asks for a / g and gets (g + a_z) tan(a / g): 3.6 % too much at 0.32 rad (the
+        benchmark circle's 3.2 m/s^2), an error the feedback must take. Only the feed-forward is mapped:
+        through atan, a large feedback command would get less tilt than the small-angle law's, which is slower
+        to recover a large error (measured on the development set, mapping the whole command: the rotor-loss
+        flights 1.2-1.4 times further off).
         """
         g = self.params.gravity
-        lift = g + az
-        lift = lift if lift > 0.1 * g else 0.1 * g  # a reference falling faster than 0.9 g: finite, signed tilts
-        theta = math.atan(g * theta_d / lift)
-        return theta, math.atan(g * phi_d * math.cos(theta) / lift)
+        small_theta, small_phi = ax / g, -ay / g
+        if self.options.yaw_rotation:  # as step() rotated the whole command
+            c, s = math.cos(psi), math.sin(psi)
+            small_theta, small_phi = small_theta * c - small_phi * s, small_theta * s + small_phi * c
+        exact_phi, exact_theta, _, _ = self._exact_feedforward_tilt(reference, psi)
+        return theta_d - small_theta + exact_theta, phi_d - small_phi + exact_phi
 
     def _exact_feedforward_tilt(self, reference: ReferenceLike, psi: float) -> tuple[float, float, float, float]:
-        """(phi_ff, theta_ff, phi_ff', theta_ff') with ``exact_tilt``: the tilt that the reference acceleration
-        alone asks for through ``_exact_tilt``'s inverse (theta = atan(a_x / (g + a_z)),
-        phi = atan(-a_y cos theta / (g + a_z)), a in the yaw frame with ``yaw_rotation``), and its exact rate by the
-        chain rule with the reference jerk (the yaw rate's share of the rotation left out, as the small-angle
-        path leaves it out)."""
+        """(phi_ff, theta_ff, phi_ff', theta_ff') with ``exact_tilt``: the tilt that the reference acceleration a
+        asks for through the exact inverse of Eq. 3, and its rate by the chain rule with the reference jerk.
+
+        A vehicle that follows the reference accelerates upward at its a_z, so the thrust's vertical part is
+        m (g + a_z); Eq. 3 at psi = 0 gives x'' = (g + a_z) tan theta and y'' = -(g + a_z) tan phi / cos theta,
+        hence theta = atan(a_x / (g + a_z)), phi = atan(-a_y cos theta / (g + a_z)), with a (and the jerk) in the
+        yaw frame under ``yaw_rotation`` (the yaw rate's share of the rotation left out, as the small-angle path
+        leaves it out). The lift is the reference's g + a_z, not the z loop's command: under a mass error or a
+        payload that command holds the model's error, not an acceleration of the vehicle (measured on the
+        development set with the command in its place: the mismatch and payload cells 1.5-6 times less
+        accurate)."""
         o, g = self.options, self.params.gravity
         (ax, ay, az), (jx, jy, jz) = self._feedforward_acceleration(reference)
         if o.yaw_rotation:  # the small-angle path's rotation of (theta, phi) = (a_x / g, -a_y / g), on a and j

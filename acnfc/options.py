@@ -225,12 +225,11 @@ class CascadeOptions:
         "unit": "m, m/s, rad, rad/s", "help": "e_0 and e_dot_0 of the position loops, then of the attitude loops"})
     saturation_freeze: bool = field(default=False, metadata={
         "help": "no Eq. 18 update while the last U1..U4 needed a rotor outside its limits"})
-    # --- precision (docs/robust.md, "Precision on the development set"); every one off here ----------------------
+    # --- precision (docs/robust.md, "Precision on the development set"); off here, each on in ``flight()`` -------
     exact_tilt: bool = field(default=False, metadata={
-        "help": "tilt references from the exact inverse of Eq. 3 (theta_d = atan(a_x / (g + a_z)), phi_d = "
-                "atan(-a_y cos theta_d / (g + a_z)), in the yaw frame, a_z the reference's) instead of the "
-                "small-angle a / g; with "
-                "jerk_feedforward the feed-forward tilt and its rate are the exact ones too"})
+        "help": "the acceleration feed-forward's tilt from the exact inverse of Eq. 3 (theta = atan(a_x / (g + a_z)), "
+                "phi = atan(-a_y cos theta / (g + a_z)), yaw frame, a the reference's) in place of its small-angle "
+                "a / g, the feedback's tilt added as before; with jerk_feedforward its rate exact too"})
     drag_feedforward: bool = field(default=False, metadata={
         "help": "add Eq. 4's drag at the reference velocity (k_i v_i |v_i| / m, k_i = rho Cd A_i / 2) to the "
                 "acceleration feed-forward, and its derivative to the jerk's"})
@@ -296,13 +295,20 @@ class CascadeOptions:
         rate (its feedback part) filtered with 0.2 s; seed gains for 45 deg of phase margin at 2 periods of delay
         (``LoopGains.for_delay``); leakage 0.2 /s toward the seed; a dead-zone of 2 noise-floor standard
         deviations on r; the consequents kept within 50 % of the seed's norm of it; normalised learning;
-        adaptation frozen while the commanded U1..U4 would saturate a rotor.
+        adaptation frozen while the commanded U1..U4 would saturate a rotor; and the feed-forward made
+        model-exact: the tilt from the exact inverse of Eq. 3 (``exact_tilt``), Eq. 4's drag at the reference
+        velocity (``drag_feedforward``) and the feed-forward tilt's angular acceleration in U2, U3
+        (``tilt_acceleration_feedforward``). Each of these three was measured on the development set only: on
+        the nominal circle, figure-eight and minimum-snap path with the tuned critics, together, 13-39 times
+        more accurate (15.96 / 8.11 / 7.63 mm to 0.73 / 0.21 / 0.14 mm for the fuzzy critic), no dev cell
+        worse beyond its noise, no new divergence (docs/robust.md, "Precision on the development set").
         """
         return cls(
             tilt_limit=math.radians(45.0), thrust_tilt_floor=math.cos(math.radians(45.0)), yaw_rotation=True,
             reference_feedforward=True, jerk_feedforward=True, attitude_reference_filter=0.2,
             gains=LoopGains.for_delay(attitude_reference_filter=0.2), leakage=0.2, critic_dead_zone=2.0,
             consequent_bound=0.5, normalised_learning=True, saturation_freeze=True,
+            exact_tilt=True, drag_feedforward=True, tilt_acceleration_feedforward=True,
         )
 
     def without(self, name: str) -> CascadeOptions:

@@ -54,20 +54,17 @@ OPTION_SETS = {
     "robust-switches-alone": CascadeOptions(leakage=1.0, critic_dead_zone=0.5, consequent_bound=0.1,
                                             normalised_learning=True, normalisation_scales=(0.3, 0.2, 0.05, 0.5),
                                             saturation_freeze=True, attitude_reference_filter=0.05),
-    # The precision switches: all three on the flight preset, each alone, the exact tilt with a force output
-    # (lift g), the drag with the small-angle tilt, and without the jerk's rate (the tilt acceleration is 0).
-    "flight-precision": CascadeOptions.flight().replace(exact_tilt=True, drag_feedforward=True,
-                                                        tilt_acceleration_feedforward=True),
-    "flight-exact-tilt": CascadeOptions.flight().replace(exact_tilt=True),
-    "flight-drag": CascadeOptions.flight().replace(drag_feedforward=True),
-    "flight-tilt-acceleration": CascadeOptions.flight().replace(tilt_acceleration_feedforward=True),
-    "precision-force-thrust": CascadeOptions.flight().replace(exact_tilt=True, drag_feedforward=True,
-                                                              thrust_output=ThrustOutput.FORCE),
+    # The precision switches (all three in the flight preset): each alone on the preset before them, the exact
+    # tilt and the drag with a force output, and without the jerk's rate (the tilt acceleration is then 0).
+    "flight-small-angle": CascadeOptions.flight().replace(exact_tilt=False, drag_feedforward=False,
+                                                          tilt_acceleration_feedforward=False),
+    "flight-exact-tilt-alone": CascadeOptions.flight().replace(drag_feedforward=False,
+                                                               tilt_acceleration_feedforward=False),
+    "flight-drag-alone": CascadeOptions.flight().replace(exact_tilt=False, tilt_acceleration_feedforward=False),
+    "flight-tilt-acceleration-alone": CascadeOptions.flight().replace(exact_tilt=False, drag_feedforward=False),
+    "precision-force-thrust": CascadeOptions.flight().replace(thrust_output=ThrustOutput.FORCE),
     "precision-without-jerk": CascadeOptions(reference_feedforward=True, exact_tilt=True, drag_feedforward=True,
                                              tilt_acceleration_feedforward=True, yaw_rotation=True),
-    "precision-finite-difference": CascadeOptions.flight().replace(
-        exact_tilt=True, drag_feedforward=True, tilt_acceleration_feedforward=True,
-        error_rate=ErrorRate.FINITE_DIFFERENCE),
 }
 
 

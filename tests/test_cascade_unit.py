@@ -61,6 +61,8 @@ def test_the_flight_preset_values() -> None:
     assert flight.attitude_reference_filter == 0.2 and flight.leakage == 0.2
     assert flight.critic_dead_zone == 2.0 and flight.consequent_bound == 0.5
     assert flight.gains == LoopGains.for_delay(attitude_reference_filter=0.2) != LoopGains()
+    assert flight.exact_tilt is True and flight.drag_feedforward is True
+    assert flight.tilt_acceleration_feedforward is True
 
 
 def test_without_names_the_fields_and_replace_changes_only_what_it_is_given() -> None:

@@ -18,7 +18,8 @@ from models.state import State
 from sims.trajectory import Reference
 
 ROBUST_FIELDS = ("tilt_limit", "yaw_rotation", "reference_feedforward", "jerk_feedforward", "attitude_reference_filter", "gains", "leakage",
-                 "critic_dead_zone", "consequent_bound", "normalised_learning", "saturation_freeze")
+                 "critic_dead_zone", "consequent_bound", "normalised_learning", "saturation_freeze", "exact_tilt",
+                 "drag_feedforward", "tilt_acceleration_feedforward")
 
 
 def _loop(**robust) -> "object":

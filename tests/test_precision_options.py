@@ -74,7 +74,8 @@ def test_exact_tilt_is_the_atan_of_the_acceleration_over_the_lift() -> None:
 def test_exact_tilt_divides_by_the_references_lift_not_the_z_command() -> None:
     # The lift is g + the reference's a_z, whatever the z loop commands: with U1 in N, and with the vehicle
     # 0.3 m below the reference (the z loop then asks for more than a_z). A reference falling faster than
-    # 0.9 g is floored at 0.1 g: the tilt keeps the sign of a / g and stays below pi / 2.
+    # 0.9 g is floored at 0.1 g: the tilt keeps the sign of a / g and stays below pi / 2. Without reference
+    # feed-forward there is no feed-forward tilt to map: the switch changes nothing.
     force = ACNFCCascade(Critic.PD, CascadeOptions(exact_tilt=True, thrust_output=ThrustOutput.FORCE, **_BASE))
     reference = _reference((3.2, 0.0, -5.0))
     _, theta_d, _ = force.step(0.0, _on_reference(reference), reference).attitude_reference
@@ -90,6 +91,32 @@ def test_exact_tilt_divides_by_the_references_lift_not_the_z_command() -> None:
     reference = _reference((1.0, -1.0, -12.0))
     phi_d, theta_d, _ = falling.step(0.0, _on_reference(reference), reference).attitude_reference
     assert theta_d == pytest.approx(math.atan(1.0 / (0.1 * G)), rel=1e-14) and 0.0 < phi_d < math.pi / 2
+    base = dict(_BASE, reference_feedforward=False)
+    state = State(0.8, 2.2, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert ACNFCCascade(Critic.PD, CascadeOptions(exact_tilt=True, **base)).step(0.0, state, reference) == \
+        ACNFCCascade(Critic.PD, CascadeOptions(**base)).step(0.0, state, reference)
+
+
+def test_exact_tilt_changes_the_feed_forward_only() -> None:
+    # 0.2 m off in x and y with no reference acceleration: the feedback's tilt is the same bit for bit; with
+    # the circle's acceleration the two differ by exactly the feed-forward's exact minus small-angle tilt.
+    state = State(0.8, 2.2, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.4, 0.0, 0.0, 0.0)
+    options = CascadeOptions(yaw_rotation=True, **_BASE)
+    for acceleration in ((0.0, 0.0, 0.0), (3.2, -1.9, 0.8)):
+        reference = _reference(acceleration)
+        exact = ACNFCCascade(Critic.PD, options.replace(exact_tilt=True)).step(0.0, state, reference)
+        small = ACNFCCascade(Critic.PD, options).step(0.0, state, reference)
+        if acceleration == (0.0, 0.0, 0.0):
+            assert exact.attitude_reference == small.attitude_reference
+            continue
+        ax, ay, az = acceleration
+        c, s = math.cos(0.4), math.sin(0.4)
+        bx, by = ax * c + ay * s, ay * c - ax * s  # the yaw frame
+        theta = math.atan(bx / (G + az))
+        phi = math.atan(-by * math.cos(theta) / (G + az))
+        small_theta, small_phi = bx / G, -by / G
+        assert exact.attitude_reference[1] - small.attitude_reference[1] == pytest.approx(theta - small_theta, abs=1e-14)
+        assert exact.attitude_reference[0] - small.attitude_reference[0] == pytest.approx(phi - small_phi, abs=1e-14)
 
 
 @pytest.mark.parametrize("exact", [False, True])

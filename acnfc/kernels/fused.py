@@ -305,11 +305,13 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
     thrust_acceleration = switches[_THRUST_ACCELERATION] != 0
     if thrust_acceleration and feedforward:
         fz += azd
-    if switches[_EXACT_TILT] != 0:  # ACNFCCascade._exact_tilt
-        lift = g + (azd if feedforward else 0.0)
-        lift = lift if lift > 0.1 * g else 0.1 * g
-        theta_d = math.atan(g * theta_d / lift)
-        phi_d = math.atan(g * phi_d * math.cos(theta_d) / lift)
+    if switches[_EXACT_TILT] != 0 and feedforward:  # ACNFCCascade._exact_tilt
+        small_theta, small_phi = axd / g, -ayd / g
+        if yaw_rotation:
+            c, sn = math.cos(s[8]), math.sin(s[8])
+            small_theta, small_phi = small_theta * c - small_phi * sn, small_theta * sn + small_phi * c
+        exact_phi, exact_theta, _phi_rate, _theta_rate = _exact_feedforward_tilt(ref, s[8], g, constants, switches)
+        theta_d, phi_d = theta_d - small_theta + exact_theta, phi_d - small_phi + exact_phi
     if switches[_HAS_TILT_LIMIT] != 0:
         limit = constants[_TILT_LIMIT]
         theta_d = -limit if theta_d < -limit else (limit if theta_d > limit else theta_d)
