@@ -2,11 +2,12 @@
 
     PYTHONPATH=$PWD nice -n 10 python tools/precision_dev.py diagnose
     PYTHONPATH=$PWD nice -n 10 python tools/precision_dev.py dev --out campaigns/precision/dev.jsonl
+    PYTHONPATH=$PWD nice -n 10 python tools/precision_dev.py rotor-sweep
     python tools/precision_dev.py table campaigns/precision/dev.jsonl
 
 ``diagnose``: the nominal circle, figure-eight and minimum-snap flights of the benchmark (docs/benchmark.md) for the
 tuned critics, with the precision switches (``exact_tilt``, ``drag_feedforward``, ``tilt_acceleration_feedforward``)
-off, one at a time, in pairs and all on, and with Eq. 18's learning frozen (every ``ACNFC.step`` with
+all off (the flight preset before them), one at a time, in pairs and all on, and with Eq. 18's learning frozen (every ``ACNFC.step`` with
 ``adapt=False``, on the interpreted path); 3-D RMSE in mm.
 
 ``dev``: each flyer on every (trajectory, cell) of the benchmark's development set (its default cells, plus
@@ -14,6 +15,9 @@ rotor-loss-30, payload-20g and delay-3, the delay-2 scenario with 3 periods), on
 (``sims.experiments.runs.run_seed`` with campaign seed 0, 30 seed indices where a cell draws from the seed, one
 flight where it does not), twice: "before" with the three switches off and "after" with them on. One flight row
 per line (JSON), appended: an interrupted run resumes where it stopped. Never the test set (docs/testset.md).
+
+``rotor-sweep``: the rotor-loss-30 cell's min-snap and figure-eight flights (seed 0) with 0.26-0.34 of rotor 1's
+thrust lost at 2 s, the switches off and on; 3-D RMSE in m, "div" where the flight diverged.
 
 ``table``: the markdown tables of docs/robust.md's "Precision on the development set" from those rows.
 """
@@ -57,8 +61,9 @@ def diagnose(args: argparse.Namespace) -> int:
     from sims.flight.metrics import summary
     from sims.flight.run import run_flight
 
-    cases = [("preset", {})] + [(name, {name: True}) for name in SWITCHES]
-    cases += [(f"{a} + {b}", {a: True, b: True}) for i, a in enumerate(SWITCHES) for b in SWITCHES[i + 1:]]
+    off = dict.fromkeys(SWITCHES, False)  # the flight preset before the precision switches
+    cases = [("none", off)] + [(name, off | {name: True}) for name in SWITCHES]
+    cases += [(f"{a} + {b}", off | {a: True, b: True}) for i, a in enumerate(SWITCHES) for b in SWITCHES[i + 1:]]
     cases += [("all three", dict.fromkeys(SWITCHES, True))]
     trajectories = ("circle", "figure-eight", "min-snap")
     print("| flyer | switches on | learning | " + " | ".join(trajectories) + " |")
@@ -133,6 +138,28 @@ def dev(args: argparse.Namespace) -> int:
     return 0
 
 
+def rotor_sweep(args: argparse.Namespace) -> int:
+    from sims.experiments.benchmark import CELLS as REGISTRY, BENCH_TRAJECTORIES, Benchmark
+    from sims.flight.metrics import summary
+    from sims.flight.run import run_flight
+
+    shares = (0.26, 0.28, 0.29, 0.30, 0.31, 0.32, 0.34)
+    print("| flyer | trajectory | switches | " + " | ".join(f"{share:.2f} lost" for share in shares) + " |")
+    print("|---|---|---|" + "---|" * len(shares))
+    for flyer in args.flyers.split(","):
+        for name in ("min-snap", "figure-eight"):
+            for label, on in (("off", False), ("on", True)):
+                row = []
+                for share in shares:
+                    scenario = Benchmark().scenario(BENCH_TRAJECTORIES[name], REGISTRY["rotor-loss-30"]).changed(
+                        {"faults.rotor.loss": (share, 0.0, 0.0, 0.0)})
+                    result = run_flight(_with(scenario.config(flyer, 0), **dict.fromkeys(SWITCHES, on)))
+                    row.append(f"{summary(result)['rmse_3d_m']:.2f}" + ("" if result.outcome.value == "completed"
+                                                                         else " div"))
+                print(f"| {flyer} | {name} | {label} | " + " | ".join(row) + " |", flush=True)
+    return 0
+
+
 def table(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -200,6 +227,8 @@ def main(argv: list[str] | None = None) -> int:
     v.add_argument("--out", required=True, help="the rows' file (appended)")
     v.add_argument("--flyers", default=",".join(FLYERS), help="comma-separated ACNFC flyers")
     v.add_argument("--seeds", type=int, default=30, help="seed indices where a cell draws from the seed")
+    r = commands.add_parser("rotor-sweep", help="rotor-loss flights over the lost share, switches off and on (RMSE m)")
+    r.add_argument("--flyers", default="acnfc-fuzzy-tuned,acnfc-pd-tuned", help="comma-separated ACNFC flyers")
     t = commands.add_parser("table", help="markdown tables from the rows of dev")
     t.add_argument("rows", help="the rows' file written by dev")
     args = parser.parse_args(argv)
@@ -209,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
     bad = [f for f in flyers.split(",") if flyers and not f.startswith("acnfc-")]
     if bad:
         parser.error(f"only ACNFC flyers have the precision switches, got {', '.join(bad)}")
-    return {"diagnose": diagnose, "dev": dev, "table": table}[args.command](args)
+    return {"diagnose": diagnose, "dev": dev, "rotor-sweep": rotor_sweep, "table": table}[args.command](args)
 
 
 if __name__ == "__main__":
