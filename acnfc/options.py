@@ -226,15 +226,17 @@ class CascadeOptions:
     saturation_freeze: bool = field(default=False, metadata={
         "help": "no Eq. 18 update while the last U1..U4 needed a rotor outside its limits"})
     # --- precision (docs/robust.md, "Precision on the development set"); off here, each on in ``flight()`` -------
+    # omit_default (sims.config.options.flatten): off, they fly what every flight flew before they existed, and the
+    # committed digests of flights' flat forms (study definitions, the benchmark's test set) stay valid.
     exact_tilt: bool = field(default=False, metadata={
-        "help": "the acceleration feed-forward's tilt from the exact inverse of Eq. 3 (theta = atan(a_x / (g + a_z)), "
+        "omit_default": True, "help": "the acceleration feed-forward's tilt from the exact inverse of Eq. 3 (theta = atan(a_x / (g + a_z)), "
                 "phi = atan(-a_y cos theta / (g + a_z)), yaw frame, a the reference's) in place of its small-angle "
                 "a / g, the feedback's tilt added as before; with jerk_feedforward its rate exact too"})
     drag_feedforward: bool = field(default=False, metadata={
-        "help": "add Eq. 4's drag at the reference velocity (k_i v_i |v_i| / m, k_i = rho Cd A_i / 2) to the "
+        "omit_default": True, "help": "add Eq. 4's drag at the reference velocity (k_i v_i |v_i| / m, k_i = rho Cd A_i / 2) to the "
                 "acceleration feed-forward, and its derivative to the jerk's"})
     tilt_acceleration_feedforward: bool = field(default=False, metadata={
-        "help": "add I_x phi_d'' and I_y theta_d'' of the feed-forward tilt (its jerk rate differenced over one "
+        "omit_default": True, "help": "add I_x phi_d'' and I_y theta_d'' of the feed-forward tilt (its jerk rate differenced over one "
                 "period: s / g about hover) to U2, U3 (Eq. 5's I p' = U2 at hover); needs jerk_feedforward"})
 
     def __post_init__(self) -> None:

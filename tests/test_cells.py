@@ -200,6 +200,8 @@ _ALLOWED = {
     "sims/experiments/cells.py": "the registry itself",
     "benchmarks/bench_plant.py": "times the plant's step with and without a rotor lag: a speed figure, not an "
                                  "experiment's effect cell",
+    "tools/precision_dev.py": "a one-off measurement of docs/robust.md beyond the registry's cells (delay-2's "
+                              "scenario at 3 periods, rotor-loss-30's at other lost shares), not an experiment's cell",
 }
 
 
@@ -265,6 +267,9 @@ _LATER_DEFAULTS = {
     ("QuadrotorParams", "rotor_positions"): None,
     ("QuadrotorParams", "rotor_spin_signs"): (1, -1, -1, 1),
     ("QuadrotorParams", "motor_time_constant"): 0.0,
+    ("CascadeOptions", "exact_tilt"): False,  # the precision switches (omit_default in the flat form too)
+    ("CascadeOptions", "drag_feedforward"): False,
+    ("CascadeOptions", "tilt_acceleration_feedforward"): False,
 }
 
 

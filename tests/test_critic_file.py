@@ -17,6 +17,7 @@ from acnfc.tables import Axis
 from acnfc.tuning import build_fuzzy, build_pd, paper_point
 from sims.cli import fly
 from sims.config.tree import ACNFCController, FlightConfig
+from sims.effects.disturbance import WhiteNoiseRollMoment
 from sims.experiments.tuning import horizon
 from sims.experiments.tuning.flights import CMAES_SPLIT, QUICK_SPLIT
 from sims.flight.run import run_flight
@@ -131,7 +132,9 @@ def test_learning_options_round_trip_and_set_the_cascade(tmp_path):
     assert build_fuzzy(paper_point(Critic.FUZZY), horizon_s=H).options_for(flight) is flight
     # Flying the file is flying the preset with those values set by hand and the same tables.
     tables_only = write_critic_file(build_fuzzy(paper_point(Critic.FUZZY), horizon_s=H), tmp_path / "t.toml")
-    base = FlightConfig(trajectory=Circle(), duration=1.5)
+    # Table 9's roll moment: errors outside the dead-zone, so that the learning the file changes acts (the flight
+    # preset's feed-forward keeps an undisturbed circle's errors inside it).
+    base = FlightConfig(trajectory=Circle(), duration=1.5, disturbance=WhiteNoiseRollMoment())
     by_file = run_flight(replace(base, controller=ACNFCController(cascade=flight, critic_params=str(path))))
     by_hand = run_flight(replace(base, controller=ACNFCController(
         cascade=flight.replace(critic_dead_zone=0.5, leakage=0.35), critic_params=str(tables_only))))
