@@ -369,7 +369,7 @@ class ACNFCCascade:
         benchmark circle's 3.2 m/s^2), an error the feedback must take. Only the feed-forward is mapped:
         through atan, a large feedback command would get less tilt than the small-angle law's, which is slower
         to recover a large error (measured on the development set, mapping the whole command: the rotor-loss
-        flights 1.2-1.4 times further off).
+        flights 1.25-1.45 times further off).
         """
         g = self.params.gravity
         small_theta, small_phi = ax / g, -ay / g
@@ -389,7 +389,7 @@ class ACNFCCascade:
         yaw frame under ``yaw_rotation`` (the yaw rate's share of the rotation left out, as the small-angle path
         leaves it out). The lift is the reference's g + a_z, not the z loop's command: under a mass error or a
         payload that command holds the model's error, not an acceleration of the vehicle (measured on the
-        development set with the command in its place: the mismatch and payload cells 1.5-6 times less
+        development set with the command in its place: the mismatch and payload cells 1.2-6.5 times less
         accurate)."""
         o, g = self.options, self.params.gravity
         (ax, ay, az), (jx, jy, jz) = self._feedforward_acceleration(reference)

@@ -300,10 +300,11 @@ class CascadeOptions:
         adaptation frozen while the commanded U1..U4 would saturate a rotor; and the feed-forward made
         model-exact: the tilt from the exact inverse of Eq. 3 (``exact_tilt``), Eq. 4's drag at the reference
         velocity (``drag_feedforward``) and the feed-forward tilt's angular acceleration in U2, U3
-        (``tilt_acceleration_feedforward``). Each of these three was measured on the development set only: on
-        the nominal circle, figure-eight and minimum-snap path with the tuned critics, together, 13-39 times
-        more accurate (15.96 / 8.11 / 7.63 mm to 0.73 / 0.21 / 0.14 mm for the fuzzy critic), no dev cell
-        worse beyond its noise, no new divergence (docs/robust.md, "Precision on the development set").
+        (``tilt_acceleration_feedforward``). These three were measured on the development set only: on the
+        nominal circle, figure-eight and minimum-snap path with the tuned fuzzy critic, together, 24-55 times
+        more accurate (15.96 / 8.11 / 7.63 mm to 0.67 / 0.21 / 0.14 mm); every other dev cell as accurate or
+        more, but for rotor-loss-30's flights, lost either way (-0.3 to +3.9 %); no new divergence
+        (docs/robust.md, "Precision on the development set").
         """
         return cls(
             tilt_limit=math.radians(45.0), thrust_tilt_floor=math.cos(math.radians(45.0)), yaw_rotation=True,
