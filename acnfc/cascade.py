@@ -16,6 +16,11 @@ dead-zone on the critic signal sized to the sensor noise, projection of the cons
 around the seed, a normalised learning rate, adaptation frozen while the commanded U1..U4 would saturate
 a rotor (Eq. 7), a filtered attitude-reference rate in e_dot, and loop gains designed for 45 deg of phase
 margin with two periods (20 ms) of delay.
+
+Three precision switches make the feed-forward model-exact where the small-angle reading leaves errors the
+feedback must take (docs/robust.md, "Precision on the development set"): the tilt references from the exact
+inverse of Eq. 3 (``exact_tilt``), Eq. 4's drag at the reference velocity (``drag_feedforward``), and the
+feed-forward tilt's angular acceleration times the inertia in U2, U3 (``tilt_acceleration_feedforward``).
 """
 
 from __future__ import annotations
@@ -188,6 +193,8 @@ class ACNFCCascade:
         self._previous_attitude_reference: tuple[float, float, float] | None = None
         self._filtered_reference_rate = (0.0, 0.0)  # phi_d', theta_d' through attitude_reference_filter
         self._previous_feedback_reference: tuple[float, float] | None = None
+        self._feedforward_rate = (0.0, 0.0)  # the jerk's phi_d', theta_d' of this step (_attitude_reference_rate)
+        self._previous_feedforward_rate: tuple[float, float] | None = None  # ... of the last step
         self._saturated = False  # whether the last command needed a rotor outside [0, Omega_max]
         if self._fused is not None:
             self._fused.reset()
@@ -209,6 +216,8 @@ class ACNFCCascade:
         dt, g = self.control_period, p.gravity
         (xd, yd, zd), (vxd, vyd, vzd), (axd, ayd, azd) = reference.position, reference.velocity, \
             reference.acceleration
+        if o.drag_feedforward:
+            (axd, ayd, azd), _ = self._feedforward_acceleration(reference)
         ex, ey, ez = xd - state.x, yd - state.y, zd - state.z
         finite_difference = o.error_rate is ErrorRate.FINITE_DIFFERENCE
         if finite_difference:
@@ -241,6 +250,10 @@ class ACNFCCascade:
             # Small-angle inverse of Eq. 3's yaw rotation: the commands are inertial, the tilts body-level.
             c, s = math.cos(state.psi), math.sin(state.psi)
             theta_d, phi_d = theta_d * c - phi_d * s, theta_d * s + phi_d * c
+        if o.thrust_output is ThrustOutput.ACCELERATION and feedforward:
+            fz += azd
+        if o.exact_tilt and feedforward:
+            theta_d, phi_d = self._exact_tilt(theta_d, phi_d, axd, ayd, reference, state.psi)
         limit = o.tilt_limit
         if limit is not None:
             theta_d = -limit if theta_d < -limit else (limit if theta_d > limit else theta_d)
@@ -250,8 +263,6 @@ class ACNFCCascade:
         phi, theta = state.phi, state.theta
         cphi, sphi, ctheta = math.cos(phi), math.sin(phi), math.cos(theta)
         if o.thrust_output is ThrustOutput.ACCELERATION:
-            if feedforward:
-                fz += azd
             tilt = cphi * ctheta
             floor = o.thrust_tilt_floor
             u1 = p.mass * (g + fz) / (tilt if tilt > floor else floor)
@@ -290,6 +301,9 @@ class ACNFCCascade:
             u4 = loop_psi.step(t, e_psi, e_psi_dot)
         if o.attitude_output is AttitudeOutput.ANGULAR_ACCELERATION:
             u2, u3, u4 = p.inertia_x * u2, p.inertia_y * u3, p.inertia_z * u4
+        if o.tilt_acceleration_feedforward:
+            phi_dd, theta_dd = self._tilt_acceleration()
+            u2, u3 = u2 + p.inertia_x * phi_dd, u3 + p.inertia_y * theta_dd
         if o.saturation_freeze:
             self._saturated = self.saturates(u1, u2, u3, u4)
 
@@ -313,15 +327,22 @@ class ACNFCCascade:
         feedforward_phi = feedforward_theta = 0.0
         jerk_phi = jerk_theta = 0.0
         if o.jerk_feedforward and o.reference_feedforward and o.position_output is PositionOutput.ANGLE:
-            ax, ay, _ = reference.acceleration
-            feedforward_phi, feedforward_theta = -ay / g, ax / g
-            jx, jy, _ = getattr(reference, "jerk", (0.0, 0.0, 0.0))
-            jerk_phi, jerk_theta = -jy / g, jx / g
-            if o.yaw_rotation:  # the same rotation step() gave theta_d and phi_d
-                c, s = math.cos(psi), math.sin(psi)
-                feedforward_theta, feedforward_phi = (feedforward_theta * c - feedforward_phi * s,
-                                                      feedforward_theta * s + feedforward_phi * c)
-                jerk_theta, jerk_phi = jerk_theta * c - jerk_phi * s, jerk_theta * s + jerk_phi * c
+            if o.exact_tilt:
+                feedforward_phi, feedforward_theta, jerk_phi, jerk_theta = self._exact_feedforward_tilt(reference, psi)
+            else:
+                if o.drag_feedforward:
+                    (ax, ay, _), (jx, jy, _) = self._feedforward_acceleration(reference)
+                else:
+                    ax, ay, _ = reference.acceleration
+                    jx, jy, _ = getattr(reference, "jerk", (0.0, 0.0, 0.0))
+                feedforward_phi, feedforward_theta = -ay / g, ax / g
+                jerk_phi, jerk_theta = -jy / g, jx / g
+                if o.yaw_rotation:  # the same rotation step() gave theta_d and phi_d
+                    c, s = math.cos(psi), math.sin(psi)
+                    feedforward_theta, feedforward_phi = (feedforward_theta * c - feedforward_phi * s,
+                                                          feedforward_theta * s + feedforward_phi * c)
+                    jerk_theta, jerk_phi = jerk_theta * c - jerk_phi * s, jerk_theta * s + jerk_phi * c
+        self._feedforward_rate = (jerk_phi, jerk_theta)
         feedback_phi, feedback_theta = phi_d - feedforward_phi, theta_d - feedforward_theta
         previous = self._previous_feedback_reference
         self._previous_feedback_reference = (feedback_phi, feedback_theta)
@@ -336,6 +357,83 @@ class ACNFCCascade:
             rate_phi, rate_theta = rate_phi + a * (raw_phi - rate_phi), rate_theta + a * (raw_theta - rate_theta)
             self._filtered_reference_rate = (rate_phi, rate_theta)
         return rate_phi + jerk_phi, rate_theta + jerk_theta
+
+    def _exact_tilt(self, theta_d: float, phi_d: float, ax: float, ay: float, reference: ReferenceLike,
+                    psi: float) -> tuple[float, float]:
+        """(theta_d, phi_d) with the acceleration feed-forward's small-angle tilt (a_x / g, -a_y / g, rotated
+        into the yaw frame with ``yaw_rotation``; ``ax``, ``ay`` with the drag's share under ``drag_feedforward``)
+        replaced by the exact one of ``_exact_feedforward_tilt``; the feedback's tilt stays as the networks and
+        their pole-placed seed give it, in the small-angle units the seed gains were designed in.
+
+        The small-angle reading asks for a / g and gets (g + a_z) tan(a / g): 3.6 % too much at 0.32 rad (the
+        benchmark circle's 3.2 m/s^2), an error the feedback must take. Only the feed-forward is mapped:
+        through atan, a large feedback command would get less tilt than the small-angle law's, which is slower
+        to recover a large error (measured on the development set, mapping the whole command: the rotor-loss
+        flights 1.25-1.45 times further off).
+        """
+        g = self.params.gravity
+        small_theta, small_phi = ax / g, -ay / g
+        if self.options.yaw_rotation:  # as step() rotated the whole command
+            c, s = math.cos(psi), math.sin(psi)
+            small_theta, small_phi = small_theta * c - small_phi * s, small_theta * s + small_phi * c
+        exact_phi, exact_theta, _, _ = self._exact_feedforward_tilt(reference, psi)
+        return theta_d - small_theta + exact_theta, phi_d - small_phi + exact_phi
+
+    def _exact_feedforward_tilt(self, reference: ReferenceLike, psi: float) -> tuple[float, float, float, float]:
+        """(phi_ff, theta_ff, phi_ff', theta_ff') with ``exact_tilt``: the tilt that the reference acceleration a
+        asks for through the exact inverse of Eq. 3, and its rate by the chain rule with the reference jerk.
+
+        A vehicle that follows the reference accelerates upward at its a_z, so the thrust's vertical part is
+        m (g + a_z); Eq. 3 at psi = 0 gives x'' = (g + a_z) tan theta and y'' = -(g + a_z) tan phi / cos theta,
+        hence theta = atan(a_x / (g + a_z)), phi = atan(-a_y cos theta / (g + a_z)), with a (and the jerk) in the
+        yaw frame under ``yaw_rotation`` (the yaw rate's share of the rotation left out, as the small-angle path
+        leaves it out). The lift is the reference's g + a_z, not the z loop's command: under a mass error or a
+        payload that command holds the model's error, not an acceleration of the vehicle (measured on the
+        development set with the command in its place: the mismatch and payload cells 1.2-6.5 times less
+        accurate)."""
+        o, g = self.options, self.params.gravity
+        (ax, ay, az), (jx, jy, jz) = self._feedforward_acceleration(reference)
+        if o.yaw_rotation:  # the small-angle path's rotation of (theta, phi) = (a_x / g, -a_y / g), on a and j
+            c, s = math.cos(psi), math.sin(psi)
+            ax, ay = ax * c + ay * s, ay * c - ax * s
+            jx, jy = jx * c + jy * s, jy * c - jx * s
+        lift = g + az
+        if lift <= 0.1 * g:  # the reference falls faster than 0.9 g: as _exact_tilt, a floor, and no rate from it
+            lift, jz = 0.1 * g, 0.0
+        u = ax / lift
+        theta = math.atan(u)
+        theta_rate = (jx - u * jz) / lift / (1.0 + u * u)
+        ct, st = math.cos(theta), math.sin(theta)
+        v = -ay * ct / lift
+        phi = math.atan(v)
+        v_rate = (-jy * ct + ay * st * theta_rate - v * jz) / lift
+        return phi, theta, v_rate / (1.0 + v * v), theta_rate
+
+    def _feedforward_acceleration(self, reference: ReferenceLike) -> tuple[tuple[float, float, float],
+                                                                            tuple[float, float, float]]:
+        """The acceleration and jerk the feed-forward asks for: the reference's, plus with ``drag_feedforward``
+        Eq. 4's drag at the reference velocity (F_di = -k_i v_i |v_i|, ``QuadrotorParams.drag_gains``) cancelled:
+        a_i + k_i v_i |v_i| / m, and its derivative j_i + 2 k_i |v_i| a_i / m."""
+        a, j = reference.acceleration, getattr(reference, "jerk", (0.0, 0.0, 0.0))
+        if not self.options.drag_feedforward:
+            return tuple(a), tuple(j)
+        v, m = reference.velocity, self.params.mass
+        k = self.params.drag_gains
+        return (tuple(a[i] + k[i] * v[i] * abs(v[i]) / m for i in range(3)),  # type: ignore[return-value]
+                tuple(j[i] + 2.0 * k[i] * abs(v[i]) * a[i] / m for i in range(3)))
+
+    def _tilt_acceleration(self) -> tuple[float, float]:
+        """(phi_d'', theta_d'') of the feed-forward tilt for ``tilt_acceleration_feedforward``: its rate (the
+        jerk's, ``_attitude_reference_rate``) differenced over one period, 0 at the first step; what the attitude
+        loops (Eq. 5: I_x p' = U2, I_y q' = U3 about hover) need on top of their feedback to follow the tilt
+        the acceleration feed-forward asks for."""
+        rate = self._feedforward_rate
+        previous = self._previous_feedforward_rate
+        self._previous_feedforward_rate = rate
+        if previous is None:
+            return 0.0, 0.0
+        dt = self.control_period
+        return (rate[0] - previous[0]) / dt, (rate[1] - previous[1]) / dt
 
     def _differences(self, errors: tuple[float, float, float], offset: int) -> list[float]:
         previous = self._previous_error
