@@ -43,7 +43,7 @@ def test_the_default_matrix_names_counts_and_settings_reach_the_flight():
     assert [f for f in bench.controllers if f.startswith("geometric")] == ["geometric-instant", "geometric-delay",
                                                                             "geometric-tuned"]
     assert set(bench.controllers) == (set(FLYERS) - {"geometric"} | {"geometric-instant", "geometric-delay"}
-                                      | set(TUNED) - {"mpc-tuned"} | {"acnfc-fuzzy-tuned", "acnfc-pd-tuned"})
+                                      | set(TUNED) | {"acnfc-fuzzy-tuned", "acnfc-pd-tuned"})
     assert [t.name for t in bench.trajectories] == ["spiral", "circle", "figure-eight", "min-snap"]
     assert [c.name for c in bench.cells] == ["nominal", "roll-moment", "delay-1", "delay-2", "noise", "noise-half",
                                              "lag-15ms", "lag-30ms", "gust-7.7", "gust-15", "mismatch+30",

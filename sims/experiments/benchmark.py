@@ -49,16 +49,10 @@ __all__ = [
 #: The flight every benchmark scenario starts from: ``FlightConfig()``'s defaults, no disturbance.
 BASE = FlightConfig()
 
-#: Designed laws whose equal-effort study has not been run to its budget: the MPC's (its flights run at ~43x real
-#: time, the others' at ~200x; 300 trials take about an hour of CPU, docs/tuning-equal-effort.md). Its
-#: ``mpc-tuned`` flyer exists once controllers/mpc-tuned.toml does; it joins the defaults then.
-_NOT_YET_TUNED: frozenset[str] = frozenset({"mpc"})
-
-
 def _with_designs(flyer: str) -> tuple[str, ...]:
     if flyer == "geometric":  # its two textbook designs rather than its short name (an alias of the second)
         return (*DESIGNS, "geometric-tuned")
-    if f"{flyer}-tuned" in TUNED and flyer not in _NOT_YET_TUNED:
+    if f"{flyer}-tuned" in TUNED:
         return (flyer, f"{flyer}-tuned")
     if flyer == "acnfc-pd-flight":  # the tuned critics after the hand-designed preset they were tuned in
         return (flyer, "acnfc-fuzzy-tuned", "acnfc-pd-tuned")

@@ -427,6 +427,13 @@ def controller_notes(flyer: str) -> tuple[str, str]:
     elif options.jerk_feedforward and options.position_output is PositionOutput.ANGLE:  # the law uses it then
         feedforward = ("reference acceleration and jerk (CascadeOptions.reference_feedforward, "
                        ".jerk_feedforward)")
+        extras = [text for flag, text in (("drag_feedforward", "Eq. 4's drag at the reference velocity"),
+                                          ("exact_tilt", "the exact tilt of Eq. 3"),
+                                          ("tilt_acceleration_feedforward", "the tilt reference's angular "
+                                                                            "acceleration"))
+                  if getattr(options, flag, False)]
+        if extras:
+            feedforward += "; " + ", ".join(extras)
     else:
         feedforward = "reference acceleration (CascadeOptions.reference_feedforward)"
     preset, *ablated = variant.split(ABLATION)

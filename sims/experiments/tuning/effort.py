@@ -41,10 +41,7 @@ STUDIES: tuple[tuple[str, str], ...] = (("acnfc-fuzzy", "fuzzy-equal"), ("acnfc-
                                         ("geometric", "geometric-equal"), ("mpc", "mpc-equal"), ("l1", "l1-equal"),
                                         ("indi", "indi-equal"))
 #: Studies run in more than one session: timing.json holds the last session's CPU and wall time only.
-SESSIONS: dict[str, str] = {
-    "fuzzy-equal": "run to 200 trials, then resumed to 300 (`--resume --trials 300`): its CPU and wall columns are "
-                   "the resumed session's; the first session took 358 CPU-s and 3.5 min wall (`/usr/bin/time`)",
-}
+SESSIONS: dict[str, str] = {}
 #: The tuned critics' goal: on 60 s held-out flights, RMSE(last 20 s) <= 1.5 x RMSE(10-30 s).
 WINDOW_GOAL = 1.5
 EARLY, LATE = (10.0, 30.0), (40.0, 60.0)
