@@ -69,11 +69,30 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
                                              "tests/test_flight_preset.py", "-k", "not compiled_and_interpreted"]),
     "acnfc.critics": (["acnfc/critics.py"], ["tests/test_acnfc_critics.py"]),
     # the output and resume policy and the campaign journal: their unit tests, without the commands' real runs
-    "sims.output.policy": (["sims/output/policy.py"], ["tests/test_outputs_and_resume.py", "tests/test_cli_helpers.py",
-                                                       "-k", "found or clear or manifest or check_folder or "
-                                                             "check_resumed or check_output_path"]),
-    "sims.experiments.store": (["sims/experiments/store.py"], ["tests/test_outputs_and_resume.py", "-k",
-                                                               "journal or damaged or tail"]),
+    "sims.output.policy": (["sims/output/policy.py"], ["tests/test_output_policy.py", "tests/test_outputs_and_resume.py",
+                                                       "tests/test_cli_helpers.py",
+                                                       "-k", "test_output_policy or found or clear or manifest or "
+                                                             "check_folder or check_resumed or check_output_path"]),
+    "sims.experiments.store": (["sims/experiments/store.py"], ["tests/test_campaign_store.py",
+                                                               "tests/test_outputs_and_resume.py", "-k",
+                                                               "test_campaign_store or journal or damaged or tail"]),
+    # The configuration tree: its classes' checks, the controllers' and trajectories' choices, the defaults in
+    # force (smooth start, variants). Not the two design tests that fly every point or run the command line.
+    "sims.config.tree": (["sims/config/tree.py"], ["tests/test_config_tree.py", "tests/test_config.py",
+                                                   "tests/test_vehicles.py", "tests/test_critic_file.py",
+                                                   "tests/test_designs.py", "-k",
+                                                   "not command_line_refuses and not every_point"]),
+    # The tuning study: its definition, storage, trials and export. Not the two tests that SIGKILL a
+    # subprocess (they kill nothing: the subprocess runs the same mutant) and cost 10 s each.
+    "sims.experiments.tuning.study": (["sims/experiments/tuning/study.py"],
+                                      ["tests/test_tuning_study.py", "tests/test_tune.py",
+                                       "tests/test_tuning_tables.py", "-k", "not sigkill"]),
+    # The report's flights, its pooled selection and facts, its stored rows (report_markdown only formats the
+    # facts; report_figures only draws).
+    "sims.experiments.tuning.report": (["sims/experiments/tuning/report.py", "sims/experiments/tuning/report_facts.py",
+                                        "sims/experiments/tuning/report_rows.py"],
+                                       ["tests/test_tuning_selection.py", "tests/test_tuning_report.py",
+                                        "tests/test_tuning_tables.py"]),
 }
 LINKED = ("acnfc", "models", "sims", "tests", "docs", "critics", "README.md")
 
