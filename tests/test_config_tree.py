@@ -1,0 +1,210 @@
+"""The configuration tree's own code (``sims.config.tree``): the defaults in force, what each class refuses and the
+whole message it gives, user code named ``package.module:attribute``, and the tree walk.
+
+tests/test_config.py checks the surfaces derived from the tree (flags, files, schema); these check the tree.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+
+import pytest
+
+from acnfc.baselines import Baseline
+from acnfc.cascade import CascadeOptions
+from acnfc.critics import Critic, MamdaniOptions
+from acnfc.interface import Controller
+from models.params import QuadrotorParams
+from sims.config.limits import DivergenceLimits
+from sims.config.options import ConfigError
+from sims.config.tree import (ACNFCController, BaselineController, FlightConfig, UserController, UserTrajectory,
+                              VARIANTS, load_object, tree_classes)
+from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.effects.realism import Realism
+from sims.plant import PlantOptions
+from sims.plant.faults import Faults
+from sims.trajectory import Circle, Hover, Spiral, Waypoints
+
+
+class Toy:
+    """A user's controller: the Controller interface, built as Toy(params=..., control_period=...)."""
+
+    name = "toy"
+
+    def __init__(self, params=None, control_period=None):
+        self.params, self.control_period = params, control_period
+
+    def reset(self) -> None:
+        pass
+
+    def step(self, t, state, reference):
+        raise NotImplementedError
+
+
+INSTANCE = Toy()
+NOT_CALLABLE = 3
+
+
+def wrong_signature(gain):
+    return Toy()
+
+
+def not_a_controller(params, control_period):
+    return object()
+
+
+NESTED = types.SimpleNamespace(inner=types.SimpleNamespace(factory=Toy))
+
+
+def refused(build, error=ValueError) -> str:
+    with pytest.raises(error) as caught:
+        build()
+    return str(caught.value)
+
+
+# ------------------------------------------------------------------------------------------ defaults in force
+@pytest.mark.parametrize("trajectory, seconds", [(Spiral(), 0.0), (Hover(), 0.0),
+                                                 (Waypoints(((0.0, 0.0, 1.0), (1.0, 0.0, 1.0))), 0.0),
+                                                 (Circle(), 2.0)])
+def test_the_smooth_start_in_force_is_the_trajectorys_default_unless_given(trajectory, seconds):
+    config = FlightConfig(trajectory=trajectory)
+    assert config.smooth_start_s == seconds
+    given = FlightConfig(trajectory=trajectory, smooth_start=3)
+    assert given.smooth_start_s == 3.0 and isinstance(given.smooth_start_s, float)
+    assert FlightConfig(trajectory=trajectory, smooth_start=0.0).smooth_start_s == 0.0
+
+
+def test_the_variants_are_the_cascades_presets():
+    assert {name: make() for name, make in VARIANTS.items()} == {
+        "reproduction": CascadeOptions(), "literal": CascadeOptions.literal(), "robust": CascadeOptions.robust(),
+        "flight": CascadeOptions.flight()}
+
+
+def test_names_and_labels_of_the_controllers():
+    assert (ACNFCController().name, ACNFCController().label) == ("acnfc-fuzzy", "ACNFC, fuzzy critics")
+    assert (ACNFCController(Critic.PD).name, ACNFCController(Critic.PD).label) == ("acnfc-pd", "ACNFC, pd critics")
+    assert (BaselineController(Baseline.PID).name, BaselineController(Baseline.PID).label) == ("pid", "pid")
+    user = UserController(f"{__name__}:Toy")
+    assert (user.name, user.label) == (f"{__name__}:Toy",) * 2
+    assert FlightConfig(controller=user).trajectory_name == "spiral"
+    assert FlightConfig(trajectory=UserTrajectory("m:t")).trajectory_name == "m:t"
+
+
+def test_the_acnfc_builds_the_critic_and_cascade_it_is_given():
+    controller = ACNFCController(Critic.PD, CascadeOptions.literal()).build(QuadrotorParams(), 0.02)
+    assert controller.critic is Critic.PD and controller.options == CascadeOptions.literal()
+    assert controller.control_period == 0.02
+
+
+# ------------------------------------------------------------------------------------------ refusals
+@pytest.mark.parametrize("changes, message", [
+    (dict(vehicle=3), "vehicle must be a built-in's name or a vehicle file's path (str), got 3"),
+    (dict(trajectory=3.0), "trajectory must be callable as trajectory(t), got 3.0"),
+    (dict(plant=Faults()), "plant must be a PlantOptions, got Faults("),
+    (dict(faults=PlantOptions()), "faults must be a Faults, got PlantOptions("),
+    (dict(realism=Faults()), "realism must be a Realism, got Faults("),
+    (dict(limits=Realism()), "limits must be a DivergenceLimits, got Realism("),
+    (dict(disturbance=Realism()), "disturbance must be None or a WhiteNoiseRollMoment, got Realism("),
+    (dict(duration=-1.0), "duration must be a positive number of seconds, got -1.0"),
+    (dict(duration=math.inf), "duration must be a positive number of seconds, got inf"),
+    (dict(duration="40"), "duration must be a positive number of seconds, got '40'"),
+    (dict(duration=0.005), "duration 0.005 s is shorter than one control period (0.01 s)"),
+    (dict(duration=3600.5), "duration 3600.5 s is longer than 3600 s (one flight keeps every period in memory; "
+                            "fly several shorter flights instead)"),
+    (dict(seed=2**63), f"seed must be a whole number from 0 to 2^63 - 1, got {2**63}"),
+    (dict(seed=1.0), "seed must be a whole number from 0 to 2^63 - 1, got 1.0"),
+    (dict(smooth_start=math.nan), "smooth_start must be a non-negative number of seconds or None, got nan"),
+    (dict(smooth_start="2"), "smooth_start must be a non-negative number of seconds or None, got '2'"),
+    (dict(start_offset=(0.0, 0.0)), "start_offset needs 3 finite m values, got (0.0, 0.0)"),
+    (dict(start_offset=(0.0, math.nan, 0.0)), "start_offset needs 3 finite m values, got (0.0, nan, 0.0)"),
+])
+def test_a_flight_refuses_with_the_whole_message(changes, message):
+    assert refused(lambda: FlightConfig(**changes)).startswith(message)
+
+
+def test_the_edges_of_a_flight_are_accepted():
+    FlightConfig(duration=0.01)  # one control period
+    FlightConfig(duration=3600.0, trajectory=Hover())
+    FlightConfig(seed=2**63 - 1)
+    FlightConfig(seed=0, smooth_start=0)
+    FlightConfig(disturbance=WhiteNoiseRollMoment(), limits=DivergenceLimits())
+
+
+@pytest.mark.parametrize("build, message", [
+    (lambda: ACNFCController(cascade=MamdaniOptions()), "cascade must be a CascadeOptions, got MamdaniOptions("),
+    (lambda: ACNFCController(critic_params=3), "critic_params must be a file path (str), got 3"),
+    (lambda: BaselineController(Baseline.PID, design=3), "design must be a file path (str), got 3"),
+    (lambda: UserController("nocolon"), "a user controller is given as package.module:attribute, got 'nocolon'"),
+    (lambda: UserTrajectory("nocolon"), "a user trajectory is given as package.module:attribute, got 'nocolon'"),
+])
+def test_each_class_refuses_with_the_whole_message(build, message):
+    assert refused(build) == message or refused(build).startswith(message)
+
+
+def test_a_controller_that_is_not_one_is_named():
+    assert refused(lambda: FlightConfig(controller="pid")) == (
+        "controller must be an ACNFCController, BaselineController or UserController, got 'pid'")
+
+
+# ------------------------------------------------------------------------------------------ user code
+def test_load_object_follows_the_dotted_attribute():
+    assert load_object(f"{__name__}:NESTED.inner.factory", "controller") is Toy
+    assert load_object("math:pi", "thing") == math.pi
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("math", "controller 'math' must look like package.module:attribute"),
+    (":pi", "controller ':pi' must look like package.module:attribute"),
+    ("math:", "controller 'math:' must look like package.module:attribute"),
+    ("no_such_module_here:x", "controller 'no_such_module_here:x': cannot import no_such_module_here: No module"),
+    ("math:nope", "controller 'math:nope': math has no attribute 'nope'"),
+    (f"{__name__}:NESTED.inner.nope", f"controller '{__name__}:NESTED.inner.nope': {__name__} has no attribute "
+                                       f"'NESTED.inner.nope'"),
+])
+def test_load_object_says_what_is_wrong(spec, message):
+    assert refused(lambda: load_object(spec, "controller"), ConfigError).startswith(message)
+
+
+def test_a_users_controller_is_an_instance_a_class_or_a_factory():
+    params = QuadrotorParams()
+    assert UserController(f"{__name__}:INSTANCE").build(params, 0.01) is INSTANCE
+    built = UserController(f"{__name__}:Toy").build(params, 0.02)
+    assert isinstance(built, Toy) and built.params is params and built.control_period == 0.02
+    UserController(f"{__name__}:Toy").check()  # Table 1's vehicle at the plant's period: no error
+
+
+@pytest.mark.parametrize("attribute, message", [
+    ("NOT_CALLABLE", "is neither a Controller nor a class or factory"),
+    ("wrong_signature", "must accept params= and control_period=: "),
+    ("not_a_controller", "gave object, which lacks the Controller interface (name, reset(), step(t, state, "
+                         "reference)) of acnfc/interface.py"),
+])
+def test_a_users_controller_that_cannot_be_built_is_refused_naming_it(attribute, message):
+    spec = f"{__name__}:{attribute}"
+    assert refused(lambda: UserController(spec).build(QuadrotorParams(), 0.01), ConfigError) .startswith(
+        f"controller {spec!r} {message}")
+    assert isinstance(Toy(), Controller)
+
+
+def test_a_users_trajectory_is_loaded_when_flown():
+    trajectory = UserTrajectory("no_such_module_here:path")  # not loaded when made
+    with pytest.raises(ConfigError, match="no_such_module_here"):
+        trajectory(0.0)
+    assert UserTrajectory(f"{__name__}:Toy").kind == "user"
+
+
+def test_a_trajectory_that_is_not_a_builtin_is_named():
+    config = FlightConfig(trajectory=lambda t: Spiral()(t))
+    with pytest.raises(ConfigError, match=r"is not a built-in; wrap a user's own as UserTrajectory\('module:attr'\)"):
+        config.trajectory_name
+
+
+# ------------------------------------------------------------------------------------------ the tree walk
+def test_the_tree_walk_finds_every_class_once():
+    classes = tree_classes()
+    assert classes[0] is FlightConfig and len(classes) == len(set(classes))
+    for cls in (ACNFCController, BaselineController, CascadeOptions, MamdaniOptions,
+                PlantOptions, Faults, Realism, DivergenceLimits, WhiteNoiseRollMoment, Spiral, Circle, Waypoints):
+        assert cls in classes, cls
+    assert tree_classes(Faults)[0] is Faults and FlightConfig not in tree_classes(Faults)
