@@ -15,9 +15,10 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
+from sims.experiments import store as store_module
 from sims.experiments.runs import Campaign
 from sims.experiments.scenarios import PRESETS
-from sims.experiments.store import CampaignStore, code_version, journal_line, journal_rows, write_parquet
+from sims.experiments.store import CampaignStore, code_version, journal_line, journal_rows, read_journal, write_parquet
 from sims.output.policy import MANIFEST, OutputRefused
 
 SHORT = PRESETS["paper-disturbed"].changed({"duration": 0.3})
@@ -75,6 +76,15 @@ def test_resume_refuses_a_definition_it_cannot_check(tmp_path, definition, messa
     with pytest.raises(OutputRefused, match=message):
         CampaignStore(folder, TWO, resume=True)
     assert (folder / "runs.jsonl").read_bytes() == journal
+
+
+def test_resume_of_another_campaign_names_the_folder(tmp_path):
+    folder = tmp_path / "c"
+    filled(folder).close()
+    with pytest.raises(OutputRefused) as refused:
+        CampaignStore(folder, Campaign((SHORT, WIND), runs=2, seed=1), resume=True)
+    assert str(refused.value).startswith(f"--resume: {folder} holds a different campaign (campaign_seed: 0 there, "
+                                         f"1 here)")
 
 
 def test_resume_continues_the_journal_and_pending_retries_errors_only_when_asked(tmp_path):
@@ -160,21 +170,44 @@ def test_journal_rows_counts_distinct_intact_runs(tmp_path):
     assert journal_rows(tmp_path / "c") == 2
 
 
-def test_many_damaged_lines_are_counted_in_one_line(tmp_path, capsys):
+@pytest.mark.parametrize("damaged, said", [
+    (2, "lines 1, 2 are damaged"),
+    (10, "lines 1, 2, 3, 4, 5, 6, 7, 8, 9, 10 are damaged"),
+    (11, "lines 1, 2, 3, 4, 5, 6, 7, 8, 9, 10 and 1 more are damaged"),
+    (12, "lines 1, 2, 3, 4, 5, 6, 7, 8, 9, 10 and 2 more are damaged"),
+])
+def test_damaged_lines_are_counted_in_one_line(tmp_path, capsys, damaged, said):
     campaign = Campaign((SHORT,), runs=10)  # 20 runs
     filled(tmp_path / "c", campaign).close()
     journal = tmp_path / "c" / "runs.jsonl"
     lines = journal.read_bytes().splitlines(keepends=True)
-    damaged = [b"x" + line[1:] for line in lines[:12]]
-    journal.write_bytes(b"".join(damaged + lines[12:-1]) + lines[-1][:20])
+    broken = [b"x" + line[1:] for line in lines[:damaged]]
+    journal.write_bytes(b"".join(broken + lines[damaged:-1]) + lines[-1][:20])
     CampaignStore(tmp_path / "c", campaign, resume=True).close()
-    assert capsys.readouterr().err == (f"{journal}: lines 1, 2, 3, 4, 5, 6, 7, 8, 9, 10 and 2 more are damaged "
-                                       f"(dropped, flown again); line 20 was cut short (truncated, flown again); "
-                                       f"7 rows kept\n")
-    assert journal.read_bytes() == b"".join(lines[12:-1])
+    kept = 19 - damaged
+    assert capsys.readouterr().err == (f"{journal}: {said} (dropped, flown again); line 20 was cut short "
+                                       f"(truncated, flown again); {kept} rows kept\n")
+    assert journal.read_bytes() == b"".join(lines[damaged:-1])
     journal.write_bytes(journal.read_bytes() + b"{}\n")
     CampaignStore(tmp_path / "c", campaign, resume=True).close()
-    assert capsys.readouterr().err == f"{journal}: line 8 is damaged (dropped, flown again); 7 rows kept\n"
+    assert capsys.readouterr().err == (f"{journal}: line {kept + 1} is damaged (dropped, flown again); "
+                                       f"{kept} rows kept\n")
+
+
+def test_a_line_is_a_row_only_with_a_text_run_id_and_status():
+    for row in ({"run_id": 1, "status": "completed"}, {"run_id": "a", "status": None}, {"status": "completed"}):
+        read = read_journal(journal_line(row).encode())  # checksums intact: only the row is wrong
+        assert read.rows == [] and read.damaged == [1]
+
+
+def test_an_earlier_releases_journal_keeps_only_its_rows():
+    legacy = [b'{"run_id": "a", "status": "completed"}\n', b"[1, 2]\n", b'{"run_id": "b", "status": 3}\n',
+              b"not json\n", b'{"run_id": "c", "status": "completed", "crc_2": "1a2b3c4d"}\n',
+              b'{"run_id": "d", "status": "error"}\n']
+    read = read_journal(b"".join(legacy))
+    # the line whose checksum key was damaged ("crc_2") is a checksummed line, not an earlier release's
+    assert [r["run_id"] for r in read.rows] == ["a", "d"] and read.damaged == [2, 3, 4, 5] and read.legacy == 2
+    assert read.lines == [journal_line(r).encode() for r in read.rows]
 
 
 def test_a_journal_line_covers_the_row_without_a_stale_checksum():
@@ -183,10 +216,13 @@ def test_a_journal_line_covers_the_row_without_a_stale_checksum():
 
 
 def _fake_git(folder: Path, head: str, status: str, code: int = 0) -> None:
-    """A ``git`` on PATH answering rev-parse and status as told (and failing on anything else)."""
+    """A ``git`` on PATH answering rev-parse and status as told, run in the code's own folder (and failing
+    anywhere else, as git does outside a checkout, and on any other command)."""
+    here = Path(store_module.__file__).resolve().parent
     folder.mkdir()
     script = folder / "git"
     script.write_text(f"""#!/bin/sh
+[ "$(pwd -P)" = "{here}" ] || exit 128
 [ "$*" = "rev-parse HEAD" ] && {{ printf '%s\\n' '{head}'; exit {code}; }}
 [ "$*" = "status --porcelain --untracked-files=no" ] && {{ printf '%s' '{status}'; exit 0; }}
 exit 3
