@@ -208,3 +208,68 @@ def test_the_tree_walk_finds_every_class_once():
                 PlantOptions, Faults, Realism, DivergenceLimits, WhiteNoiseRollMoment, Spiral, Circle, Waypoints):
         assert cls in classes, cls
     assert tree_classes(Faults)[0] is Faults and FlightConfig not in tree_classes(Faults)
+
+
+# ------------------------------------------------------------------------------------------ baseline designs
+BUILT: list[tuple] = []
+
+
+def recording_factory(params, control_period):
+    """A user's factory that notes what it was built with."""
+    BUILT.append((params, control_period))
+    return Toy(params, control_period)
+
+
+def test_a_users_controller_is_checked_at_the_period_asked_or_the_plants():
+    BUILT.clear()
+    UserController(f"{__name__}:recording_factory").check(0.02)
+    UserController(f"{__name__}:recording_factory").check()
+    assert [period for _, period in BUILT] == [0.02, PlantOptions().control_period]
+    assert all(params == QuadrotorParams() for params, _ in BUILT)
+
+
+def _design(tmp_path, law: str, point: dict, name: str = "d.toml"):
+    from acnfc.baselines.designs import DesignFile, write_design_file
+
+    path = tmp_path / name
+    write_design_file(DesignFile(law, point, {}), path)
+    return str(path)
+
+
+def test_a_baseline_without_a_design_reads_no_file_and_a_missing_tuned_one_says_how_to_write_it(tmp_path,
+                                                                                               monkeypatch):
+    from acnfc.baselines import designs
+
+    monkeypatch.setattr(designs, "tuned_path", lambda law: tmp_path / f"{law}-tuned.toml")  # none there
+    BaselineController(Baseline.PID).check()
+    message = refused(lambda: BaselineController(Baseline("pid-tuned")).check())
+    assert message.startswith("design: ") and str(tmp_path / "pid-tuned.toml") in message
+    assert message.endswith(" (write it with python -m sims.tune --controller pid)")
+
+
+def test_a_design_file_is_read_for_its_law_and_built_once(tmp_path):
+    from acnfc.baselines.designs import shipped_point
+
+    geometric = _design(tmp_path, "geometric", shipped_point("geometric"))
+    message = refused(lambda: BaselineController(Baseline.PID, design=geometric))
+    assert message.startswith("design: ") and "designs the geometric controller, not pid" in message
+    assert "write it with" not in message  # a file the user named: no hint to write the shipped one
+    impossible = _design(tmp_path, "pid", {**shipped_point("pid"), "attitude_pole_times_period": 2.5}, "p.toml")
+    assert refused(lambda: BaselineController(Baseline.PID, design=impossible)).startswith("design: ")
+    assert refused(lambda: BaselineController(Baseline.RL, design=geometric)) == (
+        "design: the rl policy is trained, not designed: it takes no design file")
+    # the MPC's point is checked when read, its (slow) build left to the flight: a point scipy cannot solve passes
+    riccati = {"position": 0.01, "thrust": 0.002, "velocity": 1.2533154056994416, "delay": 0,
+               "rate": 0.674750921827741, "rotor_lag": 0.007, "horizon": 5, "angle": 0.05}
+    BaselineController(Baseline.MPC, design=_design(tmp_path, "mpc", riccati, "m.toml"))
+
+
+def test_a_baseline_is_built_with_its_design_for_the_vehicle_and_period_given(tmp_path):
+    from acnfc.baselines.designs import shipped_point
+
+    params = QuadrotorParams()
+    shipped = BaselineController(Baseline.PID).build(params, 0.02)
+    assert shipped.params is params and shipped.control_period == 0.02
+    slow = _design(tmp_path, "pid", {**shipped_point("pid"), "attitude_pole_times_period": 0.03})
+    tuned = BaselineController(Baseline.PID, design=slow).build(params, 0.02)
+    assert tuned.control_period == 0.02 and tuned.gains != shipped.gains

@@ -77,11 +77,14 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
                                                                "tests/test_outputs_and_resume.py", "-k",
                                                                "test_campaign_store or journal or damaged or tail"]),
     # The configuration tree: its classes' checks, the controllers' and trajectories' choices, the defaults in
-    # force (smooth start, variants). Not the two design tests that fly every point or run the command line.
+    # force (smooth start, variants), the critic file's checks. Not the committed critic files' horizons (they
+    # read studies/, which the mutation folder does not link), nor a test that runs sims.fly's main with
+    # --recording in-process: its refused command cancels the early-started recording writer without waiting
+    # for it (the command exits next), and mutmut 3.10 then reaps that process as if it were a mutant's and
+    # stops (KeyError in wait_for_result).
     "sims.config.tree": (["sims/config/tree.py"], ["tests/test_config_tree.py", "tests/test_config.py",
-                                                   "tests/test_vehicles.py", "tests/test_critic_file.py",
-                                                   "tests/test_designs.py", "-k",
-                                                   "not command_line_refuses and not every_point"]),
+                                                   "tests/test_critic_file.py", "-k",
+                                                   "not every_committed_tuned_file and not flight_command_refuses"]),
     # The tuning study: its definition, storage, trials and export. Not the two tests that SIGKILL a
     # subprocess (they kill nothing: the subprocess runs the same mutant) and cost 10 s each.
     "sims.experiments.tuning.study": (["sims/experiments/tuning/study.py"],
