@@ -16,12 +16,14 @@ from acnfc.cascade import CascadeOptions
 from acnfc.critics import Critic, MamdaniOptions
 from acnfc.interface import Controller
 from models.params import QuadrotorParams
+from models.vehicle import load_vehicle
 from sims.config.limits import DivergenceLimits
 from sims.config.options import ConfigError
 from sims.config.tree import (ACNFCController, BaselineController, FlightConfig, UserController, UserTrajectory,
                               VARIANTS, load_object, tree_classes)
 from sims.effects.disturbance import WhiteNoiseRollMoment
 from sims.effects.realism import Realism
+from sims.effects.wind import Wind
 from sims.plant import PlantOptions
 from sims.plant.faults import Faults
 from sims.trajectory import Circle, Hover, Spiral, Waypoints
@@ -44,6 +46,7 @@ class Toy:
 
 INSTANCE = Toy()
 NOT_CALLABLE = 3
+CIRCLE = Circle(radius=2.0)
 
 
 def wrong_signature(gain):
@@ -91,10 +94,23 @@ def test_names_and_labels_of_the_controllers():
     assert FlightConfig(trajectory=UserTrajectory("m:t")).trajectory_name == "m:t"
 
 
-def test_the_acnfc_builds_the_critic_and_cascade_it_is_given():
-    controller = ACNFCController(Critic.PD, CascadeOptions.literal()).build(QuadrotorParams(), 0.02)
+def test_the_acnfc_builds_the_critic_and_cascade_it_is_given_for_the_vehicle_given(tmp_path):
+    crazyflie = load_vehicle("crazyflie").params
+    controller = ACNFCController(Critic.PD, CascadeOptions.literal()).build(crazyflie, 0.02)
     assert controller.critic is Critic.PD and controller.options == CascadeOptions.literal()
-    assert controller.control_period == 0.02
+    assert controller.control_period == 0.02 and controller.params is crazyflie
+    from acnfc.critic_file import write_critic_file
+    from acnfc.tuning import build_pd, paper_point
+
+    tuned = write_critic_file(build_pd(paper_point(Critic.PD), {}, horizon_s=20.0), tmp_path / "pd.toml")
+    from_file = ACNFCController(Critic.PD, critic_params=str(tuned)).build(crazyflie, 0.02)
+    assert from_file.control_period == 0.02 and from_file.params is crazyflie
+
+
+def test_a_flight_config_is_replaced_field_by_field():
+    config = FlightConfig(duration=5.0, seed=3)
+    changed = config.replace(duration=7.0)
+    assert changed.duration == 7.0 and changed.seed == 3 and config.duration == 5.0
 
 
 # ------------------------------------------------------------------------------------------ refusals
@@ -118,6 +134,8 @@ def test_the_acnfc_builds_the_critic_and_cascade_it_is_given():
     (dict(smooth_start="2"), "smooth_start must be a non-negative number of seconds or None, got '2'"),
     (dict(start_offset=(0.0, 0.0)), "start_offset needs 3 finite m values, got (0.0, 0.0)"),
     (dict(start_offset=(0.0, math.nan, 0.0)), "start_offset needs 3 finite m values, got (0.0, nan, 0.0)"),
+    (dict(realism=Realism(wind=Wind((1.0, 0.0, 0.0))), plant=PlantOptions(drag=False)),
+     "wind acts through Eq. 4 drag; it needs plant.drag on"),
 ])
 def test_a_flight_refuses_with_the_whole_message(changes, message):
     assert refused(lambda: FlightConfig(**changes)).startswith(message)
@@ -161,9 +179,15 @@ def test_load_object_follows_the_dotted_attribute():
     ("math:nope", "controller 'math:nope': math has no attribute 'nope'"),
     (f"{__name__}:NESTED.inner.nope", f"controller '{__name__}:NESTED.inner.nope': {__name__} has no attribute "
                                        f"'NESTED.inner.nope'"),
+    ("math:pi:x", "controller 'math:pi:x': math has no attribute 'pi:x'"),  # the module is before the first ":"
 ])
 def test_load_object_says_what_is_wrong(spec, message):
     assert refused(lambda: load_object(spec, "controller"), ConfigError).startswith(message)
+
+
+def test_a_users_controller_that_cannot_be_found_is_called_a_controller():
+    assert refused(lambda: UserController("math:nope").build(QuadrotorParams(), 0.01), ConfigError) == (
+        "controller 'math:nope': math has no attribute 'nope'")
 
 
 def test_a_users_controller_is_an_instance_a_class_or_a_factory():
@@ -192,6 +216,8 @@ def test_a_users_trajectory_is_loaded_when_flown():
     with pytest.raises(ConfigError, match="no_such_module_here"):
         trajectory(0.0)
     assert UserTrajectory(f"{__name__}:Toy").kind == "user"
+    flown = UserTrajectory(f"{__name__}:CIRCLE")(1.5)
+    assert list(flown.position) == list(CIRCLE(1.5).position)
 
 
 def test_a_trajectory_that_is_not_a_builtin_is_named():
@@ -248,12 +274,14 @@ def test_a_baseline_without_a_design_reads_no_file_and_a_missing_tuned_one_says_
 
 
 def test_a_design_file_is_read_for_its_law_and_built_once(tmp_path):
-    from acnfc.baselines.designs import shipped_point
+    from acnfc.baselines.designs import read_design_file, shipped_point
 
     geometric = _design(tmp_path, "geometric", shipped_point("geometric"))
     message = refused(lambda: BaselineController(Baseline.PID, design=geometric))
     assert message.startswith("design: ") and "designs the geometric controller, not pid" in message
-    assert "write it with" not in message  # a file the user named: no hint to write the shipped one
+    with pytest.raises(ValueError) as read:
+        read_design_file(geometric, "pid")
+    assert message == f"design: {read.value}"  # a file the user named: no hint to write the shipped one
     impossible = _design(tmp_path, "pid", {**shipped_point("pid"), "attitude_pole_times_period": 2.5}, "p.toml")
     assert refused(lambda: BaselineController(Baseline.PID, design=impossible)).startswith("design: ")
     assert refused(lambda: BaselineController(Baseline.RL, design=geometric)) == (
