@@ -86,16 +86,17 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
                                                    "tests/test_critic_file.py", "-k",
                                                    "not every_committed_tuned_file and not flight_command_refuses"]),
     # The tuning study: its definition, storage, trials and export. Not the two tests that SIGKILL a
-    # subprocess (they kill nothing: the subprocess runs the same mutant) and cost 10 s each.
+    # subprocess (they kill nothing: the subprocess runs the same mutant) and cost 10 s each, nor those that
+    # read the committed studies/ (not linked into the mutation folder).
     "sims.experiments.tuning.study": (["sims/experiments/tuning/study.py"],
                                       ["tests/test_tuning_study.py", "tests/test_tune.py",
-                                       "tests/test_tuning_tables.py", "-k", "not sigkill"]),
+                                       "tests/test_tuning_tables.py", "-k", "not sigkill and not committed"]),
     # The report's flights, its pooled selection and facts, its stored rows (report_markdown only formats the
     # facts; report_figures only draws).
     "sims.experiments.tuning.report": (["sims/experiments/tuning/report.py", "sims/experiments/tuning/report_facts.py",
                                         "sims/experiments/tuning/report_rows.py"],
                                        ["tests/test_tuning_selection.py", "tests/test_tuning_report.py",
-                                        "tests/test_tuning_tables.py"]),
+                                        "tests/test_tuning_tables.py", "-k", "not committed"]),
 }
 LINKED = ("acnfc", "models", "sims", "tests", "docs", "critics", "README.md")
 
