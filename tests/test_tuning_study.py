@@ -300,6 +300,8 @@ def test_validation_rows_replace_the_former_json(tmp_path):
     read = read_validation(tmp_path)
     assert len(read["tuned"]) == 1 and len(read["paper"]) == 2 and read["tuned"][0]["label"] == score.label
     assert "candidate" not in read["tuned"][0]
+    (tmp_path / "validation.json").write_text(json.dumps({"tuned": [], "paper": []}))  # a stale copy beside it
+    assert len(read_validation(tmp_path)["paper"]) == 2  # the table wins
 
 
 def test_a_trials_table_refuses_what_it_cannot_say(tmp_path):
@@ -328,3 +330,19 @@ def test_a_trials_table_keeps_states_values_steps_and_attributes(tmp_path):
         assert (a.number, a.state, a.value, a.params, a.intermediate_values, a.user_attrs) == (
             b.number, b.state, b.value, b.params, b.intermediate_values, b.user_attrs)
     assert back.trials[2].params == {} and back.best_trial.number == 0
+
+
+# ------------------------------------------------------------------------------------------ validation
+def test_a_tuned_design_is_validated_against_the_shipped_one_on_the_validation_flights():
+    from sims.experiments.tuning.objective import fly_design
+
+    definition = StudyDefinition("s", controller="pid", quick=True)
+    point = {**shipped_point("pid"), "separation": 4.0}
+    scores = study_module.validate(definition, DesignFile("pid", point, {}))
+    flights = QUICK_SPLIT.validation.flights()
+    assert list(scores) == ["tuned", "paper"]
+    assert [s.label for s in scores["tuned"]] == [s.label for s in scores["paper"]] == [f.label for f in flights]
+    assert not {f.label for f in QUICK_SPLIT.training.flights()} & {s.label for s in scores["tuned"]}
+    assert [s.cost for s in scores["tuned"]] == [s.cost for s in fly_design("pid", point, flights)]
+    assert [s.cost for s in scores["paper"]] == [s.cost for s in fly_design("pid", None, flights)]
+    assert [s.cost for s in scores["tuned"]] != [s.cost for s in scores["paper"]]
