@@ -105,6 +105,9 @@ def test_a_study_whose_space_changed_is_refused_naming_the_rows():
     assert refused(lambda: definition.check_space(renamed)) == (
         f"study 's' searched old_gain where this code searches {rows[0]['name']}: continuing it would mix two "
         f"spaces; define a new study (--study NEW)")
+    two = [{**rows[0], "name": "old_b"}, {**rows[1], "name": "old_a"}, *rows[2:]]
+    assert refused(lambda: definition.check_space(two)).startswith(
+        f"study 's' searched old_a, old_b where this code searches {', '.join(sorted(r['name'] for r in rows[:2]))}:")
     assert refused(lambda: definition.check_space(list(reversed(rows)))).startswith(
         "study 's' searched other rows where this code searches other rows:")
     assert "searched other rows where this code searches " + rows[-1]["name"] in refused(
@@ -184,6 +187,13 @@ def _study(tmp_path, definition, values, states=None):
             value=value if state is TrialState.COMPLETE else None, state=state,
             intermediate_values={0: 9.0} if state is TrialState.PRUNED else None))
     return study, url
+
+
+def test_finished_trials_are_the_complete_and_pruned_ones(tmp_path):
+    definition = StudyDefinition("s", controller="pid")
+    study, _ = _study(tmp_path, definition, [3.0, None, None, 1.0],
+                      [TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL, TrialState.COMPLETE])
+    assert [t.number for t in study_module.finished_trials(study)] == [0, 1, 3]
 
 
 def test_progress_counts_finished_pruned_failed_and_the_best(tmp_path):
@@ -330,6 +340,11 @@ def test_a_trials_table_keeps_states_values_steps_and_attributes(tmp_path):
         assert (a.number, a.state, a.value, a.params, a.intermediate_values, a.user_attrs) == (
             b.number, b.state, b.value, b.params, b.intermediate_values, b.user_attrs)
     assert back.trials[2].params == {} and back.best_trial.number == 0
+    highest = optuna.create_study(study_name="up", direction="maximize")
+    highest.add_trial(optuna.trial.create_trial(value=1.0))
+    highest.add_trial(optuna.trial.create_trial(value=2.0))
+    read = load_trials(export_trials(highest, tmp_path / "up.parquet"))
+    assert read.direction is optuna.study.StudyDirection.MAXIMIZE and read.best_trial.number == 1
 
 
 # ------------------------------------------------------------------------------------------ validation
