@@ -225,6 +225,21 @@ def test_the_best_design_is_the_best_training_objective_with_its_provenance(tmp_
     assert p["objective"] == study_module.OBJECTIVE and p["date"].endswith("+00:00") and "." not in p["date"]
 
 
+def test_the_best_design_is_exported_as_a_design_file_and_the_definition_beside_it(tmp_path):
+    from acnfc.baselines.designs import read_design_file
+
+    definition = StudyDefinition("s", controller="pid", quick=True)
+    study, url = _study(tmp_path, definition, [2.0, 1.0])
+    path = tmp_path / study_module.result_file_name(definition)
+    exported = study_module.export_best(study, definition, url, path)
+    read = read_design_file(path, "pid")
+    assert dict(read.point) == dict(exported.point) == definition.start_point()
+    assert read.provenance["trial"] == 1
+    written = study_module.write_definition(definition, tmp_path / "new" / "study")  # parents made
+    assert written == tmp_path / "new" / "study" / "definition.json"
+    assert StudyDefinition.from_json(json.loads(written.read_text(encoding="utf-8"))) == definition
+
+
 def test_the_best_critic_carries_the_flight_preset_and_the_horizon(tmp_path):
     definition = StudyDefinition("s", critic=Critic.PD, quick=True)
     study, url = _study(tmp_path, definition, [2.0, 1.0])
