@@ -8,6 +8,7 @@ tests/test_tune.py flies quick studies end to end; these are fast enough for the
 from __future__ import annotations
 
 import json
+import os
 import sqlite3
 import time
 
@@ -85,6 +86,34 @@ def test_a_first_definition_reads_with_its_defaults():
         del data[key]
     assert StudyDefinition.from_json(data) == StudyDefinition("s", split_name="spiral-catch-up",
                                                              learning_options=False)
+
+
+def test_every_field_reads_back_and_a_first_pd_definition_is_pd():
+    definition = StudyDefinition("s", critic=Critic.PD, sampler=Sampler.CMAES, trials=9, seed=4, quick=True,
+                                 heartbeat_s=2.5, pruner_startup_trials=4, split_name="smooth-starts-501")
+    assert StudyDefinition.from_json(json.loads(json.dumps(definition.to_json()))) == definition
+    first = definition.to_json()
+    del first["controller"]  # written before baselines were tuned: the critic says which ACNFC
+    assert StudyDefinition.from_json(first).controller == "acnfc-pd"
+
+
+def test_a_changed_split_is_told_with_both_digests_cut_to_twelve(monkeypatch):
+    from dataclasses import replace
+
+    from sims.experiments.tuning.flights import SPLITS
+
+    definition = StudyDefinition("s", split_name="smooth-starts-501")
+    data = definition.to_json()
+    recorded = data["split"]["sha256"]
+    original = SPLITS["smooth-starts-501"]
+    monkeypatch.setitem(SPLITS, "smooth-starts-501", replace(original, validation=replace(
+        original.validation, seeds=tuple(range(502, 518)))))
+    code = SPLITS["smooth-starts-501"].digest()
+    assert f"(sha256 {recorded[:12]} recorded, {code[:12]} built by this code)" in refused(
+        lambda: StudyDefinition.from_json(data), SplitMismatch)
+    first = {**data, "split": original.describe()}
+    assert f"(sha256 {original.digest()[:12]} listed, {code[:12]} built)" in refused(
+        lambda: StudyDefinition.from_json(first), SplitMismatch)
 
 
 def test_a_split_recorded_in_the_first_form_is_checked_flight_by_flight():
@@ -376,3 +405,37 @@ def test_a_tuned_design_is_validated_against_the_shipped_one_on_the_validation_f
     assert [s.cost for s in scores["tuned"]] == [s.cost for s in fly_design("pid", point, flights)]
     assert [s.cost for s in scores["paper"]] == [s.cost for s in fly_design("pid", None, flights)]
     assert [s.cost for s in scores["tuned"]] != [s.cost for s in scores["paper"]]
+
+
+# ------------------------------------------------------------------------------------------ the objective
+class _PruneAll(optuna.pruners.BasePruner):
+    def prune(self, study, trial) -> bool:
+        return True
+
+
+def test_the_objective_flies_the_training_flights_and_records_what_a_report_reads():
+    from sims.experiments.tuning.objective import fly_design, mean_cost
+
+    definition = StudyDefinition("s", controller="pid", quick=True)
+    study = optuna.create_study()
+    study.enqueue_trial(definition.start_point())
+    study.optimize(study_module.objective_of(definition), n_trials=1)
+    trial = study.trials[0]
+    flights = QUICK_SPLIT.training.flights()
+    expected = fly_design("pid", definition.start_point(), flights)
+    assert trial.value == mean_cost(expected)
+    assert trial.user_attrs["rmse_3d_m"] == [s.rmse_3d for s in expected]
+    assert trial.user_attrs["diverged"] == 0 and trial.user_attrs["worker"].endswith(f":{os.getpid()}")
+    assert 0 < trial.user_attrs["flight_wall_s"] <= trial.user_attrs["wall_s"]
+    assert sorted(trial.intermediate_values) == list(range(len(flights)))
+
+
+def test_a_pruned_trial_records_the_flights_it_flew():
+    definition = StudyDefinition("s", controller="pid", quick=True)
+    study = optuna.create_study(pruner=_PruneAll())
+    study.enqueue_trial(definition.start_point())
+    study.optimize(study_module.objective_of(definition), n_trials=1)
+    trial = study.trials[0]
+    assert trial.state is TrialState.PRUNED
+    assert trial.user_attrs["flights"] == [QUICK_SPLIT.training.flights()[0].label]
+    assert 0 < trial.user_attrs["wall_s"] < 60
