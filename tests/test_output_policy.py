@@ -43,7 +43,7 @@ def test_a_refusal_names_the_first_three_files_and_marks_the_rest(tmp_path):
         f"--out {tmp_path} holds a figure set (f.png, g.png, h.png); pass --overwrite to replace it, "
         f"or choose another --out")
     (tmp_path / "i.png").write_text("x")
-    assert f"(f.png, g.png, h.png, ...); pass --overwrite" in refusal(policy.check_folder, many, tmp_path)
+    assert "(f.png, g.png, h.png, ...); pass --overwrite" in refusal(policy.check_folder, many, tmp_path)
 
 
 def test_a_command_without_resume_does_not_offer_it(tmp_path):
