@@ -158,7 +158,9 @@ def test_a_sqlite_storage_is_made_with_its_folder_in_wal_mode_with_heartbeats(tm
     assert (storage.heartbeat_interval, storage.grace_period) == (1, 2)  # at least 1 s and 2 s
     long = storage_of(f"sqlite:///{path}", StudyDefinition("s", heartbeat_s=7.4))
     assert (long.heartbeat_interval, long.grace_period) == (7, 22)
-    assert long.failed_trial_callback is not None and long.failed_trial_callback._max_retry == 1
+    # A stale trial's copy is written by requeue_stale under the re-queue lock, not by Optuna's retry callback
+    # (which wrote it after the fail, in a second write: the slot looked free in between)
+    assert isinstance(long, study_module._StudyStorage) and long.failed_trial_callback is None
     with long.engine.connect() as connection:
         assert connection.exec_driver_sql("PRAGMA synchronous").scalar() == 1  # NORMAL
         assert connection.exec_driver_sql("PRAGMA journal_mode").scalar() == "wal"
@@ -313,10 +315,13 @@ def test_a_trial_that_never_beat_is_failed_after_the_grace_and_its_slot_freed(tm
     orphan = storage.create_new_trial(study_id)  # RUNNING, no heartbeat: its worker died at once
     assert fail_orphans(study, storage, 3600.0) == []
     began = time.monotonic()
-    assert next_slot(study, storage, 2, definition, poll_s=0.05)  # held until failed, then for the retry window
+    assert next_slot(study, storage, 2, definition, poll_s=0.05)  # held until failed by the grace (3 beats)
     waited = time.monotonic() - began
     assert storage.get_trial(orphan).state is TrialState.FAIL
-    assert study_module._RETRY_WINDOW_S - 0.5 < waited < 30
+    assert 3 * definition.heartbeat_s <= waited < 30
+    # a trial that never beat is an orphan, not a stale trial: failed, its slot freed, not flown again
+    assert not study_module.awaiting_copy(study.get_trials(deepcopy=False))
+    assert not [t for t in study.get_trials(deepcopy=False) if t.state is TrialState.WAITING]
     assert fail_orphans(study, storage, 0.0) == []  # failed once
 
 
