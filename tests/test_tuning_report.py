@@ -57,7 +57,10 @@ def test_a_report_on_exported_trials_links_figures_stored_in_another_folder(tmp_
     report.main(["--fuzzy", str(STUDIES / "fuzzy-flight"), "--pd", str(STUDIES / "pd-flight"), "--out", str(out),
                  "--images", str(images), "--figures", str(figures), "--reuse"])
     assert sorted(p.name for p in images.iterdir()) == ["validation.parquet"]
-    assert sorted(p.name for p in figures.iterdir()) == sorted(FIGURES)
+    # the figures and the output policy's manifest of them (a later report may replace them, nothing else)
+    assert sorted(p.name for p in figures.iterdir()) == sorted([*FIGURES, ".acnfc-outputs.json"])
+    recorded = json.loads((figures / ".acnfc-outputs.json").read_text())["commands"]
+    assert [sorted(names) for names in recorded.values()] == [sorted(FIGURES)]
     text = out.read_text()
     links = re.findall(r"!\[[^]]*\]\(([^)]+)\)", text)
     assert sorted(links) == sorted(f"../figs/{name}" for name in FIGURES)

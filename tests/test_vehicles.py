@@ -366,7 +366,9 @@ def test_every_controller_is_designed_from_the_vehicle_it_is_given(tag):
                                    for i, s in enumerate(states)])
     # Rounding only: the same operations on numbers k times as large.
     np.testing.assert_allclose(commands["b"], k * commands["a"], rtol=1e-9, atol=1e-12 * np.max(np.abs(commands["b"])))
-    assert np.all(np.abs(commands["a"][:, 1:]) > 0)  # the states ask for torques on every axis
+    # the states ask for torques on every axis (each axis by some state: mpc-tuned's box constraint leaves a state's
+    # roll and yaw torque at exactly 0, two rotor pairs at their bounds)
+    assert np.all(np.abs(commands["a"][:, 1:]).max(axis=0) > 0)
 
 
 # ------------------------------------------------------------------------ the yaw impulse of instant rotors

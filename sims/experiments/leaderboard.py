@@ -406,6 +406,22 @@ def controller_compute(flyer: str) -> str:
     return "none: a design from the law's model, no flight searched"
 
 
+def acnfc_feedforward(options: Any) -> str:
+    """The reference feed-forward a cascade's options give, in words (the leaderboard's and the tuning report's
+    column). ``options``: a ``CascadeOptions``, or anything with its field names (a study's recorded preset)."""
+    if not getattr(options, "reference_feedforward", False):
+        return "none: the paper's loops have none"
+    if not (getattr(options, "jerk_feedforward", False)
+            and PositionOutput(getattr(options, "position_output", PositionOutput.ANGLE)) is PositionOutput.ANGLE):
+        return "reference acceleration (CascadeOptions.reference_feedforward)"  # the law uses the jerk only then
+    extras = [text for flag, text in (("drag_feedforward", "Eq. 4's drag at the reference velocity"),
+                                      ("exact_tilt", "the exact tilt of Eq. 3"),
+                                      ("tilt_acceleration_feedforward", "the tilt reference's angular acceleration"))
+              if getattr(options, flag, False)]
+    return ("reference acceleration and jerk (CascadeOptions.reference_feedforward, .jerk_feedforward)"
+            + ("; " + ", ".join(extras) if extras else ""))
+
+
 def controller_notes(flyer: str) -> tuple[str, str]:
     """(reference feed-forward, tuning) of a flyer, for the leaderboard's table."""
     if flyer in CONTROLLER_NOTES:
@@ -421,21 +437,7 @@ def controller_notes(flyer: str) -> tuple[str, str]:
     if name != "acnfc":
         return "not stated (add it to sims.experiments.leaderboard.CONTROLLER_NOTES)", "not stated"
     variant = variant or "reproduction"
-    options = variant_options(variant)
-    if not getattr(options, "reference_feedforward", False):
-        feedforward = "none: the paper's loops have none"
-    elif options.jerk_feedforward and options.position_output is PositionOutput.ANGLE:  # the law uses it then
-        feedforward = ("reference acceleration and jerk (CascadeOptions.reference_feedforward, "
-                       ".jerk_feedforward)")
-        extras = [text for flag, text in (("drag_feedforward", "Eq. 4's drag at the reference velocity"),
-                                          ("exact_tilt", "the exact tilt of Eq. 3"),
-                                          ("tilt_acceleration_feedforward", "the tilt reference's angular "
-                                                                            "acceleration"))
-                  if getattr(options, flag, False)]
-        if extras:
-            feedforward += "; " + ", ".join(extras)
-    else:
-        feedforward = "reference acceleration (CascadeOptions.reference_feedforward)"
+    feedforward = acnfc_feedforward(variant_options(variant))
     preset, *ablated = variant.split(ABLATION)
     if preset == TUNED_VARIANT and provenance is not None:
         tuning = (f"tuned critic: the best of a {provenance.get('sampler')} study ({provenance.get('study')}) over "

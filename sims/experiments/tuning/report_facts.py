@@ -16,6 +16,7 @@ import enum
 import json
 import math
 import os
+import types
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Sequence
@@ -30,6 +31,7 @@ from acnfc.critics import Critic
 from acnfc.tables import FUZZY_CRITIC_TABLES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
 from acnfc.tuning import LEGACY_BREAKPOINTS, critic_slopes
 from sims.experiments.benchmark import controller_notes
+from sims.experiments.leaderboard import acnfc_feedforward
 from sims.experiments.tuning.report_figures import FIGURE_AXES, HISTORY, IMPORTANCE, critic_figures
 from sims.experiments.tuning.report_rows import POOLED, SWAPS, repeat_name
 from sims.experiments.tuning.study import (TRIALS_TABLE, StudyDefinition, load_trials, open_study, preset, preset_name,
@@ -110,6 +112,16 @@ def summary(rows: list[dict], controller: str) -> Summary:
 
 
 # ------------------------------------------------------------------------------------------- studies
+def _recorded_feedforward(folder: Path) -> str:
+    """The feed-forward of the preset the study in ``folder`` flew, from its recorded fields (a later change of
+    the preset does not rewrite what an earlier study flew); the current preset's if none is recorded."""
+    try:
+        fields = json.loads((folder / "definition.json").read_text(encoding="utf-8"))["preset"]["fields"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return controller_notes(f"acnfc-fuzzy-{preset_name()}")[0]
+    return acnfc_feedforward(types.SimpleNamespace(**{k: v for k, v in fields.items() if "." not in k}))
+
+
 def read_definition(folder: Path) -> StudyDefinition:
     """The study definition in ``folder`` (its split checked against the code's: ``StudyDefinition.from_json``).
 
@@ -553,7 +565,7 @@ def report_facts(*, out: Path, images: Path, figures: Path, fuzzy: StudyFacts, p
         critic_links=tuple((axis.value, *(link(name) for name in critic_figures(axis))) for axis in FIGURE_AXES),
         cells=tuple(sorted({r["cell"] for r in rows})),
         results=tuple(ResultRow(n, s, s.mean_m / hand - 1) for n, s in summaries.items()),
-        acnfc_notes=controller_notes(f"acnfc-fuzzy-{preset_name()}"),
+        acnfc_notes=(_recorded_feedforward(fuzzy.folder), controller_notes(f"acnfc-fuzzy-{preset_name()}")[1]),
         baseline_notes=tuple((name, *controller_notes(name)) for name in BASELINES),  # one per law, as flown
         comparisons=(("tuned fuzzy vs paper fuzzy", goals.vs_hand), ("tuned fuzzy vs tuned PD", goals.vs_pd),
                      ("tuned PD vs paper PD", paired(rows, "ACNFC PD, tuned", "ACNFC PD, paper (hand)")),
