@@ -98,7 +98,8 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
                                        ["tests/test_tuning_selection.py", "tests/test_tuning_report.py",
                                         "tests/test_tuning_tables.py", "-k", "not committed"]),
 }
-LINKED = ("acnfc", "models", "sims", "tests", "docs", "critics", "README.md")
+# studies/ and controllers/: the tuning report's tests report on committed studies and read the tuned design files
+LINKED = ("acnfc", "models", "sims", "tests", "docs", "critics", "controllers", "studies", "README.md")
 
 
 def prepare(module: str) -> Path:
@@ -129,7 +130,7 @@ def prepare(module: str) -> Path:
         # machine a mutant's process can wait longer than that for the CPU, and a starved mutant would
         # count as a timeout (killed). 10 s makes it 150 s and more: only a real hang gets there.
         "timeout_constant = 10.0\n"
-        'also_copy = ["docs", "critics", "README.md"]\n')  # critics/: test_config reads the paper's critic file
+        'also_copy = ["docs", "critics", "controllers", "studies", "README.md"]\n')  # critics/: test_config reads the paper's critic file
     return folder
 
 
