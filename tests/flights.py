@@ -3,12 +3,15 @@ pytest puts this folder on ``sys.path``)."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
+
+import pytest
 
 from acnfc.cascade import CascadeOptions
 from acnfc.critics import Critic
 from sims.config.tree import ACNFCController, FlightConfig
 from sims.effects.disturbance import WhiteNoiseRollMoment
+from sims.flight.compiled import ENV_INTERPRETED
 from sims.trajectory import Spiral
 
 
@@ -21,3 +24,13 @@ def spiral_config(critic: Critic = Critic.FUZZY, *, disturbed: bool = False, cas
     config = FlightConfig(trajectory=Spiral(), controller=controller,
                           disturbance=WhiteNoiseRollMoment() if disturbed else None)
     return config.replace(**fields)
+
+
+@pytest.fixture
+def interpreted(monkeypatch: pytest.MonkeyPatch) -> Callable[[Callable[[], Any]], Any]:
+    """Runs a callable with the interpreted loop forced (a test module imports this fixture to use it)."""
+    def run(call: Callable[[], Any]) -> Any:
+        with monkeypatch.context() as patch:
+            patch.setenv(ENV_INTERPRETED, "1")
+            return call()
+    return run

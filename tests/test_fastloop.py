@@ -35,19 +35,9 @@ from sims.trajectory import Circle, FigureEight, Helix, Hover, Spiral, Waypoints
 from sims.effects.wind import LowAltitudeGust, Wind
 from acnfc.baselines import Baseline
 
-from flights import spiral_config
+from flights import interpreted, spiral_config  # noqa: F401  (interpreted: a fixture)
 
 pytestmark = pytest.mark.skipif(not _fastpath.COMPILED, reason="the compiled loop needs numba")
-
-
-@pytest.fixture
-def interpreted(monkeypatch: pytest.MonkeyPatch) -> Callable[[Callable[[], Any]], Any]:
-    """Runs a callable with the interpreted loop forced."""
-    def run(call: Callable[[], Any]) -> Any:
-        with monkeypatch.context() as patch:
-            patch.setenv(fastloop.ENV_INTERPRETED, "1")
-            return call()
-    return run
 
 
 def _spiral_config(critic: Critic, seed: int, duration: float = 40.0, **fields: Any) -> FlightConfig:

@@ -37,22 +37,14 @@ from sims.flight.run import run_flight
 from sims.plant import PlantOptions, QuadrotorPlant
 from sims.trajectory import Circle, Spiral, Waypoints, smooth_start
 
+from flights import interpreted  # noqa: F401  (a fixture)
+
 pytestmark = pytest.mark.skipif(not _fastpath.COMPILED, reason="the compiled loop needs numba")
 
 #: The benchmark's fixed-gain rows (the MPC and the RL policy fly interpreted).
 NAMES = ("pid", "pid-tuned", "geometric-instant", "geometric-delay", "geometric-tuned", "indi", "indi-tuned", "l1",
          "l1-tuned")
 LAWS = ("pid", "geometric", "indi", "l1")
-
-
-@pytest.fixture
-def interpreted(monkeypatch: pytest.MonkeyPatch) -> Callable[[Callable[[], Any]], Any]:
-    """Runs a callable with the interpreted loop forced."""
-    def run(call: Callable[[], Any]) -> Any:
-        with monkeypatch.context() as patch:
-            patch.setenv(fastloop.ENV_INTERPRETED, "1")
-            return call()
-    return run
 
 
 def _memory(controller: Any) -> dict[str, Any]:

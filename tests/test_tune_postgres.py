@@ -11,11 +11,9 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
@@ -32,21 +30,16 @@ from optuna.trial import TrialState  # noqa: E402
 
 from sims.experiments.tuning.study import StudyDefinition, open_study, optimize  # noqa: E402
 
+from servers import postgres_server  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)
 
 
 @pytest.fixture(scope="module")
 def server():
-    # Not under pytest's tmp_path: run as root, pgserver runs PostgreSQL as its own user, who cannot enter
-    # pytest's folders (mode 700); a folder of its own at /tmp's top level it can.
-    folder = tempfile.mkdtemp(prefix="pgserver-")
-    srv = pgserver.get_server(folder, cleanup_mode="stop")
-    try:
+    with postgres_server() as srv:
         yield srv
-    finally:
-        srv.cleanup()
-        shutil.rmtree(folder, ignore_errors=True)
 
 
 @pytest.fixture

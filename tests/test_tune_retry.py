@@ -11,8 +11,6 @@ WAITING) is the first test's: before the fix, ``next_slot`` let a worker start a
 from __future__ import annotations
 
 import datetime as _dt
-import shutil
-import tempfile
 import threading
 
 import optuna
@@ -23,6 +21,8 @@ from optuna.trial import TrialState
 
 from sims.experiments.tuning.study import (STALE_ATTR, StudyDefinition, awaiting_copy, next_slot, requeue_stale,
                                            retry_lock, storage_of)
+
+from servers import postgres_server
 
 # The states are built with Optuna's own calls outside study.optimize: its stale-trial check is "experimental",
 # and a trial asked for by hand on a storage with heartbeats draws a reminder that optimize sends them.
@@ -35,15 +35,10 @@ LONG_AGO = _dt.datetime(2000, 1, 1)
 
 @pytest.fixture(scope="module")
 def pg_server():
-    pgserver = pytest.importorskip("pgserver", reason="needs pgserver (pip install -e '.[postgres]')")
+    pytest.importorskip("pgserver", reason="needs pgserver (pip install -e '.[postgres]')")
     pytest.importorskip("psycopg", reason="needs psycopg (pip install -e '.[postgres]')")
-    folder = tempfile.mkdtemp(prefix="pgserver-")  # not under tmp_path: see tests/test_tune_postgres.py
-    srv = pgserver.get_server(folder, cleanup_mode="stop")
-    try:
+    with postgres_server() as srv:
         yield srv
-    finally:
-        srv.cleanup()
-        shutil.rmtree(folder, ignore_errors=True)
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])
