@@ -125,6 +125,42 @@ def test_the_start_after_a_copyless_stale_trial_flies_its_copy_not_a_new_trial(s
     assert len(_copies(study, killed)) == 1
 
 
+def test_a_budget_reached_beside_a_silent_trial_waits_for_it_and_flies_its_copy(study):
+    # Budget 2, already finished by two live workers that started in the same milliseconds, while a killed
+    # worker's trial is still RUNNING (its heartbeat silent, not yet failed): the state the PostgreSQL test met.
+    # Ending there left that trial RUNNING and its parameters never flown; the look waits, fails it (stale),
+    # queues its copy and gives the slot for it, one over the budget; once flown, the study ends.
+    _trial(study, 0.1, TrialState.COMPLETE)
+    _trial(study, 0.2, TrialState.COMPLETE)
+    silent = _trial(study, 0.3, TrialState.RUNNING)
+    storage = _rdb(study)
+    with storage.engine.begin() as connection:
+        connection.execute(sqlalchemy.text("UPDATE trial_heartbeats SET heartbeat = :t WHERE trial_id = :id"),
+                           {"t": LONG_AGO, "id": silent})
+    assert next_slot(study, storage, 2, DEFINITION, poll_s=0.01)
+    failed = storage.get_trial(silent)
+    assert failed.state is TrialState.FAIL and failed.system_attrs.get(STALE_ATTR)
+    (copy,) = _copies(study, failed.number)
+    assert copy.state is TrialState.WAITING
+    started = study.ask()
+    assert started.number == copy.number and started.params == {"x": 0.3}
+    study.tell(started, 0.3)
+    assert not next_slot(study, storage, 2, DEFINITION)
+    assert [t.state for t in study.get_trials()].count(TrialState.COMPLETE) == 3
+
+
+def test_a_budget_reached_waits_for_a_live_workers_running_trial(study):
+    # The same budget reached with a live worker's trial RUNNING (its heartbeat fresh): no copy, no new slot;
+    # the look waits until that trial ends, then the study ends.
+    _trial(study, 0.1, TrialState.COMPLETE)
+    _trial(study, 0.2, TrialState.COMPLETE)
+    running = _trial(study, 0.3, TrialState.RUNNING)
+    storage = _rdb(study)
+    threading.Timer(0.3, lambda: storage.set_trial_state_values(running, TrialState.COMPLETE, [0.3])).start()
+    assert not next_slot(study, storage, 2, DEFINITION, poll_s=0.05)
+    assert storage.get_trial(running).state is TrialState.COMPLETE and not _copies(study, 2)
+
+
 def test_a_copyless_stale_trial_holds_its_slot_until_its_copy_is_written(study):
     # Budget 2, one finished: the killed trial's slot is the last. Counted before its copy exists, the slot is
     # held (not given to a new trial); the look that counts it writes the copy, so it is not waited for either.

@@ -660,7 +660,9 @@ def next_slot(study: optuna.Study, storage: RDBStorage, total: int, definition: 
     for the next trial (``requeue_stale``) so that a live worker flies it. Without the wait the live workers
     would finish the budget first and leave that trial RUNNING, its parameters never flown; starting a trial
     whenever fewer than ``total`` are finished would also overshoot the budget by up to one trial per worker.
-    Two workers that check in the same few milliseconds can still both start (by one trial over the budget).
+    Two workers that check in the same few milliseconds can still both start (by one trial over the budget);
+    the budget can thus be reached with a dead worker's trial still RUNNING, so a worker returns False only
+    when no trial is running or awaiting its copy, and flies a queued copy even past the budget.
 
     The slot of a stale trial is held until its copy exists, with no time limit: the trials are counted as read
     under the re-queue lock, after the missing copies were written, so a trial failed but not yet copied (the
@@ -671,10 +673,20 @@ def next_slot(study: optuna.Study, storage: RDBStorage, total: int, definition: 
     while True:
         trials = requeue_stale(study, storage)
         finished = sum(t.state in _FINISHED for t in trials)
+        running = sum(t.state is TrialState.RUNNING for t in trials)
+        awaiting = len(awaiting_copy(trials))
         if finished >= total:
-            return False
-        held = finished + sum(t.state is TrialState.RUNNING for t in trials) + len(awaiting_copy(trials))
-        if held < total:
+            # The budget is reached, but a stale trial's parameters are not flown yet when its copy is queued
+            # (WAITING: flown next, by this worker) or it is still RUNNING with its heartbeat going silent (two
+            # workers that started in the same milliseconds can reach the budget before it is failed; measured:
+            # the PostgreSQL test left the killed worker's trial RUNNING). So the study ends only when no trial
+            # is running or awaiting its copy; a live worker's running trial just ends in its own time.
+            if any(t.state is TrialState.WAITING and t.system_attrs.get("failed_trial") is not None
+                   for t in trials):
+                return True
+            if not running and not awaiting:
+                return False
+        elif finished + running + awaiting < total:
             return True
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # fail_stale_trials is "experimental" in Optuna 5
