@@ -159,6 +159,37 @@ def _median_ratio(own: np.ndarray, best: np.ndarray) -> float:
     return float(np.median(own) / np.median(best)) if len(own) else math.inf
 
 
+def _row_medians(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each row's median over its finite entries (``np.median``'s value: the middle one, or the two middle
+    ones' sum halved) and how many there were; NaN where a row has none."""
+    ordered = np.sort(np.where(np.isfinite(values), values, np.nan), axis=1)  # NaN sorts last
+    count = np.sum(np.isfinite(ordered), axis=1)
+    rows = np.arange(len(ordered))
+    upper = ordered[rows, np.minimum(count // 2, ordered.shape[1] - 1)]
+    lower = ordered[rows, np.maximum(count - 1, 0) // 2]
+    median = np.where(count % 2 == 1, upper, (lower + upper) / 2.0)
+    return np.where(count > 0, median, np.nan), count
+
+
+def _median_ratios(own: np.ndarray, best: np.ndarray) -> np.ndarray:
+    """``_median_ratio`` of each row pair of two (resamples, seeds) arrays at once, the same value bit for bit
+    (the bootstrap asks for thousands: one call each took most of the leaderboard's time)."""
+    own_median, own_count = _row_medians(own)
+    best_median, best_count = _row_medians(best)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(own_count > 0, own_median / best_median, math.inf)
+    return np.where((best_count > 0) & (best_median > 0), ratio, math.nan)
+
+
+def _geomeans(ratios: np.ndarray) -> np.ndarray:
+    """Each row's geometric mean of the per-trajectory ratios as ``focus_ratios`` states it: exp of the mean log
+    where every ratio is finite and positive, else inf if one is inf, else NaN."""
+    good = np.all((ratios > 0) & (ratios < math.inf), axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        value = np.exp(np.mean(np.log(np.where(good[:, None], ratios, 1.0)), axis=1))
+    return np.where(good, value, np.where(np.any(ratios == math.inf, axis=1), math.inf, math.nan))
+
+
 def focus_ratios(by_index: Mapping[tuple[str, str, str], Mapping[int, float]], board_best: Mapping[tuple[str, str], str | None],
                  controller: str, trajectories: Sequence[str], cells: Sequence[str]) -> list[FocusRatio]:
     """``FocusRatio`` of ``controller`` per (trajectory, cell) and per cell, from each group's RMSE by seed index
@@ -179,24 +210,25 @@ def focus_ratios(by_index: Mapping[tuple[str, str, str], Mapping[int, float]], b
             ratio = _median_ratio(own, best)
             if len(shared) > 1:
                 draws = rng.integers(0, len(shared), size=(BOOTSTRAP_RESAMPLES, len(shared)))
-                boot = np.array([_median_ratio(own[d], best[d]) for d in draws])
+                boot = _median_ratios(own[draws], best[draws])
                 low, high = (float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5)))
             else:
                 low = high = ratio
             out.append(FocusRatio(controller, top, t, c, ratio, low, high, len(shared),
                                   int(np.sum(~np.isfinite(own)))))
         if per_cell:
-            def geomean(pairs: list[tuple[np.ndarray, np.ndarray]]) -> float:
-                ratios = [_median_ratio(o, b) for o, b in pairs]
-                return float(np.exp(np.mean(np.log(ratios)))) if all(0 < r < math.inf for r in ratios) else (
-                    math.inf if any(r == math.inf for r in ratios) else math.nan)
-
-            ratio = geomean(per_cell)
+            ratios = [_median_ratio(o, b) for o, b in per_cell]
+            ratio = float(np.exp(np.mean(np.log(ratios)))) if all(0 < r < math.inf for r in ratios) else (
+                math.inf if any(r == math.inf for r in ratios) else math.nan)
             if any(len(o) > 1 for o, _ in per_cell):
-                boot = []
-                for _ in range(BOOTSTRAP_RESAMPLES):
-                    picks = [rng.integers(0, len(o), size=len(o)) for o, _ in per_cell]
-                    boot.append(geomean([(o[d], b[d]) for (o, b), d in zip(per_cell, picks)]))
+                # The draws in the order the resamples take them (resample by resample, trajectory by
+                # trajectory: the generator's stream), then every resample's ratios at once.
+                picks = [[rng.integers(0, len(o), size=len(o)) for o, _ in per_cell]
+                         for _ in range(BOOTSTRAP_RESAMPLES)]
+                ratios = np.column_stack([
+                    _median_ratios(o[np.array([p[k] for p in picks])], b[np.array([p[k] for p in picks])])
+                    for k, (o, b) in enumerate(per_cell)])
+                boot = _geomeans(ratios)
                 low, high = float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))
             else:
                 low = high = ratio
