@@ -13,9 +13,13 @@ valid, sensible critic, so that no sampled candidate is wasted or silently broke
   (r(-e, -e_dot) = -r(e, e_dot)), which with symmetry forces Z on the anti-diagonal, and monotone
   (r does not decrease with e or e_dot). Two levels remain free: r(P, Z) = r(Z, P) and r(P, P).
 * Learning-rate schedules (Table 7, the eta of Eq. 18) are ``acnfc.learning.LearningRateSchedule``, which
-  already refuses unordered breakpoints and negative rates. The x/y breakpoints are searched as fractions of
-  the training horizon T, the longest training flight (``breakpoints_within``: t1 < t2 <= T), so no tuned rate
-  starts after the flights it was tuned on end; ``build`` takes T from the study's split.
+  already refuses unordered breakpoints and negative rates. The x/y breakpoints are searched relative to the
+  training horizon T, the longest training flight (``breakpoints_within``: 0 < t1 < t2 <= T / 2), so the last
+  rate, the one that acts after the flights it was tuned on end, was flown for at least half of every training
+  flight; ``build`` takes T from the study's split. The start point is therefore not Table 7's schedule exactly:
+  its rates switch at T / 4 and T / 2 (5 s and 10 s of 20 s flights), not at the paper's 10 s and 20 s, whose
+  last rate (t2 = T) would never be flown in training. Points of the earlier forms (breakpoints in seconds,
+  ``LEGACY_BREAKPOINTS``; fractions of the whole horizon, ``HORIZON_BREAKPOINTS``) still build as they did.
 
 Each class raises ``ValueError`` for a hand-built invalid value. ``FUZZY_SPACE`` and ``PD_SPACE`` declare the
 search spaces as data (``Parameter`` rows: name, range, log scale, integer); ``build_fuzzy`` / ``build_pd``
@@ -26,8 +30,8 @@ turn one point of a space into a ``CriticParameters`` (per-axis tables, gains, s
 Tying, to keep a 200-trial budget meaningful: x and y share their parameters, and so do phi and theta
 (the vehicle is symmetric about z, Table 1's I_x = I_y); each parameter is a multiplier of, or a
 dimensionless shape of, each axis's own paper value, so the point of all ones (and the paper's shape
-ratios) is exactly the paper's critic. psi is kept at the paper's values: every trajectory of the study holds
-yaw constant, so nothing in the objective could tune it.
+ratios) is the paper's critic (its x/y breakpoints aside: T / 4 and T / 2). psi is kept at the paper's
+values: every trajectory of the study holds yaw constant, so nothing in the objective could tune it.
 
 ``LEARNING_SPACE`` adds two of the flight preset's learning switches (the flight preset's robustness
 parameters may be tuned with the critics): the dead-zone on the critic signal r (``CascadeOptions.critic_dead_zone``, in
@@ -59,9 +63,10 @@ from acnfc.tables import CRITIC_INPUTS, CRITIC_OUTPUTS, CRITIC_RULES, LEARNING_R
 
 __all__ = [
     "CriticParameters", "FUZZY_GAIN_SPACE", "FUZZY_SCALING_SPACE", "FUZZY_SLOPE_SPACE", "FUZZY_SPACE", "GROUPS",
-    "LEARNING_OPTIONS", "LEARNING_SPACE", "LEGACY_BREAKPOINTS", "MIN_COVERAGE", "MIN_WIDTH_RATIO", "OddRules",
-    "PD_SPACE", "Parameter", "SPACES", "SymmetricInput", "SymmetricOutput", "breakpoints_within", "build",
-    "build_fuzzy", "build_pd", "check_learning_options", "critic_slopes", "paper_point", "space_of",
+    "HALF_SPAN_BREAKPOINTS", "HORIZON_BREAKPOINTS", "LEARNING_OPTIONS", "LEARNING_SPACE", "LEGACY_BREAKPOINTS",
+    "MIN_COVERAGE", "MIN_WIDTH_RATIO", "OddRules", "PD_SPACE", "Parameter", "SPACES", "SymmetricInput",
+    "SymmetricOutput", "breakpoints_within", "build", "build_fuzzy", "build_pd", "check_learning_options",
+    "critic_slopes", "horizon_breakpoints", "paper_point", "space_of",
 ]
 
 #: The narrowest Gaussian Z set relative to the sigmoid centres, w / c: the Z set then still has
@@ -320,30 +325,60 @@ LEGACY_BREAKPOINTS: tuple[Parameter, ...] = (
     Parameter("xy_break1_s", 0.5, 15.0, 10.0, help="t1, s (Table 7: 10 s)"),
     Parameter("xy_gap_s", 0.5, 15.0, 10.0, help="t2 - t1 > 0, s (Table 7: 10 s): breakpoints ordered"),
 )
-_BREAKPOINT_NAMES = ("xy_break1_frac", "xy_break2_frac")
+#: The x/y breakpoints as fractions of the whole training horizon T, as the equal-effort studies searched them
+#: (``horizon_breakpoints``: t1 < t2 <= T). Every rate is flown in training, but the last one possibly only briefly
+#: (from 17.2 s of 20 s flights in the PD study) before it acts for the rest of a longer flight; a point of this form
+#: still builds (the committed studies' and tuned files'), but no space searches it any more.
+HORIZON_BREAKPOINTS: tuple[Parameter, ...] = (
+    Parameter("xy_break1_frac", 0.025, 0.75, 0.5, help="t1 / T, T the training horizon (Table 7: 10 s of 20 s flights)"),
+    Parameter("xy_break2_frac", 0.025, 1.0, 1.0,
+              help="(t2 - t1) / (T - t1): t1 < t2 <= T (Table 7: t2 = 20 s of 20 s flights)"),
+)
+#: The x/y breakpoints the spaces search (``breakpoints_within``): t2 within the first half of the training horizon
+#: T, t1 a fraction of t2. The last rate (t >= t2), the one that acts for the rest of a flight longer than T, is
+#: then flown for at least T / 2 of every training flight. The start point is Table 7's rates at t1 = T / 4,
+#: t2 = T / 2 (5 s and 10 s of 20 s flights), not the paper's 10 s and 20 s: t2 = T is outside this space.
+HALF_SPAN_BREAKPOINTS: tuple[Parameter, ...] = (
+    Parameter("xy_break1_ratio", 0.05, 0.95, 0.5, help="t1 / t2: 0 < t1 < t2 (start: t1 = T/4; Table 7: 10 s of 20 s)"),
+    Parameter("xy_break2_half", 0.05, 1.0, 1.0,
+              help="t2 / (T/2), T the training horizon: t2 <= T/2, so the last x/y rate is flown for >= T/2 of "
+                   "every training flight (start: t2 = T/2; Table 7's t2 = T is outside the space)"),
+)
+#: The forms a point may give its x/y breakpoints in, the searched one first (``_form``).
+_BREAKPOINT_FORMS: tuple[tuple[Parameter, ...], ...] = (HALF_SPAN_BREAKPOINTS, HORIZON_BREAKPOINTS, LEGACY_BREAKPOINTS)
+_BREAKPOINT_NAMES = tuple(p.name for p in HALF_SPAN_BREAKPOINTS)
 
 
 def _schedule_parameters(group: str) -> list[Parameter]:
-    if group == "xy":  # Table 7's x/y row: three rates switching at 10 s and 20 s
+    if group == "xy":  # Table 7's x/y row: three rates switching at t1 and t2
         return [
             Parameter("xy_rate0", 1 / _RATE, _RATE, 1.0, log=True, help="x/y eta for t < t1, times Table 7's 0.1"),
             Parameter("xy_rate1", 1 / _RATE, _RATE, 1.0, log=True, help="x/y eta for t1 <= t < t2, times 0.25"),
             Parameter("xy_rate2", 1 / _RATE, _RATE, 1.0, log=True, help="x/y eta for t >= t2, times 1.0"),
-            # Fractions of the training horizon T (the longest training flight), so that t1 < t2 <= T by
-            # construction: every rate of the schedule is flown in training, whatever the split's length.
-            Parameter(_BREAKPOINT_NAMES[0], 0.025, 0.75, 0.5,
-                      help="t1 / T, T the training horizon (Table 7: 10 s of 20 s flights)"),
-            Parameter(_BREAKPOINT_NAMES[1], 0.025, 1.0, 1.0,
-                      help="(t2 - t1) / (T - t1): t1 < t2 <= T (Table 7: t2 = 20 s of 20 s flights)"),
+            # Relative to the training horizon T (the longest training flight), so that 0 < t1 < t2 <= T / 2 by
+            # construction, whatever the split's length: the rate that acts after T was flown for >= T / 2.
+            *HALF_SPAN_BREAKPOINTS,
         ]
     return [Parameter(f"{group}_rate", 1 / _RATE, _RATE, 1.0, log=True, help=f"{group} eta, times Table 7's")]
 
 
-def breakpoints_within(horizon_s: float, break1_frac: float, break2_frac: float) -> tuple[float, float]:
-    """(t1, t2), s: the x/y breakpoints of Table 7's schedule at fractions of the training horizon T.
+def breakpoints_within(horizon_s: float, break1_ratio: float, break2_half: float) -> tuple[float, float]:
+    """(t1, t2), s: the x/y breakpoints of Table 7's schedule in the searched space (``HALF_SPAN_BREAKPOINTS``).
+
+    t2 = break2_half T / 2, clipped to T / 2 against rounding, and t1 = break1_ratio t2, so that
+    0 < t1 < t2 <= T / 2 for every point of the space (0 < break1_ratio < 1, 0 < break2_half <= 1): the last
+    segment, t >= t2, covers at least half of every training flight of length T.
+    """
+    horizon_s = _positive(horizon_s, "the training horizon (s)")
+    t2 = min(0.5 * horizon_s, break2_half * (0.5 * horizon_s))
+    return break1_ratio * t2, t2
+
+
+def horizon_breakpoints(horizon_s: float, break1_frac: float, break2_frac: float) -> tuple[float, float]:
+    """(t1, t2), s: the x/y breakpoints of a point in the earlier form (``HORIZON_BREAKPOINTS``), fractions of T.
 
     t1 = break1_frac T and t2 = t1 + break2_frac (T - t1), clipped to T against rounding, so that
-    0 < t1 < t2 <= T for every point of the space (break1_frac < 1, break2_frac > 0).
+    0 < t1 < t2 <= T (break1_frac < 1, break2_frac > 0).
     """
     horizon_s = _positive(horizon_s, "the training horizon (s)")
     t1 = break1_frac * horizon_s
@@ -452,9 +487,10 @@ def space_of(critic: Critic, learning: bool = False, space: str = "full") -> tup
 
 
 def paper_point(critic: Critic, learning: bool = False, space: str = "full") -> dict[str, float]:
-    """The point of all paper values: the paper's tables exactly in ``full`` and ``scaling`` (and the flight
-    preset's learning values); in ``slopes`` and ``gains``, Tables 4-6's shapes with Table 3's slopes at zero
-    error."""
+    """The point of all paper values, the studies' start: the paper's tables in ``full`` and ``scaling`` (and
+    the flight preset's learning values); in ``slopes`` and ``gains``, Tables 4-6's shapes with Table 3's slopes at
+    zero error. In every space Table 7's rates, but the x/y breakpoints at T / 4 and T / 2 (``HALF_SPAN_BREAKPOINTS``),
+    not Table 7's 10 s and 20 s of 20 s flights."""
     return {p.name: (int(p.paper) if p.integer else p.paper) for p in space_of(critic, learning, space)}
 
 
@@ -478,33 +514,51 @@ def _check_point(space: tuple[Parameter, ...], point: Mapping[str, float]) -> No
             raise ValueError(f"critic parameter {p.name} must be an integer, got {value!r}")
 
 
-def _legacy(point: Mapping[str, float]) -> bool:
-    """Whether ``point`` gives the x/y breakpoints in seconds (``LEGACY_BREAKPOINTS``), not as fractions."""
-    return any(p.name in point for p in LEGACY_BREAKPOINTS) and not any(n in point for n in _BREAKPOINT_NAMES)
+def _form(point: Mapping[str, float]) -> tuple[Parameter, ...]:
+    """The breakpoint rows ``point`` gives its x/y breakpoints in: the searched form (``HALF_SPAN_BREAKPOINTS``)
+    unless it names only an earlier form's rows (``HORIZON_BREAKPOINTS``, ``LEGACY_BREAKPOINTS``). A point that
+    names rows of two forms is then refused for the other form's names (unknown parameters)."""
+    for rows in _BREAKPOINT_FORMS:
+        if any(p.name in point for p in rows):
+            return rows
+    return HALF_SPAN_BREAKPOINTS
 
 
 def _in_form(space: tuple[Parameter, ...], point: Mapping[str, float]) -> tuple[Parameter, ...]:
-    """``space`` with its breakpoint rows in the form ``point`` gives them (fractions, or legacy seconds)."""
-    if not _legacy(point):
+    """``space`` with its breakpoint rows in the form ``point`` gives them (searched, fractions of T, or seconds)."""
+    form = _form(point)
+    if form is HALF_SPAN_BREAKPOINTS:
         return space
     rows: list[Parameter] = []
     for p in space:
         if p.name == _BREAKPOINT_NAMES[0]:
-            rows += LEGACY_BREAKPOINTS
-        elif p.name != _BREAKPOINT_NAMES[1]:
+            rows += form
+        elif p.name not in _BREAKPOINT_NAMES:
             rows.append(p)
     return tuple(rows)
 
 
 def _horizon(point: Mapping[str, float], horizon_s: float | None,
              provenance: Mapping[str, object] | None) -> float | None:
-    """The training horizon a point's breakpoint fractions are of: ``horizon_s``, else the provenance's."""
+    """The training horizon a point's breakpoints are relative to: ``horizon_s``, else the provenance's."""
     if horizon_s is None and provenance:
         horizon_s = provenance.get("training_horizon_s")  # type: ignore[assignment]
-    if horizon_s is None and not _legacy(point) and any(n in point for n in _BREAKPOINT_NAMES):
-        raise ValueError(f"critic parameters {' and '.join(_BREAKPOINT_NAMES)} are fractions of the training "
+    form = _form(point)
+    if horizon_s is None and form is not LEGACY_BREAKPOINTS and any(p.name in point for p in form):
+        raise ValueError(f"critic parameters {' and '.join(p.name for p in form)} are relative to the training "
                          f"horizon: give horizon_s (the longest training flight, s)")
     return None if horizon_s is None else _positive(horizon_s, "the training horizon (s)")
+
+
+def _xy_breakpoints(point: Mapping[str, float], horizon_s: float | None) -> tuple[float, float]:
+    """(t1, t2), s, of ``point`` in whichever form it gives them (``_form``)."""
+    form = _form(point)
+    if form is LEGACY_BREAKPOINTS:
+        t1 = float(point["xy_break1_s"])
+        return t1, t1 + float(point["xy_gap_s"])
+    assert horizon_s is not None  # _horizon refused the point otherwise
+    within = breakpoints_within if form is HALF_SPAN_BREAKPOINTS else horizon_breakpoints
+    return within(horizon_s, *(float(point[p.name]) for p in form))
 
 
 def _schedules(point: Mapping[str, float], horizon_s: float | None) -> dict[Axis, LearningRateSchedule]:
@@ -513,15 +567,8 @@ def _schedules(point: Mapping[str, float], horizon_s: float | None) -> dict[Axis
         for axis in axes:
             paper = LEARNING_RATES[axis]
             if group == "xy":
-                if _legacy(point):
-                    t1 = float(point["xy_break1_s"])
-                    breaks = (t1, t1 + float(point["xy_gap_s"]))
-                else:
-                    assert horizon_s is not None  # _horizon refused the point otherwise
-                    breaks = breakpoints_within(horizon_s, float(point[_BREAKPOINT_NAMES[0]]),
-                                                float(point[_BREAKPOINT_NAMES[1]]))
                 rates = tuple(r * float(point[f"xy_rate{i}"]) for i, r in enumerate(paper.rates))
-                out[axis] = LearningRateSchedule(rates, breaks)
+                out[axis] = LearningRateSchedule(rates, _xy_breakpoints(point, horizon_s))
             else:
                 out[axis] = LearningRateSchedule(tuple(r * float(point[f"{group}_rate"]) for r in paper.rates),
                                                  paper.breakpoints_s)
@@ -580,12 +627,12 @@ def build_fuzzy(point: Mapping[str, float], provenance: Mapping[str, object] | N
     parameters are the paper's), of ``FUZZY_SLOPE_SPACE`` or of ``FUZZY_GAIN_SPACE``, either with or without
     ``LEARNING_SPACE``'s dimensions.
 
-    ``horizon_s`` is the training horizon T (the longest training flight, s) the x/y breakpoints are fractions
-    of (``breakpoints_within``); None: the provenance's ``training_horizon_s``. A point with the breakpoints in
-    seconds (``LEGACY_BREAKPOINTS``) needs none.
+    ``horizon_s`` is the training horizon T (the longest training flight, s) the x/y breakpoints are relative
+    to (``breakpoints_within``; ``horizon_breakpoints`` for a point of the earlier fractions form); None: the
+    provenance's ``training_horizon_s``. A point with the breakpoints in seconds (``LEGACY_BREAKPOINTS``) needs none.
 
     Raises:
-        ValueError: for a missing, unknown or out-of-range parameter (naming it), or fractions without a horizon.
+        ValueError: for a missing, unknown or out-of-range parameter (naming it), or breakpoints relative to no horizon.
     """
     horizon = _horizon(point, horizon_s, provenance)
     given = set(point) - {p.name for p in LEARNING_SPACE}
@@ -631,7 +678,7 @@ def build_pd(point: Mapping[str, float], provenance: Mapping[str, object] | None
     """The PD critics of one point of ``PD_SPACE`` (``horizon_s`` as ``build_fuzzy``'s).
 
     Raises:
-        ValueError: for a missing, unknown or out-of-range parameter (naming it), or fractions without a horizon.
+        ValueError: for a missing, unknown or out-of-range parameter (naming it), or breakpoints relative to no horizon.
     """
     horizon = _horizon(point, horizon_s, provenance)
     _check_point(PD_SPACE, point)

@@ -520,7 +520,7 @@ def suggest(trial: optuna.Trial, space: tuple[Parameter, ...]) -> dict[str, floa
 def objective_of(definition: StudyDefinition) -> Callable[[optuna.Trial], float]:
     """The objective: build the candidate, fly the training set, report the running mean after each flight."""
     flights = definition.split.training.flights()
-    horizon = definition.split.training_horizon_s  # the x/y breakpoints are fractions of it: within it
+    horizon = definition.split.training_horizon_s  # the x/y breakpoints are relative to it: within its first half
     cascade = preset()
 
     def objective(trial: optuna.Trial) -> float:
