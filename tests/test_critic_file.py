@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+import hashlib
+
 import numpy as np
 import pytest
 
@@ -14,7 +16,7 @@ from acnfc.critic_file import (check_duration, dumps, late_breakpoint, loads, re
 from acnfc.critics import Critic
 from acnfc.learning import LearningRateSchedule
 from acnfc.tables import Axis
-from acnfc.tuning import build_fuzzy, build_pd, paper_point
+from acnfc.tuning import build, build_fuzzy, build_pd, paper_point
 from sims.cli import fly
 from sims.config.tree import ACNFCController, FlightConfig
 from sims.effects.disturbance import WhiteNoiseRollMoment
@@ -26,13 +28,13 @@ from sims.trajectory import Circle
 PROVENANCE = {"study": "s", "trial": 7, "budget_trials": 200, "objective_value": 0.1234567890123,
               "training": ["circle/nominal/seed0"], "training_horizon_s": 20.0, "code_version": "abc",
               "date": "2026-12-15T22:00:00+00:00"}
-H = 20.0  # s: the horizon the points' x/y breakpoint fractions are of (Table 7's 10 s and 20 s at the paper point)
+H = 20.0  # s: the horizon the points' x/y breakpoints are relative to (5 s and 10 s at the start point)
 
 
 def _odd_point():
     point = paper_point(Critic.FUZZY)
     return {**point, "xy_e_center": 0.37, "xy_de_width": 1.7, "z_out_inner": 0.21, "att_rule_pz": 2,
-            "att_rule_pp_step": 0, "xy_rate2": 3.3, "xy_break1_frac": 0.11}
+            "att_rule_pp_step": 0, "xy_rate2": 3.3, "xy_break1_ratio": 0.11}
 
 
 def test_fuzzy_file_round_trips_exactly(tmp_path):
@@ -48,6 +50,43 @@ def test_fuzzy_file_round_trips_exactly(tmp_path):
     assert dict(back.learning_rates) == dict(params.learning_rates)
     assert dict(back.point) == dict(params.point) and dict(back.provenance) == PROVENANCE
     assert dumps(back) == dumps(params)
+
+
+def test_a_file_of_the_searched_space_round_trips_and_flies_its_schedule(tmp_path):
+    # The half-span breakpoints (xy_break1_ratio, xy_break2_half): t1 = 0.3 t2, t2 = 0.8 T / 2 = 8 s of T = 20 s.
+    point = {**paper_point(Critic.PD, learning=True), "xy_break1_ratio": 0.3, "xy_break2_half": 0.8, "xy_rate2": 0.4}
+    params = build_pd(point, PROVENANCE)
+    assert params.learning_rates[Axis.X] == LearningRateSchedule((0.1, 0.25, 0.4), (0.3 * 8.0, 8.0))
+    path = write_critic_file(params, tmp_path / "half.toml")
+    back = read_critic_file(path)
+    assert dumps(back) == dumps(params) and dict(back.point) == point and dict(back.learning_rates) == dict(
+        params.learning_rates)
+    assert dumps(build(Critic.PD, back.point, back.provenance)) == dumps(back)  # its point rebuilds the file
+    assert late_breakpoint(back) is None
+    controller = ACNFCController(critic=Critic.PD, cascade=CascadeOptions.flight(), critic_params=str(path))
+    FlightConfig(trajectory=Circle(), controller=controller, duration=60.0)  # 3 x its horizon: allowed
+
+
+#: sha256 of the state of a 20 s circle flown with the flight preset and each committed file, recorded on the code
+#: before the half-span breakpoints (9223083): the files of the earlier breakpoint forms must fly as they did.
+OLD_FILE_FLIGHTS = {
+    ("critics/pd-tuned.toml", Critic.PD): "4acd3f6f58636404ae4df1f5ac780312bbf817b8b9c3e531ee7be24aa33ae7bf",
+    ("critics/fuzzy-tuned.toml", Critic.FUZZY): "ab86f4fbff3ed12f4b23800cdcad7dc7eba269a0a79e4e3d90b5f833f0b478b1",
+    ("docs/tuning-pooled/pooled-pd.toml", Critic.PD): "850c8f46c19af2e8588ed4d2c79ccc1eb8c51a0e67ee1b40705661cb9efadedd",
+}
+
+
+@pytest.mark.parametrize("relative, critic", list(OLD_FILE_FLIGHTS))
+def test_files_of_the_earlier_breakpoint_forms_load_rebuild_and_fly_bit_identically(relative, critic):
+    # pd-tuned and fuzzy-tuned give their breakpoints as fractions of the whole horizon (xy_break1_frac,
+    # xy_break2_frac), pooled-pd in seconds (xy_break1_s, xy_gap_s): both forms still build the schedule written.
+    path = CRITICS.parent / relative
+    params = read_critic_file(path)
+    rebuilt = build(critic, params.point, params.provenance)
+    assert dict(rebuilt.learning_rates) == dict(params.learning_rates)
+    controller = ACNFCController(critic=critic, cascade=CascadeOptions.flight(), critic_params=str(path))
+    state = run_flight(FlightConfig(trajectory=Circle(), controller=controller, duration=20.0)).state
+    assert hashlib.sha256(np.ascontiguousarray(state).tobytes()).hexdigest() == OLD_FILE_FLIGHTS[relative, critic]
 
 
 def test_pd_file_round_trips_exactly(tmp_path):
@@ -91,7 +130,8 @@ def test_missing_file_and_wrong_critic_are_refused(tmp_path):
 
 def test_the_paper_file_flies_bit_identically_and_a_tuned_one_differently(tmp_path):
     base = FlightConfig(trajectory=Circle(), duration=1.5)
-    paper_file = write_critic_file(build_fuzzy(paper_point(Critic.FUZZY), horizon_s=H), tmp_path / "paper.toml")
+    # At T = 40 s the start point's breakpoints, T / 4 and T / 2, are Table 7's 10 s and 20 s: the paper's critic.
+    paper_file = write_critic_file(build_fuzzy(paper_point(Critic.FUZZY), horizon_s=40.0), tmp_path / "paper.toml")
     tuned_file = write_critic_file(build_fuzzy({**paper_point(Critic.FUZZY), "xy_rate0": 8.0}, horizon_s=H),
                                    tmp_path / "t.toml")
     plain = run_flight(base)
@@ -178,7 +218,8 @@ CRITICS = Path(__file__).resolve().parents[1] / "critics"
 
 def _late_file(tmp_path, horizon_s=20.0, **provenance):
     """A tuned PD file whose x/y rate switches at 21.75 s, after its 20 s training horizon (the shipped files')."""
-    point = {**paper_point(Critic.PD), "xy_break1_frac": 7.6 / H, "xy_break2_frac": 1.0}
+    point = {k: v for k, v in paper_point(Critic.PD).items() if not k.startswith("xy_break")} | {
+        "xy_break1_frac": 7.6 / H, "xy_break2_frac": 1.0}  # the equal-effort studies' form, t2 up to T
     params = build_pd(point, {**PROVENANCE, "training_horizon_s": horizon_s, **provenance}, horizon_s=H)
     schedule = params.learning_rates[Axis.X]
     late = LearningRateSchedule(schedule.rates, (7.6, 21.75))
@@ -202,7 +243,7 @@ def test_a_schedule_that_outlives_its_training_horizon_is_refused_by_a_longer_fl
 
 def test_a_schedule_within_its_horizon_and_the_papers_files_fly_any_duration(tmp_path):
     within = build_pd(paper_point(Critic.PD), {**PROVENANCE, "training_horizon_s": 20.0})
-    assert within.learning_rates[Axis.X].breakpoints_s == (10.0, 20.0) and late_breakpoint(within) is None
+    assert within.learning_rates[Axis.X].breakpoints_s == (5.0, 10.0) and late_breakpoint(within) is None
     path = write_critic_file(within, tmp_path / "within.toml")
     FlightConfig(controller=ACNFCController(critic=Critic.PD, critic_params=str(path)), duration=3600.0)
     for critic in Critic:  # Table 7 switches at 10 s and 20 s, but no flight tuned it: never refused

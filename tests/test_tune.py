@@ -369,21 +369,22 @@ def test_resume_refuses_flags_that_would_change_the_study(tmp_path, capsys, monk
     assert "\n" not in message and "split 'quick' has changed since the study was defined" in message, message
     assert (folder / "definition.json").read_text() == before  # nothing rewritten
     monkeypatch.undo()
-    # A study defined with the x/y breakpoints in seconds (before they were fractions of the training horizon)
-    # is not continued in the new space.
-    definition = json.loads(before)
-    definition["space"] = [row if not row["name"].startswith("xy_break") else
-                           {**row, "name": "xy_break1_s" if row["name"] == "xy_break1_frac" else "xy_gap_s"}
-                           for row in definition["space"]]
-    (folder / "definition.json").write_text(json.dumps(definition))
-    optuna.load_study(study_name="s", storage=f"sqlite:///{folder / 'study.db'}").set_user_attr("definition",
-                                                                                              definition)
-    capsys.readouterr()
-    with pytest.raises(SystemExit) as stop:
-        tune.main(["--resume", *args])
-    assert stop.value.code == 2
-    message = capsys.readouterr().err.strip()
-    assert "\n" not in message and "searched xy_break1_s, xy_gap_s where this code searches xy_break1_frac" in message
+    # A study defined with the x/y breakpoints in seconds (before they were relative to the training horizon), or
+    # as fractions of the whole horizon (before the last rate was bounded to cover half of it), is not continued.
+    for old_names in (("xy_break1_s", "xy_gap_s"), ("xy_break1_frac", "xy_break2_frac")):
+        definition = json.loads(before)
+        renamed = dict(zip(("xy_break1_ratio", "xy_break2_half"), old_names))
+        definition["space"] = [{**row, "name": renamed.get(row["name"], row["name"])} for row in definition["space"]]
+        (folder / "definition.json").write_text(json.dumps(definition))
+        optuna.load_study(study_name="s", storage=f"sqlite:///{folder / 'study.db'}").set_user_attr("definition",
+                                                                                                  definition)
+        capsys.readouterr()
+        with pytest.raises(SystemExit) as stop:
+            tune.main(["--resume", *args])
+        assert stop.value.code == 2
+        message = capsys.readouterr().err.strip()
+        assert "\n" not in message and (f"searched {', '.join(old_names)} where this code searches "
+                                        "xy_break1_ratio, xy_break2_half") in message, message
 
 
 def test_a_storage_password_is_never_printed_or_written():

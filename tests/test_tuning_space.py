@@ -12,14 +12,16 @@ from hypothesis import strategies as st
 from acnfc.cascade import CascadeOptions
 from acnfc.critic_file import check_duration, late_breakpoint
 from acnfc.critics import Critic, FuzzyCritic
+from acnfc.learning import LearningRateSchedule
 from acnfc.membership import MFKind
 from acnfc.tables import FUZZY_CRITIC_TABLES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
-from acnfc.tuning import (FUZZY_GAIN_SPACE, FUZZY_SCALING_SPACE, FUZZY_SLOPE_SPACE, FUZZY_SPACE, LEARNING_SPACE, MIN_COVERAGE, PD_SPACE,
-                          OddRules, SymmetricInput, SymmetricOutput, build, build_fuzzy, build_pd, critic_slopes,
-                          paper_point, space_of)
+from acnfc.tuning import (FUZZY_GAIN_SPACE, FUZZY_SCALING_SPACE, FUZZY_SLOPE_SPACE, FUZZY_SPACE,
+                          HALF_SPAN_BREAKPOINTS, HORIZON_BREAKPOINTS, LEARNING_SPACE, LEGACY_BREAKPOINTS,
+                          MIN_COVERAGE, PD_SPACE, OddRules, SymmetricInput, SymmetricOutput, build, build_fuzzy,
+                          build_pd, critic_slopes, paper_point, space_of)
 
 
-H = 20.0  # s: the horizon the x/y breakpoint fractions are of (Table 7's 10 s and 20 s at the paper point)
+H = 20.0  # s: the horizon the x/y breakpoints are relative to (5 s and 10 s at the start point)
 
 
 def _points(space):
@@ -82,7 +84,7 @@ def test_every_pd_point_builds_positive_gains(point):
         assert 0.25 * (1 - 1e-12) <= ratio <= 4 * (1 + 1e-12)
 
 
-def test_the_paper_point_is_the_paper_exactly():
+def test_the_paper_point_is_the_paper_but_for_the_xy_breakpoints():
     fuzzy = build_fuzzy(paper_point(Critic.FUZZY), horizon_s=H)
     for axis, table in fuzzy.critic_tables.items():
         paper = FUZZY_CRITIC_TABLES[axis]  # the same numbers, bit for bit (only the sources' names differ)
@@ -90,8 +92,13 @@ def test_the_paper_point_is_the_paper_exactly():
         assert table.inputs.error_rate.sets == paper.inputs.error_rate.sets
         assert table.output.sets == FUZZY_CRITIC_TABLES[axis].output.sets
         assert table.rules == FUZZY_CRITIC_TABLES[axis].rules
-        assert fuzzy.learning_rates[axis] == LEARNING_RATES[axis]
+        if axis in (Axis.X, Axis.Y):  # Table 7's rates, switching at T / 4 and T / 2 (HALF_SPAN_BREAKPOINTS)
+            assert fuzzy.learning_rates[axis] == LearningRateSchedule(LEARNING_RATES[axis].rates, (H / 4, H / 2))
+        else:
+            assert fuzzy.learning_rates[axis] == LEARNING_RATES[axis]
     pd = build_pd(paper_point(Critic.PD), horizon_s=H)
+    assert pd.learning_rates == fuzzy.learning_rates
+    assert build_pd(paper_point(Critic.PD), horizon_s=40.0).learning_rates[Axis.X] == LEARNING_RATES[Axis.X]  # T/4, T/2
     assert dict(pd.pd_gains) == {a: PD_CRITIC_GAINS[a] for a in pd.pd_gains}
     # With the learning dimensions, the paper point is also the flight preset's own dead-zone and leakage.
     flight = CascadeOptions.flight()
@@ -217,34 +224,61 @@ def test_the_gain_space_is_the_pd_space_and_builds_fuzzy_critics_with_those_slop
         assert table.rules == FUZZY_CRITIC_TABLES[axis].rules
 
 
+SPACE_NAMES = ["full", "scaling", "slopes", "gains", "pd"]
+
+
+def _named_points():
+    return st.sampled_from(SPACE_NAMES).flatmap(lambda name: st.tuples(
+        st.just(name), _points(PD_SPACE if name == "pd" else space_of(Critic.FUZZY, space=name))))
+
+
 @settings(max_examples=80, deadline=None)
-@given(st.sampled_from(["full", "scaling", "slopes", "gains", "pd"]).flatmap(
-    lambda name: st.tuples(st.just(name), _points(PD_SPACE if name == "pd" else space_of(Critic.FUZZY, space=name)))),
-    st.floats(1.0, 600.0))
-def test_every_point_switches_its_rates_within_the_training_horizon(named_point, horizon_s):
-    # The breakpoints are fractions of the horizon the split gives: every rate of every point is flown in training,
-    # so no built critic is refused by a flight of any length (acnfc.critic_file.check_duration).
+@given(_named_points(), st.floats(1.0, 600.0))
+def test_every_point_switches_its_rates_within_the_first_half_of_the_training_horizon(named_point, horizon_s):
+    # The breakpoints are relative to the horizon the split gives: 0 < t1 < t2 <= T / 2, so the last x/y rate, the
+    # one that acts after the horizon, is flown for at least T / 2 of every training flight, and no built critic
+    # is refused by a flight of any length (acnfc.critic_file.check_duration).
     name, point = named_point
     params = build(Critic.PD if name == "pd" else Critic.FUZZY, point,
                    {"training": ["a/b/seed0"], "training_horizon_s": horizon_s})
     t1, t2 = params.learning_rates[Axis.X].breakpoints_s
-    assert 0.0 < t1 < t2 <= horizon_s and params.learning_rates[Axis.Y].breakpoints_s == (t1, t2)
+    assert 0.0 < t1 < t2 <= horizon_s / 2 and params.learning_rates[Axis.Y].breakpoints_s == (t1, t2)
+    assert horizon_s - t2 >= horizon_s / 2  # the last segment of a training flight of length T
     assert late_breakpoint(params) is None
     check_duration(params, 10 * horizon_s)
 
 
-def test_the_breakpoints_scale_with_the_horizon_and_seconds_points_still_build():
+def test_every_space_searches_the_half_span_breakpoints_only():
+    for name in SPACE_NAMES:
+        rows = PD_SPACE if name == "pd" else space_of(Critic.FUZZY, space=name)
+        names = {p.name for p in rows}
+        assert {p.name for p in HALF_SPAN_BREAKPOINTS} <= names, name
+        assert not names & {p.name for p in HORIZON_BREAKPOINTS + LEGACY_BREAKPOINTS}, name
+
+
+def test_the_breakpoints_scale_with_the_horizon_and_earlier_forms_still_build():
     point = paper_point(Critic.PD)
-    assert build_pd(point, horizon_s=20.0).learning_rates[Axis.X] == LEARNING_RATES[Axis.X]  # Table 7 exactly
-    assert build_pd(point, horizon_s=60.0).learning_rates[Axis.X].breakpoints_s == (30.0, 60.0)
-    half = build_pd({**point, "xy_break2_frac": 0.5}, horizon_s=20.0)
-    assert half.learning_rates[Axis.X].breakpoints_s == (10.0, 15.0)
-    with pytest.raises(ValueError, match="fractions of the training horizon: give horizon_s"):
+    assert build_pd(point, horizon_s=20.0).learning_rates[Axis.X].breakpoints_s == (5.0, 10.0)
+    assert build_pd(point, horizon_s=60.0).learning_rates[Axis.X].breakpoints_s == (15.0, 30.0)
+    early = build_pd({**point, "xy_break1_ratio": 0.25, "xy_break2_half": 0.5}, horizon_s=20.0)
+    assert early.learning_rates[Axis.X].breakpoints_s == (1.25, 5.0)
+    with pytest.raises(ValueError, match="relative to the training horizon: give horizon_s"):
         build_pd(point)
+    others = {k: v for k, v in point.items() if not k.startswith("xy_break")}
+    # A committed equal-effort study's point: fractions of the whole horizon (t2 up to T), as they built before.
+    fractions = others | {"xy_break1_frac": 0.5, "xy_break2_frac": 1.0}
+    assert build_pd(fractions, horizon_s=20.0).learning_rates[Axis.X] == LEARNING_RATES[Axis.X]  # Table 7 exactly
+    half = build_pd({**fractions, "xy_break2_frac": 0.5}, horizon_s=20.0)
+    assert half.learning_rates[Axis.X].breakpoints_s == (10.0, 15.0)
+    with pytest.raises(ValueError, match="xy_break1_frac and xy_break2_frac are relative to the training horizon"):
+        build_pd(fractions)
     # A committed study's point, the breakpoints in seconds (searched before they were bounded by the horizon).
-    legacy = {k: v for k, v in point.items() if not k.startswith("xy_break")} | {"xy_break1_s": 7.5, "xy_gap_s": 14.0}
+    legacy = others | {"xy_break1_s": 7.5, "xy_gap_s": 14.0}
     assert build_pd(legacy).learning_rates[Axis.X].breakpoints_s == (7.5, 21.5)
     assert build_fuzzy({k: v for k, v in paper_point(Critic.FUZZY, space="gains").items()
                         if not k.startswith("xy_break")} | {"xy_break1_s": 10.0, "xy_gap_s": 10.0}).point
-    with pytest.raises(ValueError, match="unknown critic parameter"):
-        build_pd({**point, "xy_break1_s": 7.5}, horizon_s=20.0)  # both forms at once
+    for mixed in ({**point, "xy_break1_s": 7.5}, {**point, "xy_break1_frac": 0.5}, {**fractions, "xy_gap_s": 3.0}):
+        with pytest.raises(ValueError, match="unknown critic parameter"):
+            build_pd(mixed, horizon_s=20.0)  # two forms at once
+    with pytest.raises(ValueError, match="xy_break2_half = 1.5 is outside"):
+        build_pd({**point, "xy_break2_half": 1.5}, horizon_s=20.0)  # t2 = 15 s: after T / 2
