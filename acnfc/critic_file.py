@@ -22,7 +22,10 @@ says. Reading refuses anything malformed with a one-line ``ValueError`` naming t
 
 A tuned file records its training horizon, the longest flight it was tuned on (``training_horizon_s`` in
 ``[provenance]``). A learning rate that starts after the horizon was never flown, so such a file is refused by
-a flight longer than the horizon (``check_duration``); a file without a horizon (the paper's) never is.
+a flight longer than the horizon (``check_duration``); a file without a horizon (the paper's) never is. The
+searched space (``acnfc.tuning.HALF_SPAN_BREAKPOINTS``) guarantees more, the last rate flown for at least half of
+every training flight; the refusal asks only that every rate was flown, so that the files of the earlier forms
+(fractions of the whole horizon, whose last rate may have been flown for a few seconds) still fly as they did.
 """
 
 from __future__ import annotations

@@ -29,7 +29,7 @@ from acnfc.baselines import BASELINES
 from acnfc.critic_file import read_critic_file
 from acnfc.critics import Critic
 from acnfc.tables import FUZZY_CRITIC_TABLES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
-from acnfc.tuning import LEGACY_BREAKPOINTS, critic_slopes
+from acnfc.tuning import HORIZON_BREAKPOINTS, LEGACY_BREAKPOINTS, critic_slopes
 from sims.experiments.benchmark import controller_notes
 from sims.experiments.leaderboard import acnfc_feedforward
 from sims.experiments.tuning.report_figures import FIGURE_AXES, HISTORY, IMPORTANCE, critic_figures
@@ -389,7 +389,9 @@ class ReportFacts:
     pool_studies: tuple[str, ...]  # --pool folders' names (beside the fuzzy study's folder)
     earlier_flags: tuple[tuple[Path, Path], ...]
     fuzzy_sets_switches: bool  # the tuned fuzzy file sets the preset's dead-zone and leakage
-    breakpoints_in_seconds: bool  # the study searched the x/y breakpoints in s, not as fractions of the horizon
+    #: how the study searched the x/y breakpoints: "seconds" (``LEGACY_BREAKPOINTS``), "horizon" (fractions of
+    #: the whole horizon, ``HORIZON_BREAKPOINTS``) or "half-span" (t2 <= T / 2, ``HALF_SPAN_BREAKPOINTS``)
+    breakpoint_form: str
     preset_name: str
     preset_switches: Switches  # the preset's hand values
     objective: str
@@ -558,7 +560,8 @@ def report_facts(*, out: Path, images: Path, figures: Path, fuzzy: StudyFacts, p
         out=out, images=images, figures=figures, validation=validation, fuzzy=fuzzy, pd=pd, definition=definition,
         repeat_flags=tuple(repeats), pool_studies=tuple(dict.fromkeys(c["study"] for c in pool)),
         earlier_flags=tuple(earlier), fuzzy_sets_switches=bool(fuzzy_file.learning_options),
-        breakpoints_in_seconds=any(p.name in fuzzy_file.point for p in LEGACY_BREAKPOINTS),
+        breakpoint_form=next((form for form, rows in (("seconds", LEGACY_BREAKPOINTS), ("horizon", HORIZON_BREAKPOINTS))
+                              if any(p.name in fuzzy_file.point for p in rows)), "half-span"),
         preset_name=preset_name(), preset_switches=Switches("preset", flight.critic_dead_zone, flight.leakage),
         objective=definition.to_json()["objective"],
         history_link=link(HISTORY), importance_link=link(IMPORTANCE),

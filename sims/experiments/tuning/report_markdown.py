@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 from acnfc.critics import Critic
+from acnfc.tuning import HALF_SPAN_BREAKPOINTS
 from sims.config.markdown import table
 from sims.experiments.tuning.report_facts import (CpuTime, Earlier, Goals, Paired, Pool, ReportFacts, Repeats,
                                                   SlopeRow, StudyFacts, Verdict)
@@ -17,6 +18,7 @@ from sims.experiments.tuning.study import StudyDefinition
 __all__ = ["TITLE", "render"]
 
 TITLE = "# Systematic design of the fuzzy critic"
+_T1, _T2 = HALF_SPAN_BREAKPOINTS  # t1 / t2 and t2 / (T/2), as the spaces search them
 
 
 def _f(value: float | None, digits: int = 4) -> str:
@@ -111,10 +113,14 @@ def _searched(facts: ReportFacts) -> list[str]:
         "- **rules (Table 6)**: kept symmetric and odd (r(-e, -ė) = -r(e, ė)), which forces Z on the "
         "anti-diagonal, and monotone; free: r(P, Z) in {PS, PB} and r(P, P) in {r(P, Z), PB};",
         "- **learning rates (Table 7)**: multipliers in [1/10, 10] of each rate, and for x/y the two "
-        + ("breakpoints (t1 in [0.5, 15] s, t2 - t1 in [0.5, 15] s: ordered by construction);"
-           if facts.breakpoints_in_seconds else
-           "breakpoints as fractions of the training horizon T (t1 / T in [0.025, 0.75], (t2 - t1) / (T - t1) in "
-           "[0.025, 1]: t1 < t2 <= T by construction, so every rate is flown in training);"),
+        + {"seconds": "breakpoints (t1 in [0.5, 15] s, t2 - t1 in [0.5, 15] s: ordered by construction);",
+           "horizon": "breakpoints as fractions of the training horizon T (t1 / T in [0.025, 0.75], (t2 - t1) / "
+                      "(T - t1) in [0.025, 1]: t1 < t2 <= T by construction, so every rate is flown in training);",
+           "half-span": f"breakpoints relative to the training horizon T (t2 / (T/2) in [{_T2.low:g}, {_T2.high:g}], "
+                        f"t1 / t2 in [{_T1.low:g}, {_T1.high:g}]: 0 < t1 < t2 <= T/2 by construction, so the last rate, which acts after T, "
+                        "is flown for at least T/2 of every training flight; the start point switches Table 7's "
+                        "rates at T/4 and T/2, not at the paper's 10 s and 20 s of 20 s flights, whose last rate "
+                        "would never be flown);"}[facts.breakpoint_form],
         "- **PD critic (Table 3)**: k1, k2 multipliers in [1/4, 4] and the same learning-rate dimensions.",
         *(["- **the committed fuzzy study searched the `scaling` space** (`--space scaling`, "
            "`acnfc.tuning.FUZZY_SCALING_SPACE`): per input only the centre multiplier (x 1/4 ... 4), which "

@@ -249,7 +249,8 @@ class StudyDefinition:
 
         Raises:
             ValueError: in one line, naming the study and the dimensions that differ (a study defined before the
-                x/y breakpoints were searched as fractions of the training horizon searched them in seconds).
+                x/y breakpoints were searched within the first half of the training horizon searched them as
+                fractions of the whole horizon, or earlier in seconds).
         """
         if not isinstance(stored, list):
             return  # the first definitions recorded no space rows; their names are checked by the trials
@@ -778,7 +779,7 @@ def best_parameters(study: optuna.Study, definition: StudyDefinition, url: str) 
         provenance["controller"] = definition.law
         provenance["flight_seconds_per_trial"] = len(split.training) * split.training.duration
         return DesignFile(definition.law, dict(best.params), provenance)
-    return build(definition.critic, best.params, provenance)  # the fractions of the provenance's horizon
+    return build(definition.critic, best.params, provenance)  # breakpoints relative to the provenance's horizon
 
 
 def write_definition(definition: StudyDefinition, folder: Path) -> Path:
