@@ -330,7 +330,8 @@ LEGACY_BREAKPOINTS: tuple[Parameter, ...] = (
 #: (from 17.2 s of 20 s flights in the PD study) before it acts for the rest of a longer flight; a point of this form
 #: still builds (the committed studies' and tuned files'), but no space searches it any more.
 HORIZON_BREAKPOINTS: tuple[Parameter, ...] = (
-    Parameter("xy_break1_frac", 0.025, 0.75, 0.5, help="t1 / T, T the training horizon (Table 7: 10 s of 20 s flights)"),
+    Parameter("xy_break1_frac", 0.025, 0.75, 0.5,
+              help="t1 / T, T the training horizon (Table 7: 10 s of 20 s flights)"),
     Parameter("xy_break2_frac", 0.025, 1.0, 1.0,
               help="(t2 - t1) / (T - t1): t1 < t2 <= T (Table 7: t2 = 20 s of 20 s flights)"),
 )

@@ -72,7 +72,8 @@ def test_a_file_of_the_searched_space_round_trips_and_flies_its_schedule(tmp_pat
 OLD_FILE_FLIGHTS = {
     ("critics/pd-tuned.toml", Critic.PD): "4acd3f6f58636404ae4df1f5ac780312bbf817b8b9c3e531ee7be24aa33ae7bf",
     ("critics/fuzzy-tuned.toml", Critic.FUZZY): "ab86f4fbff3ed12f4b23800cdcad7dc7eba269a0a79e4e3d90b5f833f0b478b1",
-    ("docs/tuning-pooled/pooled-pd.toml", Critic.PD): "850c8f46c19af2e8588ed4d2c79ccc1eb8c51a0e67ee1b40705661cb9efadedd",
+    ("docs/tuning-pooled/pooled-pd.toml", Critic.PD):
+        "850c8f46c19af2e8588ed4d2c79ccc1eb8c51a0e67ee1b40705661cb9efadedd",
 }
 
 

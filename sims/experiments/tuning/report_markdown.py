@@ -116,9 +116,10 @@ def _searched(facts: ReportFacts) -> list[str]:
         + {"seconds": "breakpoints (t1 in [0.5, 15] s, t2 - t1 in [0.5, 15] s: ordered by construction);",
            "horizon": "breakpoints as fractions of the training horizon T (t1 / T in [0.025, 0.75], (t2 - t1) / "
                       "(T - t1) in [0.025, 1]: t1 < t2 <= T by construction, so every rate is flown in training);",
-           "half-span": f"breakpoints relative to the training horizon T (t2 / (T/2) in [{_T2.low:g}, {_T2.high:g}], "
-                        f"t1 / t2 in [{_T1.low:g}, {_T1.high:g}]: 0 < t1 < t2 <= T/2 by construction, so the last rate, which acts after T, "
-                        "is flown for at least T/2 of every training flight; the start point switches Table 7's "
+           "half-span": f"breakpoints relative to the training horizon T (t2 / (T/2) in [{_T2.low:g}, "
+                        f"{_T2.high:g}], t1 / t2 in [{_T1.low:g}, {_T1.high:g}]: 0 < t1 < t2 <= T/2 by construction, "
+                        "so the last rate, which acts after T, is flown for at least T/2 of every training flight; "
+                        "the start point switches Table 7's "
                         "rates at T/4 and T/2, not at the paper's 10 s and 20 s of 20 s flights, whose last rate "
                         "would never be flown);"}[facts.breakpoint_form],
         "- **PD critic (Table 3)**: k1, k2 multipliers in [1/4, 4] and the same learning-rate dimensions.",
