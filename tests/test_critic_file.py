@@ -68,10 +68,13 @@ def test_a_file_of_the_searched_space_round_trips_and_flies_its_schedule(tmp_pat
 
 
 #: sha256 of the state of a 20 s circle flown with the flight preset and each committed file, recorded on the code
-#: before the half-span breakpoints (9223083): the files of the earlier breakpoint forms must fly as they did.
+#: before the half-span breakpoints (9223083): the files of the earlier breakpoint forms must fly as they did. The
+#: equal-effort studies' files (the tables of critics/*-tuned.toml as first shipped), not the shipped files, which a
+#: re-tuning replaces.
 OLD_FILE_FLIGHTS = {
-    ("critics/pd-tuned.toml", Critic.PD): "4acd3f6f58636404ae4df1f5ac780312bbf817b8b9c3e531ee7be24aa33ae7bf",
-    ("critics/fuzzy-tuned.toml", Critic.FUZZY): "ab86f4fbff3ed12f4b23800cdcad7dc7eba269a0a79e4e3d90b5f833f0b478b1",
+    ("studies/pd-equal/critic.toml", Critic.PD): "4acd3f6f58636404ae4df1f5ac780312bbf817b8b9c3e531ee7be24aa33ae7bf",
+    ("studies/fuzzy-equal/critic.toml", Critic.FUZZY):
+        "ab86f4fbff3ed12f4b23800cdcad7dc7eba269a0a79e4e3d90b5f833f0b478b1",
     ("docs/tuning-pooled/pooled-pd.toml", Critic.PD):
         "850c8f46c19af2e8588ed4d2c79ccc1eb8c51a0e67ee1b40705661cb9efadedd",
 }
@@ -79,7 +82,7 @@ OLD_FILE_FLIGHTS = {
 
 @pytest.mark.parametrize("relative, critic", list(OLD_FILE_FLIGHTS))
 def test_files_of_the_earlier_breakpoint_forms_load_rebuild_and_fly_bit_identically(relative, critic):
-    # pd-tuned and fuzzy-tuned give their breakpoints as fractions of the whole horizon (xy_break1_frac,
+    # pd-equal and fuzzy-equal give their breakpoints as fractions of the whole horizon (xy_break1_frac,
     # xy_break2_frac), pooled-pd in seconds (xy_break1_s, xy_gap_s): both forms still build the schedule written.
     path = CRITICS.parent / relative
     params = read_critic_file(path)
