@@ -249,7 +249,8 @@ class StudyDefinition:
 
         Raises:
             ValueError: in one line, naming the study and the dimensions that differ (a study defined before the
-                x/y breakpoints were searched as fractions of the training horizon searched them in seconds).
+                x/y breakpoints were searched within the first half of the training horizon searched them as
+                fractions of the whole horizon, or earlier in seconds).
         """
         if not isinstance(stored, list):
             return  # the first definitions recorded no space rows; their names are checked by the trials
@@ -520,7 +521,7 @@ def suggest(trial: optuna.Trial, space: tuple[Parameter, ...]) -> dict[str, floa
 def objective_of(definition: StudyDefinition) -> Callable[[optuna.Trial], float]:
     """The objective: build the candidate, fly the training set, report the running mean after each flight."""
     flights = definition.split.training.flights()
-    horizon = definition.split.training_horizon_s  # the x/y breakpoints are fractions of it: within it
+    horizon = definition.split.training_horizon_s  # the x/y breakpoints are relative to it: within its first half
     cascade = preset()
 
     def objective(trial: optuna.Trial) -> float:
@@ -778,7 +779,7 @@ def best_parameters(study: optuna.Study, definition: StudyDefinition, url: str) 
         provenance["controller"] = definition.law
         provenance["flight_seconds_per_trial"] = len(split.training) * split.training.duration
         return DesignFile(definition.law, dict(best.params), provenance)
-    return build(definition.critic, best.params, provenance)  # the fractions of the provenance's horizon
+    return build(definition.critic, best.params, provenance)  # breakpoints relative to the provenance's horizon
 
 
 def write_definition(definition: StudyDefinition, folder: Path) -> Path:
