@@ -71,17 +71,18 @@ from __future__ import annotations
 
 import functools
 import math
+import operator
 import types
 from dataclasses import dataclass
 from typing import Any
 
-import daqp
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
-from acnfc.baselines.linear_hover import discrete_hover_model, hover_model, signed_rotor_speed_sum
+from acnfc.baselines.linear_hover import discrete_hover_model, hover_model
 from acnfc.interface import Command, ReferenceLike
 from models.params import QuadrotorParams
+from models import STATE_NAMES
 from models.state import State
 
 __all__ = ["LinearMPC", "MPCOptions", "MPCWeights"]
@@ -89,6 +90,7 @@ __all__ = ["LinearMPC", "MPCOptions", "MPCWeights"]
 _N_STATES = 13  # the 12 hover states and the held signed rotor-speed sum
 _N_INPUTS = 4
 _INFINITY = 1e30  # DAQP's "no bound"
+_state_values = operator.attrgetter(*STATE_NAMES)
 
 
 @dataclass(frozen=True)
@@ -183,79 +185,100 @@ class LinearMPC:
     # ------------------------------------------------------------------------------------------ API
     def reset(self) -> None:
         """A fresh solver workspace (no warm start) and the hover history: runs repeat bit for bit."""
+        from acnfc.kernels import mpc as kernel
+
         upper, lower = self._bounds(self._hover_thrust, np.zeros(self._n_tilt))
-        self._solver = daqp.Model()
-        # DAQP takes writable buffers: its own copies of the shared, read-only design (_design).
-        self._solver.setup(self._objective.copy(), np.zeros(self._n_var), self._constraint_matrix.copy(), upper,
-                           lower)
-        self._solver.settings = {"iter_limit": self.options.iter_limit}
-        self._previous_thrusts = (self._hover_thrust,) * 4
-        self._rotor_thrusts = (self._hover_thrust,) * 4  # the lag state c, from the commands alone
-        # The thrusts sent in the last d periods, oldest first: the rotors fly them in the coming d periods.
-        self._in_transit = [(self._hover_thrust,) * 4 for _ in range(self.options.delay)]
-        self.last_exitflag = 0
-        self.last_iterations = 0
-        self.last_tilt_slack = 0.0
+        if getattr(self, "_solver", None) is not None:
+            self._solver.close()  # the previous flight's DAQP memory, now rather than at collection
+        # DAQP's workspace as daqp.Model().setup(H, 0, A, upper, lower) with settings {"iter_limit": ...} builds
+        # it, through DAQP's C API, so that the compiled period (acnfc.kernels.mpc) calls DAQP by address.
+        self._solver = kernel.DAQPSolver(self._objective, np.zeros(self._n_var), self._constraint_matrix, upper,
+                                         lower, iter_limit=self.options.iter_limit)
+        delay, lagging = self.options.delay, self._beta > 0.0
+        n_z = self._stacked.shape[1]
+        idata = np.zeros(kernel.I_SIZE, dtype=np.int64)
+        idata[kernel.I_N_VAR], idata[kernel.I_N_TILT], idata[kernel.I_DELAY] = self._n_var, self._n_tilt, delay
+        idata[kernel.I_LAGGING], idata[kernel.I_NZ] = lagging, n_z
+        idata[kernel.I_WORKSPACE:kernel.I_SIZE] = self._solver.addresses
+        fdata = np.zeros(kernel.F_SIZE)
+        p = self.params
+        fdata[kernel.F_QUARTER_WEIGHT] = 0.25 * p.mass * p.gravity  # step's 0.25 m g / tilt, the same rounding
+        fdata[kernel.F_MIN_TRIM_COS], fdata[kernel.F_LOWER], fdata[kernel.F_UPPER] = (
+            self._min_trim_cos, self._lower, self._upper)
+        fdata[kernel.F_BETA], fdata[kernel.F_ONE_MINUS_BETA] = self._beta, 1.0 - self._beta
+        fdata[kernel.F_SLACK_LINEAR], fdata[kernel.F_MAX_TILT] = self.options.tilt_slack_linear, self.options.max_tilt
+        fdata[kernel.F_THRUST_COEFFICIENT] = p.thrust_coefficient
+        fdata[kernel.F_TO_CONTROLS:kernel.F_TO_CONTROLS + 16] = np.asarray(self._thrust_to_controls).ravel()
+        fdata[kernel.F_BD_ATTITUDE:kernel.F_BD_ATTITUDE + 12] = np.asarray(self._bd_attitude).ravel()
+        fdata[kernel.F_SIGNS:kernel.F_SIGNS + 4] = p.rotor_spin_signs
+        solver = self._solver
+        buffers = [np.zeros(n_z), np.zeros(self._stacked.shape[0]), solver.f, solver.bupper, solver.blower, solver.x,
+                   solver.lam, solver.result, np.zeros(4)]
+        buffers += [np.zeros(1)] * (kernel.N_BUFFERS - len(buffers))
+        self._work = np.zeros(kernel.MEMORY + kernel.M_TRANSIT + 4 * delay)
+        memory = self._work[kernel.MEMORY:]
+        # The thrusts the model last held, the lag state c (from the commands alone: the controller cannot see
+        # the rotors) and the d commands in transit (the rotors fly them in the coming d periods): hover.
+        memory[kernel.M_PREVIOUS:kernel.M_PREVIOUS + 4] = self._hover_thrust
+        memory[kernel.M_ROTOR:kernel.M_ROTOR + 4] = self._hover_thrust
+        memory[kernel.M_TRANSIT:] = self._hover_thrust
+        # The stacked map as a writable copy (the kernel's compiled specialisation takes writable arrays).
+        self._kernel_arguments = (self._work, fdata, idata, np.array(self._stacked, order="C"), tuple(buffers))
+
+    @property
+    def last_exitflag(self) -> int:
+        """DAQP's exit flag of the last ``step`` (0 before the first)."""
+        from acnfc.kernels import mpc as kernel
+
+        return int(self._work[kernel.MEMORY + kernel.M_EXITFLAG])
+
+    @property
+    def last_iterations(self) -> int:
+        """DAQP's active-set iterations in the last ``step``."""
+        from acnfc.kernels import mpc as kernel
+
+        return int(self._work[kernel.MEMORY + kernel.M_ITERATIONS])
+
+    @property
+    def last_tilt_slack(self) -> float:
+        """s of the last ``step``'s plan: rad by which it exceeds the tilt bound (0 normally)."""
+        from acnfc.kernels import mpc as kernel
+
+        return float(self._work[kernel.MEMORY + kernel.M_SLACK])
+
+    def kernel_arguments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+        """(work, fdata, idata, rows, buffers) for ``acnfc.kernels.mpc.step(t, *arguments)``, what ``step`` calls
+        and a compiled flight loop calls itself: the state and the reference into ``work`` first (the fused
+        cascade's layout), the command out at ``WORK_OUT``. The controller's memory is in ``work``."""
+        return self._kernel_arguments
 
     def step(self, t: float, state: State, reference: ReferenceLike) -> Command:
-        """Solves the QP for the state at ``t`` and returns u_0 as U1..U4 (Eq. 7)."""
-        g, m = self.params.gravity, self.params.mass
-        cpsi, spsi = math.cos(state.psi), math.sin(state.psi)
+        """Solves the QP for the state at ``t`` and returns u_0 as U1..U4 (Eq. 7): the period is one compiled
+        kernel (``acnfc.kernels.mpc.step``; the arithmetic of the module docstring)."""
+        from acnfc.kernels import mpc as kernel
+
+        t = float(t)  # an int would make numba compile another specialisation
+        work = self._work
         (rx, ry, rz), (rvx, rvy, rvz), (rax, ray, raz) = reference.position, reference.velocity, reference.acceleration
+        work[kernel.WORK_STATE:kernel.WORK_STATE + 23] = (
+            *_state_values(state), rx, ry, rz, rvx, rvy, rvz, rax, ray, raz, reference.yaw, reference.yaw_rate)
+        status = kernel.step(t, *self._kernel_arguments)
+        if status != kernel.OK:
+            self.raise_failure(t, state, reference, status)
+        u1, u2, u3, u4, phi, theta, psi = work[kernel.WORK_OUT:kernel.WORK_OUT + 7].tolist()
+        return Command(controls=(u1, u2, u3, u4), attitude_reference=(phi, theta, psi))
 
-        # State in the heading frame (rotated by -psi), position relative to reference(t).
-        dx, dy = state.x - rx, state.y - ry
-        tilt = max(math.cos(state.phi) * math.cos(state.theta), self._min_trim_cos)
-        trim = min(0.25 * m * g / tilt, self._upper)
-        hvx, hvy = cpsi * rvx + spsi * rvy, -spsi * rvx + cpsi * rvy
-        hax, hay = cpsi * rax + spsi * ray, -spsi * rax + cpsi * ray
-        # Everything the QP's data depend on, as one vector z (``_design``'s stacked map): the state x0 (the
-        # lagging rotors' thrusts as deviations from the trim), the commands in transit (the delay line),
-        # the trim and the reference's derivatives in the heading frame.
-        z = [cpsi * dx + spsi * dy, -spsi * dx + cpsi * dy, state.z - rz,
-             cpsi * state.vx + spsi * state.vy, -spsi * state.vx + cpsi * state.vy, state.vz,
-             state.phi, state.theta, math.remainder(state.psi - reference.yaw, 2.0 * math.pi),
-             state.p, state.q, state.r, signed_rotor_speed_sum(self._previous_thrusts, self.params)]
-        lagging = self._beta > 0.0
-        if lagging:
-            z.extend([c - trim for c in self._rotor_thrusts])
-        for thrusts_in_transit in self._in_transit:
-            z.extend(thrusts_in_transit)
-        z.extend((trim, hvx, hvy, rvz, hax, hay, raz, reference.yaw_rate))
-        data = self._stacked @ np.array(z)
-        n_f, n_tilt = self._n_var - 1, self._n_tilt
-        linear = np.empty(self._n_var)
-        linear[:-1] = data[:n_f]
-        linear[-1] = self.options.tilt_slack_linear
-        upper, lower = self._bounds(trim, data[n_f:n_f + n_tilt])
+    def raise_failure(self, t: float, state: State, reference: ReferenceLike, status: int) -> None:
+        """The error of a period the kernel returned ``status`` (not OK) for: DAQP's exit flag < 0, or the math
+        domain error Python's ``math.cos`` / ``math.remainder`` raise for an infinite angle."""
+        from acnfc.kernels import mpc as kernel
 
-        solver = self._solver
-        solver.update(f=linear, bupper=upper, blower=lower)
-        solution, _, exitflag, info = solver.solve()
-        self.last_exitflag = int(exitflag)
-        self.last_iterations = int(info["iterations"])
-        if exitflag < 0:
-            raise RuntimeError(f"MPC QP failed at t = {t:.2f} s: DAQP exit flag {exitflag}")
-        self.last_tilt_slack = float(solution[-1])
-
-        thrusts = np.minimum(np.maximum(solution[:_N_INPUTS] + trim, self._lower), self._upper)  # np.clip, faster
-        sent = (float(thrusts[0]), float(thrusts[1]), float(thrusts[2]), float(thrusts[3]))
-        if self._in_transit:
-            # The command the rotors fly in the coming period (sent d periods ago) is next period's "previous".
-            applied = self._in_transit.pop(0)
-            self._in_transit.append(sent)
-        else:
-            applied = sent
-        if lagging:
-            beta = self._beta
-            self._rotor_thrusts = tuple(beta * c + (1.0 - beta) * a for c, a in zip(self._rotor_thrusts, applied))
-            applied = self._rotor_thrusts
-        self._previous_thrusts = applied
-        u1, u2, u3, u4 = (self._thrust_to_controls @ thrusts).tolist()
-        # The attitude the plan reaches one period ahead (phi, theta of the body; psi inertial).
-        x1 = data[n_f + n_tilt:] + self._bd_attitude @ thrusts
-        attitude = (float(x1[0]), float(x1[1]), float(x1[2]) + reference.yaw)
-        return Command(controls=(u1, u2, u3, u4), attitude_reference=attitude)
+        if status == kernel.FAILED_QP:
+            raise RuntimeError(f"MPC QP failed at t = {t:.2f} s: DAQP exit flag {self.last_exitflag}")
+        for angle in (state.psi, state.phi, state.theta):
+            math.cos(angle)  # raises for an infinity
+        math.remainder(state.psi - reference.yaw, 2.0 * math.pi)
+        raise RuntimeError(f"the MPC kernel failed at t = {t:.2f} s (status {status}) where Python does not")
 
     # ------------------------------------------------------------------------------------ internals
     def _bounds(self, trim: float, free_tilt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -2,7 +2,7 @@
 
 ``sims.compile_kernels`` builds them at install (``pip install -e .`` runs it, ``setup.py``) with numba's
 ahead-of-time compiler from the very functions numba otherwise compiles at run time: ``acnfc.kernels.fused
-.packed_step`` into ``acnfc._compiled``; ``sims.flight.compiled._fly_periods`` (with ``acnfc.kernels.baselines
+.packed_step`` (and the MPC's ``acnfc.kernels.mpc.step``) into ``acnfc._compiled``; ``sims.flight.compiled._fly_periods`` (with ``acnfc.kernels.baselines
 .step`` in it) and ``sims.plant.native._passive`` (its C-callable wrapper, the MuJoCo callback) into
 ``sims._compiled``. Same source, same compiler (LLVM, no fast-math), so the same IEEE operations:
 ``tests/test_compiled_kernels.py`` flies both and compares the results bit for bit. What they save is numba itself: a command that finds them imports neither numba nor llvmlite
@@ -32,16 +32,19 @@ ENV_JIT = "ACNFC_JIT"
 
 #: The source files compiled into each package's module (paths relative to the project's root).
 SOURCES: dict[str, tuple[str, ...]] = {
-    "acnfc": ("acnfc/kernels/fused.py", "acnfc/kernels/fastpath.py", "acnfc/learning.py"),
+    "acnfc": ("acnfc/kernels/fused.py", "acnfc/kernels/fastpath.py", "acnfc/learning.py", "acnfc/kernels/mpc.py",
+              "acnfc/kernels/baselines.py"),
     "sims": ("sims/flight/compiled.py", "sims/flight/intrinsics.py", "sims/plant/native.py", "acnfc/kernels/fused.py",
-             "acnfc/kernels/fastpath.py", "acnfc/learning.py", "acnfc/kernels/baselines.py"),
+             "acnfc/kernels/fastpath.py", "acnfc/learning.py", "acnfc/kernels/baselines.py", "acnfc/kernels/mpc.py"),
 }
 #: The kernels that Python calls itself (not only from other kernels), each exported by its package's module
 #: under its own name: their stand-ins (acnfc.kernels.jit) call the export, not numba. ``packed_step``, which
-#: ``FusedCascade.step`` calls each period of the interpreted loop (and ``run_flight``'s warm-up step), and the
-#: fuzzy critic's r(e, e_dot), which the flight preset's dead zone samples when the cascade is built.
+#: ``FusedCascade.step`` calls each period of the interpreted loop (and ``run_flight``'s warm-up step), the
+#: fuzzy critic's r(e, e_dot), which the flight preset's dead zone samples when the cascade is built, and the linear
+#: MPC's period ``acnfc.kernels.mpc.step``, which ``LinearMPC.step`` calls.
 PYTHON_CALLED: dict[str, tuple[str, ...]] = {
-    "acnfc": ("acnfc.kernels.fused.packed_step", "acnfc.kernels.fastpath.fuzzy_critic_signal"), "sims": ()}
+    "acnfc": ("acnfc.kernels.fused.packed_step", "acnfc.kernels.fastpath.fuzzy_critic_signal",
+              "acnfc.kernels.mpc.step"), "sims": ()}
 _ROOT = Path(__file__).resolve().parents[2]
 
 

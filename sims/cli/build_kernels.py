@@ -10,7 +10,8 @@ What each module holds, compiled by numba's ahead-of-time compiler (``numba.pycc
 compiles at run time otherwise, with the argument types those get in a flight:
 
 * ``acnfc._compiled``: ``packed_step`` (``acnfc.kernels.fused``: one control period of the six loops) and
-  ``fuzzy_critic_signal`` (``acnfc.kernels.fastpath``: r(e, e_dot)), both called from Python (``acnfc.kernels.aot.PYTHON_CALLED``);
+  ``fuzzy_critic_signal`` (``acnfc.kernels.fastpath``: r(e, e_dot)) and ``step`` (``acnfc.kernels.mpc``: one
+  period of the linear MPC, DAQP called by address), all called from Python (``acnfc.kernels.aot.PYTHON_CALLED``);
 * ``sims._compiled``: ``fly_periods`` (``sims.flight.compiled._fly_periods``, the compiled flight loop) and the MuJoCo
   passive callback (``sims.plant.native._passive``; numba's C-callable wrapper of it, exported as
   ``sims.plant.native.CALLBACK_SYMBOL``), compiled with the struct layout of the MuJoCo present at the build
@@ -68,6 +69,10 @@ def _exports(package: str) -> dict[str, tuple[Callable[..., Any], Any]]:
         # critics.FuzzyCritic.__call__: fuzzy_critic_signal(e, e_dot, params, layout, scratch)
         exports["fuzzy_critic_signal"] = (_fastpath.fuzzy_critic_signal.py_func,
                                           types.float64(types.float64, types.float64, f1, i1, f1))
+        # LinearMPC.step: acnfc.kernels.mpc.step(t, work, fdata, idata, rows, buffers)
+        from acnfc.kernels import mpc as _mpc
+
+        exports["step"] = (_mpc.step.py_func, types.int64(types.float64, f1, f1, i1, f2, buffers))
     else:
         from sims.flight import compiled as fastloop
         from sims.plant import native

@@ -25,7 +25,8 @@ Supported (``plan``): an ``acnfc.cascade.ACNFCCascade`` running on its fused ker
 tuned or not, every option set ``acnfc.kernels.fused.supports``: the reproduction, ``literal``, ``robust``,
 ``flight`` and its ablations), or a fixed-gain baseline on its kernel (``acnfc.kernels.baselines.supported``:
 the PID, geometric, INDI and L1 laws with any gains, so every design and ``-tuned`` file; the kernel takes the
-controller's memory after fly's reset and ``finish`` gives it back), a ``QuadrotorPlant`` without faults
+controller's memory after fly's reset and ``finish`` gives it back), or the linear MPC (``acnfc.kernels.mpc``: its
+whole period, DAQP called by address, is the kernel its own ``step`` calls, on its own memory), a ``QuadrotorPlant`` without faults
 (with or without rotor lag), any finite disturbance torque, sensor noise and wind (rows of ``EffectPlan``), any
 control delay, any ``DivergenceLimits``, and a library trajectory (``sims.trajectory.TRAJECTORIES``,
 optionally in a ``SmoothStart``): the closed forms (``Spiral``, Eq. 20, ``Circle``, ``Helix``, ``FigureEight``,
@@ -38,7 +39,7 @@ interpreted loop, unchanged. ``tests/test_fastloop.py`` checks that both give eq
 
 numba's cache: ``_fly_periods`` is ``cache=True``, and it compiles the fused kernel of ``acnfc/kernels/fused.py``
 (with ``acnfc/kernels/fastpath.py``'s kernels and ``acnfc/learning.py``'s dead-zone and normalised gain) and the
-baselines' of ``acnfc/kernels/baselines.py`` into itself;
+baselines' of ``acnfc/kernels/baselines.py`` and the MPC's of ``acnfc/kernels/mpc.py`` into itself;
 numba would not notice those files changing. So it carries a digest of their source as a compiled-in constant,
 and ``_compiled`` recompiles it when the digest it reports differs from the files' (as ``sims.plant.native``
 does for its struct layout).
@@ -63,6 +64,7 @@ from acnfc.kernels import baselines as _baselines
 from acnfc.kernels import fastpath as _fastpath
 from acnfc.kernels import fused as _fused
 from acnfc.kernels import jit as _numba
+from acnfc.kernels import mpc as _mpc
 from models.state import State
 from sims.flight import intrinsics as _intrinsics
 from sims.flight.intrinsics import call_mj_step as _call_mj_step
@@ -101,10 +103,11 @@ _I_QPOS_ADR, _I_DOF_ADR, _I_ACTUATORS, _I_SUBSTEPS, _I_GYROSCOPIC, _I_ROTOR_SUM_
 # given, the block's wind slot, rotor lag on, the block's lag slots (start time, commands, start speeds).
 _I_NOISE, _I_DELAY, _I_WIND, _I_WIND_SLOT, _I_LAGGING, _I_LAG_T0_SLOT, _I_LAG_COMMAND_SLOT, _I_LAG_START_SLOT = (
     range(16, 24))
-# Which controller kernel steps: the fused ACNFC cascade or a fixed-gain baseline (acnfc.kernels.baselines).
+# Which controller kernel steps: the fused ACNFC cascade, a fixed-gain baseline (acnfc.kernels.baselines) or the
+# linear MPC (acnfc.kernels.mpc).
 _I_CONTROLLER = 24
 _N_INTS = 25
-_CASCADE, _BASELINE = 0, 1
+_CASCADE, _BASELINE, _MPC = 0, 1, 2
 # Slots of ``floats``.
 _F_PERIOD, _F_B, _F_JP, _F_SPEED_MAX, _F_SIGNS, _F_INVERSE, _F_MAX_TILT, _F_POSITION_CHECK, _F_REF_PARAMS = (
     0, 1, 2, 3, 4, 8, 24, 25, 26)
@@ -134,10 +137,11 @@ _FIRST_CHUNK = 128
 def _dependency_digest() -> int:
     """A 62-bit digest of the sources compiled into ``_fly_periods`` from other modules: ``acnfc/kernels/fused.py``,
     ``fastpath.py`` and ``acnfc/learning.py`` (the sources of the ``acnfc._compiled`` module, acnfc.kernels.aot),
-    ``sims/flight/intrinsics.py`` and ``acnfc/kernels/baselines.py``."""
+    ``sims/flight/intrinsics.py``, ``acnfc/kernels/baselines.py`` and ``acnfc/kernels/mpc.py``."""
     digest = hashlib.sha256(_aot.source_digest("acnfc").to_bytes(8, "little"))
     digest.update(Path(_intrinsics.__file__).read_bytes())
     digest.update(Path(_baselines.__file__).read_bytes())
+    digest.update(Path(_mpc.__file__).read_bytes())
     return int.from_bytes(digest.digest()[:8], "little") >> 2
 
 
@@ -148,6 +152,7 @@ _WORK_STATE, _WORK_REFERENCE, _WORK_OUT, _OUT_LOOPS, _OUT_SIZE = (
 _REFERENCE_SIZE = _fused.REFERENCE_SIZE  # position, velocity, acceleration, yaw, yaw rate, jerk
 _packed_step = _fused.packed_step
 _baseline_step = _baselines.step
+_mpc_step = _mpc.step
 
 _jit = _numba.njit(cache=True, nogil=True)
 
@@ -278,7 +283,7 @@ def _fly_periods(k_start: int, k_stop: int, ints: Any, floats: Any, qpos: Any, q
     wind_slot, lag_t0_slot = ints[_I_WIND_SLOT], ints[_I_LAG_T0_SLOT]
     lag_command_slot, lag_start_slot = ints[_I_LAG_COMMAND_SLOT], ints[_I_LAG_START_SLOT]
     tau = floats[_F_LAG]
-    cascade = ints[_I_CONTROLLER] == _CASCADE
+    cascade, mpc = ints[_I_CONTROLLER] == _CASCADE, ints[_I_CONTROLLER] == _MPC
     measured = work[_WORK_STATE:_WORK_STATE + 12]  # the kernel's inputs, written in place
     # The true state: the measured one itself without noise (fly passes the same State object).
     state = carry[_K_TRUE:_K_TRUE + 12] if noisy else measured
@@ -308,6 +313,8 @@ def _fly_periods(k_start: int, k_stop: int, ints: Any, floats: Any, qpos: Any, q
         began = _monotonic_ns(clock)
         if cascade:
             failed = _packed_step(t, work, fdata, idata, rows, buffers)
+        elif mpc:
+            failed = _mpc_step(t, work, fdata, idata, rows, buffers)
         else:
             failed = _baseline_step(t, work, fdata, idata, rows, buffers)
         if k:  # as fly: the first step may load kernels, it is not what a step costs
@@ -500,7 +507,7 @@ class Plan:
     winds: np.ndarray | None  # (n, 3) inertial wind, float64, C order, or None
     control_delay: int  # periods
     hover_thrust: float  # N: U1 of the commands a delay line starts with (U2..U4 = 0)
-    baseline: Any = None  # acnfc.kernels.baselines.BaselineKernel, or None for the cascade
+    baseline: Any = None  # acnfc.kernels.baselines.BaselineKernel or mpc.MPCKernel, or None for the cascade
     controller: Any = None  # the baseline controller (its own step raises a kernel's error)
     reference: Any = None  # the trajectory (the reference of a period whose controller raises)
 
@@ -582,7 +589,7 @@ def plan(plant: Any, controller: Any, reference: Any, *, n: int, measurement_noi
         fused = controller.kernel  # the cascade's public handle on its fused kernel, None without one
         if type(fused) is not _fused.FusedCascade:
             return None
-    elif not _baselines.supported(controller):
+    elif not (_baselines.supported(controller) or _mpc.supported(controller)):
         return None
     # A copy (writable, C order: one compiled specialisation); a non-finite torque raises in fly's loop.
     torques = np.array(disturbance_torque, dtype=np.float64, order="C")
@@ -619,7 +626,7 @@ def plan(plant: Any, controller: Any, reference: Any, *, n: int, measurement_noi
         # (it copies the controller's memory, which nothing above changes).
         if not jerk:
             return None
-        baseline = _baselines.build(controller)
+        baseline = _mpc.build(controller) if _mpc.supported(controller) else _baselines.build(controller)
         if baseline is None:
             return None
     return Plan(fused=fused, stepping=stepping, reference_mode=mode, reference_params=params,
@@ -650,7 +657,8 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
     ints[_I_NOISE], ints[_I_DELAY], ints[_I_WIND] = plan.noise is not None, plan.control_delay, plan.winds is not None
     ints[_I_WIND_SLOT], ints[_I_LAGGING] = st.wind_slot, st.lagging
     ints[_I_LAG_T0_SLOT], ints[_I_LAG_COMMAND_SLOT], ints[_I_LAG_START_SLOT] = st.lag_slots
-    ints[_I_CONTROLLER] = _CASCADE if plan.fused is not None else _BASELINE
+    ints[_I_CONTROLLER] = (_CASCADE if plan.fused is not None
+                           else _MPC if isinstance(plan.baseline, _mpc.MPCKernel) else _BASELINE)
     floats = np.zeros(_N_FLOATS)
     floats[_F_PERIOD], floats[_F_B], floats[_F_JP] = period, st.thrust_coefficient, st.rotor_inertia
     floats[_F_SPEED_MAX] = st.rotor_speed_max
@@ -774,7 +782,7 @@ def fly_compiled(plan: Plan, plant: QuadrotorPlant, *, n: int, period: float, di
                                     wind_velocity=None if plan.winds is None else plan.winds[at].tolist())
                 raise RuntimeError("the compiled loop found unflyable rotor speeds but the plant accepted them")
             elif plan.baseline is not None:
-                _baseline_error(plan, work, at, period, finish)
+                _baseline_error(plan, work, at, int(counts[_N_FAILED]), period, finish)
             else:
                 _controller_error(plan, work, carry, at, int(counts[_N_FAILED]), period, finish)
             if progress is not None and k % 100 == 0:
@@ -814,12 +822,18 @@ def _controller_error(plan: Plan, work: np.ndarray, carry: np.ndarray, at: int, 
     raise RuntimeError("the compiled loop's controller stopped but its failing loop did not raise")
 
 
-def _baseline_error(plan: Plan, work: np.ndarray, at: int, period: float, finish: Callable[[int], None]) -> None:
+def _baseline_error(plan: Plan, work: np.ndarray, at: int, failed: int, period: float,
+                    finish: Callable[[int], None]) -> None:
     """Period ``at``'s baseline kernel found that the interpreted ``step`` raises (its memory is as after period
-    at - 1): the controller steps itself on the same inputs and raises its own error."""
+    at - 1): the controller steps itself on the same inputs and raises its own error. The MPC's kernel is its
+    ``step`` (a second solve would start from the failed one's active set): it raises the error of the status
+    ``failed`` the kernel returned."""
     finish(at - 1)
     measured = State(*work[_WORK_STATE:_WORK_STATE + 12].tolist())
-    plan.controller.step(at * period, measured, plan.reference(0.0 if at == 0 else (at - 1) * period + period))
+    reference = plan.reference(0.0 if at == 0 else (at - 1) * period + period)
+    if isinstance(plan.baseline, _mpc.MPCKernel):
+        plan.baseline.raise_failure(at * period, measured, reference, failed)
+    plan.controller.step(at * period, measured, reference)
     raise RuntimeError("the compiled loop's baseline kernel stopped but the controller's step did not raise")
 
 
