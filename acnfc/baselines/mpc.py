@@ -222,8 +222,9 @@ class LinearMPC:
         memory[kernel.M_PREVIOUS:kernel.M_PREVIOUS + 4] = self._hover_thrust
         memory[kernel.M_ROTOR:kernel.M_ROTOR + 4] = self._hover_thrust
         memory[kernel.M_TRANSIT:] = self._hover_thrust
-        # The stacked map as a writable copy (the kernel's compiled specialisation takes writable arrays).
-        self._kernel_arguments = (self._work, fdata, idata, np.array(self._stacked, order="C"), tuple(buffers))
+        # The stacked map transposed (the kernel's loop order), a writable copy (its compiled specialisation takes
+        # writable arrays).
+        self._kernel_arguments = (self._work, fdata, idata, np.array(self._stacked.T, order="C"), tuple(buffers))
 
     @property
     def last_exitflag(self) -> int:

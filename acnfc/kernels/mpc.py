@@ -189,12 +189,16 @@ def step(t: float, work: Any, fdata: Any, idata: Any, rows: Any, buffers: Any) -
     j += 4 * delay
     z[j], z[j + 1], z[j + 2], z[j + 3] = trim, hvx, hvy, rvz
     z[j + 4], z[j + 5], z[j + 6], z[j + 7] = hax, hay, raz, ref[10]
-    # data = stacked @ z, summed in z's order
-    for r in range(rows.shape[0]):
-        acc = 0.0
-        for c in range(nz):
-            acc += rows[r, c] * z[c]
-        data[r] = acc
+    # data = stacked @ z, each row summed in z's order; ``rows`` is the map transposed (one z column a row), so the
+    # inner loop runs over independent rows (vectorisable without reassociating any sum)
+    n_rows = rows.shape[1]
+    for r in range(n_rows):
+        data[r] = 0.0
+    for c in range(nz):
+        zc = z[c]
+        column = rows[c]
+        for r in range(n_rows):
+            data[r] += column[r] * zc
     n_f = n_var - 1
     for i in range(n_f):
         f[i] = data[i]
