@@ -41,7 +41,7 @@ from flights import interpreted  # noqa: F401  (a fixture)
 
 pytestmark = pytest.mark.skipif(not _fastpath.COMPILED, reason="the compiled loop needs numba")
 
-#: The benchmark's fixed-gain rows (the MPC and the RL policy fly interpreted).
+#: The benchmark's fixed-gain rows (the MPC's: tests/test_mpc_kernel.py; the RL policy flies interpreted).
 NAMES = ("pid", "pid-tuned", "geometric-instant", "geometric-delay", "geometric-tuned", "indi", "indi-tuned", "l1",
          "l1-tuned")
 LAWS = ("pid", "geometric", "indi", "l1")
@@ -49,7 +49,13 @@ LAWS = ("pid", "geometric", "indi", "l1")
 
 def _memory(controller: Any) -> dict[str, Any]:
     """Every attribute of ``controller`` and of the objects it holds from acnfc.baselines and models
-    (compensators, filters, the INDI inner loop, L1's geometric baseline, the mixer), numbers as floats."""
+    (compensators, filters, the INDI inner loop, L1's geometric baseline, the mixer), numbers as floats; the
+    MPC's ``memory()`` (its kernel's arrays hold DAQP's addresses and timings and the last inputs, not memory)."""
+    from acnfc.baselines.mpc import LinearMPC
+
+    if isinstance(controller, LinearMPC):
+        return controller.memory()
+
     def plain(value: Any) -> Any:
         if isinstance(value, (tuple, list)):
             return type(value)(plain(v) for v in value)
@@ -281,6 +287,5 @@ def test_what_the_kernels_do_not_implement_flies_interpreted():
     assert fly(QuadrotorPlant(), PID(), Circle(), duration=0.2).timing["loop"] == "interpreted"
     full = L1AdaptiveGeometric(adaptation=L1Parameters(force_compensation=ForceCompensation.FULL))
     assert fly(QuadrotorPlant(), full, Circle(), duration=0.2).timing["loop"] == "interpreted"
-    assert fly(QuadrotorPlant(), make_baseline("mpc"), Circle(), duration=0.2).timing["loop"] == "interpreted"
     assert fly(QuadrotorPlant(), CascadedPID(), lambda t: Circle()(t), duration=0.2).timing["loop"] == "interpreted"
     assert fly(QuadrotorPlant(), CascadedPID(), Circle(), duration=0.2).timing["loop"] == "compiled"

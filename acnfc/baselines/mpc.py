@@ -76,6 +76,7 @@ import types
 from dataclasses import dataclass
 from typing import Any
 
+import daqp  # noqa: F401  (the solver, called by address from acnfc.kernels.mpc: a missing one fails here)
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
@@ -247,6 +248,20 @@ class LinearMPC:
 
         return float(self._work[kernel.MEMORY + kernel.M_SLACK])
 
+    def memory(self) -> dict[str, Any]:
+        """What the controller remembers between periods, as plain floats: the thrusts the model last held (the
+        13th state's previous), the lag estimate, the commands in transit (oldest first), DAQP's last solution,
+        exit flag and iterations, and the tilt slack (DAQP's warm-start working set is in its workspace)."""
+        from acnfc.kernels import mpc as kernel
+
+        values = self._work[kernel.MEMORY:].tolist()
+        transit = values[kernel.M_TRANSIT:]
+        return {"previous_thrusts": tuple(values[kernel.M_PREVIOUS:kernel.M_PREVIOUS + 4]),
+                "rotor_thrusts": tuple(values[kernel.M_ROTOR:kernel.M_ROTOR + 4]),
+                "in_transit": [tuple(transit[i:i + 4]) for i in range(0, len(transit), 4)],
+                "last_solution": self._solver.x.tolist(), "last_exitflag": self.last_exitflag,
+                "last_iterations": self.last_iterations, "last_tilt_slack": self.last_tilt_slack}
+
     def kernel_arguments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
         """(work, fdata, idata, rows, buffers) for ``acnfc.kernels.mpc.step(t, *arguments)``, what ``step`` calls
         and a compiled flight loop calls itself: the state and the reference into ``work`` first (the fused
@@ -261,8 +276,11 @@ class LinearMPC:
         t = float(t)  # an int would make numba compile another specialisation
         work = self._work
         (rx, ry, rz), (rvx, rvy, rvz), (rax, ray, raz) = reference.position, reference.velocity, reference.acceleration
-        work[kernel.WORK_STATE:kernel.WORK_STATE + 23] = (
-            *_state_values(state), rx, ry, rz, rvx, rvy, rvz, rax, ray, raz, reference.yaw, reference.yaw_rate)
+        # The fused cascade's packing, the jerk included (unused, but a compiled loop writes it: the same work array)
+        jx, jy, jz = getattr(reference, "jerk", (0.0, 0.0, 0.0))
+        work[kernel.WORK_STATE:kernel.WORK_STATE + 26] = (
+            *_state_values(state), rx, ry, rz, rvx, rvy, rvz, rax, ray, raz, reference.yaw, reference.yaw_rate, jx, jy,
+            jz)
         status = kernel.step(t, *self._kernel_arguments)
         if status != kernel.OK:
             self.raise_failure(t, state, reference, status)

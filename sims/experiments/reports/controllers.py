@@ -93,22 +93,11 @@ def qp_solvers() -> None:
     plant.reset()
     mpc.reset()
     captured = []
-
-    class Recording:  # stands in for the MPC's daqp.Model and records each QP's data on its way in
-        def __init__(self, model):
-            self.model = model
-
-        def update(self, **data):
-            captured.append({k: np.array(v, copy=True) for k, v in data.items()})
-            return self.model.update(**data)
-
-        def solve(self):
-            return self.model.solve()
-
-    mpc._solver = Recording(mpc._solver)
+    solver = mpc._solver  # each period's QP data are in its f, bupper and blower after the step
     for k in range(100):
         t = k * plant.control_period
         plant.step_controls(mpc.step(t, plant.state, spiral(t)).controls)
+        captured.append({"f": solver.f.copy(), "bupper": solver.bupper.copy(), "blower": solver.blower.copy()})
     hessian, constraints = mpc._objective, mpc._constraint_matrix
     n_simple = hessian.shape[0]
 
