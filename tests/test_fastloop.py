@@ -358,8 +358,7 @@ def _user_trajectory(t: float):
 
 FALLBACK = {
     "payload": dict(faults=Faults(payload=Payload(mass=0.1))),
-    # the fixed-gain baselines fly compiled (tests/test_fastloop_baselines.py); the MPC does not
-    "the mpc baseline": dict(controller=BaselineController(Baseline("mpc"))),
+    # (the fixed-gain baselines and the MPC fly compiled: tests/test_fastloop_baselines.py, test_mpc_kernel.py)
 }
 
 

@@ -23,7 +23,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("models",),                                  # the vehicle: imports nothing of ours
     ("acnfc.kernels", "acnfc.kernels.jit", "acnfc.kernels.aot"),  # numba plumbing the plant's callback shares
     # the paper's controller, its kernels, the baselines and theirs
-    ("acnfc", "acnfc.kernels.fastpath", "acnfc.kernels.fused", "acnfc.kernels.baselines"),
+    ("acnfc", "acnfc.kernels.fastpath", "acnfc.kernels.fused", "acnfc.kernels.baselines", "acnfc.kernels.mpc"),
     ("sims", "sims.config", "sims.config.options"),  # the declaration language every layer above uses
     ("sims.plant", "sims.trajectory"),
     ("sims.effects",),

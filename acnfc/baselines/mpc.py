@@ -82,6 +82,7 @@ from scipy.linalg import solve_discrete_are
 
 from acnfc.baselines.linear_hover import discrete_hover_model, hover_model
 from acnfc.interface import Command, ReferenceLike
+from acnfc.kernels import mpc as kernel
 from models.params import QuadrotorParams
 from models import STATE_NAMES
 from models.state import State
@@ -186,8 +187,6 @@ class LinearMPC:
     # ------------------------------------------------------------------------------------------ API
     def reset(self) -> None:
         """A fresh solver workspace (no warm start) and the hover history: runs repeat bit for bit."""
-        from acnfc.kernels import mpc as kernel
-
         upper, lower = self._bounds(self._hover_thrust, np.zeros(self._n_tilt))
         if getattr(self, "_solver", None) is not None:
             self._solver.close()  # the previous flight's DAQP memory, now rather than at collection
@@ -230,30 +229,22 @@ class LinearMPC:
     @property
     def last_exitflag(self) -> int:
         """DAQP's exit flag of the last ``step`` (0 before the first)."""
-        from acnfc.kernels import mpc as kernel
-
         return int(self._work[kernel.MEMORY + kernel.M_EXITFLAG])
 
     @property
     def last_iterations(self) -> int:
         """DAQP's active-set iterations in the last ``step``."""
-        from acnfc.kernels import mpc as kernel
-
         return int(self._work[kernel.MEMORY + kernel.M_ITERATIONS])
 
     @property
     def last_tilt_slack(self) -> float:
         """s of the last ``step``'s plan: rad by which it exceeds the tilt bound (0 normally)."""
-        from acnfc.kernels import mpc as kernel
-
         return float(self._work[kernel.MEMORY + kernel.M_SLACK])
 
     def memory(self) -> dict[str, Any]:
         """What the controller remembers between periods, as plain floats: the thrusts the model last held (the
         13th state's previous), the lag estimate, the commands in transit (oldest first), DAQP's last solution,
         exit flag and iterations, and the tilt slack (DAQP's warm-start working set is in its workspace)."""
-        from acnfc.kernels import mpc as kernel
-
         values = self._work[kernel.MEMORY:].tolist()
         transit = values[kernel.M_TRANSIT:]
         return {"previous_thrusts": tuple(values[kernel.M_PREVIOUS:kernel.M_PREVIOUS + 4]),
@@ -271,8 +262,6 @@ class LinearMPC:
     def step(self, t: float, state: State, reference: ReferenceLike) -> Command:
         """Solves the QP for the state at ``t`` and returns u_0 as U1..U4 (Eq. 7): the period is one compiled
         kernel (``acnfc.kernels.mpc.step``; the arithmetic of the module docstring)."""
-        from acnfc.kernels import mpc as kernel
-
         t = float(t)  # an int would make numba compile another specialisation
         work = self._work
         (rx, ry, rz), (rvx, rvy, rvz), (rax, ray, raz) = reference.position, reference.velocity, reference.acceleration
@@ -290,8 +279,6 @@ class LinearMPC:
     def raise_failure(self, t: float, state: State, reference: ReferenceLike, status: int) -> None:
         """The error of a period the kernel returned ``status`` (not OK) for: DAQP's exit flag < 0, or the math
         domain error Python's ``math.cos`` / ``math.remainder`` raise for an infinite angle."""
-        from acnfc.kernels import mpc as kernel
-
         if status == kernel.FAILED_QP:
             raise RuntimeError(f"MPC QP failed at t = {t:.2f} s: DAQP exit flag {self.last_exitflag}")
         for angle in (state.psi, state.phi, state.theta):

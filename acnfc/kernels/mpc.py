@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import sys
 from typing import Any
 
 import numpy as np
@@ -439,11 +440,10 @@ class MPCKernel:
 
 def supported(controller: Any) -> bool:
     """Whether ``controller`` is a ``LinearMPC`` (exact type: a subclass may override ``step``), numba present."""
-    if not _fastpath.COMPILED or type(controller).__module__ != "acnfc.baselines.mpc":
+    kind = type(controller)
+    if not _fastpath.COMPILED or kind.__module__ != "acnfc.baselines.mpc":
         return False
-    from acnfc.baselines.mpc import LinearMPC
-
-    return type(controller) is LinearMPC
+    return kind is sys.modules[kind.__module__].LinearMPC  # (imported: it defines the controller's type)
 
 
 def build(controller: Any) -> MPCKernel | None:
