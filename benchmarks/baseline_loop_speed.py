@@ -2,8 +2,8 @@
 
 Run:  python benchmarks/baseline_loop_speed.py [--duration 30] [--repeat 3] [--names pid,geometric-delay]
 
-For each of the benchmark's fixed-gain rows (``pid``, ``geometric-instant``, ``geometric-delay``, ``indi``, ``l1``
-and the ``-tuned`` designs of each law, ``controllers/<law>-tuned.toml``) and each trajectory (the circle and
+For each of the benchmark's fixed-gain rows (``pid``, ``geometric-instant``, ``geometric-delay``, ``indi``, ``l1``,
+``mpc`` and the ``-tuned`` designs of each law, ``controllers/<law>-tuned.toml``) and each trajectory (the circle and
 Eq. 20's spiral, each from a 1 s smooth start, and the circle again in the benchmark's ``all`` cell: a period of
 delay, sensor noise, a 15 ms rotor lag, gusts and a model mismatch, ``sims.experiments.cells``), one
 ``run_flight`` of the whole flight
@@ -12,7 +12,9 @@ waiting does not count) with the interpreted loop (``SIMS_INTERPRETED_LOOP=1``) 
 (``sims.flight.compiled``), ``--repeat`` times each, alternating; the median is kept. The two results must be
 equal (checked: every array ``==``). Printed: flight-seconds per CPU-second of each loop and their ratio, per
 flight and over all of them. A warm-up flight of each pair first (numba's JIT or the ahead-of-time module, the
-design files, the gains' lru caches) is not timed.
+design files, the gains' lru caches) is not timed. The MPC's period is one compiled kernel on both loops
+(``acnfc.kernels.mpc``): its ratio is what the compiled loop saves around it (the interpreted loop, the plant's
+Python); what the kernel saves over the numpy ``step`` it replaced is measured against a checkout before it.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from sims.flight.run import run_flight
 from sims.trajectory import Circle, Spiral
 
 NAMES = ("pid", "pid-tuned", "geometric-instant", "geometric-delay", "geometric-tuned", "indi", "indi-tuned", "l1",
-         "l1-tuned")
+         "l1-tuned", "mpc", "mpc-tuned")
 
 
 def _cpu(config: FlightConfig, interpreted: bool) -> tuple[float, object]:
