@@ -98,7 +98,7 @@ def qp_solvers() -> None:
         t = k * plant.control_period
         plant.step_controls(mpc.step(t, plant.state, spiral(t)).controls)
         captured.append({"f": solver.f.copy(), "bupper": solver.bupper.copy(), "blower": solver.blower.copy()})
-    hessian, constraints = mpc._objective, mpc._constraint_matrix
+    hessian, constraints = mpc._objective.copy(), mpc._constraint_matrix.copy()  # (daqp.solve takes writable ones)
     n_simple = hessian.shape[0]
 
     import daqp
