@@ -54,17 +54,18 @@ set-up; each period only the linear term and the bounds change.
 * Not modelled: Eq. 4 drag and the gyroscopic p, q coupling (both vanish at hover). With no integral
   action or disturbance estimate, steady drag shows up as a steady position error.
 
-Solver: DAQP (Arnstrom, Bemporad and Axehill, "A dual active-set solver for embedded quadratic
-programming using recursive LDL^T updates", IEEE TAC 67(8), 2022), through its reusable ``daqp.Model``
-workspace. The condensed QP is small and dense (81 variables, 80 general rows), which is what a dual
-active-set method is built for: it returns the exact optimum (no tolerance to tune) and, started from the
-previous period's active set, takes a handful of iterations. It is MIT-licensed, has no dependencies and
-ships wheels on PyPI. OSQP was tried first: on the 100 QPs of the spiral's first second (where the
-constraints are active) OSQP 1.1.3 at eps = 1e-6 needed 25 to 3000 ADMM iterations per QP, median 412
-(the Hessian couples 0.01 s attitude and 1 s position modes), 0.8 s in all, and its first input was still
-2.4e-5 N from the optimum; DAQP solves the same QPs exactly in 35-57 ms, cold-started
-(``python -m sims.experiments.reports.controllers --qp-solvers``). The command always respects the rotor limits (clipped to the box to remove rounding), so
-the plant never has to clip the MPC.
+Solver: DAQP (Arnstrom, Bemporad and Axehill, "A dual active-set solver for embedded quadratic programming using
+recursive LDL^T updates", IEEE TAC 67(8), 2022), one reusable workspace per ``reset``, set up and called through
+DAQP's C API as ``daqp.Model`` calls it (``acnfc.kernels.mpc``: the whole period, ``step`` below, is one compiled
+kernel that a compiled flight loop calls too). The condensed QP is small and dense (81 variables, 80 general rows),
+which is what a dual active-set method is built for: it returns the exact optimum (no tolerance to tune) and,
+started from the previous period's active set, takes a handful of iterations. It is MIT-licensed, has no
+dependencies and ships wheels on PyPI. OSQP was tried first: on the 100 QPs of the spiral's first second (where the
+constraints are active) OSQP 1.1.3 at eps = 1e-6 needed 25 to 3000 ADMM iterations per QP, median 412 (the Hessian
+couples 0.01 s attitude and 1 s position modes), 0.8 s in all, and its first input was still 2.4e-5 N from the
+optimum; DAQP solves the same QPs exactly in 35-57 ms, cold-started (``python -m
+sims.experiments.reports.controllers --qp-solvers``). The command always respects the rotor limits (clipped to the
+box to remove rounding), so the plant never has to clip the MPC.
 """
 
 from __future__ import annotations

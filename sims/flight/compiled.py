@@ -21,21 +21,21 @@ Python side reproduces ``fly``'s exact outcome (``DivergenceLimits.check`` decid
 message; the compiled check only flags a state that might cross a limit, with a margin, so a false alarm just
 resumes).
 
-Supported (``plan``): an ``acnfc.cascade.ACNFCCascade`` running on its fused kernel (PD or fuzzy critics,
-tuned or not, every option set ``acnfc.kernels.fused.supports``: the reproduction, ``literal``, ``robust``,
-``flight`` and its ablations), or a fixed-gain baseline on its kernel (``acnfc.kernels.baselines.supported``:
-the PID, geometric, INDI and L1 laws with any gains, so every design and ``-tuned`` file; the kernel takes the
-controller's memory after fly's reset and ``finish`` gives it back), or the linear MPC (``acnfc.kernels.mpc``: its
-whole period, DAQP called by address, is the kernel its own ``step`` calls, on its own memory), a ``QuadrotorPlant`` without faults
+Supported (``plan``): an ``acnfc.cascade.ACNFCCascade`` running on its fused kernel (PD or fuzzy critics, tuned or
+not, every option set ``acnfc.kernels.fused.supports``: the reproduction, ``literal``, ``robust``, ``flight`` and
+its ablations), or a fixed-gain baseline on its kernel (``acnfc.kernels.baselines.supported``: the PID, geometric,
+INDI and L1 laws with any gains, so every design and ``-tuned`` file; the kernel takes the controller's memory
+after fly's reset and ``finish`` gives it back), or the linear MPC (``acnfc.kernels.mpc``: its whole period, DAQP
+called by address, is the kernel its own ``step`` calls, on its own memory), a ``QuadrotorPlant`` without faults
 (with or without rotor lag), any finite disturbance torque, sensor noise and wind (rows of ``EffectPlan``), any
-control delay, any ``DivergenceLimits``, and a library trajectory (``sims.trajectory.TRAJECTORIES``,
-optionally in a ``SmoothStart``): the closed forms (``Spiral``, Eq. 20, ``Circle``, ``Helix``, ``FigureEight``,
-``Hover``, and the smooth start's time warp) are evaluated inside the loop (``_reference_at``), the splines
-tabulated by their own ``__call__`` at the loop's times, in chunks ahead of the periods that read them.
-Anything else, numba missing or disabled, or ``SIMS_INTERPRETED_LOOP=1`` in the environment: ``fly`` runs its
-interpreted loop, unchanged. ``tests/test_fastloop.py`` checks that both give equal ``FlightResult``\\ s
-(every array ``==``), the same learned consequents and the same plant bookkeeping;
-``tests/test_fastloop_baselines.py`` the same for the baselines and the memory they are left with.
+control delay, any ``DivergenceLimits``, and a library trajectory (``sims.trajectory.TRAJECTORIES``, optionally in
+a ``SmoothStart``): the closed forms (``Spiral``, Eq. 20, ``Circle``, ``Helix``, ``FigureEight``, ``Hover``, and
+the smooth start's time warp) are evaluated inside the loop (``_reference_at``), the splines tabulated by their own
+``__call__`` at the loop's times, in chunks ahead of the periods that read them. Anything else, numba missing or
+disabled, or ``SIMS_INTERPRETED_LOOP=1`` in the environment: ``fly`` runs its interpreted loop, unchanged.
+``tests/test_fastloop.py`` checks that both give equal ``FlightResult``\\ s (every array ``==``), the same learned
+consequents and the same plant bookkeeping; ``tests/test_fastloop_baselines.py`` (and ``test_mpc_kernel.py``) the same for the
+baselines and the memory they are left with.
 
 numba's cache: ``_fly_periods`` is ``cache=True``, and it compiles the fused kernel of ``acnfc/kernels/fused.py``
 (with ``acnfc/kernels/fastpath.py``'s kernels and ``acnfc/learning.py``'s dead-zone and normalised gain) and the
