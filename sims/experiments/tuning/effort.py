@@ -38,7 +38,7 @@ EFFORT_OUTPUTS = CommandOutputs("sims.experiments.tuning.effort", "equal-effort 
                                 fixed=(DOC_PATH.name, WINDOWS_PATH.name), flag="--out")
 #: (controller, study folder name), in the leaderboard's order.
 STUDIES: tuple[tuple[str, str], ...] = (("acnfc-fuzzy", "fuzzy-equal"), ("acnfc-pd", "pd-equal"), ("pid", "pid-equal"),
-                                        ("geometric", "geometric-equal"), ("mpc", "mpc-equal"), ("l1", "l1-equal"),
+                                        ("geometric", "geometric-equal"), ("mpc", "mpc-equal-compiled"), ("l1", "l1-equal"),
                                         ("indi", "indi-equal"))
 #: Studies run in more than one session: timing.json holds the last session's CPU and wall time only.
 SESSIONS: dict[str, str] = {}
