@@ -21,6 +21,13 @@ Three precision switches make the feed-forward model-exact where the small-angle
 feedback must take (docs/robust.md, "Precision on the development set"): the tilt references from the exact
 inverse of Eq. 3 (``exact_tilt``), Eq. 4's drag at the reference velocity (``drag_feedforward``), and the
 feed-forward tilt's angular acceleration times the inertia in U2, U3 (``tilt_acceleration_feedforward``).
+
+Two disturbance observers give the cascade what it lacks against steady or slow disturbances (it has no
+integral action): ``acceleration_observer`` estimates the acceleration an unknown mass, payload, gust or drag
+adds to Eq. 3's and takes it off the feed-forward, ``moment_observer`` the angular acceleration a disturbance
+moment, an inertia error or a lost rotor adds to Eq. 5's and takes I times it off U2..U4 (``_observe``: a
+first-order disturbance observer, Ohnishi et al. 1996, on accelerations differenced once per period as the
+project's INDI does; docs/robust.md, "Disturbance observers on the development set").
 """
 
 from __future__ import annotations
@@ -163,6 +170,12 @@ class ACNFCCascade:
         self._square_max = self.params.rotor_speed_max ** 2
         tau = o.attitude_reference_filter
         self._reference_filter = None if tau is None else self.control_period / (tau + self.control_period)
+        # The disturbance observers' low-pass coefficients dt / (tau + dt) (None: off), and Eq. 7's rows for the
+        # controls the rotors can realise (``_remember``).
+        tau_a, tau_m = o.acceleration_observer, o.moment_observer
+        self._acceleration_gain = None if tau_a is None else self.control_period / (tau_a + self.control_period)
+        self._moment_gain = None if tau_m is None else self.control_period / (tau_m + self.control_period)
+        self._mix_rows = tuple(tuple(float(v) for v in row) for row in mixing_matrix(self.params))
         # The whole period as one compiled call (acnfc/kernels/fused.py) when the kernel implements every option;
         # None: the interpreted path below, which stays the reference the fused kernel is tested against.
         self._fused: FusedCascade | None = _fused.build(self)
@@ -196,6 +209,11 @@ class ACNFCCascade:
         self._feedforward_rate = (0.0, 0.0)  # the jerk's phi_d', theta_d' of this step (_attitude_reference_rate)
         self._previous_feedforward_rate: tuple[float, float] | None = None  # ... of the last step
         self._saturated = False  # whether the last command needed a rotor outside [0, Omega_max]
+        # The observers' memory (``_observe``, ``_remember``): the last period's velocity, body rates, thrust
+        # direction and realised U1..U4 (None: no period yet), and the two low-passed estimates.
+        self._observed: tuple[float, ...] | None = None
+        self._acceleration_disturbance = (0.0, 0.0, 0.0)  # m/s^2, inertial
+        self._angular_disturbance = (0.0, 0.0, 0.0)  # rad/s^2, body p', q', r'
         if self._fused is not None:
             self._fused.reset()
 
@@ -214,10 +232,16 @@ class ACNFCCascade:
         # plain floats (benchmarks/bench_spiral.py measures the whole loop).
         o, p = self.options, self.params
         dt, g = self.control_period, p.gravity
+        observe = self._acceleration_gain is not None or self._moment_gain is not None
+        if observe:
+            self._observe(state)
         (xd, yd, zd), (vxd, vyd, vzd), (axd, ayd, azd) = reference.position, reference.velocity, \
             reference.acceleration
         if o.drag_feedforward:
             (axd, ayd, azd), _ = self._feedforward_acceleration(reference)
+        if self._acceleration_gain is not None:  # the feed-forward asks for what the disturbance does not give
+            dx, dy, dz = self._acceleration_disturbance
+            axd, ayd, azd = axd - dx, ayd - dy, azd - dz
         ex, ey, ez = xd - state.x, yd - state.y, zd - state.z
         finite_difference = o.error_rate is ErrorRate.FINITE_DIFFERENCE
         if finite_difference:
@@ -304,8 +328,13 @@ class ACNFCCascade:
         if o.tilt_acceleration_feedforward:
             phi_dd, theta_dd = self._tilt_acceleration()
             u2, u3 = u2 + p.inertia_x * phi_dd, u3 + p.inertia_y * theta_dd
+        if self._moment_gain is not None:
+            dp, dq, dr = self._angular_disturbance
+            u2, u3, u4 = u2 - p.inertia_x * dp, u3 - p.inertia_y * dq, u4 - p.inertia_z * dr
         if o.saturation_freeze:
             self._saturated = self.saturates(u1, u2, u3, u4)
+        if observe:
+            self._remember(state, u1, u2, u3, u4)
 
         return Command((u1, u2, u3, u4), (phi_d, theta_d, psi_d), self._learning())
 
@@ -335,6 +364,9 @@ class ACNFCCascade:
                 else:
                     ax, ay, _ = reference.acceleration
                     jx, jy, _ = getattr(reference, "jerk", (0.0, 0.0, 0.0))
+                if self._acceleration_gain is not None:  # as step() took it off the feed-forward
+                    dx, dy, _ = self._acceleration_disturbance
+                    ax, ay = ax - dx, ay - dy
                 feedforward_phi, feedforward_theta = -ay / g, ax / g
                 jerk_phi, jerk_theta = -jy / g, jx / g
                 if o.yaw_rotation:  # the same rotation step() gave theta_d and phi_d
@@ -393,6 +425,9 @@ class ACNFCCascade:
         accurate)."""
         o, g = self.options, self.params.gravity
         (ax, ay, az), (jx, jy, jz) = self._feedforward_acceleration(reference)
+        if self._acceleration_gain is not None:  # the horizontal estimate only: the lift stays the reference's
+            dx, dy, _ = self._acceleration_disturbance
+            ax, ay = ax - dx, ay - dy
         if o.yaw_rotation:  # the small-angle path's rotation of (theta, phi) = (a_x / g, -a_y / g), on a and j
             c, s = math.cos(psi), math.sin(psi)
             ax, ay = ax * c + ay * s, ay * c - ax * s
@@ -435,6 +470,70 @@ class ACNFCCascade:
         dt = self.control_period
         return (rate[0] - previous[0]) / dt, (rate[1] - previous[1]) / dt
 
+    def _observe(self, state: State) -> None:
+        """The disturbance observers' update at the start of a period (``acceleration_observer``,
+        ``moment_observer``): the residual between the acceleration measured over the last period and the one
+        the last period's controls should have given, through the first-order low-pass Q(s) = 1 / (tau s + 1).
+
+        This is the disturbance observer of K. Ohnishi, M. Shibata, T. Murakami, "Motion control for advanced
+        mechatronics", IEEE/ASME Trans. Mechatronics 1(1), 1996 (d_hat = Q (measured - nominal)), with the
+        accelerations differenced from what the cascade measures once per period, as the project's INDI
+        (acnfc/baselines/indi.py, Smeur et al. 2016) does: under the zero-order hold, (v[k] - v[k-1]) / T is the
+        mean acceleration of the period in which the last controls acted; the thrust direction is the mean of
+        the two periods' ends. The same filter on the same residual is INDI's increment; the cascade keeps its
+        networks and subtracts the estimate instead.
+
+        Translational (m/s^2, inertial): vertically, the residual against Eq. 3, z'' = U1 cos(phi) cos(theta) / m
+        - g (an unknown mass or payload, a vertical gust); horizontally, against the thrust direction b times the
+        lift the vertical acceleration measured, (g + z'') / b_z: an unknown mass scales the thrust, not the tilt
+        it needs, so the horizontal estimate holds forces only (gusts, drag), as ``exact_tilt``'s lift is the
+        reference's. With ``drag_feedforward`` the model has Eq. 4's drag at the measured velocity, so the drag
+        the feed-forward cancels is not cancelled twice.
+        Angular (rad/s^2, body): the differenced p, q, r against Eq. 5's I w' = U + (I_y - I_z) q r, ... with the
+        realised controls (``_remember``), so a saturated rotor is not read as a disturbance and the estimate
+        cannot wind up on it.
+        """
+        previous = self._observed
+        if previous is None:
+            return
+        vx, vy, vz, p0, q0, r0, bx, by, bz, u1, u2, u3, u4 = previous
+        params, dt, g = self.params, self.control_period, self.params.gravity
+        a = self._acceleration_gain
+        if a is not None:
+            cx, cy, cz = _thrust_direction(state.phi, state.theta, state.psi)
+            bx, by, bz = 0.5 * (bx + cx), 0.5 * (by + cy), 0.5 * (bz + cz)
+            ax, ay, az = (state.vx - vx) / dt, (state.vy - vy) / dt, (state.vz - vz) / dt
+            if self.options.drag_feedforward:
+                k, m = params.drag_gains, params.mass
+                ax, ay, az = ax + k[0] * vx * abs(vx) / m, ay + k[1] * vy * abs(vy) / m, az + k[2] * vz * abs(vz) / m
+            raw_z = az - (u1 / params.mass * bz - g)
+            lift = (g + az) / (bz if bz > 0.1 else 0.1)  # the thrust per unit mass the vertical motion shows
+            raw_x, raw_y = ax - lift * bx, ay - lift * by
+            dx, dy, dz = self._acceleration_disturbance
+            self._acceleration_disturbance = (dx + a * (raw_x - dx), dy + a * (raw_y - dy), dz + a * (raw_z - dz))
+        b = self._moment_gain
+        if b is not None:
+            ix, iy, iz = params.inertia_x, params.inertia_y, params.inertia_z
+            raw_p = (state.p - p0) / dt - (u2 + (iy - iz) * q0 * r0) / ix
+            raw_q = (state.q - q0) / dt - (u3 + (iz - ix) * r0 * p0) / iy
+            raw_r = (state.r - r0) / dt - (u4 + (ix - iy) * p0 * q0) / iz
+            dp, dq, dr = self._angular_disturbance
+            self._angular_disturbance = (dp + b * (raw_p - dp), dq + b * (raw_q - dq), dr + b * (raw_r - dr))
+
+    def _remember(self, state: State, u1: float, u2: float, u3: float, u4: float) -> None:
+        """What ``_observe`` needs of this period: the velocity, body rates and thrust direction measured, and
+        U1..U4 as the rotors can realise them (inverted Eq. 7 for the assumed vehicle, each Omega^2 clipped to
+        [0, Omega_max^2], Eq. 7 again)."""
+        top = self._square_max
+        squares = []
+        for c1, c2, c3, c4 in self._inv_rows:
+            square = c1 * u1 + c2 * u2 + c3 * u3 + c4 * u4
+            squares.append(0.0 if square < 0.0 else (top if square > top else square))
+        s1, s2, s3, s4 = squares
+        realised = [m1 * s1 + m2 * s2 + m3 * s3 + m4 * s4 for m1, m2, m3, m4 in self._mix_rows]
+        bx, by, bz = _thrust_direction(state.phi, state.theta, state.psi)
+        self._observed = (state.vx, state.vy, state.vz, state.p, state.q, state.r, bx, by, bz, *realised)
+
     def _differences(self, errors: tuple[float, float, float], offset: int) -> list[float]:
         previous = self._previous_error
         if previous is None:
@@ -450,6 +549,13 @@ class ACNFCCascade:
         # zip(*) turns six (r, eta, norm) triples into the three per-axis tuples.
         critic_signal, learning_rate, consequent_norm = zip(*[loop.learning_signals() for loop in self._ordered])
         return LearningDiagnostics(critic_signal, learning_rate, consequent_norm)
+
+
+def _thrust_direction(phi: float, theta: float, psi: float) -> tuple[float, float, float]:
+    """The body z axis in the inertial frame (Eq. 3's factors of U1 / m)."""
+    cphi, sphi, ctheta, stheta = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+    return (cphi * stheta * cpsi + sphi * spsi, cphi * stheta * spsi - sphi * cpsi, cphi * ctheta)
 
 
 def critic_noise_std(critic: Any, error_std: float, rate_std: float) -> float:

@@ -238,6 +238,18 @@ class CascadeOptions:
     tilt_acceleration_feedforward: bool = field(default=False, metadata={
         "omit_default": True, "help": "add I_x phi_d'' and I_y theta_d'' of the feed-forward tilt (its jerk rate differenced over one "
                 "period: s / g about hover) to U2, U3 (Eq. 5's I p' = U2 at hover); needs jerk_feedforward"})
+    # --- disturbance observers (docs/robust.md, "Disturbance observers on the development set"); off here -------
+    acceleration_observer: float | None = field(default=None, metadata={
+        "omit_default": True, "unit": "s",
+        "help": "time constant of a first-order disturbance observer on the translational acceleration: the "
+                "measured acceleration (differenced velocity) minus what the last U1 and the attitude give by Eq. 3 "
+                "(the horizontal part with the measured lift, mass-free), low-passed and taken off the acceleration "
+                "feed-forward; needs reference_feedforward; none: off"})
+    moment_observer: float | None = field(default=None, metadata={
+        "omit_default": True, "unit": "s",
+        "help": "time constant of a first-order disturbance observer on the angular acceleration: the differenced "
+                "body rates minus Eq. 5's (U2..U4 as the rotors can realise them, plus the inertia coupling), "
+                "low-passed and its moment I d taken off U2..U4; none: off"})
 
     def __post_init__(self) -> None:
         check_enum_fields(self)  # a string such as "acceleration" would take different branches in different places
@@ -252,6 +264,10 @@ class CascadeOptions:
         tau = self.attitude_reference_filter
         if tau is not None and not (math.isfinite(tau) and tau > 0.0):
             raise ValueError(f"attitude_reference_filter must be a positive time constant in s or None, got {tau!r}")
+        for name in ("acceleration_observer", "moment_observer"):
+            tau = getattr(self, name)
+            if tau is not None and not (isinstance(tau, (int, float)) and math.isfinite(tau) and tau > 0.0):
+                raise ValueError(f"{name} must be a positive time constant in s or None, got {tau!r}")
         for name in ("leakage", "critic_dead_zone", "consequent_bound"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
@@ -304,7 +320,12 @@ class CascadeOptions:
         nominal circle, figure-eight and minimum-snap path with the tuned fuzzy critic, together, 24-55 times
         more accurate (15.96 / 8.11 / 7.63 mm to 0.67 / 0.21 / 0.14 mm); every other dev cell as accurate or
         more, but for rotor-loss-30's flights, lost either way (-0.3 to +3.9 %); no new divergence
-        (docs/robust.md, "Precision on the development set").
+        (docs/robust.md, "Precision on the development set"). Then the two disturbance observers
+        (``acceleration_observer`` 0.1 s, ``moment_observer`` 0.05 s: first-order low-passes of the measured
+        minus the modelled translational and angular acceleration, taken off the feed-forward and off U2..U4),
+        chosen and measured on the development set only (docs/robust.md, "Disturbance observers on the
+        development set"): faster moment observers (0.03, 0.02 s) or a faster translational one (0.05 s)
+        diverged on the mismatch+30, nominal or delay-3 flights.
         """
         return cls(
             tilt_limit=math.radians(45.0), thrust_tilt_floor=math.cos(math.radians(45.0)), yaw_rotation=True,
@@ -312,6 +333,7 @@ class CascadeOptions:
             gains=LoopGains.for_delay(attitude_reference_filter=0.2), leakage=0.2, critic_dead_zone=2.0,
             consequent_bound=0.5, normalised_learning=True, saturation_freeze=True,
             exact_tilt=True, drag_feedforward=True, tilt_acceleration_feedforward=True,
+            acceleration_observer=0.1, moment_observer=0.05,
         )
 
     def without(self, name: str) -> CascadeOptions:

@@ -65,6 +65,21 @@ OPTION_SETS = {
     "precision-force-thrust": CascadeOptions.flight().replace(thrust_output=ThrustOutput.FORCE),
     "precision-without-jerk": CascadeOptions(reference_feedforward=True, exact_tilt=True, drag_feedforward=True,
                                              tilt_acceleration_feedforward=True, yaw_rotation=True),
+    # The disturbance observers: both on the flight preset, each alone, with the small-angle tilt and no drag
+    # model, on the reproduction default (no feed-forward: the translational estimate is kept, not used), and
+    # with acceleration outputs and finite-difference e_dot.
+    "flight-observers": CascadeOptions.flight().replace(acceleration_observer=0.1, moment_observer=0.05),
+    "flight-acceleration-observer": CascadeOptions.flight().replace(acceleration_observer=0.1, moment_observer=None),
+    "flight-moment-observer": CascadeOptions.flight().replace(acceleration_observer=None, moment_observer=0.05),
+    "observers-small-angle": CascadeOptions.flight().replace(acceleration_observer=0.2, moment_observer=0.03,
+                                                             exact_tilt=False, drag_feedforward=False),
+    "observers-reproduction": CascadeOptions(acceleration_observer=0.1, moment_observer=0.05),
+    "observers-acceleration-outputs": CascadeOptions.flight().replace(
+        acceleration_observer=0.1, moment_observer=0.05, position_output=PositionOutput.ACCELERATION,
+        attitude_output=AttitudeOutput.ANGULAR_ACCELERATION, thrust_output=ThrustOutput.FORCE,
+        attitude_learning=LearningRateMode.PER_SAMPLE),
+    "observers-finite-difference": CascadeOptions.flight().replace(
+        acceleration_observer=0.1, moment_observer=0.05, error_rate=ErrorRate.FINITE_DIFFERENCE),
 }
 
 
@@ -216,8 +231,13 @@ def test_the_kernel_supports_the_flight_preset_and_every_ablation_of_it() -> Non
 @pytest.mark.parametrize("critic", list(Critic))
 def test_the_flight_preset_and_each_ablation_are_the_interpreted_path_bit_for_bit(critic: Critic) -> None:
     periods = _flight_like_periods()
-    preset, saturated, dead, bound = _both(critic, CascadeOptions.flight(), periods, activity=True)
-    # Not vacuous: each mechanism acts in these periods (the freeze, the dead-zone, the projection).
+    preset, *_ = _both(critic, CascadeOptions.flight(), periods)
+    # Not vacuous: each mechanism acts in these periods (the freeze, the dead-zone, the projection), counted
+    # without the disturbance observers: these open-loop periods draw new body rates every period (no vehicle's),
+    # which the moment observer reads as disturbance moments that saturate nearly every command.
+    _, saturated, dead, bound = _both(critic, CascadeOptions.flight().replace(acceleration_observer=None,
+                                                                              moment_observer=None),
+                                      periods, activity=True)
     assert 50 < saturated.sum() < len(periods) - 50
     assert dead.any(axis=0).sum() >= 4  # r inside the dead-zone in at least 4 of the 6 loops
     assert bound[:, 0].sum() > 100  # the x consequents held on the projection bound

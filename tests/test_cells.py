@@ -270,6 +270,8 @@ _LATER_DEFAULTS = {
     ("CascadeOptions", "exact_tilt"): False,  # the precision switches (omit_default in the flat form too)
     ("CascadeOptions", "drag_feedforward"): False,
     ("CascadeOptions", "tilt_acceleration_feedforward"): False,
+    ("CascadeOptions", "acceleration_observer"): None,  # the disturbance observers (omit_default too)
+    ("CascadeOptions", "moment_observer"): None,
 }
 
 

@@ -15,7 +15,7 @@ and schedules (``critics/*.toml``). The flight preset's robust switches are in i
 no update while the last command saturated a rotor (``ACNFCCascade.saturates``), then leakage and projection
 (``_fastpath.leak_and_project``, the interpreted path's own kernel); the precision switches as
 ``ACNFCCascade`` does them (``_exact_tilt``, ``_exact_feedforward_tilt``, ``_feedforward_acceleration``,
-``_tilt_acceleration``); each loop's numbers (dead-zone width,
+``_tilt_acceleration``), the disturbance observers as ``_observe`` and ``_remember`` do them; each loop's numbers (dead-zone width,
 normalisation scales, leakage per step, projection radius, seed) are read from the loop itself. A field the
 kernel does not know (added to ``CascadeOptions`` later) is supported only at its default value, an Enum member
 it does not know not at all; without numba (or with NUMBA_DISABLE_JIT=1) nothing is. In all those cases
@@ -26,7 +26,7 @@ State: the learned consequents and the firing strengths stay in each loop's own 
 sets it, so ``loop.consequents``, ``loop.diagnostics`` and ``loop.learning_signals()`` read the same values
 on both paths. The cascade's memory (previous errors, previous attitude reference, the filtered reference rate
 and its previous feedback part, whether the last command saturated, the jerk's tilt rate of this and the last
-period) lives in ``memory``.
+period, the observers' last period and estimates) lives in ``memory``.
 When a loop would raise (non-finite input, no rule fires), the kernel stops before touching that loop and
 the Python side calls the loop's own ``step`` with the same inputs, which raises the interpreted path's error.
 """
@@ -72,6 +72,9 @@ _DT, _GRAVITY, _MASS, _INERTIA_X, _INERTIA_Y, _INERTIA_Z, _TILT_LIMIT, _TILT_FLO
 # Eq. 4's drag factors k_x, k_y, k_z (``QuadrotorParams.drag_gains``, for drag_feedforward).
 _REFERENCE_FILTER, _SQUARE_MAX, _INVERSE_MIXER = 8, 9, 10
 _DRAG = _INVERSE_MIXER + 16
+# Then the disturbance observers' dt / (tau + dt) (acceleration_observer, moment_observer; NaN: off) and Eq. 7's
+# rows (16, for the realised controls of ``ACNFCCascade._remember``).
+_ACCELERATION_GAIN, _MOMENT_GAIN, _MIXER = _DRAG + 3, _DRAG + 4, _DRAG + 5
 (_POSITION_ACCELERATION, _THRUST_ACCELERATION, _ATTITUDE_ACCELERATION, _YAW_ROTATION, _FEEDFORWARD,
  _FINITE_DIFFERENCE, _HAS_TILT_LIMIT) = range(7)
 # ``ACNFCCascade._attitude_reference_rate`` in the attitude e_dot (attitude_reference_filter or
@@ -80,6 +83,8 @@ _DRAG = _INVERSE_MIXER + 16
 _REFERENCE_RATE, _JERK_RATE, _HAS_REFERENCE_FILTER, _SATURATION_FREEZE = range(7, 11)
 # The precision switches: exact_tilt, drag_feedforward, tilt_acceleration_feedforward.
 _EXACT_TILT, _DRAG_FEEDFORWARD, _TILT_ACCELERATION = range(11, 14)
+# The disturbance observers: acceleration_observer, moment_observer.
+_ACCELERATION_OBSERVER, _MOMENT_OBSERVER = range(14, 16)
 # memory: previous e of x, y, z, phi, theta, psi (NaN: none yet), previous phi_d, theta_d, psi_d, and 1.0
 # once there is a previous attitude reference; then the previous feedback part of phi_d, theta_d and 1.0 once
 # there is one (``_previous_feedback_reference``), the filtered phi_d', theta_d'
@@ -88,7 +93,12 @@ _FEEDBACK_PHI, _FEEDBACK_THETA, _HAS_FEEDBACK, _RATE_PHI, _RATE_THETA, _SATURATE
 # Then the jerk's phi_d', theta_d' of this period (``_feedforward_rate``, 0 until set), those of the last period
 # and 1.0 once there are some (``_previous_feedforward_rate``), for tilt_acceleration_feedforward.
 _FF_RATE_PHI, _FF_RATE_THETA, _PREVIOUS_FF_PHI, _PREVIOUS_FF_THETA, _HAS_PREVIOUS_FF = range(16, 21)
-_MEMORY = 21
+# Then the observers' memory (``ACNFCCascade._observed``): the last period's vx, vy, vz, p, q, r, thrust direction
+# and realised U1..U4 (13), 1.0 once there is one, and the two estimates (``_acceleration_disturbance``,
+# ``_angular_disturbance``, 0 until set).
+_OBSERVED, _HAS_OBSERVED = 21, 34
+_ACCELERATION_DISTURBANCE, _ANGULAR_DISTURBANCE = 35, 38
+_MEMORY = 41
 # The reference: position, velocity, acceleration, yaw, yaw rate, jerk.
 _REFERENCE = 14
 # out: U1..U4, phi_d, theta_d, psi_d, then per loop (e, e_dot, r, eta, effort, consequent norm).
@@ -255,16 +265,22 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
         concatenated. transposed: the max-min critics' output memberships set-major and their work space
         (``_critic_max_min``). scratch: work space. ws, firings: the six loops' consequent and
         firing-strength buffers (updated in place).
-      memory: (16,) the cascade's memory (updated). out: (43,) results (see ``_OUT``).
+      memory: (_MEMORY,) the cascade's memory (updated). out: (43,) results (see ``_OUT``).
 
     Returns:
       -1, or the index of the loop whose ``ACNFC.step`` would raise (the loops before it have stepped).
     """
     dt = constants[_DT]
     g = constants[_GRAVITY]
+    observe = switches[_ACCELERATION_OBSERVER] != 0 or switches[_MOMENT_OBSERVER] != 0
+    if observe:
+        _observe(s, constants, switches, memory)
     xd, yd, zd, vxd, vyd, vzd, axd, ayd, azd = ref[0], ref[1], ref[2], ref[3], ref[4], ref[5], ref[6], ref[7], ref[8]
     if switches[_DRAG_FEEDFORWARD] != 0:
         axd, ayd, azd, _jx, _jy, _jz = _feedforward_acceleration(ref, constants)
+    if switches[_ACCELERATION_OBSERVER] != 0:
+        d = _ACCELERATION_DISTURBANCE
+        axd, ayd, azd = axd - memory[d], ayd - memory[d + 1], azd - memory[d + 2]
     ex, ey, ez = xd - s[0], yd - s[1], zd - s[2]
     finite_difference = switches[_FINITE_DIFFERENCE] != 0
     if finite_difference:
@@ -310,7 +326,8 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
         if yaw_rotation:
             c, sn = math.cos(s[8]), math.sin(s[8])
             small_theta, small_phi = small_theta * c - small_phi * sn, small_theta * sn + small_phi * c
-        exact_phi, exact_theta, _phi_rate, _theta_rate = _exact_feedforward_tilt(ref, s[8], g, constants, switches)
+        exact_phi, exact_theta, _phi_rate, _theta_rate = _exact_feedforward_tilt(ref, s[8], g, constants, switches,
+                                                                                 memory)
         theta_d, phi_d = theta_d - small_theta + exact_theta, phi_d - small_phi + exact_phi
     if switches[_HAS_TILT_LIMIT] != 0:
         limit = constants[_TILT_LIMIT]
@@ -373,8 +390,14 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
         else:
             phi_dd = theta_dd = 0.0
         u2, u3 = u2 + constants[_INERTIA_X] * phi_dd, u3 + constants[_INERTIA_Y] * theta_dd
+    if switches[_MOMENT_OBSERVER] != 0:
+        d = _ANGULAR_DISTURBANCE
+        u2, u3, u4 = (u2 - constants[_INERTIA_X] * memory[d], u3 - constants[_INERTIA_Y] * memory[d + 1],
+                      u4 - constants[_INERTIA_Z] * memory[d + 2])
     if freeze:
         memory[_SATURATED] = 1.0 if _saturates(u1, u2, u3, u4, constants) else 0.0
+    if observe:
+        _remember(s, u1, u2, u3, u4, constants, memory)
     out[1], out[2], out[3] = u2, u3, u4
     for i in range(6):
         w = ws[i]
@@ -404,13 +427,15 @@ def _attitude_reference_rate(phi_d: float, theta_d: float, ref: Any, psi: float,
     if switches[_JERK_RATE] != 0:
         if switches[_EXACT_TILT] != 0:
             feedforward_phi, feedforward_theta, jerk_phi, jerk_theta = _exact_feedforward_tilt(ref, psi, g, constants,
-                                                                                               switches)
+                                                                                               switches, memory)
         else:
             if switches[_DRAG_FEEDFORWARD] != 0:
                 ax, ay, _az, jx, jy, _jz = _feedforward_acceleration(ref, constants)
             else:
                 ax, ay = ref[6], ref[7]
                 jx, jy = ref[11], ref[12]
+            if switches[_ACCELERATION_OBSERVER] != 0:
+                ax, ay = ax - memory[_ACCELERATION_DISTURBANCE], ay - memory[_ACCELERATION_DISTURBANCE + 1]
             feedforward_phi, feedforward_theta = -ay / g, ax / g
             jerk_phi, jerk_theta = -jy / g, jx / g
             if switches[_YAW_ROTATION] != 0:
@@ -437,6 +462,79 @@ def _attitude_reference_rate(phi_d: float, theta_d: float, ref: Any, psi: float,
 
 
 @_jit
+def _thrust_direction(phi: float, theta: float, psi: float) -> tuple[float, float, float]:
+    """``acnfc.cascade._thrust_direction``: the body z axis in the inertial frame."""
+    cphi, sphi, ctheta, stheta = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+    return (cphi * stheta * cpsi + sphi * spsi, cphi * stheta * spsi - sphi * cpsi, cphi * ctheta)
+
+
+@_jit
+def _observe(s: Any, constants: Any, switches: Any, memory: Any) -> None:
+    """``ACNFCCascade._observe``: the two disturbance estimates updated from the last period's memory."""
+    if memory[_HAS_OBSERVED] == 0.0:
+        return
+    o = _OBSERVED
+    vx, vy, vz, p0, q0, r0 = memory[o], memory[o + 1], memory[o + 2], memory[o + 3], memory[o + 4], memory[o + 5]
+    bx, by, bz = memory[o + 6], memory[o + 7], memory[o + 8]
+    u1, u2, u3, u4 = memory[o + 9], memory[o + 10], memory[o + 11], memory[o + 12]
+    dt, g = constants[_DT], constants[_GRAVITY]
+    if switches[_ACCELERATION_OBSERVER] != 0:
+        a = constants[_ACCELERATION_GAIN]
+        cx, cy, cz = _thrust_direction(s[6], s[7], s[8])
+        bx, by, bz = 0.5 * (bx + cx), 0.5 * (by + cy), 0.5 * (bz + cz)
+        ax, ay, az = (s[3] - vx) / dt, (s[4] - vy) / dt, (s[5] - vz) / dt
+        m = constants[_MASS]
+        if switches[_DRAG_FEEDFORWARD] != 0:
+            kx, ky, kz = constants[_DRAG], constants[_DRAG + 1], constants[_DRAG + 2]
+            ax, ay, az = ax + kx * vx * abs(vx) / m, ay + ky * vy * abs(vy) / m, az + kz * vz * abs(vz) / m
+        raw_z = az - (u1 / m * bz - g)
+        lift = (g + az) / (bz if bz > 0.1 else 0.1)
+        raw_x, raw_y = ax - lift * bx, ay - lift * by
+        d = _ACCELERATION_DISTURBANCE
+        dx, dy, dz = memory[d], memory[d + 1], memory[d + 2]
+        memory[d], memory[d + 1], memory[d + 2] = dx + a * (raw_x - dx), dy + a * (raw_y - dy), dz + a * (raw_z - dz)
+    if switches[_MOMENT_OBSERVER] != 0:
+        b = constants[_MOMENT_GAIN]
+        ix, iy, iz = constants[_INERTIA_X], constants[_INERTIA_Y], constants[_INERTIA_Z]
+        raw_p = (s[9] - p0) / dt - (u2 + (iy - iz) * q0 * r0) / ix
+        raw_q = (s[10] - q0) / dt - (u3 + (iz - ix) * r0 * p0) / iy
+        raw_r = (s[11] - r0) / dt - (u4 + (ix - iy) * p0 * q0) / iz
+        d = _ANGULAR_DISTURBANCE
+        dp, dq, dr = memory[d], memory[d + 1], memory[d + 2]
+        memory[d], memory[d + 1], memory[d + 2] = dp + b * (raw_p - dp), dq + b * (raw_q - dq), dr + b * (raw_r - dr)
+
+
+@_jit
+def _remember(s: Any, u1: float, u2: float, u3: float, u4: float, constants: Any, memory: Any) -> None:
+    """``ACNFCCascade._remember``: this period's velocity, rates, thrust direction and realised U1..U4."""
+    top = constants[_SQUARE_MAX]
+    s1 = s2 = s3 = s4 = 0.0
+    for i in range(4):
+        row = _INVERSE_MIXER + 4 * i
+        square = constants[row] * u1 + constants[row + 1] * u2 + constants[row + 2] * u3 + constants[row + 3] * u4
+        square = 0.0 if square < 0.0 else (top if square > top else square)
+        if i == 0:
+            s1 = square
+        elif i == 1:
+            s2 = square
+        elif i == 2:
+            s3 = square
+        else:
+            s4 = square
+    o = _OBSERVED
+    for i in range(4):
+        row = _MIXER + 4 * i
+        memory[o + 9 + i] = constants[row] * s1 + constants[row + 1] * s2 + constants[row + 2] * s3 + \
+            constants[row + 3] * s4
+    bx, by, bz = _thrust_direction(s[6], s[7], s[8])
+    memory[o], memory[o + 1], memory[o + 2], memory[o + 3], memory[o + 4], memory[o + 5] = \
+        s[3], s[4], s[5], s[9], s[10], s[11]
+    memory[o + 6], memory[o + 7], memory[o + 8] = bx, by, bz
+    memory[_HAS_OBSERVED] = 1.0
+
+
+@_jit
 def _feedforward_acceleration(ref: Any, constants: Any) -> tuple[float, float, float, float, float, float]:
     """``ACNFCCascade._feedforward_acceleration`` with drag_feedforward: the reference acceleration and jerk
     with Eq. 4's drag at the reference velocity cancelled (a_x, a_y, a_z, j_x, j_y, j_z)."""
@@ -450,14 +548,16 @@ def _feedforward_acceleration(ref: Any, constants: Any) -> tuple[float, float, f
 
 
 @_jit
-def _exact_feedforward_tilt(ref: Any, psi: float, g: float, constants: Any,
-                            switches: Any) -> tuple[float, float, float, float]:
+def _exact_feedforward_tilt(ref: Any, psi: float, g: float, constants: Any, switches: Any,
+                            memory: Any) -> tuple[float, float, float, float]:
     """``ACNFCCascade._exact_feedforward_tilt``: (phi_ff, theta_ff, phi_ff', theta_ff') from the exact inverse
     of Eq. 3 and the chain rule with the reference jerk."""
     if switches[_DRAG_FEEDFORWARD] != 0:
         ax, ay, az, jx, jy, jz = _feedforward_acceleration(ref, constants)
     else:
         ax, ay, az, jx, jy, jz = ref[6], ref[7], ref[8], ref[11], ref[12], ref[13]
+    if switches[_ACCELERATION_OBSERVER] != 0:  # the horizontal estimate only: the lift stays the reference's
+        ax, ay = ax - memory[_ACCELERATION_DISTURBANCE], ay - memory[_ACCELERATION_DISTURBANCE + 1]
     if switches[_YAW_ROTATION] != 0:
         c, sn = math.cos(psi), math.sin(psi)
         ax, ay = ax * c + ay * sn, ay * c - ax * sn
@@ -534,6 +634,8 @@ def supports(options: CascadeOptions) -> bool:
         "saturation_freeze": None,
         # The precision switches (flags, read by __init__).
         "exact_tilt": None, "drag_feedforward": None, "tilt_acceleration_feedforward": None,
+        # The disturbance observers (time constants or None, read by __init__ from the cascade).
+        "acceleration_observer": None, "moment_observer": None,
     }
     # Enum members are listed as they are today: a member added later is not one the kernel implements.
     if {len(Seed), len(PositionOutput), len(ThrustOutput), len(AttitudeOutput), len(ErrorRate), len(YJacobian),
@@ -623,13 +725,18 @@ class FusedCascade:
                      reference_filter if reference_filter is not None else math.nan, cascade._square_max]
         constants += [c for row in cascade._inv_rows for c in row]
         constants += list(p.drag_gains)
+        nan = math.nan
+        constants += [cascade._acceleration_gain if cascade._acceleration_gain is not None else nan,
+                      cascade._moment_gain if cascade._moment_gain is not None else nan]
+        constants += [c for row in cascade._mix_rows for c in row]
         angle = o.position_output is PositionOutput.ANGLE
         switches = [o.position_output is PositionOutput.ACCELERATION, o.thrust_output is ThrustOutput.ACCELERATION,
                     o.attitude_output is AttitudeOutput.ANGULAR_ACCELERATION, o.yaw_rotation,
                     o.reference_feedforward, o.error_rate is ErrorRate.FINITE_DIFFERENCE, o.tilt_limit is not None,
                     reference_filter is not None or o.jerk_feedforward,
                     o.jerk_feedforward and o.reference_feedforward and angle, reference_filter is not None,
-                    o.saturation_freeze, o.exact_tilt, o.drag_feedforward, o.tilt_acceleration_feedforward]
+                    o.saturation_freeze, o.exact_tilt, o.drag_feedforward, o.tilt_acceleration_feedforward,
+                    o.acceleration_observer is not None, o.moment_observer is not None]
         self._jerk = bool(switches[_JERK_RATE])  # the only case the interpreted path reads reference.jerk
         float_pieces = (constants, floats.ravel().tolist(), mf, params, rates, breaks, seeds)
         int_pieces = ([int(v) for v in switches], ints.ravel().tolist(), layout)
@@ -666,6 +773,8 @@ class FusedCascade:
         self._memory[_SATURATED] = 0.0
         self._memory[_FF_RATE_PHI] = self._memory[_FF_RATE_THETA] = 0.0
         self._memory[_HAS_PREVIOUS_FF] = 0.0
+        self._memory[_HAS_OBSERVED] = 0.0
+        self._memory[_ACCELERATION_DISTURBANCE:_ACCELERATION_DISTURBANCE + 6] = 0.0
 
     def step(self, t: float, state: State, reference: Any) -> Command:
         """``ACNFCCascade.step`` through ``cascade_step``."""

@@ -1,0 +1,221 @@
+"""tools/observer_dev.py: the ACNFC flight preset's disturbance observers, measured on the development set only.
+
+    PYTHONPATH=$PWD nice -n 10 python tools/observer_dev.py sweep
+    PYTHONPATH=$PWD nice -n 10 python tools/observer_dev.py dev --out docs/precision/observer-rows.jsonl
+    python tools/observer_dev.py table docs/precision/observer-rows.jsonl
+
+``sweep``: the observers' time constants (``CascadeOptions.acceleration_observer``, ``.moment_observer``) on the
+circle and minimum-snap flights of the dev cells where a disturbance or a delay acts (seed index 0), the tuned
+fuzzy critic; 3-D RMSE in mm, "div" where the flight diverged.
+
+``dev``: the tuned fuzzy critic (``acnfc-fuzzy-tuned``) on every (trajectory, cell) of the benchmark's development
+set (its default cells, plus rotor-loss-30, payload-20g, payload-10g-off-centre and delay-3, the delay-2 scenario
+with 3 periods; tools/precision_dev.py's scenarios), on the benchmark's own seeds (campaign seed 0, ``--seeds``
+seed indices where a cell draws from the seed, one flight where it does not), twice: "before" with both observers
+off (the flight preset before them), "after" as the flight preset has them; and ``--references`` (default
+indi-tuned, l1-tuned) on the cells the committed leaderboard does not fly (rotor-loss-30, payload-20g,
+payload-10g-off-centre, delay-3), for the best controller's value there. One row per line (JSON), appended: an
+interrupted run resumes where it stopped. Never the test set (docs/testset.md).
+
+``table``: the markdown table of docs/robust.md's "Disturbance observers on the development set" from those rows,
+next to the best controller of docs/benchmark/leaderboard.md (30 seeds) or of the reference rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import math
+import re
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import precision_dev  # noqa: E402  (the sibling tool: its scenarios and its config helper)
+
+OBSERVERS = ("acceleration_observer", "moment_observer")
+FLYER = "acnfc-fuzzy-tuned"
+EXTRA_CELLS = ("payload-10g-off-centre",)
+CELLS = precision_dev.CELLS[:4] + ("delay-3",) + precision_dev.CELLS[4:] + EXTRA_CELLS
+NOT_ON_THE_LEADERBOARD = ("delay-3", "rotor-loss-30", "payload-20g", "payload-10g-off-centre")
+LEADERBOARD = Path(__file__).resolve().parents[1] / "docs" / "benchmark" / "leaderboard.md"
+SWEEP = ((0.2, 0.05), (0.1, 0.05), (0.1, 0.03), (0.1, 0.02), (0.05, 0.05), (0.05, 0.01), (0.1, 0.1), (None, 0.05),
+         (0.1, None))
+
+
+def _scenarios():
+    from sims.experiments.benchmark import CELLS as REGISTRY, Benchmark
+
+    scenarios = precision_dev._scenarios()
+    bench = Benchmark(cells=tuple(REGISTRY[name] for name in EXTRA_CELLS))
+    return scenarios + list(bench.scenarios())
+
+
+def _observers(config, values):
+    """``config`` with the two observers' time constants (None: off); the flyer's preset otherwise."""
+    return precision_dev._with(config, **dict(zip(OBSERVERS, values)))
+
+
+def sweep(args: argparse.Namespace) -> int:
+    from sims.experiments.runs import run_seed
+    from sims.flight.metrics import summary
+    from sims.flight.run import run_flight
+
+    cells = ("nominal", "mismatch+30", "mismatch-30", "payload-20g", "roll-moment", "gust-15", "noise", "delay-3",
+             "lag-30ms", "rotor-loss-30")
+    wanted = {f"{trajectory}/{cell}" for cell in cells for trajectory in ("circle", "min-snap")}
+    scenarios = [s for s in _scenarios() if s.name in wanted]
+    scenarios.sort(key=lambda s: (cells.index(s.name.split("/")[1]), s.name))
+    print("| cell / trajectory | " + " | ".join(f"{a} s, {m} s" for a, m in SWEEP) + " |")
+    print("|---|" + "---|" * len(SWEEP))
+    for scenario in scenarios:
+        row = []
+        for values in SWEEP:
+            result = run_flight(_observers(scenario.config(FLYER, run_seed(0, 0, scenario.name)), values))
+            row.append(f"{summary(result)['rmse_3d_m'] * 1000:.2f}" + ("" if result.outcome.value == "completed"
+                                                                        else " div"))
+        print(f"| {scenario.name} | " + " | ".join(row) + " |", flush=True)
+    return 0
+
+
+def dev(args: argparse.Namespace) -> int:
+    from acnfc.options import CascadeOptions
+    from sims.experiments.runs import run_seed
+    from sims.flight.metrics import summary
+    from sims.flight.run import draws_from_seed, run_flight
+
+    preset = CascadeOptions.flight()
+    after = tuple(getattr(preset, name) for name in OBSERVERS)
+    if after == (None, None):
+        print("observer_dev: the flight preset has no observer on; nothing to compare", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    done = set()
+    if out.exists():
+        for line in out.read_text().splitlines():
+            row = json.loads(line)
+            done.add((row["tag"], row["flyer"], row["scenario"], row["index"]))
+    scenarios = _scenarios()
+    jobs = [("before", FLYER, (None, None)), ("after", FLYER, after)]
+    jobs += [("reference", name, None) for name in args.references.split(",") if name]
+    began, flown = time.monotonic(), 0
+    with out.open("a") as sink:
+        for tag, flyer, values in jobs:
+            for scenario in scenarios:
+                if tag == "reference" and scenario.name.split("/")[1] not in NOT_ON_THE_LEADERBOARD:
+                    continue
+                for index in range(args.seeds if draws_from_seed(scenario.flight) else 1):
+                    if (tag, flyer, scenario.name, index) in done:
+                        continue
+                    seed = run_seed(0, index, scenario.name)
+                    config = scenario.config(flyer, seed)
+                    result = run_flight(_observers(config, values) if values is not None else config)
+                    row = dict(tag=tag, flyer=flyer, scenario=scenario.name, index=index, seed=seed,
+                               observers=values, status=result.outcome.value, rmse=summary(result)["rmse_3d_m"])
+                    sink.write(json.dumps(row) + "\n")
+                    sink.flush()
+                    flown += 1
+            print(f"{tag} {flyer}: {flown} flights flown, {time.monotonic() - began:.0f} s", flush=True)
+    return 0
+
+
+def _leaderboard_best() -> dict[tuple[str, str], tuple[str, float]]:
+    """(cell, trajectory) -> (best controller, its median 3-D RMSE in m) from the leaderboard's best table."""
+    text = LEADERBOARD.read_text()
+    section = text.split("## The best controller per trajectory and cell", 1)[1].split("\n## ", 1)[0]
+    best = {}
+    header = None
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("| cell |"):
+            header = cells[1:]
+        elif header and line.startswith("| ") and not line.startswith("|---"):
+            for trajectory, entry in zip(header, cells[1:]):
+                match = re.fullmatch(r"(\S+) ([0-9.]+)", entry)
+                if match:
+                    best[(cells[0], trajectory)] = (match.group(1), float(match.group(2)))
+    return best
+
+
+def table(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    path = Path(args.rows)
+    if not path.is_file():
+        print(f"observer_dev table: no such file {path}", file=sys.stderr)
+        return 2
+    groups = collections.defaultdict(list)
+    for line in path.read_text().splitlines():
+        row = json.loads(line)
+        groups[(row["tag"], row["flyer"], row["scenario"])].append(row)
+
+    def stat(tag, flyer, scenario):
+        rows = groups.get((tag, flyer, scenario))
+        if not rows:
+            return None
+        completed = [r["rmse"] for r in rows if r["status"] == "completed"]
+        return (float(np.median(completed)) * 1000 if completed else math.nan,
+                sum(r["status"] != "completed" for r in rows), len(rows))
+
+    def text(s):
+        if s is None:
+            return "-"
+        return f"{s[0]:.2f}" + (f" ({s[1]}/{s[2]} div)" if s[1] else "")
+
+    board = _leaderboard_best()
+    references = sorted({k[1] for k in groups if k[0] == "reference"})
+    print("| cell | trajectory | flights | before | after | after / before | best (source) | best, mm | "
+          "after / best |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    totals = collections.Counter()
+    for cell in CELLS:
+        for trajectory in precision_dev.TRAJECTORIES:
+            scenario = f"{trajectory}/{cell}"
+            before, after = stat("before", FLYER, scenario), stat("after", FLYER, scenario)
+            if before is None or after is None:
+                continue
+            totals["before div"] += before[1]
+            totals["after div"] += after[1]
+            totals["flights"] += before[2]
+            if (cell, trajectory) in board:
+                name, value = board[(cell, trajectory)]
+                source, best = f"{name} (leaderboard)", value * 1000
+            else:
+                candidates = [(stat("reference", r, scenario), r) for r in references]
+                candidates = [(s[0], r) for s, r in candidates if s is not None and s[1] == 0]
+                if candidates:
+                    best, name = min(candidates)
+                    source = f"{name} (flown here)"
+                else:
+                    source, best = "-", math.nan
+            gain = after[0] / before[0] if before[0] == before[0] and after[0] == after[0] else math.nan
+            ratio = after[0] / best if best == best else math.nan
+            print(f"| {cell} | {trajectory} | {before[2]} | {text(before)} | {text(after)} | {gain:.3f} | {source} | "
+                  f"{best:.2f} | {ratio:.2f} |")
+    print(f"\n{totals['flights']} flights per column; did not complete: before {totals['before div']}, "
+          f"after {totals['after div']}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="tools/observer_dev.py", description=__doc__.split("\n\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    commands.add_parser("sweep", help="the observers' time constants on the disturbed and delayed dev cells")
+    v = commands.add_parser("dev", help="before/after on the development set (JSON lines, resumable)")
+    v.add_argument("--out", required=True, help="the rows' file (appended)")
+    v.add_argument("--seeds", type=int, default=5, help="seed indices where a cell draws from the seed")
+    v.add_argument("--references", default="indi-tuned,l1-tuned",
+                   help="comma-separated flyers flown on the cells the leaderboard lacks (empty: none)")
+    t = commands.add_parser("table", help="the markdown table from the rows of dev")
+    t.add_argument("rows", help="the rows' file written by dev")
+    args = parser.parse_args(argv)
+    if getattr(args, "seeds", 1) < 1:
+        parser.error("--seeds must be >= 1")
+    return {"sweep": sweep, "dev": dev, "table": table}[args.command](args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
