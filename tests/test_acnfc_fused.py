@@ -234,17 +234,23 @@ def test_the_flight_preset_and_each_ablation_are_the_interpreted_path_bit_for_bi
     preset, *_ = _both(critic, CascadeOptions.flight(), periods)
     # Not vacuous: each mechanism acts in these periods (the freeze, the dead-zone, the projection), counted
     # without the disturbance observers: these open-loop periods draw new body rates every period (no vehicle's),
-    # which the moment observer reads as disturbance moments that saturate nearly every command.
-    _, saturated, dead, bound = _both(critic, CascadeOptions.flight().replace(acceleration_observer=None,
-                                                                              moment_observer=None),
-                                      periods, activity=True)
+    # which the moment observer reads as disturbance moments that saturate nearly every command (and so freeze
+    # the learning the other switches act on).
+    observers = ("acceleration_observer", "moment_observer")
+    before_observers = CascadeOptions.flight().replace(**dict.fromkeys(observers))
+    base, saturated, dead, bound = _both(critic, before_observers, periods, activity=True)
     assert 50 < saturated.sum() < len(periods) - 50
     assert dead.any(axis=0).sum() >= 4  # r inside the dead-zone in at least 4 of the 6 loops
     assert bound[:, 0].sum() > 100  # the x consequents held on the projection bound
     for name in FLIGHT_SWITCHES:
         ablated, *_ = _both(critic, CascadeOptions.flight().without(name), periods)
-        # ... and each switch changes the commands (U1..U4) somewhere: it is on in the preset's test above.
-        assert any(a.controls != b.controls for a, b in zip(preset, ablated)), name
+        # ... and each switch changes the commands (U1..U4) somewhere: on the preset for the observers, on the
+        # preset without them for the others (where their mechanisms act, above).
+        if name in observers:
+            assert any(a.controls != b.controls for a, b in zip(preset, ablated)), name
+        else:
+            ablated, *_ = _both(critic, before_observers.without(name), periods)
+            assert any(a.controls != b.controls for a, b in zip(base, ablated)), name
 
 
 @pytest.mark.parametrize("critic", list(Critic))

@@ -63,6 +63,7 @@ def test_the_flight_preset_values() -> None:
     assert flight.gains == LoopGains.for_delay(attitude_reference_filter=0.2) != LoopGains()
     assert flight.exact_tilt is True and flight.drag_feedforward is True
     assert flight.tilt_acceleration_feedforward is True
+    assert flight.acceleration_observer == 0.1 and flight.moment_observer == 0.05
 
 
 def test_without_names_the_fields_and_replace_changes_only_what_it_is_given() -> None:

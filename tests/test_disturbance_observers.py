@@ -1,5 +1,8 @@
 """The cascade's disturbance observers in isolation (no plant): ``acceleration_observer`` and ``moment_observer``
-estimate what their docstrings say (acnfc/options.py, ``ACNFCCascade._observe``) and take it off the commands."""
+estimate what their docstrings say (acnfc/options.py, ``ACNFCCascade._observe``) and take it off the commands.
+
+On the interpreted path, whose attributes hold the estimates; the fused kernel is that path bit for bit
+(tests/test_acnfc_fused.py flies these options on both)."""
 
 from __future__ import annotations
 
@@ -16,6 +19,12 @@ from sims.trajectory import Reference
 
 _DT = 0.01
 _HOVER = Reference((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, 0.0, jerk=(0.0, 0.0, 0.0))
+
+
+def _cascade(options: CascadeOptions) -> ACNFCCascade:
+    cascade = ACNFCCascade(Critic.PD, options)
+    cascade._fused = None  # the interpreted path, whose attributes the tests read
+    return cascade
 
 
 def _direction(phi: float, theta: float, psi: float) -> np.ndarray:
@@ -64,7 +73,7 @@ _TRANSLATIONAL = CascadeOptions.flight().replace(acceleration_observer=0.1, mome
 
 
 def test_the_acceleration_observer_converges_to_a_constant_force() -> None:
-    cascade = ACNFCCascade(Critic.PD, _TRANSLATIONAL)
+    cascade = _cascade(_TRANSLATIONAL)
     force = np.array([0.4, -0.3, 0.7])
     _fly_open_loop(cascade, force=force, angular=np.zeros(3))
     # 400 periods = 40 time constants of the low-pass: the first-order estimate has converged. Horizontally
@@ -78,7 +87,7 @@ def test_the_acceleration_observer_converges_to_a_constant_force() -> None:
 def test_drag_feedforward_puts_eq_4_in_the_model() -> None:
     # With drag_feedforward the feed-forward cancels Eq. 4's drag already: the observer's model has it, so a
     # vehicle with that drag and no other force shows no disturbance.
-    cascade = ACNFCCascade(Critic.PD, _TRANSLATIONAL.replace(drag_feedforward=True))
+    cascade = _cascade(_TRANSLATIONAL.replace(drag_feedforward=True))
     p = cascade.params
     k = np.array(p.drag_gains)
     phi, theta, psi = 0.05, -0.04, 0.3
@@ -96,7 +105,7 @@ def test_drag_feedforward_puts_eq_4_in_the_model() -> None:
 def test_an_unknown_mass_shows_vertically_only() -> None:
     # A vehicle 30 % heavier than assumed: the thrust gives 1/1.3 of the modelled acceleration along b3. The
     # vertical estimate holds the deficit; the horizontal one (against the measured lift) holds no force.
-    cascade = ACNFCCascade(Critic.PD, _TRANSLATIONAL)
+    cascade = _cascade(_TRANSLATIONAL)
     _fly_open_loop(cascade, force=np.zeros(3), angular=np.zeros(3), mass_ratio=1.3)
     dx, dy, dz = cascade._acceleration_disturbance
     u1 = cascade._observed[9]
@@ -109,14 +118,14 @@ def test_an_unknown_mass_shows_vertically_only() -> None:
 
 def test_the_moment_observer_converges_to_a_constant_angular_acceleration_and_takes_it_off_u2_u4() -> None:
     options = CascadeOptions.flight().replace(acceleration_observer=None, moment_observer=0.05)
-    cascade = ACNFCCascade(Critic.PD, options)
+    cascade = _cascade(options)
     angular = np.array([30.0, -20.0, 5.0])
     _fly_open_loop(cascade, force=np.zeros(3), angular=angular)
     np.testing.assert_allclose(cascade._angular_disturbance, angular, rtol=1e-6, atol=1e-9)
     # The same period with the estimate and without it differs by exactly I d in U2..U4.
     p = cascade.params
     state = State(0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.05, -0.04, 0.3, 0.0, 0.0, 0.0)
-    without = ACNFCCascade(Critic.PD, options.replace(moment_observer=None))
+    without = _cascade(options.replace(moment_observer=None))
     estimate = cascade._angular_disturbance
     cascade.reset()  # both from rest: the observer has no last period, so its estimate is kept at 0 ...
     cascade._angular_disturbance = estimate  # ... but for this one, set by hand
@@ -130,7 +139,7 @@ def test_a_saturated_command_does_not_wind_the_moment_estimate_up() -> None:
     # A disturbance larger than the rotors can answer: the commands saturate, and because the model uses the
     # realised controls the estimate still converges to the disturbance instead of growing without bound.
     options = CascadeOptions.flight().replace(acceleration_observer=None, moment_observer=0.05)
-    cascade = ACNFCCascade(Critic.PD, options)
+    cascade = _cascade(options)
     p = QuadrotorParams()
     angular = np.array([1.5 * 4 * p.thrust_coefficient * p.arm_moment * p.rotor_speed_max ** 2 / p.inertia_x, 0, 0])
     _fly_open_loop(cascade, force=np.zeros(3), angular=angular)
@@ -139,7 +148,7 @@ def test_a_saturated_command_does_not_wind_the_moment_estimate_up() -> None:
 
 
 def test_reset_forgets_the_estimates() -> None:
-    cascade = ACNFCCascade(Critic.PD, CascadeOptions.flight().replace(acceleration_observer=0.1, moment_observer=0.05))
+    cascade = _cascade(CascadeOptions.flight().replace(acceleration_observer=0.1, moment_observer=0.05))
     _fly_open_loop(cascade, force=np.array([0.3, 0.0, 0.0]), angular=np.array([5.0, 0.0, 0.0]), n=50)
     assert cascade._acceleration_disturbance != (0.0, 0.0, 0.0) and cascade._angular_disturbance != (0.0, 0.0, 0.0)
     cascade.reset()

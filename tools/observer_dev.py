@@ -38,7 +38,7 @@ import precision_dev  # noqa: E402  (the sibling tool: its scenarios and its con
 OBSERVERS = ("acceleration_observer", "moment_observer")
 FLYER = "acnfc-fuzzy-tuned"
 EXTRA_CELLS = ("payload-10g-off-centre",)
-CELLS = precision_dev.CELLS[:4] + ("delay-3",) + precision_dev.CELLS[4:] + EXTRA_CELLS
+CELLS = precision_dev.CELLS[:4] + ("delay-3",) + tuple(c for c in precision_dev.CELLS[4:] if c != "delay-3") + EXTRA_CELLS
 NOT_ON_THE_LEADERBOARD = ("delay-3", "rotor-loss-30", "payload-20g", "payload-10g-off-centre")
 LEADERBOARD = Path(__file__).resolve().parents[1] / "docs" / "benchmark" / "leaderboard.md"
 SWEEP = ((0.2, 0.05), (0.1, 0.05), (0.1, 0.03), (0.1, 0.02), (0.05, 0.05), (0.05, 0.01), (0.1, 0.1), (None, 0.05),
