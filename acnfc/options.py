@@ -325,7 +325,11 @@ class CascadeOptions:
         minus the modelled translational and angular acceleration, taken off the feed-forward and off U2..U4),
         chosen and measured on the development set only (docs/robust.md, "Disturbance observers on the
         development set"): faster moment observers (0.03, 0.02 s) or a faster translational one (0.05 s)
-        diverged on the mismatch+30, nominal or delay-3 flights.
+        diverged on the mismatch+30, nominal or delay-3 flights (or nearly, 0.32 m). With them, the tuned fuzzy
+        critic on the dev cells: mismatch +-30 % and the 20 g payload 8-11 times more accurate, roll-moment noise
+        4.5-5.6, gusts 2.1-2.4, delay and lag 1.2-3.3; rotor-loss-30 and the off-centre payload from metres (or
+        lost) to 13-25 mm; the sensor-noise cells 7-11 % and the spiral up to 17 % (delay-3) less accurate;
+        nominal unchanged; 0 of 764 flights diverged (3 before).
         """
         return cls(
             tilt_limit=math.radians(45.0), thrust_tilt_floor=math.cos(math.radians(45.0)), yaw_rotation=True,

@@ -206,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     commands.add_parser("sweep", help="the observers' time constants on the disturbed and delayed dev cells")
     v = commands.add_parser("dev", help="before/after on the development set (JSON lines, resumable)")
     v.add_argument("--out", required=True, help="the rows' file (appended)")
-    v.add_argument("--seeds", type=int, default=5, help="seed indices where a cell draws from the seed")
+    v.add_argument("--seeds", type=int, default=30, help="seed indices where a cell draws from the seed")
     v.add_argument("--references", default="indi-tuned,l1-tuned",
                    help="comma-separated flyers flown on the cells the leaderboard lacks (empty: none)")
     t = commands.add_parser("table", help="the markdown table from the rows of dev")
