@@ -67,13 +67,13 @@ def test_a_file_of_the_searched_space_round_trips_and_flies_its_schedule(tmp_pat
     FlightConfig(trajectory=Circle(), controller=controller, duration=60.0)  # 3 x its horizon: allowed
 
 
-#: sha256 of the state of a 20 s circle flown with the flight preset and each committed file, recorded on the code
-#: before the half-span breakpoints (9223083): the files of the earlier breakpoint forms must fly as they did. The
+#: sha256 of the state of a 20 s circle flown with the flight preset (without its observers) and each committed
+#: file, recorded on the code before the half-span breakpoints (9223083): the files of the earlier breakpoint forms must fly as they did. The
 #: equal-effort studies' files (the tables of critics/*-tuned.toml as first shipped), not the shipped files, which a
 #: re-tuning replaces.
 OLD_FILE_FLIGHTS = {
-    ("studies/pd-equal/critic.toml", Critic.PD): "4acd3f6f58636404ae4df1f5ac780312bbf817b8b9c3e531ee7be24aa33ae7bf",
-    ("studies/fuzzy-equal/critic.toml", Critic.FUZZY):
+    ("studies/pd-equal-before-observers/critic.toml", Critic.PD): "4acd3f6f58636404ae4df1f5ac780312bbf817b8b9c3e531ee7be24aa33ae7bf",
+    ("studies/fuzzy-equal-before-observers/critic.toml", Critic.FUZZY):
         "ab86f4fbff3ed12f4b23800cdcad7dc7eba269a0a79e4e3d90b5f833f0b478b1",
     ("docs/tuning-pooled/pooled-pd.toml", Critic.PD):
         "850c8f46c19af2e8588ed4d2c79ccc1eb8c51a0e67ee1b40705661cb9efadedd",
@@ -88,7 +88,9 @@ def test_files_of_the_earlier_breakpoint_forms_load_rebuild_and_fly_bit_identica
     params = read_critic_file(path)
     rebuilt = build(critic, params.point, params.provenance)
     assert dict(rebuilt.learning_rates) == dict(params.learning_rates)
-    controller = ACNFCController(critic=critic, cascade=CascadeOptions.flight(), critic_params=str(path))
+    # The flight preset as it was when the hashes were recorded: before its disturbance observers.
+    before = CascadeOptions.flight().replace(acceleration_observer=None, moment_observer=None)
+    controller = ACNFCController(critic=critic, cascade=before, critic_params=str(path))
     state = run_flight(FlightConfig(trajectory=Circle(), controller=controller, duration=20.0)).state
     assert hashlib.sha256(np.ascontiguousarray(state).tobytes()).hexdigest() == OLD_FILE_FLIGHTS[relative, critic]
 
