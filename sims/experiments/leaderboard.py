@@ -440,7 +440,17 @@ def controller_compute(flyer: str) -> str:
 
 def acnfc_feedforward(options: Any) -> str:
     """The reference feed-forward a cascade's options give, in words (the leaderboard's and the tuning report's
-    column). ``options``: a ``CascadeOptions``, or anything with its field names (a study's recorded preset)."""
+    column), with the disturbance observers whose estimates it takes off. ``options``: a ``CascadeOptions``, or
+    anything with its field names (a study's recorded preset)."""
+    observers = [f"{label} ({value:g} s)" for flag, label in (
+        ("acceleration_observer", "an acceleration disturbance observer"),
+        ("moment_observer", "an angular-acceleration disturbance observer on U2..U4"))
+        if (value := getattr(options, flag, None)) is not None]
+    text = _reference_feedforward(options)
+    return text + ("; " + " and ".join(observers) if observers else "")
+
+
+def _reference_feedforward(options: Any) -> str:
     if not getattr(options, "reference_feedforward", False):
         return "none: the paper's loops have none"
     if not (getattr(options, "jerk_feedforward", False)
