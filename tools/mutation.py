@@ -85,13 +85,15 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
     "sims.config.tree": (["sims/config/tree.py"], ["tests/test_config_tree.py", "tests/test_config.py",
                                                    "tests/test_critic_file.py", "-k",
                                                    "not every_committed_tuned_file and not flight_command_refuses"]),
-    # The tuning study: its definition, storage, trials and export, and the stale trials' copies (test_tune_retry's
+    # The tuning study: its definition, storage, trials and export, how trials and workers run (test_tuning_workers:
+    # in this process, a stand-in objective; work() called directly), and the stale trials' copies (test_tune_retry's
     # SQLite half: the PostgreSQL half starts a server, seconds, and tests the same code). Not the two tests that
     # SIGKILL a subprocess (they kill nothing: the subprocess runs the same mutant) and cost 10 s each, nor those
     # that read the committed studies/.
     "sims.experiments.tuning.study": (["sims/experiments/tuning/study.py"],
-                                      ["tests/test_tuning_study.py", "tests/test_tune.py",
-                                       "tests/test_tuning_tables.py", "tests/test_tune_retry.py", "-k",
+                                      ["tests/test_tuning_workers.py", "tests/test_tuning_study.py",
+                                       "tests/test_tune.py", "tests/test_tuning_tables.py", "tests/test_tune_retry.py",
+                                       "-k",
                                        "not sigkill and not committed and not postgresql"]),
     # The report's flights, its pooled selection and facts, its stored rows (report_markdown only formats the
     # facts; report_figures only draws). test_tuning_report_facts drives the page assembly in this process on
