@@ -29,6 +29,7 @@ from acnfc.critic_file import read_critic_file
 from acnfc.critics import Critic
 from acnfc.tables import FUZZY_CRITIC_TABLES, LEARNING_RATES, PD_CRITIC_GAINS, Axis
 from acnfc.tuning import critic_slopes
+from sims.config.options import flatten
 from sims.config.tree import ACNFCController, BaselineController
 from sims.experiments.benchmark import controller_notes
 from sims.experiments.tuning import report, report_facts, report_markdown
@@ -546,8 +547,11 @@ def test_the_pool_candidates_are_each_point_flown_as_both_critics(pair, flights,
 
 # ------------------------------------------------------------------------------------------ main
 class _Figures:
+    """The figures replaced by records of what each drawing was given (drawing costs seconds)."""
+
     def __init__(self, monkeypatch):
         self.drawn: list[str] = []
+        self.given: dict[str, tuple] = {}
         for name in ("draw_history", "draw_importances", "draw_mfs", "draw_surfaces"):
             monkeypatch.setattr(report, name, self._drawer(name))
 
@@ -555,35 +559,54 @@ class _Figures:
         def draw(*args):
             path = args[-1]
             self.drawn.append(path.name)
+            self.given[path.name] = args[:-1]
             path.write_bytes(b"png")
         return draw
 
 
 def test_main_flies_stores_and_reports_with_the_pool_and_repeats(pair, flights, tmp_path, monkeypatch, capsys):
+    from dataclasses import replace
+
     figures = _Figures(monkeypatch)
-    monkeypatch.setattr(report, "read_definition",
-                        lambda folder: __import__("dataclasses").replace(report_facts.read_definition(folder),
+    # the quick split's validation flights (the stand-in flies them; the studies' own are 128)
+    monkeypatch.setattr(report, "read_definition", lambda folder: replace(report_facts.read_definition(folder),
                                                                           quick=True))
     repeat = _folder(tmp_path, "pd-gains-seed20")
-    out, images = tmp_path / "docs" / "report.md", tmp_path / "docs" / "rows"
+    out, images = tmp_path / "docs" / "report.md", tmp_path / "rows"
     report.main(["--fuzzy", str(pair[0]), "--pd", str(pair[1]), "--out", str(out), "--images", str(images),
                  "--jobs", "0", "--repeat-pd", str(repeat), "--pool", str(pair[0]), str(pair[1])])
     assert capsys.readouterr().out == f"{out}\n"
     stored = read_stored(images)
-    assert stored["preset"] == "flight" and stored["wall_s"] > 0 and len(stored["pool"]) == 4
+    assert stored["preset"] == "flight" and stored["preset_fields"] == flatten(preset())
+    assert stored["wall_s"] > 0 and len(stored["pool"]) == 4
     names = list(dict.fromkeys(r["controller"] for r in stored["rows"]))
     assert names == [*CONTROLLERS, *ABLATIONS, repeat_name(Critic.PD, repeat), *(POOLED[c] for c in Critic)]
+    assert len(stored["rows"]) == len(names) * len(QUICK.split.validation.flights())
     assert sorted(p.name for p in images.iterdir()) == sorted(
         [ROWS_TABLE, "pooled-fuzzy.toml", "pooled-pd.toml", ".acnfc-outputs.json", *figures.drawn])
     assert figures.drawn == ["history.png", "importance.png", "mfs_x.png", "surface_x.png", "mfs_z.png",
                              "surface_z.png", "mfs_phi.png", "surface_phi.png"]
+    (studies,) = figures.given["history.png"]
+    assert list(studies) == ["fuzzy critic", "PD critic"]
+    assert [study.best_value for study in studies.values()] == [0.1, 0.2]  # each folder's trials table
+    (found,) = figures.given["importance.png"]
+    assert list(found) == ["fuzzy critic", "PD critic"]
+    assert found["fuzzy critic"] == report_facts.ped_anova_importances(studies["fuzzy critic"])
+    tuned = read_critic_file(pair[0] / "critic.toml")
+    for axis in (Axis.X, Axis.Z, Axis.PHI):
+        assert figures.given[f"mfs_{axis.value}.png"] == (axis, tuned.critic_tables[axis])
+        assert figures.given[f"surface_{axis.value}.png"] == (axis, tuned.critic_tables[axis])
     text = out.read_text()
-    assert text.startswith(report_markdown.TITLE + "\n")
-    assert repeat_name(Critic.PD, repeat) in text and POOLED[Critic.FUZZY] in text
+    # the page is the facts of what was stored, rendered
+    facts = report_facts.report_facts(
+        out=out, images=images, figures=images, fuzzy=report_facts.study_facts(pair[0]),
+        pd=report_facts.study_facts(pair[1]), rows=stored["rows"], validation_s=stored["wall_s"], importances=found,
+        repeats=[(Critic.PD, report_facts.study_facts(repeat))], pool=stored["pool"])
+    assert text == report_markdown.render(facts)
     recorded = json.loads((images / ".acnfc-outputs.json").read_text())["commands"]
     assert sorted(next(iter(recorded.values()))) == sorted([ROWS_TABLE, "pooled-fuzzy.toml", "pooled-pd.toml",
                                                             *figures.drawn])
-    assert json.loads((out.parent / ".acnfc-outputs.json").read_text())["commands"]
+    assert list(json.loads((out.parent / ".acnfc-outputs.json").read_text())["commands"].values()) == [[out.name]]
     # --only: the named rows flown again, the others and the pool kept, in the report's order
     flights.flown.clear()
     report.main(["--fuzzy", str(pair[0]), "--pd", str(pair[1]), "--out", str(out), "--images", str(images),
@@ -593,14 +616,28 @@ def test_main_flies_stores_and_reports_with_the_pool_and_repeats(pair, flights, 
     assert {c.critic_params if hasattr(c, "critic_params") else c.baseline for c, _ in flights.flown} == {
         str(pair[0] / "critic.toml"), Baseline("pid")}
     changed = [(a["controller"], a["flight"]) for a, b in zip(again["rows"], stored["rows"]) if a != b]
-    assert {name for name, _ in changed} <= {"pid", TUNED_F}
+    assert {name for name, _ in changed} <= {"pid", TUNED_F} and changed
     assert again["pool"] == stored["pool"] and again["wall_s"] > stored["wall_s"]
-    # --reuse: the page from the stored rows, nothing flown
+    assert out.read_text() == text  # --no-report: the page is not written again
+    # --reuse: the page from the stored rows, nothing flown, the figures in a folder of their own (made)
     flights.flown.clear()
-    out.unlink()
-    report.main(["--fuzzy", str(pair[0]), "--pd", str(pair[1]), "--out", str(out), "--images", str(images),
-                 "--reuse", "--repeat-pd", str(repeat)])
-    assert flights.flown == [] and out.read_text().startswith(report_markdown.TITLE)
+    figures.drawn.clear()
+    elsewhere = tmp_path / "new" / "page.md"
+    report.main(["--fuzzy", str(pair[0]), "--pd", str(pair[1]), "--out", str(elsewhere), "--images", str(images),
+                 "--reuse", "--repeat-pd", str(repeat), "--figures", str(tmp_path / "figs")])
+    assert flights.flown == [] and sorted(p.name for p in (tmp_path / "figs").iterdir()) == sorted(
+        [*figures.drawn, ".acnfc-outputs.json"])
+    facts = report_facts.report_facts(
+        out=elsewhere, images=images, figures=tmp_path / "figs", fuzzy=report_facts.study_facts(pair[0]),
+        pd=report_facts.study_facts(pair[1]), rows=again["rows"], validation_s=again["wall_s"], importances=found,
+        repeats=[(Critic.PD, report_facts.study_facts(repeat))], pool=again["pool"])
+    assert elsewhere.read_text() == report_markdown.render(facts)
+    # the rows' folder by default: tuning/ beside the page
+    default = tmp_path / "d" / "p.md"
+    (tmp_path / "d" / "tuning").mkdir(parents=True)
+    write_stored(tmp_path / "d" / "tuning", again)
+    report.main(["--fuzzy", str(pair[0]), "--pd", str(pair[1]), "--out", str(default), "--reuse"])
+    assert "history.png" in {p.name for p in (tmp_path / "d" / "tuning").iterdir()} and default.exists()
 
 
 def _refused(argv, capsys) -> str:
@@ -634,7 +671,15 @@ def test_main_refuses_in_one_line_before_writing(pair, tmp_path, capsys, monkeyp
     bad = _folder(tmp_path, "fuzzy-gains", name="bad")
     (bad / "definition.json").write_text("{}")
     assert _refused([*base, "--repeat-pd", str(bad)], capsys).endswith(
-        f"--repeat-pd {bad}: no readable study definition (KeyError('name'))") or "--repeat-pd" in capsys.readouterr().err
+        f"--repeat-pd {bad}: no readable study definition (KeyError('name'))")
+    # rows in the former validation.json, trials in a study.db: accepted (refused here by the next check)
+    (no_rows / "validation.json").write_text("{}")
+    db = _folder(tmp_path, "pd-gains-seed10", name="db")
+    (db / "trials.parquet").rename(db / "study.db")
+    assert _refused([*base[:2], "--pd", str(db), *base[4:], "--earlier", str(no_rows), str(pair[1]),
+                     "--validation", "spiral-catch-up"], capsys).endswith("its training flights are not the studies'")
+    assert _refused([*base, "--reuse"], capsys).endswith(
+        f"--reuse: no stored validation rows (validation.parquet in {out.parent / 'tuning'}); run without --reuse once")
     assert _refused([*base, "--validation", "spiral-catch-up"], capsys).endswith(
         "--validation spiral-catch-up: its training flights are not the studies'")
     assert _refused([*base, "--pool", str(STUDIES / "fuzzy-slopes")], capsys).startswith(
