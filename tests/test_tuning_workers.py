@@ -221,3 +221,18 @@ def test_optimize_with_workers_reports_the_dead_ones_and_refuses_an_unfinished_s
     assert asked[-1][3:5] == (3, 3) and asked[-1][5] == 1.0  # the poll interval's default
     assert optimize(DEFINITION, url, jobs=2, total=2, joined=True)  # no progress asked for: nothing reported
     assert asked[-1][1] == (DEFINITION, url, True)
+
+
+def test_a_worker_opens_the_definitions_study_with_its_own_sampler(tmp_path, calls):
+    url = f"sqlite:///{tmp_path / 'study.db'}"
+    open_study(DEFINITION, url, create=True)
+
+    def draw(worker: int, joined: bool) -> int:
+        study, storage, objective = study_module._open_worker(DEFINITION, url, joined, worker)
+        assert study.study_name == DEFINITION.name and isinstance(storage, study_module.RDBStorage)
+        assert objective.__name__ == "objective"  # objective_of(definition)'s (the stand-in here)
+        return study.sampler._rng.rng.randint(2**31)
+
+    assert draw(0, False) == draw(0, False) != draw(1, False)  # reproducible, one seed per worker
+    # a session joining a running study also takes its seed from the operating system: never the same twice
+    assert draw(0, True) != draw(0, True)
