@@ -100,7 +100,8 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
     # small studies in a temporary folder (flights and figures replaced by stand-ins).
     "sims.experiments.tuning.report": (["sims/experiments/tuning/report.py", "sims/experiments/tuning/report_facts.py",
                                         "sims/experiments/tuning/report_rows.py"],
-                                       ["tests/test_tuning_report_facts.py", "tests/test_tuning_selection.py",
+                                       ["tests/test_tuning_report_facts.py", "tests/test_tuning_report_survivors.py",
+                                        "tests/test_tuning_selection.py",
                                         "tests/test_tuning_report.py",
                                         "tests/test_tuning_tables.py", "-k", "not committed"]),
 }

@@ -1,0 +1,97 @@
+"""The tuning report's page assembly: cases the first mutation run of tests/test_tuning_report_facts.py left
+standing (a repeat that differs coming first, the searches that are the same, the pooled files' own code version
+and date, the stored rows' metadata, a point whose breakpoints are fractions of the horizon, a study that kept its
+storage). A file of its own, so that mutmut re-tests only the survivors of the functions these reach.
+"""
+
+from __future__ import annotations
+
+import datetime
+from dataclasses import replace
+
+from acnfc.critic_file import read_critic_file
+from acnfc.critics import Critic
+from sims.experiments.store import code_version
+from sims.experiments.tuning import report, report_facts, report_markdown
+from sims.experiments.tuning.objective import FlightScore
+from sims.experiments.tuning.report_rows import ROWS_TABLE, read_stored, write_stored
+from sims.experiments.tuning.study import Sampler, open_study, read_rows
+
+from test_tuning_report_facts import (QUICK, STUDIES, _facts, _Figures, _folder, _rows, _trials_study,  # noqa: F401
+                                      flights, pair)
+
+
+def test_each_repeat_is_compared_with_the_reports_study_wherever_it_comes(pair, tmp_path):
+    flight, seed10 = _folder(tmp_path, "fuzzy-flight", 0.3), _folder(tmp_path, "fuzzy-gains-seed10", 0.11)
+    seed20 = _folder(tmp_path, "pd-gains-seed20", 0.21)
+    repeats = [(Critic.FUZZY, report_facts.study_facts(flight)), (Critic.PD, report_facts.study_facts(seed20)),
+               (Critic.FUZZY, report_facts.study_facts(seed10))]
+    r = _facts(tmp_path, *pair, _rows(), repeats=repeats).repeats
+    # the first repeat searched other flights; the second is the report's search with another seed
+    assert r.differ == ("fuzzy-flight",) and [f.folder for f in r.fuzzy] == [pair[0], flight, seed10]
+
+
+def test_the_same_search_ignores_the_sampler_and_for_pd_the_space_name(pair):
+    fuzzy, pd = (report_facts.read_definition(f) for f in pair)
+    assert report_facts._same_search(fuzzy, replace(fuzzy, sampler=Sampler.CMAES))  # another sampler
+    slopes = report_facts.read_definition(STUDIES / "pd-slopes")
+    assert (pd.space_name, slopes.space_name) == ("gains", "slopes")
+    assert report_facts._same_search(pd, slopes)  # for the PD critic every --space searches the same rows
+
+
+def test_the_pooled_files_carry_this_selections_code_version_and_date(pair, flights, tmp_path):
+    pool = report.pool_candidates(QUICK, list(pair), 1)
+    assert len(flights.flown) == 4  # both points as both critics, flown in this process (jobs 1)
+    files = report._pooled_files(pool, list(pair), tmp_path)
+    fuzzy = read_critic_file(files["ACNFC fuzzy, pooled"])
+    source = read_critic_file(pair[1] / "critic.toml")  # the fuzzy critic's best on training: the PD study's point
+    assert fuzzy.provenance["point_from_study"] == "pd-gains-seed10"
+    # the code and the date of this selection, not those of the study the point comes from
+    assert fuzzy.provenance["code_version"] == code_version() != source.provenance["code_version"]
+    written = datetime.datetime.fromisoformat(fuzzy.provenance["date"])
+    now = datetime.datetime.now(datetime.timezone.utc)
+    assert written.tzinfo == datetime.timezone.utc and abs((now - written).total_seconds()) < 600
+
+
+def test_the_stored_rows_are_the_table_and_not_kept_twice(tmp_path):
+    rows = _rows()
+    write_stored(tmp_path, {"rows": rows, "preset": "flight", "wall_s": 2.0, "pool": []})
+    table, meta = read_rows(tmp_path / ROWS_TABLE)
+    assert meta == {"preset": "flight", "wall_s": 2.0, "pool": []} and len(table) == len(rows)
+    assert [(r["controller"], r["flight"]) for r in read_stored(tmp_path)["rows"]] == [
+        (r["controller"], r["flight"]) for r in rows]  # (a lost flight's RMSE is nan: not compared with ==)
+
+
+def test_a_point_with_its_breakpoints_as_fractions_is_pooled_with_the_training_horizon(tmp_path, monkeypatch):
+    # the equal-effort PD study searched the x/y breakpoints as fractions of the training horizon: building its
+    # point needs that horizon (from the file's provenance to check it, from the definition to fly it)
+    folder = _folder(tmp_path, "pd-equal")
+    point = dict(read_critic_file(folder / "critic.toml").point)
+    assert "xy_break1_s" not in point and report.pool_point(folder) == point
+    built = []
+    monkeypatch.setattr(report, "fly_candidate", lambda params, critic, cascade, flights: built.append(params) or [
+        FlightScore(f.label, 0.5, 0.5, False, None, 0.1) for f in flights])
+    horizon = QUICK.split.training_horizon_s
+    assert [c["training"] for c in report.pool_candidates(QUICK, [folder], 1)] == [0.5, 0.5]
+    assert [p.critic for p in built] == list(Critic)
+    for params in built:
+        assert params.learning_rates == report.build(params.critic, point, horizon_s=horizon).learning_rates
+        assert params.learning_rates != report.build(params.critic, point, horizon_s=2 * horizon).learning_rates
+
+
+def test_a_report_reads_the_trials_of_a_kept_storage(pair, tmp_path, monkeypatch):
+    # a study that kept its storage (study.db) is read from it, opened with its definition
+    figures = _Figures(monkeypatch)
+    fuzzy = pair[0]
+    (fuzzy / "trials.parquet").unlink()
+    study = open_study(report_facts.read_definition(fuzzy), f"sqlite:///{fuzzy / 'study.db'}", create=True)
+    for trial in _trials_study(0.05).get_trials():
+        study.add_trial(trial)
+    images = tmp_path / "rows"
+    images.mkdir()
+    write_stored(images, {"rows": _rows(), "preset": "flight", "wall_s": 3.0, "pool": []})
+    out = tmp_path / "r.md"
+    report.main(["--fuzzy", str(fuzzy), "--pd", str(pair[1]), "--out", str(out), "--images", str(images), "--reuse"])
+    (studies,) = figures.given["history.png"]
+    assert studies["fuzzy critic"].best_value == 0.05 and studies["PD critic"].best_value == 0.2
+    assert out.read_text().startswith(report_markdown.TITLE + "\n")
