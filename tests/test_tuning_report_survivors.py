@@ -95,3 +95,22 @@ def test_a_report_reads_the_trials_of_a_kept_storage(pair, tmp_path, monkeypatch
     (studies,) = figures.given["history.png"]
     assert studies["fuzzy critic"].best_value == 0.05 and studies["PD critic"].best_value == 0.2
     assert out.read_text().startswith(report_markdown.TITLE + "\n")
+
+
+def test_a_confirmatory_page_with_earlier_pairs_is_the_render_of_its_facts(pair, tmp_path, monkeypatch):
+    figures = _Figures(monkeypatch)
+    images = tmp_path / "rows"
+    images.mkdir()
+    rows = _rows()
+    write_stored(images, {"rows": rows, "preset": "flight", "wall_s": 3.0, "pool": []})
+    flight_f, flight_pd = _folder(tmp_path, "fuzzy-flight"), _folder(tmp_path, "pd-flight")
+    out = tmp_path / "docs" / "tuning-pooled.md"
+    report.main(["--fuzzy", str(pair[0]), "--pd", str(pair[1]), "--out", str(out), "--images", str(images), "--reuse",
+                 "--validation", "smooth-starts-701", "--earlier", str(flight_f), str(flight_pd)])
+    (found,) = figures.given["importance.png"]
+    facts = report_facts.report_facts(
+        out=out, images=images, figures=images, fuzzy=report_facts.study_facts(pair[0]),
+        pd=report_facts.study_facts(pair[1]), rows=read_stored(images)["rows"], validation_s=3.0, importances=found,
+        earlier=[(flight_f, flight_pd)], validation="smooth-starts-701")
+    assert facts.validation == "smooth-starts-701" and len(facts.earlier) == 1
+    assert out.read_text() == report_markdown.render(facts)
