@@ -9,6 +9,8 @@ from __future__ import annotations
 import datetime
 from dataclasses import replace
 
+import pytest
+
 from acnfc.critic_file import read_critic_file
 from acnfc.critics import Critic
 from sims.experiments.store import code_version
@@ -114,3 +116,31 @@ def test_a_confirmatory_page_with_earlier_pairs_is_the_render_of_its_facts(pair,
         earlier=[(flight_f, flight_pd)], validation="smooth-starts-701")
     assert facts.validation == "smooth-starts-701" and len(facts.earlier) == 1
     assert out.read_text() == report_markdown.render(facts)
+
+
+def test_the_folders_written_to_are_made_with_their_parents(pair, flights, tmp_path, monkeypatch):
+    figures = _Figures(monkeypatch)
+    monkeypatch.setattr(report, "read_definition", lambda folder: replace(report_facts.read_definition(folder),
+                                                                          quick=True))
+    out, images, drawn = (tmp_path / name / "new" / leaf for name, leaf in (("a", "page.md"), ("b", "rows"),
+                                                                              ("c", "figs")))
+    argv = ["--fuzzy", str(pair[0]), "--pd", str(pair[1]), "--out", str(out), "--images", str(images)]
+    report.main([*argv, "--only", "pid", "--no-report"])
+    assert {r["controller"] for r in read_stored(images)["rows"]} == {"pid"} and not out.parent.exists()
+    report.main([*argv, "--figures", str(drawn)])
+    assert out.is_file() and (images / ROWS_TABLE).is_file()
+    assert sorted(p.name for p in drawn.iterdir()) == sorted([*figures.drawn, ".acnfc-outputs.json"])
+
+
+def test_only_without_stored_rows_to_keep_is_refused_unless_no_report(pair, flights, tmp_path, capsys):
+    # the page compares every row with the paper's critics: the named rows alone make no report (it was a
+    # KeyError traceback after the flights)
+    images = tmp_path / "rows"
+    with pytest.raises(SystemExit) as exit_info:
+        report.main(["--fuzzy", str(pair[0]), "--pd", str(pair[1]), "--out", str(tmp_path / "r.md"), "--images",
+                     str(images), "--only", "pid"])
+    assert exit_info.value.code == 2 and flights.flown == []
+    assert capsys.readouterr().err.strip().splitlines()[-1] == (
+        f"python -m sims.experiments.tuning.report: error: --only: no stored validation rows to keep "
+        f"(validation.parquet in {images}); run without --only once, or add --no-report")
+    assert not images.exists() and not (tmp_path / "r.md").exists()  # nothing flown or written

@@ -284,6 +284,10 @@ def main(argv: Sequence[str] | None = None) -> None:
         parser.error(str(error))
     if args.reuse and read_stored(images) is None:
         parser.error(f"--reuse: no stored validation rows ({ROWS_TABLE} in {images}); run without --reuse once")
+    if args.only and not args.reuse and not args.no_report and read_stored(images) is None:
+        # the page compares every row with the paper's critics: the named rows alone make no report
+        parser.error(f"--only: no stored validation rows to keep ({ROWS_TABLE} in {images}); run without --only "
+                     f"once, or add --no-report")
     definitions = {}
     for flag, folder in studies:
         try:
