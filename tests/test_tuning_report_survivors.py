@@ -144,3 +144,39 @@ def test_only_without_stored_rows_to_keep_is_refused_unless_no_report(pair, flig
         f"python -m sims.experiments.tuning.report: error: --only: no stored validation rows to keep "
         f"(validation.parquet in {images}); run without --only once, or add --no-report")
     assert not images.exists() and not (tmp_path / "r.md").exists()  # nothing flown or written
+
+
+def test_each_folder_check_refuses_before_anything_is_flown(pair, flights, tmp_path, capsys):
+    # In this process (--jobs 1) with the stand-in flights, so that a check skipped lets main go on at once and
+    # the test fail, rather than fly the real validation set in a process pool.
+    out = tmp_path / "o" / "r.md"
+    base = ["--fuzzy", str(pair[0]), "--pd", str(pair[1]), "--out", str(out), "--jobs", "1"]
+
+    def refused(argv) -> str:
+        with pytest.raises(SystemExit) as exit_info:
+            report.main(argv)
+        assert exit_info.value.code == 2 and flights.flown == []
+        return capsys.readouterr().err.strip().splitlines()[-1]
+
+    (tmp_path / "empty").mkdir()
+    assert refused([*base[:1], str(tmp_path / "empty"), *base[2:]]).endswith(
+        f"--fuzzy {tmp_path / 'empty'}: not a study folder (no definition.json or critic.toml; sims.tune writes them)")
+    bad = _folder(tmp_path, "fuzzy-gains", name="bad")
+    (bad / "definition.json").write_text("{}")
+    assert refused([*base[:1], str(bad), *base[2:]]).endswith(
+        f"--fuzzy {bad}: no readable study definition (KeyError('name'))")
+    no_rows = _folder(tmp_path, "fuzzy-gains", name="no-rows")
+    (no_rows / "validation.parquet").unlink()
+    assert refused([*base, "--earlier", str(no_rows), str(pair[1])]).endswith(
+        f"--earlier {no_rows}: no validation rows (validation.parquet; sims.tune writes it)")
+    no_trials = _folder(tmp_path, "pd-gains-seed10", name="no-trials")
+    (no_trials / "trials.parquet").unlink()
+    assert refused([*base[:2], "--pd", str(no_trials), *base[4:]]).endswith(
+        f"--pd {no_trials}: no trials to report (neither study.db nor trials.parquet; sims.tune writes both)")
+    assert refused([*base, "--validation", "spiral-catch-up"]).endswith(
+        "--validation spiral-catch-up: its training flights are not the studies'")
+    assert not out.parent.exists()
+    # without a report, an earlier pair needs no rows and a study no trials: flown and stored
+    report.main([*base[:2], "--pd", str(no_trials), *base[4:], "--earlier", str(no_rows), str(pair[1]),
+                 "--only", "pid", "--no-report", "--images", str(tmp_path / "rows")])
+    assert flights.flown and read_stored(tmp_path / "rows")["rows"]
