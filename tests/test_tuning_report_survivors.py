@@ -180,3 +180,9 @@ def test_each_folder_check_refuses_before_anything_is_flown(pair, flights, tmp_p
     report.main([*base[:2], "--pd", str(no_trials), *base[4:], "--earlier", str(no_rows), str(pair[1]),
                  "--only", "pid", "--no-report", "--images", str(tmp_path / "rows")])
     assert flights.flown and read_stored(tmp_path / "rows")["rows"]
+
+
+def test_a_tie_on_training_is_not_the_fuzzy_critic_training_better():
+    pool = [{"critic": c, "study": s, "training": t, "diverged": 0} for s, c, t in (
+        ("a", "fuzzy", 0.2), ("a", "pd", 0.2), ("b", "fuzzy", 0.1), ("b", "pd", 0.3))]
+    assert report_facts._pool([], pool).fuzzy_trains_better == 1  # b only
