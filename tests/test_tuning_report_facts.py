@@ -265,7 +265,7 @@ def test_the_study_facts_links_switches_slopes_and_cpu(pair, tmp_path):
                               p.learning_options.get("leakage", flight.leakage))
         for title, p in (("fuzzy", tuned_f), ("PD", tuned_pd)))
     assert facts.switches[0].dead_zone == tuned_f.learning_options["critic_dead_zone"]
-    assert facts.breakpoints_in_seconds  # the gains space searched the x/y breakpoints in seconds
+    assert facts.breakpoint_form == "seconds"  # the gains space searched the x/y breakpoints in seconds
     assert facts.objective == facts.definition.to_json()["objective"]
     axes = (Axis.X, Axis.Y, Axis.Z, Axis.PHI, Axis.THETA)
     assert [s.axis for s in facts.slopes] == [a.value for a in axes]
@@ -289,9 +289,12 @@ def test_the_study_facts_links_switches_slopes_and_cpu(pair, tmp_path):
     older = _facts(tmp_path, _folder(tmp_path, "fuzzy-flight"), _folder(tmp_path, "pd-flight"), _rows())
     assert not older.goals.same_rows and not older.goals.same_dimensions
     assert not older.fuzzy_sets_switches and older.switches == ()
-    # the equal-effort study searched the breakpoints as fractions of the horizon
-    equal = _facts(tmp_path, _folder(tmp_path, "fuzzy-equal"), pair[1], _rows())
-    assert not equal.breakpoints_in_seconds and equal.fuzzy_sets_switches and len(equal.switches) == 2
+    # the first equal-effort study searched the breakpoints as fractions of the horizon, the re-tuned one in the
+    # half-span space (t2 <= T / 2)
+    equal = _facts(tmp_path, _folder(tmp_path, "fuzzy-equal-before-observers"), pair[1], _rows())
+    assert equal.breakpoint_form == "horizon" and equal.fuzzy_sets_switches and len(equal.switches) == 2
+    half = _facts(tmp_path, _folder(tmp_path, "fuzzy-equal", name="fuzzy-half"), pair[1], _rows())
+    assert half.breakpoint_form == "half-span" and half.fuzzy_sets_switches and len(half.switches) == 2
 
 
 def test_the_cpu_time_is_the_optimisations_else_the_commands_else_none():
