@@ -91,9 +91,43 @@ def intrinsic(function: _F) -> _F:
     return lazy  # type: ignore[return-value]
 
 
+_cache_set = False
+
+
+def _use_source_keyed_cache(numba: Any) -> None:
+    """Point numba's disk cache at a folder named by a digest of every kernel source (``acnfc.kernels.aot.SOURCES``),
+    unless the user chose one (``NUMBA_CACHE_DIR``).
+
+    Why: numba keys a kernel's cache to the kernel's own file, but a kernel compiles in what it calls from other
+    files (a callee's code, another module's constants). An edit of ``fused.py`` left the baselines' cached kernel
+    with fused's old work layout (measured: every fixed-gain flight of the compiled loop diverged on a machine
+    that held that cache), and the ahead-of-time build, which compiles through the same dispatchers, took the stale
+    code too. A changed source now means another folder, so nothing compiled from older sources is loaded.
+    Where the folder cannot be made (a read-only install), numba's own cache locations apply.
+    """
+    global _cache_set
+    if _cache_set:
+        return
+    _cache_set = True
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    from acnfc.kernels import aot as _aot
+
+    digest = "".join(f"{_aot.source_digest(package):016x}" for package in sorted(_aot.SOURCES))
+    folder = os.path.join(os.path.dirname(os.path.abspath(__file__)), "__pycache__", f"numba-{digest}")
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError:
+        return
+    if os.access(folder, os.W_OK):
+        numba.config.CACHE_DIR = folder
+
+
 def _make(lazy: _Lazy) -> None:
     import numba
     from numba.extending import intrinsic as numba_intrinsic
+
+    _use_source_keyed_cache(numba)
 
     lazy.real = numba.njit(**lazy.options)(lazy.py_func) if lazy.kind == "njit" else numba_intrinsic(lazy.py_func)
 
