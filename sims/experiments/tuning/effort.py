@@ -41,7 +41,13 @@ STUDIES: tuple[tuple[str, str], ...] = (("acnfc-fuzzy", "fuzzy-equal"), ("acnfc-
                                         ("geometric", "geometric-equal"), ("mpc", "mpc-equal-compiled"), ("l1", "l1-equal"),
                                         ("indi", "indi-equal"))
 #: Studies run in more than one session: timing.json holds the last session's CPU and wall time only.
-SESSIONS: dict[str, str] = {}
+SESSIONS: dict[str, str] = {
+    "l1-equal": "flown in the interpreted loop, before the fixed-gain baselines flew the compiled one; re-run on the compiled loop for "
+                "its time only (docs/speed.md), the same command took 341 CPU s (2.8 min on 2 free cores), and its "
+                "search went elsewhere (two CMA-ES workers on one storage are not deterministic: their trials "
+                "interleave as the scheduler lets them), so the shipped `controllers/l1-tuned.toml` stays this "
+                "study's best point",
+}
 #: The tuned critics' goal: on 60 s held-out flights, RMSE(last 20 s) <= 1.5 x RMSE(10-30 s).
 WINDOW_GOAL = 1.5
 EARLY, LATE = (10.0, 30.0), (40.0, 60.0)
