@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import functools
 import json
 import math
 import re
@@ -141,29 +142,12 @@ def _leaderboard_best() -> dict[tuple[str, str], tuple[str, float]]:
 
 
 def table(args: argparse.Namespace) -> int:
-    import numpy as np
-
     path = Path(args.rows)
     if not path.is_file():
         print(f"observer_dev table: no such file {path}", file=sys.stderr)
         return 2
-    groups = collections.defaultdict(list)
-    for line in path.read_text().splitlines():
-        row = json.loads(line)
-        groups[(row["tag"], row["flyer"], row["scenario"])].append(row)
-
-    def stat(tag, flyer, scenario):
-        rows = groups.get((tag, flyer, scenario))
-        if not rows:
-            return None
-        completed = [r["rmse"] for r in rows if r["status"] == "completed"]
-        return (float(np.median(completed)) * 1000 if completed else math.nan,
-                sum(r["status"] != "completed" for r in rows), len(rows))
-
-    def text(s):
-        if s is None:
-            return "-"
-        return f"{s[0]:.2f}" + (f" ({s[1]}/{s[2]} div)" if s[1] else "")
+    groups = precision_dev.read_groups(path)
+    stat, text = functools.partial(precision_dev.group_stat, groups), precision_dev.stat_text
 
     board = _leaderboard_best()
     references = sorted({k[1] for k in groups if k[0] == "reference"})

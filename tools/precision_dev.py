@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import functools
 import json
 import math
 import sys
@@ -160,6 +161,34 @@ def rotor_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def read_groups(path: Path) -> dict[tuple[str, str, str], list[dict]]:
+    """The rows of a ``dev --out`` file, by (tag, flyer, scenario)."""
+    groups: dict[tuple[str, str, str], list[dict]] = collections.defaultdict(list)
+    for line in path.read_text().splitlines():
+        row = json.loads(line)
+        groups[(row["tag"], row["flyer"], row["scenario"])].append(row)
+    return groups
+
+
+def group_stat(groups: dict, tag: str, flyer: str, scenario: str) -> tuple[float, int, int] | None:
+    """(median 3-D RMSE of the completed flights in mm, flights not completed, flights) of one group, or None."""
+    import numpy as np
+
+    rows = groups.get((tag, flyer, scenario))
+    if not rows:
+        return None
+    completed = [r["rmse"] for r in rows if r["status"] == "completed"]
+    return (float(np.median(completed)) * 1000 if completed else math.nan,
+            sum(r["status"] != "completed" for r in rows), len(rows))
+
+
+def stat_text(s: tuple[float, int, int] | None) -> str:
+    """A ``group_stat`` as a table cell: the median in mm, and the flights not completed if any."""
+    if s is None:
+        return "-"
+    return f"{s[0]:.2f}" + (f" ({s[1]}/{s[2]} div)" if s[1] else "")
+
+
 def table(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -167,23 +196,8 @@ def table(args: argparse.Namespace) -> int:
     if not path.is_file():
         print(f"precision_dev table: no such file {path}", file=sys.stderr)
         return 2
-    groups = collections.defaultdict(list)
-    for line in path.read_text().splitlines():
-        row = json.loads(line)
-        groups[(row["tag"], row["flyer"], row["scenario"])].append(row)
-
-    def stat(tag, flyer, scenario):
-        rows = groups.get((tag, flyer, scenario))
-        if not rows:
-            return None
-        completed = [r["rmse"] for r in rows if r["status"] == "completed"]
-        return (float(np.median(completed)) * 1000 if completed else math.nan,
-                sum(r["status"] != "completed" for r in rows), len(rows))
-
-    def text(s):
-        if s is None:
-            return "-"
-        return f"{s[0]:.2f}" + (f" ({s[1]}/{s[2]} div)" if s[1] else "")
+    groups = read_groups(path)
+    stat, text = functools.partial(group_stat, groups), stat_text
 
     flyers = [f for f in FLYERS if any(k[1] == f for k in groups)]
     ratios = collections.defaultdict(list)
