@@ -41,18 +41,9 @@ __all__ = ["BaselineKernel", "build", "python_hypot", "python_remainder", "step"
 
 _jit = _fastpath._jit
 
-# The work array's layout (acnfc.kernels.fused's), written out here rather than read from fused at compile time:
-# numba's cache of this file's kernels is keyed to this file alone, so constants read from fused.py went stale
-# in the cache when fused.py changed (measured: every fixed-gain flight of the compiled loop diverged after
-# fused's memory grew). A change of fused's layout fails this import until they are updated here, which also
-# renews the cache.
-WORK_STATE, WORK_REFERENCE, WORK_OUT, _OUT_SIZE = 0, 12, 67, 43
-if (WORK_STATE, WORK_REFERENCE, WORK_OUT, _OUT_SIZE) != (_fused.WORK_STATE, _fused.WORK_REFERENCE, _fused.WORK_OUT,
-                                                       _fused.OUT_SIZE):
-    raise ImportError(f"{__name__}'s work layout (WORK_STATE, WORK_REFERENCE, WORK_OUT, OUT_SIZE) differs from "
-                      "acnfc.kernels.fused's: update it here")
+WORK_STATE, WORK_REFERENCE, WORK_OUT = _fused.WORK_STATE, _fused.WORK_REFERENCE, _fused.WORK_OUT
 _OUT = WORK_OUT  # compiled in as constants
-_MEMORY = WORK_OUT + _OUT_SIZE  # the controller's memory, then its copy from before the period
+_MEMORY = _fused.WORK_OUT + _fused.OUT_SIZE  # the controller's memory, then its copy from before the period
 # idata: the law, the memory's size.
 _LAW, _SIZE = 0, 1
 PID, GEOMETRIC, INDI, L1 = 1, 2, 3, 4

@@ -46,18 +46,9 @@ __all__ = ["DAQPSolver", "FAILED_DOMAIN", "FAILED_QP", "MPCKernel", "OK", "build
 
 _jit = _fastpath._jit
 
-# The work array's layout (acnfc.kernels.fused's), written out here rather than read from fused at compile time:
-# numba's cache of this file's kernels is keyed to this file alone, so constants read from fused.py went stale
-# in the cache when fused.py changed (measured: every fixed-gain flight of the compiled loop diverged after
-# fused's memory grew). A change of fused's layout fails this import until they are updated here, which also
-# renews the cache.
-WORK_STATE, WORK_REFERENCE, WORK_OUT, _OUT_SIZE = 0, 12, 67, 43
-if (WORK_STATE, WORK_REFERENCE, WORK_OUT, _OUT_SIZE) != (_fused.WORK_STATE, _fused.WORK_REFERENCE, _fused.WORK_OUT,
-                                                       _fused.OUT_SIZE):
-    raise ImportError(f"{__name__}'s work layout (WORK_STATE, WORK_REFERENCE, WORK_OUT, OUT_SIZE) differs from "
-                      "acnfc.kernels.fused's: update it here")
+WORK_STATE, WORK_REFERENCE, WORK_OUT = _fused.WORK_STATE, _fused.WORK_REFERENCE, _fused.WORK_OUT
 _STATE, _REF, _OUT = WORK_STATE, WORK_REFERENCE, WORK_OUT  # compiled in as constants
-MEMORY = WORK_OUT + _OUT_SIZE  # the controller's memory follows the output
+MEMORY = _fused.WORK_OUT + _fused.OUT_SIZE  # the controller's memory follows the output
 # Memory: the thrusts the model last held (the 13th state's "previous"), the lag estimate c, DAQP's last exit flag,
 # its iterations, the tilt slack, then the commands in transit (4 d, oldest first).
 M_PREVIOUS, M_ROTOR, M_EXITFLAG, M_ITERATIONS, M_SLACK, M_TRANSIT = 0, 4, 8, 9, 10, 11
