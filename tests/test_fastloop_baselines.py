@@ -155,14 +155,18 @@ EFFECTS = {
 @pytest.mark.parametrize("effect", EFFECTS)
 @pytest.mark.parametrize("law", LAWS)
 def test_each_effect_flies_compiled_bit_for_bit(interpreted, law, effect):
-    config = FlightConfig(controller=BaselineController(Baseline(law)), trajectory=Circle(), smooth_start=1.0,
-                          duration=2.0, seed=3).replace(**EFFECTS[effect])
+    effect_flies_compiled_bit_for_bit(interpreted, law, effect)
+
+
+def effect_flies_compiled_bit_for_bit(interpreted, name: str, effect: str) -> None:
+    """A 2 s circle of the baseline ``name`` with ``EFFECTS[effect]``: the compiled loop's flight is the
+    interpreted one's, and the effect acted (not the flight without it). tests/test_mpc_kernel.py calls it too."""
+    plain = FlightConfig(controller=BaselineController(Baseline(name)), trajectory=Circle(), smooth_start=1.0,
+                         duration=2.0, seed=3)
+    config = plain.replace(**EFFECTS[effect])
     slow, fast = interpreted(lambda: run_flight(config)), run_flight(config)
     assert slow.timing["loop"] == "interpreted" and fast.timing["loop"] == "compiled"
     assert fast == slow
-    # the effect acted: not the flight without it
-    plain = FlightConfig(controller=BaselineController(Baseline(law)), trajectory=Circle(), smooth_start=1.0,
-                         duration=2.0, seed=3)
     assert not np.array_equal(fast.state, run_flight(plain).state)
 
 

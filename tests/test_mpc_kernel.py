@@ -15,23 +15,21 @@ import daqp
 import numpy as np
 import pytest
 
-from acnfc.baselines import Baseline, make_baseline
+from acnfc.baselines import make_baseline
 from acnfc.baselines.mpc import LinearMPC, MPCOptions, MPCWeights
 from acnfc.kernels import fastpath as _fastpath
 from acnfc.kernels import mpc as kernel
 from models.params import QuadrotorParams
 from models.state import State
-from sims.config.tree import BaselineController, FlightConfig
 from sims.effects.plan import EffectPlan
 from sims.flight import compiled as fastloop
 from sims.flight.loop import fly
 from sims.flight.result import Outcome
-from sims.flight.run import run_flight
 from sims.plant import PlantOptions, QuadrotorPlant
 from sims.trajectory import Circle, Spiral, Waypoints, smooth_start
 
 from flights import interpreted  # noqa: F401  (a fixture)
-from test_fastloop_baselines import EFFECTS, _fly_both
+from test_fastloop_baselines import EFFECTS, _fly_both, effect_flies_compiled_bit_for_bit
 
 pytestmark = pytest.mark.skipif(not _fastpath.COMPILED, reason="the compiled loop needs numba")
 
@@ -154,14 +152,7 @@ def test_each_mpc_design_flies_compiled_bit_for_bit_with_delay_and_lag(interpret
 @pytest.mark.parametrize("effect", EFFECTS)
 @pytest.mark.parametrize("name", MPC_NAMES)
 def test_each_effect_flies_the_mpc_compiled_bit_for_bit(interpreted, name, effect):
-    config = FlightConfig(controller=BaselineController(Baseline(name)), trajectory=Circle(), smooth_start=1.0,
-                          duration=2.0, seed=3).replace(**EFFECTS[effect])
-    slow, fast = interpreted(lambda: run_flight(config)), run_flight(config)
-    assert slow.timing["loop"] == "interpreted" and fast.timing["loop"] == "compiled"
-    assert fast == slow
-    plain = FlightConfig(controller=BaselineController(Baseline(name)), trajectory=Circle(), smooth_start=1.0,
-                         duration=2.0, seed=3)
-    assert not np.array_equal(fast.state, run_flight(plain).state)  # the effect acted
+    effect_flies_compiled_bit_for_bit(interpreted, name, effect)
 
 
 def test_the_mpcs_memory_after_a_compiled_flight_is_the_interpreted_ones(interpreted):
