@@ -157,3 +157,26 @@ def test_the_committed_leaderboard_and_summary_regenerate_from_the_committed_row
     wall = float(re.search(r"This invocation: ([0-9.]+) s wall time", committed).group(1))  # of that run
     campaign = benchmark.campaign()
     assert summary_markdown(summarise(rows, campaign), campaign, wall_s=wall, figures=[]) == committed
+
+
+def test_the_leaderboards_row_median_ratios_are_numpys_medians_row_by_row():
+    # The bootstrap's all-rows-at-once ratio against np.median of each row's completed (finite) flights, bit for
+    # bit, with diverged (NaN, inf) flights, rows where one side completed nothing, and no shared seed at all.
+    from sims.experiments.leaderboard import _median_ratios
+
+    rng = np.random.default_rng(7)
+    own, best = rng.lognormal(size=(300, 7)), rng.lognormal(size=(300, 7))
+    own[rng.random(own.shape) < 0.3], best[rng.random(best.shape) < 0.2] = np.nan, np.inf
+    own[0], best[1] = np.nan, np.nan
+
+    def one(o, b):
+        o, b = o[np.isfinite(o)], b[np.isfinite(b)]
+        if not len(b) or not np.median(b) > 0:
+            return math.nan
+        return float(np.median(o) / np.median(b)) if len(o) else math.inf
+
+    expected = np.array([one(o, b) for o, b in zip(own, best)])
+    got = _median_ratios(own, best)
+    assert got[0] == math.inf and math.isnan(got[1])
+    assert np.array_equal(got, expected, equal_nan=True)
+    assert np.isnan(_median_ratios(np.zeros((2, 0)), np.zeros((2, 0)))).all()

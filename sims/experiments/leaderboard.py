@@ -151,17 +151,11 @@ class FocusRatio:
     diverged: int  # of the headline controller, on those
 
 
-def _median_ratio(own: np.ndarray, best: np.ndarray) -> float:
-    """median over completed flights (not NaN) of ``own`` over that of ``best``; inf if ``own`` completed none."""
-    own, best = own[np.isfinite(own)], best[np.isfinite(best)]
-    if not len(best) or not np.median(best) > 0:
-        return math.nan
-    return float(np.median(own) / np.median(best)) if len(own) else math.inf
-
-
 def _row_medians(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Each row's median over its finite entries (``np.median``'s value: the middle one, or the two middle
     ones' sum halved) and how many there were; NaN where a row has none."""
+    if values.shape[1] == 0:  # no seed index flown by both
+        return np.full(len(values), np.nan), np.zeros(len(values), dtype=int)
     ordered = np.sort(np.where(np.isfinite(values), values, np.nan), axis=1)  # NaN sorts last
     count = np.sum(np.isfinite(ordered), axis=1)
     rows = np.arange(len(ordered))
@@ -172,8 +166,9 @@ def _row_medians(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _median_ratios(own: np.ndarray, best: np.ndarray) -> np.ndarray:
-    """``_median_ratio`` of each row pair of two (resamples, seeds) arrays at once, the same value bit for bit
-    (the bootstrap asks for thousands: one call each took most of the leaderboard's time)."""
+    """Per row pair of two (resamples, seeds) arrays: the median over completed flights (finite) of ``own`` over
+    that of ``best``; inf where ``own`` completed none, NaN where ``best`` did or its median is not positive. All
+    rows at once (the bootstrap asks for thousands: one call each took most of the leaderboard's time)."""
     own_median, own_count = _row_medians(own)
     best_median, best_count = _row_medians(best)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -207,7 +202,7 @@ def focus_ratios(by_index: Mapping[tuple[str, str, str], Mapping[int, float]], b
             own = np.array([mine[i] for i in shared], dtype=float)
             best = np.array([theirs[i] for i in shared], dtype=float)
             per_cell.append((own, best))
-            ratio = _median_ratio(own, best)
+            ratio = float(_median_ratios(own[None, :], best[None, :])[0])
             if len(shared) > 1:
                 draws = rng.integers(0, len(shared), size=(BOOTSTRAP_RESAMPLES, len(shared)))
                 boot = _median_ratios(own[draws], best[draws])
@@ -217,9 +212,8 @@ def focus_ratios(by_index: Mapping[tuple[str, str, str], Mapping[int, float]], b
             out.append(FocusRatio(controller, top, t, c, ratio, low, high, len(shared),
                                   int(np.sum(~np.isfinite(own)))))
         if per_cell:
-            ratios = [_median_ratio(o, b) for o, b in per_cell]
-            ratio = float(np.exp(np.mean(np.log(ratios)))) if all(0 < r < math.inf for r in ratios) else (
-                math.inf if any(r == math.inf for r in ratios) else math.nan)
+            ratio = float(_geomeans(np.array([[float(_median_ratios(o[None, :], b[None, :])[0])
+                                               for o, b in per_cell]]))[0])
             if any(len(o) > 1 for o, _ in per_cell):
                 # The draws in the order the resamples take them (resample by resample, trajectory by
                 # trajectory: the generator's stream), then every resample's ratios at once.
