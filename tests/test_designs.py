@@ -176,3 +176,20 @@ def test_a_rotor_lag_too_short_to_resolve_is_an_instant_rotor_in_the_mpc_model()
     point = dict(shipped_point("mpc"), rotor_lag=2.220446049250313e-16)
     tiny, none = (build_design("mpc", p, PARAMS, T) for p in (point, dict(point, rotor_lag=0.0)))
     assert np.array_equal(_hover_command(tiny), _hover_command(none))
+
+
+def test_the_design_spaces_are_built_on_first_read_with_the_declared_laws_in_order():
+    # Building them bisects the shipped delay designs' loop margins (about a second): importing the module
+    # (sims.tune --help, a critic study's workers) must not, and the declared LAWS must be the spaces' keys.
+    import subprocess
+    import sys
+
+    code = ("import acnfc.baselines.designs as d; assert d.SPACES._built is None, 'built at import'; "
+            "assert list(d.SPACES) == list(d.LAWS) and len(d.SPACES) == 5 and 'pid' in d.SPACES; "
+            "assert d.SPACES._built is None, 'built by listing the laws'; "
+            "space = d.SPACES['geometric']; assert d.SPACES._built is not None; "
+            "assert tuple(d._spaces()) == d.LAWS; print(space[0].name)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "attitude_pole_times_period"
+    assert "nosuch" not in SPACES and dict(SPACES) == {law: SPACES[law] for law in LAWS}

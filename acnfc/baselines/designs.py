@@ -81,9 +81,42 @@ def _spaces() -> dict[str, tuple[Parameter, ...]]:
     return {"pid": pid, "geometric": geometric, "mpc": mpc, "l1": l1, "indi": indi}
 
 
-#: Each tunable law's design space (the RL policy is trained, not designed: it has none).
-SPACES: Mapping[str, tuple[Parameter, ...]] = MappingProxyType(_spaces())
-LAWS: tuple[str, ...] = tuple(SPACES)
+class _Spaces(Mapping):
+    """The design spaces, built on first use: the PID and geometric start points are the shipped delay designs,
+    a second of loop-margin bisection that a process which never reads a space (``sims.tune --help``, a tuning
+    worker of a critic study) should not pay at import."""
+
+    def __init__(self) -> None:
+        self._built: Mapping[str, tuple[Parameter, ...]] | None = None
+
+    def _spaces(self) -> Mapping[str, tuple[Parameter, ...]]:
+        if self._built is None:
+            built = _spaces()
+            if tuple(built) != LAWS:  # the names below are the keys, in order, without building
+                raise AssertionError(f"design laws {tuple(built)} differ from LAWS {LAWS}")
+            self._built = MappingProxyType(built)
+        return self._built
+
+    def __getitem__(self, law: str) -> tuple[Parameter, ...]:
+        return self._spaces()[law]
+
+    def __iter__(self):
+        return iter(LAWS)
+
+    def __len__(self) -> int:
+        return len(LAWS)
+
+    def __contains__(self, law: object) -> bool:
+        return law in LAWS
+
+    def __repr__(self) -> str:
+        return f"SPACES({', '.join(LAWS)})"
+
+
+#: The tunable laws, in the order of their spaces (the RL policy is trained, not designed: it has none).
+LAWS: tuple[str, ...] = ("pid", "geometric", "mpc", "l1", "indi")
+#: Each tunable law's design space (read-only), built when first read.
+SPACES: Mapping[str, tuple[Parameter, ...]] = _Spaces()
 
 
 def shipped_point(law: str) -> dict[str, float]:
