@@ -38,6 +38,12 @@ FIGURES = ["history.png", "importance.png", *(f"{kind}_{axis}.png" for kind in (
 def test_bad_folders_are_refused_in_one_line_before_anything_is_written(extra, message, tmp_path, capsys,
                                                                          monkeypatch):
     monkeypatch.chdir(tmp_path)
+
+    def flying(*args, **kwargs):  # a skipped refusal fails at once rather than fly the validation set (minutes)
+        raise AssertionError("flew before refusing")
+
+    for name in ("fly_validation", "pool_candidates"):
+        monkeypatch.setattr(report, name, flying)
     argv = ["--fuzzy", str(STUDIES / "fuzzy-cmaes"), "--pd", str(STUDIES / "pd-cmaes"), "--out",
             str(tmp_path / "out.md"), *[a.replace("IMAGES", str(tmp_path / "images")) for a in extra]]
     with pytest.raises(SystemExit) as exit_info:

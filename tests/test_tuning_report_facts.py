@@ -650,8 +650,19 @@ def _refused(argv, capsys) -> str:
     return capsys.readouterr().err.strip().splitlines()[-1]
 
 
+def _no_flying(monkeypatch) -> None:
+    """Flying replaced by a failure: a refusal the code skips then fails the test at once, instead of flying the
+    real validation set in a process pool (minutes)."""
+    def flying(*args, **kwargs):
+        raise AssertionError("flew before refusing")
+
+    for name in ("fly_validation", "pool_candidates"):
+        monkeypatch.setattr(report, name, flying)
+
+
 def test_main_refuses_in_one_line_before_writing(pair, tmp_path, capsys, monkeypatch):
     _Figures(monkeypatch)
+    _no_flying(monkeypatch)
     out = tmp_path / "o" / "r.md"
     base = ["--fuzzy", str(pair[0]), "--pd", str(pair[1]), "--out", str(out)]
     (tmp_path / "empty").mkdir()
