@@ -92,6 +92,7 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
     # that read the committed studies/.
     "sims.experiments.tuning.study": (["sims/experiments/tuning/study.py"],
                                       ["tests/test_tuning_workers.py", "tests/test_tuning_study.py",
+                                       "tests/test_tuning_study_survivors.py",
                                        "tests/test_tune.py", "tests/test_tuning_tables.py", "tests/test_tune_retry.py",
                                        "-k",
                                        "not sigkill and not committed and not postgresql"]),
