@@ -228,6 +228,7 @@ def test_the_kernel_supports_the_flight_preset_and_every_ablation_of_it() -> Non
     assert ACNFCCascade(Critic.FUZZY, CascadeOptions.flight())._fused is not None
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("critic", list(Critic))
 def test_the_flight_preset_and_each_ablation_are_the_interpreted_path_bit_for_bit(critic: Critic) -> None:
     periods = _flight_like_periods()

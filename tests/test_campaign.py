@@ -67,6 +67,7 @@ def test_every_backend_writes_the_same_results(tmp_path):
     assert results(table) == results(serial.rows)
 
 
+@pytest.mark.long
 def test_the_ray_backend_gives_the_same_results_on_a_local_instance(tmp_path):
     pytest.importorskip("ray", reason="Ray is the optional cluster backend (pip install ray)")
     campaign = small(runs=2)
@@ -168,6 +169,7 @@ def _wait_for_lines(folder, count, process, timeout=60.0):
     raise AssertionError("the campaign finished or stalled before it could be interrupted")
 
 
+@pytest.mark.long
 def test_resume_after_ctrl_c_and_after_sigkill_flies_only_what_is_missing(tmp_path):
     folder = tmp_path / "c"
     args = ["--runs", "12", "--duration", "8", "--out", str(folder), "--jobs", "2", "--no-figures", "--quiet"]

@@ -182,6 +182,7 @@ def test_count_progress_draws_a_bar_on_a_terminal_and_no_lines():
     assert "4/4" in terminal.getvalue() and lines.getvalue() == ""
 
 
+@pytest.mark.long
 def test_tune_prints_progress_lines_on_stdout_when_piped_and_no_optuna_info(tmp_path):
     done = subprocess.run([sys.executable, "-m", "sims.tune", "--quick", "--trials", "2", "--folder",
                            str(tmp_path / "s"), "--no-validate"], capture_output=True, text=True, timeout=600,

@@ -79,6 +79,7 @@ def _fly_in_child(tmp_path: Path, name: str, **environment: str):
         return pickle.load(file)
 
 
+@pytest.mark.long
 @needs_modules
 def test_the_compiled_modules_fly_as_numbas_jit_bit_for_bit(tmp_path):
     (aot_paths, aot), (jit_paths, jit) = _fly_in_child(tmp_path, "aot"), _fly_in_child(tmp_path, "jit", ACNFC_JIT="1")

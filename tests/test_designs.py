@@ -112,6 +112,7 @@ def test_a_bad_design_file_is_one_line_naming_the_problem(tmp_path, text, messag
     assert "\n" not in str(error.value)
 
 
+@pytest.mark.long
 def test_the_command_line_refuses_a_bad_design_before_flying(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text("version = 1\nlaw = 'geometric'\n[design]\nattitude_pole_times_period = 0.1\nseparation = 5.0\n"

@@ -297,6 +297,7 @@ def test_the_documented_example_controller_flies_from_the_cli(monkeypatch, tmp_p
     sys.modules.pop("my_controller", None)
 
 
+@pytest.mark.long
 def test_console_scripts_are_installed_and_answer_help():
     """Every [project.scripts] entry of pyproject.toml is installed beside this Python and runs (--help)."""
     import subprocess

@@ -202,6 +202,7 @@ def _flown_after_ready(command: list[str], env: dict) -> tuple[subprocess.Comple
     return subprocess.CompletedProcess(command, process.returncode, out, err), time.monotonic() - ready
 
 
+@pytest.mark.long
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the signal masks in /proc")
 def test_sigint_and_sigterm_at_random_moments_end_in_130_and_a_resume_gives_the_uninterrupted_result(tmp_path):
     from sims.cli import campaign
@@ -293,6 +294,7 @@ def _wait_until_begun(process: subprocess.Popen, marker: Path, timeout_s: float 
         time.sleep(0.05)
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("command", sorted(_LONG_COMMANDS))
 def test_every_long_command_ends_a_signal_in_130_with_one_line_saying_what_was_saved(tmp_path, command):
     args, began, saved = _LONG_COMMANDS[command]

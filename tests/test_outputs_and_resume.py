@@ -613,6 +613,7 @@ def test_train_rl_resume_keeps_seed_and_environments_and_steps_only_grow(tmp_pat
         assert snapshot(run) == before
 
 
+@pytest.mark.long
 @needs_sb3
 def test_train_rl_ctrl_c_saves_and_says_how_to_resume(tmp_path):
     run = tmp_path / "R"
@@ -803,6 +804,7 @@ def test_an_earlier_releases_journal_resumes_and_is_checksummed(tmp_path, capsys
 _CAMPAIGN = Campaign((SHORT,), runs=5)
 
 
+@pytest.mark.long
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
 def test_a_journal_damaged_at_a_random_byte_keeps_every_intact_row(tmp_path_factory, data):

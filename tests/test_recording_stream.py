@@ -168,6 +168,7 @@ def _grpc_server(received: Path, local: Path):
             server.wait()
 
 
+@pytest.mark.long
 @pytest.mark.filterwarnings("ignore:RRD file has no footer")
 def test_live_stream_to_a_grpc_server_holds_the_flight(flight, frames, tmp_path):
     """A flight streamed to a gRPC server (the venv's `rerun`, saving what it receives) and to a file at once."""
@@ -218,6 +219,7 @@ def test_chunks_out_of_order_are_refused(flight, tmp_path):
         recorder.log(result_rows(flight, 20, 30))
 
 
+@pytest.mark.long
 @pytest.mark.filterwarnings("ignore:RRD file has no footer")
 def test_sims_fly_streams_live_to_a_viewer_while_it_flies(tmp_path):
     """`python -m sims.fly --connect URL --recording FILE --render`: one flight, both sinks, frames included."""

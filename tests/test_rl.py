@@ -92,6 +92,7 @@ def test_short_training_run_writes_everything_with_provenance(short_run):
     assert np.all(policy.obs_var != 1.0) and np.any(policy.obs_mean != 0.0)
 
 
+@pytest.mark.long
 @needs_sb3
 def test_same_seed_trains_the_same_policy_and_resume_continues(short_run, tmp_path):
     out, policy = short_run

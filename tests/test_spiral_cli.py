@@ -116,6 +116,7 @@ def test_existing_outputs_are_never_overwritten(tmp_path, capsys):
     assert "--overwrite" in capsys.readouterr().err
 
 
+@pytest.mark.long
 def test_default_recording_is_numbered_not_replaced(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert spiral.main(SHORT + ["--quiet"]) == 0

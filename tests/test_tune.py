@@ -211,6 +211,7 @@ def _finished(url, name):
                                                                 optuna.trial.TrialState.PRUNED)]
 
 
+@pytest.mark.long
 def test_resume_after_sigkill_loses_no_trial_and_adds_no_duplicate(tmp_path):
     folder = tmp_path / "study"
     url, name = f"sqlite:///{folder / 'study.db'}", "fuzzy-tpe-quick"
@@ -263,6 +264,7 @@ def _alive(pid: int) -> bool:
         return False
 
 
+@pytest.mark.long
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
 def test_sigkill_of_the_command_ends_its_workers(tmp_path):
     # Measured before the fix: after kill -9 of sims.tune --jobs 2 its two workers went on tuning, orphaned.

@@ -145,6 +145,7 @@ def _check_nothing_lost_or_counted_twice(trials: list[optuna.trial.FrozenTrial],
     assert failed[0].params.items() <= retried[0].params.items()
 
 
+@pytest.mark.long
 def test_workers_on_postgres_finish_the_study_when_one_is_killed_mid_trial(database):
     total, workers = 7, 3
     definition = StudyDefinition(name="pg-workers", trials=total, quick=True, heartbeat_s=1.0,
@@ -169,6 +170,7 @@ def test_workers_on_postgres_finish_the_study_when_one_is_killed_mid_trial(datab
     _check_nothing_lost_or_counted_twice(_states(database, definition.name), total, workers, killed)
 
 
+@pytest.mark.long
 def test_two_commands_on_one_postgres_storage_finish_the_study_when_a_worker_is_killed(database, tmp_path):
     # As two machines would: one starts the study with two workers, the other joins it with --resume.
     total, name = 7, "pg-cli"

@@ -54,6 +54,7 @@ def test_bad_folders_are_refused_in_one_line_before_anything_is_written(extra, m
     assert list(tmp_path.iterdir()) == []  # no report, no figures folder
 
 
+@pytest.mark.long
 def test_a_report_on_exported_trials_links_figures_stored_in_another_folder(tmp_path):
     # The flight pair kept trials.parquet, not its storage; the rows are any stored report rows (the committed
     # report's). --figures: the figures are drawn there and linked, none beside the rows.

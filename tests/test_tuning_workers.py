@@ -175,6 +175,7 @@ def _spawned_opener(url: str, worker: int):
     return open_study(DEFINITION, storage, worker=worker), storage, _value
 
 
+@pytest.mark.long
 def test_two_spawned_workers_finish_the_study_and_a_dead_one_is_reported(tmp_path):
     import functools
 

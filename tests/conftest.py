@@ -1,0 +1,27 @@
+"""The suite's scheduling: the tests marked ``long`` (real processes, servers, many flights: seconds each) run
+first, shared out among the xdist workers; the rest follow in their collection order.
+
+``--dist worksteal`` (pyproject's addopts) hands each of the n workers one contiguous n-th of the tests, and a
+worker whose share is done takes from another's queue. The long tests are therefore dealt in turn to the front
+of each share: every worker starts on its part of them, and what is left to steal at the end is short tests,
+so the workers finish within seconds of each other rather than one waiting on a 15 s test that came last.
+(Were xdist to split otherwise, only the balance would suffer: every test still runs once.)
+"""
+
+from __future__ import annotations
+
+
+def pytest_collection_modifyitems(config, items):
+    workers = int(getattr(config, "workerinput", {}).get("workercount", 1))
+    long = [item for item in items if item.get_closest_marker("long")]
+    if not long:
+        return
+    rest = [item for item in items if not item.get_closest_marker("long")]
+    size = len(items) // workers  # worksteal's first share per worker (the last takes the remainder)
+    ordered = []
+    for k in range(workers):
+        mine = long[k::workers]
+        take = (size - len(mine)) if k < workers - 1 else len(rest)
+        ordered += mine + rest[:max(take, 0)]
+        rest = rest[max(take, 0):]
+    items[:] = ordered + rest
