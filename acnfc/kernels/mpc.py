@@ -9,9 +9,9 @@ the lag estimate, the attitude x_1 one period ahead) is one kernel that BOTH ``L
 call: the two paths are the same machine code, so a flight is bit for bit the same on either.
 
 DAQP: its C functions are called at their addresses in the ``daqp`` extension module itself (it exports them:
-``setup_daqp_main``, ``daqp_update_ldp``, ``daqp_solve``, ...), from compiled code through numba intrinsics, as
-``sims.flight.intrinsics`` calls ``mj_step`` (numba cannot cache or compile ahead of time code that embeds a ctypes
-function object). ``DAQPSolver`` builds the workspace through the same C API, replicating what ``daqp.Model``'s
+``setup_daqp_main``, ``daqp_update_ldp``, ``daqp_solve``, ...), from compiled code through the intrinsics of
+``acnfc.kernels.addresses``, which the flight loop calls ``mj_step`` with too (numba cannot cache or compile ahead of
+time code that embeds a ctypes function object). ``DAQPSolver`` builds the workspace through the same C API, replicating what ``daqp.Model``'s
 ``setup``, ``settings``, ``update(f=, bupper=, blower=)`` and ``solve()`` do in DAQP 0.11 (``daqp.pyx``), so the
 solutions are DAQP's own to the bit (``tests/test_mpc_kernel.py`` compares them with ``daqp.Model`` on random QPs of
 the MPC's shape). The struct layouts are DAQP 0.11's ``types.h`` and ``api.h``; ``DAQPSolver`` checks, after set-up,
@@ -39,7 +39,9 @@ import numpy as np
 
 from acnfc.kernels import fastpath as _fastpath
 from acnfc.kernels import fused as _fused
-from acnfc.kernels import jit as _numba
+from acnfc.kernels.addresses import call_int_pp as _daqp_update
+from acnfc.kernels.addresses import call_void_pp as _daqp_solve
+from acnfc.kernels.addresses import read_int32 as _read_int32
 from acnfc.kernels.baselines import python_remainder
 
 __all__ = ["DAQPSolver", "FAILED_DOMAIN", "FAILED_QP", "MPCKernel", "OK", "build", "step", "supported"]
@@ -72,63 +74,6 @@ _UPDATE_V, _UPDATE_D = 4, 8  # DAQP_UPDATE_v | DAQP_UPDATE_d: what Model.update(
 _TWO_PI = 2.0 * math.pi
 # DAQPResult: x, lam (pointers), fval, soft_slack, then the int32s exitflag, iter, nodes (bytes 32, 36, 40).
 _RESULT_EXITFLAG, _RESULT_ITER = 32, 36
-
-
-# ------------------------------------------------------------------------------- DAQP's C calls by address
-if _numba.ENABLED:
-    @_numba.intrinsic
-    def _daqp_update(typingctx, function, mask, workspace, problem):
-        """``((int (*)(int, DAQPWorkspace*, DAQPProblem*)) function)(mask, workspace, problem)``: daqp_update_ldp."""
-        from llvmlite import ir
-        from numba import types
-
-        sig = types.int32(types.intp, types.intp, types.intp, types.intp)
-
-        def codegen(context, builder, signature, args):
-            pointer = ir.IntType(8).as_pointer()
-            kind = ir.FunctionType(ir.IntType(32), [ir.IntType(32), pointer, pointer])
-            target = builder.inttoptr(args[0], kind.as_pointer())
-            return builder.call(target, [builder.trunc(args[1], ir.IntType(32)), builder.inttoptr(args[2], pointer),
-                                         builder.inttoptr(args[3], pointer)])
-        return sig, codegen
-
-    @_numba.intrinsic
-    def _daqp_solve(typingctx, function, result, workspace):
-        """``((void (*)(DAQPResult*, DAQPWorkspace*)) function)(result, workspace)``: daqp_solve."""
-        from llvmlite import ir
-        from numba import types
-
-        sig = types.void(types.intp, types.intp, types.intp)
-
-        def codegen(context, builder, signature, args):
-            pointer = ir.IntType(8).as_pointer()
-            kind = ir.FunctionType(ir.VoidType(), [pointer, pointer])
-            target = builder.inttoptr(args[0], kind.as_pointer())
-            builder.call(target, [builder.inttoptr(args[1], pointer), builder.inttoptr(args[2], pointer)])
-            return context.get_dummy_value()
-        return sig, codegen
-
-    @_numba.intrinsic
-    def _read_int32(typingctx, address):
-        """The int32 at an integer address."""
-        from llvmlite import ir
-        from numba import types
-
-        sig = types.int32(types.intp)
-
-        def codegen(context, builder, signature, args):
-            return builder.load(builder.inttoptr(args[0], ir.IntType(32).as_pointer()))
-        return sig, codegen
-else:  # numba off (NUMBA_DISABLE_JIT): the kernel runs as Python, the same C calls through ctypes
-    def _daqp_update(function: int, mask: int, workspace: int, problem: int) -> int:
-        kind = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p)
-        return int(kind(int(function))(int(mask), int(workspace), int(problem)))
-
-    def _daqp_solve(function: int, result: int, workspace: int) -> None:
-        ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(int(function))(int(result), int(workspace))
-
-    def _read_int32(address: int) -> int:
-        return ctypes.c_int32.from_address(int(address)).value
 
 
 # --------------------------------------------------------------------------------------------- the kernel

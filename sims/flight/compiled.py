@@ -59,18 +59,18 @@ from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
+from acnfc.kernels import addresses as _addresses
 from acnfc.kernels import aot as _aot
 from acnfc.kernels import baselines as _baselines
 from acnfc.kernels import fastpath as _fastpath
 from acnfc.kernels import fused as _fused
 from acnfc.kernels import jit as _numba
 from acnfc.kernels import mpc as _mpc
+from acnfc.kernels.addresses import call_void_pp as _call_mj_step
+from acnfc.kernels.addresses import monotonic_ns as _monotonic_ns
+from acnfc.kernels.addresses import read_double as _read_double
+from acnfc.kernels.addresses import read_int32 as _read_int32
 from models.state import State
-from sims.flight import intrinsics as _intrinsics
-from sims.flight.intrinsics import call_mj_step as _call_mj_step
-from sims.flight.intrinsics import monotonic_ns as _monotonic_ns
-from sims.flight.intrinsics import read_double as _read_double
-from sims.flight.intrinsics import read_int32 as _read_int32
 from sims.flight.result import FlightResult, Outcome
 
 if TYPE_CHECKING:
@@ -137,9 +137,9 @@ _FIRST_CHUNK = 128
 def _dependency_digest() -> int:
     """A 62-bit digest of the sources compiled into ``_fly_periods`` from other modules: ``acnfc/kernels/fused.py``,
     ``fastpath.py`` and ``acnfc/learning.py`` (the sources of the ``acnfc._compiled`` module, acnfc.kernels.aot),
-    ``sims/flight/intrinsics.py``, ``acnfc/kernels/baselines.py`` and ``acnfc/kernels/mpc.py``."""
+    ``acnfc/kernels/addresses.py``, ``acnfc/kernels/baselines.py`` and ``acnfc/kernels/mpc.py``."""
     digest = hashlib.sha256(_aot.source_digest("acnfc").to_bytes(8, "little"))
-    digest.update(Path(_intrinsics.__file__).read_bytes())
+    digest.update(Path(_addresses.__file__).read_bytes())
     digest.update(Path(_baselines.__file__).read_bytes())
     digest.update(Path(_mpc.__file__).read_bytes())
     return int.from_bytes(digest.digest()[:8], "little") >> 2
@@ -468,7 +468,7 @@ def _compiled() -> _Native:
             # numba's cache holds a loop compiled with older code of a module compiled into it.
             warnings.warn("sims/flight/compiled.py: numba's cached flight loop was compiled with other versions of "
                           "acnfc/kernels/fused.py, acnfc/kernels/fastpath.py, acnfc/learning.py, "
-                          "acnfc/kernels/baselines.py or sims/flight/intrinsics.py; recompiling it", RuntimeWarning,
+                          "acnfc/kernels/baselines.py, acnfc/kernels/mpc.py or acnfc/kernels/addresses.py; recompiling it", RuntimeWarning,
                           stacklevel=3)
             run._cache.flush()
             run = _jit(run.py_func)
