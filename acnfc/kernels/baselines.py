@@ -212,6 +212,32 @@ def _butterworth(c: Any, values: Any, s1: Any, s2: Any, out: Any) -> None:
 
 # ------------------------------------------------------------------------------------- the laws
 @_jit
+def _rotation_zyx(phi: float, theta: float, psi: float) -> tuple:
+    """R = Rz(psi) Ry(theta) Rx(phi) (Eq. 1's body-to-world rotation) row by row: r11, r12, ..., r33. Column k
+    is the body axis b_k in the world frame."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    return (ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp,
+            ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp,
+            -st, sf * ct, cf * ct)
+
+
+@_jit
+def _desired_frame(b30: float, b31: float, b32: float, yaw: float) -> tuple:
+    """The desired body axes b1, b2 of Lee et al. (2010) from the desired thrust axis b3 and the yaw: b2 = b3 x c1
+    / |b3 x c1|, b1 = b2 x b3, c1 = (cos yaw, sin yaw, 0). Returns (n2, b10, b11, b12, b20, b21, b22), n2 = |b3 x c1|:
+    0 where the frame is undefined (b3 along c1; the Python controllers' ZeroDivisionError), the axes then 0."""
+    c10, c11, c12 = math.cos(yaw), math.sin(yaw), 0.0
+    b20, b21, b22 = b31 * c12 - b32 * c11, b32 * c10 - b30 * c12, b30 * c11 - b31 * c10
+    n2 = math.sqrt(b20 * b20 + b21 * b21 + b22 * b22)
+    if n2 == 0.0:
+        return n2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    b20, b21, b22 = b20 / n2, b21 / n2, b22 / n2
+    return n2, b21 * b32 - b22 * b31, b22 * b30 - b20 * b32, b20 * b31 - b21 * b30, b20, b21, b22
+
+
+@_jit
 def _geometric(s: Any, ref: Any, c: Any, mem: Any, out: Any) -> bool:
     """``GeometricController.step`` (Lee et al. 2010, Eqs. 15-16): out = U1..U4, phi_d, theta_d, psi_d; False
     where it would raise. c: the ``_G_*`` constants, mem: the yaw compensator's last U4."""
@@ -235,12 +261,7 @@ def _geometric(s: Any, ref: Any, c: Any, mem: Any, out: Any) -> bool:
         limited = True
         fx, fy = fx * horizontal_max / horizontal, fy * horizontal_max / horizontal
 
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
-    r11, r12, r13 = ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp
-    r21, r22, r23 = ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp
-    r31, r32, r33 = -st, sf * ct, cf * ct
+    r11, r12, r13, r21, r22, r23, r31, r32, r33 = _rotation_zyx(phi, theta, psi)
     thrust = fx * r13 + fy * r23 + fz * r33
 
     norm = math.sqrt(fx * fx + fy * fy + fz * fz)
@@ -248,13 +269,9 @@ def _geometric(s: Any, ref: Any, c: Any, mem: Any, out: Any) -> bool:
         b30, b31, b32 = r13, r23, r33
     else:
         b30, b31, b32 = fx / norm, fy / norm, fz / norm
-    c10, c11, c12 = math.cos(psi_d), math.sin(psi_d), 0.0
-    b20, b21, b22 = b31 * c12 - b32 * c11, b32 * c10 - b30 * c12, b30 * c11 - b31 * c10
-    n2 = math.sqrt(b20 * b20 + b21 * b21 + b22 * b22)
+    n2, b10, b11, b12, b20, b21, b22 = _desired_frame(b30, b31, b32, psi_d)
     if n2 == 0.0:
         return False  # ZeroDivisionError
-    b20, b21, b22 = b20 / n2, b21 / n2, b22 / n2
-    b10, b11, b12 = b21 * b32 - b22 * b31, b22 * b30 - b20 * b32, b20 * b31 - b21 * b30
 
     e12, e13 = b10 * r12 + b11 * r22 + b12 * r32, b10 * r13 + b11 * r23 + b12 * r33
     e21, e23 = b20 * r11 + b21 * r21 + b22 * r31, b20 * r13 + b21 * r23 + b22 * r33
@@ -386,12 +403,7 @@ def _indi(s: Any, ref: Any, c: Any, mem: Any, out: Any) -> bool:
     phi, theta, psi, yaw = s[6], s[7], s[8], ref[9]
     if not (math.isfinite(phi) and math.isfinite(theta) and math.isfinite(psi) and math.isfinite(yaw)):
         return False
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
-    r11, r12, r13 = ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp
-    r21, r22, r23 = ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp
-    r31, r32, r33 = -st, sf * ct, cf * ct
+    r11, r12, r13, r21, r22, r23, r31, r32, r33 = _rotation_zyx(phi, theta, psi)
 
     # Outer increment.
     vx, vy, vz = s[3], s[4], s[5]
@@ -436,13 +448,9 @@ def _indi(s: Any, ref: Any, c: Any, mem: Any, out: Any) -> bool:
     if norm == 0.0:
         return False
     b30, b31, b32 = fx / norm, fy / norm, fz / norm
-    c10, c11, c12 = math.cos(yaw), math.sin(yaw), 0.0
-    b20, b21, b22 = b31 * c12 - b32 * c11, b32 * c10 - b30 * c12, b30 * c11 - b31 * c10
-    n2 = math.sqrt(b20 * b20 + b21 * b21 + b22 * b22)
+    n2, b10, b11, b12, b20, b21, b22 = _desired_frame(b30, b31, b32, yaw)
     if n2 == 0.0:
         return False
-    b20, b21, b22 = b20 / n2, b21 / n2, b22 / n2
-    b10, b11, b12 = b21 * b32 - b22 * b31, b22 * b30 - b20 * b32, b20 * b31 - b21 * b30
     e12, e13 = b10 * r12 + b11 * r22 + b12 * r32, b10 * r13 + b11 * r23 + b12 * r33
     e21, e23 = b20 * r11 + b21 * r21 + b22 * r31, b20 * r13 + b21 * r23 + b22 * r33
     e31, e32 = b30 * r11 + b31 * r21 + b32 * r31, b30 * r12 + b31 * r22 + b32 * r32
@@ -509,12 +517,7 @@ def _l1(s: Any, ref: Any, c: Any, mem: Any, out: Any) -> bool:
     phi, theta, psi = s[6], s[7], s[8]
     if not (math.isfinite(phi) and math.isfinite(theta) and math.isfinite(psi)):
         return False
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
-    b10, b11, b12 = ct * cp, ct * sp, -st
-    b20, b21, b22 = sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct
-    b30, b31, b32 = cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct
+    b10, b20, b30, b11, b21, b31, b12, b22, b32 = _rotation_zyx(phi, theta, psi)  # b_k: R's columns
 
     # 1. State predictor.
     vh, wh, sv, sw = _LM_V_HAT, _LM_W_HAT, _LM_SIGMA_V, _LM_SIGMA_W
