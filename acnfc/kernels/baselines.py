@@ -37,7 +37,7 @@ import numpy as np
 from acnfc.kernels import fastpath as _fastpath
 from acnfc.kernels import fused as _fused
 
-__all__ = ["BaselineKernel", "build", "python_hypot", "python_remainder", "step", "supported"]
+__all__ = ["BaselineKernel", "build", "clipped_rotor_speeds", "python_hypot", "python_remainder", "step", "supported"]
 
 _jit = _fastpath._jit
 
@@ -171,14 +171,16 @@ def python_remainder(x: float, y: float) -> float:
 
 
 @_jit
-def _realised(u1: float, u2: float, u3: float, u4: float, c: Any, out: Any) -> None:
-    """``indi.RealisedControls(controls)`` into out[0:4] (finite controls): ``Mixer.clipped_rotor_speeds``,
-    and where a rotor clipped, Eq. 7 of the clipped speeds."""
-    top = c[_R_SPEED_MAX]
+def clipped_rotor_speeds(u1: float, u2: float, u3: float, u4: float, inverse: Any, start: int, top: float,
+                         out: Any) -> int:
+    """``models.mixing.Mixer.clipped_rotor_speeds`` into out[0:4]: inverted Eq. 7 (the 4 x 4 inverse row major at
+    ``inverse[start:start + 16]``), each squared speed below 0 clipped to 0 and each speed above ``top`` to it.
+    Returns how many rotors clipped. The INDI kernel's realised controls and the compiled flight loop's plant
+    input both call it."""
     clipped = 0
     for i in range(4):
-        b = _R_INVERSE + 4 * i
-        square = c[b] * u1 + c[b + 1] * u2 + c[b + 2] * u3 + c[b + 3] * u4
+        b = start + 4 * i
+        square = inverse[b] * u1 + inverse[b + 1] * u2 + inverse[b + 2] * u3 + inverse[b + 3] * u4
         if square < 0.0:
             out[i] = 0.0
             clipped += 1
@@ -189,6 +191,14 @@ def _realised(u1: float, u2: float, u3: float, u4: float, c: Any, out: Any) -> N
                 clipped += 1
             else:
                 out[i] = speed
+    return clipped
+
+
+@_jit
+def _realised(u1: float, u2: float, u3: float, u4: float, c: Any, out: Any) -> None:
+    """``indi.RealisedControls(controls)`` into out[0:4] (finite controls): ``Mixer.clipped_rotor_speeds``,
+    and where a rotor clipped, Eq. 7 of the clipped speeds."""
+    clipped = clipped_rotor_speeds(u1, u2, u3, u4, c, _R_INVERSE, c[_R_SPEED_MAX], out)
     if clipped == 0:
         out[0], out[1], out[2], out[3] = u1, u2, u3, u4
         return

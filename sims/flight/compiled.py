@@ -67,6 +67,7 @@ from acnfc.kernels import fused as _fused
 from acnfc.kernels import jit as _numba
 from acnfc.kernels import mpc as _mpc
 from acnfc.kernels.addresses import call_void_pp as _call_mj_step
+from acnfc.kernels.baselines import clipped_rotor_speeds as _clipped_rotor_speeds
 from acnfc.kernels.addresses import monotonic_ns as _monotonic_ns
 from acnfc.kernels.addresses import read_double as _read_double
 from acnfc.kernels.addresses import read_int32 as _read_int32
@@ -345,20 +346,7 @@ def _fly_periods(k_start: int, k_stop: int, ints: Any, floats: Any, qpos: Any, q
         applied[0], applied[1], applied[2], applied[3] = u1, u2, u3, u4
 
         # models.mixing.Mixer.clipped_rotor_speeds, as QuadrotorPlant.step_controls calls it.
-        clipped = 0
-        for i in range(4):
-            square = (inverse[4 * i] * u1 + inverse[4 * i + 1] * u2 + inverse[4 * i + 2] * u3
-                      + inverse[4 * i + 3] * u4)
-            if square < 0.0:
-                w[i] = 0.0
-                clipped += 1
-            else:
-                speed = math.sqrt(square)
-                if speed > top:
-                    w[i] = top
-                    clipped += 1
-                else:
-                    w[i] = speed
+        clipped = _clipped_rotor_speeds(u1, u2, u3, u4, inverse, 0, top, w)
         w1, w2, w3, w4 = w[0], w[1], w[2], w[3]
         if not (math.isfinite(w1) and math.isfinite(w2) and math.isfinite(w3) and math.isfinite(w4)):
             return _BAD_SPEEDS  # QuadrotorPlant.step raises here: the Python side replays the period
