@@ -12,7 +12,11 @@ from __future__ import annotations
 
 
 def pytest_collection_modifyitems(config, items):
-    workers = int(getattr(config, "workerinput", {}).get("workercount", 1))
+    if not hasattr(config, "workerinput"):
+        # Not an xdist worker (-n 0, a mutation run's selection): the collection order, so that a file's fast
+        # tests still run before its long ones (a mutant a fast test kills is not left to the long one).
+        return
+    workers = int(config.workerinput.get("workercount", 1))
     long = [item for item in items if item.get_closest_marker("long")]
     if not long:
         return
