@@ -102,6 +102,9 @@ MODULES: dict[str, tuple[list[str], list[str]]] = {
     "sims.experiments.tuning.report": (["sims/experiments/tuning/report.py", "sims/experiments/tuning/report_facts.py",
                                         "sims/experiments/tuning/report_rows.py"],
                                        ["tests/test_tuning_report_facts.py", "tests/test_tuning_report_survivors.py",
+                                        # the parser's help text, options and required flags (docs/commands.md)
+                                        "tests/test_commands_doc.py::test_the_page_holds_each_commands_help_as_its_"
+                                        "parser_prints_it[python -m sims.experiments.tuning.report]",
                                         "tests/test_tuning_selection.py",
                                         "tests/test_tuning_report.py",
                                         "tests/test_tuning_tables.py", "-k", "not committed"]),

@@ -231,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_version_argument(parser)
     parser.add_argument("--fuzzy", type=Path, required=True, help="the fuzzy study's folder")
     parser.add_argument("--pd", type=Path, required=True, help="the PD study's folder")
-    parser.add_argument("--out", type=Path, default=Path("docs/tuning.md"))
+    parser.add_argument("--out", type=Path, default=Path("docs/tuning.md"), help="the page to write (default: docs/tuning.md)")
     parser.add_argument("--images", type=Path, default=None,
                         help="folder of the validation rows (validation.parquet) and pooled critic files, and of the "
                              "figures unless --figures (default: docs/tuning/ beside --out)")
