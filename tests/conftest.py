@@ -29,3 +29,40 @@ def pytest_collection_modifyitems(config, items):
         ordered += mine + rest[:max(take, 0)]
         rest = rest[max(take, 0):]
     items[:] = ordered + rest
+
+
+import sys  # noqa: E402
+import time as _time  # noqa: E402
+
+import pytest  # noqa: E402
+
+#: Seconds of waiting a test may ask the tuning study's polls for (``next_slot``'s sleeps; a test's own waits are
+#: at most a few heartbeats): past it the test fails instead of waiting on, so that a study that would never
+#: end (a mutation of its loop, or a regression) fails in seconds rather than at the runner's timeout.
+STUDY_WAIT_LIMIT_S = 20.0
+
+
+class _BoundedTime:
+    """``time`` for ``sims.experiments.tuning.study``, whose ``sleep`` fails once the test has asked it for more
+    than ``STUDY_WAIT_LIMIT_S`` in all."""
+
+    def __init__(self) -> None:
+        self.slept = 0.0
+
+    def __getattr__(self, name):
+        return getattr(_time, name)
+
+    def sleep(self, seconds: float) -> None:
+        self.slept += seconds
+        if self.slept > STUDY_WAIT_LIMIT_S:
+            raise AssertionError(f"the tuning study waited more than {STUDY_WAIT_LIMIT_S:g} s in one test: it would "
+                                 "not end")
+        _time.sleep(seconds)
+
+
+@pytest.fixture(autouse=True)
+def _study_waits_end(monkeypatch):
+    study = sys.modules.get("sims.experiments.tuning.study")
+    if study is not None:
+        monkeypatch.setattr(study, "time", _BoundedTime())
+    yield
