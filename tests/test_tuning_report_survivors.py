@@ -186,3 +186,109 @@ def test_a_tie_on_training_is_not_the_fuzzy_critic_training_better():
     pool = [{"critic": c, "study": s, "training": t, "diverged": 0} for s, c, t in (
         ("a", "fuzzy", 0.2), ("a", "pd", 0.2), ("b", "fuzzy", 0.1), ("b", "pd", 0.3))]
     assert report_facts._pool([], pool).fuzzy_trains_better == 1  # b only
+
+
+# ------------------------------------------------------------------ the second mutation run's survivors
+def test_a_fuzzy_repeat_is_named_for_the_fuzzy_critic_and_only_flies_no_repeat(pair, flights, tmp_path):
+    from sims.experiments.tuning.report_rows import repeat_name
+
+    repeat = _folder(tmp_path, "fuzzy-gains", name="fuzzy-again")
+    images = tmp_path / "rows"
+    argv = ["--fuzzy", str(pair[0]), "--pd", str(pair[1]), "--out", str(tmp_path / "r.md"), "--images", str(images),
+            "--jobs", "0", "--no-report", "--repeat-fuzzy", str(repeat)]
+    report.main([*argv, "--only", "pid"])
+    n = len(report.read_definition(pair[0]).split.validation.flights())
+    assert len(flights.flown) == n  # pid alone: the repeat's critic not flown with --only
+    report.main(argv)
+    names = {r["controller"] for r in read_stored(images)["rows"]}
+    assert repeat_name(Critic.FUZZY, repeat) == "ACNFC fuzzy, tuned (fuzzy-again)" and "ACNFC fuzzy, tuned (fuzzy-again)" in names
+
+
+def test_the_stored_flight_time_is_this_runs_unless_only_adds_the_kept_rows(pair, flights, tmp_path, monkeypatch):
+    import time
+
+    monkeypatch.setattr(report, "read_definition", lambda folder: replace(report_facts.read_definition(folder),
+                                                                          quick=True))
+    images = tmp_path / "rows"
+    argv = ["--fuzzy", str(pair[0]), "--pd", str(pair[1]), "--out", str(tmp_path / "r.md"), "--images", str(images),
+            "--jobs", "0", "--no-report"]
+    began = time.perf_counter()
+    report.main([*argv, "--only", "pid"])
+    elapsed = time.perf_counter() - began
+    assert 0.0 <= read_stored(images)["wall_s"] <= elapsed  # a duration, not a clock reading
+    stored = read_stored(images)
+    write_stored(images, {**stored, "wall_s": 100.0})
+    began = time.perf_counter()
+    report.main(argv)  # every row flown again: the earlier run's time is not added
+    assert read_stored(images)["wall_s"] <= time.perf_counter() - began
+    write_stored(images, {**read_stored(images), "wall_s": None})
+    began = time.perf_counter()
+    report.main([*argv, "--only", "pid"])  # an earlier run without a time adds nothing
+    assert read_stored(images)["wall_s"] <= time.perf_counter() - began
+
+
+def test_a_confirmatory_split_flies_its_own_validation_flights(pair, flights, tmp_path):
+    from sims.experiments.tuning.flights import SPLITS
+
+    report.main(["--fuzzy", str(pair[0]), "--pd", str(pair[1]), "--out", str(tmp_path / "r.md"), "--images",
+                 str(tmp_path / "rows"), "--jobs", "0", "--no-report", "--only", "pid", "--validation",
+                 "smooth-starts-701"])
+    wanted = [f.label for f in SPLITS["smooth-starts-701"].validation.flights()]
+    assert [label for _, label in flights.flown] == wanted
+    assert set(wanted).isdisjoint(f.label for f in report.read_definition(pair[0]).split.validation.flights())
+
+
+def test_each_output_refusal_names_its_flag_and_overwrite_replaces_the_users_file(pair, flights, tmp_path, capsys,
+                                                                                  monkeypatch):
+    _Figures(monkeypatch)
+    images = tmp_path / "rows"
+    base = ["--fuzzy", str(pair[0]), "--pd", str(pair[1]), "--images", str(images), "--jobs", "0"]
+    images.mkdir()
+    write_stored(images, {"rows": _rows(), "preset": "flight", "wall_s": 3.0, "pool": []})  # rows to reuse
+
+    def refused(argv) -> str:
+        with pytest.raises(SystemExit):
+            report.main(argv)
+        return capsys.readouterr().err.strip().splitlines()[-1]
+
+    out = tmp_path / "o" / "r.md"
+    out.parent.mkdir()
+    out.write_text("mine")
+    assert f": error: --out {out} exists and was not written by" in refused([*base, "--out", str(out), "--reuse"])
+    (images / "history.png").write_text("mine")
+    assert f": error: --images {images / 'history.png'} exists" in refused(
+        [*base, "--out", str(tmp_path / "o" / "n.md"), "--reuse"])
+    figures = tmp_path / "figs"
+    figures.mkdir()
+    (figures / "importance.png").write_text("mine")
+    assert f": error: --figures {figures / 'importance.png'} exists" in refused(
+        [*base, "--out", str(tmp_path / "o" / "n.md"), "--reuse", "--figures", str(figures)])
+    assert out.read_text() == "mine" and (figures / "importance.png").read_text() == "mine"
+    (images / "history.png").unlink()
+    report.main([*base, "--out", str(out), "--reuse", "--overwrite"])  # the user's page replaced, as asked
+    assert out.read_text().startswith(report_markdown.TITLE + "\n")
+
+
+def test_a_default_folder_holds_the_commands_page_without_a_manifest(pair, flights, tmp_path, monkeypatch):
+    # docs/ and docs/tuning*/ are the command's own (their committed pages are its output): replaced without
+    # --overwrite, and no manifest written beside them
+    _Figures(monkeypatch)
+    docs = tmp_path / "docs"
+    monkeypatch.setattr(report, "DEFAULT_FOLDERS", (docs, docs / "tuning"))
+    (docs / "tuning").mkdir(parents=True)
+    (docs / "tuning.md").write_text("committed")
+    (docs / "tuning" / "history.png").write_text("committed")
+    base = ["--fuzzy", str(pair[0]), "--pd", str(pair[1]), "--jobs", "0", "--out", str(docs / "tuning.md")]
+    write_stored(docs / "tuning", {"rows": _rows(), "preset": "flight", "wall_s": 3.0, "pool": []})
+    report.main([*base, "--reuse"])
+    assert (docs / "tuning.md").read_text().startswith(report_markdown.TITLE + "\n")
+    assert not (docs / ".acnfc-outputs.json").exists() and not (docs / "tuning" / ".acnfc-outputs.json").exists()
+
+
+def test_a_pairing_whose_interval_reaches_one_is_not_below_one(pair, monkeypatch):
+    fuzzy, pd = report_facts.study_facts(pair[0]), report_facts.study_facts(pair[1])
+    for upper, below in ((1.0, 0), (0.999, 1)):
+        monkeypatch.setattr(report_facts, "paired", lambda rows, a, b, upper=upper: report_facts.Paired(
+            n=5, ratio_ci=(0.5, upper)))
+        repeats = report_facts._repeats([], fuzzy, pd, [])
+        assert (repeats.below, repeats.pairings) == (below, 1)
