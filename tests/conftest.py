@@ -1,11 +1,13 @@
-"""The suite's scheduling: the tests marked ``long`` (real processes, servers, many flights: seconds each) run
-first, shared out among the xdist workers; the rest follow in their collection order.
+"""The suite's scheduling: the test files holding a test marked ``long`` (real processes, servers, many flights:
+seconds each) run first, shared out among the xdist workers; the rest follow in their collection order.
 
 ``--dist worksteal`` (pyproject's addopts) hands each of the n workers one contiguous n-th of the tests, and a
-worker whose share is done takes from another's queue. The long tests are therefore dealt in turn to the front
-of each share: every worker starts on its part of them, and what is left to steal at the end is short tests,
-so the workers finish within seconds of each other rather than one waiting on a 15 s test that came last.
-(Were xdist to split otherwise, only the balance would suffer: every test still runs once.)
+worker whose share is done takes from another's queue. The files with long tests are therefore dealt to the
+front of the shares, the one with the fewest long tests so far taking the next file: every worker starts on
+its part of them, and what is left to steal at the end is short tests, so the workers finish within seconds of
+each other rather than one waiting on a 15 s test that came last. A file moves whole: its module-scoped fixtures
+(a trained policy, a server, a flight) are set up once, as in collection order. (Were xdist to split otherwise,
+only the balance would suffer: every test still runs once.)
 """
 
 from __future__ import annotations
@@ -17,19 +19,26 @@ def pytest_collection_modifyitems(config, items):
         # tests still run before its long ones (a mutant a fast test kills is not left to the long one).
         return
     workers = int(config.workerinput.get("workercount", 1))
-    long = [item for item in items if item.get_closest_marker("long")]
-    if not long:
+    files: dict[str, list] = {}
+    for item in items:
+        files.setdefault(item.nodeid.split("::", 1)[0], []).append(item)
+    weight = {name: sum(1 for item in tests if item.get_closest_marker("long")) for name, tests in files.items()}
+    if not any(weight.values()):
         return
-    rest = [item for item in items if not item.get_closest_marker("long")]
+    fronts: list[list] = [[] for _ in range(workers)]
+    load = [0] * workers
+    for name in sorted((n for n in files if weight[n]), key=lambda n: -weight[n]):
+        k = load.index(min(load))
+        fronts[k] += files[name]
+        load[k] += weight[name]
+    rest = [item for name, tests in files.items() if not weight[name] for item in tests]
     size = len(items) // workers  # worksteal's first share per worker (the last takes the remainder)
     ordered = []
     for k in range(workers):
-        mine = long[k::workers]
-        take = (size - len(mine)) if k < workers - 1 else len(rest)
-        ordered += mine + rest[:max(take, 0)]
+        take = (size - len(fronts[k])) if k < workers - 1 else len(rest)
+        ordered += fronts[k] + rest[:max(take, 0)]
         rest = rest[max(take, 0):]
     items[:] = ordered + rest
-
 
 import sys  # noqa: E402
 import time as _time  # noqa: E402
