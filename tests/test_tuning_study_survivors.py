@@ -106,3 +106,62 @@ def test_a_trials_table_numbered_otherwise_is_refused_naming_the_first_three_num
     with pytest.raises(ValueError) as error:
         load_trials(tmp_path / "r.parquet")
     assert str(error.value) == f"{tmp_path / 'r.parquet'}: trial numbers [0, 1, 2]... are not 0, 1, ... in order"
+
+
+# ------------------------------------------------------------------ the second run's survivors
+def test_a_definition_takes_one_trial_a_capital_in_its_name_and_a_critic_by_name():
+    assert StudyDefinition("X-study", trials=1).trials == 1  # "X" is no separator; 1 is a budget
+    definition = StudyDefinition("s", critic="pd")  # a definition read from JSON names its critic
+    assert definition.controller == "acnfc-pd" and definition.critic is study_module.Critic.PD
+
+
+def test_an_unknown_space_or_split_is_refused_with_the_whole_message():
+    from sims.experiments.tuning.flights import SPLITS
+
+    with pytest.raises(ValueError) as error:
+        StudyDefinition("s", space_name="nope")
+    assert str(error.value) == "unknown search space 'nope'; spaces: full, scaling, slopes, gains"
+    with pytest.raises(ValueError) as error:
+        StudyDefinition("s", split_name="nope")
+    assert str(error.value) == (f"unknown split 'nope'; splits: {', '.join(n for n in SPLITS if n != 'quick')} "
+                                "(and --quick)")
+
+
+def _trial(number, state, **system_attrs):
+    trial = optuna.trial.create_trial(state=state, params={"a": 0.5},
+                                      distributions={"a": optuna.distributions.FloatDistribution(0.0, 1.0)},
+                                      system_attrs=system_attrs, **({"value": 1.0} if state is TrialState.COMPLETE
+                                                                     else {}))
+    trial.number = number
+    return trial
+
+
+def test_a_copy_that_names_only_its_failed_trial_counts_as_its_copy():
+    # A copy written by Optuna's RetryFailedTrialCallback before retry_history existed names only failed_trial.
+    stale = _trial(0, TrialState.FAIL, **{study_module.STALE_ATTR: True})
+    assert [t.number for t in study_module.awaiting_copy([stale])] == [0]
+    assert study_module.awaiting_copy([stale, _trial(1, TrialState.WAITING, failed_trial=0)]) == []
+    assert study_module.awaiting_copy([stale, _trial(1, TrialState.WAITING, failed_trial=0, retry_history=[0])]) == []
+
+
+def test_a_stale_trials_copy_keeps_its_parameters_and_user_attributes(tmp_path):
+    definition = StudyDefinition(name="copies", heartbeat_s=1.0, quick=True, trials=3)
+    storage = storage_of(f"sqlite:///{tmp_path / 'study.db'}", definition)
+    study = study_module.open_study(definition, storage, create=True)
+    failed = _trial(0, TrialState.FAIL, **{study_module.STALE_ATTR: True})
+    failed.user_attrs = {"worker": "host:12", "flights": ["a"]}
+    study.add_trial(failed)
+    trials = study_module.requeue_stale(study, storage)
+    (copy,) = [t for t in trials if t.state is TrialState.WAITING]
+    assert copy.params == {"a": 0.5} and copy.user_attrs == {"worker": "host:12", "flights": ["a"]}
+    assert copy.system_attrs["failed_trial"] == 0 and copy.system_attrs["retry_history"] == [0]
+    assert study_module.STALE_ATTR not in copy.system_attrs
+
+
+def test_a_log_dimension_is_drawn_on_a_log_scale():
+    from acnfc.tuning import Parameter
+
+    study = _quiet_study()
+    trial = study.ask()
+    study_module.suggest(trial, (Parameter("a", 0.1, 10.0, 1.0, log=True), Parameter("b", 0.0, 1.0, 0.5)))
+    assert trial.distributions["a"].log and not trial.distributions["b"].log
