@@ -238,7 +238,12 @@ def test_sigint_and_sigterm_at_random_moments_end_in_130_and_a_resume_gives_the_
             early.append(moment)
             continue
         process.send_signal(signum)
-        _, err = process.communicate(timeout=60)
+        try:
+            _, err = process.communicate(timeout=60)
+        except subprocess.TimeoutExpired:  # a hang is the failure: end it rather than leave it spinning
+            process.kill()
+            process.communicate()
+            pytest.fail(f"try {k}: {signal.Signals(signum).name} at {moment:.3f} s: the command did not end in 60 s")
         if process.returncode == -signum and not err.strip() and _rows(out) == expected:
             # The signal landed after the command had finished and the interpreter was exiting (its handlers are
             # the kernel's again then: measured once under CI's load): nothing was lost, no signal was tested.
@@ -320,3 +325,25 @@ def test_every_long_command_ends_a_signal_in_130_with_one_line_saying_what_was_s
     assert "Traceback" not in err and "Exception ignored" not in err, err
     if command != "reproduce":  # the others continue where they stopped
         assert line[0].endswith(" --resume"), line[0]
+
+
+def _deaf_worker() -> None:
+    """A pool worker that SIGTERM cannot end (as one forked before its initializer ran, blocked)."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
+def test_an_interrupt_ends_even_a_pool_worker_that_sigterm_cannot():
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from sims.experiments import execution
+
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("fork"), initializer=_deaf_worker)
+    try:
+        assert pool.submit(os.getpid).result(timeout=60) != os.getpid()  # the worker runs, deaf to SIGTERM
+        (worker,) = list(pool._processes.values())
+        execution._stop_workers(pool)
+        worker.join(timeout=10)
+        assert not worker.is_alive() and worker.exitcode == -signal.SIGKILL
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)

@@ -257,12 +257,19 @@ def _pool_round(queue: list[Spec], on_result: Callable[[Result], None], *, jobs:
 
 
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
-    """Ends the pool's workers at once: ``shutdown`` would wait for every run in flight (a whole flight each)."""
-    # The executor keeps its processes in a private mapping (a public terminate_workers arrives in Python 3.14);
-    # without it, shutdown still ends them, only later.
+    """Ends the pool's workers at once: ``shutdown`` would wait for every run in flight (a whole flight each).
+
+    SIGKILL, not SIGTERM: a worker forked a moment before the interrupt may not have run its initializer yet
+    (``die_with_parent``, which gives SIGTERM its default action back), and with the parent's Python handler
+    inherited and its main thread blocked (a lock held in the parent at the fork), SIGTERM never ends it; the
+    executor's manager thread then spins for ever waiting for it to take its stop sentinel (seen once in 20
+    interrupted campaigns under load). A worker holds nothing to lose: the parent records the results.
+    """
+    # The executor keeps its processes in a private mapping (a public kill_workers arrives in Python 3.14); its
+    # manager thread counts the same mapping's live processes before it ends.
     for process in list((getattr(pool, "_processes", None) or {}).values()):
         if process.is_alive():
-            process.terminate()
+            process.kill()
 
 
 def _harvest(running: dict[Future, Spec], on_result: Callable[[Result], None]) -> list[Spec]:
