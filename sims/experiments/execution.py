@@ -244,6 +244,9 @@ def _pool_round(queue: list[Spec], on_result: Callable[[Result], None], *, jobs:
                     return _harvest(running, on_result)
                 on_result(row)
                 interrupts.check()
+        # Every run is in: the idle workers are ended rather than asked to stop, so that a worker stuck before its
+        # first run (a lock held in the parent when it was forked) cannot keep the executor's shutdown waiting.
+        _stop_workers(pool)
         return []
     except BaseException:
         # Interrupted: keep what finished meanwhile; the rest stays missing from the journal.
