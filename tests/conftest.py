@@ -45,15 +45,16 @@ import time as _time  # noqa: E402
 
 import pytest  # noqa: E402
 
-#: Seconds of waiting a test may ask the tuning study's polls for (``next_slot``'s sleeps; a test's own waits are
-#: at most a few heartbeats): past it the test fails instead of waiting on, so that a study that would never
-#: end (a mutation of its loop, or a regression) fails in seconds rather than at the runner's timeout.
+#: Seconds a test may wait in the tuning study's ``next_slot`` in all (a test's own waits there are at most a few
+#: heartbeats): past it the test fails instead of waiting on, so that a study that would never end (a mutation of
+#: its loop, or a regression) fails in seconds rather than at the runner's timeout. Only ``next_slot``'s sleeps
+#: count: ``run_workers`` polls its workers for as long as a real study takes, which a loaded machine stretches.
 STUDY_WAIT_LIMIT_S = 20.0
 
 
 class _BoundedTime:
-    """``time`` for ``sims.experiments.tuning.study``, whose ``sleep`` fails once the test has asked it for more
-    than ``STUDY_WAIT_LIMIT_S`` in all."""
+    """``time`` for ``sims.experiments.tuning.study``, whose ``sleep`` fails once ``next_slot`` has asked it for
+    more than ``STUDY_WAIT_LIMIT_S`` in all within the test."""
 
     def __init__(self) -> None:
         self.slept = 0.0
@@ -62,10 +63,11 @@ class _BoundedTime:
         return getattr(_time, name)
 
     def sleep(self, seconds: float) -> None:
-        self.slept += seconds
-        if self.slept > STUDY_WAIT_LIMIT_S:
-            raise AssertionError(f"the tuning study waited more than {STUDY_WAIT_LIMIT_S:g} s in one test: it would "
-                                 "not end")
+        if sys._getframe(1).f_code.co_name == "next_slot":
+            self.slept += seconds
+            if self.slept > STUDY_WAIT_LIMIT_S:
+                raise AssertionError(f"the tuning study's next_slot waited more than {STUDY_WAIT_LIMIT_S:g} s in one "
+                                     "test: it would not end")
         _time.sleep(seconds)
 
 
