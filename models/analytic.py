@@ -28,16 +28,21 @@ __all__ = [
 STATE_NAMES: tuple[str, ...] = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r")
 
 
-def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Eq. 1: the (3, 3) rotation R_b^i = Rz(psi) Ry(theta) Rx(phi) taking body vectors to inertial ones."""
+def rotation_entries(phi: float, theta: float, psi: float) -> tuple[float, ...]:
+    """Eq. 1's R_b^i = Rz(psi) Ry(theta) Rx(phi) row by row: (r11, r12, r13, r21, ..., r33); column k is the body
+    axis b_k in the inertial frame. Plain floats and ``math``, so that the compiled kernels compile this same
+    function (``acnfc.kernels.baselines``) and the RL policy's observation reads it without numpy."""
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
-    return np.array([
-        [ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
-        [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
-        [-st, sf * ct, cf * ct],
-    ])
+    return (ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp,
+            ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp,
+            -st, sf * ct, cf * ct)
+
+
+def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Eq. 1: the (3, 3) rotation R_b^i = Rz(psi) Ry(theta) Rx(phi) taking body vectors to inertial ones."""
+    return np.array(rotation_entries(phi, theta, psi)).reshape(3, 3)
 
 
 def euler_rates(phi: float, theta: float, body_rates: np.ndarray) -> np.ndarray:

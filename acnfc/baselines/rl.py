@@ -47,6 +47,7 @@ import numpy as np
 
 from acnfc.baselines.linear_hover import YawReactionCompensator
 from acnfc.interface import Command, ReferenceLike
+from models.analytic import rotation_entries
 from models.params import QuadrotorParams
 from models.state import State
 
@@ -79,16 +80,6 @@ class ActionScale:
                 raise ValueError(f"ActionScale.{name} must be a positive finite number, got {value!r}")
 
 
-def _rotation(phi: float, theta: float, psi: float) -> tuple[float, ...]:
-    """Eq. 1's R = Rz(psi) Ry(theta) Rx(phi), row-major (r11, r12, ..., r33)."""
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
-    return (ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp,
-            ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp,
-            -st, sf * ct, cf * ct)
-
-
 def _clip_norm(x: float, y: float, z: float, limit: float) -> tuple[float, float, float]:
     norm = math.sqrt(x * x + y * y + z * z)
     if norm > limit:
@@ -100,7 +91,7 @@ def _clip_norm(x: float, y: float, z: float, limit: float) -> tuple[float, float
 def observe(state: State, reference: ReferenceLike, previous_action: np.ndarray | tuple[float, ...],
             scale: ActionScale = ActionScale()) -> np.ndarray:
     """The (21,) float64 observation of the tracking task (table in the module docstring)."""
-    r11, r12, r13, r21, r22, r23, r31, r32, r33 = _rotation(state.phi, state.theta, state.psi)
+    r11, r12, r13, r21, r22, r23, r31, r32, r33 = rotation_entries(state.phi, state.theta, state.psi)
     (xd, yd, zd), (vxd, vyd, vzd), (axd, ayd, azd) = reference.position, reference.velocity, reference.acceleration
     ex, ey, ez = _clip_norm(xd - state.x, yd - state.y, zd - state.z, scale.max_position_error)
     vx, vy, vz = _clip_norm(vxd - state.vx, vyd - state.vy, vzd - state.vz, scale.max_velocity_error)

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from acnfc.kernels import fastpath as _fastpath
+from models import analytic as _analytic
 from acnfc.kernels import fused as _fused
 
 __all__ = ["BaselineKernel", "build", "clipped_rotor_speeds", "python_hypot", "python_remainder", "step", "supported"]
@@ -221,16 +222,8 @@ def _butterworth(c: Any, values: Any, s1: Any, s2: Any, out: Any) -> None:
 
 
 # ------------------------------------------------------------------------------------- the laws
-@_jit
-def _rotation_zyx(phi: float, theta: float, psi: float) -> tuple:
-    """R = Rz(psi) Ry(theta) Rx(phi) (Eq. 1's body-to-world rotation) row by row: r11, r12, ..., r33. Column k
-    is the body axis b_k in the world frame."""
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
-    return (ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp,
-            ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp,
-            -st, sf * ct, cf * ct)
+# Eq. 1's rotation row by row (r11, ..., r33): the analytic model's own function, compiled.
+_rotation_zyx = _jit(_analytic.rotation_entries)
 
 
 @_jit
