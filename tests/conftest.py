@@ -12,6 +12,11 @@ only the balance would suffer: every test still runs once.)
 
 from __future__ import annotations
 
+import sys
+import time as _time
+
+import pytest
+
 
 def pytest_collection_modifyitems(config, items):
     if not hasattr(config, "workerinput"):
@@ -40,10 +45,6 @@ def pytest_collection_modifyitems(config, items):
         rest = rest[max(take, 0):]
     items[:] = ordered + rest
 
-import sys  # noqa: E402
-import time as _time  # noqa: E402
-
-import pytest  # noqa: E402
 
 #: Seconds a test may wait in the tuning study's ``next_slot`` in all (a test's own waits there are at most a few
 #: heartbeats): past it the test fails instead of waiting on, so that a study that would never end (a mutation of
