@@ -49,17 +49,14 @@ from __future__ import annotations
 
 import ctypes
 import glob
-import hashlib
 import math
 import os
 import warnings
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
-from acnfc.kernels import addresses as _addresses
 from acnfc.kernels import aot as _aot
 from acnfc.kernels import baselines as _baselines
 from acnfc.kernels import fastpath as _fastpath
@@ -136,14 +133,10 @@ _FIRST_CHUNK = 128
 
 
 def _dependency_digest() -> int:
-    """A 62-bit digest of the sources compiled into ``_fly_periods`` from other modules: ``acnfc/kernels/fused.py``,
-    ``fastpath.py`` and ``acnfc/learning.py`` (the sources of the ``acnfc._compiled`` module, acnfc.kernels.aot),
-    ``acnfc/kernels/addresses.py``, ``acnfc/kernels/baselines.py`` and ``acnfc/kernels/mpc.py``."""
-    digest = hashlib.sha256(_aot.source_digest("acnfc").to_bytes(8, "little"))
-    digest.update(Path(_addresses.__file__).read_bytes())
-    digest.update(Path(_baselines.__file__).read_bytes())
-    digest.update(Path(_mpc.__file__).read_bytes())
-    return int.from_bytes(digest.digest()[:8], "little") >> 2
+    """A 62-bit digest of the sources compiled into ``_fly_periods`` from other modules: the kernels of the
+    ``acnfc._compiled`` module (``acnfc.kernels.aot.SOURCES["acnfc"]``: the fused cascade, the fast path, the
+    learning rules, the baselines', the MPC's, the calls by address and Eq. 1's rotation)."""
+    return _aot.source_digest("acnfc")
 
 
 # Compiled into _fly_periods as constants (numba freezes module globals when it compiles).
