@@ -33,13 +33,15 @@ project's INDI does; docs/robust.md, "Disturbance observers on the development s
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping, NamedTuple
 
 import numpy as np
 
 from acnfc.critics import Critic, FuzzyCritic, FuzzyCriticTable, MamdaniOptions, PDCritic, PDCriticGains
 from acnfc.interface import Command, LearningDiagnostics, ReferenceLike
 from acnfc.learning import LearningRateSchedule
+from acnfc import rejoin as _rejoin
+from acnfc.rejoin import rejoin_update
 from acnfc.tables import LEARNING_RATES, NETWORK_INPUTS, Axis
 from acnfc.tsk import TSKNetwork
 from models.mixing import mixing_matrix
@@ -68,6 +70,17 @@ __all__ = [
 
 
 _AXES = (Axis.X, Axis.Y, Axis.Z, Axis.PHI, Axis.THETA, Axis.PSI)
+
+
+class _Shifted(NamedTuple):
+    """A reference with the re-join model's offset added (``ACNFCCascade._rejoined``): ``ReferenceLike``."""
+
+    position: tuple[float, float, float]
+    velocity: tuple[float, float, float]
+    acceleration: tuple[float, float, float]
+    yaw: float
+    yaw_rate: float
+    jerk: tuple[float, float, float]
 
 
 # --- tuned-critic hook (acnfc.tuning): per-axis replacements of Tables 3-7, the paper's where absent ---
@@ -176,6 +189,8 @@ class ACNFCCascade:
         self._acceleration_gain = None if tau_a is None else self.control_period / (tau_a + self.control_period)
         self._moment_gain = None if tau_m is None else self.control_period / (tau_m + self.control_period)
         self._mix_rows = tuple(tuple(float(v) for v in row) for row in mixing_matrix(self.params))
+        # The start gap the re-join model acts on (m, m/s): START deviations of the noise floor.
+        self._rejoin_start = (_rejoin.START * o.noise_floor.position, _rejoin.START * o.noise_floor.velocity)
         # The whole period as one compiled call (acnfc/kernels/fused.py) when the kernel implements every option;
         # None: the interpreted path below, which stays the reference the fused kernel is tested against.
         self._fused: FusedCascade | None = _fused.build(self)
@@ -209,6 +224,8 @@ class ACNFCCascade:
         self._feedforward_rate = (0.0, 0.0)  # the jerk's phi_d', theta_d' of this step (_attitude_reference_rate)
         self._previous_feedforward_rate: tuple[float, float] | None = None  # ... of the last step
         self._saturated = False  # whether the last command needed a rotor outside [0, Omega_max]
+        self._rejoin_state: list[float] | None = None  # the re-join model (``_rejoined``; None: no period yet)
+        self._rejoin_active = False
         # The observers' memory (``_observe``, ``_remember``): the last period's velocity, body rates, thrust
         # direction and realised U1..U4 (None: no period yet), and the two low-passed estimates.
         self._observed: tuple[float, ...] | None = None
@@ -232,6 +249,8 @@ class ACNFCCascade:
         # plain floats (benchmarks/bench_spiral.py measures the whole loop).
         o, p = self.options, self.params
         dt, g = self.control_period, p.gravity
+        if o.rejoin is not None:
+            reference = self._rejoined(state, reference)
         observe = self._acceleration_gain is not None or self._moment_gain is not None
         if observe:
             self._observe(state)
@@ -337,6 +356,29 @@ class ACNFCCascade:
             self._remember(state, u1, u2, u3, u4)
 
         return Command((u1, u2, u3, u4), (phi_d, theta_d, psi_d), self._learning())
+
+    def _rejoined(self, state: State, reference: ReferenceLike) -> ReferenceLike:
+        """The reference plus the re-join model's offset (``rejoin``, acnfc/rejoin.py), then one period of the
+        model. The offset starts at the first period as the measured position and velocity minus the
+        reference's, if that gap exceeds ``rejoin.START`` noise-floor deviations on some axis; otherwise it
+        stays zero and the reference is returned as given."""
+        m = self._rejoin_state
+        if m is None:
+            m = [state.x - reference.position[0], state.y - reference.position[1], state.z - reference.position[2],
+                 state.vx - reference.velocity[0], state.vy - reference.velocity[1],
+                 state.vz - reference.velocity[2]] + [0.0] * 6
+            position, velocity = self._rejoin_start
+            self._rejoin_active = any(abs(v) > position for v in m[:3]) or any(abs(v) > velocity for v in m[3:6])
+            self._rejoin_state = m
+        if not self._rejoin_active:
+            return reference
+        (x, y, z), (vx, vy, vz), (ax, ay, az) = reference.position, reference.velocity, reference.acceleration
+        jx, jy, jz = getattr(reference, "jerk", (0.0, 0.0, 0.0))
+        shifted = _Shifted((x + m[0], y + m[1], z + m[2]), (vx + m[3], vy + m[4], vz + m[5]),
+                           (ax + m[6], ay + m[7], az + m[8]), reference.yaw, reference.yaw_rate,
+                           (jx + m[9], jy + m[10], jz + m[11]))
+        rejoin_update(m, self.options.rejoin, self.control_period)
+        return shifted
 
     def saturates(self, u1: float, u2: float, u3: float, u4: float) -> bool:
         """Whether inverted Eq. 7 (for the assumed vehicle) needs a squared rotor speed outside [0, Omega_max^2]."""

@@ -21,6 +21,10 @@ from acnfc.learning import LearningRateMode
 from acnfc.tables import Axis
 from models.validation import check_enum_fields
 
+#: m/s^2: the flight preset's re-join bound (``CascadeOptions.rejoin``): 90 % of what its 45 deg tilt limit gives at
+#: hover lift (g tan 45 deg), the rest left to the feedback.
+REJOIN_ACCELERATION = 0.9 * 9.81 * math.tan(math.radians(45.0))
+
 __all__ = ["AttitudeOutput", "CascadeOptions", "ErrorRate", "LoopGains", "NoiseFloor", "PositionOutput", "Seed",
            "ThrustOutput", "YJacobian"]
 
@@ -250,6 +254,13 @@ class CascadeOptions:
         "help": "time constant of a first-order disturbance observer on the angular acceleration: the differenced "
                 "body rates minus Eq. 5's (U2..U4 as the rotors can realise them, plus the inertia coupling), "
                 "low-passed and its moment I d taken off U2..U4; none: off"})
+    rejoin: float | None = field(default=None, metadata={
+        "omit_default": True, "unit": "m/s^2",
+        "help": "a re-join reference model (acnfc/rejoin.py) for flights that start off the reference: the loops "
+                "track the reference plus an offset that starts at the vehicle's position and velocity error and "
+                "returns to zero by a square-root (time-optimal) law, its acceleration and jerk fed forward; the "
+                "value bounds the offset's horizontal acceleration; the loops' margins are unchanged, and a flight "
+                "that starts on the reference flies as without it; none: off"})
 
     def __post_init__(self) -> None:
         check_enum_fields(self)  # a string such as "acceleration" would take different branches in different places
@@ -268,6 +279,9 @@ class CascadeOptions:
             tau = getattr(self, name)
             if tau is not None and not (isinstance(tau, (int, float)) and math.isfinite(tau) and tau > 0.0):
                 raise ValueError(f"{name} must be a positive time constant in s or None, got {tau!r}")
+        bound = self.rejoin
+        if bound is not None and not (isinstance(bound, (int, float)) and math.isfinite(bound) and bound > 0.0):
+            raise ValueError(f"rejoin must be a positive acceleration bound in m/s^2 or None, got {bound!r}")
         for name in ("leakage", "critic_dead_zone", "consequent_bound"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
@@ -329,7 +343,9 @@ class CascadeOptions:
         critic on the dev cells: mismatch +-30 % and the 20 g payload 8-11 times more accurate, roll-moment noise
         4.5-5.6, gusts 2.1-2.4, delay and lag 1.2-3.3; rotor-loss-30 and the off-centre payload from metres (or
         lost) to 13-25 mm; the sensor-noise cells 7-11 % and the spiral up to 17 % (delay-3) less accurate;
-        nominal unchanged; 0 of 764 flights diverged (3 before).
+        nominal unchanged; 0 of 764 flights diverged (3 before). Then the re-join reference model
+        (``rejoin``, ``REJOIN_ACCELERATION``; acnfc/rejoin.py) for flights that start off the reference, chosen
+        and measured on the development set only (docs/robust.md, "A re-join model for the catch-up").
         """
         return cls(
             tilt_limit=math.radians(45.0), thrust_tilt_floor=math.cos(math.radians(45.0)), yaw_rotation=True,
@@ -337,7 +353,7 @@ class CascadeOptions:
             gains=LoopGains.for_delay(attitude_reference_filter=0.2), leakage=0.2, critic_dead_zone=2.0,
             consequent_bound=0.5, normalised_learning=True, saturation_freeze=True,
             exact_tilt=True, drag_feedforward=True, tilt_acceleration_feedforward=True,
-            acceleration_observer=0.1, moment_observer=0.05,
+            acceleration_observer=0.1, moment_observer=0.05, rejoin=REJOIN_ACCELERATION,
         )
 
     def without(self, name: str) -> CascadeOptions:

@@ -41,6 +41,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from acnfc import learning
+from acnfc import rejoin as _rejoin
 from acnfc.kernels import fastpath as _fastpath
 from acnfc.interface import Command, LearningDiagnostics
 from models.analytic import STATE_NAMES
@@ -75,6 +76,9 @@ _DRAG = _INVERSE_MIXER + 16
 # Then the disturbance observers' dt / (tau + dt) (acceleration_observer, moment_observer; NaN: off) and Eq. 7's
 # rows (16, for the realised controls of ``ACNFCCascade._remember``).
 _ACCELERATION_GAIN, _MOMENT_GAIN, _MIXER = _DRAG + 3, _DRAG + 4, _DRAG + 5
+# Then the re-join model's horizontal acceleration bound (``CascadeOptions.rejoin``; NaN: off) and the start gap
+# it acts on, position and velocity (``ACNFCCascade._rejoin_start``).
+_REJOIN_BOUND = _MIXER + 16
 (_POSITION_ACCELERATION, _THRUST_ACCELERATION, _ATTITUDE_ACCELERATION, _YAW_ROTATION, _FEEDFORWARD,
  _FINITE_DIFFERENCE, _HAS_TILT_LIMIT) = range(7)
 # ``ACNFCCascade._attitude_reference_rate`` in the attitude e_dot (attitude_reference_filter or
@@ -85,6 +89,8 @@ _REFERENCE_RATE, _JERK_RATE, _HAS_REFERENCE_FILTER, _SATURATION_FREEZE = range(7
 _EXACT_TILT, _DRAG_FEEDFORWARD, _TILT_ACCELERATION = range(11, 14)
 # The disturbance observers: acceleration_observer, moment_observer.
 _ACCELERATION_OBSERVER, _MOMENT_OBSERVER = range(14, 16)
+# The re-join model (``rejoin``).
+_REJOIN = 16
 # memory: previous e of x, y, z, phi, theta, psi (NaN: none yet), previous phi_d, theta_d, psi_d, and 1.0
 # once there is a previous attitude reference; then the previous feedback part of phi_d, theta_d and 1.0 once
 # there is one (``_previous_feedback_reference``), the filtered phi_d', theta_d'
@@ -98,7 +104,11 @@ _FF_RATE_PHI, _FF_RATE_THETA, _PREVIOUS_FF_PHI, _PREVIOUS_FF_THETA, _HAS_PREVIOU
 # ``_angular_disturbance``, 0 until set).
 _OBSERVED, _HAS_OBSERVED = 21, 34
 _ACCELERATION_DISTURBANCE, _ANGULAR_DISTURBANCE = 35, 38
-_MEMORY = 41
+# Then the re-join model's state (``ACNFCCascade._rejoin_state``, acnfc/rejoin.py), NaN before the first period
+# and then 1.0 while it acts or 0.0 for a flight that started on the reference (``_rejoin_active``), and the
+# reference with its offset added (the reference ``cascade_step`` flies in that period).
+_REJOIN_STATE, _REJOIN_FLAG, _REJOIN_REFERENCE = 41, 41 + _rejoin.SIZE, 42 + _rejoin.SIZE
+_MEMORY = _REJOIN_REFERENCE + 14
 # The reference: position, velocity, acceleration, yaw, yaw rate, jerk.
 _REFERENCE = 14
 # out: U1..U4, phi_d, theta_d, psi_d, then per loop (e, e_dot, r, eta, effort, consequent norm).
@@ -272,6 +282,8 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
     """
     dt = constants[_DT]
     g = constants[_GRAVITY]
+    if switches[_REJOIN] != 0:
+        ref = _rejoined(s, ref, constants, switches, memory)
     observe = switches[_ACCELERATION_OBSERVER] != 0 or switches[_MOMENT_OBSERVER] != 0
     if observe:
         _observe(s, constants, switches, memory)
@@ -403,6 +415,40 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
         w = ws[i]
         out[_LOOP_OUT + 6 * i + 5] = math.sqrt(_fastpath.squared_norm(w, len(w)))
     return -1
+
+
+_rejoin_update = _jit(_rejoin.rejoin_update)
+
+
+@_jit
+def _rejoined(s: Any, ref: Any, constants: Any, switches: Any, memory: Any) -> Any:
+    """``ACNFCCascade._rejoined``: the reference plus the re-join model's offset (in ``memory``, or ``ref``
+    itself for a flight that started on the reference), then one period of the model. The reference's jerk is
+    taken only where the cascade reads it (``_JERK_RATE``): a compiled flight loop writes it, ``FusedCascade.step``
+    writes zeros, and the memory of both stays the same."""
+    m = memory[_REJOIN_STATE:_REJOIN_STATE + _rejoin.SIZE]
+    if memory[_REJOIN_FLAG] != memory[_REJOIN_FLAG]:  # NaN: the first period
+        active = False
+        for i in range(3):
+            m[i] = s[i] - ref[i]
+            m[3 + i] = s[3 + i] - ref[3 + i]
+            m[6 + i] = 0.0
+            m[9 + i] = 0.0
+            if abs(m[i]) > constants[_REJOIN_BOUND + 1] or abs(m[3 + i]) > constants[_REJOIN_BOUND + 2]:
+                active = True
+        memory[_REJOIN_FLAG] = 1.0 if active else 0.0
+    if memory[_REJOIN_FLAG] == 0.0:
+        return ref
+    shifted = memory[_REJOIN_REFERENCE:_REJOIN_REFERENCE + 14]
+    for i in range(14):
+        shifted[i] = ref[i]
+    for i in range(3):
+        shifted[i] = ref[i] + m[i]
+        shifted[3 + i] = ref[3 + i] + m[3 + i]
+        shifted[6 + i] = ref[6 + i] + m[6 + i]
+        shifted[11 + i] = (ref[11 + i] if switches[_JERK_RATE] != 0 else 0.0) + m[9 + i]
+    _rejoin_update(m, constants[_REJOIN_BOUND], constants[_DT])
+    return shifted
 
 
 @_jit
@@ -636,6 +682,8 @@ def supports(options: CascadeOptions) -> bool:
         "exact_tilt": None, "drag_feedforward": None, "tilt_acceleration_feedforward": None,
         # The disturbance observers (time constants or None, read by __init__ from the cascade).
         "acceleration_observer": None, "moment_observer": None,
+        # The re-join model (a bound or None, read by __init__).
+        "rejoin": None,
     }
     # Enum members are listed as they are today: a member added later is not one the kernel implements.
     if {len(Seed), len(PositionOutput), len(ThrustOutput), len(AttitudeOutput), len(ErrorRate), len(YJacobian),
@@ -729,6 +777,7 @@ class FusedCascade:
         constants += [cascade._acceleration_gain if cascade._acceleration_gain is not None else nan,
                       cascade._moment_gain if cascade._moment_gain is not None else nan]
         constants += [c for row in cascade._mix_rows for c in row]
+        constants += [o.rejoin if o.rejoin is not None else nan, *cascade._rejoin_start]
         angle = o.position_output is PositionOutput.ANGLE
         switches = [o.position_output is PositionOutput.ACCELERATION, o.thrust_output is ThrustOutput.ACCELERATION,
                     o.attitude_output is AttitudeOutput.ANGULAR_ACCELERATION, o.yaw_rotation,
@@ -736,7 +785,7 @@ class FusedCascade:
                     reference_filter is not None or o.jerk_feedforward,
                     o.jerk_feedforward and o.reference_feedforward and angle, reference_filter is not None,
                     o.saturation_freeze, o.exact_tilt, o.drag_feedforward, o.tilt_acceleration_feedforward,
-                    o.acceleration_observer is not None, o.moment_observer is not None]
+                    o.acceleration_observer is not None, o.moment_observer is not None, o.rejoin is not None]
         self._jerk = bool(switches[_JERK_RATE])  # the only case the interpreted path reads reference.jerk
         float_pieces = (constants, floats.ravel().tolist(), mf, params, rates, breaks, seeds)
         int_pieces = ([int(v) for v in switches], ints.ravel().tolist(), layout)
