@@ -40,7 +40,9 @@ import numpy as np
 from acnfc.critics import Critic, FuzzyCritic, FuzzyCriticTable, MamdaniOptions, PDCritic, PDCriticGains
 from acnfc.interface import Command, LearningDiagnostics, ReferenceLike
 from acnfc.learning import LearningRateSchedule
+from acnfc import body_feedforward as _body
 from acnfc import rejoin as _rejoin
+from acnfc.body_feedforward import attitude_moment
 from acnfc.rejoin import rejoin_update
 from acnfc.tables import LEARNING_RATES, NETWORK_INPUTS, Axis
 from acnfc.tsk import TSKNetwork
@@ -224,6 +226,7 @@ class ACNFCCascade:
         self._feedforward_rate = (0.0, 0.0)  # the jerk's phi_d', theta_d' of this step (_attitude_reference_rate)
         self._previous_feedforward_rate: tuple[float, float] | None = None  # ... of the last step
         self._saturated = False  # whether the last command needed a rotor outside [0, Omega_max]
+        self._body_memory = [0.0] * _body.SIZE  # body_feedforward's last reference body rates and their rate
         self._rejoin_state: list[float] | None = None  # the re-join model (``_rejoined``; None: no period yet)
         self._rejoin_active = False
         # The observers' memory (``_observe``, ``_remember``): the last period's velocity, body rates, thrust
@@ -344,7 +347,13 @@ class ACNFCCascade:
             u4 = loop_psi.step(t, e_psi, e_psi_dot)
         if o.attitude_output is AttitudeOutput.ANGULAR_ACCELERATION:
             u2, u3, u4 = p.inertia_x * u2, p.inertia_y * u3, p.inertia_z * u4
-        if o.tilt_acceleration_feedforward:
+        if o.body_feedforward:
+            rate_phi, rate_theta = self._feedforward_rate
+            du2, du3, du4 = attitude_moment(self._body_memory, phi_d, theta_d, rate_phi, rate_theta,
+                                            reference.yaw_rate, state.p, state.q, state.r, p.inertia_x,
+                                            p.inertia_y, p.inertia_z, dt)
+            u2, u3, u4 = u2 + du2, u3 + du3, u4 + du4
+        elif o.tilt_acceleration_feedforward:
             phi_dd, theta_dd = self._tilt_acceleration()
             u2, u3 = u2 + p.inertia_x * phi_dd, u3 + p.inertia_y * theta_dd
         if self._moment_gain is not None:

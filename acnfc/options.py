@@ -254,6 +254,12 @@ class CascadeOptions:
         "help": "time constant of a first-order disturbance observer on the angular acceleration: the differenced "
                 "body rates minus Eq. 5's (U2..U4 as the rotors can realise them, plus the inertia coupling), "
                 "low-passed and its moment I d taken off U2..U4; none: off"})
+    body_feedforward: bool = field(default=False, metadata={
+        "omit_default": True,
+        "help": "the attitude feed-forward in the body frame (acnfc/body_feedforward.py), in place of "
+                "tilt_acceleration_feedforward's: I w' of the attitude reference's body rates w (Eq. 6 inverted, with "
+                "its jerk tilt rates and the reference yaw rate; differenced and extrapolated to the middle of the "
+                "coming period) in U2..U4, and Eq. 5's inertia coupling at the measured rates cancelled"})
     rejoin: float | None = field(default=None, metadata={
         "omit_default": True, "unit": "m/s^2",
         "help": "a re-join reference model (acnfc/rejoin.py) for flights that start off the reference: the loops "
@@ -345,7 +351,9 @@ class CascadeOptions:
         lost) to 13-25 mm; the sensor-noise cells 7-11 % and the spiral up to 17 % (delay-3) less accurate;
         nominal unchanged; 0 of 764 flights diverged (3 before). Then the re-join reference model
         (``rejoin``, ``REJOIN_ACCELERATION``; acnfc/rejoin.py) for flights that start off the reference, chosen
-        and measured on the development set only (docs/robust.md, "A re-join model for the catch-up").
+        and measured on the development set only (docs/robust.md, "A re-join model for the catch-up"). Then
+        the attitude feed-forward in the body frame (``body_feedforward``; acnfc/body_feedforward.py), measured on
+        the development set only (docs/robust.md, "The attitude feed-forward in the body frame").
         """
         return cls(
             tilt_limit=math.radians(45.0), thrust_tilt_floor=math.cos(math.radians(45.0)), yaw_rotation=True,
@@ -353,7 +361,7 @@ class CascadeOptions:
             gains=LoopGains.for_delay(attitude_reference_filter=0.2), leakage=0.2, critic_dead_zone=2.0,
             consequent_bound=0.5, normalised_learning=True, saturation_freeze=True,
             exact_tilt=True, drag_feedforward=True, tilt_acceleration_feedforward=True,
-            acceleration_observer=0.1, moment_observer=0.05, rejoin=REJOIN_ACCELERATION,
+            acceleration_observer=0.1, moment_observer=0.05, rejoin=REJOIN_ACCELERATION, body_feedforward=True,
         )
 
     def without(self, name: str) -> CascadeOptions:

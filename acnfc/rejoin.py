@@ -19,9 +19,9 @@ sample, the model made the noisy circle and minimum-snap flights up to 14 % less
   time-optimal approach with braking ``BRAKING`` times the acceleration bound (linear, gain ``GAIN``, near zero; the
   law of ArduPilot's ``sqrt_controller``), the horizontal (c_x, c_y) scaled into the bound ``acceleration`` (the
   option's value), c_z clipped to ``VERTICAL``;
-* the offset's acceleration following c through a critically damped second-order filter of ``BANDWIDTH``,
-  so that its jerk (the tilt rate the attitude loops are asked for, through ``jerk_feedforward``) starts at zero
-  and stays finite;
+* the offset's acceleration following c through a critically damped second-order filter of ``BANDWIDTH``, its
+  snap and jerk bounded (``SNAP``, ``JERK``), so that its jerk (the tilt rate the attitude loops are asked for,
+  through ``jerk_feedforward``) starts at zero and stays one the rotors can follow;
 * integrated exactly over each period with the snap held constant.
 
 ``rejoin_update`` is the one implementation: the interpreted cascade calls it on a list, the fused kernel
@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-__all__ = ["BANDWIDTH", "BRAKING", "GAIN", "SIZE", "START", "VELOCITY_GAIN", "VERTICAL", "rejoin_update"]
+__all__ = ["BANDWIDTH", "BRAKING", "GAIN", "JERK", "SIZE", "SNAP", "START", "VELOCITY_GAIN", "VERTICAL", "rejoin_update"]
 
 #: Values of the model's state: offset, its rate, acceleration and jerk, x, y, z each (m, m/s, m/s^2, m/s^3).
 SIZE = 12
@@ -51,6 +51,12 @@ VERTICAL = 4.0
 #: rad/s: the critically damped filter from commanded to model acceleration (about 4.5 times the attitude loops'
 #: seed bandwidth; the tilt-acceleration feed-forward carries the attitude along).
 BANDWIDTH = 40.0
+#: m/s^3 and m/s^4: bounds on the offset's jerk and snap, g times a tilt rate of about 10 rad/s and a tilt
+#: acceleration of about 300 rad/s^2 (a fifth of what the rotors give the paper's vehicle in roll): the attitude that
+#: the feed-forward asks for stays one the rotors can fly (unbounded, the first period's snap asked for a roll
+#: moment that saturated all four rotors).
+JERK = 100.0
+SNAP = 3000.0
 
 
 def rejoin_update(m: Any, acceleration: float, dt: float) -> None:
@@ -90,6 +96,11 @@ def rejoin_update(m: Any, acceleration: float, dt: float) -> None:
         c = c0 if i == 0 else (c1 if i == 1 else c2)
         d, v, a, j = m[i], m[3 + i], m[6 + i], m[9 + i]
         snap = w * w * (c - a) - 2.0 * w * j
+        snap = -SNAP if snap < -SNAP else (SNAP if snap > SNAP else snap)
+        if j + snap * dt > JERK:
+            snap = (JERK - j) / dt
+        elif j + snap * dt < -JERK:
+            snap = (-JERK - j) / dt
         m[i] = d + v * dt + a * dt2 / 2.0 + j * dt3 / 6.0 + snap * dt3 * dt / 24.0
         m[3 + i] = v + a * dt + j * dt2 / 2.0 + snap * dt3 / 6.0
         m[6 + i] = a + j * dt + snap * dt2 / 2.0

@@ -249,6 +249,11 @@ def test_the_flight_preset_and_each_ablation_are_the_interpreted_path_bit_for_bi
         # preset without them for the others (where their mechanisms act, above).
         if name in observers:
             assert any(a.controls != b.controls for a, b in zip(preset, ablated)), name
+        elif name == "tilt_acceleration_feedforward":  # body_feedforward's moments replace its own: off with it
+            plain = before_observers.replace(body_feedforward=False)
+            with_it, *_ = _both(critic, plain, periods)
+            ablated, *_ = _both(critic, plain.without(name), periods)
+            assert any(a.controls != b.controls for a, b in zip(with_it, ablated)), name
         else:
             ablated, *_ = _both(critic, before_observers.without(name), periods)
             assert any(a.controls != b.controls for a, b in zip(base, ablated)), name

@@ -272,7 +272,8 @@ _LATER_DEFAULTS = {
     ("CascadeOptions", "tilt_acceleration_feedforward"): False,
     ("CascadeOptions", "acceleration_observer"): None,  # the disturbance observers (omit_default too)
     ("CascadeOptions", "moment_observer"): None,
-    ("CascadeOptions", "rejoin"): None,  # the re-join model (omit_default too)
+    ("CascadeOptions", "rejoin"): None,  # the re-join model and the body-frame feed-forward (omit_default too)
+    ("CascadeOptions", "body_feedforward"): False,
 }
 
 

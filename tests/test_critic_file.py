@@ -88,8 +88,10 @@ def test_files_of_the_earlier_breakpoint_forms_load_rebuild_and_fly_bit_identica
     params = read_critic_file(path)
     rebuilt = build(critic, params.point, params.provenance)
     assert dict(rebuilt.learning_rates) == dict(params.learning_rates)
-    # The flight preset as it was when the hashes were recorded: before its disturbance observers.
-    before = CascadeOptions.flight().replace(acceleration_observer=None, moment_observer=None)
+    # The flight preset as it was when the hashes were recorded: before its disturbance observers, its re-join
+    # model and its body-frame attitude feed-forward.
+    before = CascadeOptions.flight().replace(acceleration_observer=None, moment_observer=None, rejoin=None,
+                                             body_feedforward=False)
     controller = ACNFCController(critic=critic, cascade=before, critic_params=str(path))
     state = run_flight(FlightConfig(trajectory=Circle(), controller=controller, duration=20.0)).state
     assert hashlib.sha256(np.ascontiguousarray(state).tobytes()).hexdigest() == OLD_FILE_FLIGHTS[relative, critic]

@@ -318,13 +318,15 @@ def test_wind_without_drag_raises_where_the_interpreted_loop_raises():
 CRITIC_FILES = Path(__file__).resolve().parents[1] / "critics"
 
 
-def test_the_flight_preset_flies_compiled_bit_for_bit_and_leaves_the_same_controller(interpreted):
-    # From rest 5.1 m/s behind Eq. 20's spiral (in-place reference with its jerk): the rotors saturate (the
-    # freeze acts), with a roll-moment noise.
+@pytest.mark.parametrize("rejoin", [True, False])
+def test_the_flight_preset_flies_compiled_bit_for_bit_and_leaves_the_same_controller(interpreted, rejoin):
+    # From rest 5.1 m/s behind Eq. 20's spiral (in-place reference with its jerk), with a roll-moment noise: the
+    # re-join model acts; without it the rotors saturate (the freeze acts).
+    options = CascadeOptions.flight() if rejoin else CascadeOptions.flight().replace(rejoin=None)
     slow, fast = _fly_both(interpreted, lambda p, c: fly(p, c, Spiral(), duration=3.0, inputs=EffectPlan(
-        disturbance_torque=_noise(300, 0.002, 4))), options=CascadeOptions.flight())
+        disturbance_torque=_noise(300, 0.002, 4))), options=options)
     assert fast == slow and fast.timing["loop"] == "compiled" and slow.timing["loop"] == "interpreted"
-    assert fast.outcome is Outcome.COMPLETED and fast.rotors_saturated.any()
+    assert fast.outcome is Outcome.COMPLETED and (rejoin or fast.rotors_saturated.any())
 
 
 @pytest.mark.parametrize("critic", [Critic.FUZZY, Critic.PD])

@@ -19,7 +19,8 @@ from sims.trajectory import Reference
 
 ROBUST_FIELDS = ("tilt_limit", "yaw_rotation", "reference_feedforward", "jerk_feedforward", "attitude_reference_filter", "gains", "leakage",
                  "critic_dead_zone", "consequent_bound", "normalised_learning", "saturation_freeze", "exact_tilt",
-                 "drag_feedforward", "tilt_acceleration_feedforward", "acceleration_observer", "moment_observer")
+                 "drag_feedforward", "tilt_acceleration_feedforward", "acceleration_observer", "moment_observer",
+                 "body_feedforward", "rejoin")
 
 
 def _loop(**robust) -> "object":

@@ -41,6 +41,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from acnfc import learning
+from acnfc import body_feedforward as _body
 from acnfc import rejoin as _rejoin
 from acnfc.kernels import fastpath as _fastpath
 from acnfc.interface import Command, LearningDiagnostics
@@ -89,8 +90,8 @@ _REFERENCE_RATE, _JERK_RATE, _HAS_REFERENCE_FILTER, _SATURATION_FREEZE = range(7
 _EXACT_TILT, _DRAG_FEEDFORWARD, _TILT_ACCELERATION = range(11, 14)
 # The disturbance observers: acceleration_observer, moment_observer.
 _ACCELERATION_OBSERVER, _MOMENT_OBSERVER = range(14, 16)
-# The re-join model (``rejoin``).
-_REJOIN = 16
+# The re-join model (``rejoin``), the body-frame attitude feed-forward (``body_feedforward``).
+_REJOIN, _BODY_FEEDFORWARD = 16, 17
 # memory: previous e of x, y, z, phi, theta, psi (NaN: none yet), previous phi_d, theta_d, psi_d, and 1.0
 # once there is a previous attitude reference; then the previous feedback part of phi_d, theta_d and 1.0 once
 # there is one (``_previous_feedback_reference``), the filtered phi_d', theta_d'
@@ -108,7 +109,9 @@ _ACCELERATION_DISTURBANCE, _ANGULAR_DISTURBANCE = 35, 38
 # and then 1.0 while it acts or 0.0 for a flight that started on the reference (``_rejoin_active``), and the
 # reference with its offset added (the reference ``cascade_step`` flies in that period).
 _REJOIN_STATE, _REJOIN_FLAG, _REJOIN_REFERENCE = 41, 41 + _rejoin.SIZE, 42 + _rejoin.SIZE
-_MEMORY = _REJOIN_REFERENCE + 14
+# Then body_feedforward's memory (``ACNFCCascade._body_memory``, acnfc/body_feedforward.py; zero at the start).
+_BODY_MEMORY = _REJOIN_REFERENCE + 14
+_MEMORY = _BODY_MEMORY + _body.SIZE
 # The reference: position, velocity, acceleration, yaw, yaw rate, jerk.
 _REFERENCE = 14
 # out: U1..U4, phi_d, theta_d, psi_d, then per loop (e, e_dot, r, eta, effort, consequent norm).
@@ -392,7 +395,12 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
     u2, u3, u4 = out[_LOOP_OUT + 18 + 4], out[_LOOP_OUT + 24 + 4], out[_LOOP_OUT + 30 + 4]
     if switches[_ATTITUDE_ACCELERATION] != 0:
         u2, u3, u4 = constants[_INERTIA_X] * u2, constants[_INERTIA_Y] * u3, constants[_INERTIA_Z] * u4
-    if switches[_TILT_ACCELERATION] != 0:  # ACNFCCascade._tilt_acceleration
+    if switches[_BODY_FEEDFORWARD] != 0:
+        du2, du3, du4 = _attitude_moment(memory[_BODY_MEMORY:_BODY_MEMORY + _body.SIZE], phi_d, theta_d,
+                                         memory[_FF_RATE_PHI], memory[_FF_RATE_THETA], ref[10], s[9], s[10], s[11],
+                                         constants[_INERTIA_X], constants[_INERTIA_Y], constants[_INERTIA_Z], dt)
+        u2, u3, u4 = u2 + du2, u3 + du3, u4 + du4
+    elif switches[_TILT_ACCELERATION] != 0:  # ACNFCCascade._tilt_acceleration
         rate_phi, rate_theta = memory[_FF_RATE_PHI], memory[_FF_RATE_THETA]
         had_previous = memory[_HAS_PREVIOUS_FF] != 0.0
         previous_phi, previous_theta = memory[_PREVIOUS_FF_PHI], memory[_PREVIOUS_FF_THETA]
@@ -418,6 +426,7 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
 
 
 _rejoin_update = _jit(_rejoin.rejoin_update)
+_attitude_moment = _jit(_body.attitude_moment)
 
 
 @_jit
@@ -682,8 +691,8 @@ def supports(options: CascadeOptions) -> bool:
         "exact_tilt": None, "drag_feedforward": None, "tilt_acceleration_feedforward": None,
         # The disturbance observers (time constants or None, read by __init__ from the cascade).
         "acceleration_observer": None, "moment_observer": None,
-        # The re-join model (a bound or None, read by __init__).
-        "rejoin": None,
+        # The re-join model (a bound or None) and the body-frame attitude feed-forward (a flag), read by __init__.
+        "rejoin": None, "body_feedforward": None,
     }
     # Enum members are listed as they are today: a member added later is not one the kernel implements.
     if {len(Seed), len(PositionOutput), len(ThrustOutput), len(AttitudeOutput), len(ErrorRate), len(YJacobian),
@@ -785,7 +794,8 @@ class FusedCascade:
                     reference_filter is not None or o.jerk_feedforward,
                     o.jerk_feedforward and o.reference_feedforward and angle, reference_filter is not None,
                     o.saturation_freeze, o.exact_tilt, o.drag_feedforward, o.tilt_acceleration_feedforward,
-                    o.acceleration_observer is not None, o.moment_observer is not None, o.rejoin is not None]
+                    o.acceleration_observer is not None, o.moment_observer is not None, o.rejoin is not None,
+                    o.body_feedforward]
         self._jerk = bool(switches[_JERK_RATE])  # the only case the interpreted path reads reference.jerk
         float_pieces = (constants, floats.ravel().tolist(), mf, params, rates, breaks, seeds)
         int_pieces = ([int(v) for v in switches], ints.ravel().tolist(), layout)
@@ -824,6 +834,7 @@ class FusedCascade:
         self._memory[_HAS_PREVIOUS_FF] = 0.0
         self._memory[_HAS_OBSERVED] = 0.0
         self._memory[_ACCELERATION_DISTURBANCE:_ACCELERATION_DISTURBANCE + 6] = 0.0
+        self._memory[_BODY_MEMORY:_BODY_MEMORY + _body.SIZE] = 0.0
 
     def step(self, t: float, state: State, reference: Any) -> Command:
         """``ACNFCCascade.step`` through ``cascade_step``."""
