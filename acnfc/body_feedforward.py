@@ -13,9 +13,12 @@ error 0.51 mm against x's 0.09):
 * the period: a backward difference of the rates is the acceleration half a period ago, held for the next.
 
 So the reference's body rates w = (p, q, r) come from Eq. 6 inverted at the
-attitude reference, its jerk tilt rates and the reference yaw rate; their backward difference is extrapolated
-linearly to the middle of the coming period (2 a_k - a_(k-1)); and the moment is I w' - (I_y - I_z) q r, ... at the
-measured rates (the coupling cancelled, as in the geometric controller's omega x J omega).
+feed-forward tilt (the exact tilt of the reference acceleration), its jerk tilt rates and the reference yaw rate;
+their backward difference is extrapolated linearly to the middle of the coming period (2 a_k - a_(k-1)); and the
+moment is I w' - (I_y - I_z) w_q w_r, ... (the coupling of the reference's own rates cancelled, the feed-forward
+half of the geometric controller's omega x J omega). Every input is the reference's: a first version took the
+attitude command (feedback included) and the measured rates, which made the feed-forward part of the loops
+(differenced twice) and cost delay margin (it diverged where the earlier preset did not; docs/robust.md).
 
 ``attitude_moment`` is the one implementation: the interpreted cascade calls it on a list, the fused kernel
 (acnfc/kernels/fused.py) on its memory array, compiled from this same function.
@@ -28,17 +31,20 @@ from typing import Any
 
 __all__ = ["SIZE", "attitude_moment"]
 
+#: Periods the backward difference of the body rates is extrapolated by (1: from the middle of the last period to
+#: the middle of the coming one).
+LEAD = 0.5
 #: Values of the memory: the last period's reference body rates (3) and 1.0 once there are some, the last
 #: backward difference of them (3) and 1.0 once there is one.
 SIZE = 8
 
 
 def attitude_moment(memory: Any, phi: float, theta: float, phi_dot: float, theta_dot: float, psi_dot: float,
-                    p: float, q: float, r: float, ix: float, iy: float, iz: float,
-                    dt: float) -> tuple[float, float, float]:
+                    ix: float, iy: float, iz: float, dt: float) -> tuple[float, float, float]:
     """The feed-forward moments (N m) to add to U2, U3, U4 this period; ``memory`` (``SIZE`` values, zero at the
-    start) is updated in place. (phi, theta): the attitude reference; (phi', theta'): its feed-forward rates;
-    psi': the reference yaw rate; (p, q, r): the measured body rates; I: the inertia assumed."""
+    start) is updated in place. (phi, theta): the feed-forward tilt (the reference's, not the loops' command);
+    (phi', theta'): its rates; psi': the reference yaw rate; I: the inertia assumed. Nothing measured enters: the
+    moments are a function of the reference alone, so the loops' transfer functions (and margins) do not change."""
     cf, sf = math.cos(phi), math.sin(phi)  # Eq. 6 inverted: w = (phi' - s_theta psi', c_phi theta' + ..., ...)
     ct, st = math.cos(theta), math.sin(theta)
     wp = phi_dot - st * psi_dot
@@ -48,11 +54,12 @@ def attitude_moment(memory: Any, phi: float, theta: float, phi_dot: float, theta
     if memory[3] != 0.0:
         dp, dq, dr = (wp - memory[0]) / dt, (wq - memory[1]) / dt, (wr - memory[2]) / dt
         if memory[7] != 0.0:
-            ap, aq, ar = 2.0 * dp - memory[4], 2.0 * dq - memory[5], 2.0 * dr - memory[6]
+            ap, aq, ar = (dp + LEAD * (dp - memory[4]), dq + LEAD * (dq - memory[5]),
+                          dr + LEAD * (dr - memory[6]))
         else:
             ap, aq, ar = dp, dq, dr
         memory[4], memory[5], memory[6], memory[7] = dp, dq, dr, 1.0
     memory[0], memory[1], memory[2], memory[3] = wp, wq, wr, 1.0
-    return (ix * ap - (iy - iz) * q * r,
-            iy * aq - (iz - ix) * p * r,
-            iz * ar - (ix - iy) * p * q)
+    return (ix * ap - (iy - iz) * wq * wr,
+            iy * aq - (iz - ix) * wp * wr,
+            iz * ar - (ix - iy) * wp * wq)

@@ -224,6 +224,7 @@ class ACNFCCascade:
         self._filtered_reference_rate = (0.0, 0.0)  # phi_d', theta_d' through attitude_reference_filter
         self._previous_feedback_reference: tuple[float, float] | None = None
         self._feedforward_rate = (0.0, 0.0)  # the jerk's phi_d', theta_d' of this step (_attitude_reference_rate)
+        self._feedforward_tilt = (0.0, 0.0)  # ... and the feed-forward phi_d, theta_d they are the rates of
         self._previous_feedforward_rate: tuple[float, float] | None = None  # ... of the last step
         self._saturated = False  # whether the last command needed a rotor outside [0, Omega_max]
         self._body_memory = [0.0] * _body.SIZE  # body_feedforward's last reference body rates and their rate
@@ -348,10 +349,9 @@ class ACNFCCascade:
         if o.attitude_output is AttitudeOutput.ANGULAR_ACCELERATION:
             u2, u3, u4 = p.inertia_x * u2, p.inertia_y * u3, p.inertia_z * u4
         if o.body_feedforward:
-            rate_phi, rate_theta = self._feedforward_rate
-            du2, du3, du4 = attitude_moment(self._body_memory, phi_d, theta_d, rate_phi, rate_theta,
-                                            reference.yaw_rate, state.p, state.q, state.r, p.inertia_x,
-                                            p.inertia_y, p.inertia_z, dt)
+            (tilt_phi, tilt_theta), (rate_phi, rate_theta) = self._feedforward_tilt, self._feedforward_rate
+            du2, du3, du4 = attitude_moment(self._body_memory, tilt_phi, tilt_theta, rate_phi, rate_theta,
+                                            reference.yaw_rate, p.inertia_x, p.inertia_y, p.inertia_z, dt)
             u2, u3, u4 = u2 + du2, u3 + du3, u4 + du4
         elif o.tilt_acceleration_feedforward:
             phi_dd, theta_dd = self._tilt_acceleration()
@@ -426,6 +426,7 @@ class ACNFCCascade:
                                                           feedforward_theta * s + feedforward_phi * c)
                     jerk_theta, jerk_phi = jerk_theta * c - jerk_phi * s, jerk_theta * s + jerk_phi * c
         self._feedforward_rate = (jerk_phi, jerk_theta)
+        self._feedforward_tilt = (feedforward_phi, feedforward_theta)
         feedback_phi, feedback_theta = phi_d - feedforward_phi, theta_d - feedforward_theta
         previous = self._previous_feedback_reference
         self._previous_feedback_reference = (feedback_phi, feedback_theta)

@@ -121,17 +121,36 @@ _INERTIA = (2.093e-5, 2.093e-5, 4.122e-5)
 def test_a_ramp_of_body_rates_gets_its_exact_acceleration_and_the_coupling_is_cancelled() -> None:
     memory = [0.0] * BODY_SIZE
     dt, slope = 0.01, 0.7  # theta' growing at 0.7 rad/s^2, level roll, no yaw rate: q = theta', p = r = 0
-    moments = [attitude_moment(memory, 0.0, 0.2, 0.0, slope * k * dt, 0.0, 0.0, 0.0, 0.0, *_INERTIA, dt)
-               for k in range(5)]
+    moments = [attitude_moment(memory, 0.0, 0.2, 0.0, slope * k * dt, 0.0, *_INERTIA, dt) for k in range(5)]
     assert moments[0] == (0.0, 0.0, 0.0)  # no earlier rates: no acceleration yet
     for m in moments[1:]:  # backward difference (first) then extrapolated: both exact for a ramp
         assert m[0] == 0.0 and m[2] == 0.0
         assert m[1] == pytest.approx(_INERTIA[1] * slope, rel=1e-9)
-    # Eq. 5's coupling at the measured rates: -(I_y - I_z) q r in U2, -(I_z - I_x) p r in U3, -(I_x - I_y) p q in U4.
+    # Eq. 5's coupling of the reference's own body rates (level: w = (phi', theta', psi')), cancelled:
+    # -(I_y - I_z) q r in U2, -(I_z - I_x) p r in U3, -(I_x - I_y) p q in U4.
     fresh = [0.0] * BODY_SIZE
-    u2, u3, u4 = attitude_moment(fresh, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.4, -0.3, *_INERTIA, dt)
+    u2, u3, u4 = attitude_moment(fresh, 0.0, 0.0, 0.5, 0.4, -0.3, *_INERTIA, dt)
     ix, iy, iz = _INERTIA
     assert (u2, u3, u4) == (-(iy - iz) * 0.4 * -0.3, -(iz - ix) * 0.5 * -0.3, -(ix - iy) * 0.5 * 0.4)
+
+
+def test_the_extrapolation_leads_a_changing_acceleration_by_half_a_period() -> None:
+    # theta' = c t^2 / 2: its backward difference at t_k is c (t_k - dt / 2); LEAD = 0.5 period ahead, c t_k.
+    from acnfc.body_feedforward import LEAD
+
+    memory, dt, c = [0.0] * BODY_SIZE, 0.01, 3.0
+    for k in range(6):
+        _, u3, _ = attitude_moment(memory, 0.0, 0.0, 0.0, c * (k * dt) ** 2 / 2.0, 0.0, *_INERTIA, dt)
+    t = 5 * dt
+    assert u3 == pytest.approx(_INERTIA[1] * c * (t - dt / 2.0 + LEAD * dt), rel=1e-9)
+
+
+def test_the_moments_depend_on_the_reference_alone() -> None:
+    # No measured quantity enters (the loops' transfer functions stay the same): the signature has none.
+    import inspect
+
+    assert list(inspect.signature(attitude_moment).parameters) == [
+        "memory", "phi", "theta", "phi_dot", "theta_dot", "psi_dot", "ix", "iy", "iz", "dt"]
 
 
 def test_holding_the_yaw_while_pitching_and_rolling_asks_the_yaw_loop_for_its_body_rate() -> None:
@@ -139,9 +158,12 @@ def test_holding_the_yaw_while_pitching_and_rolling_asks_the_yaw_loop_for_its_bo
     memory = [0.0] * BODY_SIZE
     phi, dt = 0.3, 0.01
     for k in range(3):
-        u2, u3, u4 = attitude_moment(memory, phi, 0.0, 0.0, 0.5 * k * dt, 0.0, 0.0, 0.0, 0.0, *_INERTIA, dt)
-    assert u4 == pytest.approx(-_INERTIA[2] * 0.5 * math.sin(phi), rel=1e-9)
-    assert u3 == pytest.approx(_INERTIA[1] * 0.5 * math.cos(phi), rel=1e-9)
+        u2, u3, u4 = attitude_moment(memory, phi, 0.0, 0.0, 0.5 * k * dt, 0.0, *_INERTIA, dt)
+    wq, wr = 0.5 * 2 * dt * math.cos(phi), -0.5 * 2 * dt * math.sin(phi)  # the rates at the last call
+    ix, iy, iz = _INERTIA
+    assert u4 == pytest.approx(-iz * 0.5 * math.sin(phi), rel=1e-9)
+    assert u3 == pytest.approx(iy * 0.5 * math.cos(phi), rel=1e-9)
+    assert u2 == pytest.approx(-(iy - iz) * wq * wr, rel=1e-9)
 
 
 def _circle_errors(cascade: CascadeOptions) -> tuple[float, float]:
@@ -157,5 +179,5 @@ def _circle_errors(cascade: CascadeOptions) -> tuple[float, float]:
 def test_the_body_frame_feed_forward_removes_the_circles_roll_error() -> None:
     roll, y = _circle_errors(FLIGHT)
     roll_before, y_before = _circle_errors(FLIGHT.replace(body_feedforward=False))
-    assert roll < 0.2 * roll_before  # measured 0.012 against 0.31 mrad (the q r coupling, mostly)
+    assert roll < 0.2 * roll_before  # measured 0.02 against 0.31 mrad (the q r coupling, mostly)
     assert y < 0.4 * y_before  # measured 0.09 against 0.51 mm

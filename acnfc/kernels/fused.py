@@ -111,7 +111,9 @@ _ACCELERATION_DISTURBANCE, _ANGULAR_DISTURBANCE = 35, 38
 _REJOIN_STATE, _REJOIN_FLAG, _REJOIN_REFERENCE = 41, 41 + _rejoin.SIZE, 42 + _rejoin.SIZE
 # Then body_feedforward's memory (``ACNFCCascade._body_memory``, acnfc/body_feedforward.py; zero at the start).
 _BODY_MEMORY = _REJOIN_REFERENCE + 14
-_MEMORY = _BODY_MEMORY + _body.SIZE
+# Then the feed-forward phi_d, theta_d of this period (``_feedforward_tilt``, 0 until set), for body_feedforward.
+_FF_TILT_PHI, _FF_TILT_THETA = _BODY_MEMORY + _body.SIZE, _BODY_MEMORY + _body.SIZE + 1
+_MEMORY = _FF_TILT_THETA + 1
 # The reference: position, velocity, acceleration, yaw, yaw rate, jerk.
 _REFERENCE = 14
 # out: U1..U4, phi_d, theta_d, psi_d, then per loop (e, e_dot, r, eta, effort, consequent norm).
@@ -396,9 +398,10 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
     if switches[_ATTITUDE_ACCELERATION] != 0:
         u2, u3, u4 = constants[_INERTIA_X] * u2, constants[_INERTIA_Y] * u3, constants[_INERTIA_Z] * u4
     if switches[_BODY_FEEDFORWARD] != 0:
-        du2, du3, du4 = _attitude_moment(memory[_BODY_MEMORY:_BODY_MEMORY + _body.SIZE], phi_d, theta_d,
-                                         memory[_FF_RATE_PHI], memory[_FF_RATE_THETA], ref[10], s[9], s[10], s[11],
-                                         constants[_INERTIA_X], constants[_INERTIA_Y], constants[_INERTIA_Z], dt)
+        du2, du3, du4 = _attitude_moment(memory[_BODY_MEMORY:_BODY_MEMORY + _body.SIZE], memory[_FF_TILT_PHI],
+                                         memory[_FF_TILT_THETA], memory[_FF_RATE_PHI], memory[_FF_RATE_THETA],
+                                         ref[10], constants[_INERTIA_X], constants[_INERTIA_Y],
+                                         constants[_INERTIA_Z], dt)
         u2, u3, u4 = u2 + du2, u3 + du3, u4 + du4
     elif switches[_TILT_ACCELERATION] != 0:  # ACNFCCascade._tilt_acceleration
         rate_phi, rate_theta = memory[_FF_RATE_PHI], memory[_FF_RATE_THETA]
@@ -499,6 +502,7 @@ def _attitude_reference_rate(phi_d: float, theta_d: float, ref: Any, psi: float,
                                                       feedforward_theta * sn + feedforward_phi * c)
                 jerk_theta, jerk_phi = jerk_theta * c - jerk_phi * sn, jerk_theta * sn + jerk_phi * c
     memory[_FF_RATE_PHI], memory[_FF_RATE_THETA] = jerk_phi, jerk_theta
+    memory[_FF_TILT_PHI], memory[_FF_TILT_THETA] = feedforward_phi, feedforward_theta
     feedback_phi, feedback_theta = phi_d - feedforward_phi, theta_d - feedforward_theta
     had_previous = memory[_HAS_FEEDBACK] != 0.0
     previous_phi, previous_theta = memory[_FEEDBACK_PHI], memory[_FEEDBACK_THETA]
@@ -835,6 +839,7 @@ class FusedCascade:
         self._memory[_HAS_OBSERVED] = 0.0
         self._memory[_ACCELERATION_DISTURBANCE:_ACCELERATION_DISTURBANCE + 6] = 0.0
         self._memory[_BODY_MEMORY:_BODY_MEMORY + _body.SIZE] = 0.0
+        self._memory[_FF_TILT_PHI] = self._memory[_FF_TILT_THETA] = 0.0
 
     def step(self, t: float, state: State, reference: Any) -> Command:
         """``ACNFCCascade.step`` through ``cascade_step``."""
