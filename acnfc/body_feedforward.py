@@ -14,7 +14,8 @@ error 0.51 mm against x's 0.09):
 
 So the reference's body rates w = (p, q, r) come from Eq. 6 inverted at the
 feed-forward tilt (the exact tilt of the reference acceleration), its jerk tilt rates and the reference yaw rate;
-their backward difference is extrapolated linearly to the middle of the coming period (2 a_k - a_(k-1)); and the
+their backward difference is extrapolated linearly by ``LEAD`` = half a period (a_k + (a_k - a_(k-1)) / 2: the
+acceleration at the period's start, not half a period before it); and the
 moment is I w' - (I_y - I_z) w_q w_r, ... (the coupling of the reference's own rates cancelled, the feed-forward
 half of the geometric controller's omega x J omega). Every input is the reference's: a first version took the
 attitude command (feedback included) and the measured rates, which made the feed-forward part of the loops
@@ -31,8 +32,9 @@ from typing import Any
 
 __all__ = ["SIZE", "attitude_moment"]
 
-#: Periods the backward difference of the body rates is extrapolated by (1: from the middle of the last period to
-#: the middle of the coming one).
+#: Periods the backward difference of the body rates is extrapolated by: 0.5, from the middle of the last period to
+#: the start of the coming one (chosen on the development set: 1, to the middle of the coming period, lost spirals
+#: with a 45 ms rotor lag; 0, none, made the nominal circle 0.24 mm against 0.14; docs/robust.md).
 LEAD = 0.5
 #: Values of the memory: the last period's reference body rates (3) and 1.0 once there are some, the last
 #: backward difference of them (3) and 1.0 once there is one.

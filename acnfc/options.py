@@ -257,9 +257,10 @@ class CascadeOptions:
     body_feedforward: bool = field(default=False, metadata={
         "omit_default": True,
         "help": "the attitude feed-forward in the body frame (acnfc/body_feedforward.py), in place of "
-                "tilt_acceleration_feedforward's: I w' of the attitude reference's body rates w (Eq. 6 inverted, with "
-                "its jerk tilt rates and the reference yaw rate; differenced and extrapolated to the middle of the "
-                "coming period) in U2..U4, and Eq. 5's inertia coupling at the measured rates cancelled"})
+                "tilt_acceleration_feedforward's: I w' of the reference's body rates w (Eq. 6 inverted at the "
+                "feed-forward tilt, with its jerk tilt rates and the reference yaw rate; differenced and extrapolated "
+                "half a period) in U2..U4, and Eq. 5's inertia coupling of those rates cancelled; nothing measured "
+                "enters"})
     rejoin: float | None = field(default=None, metadata={
         "omit_default": True, "unit": "m/s^2",
         "help": "a re-join reference model (acnfc/rejoin.py) for flights that start off the reference: the loops "

@@ -262,10 +262,14 @@ DESIGN_FLIGHTS: tuple[tuple[str, str, str], ...] = (
     ("acnfc-fuzzy-flight, acnfc-pd-flight (flight preset)",
      "the development set: `thrust_tilt_floor` was added for one benchmark flight (spiral, lag-30ms, seed index 4, "
      "campaign seed 0) and the preset's fields were ablated on the development set's cells; its seed gains by the "
-     "45 deg at 2 periods rule on the hover linearisation", "docs/robust.md"),
+     "45 deg at 2 periods rule on the hover linearisation; **and the test set's 4th run**: its 4 flight-preset "
+     "divergences (spiral-r6 with delay-3, one all-test pentagon flight) prompted the body feed-forward's change "
+     "to reference-only inputs, chosen on development flights (dev trajectories with 45-60 ms rotor lags)",
+     "docs/robust.md"),
     ("acnfc-fuzzy-tuned, acnfc-pd-tuned (critics/fuzzy-tuned.toml, critics/pd-tuned.toml)",
      "the `equal-effort` split below: trained on its 27 training flights (the best trial on them is the file); its "
-     "60 s validation flights measured them after the choice, chose nothing", "docs/tuning-equal-effort.md"),
+     "60 s validation flights measured them after the choice, chose nothing; they fly the flight preset, so the "
+     "test set's 4th run touched them as it did the preset (above)", "docs/tuning-equal-effort.md"),
     ("pid-tuned, geometric-tuned, mpc-tuned, l1-tuned, indi-tuned (controllers/<law>-tuned.toml)",
      "the same `equal-effort` training flights, budget and sampler as the tuned critics, each started at the "
      "law's shipped design", "docs/tuning-equal-effort.md"),

@@ -452,7 +452,9 @@ def _reference_feedforward(options: Any) -> str:
         return "reference acceleration (CascadeOptions.reference_feedforward)"  # the law uses the jerk only then
     extras = [text for flag, text in (("drag_feedforward", "Eq. 4's drag at the reference velocity"),
                                       ("exact_tilt", "the exact tilt of Eq. 3"),
-                                      ("tilt_acceleration_feedforward", "the tilt reference's angular acceleration"))
+                                      ("tilt_acceleration_feedforward", "the tilt reference's angular acceleration"),
+                                      ("body_feedforward", "in the body frame with Eq. 5's coupling"),
+                                      ("rejoin", "a re-join model for starts off the reference"))
               if getattr(options, flag, False)]
     return ("reference acceleration and jerk (CascadeOptions.reference_feedforward, .jerk_feedforward)"
             + ("; " + ", ".join(extras) if extras else ""))

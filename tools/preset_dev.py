@@ -1,0 +1,162 @@
+"""tools/preset_dev.py: a change to the flight preset, measured on the development set only.
+
+    PYTHONPATH=$PWD nice -n 10 python tools/preset_dev.py fly --variants before,rejoin,after --out campaigns/preset/rows.jsonl
+    python tools/preset_dev.py table campaigns/preset/rows.jsonl
+
+``fly``: a flyer (default ``acnfc-fuzzy-tuned``) on every (trajectory, cell) of the benchmark's development set
+(``sims.experiments.benchmark.Benchmark()``: its default trajectories and cells), on the benchmark's own seeds
+(``sims.experiments.runs.run_seed`` with campaign seed 0; ``--seeds`` seed indices where a cell draws from the seed,
+one flight where it does not), once per variant of the flyer's cascade options:
+
+* ``after``: the preset as it is;
+* ``before``: without the re-join model and the body-frame attitude feed-forward (``rejoin=None``,
+  ``body_feedforward=False``: the preset before them);
+* ``rejoin``: the re-join model alone (``body_feedforward=False``);
+* ``body``: the body-frame feed-forward alone (``rejoin=None``).
+
+One row per line (JSON), appended; an interrupted run resumes where it stopped. Two processes. Never the test set
+(docs/testset.md).
+
+``table``: per cell, the geometric mean over the trajectories of each variant's median 3-D RMSE over the best
+controller's in the committed dev leaderboard's runs (docs/benchmark/runs.jsonl, the same seed indices; the best
+is the lowest median among the controllers that completed every flight there), and the divergences.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import math
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+VARIANTS = {
+    "after": {},
+    "before": {"rejoin": None, "body_feedforward": False},
+    "rejoin": {"body_feedforward": False},
+    "body": {"rejoin": None},
+}
+
+
+def _fly(job: tuple[str, str, str, int]) -> dict:
+    flyer, variant, scenario_name, index = job
+    from sims.experiments.benchmark import Benchmark
+    from sims.experiments.runs import run_seed
+    from sims.flight.metrics import summary
+    from sims.flight.run import run_flight
+
+    scenario = {s.name: s for s in Benchmark().scenarios()}[scenario_name]
+    seed = run_seed(0, index, scenario_name)
+    config = scenario.config(flyer, seed)
+    changes = VARIANTS[variant]
+    if changes:
+        cascade = replace(config.controller.cascade, **changes)
+        config = replace(config, controller=replace(config.controller, cascade=cascade))
+    result = run_flight(config)
+    return dict(flyer=flyer, variant=variant, scenario=scenario_name, index=index, seed=seed,
+                status=result.outcome.value, rmse=summary(result)["rmse_3d_m"])
+
+
+def fly(args: argparse.Namespace) -> int:
+    from sims.experiments.benchmark import Benchmark
+    from sims.flight.run import draws_from_seed
+
+    variants = args.variants.split(",")
+    unknown = [v for v in variants if v not in VARIANTS]
+    if unknown:
+        print(f"preset_dev fly: unknown variant {unknown[0]!r}; variants: {', '.join(VARIANTS)}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    done = set()
+    if out.exists():
+        for line in out.read_text().splitlines():
+            row = json.loads(line)
+            done.add((row["flyer"], row["variant"], row["scenario"], row["index"]))
+    jobs = [(args.flyer, variant, scenario.name, index)
+            for variant in variants for scenario in Benchmark().scenarios()
+            for index in range(args.seeds if draws_from_seed(scenario.flight) else 1)
+            if (args.flyer, variant, scenario.name, index) not in done]
+    began = time.monotonic()
+    with ProcessPoolExecutor(args.jobs) as pool, out.open("a") as sink:
+        for k, row in enumerate(pool.map(_fly, jobs, chunksize=4), 1):
+            sink.write(json.dumps(row) + "\n")
+            sink.flush()
+            if k % 200 == 0 or k == len(jobs):
+                print(f"{k}/{len(jobs)} flights, {time.monotonic() - began:.0f} s", flush=True)
+    return 0
+
+
+def _median(values: list[float]) -> float:
+    values = sorted(values)
+    n = len(values)
+    return values[n // 2] if n % 2 else 0.5 * (values[n // 2 - 1] + values[n // 2])
+
+
+def table(args: argparse.Namespace) -> int:
+    path = Path(args.rows)
+    if not path.is_file():
+        print(f"preset_dev table: no such file {path}", file=sys.stderr)
+        return 2
+    rows = [json.loads(line) for line in path.read_text().splitlines()]
+    indices = {(r["scenario"], r["index"]) for r in rows}
+    by_flyer: dict[tuple[str, str], list[dict]] = collections.defaultdict(list)
+    for line in (ROOT / "docs" / "benchmark" / "runs.jsonl").read_text().splitlines():
+        r = json.loads(line)
+        if (r["scenario"], r["index"]) in indices:
+            by_flyer[(r["scenario"], r["flyer"])].append(r)
+    best: dict[str, tuple[str, float]] = {}
+    for (scenario, flyer), runs in by_flyer.items():
+        if all(r["status"] == "completed" for r in runs):
+            m = _median([r["rmse_3d_m"] for r in runs])
+            if scenario not in best or m < best[scenario][1]:
+                best[scenario] = (flyer, m)
+    mine: dict[tuple[str, str], list[dict]] = collections.defaultdict(list)
+    for r in rows:
+        mine[(r["variant"], r["scenario"])].append(r)
+    variants = [v for v in VARIANTS if any(k[0] == v for k in mine)]
+    cells = sorted({s.split("/", 1)[1] for _, s in mine})
+    print("| cell | " + " | ".join(variants) + " |")
+    print("|---|" + "---|" * len(variants))
+    for cell in cells:
+        entries = []
+        for variant in variants:
+            logs, diverged, flights = [], 0, 0
+            for (v, scenario), runs in mine.items():
+                if v != variant or scenario.split("/", 1)[1] != cell:
+                    continue
+                flights += len(runs)
+                completed = [r["rmse"] for r in runs if r["status"] == "completed"]
+                diverged += len(runs) - len(completed)
+                if completed and scenario in best:
+                    logs.append(math.log(_median(completed) / best[scenario][1]))
+            text = f"{math.exp(sum(logs) / len(logs)):.2f}" if logs else "-"
+            entries.append(text + (f" ({diverged}/{flights} div)" if diverged else ""))
+        print(f"| {cell} | " + " | ".join(entries) + " |")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python tools/preset_dev.py", description=__doc__.split("\n\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    p = commands.add_parser("fly", help="fly the variants on the dev set")
+    p.add_argument("--variants", default="before,rejoin,body,after", help="comma-separated: " + ", ".join(VARIANTS))
+    p.add_argument("--flyer", default="acnfc-fuzzy-tuned")
+    p.add_argument("--seeds", type=int, default=30)
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--out", required=True)
+    p.set_defaults(run=fly)
+    p = commands.add_parser("table", help="the per-cell ratios to the dev leaderboard's best")
+    p.add_argument("rows")
+    p.set_defaults(run=table)
+    args = parser.parse_args(argv)
+    return args.run(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
