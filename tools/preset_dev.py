@@ -18,7 +18,7 @@ One row per line (JSON), appended; an interrupted run resumes where it stopped. 
 (docs/testset.md).
 
 ``table``: per cell, the geometric mean over the trajectories of each variant's median 3-D RMSE over the best
-controller's in the committed dev leaderboard's runs (docs/benchmark/runs.jsonl, the same seed indices; the best
+controller's in the committed dev leaderboard's runs (docs/benchmark/runs.parquet, the same seed indices; the best
 is the lowest median among the controllers that completed every flight there), and the divergences.
 """
 
@@ -36,10 +36,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = {
-    "after": {},
     "before": {"rejoin": None, "body_feedforward": False},
     "rejoin": {"body_feedforward": False},
     "body": {"rejoin": None},
+    "after": {},
 }
 
 
@@ -105,9 +105,10 @@ def table(args: argparse.Namespace) -> int:
         return 2
     rows = [json.loads(line) for line in path.read_text().splitlines()]
     indices = {(r["scenario"], r["index"]) for r in rows}
+    from sims.experiments.benchmark import read_rows
+
     by_flyer: dict[tuple[str, str], list[dict]] = collections.defaultdict(list)
-    for line in (ROOT / "docs" / "benchmark" / "runs.jsonl").read_text().splitlines():
-        r = json.loads(line)
+    for r in read_rows(ROOT / "docs" / "benchmark"):
         if (r["scenario"], r["index"]) in indices:
             by_flyer[(r["scenario"], r["flyer"])].append(r)
     best: dict[str, tuple[str, float]] = {}
