@@ -2,6 +2,7 @@
 
     PYTHONPATH=$PWD nice -n 10 python tools/preset_dev.py fly --variants before,rejoin,after --out campaigns/preset/rows.jsonl
     python tools/preset_dev.py table campaigns/preset/rows.jsonl
+    PYTHONPATH=$PWD nice -n 10 python tools/preset_dev.py probe
 
 ``fly``: a flyer (default ``acnfc-fuzzy-tuned``) on every (trajectory, cell) of the benchmark's development set
 (``sims.experiments.benchmark.Benchmark()``: its default trajectories and cells), on the benchmark's own seeds
@@ -16,6 +17,12 @@ one flight where it does not), once per variant of the flyer's cascade options:
 
 One row per line (JSON), appended; an interrupted run resumes where it stopped. Two processes. Never the test set
 (docs/testset.md).
+
+``probe``: the four flight-preset rows (``FLYERS``) on the four dev trajectories, 60 s each, at effect levels no set
+uses, for the margins: first-order rotor lags of 45, 50, 55, 60 ms, and 2 periods of delay with a 10, 15 or 20 ms
+lag (``--levels``); one flight per (variant, flyer, trajectory, level), campaign seed 0, seed index 0; prints the
+flights lost per (variant, level). (The first version of ``body_feedforward``, which docs/robust.md compares, is
+the code of 49b9c18.)
 
 ``table``: per cell, the geometric mean over the trajectories of each variant's median 3-D RMSE over the best
 controller's in the committed dev leaderboard's runs (docs/benchmark/runs.parquet, the same seed indices; the best
@@ -92,6 +99,61 @@ def fly(args: argparse.Namespace) -> int:
     return 0
 
 
+FLYERS = ("acnfc-fuzzy-flight", "acnfc-pd-flight", "acnfc-fuzzy-tuned", "acnfc-pd-tuned")
+PROBE_LEVELS = ("lag-45ms", "lag-50ms", "lag-55ms", "lag-60ms", "delay2+lag-10ms", "delay2+lag-15ms",
+                "delay2+lag-20ms")
+
+
+def _probe_scenario(trajectory: str, level: str):
+    """A dev trajectory at a probe level: ``lag-<ms>`` (a rotor lag) or ``delay2+lag-<ms>`` (2 periods and a lag)."""
+    from sims.experiments.benchmark import BENCH_TRAJECTORIES, CELLS, Benchmark
+
+    delay, _, lag = level.rpartition("lag-")
+    base = CELLS["delay-2" if delay == "delay2+" else "lag-30ms"]
+    return Benchmark().scenario(BENCH_TRAJECTORIES[trajectory], base).changed(
+        {"plant.rotor_time_constant": float(lag.removesuffix("ms")) / 1000.0}, name=f"{trajectory}/{level}")
+
+
+def _probe_flight(job: tuple[str, str, str, str]) -> dict:
+    flyer, variant, trajectory, level = job
+    from sims.experiments.runs import run_seed
+    from sims.flight.run import run_flight
+
+    scenario = _probe_scenario(trajectory, level)
+    config = scenario.config(flyer, run_seed(0, 0, scenario.name)).replace(duration=60.0)
+    changes = VARIANTS[variant]
+    if changes:
+        cascade = replace(config.controller.cascade, **changes)
+        config = replace(config, controller=replace(config.controller, cascade=cascade))
+    result = run_flight(config)
+    return dict(flyer=flyer, variant=variant, trajectory=trajectory, level=level, status=result.outcome.value,
+                message=result.message)
+
+
+def probe(args: argparse.Namespace) -> int:
+    variants, levels = args.variants.split(","), args.levels.split(",")
+    bad = [v for v in variants if v not in VARIANTS] + [lv for lv in levels if lv not in PROBE_LEVELS]
+    if bad:
+        print(f"preset_dev probe: unknown variant or level {bad[0]!r}; variants: {', '.join(VARIANTS)}; levels: "
+              f"{', '.join(PROBE_LEVELS)}", file=sys.stderr)
+        return 2
+    jobs = [(flyer, variant, trajectory, level) for variant in variants for level in levels for flyer in FLYERS
+            for trajectory in ("spiral", "circle", "figure-eight", "min-snap")]
+    lost: dict[tuple[str, str], list[str]] = collections.defaultdict(list)
+    with ProcessPoolExecutor(args.jobs) as pool:
+        for k, row in enumerate(pool.map(_probe_flight, jobs), 1):
+            if row["status"] != "completed":
+                lost[(row["variant"], row["level"])].append(f"{row['flyer']} {row['trajectory']}")
+            if k % 50 == 0 or k == len(jobs):
+                print(f"{k}/{len(jobs)} flights", file=sys.stderr, flush=True)
+    per = len(FLYERS) * 4
+    print("| variant | " + " | ".join(levels) + " |")
+    print("|---|" + "---|" * len(levels))
+    for variant in variants:
+        print(f"| {variant} | " + " | ".join(f"{len(lost[(variant, level)])}/{per}" for level in levels) + " |")
+    return 0
+
+
 def _median(values: list[float]) -> float:
     values = sorted(values)
     n = len(values)
@@ -152,6 +214,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--out", required=True)
     p.set_defaults(run=fly)
+    p = commands.add_parser("probe", help="flights lost at margin levels no set uses (60 s, dev trajectories)")
+    p.add_argument("--variants", default="before,rejoin,body,after", help="comma-separated: " + ", ".join(VARIANTS))
+    p.add_argument("--levels", default=",".join(PROBE_LEVELS), help="comma-separated: " + ", ".join(PROBE_LEVELS))
+    p.add_argument("--jobs", type=int, default=2)
+    p.set_defaults(run=probe)
     p = commands.add_parser("table", help="the per-cell ratios to the dev leaderboard's best")
     p.add_argument("rows")
     p.set_defaults(run=table)
