@@ -28,6 +28,13 @@ adds to Eq. 3's and takes it off the feed-forward, ``moment_observer`` the angul
 moment, an inertia error or a lost rotor adds to Eq. 5's and takes I times it off U2..U4 (``_observe``: a
 first-order disturbance observer, Ohnishi et al. 1996, on accelerations differenced once per period as the
 project's INDI does; docs/robust.md, "Disturbance observers on the development set").
+
+Two more act on the feed-forward alone, so the loops' transfer functions stay as designed (docs/robust.md, "The
+catch-up and the attitude feed-forward on the development set"): ``rejoin`` gives a flight that starts off the
+reference a feasible way back (acnfc/rejoin.py: the loops track the reference plus an offset a square-root law
+returns to zero, its acceleration and jerk fed forward), and ``body_feedforward`` makes the attitude feed-forward
+the body's (acnfc/body_feedforward.py: Eq. 6 inverted for the reference's body rates, Eq. 5's inertia coupling
+cancelled) in place of ``tilt_acceleration_feedforward``'s Euler-angle accelerations.
 """
 
 from __future__ import annotations

@@ -202,6 +202,8 @@ _ALLOWED = {
                                  "experiment's effect cell",
     "tools/precision_dev.py": "a one-off measurement of docs/robust.md beyond the registry's cells (delay-2's "
                               "scenario at 3 periods, rotor-loss-30's at other lost shares), not an experiment's cell",
+    "tools/preset_dev.py": "docs/robust.md's margin probes: rotor lags at levels no set uses (45-60 ms, and with "
+                           "delay-2's 2 periods), kept out of the registry so that no benchmark cell has them",
 }
 
 
