@@ -3,6 +3,7 @@
     PYTHONPATH=$PWD nice -n 10 python tools/preset_dev.py fly --variants before,rejoin,after --out campaigns/preset/rows.jsonl
     python tools/preset_dev.py table campaigns/preset/rows.jsonl
     PYTHONPATH=$PWD nice -n 10 python tools/preset_dev.py probe
+    PYTHONPATH=$PWD python tools/preset_dev.py figure
 
 ``fly``: a flyer (default ``acnfc-fuzzy-tuned``) on every (trajectory, cell) of the benchmark's development set
 (``sims.experiments.benchmark.Benchmark()``: its default trajectories and cells), on the benchmark's own seeds
@@ -23,6 +24,9 @@ uses, for the margins: first-order rotor lags of 45, 50, 55, 60 ms, and 2 period
 lag (``--levels``); one flight per (variant, flyer, trajectory, level), campaign seed 0, seed index 0; prints the
 flights lost per (variant, level). (The first version of ``body_feedforward``, which docs/robust.md compares, is
 the code of 49b9c18.)
+
+``figure``: docs/images/preset-catch-up.png: the 3-D error of the dev spiral's catch-up from rest (nominal, first 5
+s) and the y error of the dev circle (nominal), before and after, with the best controller of each there.
 
 ``table``: per cell, the geometric mean over the trajectories of each variant's median 3-D RMSE over the best
 controller's in the committed dev leaderboard's runs (docs/benchmark/runs.parquet, the same seed indices; the best
@@ -154,6 +158,46 @@ def probe(args: argparse.Namespace) -> int:
     return 0
 
 
+def figure(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from sims.experiments.benchmark import BENCH_TRAJECTORIES, CELLS, Benchmark
+    from sims.flight.run import run_flight
+
+    def flight(trajectory: str, flyer: str, variant: str | None):
+        config = Benchmark().scenario(BENCH_TRAJECTORIES[trajectory], CELLS["nominal"]).config(flyer, 0)
+        if variant is not None and VARIANTS[variant]:
+            cascade = replace(config.controller.cascade, **VARIANTS[variant])
+            config = replace(config, controller=replace(config.controller, cascade=cascade))
+        return run_flight(config)
+
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    for flyer, variant, label, style in (("acnfc-fuzzy-tuned", "before", "acnfc-fuzzy-tuned, before", "C1--"),
+                                         ("acnfc-fuzzy-tuned", "after", "acnfc-fuzzy-tuned, after", "C0-"),
+                                         ("mpc-tuned", None, "mpc-tuned (best there)", "C7:")):
+        r = flight("spiral", flyer, variant)
+        error = np.linalg.norm(r.state[:, :3] - r.reference_position, axis=1)
+        keep = r.time <= 5.0
+        left.plot(r.time[keep], error[keep], style, label=label)
+    left.set(xlabel="t (s)", ylabel="3-D error (m)", title="dev spiral from rest, 5 m/s behind (nominal)")
+    left.legend()
+    for flyer, variant, label, style in (("acnfc-fuzzy-tuned", "before", "acnfc-fuzzy-tuned, before", "C1--"),
+                                         ("acnfc-fuzzy-tuned", "after", "acnfc-fuzzy-tuned, after", "C0-"),
+                                         ("indi-tuned", None, "indi-tuned (best there)", "C7:")):
+        r = flight("circle", flyer, variant)
+        right.plot(r.time, 1000.0 * (r.state[:, 1] - r.reference_position[:, 1]), style, label=label)
+    right.set(xlabel="t (s)", ylabel="y error (mm)", title="dev circle (nominal): the roll axis's error")
+    right.legend()
+    out = ROOT / "docs" / "images" / "preset-catch-up.png"
+    fig.savefig(out, dpi=110)
+    print(f"wrote {out.relative_to(ROOT)}")
+    return 0
+
+
 def _median(values: list[float]) -> float:
     values = sorted(values)
     n = len(values)
@@ -219,6 +263,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--levels", default=",".join(PROBE_LEVELS), help="comma-separated: " + ", ".join(PROBE_LEVELS))
     p.add_argument("--jobs", type=int, default=2)
     p.set_defaults(run=probe)
+    p = commands.add_parser("figure", help="docs/images/preset-catch-up.png")
+    p.set_defaults(run=figure)
     p = commands.add_parser("table", help="the per-cell ratios to the dev leaderboard's best")
     p.add_argument("rows")
     p.set_defaults(run=table)
