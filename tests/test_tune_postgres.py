@@ -172,8 +172,11 @@ def test_workers_on_postgres_finish_the_study_when_one_is_killed_mid_trial(datab
 
 @pytest.mark.long
 def test_two_commands_on_one_postgres_storage_finish_the_study_when_a_worker_is_killed(database, tmp_path):
-    # As two machines would: one starts the study with two workers, the other joins it with --resume.
-    total, name = 7, "pg-cli"
+    # As two machines would: one starts the study with two workers, the other joins it with --resume. 12 trials: with
+    # 7, a loaded machine could finish the study before the poll below caught a worker in the middle of a trial (1 of
+    # 6 fresh-clone CI runs, "no worker was found"); a longer study gives the poll more trials to catch, and every
+    # assertion below scales with ``total``.
+    total, name = 12, "pg-cli"
     common = ["--quick", "--study", name, "--storage", database, "--heartbeat", "1", "--no-validate"]
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable"}
     first = subprocess.Popen([sys.executable, "-m", "sims.tune", *common, "--trials", str(total), "--jobs", "2",
