@@ -47,10 +47,8 @@ import numpy as np
 from acnfc.critics import Critic, FuzzyCritic, FuzzyCriticTable, MamdaniOptions, PDCritic, PDCriticGains
 from acnfc.interface import Command, LearningDiagnostics, ReferenceLike
 from acnfc.learning import LearningRateSchedule
-from acnfc import body_feedforward as _body
-from acnfc import rejoin as _rejoin
-from acnfc.body_feedforward import attitude_moment
-from acnfc.rejoin import rejoin_update
+from acnfc.body_feedforward import SIZE as _BODY_MEMORY_SIZE, attitude_moment
+from acnfc.rejoin import START as _REJOIN_START, rejoin_update
 from acnfc.tables import LEARNING_RATES, NETWORK_INPUTS, Axis
 from acnfc.tsk import TSKNetwork
 from models.mixing import mixing_matrix
@@ -199,7 +197,7 @@ class ACNFCCascade:
         self._moment_gain = None if tau_m is None else self.control_period / (tau_m + self.control_period)
         self._mix_rows = tuple(tuple(float(v) for v in row) for row in mixing_matrix(self.params))
         # The start gap the re-join model acts on (m, m/s): START deviations of the noise floor.
-        self._rejoin_start = (_rejoin.START * o.noise_floor.position, _rejoin.START * o.noise_floor.velocity)
+        self._rejoin_start = (_REJOIN_START * o.noise_floor.position, _REJOIN_START * o.noise_floor.velocity)
         # The whole period as one compiled call (acnfc/kernels/fused.py) when the kernel implements every option;
         # None: the interpreted path below, which stays the reference the fused kernel is tested against.
         self._fused: FusedCascade | None = _fused.build(self)
@@ -234,7 +232,7 @@ class ACNFCCascade:
         self._feedforward_tilt = (0.0, 0.0)  # ... and the feed-forward phi_d, theta_d they are the rates of
         self._previous_feedforward_rate: tuple[float, float] | None = None  # ... of the last step
         self._saturated = False  # whether the last command needed a rotor outside [0, Omega_max]
-        self._body_memory = [0.0] * _body.SIZE  # body_feedforward's last reference body rates and their rate
+        self._body_memory = [0.0] * _BODY_MEMORY_SIZE  # body_feedforward's last reference body rates and their rate
         self._rejoin_state: list[float] | None = None  # the re-join model (``_rejoined``; None: no period yet)
         self._rejoin_active = False
         # The observers' memory (``_observe``, ``_remember``): the last period's velocity, body rates, thrust

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from acnfc import rejoin
+from acnfc.body_feedforward import SIZE as BODY_SIZE, attitude_moment
 from acnfc.cascade import CascadeOptions
 from acnfc.kernels import fused
 from acnfc.options import REJOIN_ACCELERATION
@@ -21,7 +22,7 @@ from sims.flight.metrics import summary
 from sims.flight.run import run_flight
 from sims.trajectory import Circle
 
-from flights import interpreted, spiral_config  # noqa: F401  (interpreted: a fixture)
+from flights import spiral_config
 
 FLIGHT = CascadeOptions.flight()
 WITHOUT = FLIGHT.replace(rejoin=None)
@@ -113,7 +114,6 @@ def test_the_fused_kernel_flies_the_model_as_the_interpreted_cascade(monkeypatch
 
 
 # ------------------------------------------------------------------ the attitude feed-forward in the body frame
-from acnfc.body_feedforward import SIZE as BODY_SIZE, attitude_moment  # noqa: E402
 
 _INERTIA = (2.093e-5, 2.093e-5, 4.122e-5)
 

@@ -94,11 +94,7 @@ def dev(args: argparse.Namespace) -> int:
         return 2
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    done = set()
-    if out.exists():
-        for line in out.read_text().splitlines():
-            row = json.loads(line)
-            done.add((row["tag"], row["flyer"], row["scenario"], row["index"]))
+    done = precision_dev.done_keys(out, ("tag", "flyer", "scenario", "index"))
     scenarios = _scenarios()
     jobs = [("before", FLYER, (None, None)), ("after", FLYER, after)]
     jobs += [("reference", name, None) for name in args.references.split(",") if name]

@@ -107,6 +107,14 @@ class _frozen:
             controller.ACNFC.step, fused.build = self._saved
 
 
+def done_keys(path: Path, fields: tuple[str, ...]) -> set[tuple]:
+    """The ``fields`` of every row already in the appended JSON-lines file ``path`` (none if it does not exist):
+    what a resumed run skips."""
+    if not path.exists():
+        return set()
+    return {tuple(json.loads(line)[f] for f in fields) for line in path.read_text().splitlines()}
+
+
 def dev(args: argparse.Namespace) -> int:
     from sims.experiments.runs import run_seed
     from sims.flight.metrics import summary
@@ -114,11 +122,7 @@ def dev(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    done = set()
-    if out.exists():
-        for line in out.read_text().splitlines():
-            row = json.loads(line)
-            done.add((row["tag"], row["flyer"], row["scenario"], row["index"]))
+    done = done_keys(out, ("tag", "flyer", "scenario", "index"))
     scenarios = _scenarios()
     began, flown = time.monotonic(), 0
     with out.open("a") as sink:

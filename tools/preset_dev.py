@@ -37,13 +37,17 @@ from __future__ import annotations
 
 import argparse
 import collections
+import functools
 import json
 import math
+import statistics
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import replace
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import precision_dev  # noqa: E402  (the sibling tool: its config helper and its resume keys)
 
 ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = {
@@ -54,20 +58,22 @@ VARIANTS = {
 }
 
 
+@functools.lru_cache(maxsize=1)
+def _dev_scenarios() -> dict:
+    """The benchmark's development scenarios by name, built once per process (not once per flight)."""
+    from sims.experiments.benchmark import Benchmark
+
+    return {s.name: s for s in Benchmark().scenarios()}
+
+
 def _fly(job: tuple[str, str, str, int]) -> dict:
     flyer, variant, scenario_name, index = job
-    from sims.experiments.benchmark import Benchmark
     from sims.experiments.runs import run_seed
     from sims.flight.metrics import summary
     from sims.flight.run import run_flight
 
-    scenario = {s.name: s for s in Benchmark().scenarios()}[scenario_name]
     seed = run_seed(0, index, scenario_name)
-    config = scenario.config(flyer, seed)
-    changes = VARIANTS[variant]
-    if changes:
-        cascade = replace(config.controller.cascade, **changes)
-        config = replace(config, controller=replace(config.controller, cascade=cascade))
+    config = precision_dev._with(_dev_scenarios()[scenario_name].config(flyer, seed), **VARIANTS[variant])
     result = run_flight(config)
     return dict(flyer=flyer, variant=variant, scenario=scenario_name, index=index, seed=seed,
                 status=result.outcome.value, rmse=summary(result)["rmse_3d_m"])
@@ -84,11 +90,7 @@ def fly(args: argparse.Namespace) -> int:
         return 2
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    done = set()
-    if out.exists():
-        for line in out.read_text().splitlines():
-            row = json.loads(line)
-            done.add((row["flyer"], row["variant"], row["scenario"], row["index"]))
+    done = precision_dev.done_keys(out, ("flyer", "variant", "scenario", "index"))
     jobs = [(args.flyer, variant, scenario.name, index)
             for variant in variants for scenario in Benchmark().scenarios()
             for index in range(args.seeds if draws_from_seed(scenario.flight) else 1)
@@ -125,11 +127,7 @@ def _probe_flight(job: tuple[str, str, str, str]) -> dict:
 
     scenario = _probe_scenario(trajectory, level)
     config = scenario.config(flyer, run_seed(0, 0, scenario.name)).replace(duration=60.0)
-    changes = VARIANTS[variant]
-    if changes:
-        cascade = replace(config.controller.cascade, **changes)
-        config = replace(config, controller=replace(config.controller, cascade=cascade))
-    result = run_flight(config)
+    result = run_flight(precision_dev._with(config, **VARIANTS[variant]))
     return dict(flyer=flyer, variant=variant, trajectory=trajectory, level=level, status=result.outcome.value,
                 message=result.message)
 
@@ -170,10 +168,7 @@ def figure(args: argparse.Namespace) -> int:
 
     def flight(trajectory: str, flyer: str, variant: str | None):
         config = Benchmark().scenario(BENCH_TRAJECTORIES[trajectory], CELLS["nominal"]).config(flyer, 0)
-        if variant is not None and VARIANTS[variant]:
-            cascade = replace(config.controller.cascade, **VARIANTS[variant])
-            config = replace(config, controller=replace(config.controller, cascade=cascade))
-        return run_flight(config)
+        return run_flight(config if variant is None else precision_dev._with(config, **VARIANTS[variant]))
 
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
     for flyer, variant, label, style in (("acnfc-fuzzy-tuned", "before", "acnfc-fuzzy-tuned, before", "C1--"),
@@ -198,12 +193,6 @@ def figure(args: argparse.Namespace) -> int:
     return 0
 
 
-def _median(values: list[float]) -> float:
-    values = sorted(values)
-    n = len(values)
-    return values[n // 2] if n % 2 else 0.5 * (values[n // 2 - 1] + values[n // 2])
-
-
 def table(args: argparse.Namespace) -> int:
     path = Path(args.rows)
     if not path.is_file():
@@ -220,7 +209,7 @@ def table(args: argparse.Namespace) -> int:
     best: dict[str, tuple[str, float]] = {}
     for (scenario, flyer), runs in by_flyer.items():
         if all(r["status"] == "completed" for r in runs):
-            m = _median([r["rmse_3d_m"] for r in runs])
+            m = statistics.median([r["rmse_3d_m"] for r in runs])
             if scenario not in best or m < best[scenario][1]:
                 best[scenario] = (flyer, m)
     mine: dict[tuple[str, str], list[dict]] = collections.defaultdict(list)
@@ -241,7 +230,7 @@ def table(args: argparse.Namespace) -> int:
                 completed = [r["rmse"] for r in runs if r["status"] == "completed"]
                 diverged += len(runs) - len(completed)
                 if completed and scenario in best:
-                    logs.append(math.log(_median(completed) / best[scenario][1]))
+                    logs.append(math.log(statistics.median(completed) / best[scenario][1]))
             text = f"{math.exp(sum(logs) / len(logs)):.2f}" if logs else "-"
             entries.append(text + (f" ({diverged}/{flights} div)" if diverged else ""))
         print(f"| {cell} | " + " | ".join(entries) + " |")

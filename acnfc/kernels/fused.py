@@ -452,8 +452,7 @@ def _rejoined(s: Any, ref: Any, constants: Any, switches: Any, memory: Any) -> A
     if memory[_REJOIN_FLAG] == 0.0:
         return ref
     shifted = memory[_REJOIN_REFERENCE:_REJOIN_REFERENCE + 14]
-    for i in range(14):
-        shifted[i] = ref[i]
+    shifted[9], shifted[10] = ref[9], ref[10]  # the yaw and its rate, as given; the rest offset below
     for i in range(3):
         shifted[i] = ref[i] + m[i]
         shifted[3 + i] = ref[3 + i] + m[3 + i]
