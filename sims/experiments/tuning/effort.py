@@ -8,7 +8,8 @@ Each study was run by ``python -m sims.tune --controller NAME --split equal-effo
 the 27 training flights of 20 s, and the 64 validation flights of 60 s on seeds no study flew. The page reads
 each study's committed ``definition.json``, ``timing.json`` and ``validation.parquet``; with windows (the
 default) it also flies the tuned critics on the validation flights again to measure whether their tracking
-holds after the training horizon: the 3-D RMSE of the last 20 s against that of seconds 10-30.
+holds after the training horizon: the 3-D RMSE of the last 20 s against that of seconds 10-30; and the
+fixed-gain textbook designs ``FIXED_GAIN`` on the same flights, whose ratios are the path's and the wind's alone.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import numpy as np
 from sims.config.markdown import table
 from sims.output.policy import CommandOutputs, OutputRefused, check_generated, record_generated
 
-__all__ = ["STUDIES", "WINDOW_GOAL", "main", "markdown", "window_ratios"]
+__all__ = ["FIXED_GAIN", "STUDIES", "WINDOW_GOAL", "main", "markdown", "reference_window_ratios", "window_ratios"]
 
 ROOT = Path(__file__).resolve().parents[3]
 DOC_PATH = ROOT / "docs" / "tuning-equal-effort.md"
@@ -51,6 +52,11 @@ SESSIONS: dict[str, str] = {
 #: The tuned critics' goal: on 60 s held-out flights, RMSE(last 20 s) <= 1.5 x RMSE(10-30 s).
 WINDOW_GOAL = 1.5
 EARLY, LATE = (10.0, 30.0), (40.0, 60.0)
+#: Fixed-gain textbook designs flown on the same windows (their shipped designs complete every validation flight):
+#: a ratio above the goal that they share is the flight's (its wind grows stronger late), not a schedule's.
+FIXED_GAIN: tuple[str, ...] = ("mpc", "indi")
+#: Where windows.json keeps the fixed-gain designs' windows, beside the critics'.
+FIXED_GAIN_KEY = "fixed-gain"
 
 
 def _validation(folder: Path) -> dict[str, list[dict]]:
@@ -67,25 +73,37 @@ def _mean_and_diverged(rows: list[dict]) -> tuple[float, int, int]:
 def window_ratios(critic: str, folder: Path, *, say=print) -> list[dict]:
     """Each validation flight of the study in ``folder`` flown with its tuned critic (``critic.toml``):
     label, RMSE of seconds 10-30 and 40-60 (m), and their ratio (NaN where the flight diverged first)."""
+    from acnfc.critics import Critic
+    from sims.config.tree import ACNFCController
+    from sims.experiments.tuning.study import preset
+
+    controller = ACNFCController(Critic(critic), preset(), critic_params=str(folder / "critic.toml"))
+    return _windows(lambda flight: controller, folder, critic, say)
+
+
+def reference_window_ratios(flyer: str, folder: Path, *, say=print) -> list[dict]:
+    """``window_ratios`` for a fixed-gain design (``FIXED_GAIN``: no learning, no schedule, nothing that knows the
+    training horizon) on the same validation flights: what the wind and the path alone do to the ratio."""
+    from sims.experiments.scenarios import controller_of
+
+    return _windows(lambda flight: controller_of(flyer, flight.config.controller), folder, flyer, say)
+
+
+def _windows(controller_of_flight, folder: Path, name: str, say) -> list[dict]:
     from dataclasses import replace
 
-    from acnfc.critics import Critic
     from sims.experiments.tuning.report_facts import read_definition
-    from sims.experiments.tuning.study import preset
     from sims.flight.metrics import window_rmse_3d
     from sims.flight.run import run_flight
-    from sims.config.tree import ACNFCController
 
-    definition = read_definition(folder)
-    controller = ACNFCController(Critic(critic), preset(), critic_params=str(folder / "critic.toml"))
-    flights = definition.split.validation.flights()
+    flights = read_definition(folder).split.validation.flights()
     out = []
     for i, flight in enumerate(flights):
-        result = run_flight(replace(flight.config, controller=controller))
+        result = run_flight(replace(flight.config, controller=controller_of_flight(flight)))
         early, late = window_rmse_3d(result, *EARLY), window_rmse_3d(result, *LATE)
         out.append({"label": flight.label, "early_m": early, "late_m": late, "ratio": late / early})
         if (i + 1) % 16 == 0 or i + 1 == len(flights):
-            say(f"{critic}: {i + 1}/{len(flights)} validation flights re-flown")
+            say(f"{name}: {i + 1}/{len(flights)} validation flights re-flown")
     return out
 
 
@@ -143,20 +161,39 @@ def markdown(studies: Sequence[tuple[str, Path]], windows: dict[str, list[dict]]
                   "and a 10 ms lag, the validation flights two periods and 20 ms. The benchmark's tuned rows fly "
                   "these files as they are: tuning is what the budget bought, on the training flights alone."]
     if windows:
+        critics = {k: v for k, v in windows.items() if k != FIXED_GAIN_KEY}
+        fixed = windows.get(FIXED_GAIN_KEY, {})
         lines += ["", "## Do the tuned critics keep tracking after the training horizon?", "",
                   f"Each tuned critic flown again on the 64 validation flights of 60 s: the 3-D RMSE of the last 20 s "
-                  f"(40-60 s) over that of seconds 10-30, per flight. Goal: at most {WINDOW_GOAL:g}.", ""]
+                  f"(40-60 s) over that of seconds 10-30, per flight. Goal: at most {WINDOW_GOAL:g}."
+                  + (f" Beside them, the same flights flown by the fixed-gain textbook designs "
+                     f"{', '.join(f'`{name}`' for name in fixed)} (no learning, no schedule: nothing that knows the "
+                     f"training horizon), so that a ratio the path and the wind give every controller is told from "
+                     f"one a critic's schedule gives." if fixed else ""), ""]
         rows = []
-        for critic, flights in windows.items():
+        for name, flights in [*((f"acnfc-{c}-tuned", f) for c, f in critics.items()), *fixed.items()]:
             ratios = np.array([f["ratio"] for f in flights if math.isfinite(f["ratio"])])
             worst = max(flights, key=lambda f: f["ratio"] if math.isfinite(f["ratio"]) else math.inf)
-            rows.append([f"acnfc-{critic}-tuned", len(ratios), _fmt(float(np.median(ratios)), 2),
+            rows.append([name, len(ratios), _fmt(float(np.median(ratios)), 2),
                          _fmt(float(np.max(ratios)), 2), worst["label"],
                          f"{int(np.sum(ratios <= WINDOW_GOAL))} of {len(flights)}",
                          _fmt(float(np.median([f['early_m'] for f in flights])), 4),
                          _fmt(float(np.median([f['late_m'] for f in flights])), 4)])
-        lines += table(["critic", "flights", "median ratio", "worst ratio", "worst flight", f"ratio <= {WINDOW_GOAL:g}",
+        lines += table(["controller", "flights", "median ratio", "worst ratio", "worst flight", f"ratio <= {WINDOW_GOAL:g}",
                         "median RMSE 10-30 s (m)", "median RMSE 40-60 s (m)"], rows)
+        over = sorted({f["label"] for flights in critics.values() for f in flights
+                       if not f["ratio"] <= WINDOW_GOAL}, key=str)
+        if over and fixed:
+            by_label = {name: {f["label"]: f["ratio"] for f in flights}
+                        for name, flights in [*((f"acnfc-{c}-tuned", f) for c, f in critics.items()), *fixed.items()]}
+            shared = [label for label in over if all(not by_label[name][label] <= WINDOW_GOAL for name in fixed)]
+            lines += ["", f"The flights on which a tuned critic's ratio exceeds {WINDOW_GOAL:g}, with every "
+                          f"controller's ratio on them:", "",
+                      *table(["flight", *by_label], [[label, *(_fmt(by_label[name][label], 2) for name in by_label)]
+                                                    for label in over]),
+                      "", f"On {len(shared)} of these {len(over)} flights every fixed-gain design's ratio exceeds "
+                          f"{WINDOW_GOAL:g} too" + (": on them the late window is harder for every controller, not for the "
+                                                    "critics alone." if len(shared) == len(over) else ".")]
     return "\n".join(lines) + "\n"
 
 
@@ -165,8 +202,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--studies", type=Path, default=ROOT / "studies", help="folder of the <name>-equal studies")
     parser.add_argument("--out", type=Path, default=DOC_PATH, help="the page to write (default docs/tuning-equal-effort.md)")
     parser.add_argument("--no-windows", action="store_true",
-                        help="do not re-fly the tuned critics' validation flights: the window table comes from "
-                             "docs/tuning-equal-effort/windows.json, as last flown")
+                        help="do not re-fly the tuned critics' validation flights (nor the fixed-gain designs' beside them): the "
+                             "window table comes from docs/tuning-equal-effort/windows.json, as last flown")
     parser.add_argument("--overwrite", action="store_true",
                         help="replace an existing --out this command did not write (its own are replaced anyway)")
     args = parser.parse_args(argv)
@@ -186,10 +223,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         windows = json.loads(WINDOWS_PATH.read_text(encoding="utf-8")) if WINDOWS_PATH.exists() else None
     else:
         windows = {}
+        say = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
         for controller, folder in studies[:2]:
             if (folder / "critic.toml").exists():
-                windows[controller.removeprefix("acnfc-")] = window_ratios(
-                    controller.removeprefix("acnfc-"), folder, say=lambda m: print(m, file=sys.stderr, flush=True))
+                windows[controller.removeprefix("acnfc-")] = window_ratios(controller.removeprefix("acnfc-"), folder,
+                                                                           say=say)
+        if windows:  # the same validation flights (every study's split is one: test_equal_effort)
+            folder = next(folder for _, folder in studies[:2] if (folder / "critic.toml").exists())
+            windows[FIXED_GAIN_KEY] = {flyer: reference_window_ratios(flyer, folder, say=say) for flyer in FIXED_GAIN}
         WINDOWS_PATH.parent.mkdir(parents=True, exist_ok=True)
         WINDOWS_PATH.write_text(json.dumps(windows, indent=1) + "\n", encoding="utf-8")
     args.out.write_text(markdown(studies, windows), encoding="utf-8")
