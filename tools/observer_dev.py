@@ -1,12 +1,19 @@
 """tools/observer_dev.py: the ACNFC flight preset's disturbance observers, measured on the development set only.
 
     PYTHONPATH=$PWD nice -n 10 python tools/observer_dev.py sweep
+    PYTHONPATH=$PWD nice -n 10 python tools/observer_dev.py axes
     PYTHONPATH=$PWD nice -n 10 python tools/observer_dev.py dev --out docs/precision/observer-rows.jsonl
     python tools/observer_dev.py table docs/precision/observer-rows.jsonl
 
 ``sweep``: the observers' time constants (``CascadeOptions.acceleration_observer``, ``.moment_observer``) on the
 circle and minimum-snap flights of the dev cells where a disturbance or a delay acts (seed index 0), the tuned
 fuzzy critic; 3-D RMSE in mm, "div" where the flight diverged.
+
+``axes``: why a faster moment observer diverges, on the same flights (interpreted cascade; nothing shipped
+changes): the roll/pitch time constant (``moment_observer``) apart from the yaw one, and the yaw model with this
+plant's rotor-inertia reaction -Jp Omega' (``acnfc.baselines.linear_hover.yaw_reaction_ratio``: 1.56 times the
+Eq. 7 yaw moment in the period after a change, which the project's INDI models and Eq. 5 does not). Both are
+patches of ``ACNFCCascade._observe`` / ``_remember`` in this tool only (``_axes``), not ``CascadeOptions`` fields.
 
 ``dev``: the tuned fuzzy critic (``acnfc-fuzzy-tuned``) on every (trajectory, cell) of the benchmark's development
 set (its default cells, plus rotor-loss-30, payload-20g, payload-10g-off-centre and delay-3, the delay-2 scenario
@@ -57,6 +64,87 @@ def _scenarios():
 def _observers(config, values):
     """``config`` with the two observers' time constants (None: off); the flyer's preset otherwise."""
     return precision_dev._with(config, **dict(zip(OBSERVERS, values)))
+
+
+#: ``axes``' variants: (roll/pitch time constant, yaw time constant, yaw model with the rotor reaction).
+AXES = ((0.05, 0.05, False), (0.03, 0.03, False), (0.02, 0.02, False), (0.01, 0.01, False), (0.05, 0.05, True),
+        (0.01, 0.01, True), (0.04, 0.05, False), (0.035, 0.05, False), (0.03, 0.05, False), (0.02, 0.05, False),
+        (0.01, 0.05, False))
+
+
+class _axes:
+    """With it, every ACNFC flies the interpreted cascade whose moment observer has its own yaw time constant
+    ``yaw`` (s) and, with ``reaction``, Eq. 5's yaw model plus the rotor-inertia reaction -Jp (Omega[k-1] -
+    Omega[k-2]) / T of the realised rotor speeds (the plant's, sims/plant/plant.py). It wraps the two methods:
+    the yaw residual is recovered from the shipped update (d1 = d0 + b (raw - d0)), so the observer is not
+    written a second time."""
+
+    def __init__(self, yaw: float, reaction: bool) -> None:
+        self.yaw, self.reaction = yaw, reaction
+
+    def __enter__(self) -> None:
+        import math as _math
+
+        from acnfc import cascade
+        from acnfc.kernels import fused
+
+        self._saved = cascade.ACNFCCascade._observe, cascade.ACNFCCascade._remember, fused.build
+        observe, remember = self._saved[:2]
+        yaw, reaction = self.yaw, self.reaction
+
+        def _remember(c, state, u1, u2, u3, u4):
+            first = c._observed is None
+            remember(c, state, u1, u2, u3, u4)
+            realised = c._observed[9:13]
+            squares = [max(0.0, sum(k * u for k, u in zip(row, realised))) for row in c._inv_rows]
+            spin = sum(sign * _math.sqrt(sq) for sign, sq in zip(c.params.rotor_spin_signs, squares))
+            c._axes_spin = (spin, 0.0 if first else c._axes_spin[0])
+
+        def _observe(c, state):
+            b, before = c._moment_gain, c._angular_disturbance
+            observe(c, state)
+            if b is None or c._observed is None:
+                return
+            dt, dr = c.control_period, before[2]
+            raw_r = dr + (c._angular_disturbance[2] - dr) / b
+            if reaction:
+                spin, spin0 = c._axes_spin
+                raw_r += c.params.rotor_inertia * (spin - spin0) / dt / c.params.inertia_z
+            gain = dt / (yaw + dt)
+            c._angular_disturbance = (*c._angular_disturbance[:2], dr + gain * (raw_r - dr))
+
+        cascade.ACNFCCascade._observe, cascade.ACNFCCascade._remember = _observe, _remember
+        fused.build = lambda c: None
+
+    def __exit__(self, *exc: object) -> None:
+        from acnfc import cascade
+        from acnfc.kernels import fused
+
+        cascade.ACNFCCascade._observe, cascade.ACNFCCascade._remember, fused.build = self._saved
+
+
+def axes(args: argparse.Namespace) -> int:
+    from sims.experiments.runs import run_seed
+    from sims.flight.metrics import summary
+    from sims.flight.run import run_flight
+
+    cells = ("nominal", "mismatch+30", "mismatch-30", "payload-20g", "roll-moment", "gust-15", "noise", "delay-2",
+             "delay-3", "lag-30ms", "rotor-loss-30")
+    wanted = {f"{trajectory}/{cell}" for cell in cells for trajectory in ("circle", "min-snap")}
+    scenarios = [s for s in _scenarios() if s.name in wanted]
+    scenarios.sort(key=lambda s: (cells.index(s.name.split("/")[1]), s.name))
+    print("| cell / trajectory | " + " | ".join(f"{rp} s, yaw {y} s" + (" + reaction" if r else "")
+                                             for rp, y, r in AXES) + " |")
+    print("|---|" + "---|" * len(AXES))
+    for scenario in scenarios:
+        row = []
+        for rp, y, reaction in AXES:
+            with _axes(y, reaction):
+                result = run_flight(_observers(scenario.config(FLYER, run_seed(0, 0, scenario.name)), (0.1, rp)))
+            row.append(f"{summary(result)['rmse_3d_m'] * 1000:.2f}" + ("" if result.outcome.value == "completed"
+                                                                        else " div"))
+        print(f"| {scenario.name} | " + " | ".join(row) + " |", flush=True)
+    return 0
 
 
 def sweep(args: argparse.Namespace) -> int:
@@ -184,6 +272,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tools/observer_dev.py", description=__doc__.split("\n\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
     commands.add_parser("sweep", help="the observers' time constants on the disturbed and delayed dev cells")
+    commands.add_parser("axes", help="the moment observer's roll/pitch and yaw time constants apart, and the yaw "
+                                     "model with the rotor reaction, on the same cells")
     v = commands.add_parser("dev", help="before/after on the development set (JSON lines, resumable)")
     v.add_argument("--out", required=True, help="the rows' file (appended)")
     v.add_argument("--seeds", type=int, default=30, help="seed indices where a cell draws from the seed")
@@ -194,7 +284,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if getattr(args, "seeds", 1) < 1:
         parser.error("--seeds must be >= 1")
-    return {"sweep": sweep, "dev": dev, "table": table}[args.command](args)
+    return {"sweep": sweep, "axes": axes, "dev": dev, "table": table}[args.command](args)
 
 
 if __name__ == "__main__":
