@@ -21,7 +21,7 @@ One row per line (JSON), appended; an interrupted run resumes where it stopped. 
 
 ``probe``: the four flight-preset rows (``FLYERS``) on the four dev trajectories, 60 s each, at effect levels no set
 uses, for the margins: first-order rotor lags of 45, 50, 55, 60 ms, and 2 periods of delay with a 10, 15 or 20 ms
-lag (``--levels``); one flight per (variant, flyer, trajectory, level), campaign seed 0, seed index 0; prints the
+lag (``--levels``; also ``delay-3``, 3 periods, on request); one flight per (variant, flyer, trajectory, level), campaign seed 0, seed index 0; prints the
 flights lost per (variant, level). (The first version of ``body_feedforward``, which docs/robust.md compares, is
 the code of 49b9c18.)
 
@@ -108,12 +108,19 @@ def fly(args: argparse.Namespace) -> int:
 FLYERS = ("acnfc-fuzzy-flight", "acnfc-pd-flight", "acnfc-fuzzy-tuned", "acnfc-pd-tuned")
 PROBE_LEVELS = ("lag-45ms", "lag-50ms", "lag-55ms", "lag-60ms", "delay2+lag-10ms", "delay2+lag-15ms",
                 "delay2+lag-20ms")
+#: Levels ``probe`` flies on request only (``--levels delay-3``): 3 periods of delay, no lag (the dev trajectories'
+#: counterpart of the test set's delay-3 cell, which no dev benchmark cell has).
+EXTRA_LEVELS = ("delay-3",)
 
 
 def _probe_scenario(trajectory: str, level: str):
-    """A dev trajectory at a probe level: ``lag-<ms>`` (a rotor lag) or ``delay2+lag-<ms>`` (2 periods and a lag)."""
+    """A dev trajectory at a probe level: ``lag-<ms>`` (a rotor lag), ``delay2+lag-<ms>`` (2 periods and a lag) or
+    ``delay-3`` (3 periods)."""
     from sims.experiments.benchmark import BENCH_TRAJECTORIES, CELLS, Benchmark
 
+    if level == "delay-3":
+        return Benchmark().scenario(BENCH_TRAJECTORIES[trajectory], CELLS["delay-2"]).changed(
+            {"realism.control_delay": 3}, name=f"{trajectory}/{level}")
     delay, _, lag = level.rpartition("lag-")
     base = CELLS["delay-2" if delay == "delay2+" else "lag-30ms"]
     return Benchmark().scenario(BENCH_TRAJECTORIES[trajectory], base).changed(
@@ -134,10 +141,10 @@ def _probe_flight(job: tuple[str, str, str, str]) -> dict:
 
 def probe(args: argparse.Namespace) -> int:
     variants, levels = args.variants.split(","), args.levels.split(",")
-    bad = [v for v in variants if v not in VARIANTS] + [lv for lv in levels if lv not in PROBE_LEVELS]
+    bad = [v for v in variants if v not in VARIANTS] + [lv for lv in levels if lv not in PROBE_LEVELS + EXTRA_LEVELS]
     if bad:
         print(f"preset_dev probe: unknown variant or level {bad[0]!r}; variants: {', '.join(VARIANTS)}; levels: "
-              f"{', '.join(PROBE_LEVELS)}", file=sys.stderr)
+              f"{', '.join(PROBE_LEVELS + EXTRA_LEVELS)}", file=sys.stderr)
         return 2
     jobs = [(flyer, variant, trajectory, level) for variant in variants for level in levels for flyer in FLYERS
             for trajectory in ("spiral", "circle", "figure-eight", "min-snap")]
@@ -153,6 +160,9 @@ def probe(args: argparse.Namespace) -> int:
     print("|---|" + "---|" * len(levels))
     for variant in variants:
         print(f"| {variant} | " + " | ".join(f"{len(lost[(variant, level)])}/{per}" for level in levels) + " |")
+    print()
+    for (variant, level), names in sorted(lost.items()):
+        print(f"lost, {variant} at {level}: " + ", ".join(sorted(names)))
     return 0
 
 
@@ -249,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
     p.set_defaults(run=fly)
     p = commands.add_parser("probe", help="flights lost at margin levels no set uses (60 s, dev trajectories)")
     p.add_argument("--variants", default="before,rejoin,body,after", help="comma-separated: " + ", ".join(VARIANTS))
-    p.add_argument("--levels", default=",".join(PROBE_LEVELS), help="comma-separated: " + ", ".join(PROBE_LEVELS))
+    p.add_argument("--levels", default=",".join(PROBE_LEVELS), help="comma-separated: " + ", ".join(PROBE_LEVELS + EXTRA_LEVELS))
     p.add_argument("--jobs", type=int, default=2)
     p.set_defaults(run=probe)
     p = commands.add_parser("figure", help="docs/images/preset-catch-up.png")
