@@ -21,7 +21,7 @@ One row per line (JSON), appended; an interrupted run resumes where it stopped. 
 
 ``probe``: the four flight-preset rows (``FLYERS``) on the four dev trajectories, 60 s each, at effect levels no set
 uses, for the margins: first-order rotor lags of 45, 50, 55, 60 ms, and 2 periods of delay with a 10, 15 or 20 ms
-lag (``--levels``; also ``delay-3``, 3 periods, on request); one flight per (variant, flyer, trajectory, level), campaign seed 0, seed index 0; prints the
+lag (``--levels``; also ``delay-3``, 3 periods, on request; ``--rejoin`` another re-join bound); one flight per (variant, flyer, trajectory, level), campaign seed 0, seed index 0; prints the
 flights lost per (variant, level). (The first version of ``body_feedforward``, which docs/robust.md compares, is
 the code of 49b9c18.)
 
@@ -127,15 +127,19 @@ def _probe_scenario(trajectory: str, level: str):
         {"plant.rotor_time_constant": float(lag.removesuffix("ms")) / 1000.0}, name=f"{trajectory}/{level}")
 
 
-def _probe_flight(job: tuple[str, str, str, str]) -> dict:
-    flyer, variant, trajectory, level = job
+def _probe_flight(job: tuple[str, str, str, str, float | None]) -> dict:
+    flyer, variant, trajectory, level, rejoin = job
     from sims.experiments.runs import run_seed
     from sims.flight.run import run_flight
 
     scenario = _probe_scenario(trajectory, level)
     config = scenario.config(flyer, run_seed(0, 0, scenario.name)).replace(duration=60.0)
-    result = run_flight(precision_dev._with(config, **VARIANTS[variant]))
+    switches = dict(VARIANTS[variant])
+    if rejoin is not None and switches.get("rejoin", True) is not None:  # the variants that keep the re-join model
+        switches["rejoin"] = rejoin
+    result = run_flight(precision_dev._with(config, **switches))
     return dict(flyer=flyer, variant=variant, trajectory=trajectory, level=level, status=result.outcome.value,
+                diverged_at=result.diverged_at,
                 message=result.message)
 
 
@@ -146,13 +150,17 @@ def probe(args: argparse.Namespace) -> int:
         print(f"preset_dev probe: unknown variant or level {bad[0]!r}; variants: {', '.join(VARIANTS)}; levels: "
               f"{', '.join(PROBE_LEVELS + EXTRA_LEVELS)}", file=sys.stderr)
         return 2
-    jobs = [(flyer, variant, trajectory, level) for variant in variants for level in levels for flyer in FLYERS
-            for trajectory in ("spiral", "circle", "figure-eight", "min-snap")]
+    if args.rejoin is not None and not (math.isfinite(args.rejoin) and args.rejoin > 0.0):
+        print(f"preset_dev probe: --rejoin must be a positive acceleration in m/s^2, got {args.rejoin!r}", file=sys.stderr)
+        return 2
+    jobs = [(flyer, variant, trajectory, level, args.rejoin) for variant in variants for level in levels
+            for flyer in FLYERS for trajectory in ("spiral", "circle", "figure-eight", "min-snap")]
     lost: dict[tuple[str, str], list[str]] = collections.defaultdict(list)
     with ProcessPoolExecutor(args.jobs) as pool:
         for k, row in enumerate(pool.map(_probe_flight, jobs), 1):
             if row["status"] != "completed":
-                lost[(row["variant"], row["level"])].append(f"{row['flyer']} {row['trajectory']}")
+                lost[(row["variant"], row["level"])].append(f"{row['flyer']} {row['trajectory']} "
+                                                            f"(at {row['diverged_at']:.1f} s)")
             if k % 50 == 0 or k == len(jobs):
                 print(f"{k}/{len(jobs)} flights", file=sys.stderr, flush=True)
     per = len(FLYERS) * 4
@@ -260,6 +268,8 @@ def main(argv: list[str] | None = None) -> int:
     p = commands.add_parser("probe", help="flights lost at margin levels no set uses (60 s, dev trajectories)")
     p.add_argument("--variants", default="before,rejoin,body,after", help="comma-separated: " + ", ".join(VARIANTS))
     p.add_argument("--levels", default=",".join(PROBE_LEVELS), help="comma-separated: " + ", ".join(PROBE_LEVELS + EXTRA_LEVELS))
+    p.add_argument("--rejoin", type=float, default=None, metavar="M_S2",
+                   help="the re-join model's acceleration bound in the variants that have it (default: the preset's)")
     p.add_argument("--jobs", type=int, default=2)
     p.set_defaults(run=probe)
     p = commands.add_parser("figure", help="docs/images/preset-catch-up.png")
