@@ -48,6 +48,7 @@ from acnfc.critics import Critic, FuzzyCritic, FuzzyCriticTable, MamdaniOptions,
 from acnfc.interface import Command, LearningDiagnostics, ReferenceLike
 from acnfc.learning import LearningRateSchedule
 from acnfc.body_feedforward import SIZE as _BODY_MEMORY_SIZE, attitude_moment
+from acnfc.delay_test import SIZE as _DELAY_TEST_SIZE, delay_test
 from acnfc.rejoin import START as _REJOIN_START, rejoin_update
 from acnfc.tables import LEARNING_RATES, NETWORK_INPUTS, Axis
 from acnfc.tsk import TSKNetwork
@@ -195,6 +196,13 @@ class ACNFCCascade:
         tau_a, tau_m = o.acceleration_observer, o.moment_observer
         self._acceleration_gain = None if tau_a is None else self.control_period / (tau_a + self.control_period)
         self._moment_gain = None if tau_m is None else self.control_period / (tau_m + self.control_period)
+        # Their faster coefficients while the delay test (acnfc/delay_test.py) finds none (None: no test).
+        # The test needs the moment observer's residuals; the faster translational one needs both observers on.
+        tau_m, tau_a = o.undelayed_moment_observer, o.undelayed_acceleration_observer
+        tested = tau_m is not None and self._moment_gain is not None
+        self._undelayed_moment_gain = self.control_period / (tau_m + self.control_period) if tested else None
+        self._undelayed_acceleration_gain = self.control_period / (tau_a + self.control_period) if (
+            tested and tau_a is not None and self._acceleration_gain is not None) else None
         self._mix_rows = tuple(tuple(float(v) for v in row) for row in mixing_matrix(self.params))
         # The start gap the re-join model acts on (m, m/s): START deviations of the noise floor.
         self._rejoin_start = (_REJOIN_START * o.noise_floor.position, _REJOIN_START * o.noise_floor.velocity)
@@ -240,6 +248,7 @@ class ACNFCCascade:
         self._observed: tuple[float, ...] | None = None
         self._acceleration_disturbance = (0.0, 0.0, 0.0)  # m/s^2, inertial
         self._angular_disturbance = (0.0, 0.0, 0.0)  # rad/s^2, body p', q', r'
+        self._delay_test = [0.0] * _DELAY_TEST_SIZE  # acnfc/delay_test.py's memory
         if self._fused is not None:
             self._fused.reset()
 
@@ -549,13 +558,27 @@ class ACNFCCascade:
         Angular (rad/s^2, body): the differenced p, q, r against Eq. 5's I w' = U + (I_y - I_z) q r, ... with the
         realised controls (``_remember``), so a saturated rotor is not read as a disturbance and the estimate
         cannot wind up on it.
+        With ``undelayed_moment_observer`` (and ``undelayed_acceleration_observer``), the roll and pitch (and the
+        translational) estimates use those faster time constants while acnfc/delay_test.py's test finds the
+        controls acting without delay; the yaw estimate keeps ``moment_observer``'s (this plant's rotor-inertia
+        reaction, which Eq. 5 does not model, makes a faster yaw observer diverge: docs/robust.md).
         """
         previous = self._observed
         if previous is None:
             return
         vx, vy, vz, p0, q0, r0, bx, by, bz, u1, u2, u3, u4 = previous
         params, dt, g = self.params, self.control_period, self.params.gravity
-        a = self._acceleration_gain
+        a, b = self._acceleration_gain, self._moment_gain
+        if b is not None:
+            ix, iy, iz = params.inertia_x, params.inertia_y, params.inertia_z
+            raw_p = (state.p - p0) / dt - (u2 + (iy - iz) * q0 * r0) / ix
+            raw_q = (state.q - q0) / dt - (u3 + (iz - ix) * r0 * p0) / iy
+            raw_r = (state.r - r0) / dt - (u4 + (ix - iy) * p0 * q0) / iz
+        b_tilt = b
+        if self._undelayed_moment_gain is not None and delay_test(self._delay_test, raw_p, raw_q, u2, u3, ix, iy, dt):
+            b_tilt = self._undelayed_moment_gain
+            if self._undelayed_acceleration_gain is not None:
+                a = self._undelayed_acceleration_gain
         if a is not None:
             cx, cy, cz = _thrust_direction(state.phi, state.theta, state.psi)
             bx, by, bz = 0.5 * (bx + cx), 0.5 * (by + cy), 0.5 * (bz + cz)
@@ -568,14 +591,9 @@ class ACNFCCascade:
             raw_x, raw_y = ax - lift * bx, ay - lift * by
             dx, dy, dz = self._acceleration_disturbance
             self._acceleration_disturbance = (dx + a * (raw_x - dx), dy + a * (raw_y - dy), dz + a * (raw_z - dz))
-        b = self._moment_gain
         if b is not None:
-            ix, iy, iz = params.inertia_x, params.inertia_y, params.inertia_z
-            raw_p = (state.p - p0) / dt - (u2 + (iy - iz) * q0 * r0) / ix
-            raw_q = (state.q - q0) / dt - (u3 + (iz - ix) * r0 * p0) / iy
-            raw_r = (state.r - r0) / dt - (u4 + (ix - iy) * p0 * q0) / iz
             dp, dq, dr = self._angular_disturbance
-            self._angular_disturbance = (dp + b * (raw_p - dp), dq + b * (raw_q - dq), dr + b * (raw_r - dr))
+            self._angular_disturbance = (dp + b_tilt * (raw_p - dp), dq + b_tilt * (raw_q - dq), dr + b * (raw_r - dr))
 
     def _remember(self, state: State, u1: float, u2: float, u3: float, u4: float) -> None:
         """What ``_observe`` needs of this period: the velocity, body rates and thrust direction measured, and

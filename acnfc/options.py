@@ -254,6 +254,17 @@ class CascadeOptions:
         "help": "time constant of a first-order disturbance observer on the angular acceleration: the differenced "
                 "body rates minus Eq. 5's (U2..U4 as the rotors can realise them, plus the inertia coupling), "
                 "low-passed and its moment I d taken off U2..U4; none: off"})
+    undelayed_moment_observer: float | None = field(default=None, metadata={
+        "omit_default": True, "unit": "s",
+        "help": "time constant of the roll and pitch moment observer while the controls act without delay "
+                "(acnfc/delay_test.py: from the second period on, given up for good if within the first second the "
+                "rates do not show the controls acting without delay); without moment_observer it does nothing; "
+                "none: off"})
+    undelayed_acceleration_observer: float | None = field(default=None, metadata={
+        "omit_default": True, "unit": "s",
+        "help": "time constant of the translational observer while the controls act without delay (the same "
+                "test as undelayed_moment_observer's; without it, or without acceleration_observer, it does "
+                "nothing); none: off"})
     body_feedforward: bool = field(default=False, metadata={
         "omit_default": True,
         "help": "the attitude feed-forward in the body frame (acnfc/body_feedforward.py), in place of "
@@ -282,10 +293,12 @@ class CascadeOptions:
         tau = self.attitude_reference_filter
         if tau is not None and not (math.isfinite(tau) and tau > 0.0):
             raise ValueError(f"attitude_reference_filter must be a positive time constant in s or None, got {tau!r}")
-        for name in ("acceleration_observer", "moment_observer"):
+        for name in ("acceleration_observer", "moment_observer", "undelayed_moment_observer",
+                     "undelayed_acceleration_observer"):
             tau = getattr(self, name)
             if tau is not None and not (isinstance(tau, (int, float)) and math.isfinite(tau) and tau > 0.0):
                 raise ValueError(f"{name} must be a positive time constant in s or None, got {tau!r}")
+
         bound = self.rejoin
         if bound is not None and not (isinstance(bound, (int, float)) and math.isfinite(bound) and bound > 0.0):
             raise ValueError(f"rejoin must be a positive acceleration bound in m/s^2 or None, got {bound!r}")
@@ -354,7 +367,11 @@ class CascadeOptions:
         (``rejoin``, ``REJOIN_ACCELERATION``; acnfc/rejoin.py) for flights that start off the reference, chosen
         and measured on the development set only (docs/robust.md, "A re-join model for the catch-up"). Then
         the attitude feed-forward in the body frame (``body_feedforward``; acnfc/body_feedforward.py), measured on
-        the development set only (docs/robust.md, "The attitude feed-forward in the body frame").
+        the development set only (docs/robust.md, "The attitude feed-forward in the body frame"). Then faster
+        observers where the controls act without delay (``undelayed_moment_observer`` 0.01 s for roll and pitch,
+        ``undelayed_acceleration_observer`` 0.05 s; acnfc/delay_test.py's test gives them up within the first
+        second wherever a delay or a rotor lag shows), chosen and measured on the development set only
+        (docs/robust.md, "Faster observers where the controls act without delay").
         """
         return cls(
             tilt_limit=math.radians(45.0), thrust_tilt_floor=math.cos(math.radians(45.0)), yaw_rotation=True,
@@ -363,6 +380,7 @@ class CascadeOptions:
             consequent_bound=0.5, normalised_learning=True, saturation_freeze=True,
             exact_tilt=True, drag_feedforward=True, tilt_acceleration_feedforward=True,
             acceleration_observer=0.1, moment_observer=0.05, rejoin=REJOIN_ACCELERATION, body_feedforward=True,
+            undelayed_moment_observer=0.01, undelayed_acceleration_observer=0.05,
         )
 
     def without(self, name: str) -> CascadeOptions:

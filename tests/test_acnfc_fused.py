@@ -247,6 +247,11 @@ def test_the_flight_preset_and_each_ablation_are_the_interpreted_path_bit_for_bi
         ablated, *_ = _both(critic, CascadeOptions.flight().without(name), periods)
         # ... and each switch changes the commands (U1..U4) somewhere: on the preset for the observers, on the
         # preset without them for the others (where their mechanisms act, above).
+        if name in ("undelayed_moment_observer", "undelayed_acceleration_observer"):
+            # These periods' rates are drawn at random, which the delay test reads as no evidence of undelayed
+            # controls: it gives the fast constants up at once, and the ablation changes nothing here (both paths
+            # agree, above); tests/test_delay_test.py flies them where they act.
+            continue
         if name in observers:
             assert any(a.controls != b.controls for a, b in zip(preset, ablated)), name
         elif name == "tilt_acceleration_feedforward":  # body_feedforward's moments replace its own: off with it

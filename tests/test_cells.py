@@ -276,6 +276,8 @@ _LATER_DEFAULTS = {
     ("CascadeOptions", "moment_observer"): None,
     ("CascadeOptions", "rejoin"): None,  # the re-join model and the body-frame feed-forward (omit_default too)
     ("CascadeOptions", "body_feedforward"): False,
+    ("CascadeOptions", "undelayed_moment_observer"): None,  # the delay test's faster observers (omit_default too)
+    ("CascadeOptions", "undelayed_acceleration_observer"): None,
 }
 
 

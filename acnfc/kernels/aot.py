@@ -33,10 +33,12 @@ ENV_JIT = "ACNFC_JIT"
 #: The source files compiled into each package's module (paths relative to the project's root).
 SOURCES: dict[str, tuple[str, ...]] = {
     "acnfc": ("acnfc/kernels/fused.py", "acnfc/kernels/fastpath.py", "acnfc/learning.py", "acnfc/kernels/mpc.py",
-              "acnfc/kernels/baselines.py", "acnfc/kernels/addresses.py", "models/analytic.py", "acnfc/rejoin.py", "acnfc/body_feedforward.py"),
+              "acnfc/kernels/baselines.py", "acnfc/kernels/addresses.py", "models/analytic.py", "acnfc/rejoin.py", "acnfc/body_feedforward.py",
+              "acnfc/delay_test.py"),
     "sims": ("sims/flight/compiled.py", "sims/plant/native.py", "acnfc/kernels/fused.py",
              "acnfc/kernels/fastpath.py", "acnfc/learning.py", "acnfc/kernels/baselines.py", "acnfc/kernels/mpc.py",
-             "acnfc/kernels/addresses.py", "models/analytic.py", "acnfc/rejoin.py", "acnfc/body_feedforward.py"),
+             "acnfc/kernels/addresses.py", "models/analytic.py", "acnfc/rejoin.py", "acnfc/body_feedforward.py",
+              "acnfc/delay_test.py"),
 }
 #: The kernels that Python calls itself (not only from other kernels), each exported by its package's module
 #: under its own name: their stand-ins (acnfc.kernels.jit) call the export, not numba. ``packed_step``, which

@@ -42,6 +42,7 @@ import numpy as np
 
 from acnfc import learning
 from acnfc import body_feedforward as _body
+from acnfc import delay_test as _delay
 from acnfc import rejoin as _rejoin
 from acnfc.kernels import fastpath as _fastpath
 from acnfc.interface import Command, LearningDiagnostics
@@ -80,6 +81,9 @@ _ACCELERATION_GAIN, _MOMENT_GAIN, _MIXER = _DRAG + 3, _DRAG + 4, _DRAG + 5
 # Then the re-join model's horizontal acceleration bound (``CascadeOptions.rejoin``; NaN: off) and the start gap
 # it acts on, position and velocity (``ACNFCCascade._rejoin_start``).
 _REJOIN_BOUND = _MIXER + 16
+# Then the observers' faster dt / (tau + dt) while the delay test finds none (undelayed_moment_observer,
+# undelayed_acceleration_observer; NaN: off), after the re-join bound's two start gaps.
+_UNDELAYED_MOMENT_GAIN, _UNDELAYED_ACCELERATION_GAIN = _REJOIN_BOUND + 3, _REJOIN_BOUND + 4
 (_POSITION_ACCELERATION, _THRUST_ACCELERATION, _ATTITUDE_ACCELERATION, _YAW_ROTATION, _FEEDFORWARD,
  _FINITE_DIFFERENCE, _HAS_TILT_LIMIT) = range(7)
 # ``ACNFCCascade._attitude_reference_rate`` in the attitude e_dot (attitude_reference_filter or
@@ -92,6 +96,8 @@ _EXACT_TILT, _DRAG_FEEDFORWARD, _TILT_ACCELERATION = range(11, 14)
 _ACCELERATION_OBSERVER, _MOMENT_OBSERVER = range(14, 16)
 # The re-join model (``rejoin``), the body-frame attitude feed-forward (``body_feedforward``).
 _REJOIN, _BODY_FEEDFORWARD = 16, 17
+# The delay test (undelayed_moment_observer), and the faster translational observer with it.
+_DELAY_TEST, _UNDELAYED_ACCELERATION = 18, 19
 # memory: previous e of x, y, z, phi, theta, psi (NaN: none yet), previous phi_d, theta_d, psi_d, and 1.0
 # once there is a previous attitude reference; then the previous feedback part of phi_d, theta_d and 1.0 once
 # there is one (``_previous_feedback_reference``), the filtered phi_d', theta_d'
@@ -113,7 +119,9 @@ _REJOIN_STATE, _REJOIN_FLAG, _REJOIN_REFERENCE = 41, 41 + _rejoin.SIZE, 42 + _re
 _BODY_MEMORY = _REJOIN_REFERENCE + 14
 # Then the feed-forward phi_d, theta_d of this period (``_feedforward_tilt``, 0 until set), for body_feedforward.
 _FF_TILT_PHI, _FF_TILT_THETA = _BODY_MEMORY + _body.SIZE, _BODY_MEMORY + _body.SIZE + 1
-_MEMORY = _FF_TILT_THETA + 1
+# Then the delay test's memory (``ACNFCCascade._delay_test``, acnfc/delay_test.py; zero at the start).
+_DELAY_TEST_MEMORY = _FF_TILT_THETA + 1
+_MEMORY = _DELAY_TEST_MEMORY + _delay.SIZE
 # The reference: position, velocity, acceleration, yaw, yaw rate, jerk.
 _REFERENCE = 14
 # out: U1..U4, phi_d, theta_d, psi_d, then per loop (e, e_dot, r, eta, effort, consequent norm).
@@ -429,6 +437,7 @@ def cascade_step(t: float, s: Any, ref: Any, constants: Any, switches: Any, ints
 
 
 _rejoin_update = _jit(_rejoin.rejoin_update)
+_delay_test = _jit(_delay.delay_test)
 _attitude_moment = _jit(_body.attitude_moment)
 
 
@@ -537,8 +546,21 @@ def _observe(s: Any, constants: Any, switches: Any, memory: Any) -> None:
     bx, by, bz = memory[o + 6], memory[o + 7], memory[o + 8]
     u1, u2, u3, u4 = memory[o + 9], memory[o + 10], memory[o + 11], memory[o + 12]
     dt, g = constants[_DT], constants[_GRAVITY]
+    ix, iy, iz = constants[_INERTIA_X], constants[_INERTIA_Y], constants[_INERTIA_Z]
+    raw_p = raw_q = raw_r = 0.0
+    if switches[_MOMENT_OBSERVER] != 0:
+        raw_p = (s[9] - p0) / dt - (u2 + (iy - iz) * q0 * r0) / ix
+        raw_q = (s[10] - q0) / dt - (u3 + (iz - ix) * r0 * p0) / iy
+        raw_r = (s[11] - r0) / dt - (u4 + (ix - iy) * p0 * q0) / iz
+    b = constants[_MOMENT_GAIN]
+    a = constants[_ACCELERATION_GAIN]
+    b_tilt = b
+    if switches[_DELAY_TEST] != 0 and _delay_test(memory[_DELAY_TEST_MEMORY:_DELAY_TEST_MEMORY + _delay.SIZE],
+                                                  raw_p, raw_q, u2, u3, ix, iy, dt):
+        b_tilt = constants[_UNDELAYED_MOMENT_GAIN]
+        if switches[_UNDELAYED_ACCELERATION] != 0:
+            a = constants[_UNDELAYED_ACCELERATION_GAIN]
     if switches[_ACCELERATION_OBSERVER] != 0:
-        a = constants[_ACCELERATION_GAIN]
         cx, cy, cz = _thrust_direction(s[6], s[7], s[8])
         bx, by, bz = 0.5 * (bx + cx), 0.5 * (by + cy), 0.5 * (bz + cz)
         ax, ay, az = (s[3] - vx) / dt, (s[4] - vy) / dt, (s[5] - vz) / dt
@@ -553,14 +575,10 @@ def _observe(s: Any, constants: Any, switches: Any, memory: Any) -> None:
         dx, dy, dz = memory[d], memory[d + 1], memory[d + 2]
         memory[d], memory[d + 1], memory[d + 2] = dx + a * (raw_x - dx), dy + a * (raw_y - dy), dz + a * (raw_z - dz)
     if switches[_MOMENT_OBSERVER] != 0:
-        b = constants[_MOMENT_GAIN]
-        ix, iy, iz = constants[_INERTIA_X], constants[_INERTIA_Y], constants[_INERTIA_Z]
-        raw_p = (s[9] - p0) / dt - (u2 + (iy - iz) * q0 * r0) / ix
-        raw_q = (s[10] - q0) / dt - (u3 + (iz - ix) * r0 * p0) / iy
-        raw_r = (s[11] - r0) / dt - (u4 + (ix - iy) * p0 * q0) / iz
         d = _ANGULAR_DISTURBANCE
         dp, dq, dr = memory[d], memory[d + 1], memory[d + 2]
-        memory[d], memory[d + 1], memory[d + 2] = dp + b * (raw_p - dp), dq + b * (raw_q - dq), dr + b * (raw_r - dr)
+        memory[d], memory[d + 1], memory[d + 2] = \
+            dp + b_tilt * (raw_p - dp), dq + b_tilt * (raw_q - dq), dr + b * (raw_r - dr)
 
 
 @_jit
@@ -696,6 +714,8 @@ def supports(options: CascadeOptions) -> bool:
         "acceleration_observer": None, "moment_observer": None,
         # The re-join model (a bound or None) and the body-frame attitude feed-forward (a flag), read by __init__.
         "rejoin": None, "body_feedforward": None,
+        # The delay test's faster observers (time constants or None, read by __init__ from the cascade).
+        "undelayed_moment_observer": None, "undelayed_acceleration_observer": None,
     }
     # Enum members are listed as they are today: a member added later is not one the kernel implements.
     if {len(Seed), len(PositionOutput), len(ThrustOutput), len(AttitudeOutput), len(ErrorRate), len(YJacobian),
@@ -790,6 +810,8 @@ class FusedCascade:
                       cascade._moment_gain if cascade._moment_gain is not None else nan]
         constants += [c for row in cascade._mix_rows for c in row]
         constants += [o.rejoin if o.rejoin is not None else nan, *cascade._rejoin_start]
+        constants += [cascade._undelayed_moment_gain if cascade._undelayed_moment_gain is not None else nan,
+                      cascade._undelayed_acceleration_gain if cascade._undelayed_acceleration_gain is not None else nan]
         angle = o.position_output is PositionOutput.ANGLE
         switches = [o.position_output is PositionOutput.ACCELERATION, o.thrust_output is ThrustOutput.ACCELERATION,
                     o.attitude_output is AttitudeOutput.ANGULAR_ACCELERATION, o.yaw_rotation,
@@ -798,7 +820,8 @@ class FusedCascade:
                     o.jerk_feedforward and o.reference_feedforward and angle, reference_filter is not None,
                     o.saturation_freeze, o.exact_tilt, o.drag_feedforward, o.tilt_acceleration_feedforward,
                     o.acceleration_observer is not None, o.moment_observer is not None, o.rejoin is not None,
-                    o.body_feedforward]
+                    o.body_feedforward, cascade._undelayed_moment_gain is not None,
+                    cascade._undelayed_acceleration_gain is not None]
         self._jerk = bool(switches[_JERK_RATE])  # the only case the interpreted path reads reference.jerk
         float_pieces = (constants, floats.ravel().tolist(), mf, params, rates, breaks, seeds)
         int_pieces = ([int(v) for v in switches], ints.ravel().tolist(), layout)
@@ -839,6 +862,7 @@ class FusedCascade:
         self._memory[_ACCELERATION_DISTURBANCE:_ACCELERATION_DISTURBANCE + 6] = 0.0
         self._memory[_BODY_MEMORY:_BODY_MEMORY + _body.SIZE] = 0.0
         self._memory[_FF_TILT_PHI] = self._memory[_FF_TILT_THETA] = 0.0
+        self._memory[_DELAY_TEST_MEMORY:_DELAY_TEST_MEMORY + _delay.SIZE] = 0.0
 
     def step(self, t: float, state: State, reference: Any) -> Command:
         """``ACNFCCascade.step`` through ``cascade_step``."""
