@@ -536,6 +536,15 @@ class ACNFCCascade:
         dt = self.control_period
         return (rate[0] - previous[0]) / dt, (rate[1] - previous[1]) / dt
 
+    @property
+    def observers_undelayed(self) -> bool:
+        """Whether the observers fly their faster constants (``undelayed_moment_observer``): the delay test
+        (acnfc/delay_test.py) has kept them so far. False without the option or the moment observer."""
+        if self._undelayed_moment_gain is None:
+            return False
+        memory = self._delay_test if self._fused is None else self._fused.delay_test_memory()
+        return memory[2] != 0.0 and memory[10] == 0.0
+
     def _observe(self, state: State) -> None:
         """The disturbance observers' update at the start of a period (``acceleration_observer``,
         ``moment_observer``): the residual between the acceleration measured over the last period and the one

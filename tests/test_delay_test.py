@@ -116,11 +116,12 @@ def test_the_flight_preset_keeps_the_fast_constants_without_delay_and_gives_them
     preset = CascadeOptions.flight()
     assert (preset.undelayed_moment_observer, preset.undelayed_acceleration_observer) == (0.01, 0.05)
     undelayed, fast = _fly(preset, 0)
-    assert undelayed._delay_test[10] == 0.0
+    assert undelayed._delay_test[10] == 0.0 and undelayed.observers_undelayed
     _, slow = _fly(preset.replace(undelayed_moment_observer=None, undelayed_acceleration_observer=None), 0)
     assert fast != slow  # the constants act
     delayed, _ = _fly(preset, 1)
-    assert delayed._delay_test[10] == 1.0
+    assert delayed._delay_test[10] == 1.0 and not delayed.observers_undelayed
+    assert _fly(preset, 0, fused=True)[0].observers_undelayed and not _fly(preset, 1, fused=True)[0].observers_undelayed
 
 
 def test_the_fused_kernel_runs_the_same_test_bit_for_bit():

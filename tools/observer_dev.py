@@ -2,6 +2,7 @@
 
     PYTHONPATH=$PWD nice -n 10 python tools/observer_dev.py sweep
     PYTHONPATH=$PWD nice -n 10 python tools/observer_dev.py axes
+    PYTHONPATH=$PWD nice -n 10 python tools/observer_dev.py undelayed --seeds 8
     PYTHONPATH=$PWD nice -n 10 python tools/observer_dev.py dev --out docs/precision/observer-rows.jsonl
     python tools/observer_dev.py table docs/precision/observer-rows.jsonl
 
@@ -14,6 +15,13 @@ changes): the roll/pitch time constant (``moment_observer``) apart from the yaw 
 plant's rotor-inertia reaction -Jp Omega' (``acnfc.baselines.linear_hover.yaw_reaction_ratio``: 1.56 times the
 Eq. 7 yaw moment in the period after a change, which the project's INDI models and Eq. 5 does not). Both are
 patches of ``ACNFCCascade._observe`` / ``_remember`` in this tool only (``_axes``), not ``CascadeOptions`` fields.
+
+``undelayed``: the flight preset's faster observers where the controls act without delay
+(``undelayed_moment_observer``, ``undelayed_acceleration_observer``; acnfc/delay_test.py): every dev scenario of
+``dev`` (seed indices 0..``--seeds``-1 where a cell draws from the seed), ``--flyers`` (default the tuned fuzzy
+critic), with the two fields off ("without") and as the preset has them ("with"); per scenario the median and
+worst 3-D RMSE (mm) and the flights lost, and the share of flights that kept the fast constants after the test's
+window. Prints a markdown table.
 
 ``dev``: the tuned fuzzy critic (``acnfc-fuzzy-tuned``) on every (trajectory, cell) of the benchmark's development
 set (its default cells, plus rotor-loss-30, payload-20g, payload-10g-off-centre and delay-3, the delay-2 scenario
@@ -207,6 +215,79 @@ def dev(args: argparse.Namespace) -> int:
     return 0
 
 
+UNDELAYED = ("undelayed_moment_observer", "undelayed_acceleration_observer")
+
+
+def _undelayed_flight(job: tuple) -> dict:
+    flyer, name, index, variant = job
+    from acnfc import cascade as cascade_module
+    from sims.experiments.runs import run_seed
+    from sims.flight.metrics import summary
+    from sims.flight.run import run_flight
+
+    scenario = _scenario_named(name)
+    config = scenario.config(flyer, run_seed(0, index, scenario.name))
+    if variant == "without":
+        config = precision_dev._with(config, **dict.fromkeys(UNDELAYED))
+    kept = []  # whether each cascade built for this flight kept the fast constants (read after the flight)
+    built = cascade_module.ACNFCCascade.__init__
+
+    def remember(self, *args, **kwargs):
+        built(self, *args, **kwargs)
+        kept.append(self)
+    cascade_module.ACNFCCascade.__init__ = remember
+    try:
+        result = run_flight(config)
+    finally:
+        cascade_module.ACNFCCascade.__init__ = built
+    fast = bool(kept) and all(c.observers_undelayed for c in kept)
+    return dict(flyer=flyer, scenario=name, index=index, variant=variant, status=result.outcome.value,
+                rmse_mm=summary(result)["rmse_3d_m"] * 1000.0, fast=fast)
+
+
+@functools.lru_cache(maxsize=1)
+def _scenarios_by_name() -> dict:
+    return {s.name: s for s in _scenarios()}
+
+
+def _scenario_named(name: str):
+    return _scenarios_by_name()[name]
+
+
+def undelayed(args: argparse.Namespace) -> int:
+    from concurrent.futures import ProcessPoolExecutor
+    import statistics
+
+    from sims.flight.run import draws_from_seed
+
+    flyers = [f for f in args.flyers.split(",") if f]
+    jobs = [(flyer, s.name, index, variant) for flyer in flyers for s in _scenarios()
+            for index in range(args.seeds if draws_from_seed(s.flight) else 1) for variant in ("without", "with")]
+    rows: dict[tuple[str, str, str], list[dict]] = collections.defaultdict(list)
+    with ProcessPoolExecutor(args.jobs) as pool:
+        for k, row in enumerate(pool.map(_undelayed_flight, jobs, chunksize=8), 1):
+            rows[(row["flyer"], row["scenario"], row["variant"])].append(row)
+            if k % 200 == 0 or k == len(jobs):
+                print(f"{k}/{len(jobs)} flights", file=sys.stderr, flush=True)
+
+    def cell(group: list[dict]) -> str:
+        done = [r["rmse_mm"] for r in group if r["status"] == "completed"]
+        lost = len(group) - len(done)
+        text = f"{statistics.median(done):.2f} / {max(done):.2f}" if done else "-"
+        return text + (f" ({lost} lost)" if lost else "")
+    print("| flyer | scenario | flights | without: median / worst (mm) | with | with / without (median) | kept fast |")
+    print("|---|---|---|---|---|---|---|")
+    for flyer in flyers:
+        for s in _scenarios():
+            a, b = rows[(flyer, s.name, "without")], rows[(flyer, s.name, "with")]
+            da = [r["rmse_mm"] for r in a if r["status"] == "completed"]
+            db = [r["rmse_mm"] for r in b if r["status"] == "completed"]
+            ratio = f"{statistics.median(db) / statistics.median(da):.2f}" if da and db else "-"
+            print(f"| {flyer} | {s.name} | {len(a)} | {cell(a)} | {cell(b)} | {ratio} | "
+                  f"{sum(r['fast'] for r in b)}/{len(b)} |")
+    return 0
+
+
 def _leaderboard_best() -> dict[tuple[str, str], tuple[str, float]]:
     """(cell, trajectory) -> (best controller, its median 3-D RMSE in m) from the leaderboard's best table."""
     text = LEADERBOARD.read_text()
@@ -279,12 +360,17 @@ def main(argv: list[str] | None = None) -> int:
     v.add_argument("--seeds", type=int, default=30, help="seed indices where a cell draws from the seed")
     v.add_argument("--references", default="indi-tuned,l1-tuned",
                    help="comma-separated flyers flown on the cells the leaderboard lacks (empty: none)")
+    u = commands.add_parser("undelayed", help="the faster observers without delay, with and without, on every "
+                                              "dev scenario")
+    u.add_argument("--seeds", type=int, default=8, help="seed indices where a cell draws from the seed")
+    u.add_argument("--flyers", default=FLYER, help="comma-separated flyers (default acnfc-fuzzy-tuned)")
+    u.add_argument("--jobs", type=int, default=2, help="processes")
     t = commands.add_parser("table", help="the markdown table from the rows of dev")
     t.add_argument("rows", help="the rows' file written by dev")
     args = parser.parse_args(argv)
     if getattr(args, "seeds", 1) < 1:
         parser.error("--seeds must be >= 1")
-    return {"sweep": sweep, "axes": axes, "dev": dev, "table": table}[args.command](args)
+    return {"sweep": sweep, "axes": axes, "undelayed": undelayed, "dev": dev, "table": table}[args.command](args)
 
 
 if __name__ == "__main__":

@@ -864,6 +864,10 @@ class FusedCascade:
         self._memory[_FF_TILT_PHI] = self._memory[_FF_TILT_THETA] = 0.0
         self._memory[_DELAY_TEST_MEMORY:_DELAY_TEST_MEMORY + _delay.SIZE] = 0.0
 
+    def delay_test_memory(self) -> np.ndarray:
+        """The delay test's memory (acnfc/delay_test.py), as ``ACNFCCascade._delay_test`` holds it."""
+        return self._memory[_DELAY_TEST_MEMORY:_DELAY_TEST_MEMORY + _delay.SIZE]
+
     def step(self, t: float, state: State, reference: Any) -> Command:
         """``ACNFCCascade.step`` through ``cascade_step``."""
         t = float(t)  # an int would make numba compile another specialisation

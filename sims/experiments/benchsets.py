@@ -264,7 +264,10 @@ DESIGN_FLIGHTS: tuple[tuple[str, str, str], ...] = (
      "campaign seed 0) and the preset's fields were ablated on the development set's cells; its seed gains by the "
      "45 deg at 2 periods rule on the hover linearisation; **and the test set's 4th run**: its 4 flight-preset "
      "divergences (spiral-r6 with delay-3, one all-test pentagon flight) prompted the body feed-forward's change "
-     "to reference-only inputs, chosen on development flights (dev trajectories with 45-60 ms rotor lags)",
+     "to reference-only inputs, chosen on development flights (dev trajectories with 45-60 ms rotor lags); the "
+     "faster observers without delay (`undelayed_moment_observer`, `undelayed_acceleration_observer`) aim at the "
+     "gaps every test run so far reported under mismatch, payload and rotor loss (the development set shows the "
+     "same), and were designed and chosen on development flights only",
      "docs/robust.md"),
     ("acnfc-fuzzy-tuned, acnfc-pd-tuned (critics/fuzzy-tuned.toml, critics/pd-tuned.toml)",
      "the `equal-effort` split below: trained on its 27 training flights (the best trial on them is the file); its "
