@@ -48,7 +48,7 @@ from acnfc.critics import Critic, FuzzyCritic, FuzzyCriticTable, MamdaniOptions,
 from acnfc.interface import Command, LearningDiagnostics, ReferenceLike
 from acnfc.learning import LearningRateSchedule
 from acnfc.body_feedforward import SIZE as _BODY_MEMORY_SIZE, attitude_moment
-from acnfc.delay_test import SIZE as _DELAY_TEST_SIZE, delay_test
+from acnfc.delay_test import SIZE as _DELAY_TEST_SIZE, delay_test, keeps_fast
 from acnfc.rejoin import START as _REJOIN_START, rejoin_update
 from acnfc.tables import LEARNING_RATES, NETWORK_INPUTS, Axis
 from acnfc.tsk import TSKNetwork
@@ -542,8 +542,7 @@ class ACNFCCascade:
         (acnfc/delay_test.py) has kept them so far. False without the option or the moment observer."""
         if self._undelayed_moment_gain is None:
             return False
-        memory = self._delay_test if self._fused is None else self._fused.delay_test_memory()
-        return memory[2] != 0.0 and memory[10] == 0.0
+        return keeps_fast(self._delay_test if self._fused is None else self._fused.delay_test_memory())
 
     def _observe(self, state: State) -> None:
         """The disturbance observers' update at the start of a period (``acceleration_observer``,

@@ -40,12 +40,14 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["EVIDENCE", "INNOVATION", "SIZE", "WINDOW", "delay_test"]
+__all__ = ["EVIDENCE", "INNOVATION", "SIZE", "WINDOW", "delay_test", "keeps_fast"]
 
 #: The test's memory: the realised U2, U3 of the period before last (N m) and 1.0 once there are some; the two
 #: models' low-passed roll and pitch residuals (rad/s^2); their innovations' mean squares; the periods tested; and
 #: 1.0 once the fast constants are given up.
 SIZE = 11
+#: Where in it: 1.0 once a period has been observed (``STARTED``); 1.0 once the fast constants are given up (``GIVEN_UP``).
+STARTED, GIVEN_UP = 2, 10
 #: s: the time constant of each model's low-pass of its residual, whose difference from the residual is the
 #: innovation the models are compared by.
 INNOVATION = 0.05
@@ -61,8 +63,8 @@ def delay_test(memory: Any, raw_p: float, raw_q: float, u2: float, u3: float, ix
     start) is updated in place. ``raw_p``, ``raw_q``: the roll and pitch residuals of the observers' own model (the
     differenced rates minus Eq. 5's accelerations for the last period's realised controls), rad/s^2; ``u2``,
     ``u3``: those realised controls, N m; ``ix``, ``iy``: the inertia assumed; ``dt``: the control period."""
-    if memory[2] == 0.0:  # the first observed period: no controls of a period before to compare with
-        memory[0], memory[1], memory[2] = u2, u3, 1.0
+    if memory[STARTED] == 0.0:  # the first observed period: no controls of a period before to compare with
+        memory[0], memory[1], memory[STARTED] = u2, u3, 1.0
         return False
     # The delayed model's residual: the rates measured against the controls of the period before last.
     delayed_p = raw_p + (u2 - memory[0]) / ix
@@ -78,5 +80,11 @@ def delay_test(memory: Any, raw_p: float, raw_q: float, u2: float, u3: float, ix
     memory[7] += (i0p * i0p + i0q * i0q - memory[7]) / n
     memory[8] += (i1p * i1p + i1q * i1q - memory[8]) / n
     if n * dt < WINDOW and memory[8] < EVIDENCE * memory[7]:
-        memory[10] = 1.0
-    return memory[10] == 0.0
+        memory[GIVEN_UP] = 1.0
+    return memory[GIVEN_UP] == 0.0
+
+
+def keeps_fast(memory: Any) -> bool:
+    """Whether the test with this ``memory`` has begun and not given the fast constants up: from its second period
+    on, what ``delay_test`` returns."""
+    return memory[STARTED] != 0.0 and memory[GIVEN_UP] == 0.0

@@ -298,7 +298,6 @@ class CascadeOptions:
             tau = getattr(self, name)
             if tau is not None and not (isinstance(tau, (int, float)) and math.isfinite(tau) and tau > 0.0):
                 raise ValueError(f"{name} must be a positive time constant in s or None, got {tau!r}")
-
         bound = self.rejoin
         if bound is not None and not (isinstance(bound, (int, float)) and math.isfinite(bound) and bound > 0.0):
             raise ValueError(f"rejoin must be a positive acceleration bound in m/s^2 or None, got {bound!r}")

@@ -436,9 +436,17 @@ def acnfc_feedforward(options: Any) -> str:
     """The reference feed-forward a cascade's options give, in words (the leaderboard's and the tuning report's
     column), with the disturbance observers whose estimates it takes off. ``options``: a ``CascadeOptions``, or
     anything with its field names (a study's recorded preset)."""
-    observers = [f"{label} ({value:g} s)" for flag, label in (
-        ("acceleration_observer", "an acceleration disturbance observer"),
-        ("moment_observer", "an angular-acceleration disturbance observer on U2..U4"))
+    # The faster constants act only with the delay test, which needs the moment observer (ACNFCCascade.__init__).
+    tested = getattr(options, "undelayed_moment_observer", None) is not None \
+        and getattr(options, "moment_observer", None) is not None
+
+    def faster(flag: str, axes: str) -> str:
+        value = getattr(options, flag, None)
+        return "" if value is None or not tested else f"; {value:g} s{axes} while the controls act without delay"
+    observers = [f"{label} ({value:g} s{faster(fast, axes)})" for flag, fast, axes, label in (
+        ("acceleration_observer", "undelayed_acceleration_observer", "", "an acceleration disturbance observer"),
+        ("moment_observer", "undelayed_moment_observer", " for roll and pitch",
+         "an angular-acceleration disturbance observer on U2..U4"))
         if (value := getattr(options, flag, None)) is not None]
     text = _reference_feedforward(options)
     return text + ("; " + " and ".join(observers) if observers else "")

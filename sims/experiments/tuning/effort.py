@@ -170,8 +170,9 @@ def markdown(studies: Sequence[tuple[str, Path]], windows: dict[str, list[dict]]
                      f"{', '.join(f'`{name}`' for name in fixed)} (no learning, no schedule: nothing that knows the "
                      f"training horizon), so that a ratio the path and the wind give every controller is told from "
                      f"one a critic's schedule gives." if fixed else ""), ""]
+        named = [*((f"acnfc-{c}-tuned", f) for c, f in critics.items()), *fixed.items()]
         rows = []
-        for name, flights in [*((f"acnfc-{c}-tuned", f) for c, f in critics.items()), *fixed.items()]:
+        for name, flights in named:
             ratios = np.array([f["ratio"] for f in flights if math.isfinite(f["ratio"])])
             worst = max(flights, key=lambda f: f["ratio"] if math.isfinite(f["ratio"]) else math.inf)
             rows.append([name, len(ratios), _fmt(float(np.median(ratios)), 2),
@@ -184,8 +185,7 @@ def markdown(studies: Sequence[tuple[str, Path]], windows: dict[str, list[dict]]
         over = sorted({f["label"] for flights in critics.values() for f in flights
                        if not f["ratio"] <= WINDOW_GOAL}, key=str)
         if over and fixed:
-            by_label = {name: {f["label"]: f["ratio"] for f in flights}
-                        for name, flights in [*((f"acnfc-{c}-tuned", f) for c, f in critics.items()), *fixed.items()]}
+            by_label = {name: {f["label"]: f["ratio"] for f in flights} for name, flights in named}
             shared = [label for label in over if all(not by_label[name][label] <= WINDOW_GOAL for name in fixed)]
             lines += ["", f"The flights on which a tuned critic's ratio exceeds {WINDOW_GOAL:g}, with every "
                           f"controller's ratio on them:", "",
